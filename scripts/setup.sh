@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Set up everything rehab-lfd needs on a fresh Debian machine, from a fresh clone (run as root,
+# or with sudo available): Debian packages for offscreen rendering and the RealSense SDK, a
+# virtual environment in .venv, and the package with all its extras. Safe to run again.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+APT_PACKAGES=(libegl1 libgl1 libgl1-mesa-dri libusb-1.0-0 libglib2.0-0)
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+    SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+    echo "setup: installing Debian packages: ${missing[*]}"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+
+PY="${PYTHON:-python3.11}"
+command -v "$PY" >/dev/null || PY=python3
+if [ ! -x .venv/bin/python ]; then
+    echo "setup: creating .venv with $($PY --version)"
+    "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+echo "setup: installing rehab-lfd and its dependencies into .venv"
+.venv/bin/python -m pip install -q -e ".[all,dev]"
+echo "setup: done"

@@ -1,0 +1,1 @@
+"""The ``rehab`` command line: thin subcommands that parse, load, call the library and print."""
