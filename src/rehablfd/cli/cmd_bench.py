@@ -1,0 +1,50 @@
+"""``rehab bench SUITE``: measure speed against a peer library in the same run."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+
+from rehablfd.bench import SUITES
+from rehablfd.errors import MissingDependencyError, RehabError
+
+HELP = (
+    "Measure speed: 'learning' (DMP fit, corridor query vs movement_primitives and gmr), "
+    "'control' (the 500 Hz step), 'sim' (real-time factor), 'perception' (frames per second)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("suite", choices=SUITES, help="which benchmark to run")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
+    p.add_argument("--out", type=Path, help="also write the figures to this JSON file")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        module = importlib.import_module(f"rehablfd.bench.{args.suite}")
+    except ModuleNotFoundError as exc:
+        if exc.name == f"rehablfd.bench.{args.suite}":
+            raise RehabError(f"benchmark '{args.suite}' is not available in this version") from exc
+        raise MissingDependencyError(
+            f"benchmark '{args.suite}' needs the missing package '{exc.name}': "
+            "install the dev extra (pip install -e '.[all,dev]')"
+        ) from exc
+    figures = module.run(quick=args.quick)
+    text = json.dumps(figures, indent=None if args.json else 2, sort_keys=False)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(figures, indent=2) + "\n")
+    if args.json:
+        print(text)
+    else:
+        width = max((len(k) for k in figures), default=0)
+        for key, value in figures.items():
+            shown = f"{value:.4g}" if isinstance(value, float) else value
+            print(f"{key:<{width}}  {shown}")
+    sys.stdout.flush()
+    return 0
