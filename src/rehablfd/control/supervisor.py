@@ -1,0 +1,251 @@
+"""The safety supervisor (paper §III-C-3, §IV-E): halt conditions, the corridor -> reverse ->
+resume machine, the pace planner that keeps the acceleration limit, and the command limits.
+
+Pure scalar functions; nothing here raises on well-typed inputs, and the step turns anything
+unexpected into a halt. Thresholds and their rationale are in docs/control.md.
+
+Notation (see also :mod:`rehablfd.control.law`):
+
+==================  =========  ============================================================  =====
+code                paper      meaning                                                       unit
+==================  =========  ============================================================  =====
+``force_norm``      ‖f_ex‖     interaction-force magnitude compared with the corridor          N
+``lower, upper``    μ ∓ 5σ     GMR corridor at the current phase (eq. 4's s)                   N
+``kappa``           –          ``max(ε_min, ε + γ f_t)`` capped at ``κ_max``                    –
+``a_phase``         –          phase acceleration allowed by the path-acceleration budget    1/s²
+==================  =========  ============================================================  =====
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rehablfd.control.law import DP_DS_MIN, phase_rate, progression_factor
+from rehablfd.control.params import ControllerParams
+from rehablfd.control.types import Event, EventKind, Mode, Quat, Vec3
+
+#: a unit quaternion's norm may differ from 1 by this much before the step halts
+QUAT_NORM_TOL = 1e-3
+
+
+def as_floats(x: object, n: int) -> tuple[float, ...] | None:
+    """``x`` as a tuple of ``n`` Python floats, or ``None`` if it has another shape/type."""
+    try:
+        if isinstance(x, np.ndarray):
+            if x.shape != (n,):
+                return None
+            values = x.tolist()
+        else:
+            values = [float(v) for v in x]  # type: ignore[attr-defined]
+            if len(values) != n:
+                return None
+        return tuple(values)
+    except (TypeError, ValueError):
+        return None
+
+
+def input_fault(
+    stamp: float,
+    fields: dict[str, tuple[float, ...] | None],
+    dt: float,
+    last_stamp: float,
+    t_now: float,
+    params: ControllerParams,
+) -> str:
+    """The first reason to halt found in the inputs, or ``""``.
+
+    Checked in order: the period ``dt``; malformed and non-finite fields; a non-unit quaternion;
+    a stamp that runs backwards; a stale measurement (``t_now - stamp > stale_after``); the hard
+    force limit (``‖f‖ >= halt_force``).
+    """
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= params.max_dt):
+        return f"invalid control period dt={dt!r} s (expected 0 < dt <= {params.max_dt:g} s)"
+    if not (isinstance(stamp, (int, float)) and math.isfinite(stamp)):
+        return f"non-finite measurement stamp {stamp!r}"
+    for name, values in fields.items():
+        if values is None:
+            return f"malformed measurement: {name} has the wrong shape or type"
+        total = sum(values)
+        if total - total != 0.0:  # NaN or inf somewhere (or an overflowing, absurd value)
+            return f"non-finite measurement: {name} = {values}"
+    q = fields["quaternion"]
+    if q is None:  # pragma: no cover - the loop above already returned
+        return "malformed measurement: quaternion"
+    qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if abs(qn - 1.0) > QUAT_NORM_TOL:
+        return f"measured quaternion is not unit (norm {qn:.6g})"
+    if stamp < last_stamp:
+        return f"measurement stamp went backwards ({stamp:.6f} s < {last_stamp:.6f} s)"
+    age = t_now - stamp
+    if age > params.stale_after:
+        return (
+            f"stale measurement: {age * 1e3:.1f} ms old (limit {params.stale_after * 1e3:.1f} ms)"
+        )
+    return ""
+
+
+def force_fault(force_norm: float, params: ControllerParams) -> str:
+    """Halt reason for the hard force limit, or ``""``."""
+    if force_norm >= params.halt_force:
+        return f"force {force_norm:.1f} N >= hard limit {params.halt_force:g} N"
+    return ""
+
+
+def tunnel_fault(position_error: float, orientation_error: float, params: ControllerParams) -> str:
+    """Halt reason when the TCP has left the tunnel around the reference pose, or ``""``."""
+    if position_error > params.tunnel_radius:
+        return (
+            f"tunnel exit: TCP {position_error * 100:.1f} cm from the path "
+            f"(limit {params.tunnel_radius * 100:.1f} cm)"
+        )
+    if orientation_error > params.tunnel_angle:
+        return (
+            f"tunnel exit: orientation {math.degrees(orientation_error):.1f} deg from the path "
+            f"(limit {math.degrees(params.tunnel_angle):.1f} deg)"
+        )
+    return ""
+
+
+def corridor_fault(lower: float, upper: float) -> str:
+    """Halt reason for corridor limits that cannot be right (NaN, or ``lower > upper``)."""
+    if math.isnan(lower) or math.isnan(upper) or lower > upper:
+        return f"internal: corridor limits are invalid (lower={lower!r}, upper={upper!r})"
+    return ""
+
+
+def orientation_error(q: Quat, q_ref: Quat) -> float:
+    """Angle [rad] between two unit quaternions, ``q`` and ``-q`` alike."""
+    d = abs(q[0] * q_ref[0] + q[1] * q_ref[1] + q[2] * q_ref[2] + q[3] * q_ref[3])
+    return 2.0 * math.acos(min(1.0, d))
+
+
+def corridor_transition(
+    mode: Mode,
+    force_norm: float,
+    lower: float,
+    upper: float,
+    count: int,
+    holding: bool,
+    params: ControllerParams,
+    t: float,
+) -> tuple[Mode, int, bool, tuple[Event, ...]]:
+    """The corridor -> reverse -> resume machine for one sample (FORWARD or REVERSING only).
+
+    FORWARD: a sample outside the corridor (``‖f‖ > upper``, or also ``< lower`` with
+    ``corridor_sides="both"``) emits VIOLATION on the first one; after ``violation_steps``
+    consecutive ones the mode becomes REVERSING (REVERSAL_START) in the same step.
+
+    REVERSING: once ``‖f‖ <= upper - h`` (and ``>= lower + h`` for both sides), with
+    ``h = min(hysteresis, (upper - lower)/2)`` so the resume band is never empty, the reversal
+    ends (REVERSAL_END, unless it already ended at the start) and forward motion resumes (RESUME).
+
+    Returns
+    -------
+    mode, count, holding, events
+    """
+    both = params.corridor_sides == "both"
+    if mode is Mode.FORWARD:
+        outside = force_norm > upper or (both and force_norm < lower)
+        if not outside:
+            return mode, 0, False, ()
+        count += 1
+        events: tuple[Event, ...] = ()
+        if count == 1:
+            events = (
+                Event(
+                    t,
+                    EventKind.VIOLATION,
+                    f"|f| = {force_norm:.2f} N outside corridor [{lower:.2f}, {upper:.2f}] N",
+                ),
+            )
+        if count >= params.violation_steps:
+            events += (Event(t, EventKind.REVERSAL_START, f"after {count} violating sample(s)"),)
+            return Mode.REVERSING, 0, False, events
+        return mode, count, False, events
+    h = params.hysteresis
+    if upper - lower < 2.0 * h:
+        h = 0.5 * (upper - lower)
+    inside = force_norm <= upper - h and (not both or force_norm >= lower + h)
+    if not inside:
+        return mode, 0, holding, ()
+    detail = (
+        f"|f| = {force_norm:.2f} N back inside [{lower:.2f}, {upper:.2f}] N (hysteresis {h:g} N)"
+    )
+    events = () if holding else (Event(t, EventKind.REVERSAL_END, detail),)
+    return Mode.FORWARD, 0, False, events + (Event(t, EventKind.RESUME, detail),)
+
+
+def plan_phase(
+    mode: Mode,
+    holding: bool,
+    s: float,
+    s_dot: float,
+    f_t: float,
+    dp_ds_norm: float,
+    s_end: float,
+    s_start: float,
+    params: ControllerParams,
+    dt: float,
+) -> tuple[float, float, float, bool]:
+    """Next phase and phase rate under eq. 4, the pace cap and the acceleration limit.
+
+    Target rate (FORWARD): ``ṡ* = -κ s / τ`` with ``κ = min(κ_max, max(ε_min, ε + γ f_t))``
+    (eq. 4 and the "never faster than the demonstration" cap), then ``|ṡ*| ‖dp/ds‖ <= v_max``.
+    Target rate (REVERSING): ``ṡ* = +κ_rev s / τ`` with ``|ṡ*| ‖dp/ds‖ <= reverse_speed``;
+    0 while holding at the start.
+    Both: a braking envelope ``|ṡ*| <= sqrt(2 a_phase d)`` towards the end being approached
+    (``d`` its phase distance), so the path speed reaches zero there without a jump.
+    The rate then moves towards the target by at most ``a_phase dt``, where
+    ``a_phase = path_accel_share a_max / ‖dp/ds‖`` [1/s²] keeps the tangential acceleration
+    ``‖dp/ds‖ |s̈|`` within its share of ``a_max`` — also through the change of direction of a
+    reversal and its resumption. The phase is integrated explicitly and clamped to
+    ``[s_end, s_start]`` (the rate is zeroed at a clamp).
+
+    Returns
+    -------
+    s_new, s_dot_new, kappa, capped
+        ``kappa`` is 0 when not forward; ``capped`` tells whether κ hit ``κ_max``.
+    """
+    norm = max(DP_DS_MIN, dp_ds_norm)
+    a_phase = params.path_accel_share * params.a_max / norm
+    kappa = 0.0
+    capped = False
+    if mode is Mode.FORWARD:
+        m = params.mode
+        kappa = progression_factor(f_t, m.eps, m.eps_min, m.gamma)
+        if kappa > params.kappa_max:
+            kappa = params.kappa_max
+            capped = True
+        target = phase_rate(kappa, s, params.tau)
+        floor = -params.v_max / norm
+        target = max(target, floor)
+        brake = -math.sqrt(2.0 * a_phase * max(s - s_end, 0.0))
+        target = max(target, brake)
+    elif holding:
+        target = 0.0
+    else:
+        target = params.reverse_kappa * s / params.tau
+        ceiling = params.reverse_speed / norm
+        target = min(target, ceiling)
+        brake = math.sqrt(2.0 * a_phase * max(s_start - s, 0.0))
+        target = min(target, brake)
+    change = a_phase * dt
+    delta = target - s_dot
+    if delta > change:
+        delta = change
+    elif delta < -change:
+        delta = -change
+    s_dot_new = s_dot + delta
+    s_new = s + s_dot_new * dt
+    if s_new <= s_end:
+        s_new, s_dot_new = s_end, 0.0
+    elif s_new >= s_start:
+        s_new, s_dot_new = s_start, 0.0
+    return s_new, s_dot_new, kappa, capped
+
+
+def add3(a: Vec3, b: Vec3) -> Vec3:
+    """``a + b`` for 3-tuples."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
