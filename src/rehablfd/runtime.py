@@ -1,0 +1,246 @@
+"""The 500 Hz loop: the only place that knows about clocks, backends and logs.
+
+One loop for every backend (MuJoCo or a real UR5e)::
+
+    reading  = backend.read()                    # base frame
+    measured = to_body(reading)                  # through T_body_base (the registration)
+    result   = control.step(state, measured, ...)  # pure
+    backend.send(to_base(result.command))        # base frame, speedL-like
+    sink.append(log row); sink.event(...)        # incremental (≤ 1 s lost on a crash)
+    backend.wait_period()                        # sim: physics; robot: RTDE waitPeriod
+
+Every exit path — finished, halted, time limit, operator stop, exception, Ctrl-C — goes through
+``backend.stop()`` before the function returns or re-raises. The loop counts overruns: iterations
+whose computation (read → send, excluding the backend's own waiting) exceeded the period.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.backends.base import Backend, RobotReading
+from rehablfd.control.params import ControllerParams
+from rehablfd.control.step import CorridorLike, step
+from rehablfd.control.types import ControllerState, Event, Measurement, Mode, StepResult, initial_state
+from rehablfd.errors import ParameterError
+from rehablfd.geometry import frames
+from rehablfd.geometry import quaternion as quat
+from rehablfd.learning.reference import ReferencePath
+from rehablfd.store.db import LOG_COLUMNS
+
+Array = NDArray[np.float64]
+
+_MODE_CODE = {Mode.FORWARD: 0.0, Mode.REVERSING: 1.0, Mode.HALTED: 2.0, Mode.FINISHED: 3.0}
+
+
+class LogSink(Protocol):
+    """Where the runtime writes the session as it goes (e.g. :class:`rehablfd.store.db.SessionWriter`)."""
+
+    def append(self, row: list[float]) -> None: ...
+
+    def event(self, t: float, kind: str, detail: str = "") -> None: ...
+
+    def flush(self) -> None: ...
+
+
+class StepHook(Protocol):
+    """Called after every step (e.g. the simulation updates its patient's behaviour context)."""
+
+    def __call__(self, reading: RobotReading, result: StepResult) -> None: ...
+
+
+@dataclass(frozen=True)
+class SessionSetup:
+    """What one session runs.
+
+    Attributes:
+        path: the reference, body frame, scaled to this patient.
+        corridor: the GMR corridor (``limits(s)``), or None (no corridor supervision).
+        params: controller parameters (mode, gains, limits).
+        T_base_body: the patient's body frame in the robot base frame (registration), (4, 4).
+        max_duration_s: the session stops (outcome ``timeout``) after this long [s].
+        settle_after_finish_s: time spent at the goal after FINISHED before stopping [s].
+    """
+
+    path: ReferencePath
+    corridor: CorridorLike | None
+    params: ControllerParams
+    T_base_body: Array
+    max_duration_s: float = 120.0
+    settle_after_finish_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        frames.check_transform(self.T_base_body, "T_base_body")
+        if not (math.isfinite(self.max_duration_s) and self.max_duration_s > 0):
+            raise ParameterError(f"max_duration_s: expected a positive duration, got {self.max_duration_s}")
+
+
+@dataclass
+class SessionResult:
+    """What happened. ``log`` holds the :data:`~rehablfd.store.db.LOG_COLUMNS` as arrays."""
+
+    outcome: str  # completed | halted | timeout | aborted
+    halt_reason: str
+    events: list[Event]
+    log: dict[str, Array]
+    steps: int
+    overruns: int
+    duration_s: float
+    compute_us: dict[str, float] = field(default_factory=dict)
+    final_state: ControllerState | None = None
+
+
+class BodyFrameConverter:
+    """Readings base → body and commands body → base through ``T_base_body`` (conventions.md)."""
+
+    def __init__(self, T_base_body: Array) -> None:
+        self.T_base_body = frames.check_transform(T_base_body, "T_base_body")
+        self.T_body_base = frames.invert(self.T_base_body)
+        self._R_body_base = self.T_body_base[:3, :3]
+        self._R_base_body = self.T_base_body[:3, :3]
+        self._q_body_base = quat.from_matrix(self._R_body_base)
+
+    def measurement(self, reading: RobotReading) -> Measurement:
+        p = self._R_body_base @ np.asarray(reading.tcp_position, float) + self.T_body_base[:3, 3]
+        q = quat.multiply(self._q_body_base, np.asarray(reading.tcp_quaternion, float))
+        wrench = np.asarray(reading.wrench, float)
+        f = self._R_body_base @ wrench[:3]
+        tq = self._R_body_base @ wrench[3:6] if wrench.shape[0] >= 6 else None
+        return Measurement(stamp=float(reading.stamp), position=p, quaternion=q, force=f, torque=tq)
+
+    def twist_to_base(self, linear: Array, angular: Array) -> Array:
+        return np.concatenate((self._R_base_body @ linear, self._R_base_body @ angular))
+
+    def point_to_base(self, p_body: Array) -> Array:
+        return frames.apply(self.T_base_body, p_body)
+
+
+def log_row(result: StepResult, measured: Measurement) -> list[float]:
+    """One row of :data:`LOG_COLUMNS` from a step's output."""
+    st, d, cmd = result.state, result.diagnostics, result.command
+    p = np.asarray(measured.position, dtype=float).reshape(-1)
+    f = np.asarray(measured.force, dtype=float).reshape(-1)
+    p = p if p.shape == (3,) else np.full(3, np.nan)
+    f = f if f.shape == (3,) else np.full(3, np.nan)
+    fo = d.f_o
+    return [
+        st.t, st.s, st.s_dot, d.progress, _MODE_CODE[st.mode],
+        float(p[0]), float(p[1]), float(p[2]),
+        d.ref_position[0], d.ref_position[1], d.ref_position[2],
+        float(f[0]), float(f[1]), float(f[2]),
+        d.force_norm, d.f_t, math.sqrt(fo[0] ** 2 + fo[1] ** 2 + fo[2] ** 2),
+        d.corridor_lower, d.corridor_upper,
+        float(cmd.linear[0]), float(cmd.linear[1]), float(cmd.linear[2]),
+        d.position_error,
+    ]
+
+
+def run_session(
+    backend: Backend,
+    setup: SessionSetup,
+    *,
+    sink: LogSink | None = None,
+    hook: StepHook | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    wall_clock: Callable[[], float] = time.perf_counter,
+    initial: ControllerState | None = None,
+) -> SessionResult:
+    """Run one exercise on a connected backend until it finishes, halts or times out.
+
+    The backend must already be connected, its F/T sensor zeroed, and its TCP at the start of the
+    path (the caller's job: simulation reset or the robot's approach move). ``should_stop`` is
+    polled every step (operator stop → outcome ``aborted``). Exceptions (and Ctrl-C) stop the
+    robot, are recorded in the sink as an ``aborted`` event, and propagate.
+    """
+    conv = BodyFrameConverter(setup.T_base_body)
+    dt = float(backend.period)
+    rows: list[list[float]] = []
+    events: list[Event] = []
+    compute: list[float] = []
+    overruns = 0
+    outcome, reason = "timeout", ""
+    finished_at: float | None = None
+    reading = backend.read()
+    state = initial if initial is not None else initial_state(setup.path, reading.stamp, setup.params.a_max)
+    t_start = state.t
+    try:
+        while True:
+            c0 = wall_clock()
+            measured = conv.measurement(reading)
+            if reading.fault:
+                measured = Measurement(float("nan"), measured.position, measured.quaternion, measured.force)
+            result = step(state, measured, setup.params, setup.path, setup.corridor, dt)
+            state = result.state
+            sent = backend.send(conv.twist_to_base(result.command.linear, result.command.angular),
+                                result.command.acceleration)
+            del sent
+            elapsed = wall_clock() - c0
+            compute.append(elapsed)
+            if elapsed > dt:
+                overruns += 1
+            row = log_row(result, measured)
+            rows.append(row)
+            if sink is not None:
+                sink.append(row)
+            for ev in result.events:
+                events.append(ev)
+                if sink is not None:
+                    sink.event(ev.t, ev.kind.value, ev.detail)
+            if reading.fault and sink is not None:
+                sink.event(state.t, "backend_fault", reading.fault)
+            if hook is not None:
+                hook(reading, result)
+            if state.mode is Mode.HALTED:
+                backend.stop()
+                outcome, reason = "halted", state.halt_reason or reading.fault
+                break
+            if state.mode is Mode.FINISHED:
+                finished_at = state.t if finished_at is None else finished_at
+                if state.t - finished_at >= setup.settle_after_finish_s:
+                    outcome = "completed"
+                    break
+            if state.t - t_start >= setup.max_duration_s:
+                outcome, reason = "timeout", f"not finished after {setup.max_duration_s:g} s"
+                break
+            if should_stop is not None and should_stop():
+                outcome, reason = "aborted", "stopped by the operator"
+                break
+            backend.wait_period()
+            reading = backend.read()
+    except BaseException as exc:
+        backend.stop()
+        if sink is not None:
+            try:
+                sink.event(state.t, "aborted", f"{type(exc).__name__}: {exc}")
+                sink.flush()
+            except Exception:  # the log must not hide the original error
+                pass
+        raise
+    backend.stop()
+    if sink is not None:
+        sink.flush()
+    arr = np.asarray(rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
+    log = {name: arr[:, i].copy() for i, name in enumerate(LOG_COLUMNS)}
+    us = np.asarray(compute) * 1e6
+    return SessionResult(
+        outcome=outcome,
+        halt_reason=reason,
+        events=events,
+        log=log,
+        steps=len(rows),
+        overruns=overruns,
+        duration_s=float(state.t - t_start),
+        compute_us={
+            "p50": float(np.percentile(us, 50)) if us.size else float("nan"),
+            "p99": float(np.percentile(us, 99)) if us.size else float("nan"),
+            "max": float(us.max()) if us.size else float("nan"),
+        },
+        final_state=state,
+    )
