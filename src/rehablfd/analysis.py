@@ -1,0 +1,115 @@
+"""Metrics of a session, computed from its log (pure functions; the plots only draw them).
+
+Paper §IV figures: reproduction error (cm), reach ratio R = D / L, ROM of the main joint angle,
+maximum tunnel deviation, reaction time from a corridor violation to the reversal onset.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+STATE_FORWARD, STATE_REVERSING, STATE_HALTED, STATE_FINISHED = 0.0, 1.0, 2.0, 3.0
+
+
+def polyline_length(points: ArrayLike, min_step_m: float = 0.0) -> float:
+    """Length of a polyline [m]. ``min_step_m`` > 0 resamples first so that sensor jitter of
+    sub-millimetre steps does not inflate the length (a point is kept once it is that far from
+    the last kept one)."""
+    p = np.asarray(points, dtype=float)
+    if p.shape[0] < 2:
+        return 0.0
+    if min_step_m > 0.0:
+        kept = [p[0]]
+        for x in p[1:]:
+            if np.linalg.norm(x - kept[-1]) >= min_step_m:
+                kept.append(x)
+        if np.linalg.norm(p[-1] - kept[-1]) > 0:
+            kept.append(p[-1])
+        p = np.asarray(kept)
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+
+
+def distances_to_polyline(points: ArrayLike, polyline: ArrayLike) -> Array:
+    """Distance [m] of each point (n, 3) to the nearest point of a polyline (m, 3) (segments, not
+    only vertices). Pace-independent: compares shapes, not timings."""
+    p = np.asarray(points, dtype=float)
+    a = np.asarray(polyline, dtype=float)[:-1]
+    b = np.asarray(polyline, dtype=float)[1:]
+    ab = b - a
+    denom = np.maximum(np.sum(ab * ab, axis=1), 1e-18)
+    out = np.empty(p.shape[0])
+    chunk = 256
+    for i in range(0, p.shape[0], chunk):
+        q = p[i : i + chunk, None, :]
+        u = np.clip(np.sum((q - a[None]) * ab[None], axis=2) / denom[None], 0.0, 1.0)
+        closest = a[None] + u[..., None] * ab[None]
+        out[i : i + chunk] = np.min(np.linalg.norm(q - closest, axis=2), axis=1)
+    return out
+
+
+def path_rmse(executed: ArrayLike, reference: ArrayLike) -> float:
+    """RMS of the executed points' distances to the reference polyline [m]."""
+    d = distances_to_polyline(executed, reference)
+    return float(np.sqrt(np.mean(d**2))) if d.size else float("nan")
+
+
+def max_deviation(executed: ArrayLike, reference: ArrayLike) -> float:
+    """Largest distance of the executed points from the reference polyline [m]."""
+    d = distances_to_polyline(executed, reference)
+    return float(np.max(d)) if d.size else float("nan")
+
+
+def reach_ratio(points: ArrayLike, limb_length: float, min_step_m: float = 1e-3) -> float:
+    """R = D / L: path length over limb length (paper §IV-A-2)."""
+    return polyline_length(points, min_step_m) / float(limb_length)
+
+
+def rom(angles_deg: ArrayLike) -> float:
+    """Range of motion [deg] of an angle series: max - min (NaNs ignored)."""
+    a = np.asarray(angles_deg, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(a.max() - a.min()) if a.size else float("nan")
+
+
+def reaction_times(log: Mapping[str, ArrayLike]) -> list[float]:
+    """Time [s] from the first violating sample of each violation episode (|f| above the corridor's
+    upper limit while moving forward) to the first step in REVERSING state.
+
+    The log's ``state`` of a step is the mode *after* it, so a reversal commanded in the same step
+    as the violation gives 0 s; one step later gives one period."""
+    t = np.asarray(log["t"], dtype=float)
+    f = np.asarray(log["f_norm"], dtype=float)
+    hi = np.asarray(log["corridor_hi"], dtype=float)
+    st = np.asarray(log["state"], dtype=float)
+    out: list[float] = []
+    i, n = 1, t.size
+    while i < n:
+        prev_forward = st[i - 1] == STATE_FORWARD
+        if prev_forward and np.isfinite(hi[i]) and f[i] > hi[i]:
+            j = i
+            while j < n and st[j] != STATE_REVERSING and st[j] != STATE_HALTED:
+                j += 1
+            if j < n and st[j] == STATE_REVERSING:
+                out.append(float(t[j] - t[i]))
+            while j < n and st[j] != STATE_FORWARD:
+                j += 1
+            i = j + 1
+        else:
+            i += 1
+    return out
+
+
+def reversal_count(log: Mapping[str, ArrayLike]) -> int:
+    """Number of FORWARD → REVERSING transitions."""
+    st = np.asarray(log["state"], dtype=float)
+    return int(np.sum((st[1:] == STATE_REVERSING) & (st[:-1] != STATE_REVERSING)))
+
+
+def positions(log: Mapping[str, ArrayLike], prefix: str = "") -> Array:
+    """(n, 3) positions from a log's x, y, z (or x_ref, ... with ``suffix='_ref'``)."""
+    return np.column_stack([np.asarray(log[f"{c}{prefix}"], dtype=float) for c in ("x", "y", "z")])
