@@ -1,0 +1,250 @@
+"""The exercise file: an open, versioned JSON document holding a learned exercise.
+
+Example (weights shortened)::
+
+    {
+      "format": "rehab-lfd/exercise",
+      "version": 1,
+      "name": "elbow flexion",
+      "source": "demos/elbow.csv",
+      "frame": "body",
+      "demonstrator_limb_length_m": 0.61,
+      "duration_s": 6.0,
+      "dmp": {
+        "n_basis": 50, "alpha_z": 25.0, "beta_z": 6.25, "alpha_s": 4.605, "basis_overlap": 0.8,
+        "regularisation": 1e-06, "tau_s": 6.0, "n_demo_samples": 1000,
+        "normalisation": "positions in units of demonstrator_limb_length_m",
+        "start_position": [0.0, 0.07, -0.93], "goal_position": [0.0, 0.07, -0.93],
+        "start_quaternion_wxyz": [...], "goal_quaternion_wxyz": [...],
+        "weights_position": [[...], ...], "weights_orientation": [[...], ...],
+        "basis_centers": [...], "basis_widths": [...]
+      },
+      "force_model": null
+    }
+
+``basis_centers`` / ``basis_widths`` are written for readers in other languages; on loading they
+are recomputed from the gains and must agree. A file of another format or version, a missing or
+malformed field, or a value the DMP rejects raises :class:`~rehablfd.errors.InputFileError`
+naming the file and the field.
+
+A force model may be stored inside the exercise (``force_model``) or beside it in its own file
+(``"format": "rehab-lfd/force-model"``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rehablfd import __version__
+from rehablfd.errors import InputFileError, ParameterError
+from rehablfd.learning import dmp_core
+from rehablfd.learning.dmp import CartesianDMP, DmpParams
+from rehablfd.learning.force_model import ForceModel
+
+EXERCISE_FORMAT = "rehab-lfd/exercise"
+FORCE_MODEL_FORMAT = "rehab-lfd/force-model"
+VERSION = 1
+_BASIS_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Exercise:
+    """A learned exercise: the DMP and what it was learned from.
+
+    Parameters
+    ----------
+    name : human-readable name.
+    dmp : the learned DMP (it holds the demonstrator's limb length and the duration).
+    source : the recording or CSV the demonstration came from ("" if unknown).
+    force_model : an optional force model learned for a patient.
+    """
+
+    name: str
+    dmp: CartesianDMP
+    source: str = ""
+    force_model: ForceModel | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ParameterError(f"exercise name: expected a non-empty string, got {self.name!r}")
+        if not isinstance(self.dmp, CartesianDMP):
+            raise ParameterError(f"exercise dmp: expected a CartesianDMP, got {type(self.dmp).__name__}")
+        if not isinstance(self.source, str):
+            raise ParameterError(f"exercise source: expected a string, got {type(self.source).__name__}")
+        if self.force_model is not None and not isinstance(self.force_model, ForceModel):
+            raise ParameterError("exercise force_model: expected a ForceModel or None")
+
+    @property
+    def demonstrator_limb_length(self) -> float:
+        """``L_demo`` [m]."""
+        return self.dmp.limb_length
+
+    @property
+    def duration(self) -> float:
+        """The demonstration's duration τ [s]."""
+        return self.dmp.tau
+
+
+# ---------------------------------------------------------------------- writing
+def _dmp_to_dict(dmp: CartesianDMP) -> dict[str, Any]:
+    p = dmp.params
+    centers, widths = dmp_core.basis(p.n_basis, p.alpha_s, p.basis_overlap)
+    return {
+        "n_basis": p.n_basis, "alpha_z": p.alpha_z, "beta_z": p.beta_z, "alpha_s": p.alpha_s,
+        "basis_overlap": p.basis_overlap, "regularisation": p.regularisation,
+        "tau_s": dmp.tau, "n_demo_samples": dmp.n_demo_samples,
+        "normalisation": "positions in units of demonstrator_limb_length_m",
+        "start_position": dmp.start_position.tolist(), "goal_position": dmp.goal_position.tolist(),
+        "start_quaternion_wxyz": dmp.start_quaternion.tolist(),
+        "goal_quaternion_wxyz": dmp.goal_quaternion.tolist(),
+        "weights_position": dmp.weights_position.tolist(),
+        "weights_orientation": dmp.weights_orientation.tolist(),
+        "basis_centers": centers.tolist(), "basis_widths": widths.tolist(),
+    }
+
+
+def exercise_to_dict(ex: Exercise) -> dict[str, Any]:
+    """The JSON document of an exercise (module docstring)."""
+    if not isinstance(ex, Exercise):
+        raise ParameterError(f"save_exercise: expected an Exercise, got {type(ex).__name__}")
+    return {
+        "format": EXERCISE_FORMAT, "version": VERSION, "written_by": f"rehab-lfd {__version__}",
+        "name": ex.name, "source": ex.source, "frame": "body",
+        "demonstrator_limb_length_m": ex.demonstrator_limb_length, "duration_s": ex.duration,
+        "dmp": _dmp_to_dict(ex.dmp),
+        "force_model": None if ex.force_model is None else ex.force_model.to_dict(),
+    }
+
+
+def _write_json(path: str | Path, doc: dict[str, Any]) -> None:
+    path = Path(path)
+    try:
+        path.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputFileError(f"{path}: cannot write ({exc.strerror})") from exc
+
+
+def save_exercise(path: str | Path, ex: Exercise) -> None:
+    """Write ``ex`` as an exercise JSON file."""
+    _write_json(path, exercise_to_dict(ex))
+
+
+def save_force_model(path: str | Path, model: ForceModel) -> None:
+    """Write a force model as its own JSON file (``"format": "rehab-lfd/force-model"``)."""
+    if not isinstance(model, ForceModel):
+        raise ParameterError(f"save_force_model: expected a ForceModel, got {type(model).__name__}")
+    _write_json(path, {"format": FORCE_MODEL_FORMAT, "version": VERSION, "model": model.to_dict()})
+
+
+# ---------------------------------------------------------------------- reading
+def _read_json(path: str | Path, fmt: str) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputFileError(f"{path}: cannot read ({exc.strerror})") from exc
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputFileError(f"{path}: not valid JSON (truncated or edited?) at line {exc.lineno}") from None
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise InputFileError(f"{path}: field 'format': expected '{fmt}', got {got!r}")
+    if doc.get("version") != VERSION:
+        raise InputFileError(
+            f"{path}: field 'version': this rehab-lfd reads version {VERSION}, the file is "
+            f"version {doc.get('version')!r}"
+        )
+    return doc
+
+
+def _field(doc: dict[str, Any], key: str, where: str, kinds: type | tuple[type, ...]) -> Any:
+    if key not in doc:
+        raise ParameterError(f"field '{where}{key}': missing")
+    value = doc[key]
+    if isinstance(value, bool) and bool not in (kinds if isinstance(kinds, tuple) else (kinds,)):
+        raise ParameterError(f"field '{where}{key}': expected a number, got {value!r}")
+    if not isinstance(value, kinds):
+        raise ParameterError(f"field '{where}{key}': unexpected type {type(value).__name__}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ParameterError(f"field '{where}{key}': not finite")
+    return value
+
+
+def _dmp_from_dict(d: Any, limb_length: float) -> CartesianDMP:
+    if not isinstance(d, dict):
+        raise ParameterError("field 'dmp': expected an object")
+    num = (int, float)
+    params = DmpParams(
+        n_basis=_field(d, "n_basis", "dmp.", int), alpha_z=_field(d, "alpha_z", "dmp.", num),
+        beta_z=_field(d, "beta_z", "dmp.", num), alpha_s=_field(d, "alpha_s", "dmp.", num),
+        basis_overlap=_field(d, "basis_overlap", "dmp.", num),
+        regularisation=_field(d, "regularisation", "dmp.", num),
+    )
+    arrays = {}
+    for key in ("start_position", "goal_position", "start_quaternion_wxyz", "goal_quaternion_wxyz",
+                "weights_position", "weights_orientation", "basis_centers", "basis_widths"):
+        try:
+            arrays[key] = np.array(_field(d, key, "dmp.", list), dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"field 'dmp.{key}': not an array of numbers") from None
+    centers, widths = dmp_core.basis(params.n_basis, params.alpha_s, params.basis_overlap)
+    for key, ref in (("basis_centers", centers), ("basis_widths", widths)):
+        if arrays[key].shape != ref.shape or not np.allclose(arrays[key], ref, rtol=_BASIS_RTOL, atol=0):
+            raise ParameterError(f"field 'dmp.{key}': does not match the basis of n_basis/alpha_s/basis_overlap")
+    return CartesianDMP(
+        params, _field(d, "tau_s", "dmp.", num), arrays["weights_position"], arrays["weights_orientation"],
+        arrays["start_position"], arrays["goal_position"], arrays["start_quaternion_wxyz"],
+        arrays["goal_quaternion_wxyz"], limb_length, _field(d, "n_demo_samples", "dmp.", int),
+    )
+
+
+def exercise_from_dict(doc: dict[str, Any]) -> Exercise:
+    """Inverse of :func:`exercise_to_dict` (format and version already checked)."""
+    num = (int, float)
+    limb = _field(doc, "demonstrator_limb_length_m", "", num)
+    dmp = _dmp_from_dict(doc.get("dmp"), limb)
+    duration = _field(doc, "duration_s", "", num)
+    if abs(duration - dmp.tau) > 1e-9 * max(1.0, dmp.tau):
+        raise ParameterError(f"field 'duration_s': {duration} disagrees with dmp.tau_s {dmp.tau}")
+    if doc.get("frame", "body") != "body":
+        raise ParameterError(f"field 'frame': expected 'body', got {doc.get('frame')!r}")
+    fm = doc.get("force_model")
+    model = None
+    if fm is not None:
+        try:
+            model = ForceModel.from_dict(fm)
+        except ParameterError as exc:
+            raise ParameterError(f"field 'force_model': {exc}") from None
+    return Exercise(_field(doc, "name", "", str), dmp, _field(doc, "source", "", str), model)
+
+
+def load_exercise(path: str | Path) -> Exercise:
+    """Read an exercise JSON file.
+
+    Raises
+    ------
+    InputFileError
+        Missing or unreadable file, invalid JSON, another format or version, a missing or
+        malformed field (named in the message).
+    """
+    doc = _read_json(path, EXERCISE_FORMAT)
+    try:
+        return exercise_from_dict(doc)
+    except ParameterError as exc:
+        raise InputFileError(f"{path}: {exc}") from None
+
+
+def load_force_model(path: str | Path) -> ForceModel:
+    """Read a force-model JSON file written by :func:`save_force_model`."""
+    doc = _read_json(path, FORCE_MODEL_FORMAT)
+    try:
+        return ForceModel.from_dict(doc.get("model"))  # type: ignore[arg-type]
+    except ParameterError as exc:
+        raise InputFileError(f"{path}: field 'model': {exc}") from None
