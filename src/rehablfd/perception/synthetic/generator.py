@@ -1,0 +1,262 @@
+"""Render a synthetic RGB-D demonstration and its exact ground truth.
+
+:func:`render_demonstration` is the public entry; :class:`Demonstration` renders frames lazily
+and collects the ground truth while it goes.
+
+Scenarios (for the bad-input tests of the pipeline):
+
+| scenario | what is in the room |
+|---|---|
+| ``single`` | the demonstrating person |
+| ``two_people`` | plus a second person 0.9 m further back and to the side (the demonstrator stays nearest) |
+| ``no_person`` | the empty room (the ground truth still holds the would-be joints, all invisible) |
+| ``occluded_arm`` | a panel in front of the exercising arm during the middle 40 % of the clip |
+| ``no_arm_depth`` | the person, but depth is 0 over a band covering the exercising arm (colour intact) |
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError
+from rehablfd.geometry import frames
+from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
+from rehablfd.perception.synthetic import humanoid
+from rehablfd.perception.synthetic.depth_noise import DepthNoise, degrade_depth
+from rehablfd.perception.synthetic.ground_truth import GroundTruth, build_ground_truth, VISIBLE_SURFACE_DEPTH_M
+from rehablfd.perception.synthetic.humanoid import Part
+from rehablfd.perception.synthetic.motions import EXERCISES, REST_ARM, exercise_angles
+from rehablfd.perception.synthetic.scene import CameraConfig, SceneRenderer
+from rehablfd.perception.synthetic.skeleton import KEYPOINTS, BodyShape, arm_points, rot_z, trunk_points
+
+Array = NDArray[np.float64]
+SCENARIOS: tuple[str, ...] = ("single", "two_people", "no_person", "occluded_arm", "no_arm_depth")
+_HIDDEN = np.array([0.0, 0.0, -20.0])  # parked under the floor
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Everything that defines a synthetic clip (defaults: right elbow flexion, 6 s at 15 Hz)."""
+
+    exercise: str = "elbow_flexion"
+    limb_length: float = 0.55
+    trunk_yaw_deg: float = 0.0
+    arm: str = "right"
+    duration_s: float = 6.0
+    fps: float = 15.0
+    repetitions: int = 2
+    scenario: str = "single"
+    seed: int = 0
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    noise: DepthNoise = field(default_factory=DepthNoise)
+
+    def __post_init__(self) -> None:
+        if self.exercise not in EXERCISES:
+            raise ParameterError(f"unknown exercise {self.exercise!r}; expected one of {', '.join(EXERCISES)}")
+        if self.arm not in ("right", "left"):
+            raise ParameterError(f"arm must be 'right' or 'left', got {self.arm!r}")
+        if self.scenario not in SCENARIOS:
+            raise ParameterError(f"unknown scenario {self.scenario!r}; expected one of {', '.join(SCENARIOS)}")
+        if not -60.0 <= self.trunk_yaw_deg <= 60.0:
+            raise ParameterError(f"trunk_yaw_deg must be in [-60, 60], got {self.trunk_yaw_deg}")
+        if not (0 < self.fps <= 120 and 0 < self.duration_s <= 600):
+            raise ParameterError(f"fps in (0, 120] and duration_s in (0, 600] required, got {self.fps}, {self.duration_s}")
+
+    @property
+    def n_frames(self) -> int:
+        return max(1, int(round(self.duration_s * self.fps)))
+
+
+def _to_world(parts: list[Part], t_world_person: Array) -> list[Part]:
+    r, p = t_world_person[:3, :3], t_world_person[:3, 3]
+    return [replace(q, pos=r @ q.pos + p, rot=r @ q.rot) for q in parts]
+
+
+def _person_pose(shape: BodyShape, exercising: str, angles: object) -> tuple[object, object]:
+    right = arm_points(shape, angles if exercising == "right" else REST_ARM, "right")  # type: ignore[arg-type]
+    left = arm_points(shape, angles if exercising == "left" else REST_ARM, "left")  # type: ignore[arg-type]
+    return right, left
+
+
+class Demonstration:
+    """Lazily rendered frames of a :class:`DemoConfig`; :meth:`ground_truth` after iterating."""
+
+    def __init__(self, config: DemoConfig) -> None:
+        self.config = config
+        self.intrinsics: Intrinsics = config.camera.intrinsics()
+        self.fps = config.fps
+        self.n_frames = config.n_frames
+        self.shape = BodyShape(limb_length=config.limb_length)
+        self.times = np.arange(self.n_frames) / config.fps
+        self.angles = exercise_angles(config.exercise, self.times, config.duration_s, config.repetitions)
+        self.T_world_camera = config.camera.T_world_camera()
+        self.T_world_person = frames.transform(rot_z(np.radians(config.trunk_yaw_deg)), np.zeros(3))
+        self.T_world_other = frames.transform(rot_z(np.radians(12.0)), np.array([-0.85, -0.9, 0.0]))
+        self._keypoints: dict[str, list[Array]] = {k: [] for k in KEYPOINTS}
+        self._visible: dict[str, list[bool]] = {k: [] for k in KEYPOINTS}
+        self._done = False
+
+    def _parts(self, k: int) -> tuple[list[Part], dict[str, Array]]:
+        cfg = self.config
+        right, left = _person_pose(self.shape, cfg.arm, self.angles[k])
+        local = humanoid.person_parts(self.shape, right, left, humanoid.Palette(), "p0_")  # type: ignore[arg-type]
+        parts = _to_world(local, self.T_world_person)
+        if cfg.scenario == "no_person":
+            parts = [replace(p, pos=_HIDDEN) for p in parts]
+        pts = {**trunk_points(self.shape)}
+        for side, a in (("right", right), ("left", left)):
+            for name in ("shoulder", "elbow", "wrist", "index_mcp", "pinky_mcp"):
+                pts[f"{side}_{name}"] = getattr(a, name)
+        t_cp = frames.invert(self.T_world_camera) @ self.T_world_person
+        kp = {k2: frames.apply(t_cp, pts[k2]) for k2 in KEYPOINTS}
+        return parts + self._extras(k, kp), kp
+
+    def _extras(self, k: int, kp: dict[str, Array]) -> list[Part]:
+        cfg = self.config
+        r_o, l_o = _person_pose(self.shape, "none", REST_ARM)
+        other = humanoid.person_parts(self.shape, r_o, l_o, humanoid.SECOND_PERSON_PALETTE, "p1_")  # type: ignore[arg-type]
+        other = _to_world(other, self.T_world_other)
+        if cfg.scenario != "two_people":
+            other = [replace(p, pos=_HIDDEN) for p in other]
+        # occluding panel: 45 % of the way from the elbow towards the camera, covering elbow..hand
+        t_wc = self.T_world_camera
+        elbow_w = frames.apply(t_wc, kp[f"{cfg.arm}_elbow"])
+        cam_w = t_wc[:3, 3]
+        centre = elbow_w + 0.45 * (cam_w - elbow_w)
+        active = cfg.scenario == "occluded_arm" and 0.3 * self.n_frames <= k < 0.7 * self.n_frames
+        panel = Part("occluder", "box", (0.22, 0.015, 0.32), (0.35, 0.45, 0.38, 1.0),
+                     centre if active else _HIDDEN, t_wc[:3, :3] @ np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0]]))
+        return other + [panel]
+
+    def __iter__(self) -> Iterator[RGBDFrame]:
+        if self._done:
+            raise ParameterError("a Demonstration renders once; make a new one")
+        cfg = self.config
+        rng = np.random.default_rng(cfg.seed)
+        parts0, _ = self._parts(0)
+        with SceneRenderer(parts0, cfg.camera) as scene:
+            for k in range(self.n_frames):
+                parts, kp = self._parts(k)
+                scene.pose(parts)
+                rgb, depth = scene.render()
+                self._record_truth(kp, depth)
+                noisy = degrade_depth(depth, cfg.noise, rng)
+                if cfg.scenario == "no_arm_depth":
+                    noisy[self._arm_band(kp)] = 0.0
+                yield RGBDFrame(index=k, timestamp=float(self.times[k]), color=rgb, depth=noisy)
+        self._done = True
+
+    def _record_truth(self, kp: dict[str, Array], depth: NDArray[np.float32]) -> None:
+        intr = self.intrinsics
+        for name, p in kp.items():
+            self._keypoints[name].append(p)
+            u, v = intr.project(p)
+            ui, vi = int(round(u)), int(round(v))
+            seen = (0 <= ui < intr.width and 0 <= vi < intr.height and self.config.scenario != "no_person"
+                    and float(depth[vi, ui]) > p[2] - VISIBLE_SURFACE_DEPTH_M)
+            self._visible[name].append(bool(seen))
+
+    def _arm_band(self, kp: dict[str, Array]) -> NDArray[np.bool_]:
+        """Pixels within 40 px of the exercising arm's shoulder-elbow-wrist-knuckle polyline."""
+        import cv2
+
+        intr = self.intrinsics
+        mask = np.zeros((intr.height, intr.width), np.uint8)
+        chain = [f"{self.config.arm}_{n}" for n in ("shoulder", "elbow", "wrist", "index_mcp")]
+        pix = np.array([intr.project(kp[n]) for n in chain], dtype=np.int32)
+        cv2.polylines(mask, [pix.reshape(-1, 1, 2)], False, 1, thickness=80)
+        return mask.astype(bool)
+
+    def ground_truth(self) -> GroundTruth:
+        """The ground truth of the rendered frames (call after iterating)."""
+        if not self._done:
+            raise ParameterError("iterate over the Demonstration before asking for its ground truth")
+        cfg = self.config
+        kp = {k: np.array(v) for k, v in self._keypoints.items()}
+        gt = build_ground_truth(
+            kp, cfg.arm, self.intrinsics, None,
+            exercise=cfg.exercise, scenario=cfg.scenario, fps=cfg.fps, timestamps=self.times.copy(),
+            limb_length_m=self.shape.limb_length, upper_arm_length_m=self.shape.upper_arm_length,
+            forearm_length_m=self.shape.forearm_length, trunk_yaw_deg=cfg.trunk_yaw_deg,
+            T_world_camera=self.T_world_camera,
+            extra={"seed": cfg.seed, "repetitions": cfg.repetitions, "duration_s": cfg.duration_s,
+                   "depth_noise": cfg.noise.__dict__ | {"dropout_radius_px": list(cfg.noise.dropout_radius_px)},
+                   "camera": cfg.camera.__dict__, "person_present": cfg.scenario != "no_person"},
+        )
+        return replace(gt, keypoints_visible={k: np.array(v, dtype=bool) for k, v in self._visible.items()})
+
+
+def render_demonstration(
+    exercise: str,
+    out: str | Path,
+    *,
+    limb_length: float = 0.55,
+    trunk_yaw_deg: float = 0.0,
+    arm: str = "right",
+    duration_s: float = 6.0,
+    fps: float = 15.0,
+    width: int = 640,
+    height: int = 480,
+    seed: int = 0,
+    fmt: str = "folder",
+    scenario: str = "single",
+    repetitions: int = 2,
+    camera: CameraConfig | None = None,
+    noise: DepthNoise | None = None,
+    color_format: str = "jpg",
+) -> Path:
+    """Render ``exercise`` and write it with its ground truth; return the recording's path.
+
+    Parameters
+    ----------
+    exercise
+        ``"elbow_flexion"``, ``"shoulder_rotation"`` or ``"shoulder_abduction"``.
+    out
+        ``fmt="folder"``: the recording folder to create (ground truth in ``out/ground_truth.json``);
+        ``fmt="db3"``: the ``.db3`` file to create (ground truth beside it, ``X.gt.json``).
+    limb_length
+        Shoulder -> wrist length L [m].
+    trunk_yaw_deg
+        Rotation of the whole person about the vertical [deg], + turns the person to their left.
+    arm
+        Exercising arm, ``"right"`` or ``"left"``.
+    duration_s, fps
+        Clip length [s] and frame rate [Hz].
+    width, height
+        Image size [px] (ignored if ``camera`` is given).
+    seed
+        Seed of the depth noise.
+    scenario
+        One of :data:`SCENARIOS`.
+    repetitions
+        Number of exercise repetitions in the clip.
+    camera, noise
+        Camera placement and depth-noise model (defaults: D435 1.8 m in front, 1.55 m high).
+    color_format
+        Folder colour images: ``"jpg"`` (quality 95) or ``"png"``.
+    """
+    from rehablfd.perception.folder_format import write_rgbd_folder
+    from rehablfd.perception.synthetic.ground_truth import ground_truth_path
+
+    cam = camera if camera is not None else CameraConfig(width=width, height=height)
+    cfg = DemoConfig(exercise=exercise, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, arm=arm,
+                     duration_s=duration_s, fps=fps, repetitions=repetitions, scenario=scenario, seed=seed,
+                     camera=cam, noise=noise if noise is not None else DepthNoise())
+    demo = Demonstration(cfg)
+    path = Path(out)
+    meta = {"source": "rehablfd.perception.synthetic", "exercise": exercise, "scenario": scenario}
+    if fmt == "folder":
+        write_rgbd_folder(path, demo, demo.intrinsics, cfg.fps, color_format=color_format, extra_meta=meta)
+    elif fmt == "db3":
+        from rehablfd.perception.synthetic.db3_writer import write_db3
+
+        write_db3(path, demo, demo.intrinsics, cfg.fps)
+    else:
+        raise ParameterError(f"fmt must be 'folder' or 'db3', got {fmt!r}")
+    demo.ground_truth().save(ground_truth_path(path))
+    return path

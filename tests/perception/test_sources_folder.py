@@ -1,0 +1,104 @@
+"""rgbd-folder/1 reader and writer: round trip, and clear errors on bad folders."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rehablfd.errors import InputFileError
+from rehablfd.perception.folder_format import write_rgbd_folder
+from rehablfd.perception.frames_io import Intrinsics, RecordingReader, RGBDFrame
+from rehablfd.perception.sources import FolderReader, open_recording
+
+INTR = Intrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5)
+DEPTH_QUANTUM_M = 0.001
+
+
+def _frames(n: int = 3) -> list[RGBDFrame]:
+    rng = np.random.default_rng(0)
+    return [
+        RGBDFrame(index=i, timestamp=i / 10.0,
+                  color=rng.integers(0, 256, (24, 32, 3), dtype=np.uint8),
+                  depth=rng.uniform(0.3, 4.0, (24, 32)).astype(np.float32))
+        for i in range(n)
+    ]
+
+
+def _write(tmp_path: Path, n: int = 3) -> Path:
+    return write_rgbd_folder(tmp_path / "rec", _frames(n), INTR, 10.0)
+
+
+def test_round_trip_is_lossless_within_quantisation(tmp_path: Path) -> None:
+    src = _frames()
+    folder = write_rgbd_folder(tmp_path / "rec", src, INTR, 10.0)
+    with open_recording(folder) as reader:
+        assert isinstance(reader, RecordingReader)
+        assert reader.intrinsics == INTR and reader.fps == 10.0 and reader.n_frames == 3
+        back = list(reader)
+    for a, b in zip(src, back):
+        assert b.index == a.index and b.timestamp == pytest.approx(a.timestamp)
+        np.testing.assert_array_equal(b.color, a.color)
+        assert b.depth.dtype == np.float32
+        np.testing.assert_allclose(b.depth, a.depth, atol=DEPTH_QUANTUM_M / 2 + 1e-6)
+
+
+def test_missing_frames_are_named(tmp_path: Path) -> None:
+    folder = _write(tmp_path, 5)
+    (folder / "depth" / "000003.png").unlink()
+    (folder / "color" / "000001.png").unlink()
+    with pytest.raises(InputFileError, match=r"colour missing for frames 1; depth missing for frames 3"):
+        FolderReader(folder)
+
+
+def test_wrong_format_and_unaligned_depth_are_refused(tmp_path: Path) -> None:
+    folder = _write(tmp_path)
+    meta = json.loads((folder / "meta.json").read_text())
+    (folder / "meta.json").write_text(json.dumps({**meta, "format": "rgbd-folder/9"}))
+    with pytest.raises(InputFileError, match="rgbd-folder/9"):
+        open_recording(folder)
+    (folder / "meta.json").write_text(json.dumps({**meta, "depth_aligned_to_color": False}))
+    with pytest.raises(InputFileError, match="not aligned"):
+        open_recording(folder)
+    (folder / "meta.json").write_text("{not json")
+    with pytest.raises(InputFileError, match="not valid JSON"):
+        open_recording(folder)
+
+
+def test_folder_without_meta_and_unknown_paths(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(InputFileError, match="meta.json"):
+        open_recording(tmp_path / "empty")
+    with pytest.raises(InputFileError, match="no such file"):
+        open_recording(tmp_path / "nothing.bag")
+    (tmp_path / "x.mp4").write_bytes(b"")
+    with pytest.raises(InputFileError, match="unknown recording type"):
+        open_recording(tmp_path / "x.mp4")
+
+
+def test_corrupt_and_wrong_images_name_the_frame(tmp_path: Path) -> None:
+    import cv2
+
+    folder = _write(tmp_path)
+    (folder / "color" / "000002.png").write_bytes(b"\x89PNG truncated")
+    with open_recording(folder) as reader, pytest.raises(InputFileError, match="frame 2: colour image unreadable"):
+        list(reader)
+    folder2 = write_rgbd_folder(tmp_path / "rec2", _frames(), INTR, 10.0)
+    cv2.imwrite(str(folder2 / "depth" / "000001.png"), np.zeros((24, 32), np.uint8))
+    with open_recording(folder2) as reader, pytest.raises(InputFileError, match="frame 1: depth must be a 16-bit"):
+        list(reader)
+    folder3 = write_rgbd_folder(tmp_path / "rec3", _frames(), INTR, 10.0)
+    cv2.imwrite(str(folder3 / "depth" / "000000.png"), np.zeros((20, 32), np.uint16))
+    with open_recording(folder3) as reader, pytest.raises(InputFileError, match="frame 0: image is 32x20"):
+        list(reader)
+
+
+def test_jpeg_colour_is_read(tmp_path: Path) -> None:
+    src = _frames(2)
+    folder = write_rgbd_folder(tmp_path / "rec", src, INTR, 10.0, color_format="jpg")
+    with open_recording(folder) as reader:
+        back = list(reader)
+    assert back[1].color.dtype == np.uint8 and back[1].color.shape == (24, 32, 3)

@@ -1,0 +1,49 @@
+"""The synthetic generator: recordings read back, ground truth is self-consistent and exact."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rehablfd.perception.sources import open_recording
+from rehablfd.perception.synthetic import load_ground_truth
+
+PIXEL_ATOL_PX = 1e-6
+POS_ATOL_M = 1e-6
+ANGLE_ATOL_DEG = 1e-6
+#: D435-like noise at ~2 m: the depth at a visible joint's pixel lies this close to the surface [m]
+SURFACE_TOL_M = 0.03
+
+
+def test_elbow_clip_reads_back_with_ground_truth(elbow_folder: Path) -> None:
+    gt = load_ground_truth(elbow_folder)
+    with open_recording(elbow_folder) as reader:
+        frames = list(reader)
+    assert len(frames) == gt.n_frames == 20
+    assert reader.intrinsics == gt.intrinsics
+    assert frames[0].color.shape == (240, 320, 3) and frames[0].depth.shape == (240, 320)
+    assert gt.range_of_motion_deg("elbow_flexion") > 100.0
+
+
+def test_ground_truth_pixels_are_projections(elbow_folder: Path) -> None:
+    gt = load_ground_truth(elbow_folder)
+    intr = gt.intrinsics
+    for name, pts in gt.keypoints_camera.items():
+        uv = np.array([intr.project(p) for p in pts])
+        np.testing.assert_allclose(uv, gt.keypoints_pixel[name], atol=1e-4, err_msg=name)
+
+
+def test_depth_at_visible_joints_is_the_surface_in_front(elbow_folder: Path) -> None:
+    gt = load_ground_truth(elbow_folder)
+    with open_recording(elbow_folder) as reader:
+        for frame in reader:
+            for name in ("right_shoulder", "left_shoulder", "right_elbow"):
+                if not gt.keypoints_visible[name][frame.index]:
+                    continue
+                u, v = np.rint(gt.keypoints_pixel[name][frame.index]).astype(int)
+                patch = frame.depth[v - 1:v + 2, u - 1:u + 2]
+                z = float(np.median(patch[patch > 0]))
+                z_joint = gt.keypoints_camera[name][frame.index, 2]
+                assert 0.015 - SURFACE_TOL_M < z_joint - z < 0.07 + SURFACE_TOL_M, (name, frame.index)
