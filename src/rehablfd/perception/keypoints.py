@@ -1,0 +1,130 @@
+"""2D keypoints and the detector interface every pose / hand backend implements.
+
+Backends (:mod:`rehablfd.perception.mediapipe_backend`, :mod:`rehablfd.perception.yolo`) map their
+own skeletons onto the canonical names below, so the geometry never sees a backend's indices.
+Image coordinates are pixels of the colour image: u to the right, v down, origin at the top-left
+pixel's corner (OpenCV), matching :class:`rehablfd.perception.frames_io.Intrinsics`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError
+
+#: Body keypoints both backends provide (the person's left / right, not the image's).
+BODY_KEYPOINTS: tuple[str, ...] = (
+    "nose",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hip",
+    "right_hip",
+)
+#: Hand landmarks kept from MediaPipe Hands' 21 (index in its list in the value).
+HAND_KEYPOINTS: dict[str, int] = {
+    "hand_wrist": 0,
+    "index_mcp": 5,
+    "middle_mcp": 9,
+    "pinky_mcp": 17,
+}
+BACKENDS: tuple[str, ...] = ("mediapipe", "yolo")
+
+
+def body_index(name: str) -> int:
+    """Index of a canonical body keypoint in :data:`BODY_KEYPOINTS`."""
+    try:
+        return BODY_KEYPOINTS.index(name)
+    except ValueError:
+        raise ParameterError(f"unknown body keypoint {name!r}; known: {', '.join(BODY_KEYPOINTS)}")
+
+
+@dataclass(frozen=True)
+class Person2D:
+    """One person's body keypoints in one image.
+
+    Attributes:
+        uv: (len(BODY_KEYPOINTS), 2) pixel coordinates [px].
+        confidence: (len(BODY_KEYPOINTS),) detector confidence in [0, 1] (visibility for
+            MediaPipe, keypoint score for YOLO).
+        score: the detection's overall score in [0, 1].
+    """
+
+    uv: NDArray[np.float64]
+    confidence: NDArray[np.float64]
+    score: float = 1.0
+
+    def __post_init__(self) -> None:
+        k = len(BODY_KEYPOINTS)
+        if np.shape(self.uv) != (k, 2) or np.shape(self.confidence) != (k,):
+            raise ParameterError(
+                f"Person2D: expected uv ({k}, 2) and confidence ({k},), "
+                f"got {np.shape(self.uv)} and {np.shape(self.confidence)}"
+            )
+
+
+@dataclass(frozen=True)
+class Hand2D:
+    """The exercising hand's landmarks in one image.
+
+    Attributes:
+        uv: (len(HAND_KEYPOINTS), 2) pixel coordinates [px] of the full image (not the crop).
+        score: the hand detector's presence score in [0, 1].
+    """
+
+    uv: NDArray[np.float64]
+    score: float
+
+
+class PoseDetector(Protocol):
+    """A body keypoint detector. Frames are given in order; a detector may track between them."""
+
+    name: str
+
+    def detect(self, color: NDArray[np.uint8]) -> list[Person2D]:
+        """All people found in an (H, W, 3) RGB uint8 image (possibly none)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class HandDetector(Protocol):
+    """Hand landmarks near a given wrist (a crop around it; full-frame detection misses hands at
+    the therapist's distance)."""
+
+    def detect(
+        self, color: NDArray[np.uint8], wrist_uv: NDArray[np.float64], elbow_uv: NDArray[np.float64]
+    ) -> Hand2D | None: ...
+
+    def close(self) -> None: ...
+
+
+def make_pose_detector(backend: str) -> PoseDetector:
+    """The body detector of ``backend`` (``'mediapipe'`` or ``'yolo'``).
+
+    Raises :class:`~rehablfd.errors.MissingDependencyError` with the install command when the
+    backend is not installed.
+    """
+    if backend == "mediapipe":
+        from rehablfd.perception.mediapipe_backend import MediaPipePose
+
+        return MediaPipePose()
+    if backend == "yolo":
+        from rehablfd.perception.yolo import YoloPose
+
+        return YoloPose()
+    raise ParameterError(f"unknown perception backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+
+
+def make_hand_detector() -> HandDetector:
+    """MediaPipe Hands on a crop around the wrist (the only hand backend)."""
+    from rehablfd.perception.hands import MediaPipeHandCrop
+
+    return MediaPipeHandCrop()

@@ -1,0 +1,173 @@
+"""From per-frame observations to the body-frame 6-DoF wrist trajectory (pure numpy, no I/O).
+
+Steps (paper §III-A, with the choices docs/perception.md explains):
+
+1. **Trim** leading / trailing frames where the arm or the trunk is not seen.
+2. **Bridge** short dropouts of every required keypoint (:mod:`~rehablfd.perception.gaps`);
+   a longer loss is an error naming the frames and why (not detected / no depth). Hand landmarks
+   are optional: a long hand loss only leaves pronation undefined there.
+3. **Smooth** every 3D keypoint series with the zero-phase low-pass of
+   :mod:`~rehablfd.perception.smoothing` (orientations are built from smoothed points, so they
+   are smooth and quaternion-safe by construction).
+4. **Body frame** (:mod:`~rehablfd.perception.body_frame`), first-frame or per-frame.
+5. **Arm kinematics** (:mod:`~rehablfd.perception.limbs`): joint angles, wrist frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import RehabError
+from rehablfd.geometry import quaternion as quat
+from rehablfd.perception.body_frame import body_frames, check_arm, to_body
+from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
+from rehablfd.perception.limbs import arm_kinematics, range_of_motion
+from rehablfd.perception.observe import ALL_KEYPOINTS, Observations
+from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
+
+Array = NDArray[np.float64]
+
+
+class NoPersonError(RehabError):
+    """No usable person in the recording."""
+
+
+@dataclass(frozen=True)
+class ReconstructParams:
+    arm: str = "right"
+    body_frame: str = "first"
+    gaps: GapPolicy = field(default_factory=GapPolicy)
+    smoothing: SmoothingParams = field(default_factory=SmoothingParams)
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """Everything derived from the observations, over the kept frames ``kept`` (m frames)."""
+
+    kept: NDArray[np.int64]          # indices into the observations
+    times: Array                     # (m,) [s] from the first kept frame
+    points_camera: Array             # (m, k, 3) bridged + smoothed [m]
+    bridged: NDArray[np.bool_]       # (m, k)
+    R_camera_body: Array             # (m, 3, 3)
+    origin_camera: Array             # (m, 3)
+    wrist_position_body: Array       # (m, 3) [m]
+    wrist_quat_body: Array           # (m, 4) w-x-y-z
+    angles_deg: dict[str, Array]
+    rom_deg: dict[str, float]
+    upper_arm_m: float
+    forearm_m: float
+    valid_frames: int
+    notes: tuple[str, ...]
+
+
+def _k(name: str) -> int:
+    return ALL_KEYPOINTS.index(name)
+
+
+def required_keypoints(arm: str) -> tuple[str, ...]:
+    return ("left_shoulder", "right_shoulder", "right_hip", f"{arm}_elbow", f"{arm}_wrist")
+
+
+def _why(obs: Observations, k: int, idx: NDArray[np.int64]) -> str:
+    """'not detected in 12, no depth in 30' for keypoint ``k`` over observation indices ``idx``."""
+    no_depth = int(obs.no_depth[idx, k].sum())
+    no_person = int((obs.people[idx] == 0).sum())
+    other = len(idx) - no_depth - no_person
+    parts = []
+    if no_person:
+        parts.append(f"no person in {no_person}")
+    if other:
+        parts.append(f"not detected in {other}")
+    if no_depth:
+        parts.append(f"no depth at the joint in {no_depth}")
+    return ", ".join(parts)
+
+
+def _smooth_finite_runs(series: Array, fps: float, params: SmoothingParams) -> Array:
+    """Low-pass each run of finite rows separately; NaN rows stay NaN."""
+    out = series.copy()
+    ok = np.all(np.isfinite(series), axis=1)
+    for a, b in runs(ok):
+        out[a:b + 1] = lowpass_zero_phase(series[a:b + 1], fps, params)
+    return out
+
+
+def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams()) -> Reconstruction:
+    """The body-frame wrist trajectory and joint angles from ``obs`` (see the module docstring).
+
+    Raises
+    ------
+    NoPersonError
+        Nobody (or no complete arm + trunk) is seen in any frame.
+    KeypointLostError
+        A required keypoint is lost for longer than ``params.gaps.max_gap_s``; names the frames.
+    """
+    arm = check_arm(params.arm)
+    n = obs.n_frames
+    frames_all = obs.frame_indices
+    if not np.any(obs.people > 0):
+        raise NoPersonError(f"no person detected in any of the {n} frames (frames {frames_all[0]}-{frames_all[-1]})")
+    req = [_k(nm) for nm in required_keypoints(arm)]
+    pts = obs.points_camera
+    seen = np.all(np.isfinite(pts[:, req]), axis=2)  # (n, len(req))
+    complete = np.all(seen, axis=1)
+    if not complete.any():
+        worst = int(np.argmin(seen.sum(axis=0)))
+        name = required_keypoints(arm)[worst].replace("_", " ")
+        raise NoPersonError(
+            f"the {arm} arm and trunk are never all seen with depth in the {n} frames; {name}: "
+            f"{_why(obs, req[worst], np.arange(n))}"
+        )
+    first, last = int(np.flatnonzero(complete)[0]), int(np.flatnonzero(complete)[-1])
+    kept = np.arange(first, last + 1)
+    notes: list[str] = []
+    if first > 0 or last < n - 1:
+        notes.append(f"arm or trunk not seen in frames outside {frames_all[first]}-{frames_all[last]}; those were dropped")
+    if kept.size < params.gaps.min_frames:
+        raise KeypointLostError(
+            f"the {arm} arm and trunk are seen together in only {kept.size} frames "
+            f"({frames_all[first]}-{frames_all[last]}); at least {params.gaps.min_frames} needed"
+        )
+    times = obs.timestamps[kept] - obs.timestamps[kept[0]]
+    fr = frames_all[kept]
+    out = pts[kept].copy()
+    bridged = np.zeros(out.shape[:2], dtype=bool)
+    for k, name in enumerate(ALL_KEYPOINTS):
+        if not np.any(np.isfinite(out[:, k, 0])):
+            continue
+        label = name.replace("_", " ")
+        try:
+            out[:, k], bridged[:, k] = bridge_gaps(times, out[:, k], fr, label, params.gaps)
+        except KeypointLostError as exc:
+            if k in req:
+                missing = kept[~np.all(np.isfinite(pts[kept, k]), axis=1)]
+                raise KeypointLostError(f"{exc}; {_why(obs, k, missing)} frames") from None
+            if name in ("index_mcp", "pinky_mcp"):
+                lost = ~np.all(np.isfinite(pts[kept, k]), axis=1)
+                notes.append(f"hand ({label}) not seen in frames {format_runs(fr, runs(lost))}: pronation undefined there")
+    for k in range(out.shape[1]):
+        out[:, k] = _smooth_finite_runs(out[:, k], obs.fps, params.smoothing)
+    many = obs.people[kept] > 1
+    if many.any():
+        notes.append(
+            f"{int(obs.people[kept].max())} people in view in frames {format_runs(fr, runs(many))}; "
+            "following the one nearest the camera"
+        )
+    rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
+                              arm, params.body_frame, fr)
+    body = to_body(out, rot, origin)
+    kin = arm_kinematics(body[:, _k(f"{arm}_shoulder")], body[:, _k(f"{arm}_elbow")], body[:, _k(f"{arm}_wrist")],
+                         body[:, _k("index_mcp")], body[:, _k("pinky_mcp")], arm)
+    q = quat.make_continuous(np.array([quat.from_matrix(r) for r in kin.wrist]))
+    raw_ok = complete[kept]
+    upper = np.linalg.norm(out[:, _k(f"{arm}_elbow")] - out[:, _k(f"{arm}_shoulder")], axis=1)
+    fore = np.linalg.norm(out[:, _k(f"{arm}_wrist")] - out[:, _k(f"{arm}_elbow")], axis=1)
+    return Reconstruction(
+        kept=kept, times=times, points_camera=out, bridged=bridged, R_camera_body=rot, origin_camera=origin,
+        wrist_position_body=body[:, _k(f"{arm}_wrist")], wrist_quat_body=q, angles_deg=kin.angles_deg,
+        rom_deg=range_of_motion(kin.angles_deg), upper_arm_m=float(np.median(upper[raw_ok])),
+        forearm_m=float(np.median(fore[raw_ok])), valid_frames=int(raw_ok.sum()), notes=tuple(notes),
+    )
