@@ -23,7 +23,7 @@ from rehablfd.errors import ParameterError
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class ForceCorridor:
     """``mean(s) ± k σ(s)`` of the expected interaction force [N].
 

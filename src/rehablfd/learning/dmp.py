@@ -94,7 +94,7 @@ def _array(value: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class CartesianDMP:
     """A learned Cartesian DMP; positions in units of the demonstrator's limb length.
 

@@ -53,7 +53,7 @@ VERSION = 1
 _BASIS_RTOL = 1e-9
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class Exercise:
     """A learned exercise: the DMP and what it was learned from.
 

@@ -68,7 +68,7 @@ def _check_samples(phases: ArrayLike, forces: ArrayLike) -> tuple[Array, Array]:
     return s, f2
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class ForceModel:
     """A GMM over ``(s, f)`` in physical units; GMR gives ``f`` given ``s``.
 

@@ -54,7 +54,7 @@ class PathSample:
     omega_ds: Array  # (3,) [rad / unit phase], body frame
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class PathSamples:
     """The reference at many phase values: :meth:`ReferencePath.sample_many`."""
 

@@ -45,7 +45,7 @@ def _frozen(a: Array) -> Array:
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class Trajectory:
     """Poses of one point (the wrist) over time, body frame.
 
