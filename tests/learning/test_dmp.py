@@ -176,3 +176,51 @@ def test_movement_primitives_is_the_same_dmp(demo: Trajectory) -> None:
     ang_err = np.degrees(quat.angle_between(y_peer[:, 3:], out.quaternions))
     assert pos_err.max() <= MP_POS_ATOL_M
     assert ang_err.max() <= MP_ANG_ATOL_DEG
+
+
+def _smooth_demo(seed: int, duration: float) -> Trajectory:
+    """A random smooth 6-DoF movement that starts and ends at rest."""
+    rng = np.random.default_rng(seed)
+    u = np.linspace(0.0, 1.0, 600)
+    ramp = synthetic.minimum_jerk(u)
+    bumps = np.sin(np.pi * np.outer(u, np.arange(1, 4))) ** 2  # (n, 3), zero slope at both ends
+    p = rng.normal(0, 0.3, 3) + np.outer(ramp, rng.normal(0, 0.3, 3)) + bumps @ rng.normal(0, 0.05, (3, 3))
+    rv = np.outer(ramp, rng.normal(0, 1.0, 3)) + bumps @ rng.normal(0, 0.3, (3, 3))
+    return Trajectory(u * duration, p, quat.from_rotvec(rv))
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), duration=st.floats(2.0, 20.0))
+def test_reproduction_property(seed: int, duration: float) -> None:
+    demo = _smooth_demo(seed, duration)
+    out = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M).rollout(DEMO_LIMB_LENGTH_M)
+    assert _rms(np.linalg.norm(out.positions - demo.positions, axis=1)) <= REPRO_POS_RMS_M
+    assert _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= REPRO_ANG_RMS_DEG
+
+
+def test_a_demo_that_does_not_move() -> None:
+    n = 50
+    demo = Trajectory(np.linspace(0, 2, n), np.tile([0.1, 0.2, -0.5], (n, 1)), np.tile([1.0, 0, 0, 0], (n, 1)))
+    path = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M).reference_path(0.5, n_knots=50)
+    assert path.length() == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(path.sample(0.5).position, np.array([0.1, 0.2, -0.5]) * 0.5 / DEMO_LIMB_LENGTH_M)
+
+
+@pytest.mark.parametrize("sweep_deg", [170.0, 200.0, 300.0])
+def test_orientation_sweeps_past_180_degrees(sweep_deg: float) -> None:
+    """Start-to-goal rotations near and beyond 180° (a wide pronation-supination sweep): the
+    orientation error stays on one continuous branch of 2 log (no short-way flip)."""
+    n, duration = 1200, 4.0
+    u = np.linspace(0.0, 1.0, n)
+    angle = math.radians(sweep_deg) * synthetic.minimum_jerk(u)
+    rv = np.outer(angle, [0.0, 0.6, 0.8]) + np.outer(0.3 * np.sin(np.pi * u) ** 2, [1.0, 0.0, 0.0])
+    p = np.column_stack((0.3 * u, 0.1 * np.sin(np.pi * u), -0.5 + 0 * u))
+    demo = Trajectory(u * duration, p, quat.from_rotvec(rv))
+    out = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M).rollout(DEMO_LIMB_LENGTH_M)
+    assert _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= REPRO_ANG_RMS_DEG
+
+
+def test_moved_goal_quaternion_sign_does_not_matter(dmp: CartesianDMP) -> None:
+    a = dmp.reference_path(0.55, goal_quaternion=dmp.goal_quaternion, n_knots=200)
+    b = dmp.reference_path(0.55, goal_quaternion=-dmp.goal_quaternion, n_knots=200)
+    np.testing.assert_allclose(a.quaternions, b.quaternions, atol=1e-12)

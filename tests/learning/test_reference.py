@@ -146,3 +146,9 @@ def test_table_validation() -> None:
         ReferencePath(s, p[:5], q)
     with pytest.raises(ParameterError, match="at least 4"):
         ReferencePath(s[:3], p[:3], q[:3])
+
+
+def test_reference_velocities(path: ReferencePath) -> None:
+    smp = path.sample(0.4)
+    np.testing.assert_array_equal(smp.linear_velocity(-0.5), -0.5 * smp.dp_ds)
+    np.testing.assert_array_equal(smp.angular_velocity(-0.5), -0.5 * smp.omega_ds)

@@ -94,6 +94,12 @@ def _array(value: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
     return arr
 
 
+def _same_hemisphere(q: Array, ref: Array) -> Array:
+    """``q`` or ``-q``, whichever is closer to ``ref``: a moved start or goal keeps the learned
+    branch of the orientation error (the DMP's ``2 log`` is taken on S³, dmp_core)."""
+    return -q if float(np.dot(q, ref)) < 0.0 else q
+
+
 @dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class CartesianDMP:
     """A learned Cartesian DMP; positions in units of the demonstrator's limb length.
@@ -219,10 +225,12 @@ class CartesianDMP:
     ) -> tuple[Array, Array]:
         y0 = self.start_position if start is None else _array(start, (3,), "start") / limb_length
         g = self.goal_position if goal is None else _array(goal, (3,), "goal") / limb_length
-        q0 = self.start_quaternion if start_quaternion is None else quat.check_quaternion(
-            _array(start_quaternion, (4,), "start_quaternion"), "start_quaternion")
-        qg = self.goal_quaternion if goal_quaternion is None else quat.check_quaternion(
-            _array(goal_quaternion, (4,), "goal_quaternion"), "goal_quaternion")
+        q0 = self.start_quaternion if start_quaternion is None else _same_hemisphere(
+            quat.check_quaternion(_array(start_quaternion, (4,), "start_quaternion"), "start_quaternion"),
+            self.start_quaternion)
+        qg = self.goal_quaternion if goal_quaternion is None else _same_hemisphere(
+            quat.check_quaternion(_array(goal_quaternion, (4,), "goal_quaternion"), "goal_quaternion"),
+            self.goal_quaternion)
         return np.concatenate((y0, q0)), np.concatenate((g, qg))
 
     def reference_path(

@@ -25,7 +25,12 @@ eq. 16–18 for the orientation with ``η = τ ω`` and without the ``D_o`` scal
     τ² ω̇ = α_z (β_z · 2 log(g_q ⊗ q̄) − τ ω) + f_o(s),     q̇ = ½ (0, ω) ⊗ q
     f(s) = s · Σ_i ψ_i(s) w_i / Σ_i ψ_i(s),               ψ_i(s) = exp(−h_i (s − c_i)²)
 
-``ω`` is expressed in the fixed (body) frame, hence the left product. Without the amplitude
+``ω`` is expressed in the fixed (body) frame, hence the left product. ``2 log`` is taken on S³
+**without** flipping ``g ⊗ q̄`` to the short way (rotation angle in ``[0, 2π)``): the demonstration
+and the integrated ``q`` are sign-continuous, so the error stays on one continuous branch. The
+short-way rotation vector (movement_primitives, pytransform3d's compact axis-angle) jumps by 2π
+where the error to the goal crosses 180°, and a rollout that crosses that surface at a slightly
+different time than the demonstration then diverges (56° RMS on a random demo in our tests). Without the amplitude
 factor the position system is linear in ``(y0, g, w)``: scaling all three by ``c`` scales the
 path by ``c`` exactly (limb-length scaling), and moving the start by ``δ0`` and the goal by
 ``δg`` moves each point of the path by ``a(t) δ0 + (1 − a(t)) δg`` with ``a`` the spring-damper's
@@ -102,7 +107,7 @@ def orientation_targets(times: Array, q: Array, tau: float, alpha_z: float, beta
     w[-1] = 0.0
     dw = np.gradient(w, times, axis=0)
     dw[-1] = 0.0
-    err = quat.to_rotvec(quat.multiply(q[-1][None, :], quat.conjugate(q)))
+    err = 2.0 * quat.log(quat.multiply(q[-1][None, :], quat.conjugate(q)))  # no hemisphere flip
     return tau**2 * dw - alpha_z * (beta_z * err - tau * w)
 
 
@@ -142,8 +147,7 @@ def _deriv(
     ex = -hw * qx + hx * qw - hy * qz + hz * qy
     ey = -hw * qy + hx * qz + hy * qw - hz * qx
     ez = -hw * qz - hx * qy + hy * qx + hz * qw
-    if ew < 0.0:
-        ew, ex, ey, ez = -ew, -ex, -ey, -ez
+    # no hemisphere flip: 2 log on S³ is continuous along the integrated q (see module docstring)
     nv = math.sqrt(ex * ex + ey * ey + ez * ez)
     k = 2.0 * math.atan2(nv, ew) / nv if nv > 1e-12 else 2.0
     return [

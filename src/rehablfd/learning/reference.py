@@ -53,6 +53,14 @@ class PathSample:
     quaternion: Array  # (4,) w-x-y-z
     omega_ds: Array  # (3,) [rad / unit phase], body frame
 
+    def linear_velocity(self, s_dot: float) -> Array:
+        """``v_ref = dp_ds * s_dot`` [m/s] at the pace ``s_dot`` [1/s] (forward: ``s_dot < 0``)."""
+        return self.dp_ds * s_dot
+
+    def angular_velocity(self, s_dot: float) -> Array:
+        """``w_ref = omega_ds * s_dot`` [rad/s], body frame."""
+        return self.omega_ds * s_dot
+
 
 @dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class PathSamples:
