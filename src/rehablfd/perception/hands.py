@@ -21,22 +21,37 @@ from rehablfd.perception.keypoints import HAND_KEYPOINTS, Hand2D
 from rehablfd.perception.mediapipe_backend import import_mediapipe
 
 
+#: forearm / upper-arm length ratio of an adult (Winter 2009, Table 4.1: 0.146 H / 0.186 H)
+FOREARM_PER_UPPER_ARM = 0.78
+
+
 @dataclass(frozen=True)
 class HandCrop:
     """Geometry of the crop around the wrist (in forearm lengths, measured in the image)."""
 
-    ahead: float = 0.35
-    size: float = 1.3
+    ahead: float = 0.3
+    size: float = 1.8
     min_px: int = 64
     out_px: int = 256
     #: a hand whose wrist is farther than this from the body wrist [forearm lengths] is rejected
     max_wrist_offset: float = 0.6
 
 
-def crop_box(wrist_uv: NDArray[np.float64], elbow_uv: NDArray[np.float64], params: HandCrop) -> tuple[float, float, float]:
-    """(centre u, centre v, side) [px] of the square crop around the hand."""
+def crop_box(
+    wrist_uv: NDArray[np.float64],
+    elbow_uv: NDArray[np.float64],
+    params: HandCrop,
+    shoulder_uv: NDArray[np.float64] | None = None,
+) -> tuple[float, float, float]:
+    """(centre u, centre v, side) [px] of the square crop around the hand.
+
+    The scale is the forearm's length in the image, or, when the forearm points at the camera
+    (foreshortened), :data:`FOREARM_PER_UPPER_ARM` times the upper arm's.
+    """
     forearm = wrist_uv - elbow_uv
     length = float(np.hypot(*forearm))
+    if shoulder_uv is not None and np.all(np.isfinite(shoulder_uv)):
+        length = max(length, FOREARM_PER_UPPER_ARM * float(np.hypot(*(elbow_uv - shoulder_uv))))
     centre = wrist_uv + params.ahead * forearm
     side = max(params.size * length, float(params.min_px))
     return float(centre[0]), float(centre[1]), side
@@ -59,11 +74,15 @@ class MediaPipeHandCrop:
         self._keep = np.array(list(HAND_KEYPOINTS.values()))
 
     def detect(
-        self, color: NDArray[np.uint8], wrist_uv: NDArray[np.float64], elbow_uv: NDArray[np.float64]
+        self,
+        color: NDArray[np.uint8],
+        wrist_uv: NDArray[np.float64],
+        elbow_uv: NDArray[np.float64],
+        shoulder_uv: NDArray[np.float64] | None = None,
     ) -> Hand2D | None:
         if not (np.all(np.isfinite(wrist_uv)) and np.all(np.isfinite(elbow_uv))):
             return None
-        cu, cv, side = crop_box(np.asarray(wrist_uv, float), np.asarray(elbow_uv, float), self.params)
+        cu, cv, side = crop_box(np.asarray(wrist_uv, float), np.asarray(elbow_uv, float), self.params, shoulder_uv)
         out = self.params.out_px
         scale = out / side
         # affine map image -> crop (no copy of the whole frame; borders padded black)
@@ -75,13 +94,15 @@ class MediaPipeHandCrop:
         best: Hand2D | None = None
         best_d = np.inf
         forearm_px = max(float(np.hypot(*(np.asarray(wrist_uv) - np.asarray(elbow_uv)))), 1.0)
-        for lms, handed in zip(res.multi_hand_landmarks, res.multi_handedness):
+        worlds = res.multi_hand_world_landmarks or [None] * len(res.multi_hand_landmarks)
+        for lms, handed, world in zip(res.multi_hand_landmarks, res.multi_handedness, worlds):
             pts = np.array([[lms.landmark[i].x * out, lms.landmark[i].y * out] for i in self._keep])
             uv = (pts - m[:, 2]) / scale
+            xyz = None if world is None else np.array([[world.landmark[i].x, world.landmark[i].y, world.landmark[i].z] for i in self._keep])
             d = float(np.hypot(*(uv[0] - wrist_uv))) / forearm_px
             if d < best_d:
                 best_d = d
-                best = Hand2D(uv=uv, score=float(handed.classification[0].score))
+                best = Hand2D(uv=uv, score=float(handed.classification[0].score), xyz_metric=xyz)
         if best is None or best_d > self.params.max_wrist_offset:
             return None
         return best

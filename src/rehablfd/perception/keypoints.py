@@ -77,10 +77,15 @@ class Hand2D:
     Attributes:
         uv: (len(HAND_KEYPOINTS), 2) pixel coordinates [px] of the full image (not the crop).
         score: the hand detector's presence score in [0, 1].
+        xyz_metric: (len(HAND_KEYPOINTS), 3) the model's metric 3D landmarks [m] (MediaPipe's
+            "world landmarks": origin near the hand's centre, axes parallel to the camera's
+            x right, y down, z forward), or None. Their *differences* give directions across the
+            hand without depth noise.
     """
 
     uv: NDArray[np.float64]
     score: float
+    xyz_metric: NDArray[np.float64] | None = None
 
 
 class PoseDetector(Protocol):
@@ -100,7 +105,11 @@ class HandDetector(Protocol):
     the therapist's distance)."""
 
     def detect(
-        self, color: NDArray[np.uint8], wrist_uv: NDArray[np.float64], elbow_uv: NDArray[np.float64]
+        self,
+        color: NDArray[np.uint8],
+        wrist_uv: NDArray[np.float64],
+        elbow_uv: NDArray[np.float64],
+        shoulder_uv: NDArray[np.float64] | None = None,
     ) -> Hand2D | None: ...
 
     def close(self) -> None: ...

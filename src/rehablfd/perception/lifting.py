@@ -4,9 +4,10 @@ Two steps per keypoint (pixel ``(u, v)``, depth image ``D`` [m], 0 = no data):
 
 1. **Robust depth of the visible surface.** The depth values in a disc of radius ``radius_px``
    around the pixel are collected (holes dropped). At a silhouette edge the disc holds both the
-   limb and the background behind it, so the *front-most cluster* is taken: the values within
-   ``cluster_m`` of the ``front_percentile``-th percentile, and their median. Fewer than
-   ``min_valid`` valid pixels means *no depth* (NaN).
+   limb and the background behind it, so the *front-most cluster* is taken: the nearest depth
+   ``z`` such that at least ``min_valid`` values lie in ``[z, z + cluster_m]``, and the median of
+   those (isolated flying pixels in front are thus ignored). No such cluster means *no depth*
+   (NaN).
 2. **Surface-to-centre correction.** The camera sees the skin; the joint centre lies behind it.
    The point is pushed along its viewing ray by the joint's offset ``r_k`` [m]::
 
@@ -37,10 +38,10 @@ class SurfaceOffsets:
     shoulder: float = 0.055
     elbow: float = 0.040
     wrist: float = 0.030
-    hip: float = 0.060
+    hip: float = 0.090
     nose: float = 0.0
-    #: the knuckles (MCP joints) lie just under the back of the hand
-    hand: float = 0.010
+    #: the knuckles (MCP joints): half the palm's thickness plus the curled fingers in front
+    hand: float = 0.025
 
     def for_keypoint(self, name: str) -> float:
         """Offset [m] for a canonical keypoint name (``right_elbow`` -> ``elbow``)."""
@@ -54,15 +55,14 @@ class SurfaceOffsets:
 class DepthSampling:
     """Parameters of the robust depth read-out around a keypoint."""
 
-    radius_px: int = 4
-    min_valid: int = 5
-    front_percentile: float = 20.0
-    cluster_m: float = 0.06
+    radius_px: int = 5
+    min_valid: int = 6
+    cluster_m: float = 0.05
     min_depth_m: float = 0.2
     max_depth_m: float = 8.0
 
     def __post_init__(self) -> None:
-        if self.radius_px < 0 or self.min_valid < 1 or not 0 <= self.front_percentile <= 100:
+        if self.radius_px < 0 or self.min_valid < 1 or self.cluster_m <= 0:
             raise ParameterError(f"DepthSampling: invalid parameters {self}")
 
 
@@ -89,11 +89,14 @@ def sample_depth(depth: NDArray[np.float32], u: float, v: float, params: DepthSa
     values = values[(values > params.min_depth_m) & (values < params.max_depth_m)]
     if values.size < params.min_valid:
         return float("nan")
-    front = np.percentile(values, params.front_percentile)
-    cluster = values[np.abs(values - front) <= params.cluster_m]
-    if cluster.size < params.min_valid:
+    values = np.sort(values)
+    # count of values in [values[i], values[i] + cluster_m] for every i
+    ends = np.searchsorted(values, values + params.cluster_m, side="right")
+    dense = np.flatnonzero(ends - np.arange(values.size) >= params.min_valid)
+    if dense.size == 0:
         return float("nan")
-    return float(np.median(cluster))
+    i = int(dense[0])
+    return float(np.median(values[i:ends[i]]))
 
 
 def lift_keypoints(

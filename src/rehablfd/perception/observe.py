@@ -153,6 +153,7 @@ def observe(
     overlay video). Raises :class:`InputFileError` for a recording with no frames.
     """
     wrist_k, elbow_k = body_index(f"{arm}_wrist"), body_index(f"{arm}_elbow")
+    shoulder_k = body_index(f"{arm}_shoulder")
     k_body, k_all = len(BODY_KEYPOINTS), len(ALL_KEYPOINTS)
     rows: list[tuple[int, float, Array, Array, Array, int, NDArray[np.bool_]]] = []
     totals = {"read": 0.0, "pose": 0.0, "hands": 0.0, "lift": 0.0}
@@ -167,7 +168,7 @@ def observe(
         if person is not None:
             uv[:k_body], conf[:k_body] = person.uv, person.confidence
             if hands is not None and person.confidence[wrist_k] >= params.min_confidence:
-                hand = hands.detect(frame.color, person.uv[wrist_k], person.uv[elbow_k])
+                hand = hands.detect(frame.color, person.uv[wrist_k], person.uv[elbow_k], person.uv[shoulder_k])
                 if hand is not None:
                     uv[k_body:], conf[k_body:] = hand.uv, hand.score
         t1 = time.perf_counter()

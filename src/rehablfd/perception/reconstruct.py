@@ -3,14 +3,15 @@
 Steps (paper §III-A, with the choices docs/perception.md explains):
 
 1. **Trim** leading / trailing frames where the arm or the trunk is not seen.
-2. **Bridge** short dropouts of every required keypoint (:mod:`~rehablfd.perception.gaps`);
+2. **Repair** elbow / wrist depths that break the arm's bone lengths (:mod:`~rehablfd.perception.bones`).
+3. **Bridge** short dropouts of every required keypoint (:mod:`~rehablfd.perception.gaps`);
    a longer loss is an error naming the frames and why (not detected / no depth). Hand landmarks
    are optional: a long hand loss only leaves pronation undefined there.
-3. **Smooth** every 3D keypoint series with the zero-phase low-pass of
+4. **Smooth** every 3D keypoint series with the zero-phase low-pass of
    :mod:`~rehablfd.perception.smoothing` (orientations are built from smoothed points, so they
    are smooth and quaternion-safe by construction).
-4. **Body frame** (:mod:`~rehablfd.perception.body_frame`), first-frame or per-frame.
-5. **Arm kinematics** (:mod:`~rehablfd.perception.limbs`): joint angles, wrist frame.
+5. **Body frame** (:mod:`~rehablfd.perception.body_frame`), first-frame or per-frame.
+6. **Arm kinematics** (:mod:`~rehablfd.perception.limbs`): joint angles, wrist frame.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import RehabError
 from rehablfd.geometry import quaternion as quat
+from rehablfd.perception.bones import BoneCheck, repair_bone
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
+from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
 from rehablfd.perception.limbs import arm_kinematics, range_of_motion
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations
 from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
@@ -41,6 +44,8 @@ class ReconstructParams:
     body_frame: str = "first"
     gaps: GapPolicy = field(default_factory=GapPolicy)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
+    bones: BoneCheck = field(default_factory=BoneCheck)
+    knuckles: KnuckleFit = field(default_factory=KnuckleFit)
 
 
 @dataclass(frozen=True)
@@ -95,6 +100,29 @@ def _smooth_finite_runs(series: Array, fps: float, params: SmoothingParams) -> A
     return out
 
 
+def _thumb_directions(obs: Observations, kept: NDArray[np.int64], pts: Array, arm: str,
+                      params: "ReconstructParams") -> Array:
+    """Thumb-side direction per kept frame (camera frame), bridged and smoothed; NaN: no hand."""
+    ik, pk = _k("index_mcp"), _k("pinky_mcp")
+    raw = obs.points_camera[kept]
+    forearm = pts[:, _k(f"{arm}_wrist")] - pts[:, _k(f"{arm}_elbow")]
+    centre = np.where(np.isfinite(pts[:, _k("middle_mcp")]), pts[:, _k("middle_mcp")], 0.5 * (pts[:, ik] + pts[:, pk]))
+    seen = np.all(np.isfinite(obs.uv[kept][:, [ik, pk]]), axis=(1, 2)) & (obs.confidence[kept, ik] >= 0.0)
+    n = thumb_directions(forearm, centre, np.where(seen[:, None], obs.uv[kept, ik], np.nan),
+                         np.where(seen[:, None], obs.uv[kept, pk], np.nan), raw[:, ik, 2] - raw[:, pk, 2],
+                         obs.intrinsics, params.knuckles)
+    ok = np.all(np.isfinite(n), axis=1)
+    if ok.sum() < 2:
+        return n
+    times = obs.timestamps[kept]
+    try:
+        n, _ = bridge_gaps(times, n, obs.frame_indices[kept], "hand", params.gaps)
+    except KeypointLostError:
+        pass  # long hand losses stay NaN: pronation undefined there (noted by the caller)
+    n = _smooth_finite_runs(n, obs.fps, params.smoothing)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
 def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams()) -> Reconstruction:
     """The body-frame wrist trajectory and joint angles from ``obs`` (see the module docstring).
 
@@ -134,6 +162,13 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     times = obs.timestamps[kept] - obs.timestamps[kept[0]]
     fr = frames_all[kept]
     out = pts[kept].copy()
+    repaired = 0
+    for parent, child in (("shoulder", "elbow"), ("elbow", "wrist")):
+        pk, ck = _k(f"{arm}_{parent}"), _k(f"{arm}_{child}")
+        out[:, ck], bad, _ = repair_bone(out[:, pk], out[:, ck], params.bones)
+        repaired += int(bad.sum())
+    if repaired:
+        notes.append(f"{repaired} elbow/wrist depth readings off the arm's bone lengths were moved along their rays")
     bridged = np.zeros(out.shape[:2], dtype=bool)
     for k, name in enumerate(ALL_KEYPOINTS):
         if not np.any(np.isfinite(out[:, k, 0])):
@@ -156,11 +191,14 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
             f"{int(obs.people[kept].max())} people in view in frames {format_runs(fr, runs(many))}; "
             "following the one nearest the camera"
         )
+    n_cam = _thumb_directions(obs, kept, out, arm, params)
     rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
                               arm, params.body_frame, fr)
     body = to_body(out, rot, origin)
-    kin = arm_kinematics(body[:, _k(f"{arm}_shoulder")], body[:, _k(f"{arm}_elbow")], body[:, _k(f"{arm}_wrist")],
-                         body[:, _k("index_mcp")], body[:, _k("pinky_mcp")], arm)
+    n_body = np.einsum("nji,nj->ni", rot, n_cam)
+    w_body = body[:, _k(f"{arm}_wrist")]
+    kin = arm_kinematics(body[:, _k(f"{arm}_shoulder")], body[:, _k(f"{arm}_elbow")], w_body,
+                         w_body + n_body, w_body, arm)
     q = quat.make_continuous(np.array([quat.from_matrix(r) for r in kin.wrist]))
     raw_ok = complete[kept]
     upper = np.linalg.norm(out[:, _k(f"{arm}_elbow")] - out[:, _k(f"{arm}_shoulder")], axis=1)

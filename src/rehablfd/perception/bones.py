@@ -1,0 +1,61 @@
+"""Bone-length consistency: repairing a joint whose depth reading is implausible.
+
+A joint hidden behind the limb in front of it (the elbow behind the forearm pointing at the
+camera) or a wrist pixel that slipped off the arm onto the wall reads the *wrong surface*. Bone
+lengths are constant, so such readings show up as a bone of the wrong length. For those frames the
+joint is moved along its own viewing ray (its pixel is kept: the 2D detection is the reliable
+part) to the point at the bone's length from its parent: with ``d`` the unit ray, ``c`` the parent
+and ``L`` the length, ``|t d - c| = L`` gives ::
+
+    t = d.c ± sqrt((d.c)^2 - |c|^2 + L^2)
+
+and the root nearest the measured range is taken (the measurement still says in front or behind);
+when the ray misses the sphere, the point of the ray nearest the parent (``t = d.c``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BoneCheck:
+    """A bone whose length is off the clip's median by more than this is repaired."""
+
+    rel_tol: float = 0.2
+    abs_tol_m: float = 0.05
+
+
+def ray_to_sphere(points: Array, parents: Array, length: float) -> Array:
+    """Points (n, 3) moved along their camera rays to distance ``length`` [m] from ``parents``."""
+    t_meas = np.linalg.norm(points, axis=1)
+    d = points / t_meas[:, None]
+    dc = np.sum(d * parents, axis=1)
+    disc = dc**2 - np.sum(parents**2, axis=1) + length**2
+    root = np.sqrt(np.maximum(disc, 0.0))
+    t1, t2 = dc - root, dc + root
+    t = np.where(np.abs(t1 - t_meas) <= np.abs(t2 - t_meas), t1, t2)
+    t = np.where(disc > 0, t, dc)
+    return d * t[:, None]
+
+
+def repair_bone(parents: Array, children: Array, check: BoneCheck = BoneCheck()) -> tuple[Array, NDArray[np.bool_], float]:
+    """(repaired children, which frames were repaired, median bone length [m]).
+
+    NaN rows are left alone. The median is over the frames where both points are finite.
+    """
+    out = np.array(children, dtype=float)
+    lengths = np.linalg.norm(out - parents, axis=1)
+    ok = np.isfinite(lengths)
+    if ok.sum() < 3:
+        return out, np.zeros(len(out), dtype=bool), float("nan")
+    med = float(np.median(lengths[ok]))
+    bad = ok & (np.abs(lengths - med) > max(check.rel_tol * med, check.abs_tol_m))
+    if bad.any():
+        out[bad] = ray_to_sphere(out[bad], parents[bad], med)
+    return out, bad, med
