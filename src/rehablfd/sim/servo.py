@@ -1,0 +1,214 @@
+"""Emulation of the UR5e's Cartesian velocity interface (ur_rtde ``speedL``), pure numpy.
+
+What the controller box does between ``speedL(twist, a)`` and the joints, as modelled here:
+
+1. **Latency** — a command becomes active ``latency`` after it is sent (a FIFO of whole control
+   periods; 2 ms by default, the paper's τ_d).
+2. **Acceleration limit** — the active Cartesian twist moves towards the commanded one with a
+   bounded rate: ``‖Δv‖ ≤ a·T`` on the linear part and ``‖Δω‖ ≤ a·(α_max/a_max)·T`` on the angular
+   part, where ``a = min(requested, max_acceleration)`` [m/s²] and ``T`` the period.
+3. **Inverse differential kinematics** — damped least squares on the TCP Jacobian ``J`` (base
+   frame, rows v then ω): with ``J = U Σ Vᵀ``, ``q̇* = V diag(σ/(σ² + λ²)) Uᵀ v`` and
+   ``λ² = (1 − (σ_min/ε)²) λ_max²`` when ``σ_min < ε``, else 0 (Chiaverini 1997; Nakamura &
+   Hanafusa 1986). Joints are slowed linearly inside ``joint_limit_margin`` of a limit when
+   moving towards it; the whole vector is scaled down uniformly to respect the joint speed limits
+   (so the direction of motion is kept).
+4. **Inner velocity loop** — each joint's velocity follows ``q̇*`` as a first-order lag with time
+   constant ``time_constant`` (the paper's T_c ≈ 10 ms), integrated exactly per physics sub-step;
+   the joint position reference is its integral. The simulator's stiff joint PD (with this
+   acceleration as feed-forward) tracks it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError
+from rehablfd.sim import ur5e_dh
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """Parameters of the speedL emulation (SI units).
+
+    Attributes
+    ----------
+    period : float
+        Control period [s].
+    latency : float
+        Command latency [s], a whole number of periods (0 allowed).
+    time_constant : float
+        Inner joint-velocity loop time constant [s].
+    max_acceleration : float
+        Robot-side limit on the TCP linear acceleration [m/s²]; ``send``'s argument is clipped to it.
+    max_angular_acceleration : float
+        Limit on the TCP angular acceleration [rad/s²] at ``max_acceleration``; a smaller requested
+        acceleration scales it proportionally.
+    max_linear_speed : float
+        Commanded TCP speeds above this are scaled down [m/s].
+    max_angular_speed : float
+        [rad/s], likewise.
+    stop_deceleration : float
+        Deceleration of :meth:`SpeedLServo.stop` [m/s²] (ur_rtde ``speedStop`` default 10).
+    singular_threshold : float
+        ``ε``: smallest singular value of ``J`` below which damping starts [-].
+    max_damping : float
+        ``λ_max`` at a singularity [-].
+    joint_limit_margin : float
+        Distance to a joint limit inside which motion towards it is slowed [rad].
+    """
+
+    period: float = 0.002
+    latency: float = 0.002
+    time_constant: float = 0.010
+    max_acceleration: float = 2.0
+    max_angular_acceleration: float = 4.0
+    max_linear_speed: float = 1.0
+    max_angular_speed: float = 2.0
+    stop_deceleration: float = 10.0
+    singular_threshold: float = 0.04
+    max_damping: float = 0.04
+    joint_limit_margin: float = 0.15
+
+    def __post_init__(self) -> None:
+        positive = ("period", "time_constant", "max_acceleration", "max_angular_acceleration",
+                    "max_linear_speed", "max_angular_speed", "stop_deceleration",
+                    "singular_threshold", "max_damping", "joint_limit_margin")
+        for name in positive:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ParameterError(f"ServoConfig.{name}: must be finite and > 0, got {v}")
+        if not (math.isfinite(self.latency) and self.latency >= 0.0):
+            raise ParameterError(f"ServoConfig.latency: must be finite and >= 0, got {self.latency}")
+        n = self.latency / self.period
+        if abs(n - round(n)) > 1e-9:
+            raise ParameterError(
+                f"ServoConfig.latency: must be a whole number of periods ({self.period} s), got {self.latency}"
+            )
+
+    @property
+    def latency_periods(self) -> int:
+        return int(round(self.latency / self.period))
+
+
+_LIMITS_LO = np.array([lim[0] for lim in ur5e_dh.JOINT_LIMITS])
+_LIMITS_HI = np.array([lim[1] for lim in ur5e_dh.JOINT_LIMITS])
+_SPEED_LIMITS = np.asarray(ur5e_dh.JOINT_SPEED_LIMITS)
+
+
+def dls_joint_velocities(jacobian: Array, twist: Array, threshold: float, max_damping: float) -> Array:
+    """Damped-least-squares joint velocities ``q̇*`` (n,) for a TCP ``twist`` (6,).
+
+    See the module docstring, step 3. Exact pseudo-inverse away from singularities.
+    """
+    u, sigma, vt = np.linalg.svd(jacobian, full_matrices=False)
+    s_min = sigma[-1]
+    lam2 = 0.0 if s_min >= threshold else (1.0 - (s_min / threshold) ** 2) * max_damping**2
+    gain = sigma / (sigma * sigma + lam2)
+    return vt.T @ (gain * (u.T @ twist))
+
+
+def limit_joint_velocities(q: Array, qd: Array, margin: float) -> Array:
+    """Slow joints moving towards a limit (linear in the distance inside ``margin``), then scale
+    the whole vector uniformly to the joint speed limits."""
+    lo, hi = _LIMITS_LO, _LIMITS_HI
+    out = qd.copy()
+    towards_hi = out > 0.0
+    dist = np.where(towards_hi, hi - q, q - lo)
+    scale = np.clip(dist / margin, 0.0, 1.0)
+    out *= scale
+    speed_ratio = float(np.max(np.abs(out) / _SPEED_LIMITS))
+    if speed_ratio > 1.0:
+        out /= speed_ratio
+    return out
+
+
+def _rate_limit(current: Array, target: Array, max_step: float) -> Array:
+    delta = target - current
+    n = float(np.linalg.norm(delta))
+    if n <= max_step or n == 0.0:
+        return target.copy()
+    return current + delta * (max_step / n)
+
+
+class SpeedLServo:
+    """The stateful speedL emulation for one robot; see the module docstring.
+
+    Use: :meth:`command` whenever the runtime sends, :meth:`begin_period` once per period with the
+    current Jacobian, then :meth:`substep` for every physics sub-step.
+    """
+
+    def __init__(self, config: ServoConfig, q0: Array) -> None:
+        self.config = config
+        self.reset(q0)
+
+    def reset(self, q0: Array) -> None:
+        """Standstill at joint angles ``q0`` [rad]; clears the command queue."""
+        self.q_ref = np.array(q0, dtype=float)
+        self.qd = np.zeros(6)
+        self.qd_target = np.zeros(6)
+        self.twist_active = np.zeros(6)
+        self._latest: tuple[Array, float] = (np.zeros(6), self.config.max_acceleration)
+        self._active = self._latest
+        self._queue: deque[tuple[Array, float]] = deque([self._latest] * self.config.latency_periods)
+
+    def clip_command(self, twist: Array) -> Array:
+        """The twist scaled down to the speed limits (what the robot will actually pursue)."""
+        cfg = self.config
+        out = np.array(twist, dtype=float)
+        v = float(np.linalg.norm(out[:3]))
+        w = float(np.linalg.norm(out[3:]))
+        if v > cfg.max_linear_speed:
+            out[:3] *= cfg.max_linear_speed / v
+        if w > cfg.max_angular_speed:
+            out[3:] *= cfg.max_angular_speed / w
+        return out
+
+    def command(self, twist: Array, acceleration: float) -> Array:
+        """A speedL command; the last one sent within a period is the one that counts. Returns the
+        twist after the speed clip."""
+        clipped = self.clip_command(twist)
+        self._latest = (clipped, min(float(acceleration), self.config.max_acceleration))
+        return clipped.copy()
+
+    def stop(self) -> None:
+        """speedStop: pending commands are dropped and the TCP decelerates to rest at
+        ``stop_deceleration`` from the next period on."""
+        self._latest = (np.zeros(6), self.config.stop_deceleration)
+        self._queue = deque([self._latest] * self.config.latency_periods)
+
+    def halt(self, q: Array) -> None:
+        """Protective stop: the joint reference freezes at ``q`` [rad] immediately."""
+        self.reset(q)
+
+    def begin_period(self, jacobian: Array, q: Array) -> None:
+        """Advance the latency queue and the acceleration ramp; compute ``q̇*`` from ``J(q)``."""
+        cfg = self.config
+        self._queue.append(self._latest)
+        self._active = self._queue.popleft()
+        commanded, acc = self._active
+        ang_acc = acc * cfg.max_angular_acceleration / cfg.max_acceleration
+        tw = self.twist_active
+        tw[:3] = _rate_limit(tw[:3], commanded[:3], acc * cfg.period)
+        tw[3:] = _rate_limit(tw[3:], commanded[3:], ang_acc * cfg.period)
+        qd = dls_joint_velocities(jacobian, tw, cfg.singular_threshold, cfg.max_damping)
+        self.qd_target = limit_joint_velocities(q, qd, cfg.joint_limit_margin)
+
+    def substep(self, dt: float) -> tuple[Array, Array, Array]:
+        """Integrate the inner loop over ``dt`` [s]; returns (q_ref [rad], q̇_ref [rad/s],
+        q̈_ref [rad/s²]) at the end of the sub-step."""
+        tau = self.config.time_constant
+        decay = math.exp(-dt / tau)
+        err0 = self.qd - self.qd_target
+        # exact solution of q̈ = (q̇* − q̇)/τ over dt with q̇* constant
+        self.q_ref = self.q_ref + self.qd_target * dt + err0 * tau * (1.0 - decay)
+        self.qd = self.qd_target + err0 * decay
+        qdd = (self.qd_target - self.qd) / tau
+        return self.q_ref, self.qd, qdd

@@ -1,0 +1,425 @@
+"""The simulated world: UR5e + handle + seated patient, with ground truth for the analysis.
+
+:class:`SimWorld` owns the MuJoCo model and data, the patient's behaviour, and the raw wrench at
+the TCP. It knows nothing of speedL: the backend (:mod:`rehablfd.backends.mujoco_ur5e`) feeds the
+robot's joint reference through :meth:`SimWorld.set_robot_reference` and calls
+:meth:`SimWorld.step` once per physics sub-step. Used alone (no backend), :meth:`step_period`
+holds the robot where it is.
+
+Frames (docs/conventions.md): ``world`` is MuJoCo's; ``base`` the UR base (site ``robot_base``);
+``body`` the patient's body frame — origin at the exercising shoulder, x from the left to the
+right shoulder, z up along the trunk, y forward — fixed to the trunk, so ``T_base_body`` is the
+ground-truth registration.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rehablfd.errors import ParameterError
+from rehablfd.geometry import frames
+from rehablfd.geometry import quaternion as quat
+from rehablfd.sim import ur5e_dh
+from rehablfd.sim.behaviours import NO_EFFECT, Behaviour, BehaviourContext, Effect, Relaxed
+from rehablfd.sim.ik import solve_site_pose
+from rehablfd.sim.patient import JOINT_NAMES, REPORTED_JOINTS, PatientSpec, trunk_rotation
+from rehablfd.sim.scene import SimConfig, build_model
+
+Array = NDArray[np.float64]
+
+#: seeds of the robot IK at reset, tried in order (elbow up, wrist down, facing the base's +x)
+ROBOT_IK_SEEDS: tuple[tuple[float, ...], ...] = (
+    (0.0, -1.9, 1.9, -1.57, -1.57, 0.0),
+    (0.0, -1.2, 1.5, -1.9, -1.57, 0.0),
+    (0.5, -1.5, 1.8, -1.8, -1.57, 0.0),
+    (-0.5, -1.5, 1.8, -1.8, -1.57, 0.0),
+)
+#: tracking error of a robot joint that triggers the emulated protective stop [rad]
+PROTECTIVE_STOP_ERROR = 0.05
+#: stretch of the grip weld at which the wrist is considered out of the handle [m]
+GRIP_SLIP_DISTANCE = 0.02
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """3-vector cross product (``np.cross`` costs ~10 µs of overhead per call)."""
+    return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+
+
+def _pose_matrix(pos: Array, mat: Array) -> Array:
+    return frames.transform(np.asarray(mat).reshape(3, 3), pos)
+
+
+class SimWorld:
+    """UR5e, wrist handle and patient in MuJoCo; see the module docstring.
+
+    Parameters
+    ----------
+    patient : PatientSpec
+    config : SimConfig
+    """
+
+    def __init__(self, patient: PatientSpec | None = None, config: SimConfig | None = None) -> None:
+        self.patient = patient if patient is not None else PatientSpec()
+        self.config = config if config is not None else SimConfig()
+        self.model = build_model(self.patient, self.config)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._robot_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
+        self._robot_vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
+        pj = [m.joint(f"patient/{j}").id for j in JOINT_NAMES]
+        self._patient_qadr = np.array([m.jnt_qposadr[j] for j in pj])
+        self._patient_vadr = np.array([m.jnt_dofadr[j] for j in pj])
+        self._site_tcp = m.site("tcp").id
+        self._site_ft = m.site("ft_site").id
+        self._site_wrist = m.site("patient/wrist").id
+        self._site_base = m.site("robot_base").id
+        self._handle = m.body("handle").id
+        self._hand = m.body("patient/hand").id
+        self._eq = m.equality("grip").id
+        self._adr_force = m.sensor_adr[m.sensor("ft_force").id]
+        self._adr_torque = m.sensor_adr[m.sensor("ft_torque").id]
+        self._kv = -m.actuator_biasprm[:, 2].copy()
+        self._kp = m.actuator_gainprm[:, 0].copy()
+        self._jacp = np.zeros((3, m.nv))
+        self._jacr = np.zeros((3, m.nv))
+        self._mvec = np.zeros(m.nv)
+        self._mres = np.zeros(m.nv)
+        mujoco.mj_kinematics(m, self.data)
+        self.T_world_base = _pose_matrix(self.data.site_xpos[self._site_base], self.data.site_xmat[self._site_base])
+        self.T_world_body = frames.transform(trunk_rotation(self.patient),
+                                             self.data.site_xpos[m.site("patient/shoulder").id].copy())
+        self.T_base_body = frames.invert(self.T_world_base) @ self.T_world_body
+        self._R_base_world = self.T_world_base[:3, :3].T.copy()
+        self._jac_time = -1.0
+        self._jac = np.zeros((6, 6))
+        self._behaviour: Behaviour = Relaxed()
+        self._u_t_world = np.zeros(3)
+        self._progress = 0.0
+        self._repetition = 0
+        self._effect: Effect = NO_EFFECT
+        self._external_force = np.zeros(3)
+        self._t0 = 0.0
+        self._substep = 0
+        self._sensor_sum = np.zeros(6)
+        self._sensor_n = 0
+        self._sensor_avg = np.zeros(6)
+        self._zero = np.zeros(6)
+        self._q_ref = np.zeros(6)
+        self._qd_ref = np.zeros(6)
+        self._qdd_ref = np.zeros(6)
+        self.reset()
+        m.key_qpos[m.key("home").id] = self.data.qpos
+
+    # --- poses --------------------------------------------------------------------------------
+    def default_start_pose(self) -> tuple[Array, Array]:
+        """(wrist position [m], wrist = TCP quaternion w-x-y-z) in the body frame with the arm at
+        the side, elbow at 90°, forearm forward, thumb up — the tool then points down onto the
+        wrist. The wrist frame: x distal along the forearm, y towards the thumb, z = x × y."""
+        p = np.array([0.0, self.patient.forearm.length, -self.patient.upper_arm.length])
+        r_body_tcp = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        return p, quat.from_matrix(r_body_tcp)
+
+    def reset(
+        self,
+        start_position_body: ArrayLike | None = None,
+        start_quaternion_body: ArrayLike | None = None,
+        settle_time: float = 0.3,
+        zero_sensor: bool = True,
+    ) -> None:
+        """Pose the robot (TCP at the given body-frame pose) and the patient's arm (wrist in the
+        handle) by IK, let the relaxed arm settle for ``settle_time`` [s] with the robot holding,
+        restart the clock (``time`` = 0) and, by default, zero the wrench.
+
+        Raises :class:`ParameterError` when the robot or the patient cannot reach the pose.
+        """
+        p0, q0 = self.default_start_pose()
+        p_body = p0 if start_position_body is None else np.asarray(start_position_body, dtype=float)
+        q_body = q0 if start_quaternion_body is None else quat.check_quaternion(start_quaternion_body, "start_quaternion_body")
+        if p_body.shape != (3,) or not np.all(np.isfinite(p_body)):
+            raise ParameterError(f"start_position_body: expected 3 finite numbers, got {p_body}")
+        if not (math.isfinite(settle_time) and settle_time >= 0.0):
+            raise ParameterError(f"settle_time: must be >= 0 s, got {settle_time}")
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        t_world_tcp = self.T_world_body @ frames.from_pose(p_body, q_body)
+        self._solve_robot(t_world_tcp)
+        self._solve_patient(t_world_tcp)
+        self._set_grip_from_current()
+        d.qvel[:] = 0.0
+        self.set_robot_reference(d.qpos[self._robot_qadr].copy(), np.zeros(6), np.zeros(6))
+        self._behaviour_backup, self._behaviour = self._behaviour, Relaxed()
+        self._external_force[:] = 0.0
+        mujoco.mj_forward(m, d)
+        for _ in range(int(round(settle_time / 0.002))):
+            self.step_period()
+        self._behaviour = self._behaviour_backup
+        self._t0 = float(d.time)
+        if zero_sensor:
+            self.zero_wrench()
+
+    def _solve_robot(self, t_world_tcp: Array) -> None:
+        best = None
+        for seed in ROBOT_IK_SEEDS:
+            res = solve_site_pose(self.model, self.data, "tcp", list(ur5e_dh.JOINT_NAMES),
+                                  t_world_tcp[:3, 3], t_world_tcp[:3, :3], np.array(seed))
+            if best is None or res.position_error + 0.1 * res.rotation_error < best.position_error + 0.1 * best.rotation_error:
+                best = res
+            if res.position_error < 1e-5 and res.rotation_error < 1e-4:
+                break
+        assert best is not None
+        if best.position_error > 1e-4 or best.rotation_error > 1e-3:
+            raise ParameterError(
+                f"start pose unreachable by the robot: IK error {best.position_error * 1e3:.1f} mm, "
+                f"{math.degrees(best.rotation_error):.1f} deg"
+            )
+        self.data.qpos[self._robot_qadr] = best.q
+
+    def _solve_patient(self, t_world_tcp: Array) -> None:
+        rest = np.array([math.radians(self.patient.joint(j).rest_deg) for j in JOINT_NAMES])
+        init = rest.copy()
+        init[JOINT_NAMES.index("elbow_flexion")] = math.radians(80.0)
+        res = solve_site_pose(self.model, self.data, "patient/wrist", [f"patient/{j}" for j in JOINT_NAMES],
+                              t_world_tcp[:3, 3], t_world_tcp[:3, :3], init,
+                              q_rest=rest, max_iterations=500)
+        if res.position_error > 2e-3 or res.rotation_error > math.radians(3.0):
+            raise ParameterError(
+                f"start pose outside the patient's reach or range of motion: wrist "
+                f"{res.position_error * 1e3:.1f} mm and {math.degrees(res.rotation_error):.1f} deg from the handle"
+            )
+
+    def _set_grip_from_current(self) -> None:
+        """Weld the hand to the handle in their current relative pose (anchor at the wrist centre)."""
+        d = self.data
+        mujoco.mj_kinematics(self.model, d)
+        t_w_handle = _pose_matrix(d.xpos[self._handle], d.xmat[self._handle])
+        t_w_hand = _pose_matrix(d.xpos[self._hand], d.xmat[self._hand])
+        rel_p, rel_q = frames.to_pose(frames.invert(t_w_handle) @ t_w_hand)
+        eq = self.model.eq_data[self._eq]
+        eq[0:3] = 0.0  # anchor: the hand body's origin, i.e. the wrist centre
+        eq[3:6] = rel_p
+        eq[6:10] = rel_q
+        eq[10] = 1.0  # torquescale
+
+    # --- stepping -----------------------------------------------------------------------------
+    def set_robot_reference(self, q: Array, qd: Array, qdd: Array) -> None:
+        """Joint position [rad], velocity [rad/s] and acceleration [rad/s²] the robot's joint
+        servo tracks from the next sub-step."""
+        self._q_ref = q
+        self._qd_ref = qd
+        self._qdd_ref = qdd
+
+    def robot_reference(self) -> Array:
+        """The joint positions [rad] the robot's joint servo currently tracks (a copy)."""
+        return np.array(self._q_ref, dtype=float)
+
+    def step(self) -> None:
+        """One physics sub-step (``config.timestep``); behaviours are re-evaluated at the first
+        sub-step of every 2 ms period and held."""
+        m, d = self.model, self.data
+        if self._substep == 0:
+            self._apply_behaviour()
+            self._sensor_sum[:] = 0.0
+            self._sensor_n = 0
+        # the joint PD  kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref  lives entirely in the
+        # (torque-limited) actuator: ctrl = q_ref + (kv q̇_ref + M q̈_ref) / kp
+        self._mvec[self._robot_vadr] = self._qdd_ref
+        mujoco.mj_mulM(m, d, self._mres, self._mvec)
+        d.ctrl[:] = self._q_ref + (self._kv * self._qd_ref + self._mres[self._robot_vadr]) / self._kp
+        mujoco.mj_step(m, d)
+        self._sensor_sum += d.sensordata[self._adr_force:self._adr_force + 6]
+        self._sensor_n += 1
+        self._substep += 1
+        if self._substep == self.config.n_substeps:
+            self._substep = 0
+            self._sensor_avg = self._sensor_sum / self._sensor_n
+
+    def step_period(self) -> None:
+        """Advance one 2 ms period holding the current robot reference."""
+        for _ in range(self.config.n_substeps):
+            self.step()
+
+    def _apply_behaviour(self) -> None:
+        d = self.data
+        if type(self._behaviour) is Relaxed and not self._external_force.any():
+            if self._effect is not NO_EFFECT:
+                d.xfrc_applied[self._hand] = 0.0
+                d.qfrc_applied[self._patient_vadr] = 0.0
+                self._effect = NO_EFFECT
+            return
+        qp = d.qpos[self._patient_qadr]
+        qv = d.qvel[self._patient_vadr]
+        ctx = BehaviourContext(
+            t=self.time, u_t_world=self._u_t_world, progress=self._progress, repetition=self._repetition,
+            joint_angles=dict(zip(JOINT_NAMES, qp.tolist())),
+            joint_velocities=dict(zip(JOINT_NAMES, qv.tolist())), seed=self.patient.seed,
+        )
+        eff = self._behaviour.effect(ctx)
+        self._effect = eff
+        force = eff.hand_force + self._external_force
+        # xfrc_applied acts at the body's centre of mass: move the force from the wrist centre
+        lever = d.xpos[self._hand] - d.xipos[self._hand]
+        d.xfrc_applied[self._hand, :3] = force
+        d.xfrc_applied[self._hand, 3:] = eff.hand_torque + _cross(lever, force)
+        d.qfrc_applied[self._patient_vadr] = 0.0
+        for name, tau in eff.joint_torques.items():
+            d.qfrc_applied[self._patient_vadr[JOINT_NAMES.index(name)]] = tau
+
+    # --- behaviour interface ------------------------------------------------------------------
+    def set_behaviour(self, behaviour: Behaviour) -> None:
+        """The patient's behaviour from the next period on (see :mod:`rehablfd.sim.behaviours`)."""
+        if not hasattr(behaviour, "effect"):
+            raise ParameterError(f"set_behaviour: not a behaviour: {behaviour!r}")
+        self._behaviour = behaviour
+
+    def set_behaviour_context(self, u_t_world: ArrayLike, progress: float, repetition: int = 0) -> None:
+        """What the runtime knows and behaviours use: the path's unit tangent in the world frame,
+        progress ∈ [0, 1] and the repetition index."""
+        u = np.asarray(u_t_world, dtype=float)
+        n = float(np.linalg.norm(u))
+        self._u_t_world = u / n if n > 1e-12 else np.zeros(3)
+        self._progress = float(progress)
+        self._repetition = int(repetition)
+
+    def set_external_hand_force(self, force_world: ArrayLike) -> None:
+        """A force [N] on the patient's wrist from outside the patient (a test rig, a therapist),
+        added to the behaviour's; world frame."""
+        self._external_force = np.asarray(force_world, dtype=float).copy()
+
+    @property
+    def effect(self) -> Effect:
+        """The behaviour's effect applied in the current period."""
+        return self._effect
+
+    # --- measurements and ground truth --------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time since the end of the last reset [s]."""
+        return float(self.data.time) - self._t0
+
+    def robot_q(self) -> Array:
+        return self.data.qpos[self._robot_qadr].copy()
+
+    def robot_qd(self) -> Array:
+        return self.data.qvel[self._robot_vadr].copy()
+
+    def tcp_pose_base(self) -> tuple[Array, Array]:
+        """(position [m], quaternion w-x-y-z) of the TCP in the base frame."""
+        d = self.data
+        t = frames.invert(self.T_world_base) @ _pose_matrix(d.site_xpos[self._site_tcp], d.site_xmat[self._site_tcp])
+        return frames.to_pose(t)
+
+    def tcp_jacobian_base(self) -> Array:
+        """(6, 6) Jacobian of the TCP twist (v, ω) in the base frame w.r.t. the robot joints
+        (a read-only array, cached until the next step)."""
+        if self._jac_time != self.data.time:
+            mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self._site_tcp)
+            r = self._R_base_world
+            jac = np.vstack((r @ self._jacp[:, self._robot_vadr], r @ self._jacr[:, self._robot_vadr]))
+            jac.setflags(write=False)
+            self._jac, self._jac_time = jac, float(self.data.time)
+        return self._jac
+
+    def tcp_twist_base(self) -> Array:
+        """Measured TCP twist (v [m/s], ω [rad/s]) in the base frame."""
+        return self.tcp_jacobian_base() @ self.data.qvel[self._robot_vadr]
+
+    def tcp_wrench_base(self) -> Array:
+        """True wrench (6,) the patient applies on the robot at the TCP, base-frame axes, **not**
+        zeroed; the handle's weight is compensated (like the UR payload setting) and the reading
+        is the mean over the last period's sub-steps.
+
+        MuJoCo's force/torque sensor gives the force of the parent (wrist 3) on the handle in the
+        sensor site's frame; the handle's balance ``F_parent + F_patient + m g = 0`` gives the
+        patient's force, and the torque moves from the flange to the TCP.
+        """
+        d = self.data
+        r_w_site = d.site_xmat[self._site_ft].reshape(3, 3)
+        f_parent = r_w_site @ self._sensor_avg[:3]
+        t_parent = r_w_site @ self._sensor_avg[3:]
+        p_site = d.site_xpos[self._site_ft]
+        m_g = self.config.handle_mass * GRAVITY
+        f = -f_parent - m_g
+        t_site = -t_parent - _cross(d.xipos[self._handle] - p_site, m_g)
+        t_tcp = t_site + _cross(p_site - d.site_xpos[self._site_tcp], f)
+        r_b_w = self._R_base_world
+        return np.concatenate((r_b_w @ f, r_b_w @ t_tcp))
+
+    def zero_wrench(self) -> None:
+        """Make the current true wrench the ground-truth zero (see :meth:`true_wrench_base`)."""
+        self._zero = self.tcp_wrench_base()
+
+    @property
+    def wrench_zero(self) -> Array:
+        """The raw wrench captured by the last :meth:`zero_wrench` (6,)."""
+        return self._zero
+
+    def true_wrench_base(self) -> Array:
+        """Ground truth of what an ideal, zeroed sensor would read (6,) [N, N m], base frame."""
+        return self.tcp_wrench_base() - self._zero
+
+    def wrist_pose_world(self) -> tuple[Array, Array]:
+        """(position [m], quaternion w-x-y-z) of the patient's anatomical wrist frame, world."""
+        d = self.data
+        return frames.to_pose(_pose_matrix(d.site_xpos[self._site_wrist], d.site_xmat[self._site_wrist]))
+
+    def wrist_position_body(self) -> Array:
+        """The patient's ground-truth wrist centre in the body frame [m]."""
+        return frames.apply(frames.invert(self.T_world_body), self.data.site_xpos[self._site_wrist])
+
+    def patient_joint_angles(self, include_wrist: bool = False) -> dict[str, float]:
+        """Ground-truth anatomical joint angles [deg]: ``elbow_flexion``, ``shoulder_abduction``,
+        ``shoulder_flexion``, ``shoulder_rotation``, ``forearm_pronation``.
+
+        Computed with the perception module's definitions (:func:`rehablfd.perception.limbs.arm_kinematics`)
+        from the simulator's true shoulder, elbow and wrist centres and two knuckle points on
+        the hand's thumb/little-finger sides, so the two are directly comparable; like there,
+        ``shoulder_rotation`` and ``forearm_pronation`` are NaN with the elbow flexed less than
+        30°. ``include_wrist`` adds the wrist hinges ``wrist_flexion``, ``wrist_deviation``.
+        """
+        from rehablfd.perception.limbs import arm_kinematics
+
+        d, m = self.data, self.model
+        to_body = frames.invert(self.T_world_body)
+        r_w = d.site_xmat[self._site_wrist].reshape(3, 3)
+        w = d.site_xpos[self._site_wrist]
+        knuckle = w + 0.6 * self.patient.hand.length * r_w[:, 0]
+        pts = [d.site_xpos[m.site("patient/shoulder").id], d.site_xpos[m.site("patient/elbow").id], w,
+               knuckle + 0.02 * r_w[:, 1], knuckle - 0.02 * r_w[:, 1]]
+        body = [frames.apply(to_body, p)[None, :] for p in pts]
+        kin = arm_kinematics(*body, arm=self.patient.arm)
+        out = {n: float(kin.angles_deg[n][0]) for n in REPORTED_JOINTS}
+        if include_wrist:
+            q = self.patient_joint_positions()
+            out["wrist_flexion"] = math.degrees(q["wrist_flexion"])
+            out["wrist_deviation"] = math.degrees(q["wrist_deviation"])
+        return out
+
+    def patient_joint_positions(self) -> dict[str, float]:
+        """The patient's hinge angles [rad] keyed by :data:`rehablfd.sim.patient.JOINT_NAMES`
+        (for pure movements equal to the anatomical angles; see docs/simulation.md)."""
+        return dict(zip(JOINT_NAMES, self.data.qpos[self._patient_qadr].tolist()))
+
+    def grip_stretch(self) -> float:
+        """Distance between the handle's grasp point and the patient's wrist centre [m]."""
+        d = self.data
+        return float(np.linalg.norm(d.site_xpos[self._site_tcp] - d.site_xpos[self._site_wrist]))
+
+    def fault(self) -> str:
+        """Empty when all is well, else one line: divergence, protective stop, lost grip."""
+        d = self.data
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            return "simulation diverged (NaN in the state)"
+        err = np.abs(d.qpos[self._robot_qadr] - self._q_ref)
+        worst = int(np.argmax(err))
+        if err[worst] > PROTECTIVE_STOP_ERROR:
+            return (f"protective stop: {ur5e_dh.JOINT_NAMES[worst]} is {math.degrees(err[worst]):.1f} deg "
+                    f"from its reference")
+        stretch = self.grip_stretch()
+        if stretch > GRIP_SLIP_DISTANCE:
+            return f"the wrist slipped {stretch * 1e3:.0f} mm out of the handle"
+        return ""
