@@ -60,8 +60,10 @@ from rehablfd.control.types import (
     EventKind,
     Measurement,
     Mode,
+    Quat,
     StepResult,
     Vec3,
+    assemble,
 )
 from rehablfd.learning.reference import ReferencePath
 
@@ -137,14 +139,67 @@ def reset_halt(state: ControllerState) -> ControllerState:
     )
 
 
-def _clock(state: ControllerState, stamp: object, dt: object) -> float:
-    """Controller time of this step: ``t + dt``, re-anchored forward to a later stamp."""
+def _number(x: object) -> float:
+    """``x`` as a float (NaN when it is not a number), so that numpy scalars of any width work."""
+    try:
+        return float(x)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return NAN
+
+
+def _clock(state: ControllerState, stamp: float, dt: float) -> float:
+    """Controller time of this step: ``t + dt``, re-anchored forward to a later stamp (a robot
+    clock that runs ahead of the sum of periods, e.g. after an overrun, is not "stale")."""
     t_now = state.t
-    if isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0:
+    if dt > 0.0 and dt - dt == 0.0:
         t_now += dt
-    if isinstance(stamp, (int, float)) and math.isfinite(stamp) and stamp > t_now:
-        t_now = float(stamp)
+    if stamp - stamp == 0.0 and stamp > t_now:
+        t_now = stamp
     return t_now
+
+
+_Checked = tuple[Vec3, Quat, Vec3, float, float, float]
+
+
+def _check_inputs(
+    state: ControllerState,
+    measurement: Measurement,
+    params: ControllerParams,
+    path: ReferencePath,
+    dt: float,
+    stamp: float,
+    t_now: float,
+) -> _Checked | str:
+    """Stage 1: ``(p, q, f, ‖f‖, position error, orientation error)`` or the reason to halt."""
+    p = as_floats(measurement.position, 3)
+    q = as_floats(measurement.quaternion, 4)
+    f = as_floats(measurement.force, 3)
+    torque = measurement.torque
+    values = (p, q, f) if torque is None else (p, q, f, as_floats(torque, 3))
+    reason = input_fault(stamp, values, dt, state.last_stamp, t_now, params)
+    if reason or p is None or q is None or f is None:
+        return reason or "malformed measurement"
+    s, s_dot = state.s, state.s_dot
+    if not (path.s_end <= s <= path.s_start) or s_dot - s_dot != 0.0:
+        return f"internal: phase {s!r} / rate {s_dot!r} out of range"
+    fx, fy, fz = f
+    force_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    ref_p = state.ref_position
+    ex, ey, ez = ref_p[0] - p[0], ref_p[1] - p[1], ref_p[2] - p[2]
+    pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
+    qm: Quat = (q[0], q[1], q[2], q[3])
+    ang_err = orientation_error(qm, state.ref_quaternion)
+    reason = force_fault(force_norm, params) or tunnel_fault(pos_err, ang_err, params)
+    if reason:
+        return reason
+    return (p[0], p[1], p[2]), qm, (fx, fy, fz), force_norm, pos_err, ang_err
+
+
+def _corridor_limits(corridor: CorridorLike | None, s: float) -> tuple[float, float]:
+    if corridor is None:
+        return -math.inf, math.inf
+    lo, hi = corridor.limits(s)
+    return float(lo), float(hi)
 
 
 def _step(
@@ -153,109 +208,58 @@ def _step(
     params: ControllerParams,
     path: ReferencePath,
     corridor: CorridorLike | None,
-    dt: float,
+    dt_in: float,
 ) -> StepResult:
-    stamp = measurement.stamp
+    dt, stamp = _number(dt_in), _number(measurement.stamp)
     t_now = _clock(state, stamp, dt)
     if state.mode is Mode.HALTED:
         return _stay_halted(state, t_now, stamp, params)
-    p = as_floats(measurement.position, 3)
-    q = as_floats(measurement.quaternion, 4)
-    f = as_floats(measurement.force, 3)
-    fields = {"position": p, "quaternion": q, "force": f}
-    if measurement.torque is not None:
-        fields["torque"] = as_floats(measurement.torque, 3)
-    reason = input_fault(stamp, fields, dt, state.last_stamp, t_now, params)
-    if reason or p is None or q is None or f is None:
-        return _halt(state, t_now, reason or "malformed measurement", params)
-    s = state.s
-    s_end, s_start = path.s_end, path.s_start
-    if not (s_end <= s <= s_start) or state.s_dot - state.s_dot != 0.0:
-        return _halt(
-            state, t_now, f"internal: phase {s!r} / rate {state.s_dot!r} out of range", params
-        )
-    fx, fy, fz = f
-    force_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-    ref_p, ref_q = state.ref_position, state.ref_quaternion
-    ex, ey, ez = ref_p[0] - p[0], ref_p[1] - p[1], ref_p[2] - p[2]
-    pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
-    ang_err = orientation_error((q[0], q[1], q[2], q[3]), ref_q)
-    reason = force_fault(force_norm, params) or tunnel_fault(pos_err, ang_err, params)
-    if reason:
-        return _halt(state, t_now, reason, params, force_norm)
+    checked = _check_inputs(state, measurement, params, path, dt, stamp, t_now)
+    if isinstance(checked, str):
+        return _halt(state, t_now, checked, params)
+    p, q, f, force_norm, pos_err, ang_err = checked
 
+    # stage 2: the law at the current phase (eqs. 1-3)
+    u_t = state.tangent
+    f_t, f_t_raw, f_o = decompose(f, u_t, params.deadband)
+    lower, upper = _corridor_limits(corridor, state.s)
+    reason = corridor_fault(lower, upper)
+    if reason:
+        return _halt(state, t_now, reason, params)
+
+    # stages 3-4: supervisor and pace
     events: list[Event] = []
     if state.reset_note:
         events.append(Event(t_now, EventKind.RESET, state.reset_note))
-    u_t = state.tangent
-    f_t, f_t_raw, f_o = decompose((fx, fy, fz), u_t, params.deadband)
-    if corridor is None:
-        lower, upper = -math.inf, math.inf
-    else:
-        lo, hi = corridor.limits(s)
-        lower, upper = float(lo), float(hi)
-        reason = corridor_fault(lower, upper)
-        if reason:
-            return _halt(state, t_now, reason, params, force_norm)
+    mode, count, holding, s_new, s_dot_new, kappa, capped = _supervise(
+        state, params, path, f_t, force_norm, lower, upper, t_now, dt, events
+    )
 
-    mode: Mode = state.mode
-    count, holding = state.violation_steps, state.holding_at_start
-    if mode is Mode.FORWARD or mode is Mode.REVERSING:
-        mode, count, holding, new = corridor_transition(
-            mode, force_norm, lower, upper, count, holding, params, t_now
-        )
-        events.extend(new)
-        s_new, s_dot_new, kappa, capped = plan_phase(
-            mode, holding, s, state.s_dot, f_t, state.dp_ds_norm, s_end, s_start, params, dt
-        )
-    else:  # FINISHED: stay at the goal
-        s_new, s_dot_new, kappa, capped = s, 0.0, 0.0, False
-    if capped and not state.pace_capped:
-        events.append(
-            Event(
-                t_now,
-                EventKind.PACE_CAPPED,
-                f"kappa capped at {params.kappa_max:g} (f_t = {f_t:.1f} N)",
-            )
-        )
-    if mode is Mode.REVERSING and not holding and s_new >= s_start:
-        holding = True
-        events.append(
-            Event(
-                t_now,
-                EventKind.REVERSAL_END,
-                "start reached; holding until the force is back inside",
-            )
-        )
-    if mode is Mode.FORWARD and s_new <= s_end:
-        mode = Mode.FINISHED
-        events.append(Event(t_now, EventKind.FINISHED, f"goal phase {s_end:.6g} reached"))
-
+    # stage 5: the command towards the reference at the new phase
     sample = path.sample(s_new)
     p1 = sample.position.tolist()
     q1 = sample.quaternion.tolist()
     d1 = sample.dp_ds.tolist()
     tangent1, dpn1 = forward_tangent((d1[0], d1[1], d1[2]), u_t)
-
     v_wall = wall_velocity(params.a_stiff, f_o, u_t)
     if state.mode is Mode.FINISHED:
         linear, angular, extra = _hold_still(state, params, dt)
     else:
-        linear, angular, extra = _twist(
-            state, params, dt, (p[0], p[1], p[2]), (q[0], q[1], q[2], q[3]), p1, q1, v_wall
-        )
+        linear, angular, extra = _twist(state, params, dt, p, q, p1, q1, v_wall)
     check = sum(linear) + sum(angular) + sum(p1) + sum(q1) + s_new + s_dot_new + dpn1
     if check - check != 0.0:
-        return _halt(state, t_now, "internal: non-finite command or reference", params, force_norm)
+        return _halt(state, t_now, "internal: non-finite command or reference", params)
 
-    new_state = ControllerState(
+    command = Command.fast(linear, angular, params.a_max)
+    new_state = assemble(
+        ControllerState,
         t=t_now,
         s=s_new,
         s_dot=s_dot_new,
         mode=mode,
-        last_command=Command.make(linear, angular, params.a_max),
+        last_command=command,
         halt_reason="",
-        last_stamp=float(stamp),
+        last_stamp=stamp,
         ref_position=(p1[0], p1[1], p1[2]),
         ref_quaternion=(q1[0], q1[1], q1[2], q1[3]),
         tangent=tangent1,
@@ -267,7 +271,8 @@ def _step(
         reset_note="",
         n_steps=state.n_steps + 1,
     )
-    diagnostics = Diagnostics(
+    diagnostics = assemble(
+        Diagnostics,
         f_t=f_t,
         f_t_raw=f_t_raw,
         f_o=f_o,
@@ -275,15 +280,59 @@ def _step(
         force_norm=force_norm,
         corridor_lower=lower,
         corridor_upper=upper,
-        ref_position=ref_p,
-        ref_quaternion=ref_q,
-        progress=(s_start - s_new) / (s_start - s_end),
+        ref_position=state.ref_position,
+        ref_quaternion=state.ref_quaternion,
+        progress=(path.s_start - s_new) / (path.s_start - path.s_end),
         kappa=kappa,
         v_wall=v_wall,
         position_error=pos_err,
         orientation_error=ang_err,
     )
-    return StepResult(new_state, new_state.last_command, tuple(events), diagnostics)
+    return assemble(
+        StepResult, state=new_state, command=command, events=tuple(events), diagnostics=diagnostics
+    )
+
+
+def _supervise(
+    state: ControllerState,
+    params: ControllerParams,
+    path: ReferencePath,
+    f_t: float,
+    force_norm: float,
+    lower: float,
+    upper: float,
+    t: float,
+    dt: float,
+    events: list[Event],
+) -> tuple[Mode, int, bool, float, float, float, bool]:
+    """Stages 3-4: the corridor machine, then the pace; appends this step's events.
+
+    Returns ``(mode, violation count, holding at start, s_new, s_dot_new, kappa, capped)``.
+    FINISHED stays at the goal (the corridor is no longer consulted: there is no path ahead to
+    pause and the command is zero; the hard limits still apply).
+    """
+    mode: Mode = state.mode
+    s_end, s_start = path.s_end, path.s_start
+    if mode is Mode.FINISHED:
+        return mode, 0, False, state.s, 0.0, 0.0, False
+    mode, count, holding, new = corridor_transition(
+        mode, force_norm, lower, upper, state.violation_steps, state.holding_at_start, params, t
+    )
+    events.extend(new)
+    s_new, s_dot_new, kappa, capped = plan_phase(
+        mode, holding, state.s, state.s_dot, f_t, state.dp_ds_norm, s_end, s_start, params, dt
+    )
+    if capped and not state.pace_capped:
+        detail = f"kappa capped at {params.kappa_max:g} (f_t = {f_t:.1f} N)"
+        events.append(Event(t, EventKind.PACE_CAPPED, detail))
+    if mode is Mode.REVERSING and not holding and s_new >= s_start:
+        holding = True
+        detail = "start reached; holding until the force is back inside"
+        events.append(Event(t, EventKind.REVERSAL_END, detail))
+    if mode is Mode.FORWARD and s_new <= s_end:
+        mode = Mode.FINISHED
+        events.append(Event(t, EventKind.FINISHED, f"goal phase {s_end:.6g} reached"))
+    return mode, count, holding, s_new, s_dot_new, kappa, capped
 
 
 def _twist(
@@ -291,7 +340,7 @@ def _twist(
     params: ControllerParams,
     dt: float,
     p: Vec3,
-    q: tuple[float, float, float, float],
+    q: Quat,
     p1: list[float],
     q1: list[float],
     v_wall: Vec3,
@@ -384,12 +433,12 @@ def _halt(
 
 
 def _stay_halted(
-    state: ControllerState, t: float, stamp: object, params: ControllerParams
+    state: ControllerState, t: float, stamp: float, params: ControllerParams
 ) -> StepResult:
     """Already HALTED: zero twist, no event; keep the clock and the last stamp current."""
     last_stamp = state.last_stamp
-    if isinstance(stamp, (int, float)) and math.isfinite(stamp) and stamp > last_stamp:
-        last_stamp = float(stamp)
+    if stamp - stamp == 0.0 and stamp > last_stamp:
+        last_stamp = stamp
     command = Command.zero(params.halt_deceleration)
     new_state = replace(
         state, t=t, last_stamp=last_stamp, last_command=command, n_steps=state.n_steps + 1
@@ -402,9 +451,10 @@ def _halt_safely(state: object, dt: object, reason: str, params: object) -> Step
     decel = getattr(params, "halt_deceleration", A_MAX_CEILING)
     try:
         if isinstance(state, ControllerState) and isinstance(params, ControllerParams):
+            t_now = _clock(state, NAN, _number(dt))
             if state.mode is Mode.HALTED:
-                return _stay_halted(state, _clock(state, None, dt), None, params)
-            return _halt(state, _clock(state, None, dt), reason, params)
+                return _stay_halted(state, t_now, NAN, params)
+            return _halt(state, t_now, reason, params)
     except Exception as exc:  # noqa: BLE001 - fall through to the minimal halt below
         reason = f"{reason}; halt path failed too ({type(exc).__name__})"
     t = (

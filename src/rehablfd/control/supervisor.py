@@ -26,6 +26,8 @@ from rehablfd.control.law import DP_DS_MIN, phase_rate, progression_factor
 from rehablfd.control.params import ControllerParams
 from rehablfd.control.types import Event, EventKind, Mode, Quat, Vec3
 
+#: names of the measurement's vector fields, in the order :func:`input_fault` receives them
+FIELD_NAMES = ("position", "quaternion", "force", "torque")
 #: a unit quaternion's norm may differ from 1 by this much before the step halts
 QUAT_NORM_TOL = 1e-3
 
@@ -47,30 +49,42 @@ def as_floats(x: object, n: int) -> tuple[float, ...] | None:
 
 
 def input_fault(
-    stamp: float,
-    fields: dict[str, tuple[float, ...] | None],
-    dt: float,
+    stamp: object,
+    values: tuple[tuple[float, ...] | None, ...],
+    dt: object,
     last_stamp: float,
     t_now: float,
     params: ControllerParams,
 ) -> str:
     """The first reason to halt found in the inputs, or ``""``.
 
-    Checked in order: the period ``dt``; malformed and non-finite fields; a non-unit quaternion;
-    a stamp that runs backwards; a stale measurement (``t_now - stamp > stale_after``); the hard
-    force limit (``‖f‖ >= halt_force``).
+    Parameters
+    ----------
+    stamp : measurement stamp [s].
+    values : ``(position, quaternion, force[, torque])`` as float tuples (``None`` = malformed).
+    dt : control period [s].
+    last_stamp, t_now : previous accepted stamp and this step's controller time [s].
+
+    Checked in order: the period ``dt``; the stamp; malformed and non-finite fields; a non-unit
+    quaternion; a stamp that runs backwards; a stale measurement (``t_now - stamp >
+    stale_after``). The hard force limit and the tunnel are checked by :func:`force_fault` and
+    :func:`tunnel_fault`.
     """
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= params.max_dt):
+    if not (isinstance(dt, (int, float)) and 0.0 < dt <= params.max_dt):  # NaN fails too
         return f"invalid control period dt={dt!r} s (expected 0 < dt <= {params.max_dt:g} s)"
     if not (isinstance(stamp, (int, float)) and math.isfinite(stamp)):
         return f"non-finite measurement stamp {stamp!r}"
-    for name, values in fields.items():
-        if values is None:
+    total = 0.0
+    for name, v in zip(FIELD_NAMES, values, strict=False):
+        if v is None:
             return f"malformed measurement: {name} has the wrong shape or type"
-        total = sum(values)
-        if total - total != 0.0:  # NaN or inf somewhere (or an overflowing, absurd value)
-            return f"non-finite measurement: {name} = {values}"
-    q = fields["quaternion"]
+        total += sum(v)
+    if total - total != 0.0:  # NaN or inf somewhere (or an absurd, overflowing value)
+        for name, v in zip(FIELD_NAMES, values, strict=False):
+            if v is not None and not all(map(math.isfinite, v)):
+                return f"non-finite measurement: {name} = {v}"
+        return "non-finite measurement: values overflow"
+    q = values[1]
     if q is None:  # pragma: no cover - the loop above already returned
         return "malformed measurement: quaternion"
     qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])

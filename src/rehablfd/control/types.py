@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -66,7 +66,7 @@ class EventKind(str, Enum):
     PACE_CAPPED = "pace_capped"  #: κ reached the demonstration's pace (start of an episode)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Event:
     """A time-stamped transition.
 
@@ -84,7 +84,7 @@ class Event:
     detail: str = ""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Measurement:
     """One sample of the robot at the handle, body frame, SI units (not validated: see module doc).
 
@@ -115,7 +115,25 @@ def _frozen(values: ArrayLike) -> Array:
     return arr
 
 
-@dataclass(frozen=True, slots=True)
+_new = object.__new__
+_T = TypeVar("_T")
+
+
+def assemble(cls: type[_T], **fields: object) -> _T:
+    """Build a frozen dataclass without running its generated ``__init__``.
+
+    The generated ``__init__`` of a frozen dataclass sets each field through
+    ``object.__setattr__`` (about 3x slower than one ``__dict__`` update for the state's 17
+    fields); the step builds three such objects every 2 ms. Only for the classes of this module,
+    which have no ``__post_init__``; the caller passes every field (the tests check that the
+    result equals the one built by ``__init__``).
+    """
+    obj = _new(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
+@dataclass(frozen=True)
 class Command:
     """A body-frame TCP twist for the next control period.
 
@@ -144,12 +162,19 @@ class Command:
         """Zero twist."""
         return Command.make(ZERO3, ZERO3, acceleration)
 
+    @staticmethod
+    def fast(linear: Vec3, angular: Vec3, acceleration: float) -> Command:
+        """Hot-path constructor from two 3-tuples: one read-only ``(6,)`` array, two views."""
+        arr = np.array((*linear, *angular))
+        arr.flags.writeable = False
+        return assemble(Command, linear=arr[:3], angular=arr[3:], acceleration=acceleration)
+
     def twist(self) -> Array:
         """``(6,)`` array ``(v [m/s], w [rad/s])`` (a new, writeable array)."""
         return np.concatenate((self.linear, self.angular))
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class ControllerState:
     """Everything the step needs from the previous step. Build the first one with
     :func:`initial_state`; never edit one (use the step's output).
@@ -209,7 +234,7 @@ class ControllerState:
     n_steps: int = 0
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Diagnostics:
     """What the session log records each step (NaN where a halted step could not compute it).
 
@@ -259,7 +284,7 @@ class Diagnostics:
     orientation_error: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class StepResult:
     """Output of one step: the next state, the command to send, the events, the log record."""
 
