@@ -306,6 +306,20 @@ def test_send_clips_to_the_configured_norms_and_acceleration():
     assert args[1] == pytest.approx(0.8) and args[2] == 0.0
 
 
+def test_a_fast_stop_is_not_softened_by_the_acceleration_limit():
+    """The controller halts with zero twist at 10 m/s² (halt_deceleration): allowed through."""
+    b, c = make(max_acceleration=1.0, stop_deceleration=10.0)
+    with b:
+        b.send(np.array([0.1, 0, 0, 0, 0, 0]), 5.0)
+        assert [a for n, a in c.calls if n == "speedL"][-1][1] == pytest.approx(1.0)
+        b.send(np.zeros(6), 10.0)
+        assert [a for n, a in c.calls if n == "speedL"][-1][1] == pytest.approx(10.0)
+        b.send(np.array([0.05, 0, 0, 0, 0, 0]), 10.0)  # slowing down, not stopping
+        assert [a for n, a in c.calls if n == "speedL"][-1][1] == pytest.approx(1.0)
+        b.send(np.array([0.02, 0, 0, 0, 0, 0]), 10.0)
+        assert [a for n, a in c.calls if n == "speedL"][-1][1] == pytest.approx(10.0)
+
+
 def test_send_rejects_a_wrong_shape():
     b, _ = make()
     with b, pytest.raises(ParameterError, match=r"expected shape \(6,\)"):

@@ -59,6 +59,7 @@ SCRIPT_PORT = 30003
 MAX_LINEAR_SPEED_CEILING = 0.5  # [m/s]
 MAX_ANGULAR_SPEED_CEILING = 1.5  # [rad/s]
 MAX_ACCELERATION_CEILING = 2.0  # [m/s²]
+MAX_DECELERATION_CEILING = 20.0  # [m/s²]
 
 
 def safety_mode_name(mode: int) -> str:
@@ -97,8 +98,11 @@ class UrConfig:
             in the flange frame, sent with ``setTcp``; ``None`` keeps the TCP set on the pendant.
         max_linear_speed: norm limit on the commanded linear velocity [m/s].
         max_angular_speed: norm limit on the commanded angular velocity [rad/s].
-        max_acceleration: limit on the ``speedL`` acceleration [m/s²].
-        stop_deceleration: deceleration of ``speedStop`` [m/s²].
+        max_acceleration: limit on the ``speedL`` acceleration while speeding up [m/s²]
+            (the controller's ``a_max``, 2 m/s² by default).
+        stop_deceleration: deceleration of ``speedStop``, and the limit on the ``speedL``
+            acceleration while slowing down [m/s²] (the controller's ``halt_deceleration``, 10
+            m/s², is a fast stop that must not be softened here).
         stop_settle_s: how long :meth:`disconnect` waits for standstill before ``stopScript`` [s].
         still_speed: TCP speed below which the robot counts as still [m/s].
         watchdog_min_frequency: ur_rtde watchdog [Hz]: the controller stops the control script
@@ -122,8 +126,8 @@ class UrConfig:
     tcp_in_flange: tuple[float, float, float, float, float, float] | None = None
     max_linear_speed: float = 0.25
     max_angular_speed: float = 0.8
-    max_acceleration: float = 1.0
-    stop_deceleration: float = 2.0
+    max_acceleration: float = 2.0
+    stop_deceleration: float = 10.0
     stop_settle_s: float = 1.0
     still_speed: float = 0.005
     watchdog_min_frequency: float = 20.0
@@ -172,6 +176,7 @@ class UrConfig:
             ("max_linear_speed", MAX_LINEAR_SPEED_CEILING, "m/s"),
             ("max_angular_speed", MAX_ANGULAR_SPEED_CEILING, "rad/s"),
             ("max_acceleration", MAX_ACCELERATION_CEILING, "m/s²"),
+            ("stop_deceleration", MAX_DECELERATION_CEILING, "m/s²"),
         )
         for name, ceiling, unit in ceilings:
             if getattr(self, name) > ceiling:

@@ -131,6 +131,7 @@ class UrRtdeBackend:
         self._last_mark = 0.0
         self._q_prev = quat.IDENTITY.copy()
         self._last: RobotReading | None = None
+        self._last_sent = np.zeros(6)
         #: periods that took longer than 1.5 × period since connect()
         self.overruns = 0
         #: errors swallowed by stop()/disconnect() (they must not raise), newest last
@@ -370,7 +371,9 @@ class UrRtdeBackend:
         """Command a TCP twist (6,) [m/s, rad/s] on base axes through ``speedL``.
 
         The twist is clipped to ``max_linear_speed`` / ``max_angular_speed`` (norms, directions
-        kept) and the acceleration to ``max_acceleration`` [m/s²]. While faulted nothing is sent.
+        kept); the acceleration [m/s²] to ``max_acceleration`` while speeding up and to
+        ``stop_deceleration`` while slowing down (a halt's fast stop is not softened). While
+        faulted nothing is sent.
 
         Returns:
             The twist actually commanded (zeros when faulted or when ``twist`` is not finite).
@@ -394,7 +397,8 @@ class UrRtdeBackend:
             if math.isfinite(acceleration) and acceleration > 0
             else cfg.max_acceleration
         )
-        acc = min(acc, cfg.max_acceleration)
+        slowing = float(np.linalg.norm(sent[:3])) < float(np.linalg.norm(self._last_sent[:3])) or not np.any(sent)
+        acc = min(acc, cfg.stop_deceleration if slowing else cfg.max_acceleration)
         try:
             if not self._watchdog_armed and cfg.watchdog_min_frequency > 0:
                 if not ctrl.setWatchdog(cfg.watchdog_min_frequency):
@@ -410,6 +414,7 @@ class UrRtdeBackend:
             return np.zeros(6)
         self._streaming = True
         self._fed_this_period = True
+        self._last_sent = sent.copy()
         return sent
 
     def wait_period(self) -> None:
@@ -441,6 +446,7 @@ class UrRtdeBackend:
         ``cleanup_errors``); a ``KeyboardInterrupt`` arriving during it retries the stop once
         and is then re-raised, so Ctrl-C still ends the program."""
         self._streaming = False
+        self._last_sent = np.zeros(6)
         ctrl = self._ctrl
         if ctrl is None:
             return
