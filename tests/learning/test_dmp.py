@@ -19,6 +19,7 @@ from .conftest import DEMO_LIMB_LENGTH_M, PATIENT_LIMB_LENGTHS_M
 
 REPRO_POS_RMS_M = 1e-3  # issue 2: <= 1 mm RMS
 REPRO_ANG_RMS_DEG = 0.5  # issue 2: <= 0.5 deg RMS
+PERCEPTION_ANG_RMS_DEG = 1.0  # a noisy, filtered demo (see the test)
 REACH_RATIO_RTOL = 0.01  # issue 2: R = D / L the same within 1 %
 # movement_primitives' CartesianDMP (same demo, gains, basis), Euler at int_dt = 1e-4 s:
 MP_WEIGHTS_RTOL = 1e-8
@@ -224,3 +225,26 @@ def test_moved_goal_quaternion_sign_does_not_matter(dmp: CartesianDMP) -> None:
     a = dmp.reference_path(0.55, goal_quaternion=dmp.goal_quaternion, n_knots=200)
     b = dmp.reference_path(0.55, goal_quaternion=-dmp.goal_quaternion, n_knots=200)
     np.testing.assert_allclose(a.quaternions, b.quaternions, atol=1e-12)
+
+
+def test_perception_like_demo_not_starting_at_rest() -> None:
+    """1 mm / 1° of white noise, low-passed at 6 Hz (zero phase) like perception's output: the
+    demo does not start at rest, the DMP starts with the demonstrated rates.
+
+    The remaining orientation error is the 50-basis representation smoothing the 6 Hz band
+    (150 basis functions: 0.23°), hence the looser orientation bound here.
+    """
+    from scipy.signal import butter, filtfilt
+
+    rng = np.random.default_rng(0)
+    fps = 30.0
+    clean = synthetic.demonstration("shoulder_abduction", n_samples=181, duration=6.0)
+    b, a = butter(2, 6.0 / (fps / 2.0))
+    pos = filtfilt(b, a, clean.positions + rng.normal(0, 1e-3, clean.positions.shape), axis=0)
+    rv = filtfilt(b, a, rng.normal(0, math.radians(1.0), (clean.n_samples, 3)), axis=0)
+    demo = Trajectory(clean.times, pos, quat.multiply(quat.from_rotvec(rv), clean.quaternions))
+    dmp = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M)
+    assert np.linalg.norm(dmp.start_velocity) > 0.0
+    out = dmp.rollout(DEMO_LIMB_LENGTH_M)
+    assert _rms(np.linalg.norm(out.positions - demo.positions, axis=1)) <= REPRO_POS_RMS_M
+    assert _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= PERCEPTION_ANG_RMS_DEG

@@ -115,6 +115,13 @@ class CartesianDMP:
     start_quaternion, goal_quaternion : ``(4,)`` w-x-y-z.
     limb_length : the demonstrator's limb length ``L_demo`` [m].
     n_demo_samples : poses in the demonstration (sets :meth:`rollout`'s default step).
+    start_velocity : ``(3,)`` initial ``ẏ`` [limb lengths / s] (default: at rest).
+    start_angular_velocity : ``(3,)`` initial ``ω`` [rad/s], body frame (default: at rest).
+
+    The initial rates are the demonstration's (the finite-difference values the forcing targets
+    assume). A filtered video demonstration rarely starts exactly at rest; starting the rollout at
+    rest regardless left a transient of ~4 mm / 9° RMS on a perception-like demo (1.1 mm / 1.2°
+    with the demonstrated rates).
     """
 
     params: DmpParams
@@ -127,6 +134,8 @@ class CartesianDMP:
     goal_quaternion: Array
     limb_length: float
     n_demo_samples: int = 1000
+    start_velocity: Array = field(default_factory=lambda: np.zeros(3))
+    start_angular_velocity: Array = field(default_factory=lambda: np.zeros(3))
     _basis: tuple[Array, Array] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -142,6 +151,8 @@ class CartesianDMP:
         for name, shape in (("weights_position", (n, 3)), ("weights_orientation", (n, 3)),
                             ("start_position", (3,)), ("goal_position", (3,))):
             setter(self, name, _array(getattr(self, name), shape, f"DMP {name}"))
+        for name in ("start_velocity", "start_angular_velocity"):
+            setter(self, name, _array(getattr(self, name), (3,), f"DMP {name}"))
         for name in ("start_quaternion", "goal_quaternion"):
             q = quat.check_quaternion(_array(getattr(self, name), (4,), f"DMP {name}"), f"DMP {name}")
             q.setflags(write=False)
@@ -185,7 +196,10 @@ class CartesianDMP:
             dmp_core.orientation_targets(t, q, tau, params.alpha_z, params.beta_z),
         ))
         w = dmp_core.ridge_fit(x, targets, params.regularisation)
-        return cls(params, tau, w[:, :3], w[:, 3:], y[0], y[-1], q[0], q[-1], length, traj.n_samples)
+        v0 = np.gradient(y[:2], t[:2], axis=0)[0]  # = position_targets' first velocity
+        w0 = dmp_core.angular_velocities(t[:3], q[:3])[0]
+        return cls(params, tau, w[:, :3], w[:, 3:], y[0], y[-1], q[0], q[-1], length, traj.n_samples,
+                   v0, w0)
 
     # ------------------------------------------------------------------ phase
     @property
@@ -213,7 +227,8 @@ class CartesianDMP:
         stage_t[1::2] = 0.5 * (grid[:-1] + grid[1:])
         forcing = self.forcing(self.phase(stage_t))
         gains = (self.params.alpha_z, self.params.beta_z, self.tau)
-        return dmp_core.integrate(grid, forcing, start, goal, gains)[idx]
+        rates = np.concatenate((self.start_velocity, self.start_angular_velocity))
+        return dmp_core.integrate(grid, forcing, start, goal, gains, rates)[idx]
 
     def _endpoints(
         self,

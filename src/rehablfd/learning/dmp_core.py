@@ -173,8 +173,9 @@ def integrate(
     start: Array,
     goal: Array,
     gains: tuple[float, float, float],
+    start_rates: Array,
 ) -> Array:
-    """Classical RK4 over ``grid`` starting at rest; the quaternion is renormalised each step.
+    """Classical RK4 over ``grid``; the quaternion is renormalised each step.
 
     Parameters
     ----------
@@ -183,13 +184,14 @@ def integrate(
         (even rows: grid times, odd rows: midpoints).
     start, goal : (7,) normalised position and w-x-y-z quaternion.
     gains : ``(alpha_z, beta_z, tau)``.
+    start_rates : (6,) initial ``(ẏ, ω)`` [1/s, rad/s] (the demonstration's).
 
     Returns
     -------
     (m, 13) states ``(y, v, q, w)`` at the grid times.
     """
     out = np.empty((grid.shape[0], 13))
-    state = [*start[:3], 0.0, 0.0, 0.0, *start[3:], 0.0, 0.0, 0.0]
+    state = [*start[:3], *start_rates[:3], *start[3:], *start_rates[3:]]
     g = tuple(float(v) for v in goal)
     out[0] = state
     fps, fos = forcing[:, :3].tolist(), forcing[:, 3:].tolist()

@@ -16,6 +16,7 @@ Example (weights shortened)::
         "normalisation": "positions in units of demonstrator_limb_length_m",
         "start_position": [0.0, 0.07, -0.93], "goal_position": [0.0, 0.07, -0.93],
         "start_quaternion_wxyz": [...], "goal_quaternion_wxyz": [...],
+        "start_velocity": [0.0, 0.0, 0.0], "start_angular_velocity": [0.0, 0.0, 0.0],
         "weights_position": [[...], ...], "weights_orientation": [[...], ...],
         "basis_centers": [...], "basis_widths": [...]
       },
@@ -103,6 +104,8 @@ def _dmp_to_dict(dmp: CartesianDMP) -> dict[str, Any]:
         "start_position": dmp.start_position.tolist(), "goal_position": dmp.goal_position.tolist(),
         "start_quaternion_wxyz": dmp.start_quaternion.tolist(),
         "goal_quaternion_wxyz": dmp.goal_quaternion.tolist(),
+        "start_velocity": dmp.start_velocity.tolist(),
+        "start_angular_velocity": dmp.start_angular_velocity.tolist(),
         "weights_position": dmp.weights_position.tolist(),
         "weights_orientation": dmp.weights_orientation.tolist(),
         "basis_centers": centers.tolist(), "basis_widths": widths.tolist(),
@@ -189,7 +192,7 @@ def _dmp_from_dict(d: Any, limb_length: float) -> CartesianDMP:
     )
     arrays = {}
     for key in ("start_position", "goal_position", "start_quaternion_wxyz", "goal_quaternion_wxyz",
-                "weights_position", "weights_orientation", "basis_centers", "basis_widths"):
+                "start_velocity", "start_angular_velocity", "weights_position", "weights_orientation", "basis_centers", "basis_widths"):
         try:
             arrays[key] = np.array(_field(d, key, "dmp.", list), dtype=float)
         except (TypeError, ValueError):
@@ -202,6 +205,7 @@ def _dmp_from_dict(d: Any, limb_length: float) -> CartesianDMP:
         params, _field(d, "tau_s", "dmp.", num), arrays["weights_position"], arrays["weights_orientation"],
         arrays["start_position"], arrays["goal_position"], arrays["start_quaternion_wxyz"],
         arrays["goal_quaternion_wxyz"], limb_length, _field(d, "n_demo_samples", "dmp.", int),
+        arrays["start_velocity"], arrays["start_angular_velocity"],
     )
 
 
