@@ -37,13 +37,17 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
-#: below this ``‖dp/ds‖`` [m per unit phase] the tangent is not trusted (path ends, clamping)
+#: absolute floor on ``‖dp/ds‖`` [m per unit phase] (a path that does not move)
 DP_DS_MIN = 1e-9
-#: the chord used at a path end must be at least this long [m]
-CHORD_MIN_M = 1e-7
+#: the tangent is trusted where ``‖dp/ds‖`` exceeds this fraction of the path's mean
+#: ``‖dp/ds‖``; below, at the resting ends of a DMP path, the last trusted one is held (the
+#: table's end derivative there is tiny and its sign unreliable)
+TANGENT_TRUST_FRACTION = 1e-3
+#: the chord that gives the tangent at a path end is at least this long [m] (0.1 mm)
+CHORD_MIN_M = 1e-4
 
 
-def forward_tangent(dp_ds: Vec3, previous: Vec3) -> tuple[Vec3, float]:
+def forward_tangent(dp_ds: Vec3, previous: Vec3, trust: float = DP_DS_MIN) -> tuple[Vec3, float]:
     """Forward unit tangent ``u_t`` (eq. 1) from the path derivative, and ``‖dp/ds‖``.
 
     Parameters
@@ -51,45 +55,51 @@ def forward_tangent(dp_ds: Vec3, previous: Vec3) -> tuple[Vec3, float]:
     dp_ds : tuple (3,)
         Path derivative with respect to the phase [m per unit phase].
     previous : tuple (3,)
-        Tangent to keep where ``‖dp/ds‖ < DP_DS_MIN`` (the ends of the path, where a DMP is at
-        rest and the table clamps).
+        Tangent to keep where ``‖dp/ds‖ < trust``.
+    trust : float
+        Smallest ``‖dp/ds‖`` whose direction is used [m per unit phase] (see
+        :func:`tangent_trust`).
 
     Returns
     -------
     u_t : tuple (3,)
-        ``-dp/ds / ‖dp/ds‖`` (forward is ``ṡ < 0``).
+        ``-dp/ds / ‖dp/ds‖`` (forward is ``ṡ < 0``), or ``previous``.
     norm : float
         ``‖dp/ds‖`` [m per unit phase].
     """
     x, y, z = dp_ds
     n = math.sqrt(x * x + y * y + z * z)
-    if n < DP_DS_MIN:
+    if n < trust:
         return previous, n
     inv = -1.0 / n
     return (x * inv, y * inv, z * inv), n
 
 
-def chord_tangent(path: ReferencePath, s: float) -> Vec3:
-    """Forward unit tangent at ``s`` from the path derivative, or from a chord where it vanishes.
+def tangent_trust(path: ReferencePath) -> float:
+    """``TANGENT_TRUST_FRACTION`` of the mean ``‖dp/ds‖`` (path length over phase span), and at
+    least ``DP_DS_MIN`` [m per unit phase]."""
+    span = path.s_start - path.s_end
+    return max(DP_DS_MIN, TANGENT_TRUST_FRACTION * path.length() / span)
 
-    Used once at the start (``s = 1``, where the table's derivative is zero): the chord from
-    ``p(s)`` to ``p(s - h)`` with ``h`` growing until the chord is longer than ``CHORD_MIN_M``.
-    A path that never moves returns ``(0, 0, 0)`` (then ``f_t = 0`` and ``f_o = f_ex``).
+
+def chord_tangent(path: ReferencePath, s: float) -> Vec3:
+    """Forward unit tangent at ``s`` from a chord: ``p(s - h) - p(s)`` with ``h`` growing until
+    the chord is longer than ``CHORD_MIN_M``.
+
+    Used at the start (``s = 1``), where a DMP is at rest: the table's derivative there is
+    ~1e-7 m per unit phase and can even point backwards, while a 0.1 mm chord gives the direction
+    the path actually leaves in. A path that never moves returns ``(0, 0, 0)`` (then ``f_t = 0``
+    and ``f_o = f_ex``).
     """
-    sample = path.sample(s)
-    d = sample.dp_ds.tolist()
-    u, n = forward_tangent((d[0], d[1], d[2]), (0.0, 0.0, 0.0))
-    if n >= DP_DS_MIN:
-        return u
-    p0 = sample.position
+    p0 = path.sample(s).position
     span = path.s_start - path.s_end
     h = span * 1e-6
-    while h <= span:
+    while h <= 2.0 * span:
         a = (path.sample(max(s - h, path.s_end)).position - p0).tolist()
         la = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
         if la > CHORD_MIN_M:
             return (a[0] / la, a[1] / la, a[2] / la)
-        h *= 4.0
+        h *= 2.0
     return (0.0, 0.0, 0.0)
 
 

@@ -240,7 +240,7 @@ def _step(
     p1 = sample.position.tolist()
     q1 = sample.quaternion.tolist()
     d1 = sample.dp_ds.tolist()
-    tangent1, dpn1 = forward_tangent((d1[0], d1[1], d1[2]), u_t)
+    tangent1, dpn1 = forward_tangent((d1[0], d1[1], d1[2]), u_t, state.tangent_trust)
     v_wall = wall_velocity(params.a_stiff, f_o, u_t)
     if state.mode is Mode.FINISHED:
         linear, angular, extra = _hold_still(state, params, dt)
@@ -264,6 +264,7 @@ def _step(
         ref_quaternion=(q1[0], q1[1], q1[2], q1[3]),
         tangent=tangent1,
         dp_ds_norm=dpn1,
+        tangent_trust=state.tangent_trust,
         extra_velocity=extra,
         violation_steps=count,
         pace_capped=capped,

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rehablfd.control.law import chord_tangent
+from rehablfd.control.law import chord_tangent, tangent_trust
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from rehablfd.learning.reference import ReferencePath
@@ -201,6 +201,9 @@ class ControllerState:
         Forward unit tangent ``u_t`` at ``s`` (last well-defined one where ``dp/ds`` vanishes).
     dp_ds_norm : float
         ``‖dp/ds‖`` at ``s`` [m per unit phase].
+    tangent_trust : float
+        Below this ``‖dp/ds‖`` the tangent is held, not recomputed [m per unit phase]
+        (:func:`rehablfd.control.law.tangent_trust`, set by :func:`initial_state`).
     extra_velocity : tuple
         Last orthogonal-admittance + restoring velocity after its own rate limit [m/s].
     violation_steps : int
@@ -226,6 +229,7 @@ class ControllerState:
     ref_quaternion: Quat
     tangent: Vec3
     dp_ds_norm: float
+    tangent_trust: float = 1e-9
     extra_velocity: Vec3 = ZERO3
     violation_steps: int = 0
     pace_capped: bool = False
@@ -309,7 +313,7 @@ def initial_state(path: ReferencePath, t0: float, a_max: float = 2.0) -> Control
     Notes
     -----
     At ``s = 1`` a DMP starts at rest, so ``dp/ds`` vanishes and eq. 1 is undefined; the tangent
-    is taken from the chord to the first point of the path that is measurably away from the start.
+    is taken from a 0.1 mm chord (:func:`rehablfd.control.law.chord_tangent`).
     """
     sample = path.sample(path.s_start)
     p = sample.position.tolist()
@@ -326,4 +330,5 @@ def initial_state(path: ReferencePath, t0: float, a_max: float = 2.0) -> Control
         ref_quaternion=(q[0], q[1], q[2], q[3]),
         tangent=chord_tangent(path, path.s_start),
         dp_ds_norm=float(np.linalg.norm(sample.dp_ds)),
+        tangent_trust=tangent_trust(path),
     )
