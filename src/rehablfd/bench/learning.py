@@ -88,6 +88,7 @@ def _corridor(quick: bool, peer_gmm: Any) -> dict[str, Any]:
     rng = np.random.default_rng(0)
     s = rng.uniform(0.01, 1.0, 1000)
     f = 12.0 + 5.0 * np.sin(2.0 * np.pi * s) + rng.normal(0.0, 0.5, s.shape)
+    ForceModel.from_samples(s[:100], f[:100], max_components=1)  # import scikit-learn first
     t0 = time.perf_counter()
     model = ForceModel.from_samples(s, f, max_components=5, random_state=0)
     fit_ms = 1e3 * (time.perf_counter() - t0)
