@@ -98,8 +98,9 @@ def test_corridor_vectorised_and_k(model: ForceModel) -> None:
     assert narrow.limits(0.5)[1] < c.limits(0.5)[1]
 
 
-def test_corridor_fails_safe_on_a_broken_phase(model: ForceModel) -> None:
-    lo, hi = model.corridor().limits(math.nan)
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_corridor_fails_safe_on_a_broken_phase(model: ForceModel, bad: float) -> None:
+    lo, hi = model.corridor().limits(bad)
     assert lo == math.inf and hi == -math.inf  # empty: every force is outside
 
 

@@ -66,13 +66,13 @@ class ForceCorridor:
     def mean_sigma(self, s: float) -> tuple[float, float]:
         """Expected force [N] and its standard deviation [N] at phase ``s``.
 
-        Never raises (it runs in the control loop): a NaN phase gives ``(nan, nan)``.
+        Never raises (it runs in the control loop): a NaN or infinite phase gives ``(nan, nan)``.
         """
         means, sigmas, inv_h, last = self._table
         x = (s - self.s_min) * inv_h
-        if not x > 0.0:  # also NaN
-            if math.isnan(x):
-                return math.nan, math.nan
+        if not math.isfinite(x):
+            return math.nan, math.nan
+        if x <= 0.0:
             return means[0], sigmas[0]
         if x >= last + 1:
             return means[-1], sigmas[-1]
