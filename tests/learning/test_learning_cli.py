@@ -70,3 +70,13 @@ def test_bench_learning_quick(capsys: pytest.CaptureFixture[str]) -> None:
                 "corridor_query_us", "corridor_query_us_gmr", "corridor_query_speedup_vs_gmr"):
         assert figures[key] > 0.0
     assert figures["gmr_max_relative_difference"] < 1e-9
+
+
+def test_bench_without_the_peers_says_how_to_install(monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "gmr", None)  # import gmr -> ImportError
+    assert main(["bench", "learning", "--json", "--quick"]) == 1
+    err = capsys.readouterr().err
+    assert "gmr" in err and "dev" in err
