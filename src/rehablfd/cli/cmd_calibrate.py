@@ -1,0 +1,64 @@
+"""``rehab calibrate EXERCISE.json --mode M --limb-length L --out MODEL.json``: the GMR corridor."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = (
+    "Learn the patient's force corridor (GMM/GMR over the phase, paper III-C-3) on the simulated "
+    "patient: passive mode guides the relaxed limb, active modes let the patient's effort drive "
+    "the phase; writes the force-model JSON and a figure of the samples and the +-k sigma corridor."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("exercise", type=Path, help="exercise JSON (rehab learn)")
+    p.add_argument("--mode", default="passive", help="passive | assisted | resistive (default passive)")
+    p.add_argument("--limb-length", type=float, default=None, metavar="L",
+                   help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)")
+    p.add_argument("--trunk-yaw-deg", type=float, default=0.0, metavar="Y", help="trunk rotation [deg]")
+    p.add_argument("--out", type=Path, required=True, help="force-model JSON to write")
+    p.add_argument("--repetitions", type=int, default=3, help="guided repetitions (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--alpha", type=float, default=None, help="passive speed factor (default 0.5)")
+    p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s] (default 0)")
+    p.add_argument("--corridor-k", type=float, default=5.0, help="corridor half-width for the figure [sigma]")
+    p.add_argument("--no-plot", action="store_true", help="skip the figure (MODEL.png)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from rehablfd.experiments.calibration import CalibrationConfig, calibrate, record_calibration
+    from rehablfd.experiments.session import corridor_from
+    from rehablfd.learning.exercise import load_exercise, save_force_model
+
+    exercise = load_exercise(args.exercise)
+    limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
+    overrides: dict[str, object] = {}
+    if args.alpha is not None:
+        overrides["alpha"] = args.alpha
+    if args.k_restore is not None:
+        overrides["k_restore"] = args.k_restore
+    config = CalibrationConfig(repetitions=args.repetitions)
+    rec = record_calibration(exercise, mode=args.mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
+                             seed=args.seed, config=config, **overrides)
+    model = calibrate(exercise, config=config, record=rec)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save_force_model(args.out, model)
+    corridor = corridor_from(model, args.corridor_k)
+    assert corridor is not None
+    grid = np.linspace(corridor.s_min, corridor.s_max, 200)
+    lo, hi = corridor.limits_many(grid)
+    print(f"calibrated on {len(rec.phases)} samples from {args.repetitions} repetitions: {model.n_components} "
+          f"components; corridor upper limit {np.min(hi):.1f}..{np.max(hi):.1f} N")
+    print(f"wrote {args.out}")
+    if not args.no_plot:
+        from rehablfd.experiments.plots import corridor_samples
+
+        png = args.out.with_suffix(".png")
+        png.write_bytes(corridor_samples(rec.phases, rec.forces, grid, (lo + hi) / 2, lo, hi,
+                                         title=f"{exercise.name}: GMR force corridor (+-{args.corridor_k:g} sigma)"))
+        print(f"wrote {png}")
+    return 0

@@ -1,0 +1,133 @@
+"""``rehab simulate EXERCISE.json --mode M --scenario S --out DIR``: one simulated session."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = (
+    "Run an exercise on the simulated UR5e (MuJoCo) with a simulated patient and a scenario "
+    "(nominal, orthogonal-push, hard-push, spasm, resistive-bursts, rom-block, tremor, fatigue); "
+    "writes DIR/summary.json, the 500 Hz log, the ground truth and figures."
+)
+
+
+def _bool(text: str) -> bool:
+    from rehablfd.errors import ParameterError
+
+    t = text.strip().lower()
+    if t in ("true", "yes", "1", "on"):
+        return True
+    if t in ("false", "no", "0", "off"):
+        return False
+    raise ParameterError(f"expected true or false, got {text!r}")
+
+
+def _override(text: str) -> tuple[str, object]:
+    from rehablfd.errors import ParameterError
+
+    if "=" not in text:
+        raise ParameterError(f"--set: expected NAME=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    try:
+        number: object = float(value)
+    except ValueError:
+        number = value
+    return key.strip(), number
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("exercise", type=Path, help="exercise JSON (rehab learn)")
+    p.add_argument("--mode", default=None, help="passive | assisted | resistive (default: the scenario's)")
+    p.add_argument("--limb-length", type=float, default=None, metavar="L",
+                   help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)")
+    p.add_argument("--trunk-yaw-deg", type=float, default=0.0, metavar="Y", help="trunk rotation [deg]")
+    p.add_argument("--trunk-lean-deg", type=float, default=0.0, metavar="DEG", help="forward trunk lean [deg]")
+    p.add_argument("--scenario", default="nominal", help="patient scenario (default nominal)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the patient and the sensor noise")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--calibration", default="auto", metavar="MODEL.json|auto|none",
+                   help="GMR force model (rehab calibrate) for the safety corridor; 'auto' (default) "
+                        "uses the exercise's own model or else calibrates on the simulated patient "
+                        "first (3 guided repetitions); 'none' runs without a corridor")
+    p.add_argument("--corridor-k", type=float, default=5.0, help="corridor half-width [sigma] (default 5)")
+    p.add_argument("--db", type=Path, default=None, help="also record the session in this session database")
+    p.add_argument("--registration", type=_bool, default=True, metavar="true|false",
+                   help="use the patient's registered body frame (default true); false assumes an "
+                        "upright patient facing forward")
+    p.add_argument("--unscaled", action="store_true", help="do not scale the path to the limb length")
+    p.add_argument("--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)")
+    p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s] (default 0)")
+    p.add_argument("--repetitions", type=int, default=None, help="repetitions (default: the scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="any other controller parameter (e.g. --set gamma=0.02 --set deadband=1)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+
+def _model(args: argparse.Namespace, exercise: object, mode: str, limb: float, overrides: dict[str, object]) -> object:
+    from rehablfd.experiments.calibration import calibrate
+    from rehablfd.learning.exercise import load_force_model
+
+    choice = str(args.calibration)
+    if choice == "none":
+        return None
+    if choice != "auto":
+        return load_force_model(Path(choice))
+    if getattr(exercise, "force_model", None) is not None:
+        return exercise.force_model  # type: ignore[attr-defined]
+    print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")
+    return calibrate(exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,  # type: ignore[arg-type]
+                     seed=args.seed, **overrides)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rehablfd.errors import ParameterError
+    from rehablfd.experiments.outputs import write_session_outputs
+    from rehablfd.experiments.scenarios import get_scenario
+    from rehablfd.experiments.session import simulate_session
+    from rehablfd.learning.exercise import load_exercise
+
+    exercise = load_exercise(args.exercise)
+    scenario = get_scenario(args.scenario)
+    mode = args.mode or scenario.default_mode
+    limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
+    overrides: dict[str, object] = dict(_override(s) for s in args.set)
+    if args.alpha is not None:
+        if mode.strip().lower() != "passive":
+            raise ParameterError(f"--alpha: only the passive mode takes alpha, not {mode!r}")
+        overrides["alpha"] = args.alpha
+    if args.k_restore is not None:
+        overrides["k_restore"] = args.k_restore
+    model = _model(args, exercise, mode, limb, overrides)
+    store = writer = None
+    if args.db is not None:
+        from rehablfd.store import SessionStore
+
+        store = SessionStore.open(args.db)
+        writer = store.start_session(mode=mode, params={k: str(v) for k, v in overrides.items()},
+                                     backend="mujoco", scenario=args.scenario)
+    try:
+        session = simulate_session(
+            exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
+            trunk_lean_deg=args.trunk_lean_deg, scenario=args.scenario, seed=args.seed, corridor=model,
+            corridor_k=args.corridor_k, sink=writer, registration=args.registration, scaled=not args.unscaled,
+            repetitions=args.repetitions, **overrides)
+        if writer is not None:
+            outcome = session.result.outcome if session.result.outcome != "timeout" else "aborted"
+            summary = {k: v for k, v in session.summary.items() if k != "events"}
+            writer.finish(outcome, session.result.halt_reason, summary)
+            session.summary["session_id"] = writer.session_id
+    finally:
+        if store is not None:
+            store.close()
+    written = write_session_outputs(session, args.out, plots=not args.no_plots)
+    sm = session.summary
+    rmse = sm["reproduction_rmse_m"]
+    rmse_txt = f"; path RMSE {100 * rmse:.2f} cm" if rmse is not None else ""
+    reason = f" ({sm['halt_reason']})" if sm["halt_reason"] else ""
+    print(f"{sm['exercise']} / {sm['mode']} / {sm['scenario']}: {sm['outcome']}{reason} after "
+          f"{sm['duration_s']:.2f} s{rmse_txt}")
+    print(f"  reach ratio {sm['reach_ratio']:.3f} (demonstration {sm['reach_ratio_demo']:.3f}); "
+          f"reversals {sm['reversals']}; overruns {sm['overruns']}")
+    print(f"wrote {len(written)} files to {args.out}")
+    return 0

@@ -1,0 +1,348 @@
+"""One simulated session: an exercise, a simulated patient, a scenario, the 500 Hz runtime.
+
+:func:`simulate_session` is the whole pipeline of ``rehab simulate``::
+
+    exercise (DMP) ──► reference path scaled to the patient's limb length (body frame)
+    PatientSpec + SimWorld (MuJoCo UR5e + seated patient) ──► registration T_base_body
+    scenario ──► the patient's behaviour;  runtime.run_session(MujocoUR5eBackend, setup, hook)
+    hook: behaviour context (u_t in the world, progress, repetition) + ground truth at 50 Hz
+    ──► SimulatedSession(result, ground_truth, summary)
+
+The summary's keys are documented in docs/experiments.md and computed in
+:mod:`rehablfd.experiments.metrics`. Ground truth (the patient's true wrist in the true body
+frame, the joint angles) is what the paper measured with OptiTrack; the controller never sees it.
+
+``registration=False`` is the "no wrist camera" baseline: the robot assumes the patient sits
+upright and facing forward (trunk yaw and lean 0) whatever the real posture.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.control.modes import mode_from_name
+from rehablfd.control.params import ControllerParams
+from rehablfd.control.types import StepResult
+from rehablfd.errors import ParameterError
+from rehablfd.experiments import kinematics
+from rehablfd.experiments.scenarios import (
+    ASSISTED_EFFORT_N,
+    RESISTIVE_EFFORT_RANGE_N,
+    ScenarioContext,
+    get_scenario,
+)
+from rehablfd.geometry import frames
+from rehablfd.geometry import quaternion as quat
+from rehablfd.learning.corridor import ForceCorridor
+from rehablfd.learning.exercise import Exercise, load_exercise
+from rehablfd.learning.force_model import ForceModel
+from rehablfd.learning.reference import ReferencePath
+from rehablfd.runtime import LogSink, SessionResult, SessionSetup, run_session
+
+Array = NDArray[np.float64]
+
+#: ground truth is recorded every this many control steps (50 Hz at 500 Hz)
+GROUND_TRUTH_EVERY = 10
+#: a repeated exercise must end where it starts (out and back) to within this [m]
+CLOSED_PATH_TOL_M = 0.01
+#: smallest σ of a run-time corridor [N]: the F/T noise is ≈ 0.8 N per axis (sim.sensor.FtNoise)
+MIN_CORRIDOR_SIGMA_N = 0.5
+_MODE_KEYS = frozenset({"alpha", "eps", "eps_min", "gamma"})
+
+
+@dataclass(frozen=True)
+class PatientSetup:
+    """The simulated patient of a session (see :class:`rehablfd.sim.patient.PatientSpec`).
+
+    Attributes
+    ----------
+    limb_length : shoulder→wrist length L [m].
+    trunk_yaw_deg : trunk rotation about the vertical [deg] (paper §IV-A-1: 0, −20, +15).
+    trunk_lean_deg : forward lean [deg].
+    arm : ``right`` or ``left``.
+    seed : seed of the patient's random behaviour and of the F/T sensor noise.
+    """
+
+    limb_length: float = 0.61
+    trunk_yaw_deg: float = 0.0
+    trunk_lean_deg: float = 0.0
+    arm: str = "right"
+    seed: int = 0
+
+
+@dataclass
+class SimulatedSession:
+    """What :func:`simulate_session` returns.
+
+    Attributes
+    ----------
+    result : the runtime's :class:`~rehablfd.runtime.SessionResult` (all repetitions merged:
+        ``log`` arrays concatenated, ``events`` in order).
+    summary : the ``summary.json`` dict (docs/experiments.md).
+    ground_truth : arrays at 50 Hz — ``t`` (n,) [s], ``wrist_body`` (n, 3) [m] true wrist in the
+        true body frame, ``tcp_body`` (n, 3) [m] the TCP in the true body frame, ``progress``
+        (n,), ``repetition`` (n,), and one (n,) [deg] array per joint angle.
+    path : the reference the controller followed (registered body frame).
+    demo_positions : the demonstration's wrist path at the demonstrator's limb length [m].
+    params : the controller parameters used.
+    repetition_results : one :class:`SessionResult` per repetition.
+    """
+
+    result: SessionResult
+    summary: dict[str, Any]
+    ground_truth: dict[str, Array]
+    path: ReferencePath
+    demo_positions: Array
+    params: ControllerParams
+    repetition_results: list[SessionResult]
+
+
+def _load(exercise: Exercise | str | Path) -> Exercise:
+    if isinstance(exercise, Exercise):
+        return exercise
+    return load_exercise(exercise)
+
+
+def corridor_from(corridor: ForceCorridor | ForceModel | None, k: float = 5.0) -> ForceCorridor | None:
+    """The run-time corridor: a model's ``μ ± kσ`` with σ floored at :data:`MIN_CORRIDOR_SIGMA_N`
+    (a corridor narrower than the sensor noise would reverse on noise), or the corridor given."""
+    if corridor is None or isinstance(corridor, ForceCorridor):
+        return corridor
+    if isinstance(corridor, ForceModel):
+        c = corridor.corridor(k)
+        return ForceCorridor(c.s_min, c.s_max, c.means, np.maximum(c.sigmas, MIN_CORRIDOR_SIGMA_N), c.k)
+    raise ParameterError(f"corridor: expected a ForceModel or ForceCorridor, got {type(corridor).__name__}")
+
+
+def build_params(mode: str, tau: float, overrides: dict[str, Any]) -> ControllerParams:
+    """Controller parameters for ``mode`` with ``overrides`` (``alpha``, ``eps``, ``eps_min``,
+    ``gamma`` go to the mode; any other name must be a :class:`ControllerParams` field)."""
+    mode_kw = {k: v for k, v in overrides.items() if k in _MODE_KEYS}
+    rest = {k: v for k, v in overrides.items() if k not in _MODE_KEYS}
+    fields = set(ControllerParams.__dataclass_fields__)
+    unknown = sorted(set(rest) - fields)
+    if unknown:
+        raise ParameterError(f"unknown controller parameter(s) {unknown}; expected alpha, eps, eps_min, gamma "
+                             f"or one of {', '.join(sorted(fields - {'mode', 'tau'}))}")
+    if mode.strip().lower() == "passive" and "alpha" not in mode_kw:
+        mode_kw["alpha"] = 0.5
+    return ControllerParams(mode=mode_from_name(mode, **mode_kw), tau=tau, **rest)
+
+
+def nominal_kappa(params: ControllerParams) -> float:
+    """Expected pace factor κ of the scenario's patient (passive: α; active: ε + γ (F − deadband))."""
+    m = params.mode
+    if m.gamma == 0.0:
+        kappa = m.eps
+    else:
+        effort = ASSISTED_EFFORT_N if m.gamma >= 0.02 else sum(RESISTIVE_EFFORT_RANGE_N) / 2.0
+        kappa = max(m.eps_min, m.eps + m.gamma * max(effort - params.deadband, 0.0))
+    return min(kappa, params.kappa_max)
+
+
+def _path(ex: Exercise, limb_length: float, scaled: bool) -> ReferencePath:
+    path = ex.dmp.reference_path(limb_length)
+    if scaled:
+        return path
+    # unscaled baseline: the demonstrator's path (its size), anchored at this patient's start/goal
+    return ex.dmp.reference_path(ex.dmp.limb_length, start=path.start_position, goal=path.goal_position)
+
+
+def _world(patient: PatientSetup) -> Any:
+    from rehablfd.sim.patient import PatientSpec
+    from rehablfd.sim.scene import SimConfig
+    from rehablfd.sim.world import SimWorld
+
+    spec = PatientSpec(limb_length=patient.limb_length, arm=patient.arm,  # type: ignore[arg-type]
+                       trunk_yaw_deg=patient.trunk_yaw_deg, trunk_lean_deg=patient.trunk_lean_deg,
+                       seed=patient.seed)
+    return SimWorld(spec, SimConfig(visual_meshes=False))
+
+
+def _assumed_registration(world: Any, registration: bool) -> Array:
+    """``T_base_body`` the controller uses: the true one, or the upright, facing-forward guess."""
+    if registration:
+        return np.asarray(world.T_base_body, dtype=float)
+    spec = replace(world.patient, trunk_yaw_deg=0.0, trunk_lean_deg=0.0, trunk_side_lean_deg=0.0)
+    from rehablfd.sim.world import SimWorld
+
+    return np.asarray(SimWorld(spec, world.config).T_base_body, dtype=float)
+
+
+def _backend(world: Any) -> Any:
+    from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
+
+    return MujocoUR5eBackend(world)
+
+
+class _Recorder:
+    """The runtime hook: feeds the behaviour context and samples the ground truth."""
+
+    def __init__(self, world: Any, R_world_body: Array, every: int) -> None:
+        self.world = world
+        self.R_world_body = R_world_body
+        self.every = every
+        self.repetition = 0
+        self._n = 0
+        self.rows: list[list[float]] = []
+        self.joint_names: list[str] = list(world.patient_joint_angles().keys())
+        self._T_body_world = frames.invert(world.T_world_body)
+
+    def __call__(self, reading: Any, result: StepResult) -> None:
+        d = result.diagnostics
+        u = d.u_t
+        u_world = self.R_world_body @ np.array(u, dtype=float) if all(math.isfinite(x) for x in u) else np.zeros(3)
+        self.world.set_behaviour_context(u_world, d.progress if math.isfinite(d.progress) else 0.0, self.repetition)
+        self._n += 1
+        if self._n % self.every != 1 and self.every > 1:
+            return
+        w = self.world
+        tcp_world = frames.apply(w.T_world_base, np.asarray(reading.tcp_position, dtype=float))
+        tcp_body = frames.apply(self._T_body_world, tcp_world)
+        angles = w.patient_joint_angles()
+        self.rows.append([result.state.t, *w.wrist_position_body().tolist(), *tcp_body.tolist(),
+                          d.progress, float(self.repetition), *(angles[n] for n in self.joint_names)])
+
+    def arrays(self) -> dict[str, Array]:
+        a = np.asarray(self.rows, dtype=float).reshape(-1, 9 + len(self.joint_names))
+        out = {"t": a[:, 0], "wrist_body": a[:, 1:4], "tcp_body": a[:, 4:7], "progress": a[:, 7],
+               "repetition": a[:, 8]}
+        for i, n in enumerate(self.joint_names):
+            out[n] = a[:, 9 + i]
+        return out
+
+
+def _merge(results: list[SessionResult]) -> SessionResult:
+    if len(results) == 1:
+        return results[0]
+    last = next((r for r in results if r.outcome != "completed"), results[-1])
+    log = {k: np.concatenate([r.log[k] for r in results]) for k in results[0].log}
+    return SessionResult(
+        outcome=last.outcome, halt_reason=last.halt_reason, events=[e for r in results for e in r.events],
+        log=log, steps=sum(r.steps for r in results), overruns=sum(r.overruns for r in results),
+        duration_s=sum(r.duration_s for r in results),
+        compute_us={k: max(r.compute_us.get(k, math.nan) for r in results) for k in results[0].compute_us},
+        final_state=results[-1].final_state,
+    )
+
+
+def simulate_session(
+    exercise: Exercise | str | Path,
+    *,
+    mode: str = "passive",
+    limb_length: float = 0.61,
+    trunk_yaw_deg: float = 0.0,
+    trunk_lean_deg: float = 0.0,
+    scenario: str = "nominal",
+    seed: int = 0,
+    corridor: ForceCorridor | ForceModel | None = None,
+    corridor_k: float = 5.0,
+    sink: LogSink | None = None,
+    registration: bool = True,
+    scaled: bool = True,
+    repetitions: int | None = None,
+    max_duration_s: float | None = None,
+    main_joint: str | None = None,
+    behaviour: Any = None,
+    **param_overrides: Any,
+) -> SimulatedSession:
+    """Run one exercise on the simulated UR5e with a simulated patient.
+
+    Parameters
+    ----------
+    exercise : an :class:`Exercise` or the path of an exercise JSON file.
+    mode : ``passive``, ``assisted`` or ``resistive`` (paper §III-C-2).
+    limb_length : the patient's shoulder→wrist length L [m]; the path is scaled to it.
+    trunk_yaw_deg, trunk_lean_deg : the patient's posture [deg].
+    scenario : a name of :data:`rehablfd.experiments.scenarios.SCENARIOS`.
+    seed : seed of the patient (tremor) and the F/T sensor noise.
+    corridor : GMR force model or corridor (None: no corridor supervision; the 50 N limit and
+        the tunnel still apply).
+    corridor_k : corridor half-width [σ] when ``corridor`` is a :class:`ForceModel`.
+    sink : where the runtime writes the log incrementally (e.g. a session-store writer).
+    registration : use the true ``T_base_body`` (the wrist-camera registration), else assume an
+        upright patient facing forward.
+    scaled : scale the path to ``limb_length`` (False: the unscaled baseline of §IV-A-2).
+    repetitions : repetitions of the exercise (default: the scenario's); needs a closed path.
+    max_duration_s : time limit per repetition [s] (default: 4× the nominal duration + 5 s).
+    main_joint : the joint whose ROM is reported (default: from the exercise's name).
+    behaviour : a patient behaviour to use instead of the scenario's (experiments).
+    **param_overrides : ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``, ``gamma``,
+        or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
+        ``k_restore``, ...).
+
+    Raises
+    ------
+    ParameterError
+        Unknown scenario, mode or parameter; an unreachable start pose; repetitions of an open path.
+    """
+    from rehablfd.experiments.metrics import session_summary
+
+    ex = _load(exercise)
+    scen = get_scenario(scenario)
+    reps = scen.repetitions if repetitions is None else int(repetitions)
+    if reps < 1:
+        raise ParameterError(f"repetitions: expected >= 1, got {reps}")
+    params = build_params(mode, ex.dmp.tau, param_overrides)
+    path = _path(ex, limb_length, scaled)
+    if reps > 1 and np.linalg.norm(path.goal_position - path.start_position) > CLOSED_PATH_TOL_M:
+        raise ParameterError(f"repetitions: {reps} repetitions need an exercise that ends where it starts "
+                             f"(out and back); this one ends {np.linalg.norm(path.goal_position - path.start_position):.3f} m away")
+    joint = main_joint or kinematics.main_joint_for(ex.name)
+    nominal_s = ex.dmp.tau / nominal_kappa(params)  # the demonstration's duration at pace κ
+    limit_s = max_duration_s if max_duration_s is not None else 4.0 * nominal_s + 5.0
+
+    patient = PatientSetup(limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg,
+                           seed=seed)
+    world = _world(patient)
+    ctx = _scenario_context(mode, nominal_s, joint, path, limb_length, seed)
+    world.set_behaviour(behaviour if behaviour is not None else scen.behaviour(ctx))
+    T_reg = _assumed_registration(world, registration)
+    start = path.sample(path.s_start)
+    T_true_reg = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_reg
+    p0 = frames.apply(T_true_reg, start.position)
+    q0 = quat.multiply(quat.from_matrix(T_true_reg[:3, :3]), start.quaternion)
+    world.reset(p0, q0)
+    backend = _backend(world)
+    recorder = _Recorder(world, np.asarray(world.T_world_base)[:3, :3] @ T_reg[:3, :3], GROUND_TRUTH_EVERY)
+    setup = SessionSetup(path=path, corridor=corridor_from(corridor, corridor_k), params=params, T_base_body=T_reg,
+                         max_duration_s=limit_s)
+    results: list[SessionResult] = []
+    with backend:
+        for rep in range(reps):
+            recorder.repetition = rep
+            r = run_session(backend, setup, sink=sink, hook=recorder)
+            results.append(r)
+            if r.outcome != "completed":
+                break
+    merged = _merge(results)
+    gt = recorder.arrays()
+    demo = ex.dmp.rollout(ex.dmp.limb_length).positions
+    summary = session_summary(
+        merged, gt, path, demo, limb_length=limb_length, demo_limb_length=ex.dmp.limb_length, main_joint=joint,
+        side=1.0, repetition_results=results,
+    )
+    summary.update({
+        "exercise": ex.name, "mode": params.mode.name, "scenario": scenario, "limb_length_m": float(limb_length),
+        "trunk_yaw_deg": float(trunk_yaw_deg), "trunk_lean_deg": float(trunk_lean_deg), "seed": int(seed),
+        "registration": bool(registration), "scaled": bool(scaled), "backend": "mujoco",
+        "corridor": corridor is not None,
+    })
+    return SimulatedSession(merged, summary, gt, path, demo, params, results)
+
+
+def _scenario_context(mode: str, nominal_s: float, joint: str | None, path: ReferencePath, limb_length: float,
+                      seed: int) -> ScenarioContext:
+    main = joint or "elbow_flexion"
+    angles = kinematics.joint_angle_deg(main, path.positions, limb_length)
+    a0 = float(angles[0])
+    far = float(angles[int(np.argmax(np.abs(angles - a0)))])
+    return ScenarioContext(mode=mode_from_name(mode).name, nominal_duration_s=nominal_s, main_joint=main,
+                           lever_arm_m=kinematics.lever_arm(main, limb_length),
+                           motion_sign=1.0 if far >= a0 else -1.0, main_joint_range_deg=(a0, far), seed=seed)
