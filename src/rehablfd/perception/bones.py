@@ -9,8 +9,11 @@ and ``L`` the length, ``|t d - c| = L`` gives ::
 
     t = d.c ± sqrt((d.c)^2 - |c|^2 + L^2)
 
-and the root nearest the measured range is taken (the measurement still says in front or behind);
-when the ray misses the sphere, the point of the ray nearest the parent (``t = d.c``).
+The two roots are the bone leaning towards or away from the camera. The measured range cannot
+choose (it read the wrong surface), so the root nearest a *reference range* is taken: the range of
+the same joint interpolated in time from the frames whose bone length is plausible (an occlusion
+lasts a few frames; the arm moves smoothly). When the ray misses the sphere, the point of the ray
+nearest the parent (``t = d.c``).
 """
 
 from __future__ import annotations
@@ -31,10 +34,14 @@ class BoneCheck:
     abs_tol_m: float = 0.05
 
 
-def ray_to_sphere(points: Array, parents: Array, length: float) -> Array:
-    """Points (n, 3) moved along their camera rays to distance ``length`` [m] from ``parents``."""
-    t_meas = np.linalg.norm(points, axis=1)
-    d = points / t_meas[:, None]
+def ray_to_sphere(points: Array, parents: Array, length: float, t_ref: Array | None = None) -> Array:
+    """Points (n, 3) moved along their camera rays to distance ``length`` [m] from ``parents``.
+
+    Of the two intersections, the one whose range is nearest ``t_ref`` (n,) [m] (default: the
+    points' own range).
+    """
+    t_meas = np.linalg.norm(points, axis=1) if t_ref is None else np.asarray(t_ref, dtype=float)
+    d = points / np.linalg.norm(points, axis=1, keepdims=True)
     dc = np.sum(d * parents, axis=1)
     disc = dc**2 - np.sum(parents**2, axis=1) + length**2
     root = np.sqrt(np.maximum(disc, 0.0))
@@ -44,10 +51,13 @@ def ray_to_sphere(points: Array, parents: Array, length: float) -> Array:
     return d * t[:, None]
 
 
-def repair_bone(parents: Array, children: Array, check: BoneCheck = BoneCheck()) -> tuple[Array, NDArray[np.bool_], float]:
+def repair_bone(
+    parents: Array, children: Array, times: Array, check: BoneCheck = BoneCheck()
+) -> tuple[Array, NDArray[np.bool_], float]:
     """(repaired children, which frames were repaired, median bone length [m]).
 
-    NaN rows are left alone. The median is over the frames where both points are finite.
+    ``times`` (n,) [s] orders the frames for the reference range. NaN rows are left alone. The
+    median is over the frames where both points are finite.
     """
     out = np.array(children, dtype=float)
     lengths = np.linalg.norm(out - parents, axis=1)
@@ -56,6 +66,9 @@ def repair_bone(parents: Array, children: Array, check: BoneCheck = BoneCheck())
         return out, np.zeros(len(out), dtype=bool), float("nan")
     med = float(np.median(lengths[ok]))
     bad = ok & (np.abs(lengths - med) > max(check.rel_tol * med, check.abs_tol_m))
-    if bad.any():
-        out[bad] = ray_to_sphere(out[bad], parents[bad], med)
+    good = ok & ~bad
+    if bad.any() and good.any():
+        ranges = np.linalg.norm(out, axis=1)
+        t_ref = np.interp(times[bad], times[good], ranges[good])
+        out[bad] = ray_to_sphere(out[bad], parents[bad], med, t_ref)
     return out, bad, med

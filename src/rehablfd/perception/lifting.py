@@ -124,3 +124,44 @@ def lift_keypoints(
         p = intrinsics.backproject(uv[k, 0], uv[k, 1], d)
         out[k] = p + offsets.for_keypoint(name) * p / np.linalg.norm(p)
     return out
+
+
+@dataclass(frozen=True)
+class SegmentCheck:
+    """Cross-check of a joint's depth against the depth *along its bone* (see :func:`segment_depth`)."""
+
+    fractions: tuple[float, ...] = (0.35, 0.45, 0.55, 0.65, 0.75, 0.85)
+    #: own reading kept when within this of the bone's extrapolation [m]
+    tol_m: float = 0.04
+    min_samples: int = 3
+
+
+def segment_depth(
+    depth: NDArray[np.float32],
+    uv_parent: Array,
+    uv_child: Array,
+    z_parent: float,
+    sampling: DepthSampling,
+    check: SegmentCheck,
+) -> float:
+    """The child joint's surface depth [m] extrapolated along the bone from its parent.
+
+    A joint is often hidden behind the limb in front of it (the elbow behind a forearm pointing at
+    the camera) while the bone leading to it is still in view. The limb's visible surface depth is
+    close to linear along the bone, ``z(λ) = z_parent + λ Δ`` for the pixel at fraction ``λ`` from
+    parent to child, so each sample gives ``Δ_i = (z_i - z_parent) / λ_i``. An occluder only
+    makes samples nearer (smaller ``Δ_i``), so the upper quartile of the ``Δ_i`` is taken: it
+    ignores up to three quarters of the bone being covered. Returns ``z_parent + Δ`` (NaN if fewer
+    than ``min_samples`` samples have depth).
+    """
+    if not np.isfinite(z_parent):
+        return float("nan")
+    slopes = []
+    for lam in check.fractions:
+        uv = (1.0 - lam) * uv_parent + lam * uv_child
+        z = sample_depth(depth, uv[0], uv[1], sampling)
+        if np.isfinite(z):
+            slopes.append((z - z_parent) / lam)
+    if len(slopes) < check.min_samples:
+        return float("nan")
+    return float(z_parent + np.percentile(slopes, 75.0))

@@ -8,11 +8,15 @@ shoulder, elbow and wrist and ``I, P`` its index and pinky MCP knuckles, body fr
     n = unit((I - P) made normal to f)       thumb-side direction across the knuckles
     elbow_flexion      = acos(u . f)
     shoulder_abduction = atan2(u_x, -u_z)                frontal-plane elevation, + away from the body
-    shoulder_flexion   = atan2(u_y, -u_z)                sagittal-plane elevation, + forward
+    shoulder_flexion   = asin(u_y)                       elevation out of the frontal plane, + forward
     shoulder_rotation  = atan2(f . (u x r0), f . r0),    r0 = unit(y made normal to u); + external
     forearm_pronation  = atan2((rp x n) . (-f), rp . n), rp = unit(-u made normal to f); + pronation
 
-All are 0 with the arm hanging, elbow straight, thumb forward. ``shoulder_rotation`` and
+These are the exact Euler angles of the chain ``R_y(-abduction) R_x(flexion) R_z(-rotation)`` for
+|flexion| < 90° (the synthetic renderer's, docs/perception_data.md). All are 0 with the arm
+hanging, elbow straight, thumb forward. ``shoulder_abduction`` is NaN when the upper arm is nearly
+normal to the frontal plane (``hypot(u_x, u_z) <`` :data:`MIN_FRONTAL_PROJECTION`, flexion beyond
+~72°). ``shoulder_rotation`` and
 ``forearm_pronation`` need a bent elbow for their reference (the forearm, resp. the upper arm seen
 from the forearm): they are NaN where the elbow is flexed less than
 :data:`MIN_FLEXION_FOR_ROTATION_DEG`. ``forearm_pronation`` is continuous (not the paper's
@@ -40,6 +44,7 @@ from rehablfd.perception.body_frame import check_arm
 
 Array = NDArray[np.float64]
 MIN_FLEXION_FOR_ROTATION_DEG = 30.0
+MIN_FRONTAL_PROJECTION = 0.3
 ANGLE_NAMES: tuple[str, ...] = (
     "elbow_flexion",
     "shoulder_abduction",
@@ -104,8 +109,9 @@ def arm_kinematics(
         upper = _mirror_frames(upper)
     angles = {
         "elbow_flexion": flex,
-        "shoulder_abduction": np.degrees(np.arctan2(u[:, 0], -u[:, 2])),
-        "shoulder_flexion": np.degrees(np.arctan2(u[:, 1], -u[:, 2])),
+        "shoulder_abduction": np.where(np.hypot(u[:, 0], u[:, 2]) >= MIN_FRONTAL_PROJECTION,
+                                       np.degrees(np.arctan2(u[:, 0], -u[:, 2])), np.nan),
+        "shoulder_flexion": np.degrees(np.arcsin(np.clip(u[:, 1], -1.0, 1.0))),
         "shoulder_rotation": np.where(bent, rot, np.nan),
         "forearm_pronation": np.where(bent & have_hand, pron, np.nan),
     }

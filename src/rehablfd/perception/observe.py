@@ -1,9 +1,9 @@
 """The per-frame stage: detect, choose the person, find the hand, lift to 3D (camera frame).
 
-This is the only part of the pipeline that runs the neural networks. It is pipelined over two
-threads: while the body model runs on frame ``i`` in the calling thread, a worker runs the hand
-model and the depth lifting on frame ``i - 1``, and a reader thread decodes frame ``i + 1``
-(MediaPipe and onnxruntime release the GIL inside their graphs). The result,
+This is the only part of the pipeline that runs the neural networks. A reader thread decodes
+frame ``i + 1`` while the models run on frame ``i``; optionally (``pipelined``) the hand model and
+the depth lifting of frame ``i - 1`` run in a worker thread while the body model runs on frame
+``i`` (MediaPipe and onnxruntime release the GIL inside their graphs). The result,
 :class:`Observations`, is plain arrays; :mod:`rehablfd.perception.reconstruct` does the rest.
 """
 
@@ -29,7 +29,14 @@ from rehablfd.perception.keypoints import (
     PoseDetector,
     body_index,
 )
-from rehablfd.perception.lifting import DepthSampling, SurfaceOffsets, lift_keypoints, sample_depth
+from rehablfd.perception.lifting import (
+    DepthSampling,
+    SegmentCheck,
+    SurfaceOffsets,
+    lift_keypoints,
+    sample_depth,
+    segment_depth,
+)
 
 Array = NDArray[np.float64]
 HAND_NAMES: tuple[str, ...] = tuple(HAND_KEYPOINTS)
@@ -45,8 +52,19 @@ class ObserveParams:
 
     min_confidence: float = 0.5
     use_hands: bool = True
+    #: run the hand model in a second thread, overlapping the next frame's body model. Off by
+    #: default: on a 2-core machine MediaPipe's own worker threads already fill both cores and
+    #: the overlap measured slower (bench perception).
+    pipelined: bool = False
+    #: decode the next frames in a background thread while the models run
+    prefetch: bool = True
+    #: run the hand model at about this rate [Hz] (every ``round(fps / hand_rate_hz)``-th frame);
+    #: the frames between are bridged. The knuckle line turns slowly and is low-passed at 6 Hz
+    #: anyway, so 15 Hz loses nothing and saves half the hand model's time at 30 fps.
+    hand_rate_hz: float = 15.0
     sampling: DepthSampling = field(default_factory=DepthSampling)
     offsets: SurfaceOffsets = field(default_factory=SurfaceOffsets)
+    segment: SegmentCheck = field(default_factory=SegmentCheck)
 
 
 @dataclass(frozen=True)
@@ -122,6 +140,17 @@ def _prefetch(reader: RecordingReader, depth: int = 3) -> Iterator[tuple[RGBDFra
                 thread.join(timeout=0.05)
 
 
+def _direct(reader: RecordingReader) -> Iterator[tuple[RGBDFrame | None, float, BaseException | None]]:
+    it = iter(reader)
+    while True:
+        t0 = time.perf_counter()
+        try:
+            frame = next(it)
+        except StopIteration:
+            return
+        yield frame, time.perf_counter() - t0, None
+
+
 def _nearest_person(people: list[Person2D], depth: NDArray[np.float32], params: ObserveParams) -> tuple[Person2D | None, float]:
     """The person whose trunk (shoulders, hips) is nearest the camera, and that depth [m]."""
     best, best_z = None, np.inf
@@ -136,6 +165,30 @@ def _nearest_person(people: list[Person2D], depth: NDArray[np.float32], params: 
         if best is None or z < best_z:
             best, best_z = person, z
     return best, best_z
+
+
+def _check_arm_depths(pts: Array, uv: Array, detected: NDArray[np.bool_], depth: NDArray[np.float32],
+                      intr: Intrinsics, arm: str, params: ObserveParams) -> None:
+    """Cross-check the elbow's / wrist's depth (in place) with the one extrapolated along its bone.
+
+    When the two disagree by more than ``params.segment.tol_m`` the *farther* one is kept: an
+    occluder can only make a reading nearer than the joint's own surface (a pixel that slipped off
+    the limb onto the background reads far, which the bone-length repair catches later)."""
+    off = params.offsets
+    for parent, child in (("shoulder", "elbow"), ("elbow", "wrist")):
+        pk, ck = ALL_KEYPOINTS.index(f"{arm}_{parent}"), ALL_KEYPOINTS.index(f"{arm}_{child}")
+        if not (detected[pk] and detected[ck] and np.all(np.isfinite(pts[pk]))):
+            continue
+        r_p, r_c = off.for_keypoint(f"{arm}_{parent}"), off.for_keypoint(f"{arm}_{child}")
+        z_parent_surface = pts[pk, 2] * (1.0 - r_p / np.linalg.norm(pts[pk]))  # undo the centre offset
+        z_seg = segment_depth(depth, uv[pk], uv[ck], z_parent_surface, params.sampling, params.segment)
+        if not np.isfinite(z_seg):
+            continue
+        own = pts[ck, 2] * (1.0 - r_c / np.linalg.norm(pts[ck])) if np.all(np.isfinite(pts[ck])) else np.nan
+        if np.isfinite(own) and (abs(own - z_seg) <= params.segment.tol_m or own > z_seg):
+            continue
+        p = intr.backproject(uv[ck, 0], uv[ck, 1], z_seg)
+        pts[ck] = p + r_c * p / np.linalg.norm(p)
 
 
 def observe(
@@ -159,6 +212,7 @@ def observe(
     totals = {"read": 0.0, "pose": 0.0, "hands": 0.0, "lift": 0.0}
     intr = reader.intrinsics
     total = reader.n_frames
+    stride = max(1, int(round(float(reader.fps) / params.hand_rate_hz))) if params.hand_rate_hz > 0 else 1
 
     def finish(frame: RGBDFrame, person: Person2D | None, n_people: int) -> tuple[float, float]:
         """Hands + lifting of one frame (runs in the worker thread); returns (hands s, lift s)."""
@@ -167,7 +221,7 @@ def observe(
         t0 = time.perf_counter()
         if person is not None:
             uv[:k_body], conf[:k_body] = person.uv, person.confidence
-            if hands is not None and person.confidence[wrist_k] >= params.min_confidence:
+            if hands is not None and person.confidence[wrist_k] >= params.min_confidence and len(rows) % stride == 0:
                 hand = hands.detect(frame.color, person.uv[wrist_k], person.uv[elbow_k], person.uv[shoulder_k])
                 if hand is not None:
                     uv[k_body:], conf[k_body:] = hand.uv, hand.score
@@ -175,6 +229,7 @@ def observe(
         detected = np.all(np.isfinite(uv), axis=1) & (conf >= params.min_confidence)
         pts = lift_keypoints(np.where(detected[:, None], uv, np.nan), ALL_KEYPOINTS, frame.depth, intr,
                              params.sampling, params.offsets)
+        _check_arm_depths(pts, uv, detected, frame.depth, intr, arm, params)
         no_depth = detected & ~np.all(np.isfinite(pts), axis=1)
         rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth))
         if on_frame is not None:
@@ -185,8 +240,9 @@ def observe(
 
     start = time.perf_counter()
     pending: Future[tuple[float, float]] | None = None
+    frames_in = _prefetch(reader) if params.prefetch else _direct(reader)
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="rehab-hands") as pool:
-        for frame, read_s, _ in _prefetch(reader):
+        for frame, read_s, _ in frames_in:
             totals["read"] += read_s
             t0 = time.perf_counter()
             people = pose.detect(frame.color)
@@ -197,7 +253,12 @@ def observe(
                 h_s, l_s = pending.result()
                 totals["hands"] += h_s
                 totals["lift"] += l_s
-            pending = pool.submit(finish, frame, person, len(people))
+            if params.pipelined:
+                pending = pool.submit(finish, frame, person, len(people))
+            else:
+                h_s, l_s = finish(frame, person, len(people))
+                totals["hands"] += h_s
+                totals["lift"] += l_s
         if pending is not None:
             h_s, l_s = pending.result()
             totals["hands"] += h_s

@@ -80,6 +80,10 @@ class OverlayWriter:
 
         self.path = Path(path)
         self._cv2 = cv2
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputFileError(f"{self.path}: cannot create its folder ({exc.strerror})") from None
         self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (width, height))
         if not self._writer.isOpened():
             raise InputFileError(f"{self.path}: cannot open the overlay video for writing")

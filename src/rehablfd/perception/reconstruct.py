@@ -165,7 +165,7 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     repaired = 0
     for parent, child in (("shoulder", "elbow"), ("elbow", "wrist")):
         pk, ck = _k(f"{arm}_{parent}"), _k(f"{arm}_{child}")
-        out[:, ck], bad, _ = repair_bone(out[:, pk], out[:, ck], params.bones)
+        out[:, ck], bad, _ = repair_bone(out[:, pk], out[:, ck], times, params.bones)
         repaired += int(bad.sum())
     if repaired:
         notes.append(f"{repaired} elbow/wrist depth readings off the arm's bone lengths were moved along their rays")
