@@ -118,15 +118,18 @@ def ridge_fit(x: Array, targets: Array, regularisation: float) -> Array:
 
 
 def fine_grid(times: Array, h_max: float) -> tuple[Array, Array]:
-    """Integration grid holding every requested time, steps ``<= h_max``.
+    """Integration grid holding every requested time, steps ``<= h_max`` (within 1 %).
 
-    Returns the grid and the indices of the requested times in it.
+    Returns the grid and the indices of the requested times in it. The 1 % slack keeps 2000
+    knots over τ at one step per knot interval when ``h_max = τ / 2000``.
     """
-    steps = np.maximum(1, np.ceil(np.diff(times) / h_max - 1e-9)).astype(int)
+    steps = np.maximum(1, np.ceil(np.diff(times) / h_max - 0.01)).astype(int)
     idx = np.concatenate(([0], np.cumsum(steps)))
+    interval = np.repeat(np.arange(steps.shape[0]), steps)  # the interval of each grid point
+    frac = (np.arange(idx[-1]) - idx[interval]) / steps[interval]
     grid = np.empty(idx[-1] + 1)
-    for k in range(times.shape[0] - 1):
-        grid[idx[k] : idx[k + 1] + 1] = np.linspace(times[k], times[k + 1], steps[k] + 1)
+    grid[:-1] = times[interval] + frac * np.diff(times)[interval]
+    grid[idx] = times  # requested times exactly
     return grid, idx
 
 
