@@ -32,7 +32,7 @@ from rehablfd.learning.trajectory import Trajectory
 Array = NDArray[np.float64]
 
 MIN_STEPS_PER_TAU = 2000
-"""The RK4 integrator takes at least this many steps per demonstration duration (and >= 20 per
+"""The RK4 integrator takes about this many steps per demonstration duration (and >= 20 per
 basis function); at α_z = 25 that is ω_n h <= 0.007, far inside RK4's accuracy."""
 
 
