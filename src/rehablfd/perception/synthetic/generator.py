@@ -123,13 +123,13 @@ class Demonstration:
         other = _to_world(other, self.T_world_other)
         if cfg.scenario != "two_people":
             other = [replace(p, pos=_HIDDEN) for p in other]
-        # occluding panel: 45 % of the way from the elbow towards the camera, covering elbow..hand
+        # occluding panel: 30 % of the way from the elbow towards the camera, covering elbow..hand
         t_wc = self.T_world_camera
         elbow_w = frames.apply(t_wc, kp[f"{cfg.arm}_elbow"])
         cam_w = t_wc[:3, 3]
-        centre = elbow_w + 0.45 * (cam_w - elbow_w)
+        centre = elbow_w + 0.3 * (cam_w - elbow_w)
         active = cfg.scenario == "occluded_arm" and 0.3 * self.n_frames <= k < 0.7 * self.n_frames
-        panel = Part("occluder", "box", (0.22, 0.015, 0.32), (0.35, 0.45, 0.38, 1.0),
+        panel = Part("occluder", "box", (0.12, 0.015, 0.25), (0.35, 0.45, 0.38, 1.0),
                      centre if active else _HIDDEN, t_wc[:3, :3] @ np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0]]))
         return other + [panel]
 

@@ -9,12 +9,15 @@ coordinates ``x -> -x`` so both sides read the same)::
     n = unit(I - P, made normal to f)                     thumb-side direction across the knuckles
     elbow_flexion      = acos(u . f)
     shoulder_abduction = atan2(u . x_lat, -u . z)         frontal-plane elevation, + away from the body
-    shoulder_flexion   = atan2(u . y, -u . z)             sagittal-plane elevation, + forward
+    shoulder_flexion   = asin(u . y)                      elevation out of the frontal plane, + forward
     shoulder_rotation  = atan2(f . (u x r0), f . r0),     r0 = unit(y made normal to u); + external
     forearm_pronation  = atan2((rp x n) . (-f), rp . n),  rp = unit(-u made normal to f); + pronation
 
 ``shoulder_rotation`` and ``forearm_pronation`` are NaN when the elbow is flexed less than
-:data:`MIN_FLEXION_FOR_ROTATION_DEG` (the forearm then gives no rotation reference).
+:data:`MIN_FLEXION_FOR_ROTATION_DEG` (the forearm then gives no rotation reference);
+``shoulder_abduction`` is NaN when the upper arm is nearly normal to the frontal plane,
+``hypot(u.x, u.z) < MIN_PROJECTION`` (flexion beyond ~72°). These are the exact Euler angles of the
+chain ``R_y(-abduction) R_x(flexion) R_z(-rotation)`` (skeleton.py) for |flexion| < 90°.
 
 Wrist frame: origin ``W``; x = f (along the forearm), y = n, z = x × y.
 """
@@ -38,6 +41,8 @@ Array = NDArray[np.float64]
 
 GT_FORMAT = "synthetic-gt/1"
 MIN_FLEXION_FOR_ROTATION_DEG = 30.0
+#: abduction is NaN when the upper arm's projection on the frontal plane is shorter than this
+MIN_PROJECTION = 0.3
 ANGLE_NAMES = ("elbow_flexion", "shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation")
 
 
@@ -79,10 +84,13 @@ def joint_angles_deg(
     undefined = flex < MIN_FLEXION_FOR_ROTATION_DEG
     rot[undefined] = np.nan
     pron[undefined] = np.nan
+    abd = np.degrees(np.arctan2(u[:, 0], -u[:, 2]))
+    abd[np.hypot(u[:, 0], u[:, 2]) < MIN_PROJECTION] = np.nan
+    sflex = np.degrees(np.arcsin(np.clip(u[:, 1], -1.0, 1.0)))
     return {
         "elbow_flexion": flex,
-        "shoulder_abduction": np.degrees(np.arctan2(u[:, 0], -u[:, 2])),
-        "shoulder_flexion": np.degrees(np.arctan2(u[:, 1], -u[:, 2])),
+        "shoulder_abduction": abd,
+        "shoulder_flexion": sflex,
         "shoulder_rotation": rot,
         "forearm_pronation": pron,
     }

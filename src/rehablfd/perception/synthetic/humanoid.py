@@ -2,7 +2,7 @@
 
 Shapes are placed from the joint centres of :mod:`~rehablfd.perception.synthetic.skeleton`, so the
 rendered surface lies in front of each joint centre by a realistic soft-tissue depth: 5.5 cm at
-the shoulder (deltoid sphere), about 4.3 cm at the elbow, 3.0 cm at the wrist. The head has a
+the shoulder (deltoid sphere), about 4 cm at the elbow, 2.1 to 3.2 cm at the wrist (flattened distal forearm). The head has a
 face (eyes, brows, nose, mouth, ears, hair) and each hand a palm, four two-segment fingers and a
 thumb, which the MediaPipe pose and hand models need to find a person and a hand.
 """
@@ -114,13 +114,15 @@ def arm_parts(side: str, arm: ArmPoints, pal: Palette) -> list[Part]:
         capsule(f"{side}_sleeve", s, s + 0.42 * (e - s), 0.05, pal.shirt),
         capsule(f"{side}_upper_arm", s, e, 0.043, pal.skin),
         capsule(f"{side}_forearm_prox", e, mid, 0.038, pal.skin),
-        capsule(f"{side}_forearm_dist", mid, w, 0.030, pal.skin),
+        # distal forearm: flattened (radius + ulna side by side): 6.4 cm wide across n, 4.4 cm thick
+        capsule(f"{side}_radius", mid + 0.011 * n, w + 0.011 * n, 0.021, pal.skin),
+        capsule(f"{side}_ulna", mid - 0.011 * n, w - 0.011 * n, 0.021, pal.skin),
         Part(f"{side}_palm", "box", (0.045, 0.042, 0.014), pal.skin, w + 0.05 * f + 0.004 * palmar,
              np.column_stack((f, n, np.cross(f, n)))),
     ]
     curl = np.radians(30.0)
-    fingers = ((0.090, 0.027, 0.045, 0.0085), (0.092, 0.009, 0.050, 0.009),
-               (0.089, -0.009, 0.046, 0.0085), (0.082, -0.027, 0.036, 0.0075))
+    fingers = ((0.090, 0.027, 0.052, 0.0088), (0.092, 0.009, 0.058, 0.0093),
+               (0.089, -0.009, 0.054, 0.0088), (0.082, -0.027, 0.043, 0.0078))
     for k, (along, across, seg, radius) in enumerate(fingers):
         base = w + along * f + across * n
         knuckle = base + seg * f

@@ -1,0 +1,42 @@
+"""RealSense .db3 playback: the synthetic .db3 reads back identical to the folder version."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rehablfd.errors import InputFileError
+from rehablfd.perception.frames_io import RecordingReader
+from rehablfd.perception.sources import RealSenseReader, open_recording
+
+pytest.importorskip("pyrealsense2")
+DEPTH_QUANTUM_M = 0.001
+
+
+def test_db3_matches_the_folder_recording(synthetic_recording: Callable[..., Path], elbow_db3: Path) -> None:
+    folder = synthetic_recording("elbow_flexion", color_format="png")
+    with open_recording(elbow_db3) as a, open_recording(folder) as b:
+        assert isinstance(a, RealSenseReader) and isinstance(a, RecordingReader)
+        assert a.intrinsics == b.intrinsics and a.fps == b.fps
+        fa, fb = list(a), list(b)
+    assert len(fa) == len(fb) == 20
+    for x, y in zip(fa, fb):
+        assert x.index == y.index and x.timestamp == pytest.approx(y.timestamp, abs=1e-6)
+        np.testing.assert_array_equal(x.color, y.color)
+        np.testing.assert_allclose(x.depth, y.depth, atol=DEPTH_QUANTUM_M / 10)
+
+
+def test_truncated_and_garbage_files_are_refused(elbow_db3: Path, tmp_path: Path) -> None:
+    data = elbow_db3.read_bytes()
+    cut = tmp_path / "cut.db3"
+    cut.write_bytes(data[: len(data) // 3])
+    with pytest.raises(InputFileError, match="cut.db3"):
+        with open_recording(cut) as reader:
+            list(reader)
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(b"not a rosbag" * 100)
+    with pytest.raises(InputFileError, match="junk.bag"):
+        open_recording(junk)
