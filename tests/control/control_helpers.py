@@ -26,7 +26,8 @@ from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.reference import ReferencePath
 
 DT = 0.002  # [s] the 500 Hz period
-S_END = float(np.exp(-3.0))
+ALPHA_S = 3.0  # canonical decay of the test paths: s_end = exp(-ALPHA_S)
+S_END = float(np.exp(-ALPHA_S))
 
 
 def _phases(n: int) -> np.ndarray:

@@ -118,5 +118,9 @@ def test_clip_norm(v, limit):
 def test_phase_rate_is_eq4():
     kappa = law.progression_factor(10.0, 0.001, 0.0001, 0.04)
     assert abs(kappa - 0.401) < 1e-12
-    assert abs(law.phase_rate(kappa, 0.5, 10.0) + 0.401 * 0.5 / 10.0) < 1e-15
+    assert abs(law.phase_rate(kappa, 0.5, 10.0, 1.0) + 0.401 * 0.5 / 10.0) < 1e-15
+    # with the DMP's decay explicit, κ = 1 runs from s = 1 to exp(-α_s) in τ
+    alpha = law.demonstration_alpha(0.01)
+    assert abs(alpha - math.log(100.0)) < 1e-12
+    assert abs(law.phase_rate(1.0, 1.0, 5.0, alpha) + alpha / 5.0) < 1e-15
     assert law.progression_factor(-100.0, 0.001, 0.0001, 0.04) == 0.0001

@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from control_helpers import DT, PATHS, arc_path, closed_loop, helix_path, line_path, tangential
+from control_helpers import (
+    ALPHA_S,
+    DT,
+    PATHS,
+    arc_path,
+    closed_loop,
+    helix_path,
+    line_path,
+    tangential,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -27,7 +36,7 @@ force_levels = st.lists(st.floats(-30.0, 45.0), min_size=5, max_size=30)
 @given(force_levels)
 def test_phase_is_monotone_forward_and_never_faster_than_the_demonstration(levels):
     """Random tangential forces (held 40 steps each): ṡ <= 0, s non-increasing, κ <= 1 and
-    |ṡ| <= s/τ (the demonstration's pace)."""
+    |ṡ| <= α_s s/τ (the demonstration's pace)."""
     path = arc_path()
     params = _params()
 
@@ -42,7 +51,7 @@ def test_phase_is_monotone_forward_and_never_faster_than_the_demonstration(level
         assert r.state.s_dot <= 0.0
         assert r.diagnostics.kappa <= params.kappa_max * (1 + KAPPA_RTOL)
         # eq. 4 is evaluated at the phase before the step
-        assert -r.state.s_dot <= params.kappa_max * s_before / TAU_S * (1 + KAPPA_RTOL)
+        assert -r.state.s_dot <= ALPHA_S * params.kappa_max * s_before / TAU_S * (1 + KAPPA_RTOL)
         s_before = r.state.s
 
 
@@ -61,7 +70,7 @@ def test_zero_effort_still_progresses_at_eps_min_in_resistive_mode():
     assert last.state.s < 1.0
     assert abs(last.diagnostics.kappa - 1e-4) < 1e-15
     s_before = run.results[-2].state.s  # eq. 4 is evaluated at the phase before the step
-    assert abs(last.state.s_dot + 1e-4 * s_before / TAU_S) < 1e-15
+    assert abs(last.state.s_dot + ALPHA_S * 1e-4 * s_before / TAU_S) < 1e-15
 
 
 def test_resisting_drops_to_the_minimal_baseline_in_assisted_mode():
@@ -101,6 +110,15 @@ def test_path_does_not_depend_on_the_force_driven_pace(levels):
     for pos, r in zip(run.positions[1:], run.results[:-1], strict=True):
         ref = path.sample(r.state.s).position
         assert np.linalg.norm(pos - ref) <= PATH_ATOL_M
+
+
+def test_at_kappa_one_the_path_takes_the_demonstrations_duration():
+    """κ = 1 (passive, α = 1) reproduces the demonstration's timing: the goal at t ≈ τ (the
+    braking envelope and the acceleration ramp add a few periods)."""
+    path = arc_path()
+    run, _ = closed_loop(path, _params(passive(1.0)), lambda k, st_, r: np.zeros(3), 20000)
+    assert run.results[-1].state.mode is Mode.FINISHED
+    assert abs(len(run.results) * DT - TAU_S) < 0.05 * TAU_S
 
 
 def test_run_to_the_goal_finishes_and_stops():

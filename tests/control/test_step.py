@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from control_helpers import DT, PATHS, Robot, arc_path, closed_loop, helix_path, tangential
+from control_helpers import ALPHA_S, DT, PATHS, Robot, arc_path, closed_loop, helix_path, tangential
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -40,7 +40,7 @@ def _reference_law(path, s, s_dot_prev, f_ex, params, dt):
     f_o = f_ex - raw * u_t
     m = params.mode
     kappa = min(max(m.eps_min, m.eps + m.gamma * f_t), params.kappa_max)
-    s_dot = -kappa * s / params.tau
+    s_dot = -kappa * ALPHA_S * s / params.tau  # eq. 4, α_s explicit
     v_wall = np.asarray(params.a_stiff) * f_o
     s_new = s + s_dot * dt
     v_path = (path.sample(s_new).position - sample.position) / dt

@@ -71,12 +71,13 @@ def test_reversal_starts_in_the_step_of_the_violation(violation_steps, onset):
     assert s_dot[reversal_step - 1] < 0.0
     assert s_dot[reversal_step] > s_dot[reversal_step - 1]
     assert speed[reversal_step] < speed[reversal_step - 1]
-    # the direction changes after v / a_path at most (+1 step of rounding)
+    # the direction changes after about v / a_path (the phase deceleration is set with the local
+    # ‖dp/ds‖, which grows along this path: allow 25 %)
     a_path = params.path_accel_share * params.a_max
     v0 = speed[reversal_step - 1]
     flip = reversal_step + int(np.argmax(s_dot[reversal_step:] > 0.0))
     assert s_dot[flip] > 0.0
-    assert (flip - reversal_step) * DT <= v0 / a_path + 2 * DT
+    assert (flip - reversal_step) * DT <= 1.25 * v0 / a_path + 2 * DT
 
 
 def test_reversal_retraces_the_path_within_a_millimetre():

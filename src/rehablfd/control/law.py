@@ -15,7 +15,8 @@ code           paper            meaning                                         
 ``f_t``        f_t              tangential effort after the deadband (eq. 2)        N
 ``f_o``        f_o              orthogonal force ``f_ex - f_t_raw u_t`` (eq. 3)     N
 ``kappa``      max(ε_min, ε+γf_t)  progression factor of eq. 4                      –
-``tau``        τ                temporal scaling                                    s
+``tau``        τ                temporal scaling (the demonstration's duration)     s
+``alpha_s``    α_s              canonical decay, ``s_end = exp(-α_s)``              –
 ``s``, ``s_dot``  s, ṡ          phase, phase rate                                   –, 1/s
 ``a_stiff``    A_stiff          diagonal orthogonal admittance (eq. 5)              m/(N s)
 ``v_wall``     v_wall           orthogonal admittance velocity (eq. 5)              m/s
@@ -147,9 +148,21 @@ def progression_factor(f_t: float, eps: float, eps_min: float, gamma: float) -> 
     return max(eps_min, k)
 
 
-def phase_rate(kappa: float, s: float, tau: float) -> float:
-    """Eq. 4 solved for the rate: ``ṡ = -κ s / τ`` [1/s]."""
-    return -kappa * s / tau
+def demonstration_alpha(s_end: float) -> float:
+    """The canonical decay ``α_s = -ln(s_end)`` of a path tabulated at nominal timing (the phase
+    reaches ``s_end = exp(-α_s)`` at ``t = τ``, docs/conventions.md)."""
+    return -math.log(s_end)
+
+
+def phase_rate(kappa: float, s: float, tau: float, alpha_s: float) -> float:
+    """Eq. 4 solved for the rate, with the canonical decay explicit: ``ṡ = -α_s κ s / τ`` [1/s].
+
+    The paper writes ``τ ṡ = -κ s`` with ``α_s`` absorbed into ``τ``; with ``τ`` the
+    demonstration's duration (the DMP's τ) and ``α_s`` its decay, ``κ = 1`` is exactly the
+    demonstration's pace, which is what "never faster than the demonstration" (``κ <= 1``) and
+    the passive ``ε = α`` (a fraction of the demonstrated speed) mean.
+    """
+    return -alpha_s * kappa * s / tau
 
 
 def wall_velocity(a_stiff: Vec3, f_o: Vec3, u_t: Vec3) -> Vec3:

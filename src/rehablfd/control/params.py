@@ -66,7 +66,9 @@ class ControllerParams:
     mode : ModeParams
         ε, ε_min, γ of eq. 4 (see :mod:`rehablfd.control.modes`).
     tau : float
-        τ > 0, temporal scaling [s] (the demonstration's duration).
+        τ > 0, temporal scaling [s]: the demonstration's duration (the DMP's τ). With the path's
+        ``α_s = -ln s_end``, ``κ = 1`` runs the path in exactly ``τ`` (eq. 4 with ``α_s``
+        explicit, see :func:`rehablfd.control.law.phase_rate`).
     a_stiff : float or (3,)
         Diagonal of A_stiff [m/(N s)], eq. 5; default the paper's 0.001 I. At most 0.05.
     deadband : float

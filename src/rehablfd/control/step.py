@@ -68,6 +68,8 @@ from rehablfd.control.types import (
 from rehablfd.learning.reference import ReferencePath
 
 NAN = float("nan")
+#: a shortened phase step aims this fraction below the speed cap (the secant is not linear in s)
+SPEED_MARGIN = 0.999
 NAN3: Vec3 = (NAN, NAN, NAN)
 
 
@@ -236,10 +238,14 @@ def _step(
     )
 
     # stage 5: the command towards the reference at the new phase
-    sample = path.sample(s_new)
-    p1 = sample.position.tolist()
-    q1 = sample.quaternion.tolist()
-    d1 = sample.dp_ds.tolist()
+    s_new, s_dot_new, p1, q1, d1 = _sample_within_speed(
+        path,
+        state,
+        s_new,
+        s_dot_new,
+        params.reverse_speed if mode is Mode.REVERSING else params.v_max,
+        dt,
+    )
     tangent1, dpn1 = forward_tangent((d1[0], d1[1], d1[2]), u_t, state.tangent_trust)
     v_wall = wall_velocity(params.a_stiff, f_o, u_t)
     if state.mode is Mode.FINISHED:
@@ -292,6 +298,35 @@ def _step(
     return assemble(
         StepResult, state=new_state, command=command, events=tuple(events), diagnostics=diagnostics
     )
+
+
+def _sample_within_speed(
+    path: ReferencePath,
+    state: ControllerState,
+    s_new: float,
+    s_dot_new: float,
+    v_cap: float,
+    dt: float,
+) -> tuple[float, float, list[float], list[float], list[float]]:
+    """Sample the path at ``s_new``; if the secant ``‖p(s_new) - p(s)‖/dt`` exceeds the path-speed
+    cap (the planner capped ``‖dp/ds‖ |ṡ|`` with the derivative at ``s``, which differs slightly
+    over the step), shorten the phase step in proportion and sample again, so that the final
+    speed clip never cuts the path velocity and the TCP stays on the path.
+
+    Returns ``(s_new, s_dot_new, position, quaternion, dp_ds)`` at the (possibly shortened) phase.
+    """
+    sample = path.sample(s_new)
+    p1 = sample.position.tolist()
+    ref = state.ref_position
+    dx, dy, dz = p1[0] - ref[0], p1[1] - ref[1], p1[2] - ref[2]
+    speed = math.sqrt(dx * dx + dy * dy + dz * dz) / dt
+    if speed > v_cap:
+        scale = v_cap / speed * SPEED_MARGIN
+        s_new = state.s + (s_new - state.s) * scale
+        s_dot_new = (s_new - state.s) / dt
+        sample = path.sample(s_new)
+        p1 = sample.position.tolist()
+    return s_new, s_dot_new, p1, sample.quaternion.tolist(), sample.dp_ds.tolist()
 
 
 def _supervise(

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from rehablfd.control.law import DP_DS_MIN, phase_rate, progression_factor
+from rehablfd.control.law import DP_DS_MIN, demonstration_alpha, phase_rate, progression_factor
 from rehablfd.control.params import ControllerParams
 from rehablfd.control.types import Event, EventKind, Mode, Quat, Vec3
 
@@ -205,9 +205,10 @@ def plan_phase(
 ) -> tuple[float, float, float, bool]:
     """Next phase and phase rate under eq. 4, the pace cap and the acceleration limit.
 
-    Target rate (FORWARD): ``ṡ* = -κ s / τ`` with ``κ = min(κ_max, max(ε_min, ε + γ f_t))``
-    (eq. 4 and the "never faster than the demonstration" cap), then ``|ṡ*| ‖dp/ds‖ <= v_max``.
-    Target rate (REVERSING): ``ṡ* = +κ_rev s / τ`` with ``|ṡ*| ‖dp/ds‖ <= reverse_speed``;
+    Target rate (FORWARD): ``ṡ* = -α_s κ s / τ`` (eq. 4, ``α_s = -ln s_end``) with
+    ``κ = min(κ_max, max(ε_min, ε + γ f_t))`` (the "never faster than the demonstration" cap),
+    then ``|ṡ*| ‖dp/ds‖ <= v_max``.
+    Target rate (REVERSING): ``ṡ* = +α_s κ_rev s / τ`` with ``|ṡ*| ‖dp/ds‖ <= reverse_speed``;
     0 while holding at the start.
     Both: a braking envelope ``|ṡ*| <= sqrt(2 a_phase d)`` towards the end being approached
     (``d`` its phase distance), so the path speed reaches zero there without a jump.
@@ -223,6 +224,7 @@ def plan_phase(
         ``kappa`` is 0 when not forward; ``capped`` tells whether κ hit ``κ_max``.
     """
     norm = max(DP_DS_MIN, dp_ds_norm)
+    alpha_s = demonstration_alpha(s_end)
     a_phase = params.path_accel_share * params.a_max / norm
     kappa = 0.0
     capped = False
@@ -232,7 +234,7 @@ def plan_phase(
         if kappa > params.kappa_max:
             kappa = params.kappa_max
             capped = True
-        target = phase_rate(kappa, s, params.tau)
+        target = phase_rate(kappa, s, params.tau, alpha_s)
         floor = -params.v_max / norm
         target = max(target, floor)
         brake = -math.sqrt(2.0 * a_phase * max(s - s_end, 0.0))
@@ -240,7 +242,7 @@ def plan_phase(
     elif holding:
         target = 0.0
     else:
-        target = params.reverse_kappa * s / params.tau
+        target = -phase_rate(params.reverse_kappa, s, params.tau, alpha_s)
         ceiling = params.reverse_speed / norm
         target = min(target, ceiling)
         brake = math.sqrt(2.0 * a_phase * max(s_start - s, 0.0))
