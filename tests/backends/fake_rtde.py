@@ -92,6 +92,15 @@ class FakeUrController:
         for _ in range(round(seconds * self.frequency)):
             self.step()
 
+    def clock(self) -> float:
+        """The controller's clock [s], for the backend's ``clock=`` (time passes in waitPeriod)."""
+        return self.timestamp
+
+    def sleep(self, seconds: float) -> None:
+        """For the backend's ``sleep=``: the controller runs on while Python sleeps."""
+        for _ in range(max(1, round(seconds * self.frequency))):
+            self.step()
+
     def feed(self) -> None:
         self.last_feed = self.timestamp
 

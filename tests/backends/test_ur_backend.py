@@ -31,7 +31,7 @@ def make(
 ) -> tuple[UrRtdeBackend, FakeUrController]:
     c = controller if controller is not None else FakeUrController()
     cfg = UrConfig(host=HOST, stop_settle_s=0.05, **overrides)  # type: ignore[arg-type]
-    return UrRtdeBackend(cfg, c.control_factory, c.receive_factory), c
+    return UrRtdeBackend(cfg, c.control_factory, c.receive_factory, clock=c.clock, sleep=c.sleep), c
 
 
 def after(calls: list[str], first: str, then: str) -> bool:
@@ -267,6 +267,28 @@ def test_a_long_pause_before_any_motion_is_not_a_fault():
     )
     with b:
         now[0] += 30.0  # the operator reads the prompt
+        b.wait_period()
+        assert not b.read().fault
+
+
+def test_planning_between_still_periods_and_the_first_command_is_not_a_missed_deadline():
+    """Found by the session test: the gap is measured from the first command of a motion."""
+    now = [0.0]
+    c = FakeUrController()
+    b = UrRtdeBackend(
+        UrConfig(host=HOST), c.control_factory, c.receive_factory, clock=lambda: now[0]
+    )
+    with b:
+        b.wait_period()  # measuring the force at rest
+        now[0] += 0.6  # planning the path takes 0.6 s
+        b.send(np.array([0.02, 0, 0, 0, 0, 0]), 1.0)
+        now[0] += 0.002
+        b.wait_period()
+        assert not b.read().fault
+        b.stop()
+        now[0] += 5.0  # between repetitions
+        b.send(np.array([0.02, 0, 0, 0, 0, 0]), 1.0)
+        now[0] += 0.002
         b.wait_period()
         assert not b.read().fault
 

@@ -35,9 +35,17 @@ def test_advice_from_the_offset(offset, advice):
 
 
 def test_a_patient_who_is_not_relaxed_is_not_mistaken_for_drift():
-    a = assess_rest(window([3.0, 0, 0], noise=2.0))
+    t = np.arange(N) * 0.002
+    moving = window([3.0, 0, 0]) + np.outer(3.0 * np.sin(2 * np.pi * 1.5 * t), [1.0, 0.5, 0.0])
+    a = assess_rest(moving)
     assert a.advice == "not_at_rest"
     assert "relax" in a.message
+
+
+def test_sensor_noise_alone_counts_as_rest():
+    """About 1 N of white noise per axis (UR e-Series wrist sensor) averages out in 50 ms blocks."""
+    a = assess_rest(window([0.3, 0, 0], noise=1.0))
+    assert a.advice == "ok", a.message
 
 
 def test_wrenches_are_accepted_and_torques_ignored():
@@ -54,6 +62,8 @@ def test_inputs_are_validated():
     bad[5, 1] = np.nan
     with pytest.raises(ParameterError, match="NaN"):
         assess_rest(bad)
+    with pytest.raises(ParameterError, match="two blocks"):
+        DriftConfig(min_samples=40, block_samples=25)
     with pytest.raises(ParameterError, match="rezero_fraction"):
         DriftConfig(rezero_fraction=1.0, fault_fraction=0.5)
 
@@ -72,7 +82,9 @@ def test_a_steady_small_offset_is_fine_and_windows_not_at_rest_are_ignored():
     m = DriftMonitor().zeroed(0.0)
     for t in (30.0, 60.0, 90.0):
         m = m.update(t, assess_rest(window([0.2, 0, 0], seed=int(t))))
-    m = m.update(100.0, assess_rest(window([5.0, 0, 0], noise=3.0)))  # patient moved
+    t = np.arange(N) * 0.002
+    moved = window([5.0, 0, 0]) + np.outer(4.0 * np.sin(2 * np.pi * t), [1.0, 0.0, 0.0])
+    m = m.update(100.0, assess_rest(moved))  # the patient moved: ignored
     assert len(m.offsets) == 4  # the zeroing + three windows
     assert m.advice() == "ok"
     assert DriftMonitor().advice() == "ok"

@@ -168,6 +168,22 @@ def probe_controller(host: str, timeout_s: float, control: bool = True) -> None:
         probe_port(host, deadline)
 
 
+def _arm_backstop(after_s: float, what: str) -> bool:
+    """Arm the faulthandler exit after ``after_s`` [s] on the process's real stderr; False (and a
+    warning) when no stream with a file descriptor is available (e.g. a GUI without a console)."""
+    for stream in (sys.stderr, sys.__stderr__):
+        try:
+            if stream is None:
+                continue
+            stream.fileno()
+        except (AttributeError, OSError, ValueError):
+            continue
+        faulthandler.dump_traceback_later(after_s, repeat=False, file=stream, exit=True)
+        return True
+    log.warning("no stderr file descriptor: the hard backstop for %s is not armed", what)
+    return False
+
+
 def call_with_deadline(
     fn: Callable[[], T],
     what: str,
@@ -215,15 +231,12 @@ def call_with_deadline(
                 log.warning("cleaning up %s after its deadline failed: %s", what, exc)
 
     thread = threading.Thread(target=worker, name=f"rehablfd-connect {what}", daemon=True)
-    if backstop_s > 0:
-        faulthandler.dump_traceback_later(
-            timeout_s + backstop_s, repeat=False, file=sys.stderr, exit=True
-        )
+    armed = backstop_s > 0 and _arm_backstop(timeout_s + backstop_s, what)
     try:
         thread.start()
         thread.join(timeout_s)
     finally:
-        if backstop_s > 0:
+        if armed:
             faulthandler.cancel_dump_traceback_later()
     with lock:
         if "result" not in outcome and "error" not in outcome:

@@ -11,7 +11,8 @@ patient really is at rest.
 code                      meaning                                                   unit
 ========================  ========================================================  ======
 ``offset``                norm of the mean force over the rest window                N
-``spread``                largest per-axis standard deviation over the window        N
+``spread``                largest per-axis standard deviation of the window's 50 ms  N
+                          block means (sensor noise averages out, a moving arm not)
 ``rate``                  least-squares slope of ``offset`` over time since zeroing  N/s
 ``deadband``              the controller's tangential deadband                       N
 ========================  ========================================================  ======
@@ -45,7 +46,9 @@ class DriftConfig:
         deadband: the controller's tangential force deadband [N].
         rezero_fraction: advise re-zeroing above this fraction of the deadband.
         fault_fraction: report a fault above this fraction of the deadband.
-        max_spread: largest per-axis standard deviation [N] still counted as "at rest".
+        max_spread: largest per-axis standard deviation [N] of the block means still counted
+            as "at rest" (raw samples are noisier: about 1 N per axis on a UR e-Series).
+        block_samples: samples per block mean (25 = 50 ms at 500 Hz).
         min_samples: fewest samples in a rest window (50 = 0.1 s at 500 Hz).
         horizon_s: look-ahead [s] of the trend check (about one repetition).
     """
@@ -56,6 +59,7 @@ class DriftConfig:
     max_spread: float = 0.5
     min_samples: int = 50
     horizon_s: float = 60.0
+    block_samples: int = 25
 
     def __post_init__(self) -> None:
         for name in ("deadband", "rezero_fraction", "fault_fraction", "max_spread", "horizon_s"):
@@ -67,8 +71,11 @@ class DriftConfig:
                 "DriftConfig: rezero_fraction must be below fault_fraction "
                 f"({self.rezero_fraction:g} >= {self.fault_fraction:g})"
             )
-        if self.min_samples < 2:
-            raise ParameterError(f"DriftConfig.min_samples: expected >= 2, got {self.min_samples}")
+        if self.block_samples < 1 or self.min_samples < 2 * self.block_samples:
+            raise ParameterError(
+                f"DriftConfig: min_samples ({self.min_samples}) must hold at least two blocks of "
+                f"block_samples ({self.block_samples} >= 1)"
+            )
 
 
 @dataclass(frozen=True)
@@ -118,8 +125,10 @@ def assess_rest(forces: ArrayLike, config: DriftConfig = DriftConfig()) -> RestA
     f = arr[:, :3]
     mean = f.mean(axis=0)
     offset = float(np.linalg.norm(mean))
-    spread = float(f.std(axis=0).max())
     n = int(f.shape[0])
+    b = config.block_samples
+    blocks = f[: (n // b) * b].reshape(-1, b, 3).mean(axis=1)
+    spread = float(blocks.std(axis=0).max())
     rezero_at = config.rezero_fraction * config.deadband
     fault_at = config.fault_fraction * config.deadband
     if spread > config.max_spread:

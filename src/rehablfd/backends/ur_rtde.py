@@ -397,7 +397,9 @@ class UrRtdeBackend:
             if math.isfinite(acceleration) and acceleration > 0
             else cfg.max_acceleration
         )
-        slowing = float(np.linalg.norm(sent[:3])) < float(np.linalg.norm(self._last_sent[:3])) or not np.any(sent)
+        slowing = float(np.linalg.norm(sent[:3])) < float(
+            np.linalg.norm(self._last_sent[:3])
+        ) or not np.any(sent)
         acc = min(acc, cfg.stop_deceleration if slowing else cfg.max_acceleration)
         try:
             if not self._watchdog_armed and cfg.watchdog_min_frequency > 0:
@@ -412,6 +414,8 @@ class UrRtdeBackend:
         if not ok:
             self._set_fault("speedL rejected by the controller (script stopped?)")
             return np.zeros(6)
+        if not self._streaming:  # the deadline check starts with the first command of a motion
+            self._last_mark = self._clock()
         self._streaming = True
         self._fed_this_period = True
         self._last_sent = sent.copy()

@@ -1,0 +1,250 @@
+"""``rehab run EXERCISE.json --robot ur5e --host IP --patient ID ...``: a session on a robot.
+
+Thin: parse, build the backend, open the session store, call
+:func:`rehablfd.robot_session.run_robot_session`, write the outputs. The flow (refusals,
+zeroing, plan, first commands, confirmation, reduced-speed first run) is documented there and in
+docs/robot.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rehablfd.errors import MissingDependencyError, RehabError
+
+HELP = (
+    "Deliver an exercise on a robot (the UR5e, or the simulation with --robot sim): refuses "
+    "without this patient's calibration and registration; --dry-run connects, plans and prints "
+    "the first commands without moving; asks before any motion unless --yes."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("exercise", type=Path, help="the exercise JSON file (rehab learn)")
+    p.add_argument("--robot", choices=("ur5e", "sim"), required=True, help="which robot")
+    p.add_argument("--host", help="IP address of the UR controller (--robot ur5e)")
+    p.add_argument("--mode", default="passive", choices=("passive", "assisted", "resistive"))
+    p.add_argument("--alpha", type=float, help="passive speed factor in (0, 1] (default 0.5)")
+    p.add_argument("--patient", required=True, help="the patient's pseudonymous id")
+    p.add_argument(
+        "--calibration",
+        type=Path,
+        help="the force model calibrated for this patient on this exercise (required)",
+    )
+    p.add_argument(
+        "--registration", type=Path, help="T_base_body of this patient (required for ur5e)"
+    )
+    p.add_argument(
+        "--limb-length", type=float, help="shoulder-to-wrist length [m] (else the registration's)"
+    )
+    p.add_argument("--dry-run", action="store_true", help="connect, read, plan, print; never move")
+    p.add_argument(
+        "--yes", action="store_true", help="skip the confirmation prompts (no one asked!)"
+    )
+    p.add_argument(
+        "--first-run-speed",
+        type=float,
+        default=0.5,
+        help="speed factor of this patient's first run of this exercise on the UR5e (default 0.5)",
+    )
+    p.add_argument(
+        "--repetitions", type=int, default=1, help="repetitions (out-and-back exercises)"
+    )
+    p.add_argument(
+        "--max-start-offset",
+        type=float,
+        default=0.05,
+        help="refuse when the handle is farther than this from the start [m] (default 0.05)",
+    )
+    p.add_argument(
+        "--handle-mass",
+        type=float,
+        help="handle mass [kg], sent as the payload (required for ur5e)",
+    )
+    p.add_argument(
+        "--handle-cog",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        default=(0.0, 0.0, 0.0),
+        help="handle centre of mass in the flange frame [m]",
+    )
+    p.add_argument(
+        "--tcp",
+        type=float,
+        nargs=6,
+        metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+        help="grasp point in the flange frame, a UR pose [m, rad] (else the pendant's TCP)",
+    )
+    p.add_argument(
+        "--connect-timeout", type=float, default=3.0, help="deadline to reach the robot [s]"
+    )
+    p.add_argument(
+        "--db", type=Path, help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd)"
+    )
+    p.add_argument(
+        "--out", type=Path, help="also write run.json and one CSV log per repetition here"
+    )
+
+
+def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
+    from rehablfd.backends.ur_config import UrConfig
+    from rehablfd.backends.ur_rtde import UrRtdeBackend
+
+    if not args.host:
+        raise RehabError("--robot ur5e needs --host IP (the UR controller's address)")
+    if args.handle_mass is None:
+        raise RehabError(
+            "--robot ur5e needs --handle-mass KG (and --handle-cog X Y Z): the payload "
+            "the controller compensates in the force reading"
+        )
+    cfg = UrConfig(
+        host=args.host,
+        connect_timeout_s=args.connect_timeout,
+        handle_mass_kg=args.handle_mass,
+        handle_cog_m=tuple(args.handle_cog),
+        tcp_in_flange=tuple(args.tcp) if args.tcp else None,
+    )
+    return UrRtdeBackend(cfg.scaled(factor) if factor < 1.0 else cfg)
+
+
+def _sim_backend(prep: Any) -> tuple[Any, Any]:
+    try:
+        from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
+        from rehablfd.sim.patient import PatientSpec
+        from rehablfd.sim.scene import SimConfig
+        from rehablfd.sim.world import SimWorld
+    except ModuleNotFoundError as exc:
+        raise MissingDependencyError(
+            f"--robot sim needs '{exc.name}': pip install 'rehab-lfd[sim]'"
+        ) from exc
+    arm = (prep.registration.arm if prep.registration else None) or "right"
+    spec = PatientSpec(limb_length=prep.limb_length_m, arm=arm)  # type: ignore[arg-type]
+    world = SimWorld(spec, SimConfig(visual_meshes=False))
+    path = prep.exercise.dmp.reference_path(prep.limb_length_m)
+    world.reset(path.start_position, path.sample(path.s_start).quaternion)
+    return MujocoUR5eBackend(world), np.asarray(world.T_base_body, dtype=float)
+
+
+def _store_session(args: argparse.Namespace, prep: Any) -> tuple[Any, int, bool]:
+    from rehablfd.store import SessionStore
+
+    store = SessionStore.open(args.db)
+    arm = (prep.registration.arm if prep.registration else None) or "right"
+    store.upsert_patient(args.patient, arm, prep.limb_length_m)
+    content = args.exercise.read_text(encoding="utf-8")
+    ex_id = store.add_exercise(
+        prep.exercise.name,
+        str(args.exercise),
+        content,
+        prep.exercise_sha256,
+        prep.exercise.source,
+        prep.exercise.demonstrator_limb_length,
+    )
+    done = [
+        s
+        for s in store.sessions(args.patient, limit=10000)
+        if s.backend == "ur5e" and s.exercise_id == ex_id and s.outcome == "completed"
+    ]
+    return store, ex_id, args.robot == "ur5e" and not done
+
+
+def _write_outputs(out: Path, args: argparse.Namespace, results: list[Any]) -> None:
+    from rehablfd.store.db import LOG_COLUMNS
+
+    out.mkdir(parents=True, exist_ok=True)
+    for i, r in enumerate(results):
+        with (out / f"repetition_{i + 1}.csv").open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(LOG_COLUMNS)
+            w.writerows(np.column_stack([r.log[c] for c in LOG_COLUMNS]).tolist())
+    summary = {
+        "exercise": str(args.exercise),
+        "robot": args.robot,
+        "host": args.host,
+        "patient": args.patient,
+        "mode": args.mode,
+        "dry_run": args.dry_run,
+        "repetitions": [
+            {
+                "outcome": r.outcome,
+                "halt_reason": r.halt_reason,
+                "steps": r.steps,
+                "overruns": r.overruns,
+                "duration_s": r.duration_s,
+                "events": [[e.t, e.kind.value, e.detail] for e in r.events],
+            }
+            for r in results
+        ],
+    }
+    (out / "run.json").write_text(
+        json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from rehablfd.robot_session import RunOptions, prepare, run_robot_session
+
+    opt = RunOptions(
+        exercise=args.exercise,
+        patient_id=args.patient,
+        calibration=args.calibration,
+        mode=args.mode,
+        alpha=args.alpha,
+        robot=args.robot,
+        registration=args.registration,
+        limb_length_m=args.limb_length,
+        dry_run=args.dry_run,
+        assume_yes=args.yes,
+        first_run_speed=args.first_run_speed,
+        repetitions=args.repetitions,
+        max_start_offset_m=args.max_start_offset,
+        out_dir=args.out,
+    )
+    prep = prepare(opt)  # refuses before the store is opened or the robot contacted
+    store, ex_id, first_run = _store_session(args, prep)
+    writers: list[Any] = []
+
+    def open_sink(params: Any) -> Any:
+        w = store.start_session(
+            mode=args.mode,
+            params=asdict(params),
+            backend=args.robot,
+            scenario=args.host or "",
+            patient_id=args.patient,
+            exercise_id=ex_id,
+        )
+        writers.append(w)
+        return w
+
+    def make_backend(factor: float, prepared: Any) -> tuple[Any, Any]:
+        if args.robot == "sim":
+            return _sim_backend(prepared)
+        return _ur5e_backend(args, factor), None
+
+    try:
+        results = run_robot_session(
+            opt, make_backend, prepared=prep, first_run=first_run, open_sink=open_sink
+        )
+    except BaseException as exc:
+        for w in writers:
+            w.finish("aborted", f"{type(exc).__name__}: {exc}")
+        store.close()
+        raise
+    for w in writers:
+        last = results[-1] if results else None
+        outcome = last.outcome if last is not None and last.outcome != "timeout" else "aborted"
+        w.finish(outcome, last.halt_reason if last else "")
+    store.close()
+    if args.out is not None:
+        _write_outputs(args.out, args, results)
+    if args.dry_run:
+        return 0
+    return 0 if results and all(r.outcome == "completed" for r in results) else 1

@@ -1,0 +1,355 @@
+"""The operator flow (``rehab run``) on the UR5e backend over the ur_rtde STAND-IN: refusals before
+connecting, dry run sends nothing, confirmation, reduced-speed first run, every exit stops."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fake_rtde import FakeUrController
+
+from rehablfd.backends.ur_config import UrConfig
+from rehablfd.backends.ur_rtde import UrRtdeBackend
+from rehablfd.cli import cmd_run
+from rehablfd.cli.main import main
+from rehablfd.errors import HardwareError, InputFileError, RehabError
+from rehablfd.geometry import frames
+from rehablfd.geometry import quaternion as quat
+from rehablfd.learning.dmp import CartesianDMP
+from rehablfd.learning.exercise import Exercise, save_exercise
+from rehablfd.learning.force_model import ForceModel
+from rehablfd.learning.synthetic import demonstration
+from rehablfd.robot_session import (
+    Registration,
+    RunOptions,
+    file_sha256,
+    first_run_params,
+    load_calibration,
+    load_registration,
+    prepare,
+    run_robot_session,
+    save_calibration,
+    save_registration,
+)
+from rehablfd.store import SessionStore
+
+PATIENT = "P07"
+LIMB_M = 0.55
+HOST = "192.0.2.20"  # TEST-NET-1, never contacted
+
+
+@pytest.fixture(scope="module")
+def exercise_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    demo = demonstration(
+        "elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0
+    )
+    dmp = CartesianDMP.fit(demo, 0.61)
+    ex_path = d / "elbow.json"
+    save_exercise(ex_path, Exercise("elbow flexion", dmp, source="synthetic"))
+    rng = np.random.default_rng(0)
+    s = rng.uniform(dmp.s_end, 1.0, 400)
+    f = 3.0 + 2.0 * np.sin(3 * s) + rng.normal(0, 0.3, 400)
+    model = ForceModel.from_samples(s, f, max_components=2)
+    cal = d / "cal.json"
+    save_calibration(cal, model, PATIENT, file_sha256(ex_path))
+    # the fake robot's TCP (base) sits exactly at the exercise's start
+    c = FakeUrController()
+    path = dmp.reference_path(LIMB_M)
+    T_base_tcp = frames.from_pose(c.position, quat.from_rotvec(c.rotvec))
+    T_body_tcp = frames.from_pose(path.start_position, path.sample(path.s_start).quaternion)
+    reg_path = d / "reg.json"
+    save_registration(
+        reg_path, Registration(PATIENT, T_base_tcp @ frames.invert(T_body_tcp), LIMB_M, "right")
+    )
+    return ex_path, cal, reg_path, model
+
+
+def options(files, **kw):
+    ex, cal, reg, _ = files
+    base = {
+        "exercise": ex,
+        "patient_id": PATIENT,
+        "calibration": cal,
+        "registration": reg,
+        "alpha": 1.0,
+        "max_duration_s": 20.0,
+    }
+    base.update(kw)
+    return RunOptions(**base)
+
+
+def fake_factory(controller):
+    made = []
+
+    def make(factor, prep):
+        cfg = UrConfig(host=HOST, stop_settle_s=0.02)
+        b = UrRtdeBackend(
+            cfg.scaled(factor) if factor < 1 else cfg,
+            controller.control_factory,
+            controller.receive_factory,
+            clock=controller.clock,
+            sleep=controller.sleep,
+        )
+        made.append(b)
+        return b, None
+
+    return make, made
+
+
+def yes(_):
+    return "y"
+
+
+# -- files -------------------------------------------------------------------------------------
+
+
+def test_calibration_must_name_this_patient_and_this_exercise(exercise_files, tmp_path):
+    ex, cal, _, model = exercise_files
+    sha = file_sha256(ex)
+    assert load_calibration(cal, PATIENT, sha).n_components == model.n_components
+    with pytest.raises(InputFileError, match="made for patient 'P07', not 'P08'"):
+        load_calibration(cal, "P08", sha)
+    with pytest.raises(InputFileError, match="another exercise file"):
+        load_calibration(cal, PATIENT, "0" * 64)
+    bare = tmp_path / "bare.json"
+    model.save(bare)  # a plain force-model file says nothing about whom it was made for
+    with pytest.raises(InputFileError, match="does not say which patient"):
+        load_calibration(bare, PATIENT, sha)
+
+
+def test_registration_round_trip_and_owner(exercise_files):
+    _, _, reg, _ = exercise_files
+    r = load_registration(reg, PATIENT)
+    assert r.limb_length_m == LIMB_M and r.arm == "right"
+    frames.check_transform(r.T_base_body)
+    with pytest.raises(InputFileError, match="not 'P99'"):
+        load_registration(reg, "P99")
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        ({"calibration": None}, "no calibration for patient 'P07'"),
+        ({"registration": None}, "no registration for patient 'P07'"),
+        ({"patient_id": "P08"}, "made for patient"),
+    ],
+)
+def test_refuses_before_connecting(exercise_files, change, words):
+    c = FakeUrController()
+    make, made = fake_factory(c)
+    with pytest.raises(RehabError, match=words):
+        run_robot_session(options(exercise_files, **change), make, ask=yes, say=lambda s: None)
+    assert not made and not c.calls, "the robot was contacted although the files were refused"
+
+
+# -- dry run, confirmation ----------------------------------------------------------------------
+
+
+def test_dry_run_connects_plans_prints_and_never_moves(exercise_files):
+    c = FakeUrController()
+    make, _ = fake_factory(c)
+    out: list[str] = []
+    results = run_robot_session(
+        options(exercise_files, dry_run=True), make, ask=yes, say=out.append
+    )
+    assert results == []
+    text = "\n".join(out)
+    assert "first commands (base frame, not sent)" in text and "dry run: nothing was sent" in text
+    assert "speed factor 0.5 (first run)" in text
+    names = c.names()
+    assert "speedL" not in names and "zeroFtSensor" not in names and "setWatchdog" not in names
+    assert "stopScript" in names and "control.disconnect" in names
+
+
+def test_declining_the_confirmation_sends_nothing(exercise_files):
+    c = FakeUrController()
+    make, _ = fake_factory(c)
+    answers = iter(["y", "y", "n"])  # unloaded: yes, attached: yes, start motion: NO
+    results = run_robot_session(
+        options(exercise_files), make, ask=lambda q: next(answers), say=lambda s: None
+    )
+    assert results == []
+    assert "speedL" not in c.names() and "control.disconnect" in c.names()
+
+
+def test_start_offset_too_large_is_refused_without_motion(exercise_files):
+    c = FakeUrController()
+    c.position = c.position + np.array([0.0, 0.0, 0.10])  # 10 cm above the start
+    make, _ = fake_factory(c)
+    with pytest.raises(HardwareError, match=r"10\.0 cm from the exercise's start"):
+        run_robot_session(options(exercise_files), make, ask=yes, say=lambda s: None)
+    assert "speedL" not in c.names() and "control.disconnect" in c.names()
+
+
+# -- motion ---------------------------------------------------------------------------------------
+
+
+def test_a_first_run_completes_at_reduced_speed_and_stops(exercise_files):
+    c = FakeUrController()
+    make, made = fake_factory(c)
+    out: list[str] = []
+    results = run_robot_session(
+        options(exercise_files), make, ask=yes, say=out.append, first_run=True
+    )
+    assert [r.outcome for r in results] == ["completed"], (results[-1].halt_reason, out[-3:])
+    backend = made[0]
+    assert backend.config.max_linear_speed == pytest.approx(0.125)
+    sent = np.array([a[0] for n, a in c.calls if n == "speedL"])
+    assert np.max(np.linalg.norm(sent[:, :3], axis=1)) <= 0.125 + 1e-12
+    names = c.names()
+    assert names.index("zeroFtSensor") < names.index("speedL")
+    assert names.count("zeroFtSensor") == 2  # unloaded, then with the arm relaxed
+    assert "speedStop" in names[names.index("speedL") :] and "stopScript" in names
+
+
+def test_first_run_params_scale_pace_and_speed():
+    from rehablfd.control.modes import passive
+    from rehablfd.control.params import ControllerParams
+
+    p = ControllerParams(mode=passive(0.8), tau=1.0)
+    q = first_run_params(p, 0.5)
+    assert q.mode.eps == pytest.approx(0.4) and q.kappa_max == pytest.approx(0.5)
+    assert q.v_max == pytest.approx(0.125) and q.reverse_speed <= q.v_max
+
+
+def test_ctrl_c_during_the_session_stops_and_disconnects(exercise_files):
+    c = FakeUrController()
+    n = [0]
+
+    def interrupt(ctrl):
+        n[0] += 1
+        if ctrl.names().count("speedL") == 50:
+            raise KeyboardInterrupt
+
+    c.on_wait = interrupt
+    make, _ = fake_factory(c)
+    with pytest.raises(KeyboardInterrupt):
+        run_robot_session(options(exercise_files), make, ask=yes, say=lambda s: None)
+    names = c.names()
+    last_speedl = len(names) - 1 - names[::-1].index("speedL")
+    assert "speedStop" in names[last_speedl:], "Ctrl-C did not end in speedStop"
+    assert "stopScript" in names[last_speedl:] and "control.disconnect" in names
+
+
+def test_a_protective_stop_during_the_session_halts_it(exercise_files):
+    c = FakeUrController()
+
+    def protective_stop(ctrl):
+        if ctrl.names().count("speedL") == 100:
+            ctrl.safety_mode = 3
+
+    c.on_wait = protective_stop
+    make, _ = fake_factory(c)
+    results = run_robot_session(options(exercise_files), make, ask=yes, say=lambda s: None)
+    assert results[-1].outcome == "halted"
+    names = c.names()
+    assert names.count("speedL") == 100, "commands were sent after the protective stop"
+    assert "speedStop" in names[names.index("speedL") :]
+
+
+# -- the CLI ----------------------------------------------------------------------------------------
+
+
+def test_cli_refuses_without_calibration(exercise_files, tmp_path, capsys):
+    ex, _, reg, _ = exercise_files
+    rc = main(
+        [
+            "run",
+            str(ex),
+            "--robot",
+            "ur5e",
+            "--host",
+            HOST,
+            "--patient",
+            PATIENT,
+            "--registration",
+            str(reg),
+            "--handle-mass",
+            "0.5",
+            "--db",
+            str(tmp_path / "db.sqlite3"),
+        ]
+    )
+    assert rc == 1
+    assert "no calibration for patient 'P07'" in capsys.readouterr().err
+    assert not (tmp_path / "db.sqlite3").exists(), "the store was opened before the refusal"
+
+
+def test_cli_dry_run_and_a_recorded_session(exercise_files, tmp_path, monkeypatch, capsys):
+    ex, cal, reg, _ = exercise_files
+    c = FakeUrController()
+
+    def fake_backend(args, factor):
+        cfg = UrConfig(host=args.host, stop_settle_s=0.02, handle_mass_kg=args.handle_mass)
+        return UrRtdeBackend(
+            cfg.scaled(factor) if factor < 1 else cfg,
+            c.control_factory,
+            c.receive_factory,
+            clock=c.clock,
+            sleep=c.sleep,
+        )
+
+    monkeypatch.setattr(cmd_run, "_ur5e_backend", fake_backend)
+    db = tmp_path / "db.sqlite3"
+    common = [
+        "run",
+        str(ex),
+        "--robot",
+        "ur5e",
+        "--host",
+        HOST,
+        "--patient",
+        PATIENT,
+        "--calibration",
+        str(cal),
+        "--registration",
+        str(reg),
+        "--handle-mass",
+        "0.5",
+        "--alpha",
+        "1.0",
+        "--db",
+        str(db),
+    ]
+    assert main([*common, "--dry-run"]) == 0
+    assert "speedL" not in c.names()
+    assert c.payload == (0.5, [0.0, 0.0, 0.0])
+    assert main([*common, "--yes", "--out", str(tmp_path / "out")]) == 0, capsys.readouterr().err
+    assert (tmp_path / "out" / "run.json").exists() and (
+        tmp_path / "out" / "repetition_1.csv"
+    ).exists()
+    with SessionStore.open(db) as store:
+        rows = store.sessions(PATIENT)
+    assert [(r.backend, r.outcome) for r in rows] == [("ur5e", "completed")]
+    assert "(first run)" in capsys.readouterr().out
+    # the second run of this patient on this exercise is no longer a first run
+    main([*common, "--dry-run"])
+    assert "(first run)" not in capsys.readouterr().out
+
+
+def test_cli_ur5e_needs_host_and_handle_mass(exercise_files, tmp_path, capsys):
+    ex, cal, reg, _ = exercise_files
+    args = [
+        "run",
+        str(ex),
+        "--robot",
+        "ur5e",
+        "--patient",
+        PATIENT,
+        "--calibration",
+        str(cal),
+        "--registration",
+        str(reg),
+        "--db",
+        str(tmp_path / "db.sqlite3"),
+        "--dry-run",
+    ]
+    assert main(args) == 1
+    assert "--host" in capsys.readouterr().err
+    assert main([*args, "--host", HOST]) == 1
+    assert "--handle-mass" in capsys.readouterr().err
+
+
+def test_prepare_reads_the_limb_length_from_the_registration(exercise_files):
+    assert prepare(options(exercise_files)).limb_length_m == LIMB_M
+    assert prepare(options(exercise_files, limb_length_m=0.6)).limb_length_m == 0.6
