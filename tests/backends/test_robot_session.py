@@ -247,6 +247,25 @@ def test_a_protective_stop_during_the_session_halts_it(exercise_files):
     assert "speedStop" in names[names.index("speedL") :]
 
 
+def test_a_60_n_push_halts_with_a_fast_stop(exercise_files):
+    """The supervisor's HALT (|f| >= 50 N): a zero twist at the halt deceleration, then speedStop."""
+    c = FakeUrController()
+
+    def push(ctrl):
+        if ctrl.names().count("speedL") == 100:
+            ctrl.external_wrench = np.array([60.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+    c.on_wait = push
+    make, _ = fake_factory(c)
+    results = run_robot_session(options(exercise_files), make, ask=yes, say=lambda s: None)
+    assert results[-1].outcome == "halted" and "50" in results[-1].halt_reason
+    speedls = [a for n, a in c.calls if n == "speedL"]
+    assert np.allclose(speedls[-1][0], 0.0) and speedls[-1][1] == pytest.approx(10.0)
+    names = c.names()
+    last = len(names) - 1 - names[::-1].index("speedL")
+    assert "speedStop" in names[last:] and "stopScript" in names[last:]
+
+
 # -- the CLI ----------------------------------------------------------------------------------------
 
 
