@@ -7,9 +7,9 @@ drift (:mod:`rehablfd.sim.sensor`). Everything is in the robot's **base** frame.
 
 ``wait_period`` advances the physics by one period (``world.config.n_substeps`` sub-steps), so
 the simulation runs as fast as the loop calls it. A protective stop (a joint more than
-``PROTECTIVE_STOP_ERROR`` from its reference, the wrist out of the handle, a diverged state)
-latches a ``fault`` in every later reading and freezes the robot, like the real controller;
-:meth:`MujocoUR5eBackend.reset` clears it.
+``PROTECTIVE_STOP_ERROR`` from its reference, the wrist out of the handle, a diverged state,
+a TCP force above ``ServoConfig.tcp_force_limit``) latches a ``fault`` in every later reading
+and freezes the robot, like the real controller; :meth:`MujocoUR5eBackend.reset` clears it.
 
 ``extra`` of each reading carries ground truth for the analysis: ``true_fx`` … ``true_tz`` (what
 an ideal zeroed sensor would read, base frame [N, N m]) and ``grip_stretch`` [m].
@@ -141,12 +141,12 @@ class MujocoUR5eBackend:
         """Advance the simulation by one period with the servo emulation in the loop."""
         w = self.world
         self._servo.begin_period(w.tcp_jacobian_base(), w.robot_q())
-        dt = w.config.timestep
-        for _ in range(w.config.n_substeps):
-            w.set_robot_reference(*self._servo.substep(dt))
-            w.step()
+        w.advance_period(*self._servo.period_references(w.config.timestep, w.config.n_substeps))
         if not self._fault:
             fault = w.fault()
+            force = w.tcp_force_norm()
+            if not fault and force > self.servo_config.tcp_force_limit:
+                fault = f"protective stop: TCP force {force:.0f} N above the {self.servo_config.tcp_force_limit:.0f} N limit"
             if fault:
                 self._fault = fault
                 if np.all(np.isfinite(w.data.qpos)):

@@ -8,9 +8,10 @@ What the controller box does between ``speedL(twist, a)`` and the joints, as mod
    bounded rate: ``‖Δv‖ ≤ a·T`` on the linear part and ``‖Δω‖ ≤ a·(α_max/a_max)·T`` on the angular
    part, where ``a = min(requested, max_acceleration)`` [m/s²] and ``T`` the period.
 3. **Inverse differential kinematics** — damped least squares on the TCP Jacobian ``J`` (base
-   frame, rows v then ω): with ``J = U Σ Vᵀ``, ``q̇* = V diag(σ/(σ² + λ²)) Uᵀ v`` and
-   ``λ² = (1 − (σ_min/ε)²) λ_max²`` when ``σ_min < ε``, else 0 (Chiaverini 1997; Nakamura &
-   Hanafusa 1986). Joints are slowed linearly inside ``joint_limit_margin`` of a limit when
+   frame, rows v then ω): ``q̇* = Jᵀ (J Jᵀ + λ² I)⁻¹ v`` (= ``V diag(σ/(σ² + λ²)) Uᵀ v`` with
+   ``J = U Σ Vᵀ``) and ``λ² = (1 − (σ_min/ε)²) λ_max²`` when ``σ_min < ε``, else 0 (Chiaverini
+   1997; Nakamura & Hanafusa 1986). ``σ_min`` is refreshed every period within ``2ε`` of a
+   singularity, every 5 periods elsewhere. Joints are slowed linearly inside ``joint_limit_margin`` of a limit when
    moving towards it; the whole vector is scaled down uniformly to respect the joint speed limits
    (so the direction of motion is kept).
 4. **Inner velocity loop** — each joint's velocity follows ``q̇*`` as a first-order lag with time
@@ -63,6 +64,9 @@ class ServoConfig:
         ``λ_max`` at a singularity [-].
     joint_limit_margin : float
         Distance to a joint limit inside which motion towards it is slowed [rad].
+    tcp_force_limit : float
+        Force at the TCP above which the emulated safety system makes a protective stop [N]
+        (UR's default "normal" force limit is 150 N).
     """
 
     period: float = 0.002
@@ -76,11 +80,12 @@ class ServoConfig:
     singular_threshold: float = 0.04
     max_damping: float = 0.04
     joint_limit_margin: float = 0.15
+    tcp_force_limit: float = 150.0
 
     def __post_init__(self) -> None:
         positive = ("period", "time_constant", "max_acceleration", "max_angular_acceleration",
                     "max_linear_speed", "max_angular_speed", "stop_deceleration",
-                    "singular_threshold", "max_damping", "joint_limit_margin")
+                    "singular_threshold", "max_damping", "joint_limit_margin", "tcp_force_limit")
         for name in positive:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -98,42 +103,64 @@ class ServoConfig:
         return int(round(self.latency / self.period))
 
 
-_LIMITS_LO = np.array([lim[0] for lim in ur5e_dh.JOINT_LIMITS])
-_LIMITS_HI = np.array([lim[1] for lim in ur5e_dh.JOINT_LIMITS])
-_SPEED_LIMITS = np.asarray(ur5e_dh.JOINT_SPEED_LIMITS)
+_LIMITS_LO = tuple(float(lim[0]) for lim in ur5e_dh.JOINT_LIMITS)
+_LIMITS_HI = tuple(float(lim[1]) for lim in ur5e_dh.JOINT_LIMITS)
+_SPEED_LIMITS = tuple(float(v) for v in ur5e_dh.JOINT_SPEED_LIMITS)
 
 
-def dls_joint_velocities(jacobian: Array, twist: Array, threshold: float, max_damping: float) -> Array:
-    """Damped-least-squares joint velocities ``q̇*`` (n,) for a TCP ``twist`` (6,).
+def smallest_singular_value(jacobian: Array) -> float:
+    return float(np.linalg.svd(jacobian, compute_uv=False)[-1])
 
-    See the module docstring, step 3. Exact pseudo-inverse away from singularities.
+
+def dls_damping(jacobian: Array, threshold: float, max_damping: float) -> float:
+    """``λ²`` of the damped least squares from the smallest singular value of ``J``."""
+    s_min = smallest_singular_value(jacobian)
+    return 0.0 if s_min >= threshold else (1.0 - (s_min / threshold) ** 2) * max_damping**2
+
+
+def dls_joint_velocities(jacobian: Array, twist: Array, threshold: float, max_damping: float,
+                         lam2: float | None = None) -> Array:
+    """Damped-least-squares joint velocities ``q̇*`` (n,) for a TCP ``twist`` (6,):
+    ``q̇* = Jᵀ (J Jᵀ + λ² I)⁻¹ v`` with ``λ²`` from :func:`dls_damping` (or given).
+
+    Equal to ``V diag(σ/(σ² + λ²)) Uᵀ v`` (module docstring); the exact inverse away from
+    singularities, where ``λ = 0``.
     """
-    u, sigma, vt = np.linalg.svd(jacobian, full_matrices=False)
-    s_min = sigma[-1]
-    lam2 = 0.0 if s_min >= threshold else (1.0 - (s_min / threshold) ** 2) * max_damping**2
-    gain = sigma / (sigma * sigma + lam2)
-    return vt.T @ (gain * (u.T @ twist))
+    if lam2 is None:
+        lam2 = dls_damping(jacobian, threshold, max_damping)
+    if lam2 == 0.0:
+        try:
+            return np.linalg.solve(jacobian, twist)
+        except np.linalg.LinAlgError:  # exactly singular: damp minimally
+            lam2 = max_damping**2
+    jjt = jacobian @ jacobian.T
+    jjt[np.diag_indices(6)] += lam2
+    return jacobian.T @ np.linalg.solve(jjt, twist)
 
 
 def limit_joint_velocities(q: Array, qd: Array, margin: float) -> Array:
     """Slow joints moving towards a limit (linear in the distance inside ``margin``), then scale
-    the whole vector uniformly to the joint speed limits."""
-    lo, hi = _LIMITS_LO, _LIMITS_HI
-    out = qd.copy()
-    towards_hi = out > 0.0
-    dist = np.where(towards_hi, hi - q, q - lo)
-    scale = np.clip(dist / margin, 0.0, 1.0)
-    out *= scale
-    speed_ratio = float(np.max(np.abs(out) / _SPEED_LIMITS))
-    if speed_ratio > 1.0:
-        out /= speed_ratio
-    return out
+    the whole vector uniformly to the joint speed limits. (Plain floats: numpy's per-call
+    overhead dominates for six elements.)"""
+    out = [float(v) for v in qd]
+    ratio = 0.0
+    for i in range(6):
+        v = out[i]
+        dist = (_LIMITS_HI[i] - q[i]) if v > 0.0 else (q[i] - _LIMITS_LO[i])
+        if dist < margin:
+            v *= max(dist, 0.0) / margin
+            out[i] = v
+        ratio = max(ratio, abs(v) / _SPEED_LIMITS[i])
+    arr = np.array(out)
+    if ratio > 1.0:
+        arr /= ratio
+    return arr
 
 
 def _rate_limit(current: Array, target: Array, max_step: float) -> Array:
     delta = target - current
-    n = float(np.linalg.norm(delta))
-    if n <= max_step or n == 0.0:
+    n = math.sqrt(float(delta @ delta))
+    if n <= max_step:
         return target.copy()
     return current + delta * (max_step / n)
 
@@ -145,8 +172,14 @@ class SpeedLServo:
     current Jacobian, then :meth:`substep` for every physics sub-step.
     """
 
+    #: periods between two SVDs of ``J`` while far from singularities (every period when near)
+    DAMPING_REFRESH_PERIODS = 5
+
     def __init__(self, config: ServoConfig, q0: Array) -> None:
         self.config = config
+        self._lam2 = 0.0
+        self._s_min = 0.0
+        self._periods_since_svd = self.DAMPING_REFRESH_PERIODS
         self.reset(q0)
 
     def reset(self, q0: Array) -> None:
@@ -163,8 +196,8 @@ class SpeedLServo:
         """The twist scaled down to the speed limits (what the robot will actually pursue)."""
         cfg = self.config
         out = np.array(twist, dtype=float)
-        v = float(np.linalg.norm(out[:3]))
-        w = float(np.linalg.norm(out[3:]))
+        v = math.sqrt(float(out[:3] @ out[:3]))
+        w = math.sqrt(float(out[3:] @ out[3:]))
         if v > cfg.max_linear_speed:
             out[:3] *= cfg.max_linear_speed / v
         if w > cfg.max_angular_speed:
@@ -198,8 +231,31 @@ class SpeedLServo:
         tw = self.twist_active
         tw[:3] = _rate_limit(tw[:3], commanded[:3], acc * cfg.period)
         tw[3:] = _rate_limit(tw[3:], commanded[3:], ang_acc * cfg.period)
-        qd = dls_joint_velocities(jacobian, tw, cfg.singular_threshold, cfg.max_damping)
+        # σ_min changes slowly: refresh it every few periods, every period within 2ε
+        if self._periods_since_svd >= self.DAMPING_REFRESH_PERIODS or self._s_min < 2.0 * cfg.singular_threshold:
+            self._s_min = smallest_singular_value(jacobian)
+            eps = cfg.singular_threshold
+            self._lam2 = 0.0 if self._s_min >= eps else (1.0 - (self._s_min / eps) ** 2) * cfg.max_damping**2
+            self._periods_since_svd = 0
+        self._periods_since_svd += 1
+        qd = dls_joint_velocities(jacobian, tw, cfg.singular_threshold, cfg.max_damping, self._lam2)
         self.qd_target = limit_joint_velocities(q, qd, cfg.joint_limit_margin)
+
+    def period_references(self, dt: float, n: int) -> tuple[Array, Array, Array]:
+        """The inner loop over ``n`` sub-steps of ``dt`` [s] at once (same exact solution as
+        :meth:`substep`): (q_ref, q̇_ref, q̈_ref), each (n, 6), at the end of every sub-step."""
+        tau = self.config.time_constant
+        target, err0, q0 = self.qd_target, self.qd - self.qd_target, self.q_ref
+        q = np.empty((n, 6))
+        qd = np.empty((n, 6))
+        for k in range(n):
+            t = dt * (k + 1)
+            decay = math.exp(-t / tau)
+            q[k] = q0 + target * t + err0 * (tau * (1.0 - decay))
+            qd[k] = target + err0 * decay
+        self.q_ref = q[-1].copy()
+        self.qd = qd[-1].copy()
+        return q, qd, (target - qd) * (1.0 / tau)
 
     def substep(self, dt: float) -> tuple[Array, Array, Array]:
         """Integrate the inner loop over ``dt`` [s]; returns (q_ref [rad], q̇_ref [rad/s],

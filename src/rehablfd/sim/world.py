@@ -15,6 +15,7 @@ ground-truth registration.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 
 import mujoco
 import numpy as np
@@ -45,6 +46,12 @@ GRIP_SLIP_DISTANCE = 0.02
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
+def _contiguous(indices: list[int]) -> slice:
+    if list(indices) != list(range(indices[0], indices[0] + len(indices))):
+        raise RuntimeError(f"expected contiguous joint addresses, got {indices}")  # model bug
+    return slice(int(indices[0]), int(indices[0]) + len(indices))
+
+
 def _cross(a: Array, b: Array) -> Array:
     """3-vector cross product (``np.cross`` costs ~10 µs of overhead per call)."""
     return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
@@ -52,6 +59,26 @@ def _cross(a: Array, b: Array) -> Array:
 
 def _pose_matrix(pos: Array, mat: Array) -> Array:
     return frames.transform(np.asarray(mat).reshape(3, 3), pos)
+
+
+class _JointView(Mapping[str, float]):
+    """Read-only name → value view of the patient's joint vector (built every period; cheaper
+    than a dict when a behaviour looks at one joint or none)."""
+
+    __slots__ = ("_values",)
+    _INDEX = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+    def __init__(self, values: Array) -> None:
+        self._values = values
+
+    def __getitem__(self, name: str) -> float:
+        return float(self._values[self._INDEX[name]])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(JOINT_NAMES)
+
+    def __len__(self) -> int:
+        return len(JOINT_NAMES)
 
 
 class SimWorld:
@@ -69,11 +96,13 @@ class SimWorld:
         self.model = build_model(self.patient, self.config)
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self._robot_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
-        self._robot_vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
+        # the robot's and the patient's joints are contiguous in qpos/qvel: slices are cheaper
+        self._robot_qadr = _contiguous([m.jnt_qposadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
+        self._robot_vadr = _contiguous([m.jnt_dofadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
         pj = [m.joint(f"patient/{j}").id for j in JOINT_NAMES]
-        self._patient_qadr = np.array([m.jnt_qposadr[j] for j in pj])
-        self._patient_vadr = np.array([m.jnt_dofadr[j] for j in pj])
+        self._patient_qadr = _contiguous([m.jnt_qposadr[j] for j in pj])
+        self._patient_vadr = _contiguous([m.jnt_dofadr[j] for j in pj])
+        self._patient_dof0 = int(self._patient_vadr.start)
         self._site_tcp = m.site("tcp").id
         self._site_ft = m.site("ft_site").id
         self._site_wrist = m.site("patient/wrist").id
@@ -87,14 +116,20 @@ class SimWorld:
         self._kp = m.actuator_gainprm[:, 0].copy()
         self._jacp = np.zeros((3, m.nv))
         self._jacr = np.zeros((3, m.nv))
-        self._mvec = np.zeros(m.nv)
-        self._mres = np.zeros(m.nv)
+        self._mfull = np.zeros((m.nv, m.nv))
+        self._m_robot = np.zeros((6, 6))
         mujoco.mj_kinematics(m, self.data)
         self.T_world_base = _pose_matrix(self.data.site_xpos[self._site_base], self.data.site_xmat[self._site_base])
         self.T_world_body = frames.transform(trunk_rotation(self.patient),
                                              self.data.site_xpos[m.site("patient/shoulder").id].copy())
         self.T_base_body = frames.invert(self.T_world_base) @ self.T_world_body
         self._R_base_world = self.T_world_base[:3, :3].T.copy()
+        # constant offsets on the handle, in the F/T site's frame
+        r_site = self.data.site_xmat[self._site_ft].reshape(3, 3)
+        p_site = self.data.site_xpos[self._site_ft]
+        self._com_in_site = r_site.T @ (self.data.xipos[self._handle] - p_site)
+        self._site_minus_tcp = r_site.T @ (p_site - self.data.site_xpos[self._site_tcp])
+        self._m_g = self.config.handle_mass * GRAVITY
         self._jac_time = -1.0
         self._jac = np.zeros((6, 6))
         self._behaviour: Behaviour = Relaxed()
@@ -218,20 +253,41 @@ class SimWorld:
         return np.array(self._q_ref, dtype=float)
 
     def step(self) -> None:
-        """One physics sub-step (``config.timestep``); behaviours are re-evaluated at the first
-        sub-step of every 2 ms period and held."""
-        m, d = self.model, self.data
+        """One physics sub-step (``config.timestep``) towards the reference last set with
+        :meth:`set_robot_reference`; behaviours are re-evaluated at the first sub-step of every
+        2 ms period and held."""
+        row = self._q_ref + (self._kv * self._qd_ref + self._robot_inertia() @ self._qdd_ref) / self._kp
+        self._substep_with(row)
+
+    def advance_period(self, q: Array, qd: Array, qdd: Array) -> None:
+        """One 2 ms period: ``n_substeps`` sub-steps tracking the per-sub-step joint references
+        ``q`` [rad], ``qd`` [rad/s], ``qdd`` [rad/s²], each (n_substeps, 6)."""
+        if self._substep != 0:
+            raise RuntimeError("advance_period called in the middle of a period")  # misuse
+        m_robot = self._robot_inertia()
+        rows = q + (self._kv * qd + qdd @ m_robot.T) / self._kp
+        self._q_ref, self._qd_ref, self._qdd_ref = q[-1], qd[-1], qdd[-1]
+        for row in rows:
+            self._substep_with(row)
+
+    def _robot_inertia(self) -> Array:
+        if self._substep == 0:
+            mujoco.mj_fullM(self.model, self.data, self._mfull)
+            self._m_robot = self._mfull[self._robot_vadr, self._robot_vadr]
+        return self._m_robot
+
+    def _substep_with(self, ctrl: Array) -> None:
+        # the joint PD  kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref  lives entirely in the
+        # (torque-limited) actuator: ctrl = q_ref + (kv q̇_ref + M q̈_ref) / kp; the robot's
+        # inertia block M is refreshed once per period
+        d = self.data
         if self._substep == 0:
             self._apply_behaviour()
             self._sensor_sum[:] = 0.0
             self._sensor_n = 0
-        # the joint PD  kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref  lives entirely in the
-        # (torque-limited) actuator: ctrl = q_ref + (kv q̇_ref + M q̈_ref) / kp
-        self._mvec[self._robot_vadr] = self._qdd_ref
-        mujoco.mj_mulM(m, d, self._mres, self._mvec)
-        d.ctrl[:] = self._q_ref + (self._kv * self._qd_ref + self._mres[self._robot_vadr]) / self._kp
-        mujoco.mj_step(m, d)
-        self._sensor_sum += d.sensordata[self._adr_force:self._adr_force + 6]
+        d.ctrl[:] = ctrl
+        mujoco.mj_step(self.model, d)
+        self._sensor_sum += d.sensordata[self._adr_force:self._adr_force + 6]  # force, torque adjacent
         self._sensor_n += 1
         self._substep += 1
         if self._substep == self.config.n_substeps:
@@ -255,8 +311,7 @@ class SimWorld:
         qv = d.qvel[self._patient_vadr]
         ctx = BehaviourContext(
             t=self.time, u_t_world=self._u_t_world, progress=self._progress, repetition=self._repetition,
-            joint_angles=dict(zip(JOINT_NAMES, qp.tolist())),
-            joint_velocities=dict(zip(JOINT_NAMES, qv.tolist())), seed=self.patient.seed,
+            joint_angles=_JointView(qp.copy()), joint_velocities=_JointView(qv.copy()), seed=self.patient.seed,
         )
         eff = self._behaviour.effect(ctx)
         self._effect = eff
@@ -267,7 +322,7 @@ class SimWorld:
         d.xfrc_applied[self._hand, 3:] = eff.hand_torque + _cross(lever, force)
         d.qfrc_applied[self._patient_vadr] = 0.0
         for name, tau in eff.joint_torques.items():
-            d.qfrc_applied[self._patient_vadr[JOINT_NAMES.index(name)]] = tau
+            d.qfrc_applied[self._patient_dof0 + JOINT_NAMES.index(name)] = tau
 
     # --- behaviour interface ------------------------------------------------------------------
     def set_behaviour(self, behaviour: Behaviour) -> None:
@@ -310,8 +365,11 @@ class SimWorld:
     def tcp_pose_base(self) -> tuple[Array, Array]:
         """(position [m], quaternion w-x-y-z) of the TCP in the base frame."""
         d = self.data
-        t = frames.invert(self.T_world_base) @ _pose_matrix(d.site_xpos[self._site_tcp], d.site_xmat[self._site_tcp])
-        return frames.to_pose(t)
+        r_bw = self._R_base_world
+        p = r_bw @ (d.site_xpos[self._site_tcp] - self.T_world_base[:3, 3])
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, (r_bw @ d.site_xmat[self._site_tcp].reshape(3, 3)).ravel())
+        return p, q
 
     def tcp_jacobian_base(self) -> Array:
         """(6, 6) Jacobian of the TCP twist (v, ω) in the base frame w.r.t. the robot joints
@@ -319,7 +377,9 @@ class SimWorld:
         if self._jac_time != self.data.time:
             mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self._site_tcp)
             r = self._R_base_world
-            jac = np.vstack((r @ self._jacp[:, self._robot_vadr], r @ self._jacr[:, self._robot_vadr]))
+            jac = np.empty((6, 6))
+            jac[:3] = r @ self._jacp[:, self._robot_vadr]
+            jac[3:] = r @ self._jacr[:, self._robot_vadr]
             jac.setflags(write=False)
             self._jac, self._jac_time = jac, float(self.data.time)
         return self._jac
@@ -339,15 +399,21 @@ class SimWorld:
         """
         d = self.data
         r_w_site = d.site_xmat[self._site_ft].reshape(3, 3)
-        f_parent = r_w_site @ self._sensor_avg[:3]
-        t_parent = r_w_site @ self._sensor_avg[3:]
-        p_site = d.site_xpos[self._site_ft]
-        m_g = self.config.handle_mass * GRAVITY
-        f = -f_parent - m_g
-        t_site = -t_parent - _cross(d.xipos[self._handle] - p_site, m_g)
-        t_tcp = t_site + _cross(p_site - d.site_xpos[self._site_tcp], f)
+        f = -(r_w_site @ self._sensor_avg[:3]) - self._m_g
+        # torque about the flange, then about the TCP (both points on the handle: constant offsets)
+        t_site = -(r_w_site @ self._sensor_avg[3:]) - _cross(r_w_site @ self._com_in_site, self._m_g)
+        t_tcp = t_site + _cross(r_w_site @ self._site_minus_tcp, f)
         r_b_w = self._R_base_world
-        return np.concatenate((r_b_w @ f, r_b_w @ t_tcp))
+        out = np.empty(6)
+        out[:3] = r_b_w @ f
+        out[3:] = r_b_w @ t_tcp
+        return out
+
+    def tcp_force_norm(self) -> float:
+        """‖force‖ of :meth:`tcp_wrench_base` [N] (cheaper: the sensor's frame does not matter)."""
+        d = self.data
+        f = d.site_xmat[self._site_ft].reshape(3, 3) @ self._sensor_avg[:3] + self.config.handle_mass * GRAVITY
+        return math.sqrt(float(f @ f))
 
     def zero_wrench(self) -> None:
         """Make the current true wrench the ground-truth zero (see :meth:`true_wrench_base`)."""
@@ -407,15 +473,16 @@ class SimWorld:
     def grip_stretch(self) -> float:
         """Distance between the handle's grasp point and the patient's wrist centre [m]."""
         d = self.data
-        return float(np.linalg.norm(d.site_xpos[self._site_tcp] - d.site_xpos[self._site_wrist]))
+        v = d.site_xpos[self._site_tcp] - d.site_xpos[self._site_wrist]
+        return math.sqrt(float(v @ v))
 
     def fault(self) -> str:
         """Empty when all is well, else one line: divergence, protective stop, lost grip."""
         d = self.data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if not math.isfinite(float(d.qpos.sum()) + float(d.qvel.sum())):
             return "simulation diverged (NaN in the state)"
         err = np.abs(d.qpos[self._robot_qadr] - self._q_ref)
-        worst = int(np.argmax(err))
+        worst = int(err.argmax())
         if err[worst] > PROTECTIVE_STOP_ERROR:
             return (f"protective stop: {ur5e_dh.JOINT_NAMES[worst]} is {math.degrees(err[worst]):.1f} deg "
                     f"from its reference")
