@@ -220,3 +220,12 @@ def test_the_tangent_never_points_backwards_even_at_the_resting_ends(name):
         if np.linalg.norm(move) > MOVE_MIN_M:
             u = np.asarray(run.results[k].diagnostics.u_t)
             assert u @ move / np.linalg.norm(move) > 0.9, k
+
+
+def test_commands_and_states_compare_by_value():
+    a = Command.make((1.0, 2.0, 3.0), (0.0, 0.0, 0.1), 2.0)
+    b = Command.fast((1.0, 2.0, 3.0), (0.0, 0.0, 0.1), 2.0)
+    assert a == b and a != Command.fast((1.0, 2.0, 3.0), (0.0, 0.0, 0.2), 2.0)
+    path = arc_path()
+    s1, s2 = initial_state(path, 0.0), initial_state(path, 0.0)
+    assert s1 == s2 and s1.last_command is not s2.last_command

@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import platform
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -83,7 +85,13 @@ def _percentiles(ns: np.ndarray) -> tuple[float, float, float, float]:
     )
 
 
-def _time_controller(n_steps: int) -> dict[str, Any]:
+def _scenario(
+    n_steps: int, clock: Callable[[], int]
+) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+    """Run the closed loop for ``n_steps``, timing each ``step`` call with ``clock`` [ns].
+
+    Returns the per-step times [ns], the phase at each step, and counts of what happened.
+    """
     path = _demo_path()
     corridor = _corridor()
     params = ControllerParams(mode=assisted(), tau=TAU, k_restore=1.0)
@@ -92,10 +100,8 @@ def _time_controller(n_steps: int) -> dict[str, Any]:
     state = initial_state(path, 0.0)
     times = np.empty(n_steps, dtype=np.int64)
     phases = np.empty(n_steps)
-    counts = {"reversals": 0, "halts": 0, "finished": 0}
-    onset: list[int] = []
+    counts = {"reversals": 0, "halts": 0, "finished": 0, "onset_steps_max": -1}
     violation_at = -1
-    clock = time.perf_counter_ns
     for k in range(n_steps):
         m = Measurement(k * DT, pos.copy(), q.copy(), _patient(k, state.tangent))
         t0 = clock()
@@ -107,7 +113,7 @@ def _time_controller(n_steps: int) -> dict[str, Any]:
                 violation_at = k
             elif e.kind is EventKind.REVERSAL_START:
                 counts["reversals"] += 1
-                onset.append(k - violation_at)
+                counts["onset_steps_max"] = max(counts["onset_steps_max"], k - violation_at)
             elif e.kind is EventKind.HALT:
                 counts["halts"] += 1
         state = res.state
@@ -117,7 +123,18 @@ def _time_controller(n_steps: int) -> dict[str, Any]:
             counts["finished"] += state.mode is Mode.FINISHED
             pos, q = start.position.copy(), start.quaternion.copy()
             state = initial_state(path, (k + 1) * DT)
+    return times, phases, counts
+
+
+def _time_controller(n_steps: int) -> dict[str, Any]:
+    clock = time.perf_counter_ns
+    times, phases, counts = _scenario(n_steps, clock)
     p50, p99, pmax, mean = _percentiles(times)
+    # the same scenario on the thread's CPU clock: what the step costs when it is not preempted
+    # (the machine is shared; the wall-clock tail includes other processes' time slices)
+    cpu, _, _ = _scenario(max(n_steps // 5, 1000), time.thread_time_ns)
+    cpu50, cpu99, _, _ = _percentiles(cpu)
+    path, corridor = _demo_path(), _corridor()
     sample_times = np.empty(n_steps, dtype=np.int64)
     sample = path.sample
     for k in range(n_steps):
@@ -139,6 +156,8 @@ def _time_controller(n_steps: int) -> dict[str, Any]:
         "step_max_us": pmax,
         "step_mean_us": mean,
         "step_p99_budget_fraction": p99 / (DT * 1e6),
+        "step_cpu_p50_us": cpu50,
+        "step_cpu_p99_us": cpu99,
         "reference_sample_p50_us": sample_p50,
         "reference_sample_p99_us": float(np.percentile(sample_times / 1e3, 99)),
         "corridor_limits_p50_us": float(np.percentile(corridor_times / 1e3, 50)),
@@ -146,7 +165,9 @@ def _time_controller(n_steps: int) -> dict[str, Any]:
         "n_reversals": counts["reversals"],
         "n_exercises_finished": counts["finished"],
         "n_halts": counts["halts"],
-        "reversal_onset_steps_max": max(onset) if onset else -1,
+        "reversal_onset_steps_max": counts["onset_steps_max"],
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "cpu_count": os.cpu_count(),
     }
 
 

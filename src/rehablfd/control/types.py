@@ -14,6 +14,7 @@ build at 500 Hz); the command carries read-only numpy arrays because the runtime
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from enum import Enum
 from typing import TYPE_CHECKING, TypeVar
@@ -116,6 +117,8 @@ def _frozen(values: ArrayLike) -> Array:
 
 
 _new = object.__new__
+_pack3 = struct.Struct("=3d").pack
+_from_bytes = np.frombuffer
 _T = TypeVar("_T")
 
 
@@ -133,7 +136,7 @@ def assemble(cls: type[_T], **fields: object) -> _T:
     return obj
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Command:
     """A body-frame TCP twist for the next control period.
 
@@ -164,14 +167,31 @@ class Command:
 
     @staticmethod
     def fast(linear: Vec3, angular: Vec3, acceleration: float) -> Command:
-        """Hot-path constructor from two 3-tuples: one read-only ``(6,)`` array, two views."""
-        arr = np.array((*linear, *angular))
-        arr.flags.writeable = False
-        return assemble(Command, linear=arr[:3], angular=arr[3:], acceleration=acceleration)
+        """Hot-path constructor from two 3-tuples: arrays over immutable ``bytes``, read-only by
+        construction (about 3x cheaper than ``np.array`` + clearing the writeable flag)."""
+        return assemble(
+            Command,
+            linear=_from_bytes(_pack3(*linear)),
+            angular=_from_bytes(_pack3(*angular)),
+            acceleration=acceleration,
+        )
 
     def twist(self) -> Array:
         """``(6,)`` array ``(v [m/s], w [rad/s])`` (a new, writeable array)."""
         return np.concatenate((self.linear, self.angular))
+
+    def __eq__(self, other: object) -> bool:
+        """Value equality (the generated one would compare arrays with ``==``, which is
+        ambiguous)."""
+        if not isinstance(other, Command):
+            return NotImplemented
+        return (
+            self.acceleration == other.acceleration
+            and bool(np.array_equal(self.linear, other.linear))
+            and bool(np.array_equal(self.angular, other.angular))
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # mutable-looking arrays: not hashable
 
 
 @dataclass(frozen=True)
