@@ -97,7 +97,11 @@ def test_connect_refuses_a_robot_that_is_not_ready(attr, value, words):
         b.connect()
     assert HOST in str(info.value) or words in str(info.value)
     assert not b.connected
-    assert "control.disconnect" in c.names() and "receive.disconnect" in c.names()
+    assert "receive.disconnect" in c.names()
+    if attr != "script_starts":  # refused before the control script is uploaded
+        assert "control.__init__" not in c.names()
+    else:
+        assert "control.disconnect" in c.names()
 
 
 def test_connect_failure_of_the_control_interface_closes_the_receive_interface():

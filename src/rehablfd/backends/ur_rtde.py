@@ -170,6 +170,9 @@ class UrRtdeBackend:
             on_late_result=lambda r: r.disconnect(),
         )
         try:
+            # a robot that cannot run ur_rtde's script would make the control constructor wait
+            # for it: refuse on the receive interface's safety and robot modes first
+            _check_modes(recv, cfg.host)
             ctrl = call_with_deadline(
                 lambda: self._control_factory(cfg),
                 f"RTDEControlInterface({cfg.host})",
@@ -209,18 +212,7 @@ class UrRtdeBackend:
     def _check_ready(self) -> None:
         recv, ctrl = self._require()
         host = self.config.host
-        safety = int(recv.getSafetyMode())
-        if safety not in SAFETY_MODES_OK:
-            raise HardwareError(
-                f"UR5e at {host} is in safety mode {safety_mode_name(safety)}: clear it on the "
-                "teach pendant, then retry"
-            )
-        mode = int(recv.getRobotMode())
-        if mode != ROBOT_MODE_RUNNING:
-            raise HardwareError(
-                f"UR5e at {host} is in robot mode {robot_mode_name(mode)}: power on and release "
-                "the brakes on the teach pendant"
-            )
+        _check_modes(recv, host)
         if not ctrl.isProgramRunning():
             raise HardwareError(
                 f"the ur_rtde control script is not running on {host}: is the robot in remote control?"
@@ -482,6 +474,22 @@ class UrRtdeBackend:
             return
         if result is False:
             self.cleanup_errors.append(f"{what}: the controller returned False")
+
+
+def _check_modes(recv: RtdeReceive, host: str) -> None:
+    """Refuse a robot whose safety mode or robot mode does not allow motion."""
+    safety = int(recv.getSafetyMode())
+    if safety not in SAFETY_MODES_OK:
+        raise HardwareError(
+            f"UR5e at {host} is in safety mode {safety_mode_name(safety)}: clear it on the "
+            "teach pendant, then retry"
+        )
+    mode = int(recv.getRobotMode())
+    if mode != ROBOT_MODE_RUNNING:
+        raise HardwareError(
+            f"UR5e at {host} is in robot mode {robot_mode_name(mode)}: power on and release "
+            "the brakes on the teach pendant"
+        )
 
 
 def _quietly(fn: Callable[[], object]) -> None:
