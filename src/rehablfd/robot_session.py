@@ -326,8 +326,12 @@ def start_motion(
 
 
 def confirm(ask: Ask, question: str) -> bool:
-    """True only for an explicit yes."""
-    return ask(f"{question} [y/N] ").strip().lower() in ("y", "yes")
+    """True only for an explicit yes; no answer (end of input) is a no."""
+    try:
+        answer = ask(f"{question} [y/N] ")
+    except EOFError:
+        return False
+    return answer.strip().lower() in ("y", "yes")
 
 
 # ---------------------------------------------------------------------------- the flow

@@ -172,6 +172,17 @@ def test_declining_the_confirmation_sends_nothing(exercise_files):
     assert "speedL" not in c.names() and "control.disconnect" in c.names()
 
 
+def test_no_answer_at_the_prompt_is_a_no(exercise_files):
+    c = FakeUrController()
+    make, _ = fake_factory(c)
+
+    def eof(_):
+        raise EOFError
+
+    assert run_robot_session(options(exercise_files), make, ask=eof, say=lambda s: None) == []
+    assert "zeroFtSensor" not in c.names() and "speedL" not in c.names()
+
+
 def test_start_offset_too_large_is_refused_without_motion(exercise_files):
     c = FakeUrController()
     c.position = c.position + np.array([0.0, 0.0, 0.10])  # 10 cm above the start

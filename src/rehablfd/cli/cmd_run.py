@@ -46,7 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--dry-run", action="store_true", help="connect, read, plan, print; never move")
     p.add_argument(
-        "--yes", action="store_true", help="skip the confirmation prompts (no one asked!)"
+        "--yes", action="store_true", help="skip the confirmation prompts (scripted runs, no patient attached)"
     )
     p.add_argument(
         "--first-run-speed",
