@@ -280,6 +280,7 @@ def _step(
     )
     diagnostics = assemble(
         Diagnostics,
+        phase=state.s,
         f_t=f_t,
         f_t_raw=f_t_raw,
         f_o=f_o,
@@ -428,6 +429,7 @@ def _hold_still(
 
 def _nan_diagnostics(state: ControllerState, force_norm: float = NAN) -> Diagnostics:
     return Diagnostics(
+        phase=state.s,
         f_t=NAN,
         f_t_raw=NAN,
         f_o=NAN3,

@@ -264,6 +264,9 @@ class Diagnostics:
 
     Attributes
     ----------
+    phase : float
+        The phase ``s`` at which the law was evaluated (the state's ``s`` *before* the step; the
+        reference pose, the tangent and the corridor below are at this phase).
     f_t : float
         Tangential effort after the deadband [N] (eq. 2), drives the pace.
     f_t_raw : float
@@ -277,9 +280,9 @@ class Diagnostics:
     corridor_lower, corridor_upper : float
         Corridor at ``s`` [N] (``-inf``/``inf`` without a corridor).
     ref_position : tuple (3,)
-        ``p(s)`` at the step's phase [m].
+        ``p(s)`` at ``phase`` [m].
     ref_quaternion : tuple (4,)
-        ``q(s)`` at the step's phase.
+        ``q(s)`` at ``phase``.
     progress : float
         ``(1 - s) / (1 - s_end)`` ∈ [0, 1] after the step.
     kappa : float
@@ -292,6 +295,7 @@ class Diagnostics:
         Angle between the measured and the reference orientation [rad].
     """
 
+    phase: float
     f_t: float
     f_t_raw: float
     f_o: Vec3
