@@ -29,14 +29,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 class ProgressBar:
     """A one-line text progress bar on stderr (frames done / total, frames per second)."""
 
-    def __init__(self, stream=sys.stderr, width: int = 30) -> None:  # type: ignore[no-untyped-def]
-        self.stream, self.width, self.start, self._last = stream, width, time.perf_counter(), 0.0
+    def __init__(self, stream=None, width: int = 30) -> None:  # type: ignore[no-untyped-def]
+        self.stream = stream if stream is not None else sys.stderr
+        self.width, self.start, self._last, self._drawn = width, time.perf_counter(), 0.0, False
 
     def __call__(self, done: int, total: int | None) -> None:
         now = time.perf_counter()
         if now - self._last < 0.1 and done != total:
             return
         self._last = now
+        self._drawn = True
         fps = done / max(now - self.start, 1e-9)
         if total:
             filled = int(self.width * done / total)
@@ -47,8 +49,9 @@ class ProgressBar:
         self.stream.flush()
 
     def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def run(args: argparse.Namespace) -> int:

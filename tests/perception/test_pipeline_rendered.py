@@ -1,0 +1,153 @@
+"""The perception pipeline on rendered recordings with exact ground truth (engineer P2).
+
+Two levels, with tolerances measured on these renders (docs/perception.md has the figures):
+
+* **oracle** detectors (ground-truth pixels + 1 px noise): everything after the networks — depth
+  lifting with occlusions and noise, bone repair, gaps, smoothing, body frame, angles;
+* the **real** MediaPipe detectors on the rendered images (pose + hand crop).
+
+Clips: 640×480, 15 fps, 2 s, one repetition (P1's ``synthetic_recording`` factory).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline_fixtures import MEDIUM, oracle_result, wrist_rms_m
+from rehablfd.errors import RehabError
+
+pytest.importorskip("mediapipe")
+
+#: main angle of each exercise
+MAIN_ANGLE = {"elbow_flexion": "elbow_flexion", "shoulder_rotation": "shoulder_rotation",
+              "shoulder_abduction": "shoulder_abduction"}
+#: oracle 2D: wrist RMS [m] and main-angle ROM error [deg] per exercise (measured 3.6 / 2.3 / 1.8 cm
+#: and 6.2 / 7.5 / 0.8 deg; the elbow-flexion and rotation clips hide the elbow and wrist behind
+#: the forearm and hand pointing at the camera)
+ORACLE_WRIST_RMS_M = {"elbow_flexion": 0.045, "shoulder_rotation": 0.030, "shoulder_abduction": 0.025}
+ORACLE_ROM_TOL_DEG = {"elbow_flexion": 9.0, "shoulder_rotation": 10.0, "shoulder_abduction": 3.0}
+#: real MediaPipe: its wrist sits ~4.5 cm up the forearm on these renders (measured 6.1 / 5.7 / 4.8 cm)
+MEDIAPIPE_WRIST_RMS_M = 0.08
+MEDIAPIPE_ROM_TOL_DEG = 25.0
+#: same motion, trunk turned -20° / 0 / +15°: body-frame paths after aligning the starts [m]
+YAW_PAIR_RMS_M = 0.03
+LIMB_LENGTH_TOL_M = 0.06
+
+
+@pytest.fixture(scope="module")
+def medium(synthetic_recording):  # type: ignore[no-untyped-def]
+    def make(exercise: str = "elbow_flexion", **kw):  # type: ignore[no-untyped-def]
+        return synthetic_recording(exercise, **{**MEDIUM, **kw})
+    return make
+
+
+@pytest.mark.parametrize("exercise", list(MAIN_ANGLE))
+def test_oracle_geometry_meets_the_measured_accuracy(medium, exercise: str) -> None:  # type: ignore[no-untyped-def]
+    res, gt = oracle_result(medium(exercise))
+    assert wrist_rms_m(res, gt) <= ORACLE_WRIST_RMS_M[exercise]
+    angle = MAIN_ANGLE[exercise]
+    assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= ORACLE_ROM_TOL_DEG[exercise]
+    assert abs(res.limb_length_m - gt.limb_length_m) <= LIMB_LENGTH_TOL_M
+    assert res.valid_frames == res.frames == gt.n_frames
+
+
+def _aligned(res) -> np.ndarray:  # type: ignore[no-untyped-def]
+    p = res.trajectory.positions
+    return p - p[0]
+
+
+def test_oracle_body_frame_paths_do_not_depend_on_trunk_yaw(medium) -> None:  # type: ignore[no-untyped-def]
+    paths = [_aligned(oracle_result(medium("elbow_flexion", trunk_yaw_deg=yaw))[0]) for yaw in (-20.0, 0.0, 15.0)]
+    for i in range(3):
+        for j in range(i + 1, 3):
+            n = min(len(paths[i]), len(paths[j]))
+            rms = float(np.sqrt(np.mean(np.sum((paths[i][:n] - paths[j][:n]) ** 2, axis=1))))
+            assert rms <= YAW_PAIR_RMS_M, (i, j, rms)
+
+
+def test_per_frame_body_frame_option_runs_and_differs_only_slightly_for_a_still_trunk(medium) -> None:  # type: ignore[no-untyped-def]
+    path = medium("shoulder_abduction")
+    first, _ = oracle_result(path, body_frame="first")
+    per, _ = oracle_result(path, body_frame="per-frame")
+    assert per.body_frame == "per-frame"
+    d = np.linalg.norm(first.trajectory.positions - per.trajectory.positions, axis=1)
+    assert d.max() < 0.05  # the trunk does not move: only noise differs
+
+
+def test_left_arm(medium) -> None:  # type: ignore[no-untyped-def]
+    res, gt = oracle_result(medium("elbow_flexion", arm="left"))
+    assert res.arm == "left"
+    assert wrist_rms_m(res, gt) <= ORACLE_WRIST_RMS_M["elbow_flexion"]
+    assert abs(res.rom_deg["elbow_flexion"] - gt.range_of_motion_deg("elbow_flexion")) <= ORACLE_ROM_TOL_DEG["elbow_flexion"]
+
+
+@pytest.mark.parametrize("exercise", list(MAIN_ANGLE))
+def test_mediapipe_on_rendered_images(medium, exercise: str) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.pipeline import perceive
+    from rehablfd.perception.synthetic import load_ground_truth
+
+    path = medium(exercise)
+    gt = load_ground_truth(path)
+    res = perceive(path, arm="right")
+    assert wrist_rms_m(res, gt) <= MEDIAPIPE_WRIST_RMS_M
+    angle = MAIN_ANGLE[exercise]
+    assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= MEDIAPIPE_ROM_TOL_DEG
+    assert res.trajectory.positions.shape == (res.frames, 3)
+    assert set(res.joint_angles_deg) == set(MAIN_ANGLE) | {"shoulder_flexion", "forearm_pronation"}
+
+
+# --- bad input ---------------------------------------------------------------------------------
+
+def test_no_person_is_an_error_naming_the_frames(medium) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.pipeline import perceive
+
+    with pytest.raises(RehabError, match=r"no person detected in any of the 30 frames \(frames 0-29\)"):
+        perceive(medium(scenario="no_person"))
+
+
+def test_occluded_arm_is_an_error_naming_the_frames(medium) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.pipeline import perceive
+
+    with pytest.raises(RehabError, match=r"lost in frames \d+-\d+"):
+        perceive(medium(scenario="occluded_arm"))
+
+
+def test_no_depth_at_the_joints_is_an_error(medium) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.pipeline import perceive
+
+    with pytest.raises(RehabError, match="no depth at the joint"):
+        perceive(medium(scenario="no_arm_depth"))
+
+
+def test_two_people_follows_the_demonstrator(medium) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.pipeline import perceive
+    from rehablfd.perception.synthetic import load_ground_truth
+
+    path = medium(scenario="two_people")
+    res = perceive(path)
+    assert wrist_rms_m(res, load_ground_truth(path)) <= MEDIAPIPE_WRIST_RMS_M
+
+
+def test_corrupt_frame_is_an_error_naming_it(medium, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    import shutil
+
+    from rehablfd.perception.pipeline import perceive
+
+    src = medium()
+    dst = tmp_path / "corrupt"
+    shutil.copytree(src, dst)
+    victim = sorted((dst / "color").iterdir())[12]
+    victim.write_bytes(victim.read_bytes()[:100])  # truncated JPEG
+    with pytest.raises(RehabError, match="frame 12"):
+        perceive(dst)
+
+
+def test_wrong_folder_format_is_an_error(tmp_path: Path) -> None:
+    from rehablfd.perception.pipeline import perceive
+
+    (tmp_path / "some.txt").write_text("x")
+    with pytest.raises(RehabError, match="meta.json"):
+        perceive(tmp_path)
