@@ -45,6 +45,8 @@ class FakeUrController:
     script_starts: bool = True
     connected: bool = True
     speed_scaling: float = 1.0
+    #: the data stop updating (a dead link that isConnected does not report)
+    frozen: bool = False
     payload: tuple[float, list[float]] | None = None
     tcp: list[float] | None = None
     watchdog_hz: float = 0.0
@@ -73,6 +75,8 @@ class FakeUrController:
     def step(self) -> None:
         """Advance one period: the twist approaches the target at ``acceleration``; the pose
         integrates the twist; the watchdog stops the script when not fed in time."""
+        if self.frozen:
+            return
         dt = self.dt
         for part in (slice(0, 3), slice(3, 6)):
             delta = self.target[part] - self.twist[part]

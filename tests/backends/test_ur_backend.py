@@ -263,6 +263,29 @@ def test_missed_deadline_while_moving_is_a_fault():
         assert b.overruns >= 1
 
 
+def test_data_that_stop_arriving_are_a_fault():
+    """A frozen controller stamp (the link died without isConnected noticing) stops the robot."""
+    now = [0.0]
+    c = FakeUrController()
+    b = UrRtdeBackend(
+        UrConfig(host=HOST), c.control_factory, c.receive_factory, clock=lambda: now[0]
+    )
+    with b:
+        b.send(np.array([0.02, 0, 0, 0, 0, 0]), 1.0)
+        now[0] += 0.002
+        b.wait_period()
+        assert not b.read().fault
+        now[0] += 0.001
+        assert not b.read().fault, "two reads within a period share a stamp: not a fault"
+        c.frozen = True  # nothing new arrives from the controller
+        for _ in range(12):
+            now[0] += 0.002
+            b.wait_period()
+            r = b.read()
+        assert "no new data from the UR5e" in r.fault
+        assert after(c.names(), "speedL", "speedStop")
+
+
 def test_a_long_pause_before_any_motion_is_not_a_fault():
     now = [0.0]
     c = FakeUrController()

@@ -132,6 +132,8 @@ class UrRtdeBackend:
         self._q_prev = quat.IDENTITY.copy()
         self._last: RobotReading | None = None
         self._last_sent = np.zeros(6)
+        self._last_stamp = math.nan
+        self._stamp_mark = 0.0
         #: periods that took longer than 1.5 × period since connect()
         self.overruns = 0
         #: errors swallowed by stop()/disconnect() (they must not raise), newest last
@@ -186,6 +188,7 @@ class UrRtdeBackend:
         self._ctrl, self._recv = ctrl, recv
         self._fault = ""
         self._watchdog_armed = self._streaming = False
+        self._last_stamp = math.nan
         self.overruns = 0
         try:
             self._check_ready()
@@ -319,6 +322,7 @@ class UrRtdeBackend:
             )
         elif not script_ok:
             self._set_fault("control script stopped on the controller (pendant stop or watchdog)")
+        self._check_fresh(stamp)
         shapes_ok = pose.shape == (6,) and twist.shape == (6,) and wrench.shape == (6,)
         if (
             not shapes_ok
@@ -341,6 +345,19 @@ class UrRtdeBackend:
             "overruns": float(self.overruns),
         }
         return RobotReading(stamp, position, q, twist, wrench, self._fault, extra)
+
+    def _check_fresh(self, stamp: float) -> None:
+        """The controller stamps its data at 500 Hz: a stamp that has not changed for longer than
+        ``max_period_gap_s`` of our clock means the data stopped (a cable, a frozen link that
+        ``isConnected`` does not see yet)."""
+        now = self._clock()
+        if stamp != self._last_stamp:
+            self._last_stamp, self._stamp_mark = stamp, now
+        elif now - self._stamp_mark > self.config.max_period_gap_s:
+            self._set_fault(
+                f"no new data from the UR5e at {self.config.host} for "
+                f"{(now - self._stamp_mark) * 1e3:.0f} ms (controller stamp {stamp:.3f} s)"
+            )
 
     def _faulted_copy(self) -> RobotReading:
         last = self._last
