@@ -357,6 +357,60 @@ def test_cli_dry_run_and_a_recorded_session(exercise_files, tmp_path, monkeypatc
     assert "(first run)" not in capsys.readouterr().out
 
 
+def test_cli_sigterm_mid_session_stops_the_robot_and_records_the_abort(
+    exercise_files, tmp_path, monkeypatch
+):
+    import os
+    import signal
+
+    ex, cal, reg, _ = exercise_files
+    c = FakeUrController()
+
+    def terminate(ctrl):
+        if ctrl.names().count("speedL") == 50:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    c.on_wait = terminate
+
+    def fake_backend(args, factor):
+        cfg = UrConfig(host=args.host, stop_settle_s=0.02, handle_mass_kg=args.handle_mass)
+        return UrRtdeBackend(
+            cfg, c.control_factory, c.receive_factory, clock=c.clock, sleep=c.sleep
+        )
+
+    monkeypatch.setattr(cmd_run, "_ur5e_backend", fake_backend)
+    db = tmp_path / "db.sqlite3"
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit, match="SIGTERM"):
+        main(
+            [
+                "run",
+                str(ex),
+                "--robot",
+                "ur5e",
+                "--host",
+                HOST,
+                "--patient",
+                PATIENT,
+                "--calibration",
+                str(cal),
+                "--registration",
+                str(reg),
+                "--handle-mass",
+                "0.5",
+                "--yes",
+                "--db",
+                str(db),
+            ]
+        )
+    assert signal.getsignal(signal.SIGTERM) is before, "the SIGTERM handler was not restored"
+    names = c.names()
+    last = len(names) - 1 - names[::-1].index("speedL")
+    assert "speedStop" in names[last:] and "stopScript" in names[last:]
+    with SessionStore.open(db) as store:
+        assert [r.outcome for r in store.sessions(PATIENT)] == ["aborted"]
+
+
 def test_cli_ur5e_needs_host_and_handle_mass(exercise_files, tmp_path, capsys):
     ex, cal, reg, _ = exercise_files
     args = [

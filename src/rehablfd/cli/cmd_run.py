@@ -9,8 +9,11 @@ docs/robot.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
+import signal
+from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -46,7 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--dry-run", action="store_true", help="connect, read, plan, print; never move")
     p.add_argument(
-        "--yes", action="store_true", help="skip the confirmation prompts (scripted runs, no patient attached)"
+        "--yes",
+        action="store_true",
+        help="skip the confirmation prompts (scripted runs, no patient attached)",
     )
     p.add_argument(
         "--first-run-speed",
@@ -189,6 +194,31 @@ def _write_outputs(out: Path, args: argparse.Namespace, results: list[Any]) -> N
     )
 
 
+class Terminated(SystemExit):
+    """SIGTERM/SIGHUP during a run, turned into an exception so the robot is stopped on the way out."""
+
+
+@contextlib.contextmanager
+def _terminate_as_exit() -> Iterator[None]:
+    """While a session runs, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread (the
+    default would end the process without stopping the robot; the watchdog would, 50 ms later)."""
+
+    def handler(signum: int, frame: Any) -> None:
+        raise Terminated(f"terminated by signal {signal.Signals(signum).name}")
+
+    previous = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            previous[sig] = signal.signal(sig, handler)
+        except (ValueError, OSError):  # not the main thread, or no such signal here
+            pass
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
 def run(args: argparse.Namespace) -> int:
     from rehablfd.robot_session import RunOptions, prepare, run_robot_session
 
@@ -230,9 +260,10 @@ def run(args: argparse.Namespace) -> int:
         return _ur5e_backend(args, factor), None
 
     try:
-        results = run_robot_session(
-            opt, make_backend, prepared=prep, first_run=first_run, open_sink=open_sink
-        )
+        with _terminate_as_exit():
+            results = run_robot_session(
+                opt, make_backend, prepared=prep, first_run=first_run, open_sink=open_sink
+            )
     except BaseException as exc:
         for w in writers:
             w.finish("aborted", f"{type(exc).__name__}: {exc}")
