@@ -1,0 +1,43 @@
+"""``rehab demo --out DIR``: the whole system, from a therapist's RGB-D video to a report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HELP = (
+    "Run the whole system on this machine: render a therapist's RGB-D demonstration, perceive it, learn the DMP, "
+    "calibrate a simulated patient's force corridor, run passive/assisted/resistive sessions (with a spasm and "
+    "orthogonal pushes) on the simulated UR5e, and write DIR/report.html and DIR/summary.json."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory (default: demo-out)")
+    p.add_argument("--exercise", default="elbow_flexion", choices=("elbow_flexion", "shoulder_abduction", "shoulder_rotation"),
+                   help="the exercise the therapist demonstrates (default: elbow_flexion)")
+    p.add_argument("--patient-limb-length", type=float, default=0.53, help="simulated patient's shoulder→wrist length [m] (default 0.53)")
+    p.add_argument("--patient-trunk-yaw-deg", type=float, default=15.0, help="simulated patient's trunk rotation [deg] (default +15)")
+    p.add_argument("--backend", default="mediapipe", choices=("mediapipe", "yolo"), help="body keypoint detector (default mediapipe)")
+    p.add_argument("--db", type=Path, help="session database (default: DIR/sessions.sqlite3)")
+    p.add_argument("--quick", action="store_true", help="shorter clip and fewer sessions (a smoke test)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the depth noise, sensor noise and patient behaviour")
+
+
+def run(args: argparse.Namespace) -> int:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from rehablfd.demo import DemoConfig, run_demo
+
+    config = DemoConfig(exercise=args.exercise, patient_limb_length=args.patient_limb_length,
+                        patient_trunk_yaw_deg=args.patient_trunk_yaw_deg, backend=args.backend, quick=args.quick,
+                        seed=args.seed)
+
+    def progress(msg: str) -> None:
+        print(msg, flush=True)
+
+    run_demo(args.out, config=config, db=args.db, progress=progress)
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,175 @@
+"""The demo's report: one self-contained HTML page and summary.json (see :mod:`rehablfd.demo`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rehablfd.report import plots
+from rehablfd.report.html import Figure, Section, Table, write_report
+from rehablfd.report.session_report import session_sections
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rehablfd.demo import DemoConfig
+
+
+def _norm_time(t: Any) -> np.ndarray:
+    arr = np.asarray(t, dtype=float)
+    return (arr - arr[0]) / max(arr[-1] - arr[0], 1e-9)
+
+
+def _cm(x: float | None) -> float:
+    return float("nan") if x is None else 100.0 * float(x)
+
+
+def write_demo_report(out: Path, config: "DemoConfig", seen: dict[str, Any], learned: dict[str, Any],
+                      calibrations: dict[str, dict[str, Any]], sessions: list[dict[str, Any]], db_path: Path,
+                      stages: dict[str, float], paper: dict[str, str]) -> dict[str, Any]:
+    by_label = {s["label"]: s for s in sessions}
+    main = config.exercise
+    pm, lm = seen["metrics"], learned["metrics"]
+    passive = by_label.get("passive")
+    sections: list[Section] = []
+
+    # 1. See
+    figs = []
+    if seen["image"] is not None:
+        figs.append(Figure(plots.image_png(seen["image"]), "A frame of the therapist's RGB-D recording with the detected skeleton (MediaPipe pose + hand landmarks)."))
+    sections.append(Section(
+        "1. See: the therapist's demonstration",
+        f"The recording ({pm['frames']} frames, {config.width}×{config.height}, {config.fps:g} fps, D435-like depth noise) was rendered by "
+        "the project's generator, so every figure here is measured against exact ground truth. Perception found the person in "
+        f"{pm['valid_frames']} frames and ran at {pm['processing_fps']:.1f} frames per second on this machine.",
+        figs,
+        [Table(["quantity", "perceived", "ground truth", "error"], [
+            ["limb length (shoulder→wrist) [m]", pm["limb_length_m"], pm["limb_length_true_m"], pm["limb_length_error_m"]],
+            [f"ROM of {main.replace('_', ' ')} [deg]", pm["rom_main_deg"], pm["rom_main_true_deg"], pm["rom_main_error_deg"]],
+            ["wrist position in the body frame, RMS [cm]", "", "", 100 * pm["wrist_rmse_m"]],
+        ], "Perception against the renderer's ground truth")],
+    ))
+
+    # 2. Learn
+    demo = learned["demo"].positions
+    paths = {
+        "demonstration (perceived)": demo,
+        "ground truth wrist": seen["true_wrist"],
+        "DMP rollout (therapist, L=%.2f m)" % pm["limb_length_m"]: learned["rollout"].positions,
+    }
+    if passive is not None:
+        paths["reference scaled to patient (L=%.2f m)" % config.patient_limb_length] = passive["sim"].path.positions
+        paths["executed by the patient (passive)"] = passive["sim"].ground_truth["wrist_body"]
+    sections.append(Section(
+        "2. Learn: the body-frame path",
+        f"The trajectory is encoded as a Cartesian DMP normalised by the therapist's limb length; rolled out at the "
+        f"demonstration's timing it reproduces the demonstration to {1000 * lm['reproduction_rmse_m']:.2f} mm RMS. "
+        f"For the patient (limb length {config.patient_limb_length} m) it is scaled by the limb-length ratio, so the "
+        "reach ratio R = D/L is preserved.",
+        [Figure(plots.paths_3views(paths), "Wrist path in the body frame (origin: the exercising shoulder; x right, y forward, z up).")],
+    ))
+
+    # 3. Joint angles
+    if passive is not None and main in passive["sim"].ground_truth:
+        res = seen["result"]
+        gt_sim = passive["sim"].ground_truth
+        series = {
+            "demonstration (perceived)": (_norm_time(res.trajectory.times), res.joint_angles_deg[main]),
+            "demonstration (ground truth)": (_norm_time(seen["gt"].timestamps), seen["gt"].angles_deg[main]),
+            "reproduction on the patient (passive)": (_norm_time(gt_sim["t"]), gt_sim[main]),
+        }
+        rom = {k: (float(np.nanmin(v[1])), float(np.nanmax(v[1]))) for k, v in series.items()}
+        sections.append(Section(
+            "3. Joint angles: demonstration vs reproduction",
+            f"{main.replace('_', ' ').capitalize()} over the exercise (time normalised); dotted lines mark each series' range of motion.",
+            [Figure(plots.joint_angles(series, rom, title=f"{main.replace('_', ' ')} [deg]"), "Main joint angle, demonstration vs reproduction.")],
+            [Table(["series", "min [deg]", "max [deg]", "ROM [deg]"], [[k, lo, hi, hi - lo] for k, (lo, hi) in rom.items()])],
+        ))
+
+    # 4. Calibration
+    calib = calibrations.get("passive") or next(iter(calibrations.values()))
+    model = calib["model"]
+    per_mode = ", ".join(f"{m}: {c['n_samples']} samples" for m, c in calibrations.items())
+    s_grid = np.linspace(float(np.min(calib["phases"])), float(np.max(calib["phases"])), 300)
+    mean, var = model.predict(s_grid)
+    sections.append(Section(
+        "4. Calibration: the patient's GMR force corridor",
+        f"In passive mode the robot guided the patient's relaxed limb along the path; {calib['n_samples']} samples of |f| "
+        f"against the phase were fitted with a {calib['n_components']}-component GMM (BIC). The safety corridor is the GMR mean ± 5σ. "
+        "The active modes are calibrated in their own mode, the robot transparent along the path while the patient moves "
+        f"({per_mode}).",
+        [Figure(plots.gmr_corridor(calib["phases"], calib["forces"], s_grid, mean, np.sqrt(var)), "Calibration samples, GMR mean and ±5σ corridor.")],
+    ))
+
+    # 5. Modes: progress vs effort
+    runs = {}
+    for label in ("passive", "active-assisted", "active-resistive"):
+        if label in by_label:
+            log = by_label[label]["sim"].result.log
+            runs[label] = (np.asarray(log["t"]) - log["t"][0], log["progress"], log["f_t"])
+    if runs:
+        rows = [[label, by_label[label]["summary"]["duration_s"], by_label[label]["summary"]["peak_f_t_n"] or 0.0,
+                 by_label[label]["summary"]["outcome"]] for label in runs]
+        sections.append(Section(
+            "5. Effort-based dilation: progress vs tangential effort",
+            "Passive: the robot moves at the therapist-set pace whatever the force. Active-assisted (γ = 0.04, ε = 0.001): "
+            "progress follows the patient's push along the path. Active-resistive (γ = 0.005, ε = ε_min): the patient must push much harder "
+            "for the same progress.",
+            [Figure(plots.progress_effort(runs), "Progress and tangential effort f_t per mode.")],
+            [Table(["mode", "duration [s]", "peak f_t [N]", "outcome"], rows)],
+        ))
+
+    # 6. Safety and tunnel: the sessions
+    for s in sessions:
+        if s["scenario"] in ("spasm", "orthogonal-push"):
+            log = s["sim"].result.log
+            events = [(e.t, e.kind.value, e.detail) for e in s["sim"].result.events]
+            sections.extend(session_sections(f"Session {s['session_id']}: {s['label']}", log, events, _short(s["summary"])))
+
+    # Figures vs the paper
+    spasm = by_label.get("passive + spasm")
+    push = by_label.get("assisted + orthogonal pushes")
+    resist, assist = by_label.get("active-resistive"), by_label.get("active-assisted")
+    table_rows = [
+        ["reproduction error, elbow (wrist path vs scaled reference) [cm]", _cm(passive["summary"]["reproduction_rmse_m"]) if passive else float("nan"), paper["reproduction_error_cm"]],
+        ["reach ratio R, patient vs demonstration [%]", 100 * (passive["summary"]["reach_ratio"] / passive["summary"]["reach_ratio_demo"] - 1) if passive else float("nan"), paper["reach_ratio_spread_pct"]],
+        ["ROM deviation of the main joint vs demonstration [deg]", (passive["summary"]["rom_deg"] - passive["summary"]["rom_demo_deg"]) if passive and passive["summary"]["rom_deg"] is not None and passive["summary"]["rom_demo_deg"] is not None else float("nan"), paper["rom_deviation_deg"]],
+        ["max tunnel deviation with orthogonal pushes [cm]", _cm(push["summary"]["max_tunnel_deviation_m"]) if push else float("nan"), paper["tunnel_deviation_cm"]],
+        ["reaction time, violation → reversal [s]", (spasm["summary"]["reaction_time_s"][0] if spasm and spasm["summary"]["reaction_time_s"] else float("nan")), paper["reaction_time_s"]],
+        ["resistive / assisted duration", (resist["summary"]["duration_s"] / assist["summary"]["duration_s"]) if resist and assist else float("nan"), paper["resistive_time_ratio"]],
+        ["perception: wrist RMS in the body frame [cm]", 100 * pm["wrist_rmse_m"], "– (goal ≤1.5)"],
+    ]
+    overview = Section(
+        "Figures next to the paper's",
+        "The paper's figures are from a real UR5e and healthy participants; ours from the MuJoCo simulation of a UR5e and a "
+        "seated patient model, with the same controller code that drives the real robot.",
+        tables=[Table(["figure", "rehab-lfd (this run)", "paper (§IV)"], table_rows)],
+    )
+    sess_rows = [[s["session_id"], s["label"], s["summary"]["outcome"], s["summary"]["duration_s"], s["summary"]["reversals"],
+                  s["summary"]["peak_force_n"] or float("nan"), _cm(s["summary"]["max_tunnel_deviation_m"])] for s in sessions]
+    overview.tables.append(Table(["session", "what", "outcome", "duration [s]", "reversals", "peak |f| [N]", "max deviation [cm]"], sess_rows,
+                                 f"Sessions recorded in {db_path} (rehab sessions list --db {db_path})"))
+    intro = (
+        f"rehab-lfd demo: a therapist's {main.replace('_', ' ')} demonstration seen by an RGB-D camera, learned as a Cartesian DMP, "
+        f"and delivered by a simulated UR5e to a simulated patient (limb length {config.patient_limb_length} m vs the therapist's "
+        f"{config.therapist_limb_length} m, trunk turned {config.patient_trunk_yaw_deg:+.0f}°), safely and at the patient's pace."
+    )
+    write_report(out / "report.html", "rehab-lfd: see, learn, assist", intro, [overview, *sections])
+    return {
+        "config": {k: getattr(config, k) for k in config.__dataclass_fields__},
+        "perception": pm,
+        "learning": lm,
+        "calibration": {m: {"n_samples": c["n_samples"], "n_components": c["n_components"], "model": c["model_path"]} for m, c in calibrations.items()},
+        "sessions": [{"session_id": s["session_id"], "label": s["label"], "mode": s["mode"], "scenario": s["scenario"], **_short(s["summary"])} for s in sessions],
+        "figures_vs_paper": [{"figure": r[0], "ours": r[1], "paper": r[2]} for r in table_rows],
+        "stage_s": stages,
+        "database": str(db_path),
+        "report": str(out / "report.html"),
+    }
+
+
+def _short(summary: dict[str, Any]) -> dict[str, Any]:
+    keep = ("outcome", "halted", "halt_reason", "duration_s", "reproduction_rmse_m", "max_tunnel_deviation_m", "reach_ratio",
+            "reach_ratio_demo", "rom_deg", "rom_demo_deg", "reversals", "reaction_time_s", "peak_force_n", "peak_f_t_n",
+            "progress_final", "overruns")
+    return {k: summary.get(k) for k in keep}
