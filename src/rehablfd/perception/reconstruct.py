@@ -3,7 +3,8 @@
 Steps (paper §III-A, with the choices docs/perception.md explains):
 
 1. **Trim** leading / trailing frames where the arm or the trunk is not seen.
-2. **Repair** elbow / wrist depths that break the arm's bone lengths (:mod:`~rehablfd.perception.bones`).
+2. Optionally refine the wrist from the hand's knuckles (:mod:`~rehablfd.perception.wrist`);
+   **repair** elbow / wrist depths that break the arm's bone lengths (:mod:`~rehablfd.perception.bones`).
 3. **Bridge** short dropouts of every required keypoint (:mod:`~rehablfd.perception.gaps`);
    a longer loss is an error naming the frames and why (not detected / no depth). Hand landmarks
    are optional: a long hand loss only leaves pronation undefined there.
@@ -29,6 +30,7 @@ from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, 
 from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
 from rehablfd.perception.limbs import arm_kinematics, range_of_motion
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations
+from rehablfd.perception.wrist import refine_wrist
 from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
 
 Array = NDArray[np.float64]
@@ -46,6 +48,10 @@ class ReconstructParams:
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
     bones: BoneCheck = field(default_factory=BoneCheck)
     knuckles: KnuckleFit = field(default_factory=KnuckleFit)
+    #: correct the body model's wrist with the hand's knuckles (:mod:`~rehablfd.perception.wrist`).
+    #: Off by default: on the renders it helps when the hand is seen throughout (shoulder rotation
+    #: 5.7 -> 2.8 cm RMS with MediaPipe) and hurts when the hand is lost in the flexed poses.
+    wrist_from_hand: bool = False
 
 
 @dataclass(frozen=True)
@@ -162,6 +168,9 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     times = obs.timestamps[kept] - obs.timestamps[kept[0]]
     fr = frames_all[kept]
     out = pts[kept].copy()
+    if params.wrist_from_hand:
+        wk = _k(f"{arm}_wrist")
+        out[:, wk], _ = refine_wrist(times, out[:, wk], out[:, _k(f"{arm}_elbow")], out[:, _k("middle_mcp")])
     repaired = 0
     for parent, child in (("shoulder", "elbow"), ("elbow", "wrist")):
         pk, ck = _k(f"{arm}_{parent}"), _k(f"{arm}_{child}")
