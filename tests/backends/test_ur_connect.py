@@ -7,6 +7,7 @@ fixed UR ports (30004, 29999, 30003) never collide with a parallel run. The test
 
 from __future__ import annotations
 
+import _thread
 import os
 import random
 import socket
@@ -182,6 +183,24 @@ def test_call_with_deadline_returns_wraps_and_times_out():
         assert time.monotonic() - t0 < 1.5
     finally:
         release.set()
+
+
+def test_ctrl_c_while_waiting_cleans_up_what_comes_back_later():
+    release, cleaned = threading.Event(), threading.Event()
+    timer = threading.Timer(0.2, lambda: _thread.interrupt_main())
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            call_with_deadline(
+                lambda: release.wait(5) and "iface",
+                "ctor",
+                3.0,
+                on_late_result=lambda r: cleaned.set(),
+            )
+    finally:
+        release.set()
+        timer.cancel()
+    assert cleaned.wait(2.0), "the interface that came back after Ctrl-C was not cleaned up"
 
 
 # -- the real ur_rtde 1.6.5 --------------------------------------------------------------------

@@ -202,7 +202,8 @@ def call_with_deadline(
             function cannot return), the process prints its stacks and exits with status 1.
             This replaces any timer armed earlier with ``dump_traceback_later``.
         on_late_result: called with the result if ``fn`` returns after the deadline was
-            reported, e.g. to disconnect an interface that nobody will use.
+            reported or after the wait was interrupted (Ctrl-C), e.g. to disconnect an interface
+            that nobody will use.
 
     Returns:
         What ``fn`` returned.
@@ -235,6 +236,13 @@ def call_with_deadline(
     try:
         thread.start()
         thread.join(timeout_s)
+    except BaseException:  # Ctrl-C while waiting: whatever comes back must be cleaned up
+        with lock:
+            abandoned.set()
+            done = "result" in outcome
+        if done and on_late_result is not None:
+            on_late_result(cast(T, outcome["result"]))
+        raise
     finally:
         if armed:
             faulthandler.cancel_dump_traceback_later()
