@@ -11,6 +11,7 @@ from rehablfd.errors import ParameterError
 
 HZ_ATOL = 0.05  # [Hz] the paper quotes 34.4 Hz
 ENVELOPE_ATOL = 0.5  # [N Hz] the paper quotes 318 N·Hz
+WALL_ATOL = 1e-9  # [m/s] commanded orthogonal velocity vs A f_o
 
 
 def test_passive_band_is_34_4_hz_for_the_papers_delay_and_time_constant():
@@ -45,3 +46,46 @@ def test_rejects_non_positive_inputs(bad):
         passivity.acceleration_envelope(a_stiff=bad)
     with pytest.raises(ParameterError):
         passivity.passive_frequency(delay=bad)
+
+
+def _wall_tracking_error(force_n: float, freq_hz: float) -> float:
+    """Largest |commanded orthogonal velocity - A f_o(t)| [m/s] over 1 s of a sinusoidal
+    orthogonal force on a steady pace (the first 0.5 s, the start ramp, is not counted)."""
+    import numpy as np
+    from control_helpers import DT, closed_loop, line_path, tangential
+
+    from rehablfd.control import ControllerParams, passive
+
+    params = ControllerParams(mode=passive(0.2), tau=20.0, tunnel_radius=0.5)
+    start = 250
+
+    def force(k, state, robot):
+        fy = force_n * np.sin(2 * np.pi * freq_hz * (k - start) * DT) if k >= start else 0.0
+        return tangential(state, 0.0) + np.array([0.0, fy, 0.0])
+
+    run, _ = closed_loop(line_path(), params, force, start + 500)
+    vy = run.linear()[start:, 1]
+    want = np.array([0.001 * r.diagnostics.f_o[1] for r in run.results[start:]])
+    return float(np.max(np.abs(vy - want)))
+
+
+@pytest.mark.parametrize(
+    ("force_n", "freq_hz", "inside"),
+    [
+        (40.0, 4.0, True),
+        (15.0, 18.0, True),
+        (40.0, 7.5, True),
+        (40.0, 8.5, False),
+        (40.0, 12.0, False),
+    ],
+)
+def test_the_step_reproduces_the_318_n_hz_envelope(force_n, freq_hz, inside):
+    """Inside ``F f <= 318 N·Hz`` (40 N at 4 and 7.5 Hz, 15 N at 18 Hz) the step commands
+    ``v_wall = A f_o`` exactly; just outside (40 N at 8.5 Hz = 340 N·Hz) the 2 m/s² limit cuts
+    it: the paper's boundary, measured on the controller itself."""
+    assert (force_n * freq_hz <= passivity.acceleration_envelope()) is inside
+    error = _wall_tracking_error(force_n, freq_hz)
+    if inside:
+        assert error <= WALL_ATOL
+    else:
+        assert error > 100 * WALL_ATOL

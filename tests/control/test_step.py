@@ -44,7 +44,7 @@ def _reference_law(path, s, s_dot_prev, f_ex, params, dt):
     v_wall = np.asarray(params.a_stiff) * f_o
     s_new = s + s_dot * dt
     v_path = (path.sample(s_new).position - sample.position) / dt
-    return u_t, f_t, f_o, s_dot, v_path + v_wall
+    return u_t, f_t, f_o, s_dot, v_path, v_wall
 
 
 @settings(max_examples=40, deadline=None)
@@ -58,7 +58,8 @@ def test_step_matches_the_papers_equations_when_no_limit_is_active(s0, force):
     path = helix_path()
     params = ControllerParams(mode=assisted(), tau=TAU_S)
     f_ex = np.array(force)
-    u_t, f_t, f_o, s_dot, v = _reference_law(path, s0, 0.0, f_ex, params, DT)
+    u_t, f_t, f_o, s_dot, v_path, v_wall = _reference_law(path, s0, 0.0, f_ex, params, DT)
+    v = v_path + v_wall
     sample = path.sample(s0)
     state = dataclasses.replace(
         initial_state(path, 0.0),
@@ -68,7 +69,8 @@ def test_step_matches_the_papers_equations_when_no_limit_is_active(s0, force):
         ref_quaternion=tuple(sample.quaternion.tolist()),
         tangent=tuple(u_t.tolist()),
         dp_ds_norm=float(np.linalg.norm(sample.dp_ds)),
-        extra_velocity=tuple((np.asarray(params.a_stiff) * f_o).tolist()),
+        path_velocity=tuple(v_path.tolist()),
+        extra_velocity=tuple(v_wall.tolist()),
         last_command=Command.make(v, np.zeros(3), 2.0),
     )
     m = Measurement(0.002, sample.position, sample.quaternion, f_ex)

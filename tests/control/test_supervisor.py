@@ -80,23 +80,33 @@ def test_reversal_starts_in_the_step_of_the_violation(violation_steps, onset):
     assert (flip - reversal_step) * DT <= 1.25 * v0 / a_path + 2 * DT
 
 
-def test_reversal_retraces_the_path_within_a_millimetre():
+@pytest.mark.parametrize(("alpha", "onset"), [(0.3, 1500), (1.0, 300), (1.0, 1000)])
+def test_reversal_retraces_the_path_within_a_millimetre(alpha, onset):
+    """From slow to full speed (α = 1 reaches the 0.25 m/s cap, 2.5x the reversal's speed):
+    the TCP stays on the path while it decelerates, turns and goes back, and the way back lies
+    on the way out."""
     path = arc_path()
-    params = _params()
+    params = _params(passive(alpha))
+    end = onset + 800
 
     def force(k, state, robot):
-        return tangential(state, -25.0 if 1500 <= k < 2300 else 5.0)
+        return tangential(state, -25.0 if onset <= k < end else 5.0)
 
-    run, _ = closed_loop(path, params, force, 3500, CORRIDOR)
-    assert "reversal_start" in run.kinds() and "resume" in run.kinds()
+    run, _ = closed_loop(path, params, force, end + 1000, CORRIDOR)
+    assert run.kinds() == ["violation", "reversal_start", "reversal_end", "resume"]
     s = run.phases()
-    turn = 1500 + int(np.argmin(s[1500:2300]))  # last step moving forward
+    turn = onset + int(np.argmin(s[onset:end]))  # last step moving forward
     forward = np.array(run.positions[: turn + 2])  # the path travelled, overshoot included
-    for pos, res in zip(run.positions[1501:2300], run.results[1500:2299], strict=True):
-        assert res.state.mode is Mode.REVERSING
+    for pos, res in zip(run.positions[1:], run.results[:-1], strict=True):
         assert np.linalg.norm(pos - path.sample(res.state.s).position) <= RETRACE_ATOL_M
+    for pos, res in zip(
+        run.positions[turn + 2 : end], run.results[turn + 1 : end - 1], strict=True
+    ):
+        assert res.state.mode is Mode.REVERSING
         assert np.min(np.linalg.norm(forward - pos, axis=1)) <= RETRACE_ATOL_M
-    assert s[2299] > s[turn] + 0.05  # it really went back
+    assert s[end - 1] > s[turn] + 0.02  # it really went back
+    dv = np.linalg.norm(np.diff(run.linear(), axis=0), axis=1)
+    assert np.max(dv) <= params.a_max * DT + ACCEL_ATOL
 
 
 def test_resume_needs_the_force_back_inside_by_the_hysteresis():

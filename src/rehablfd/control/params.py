@@ -89,8 +89,10 @@ class ControllerParams:
     alpha_max : float
         Angular acceleration limit of the command [rad/s²], in (0, 20].
     path_accel_share : float
-        Share of ``a_max`` given to the tangential (phase) acceleration; the rest goes to the
-        orthogonal admittance and restoring terms. In (0, 1).
+        Share of ``a_max`` the phase planner may use for the tangential acceleration (start,
+        reversal, resume); the wall + restoring term gets what the path leaves of ``a_max``
+        each step (all of it at a steady pace). In (0, 1); default 0.75 (1.5 m/s²: a reversal
+        from 0.25 m/s turns in 0.17 s over 21 mm).
     halt_force : float
         ``‖f_ex‖ >=`` this halts in the same step [N]; in (0, 50] (paper: 50 N).
     halt_deceleration : float
@@ -130,7 +132,7 @@ class ControllerParams:
     w_max: float = 1.0
     a_max: float = 2.0
     alpha_max: float = 4.0
-    path_accel_share: float = 0.5
+    path_accel_share: float = 0.75
     halt_force: float = 50.0
     halt_deceleration: float = 10.0
     stale_after: float = 0.010

@@ -133,6 +133,7 @@ def reset_halt(state: ControllerState) -> ControllerState:
         s_dot=0.0,
         last_command=Command.zero(A_MAX_CEILING),
         halt_reason="",
+        path_velocity=ZERO3,
         extra_velocity=ZERO3,
         violation_steps=0,
         pace_capped=False,
@@ -238,20 +239,16 @@ def _step(
     )
 
     # stage 5: the command towards the reference at the new phase
-    s_new, s_dot_new, p1, q1, d1 = _sample_within_speed(
-        path,
-        state,
-        s_new,
-        s_dot_new,
-        params.reverse_speed if mode is Mode.REVERSING else params.v_max,
-        dt,
-    )
+    backwards = mode is Mode.REVERSING and s_dot_new > 0.0  # the reversal's own speed cap
+    v_cap = params.reverse_speed if backwards else params.v_max
+    s_new, s_dot_new, p1, q1, d1 = _sample_within_speed(path, state, s_new, s_dot_new, v_cap, dt)
+
     tangent1, dpn1 = forward_tangent((d1[0], d1[1], d1[2]), u_t, state.tangent_trust)
     v_wall = wall_velocity(params.a_stiff, f_o, u_t)
     if state.mode is Mode.FINISHED:
-        linear, angular, extra = _hold_still(state, params, dt)
+        linear, angular, v_path, extra = _hold_still(state, params, dt)
     else:
-        linear, angular, extra = _twist(state, params, dt, p, q, p1, q1, v_wall)
+        linear, angular, v_path, extra = _twist(state, params, dt, p, q, p1, q1, v_wall)
     check = sum(linear) + sum(angular) + sum(p1) + sum(q1) + s_new + s_dot_new + dpn1
     if check - check != 0.0:
         return _halt(state, t_now, "internal: non-finite command or reference", params)
@@ -271,6 +268,7 @@ def _step(
         tangent=tangent1,
         dp_ds_norm=dpn1,
         tangent_trust=state.tangent_trust,
+        path_velocity=v_path,
         extra_velocity=extra,
         violation_steps=count,
         pace_capped=capped,
@@ -381,24 +379,33 @@ def _twist(
     p1: list[float],
     q1: list[float],
     v_wall: Vec3,
-) -> tuple[Vec3, Vec3, Vec3]:
+) -> tuple[Vec3, Vec3, Vec3, Vec3]:
     """Commanded twist: path secant + wall + restoring; orientation feed-forward + tracking;
-    speed caps; acceleration limits. Returns ``(linear, angular, extra)``."""
+    speed caps; acceleration limits. Returns ``(linear, angular, path velocity, extra)``.
+
+    The wall + restoring term may change by whatever the path's own change leaves of
+    ``a_max dt`` this step, so that the path keeps priority (it carries the phase) and the
+    orthogonal admittance gets the whole acceleration limit whenever the pace is steady (the
+    paper's 318 N·Hz envelope assumes the full 2 m/s²).
+    """
     inv_dt = 1.0 / dt
     ref_p, ref_q = state.ref_position, state.ref_quaternion
+    v_path = (
+        (p1[0] - ref_p[0]) * inv_dt,
+        (p1[1] - ref_p[1]) * inv_dt,
+        (p1[2] - ref_p[2]) * inv_dt,
+    )
+    last_path = state.path_velocity
+    cx, cy, cz = v_path[0] - last_path[0], v_path[1] - last_path[1], v_path[2] - last_path[2]
+    budget = params.a_max * dt - math.sqrt(cx * cx + cy * cy + cz * cz)
     k = params.k_restore
     extra_target = (
         v_wall[0] + k * (ref_p[0] - p[0]),
         v_wall[1] + k * (ref_p[1] - p[1]),
         v_wall[2] + k * (ref_p[2] - p[2]),
     )
-    extra_rate = params.a_max * (1.0 - params.path_accel_share) * dt
-    extra, _ = rate_limit(extra_target, state.extra_velocity, extra_rate)
-    linear = (
-        (p1[0] - ref_p[0]) * inv_dt + extra[0],
-        (p1[1] - ref_p[1]) * inv_dt + extra[1],
-        (p1[2] - ref_p[2]) * inv_dt + extra[2],
-    )
+    extra, _ = rate_limit(extra_target, state.extra_velocity, max(budget, 0.0))
+    linear = (v_path[0] + extra[0], v_path[1] + extra[1], v_path[2] + extra[2])
     w_ff = rotvec_between((q1[0], q1[1], q1[2], q1[3]), ref_q)
     w_fb = rotvec_between(ref_q, q)
     ko = params.k_orient
@@ -413,18 +420,18 @@ def _twist(
     ll, la = last.linear.tolist(), last.angular.tolist()
     linear, _ = rate_limit(linear, (ll[0], ll[1], ll[2]), params.a_max * dt)
     angular, _ = rate_limit(angular, (la[0], la[1], la[2]), params.alpha_max * dt)
-    return linear, angular, extra
+    return linear, angular, v_path, extra
 
 
 def _hold_still(
     state: ControllerState, params: ControllerParams, dt: float
-) -> tuple[Vec3, Vec3, Vec3]:
+) -> tuple[Vec3, Vec3, Vec3, Vec3]:
     """FINISHED: ramp the twist to zero within the acceleration limits."""
     last = state.last_command
     ll, la = last.linear.tolist(), last.angular.tolist()
     linear, _ = rate_limit(ZERO3, (ll[0], ll[1], ll[2]), params.a_max * dt)
     angular, _ = rate_limit(ZERO3, (la[0], la[1], la[2]), params.alpha_max * dt)
-    return linear, angular, ZERO3
+    return linear, angular, ZERO3, ZERO3
 
 
 def _nan_diagnostics(state: ControllerState, force_norm: float = NAN) -> Diagnostics:
@@ -459,6 +466,7 @@ def _halt(
         mode=Mode.HALTED,
         last_command=command,
         halt_reason=reason,
+        path_velocity=ZERO3,
         extra_velocity=ZERO3,
         violation_steps=0,
         pace_capped=False,

@@ -224,6 +224,8 @@ class ControllerState:
     tangent_trust : float
         Below this ``‖dp/ds‖`` the tangent is held, not recomputed [m per unit phase]
         (:func:`rehablfd.control.law.tangent_trust`, set by :func:`initial_state`).
+    path_velocity : tuple
+        Last reference (secant) velocity along the path [m/s].
     extra_velocity : tuple
         Last orthogonal-admittance + restoring velocity after its own rate limit [m/s].
     violation_steps : int
@@ -250,6 +252,7 @@ class ControllerState:
     tangent: Vec3
     dp_ds_norm: float
     tangent_trust: float = 1e-9
+    path_velocity: Vec3 = ZERO3
     extra_velocity: Vec3 = ZERO3
     violation_steps: int = 0
     pace_capped: bool = False
