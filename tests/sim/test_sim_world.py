@@ -88,6 +88,7 @@ def test_unreachable_start_is_refused(world: SimWorld) -> None:
     world.reset()
 
 
+@pytest.mark.slow
 def test_sixty_seconds_relaxed_is_stable(world: SimWorld) -> None:
     b = fresh_backend(world, noise=FtNoise())
     angles0 = world.patient_joint_angles()

@@ -143,17 +143,27 @@ def _physics_only(world: SimWorld, n_steps: int) -> tuple[float, float]:
     return per_period, (time.process_time() - c0) / (4 * n_steps) * 1e6
 
 
+ROUNDS = 3  #: each figure is the best of this many rounds (the machine may be shared)
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     """Run the suite; ``quick`` uses a tenth of the steps."""
     n = 2_000 if quick else 20_000
     t_build = time.perf_counter()
     world = SimWorld(PatientSpec(limb_length=0.58), SimConfig(visual_meshes=False))
     build_s = time.perf_counter() - t_build
-    closed = _closed_loop(world, n)
-    backend_us = _backend_only(world, n // 2)
-    physics_us, mj_step_us = _physics_only(world, n // 2)
+    rounds = [_closed_loop(world, n) for _ in range(ROUNDS)]
+    closed = max(rounds, key=lambda r: r["realtime_factor"])
+    closed["realtime_factor_cpu"] = max(r["realtime_factor_cpu"] for r in rounds)
+    closed["closed_loop_cpu_us_per_step"] = min(r["closed_loop_cpu_us_per_step"] for r in rounds)
+    closed["realtime_factor_rounds"] = [r["realtime_factor"] for r in rounds]
+    backend_us = min(_backend_only(world, n // 2) for _ in range(ROUNDS))
+    physics = [_physics_only(world, n // 2) for _ in range(ROUNDS)]
+    physics_us = min(p[0] for p in physics)
+    mj_step_us = min(p[1] for p in physics)
     return {
         "suite": "sim",
+        "rounds": ROUNDS,
         "realtime_factor": closed["realtime_factor"],
         **closed,
         "closed_loop_per_mj_step": closed["closed_loop_cpu_us_per_step"] / mj_step_us,

@@ -127,9 +127,11 @@ def constant(force: float) -> Callable[[float], float]:
     return lambda progress: force
 
 
-def bell(peak: float) -> Callable[[float], float]:
-    """``peak · sin(π · progress)`` [N]: builds up and relaxes within a repetition."""
-    return lambda progress: peak * math.sin(math.pi * min(max(progress, 0.0), 1.0))
+def bell(peak: float, floor: float = 0.0) -> Callable[[float], float]:
+    """``peak · (floor + (1 − floor) sin(π · progress))`` [N]: builds up and relaxes within a
+    repetition. With ``floor = 0`` the effort is zero at the start, so a force-paced mode barely
+    leaves it (only ``ε``): give a floor (e.g. 0.3) to get going."""
+    return lambda progress: peak * (floor + (1.0 - floor) * math.sin(math.pi * min(max(progress, 0.0), 1.0)))
 
 
 def ramp(start: float, end: float) -> Callable[[float], float]:

@@ -112,6 +112,12 @@ class SimWorld:
         self._eq = m.equality("grip").id
         self._adr_force = m.sensor_adr[m.sensor("ft_force").id]
         self._adr_torque = m.sensor_adr[m.sensor("ft_torque").id]
+        if self._adr_torque != self._adr_force + 3:
+            raise RuntimeError("expected the torque sensor right after the force sensor")  # model bug
+        # views into MjData's buffers (valid for the lifetime of self.data)
+        self._ctrl = self.data.ctrl
+        self._ft_raw = self.data.sensordata[self._adr_force:self._adr_force + 6]
+        self._n_substeps = self.config.n_substeps
         self._kv = -m.actuator_biasprm[:, 2].copy()
         self._kp = m.actuator_gainprm[:, 0].copy()
         self._jacp = np.zeros((3, m.nv))
@@ -138,6 +144,7 @@ class SimWorld:
         self._repetition = 0
         self._effect: Effect = NO_EFFECT
         self._external_force = np.zeros(3)
+        self._external_force_on = False
         self._t0 = 0.0
         self._substep = 0
         self._sensor_sum = np.zeros(6)
@@ -188,7 +195,7 @@ class SimWorld:
         d.qvel[:] = 0.0
         self.set_robot_reference(d.qpos[self._robot_qadr].copy(), np.zeros(6), np.zeros(6))
         self._behaviour_backup, self._behaviour = self._behaviour, Relaxed()
-        self._external_force[:] = 0.0
+        self.set_external_hand_force(np.zeros(3))
         mujoco.mj_forward(m, d)
         for _ in range(int(round(settle_time / 0.002))):
             self.step_period()
@@ -280,17 +287,16 @@ class SimWorld:
         # the joint PD  kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref  lives entirely in the
         # (torque-limited) actuator: ctrl = q_ref + (kv q̇_ref + M q̈_ref) / kp; the robot's
         # inertia block M is refreshed once per period
-        d = self.data
         if self._substep == 0:
             self._apply_behaviour()
             self._sensor_sum[:] = 0.0
             self._sensor_n = 0
-        d.ctrl[:] = ctrl
-        mujoco.mj_step(self.model, d)
-        self._sensor_sum += d.sensordata[self._adr_force:self._adr_force + 6]  # force, torque adjacent
+        self._ctrl[:] = ctrl
+        mujoco.mj_step(self.model, self.data)
+        self._sensor_sum += self._ft_raw
         self._sensor_n += 1
         self._substep += 1
-        if self._substep == self.config.n_substeps:
+        if self._substep == self._n_substeps:
             self._substep = 0
             self._sensor_avg = self._sensor_sum / self._sensor_n
 
@@ -301,7 +307,7 @@ class SimWorld:
 
     def _apply_behaviour(self) -> None:
         d = self.data
-        if type(self._behaviour) is Relaxed and not self._external_force.any():
+        if type(self._behaviour) is Relaxed and not self._external_force_on:
             if self._effect is not NO_EFFECT:
                 d.xfrc_applied[self._hand] = 0.0
                 d.qfrc_applied[self._patient_vadr] = 0.0
@@ -343,7 +349,11 @@ class SimWorld:
     def set_external_hand_force(self, force_world: ArrayLike) -> None:
         """A force [N] on the patient's wrist from outside the patient (a test rig, a therapist),
         added to the behaviour's; world frame."""
-        self._external_force = np.asarray(force_world, dtype=float).copy()
+        f = np.asarray(force_world, dtype=float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)):
+            raise ParameterError(f"set_external_hand_force: expected 3 finite numbers [N], got {force_world}")
+        self._external_force = f.copy()
+        self._external_force_on = bool(f.any())
 
     @property
     def effect(self) -> Effect:
