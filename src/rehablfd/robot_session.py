@@ -516,7 +516,9 @@ def _repetitions(
     say: Say,
 ) -> list[SessionResult]:
     results: list[SessionResult] = []
-    monitor = DriftMonitor(DriftConfig(deadband=params.deadband)).zeroed(0.0)
+    monitor = DriftMonitor(DriftConfig(deadband=params.deadband)).zeroed(
+        float(backend.read().stamp)
+    )
     for rep in range(n):
         if rep > 0:
             a = assess_rest(rest_forces(backend), monitor.config)

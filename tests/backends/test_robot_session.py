@@ -277,6 +277,35 @@ def test_a_60_n_push_halts_with_a_fast_stop(exercise_files):
     assert "speedStop" in names[last:] and "stopScript" in names[last:]
 
 
+@pytest.mark.parametrize(("drift_n_per_s", "expect"), [(0.3, "rezero"), (1.5, "fault")])
+def test_drift_between_repetitions_re_zeroes_or_stops(exercise_files, drift_n_per_s, expect):
+    """The F/T offset grows from the first motion on (the stand-in's drift_wrench): 0.3 N/s is
+    still under 1 N after the ~2 s repetition, but its trend crosses 1 N within the 60 s horizon
+    (re-zero); 1.5 N/s is past the 2 N deadband (stop)."""
+    c = FakeUrController()
+    t0 = []
+
+    def drift(ctrl):
+        if "speedL" in ctrl.names():
+            if not t0:
+                t0.append(ctrl.timestamp)
+            ctrl.drift_wrench = np.array([drift_n_per_s * (ctrl.timestamp - t0[0]), 0, 0, 0, 0, 0])
+
+    c.on_wait = drift
+    make, _ = fake_factory(c)
+    out: list[str] = []
+    opt = options(exercise_files, repetitions=2)
+    if expect == "fault":
+        with pytest.raises(HardwareError, match="F/T drift"):
+            run_robot_session(opt, make, ask=yes, say=out.append, first_run=False)
+    else:
+        results = run_robot_session(opt, make, ask=yes, say=out.append, first_run=False)
+        assert [r.outcome for r in results] == ["completed", "completed"], out
+        assert c.names().count("zeroFtSensor") == 3, "no re-zero between the repetitions"
+        assert any("re-zeroed" in line for line in out)
+    assert "stopScript" in c.names()
+
+
 # -- the CLI ----------------------------------------------------------------------------------------
 
 
