@@ -272,3 +272,15 @@ def test_the_backstop_ends_a_process_stuck_in_ur_rtde(robot_at):
     assert "returned" not in proc.stdout
     assert "Timeout" in proc.stderr and "ur_connect" in proc.stderr
     assert waited < 2.0 + USER_WAIT_LIMIT_S
+
+
+@pytest.mark.robot
+def test_the_default_factories_pass_arguments_ur_rtde_accepts():
+    """A TypeError here would mean our constructor arguments do not match ur_rtde 1.6.5."""
+    pytest.importorskip("rtde_control")
+    from rehablfd.backends.ur_interfaces import ur_rtde_control, ur_rtde_receive
+
+    cfg = UrConfig(host=closed_host(), rt_priority=0)
+    for factory in (ur_rtde_control, ur_rtde_receive):
+        with pytest.raises(RuntimeError, match="Could not connect"):
+            factory(cfg)
