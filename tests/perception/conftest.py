@@ -16,7 +16,8 @@ seed 0, with the default D435-like depth noise; the ground truth is read with
 | ``elbow_left_folder`` | left-arm elbow flexion |
 | ``two_people_folder`` / ``no_person_folder`` / ``occluded_arm_folder`` / ``no_arm_depth_folder`` | bad-input scenarios (elbow flexion) |
 | ``elbow_db3`` | the elbow clip written as a RealSense ``.db3`` (ground truth in ``X.gt.json``) |
-| ``real_person_photo`` | an RGB uint8 photo of a real person shipped by an installed package, or ``None`` |
+| ``real_person_photo`` | an RGB uint8 photo of a real person shipped by an installed package (scikit-image's ``astronaut``), or ``None`` |
+| ``real_person_photos`` | all such photos by name (``astronaut``, ``cameraman``; Debian ``messi5`` if present), maybe empty |
 
 Rendering needs MuJoCo (``MUJOCO_GL=egl``); fixtures skip the test when MuJoCo cannot render.
 """
@@ -116,14 +117,22 @@ def elbow_db3(synthetic_recording: Callable[..., Path]) -> Path:
     return synthetic_recording("elbow_flexion", fmt="db3")
 
 
-def find_real_person_photo() -> np.ndarray | None:
-    """RGB uint8 photo of a real person from an installed package, or None (see docs/perception_data.md)."""
-    try:
-        from skimage import data  # scikit-image ships astronaut.png (Eileen Collins, NASA, public domain)
+def find_real_person_photos() -> dict[str, np.ndarray]:
+    """Photos of real people (RGB uint8) that installed packages ship, by name; may be empty.
 
-        img = data.astronaut()
-        return np.ascontiguousarray(img[:, :, :3].astype(np.uint8))
-    except Exception:  # noqa: BLE001 - absent or broken package: no photo
+    scikit-image (``pip install scikit-image``) ships ``astronaut`` (Eileen Collins, NASA portrait,
+    public domain; head, shoulders, elbows in view; MediaPipe pose finds her) and ``camera`` (the
+    "cameraman", grayscale, a standing man with a tripod camera; MediaPipe pose finds him). Debian's
+    ``opencv-doc`` samples (``messi5.jpg``) are used when present.
+    """
+    photos: dict[str, np.ndarray] = {}
+    try:
+        from skimage import data
+
+        photos["astronaut"] = np.ascontiguousarray(data.astronaut()[:, :, :3].astype(np.uint8))
+        gray = data.camera().astype(np.uint8)
+        photos["cameraman"] = np.ascontiguousarray(np.repeat(gray[:, :, None], 3, axis=2))
+    except Exception:  # noqa: BLE001 - absent or broken package: no photo from it
         pass
     for candidate in (Path("/usr/share/opencv4/samples/data/messi5.jpg"),
                       Path("/usr/share/doc/opencv-doc/examples/data/messi5.jpg")):
@@ -132,11 +141,24 @@ def find_real_person_photo() -> np.ndarray | None:
 
             bgr = cv2.imread(str(candidate), cv2.IMREAD_COLOR)
             if bgr is not None:
-                return np.ascontiguousarray(bgr[:, :, ::-1])
-    return None
+                photos["messi5"] = np.ascontiguousarray(bgr[:, :, ::-1])
+                break
+    return photos
+
+
+def find_real_person_photo() -> np.ndarray | None:
+    """One RGB uint8 photo of a real person (the first of :func:`find_real_person_photos`) or None."""
+    photos = find_real_person_photos()
+    return next(iter(photos.values()), None)
 
 
 @pytest.fixture(scope="session")
 def real_person_photo() -> np.ndarray | None:
     """A real person photo (RGB uint8) or None when no package ships one; tests should skip on None."""
     return find_real_person_photo()
+
+
+@pytest.fixture(scope="session")
+def real_person_photos() -> dict[str, np.ndarray]:
+    """All real-person photos found offline, by name (may be empty)."""
+    return find_real_person_photos()

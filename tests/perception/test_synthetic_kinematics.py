@@ -94,3 +94,11 @@ def test_exercises_hit_their_range() -> None:
         assert vals.min() == np.float64(lo) or np.isclose(vals.min(), lo)
         assert np.isclose(vals.max(), hi)
     assert set(EXERCISES) == {"elbow_flexion", "shoulder_rotation", "shoulder_abduction"}
+
+
+def test_proportional_body_scales_with_the_limb() -> None:
+    a, b = BodyShape.proportional(0.55), BodyShape.proportional(0.61)
+    assert a == BodyShape()
+    assert b.upper_arm_length + b.forearm_length == np.float64(0.61) or np.isclose(b.upper_arm_length + b.forearm_length, 0.61)
+    assert np.isclose(b.trunk_length / a.trunk_length, 0.61 / 0.55)
+    assert np.isclose(b.hand_scale, 0.61 / 0.55)

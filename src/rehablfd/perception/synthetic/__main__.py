@@ -37,7 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--distance", type=float, default=1.8, help="camera distance in front [m] (1.8)")
-    p.add_argument("--camera-height", type=float, default=1.55, help="camera height [m] (1.55)")
+    p.add_argument("--camera-height", type=float, default=None,
+                   help="camera height [m] (default: 0.10 m above the shoulders, 1.55 m for L = 0.55 m)")
     p.add_argument("--scenario", choices=SCENARIOS, default="single")
     p.add_argument("--color-format", choices=("jpg", "png"), default="jpg")
     p.add_argument("--seed", type=int, default=0)

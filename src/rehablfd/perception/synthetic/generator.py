@@ -91,10 +91,11 @@ class Demonstration:
         self.intrinsics: Intrinsics = config.camera.intrinsics()
         self.fps = config.fps
         self.n_frames = config.n_frames
-        self.shape = BodyShape(limb_length=config.limb_length)
+        self.shape = BodyShape.proportional(config.limb_length)
+        self.camera = config.camera.for_person(self.shape.shoulder_height)
         self.times = np.arange(self.n_frames) / config.fps
         self.angles = exercise_angles(config.exercise, self.times, config.duration_s, config.repetitions)
-        self.T_world_camera = config.camera.T_world_camera()
+        self.T_world_camera = self.camera.T_world_camera()
         self.T_world_person = frames.transform(rot_z(np.radians(config.trunk_yaw_deg)), np.zeros(3))
         self.T_world_other = frames.transform(rot_z(np.radians(12.0)), np.array([-0.85, -0.9, 0.0]))
         self._keypoints: dict[str, list[Array]] = {k: [] for k in KEYPOINTS}
@@ -139,7 +140,7 @@ class Demonstration:
         cfg = self.config
         rng = np.random.default_rng(cfg.seed)
         parts0, _ = self._parts(0)
-        with SceneRenderer(parts0, cfg.camera) as scene:
+        with SceneRenderer(parts0, self.camera) as scene:
             for k in range(self.n_frames):
                 parts, kp = self._parts(k)
                 scene.pose(parts)
@@ -186,7 +187,7 @@ class Demonstration:
             T_world_camera=self.T_world_camera,
             extra={"seed": cfg.seed, "repetitions": cfg.repetitions, "duration_s": cfg.duration_s,
                    "depth_noise": cfg.noise.__dict__ | {"dropout_radius_px": list(cfg.noise.dropout_radius_px)},
-                   "camera": cfg.camera.__dict__, "person_present": cfg.scenario != "no_person"},
+                   "camera": self.camera.__dict__, "person_present": cfg.scenario != "no_person"},
         )
         return replace(gt, keypoints_visible={k: np.array(v, dtype=bool) for k, v in self._visible.items()})
 

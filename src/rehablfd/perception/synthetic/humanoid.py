@@ -103,9 +103,13 @@ def trunk_parts(shape: BodyShape, pal: Palette) -> list[Part]:
     return parts
 
 
-def arm_parts(side: str, arm: ArmPoints, pal: Palette) -> list[Part]:
-    """Sleeve, upper arm, forearm, palm, fingers and thumb of one arm; person frame."""
+def arm_parts(side: str, arm: ArmPoints, pal: Palette, shape: BodyShape) -> list[Part]:
+    """Sleeve, upper arm, forearm, palm, fingers and thumb of one arm; person frame.
+
+    The index and pinky fingers start at the ground-truth MCP knuckles (``shape``'s offsets).
+    """
     s, e, w = arm.shoulder, arm.elbow, arm.wrist
+    k = shape.hand_scale
     f, n = arm.hand_x, arm.hand_y
     palmar = -arm.hand_z if side == "right" else arm.hand_z
     mid = (e + w) / 2.0
@@ -117,21 +121,22 @@ def arm_parts(side: str, arm: ArmPoints, pal: Palette) -> list[Part]:
         # distal forearm: flattened (radius + ulna side by side): 6.4 cm wide across n, 4.4 cm thick
         capsule(f"{side}_radius", mid + 0.011 * n, w + 0.011 * n, 0.021, pal.skin),
         capsule(f"{side}_ulna", mid - 0.011 * n, w - 0.011 * n, 0.021, pal.skin),
-        Part(f"{side}_palm", "box", (0.045, 0.042, 0.014), pal.skin, w + 0.05 * f + 0.004 * palmar,
-             np.column_stack((f, n, np.cross(f, n)))),
+        Part(f"{side}_palm", "box", (0.045 * k, 0.042 * k, 0.014 * k), pal.skin,
+             w + 0.05 * k * f + 0.004 * palmar, np.column_stack((f, n, np.cross(f, n)))),
     ]
     curl = np.radians(30.0)
-    fingers = ((0.090, 0.027, 0.052, 0.0088), (0.092, 0.009, 0.058, 0.0093),
-               (0.089, -0.009, 0.054, 0.0088), (0.082, -0.027, 0.043, 0.0078))
-    for k, (along, across, seg, radius) in enumerate(fingers):
+    (ia, ic), (pa, pc) = shape.index_mcp_offset, shape.pinky_mcp_offset
+    fingers = ((ia, ic, 0.052, 0.0088), (0.092 * k, 0.009 * k, 0.058, 0.0093),
+               (0.089 * k, -0.009 * k, 0.054, 0.0088), (pa, pc, 0.043, 0.0078))
+    for i, (along, across, seg, radius) in enumerate(fingers):
         base = w + along * f + across * n
-        knuckle = base + seg * f
-        tip = knuckle + 0.8 * seg * (np.cos(curl) * f + np.sin(curl) * palmar)
-        parts += [capsule(f"{side}_finger{k}_a", base, knuckle, radius, pal.skin),
-                  capsule(f"{side}_finger{k}_b", knuckle, tip, radius * 0.92, pal.skin)]
-    t0 = w + 0.022 * f + 0.026 * n + 0.008 * palmar
-    t1 = w + 0.055 * f + 0.058 * n + 0.018 * palmar
-    t2 = w + 0.085 * f + 0.07 * n + 0.022 * palmar
+        knuckle = base + seg * k * f
+        tip = knuckle + 0.8 * seg * k * (np.cos(curl) * f + np.sin(curl) * palmar)
+        parts += [capsule(f"{side}_finger{i}_a", base, knuckle, radius * k, pal.skin),
+                  capsule(f"{side}_finger{i}_b", knuckle, tip, radius * k * 0.92, pal.skin)]
+    t0 = w + k * (0.022 * f + 0.026 * n + 0.008 * palmar)
+    t1 = w + k * (0.055 * f + 0.058 * n + 0.018 * palmar)
+    t2 = w + k * (0.085 * f + 0.07 * n + 0.022 * palmar)
     parts += [capsule(f"{side}_thumb_a", t0, t1, 0.012, pal.skin),
               capsule(f"{side}_thumb_b", t1, t2, 0.0105, pal.skin)]
     return parts
@@ -141,5 +146,5 @@ def person_parts(
     shape: BodyShape, right: ArmPoints, left: ArmPoints, pal: Palette, prefix: str = "p0_"
 ) -> list[Part]:
     """All primitives of a person in the person frame, names prefixed with ``prefix``."""
-    parts = trunk_parts(shape, pal) + arm_parts("right", right, pal) + arm_parts("left", left, pal)
+    parts = trunk_parts(shape, pal) + arm_parts("right", right, pal, shape) + arm_parts("left", left, pal, shape)
     return [Part(prefix + p.name, p.kind, p.size, p.rgba, p.pos, p.rot) for p in parts]

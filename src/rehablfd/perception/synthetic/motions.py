@@ -7,7 +7,7 @@ Each exercise moves one angle between a rest value and a target value with a rai
 |---|---|---|---|
 | ``elbow_flexion`` | elbow flexion | 5° -> 130° | arm at the side (abduction 6°), forearm supinated 75° (palm forward/up) |
 | ``shoulder_rotation`` | shoulder internal(-)/external(+) rotation | -45° <-> +45° | elbow 90°, upper arm at the side |
-| ``shoulder_abduction`` | shoulder abduction | 8° -> 95° | elbow straight (3°), thumb forward |
+| ``shoulder_abduction`` | shoulder abduction | 8° -> 95° | elbow straight (3°), forearm supinated 80° (palm forward) |
 
 The arm that does not exercise hangs relaxed (:data:`REST_ARM`).
 """
@@ -49,7 +49,8 @@ SPECS: dict[str, ExerciseSpec] = {
         ArmAngles(shoulder_abduction=np.radians(6.0), elbow_flexion=np.radians(90.0)),
     ),
     "shoulder_abduction": ExerciseSpec(
-        "shoulder_abduction", np.radians(8.0), np.radians(95.0), ArmAngles(elbow_flexion=np.radians(3.0))
+        "shoulder_abduction", np.radians(8.0), np.radians(95.0),
+        ArmAngles(elbow_flexion=np.radians(3.0), forearm_pronation=np.radians(-80.0)),
     ),
 }
 

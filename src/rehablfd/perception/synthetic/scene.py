@@ -11,7 +11,7 @@ fixed to 1 because MuJoCo scales the clip planes by it): distance along the opti
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -34,16 +34,17 @@ class CameraConfig:
 
     Attributes:
         distance_m: horizontal distance of the camera in front of the person [m].
-        height_m: camera height above the floor [m].
-        target_height_m: height of the point on the person's midline the camera looks at [m].
+        height_m: camera height above the floor [m]; None: 0.10 m above the person's shoulders.
+        target_height_m: height of the point on the person's midline the camera looks at [m];
+            None: 0.30 m below the shoulders (1.55 m and 1.15 m for the default person).
         lateral_m: sideways offset of the camera (world x) [m].
         width, height: image size [px].
         fx_px: focal length [px]; None -> the D435's 615 px scaled to ``width``.
     """
 
     distance_m: float = 1.8
-    height_m: float = 1.55
-    target_height_m: float = 1.15
+    height_m: float | None = None
+    target_height_m: float | None = None
     lateral_m: float = 0.0
     width: int = 640
     height: int = 480
@@ -59,8 +60,18 @@ class CameraConfig:
         f = self.fx_px if self.fx_px is not None else D435_FX_AT_640 * self.width / 640.0
         return Intrinsics(self.width, self.height, f, f, (self.width - 1) / 2.0, (self.height - 1) / 2.0)
 
+    def for_person(self, shoulder_height_m: float) -> "CameraConfig":
+        """This camera with the heights left at None placed relative to the person's shoulders."""
+        return replace(
+            self,
+            height_m=shoulder_height_m + 0.10 if self.height_m is None else self.height_m,
+            target_height_m=shoulder_height_m - 0.30 if self.target_height_m is None else self.target_height_m,
+        )
+
     def T_world_camera(self) -> Array:
-        """Camera optical frame (OpenCV axes) in the world frame."""
+        """Camera optical frame (OpenCV axes) in the world frame (heights must be resolved)."""
+        if self.height_m is None or self.target_height_m is None:
+            raise ParameterError("camera heights unresolved: call CameraConfig.for_person first")
         c = np.array([self.lateral_m, self.distance_m, self.height_m])
         z = np.array([0.0, 0.0, self.target_height_m]) - c
         z /= np.linalg.norm(z)

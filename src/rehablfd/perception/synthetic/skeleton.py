@@ -53,8 +53,28 @@ class BodyShape:
     thigh_length: float = 0.45
     shank_length: float = 0.42
     #: wrist -> index / pinky MCP along the hand, and across it (thumb side +) [m]
-    index_mcp_offset: tuple[float, float] = (0.090, 0.024)
-    pinky_mcp_offset: tuple[float, float] = (0.080, -0.026)
+    index_mcp_offset: tuple[float, float] = (0.090, 0.027)
+    pinky_mcp_offset: tuple[float, float] = (0.082, -0.027)
+    #: size of the rendered hand relative to an adult's (palm 9 cm long, 8.4 cm wide)
+    hand_scale: float = 1.0
+
+    @classmethod
+    def proportional(cls, limb_length: float) -> "BodyShape":
+        """A person whose every length scales with ``limb_length`` [m] (0.55 m = the defaults).
+
+        A longer-armed person is taller: trunk, shoulder and hip widths, legs and hand grow in
+        proportion, as in anthropometric tables (segment length = fraction of stature).
+        """
+        s = limb_length / 0.55
+        d = cls()
+        return cls(
+            limb_length=limb_length, shoulder_half_width=d.shoulder_half_width * s,
+            hip_half_width=d.hip_half_width * s, hip_height=d.hip_height * s,
+            trunk_length=d.trunk_length * s, thigh_length=d.thigh_length * s,
+            shank_length=d.shank_length * s,
+            index_mcp_offset=(d.index_mcp_offset[0] * s, d.index_mcp_offset[1] * s),
+            pinky_mcp_offset=(d.pinky_mcp_offset[0] * s, d.pinky_mcp_offset[1] * s), hand_scale=s,
+        )
 
     def __post_init__(self) -> None:
         if not 0.3 <= self.limb_length <= 0.9:
