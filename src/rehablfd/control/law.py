@@ -6,21 +6,22 @@ validates or raises on finite inputs; the step checks the inputs and halts on an
 
 Notation (code -> paper, docs/conventions.md):
 
-=============  ===============  ==================================================  ==========
-code           paper            meaning                                             unit
-=============  ===============  ==================================================  ==========
-``u_t``        u_t              forward unit tangent, ``-dp/ds / ‖dp/ds‖`` (eq. 1)  –
-``f_ex``       f_ex             force the patient applies on the robot              N
-``f_t_raw``    f_ex · u_t       tangential projection before the deadband           N
-``f_t``        f_t              tangential effort after the deadband (eq. 2)        N
-``f_o``        f_o              orthogonal force ``f_ex - f_t_raw u_t`` (eq. 3)     N
-``kappa``      max(ε_min, ε+γf_t)  progression factor of eq. 4                      –
-``tau``        τ                temporal scaling (the demonstration's duration)     s
-``alpha_s``    α_s              canonical decay, ``s_end = exp(-α_s)``              –
-``s``, ``s_dot``  s, ṡ          phase, phase rate                                   –, 1/s
-``a_stiff``    A_stiff          diagonal orthogonal admittance (eq. 5)              m/(N s)
-``v_wall``     v_wall           orthogonal admittance velocity (eq. 5)              m/s
-=============  ===============  ==================================================  ==========
+===========  ===================  =================================================  =======
+code         paper                meaning                                            unit
+===========  ===================  =================================================  =======
+``u_t``      u_t                  forward unit tangent ``-dp/ds / ‖dp/ds‖`` (eq. 1)  –
+``f_ex``     f_ex                 force the patient applies on the robot             N
+``f_t_raw``  f_ex · u_t           tangential projection before the deadband          N
+``f_t``      f_t                  tangential effort after the deadband (eq. 2)       N
+``f_o``      f_o                  orthogonal force ``f_ex - f_t_raw u_t`` (eq. 3)    N
+``kappa``    max(ε_min, ε+γ f_t)  progression factor of eq. 4                        –
+``tau``      τ                    temporal scaling (the demonstration's duration)    s
+``alpha_s``  α_s                  canonical decay, ``s_end = exp(-α_s)``             –
+``s``        s                    phase                                              –
+``s_dot``    ṡ                    phase rate                                         1/s
+``a_stiff``  A_stiff              diagonal orthogonal admittance (eq. 5)             m/(N s)
+``v_wall``   v_wall               orthogonal admittance velocity (eq. 5)             m/s
+===========  ===================  =================================================  =======
 
 Sign conventions: the phase decreases forward (``ṡ < 0``), so the direction of forward progress
 is ``-dp/ds``; the paper's ``u_t = v_ref/‖v_ref‖`` equals it whenever ``ṡ < 0`` and, unlike

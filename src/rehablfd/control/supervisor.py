@@ -1,5 +1,6 @@
 """The safety supervisor (paper §III-C-3, §IV-E): halt conditions, the corridor -> reverse ->
-resume machine, the pace planner that keeps the acceleration limit, and the command limits.
+resume machine and the pace planner that keeps the acceleration limit (the final speed and
+acceleration limits of the command are applied in :mod:`rehablfd.control.step`).
 
 Pure scalar functions; nothing here raises on well-typed inputs, and the step turns anything
 unexpected into a halt. Thresholds and their rationale are in docs/control.md.
