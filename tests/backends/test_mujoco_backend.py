@@ -151,3 +151,19 @@ def test_is_a_backend(world: SimWorld) -> None:
     assert isinstance(fresh(world), Backend)
     with pytest.raises(ParameterError, match="period"):
         MujocoUR5eBackend(world, servo=ServoConfig(period=0.004))
+
+
+def test_a_world_reset_behind_the_backend_is_followed(world: SimWorld) -> None:
+    b = fresh(world)
+    with b:
+        for _ in range(100):
+            b.send(np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0]), 2.0)
+            b.wait_period()
+        world.reset()  # e.g. the next repetition's start, without backend.reset()
+        p0 = b.read().tcp_position
+        for _ in range(50):
+            b.wait_period()
+        r = b.read()
+    assert r.fault == ""
+    np.testing.assert_allclose(r.tcp_position, p0, atol=1e-4)  # holds the new pose
+    np.testing.assert_allclose(r.wrench, 0.0, atol=0.5)

@@ -148,8 +148,9 @@ def test_fatigue_decays_per_repetition(world: SimWorld) -> None:
 def _ctx(t: float, **kw) -> BehaviourContext:
     from rehablfd.sim.patient import JOINT_NAMES
 
-    base = dict(u_t_world=np.array([1.0, 0.0, 0.0]), progress=0.5, repetition=0,
-                joint_angles={n: 0.0 for n in JOINT_NAMES}, joint_velocities={n: 0.0 for n in JOINT_NAMES}, seed=0)
+    base = {"u_t_world": np.array([1.0, 0.0, 0.0]), "progress": 0.5, "repetition": 0,
+            "joint_angles": dict.fromkeys(JOINT_NAMES, 0.0), "joint_velocities": dict.fromkeys(JOINT_NAMES, 0.0),
+            "seed": 0}
     base.update(kw)
     return BehaviourContext(t=t, **base)
 

@@ -13,7 +13,7 @@ from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
-from rehablfd.sim.behaviours import Tremor, combine, Spasm
+from rehablfd.sim.behaviours import Spasm, Tremor, combine
 from rehablfd.sim.patient import PatientSpec
 from rehablfd.sim.scene import SimConfig
 from rehablfd.sim.sensor import FtNoise

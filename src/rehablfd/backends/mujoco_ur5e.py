@@ -10,6 +10,8 @@ the simulation runs as fast as the loop calls it. A protective stop (a joint mor
 ``PROTECTIVE_STOP_ERROR`` from its reference, the wrist out of the handle, a diverged state,
 a TCP force above ``ServoConfig.tcp_force_limit``) latches a ``fault`` in every later reading
 and freezes the robot, like the real controller; :meth:`MujocoUR5eBackend.reset` clears it.
+Resetting the world directly (:meth:`SimWorld.reset`) does the same: the backend notices, holds
+the new pose and re-zeroes its sensor.
 
 ``extra`` of each reading carries ground truth for the analysis: ``true_fx`` … ``true_tz`` (what
 an ideal zeroed sensor would read, base frame [N, N m]) and ``grip_stretch`` [m].
@@ -28,6 +30,7 @@ Example::
 from __future__ import annotations
 
 import math
+from typing import Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,6 +73,14 @@ class MujocoUR5eBackend:
         self._sensor.zero(world.tcp_wrench_base(), world.time)
         self._connected = False
         self._fault = ""
+        self._world_resets = world.reset_count
+
+    def _follow_world_reset(self) -> None:
+        """The world was reset behind our back: hold the new pose, clear the fault, re-zero."""
+        self._world_resets = self.world.reset_count
+        self._servo.reset(self.world.robot_reference())
+        self._fault = ""
+        self._sensor.zero(self.world.tcp_wrench_base(), self.world.time)
 
     # --- lifecycle ----------------------------------------------------------------------------
     def connect(self) -> None:
@@ -82,7 +93,7 @@ class MujocoUR5eBackend:
         self.stop()
         self._connected = False
 
-    def __enter__(self) -> "MujocoUR5eBackend":
+    def __enter__(self) -> Self:
         self.connect()
         return self
 
@@ -101,9 +112,7 @@ class MujocoUR5eBackend:
         """Reset the world to a start pose (see :meth:`SimWorld.reset`), clear any fault, zero
         the sensor."""
         self.world.reset(start_position_body, start_quaternion_body, settle_time=settle_time)
-        self._servo.reset(self.world.robot_reference())
-        self._fault = ""
-        self.zero_ft_sensor()
+        self._follow_world_reset()
 
     # --- protocol -----------------------------------------------------------------------------
     def zero_ft_sensor(self) -> None:
@@ -114,6 +123,8 @@ class MujocoUR5eBackend:
     def read(self) -> RobotReading:
         """The current sample, base frame: TCP pose and measured twist, the F/T reading."""
         w = self.world
+        if w.reset_count != self._world_resets:
+            self._follow_world_reset()
         t = w.time
         p, q = w.tcp_pose_base()
         true_raw = w.tcp_wrench_base()
@@ -140,6 +151,8 @@ class MujocoUR5eBackend:
     def wait_period(self) -> None:
         """Advance the simulation by one period with the servo emulation in the loop."""
         w = self.world
+        if w.reset_count != self._world_resets:
+            self._follow_world_reset()
         self._servo.begin_period(w.tcp_jacobian_base(), w.robot_q())
         w.advance_period(*self._servo.period_references(w.config.timestep, w.config.n_substeps))
         if not self._fault:
@@ -156,7 +169,7 @@ class MujocoUR5eBackend:
         """speedStop: decelerate to standstill. Never raises."""
         try:
             self._servo.stop()
-        except Exception:  # noqa: BLE001 - stop() must never raise
+        except Exception:  # noqa: BLE001, S110 - stop() must never raise
             pass
 
     # --- for tests and analysis ----------------------------------------------------------------

@@ -24,9 +24,10 @@ Example — assisted mode with a tired patient who pushes the tunnel wall for 2 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Callable, Literal, Mapping, Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,7 +91,7 @@ class Effect:
     hand_torque: Array = field(default_factory=lambda: _ZERO3)
     joint_torques: Mapping[str, float] = field(default_factory=dict)
 
-    def scaled(self, k: float) -> "Effect":
+    def scaled(self, k: float) -> Effect:
         return Effect(self.hand_force * k, self.hand_torque * k,
                       {n: v * k for n, v in self.joint_torques.items()})
 

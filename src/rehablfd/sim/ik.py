@@ -33,8 +33,8 @@ def _rot_log(r: Array) -> Array:
 
 
 def solve_site_pose(
-    model: "mujoco.MjModel",
-    data: "mujoco.MjData",
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
     site: str,
     joints: list[str],
     position: Array,
@@ -75,13 +75,13 @@ def solve_site_pose(
         mujoco.mj_jacSite(model, data, jacp, jacr, site_id)
         jac = np.vstack((jacp[:, vadr], jacr[:, vadr]))
         jjt = jac @ jac.T + damping**2 * np.eye(6)
-        dq = jac.T @ np.linalg.solve(jjt, err)
+        dq = np.asarray(jac.T @ np.linalg.solve(jjt, err), dtype=float)
         if q_rest is not None and n > 6:
             pinv = jac.T @ np.linalg.solve(jjt, np.eye(6))
             dq += (np.eye(n) - pinv @ jac) @ (rest_gain * (q_rest - q))
         step = float(np.max(np.abs(dq)))
         if step > 0.3:
-            dq *= 0.3 / step
+            dq = dq * (0.3 / step)
         q = np.clip(q + dq, lo, hi)
     data.qpos[qadr] = q
     mujoco.mj_kinematics(model, data)

@@ -256,7 +256,7 @@ class PatientSpec:
         except KeyError:
             raise ParameterError(f"unknown patient joint {name!r}, expected one of {JOINT_NAMES}") from None
 
-    def with_joint(self, name: str, **changes: object) -> "PatientSpec":
+    def with_joint(self, name: str, **changes: object) -> PatientSpec:
         """A copy with one joint's properties changed, e.g. ``spec.with_joint('elbow_flexion', stiffness=8.0)``."""
         new = replace(self.joint(name), **changes)  # type: ignore[arg-type]
         return replace(self, joints=tuple(new if j.name == name else j for j in self.joints))

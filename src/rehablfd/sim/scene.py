@@ -109,7 +109,7 @@ class SimConfig:
     @property
     def n_substeps(self) -> int:
         """Physics steps per 2 ms control period."""
-        return int(round(0.002 / self.timestep))
+        return round(0.002 / self.timestep)
 
     def base_pose(self, patient: PatientSpec) -> tuple[np.ndarray, float]:
         """(base position in the world [m], base yaw [rad]) for ``patient``."""
@@ -147,7 +147,7 @@ def _quat_from_matrix(r: np.ndarray) -> list[float]:
     return q.tolist()
 
 
-def _add_robot(spec: "mujoco.MjSpec", config: SimConfig, patient: PatientSpec) -> None:
+def _add_robot(spec: mujoco.MjSpec, config: SimConfig, patient: PatientSpec) -> None:
     """Move Menagerie's UR5e to the DH numbers, place it, replace its actuators, add the handle."""
     pos, yaw = config.base_pose(patient)
     base = spec.body("base")
@@ -213,8 +213,8 @@ def _add_robot(spec: "mujoco.MjSpec", config: SimConfig, patient: PatientSpec) -
                     objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft_site")
 
 
-def _add_segment(parent: "mujoco.MjsBody", name: str, pos: list[float], seg: object,
-                 joints: tuple[str, ...], patient: PatientSpec) -> "mujoco.MjsBody":
+def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: object,
+                 joints: tuple[str, ...], patient: PatientSpec) -> mujoco.MjsBody:
     """A limb segment hanging along −z from its proximal joint(s) at the body origin."""
     body = parent.add_body(name=f"patient/{name}", pos=pos)
     body.mass = seg.mass  # type: ignore[attr-defined]
@@ -242,7 +242,7 @@ def _add_segment(parent: "mujoco.MjsBody", name: str, pos: list[float], seg: obj
     return body
 
 
-def _add_patient(spec: "mujoco.MjSpec", patient: PatientSpec) -> None:
+def _add_patient(spec: mujoco.MjSpec, patient: PatientSpec) -> None:
     r_world_trunk = trunk_rotation(patient)
     trunk = spec.worldbody.add_body(name="patient/trunk", pos=list(patient.trunk_position),
                                     quat=_quat_from_matrix(r_world_trunk))
@@ -269,7 +269,7 @@ def _add_patient(spec: "mujoco.MjSpec", patient: PatientSpec) -> None:
                   size=[0.015] * 3)
 
 
-def build_spec(patient: PatientSpec, config: SimConfig) -> "mujoco.MjSpec":
+def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
     """The uncompiled :class:`mujoco.MjSpec` of the whole scene."""
     spec = mujoco.MjSpec.from_file(str(menagerie_ur5e_path()))
     spec.modelname = "rehablfd_ur5e_patient"
@@ -292,6 +292,6 @@ def build_spec(patient: PatientSpec, config: SimConfig) -> "mujoco.MjSpec":
     return spec
 
 
-def build_model(patient: PatientSpec, config: SimConfig) -> "mujoco.MjModel":
+def build_model(patient: PatientSpec, config: SimConfig) -> mujoco.MjModel:
     """Compile the scene; the ``home`` keyframe is filled in by :class:`~rehablfd.sim.world.SimWorld`."""
     return build_spec(patient, config).compile()

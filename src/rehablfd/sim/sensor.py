@@ -60,7 +60,7 @@ class FtNoise:
                 raise ParameterError(f"FtNoise.{name}: must be finite and >= 0, got {v}")
 
     @classmethod
-    def ideal(cls) -> "FtNoise":
+    def ideal(cls) -> FtNoise:
         """No noise, bias or drift (for checks against ground truth)."""
         return cls(force_std=0.0, torque_std=0.0, force_bias=0.0, torque_bias=0.0, force_drift_rate=0.0)
 

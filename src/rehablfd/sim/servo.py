@@ -100,7 +100,7 @@ class ServoConfig:
 
     @property
     def latency_periods(self) -> int:
-        return int(round(self.latency / self.period))
+        return round(self.latency / self.period)
 
 
 _LIMITS_LO = tuple(float(lim[0]) for lim in ur5e_dh.JOINT_LIMITS)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Mapping
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -66,7 +67,7 @@ class _JointView(Mapping[str, float]):
     than a dict when a behaviour looks at one joint or none)."""
 
     __slots__ = ("_values",)
-    _INDEX = {n: i for i, n in enumerate(JOINT_NAMES)}
+    _INDEX: ClassVar[dict[str, int]] = {n: i for i, n in enumerate(JOINT_NAMES)}
 
     def __init__(self, values: Array) -> None:
         self._values = values
@@ -151,6 +152,8 @@ class SimWorld:
         self._sensor_n = 0
         self._sensor_avg = np.zeros(6)
         self._zero = np.zeros(6)
+        #: incremented by every :meth:`reset` (a backend re-synchronises its servo on a change)
+        self.reset_count = 0
         self._q_ref = np.zeros(6)
         self._qd_ref = np.zeros(6)
         self._qdd_ref = np.zeros(6)
@@ -197,10 +200,11 @@ class SimWorld:
         self._behaviour_backup, self._behaviour = self._behaviour, Relaxed()
         self.set_external_hand_force(np.zeros(3))
         mujoco.mj_forward(m, d)
-        for _ in range(int(round(settle_time / 0.002))):
+        for _ in range(round(settle_time / 0.002)):
             self.step_period()
         self._behaviour = self._behaviour_backup
         self._t0 = float(d.time)
+        self.reset_count += 1
         if zero_sensor:
             self.zero_wrench()
 
@@ -351,7 +355,7 @@ class SimWorld:
         added to the behaviour's; world frame."""
         f = np.asarray(force_world, dtype=float)
         if f.shape != (3,) or not np.all(np.isfinite(f)):
-            raise ParameterError(f"set_external_hand_force: expected 3 finite numbers [N], got {force_world}")
+            raise ParameterError(f"set_external_hand_force: expected 3 finite numbers [N], got {force_world!r}")
         self._external_force = f.copy()
         self._external_force_on = bool(f.any())
 
@@ -467,7 +471,7 @@ class SimWorld:
         pts = [d.site_xpos[m.site("patient/shoulder").id], d.site_xpos[m.site("patient/elbow").id], w,
                knuckle + 0.02 * r_w[:, 1], knuckle - 0.02 * r_w[:, 1]]
         body = [frames.apply(to_body, p)[None, :] for p in pts]
-        kin = arm_kinematics(*body, arm=self.patient.arm)
+        kin = arm_kinematics(body[0], body[1], body[2], body[3], body[4], arm=self.patient.arm)
         out = {n: float(kin.angles_deg[n][0]) for n in REPORTED_JOINTS}
         if include_wrist:
             q = self.patient_joint_positions()
