@@ -442,3 +442,38 @@ def test_inputs_are_not_mutated():
     assert res.state is not state and state.n_steps == 100
     with pytest.raises(ValueError):
         res.command.linear[0] = 1.0  # read-only
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "reason"),
+    [
+        ("s", math.nan, "internal: phase"),
+        ("s", 1.5, "internal: phase"),
+        ("s_dot", math.inf, "internal: phase"),
+        ("ref_position", (math.nan, 0.0, 0.0), "tunnel"),
+    ],
+)
+def test_a_corrupted_state_halts(field, value, reason):
+    import dataclasses
+
+    path = arc_path()
+    state, robot = _advance(path, _params(), 20)
+    bad = dataclasses.replace(state, **{field: value})
+    res = step(bad, robot.measure(np.zeros(3)), _params(), path, None, DT)
+    assert res.state.mode is Mode.HALTED and reason in res.state.halt_reason, res.state.halt_reason
+
+
+def test_a_nan_controller_clock_halts():
+    import dataclasses
+
+    path = arc_path()
+    state, robot = _advance(path, _params(), 20)
+    res = step(
+        dataclasses.replace(state, t=math.nan),
+        robot.measure(np.zeros(3)),
+        _params(),
+        path,
+        None,
+        DT,
+    )
+    assert res.state.mode is Mode.HALTED and "stale" in res.state.halt_reason

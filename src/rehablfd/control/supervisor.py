@@ -94,7 +94,7 @@ def input_fault(
     if stamp < last_stamp:
         return f"measurement stamp went backwards ({stamp:.6f} s < {last_stamp:.6f} s)"
     age = t_now - stamp
-    if age > params.stale_after:
+    if not age <= params.stale_after:  # a NaN controller clock halts too
         return (
             f"stale measurement: {age * 1e3:.1f} ms old (limit {params.stale_after * 1e3:.1f} ms)"
         )
@@ -103,19 +103,19 @@ def input_fault(
 
 def force_fault(force_norm: float, params: ControllerParams) -> str:
     """Halt reason for the hard force limit, or ``""``."""
-    if force_norm >= params.halt_force:
+    if not force_norm < params.halt_force:  # written so that NaN halts too
         return f"force {force_norm:.1f} N >= hard limit {params.halt_force:g} N"
     return ""
 
 
 def tunnel_fault(position_error: float, orientation_error: float, params: ControllerParams) -> str:
     """Halt reason when the TCP has left the tunnel around the reference pose, or ``""``."""
-    if position_error > params.tunnel_radius:
+    if not position_error <= params.tunnel_radius:  # NaN halts too
         return (
             f"tunnel exit: TCP {position_error * 100:.1f} cm from the path "
             f"(limit {params.tunnel_radius * 100:.1f} cm)"
         )
-    if orientation_error > params.tunnel_angle:
+    if not orientation_error <= params.tunnel_angle:
         return (
             f"tunnel exit: orientation {math.degrees(orientation_error):.1f} deg from the path "
             f"(limit {math.degrees(params.tunnel_angle):.1f} deg)"
