@@ -19,7 +19,7 @@ name                default mode  the patient ...                        signatu
 ``spasm``           passive      spasms: a joint torque against the     ≥ 1 reversal, no halt
                                  motion (6 N·lever; ≈ 20 N at the wrist)
 ``resistive-bursts`` passive     resists suddenly along the path,       ≥ 2 reversals
-                                 twice, 25 N for 0.5 s (paper §IV-E)
+                                 twice, 15 N for 0.5 s (paper §IV-E)
 ``rom-block``       passive      has a stiff range-of-motion stop at    ≥ 1 reversal
                                  60 % of the demonstrated excursion
 ``tremor``          passive      trembles: 6 Hz, 2 N, random direction  completes (no halt)
@@ -47,13 +47,18 @@ MAIN_JOINT: dict[str, str] = {
     "shoulder_abduction": "shoulder_abduction",
     "shoulder_rotation": "shoulder_rotation",
 }
-#: tangential effort of the nominal active patient [N] (assisted: κ ≈ 0.3 after the 2 N deadband)
-ASSISTED_EFFORT_N = 10.0
-#: the resistive patient ramps its effort up to the paper's ≈ 30 N peak (§IV-C-2)
-RESISTIVE_EFFORT_RANGE_N = (18.0, 32.0)
+#: tangential effort of the nominal active patient on its own hand [N]. Part of it goes into the
+#: patient's own arm (weight, passive stiffness), so the sensor sees less on the way out and more
+#: on the way back: 15 N gives an assisted κ ≈ 0.3 over the elbow exercise.
+ASSISTED_EFFORT_N = 15.0
+#: the resistive patient's effort at the start and at the end of the exercise [N]; it eases off
+#: on the way back, where gravity helps, so the delivered f_t peaks near the paper's ≈ 30 N (§IV-C-2)
+RESISTIVE_EFFORT_RANGE_N = (30.0, 22.0)
 #: wrist force a spasm or a resistive burst produces [N]: well outside a relaxed limb's corridor,
 #: well below the 50 N hard limit
 ANOMALY_FORCE_N = 25.0
+#: a sudden resistive burst [N]: on top of a straight arm's ≈ 35 N in abduction it stays < 50 N
+BURST_FORCE_N = 15.0
 #: share of ANOMALY_FORCE_N a spasm's joint torque is sized for (torque = share · F · lever arm).
 #: The robot holds the wrist and the shoulder is soft, so the wrist force must balance the torque
 #: about the elbow *and* carry almost none about the shoulder: it points along the shoulder–wrist
@@ -132,7 +137,7 @@ def _spasm(ctx: ScenarioContext) -> bh.Behaviour:
 
 def _resistive_bursts(ctx: ScenarioContext) -> bh.Behaviour:
     t = ctx.nominal_duration_s
-    bursts = [bh.During(bh.TangentialEffort(bh.constant(-ANOMALY_FORCE_N), onset=0.0), f * t, f * t + 0.5)
+    bursts = [bh.During(bh.TangentialEffort(bh.constant(-BURST_FORCE_N), onset=0.0), f * t, f * t + 0.5)
               for f in (0.2, 0.6)]
     return bh.combine(_effort(ctx), *bursts)
 
@@ -198,7 +203,7 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("hard-push", "a 60 N sideways push, above the 50 N hard limit", "passive", "halt", _hard_push),
         Scenario("spasm", "a 0.6 s spasm of the main joint against the motion (~20 N at the wrist)", "passive",
                  "reversal", _spasm),
-        Scenario("resistive-bursts", "two sudden 25 N resistive bursts along the path (paper IV-E)", "passive",
+        Scenario("resistive-bursts", "two sudden 15 N resistive bursts along the path (paper IV-E)", "passive",
                  "reversal", _resistive_bursts),
         Scenario("rom-block", "a stiff range-of-motion stop at 60 % of the main joint's excursion", "passive",
                  "reversal", _rom_block),

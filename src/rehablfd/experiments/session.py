@@ -12,13 +12,15 @@ The summary's keys are documented in docs/experiments.md and computed in
 :mod:`rehablfd.experiments.metrics`. Ground truth (the patient's true wrist in the true body
 frame, the joint angles) is what the paper measured with OptiTrack; the controller never sees it.
 
-``registration=False`` is the "no wrist camera" baseline: the robot assumes the patient sits
-upright and facing forward (trunk yaw and lean 0) whatever the real posture.
+``registration=False`` is the "no wrist camera" baseline: the robot grasps the wrist where it is
+and assumes the patient sits upright and facing forward (trunk yaw and lean 0) whatever the real
+posture, so the exercise is replayed rotated about its start point.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -53,6 +55,9 @@ GROUND_TRUTH_EVERY = 10
 CLOSED_PATH_TOL_M = 0.01
 #: smallest σ of a run-time corridor [N]: the F/T noise is ≈ 0.8 N per axis (sim.sensor.FtNoise)
 MIN_CORRIDOR_SIGMA_N = 0.5
+#: half-width of a held joint's range [deg] and the stiffness of its stops [N m/rad]
+JOINT_HOLD_DEG = 1.0
+JOINT_HOLD_STIFFNESS = 100.0
 _MODE_KEYS = frozenset({"alpha", "eps", "eps_min", "gamma"})
 
 
@@ -165,14 +170,20 @@ def _world(patient: PatientSetup) -> Any:
     return SimWorld(spec, SimConfig(visual_meshes=False))
 
 
-def _assumed_registration(world: Any, registration: bool) -> Array:
-    """``T_base_body`` the controller uses: the true one, or the upright, facing-forward guess."""
+def _assumed_registration(world: Any, registration: bool, start_body: Array) -> Array:
+    """``T_base_body`` the controller uses: the true one, or — without registration — the
+    orientation of an upright patient facing forward, placed so that the path starts at the
+    patient's real start point (the robot grasps the wrist where it is and replays the exercise
+    in its default frame)."""
+    true = np.asarray(world.T_base_body, dtype=float)
     if registration:
-        return np.asarray(world.T_base_body, dtype=float)
+        return true
     spec = replace(world.patient, trunk_yaw_deg=0.0, trunk_lean_deg=0.0, trunk_side_lean_deg=0.0)
     from rehablfd.sim.world import SimWorld
 
-    return np.asarray(SimWorld(spec, world.config).T_base_body, dtype=float)
+    guess = np.asarray(SimWorld(spec, world.config).T_base_body, dtype=float).copy()
+    guess[:3, 3] = frames.apply(true, start_body) - guess[:3, :3] @ start_body
+    return guess
 
 
 def _backend(world: Any) -> Any:
@@ -250,6 +261,7 @@ def simulate_session(
     max_duration_s: float | None = None,
     main_joint: str | None = None,
     behaviour: Any = None,
+    joint_holds: Mapping[str, float | None] | None = None,
     **param_overrides: Any,
 ) -> SimulatedSession:
     """Run one exercise on the simulated UR5e with a simulated patient.
@@ -273,6 +285,10 @@ def simulate_session(
     max_duration_s : time limit per repetition [s] (default: 4× the nominal duration + 5 s).
     main_joint : the joint whose ROM is reported (default: from the exercise's name).
     behaviour : a patient behaviour to use instead of the scenario's (experiments).
+    joint_holds : patient joints held within ±:data:`JOINT_HOLD_DEG` of an angle [deg] (None: the
+        start angle) by stiff stops — a posture instruction, e.g. ``{"shoulder_abduction": 0}``
+        for the elbow kept at the side during shoulder rotation (the clinical set-up; it removes
+        the elbow's swivel about the shoulder–wrist line, which the wrist pose leaves free).
     **param_overrides : ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``, ``gamma``,
         or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
         ``k_restore``, ...).
@@ -302,13 +318,14 @@ def simulate_session(
                            seed=seed)
     world = _world(patient)
     ctx = _scenario_context(mode, nominal_s, joint, path, limb_length, seed)
-    world.set_behaviour(behaviour if behaviour is not None else scen.behaviour(ctx))
-    T_reg = _assumed_registration(world, registration)
+    patient_behaviour = behaviour if behaviour is not None else scen.behaviour(ctx)
     start = path.sample(path.s_start)
+    T_reg = _assumed_registration(world, registration, start.position)
     T_true_reg = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_reg
     p0 = frames.apply(T_true_reg, start.position)
     q0 = quat.multiply(quat.from_matrix(T_true_reg[:3, :3]), start.quaternion)
     world.reset(p0, q0)
+    world.set_behaviour(_with_holds(patient_behaviour, world, joint_holds))
     backend = _backend(world)
     recorder = _Recorder(world, np.asarray(world.T_world_base)[:3, :3] @ T_reg[:3, :3], GROUND_TRUTH_EVERY)
     setup = SessionSetup(path=path, corridor=corridor_from(corridor, corridor_k), params=params, T_base_body=T_reg,
@@ -335,6 +352,23 @@ def simulate_session(
         "corridor": corridor is not None,
     })
     return SimulatedSession(merged, summary, gt, path, demo, params, results)
+
+
+def _with_holds(behaviour: Any, world: Any, joints: Mapping[str, float | None] | None) -> Any:
+    """``behaviour`` plus a pair of stiff stops around each held joint's angle."""
+    if not joints:
+        return behaviour
+    from rehablfd.sim import behaviours as bh
+
+    angles = world.patient_joint_angles(include_wrist=True)
+    stops: list[Any] = []
+    for j, target in joints.items():
+        if j not in angles:
+            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(angles)}")
+        a = angles[j] if target is None else float(target)
+        stops += [bh.RomBlock(j, a + JOINT_HOLD_DEG, "upper", stiffness=JOINT_HOLD_STIFFNESS),
+                  bh.RomBlock(j, a - JOINT_HOLD_DEG, "lower", stiffness=JOINT_HOLD_STIFFNESS)]
+    return bh.combine(behaviour, *stops)
 
 
 def _scenario_context(mode: str, nominal_s: float, joint: str | None, path: ReferencePath, limb_length: float,
