@@ -477,3 +477,24 @@ def test_a_nan_controller_clock_halts():
         DT,
     )
     assert res.state.mode is Mode.HALTED and "stale" in res.state.halt_reason
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(-35.0, 19.0), st.integers(10, 300)), min_size=2, max_size=12),
+    st.sampled_from([0.3, 1.0]),
+)
+def test_the_tcp_stays_on_the_travelled_path_through_any_reversals(segments, alpha):
+    """Random tangential efforts that leave and re-enter the corridor (|f| > 20 N) at random
+    times: a perfectly tracking TCP is always on the path at the controller's phase, so every
+    reversal retraces the way it came."""
+    path = arc_path()
+    params = _params(passive(alpha))
+    schedule = [f for f, n in segments for _ in range(n)]
+
+    def force(k, state, robot):
+        return tangential(state, schedule[k])
+
+    run, _ = closed_loop(path, params, force, len(schedule), CORRIDOR)
+    for pos, res in zip(run.positions[1:], run.results[:-1], strict=True):
+        assert np.linalg.norm(pos - path.sample(res.state.s).position) <= RETRACE_ATOL_M
