@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from rehablfd.perception.depth_align import align_depth_to_color
+from rehablfd.perception.frame_pairing import FramePairer
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
-from rehablfd.perception.realsense_io import FramePairer
 
 COLOR = Intrinsics(64, 48, 60.0, 60.0, 31.5, 23.5)
 DEPTH = Intrinsics(80, 60, 70.0, 70.0, 40.2, 29.7)
@@ -31,7 +31,7 @@ def test_identity_alignment_is_the_identity() -> None:
 def test_translation_shifts_by_the_disparity() -> None:
     d = np.full((60, 80), 2.0, np.float32)
     t = np.eye(4)
-    t[0, 3] = 0.02  # depth camera 2 cm to the right of the colour camera... seen from colour: +x
+    t[0, 3] = 0.02  # the depth camera sits 2 cm along the colour camera's +x
     out = align_depth_to_color(d, DEPTH, DEPTH, t)
     shift_px = DEPTH.fx * 0.02 / 2.0  # 0.7 px
     assert np.all(out[:, 2:-2] == pytest.approx(2.0))

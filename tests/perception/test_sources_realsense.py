@@ -33,9 +33,8 @@ def test_truncated_and_garbage_files_are_refused(elbow_db3: Path, tmp_path: Path
     data = elbow_db3.read_bytes()
     cut = tmp_path / "cut.db3"
     cut.write_bytes(data[: len(data) // 3])
-    with pytest.raises(InputFileError, match="cut.db3"):
-        with open_recording(cut) as reader:
-            list(reader)
+    with pytest.raises(InputFileError, match="cut.db3"), open_recording(cut) as reader:
+        list(reader)
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"not a rosbag" * 100)
     with pytest.raises(InputFileError, match="junk.bag"):

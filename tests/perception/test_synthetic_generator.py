@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from rehablfd.perception.sources import open_recording
 from rehablfd.perception.synthetic import load_ground_truth

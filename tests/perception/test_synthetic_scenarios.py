@@ -119,3 +119,17 @@ def test_cli_help_and_errors(capsys: pytest.CaptureFixture[str], tmp_path: Path)
     assert info.value.code == 0 and "shoulder_rotation" in capsys.readouterr().out
     assert main(["elbow_flexion", str(tmp_path / "x"), "--yaw", "90"]) == 1
     assert "trunk_yaw_deg" in capsys.readouterr().err
+
+
+def test_cli_renders_a_tiny_clip(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    from rehablfd.perception.synthetic.__main__ import main
+
+    out = tmp_path / "tiny"
+    assert main(["shoulder_rotation", str(out), "--duration", "0.5", "--fps", "4", "--width", "160",
+                 "--height", "120", "--arm", "left", "--color-format", "png"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    gt = load_ground_truth(out)
+    assert gt.arm == "left" and gt.n_frames == 2 and gt.intrinsics.width == 160
+    with open_recording(out) as reader:
+        assert len(list(reader)) == 2

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -222,7 +222,7 @@ class FolderReader:
     def close(self) -> None:
         self._closed = True
 
-    def __enter__(self) -> "FolderReader":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -231,7 +231,7 @@ class FolderReader:
 
 def write_rgbd_folder(
     folder: str | Path,
-    frames: Sequence[RGBDFrame] | Iterator[RGBDFrame],
+    frames: Iterable[RGBDFrame],
     intrinsics: Intrinsics,
     fps: float,
     *,

@@ -1,5 +1,5 @@
-"""Intel RealSense sources through ``pyrealsense2``: recorded ``.bag`` (ROS1) / ``.db3`` (ROS2)
-playback and a thin live-camera wrapper.
+"""Intel RealSense recordings through ``pyrealsense2``: ``.bag`` (ROS1) / ``.db3`` (ROS2) playback
+(the live camera is in :mod:`~rehablfd.perception.realsense_live`).
 
 Playback is not real-time and loses no frame (sensor callbacks with back-pressure, see
 :class:`RealSenseReader`); depth is aligned to the colour stream with the algorithm of ``rs.align``
@@ -7,27 +7,22 @@ Playback is not real-time and loses no frame (sensor callbacks with back-pressur
 intrinsics and identity extrinsics, as the synthetic ``.db3`` files do) and scaled to metres with the depth sensor's ``depth_units``; the
 intrinsics are those of the colour stream profile. ``pyrealsense2`` needs Debian's
 ``libusb-1.0-0`` even for playback.
-
-:class:`LiveRealSense` is untested here (no camera on the build machines): it only configures a
-pipeline with the same alignment and yields the same frames.
 """
 
 from __future__ import annotations
 
 import queue
-from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
-from rehablfd.errors import HardwareError, InputFileError, MissingDependencyError
+from rehablfd.errors import InputFileError, MissingDependencyError
 from rehablfd.perception.depth_align import align_depth_to_color
+from rehablfd.perception.frame_pairing import FramePairer
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
 
-#: a live camera that sends nothing for this long has failed [ms]
-_WAIT_MS = 2000
 #: frames buffered between the playback thread and the reader
 _QUEUE_FRAMES = 4
 #: poll period of the reader, and how long a playback may send nothing before it counts as stalled [s]
@@ -83,110 +78,6 @@ def _already_aligned(depth_profile: Any, color_profile: Any) -> bool:
     except RuntimeError:
         return False
     return bool(np.allclose(ext.rotation, np.eye(3).ravel(), atol=1e-9) and np.allclose(ext.translation, 0.0, atol=1e-9))
-
-
-class _PipelineReader:
-    """Shared frame loop of playback and live sources."""
-
-    intrinsics: Intrinsics
-    fps: float
-    n_frames: int | None
-
-    def __init__(self, where: str) -> None:
-        self._where = where
-        self._rs = import_pyrealsense2()
-        self._pipeline: Any = None
-        self._align: Any = None
-        self._depth_scale_m = 0.001
-        self._t0_ms: float | None = None
-
-    def _setup_from_profile(self, profile: Any) -> None:
-        rs = self._rs
-        color = profile.get_stream(rs.stream.color)
-        self.intrinsics = intrinsics_from_profile(color)
-        self.fps = float(color.fps())
-        sensor = profile.get_device().first_depth_sensor()
-        self._depth_scale_m = float(sensor.get_depth_scale())
-        depth = profile.get_stream(rs.stream.depth)
-        self._align = None if _already_aligned(depth, color) else rs.align(rs.stream.color)
-
-    def _convert(self, frames: Any, index: int) -> RGBDFrame:
-        rs = self._rs
-        aligned = self._align.process(frames) if self._align is not None else frames
-        color = aligned.get_color_frame()
-        depth = aligned.get_depth_frame()
-        if not color or not depth:
-            raise InputFileError(f"{self._where}: frame {index}: colour or depth missing")
-        rgb = _color_to_rgb(rs, color, self._where)
-        z = np.asanyarray(depth.get_data()).astype(np.float32) * np.float32(self._depth_scale_m)
-        shape = (self.intrinsics.height, self.intrinsics.width)
-        if rgb.shape[:2] != shape or z.shape != shape:
-            raise InputFileError(
-                f"{self._where}: frame {index}: image sizes {rgb.shape[:2]} / {z.shape} "
-                f"differ from the colour stream's {shape}"
-            )
-        t_ms = float(color.get_timestamp())
-        if self._t0_ms is None:
-            self._t0_ms = t_ms
-        return RGBDFrame(index=index, timestamp=(t_ms - self._t0_ms) / 1000.0, color=rgb, depth=z)
-
-    def close(self) -> None:
-        if self._pipeline is not None:
-            try:
-                self._pipeline.stop()
-            except RuntimeError:
-                pass
-            self._pipeline = None
-
-    def __enter__(self) -> "_PipelineReader":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:  # pragma: no cover - best effort
-        self.close()
-
-
-class FramePairer:
-    """Pair colour frames with the depth frame nearest in time (each stream arrives in time order,
-    the two streams interleaved in any way).
-
-    A colour frame is paired once a depth frame at or after its time has arrived (or the streams
-    ended): its partner is the nearer of the last depth before it and the first at or after it, if
-    within ``tolerance`` [s]; otherwise it is dropped (counted in ``dropped``). A depth frame may
-    serve two colour frames.
-    """
-
-    def __init__(self, tolerance: float) -> None:
-        self.tolerance = tolerance
-        self.colors: deque[tuple[float, Any]] = deque()
-        self.depths: deque[tuple[float, Any]] = deque()
-        self.dropped = 0
-
-    def add_color(self, t: float, image: Any) -> None:
-        self.colors.append((t, image))
-
-    def add_depth(self, t: float, image: Any) -> None:
-        self.depths.append((t, image))
-
-    def pairs(self, final: bool = False) -> Iterator[tuple[float, Any, Any]]:
-        """(colour time [s], colour, depth) for every colour frame that can be decided now."""
-        while self.colors:
-            tc, color = self.colors[0]
-            later = next((i for i, (td, _) in enumerate(self.depths) if td >= tc), None)
-            if later is None and not final:
-                return
-            cands = [i for i in ((len(self.depths) if later is None else later) - 1, later)
-                     if i is not None and 0 <= i < len(self.depths)]
-            best = min(cands, key=lambda i: abs(self.depths[i][0] - tc), default=None)
-            self.colors.popleft()
-            if best is None or abs(self.depths[best][0] - tc) > self.tolerance:
-                self.dropped += 1
-                continue
-            for _ in range(best):
-                self.depths.popleft()
-            yield tc, color, self.depths[0][1]
 
 
 class RealSenseReader:
@@ -260,7 +151,7 @@ class RealSenseReader:
             raise InputFileError(f"{self.path}: the recording has no {' and no '.join(sorted(missing))} stream")
         return chosen
 
-    def _start(self) -> "queue.Queue[Any]":
+    def _start(self) -> queue.Queue[Any]:
         frames: queue.Queue[Any] = queue.Queue(maxsize=_QUEUE_FRAMES)
 
         def on_frame(frame: Any) -> None:
@@ -282,7 +173,7 @@ class RealSenseReader:
         self._playback.resume()
         return frames
 
-    def _frames(self, frames: "queue.Queue[Any]") -> Iterator[tuple[str, Any, float]]:
+    def _frames(self, frames: queue.Queue[Any]) -> Iterator[tuple[str, Any, float]]:
         """Frames in playback order until the file is done.
 
         Done means: all colour frames (and as many depth frames) arrived (``.db3``: counted in
@@ -367,7 +258,7 @@ class RealSenseReader:
                     except RuntimeError:
                         pass
 
-    def __enter__(self) -> "RealSenseReader":
+    def __enter__(self) -> Self:
         return self
 
     def __del__(self) -> None:  # pragma: no cover - stop the playback threads of an abandoned reader
@@ -421,49 +312,3 @@ def _check_pinhole(profile: Any, what: str, where: str) -> None:
     if not harmless and np.any(np.abs(np.asarray(i.coeffs, dtype=float)) > 1e-9):
         raise InputFileError(f"{where}: {what} stream distortion {name} with coefficients {list(i.coeffs)} "
                              "is not supported for depth alignment")
-
-
-class LiveRealSense(_PipelineReader):
-    """A connected RealSense D435 (implements ``RecordingReader``; ``n_frames`` is None).
-
-    Untested on the build machines (no camera). Streams colour RGB8 and depth Z16 at
-    ``width`` x ``height`` and ``fps``, depth aligned to colour. Iterate and ``break`` to stop.
-
-    Parameters
-    ----------
-    serial
-        Serial number of the camera to use; None takes the first one.
-    width, height
-        Stream size [px].
-    fps
-        Frame rate [Hz].
-    """
-
-    def __init__(
-        self, serial: str | None = None, width: int = 640, height: int = 480, fps: int = 30
-    ) -> None:
-        super().__init__(f"realsense://{serial or ''}")
-        rs = self._rs
-        self.n_frames = None
-        self._pipeline = rs.pipeline()
-        config = rs.config()
-        if serial:
-            config.enable_device(serial)
-        config.enable_stream(rs.stream.depth, width, height, rs.format.z16, fps)
-        config.enable_stream(rs.stream.color, width, height, rs.format.rgb8, fps)
-        try:
-            profile = self._pipeline.start(config)
-        except RuntimeError as exc:
-            self._pipeline = None
-            raise HardwareError(f"{self._where}: cannot start the RealSense camera ({exc})") from None
-        self._setup_from_profile(profile)
-
-    def __iter__(self) -> Iterator[RGBDFrame]:
-        index = 0
-        while self._pipeline is not None:
-            try:
-                frames = self._pipeline.wait_for_frames(_WAIT_MS)
-            except RuntimeError as exc:
-                raise HardwareError(f"{self._where}: frame {index}: no frames ({exc})") from None
-            yield self._convert(frames, index)
-            index += 1

@@ -5,7 +5,7 @@ every RGB-D source, and :func:`open_recording` that picks the reader from the pa
 |---|---|---|
 | ``rgbd-folder/1`` (docs/perception_data.md) | :class:`FolderReader` | a folder holding ``meta.json`` |
 | Intel RealSense recording (ROS1 ``.bag`` / ROS2 ``.db3``) | :class:`RealSenseReader` | ``*.bag``, ``*.db3`` |
-| live Intel RealSense D435 | :class:`LiveRealSense` | ``live``, ``realsense://`` or ``realsense://SERIAL`` |
+| live Intel RealSense D435 (untested: no camera here) | :class:`LiveRealSense` | ``live``, ``realsense://`` or ``realsense://SERIAL`` |
 
 Every reader yields :class:`~rehablfd.perception.frames_io.RGBDFrame` with RGB colour and depth in
 metres along the optical axis, aligned to the colour image; the camera frame is OpenCV's (x right,
@@ -20,7 +20,8 @@ from pathlib import Path
 from rehablfd.errors import InputFileError
 from rehablfd.perception.folder_format import FolderReader, write_rgbd_folder
 from rehablfd.perception.frames_io import RecordingReader
-from rehablfd.perception.realsense_io import LiveRealSense, RealSenseReader
+from rehablfd.perception.realsense_io import RealSenseReader
+from rehablfd.perception.realsense_live import LiveRealSense
 
 __all__ = [
     "FolderReader",

@@ -28,7 +28,18 @@ from rehablfd.perception.synthetic.scene import CameraConfig
 from rehablfd.perception.synthetic.skeleton import KEYPOINTS, BodyShape
 
 __all__ = [
-    "ANGLE_NAMES", "EXERCISES", "KEYPOINTS", "SCENARIOS", "BodyShape", "CameraConfig", "DemoConfig",
-    "DepthNoise", "Demonstration", "GroundTruth", "ground_truth_path", "joint_angles_deg",
-    "load_ground_truth", "render_demonstration",
+    "ANGLE_NAMES",
+    "EXERCISES",
+    "KEYPOINTS",
+    "SCENARIOS",
+    "BodyShape",
+    "CameraConfig",
+    "DemoConfig",
+    "Demonstration",
+    "DepthNoise",
+    "GroundTruth",
+    "ground_truth_path",
+    "joint_angles_deg",
+    "load_ground_truth",
+    "render_demonstration",
 ]

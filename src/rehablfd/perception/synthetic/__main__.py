@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     except RehabError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    n = max(1, int(round(args.duration * args.fps)))
+    n = max(1, round(args.duration * args.fps))
     dt = time.perf_counter() - t0
     print(f"wrote {path} ({n} frames, {1000 * dt / n:.0f} ms/frame); ground truth {ground_truth_path(path)}")
     return 0

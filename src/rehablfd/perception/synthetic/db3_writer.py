@@ -42,7 +42,7 @@ def _stream(rs: Any, kind: Any, fmt: Any, bpp: int, uid: int, intr: Intrinsics, 
     ri.coeffs = [0.0] * 5
     vs = rs.video_stream()
     vs.type, vs.index, vs.uid = kind, 0, uid
-    vs.width, vs.height, vs.fps, vs.bpp, vs.fmt = intr.width, intr.height, int(round(fps)), bpp, fmt
+    vs.width, vs.height, vs.fps, vs.bpp, vs.fmt = intr.width, intr.height, round(fps), bpp, fmt
     vs.intrinsics = ri
     return vs
 

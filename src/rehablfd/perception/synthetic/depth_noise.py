@@ -48,7 +48,7 @@ class DepthNoise:
             raise ParameterError("quantum_m, focal_px and baseline_m must be positive")
 
     @staticmethod
-    def none() -> "DepthNoise":
+    def none() -> DepthNoise:
         """No noise, no holes: only the range limits and 1 mm quantisation."""
         return DepthNoise(subpixel_rms_px=0.0, edge_hole_probability=0.0, dropout_blobs_per_frame=0.0,
                           dropout_pixel_fraction=0.0)
@@ -106,11 +106,12 @@ def degrade_depth(
 ) -> NDArray[np.float32]:
     """Noisy, holed, quantised copy of a perfect depth image [m]; 0 = no data."""
     clean = np.asarray(depth_m, dtype=np.float64)
+    shape = (int(clean.shape[0]), int(clean.shape[1]))
     sigma = noise.sigma_m(clean)
     if noise.subpixel_rms_px > 0:
         a = np.sqrt(noise.correlated_fraction)
         b = np.sqrt(1.0 - noise.correlated_fraction)
-        n = a * _smooth_noise(clean.shape, noise.correlation_px, rng) + b * rng.standard_normal(clean.shape)
+        n = a * _smooth_noise(shape, noise.correlation_px, rng) + b * rng.standard_normal(clean.shape)
         out = clean + sigma * n
     else:
         out = clean.copy()
@@ -118,7 +119,7 @@ def degrade_depth(
     if noise.edge_hole_probability > 0:
         holes |= _edge_holes(clean, noise, rng)
     if noise.dropout_blobs_per_frame > 0 or noise.dropout_pixel_fraction > 0:
-        holes |= _dropouts(clean.shape, noise, rng)
+        holes |= _dropouts(shape, noise, rng)
     out = np.rint(out / noise.quantum_m) * noise.quantum_m
     out[holes] = 0.0
     return out.astype(np.float32)

@@ -28,11 +28,21 @@ from rehablfd.geometry import frames
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
 from rehablfd.perception.synthetic import humanoid
 from rehablfd.perception.synthetic.depth_noise import DepthNoise, degrade_depth
-from rehablfd.perception.synthetic.ground_truth import GroundTruth, build_ground_truth, VISIBLE_SURFACE_DEPTH_M
+from rehablfd.perception.synthetic.ground_truth import (
+    VISIBLE_SURFACE_DEPTH_M,
+    GroundTruth,
+    build_ground_truth,
+)
 from rehablfd.perception.synthetic.humanoid import Part
 from rehablfd.perception.synthetic.motions import EXERCISES, REST_ARM, exercise_angles
 from rehablfd.perception.synthetic.scene import CameraConfig, SceneRenderer
-from rehablfd.perception.synthetic.skeleton import KEYPOINTS, BodyShape, arm_points, rot_z, trunk_points
+from rehablfd.perception.synthetic.skeleton import (
+    KEYPOINTS,
+    BodyShape,
+    arm_points,
+    rot_z,
+    trunk_points,
+)
 
 Array = NDArray[np.float64]
 SCENARIOS: tuple[str, ...] = ("single", "two_people", "no_person", "occluded_arm", "no_arm_depth")
@@ -69,7 +79,7 @@ class DemoConfig:
 
     @property
     def n_frames(self) -> int:
-        return max(1, int(round(self.duration_s * self.fps)))
+        return max(1, round(self.duration_s * self.fps))
 
 
 def _to_world(parts: list[Part], t_world_person: Array) -> list[Part]:
@@ -157,7 +167,7 @@ class Demonstration:
         for name, p in kp.items():
             self._keypoints[name].append(p)
             u, v = intr.project(p)
-            ui, vi = int(round(u)), int(round(v))
+            ui, vi = round(u), round(v)
             seen = (0 <= ui < intr.width and 0 <= vi < intr.height and self.config.scenario != "no_person"
                     and float(depth[vi, ui]) > p[2] - VISIBLE_SURFACE_DEPTH_M)
             self._visible[name].append(bool(seen))
@@ -170,7 +180,7 @@ class Demonstration:
         mask = np.zeros((intr.height, intr.width), np.uint8)
         chain = [f"{self.config.arm}_{n}" for n in ("shoulder", "elbow", "wrist", "index_mcp")]
         pix = np.array([intr.project(kp[n]) for n in chain], dtype=np.int32)
-        cv2.polylines(mask, [pix.reshape(-1, 1, 2)], False, 1, thickness=80)
+        cv2.polylines(mask, [pix.reshape(-1, 1, 2)], False, (1,), thickness=80)
         return mask.astype(bool)
 
     def ground_truth(self) -> GroundTruth:
@@ -180,7 +190,7 @@ class Demonstration:
         cfg = self.config
         kp = {k: np.array(v) for k, v in self._keypoints.items()}
         gt = build_ground_truth(
-            kp, cfg.arm, self.intrinsics, None,
+            kp, cfg.arm, self.intrinsics, {k: np.array(v, dtype=bool) for k, v in self._visible.items()},
             exercise=cfg.exercise, scenario=cfg.scenario, fps=cfg.fps, timestamps=self.times.copy(),
             limb_length_m=self.shape.limb_length, upper_arm_length_m=self.shape.upper_arm_length,
             forearm_length_m=self.shape.forearm_length, trunk_yaw_deg=cfg.trunk_yaw_deg,
@@ -189,7 +199,7 @@ class Demonstration:
                    "depth_noise": cfg.noise.__dict__ | {"dropout_radius_px": list(cfg.noise.dropout_radius_px)},
                    "camera": self.camera.__dict__, "person_present": cfg.scenario != "no_person"},
         )
-        return replace(gt, keypoints_visible={k: np.array(v, dtype=bool) for k, v in self._visible.items()})
+        return gt
 
 
 def render_demonstration(

@@ -154,7 +154,11 @@ class GroundTruth:
 
     def to_json(self) -> dict[str, Any]:
         def arr(a: Array) -> Any:
-            return np.where(np.isnan(a), None, np.round(a, 7)).tolist() if a.dtype.kind == "f" else a.tolist()
+            if a.dtype.kind != "f":
+                return a.tolist()
+            out = np.round(a, 7).astype(object)
+            out[np.isnan(a)] = None  # JSON has no NaN
+            return out.tolist()
 
         i = self.intrinsics
         return {
@@ -215,10 +219,14 @@ def ground_truth_path(recording: Path) -> Path:
 
 
 def build_ground_truth(
-    keypoints_camera: dict[str, Array], side: str, intrinsics: Intrinsics, depth_clean: list[NDArray[np.float32]] | None,
-    **meta: Any,
+    keypoints_camera: dict[str, Array], side: str, intrinsics: Intrinsics,
+    visible: dict[str, NDArray[np.bool_]] | None = None, **meta: Any,
 ) -> GroundTruth:
-    """Derive body frame, wrist pose, angles, pixels and visibility from camera-frame joint centres."""
+    """Derive body frame, wrist pose, angles and pixels from camera-frame joint centres (n, 3) [m].
+
+    ``visible`` (per keypoint, (n,) bool) defaults to all True; ``meta`` fills the remaining
+    :class:`GroundTruth` fields.
+    """
     kp = keypoints_camera
     t_cb = body_frame(kp["left_shoulder"][0], kp["right_shoulder"][0], kp["right_hip"][0], side)
     r_bc = t_cb[:3, :3].T
@@ -226,10 +234,12 @@ def build_ground_truth(
     pts_b = {k: (kp[f"{side}_{k}"] - kp[f"{side}_shoulder"]) @ r_bc.T for k in names}
     rots = wrist_rotation(pts_b["elbow"], pts_b["wrist"], pts_b["index_mcp"], pts_b["pinky_mcp"])
     q = quat.make_continuous(np.stack([quat.from_matrix(r) for r in rots]))
-    angles = joint_angles_deg(*(pts_b[k] for k in names), side=side)
+    angles = joint_angles_deg(pts_b["shoulder"], pts_b["elbow"], pts_b["wrist"], pts_b["index_mcp"],
+                              pts_b["pinky_mcp"], side)
     pixels = {k: np.column_stack((intrinsics.fx * v[:, 0] / v[:, 2] + intrinsics.cx,
                                   intrinsics.fy * v[:, 1] / v[:, 2] + intrinsics.cy)) for k, v in kp.items()}
-    visible = {k: _visible(v, pixels[k], depth_clean, intrinsics) for k, v in kp.items()}
+    if visible is None:
+        visible = {k: np.ones(len(v), dtype=bool) for k, v in kp.items()}
     return GroundTruth(
         intrinsics=intrinsics, T_camera_body=t_cb, keypoints_camera=kp, keypoints_pixel=pixels,
         keypoints_visible=visible, wrist_position_body=pts_b["wrist"], wrist_quat_body=q,
@@ -239,16 +249,3 @@ def build_ground_truth(
 
 #: a joint counts as visible when the surface seen at its pixel is at most this far in front [m]
 VISIBLE_SURFACE_DEPTH_M = 0.09
-
-
-def _visible(points: Array, pixels: Array, depth_clean: list[NDArray[np.float32]] | None,
-             intr: Intrinsics) -> NDArray[np.bool_]:
-    n = points.shape[0]
-    if depth_clean is None:
-        return np.ones(n, dtype=bool)
-    out = np.zeros(n, dtype=bool)
-    for k in range(n):
-        u, v = int(round(pixels[k, 0])), int(round(pixels[k, 1]))
-        if 0 <= u < intr.width and 0 <= v < intr.height and points[k, 2] > 0:
-            out[k] = float(depth_clean[k][v, u]) > points[k, 2] - VISIBLE_SURFACE_DEPTH_M
-    return out

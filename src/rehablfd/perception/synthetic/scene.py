@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,7 +60,7 @@ class CameraConfig:
         f = self.fx_px if self.fx_px is not None else D435_FX_AT_640 * self.width / 640.0
         return Intrinsics(self.width, self.height, f, f, (self.width - 1) / 2.0, (self.height - 1) / 2.0)
 
-    def for_person(self, shoulder_height_m: float) -> "CameraConfig":
+    def for_person(self, shoulder_height_m: float) -> CameraConfig:
         """This camera with the heights left at None placed relative to the person's shoulders."""
         return replace(
             self,
@@ -191,7 +191,7 @@ class SceneRenderer:
     def close(self) -> None:
         self._renderer.close()
 
-    def __enter__(self) -> "SceneRenderer":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -59,7 +59,7 @@ class BodyShape:
     hand_scale: float = 1.0
 
     @classmethod
-    def proportional(cls, limb_length: float) -> "BodyShape":
+    def proportional(cls, limb_length: float) -> BodyShape:
         """A person whose every length scales with ``limb_length`` [m] (0.55 m = the defaults).
 
         A longer-armed person is taller: trunk, shoulder and hip widths, legs and hand grow in
