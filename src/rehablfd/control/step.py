@@ -32,12 +32,11 @@ import math
 from dataclasses import replace
 from typing import Protocol
 
+from rehablfd.control.command import hold_still, sample_within_speed, twist
+from rehablfd.control.halting import NAN, NAN3, halt, nan_diagnostics, stay_halted
 from rehablfd.control.law import (
-    clip_norm,
     decompose,
     forward_tangent,
-    rate_limit,
-    rotvec_between,
     wall_velocity,
 )
 from rehablfd.control.params import A_MAX_CEILING, ControllerParams
@@ -66,11 +65,6 @@ from rehablfd.control.types import (
     assemble,
 )
 from rehablfd.learning.reference import ReferencePath
-
-NAN = float("nan")
-#: a shortened phase step aims this fraction below the speed cap (the secant is not linear in s)
-SPEED_MARGIN = 0.999
-NAN3: Vec3 = (NAN, NAN, NAN)
 
 
 class CorridorLike(Protocol):
@@ -216,10 +210,10 @@ def _step(
     dt, stamp = _number(dt_in), _number(measurement.stamp)
     t_now = _clock(state, stamp, dt)
     if state.mode is Mode.HALTED:
-        return _stay_halted(state, t_now, stamp, params)
+        return stay_halted(state, t_now, stamp, params)
     checked = _check_inputs(state, measurement, params, path, dt, stamp, t_now)
     if isinstance(checked, str):
-        return _halt(state, t_now, checked, params)
+        return halt(state, t_now, checked, params)
     p, q, f, force_norm, pos_err, ang_err = checked
 
     # stage 2: the law at the current phase (eqs. 1-3)
@@ -228,7 +222,7 @@ def _step(
     lower, upper = _corridor_limits(corridor, state.s)
     reason = corridor_fault(lower, upper)
     if reason:
-        return _halt(state, t_now, reason, params)
+        return halt(state, t_now, reason, params)
 
     # stages 3-4: supervisor and pace
     events: list[Event] = []
@@ -241,17 +235,17 @@ def _step(
     # stage 5: the command towards the reference at the new phase
     backwards = mode is Mode.REVERSING and s_dot_new > 0.0  # the reversal's own speed cap
     v_cap = params.reverse_speed if backwards else params.v_max
-    s_new, s_dot_new, p1, q1, d1 = _sample_within_speed(path, state, s_new, s_dot_new, v_cap, dt)
+    s_new, s_dot_new, p1, q1, d1 = sample_within_speed(path, state, s_new, s_dot_new, v_cap, dt)
 
     tangent1, dpn1 = forward_tangent((d1[0], d1[1], d1[2]), u_t, state.tangent_trust)
     v_wall = wall_velocity(params.a_stiff, f_o, u_t)
     if state.mode is Mode.FINISHED:
-        linear, angular, v_path, extra = _hold_still(state, params, dt)
+        linear, angular, v_path, extra = hold_still(state, params, dt)
     else:
-        linear, angular, v_path, extra = _twist(state, params, dt, p, q, p1, q1, v_wall)
+        linear, angular, v_path, extra = twist(state, params, dt, p, q, p1, q1, v_wall)
     check = sum(linear) + sum(angular) + sum(p1) + sum(q1) + s_new + s_dot_new + dpn1
     if check - check != 0.0:
-        return _halt(state, t_now, "internal: non-finite command or reference", params)
+        return halt(state, t_now, "internal: non-finite command or reference", params)
 
     command = Command.fast(linear, angular, params.a_max)
     new_state = assemble(
@@ -299,35 +293,6 @@ def _step(
     )
 
 
-def _sample_within_speed(
-    path: ReferencePath,
-    state: ControllerState,
-    s_new: float,
-    s_dot_new: float,
-    v_cap: float,
-    dt: float,
-) -> tuple[float, float, list[float], list[float], list[float]]:
-    """Sample the path at ``s_new``; if the secant ``‖p(s_new) - p(s)‖/dt`` exceeds the path-speed
-    cap (the planner capped ``‖dp/ds‖ |ṡ|`` with the derivative at ``s``, which differs slightly
-    over the step), shorten the phase step in proportion and sample again, so that the final
-    speed clip never cuts the path velocity and the TCP stays on the path.
-
-    Returns ``(s_new, s_dot_new, position, quaternion, dp_ds)`` at the (possibly shortened) phase.
-    """
-    sample = path.sample(s_new)
-    p1 = sample.position.tolist()
-    ref = state.ref_position
-    dx, dy, dz = p1[0] - ref[0], p1[1] - ref[1], p1[2] - ref[2]
-    speed = math.sqrt(dx * dx + dy * dy + dz * dz) / dt
-    if speed > v_cap:
-        scale = v_cap / speed * SPEED_MARGIN
-        s_new = state.s + (s_new - state.s) * scale
-        s_dot_new = (s_new - state.s) / dt
-        sample = path.sample(s_new)
-        p1 = sample.position.tolist()
-    return s_new, s_dot_new, p1, sample.quaternion.tolist(), sample.dp_ds.tolist()
-
-
 def _supervise(
     state: ControllerState,
     params: ControllerParams,
@@ -370,128 +335,6 @@ def _supervise(
     return mode, count, holding, s_new, s_dot_new, kappa, capped
 
 
-def _twist(
-    state: ControllerState,
-    params: ControllerParams,
-    dt: float,
-    p: Vec3,
-    q: Quat,
-    p1: list[float],
-    q1: list[float],
-    v_wall: Vec3,
-) -> tuple[Vec3, Vec3, Vec3, Vec3]:
-    """Commanded twist: path secant + wall + restoring; orientation feed-forward + tracking;
-    speed caps; acceleration limits. Returns ``(linear, angular, path velocity, extra)``.
-
-    The wall + restoring term may change by whatever the path's own change leaves of
-    ``a_max dt`` this step, so that the path keeps priority (it carries the phase) and the
-    orthogonal admittance gets the whole acceleration limit whenever the pace is steady (the
-    paper's 318 N·Hz envelope assumes the full 2 m/s²).
-    """
-    inv_dt = 1.0 / dt
-    ref_p, ref_q = state.ref_position, state.ref_quaternion
-    v_path = (
-        (p1[0] - ref_p[0]) * inv_dt,
-        (p1[1] - ref_p[1]) * inv_dt,
-        (p1[2] - ref_p[2]) * inv_dt,
-    )
-    last_path = state.path_velocity
-    cx, cy, cz = v_path[0] - last_path[0], v_path[1] - last_path[1], v_path[2] - last_path[2]
-    budget = params.a_max * dt - math.sqrt(cx * cx + cy * cy + cz * cz)
-    k = params.k_restore
-    extra_target = (
-        v_wall[0] + k * (ref_p[0] - p[0]),
-        v_wall[1] + k * (ref_p[1] - p[1]),
-        v_wall[2] + k * (ref_p[2] - p[2]),
-    )
-    extra, _ = rate_limit(extra_target, state.extra_velocity, max(budget, 0.0))
-    linear = (v_path[0] + extra[0], v_path[1] + extra[1], v_path[2] + extra[2])
-    w_ff = rotvec_between((q1[0], q1[1], q1[2], q1[3]), ref_q)
-    w_fb = rotvec_between(ref_q, q)
-    ko = params.k_orient
-    angular = (
-        w_ff[0] * inv_dt + ko * w_fb[0],
-        w_ff[1] * inv_dt + ko * w_fb[1],
-        w_ff[2] * inv_dt + ko * w_fb[2],
-    )
-    linear, _ = clip_norm(linear, params.v_max)
-    angular, _ = clip_norm(angular, params.w_max)
-    last = state.last_command
-    ll, la = last.linear.tolist(), last.angular.tolist()
-    linear, _ = rate_limit(linear, (ll[0], ll[1], ll[2]), params.a_max * dt)
-    angular, _ = rate_limit(angular, (la[0], la[1], la[2]), params.alpha_max * dt)
-    return linear, angular, v_path, extra
-
-
-def _hold_still(
-    state: ControllerState, params: ControllerParams, dt: float
-) -> tuple[Vec3, Vec3, Vec3, Vec3]:
-    """FINISHED: ramp the twist to zero within the acceleration limits."""
-    last = state.last_command
-    ll, la = last.linear.tolist(), last.angular.tolist()
-    linear, _ = rate_limit(ZERO3, (ll[0], ll[1], ll[2]), params.a_max * dt)
-    angular, _ = rate_limit(ZERO3, (la[0], la[1], la[2]), params.alpha_max * dt)
-    return linear, angular, ZERO3, ZERO3
-
-
-def _nan_diagnostics(state: ControllerState, force_norm: float = NAN) -> Diagnostics:
-    return Diagnostics(
-        phase=state.s,
-        f_t=NAN,
-        f_t_raw=NAN,
-        f_o=NAN3,
-        u_t=state.tangent,
-        force_norm=force_norm,
-        corridor_lower=NAN,
-        corridor_upper=NAN,
-        ref_position=state.ref_position,
-        ref_quaternion=state.ref_quaternion,
-        progress=NAN,
-        kappa=0.0,
-        v_wall=NAN3,
-        position_error=NAN,
-        orientation_error=NAN,
-    )
-
-
-def _halt(
-    state: ControllerState, t: float, reason: str, params: ControllerParams, force_norm: float = NAN
-) -> StepResult:
-    """Latch HALTED: zero twist, stop as fast as the robot allows, one HALT event."""
-    command = Command.zero(params.halt_deceleration)
-    new_state = replace(
-        state,
-        t=t,
-        s_dot=0.0,
-        mode=Mode.HALTED,
-        last_command=command,
-        halt_reason=reason,
-        path_velocity=ZERO3,
-        extra_velocity=ZERO3,
-        violation_steps=0,
-        pace_capped=False,
-        holding_at_start=False,
-        reset_note="",
-        n_steps=state.n_steps + 1,
-    )
-    event = Event(t, EventKind.HALT, reason)
-    return StepResult(new_state, command, (event,), _nan_diagnostics(state, force_norm))
-
-
-def _stay_halted(
-    state: ControllerState, t: float, stamp: float, params: ControllerParams
-) -> StepResult:
-    """Already HALTED: zero twist, no event; keep the clock and the last stamp current."""
-    last_stamp = state.last_stamp
-    if stamp - stamp == 0.0 and stamp > last_stamp:
-        last_stamp = stamp
-    command = Command.zero(params.halt_deceleration)
-    new_state = replace(
-        state, t=t, last_stamp=last_stamp, last_command=command, n_steps=state.n_steps + 1
-    )
-    return StepResult(new_state, command, (), _nan_diagnostics(state))
-
-
 def _halt_safely(state: object, dt: object, reason: str, params: object) -> StepResult:
     """Halt even when the state or the parameters themselves are broken."""
     decel = getattr(params, "halt_deceleration", A_MAX_CEILING)
@@ -499,8 +342,8 @@ def _halt_safely(state: object, dt: object, reason: str, params: object) -> Step
         if isinstance(state, ControllerState) and isinstance(params, ControllerParams):
             t_now = _clock(state, NAN, _number(dt))
             if state.mode is Mode.HALTED:
-                return _stay_halted(state, t_now, NAN, params)
-            return _halt(state, t_now, reason, params)
+                return stay_halted(state, t_now, NAN, params)
+            return halt(state, t_now, reason, params)
     except Exception as exc:  # noqa: BLE001 - fall through to the minimal halt below
         reason = f"{reason}; halt path failed too ({type(exc).__name__})"
     t = (
@@ -522,4 +365,4 @@ def _halt_safely(state: object, dt: object, reason: str, params: object) -> Step
         tangent=NAN3,
         dp_ds_norm=NAN,
     )
-    return StepResult(bare, command, (Event(t, EventKind.HALT, reason),), _nan_diagnostics(bare))
+    return StepResult(bare, command, (Event(t, EventKind.HALT, reason),), nan_diagnostics(bare))
