@@ -39,3 +39,20 @@ def test_truncated_and_garbage_files_are_refused(elbow_db3: Path, tmp_path: Path
     junk.write_bytes(b"not a rosbag" * 100)
     with pytest.raises(InputFileError, match="junk.bag"):
         open_recording(junk)
+
+
+def test_end_of_file_without_an_index(elbow_db3: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The .bag path: no frame count in advance, the end is found from the playback status."""
+    import rehablfd.perception.realsense_io as rio
+
+    monkeypatch.setattr(rio, "_db3_frame_counts", lambda path: None)
+    reader = RealSenseReader(elbow_db3)
+    assert reader.n_frames is None
+    frames = list(reader)
+    assert len(frames) == 20 and reader.n_frames == 20 and reader.unpaired_color_frames == 0
+    assert [f.index for f in frames] == list(range(20))
+
+
+def test_db3_announces_its_frame_count(elbow_db3: Path) -> None:
+    with open_recording(elbow_db3) as reader:
+        assert reader.n_frames == 20

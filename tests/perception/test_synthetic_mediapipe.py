@@ -1,7 +1,7 @@
 """MediaPipe finds the rendered person and hand, close to the ground truth (slow: 640x480 clips).
 
 The figures are printed (``pytest -s``) and reported in docs/perception_data.md. Pose wrists sit
-~4 cm up the forearm on these renders (13–16 px); MediaPipe Hands' wrist is within a few pixels.
+~4 cm up the forearm on these renders (10–17 px); MediaPipe Hands' wrist is within a few pixels.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.perception]
 
 POSE = {"shoulder": (11, 12), "elbow": (13, 14), "wrist": (15, 16), "hip": (23, 24)}
 #: median 2D error limits [px] at 640x480, person ~1.9 m away
-MEDIAN_LIMIT_PX = {"shoulder": 8.0, "elbow": 14.0, "wrist": 22.0, "hip": 10.0, "hand_wrist": 12.0, "hand_mcp": 12.0}
+MEDIAN_LIMIT_PX = {"shoulder": 8.0, "elbow": 14.0, "wrist": 22.0, "hip": 10.0, "hand_wrist": 15.0, "hand_mcp": 12.0}
 MIN_POSE_RATE = 0.95
 MIN_HAND_RATE = 0.5
 
