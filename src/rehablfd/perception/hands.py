@@ -33,8 +33,8 @@ class HandCrop:
     size: float = 1.8
     min_px: int = 64
     out_px: int = 256
-    #: a hand whose wrist is farther than this from the body wrist [forearm lengths] is rejected
-    max_wrist_offset: float = 0.6
+    #: a hand whose wrist is farther than this from the body wrist [crop sides] is rejected
+    max_wrist_offset: float = 0.35
 
 
 def crop_box(
@@ -93,13 +93,12 @@ class MediaPipeHandCrop:
             return None
         best: Hand2D | None = None
         best_d = np.inf
-        forearm_px = max(float(np.hypot(*(np.asarray(wrist_uv) - np.asarray(elbow_uv)))), 1.0)
         worlds = res.multi_hand_world_landmarks or [None] * len(res.multi_hand_landmarks)
         for lms, handed, world in zip(res.multi_hand_landmarks, res.multi_handedness, worlds):
             pts = np.array([[lms.landmark[i].x * out, lms.landmark[i].y * out] for i in self._keep])
             uv = (pts - m[:, 2]) / scale
             xyz = None if world is None else np.array([[world.landmark[i].x, world.landmark[i].y, world.landmark[i].z] for i in self._keep])
-            d = float(np.hypot(*(uv[0] - wrist_uv))) / forearm_px
+            d = float(np.hypot(*(uv[0] - wrist_uv))) / side
             if d < best_d:
                 best_d = d
                 best = Hand2D(uv=uv, score=float(handed.classification[0].score), xyz_metric=xyz)

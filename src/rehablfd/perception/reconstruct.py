@@ -177,7 +177,7 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
         out[:, ck], bad, _ = repair_bone(out[:, pk], out[:, ck], times, params.bones)
         repaired += int(bad.sum())
     if repaired:
-        notes.append(f"{repaired} elbow/wrist depth readings off the arm's bone lengths were moved along their rays")
+        notes.append(f"{repaired} elbow/wrist depth readings inconsistent with the bone lengths were moved along their rays")
     bridged = np.zeros(out.shape[:2], dtype=bool)
     for k, name in enumerate(ALL_KEYPOINTS):
         if not np.any(np.isfinite(out[:, k, 0])):
