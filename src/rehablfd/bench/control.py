@@ -130,10 +130,6 @@ def _time_controller(n_steps: int) -> dict[str, Any]:
     clock = time.perf_counter_ns
     times, phases, counts = _scenario(n_steps, clock)
     p50, p99, pmax, mean = _percentiles(times)
-    # the same scenario on the thread's CPU clock: what the step costs when it is not preempted
-    # (the machine is shared; the wall-clock tail includes other processes' time slices)
-    cpu, _, _ = _scenario(max(n_steps // 5, 1000), time.thread_time_ns)
-    cpu50, cpu99, _, _ = _percentiles(cpu)
     path, corridor = _demo_path(), _corridor()
     sample_times = np.empty(n_steps, dtype=np.int64)
     sample = path.sample
@@ -156,8 +152,6 @@ def _time_controller(n_steps: int) -> dict[str, Any]:
         "step_max_us": pmax,
         "step_mean_us": mean,
         "step_p99_budget_fraction": p99 / (DT * 1e6),
-        "step_cpu_p50_us": cpu50,
-        "step_cpu_p99_us": cpu99,
         "reference_sample_p50_us": sample_p50,
         "reference_sample_p99_us": float(np.percentile(sample_times / 1e3, 99)),
         "corridor_limits_p50_us": float(np.percentile(corridor_times / 1e3, 50)),
