@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rehablfd.perception.depth_align import align_depth_to_color
 from rehablfd.perception.frame_pairing import FramePairer
@@ -99,3 +101,18 @@ def test_pairer_drops_colour_without_depth() -> None:
     p.add_depth(0.2, "d2")
     got = [(c, d) for _, c, d in list(p.pairs()) + list(p.pairs(final=True))]
     assert got == [("c0", "d0"), ("c2", "d2")] and p.dropped == 1
+
+
+@settings(max_examples=25, deadline=None)
+@given(tx=st.floats(-0.05, 0.05), ty=st.floats(-0.02, 0.02), z=st.floats(0.8, 4.0))
+def test_a_plane_stays_a_plane(tx: float, ty: float, z: float) -> None:
+    """A fronto-parallel plane seen through a translated depth camera keeps its depth; the band
+    it leaves empty at the border is no wider than the disparity."""
+    t = np.eye(4)
+    t[:3, 3] = [tx, ty, 0.0]
+    out = align_depth_to_color(np.full((60, 80), z, np.float32), DEPTH, DEPTH, t)
+    valid = out > 0
+    np.testing.assert_allclose(out[valid], z, atol=1e-6)
+    band_x = int(np.ceil(abs(DEPTH.fx * tx / z))) + 1
+    band_y = int(np.ceil(abs(DEPTH.fy * ty / z))) + 1
+    assert valid[band_y:60 - band_y, band_x:80 - band_x].all()

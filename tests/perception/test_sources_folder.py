@@ -101,3 +101,26 @@ def test_jpeg_colour_is_read(tmp_path: Path) -> None:
     with open_recording(folder) as reader:
         back = list(reader)
     assert back[1].color.dtype == np.uint8 and back[1].color.shape == (24, 32, 3)
+
+
+def test_timestamps_from_meta_and_random_access(tmp_path: Path) -> None:
+    folder = _write(tmp_path, 3)
+    meta = json.loads((folder / "meta.json").read_text())
+    (folder / "meta.json").write_text(json.dumps({**meta, "timestamps": [0.0, 0.12, 0.2]}))
+    reader = FolderReader(folder)
+    assert reader.read_frame(1).timestamp == pytest.approx(0.12)
+    assert [f.timestamp for f in reader] == pytest.approx([0.0, 0.12, 0.2])
+    (folder / "meta.json").write_text(json.dumps({**meta, "timestamps": [0.0, 0.3, 0.2]}))
+    with pytest.raises(InputFileError, match="strictly increasing"):
+        FolderReader(folder)
+
+
+def test_writer_refuses_bad_input(tmp_path: Path) -> None:
+    from rehablfd.errors import ParameterError
+
+    write_rgbd_folder(tmp_path / "a", _frames(1), INTR, 10.0)
+    with pytest.raises(ParameterError, match="not empty"):
+        write_rgbd_folder(tmp_path / "a", _frames(1), INTR, 10.0)
+    bad = [RGBDFrame(0, 0.0, np.zeros((10, 10, 3), np.uint8), np.zeros((24, 32), np.float32))]
+    with pytest.raises(ParameterError, match="frame 0: colour must be uint8"):
+        write_rgbd_folder(tmp_path / "b", bad, INTR, 10.0)

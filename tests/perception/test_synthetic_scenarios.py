@@ -133,3 +133,17 @@ def test_cli_renders_a_tiny_clip(capsys: pytest.CaptureFixture[str], tmp_path: P
     assert gt.arm == "left" and gt.n_frames == 2 and gt.intrinsics.width == 160
     with open_recording(out) as reader:
         assert len(list(reader)) == 2
+
+
+def test_bad_parameters_are_named(tmp_path: Path) -> None:
+    from rehablfd.errors import ParameterError
+    from rehablfd.perception.synthetic import render_demonstration
+
+    with pytest.raises(ParameterError, match="unknown exercise 'jumping'"):
+        render_demonstration("jumping", tmp_path / "x")
+    with pytest.raises(ParameterError, match="arm must be"):
+        render_demonstration("elbow_flexion", tmp_path / "x", arm="both")
+    with pytest.raises(ParameterError, match="limb_length"):
+        render_demonstration("elbow_flexion", tmp_path / "x", limb_length=1.5)
+    with pytest.raises(ParameterError, match="fmt must be"):
+        render_demonstration("elbow_flexion", tmp_path / "x", fmt="avi", duration_s=0.1, fps=10, width=64, height=48)
