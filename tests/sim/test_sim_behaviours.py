@@ -33,6 +33,7 @@ PUSH_RTOL = 0.01  # a push of F newtons reads as F within 1 %
 TREMOR_AMPLITUDE_RTOL = 0.1  # the sensor's sinusoid amplitude vs the applied one, 4–18 Hz
 TREMOR_FREQ_ATOL_HZ = 0.5  # FFT bin of 1000 samples at 500 Hz
 SPASM_RISE_S = 0.06  # [s] time for the force to reach 90 % of its final value
+FREE_MOTION_N = 4.0  # [N] moving the relaxed elbow at 0.5 rad/s (weight, springs, damping)
 
 
 def forces(world: SimWorld, behaviour, n: int, twist=None) -> np.ndarray:
@@ -109,13 +110,14 @@ def test_rom_block_is_a_stiff_stop(world: SimWorld) -> None:
             b.send(elbow_twist_base(world, 0.5), 2.0)
             b.wait_period()
     a, m = np.array(angles), np.array(mags)
-    free = (a > 92.0) & (a < 99.0)
-    assert np.max(m[free]) < 3.0, "moving freely below the stop"
-    past = a > 104.0
-    assert past.any(), f"the elbow never went past the stop (max {a.max():.1f} deg)"
-    # beyond the stop: ≈ k Δθ / forearm length (the shoulder takes part, so allow half)
-    expected = 200.0 * math.radians(a[past][0] - 100.0) / world.patient.forearm.length
-    assert m[past][0] > 0.5 * expected
+    free = (a > 91.0) & (a < 99.0)
+    assert free.sum() > 50, "the elbow should move freely up to the stop"
+    assert np.max(m[free]) < FREE_MOTION_N, "moving freely below the stop"
+    # beyond it the elbow barely moves (the compliant shoulder girdle gives a little) while the
+    # force climbs: the robot keeps driving the TCP about the elbow's axis
+    assert a.max() < 100.0 + 4.0, f"the stop let the elbow reach {a.max():.1f} deg"
+    assert m[-1] > 25.0, f"only {m[-1]:.1f} N against the stop"
+    assert m[-1] > 5.0 * np.max(m[free])
 
 
 def test_elbow_motion_is_seen_in_the_ground_truth_angle(world: SimWorld) -> None:

@@ -48,7 +48,7 @@ def dh_jacobian(q: np.ndarray, tcp_offset: float = 0.1) -> np.ndarray:
 def test_dls_is_the_exact_inverse_away_from_singularities(dq: list[float]) -> None:
     jac = dh_jacobian(Q_HOME + np.array(dq))
     twist = np.array([0.05, -0.02, 0.03, 0.1, 0.0, -0.2])
-    if dls_damping(jac, 0.04, 0.04) == 0.0:
+    if dls_damping(float(np.linalg.svd(jac, compute_uv=False)[-1]), 0.04, 0.04) == 0.0:
         np.testing.assert_allclose(jac @ dls_joint_velocities(jac, twist, 0.04, 0.04), twist, atol=EXACT_ATOL)
 
 
@@ -56,7 +56,7 @@ def test_dls_is_bounded_at_a_wrist_singularity() -> None:
     q = Q_HOME.copy()
     q[4] = 0.0  # wrist 2 at zero: wrist 1 and wrist 3 axes align
     jac = dh_jacobian(q)
-    lam2 = dls_damping(jac, 0.04, 0.04)
+    lam2 = dls_damping(float(np.linalg.svd(jac, compute_uv=False)[-1]), 0.04, 0.04)
     assert lam2 == pytest.approx(0.04**2, rel=1e-3), "full damping at the singularity"
     twist = np.array([0.0, 0.0, 0.0, 0.3, 0.3, 0.3])
     qd = dls_joint_velocities(jac, twist, 0.04, 0.04)

@@ -48,7 +48,9 @@ def test_reset_puts_the_wrist_in_the_handle_at_the_requested_body_pose(world: Si
 def test_default_start_is_elbow_at_ninety(world: SimWorld) -> None:
     world.reset()
     a = world.patient_joint_angles()
-    assert a["elbow_flexion"] == pytest.approx(90.0, abs=2.0)
+    # 90° by IK; the compliant shoulder girdle then rises a little as the robot takes the
+    # forearm's weight (it is preloaded for a freely hanging arm)
+    assert a["elbow_flexion"] == pytest.approx(90.0, abs=5.0)
     for name in ("shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation"):
         assert abs(a[name]) < 5.0, (name, a[name])
     assert set(a) == {"elbow_flexion", "shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation"}
@@ -71,7 +73,8 @@ def test_patients_of_several_builds_and_postures(spec: PatientSpec) -> None:
     forward = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
     assert math.degrees(math.asin(z_world @ forward)) == pytest.approx(spec.trunk_lean_deg, abs=1e-6)
     # origin at the exercising shoulder, half a shoulder width from the trunk's axis
-    np.testing.assert_allclose(w.T_world_body[:3, 3], w.data.site("patient/shoulder").xpos, atol=1e-12)
+    np.testing.assert_allclose(w.T_world_body[:3, 3], w.data.site("patient/shoulder_rest").xpos, atol=1e-12)
+    assert w.girdle_displacement_body().shape == (3,)
     b = MujocoUR5eBackend(w, ft_noise=FtNoise.ideal())
     with b:
         for _ in range(200):

@@ -16,7 +16,8 @@ plus biacromial (shoulder) width ``0.259 H`` and hip-joint-to-shoulder height
 ``(0.818 − 0.530) H = 0.288 H``. The only length the caller gives is ``limb_length`` (shoulder to
 wrist, the paper's ``L``), so ``H = L / (0.186 + 0.146)`` and the upper arm is 56 % of ``L``.
 
-Joints (all hinges, in this order from the trunk outwards; angles are the anatomical angles of
+Joints (a compliant 3-DoF translational shoulder girdle, then hinges, in this order from the
+trunk outwards; angles are the anatomical angles of
 docs/simulation.md, 0 at anatomical neutral: arm hanging, elbow straight, thumb forward):
 
 ``shoulder_abduction`` → ``shoulder_flexion`` → ``shoulder_rotation`` (about the humerus) →
@@ -60,6 +61,9 @@ JOINT_NAMES: tuple[str, ...] = (
     "wrist_flexion",
     "wrist_deviation",
 )
+
+#: translational joints of the shoulder girdle (trunk axes), before the shoulder hinges
+GIRDLE_JOINTS: tuple[str, ...] = ("girdle_x", "girdle_y", "girdle_z")
 
 #: the joint angles reported by :meth:`rehablfd.sim.world.SimWorld.patient_joint_angles`
 REPORTED_JOINTS: tuple[str, ...] = (
@@ -116,7 +120,7 @@ DEFAULT_JOINTS: tuple[JointSpec, ...] = (
     JointSpec("shoulder_abduction", 5.0, 0.8, (-30.0, 170.0), 10.0),
     JointSpec("shoulder_flexion", 5.0, 0.8, (-50.0, 170.0), 0.0),
     JointSpec("shoulder_rotation", 3.0, 0.4, (-70.0, 90.0), 0.0),
-    JointSpec("elbow_flexion", 2.0, 0.3, (-5.0, 145.0), 20.0),
+    JointSpec("elbow_flexion", 3.0, 0.3, (-5.0, 145.0), 10.0),
     JointSpec("forearm_pronation", 1.0, 0.1, (-85.0, 80.0), 0.0),
     JointSpec("wrist_flexion", 1.0, 0.05, (-70.0, 80.0), 0.0),
     JointSpec("wrist_deviation", 1.0, 0.05, (-30.0, 20.0), 0.0),
@@ -170,6 +174,15 @@ class PatientSpec:
         Sideways lean [deg] (positive = shoulders move to the patient's right), ±30.
     joints : tuple[JointSpec, ...]
         One :class:`JointSpec` per name in :data:`JOINT_NAMES` (any order).
+    girdle_stiffness : float
+        Translational stiffness of the shoulder girdle [N/m]: the humeral head can move a few
+        centimetres (scapula and clavicle) instead of being fixed to the trunk. Without it a
+        straight arm is a toggle: a millimetre of path error along the arm becomes tens of
+        newtons.
+    girdle_damping : float
+        [N s/m].
+    girdle_range : float
+        Maximum girdle displacement along each trunk axis [m].
     seed : int
         Seed of this patient's random behaviour (tremor phase, ...) unless a behaviour sets its own.
     """
@@ -182,6 +195,9 @@ class PatientSpec:
     trunk_lean_deg: float = 0.0
     trunk_side_lean_deg: float = 0.0
     joints: tuple[JointSpec, ...] = DEFAULT_JOINTS
+    girdle_stiffness: float = 3000.0
+    girdle_damping: float = 40.0
+    girdle_range: float = 0.04
     seed: int = 0
     _joint_map: dict[str, JointSpec] = field(init=False, repr=False, compare=False)
 
@@ -205,6 +221,12 @@ class PatientSpec:
              "trunk_lean_deg", f"expected -30..45 deg, got {self.trunk_lean_deg}")
         need(math.isfinite(self.trunk_side_lean_deg) and abs(self.trunk_side_lean_deg) <= 30.0,
              "trunk_side_lean_deg", f"expected within ±30 deg, got {self.trunk_side_lean_deg}")
+        need(math.isfinite(self.girdle_stiffness) and 200.0 <= self.girdle_stiffness <= 1e5,
+             "girdle_stiffness", f"expected 200..1e5 N/m, got {self.girdle_stiffness}")
+        need(math.isfinite(self.girdle_damping) and self.girdle_damping >= 0.0,
+             "girdle_damping", f"must be >= 0 N s/m, got {self.girdle_damping}")
+        need(math.isfinite(self.girdle_range) and 0.0 < self.girdle_range <= 0.1,
+             "girdle_range", f"expected (0, 0.1] m, got {self.girdle_range}")
         names = [j.name for j in self.joints]
         need(sorted(names) == sorted(JOINT_NAMES), "joints",
              f"need exactly one JointSpec per joint {JOINT_NAMES}, got {names}")

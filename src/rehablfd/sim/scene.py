@@ -10,9 +10,11 @@ The model is assembled with :class:`mujoco.MjSpec` in code:
 * **Handle** — a rigid body on the flange (mass ``handle_mass``, no gravity compensation, like a
   real tool) with the force/torque sensor site ``ft_site`` at the flange and the TCP site ``tcp``
   at the grasp point, ``handle_length`` along the flange z axis.
-* **Patient** — fixed trunk (posed by :class:`~rehablfd.sim.patient.PatientSpec`), a 7-hinge arm
-  (shoulder 3, elbow, forearm, wrist 2) with passive stiffness, damping, ROM limits and gravity;
-  sites ``patient/shoulder``, ``patient/elbow``, ``patient/wrist`` (the wrist site carries the
+* **Patient** — fixed trunk (posed by :class:`~rehablfd.sim.patient.PatientSpec`), a compliant
+  shoulder girdle (3 slide joints), a 7-hinge arm (shoulder 3, elbow, forearm, wrist 2) with
+  passive stiffness, damping, ROM limits and gravity; sites ``patient/shoulder`` (the moving
+  humeral head), ``patient/shoulder_rest`` (its rest position on the trunk), ``patient/elbow``,
+  ``patient/wrist`` (the wrist site carries the
   wrist frame of :mod:`rehablfd.perception.limbs`: x distal, y towards the thumb, z = x × y;
   the TCP frame coincides with it when the wrist is in the handle).
 * **Weld** ``grip`` between the handle and the hand, anchored at the wrist centre; its relative
@@ -32,8 +34,8 @@ import numpy as np
 
 from rehablfd.errors import MissingDependencyError, ParameterError
 from rehablfd.sim import ur5e_dh
+from rehablfd.sim.patient import GIRDLE_JOINTS, PatientSpec, joint_axis, trunk_rotation
 from rehablfd.sim.patient import JOINT_NAMES as PATIENT_JOINTS
-from rehablfd.sim.patient import PatientSpec, joint_axis, trunk_rotation
 
 try:
     import mujoco
@@ -255,8 +257,21 @@ def _add_patient(spec: mujoco.MjSpec, patient: PatientSpec) -> None:
     trunk.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=[0, 0, h + 0.22], size=[0.1, 0, 0],
                    rgba=[0.85, 0.68, 0.55, 1], contype=0, conaffinity=0)
     shoulder = [patient.side * half_w, 0.0, h]
-    trunk.add_site(name="patient/shoulder", pos=shoulder, size=[0.015] * 3)
-    upper = _add_segment(trunk, "upper_arm", shoulder, patient.upper_arm, PATIENT_JOINTS[:3], patient)
+    girdle = trunk.add_body(name="patient/girdle", pos=shoulder)
+    girdle.mass = 0.2
+    girdle.inertia = [1e-4] * 3
+    girdle.explicitinertial = True
+    # preloaded so that the hanging arm's weight leaves the girdle at its rest position
+    arm_weight = 9.81 * (patient.upper_arm.mass + patient.forearm.mass + patient.hand.mass + girdle.mass)
+    preload = (0.0, 0.0, min(arm_weight / patient.girdle_stiffness, patient.girdle_range))
+    for name, axis, ref in zip(GIRDLE_JOINTS, ([1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]), preload):
+        girdle.add_joint(name=f"patient/{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis,
+                         stiffness=patient.girdle_stiffness, damping=patient.girdle_damping,
+                         springref=ref, limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                         range=[-patient.girdle_range, patient.girdle_range])
+    girdle.add_site(name="patient/shoulder", pos=[0, 0, 0], size=[0.015] * 3)
+    trunk.add_site(name="patient/shoulder_rest", pos=shoulder, size=[0.01] * 3)
+    upper = _add_segment(girdle, "upper_arm", [0, 0, 0], patient.upper_arm, PATIENT_JOINTS[:3], patient)
     fore = _add_segment(upper, "forearm", [0, 0, -patient.upper_arm.length], patient.forearm,
                         PATIENT_JOINTS[3:5], patient)
     upper.add_site(name="patient/elbow", pos=[0, 0, -patient.upper_arm.length], size=[0.015] * 3)
@@ -288,7 +303,7 @@ def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
                            name2="patient/hand", objtype=mujoco.mjtObj.mjOBJ_BODY)
     eq.data = np.array([0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  1.0, 0.0, 0.0, 0.0,  1.0] + [0.0])[: len(eq.data)]
     eq.solref = [config.weld_timeconst, 1.0]
-    spec.add_key(name="home", qpos=[0.0] * (6 + len(PATIENT_JOINTS)))
+    spec.add_key(name="home", qpos=[0.0] * (6 + len(GIRDLE_JOINTS) + len(PATIENT_JOINTS)))
     return spec
 
 

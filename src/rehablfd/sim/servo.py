@@ -10,8 +10,7 @@ What the controller box does between ``speedL(twist, a)`` and the joints, as mod
 3. **Inverse differential kinematics** — damped least squares on the TCP Jacobian ``J`` (base
    frame, rows v then ω): ``q̇* = Jᵀ (J Jᵀ + λ² I)⁻¹ v`` (= ``V diag(σ/(σ² + λ²)) Uᵀ v`` with
    ``J = U Σ Vᵀ``) and ``λ² = (1 − (σ_min/ε)²) λ_max²`` when ``σ_min < ε``, else 0 (Chiaverini
-   1997; Nakamura & Hanafusa 1986). ``σ_min`` is refreshed every period within ``2ε`` of a
-   singularity, every 5 periods elsewhere. Joints are slowed linearly inside ``joint_limit_margin`` of a limit when
+   1997; Nakamura & Hanafusa 1986). Joints are slowed linearly inside ``joint_limit_margin`` of a limit when
    moving towards it; the whole vector is scaled down uniformly to respect the joint speed limits
    (so the direction of motion is kept).
 4. **Inner velocity loop** — each joint's velocity follows ``q̇*`` as a first-order lag with time
@@ -108,34 +107,21 @@ _LIMITS_HI = tuple(float(lim[1]) for lim in ur5e_dh.JOINT_LIMITS)
 _SPEED_LIMITS = tuple(float(v) for v in ur5e_dh.JOINT_SPEED_LIMITS)
 
 
-def smallest_singular_value(jacobian: Array) -> float:
-    return float(np.linalg.svd(jacobian, compute_uv=False)[-1])
+def dls_damping(sigma_min: float, threshold: float, max_damping: float) -> float:
+    """``λ²`` of the damped least squares for the smallest singular value ``σ_min`` of ``J``."""
+    return 0.0 if sigma_min >= threshold else (1.0 - (sigma_min / threshold) ** 2) * max_damping**2
 
 
-def dls_damping(jacobian: Array, threshold: float, max_damping: float) -> float:
-    """``λ²`` of the damped least squares from the smallest singular value of ``J``."""
-    s_min = smallest_singular_value(jacobian)
-    return 0.0 if s_min >= threshold else (1.0 - (s_min / threshold) ** 2) * max_damping**2
-
-
-def dls_joint_velocities(jacobian: Array, twist: Array, threshold: float, max_damping: float,
-                         lam2: float | None = None) -> Array:
+def dls_joint_velocities(jacobian: Array, twist: Array, threshold: float, max_damping: float) -> Array:
     """Damped-least-squares joint velocities ``q̇*`` (n,) for a TCP ``twist`` (6,):
-    ``q̇* = Jᵀ (J Jᵀ + λ² I)⁻¹ v`` with ``λ²`` from :func:`dls_damping` (or given).
+    ``q̇* = V diag(σ/(σ² + λ²)) Uᵀ v`` with ``J = U Σ Vᵀ`` and ``λ²`` from :func:`dls_damping`
+    (= ``Jᵀ (J Jᵀ + λ² I)⁻¹ v``; the exact inverse away from singularities, where ``λ = 0``).
 
-    Equal to ``V diag(σ/(σ² + λ²)) Uᵀ v`` (module docstring); the exact inverse away from
-    singularities, where ``λ = 0``.
+    (An SVD of a 6 × 6 matrix costs less than ``np.linalg.solve`` on it here, and gives σ_min.)
     """
-    if lam2 is None:
-        lam2 = dls_damping(jacobian, threshold, max_damping)
-    if lam2 == 0.0:
-        try:
-            return np.linalg.solve(jacobian, twist)
-        except np.linalg.LinAlgError:  # exactly singular: damp minimally
-            lam2 = max_damping**2
-    jjt = jacobian @ jacobian.T
-    jjt[np.diag_indices(6)] += lam2
-    return jacobian.T @ np.linalg.solve(jjt, twist)
+    u, sigma, vt = np.linalg.svd(jacobian)
+    lam2 = dls_damping(float(sigma[-1]), threshold, max_damping)
+    return vt.T @ ((sigma / (sigma * sigma + lam2)) * (u.T @ twist))
 
 
 def limit_joint_velocities(q: Array, qd: Array, margin: float) -> Array:
@@ -172,14 +158,8 @@ class SpeedLServo:
     current Jacobian, then :meth:`substep` for every physics sub-step.
     """
 
-    #: periods between two SVDs of ``J`` while far from singularities (every period when near)
-    DAMPING_REFRESH_PERIODS = 5
-
     def __init__(self, config: ServoConfig, q0: Array) -> None:
         self.config = config
-        self._lam2 = 0.0
-        self._s_min = 0.0
-        self._periods_since_svd = self.DAMPING_REFRESH_PERIODS
         self.reset(q0)
 
     def reset(self, q0: Array) -> None:
@@ -231,14 +211,7 @@ class SpeedLServo:
         tw = self.twist_active
         tw[:3] = _rate_limit(tw[:3], commanded[:3], acc * cfg.period)
         tw[3:] = _rate_limit(tw[3:], commanded[3:], ang_acc * cfg.period)
-        # σ_min changes slowly: refresh it every few periods, every period within 2ε
-        if self._periods_since_svd >= self.DAMPING_REFRESH_PERIODS or self._s_min < 2.0 * cfg.singular_threshold:
-            self._s_min = smallest_singular_value(jacobian)
-            eps = cfg.singular_threshold
-            self._lam2 = 0.0 if self._s_min >= eps else (1.0 - (self._s_min / eps) ** 2) * cfg.max_damping**2
-            self._periods_since_svd = 0
-        self._periods_since_svd += 1
-        qd = dls_joint_velocities(jacobian, tw, cfg.singular_threshold, cfg.max_damping, self._lam2)
+        qd = dls_joint_velocities(jacobian, tw, cfg.singular_threshold, cfg.max_damping)
         self.qd_target = limit_joint_velocities(q, qd, cfg.joint_limit_margin)
 
     def period_references(self, dt: float, n: int) -> tuple[Array, Array, Array]:

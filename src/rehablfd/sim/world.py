@@ -128,7 +128,7 @@ class SimWorld:
         mujoco.mj_kinematics(m, self.data)
         self.T_world_base = _pose_matrix(self.data.site_xpos[self._site_base], self.data.site_xmat[self._site_base])
         self.T_world_body = frames.transform(trunk_rotation(self.patient),
-                                             self.data.site_xpos[m.site("patient/shoulder").id].copy())
+                                             self.data.site_xpos[m.site("patient/shoulder_rest").id].copy())
         self.T_base_body = frames.invert(self.T_world_base) @ self.T_world_body
         self._R_base_world = self.T_world_base[:3, :3].T.copy()
         # constant offsets on the handle, in the F/T site's frame
@@ -478,6 +478,13 @@ class SimWorld:
             out["wrist_flexion"] = math.degrees(q["wrist_flexion"])
             out["wrist_deviation"] = math.degrees(q["wrist_deviation"])
         return out
+
+    def girdle_displacement_body(self) -> Array:
+        """Displacement of the humeral head from its rest position on the trunk, body-frame axes
+        [m] (the compliant shoulder girdle)."""
+        m, d = self.model, self.data
+        delta = d.site_xpos[m.site("patient/shoulder").id] - d.site_xpos[m.site("patient/shoulder_rest").id]
+        return self.T_world_body[:3, :3].T @ delta
 
     def patient_joint_positions(self) -> dict[str, float]:
         """The patient's hinge angles [rad] keyed by :data:`rehablfd.sim.patient.JOINT_NAMES`
