@@ -170,20 +170,38 @@ def _world(patient: PatientSetup) -> Any:
     return SimWorld(spec, SimConfig(visual_meshes=False))
 
 
-def _assumed_registration(world: Any, registration: bool, start_body: Array) -> Array:
-    """``T_base_body`` the controller uses: the true one, or — without registration — the
-    orientation of an upright patient facing forward, placed so that the path starts at the
-    patient's real start point (the robot grasps the wrist where it is and replays the exercise
-    in its default frame)."""
-    true = np.asarray(world.T_base_body, dtype=float)
+def settled_body_frame(world: Any) -> Array:
+    """``T_world_body`` of the patient as a registration would see it now: the trunk's orientation
+    with its origin at the exercising shoulder's *current* centre (the shoulder girdle sags and
+    moves a little under the arm's weight; ``SimWorld.T_world_body`` is at its rest position)."""
+    T = np.asarray(world.T_world_body, dtype=float).copy()
+    shift = getattr(world, "girdle_displacement_body", None)
+    if shift is not None:
+        T[:3, 3] = T[:3, 3] + T[:3, :3] @ np.asarray(shift(), dtype=float)
+    return T
+
+
+def _registrations(world: Any, registration: bool, start_body: Array) -> tuple[Array, Array]:
+    """``(T_base_body_true, T_base_body_used)``: the settled true body frame, and what the
+    controller uses — the same with ``registration``, else the orientation of an upright patient
+    facing forward, placed so that the path starts at the patient's real start point (the robot
+    grasps the wrist where it is and replays the exercise in its default frame)."""
+    true = frames.invert(np.asarray(world.T_world_base, dtype=float)) @ settled_body_frame(world)
     if registration:
-        return true
+        return true, true
     spec = replace(world.patient, trunk_yaw_deg=0.0, trunk_lean_deg=0.0, trunk_side_lean_deg=0.0)
     from rehablfd.sim.world import SimWorld
 
     guess = np.asarray(SimWorld(spec, world.config).T_base_body, dtype=float).copy()
     guess[:3, 3] = frames.apply(true, start_body) - guess[:3, :3] @ start_body
-    return guess
+    return true, guess
+
+
+def _place(world: Any, T_base_body: Array, start: Any) -> None:
+    """Reset the world with the TCP at the path's start expressed through ``T_base_body``."""
+    T_rest_used = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_base_body
+    world.reset(frames.apply(T_rest_used, start.position),
+                quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion))
 
 
 def _backend(world: Any) -> Any:
@@ -195,7 +213,7 @@ def _backend(world: Any) -> Any:
 class _Recorder:
     """The runtime hook: feeds the behaviour context and samples the ground truth."""
 
-    def __init__(self, world: Any, R_world_body: Array, every: int) -> None:
+    def __init__(self, world: Any, T_world_body_true: Array, R_world_body: Array, every: int) -> None:
         self.world = world
         self.R_world_body = R_world_body
         self.every = every
@@ -203,7 +221,7 @@ class _Recorder:
         self._n = 0
         self.rows: list[list[float]] = []
         self.joint_names: list[str] = list(world.patient_joint_angles().keys())
-        self._T_body_world = frames.invert(world.T_world_body)
+        self._T_body_world = frames.invert(T_world_body_true)
 
     def __call__(self, reading: Any, result: StepResult) -> None:
         d = result.diagnostics
@@ -217,7 +235,8 @@ class _Recorder:
         tcp_world = frames.apply(w.T_world_base, np.asarray(reading.tcp_position, dtype=float))
         tcp_body = frames.apply(self._T_body_world, tcp_world)
         angles = w.patient_joint_angles()
-        self.rows.append([result.state.t, *w.wrist_position_body().tolist(), *tcp_body.tolist(),
+        wrist_body = frames.apply(self._T_body_world, w.wrist_pose_world()[0])
+        self.rows.append([result.state.t, *wrist_body.tolist(), *tcp_body.tolist(),
                           d.progress, float(self.repetition), *(angles[n] for n in self.joint_names)])
 
     def arrays(self) -> dict[str, Array]:
@@ -320,14 +339,14 @@ def simulate_session(
     ctx = _scenario_context(mode, nominal_s, joint, path, limb_length, seed)
     patient_behaviour = behaviour if behaviour is not None else scen.behaviour(ctx)
     start = path.sample(path.s_start)
-    T_reg = _assumed_registration(world, registration, start.position)
-    T_true_reg = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_reg
-    p0 = frames.apply(T_true_reg, start.position)
-    q0 = quat.multiply(quat.from_matrix(T_true_reg[:3, :3]), start.quaternion)
-    world.reset(p0, q0)
+    # register the seated patient (arm relaxed at the start pose), then place the robot there
+    _place(world, np.asarray(world.T_base_body, dtype=float), start)
+    T_true, T_reg = _registrations(world, registration, start.position)
+    _place(world, T_reg, start)
     world.set_behaviour(_with_holds(patient_behaviour, world, joint_holds))
     backend = _backend(world)
-    recorder = _Recorder(world, np.asarray(world.T_world_base)[:3, :3] @ T_reg[:3, :3], GROUND_TRUTH_EVERY)
+    T_world_base = np.asarray(world.T_world_base, dtype=float)
+    recorder = _Recorder(world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY)
     setup = SessionSetup(path=path, corridor=corridor_from(corridor, corridor_k), params=params, T_base_body=T_reg,
                          max_duration_s=limit_s)
     results: list[SessionResult] = []

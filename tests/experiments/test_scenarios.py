@@ -1,0 +1,75 @@
+"""Each scenario's signature on the simulated patient: completes, reverses or halts."""
+
+from __future__ import annotations
+
+import pytest
+
+from rehablfd.errors import ParameterError
+from rehablfd.experiments.scenarios import SCENARIOS, ScenarioContext, get_scenario
+from rehablfd.experiments.session import simulate_session
+
+from .conftest import FAST
+
+HARD_LIMIT_N = 50.0
+#: a reversal is decided in the step that sees the violation, or the next (2 ms)
+REACTION_TOL_S = 0.002 + 1e-9
+
+
+def test_every_scenario_builds_a_behaviour():
+    ctx = ScenarioContext(mode="assisted", nominal_duration_s=5.0)
+    for scen in SCENARIOS.values():
+        assert hasattr(scen.behaviour(ctx), "effect"), scen.name
+        assert scen.signature in ("completes", "reversal", "halt")
+
+
+def test_unknown_scenario_names_the_known_ones():
+    with pytest.raises(ParameterError, match="nominal"):
+        get_scenario("sneeze")
+
+
+def test_bad_duration_is_refused():
+    with pytest.raises(ParameterError, match="duration"):
+        get_scenario("spasm").behaviour(ScenarioContext(mode="passive", nominal_duration_s=0.0))
+
+
+def _run(ex, model, scenario, **kw):
+    return simulate_session(ex, mode="passive", limb_length=0.61, scenario=scenario, corridor=model, **FAST, **kw)
+
+
+def test_nominal_completes_without_reversal(elbow, elbow_model):
+    s = _run(elbow, elbow_model, "nominal")
+    assert s.summary["outcome"] == "completed", s.summary["halt_reason"]
+    assert s.summary["reversals"] == 0
+    assert s.summary["progress_final"] == pytest.approx(1.0)
+
+
+def test_spasm_makes_a_reversal_and_no_halt(elbow, elbow_model):
+    s = _run(elbow, elbow_model, "spasm")
+    assert s.summary["reversals"] >= 1
+    assert not s.summary["halted"], s.summary["halt_reason"]
+    assert all(rt <= REACTION_TOL_S for rt in s.summary["reaction_time_s"])
+
+
+def test_resistive_bursts_reverse_twice(elbow, elbow_model):
+    s = _run(elbow, elbow_model, "resistive-bursts")
+    assert s.summary["reversals"] >= 2
+    assert s.summary["outcome"] == "completed"
+
+
+def test_sixty_newton_push_halts(elbow, elbow_model):
+    s = _run(elbow, elbow_model, "hard-push")
+    assert s.summary["halted"]
+    assert "hard limit" in s.summary["halt_reason"]
+    assert s.summary["peak_force_n"] < HARD_LIMIT_N + 15.0  # stopped on the way up, not after
+
+
+def test_rom_block_reverses_before_the_block(elbow, elbow_model):
+    s = _run(elbow, elbow_model, "rom-block", max_duration_s=4.0)
+    assert s.summary["reversals"] >= 1
+    assert not s.summary["halted"], s.summary["halt_reason"]
+    assert s.summary["rom_deg"] < 0.8 * s.summary["rom_demo_deg"]  # the stop held the joint back
+
+
+def test_tremor_does_not_halt(elbow, elbow_model):
+    s = _run(elbow, elbow_model, "tremor")
+    assert s.summary["outcome"] == "completed", s.summary["halt_reason"]
