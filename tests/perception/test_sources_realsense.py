@@ -56,3 +56,17 @@ def test_end_of_file_without_an_index(elbow_db3: Path, monkeypatch: pytest.Monke
 def test_db3_announces_its_frame_count(elbow_db3: Path) -> None:
     with open_recording(elbow_db3) as reader:
         assert reader.n_frames == 20
+
+
+def test_live_camera_absent_is_a_clear_error() -> None:
+    """No camera on the build machines: the live source says so at once."""
+    import pyrealsense2 as rs
+
+    from rehablfd.errors import HardwareError
+
+    if len(rs.context().query_devices()) > 0:
+        pytest.skip("a RealSense camera is connected")
+    with pytest.raises(HardwareError, match="not connected"):
+        open_recording("live")
+    with pytest.raises(HardwareError, match="realsense://123: RealSense camera not connected"):
+        open_recording("realsense://123")

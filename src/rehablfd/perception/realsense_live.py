@@ -109,6 +109,10 @@ class LiveRealSense(_PipelineReader):
         super().__init__(f"realsense://{serial or ''}")
         rs = self._rs
         self.n_frames = None
+        serials = [d.get_info(rs.camera_info.serial_number) for d in rs.context().query_devices()]
+        if not serials or (serial and serial not in serials):
+            found = ", ".join(serials) or "none"
+            raise HardwareError(f"{self._where}: RealSense camera not connected (found: {found})")
         self._pipeline = rs.pipeline()
         config = rs.config()
         if serial:
