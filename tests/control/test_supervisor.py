@@ -356,12 +356,18 @@ forces3 = st.tuples(
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(forces3, min_size=3, max_size=25), st.sampled_from(["passive", "assisted"]))
-def test_acceleration_and_speed_limits_hold_for_random_forces(segments, mode):
+@given(
+    st.lists(forces3, min_size=3, max_size=25),
+    st.sampled_from(["passive", "assisted"]),
+    st.sampled_from(["arc", "line"]),
+)
+def test_acceleration_and_speed_limits_hold_for_random_forces(segments, mode, path_name):
     """Random piecewise-constant 3-D forces (tangential and orthogonal, with corridor
-    violations, reversals and resumptions): every command respects ‖Δv‖ <= a_max dt,
-    ‖Δω‖ <= α_max dt, ‖v‖ <= v_max, ‖ω‖ <= ω_max, except the zero command of a halt."""
-    path = arc_path()
+    violations, reversals and resumptions), on a path at rest at its ends (arc) and on one that
+    is not (line: the braking envelope must stop it at the start and the goal): every command
+    respects ‖Δv‖ <= a_max dt, ‖Δω‖ <= α_max dt, ‖v‖ <= v_max, ‖ω‖ <= ω_max, except the zero
+    command of a halt."""
+    path = arc_path() if path_name == "arc" else line_path(length=0.15)
     params = _params(passive(1.0) if mode == "passive" else assisted(), k_restore=2.0)
     schedule = [seg for seg in segments for _ in range(seg[3])]
 
