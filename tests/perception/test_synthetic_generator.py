@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from rehablfd.perception.sources import open_recording
 from rehablfd.perception.synthetic import load_ground_truth
@@ -46,3 +47,17 @@ def test_depth_at_visible_joints_is_the_surface_in_front(elbow_folder: Path) -> 
                 z = float(np.median(patch[patch > 0]))
                 z_joint = gt.keypoints_camera[name][frame.index, 2]
                 assert 0.015 - SURFACE_TOL_M < z_joint - z < 0.07 + SURFACE_TOL_M, (name, frame.index)
+
+
+def test_same_seed_same_recording() -> None:
+    pytest.importorskip("mujoco")
+    from rehablfd.perception.synthetic import CameraConfig, DemoConfig, Demonstration
+
+    cfg = DemoConfig(duration_s=0.3, fps=10.0, camera=CameraConfig(width=96, height=72), seed=3)
+    a, b = list(Demonstration(cfg)), list(Demonstration(cfg))
+    c = list(Demonstration(DemoConfig(duration_s=0.3, fps=10.0, camera=CameraConfig(width=96, height=72), seed=4)))
+    for x, y, z in zip(a, b, c):
+        np.testing.assert_array_equal(x.color, y.color)
+        np.testing.assert_array_equal(x.depth, y.depth)
+        np.testing.assert_array_equal(x.color, z.color)  # the seed drives the depth noise only
+        assert not np.array_equal(x.depth, z.depth)
