@@ -24,15 +24,16 @@ from __future__ import annotations
 import math
 import platform
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
-import mujoco
 import numpy as np
 
 from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.reference import ReferencePath
+from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.behaviours import Tremor
 from rehablfd.sim.patient import PatientSpec
 from rehablfd.sim.scene import SimConfig
@@ -56,7 +57,14 @@ def _path(limb_length: float) -> ReferencePath:
 def _controller(path: ReferencePath) -> tuple[str, Callable[[Any], tuple[np.ndarray, np.ndarray, float]], Callable[[], bool]]:
     """(name, law(measurement) -> (v_body, w_body, acceleration), finished())."""
     try:
-        from rehablfd.control import ControllerParams, Measurement, Mode, initial_state, passive, step
+        from rehablfd.control import (
+            ControllerParams,
+            Measurement,
+            Mode,
+            initial_state,
+            passive,
+            step,
+        )
     except ImportError:  # pragma: no cover - only while the control package is incomplete
         return _proportional(path)
     params = ControllerParams(mode=passive(0.5), tau=TAU)

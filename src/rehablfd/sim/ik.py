@@ -9,9 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
+
+from rehablfd.sim._mujoco import mujoco
 
 Array = NDArray[np.float64]
 

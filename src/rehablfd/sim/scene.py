@@ -34,15 +34,9 @@ import numpy as np
 
 from rehablfd.errors import MissingDependencyError, ParameterError
 from rehablfd.sim import ur5e_dh
+from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.patient import GIRDLE_JOINTS, PatientSpec, joint_axis, trunk_rotation
 from rehablfd.sim.patient import JOINT_NAMES as PATIENT_JOINTS
-
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - exercised only without the sim extra
-    raise MissingDependencyError(
-        "the simulation needs MuJoCo: pip install 'rehab-lfd[sim]' (mujoco==4.0.1)"
-    ) from exc
 
 #: joint-space PD gains of the robot's position servo [N m/rad], [N m s/rad]
 ROBOT_KP: tuple[float, ...] = (4.0e4, 4.0e4, 2.0e4, 4.0e3, 4.0e3, 4.0e3)

@@ -18,7 +18,6 @@ import math
 from collections.abc import Iterator, Mapping
 from typing import ClassVar
 
-import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -26,6 +25,7 @@ from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.sim import ur5e_dh
+from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.behaviours import NO_EFFECT, Behaviour, BehaviourContext, Effect, Relaxed
 from rehablfd.sim.ik import solve_site_pose
 from rehablfd.sim.patient import JOINT_NAMES, REPORTED_JOINTS, PatientSpec, trunk_rotation
