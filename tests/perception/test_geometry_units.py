@@ -226,3 +226,21 @@ def test_knuckle_fit_recovers_the_direction_from_pixels_and_depth_sign() -> None
         got = thumb_directions(f[None], h[None], INTR.project(i)[None], INTR.project(p)[None],
                                np.array([i[2] - p[2]]), INTR)[0]
         assert np.degrees(np.arccos(np.clip(got @ n, -1, 1))) < KNUCKLE_TOL_DEG
+
+
+def test_knuckle_fit_does_not_flip_where_the_depth_difference_lies() -> None:
+    n_frames = 40
+    f = np.tile([0.0, 0.3, -1.0], (n_frames, 1))
+    f /= np.linalg.norm(f, axis=1, keepdims=True)
+    a = np.cross(f[0], [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(f[0], a)
+    th = np.linspace(0.2, 1.4, n_frames)  # slow pronation
+    n = np.cos(th)[:, None] * a + np.sin(th)[:, None] * b
+    h = np.tile([0.1, 0.2, 2.0], (n_frames, 1))
+    i, p = h + 0.025 * n, h - 0.025 * n
+    dz = i[:, 2] - p[:, 2]
+    dz[10:16] *= -1.0  # the pinky hidden behind the index: wrong sign for a few frames
+    got = thumb_directions(f, h, np.array([INTR.project(x) for x in i]), np.array([INTR.project(x) for x in p]), dz, INTR)
+    err = np.degrees(np.arccos(np.clip(np.sum(got * n, axis=1), -1, 1)))
+    assert err.max() < KNUCKLE_TOL_DEG + 2.0

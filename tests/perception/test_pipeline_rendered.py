@@ -35,6 +35,17 @@ MEDIAPIPE_ROM_TOL_DEG = 25.0
 #: same motion, trunk turned -20° / 0 / +15°: body-frame paths after aligning the starts [m]
 YAW_PAIR_RMS_M = 0.03
 LIMB_LENGTH_TOL_M = 0.06
+#: mean angle between the wrist orientation and the ground truth [deg] (measured oracle 3.8 / 7.6 /
+#: 3.5; MediaPipe 44 / 9.6 / 6.0: its knuckle line leans the wrong way in part of elbow flexion)
+ORACLE_ORIENT_MEAN_DEG = 12.0
+MEDIAPIPE_ORIENT_MEAN_DEG = 60.0
+
+
+def _orientation_error_deg(res, gt) -> float:  # type: ignore[no-untyped-def]
+    from rehablfd.geometry import quaternion as quat
+
+    idx = np.array([k.index for k in res.keypoints])
+    return float(np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx])).mean())
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +63,7 @@ def test_oracle_geometry_meets_the_measured_accuracy(medium, exercise: str) -> N
     assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= ORACLE_ROM_TOL_DEG[exercise]
     assert abs(res.limb_length_m - gt.limb_length_m) <= LIMB_LENGTH_TOL_M
     assert res.valid_frames == res.frames == gt.n_frames
+    assert _orientation_error_deg(res, gt) <= ORACLE_ORIENT_MEAN_DEG
 
 
 def _aligned(res) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -95,6 +107,7 @@ def test_mediapipe_on_rendered_images(medium, exercise: str) -> None:  # type: i
     assert wrist_rms_m(res, gt) <= MEDIAPIPE_WRIST_RMS_M
     angle = MAIN_ANGLE[exercise]
     assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= MEDIAPIPE_ROM_TOL_DEG
+    assert _orientation_error_deg(res, gt) <= MEDIAPIPE_ORIENT_MEAN_DEG
     assert res.trajectory.positions.shape == (res.frames, 3)
     assert set(res.joint_angles_deg) == set(MAIN_ANGLE) | {"shoulder_flexion", "forearm_pronation"}
 

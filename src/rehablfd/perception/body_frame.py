@@ -9,7 +9,10 @@ Orientation from three stable landmarks, the two shoulders and the right hip (pa
 
 Origin: the shoulder of the exercising arm, in every frame (the shoulder is the anchor). The
 orientation is taken from the **first** frame by default (the paper's choice: the trunk turning
-during the demonstration does not rotate the exercise) or recomputed **per frame**. The same
+during the demonstration does not rotate the exercise) or recomputed **per frame**. "First" is
+the chordal mean of the orientations over the first ``first_window`` frames (the demonstration
+starts at rest; one frame's keypoint noise would tilt the whole exercise by 1-2°): the rotation
+nearest ``sum R_i`` (SVD projection, Hartley et al., "Rotation averaging", IJCV 2013, §5.3). The same
 definition holds for either arm; only the origin changes.
 """
 
@@ -70,11 +73,13 @@ def body_frames(
     arm: str,
     mode: str = "first",
     frames: NDArray[np.int64] | None = None,
+    first_window: int = 1,
 ) -> tuple[Array, Array]:
     """``(R_camera_body (n, 3, 3), origin_camera (n, 3))`` of the body frame in every frame.
 
-    ``mode='first'`` repeats the first frame's orientation; ``'per-frame'`` recomputes it.
-    The origin is the exercising shoulder of each frame.
+    ``mode='first'`` repeats the orientation of the first frame (the chordal mean over the first
+    ``first_window`` frames); ``'per-frame'`` recomputes it. The origin is the exercising
+    shoulder of each frame.
     """
     check_arm(arm)
     if mode not in BODY_FRAME_MODES:
@@ -83,8 +88,11 @@ def body_frames(
     rs = np.atleast_2d(np.asarray(right_shoulder, dtype=float))
     rh = np.atleast_2d(np.asarray(right_hip, dtype=float))
     if mode == "first":
-        r0 = body_rotations(ls[:1], rs[:1], rh[:1], None if frames is None else np.asarray(frames)[:1])
-        rotations = np.repeat(r0, len(ls), axis=0)
+        m = max(1, min(int(first_window), len(ls)))
+        rs0 = body_rotations(ls[:m], rs[:m], rh[:m], None if frames is None else np.asarray(frames)[:m])
+        u, _, vt = np.linalg.svd(rs0.sum(axis=0))
+        r0 = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+        rotations = np.repeat(r0[None], len(ls), axis=0)
     else:
         rotations = body_rotations(ls, rs, rh, frames)
     origin = (rs if arm == "right" else ls).copy()

@@ -38,7 +38,7 @@ class SurfaceOffsets:
     shoulder: float = 0.055
     elbow: float = 0.040
     wrist: float = 0.030
-    hip: float = 0.090
+    hip: float = 0.105
     nose: float = 0.0
     #: the knuckles (MCP joints): half the palm's thickness plus the curled fingers in front
     hand: float = 0.025

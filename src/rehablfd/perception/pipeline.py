@@ -114,8 +114,8 @@ def _frame_keypoints(obs: Observations, rec: Reconstruction) -> list[FrameKeypoi
 def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | None = None) -> PerceptionResult:
     """Run the pure stage on ``obs`` and assemble the result (used by :func:`perceive` and tests)."""
     t0 = time.perf_counter()
-    rec = reconstruct(obs, ReconstructParams(config.arm, config.body_frame, config.gaps, config.smoothing,
-                                             wrist_from_hand=config.wrist_from_hand))
+    rec = reconstruct(obs, ReconstructParams(arm=config.arm, body_frame=config.body_frame, gaps=config.gaps,
+                                             smoothing=config.smoothing, wrist_from_hand=config.wrist_from_hand))
     stage_ms = dict(obs.stage_ms)
     stage_ms["reconstruct"] = 1000.0 * (time.perf_counter() - t0) / obs.n_frames
     wall = wall_s if wall_s is not None else stage_ms["wall"] * obs.n_frames / 1000.0

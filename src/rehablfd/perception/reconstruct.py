@@ -44,6 +44,8 @@ class NoPersonError(RehabError):
 class ReconstructParams:
     arm: str = "right"
     body_frame: str = "first"
+    #: 'first' body-frame orientation: averaged over this much of the clip's start [s]
+    first_window_s: float = 0.5
     gaps: GapPolicy = field(default_factory=GapPolicy)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
     bones: BoneCheck = field(default_factory=BoneCheck)
@@ -202,7 +204,8 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
         )
     n_cam = _thumb_directions(obs, kept, out, arm, params)
     rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
-                              arm, params.body_frame, fr)
+                              arm, params.body_frame, fr,
+                              first_window=max(1, int(round(params.first_window_s * obs.fps))))
     body = to_body(out, rot, origin)
     n_body = np.einsum("nji,nj->ni", rot, n_cam)
     w_body = body[:, _k(f"{arm}_wrist")]
