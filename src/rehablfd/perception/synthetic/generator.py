@@ -11,7 +11,7 @@ Scenarios (for the bad-input tests of the pipeline):
 | ``two_people`` | plus a second person 0.9 m further back and to the side (the demonstrator stays nearest) |
 | ``no_person`` | the empty room (the ground truth still holds the would-be joints, all invisible) |
 | ``occluded_arm`` | a panel in front of the exercising arm during the middle 40 % of the clip |
-| ``no_arm_depth`` | the person, but depth is 0 over a band covering the exercising arm (colour intact) |
+| ``no_arm_depth`` | the person, but depth is 0 in a band along the exercising forearm and hand, elbow included (colour intact) |
 """
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ class Demonstration:
         cam_w = t_wc[:3, 3]
         centre = elbow_w + 0.3 * (cam_w - elbow_w)
         active = cfg.scenario == "occluded_arm" and 0.3 * self.n_frames <= k < 0.7 * self.n_frames
-        panel = Part("occluder", "box", (0.12, 0.015, 0.25), (0.35, 0.45, 0.38, 1.0),
+        panel = Part("occluder", "box", (0.12, 0.015, 0.15), (0.35, 0.45, 0.38, 1.0),
                      centre if active else _HIDDEN, t_wc[:3, :3] @ np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0]]))
         return other + [panel]
 
@@ -173,14 +173,15 @@ class Demonstration:
             self._visible[name].append(bool(seen))
 
     def _arm_band(self, kp: dict[str, Array]) -> NDArray[np.bool_]:
-        """Pixels within 40 px of the exercising arm's shoulder-elbow-wrist-knuckle polyline."""
+        """Pixels of a band along the exercising arm's elbow-wrist-knuckle polyline, W/16 wide
+        (40 px at 640x480); the shoulder keeps its depth."""
         import cv2
 
         intr = self.intrinsics
         mask = np.zeros((intr.height, intr.width), np.uint8)
-        chain = [f"{self.config.arm}_{n}" for n in ("shoulder", "elbow", "wrist", "index_mcp")]
+        chain = [f"{self.config.arm}_{n}" for n in ("elbow", "wrist", "index_mcp")]
         pix = np.array([intr.project(kp[n]) for n in chain], dtype=np.int32)
-        cv2.polylines(mask, [pix.reshape(-1, 1, 2)], False, (1,), thickness=80)
+        cv2.polylines(mask, [pix.reshape(-1, 1, 2)], False, (1,), thickness=max(4, intr.width // 16))
         return mask.astype(bool)
 
     def ground_truth(self) -> GroundTruth:
