@@ -16,6 +16,7 @@ whose computation (read → send, excluding the backend's own waiting) exceeded 
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -170,6 +171,7 @@ def run_session(
     reading = backend.read()
     state = initial if initial is not None else initial_state(setup.path, reading.stamp, setup.params.a_max)
     t_start = state.t
+    gc.freeze()  # objects made so far are never collected: fewer, shorter GC pauses in the loop
     try:
         while True:
             c0 = wall_clock()
@@ -199,7 +201,7 @@ def run_session(
                 hook(reading, result)
             if state.mode is Mode.HALTED:
                 backend.stop()
-                outcome, reason = "halted", state.halt_reason or reading.fault
+                outcome, reason = "halted", (f"backend fault: {reading.fault}" if reading.fault else state.halt_reason)
                 break
             if state.mode is Mode.FINISHED:
                 finished_at = state.t if finished_at is None else finished_at
@@ -223,6 +225,8 @@ def run_session(
             except Exception:  # the log must not hide the original error
                 pass
         raise
+    finally:
+        gc.unfreeze()
     backend.stop()
     if sink is not None:
         sink.flush()

@@ -110,3 +110,37 @@ def test_operator_stop(path):
     result = run_session(backend, _setup(path, T), should_stop=should_stop)
     assert result.outcome == "aborted" and result.steps == 101
     assert backend.stop_calls >= 1
+
+
+def test_backend_fault_halts_with_its_reason(path):
+    T = _registration()
+    backend = _backend(path, T)
+    original = backend.read
+
+    def faulty_read():
+        r = original()
+        if r.stamp > 0.2:
+            from dataclasses import replace
+
+            return replace(r, fault="protective stop")
+        return r
+
+    backend.read = faulty_read
+    result = run_session(backend, _setup(path, T))
+    assert result.outcome == "halted"
+    assert "protective stop" in result.halt_reason
+    assert result.log["t"][-1] - 0.2 <= 2 * backend.period + 1e-9
+    assert backend.stop_calls >= 1
+
+
+def test_nan_force_halts_in_the_same_step(path):
+    T = _registration()
+
+    def nan_after(t, p, q):
+        return np.full(6, np.nan) if t > 0.3 else np.zeros(6)
+
+    backend = _backend(path, T, nan_after)
+    result = run_session(backend, _setup(path, T))
+    assert result.outcome == "halted"
+    assert result.log["t"][-1] - 0.3 <= backend.period + 1e-9
+    assert np.allclose(backend.sent[-1], 0.0)
