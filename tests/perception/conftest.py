@@ -14,6 +14,7 @@ seed 0, with the default D435-like depth noise; the ground truth is read with
 | ``abduction_folder`` | right shoulder abduction-adduction |
 | ``elbow_yaw_minus20_folder`` / ``elbow_yaw_plus15_folder`` | elbow flexion with the trunk turned -20° / +15° |
 | ``elbow_left_folder`` | left-arm elbow flexion |
+| ``elbow_sway_folder`` | elbow flexion while the whole person sways 8 cm sideways (4 cm forward-back): same body-frame paths |
 | ``two_people_folder`` / ``no_person_folder`` / ``occluded_arm_folder`` / ``no_arm_depth_folder`` | bad-input scenarios (elbow flexion) |
 | ``elbow_db3`` | the elbow clip written as a RealSense ``.db3`` (ground truth in ``X.gt.json``) |
 | ``real_person_photo`` | an RGB uint8 photo of a real person shipped by an installed package (scikit-image's ``astronaut``), or ``None`` |
@@ -89,6 +90,11 @@ def elbow_yaw_plus15_folder(synthetic_recording: Callable[..., Path]) -> Path:
 @pytest.fixture(scope="session")
 def elbow_left_folder(synthetic_recording: Callable[..., Path]) -> Path:
     return synthetic_recording("elbow_flexion", arm="left")
+
+
+@pytest.fixture(scope="session")
+def elbow_sway_folder(synthetic_recording: Callable[..., Path]) -> Path:
+    return synthetic_recording("elbow_flexion", sway_m=0.08)
 
 
 @pytest.fixture(scope="session")

@@ -28,6 +28,14 @@ def test_body_frame_paths_do_not_depend_on_trunk_yaw(
         assert np.abs(gt.keypoints_camera["right_wrist"] - ref.keypoints_camera["right_wrist"]).max() > 0.05
 
 
+def test_sway_moves_the_camera_paths_not_the_body_frame_paths(elbow_folder: Path, elbow_sway_folder: Path) -> None:
+    ref, gt = load_ground_truth(elbow_folder), load_ground_truth(elbow_sway_folder)
+    np.testing.assert_allclose(gt.wrist_position_body, ref.wrist_position_body, atol=POS_ATOL_M)
+    shoulder_moves = np.ptp(gt.keypoints_camera["right_shoulder"], axis=0)
+    assert shoulder_moves[0] > 0.1  # sideways in the image: 2 x 8 cm minus the ends
+    np.testing.assert_allclose(gt.T_camera_body[:3, :3], ref.T_camera_body[:3, :3], atol=1e-12)
+
+
 def test_left_arm_mirrors_the_right(elbow_folder: Path, elbow_left_folder: Path) -> None:
     right, left = load_ground_truth(elbow_folder), load_ground_truth(elbow_left_folder)
     assert left.arm == "left"

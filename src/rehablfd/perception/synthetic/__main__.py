@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=6.0, help="clip length [s] (6)")
     p.add_argument("--fps", type=float, default=15.0, help="frame rate [Hz] (15)")
     p.add_argument("--repetitions", type=int, default=2)
+    p.add_argument("--sway", type=float, default=0.0, help="sway amplitude of the whole person [m] (0)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--distance", type=float, default=1.8, help="camera distance in front [m] (1.8)")
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         path = render_demonstration(
             args.exercise, args.out, limb_length=args.limb_length, trunk_yaw_deg=args.yaw, arm=args.arm,
             duration_s=args.duration, fps=args.fps, seed=args.seed, fmt=args.fmt, scenario=args.scenario,
-            repetitions=args.repetitions, camera=camera, color_format=args.color_format,
+            repetitions=args.repetitions, sway_m=args.sway, camera=camera, color_format=args.color_format,
         )
     except RehabError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -61,6 +61,8 @@ class DemoConfig:
     fps: float = 15.0
     repetitions: int = 2
     scenario: str = "single"
+    #: amplitude of a slow translation of the whole person (sideways; half as much forward) [m]
+    sway_m: float = 0.0
     seed: int = 0
     camera: CameraConfig = field(default_factory=CameraConfig)
     noise: DepthNoise = field(default_factory=DepthNoise)
@@ -72,6 +74,8 @@ class DemoConfig:
             raise ParameterError(f"arm must be 'right' or 'left', got {self.arm!r}")
         if self.scenario not in SCENARIOS:
             raise ParameterError(f"unknown scenario {self.scenario!r}; expected one of {', '.join(SCENARIOS)}")
+        if not 0.0 <= self.sway_m <= 0.3:
+            raise ParameterError(f"sway_m must be in [0, 0.3] m, got {self.sway_m}")
         if not -60.0 <= self.trunk_yaw_deg <= 60.0:
             raise ParameterError(f"trunk_yaw_deg must be in [-60, 60], got {self.trunk_yaw_deg}")
         if not (0 < self.fps <= 120 and 0 < self.duration_s <= 600):
@@ -107,6 +111,10 @@ class Demonstration:
         self.angles = exercise_angles(config.exercise, self.times, config.duration_s, config.repetitions)
         self.T_world_camera = self.camera.T_world_camera()
         self.T_world_person = frames.transform(rot_z(np.radians(config.trunk_yaw_deg)), np.zeros(3))
+        # the whole person sways (translation only) on a slow ellipse: sideways and forward-back
+        w = 2.0 * np.pi * 0.7 / config.duration_s
+        self.sway = config.sway_m * np.column_stack(
+            (np.sin(w * self.times), 0.5 * np.sin(2.0 * w * self.times), np.zeros(self.n_frames)))
         self.T_world_other = frames.transform(rot_z(np.radians(12.0)), np.array([-0.85, -0.9, 0.0]))
         self._keypoints: dict[str, list[Array]] = {k: [] for k in KEYPOINTS}
         self._visible: dict[str, list[bool]] = {k: [] for k in KEYPOINTS}
@@ -116,14 +124,16 @@ class Demonstration:
         cfg = self.config
         right, left = _person_pose(self.shape, cfg.arm, self.angles[k])
         local = humanoid.person_parts(self.shape, right, left, humanoid.Palette(), "p0_")  # type: ignore[arg-type]
-        parts = _to_world(local, self.T_world_person)
+        t_wp = self.T_world_person.copy()
+        t_wp[:3, 3] += self.sway[k]
+        parts = _to_world(local, t_wp)
         if cfg.scenario == "no_person":
             parts = [replace(p, pos=_HIDDEN) for p in parts]
         pts = {**trunk_points(self.shape)}
         for side, a in (("right", right), ("left", left)):
             for name in ("shoulder", "elbow", "wrist", "index_mcp", "pinky_mcp"):
                 pts[f"{side}_{name}"] = getattr(a, name)
-        t_cp = frames.invert(self.T_world_camera) @ self.T_world_person
+        t_cp = frames.invert(self.T_world_camera) @ t_wp
         kp = {k2: frames.apply(t_cp, pts[k2]) for k2 in KEYPOINTS}
         return parts + self._extras(k, kp), kp
 
@@ -197,6 +207,7 @@ class Demonstration:
             forearm_length_m=self.shape.forearm_length, trunk_yaw_deg=cfg.trunk_yaw_deg,
             T_world_camera=self.T_world_camera,
             extra={"seed": cfg.seed, "repetitions": cfg.repetitions, "duration_s": cfg.duration_s,
+                   "sway_m": cfg.sway_m,
                    "depth_noise": cfg.noise.__dict__ | {"dropout_radius_px": list(cfg.noise.dropout_radius_px)},
                    "camera": self.camera.__dict__, "person_present": cfg.scenario != "no_person"},
         )
@@ -218,6 +229,7 @@ def render_demonstration(
     fmt: str = "folder",
     scenario: str = "single",
     repetitions: int = 2,
+    sway_m: float = 0.0,
     camera: CameraConfig | None = None,
     noise: DepthNoise | None = None,
     color_format: str = "jpg",
@@ -247,6 +259,9 @@ def render_demonstration(
         One of :data:`SCENARIOS`.
     repetitions
         Number of exercise repetitions in the clip.
+    sway_m
+        Amplitude [m] of a slow sway of the whole person (translation only: the body-frame paths
+        do not change, the camera-frame ones do), sideways with half as much forward-back.
     camera, noise
         Camera placement and depth-noise model (defaults: D435 1.8 m in front, 1.55 m high).
     color_format
@@ -258,6 +273,7 @@ def render_demonstration(
     cam = camera if camera is not None else CameraConfig(width=width, height=height)
     cfg = DemoConfig(exercise=exercise, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, arm=arm,
                      duration_s=duration_s, fps=fps, repetitions=repetitions, scenario=scenario, seed=seed,
+                     sway_m=sway_m,
                      camera=cam, noise=noise if noise is not None else DepthNoise())
     demo = Demonstration(cfg)
     path = Path(out)
