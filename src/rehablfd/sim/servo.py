@@ -160,6 +160,8 @@ class SpeedLServo:
 
     def __init__(self, config: ServoConfig, q0: Array) -> None:
         self.config = config
+        self._ref_key: tuple[float, int] = (0.0, 0)
+        self._ref_cols: tuple[Array, Array, Array] = (np.zeros((0, 1)),) * 3
         self.reset(q0)
 
     def reset(self, q0: Array) -> None:
@@ -217,18 +219,19 @@ class SpeedLServo:
     def period_references(self, dt: float, n: int) -> tuple[Array, Array, Array]:
         """The inner loop over ``n`` sub-steps of ``dt`` [s] at once (same exact solution as
         :meth:`substep`): (q_ref, q̇_ref, q̈_ref), each (n, 6), at the end of every sub-step."""
-        tau = self.config.time_constant
-        target, err0, q0 = self.qd_target, self.qd - self.qd_target, self.q_ref
-        q = np.empty((n, 6))
-        qd = np.empty((n, 6))
-        for k in range(n):
-            t = dt * (k + 1)
-            decay = math.exp(-t / tau)
-            q[k] = q0 + target * t + err0 * (tau * (1.0 - decay))
-            qd[k] = target + err0 * decay
+        key = (dt, n)
+        if key != self._ref_key:  # t_k, τ (1 − e^(−t_k/τ)), e^(−t_k/τ) as (n, 1) columns
+            tau = self.config.time_constant
+            t = dt * np.arange(1, n + 1, dtype=float)[:, None]
+            self._ref_cols = (t, tau * (1.0 - np.exp(-t / tau)), np.exp(-t / tau))
+            self._ref_key = key
+        t, gain, decay = self._ref_cols
+        target, err0 = self.qd_target, self.qd - self.qd_target
+        q = self.q_ref + t * target + gain * err0
+        qd = target + decay * err0
         self.q_ref = q[-1].copy()
         self.qd = qd[-1].copy()
-        return q, qd, (target - qd) * (1.0 / tau)
+        return q, qd, (target - qd) * (1.0 / self.config.time_constant)
 
     def substep(self, dt: float) -> tuple[Array, Array, Array]:
         """Integrate the inner loop over ``dt`` [s]; returns (q_ref [rad], q̇_ref [rad/s],

@@ -28,7 +28,8 @@ from rehablfd.sim import ur5e_dh
 from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.behaviours import NO_EFFECT, Behaviour, BehaviourContext, Effect, Relaxed
 from rehablfd.sim.ik import solve_site_pose
-from rehablfd.sim.patient import JOINT_NAMES, REPORTED_JOINTS, PatientSpec, trunk_rotation
+from rehablfd.sim.joint_angles import arm_angles_deg
+from rehablfd.sim.patient import JOINT_NAMES, PatientSpec, trunk_rotation
 from rehablfd.sim.scene import SimConfig, build_model
 
 Array = NDArray[np.float64]
@@ -108,6 +109,8 @@ class SimWorld:
         self._site_ft = m.site("ft_site").id
         self._site_wrist = m.site("patient/wrist").id
         self._site_base = m.site("robot_base").id
+        self._site_shoulder = m.site("patient/shoulder").id
+        self._site_elbow = m.site("patient/elbow").id
         self._handle = m.body("handle").id
         self._hand = m.body("patient/hand").id
         self._eq = m.equality("grip").id
@@ -131,6 +134,7 @@ class SimWorld:
                                              self.data.site_xpos[m.site("patient/shoulder_rest").id].copy())
         self.T_base_body = frames.invert(self.T_world_base) @ self.T_world_body
         self._R_base_world = self.T_world_base[:3, :3].T.copy()
+        self._R_body_world = self.T_world_body[:3, :3].T.copy()
         # constant offsets on the handle, in the F/T site's frame
         r_site = self.data.site_xmat[self._site_ft].reshape(3, 3)
         p_site = self.data.site_xpos[self._site_ft]
@@ -138,6 +142,8 @@ class SimWorld:
         self._site_minus_tcp = r_site.T @ (p_site - self.data.site_xpos[self._site_tcp])
         self._m_g = self.config.handle_mass * GRAVITY
         self._jac_time = -1.0
+        self._stretch_time = -1.0
+        self._stretch = 0.0
         self._jac = np.zeros((6, 6))
         self._behaviour: Behaviour = Relaxed()
         self._u_t_world = np.zeros(3)
@@ -204,6 +210,7 @@ class SimWorld:
             self.step_period()
         self._behaviour = self._behaviour_backup
         self._t0 = float(d.time)
+        self._jac_time = self._stretch_time = -1.0  # caches keyed by the clock, which restarted
         self.reset_count += 1
         if zero_sensor:
             self.zero_wrench()
@@ -455,24 +462,19 @@ class SimWorld:
         """Ground-truth anatomical joint angles [deg]: ``elbow_flexion``, ``shoulder_abduction``,
         ``shoulder_flexion``, ``shoulder_rotation``, ``forearm_pronation``.
 
-        Computed with the perception module's definitions (:func:`rehablfd.perception.limbs.arm_kinematics`)
-        from the simulator's true shoulder, elbow and wrist centres and two knuckle points on
-        the hand's thumb/little-finger sides, so the two are directly comparable; like there,
+        Computed with the perception module's definitions (:mod:`rehablfd.sim.joint_angles`, a
+        single-sample version of :func:`rehablfd.perception.limbs.arm_kinematics`) from the
+        simulator's true shoulder (humeral head), elbow and wrist centres and the hand's
+        thumb-side direction, so the two are directly comparable; like there,
         ``shoulder_rotation`` and ``forearm_pronation`` are NaN with the elbow flexed less than
         30°. ``include_wrist`` adds the wrist hinges ``wrist_flexion``, ``wrist_deviation``.
         """
-        from rehablfd.perception.limbs import arm_kinematics
-
-        d, m = self.data, self.model
-        to_body = frames.invert(self.T_world_body)
+        d = self.data
+        to_body = self._R_body_world
+        origin = self.T_world_body[:3, 3]
         r_w = d.site_xmat[self._site_wrist].reshape(3, 3)
-        w = d.site_xpos[self._site_wrist]
-        knuckle = w + 0.6 * self.patient.hand.length * r_w[:, 0]
-        pts = [d.site_xpos[m.site("patient/shoulder").id], d.site_xpos[m.site("patient/elbow").id], w,
-               knuckle + 0.02 * r_w[:, 1], knuckle - 0.02 * r_w[:, 1]]
-        body = [frames.apply(to_body, p)[None, :] for p in pts]
-        kin = arm_kinematics(body[0], body[1], body[2], body[3], body[4], arm=self.patient.arm)
-        out = {n: float(kin.angles_deg[n][0]) for n in REPORTED_JOINTS}
+        pts = [to_body @ (d.site_xpos[i] - origin) for i in (self._site_shoulder, self._site_elbow, self._site_wrist)]
+        out = arm_angles_deg(pts[0], pts[1], pts[2], to_body @ r_w[:, 1], self.patient.arm)
         if include_wrist:
             q = self.patient_joint_positions()
             out["wrist_flexion"] = math.degrees(q["wrist_flexion"])
@@ -494,8 +496,10 @@ class SimWorld:
     def grip_stretch(self) -> float:
         """Distance between the handle's grasp point and the patient's wrist centre [m]."""
         d = self.data
-        v = d.site_xpos[self._site_tcp] - d.site_xpos[self._site_wrist]
-        return math.sqrt(float(v @ v))
+        if self._stretch_time != d.time:
+            v = d.site_xpos[self._site_tcp] - d.site_xpos[self._site_wrist]
+            self._stretch, self._stretch_time = math.sqrt(float(v @ v)), float(d.time)
+        return self._stretch
 
     def fault(self) -> str:
         """Empty when all is well, else one line: divergence, protective stop, lost grip."""
