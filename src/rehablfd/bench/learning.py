@@ -9,6 +9,7 @@ Times are medians over repetitions (``time.perf_counter``); the peers are import
 from __future__ import annotations
 
 import statistics
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -92,19 +93,24 @@ def _corridor(quick: bool, peer_gmm: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
     model = ForceModel.from_samples(s, f, max_components=5, random_state=0)
     fit_ms = 1e3 * (time.perf_counter() - t0)
-    corridor = model.corridor()
+    corridor = model.exact_corridor()  # the query the loop can use: exact GMR, no table
+    table = model.corridor()
     peer = peer_gmm(model.n_components, priors=model.priors, means=model.means,
                     covariances=model.covariances)
     phases = rng.uniform(0.02, 0.99, 64).tolist()
     it = iter(phases * 10_000)
     reps = 3 if quick else 15
     ours_s = _median_s(lambda: corridor.limits(next(it)), reps, 500)
+    table_s = _median_s(lambda: table.limits(next(it)), reps, 500)
     peer_s = _median_s(lambda: peer.condition([0], [next(it)]).to_mvn(), max(2, reps // 3), 20)
-    mean, var = model.predict(np.array(phases))
-    worst = 0.0
-    for i, x in enumerate(phases):
+    worst = worst_table = 0.0
+    for x in phases:
         mvn = peer.condition([0], [x]).to_mvn()
-        worst = max(worst, abs(mean[i] / mvn.mean[0] - 1.0), abs(var[i] / mvn.covariance[0, 0] - 1.0))
+        m_ref, sd_ref = float(mvn.mean[0]), math.sqrt(float(mvn.covariance[0, 0]))
+        m, sd = corridor.mean_sigma(x)
+        worst = max(worst, abs(m / m_ref - 1.0), abs(sd / sd_ref - 1.0))
+        mt, sdt = table.mean_sigma(x)
+        worst_table = max(worst_table, abs(mt / m_ref - 1.0), abs(sdt / sd_ref - 1.0))
     return {
         "force_model_fit_ms": fit_ms,
         "force_model_components": model.n_components,
@@ -112,6 +118,8 @@ def _corridor(quick: bool, peer_gmm: Any) -> dict[str, Any]:
         "corridor_query_us_gmr": 1e6 * peer_s,
         "corridor_query_speedup_vs_gmr": peer_s / ours_s,
         "gmr_max_relative_difference": worst,
+        "corridor_table_query_us": 1e6 * table_s,
+        "corridor_table_max_relative_difference": worst_table,
     }
 
 

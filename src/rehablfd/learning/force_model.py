@@ -28,13 +28,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rehablfd.errors import ParameterError
 from rehablfd.learning.corridor import ForceCorridor
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rehablfd.learning.gmr_corridor import GmrCorridor
 
 Array = NDArray[np.float64]
 
@@ -208,6 +211,13 @@ class ForceModel:
         phases = np.linspace(self.phase_range[0], self.phase_range[1], n_table)
         mean, var = self.predict(phases)
         return ForceCorridor(self.phase_range[0], self.phase_range[1], mean, np.sqrt(var), k)
+
+    def exact_corridor(self, k: float = 5.0) -> "GmrCorridor":
+        """The corridor ``mean ± k σ`` by exact GMR at every query (:mod:`rehablfd.learning.gmr_corridor`):
+        identical to gmr's conditioning, a few µs per query."""
+        from rehablfd.learning.gmr_corridor import GmrCorridor
+
+        return GmrCorridor(self, k)
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:
