@@ -181,12 +181,13 @@ def settled_body_frame(world: Any) -> Array:
     return T
 
 
-def _registrations(world: Any, registration: bool, start_body: Array) -> tuple[Array, Array]:
+def _registrations(world: Any, registration: bool, start_body: Array, settled: bool) -> tuple[Array, Array]:
     """``(T_base_body_true, T_base_body_used)``: the settled true body frame, and what the
     controller uses — the same with ``registration``, else the orientation of an upright patient
     facing forward, placed so that the path starts at the patient's real start point (the robot
     grasps the wrist where it is and replays the exercise in its default frame)."""
-    true = frames.invert(np.asarray(world.T_world_base, dtype=float)) @ settled_body_frame(world)
+    T_world_body = settled_body_frame(world) if settled else np.asarray(world.T_world_body, dtype=float)
+    true = frames.invert(np.asarray(world.T_world_base, dtype=float)) @ T_world_body
     if registration:
         return true, true
     spec = replace(world.patient, trunk_yaw_deg=0.0, trunk_lean_deg=0.0, trunk_side_lean_deg=0.0)
@@ -281,6 +282,7 @@ def simulate_session(
     main_joint: str | None = None,
     behaviour: Any = None,
     joint_holds: Mapping[str, float | None] | None = None,
+    settled_registration: bool = False,
     **param_overrides: Any,
 ) -> SimulatedSession:
     """Run one exercise on the simulated UR5e with a simulated patient.
@@ -308,6 +310,8 @@ def simulate_session(
         start angle) by stiff stops — a posture instruction, e.g. ``{"shoulder_abduction": 0}``
         for the elbow kept at the side during shoulder rotation (the clinical set-up; it removes
         the elbow's swivel about the shoulder–wrist line, which the wrist pose leaves free).
+    settled_registration : register the shoulder where it has settled with the robot holding the
+        wrist at the start (the girdle sags), instead of its rest position in the trunk.
     **param_overrides : ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``, ``gamma``,
         or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
         ``k_restore``, ...).
@@ -341,7 +345,7 @@ def simulate_session(
     start = path.sample(path.s_start)
     # register the seated patient (arm relaxed at the start pose), then place the robot there
     _place(world, np.asarray(world.T_base_body, dtype=float), start)
-    T_true, T_reg = _registrations(world, registration, start.position)
+    T_true, T_reg = _registrations(world, registration, start.position, settled_registration)
     _place(world, T_reg, start)
     world.set_behaviour(_with_holds(patient_behaviour, world, joint_holds))
     backend = _backend(world)

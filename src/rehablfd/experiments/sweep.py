@@ -31,8 +31,9 @@ Array = NDArray[np.float64]
 #: the sweep's admittance [m/(N s)] (the paper's) and the share of a_max left to the wall
 SWEEP_A_STIFF = 0.001
 SWEEP_PATH_ACCEL_SHARE = 0.05
-#: a ratio below this counts as "the acceleration limit binds"
-BINDS_BELOW_RATIO = 0.9
+#: a ratio below this counts as "the acceleration limit binds" (inside the envelope the fitted
+#: ratio is > 0.99; the F/T noise alone saturates single steps, so peak accelerations cannot tell)
+BINDS_BELOW_RATIO = 0.95
 #: points within this factor of the envelope are not scored (the transition is gradual)
 ENVELOPE_MARGIN = 1.25
 SETTLE_S = 0.4
