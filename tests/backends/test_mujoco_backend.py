@@ -26,6 +26,7 @@ LATENCY_ATOL_S = 0.001  # [s] the measured dead time vs the configured 2 ms
 TIME_CONSTANT_RTOL = 0.15  # the measured 63 % rise vs the configured 10 ms
 ACCEL_RTOL = 0.05  # the measured ramp slope vs the 2 m/s² limit
 STOP_SPEED_ATOL = 1e-3  # [m/s] left after speedStop has had time to act
+JITTER_N = 1.0  # [N] largest step-to-step change of the reading in an admittance loop
 
 FAST_SERVO = ServoConfig(max_acceleration=1e3, max_angular_acceleration=2e3)  # no ramp: pure lag
 
@@ -167,3 +168,32 @@ def test_a_world_reset_behind_the_backend_is_followed(world: SimWorld) -> None:
     assert r.fault == ""
     np.testing.assert_allclose(r.tcp_position, p0, atol=1e-4)  # holds the new pose
     np.testing.assert_allclose(r.wrench, 0.0, atol=0.5)
+
+
+def test_admittance_on_the_raw_reading_is_smooth(world: SimWorld) -> None:
+    """The paper's orthogonal admittance v = A f fed straight from the 500 Hz reading: the
+    patient's push moves the TCP at A·F without step-to-step force jitter (the sensor averages
+    the physics sub-steps)."""
+    from rehablfd.sim.behaviours import OrthogonalPush
+
+    a_stiff = 0.002  # [m/(N s)], twice the paper's
+    push = 30.0
+    b = fresh(world, noise=FtNoise.ideal())
+    world.set_behaviour(OrthogonalPush(push, direction_world=(1.0, 0.0, 0.0), t_start=0.1, rise_time=0.2))
+    forces, speeds = [], []
+    with b:
+        for _ in range(1000):
+            r = b.read()
+            assert r.fault == "", r.fault
+            forces.append(r.wrench[:3].copy())
+            speeds.append(r.tcp_twist[:3].copy())
+            b.send(np.concatenate((a_stiff * r.wrench[:3], np.zeros(3))), 2.0)
+            b.wait_period()
+    world.set_behaviour(Relaxed())
+    f, v = np.array(forces), np.array(speeds)
+    jitter = np.abs(np.diff(f[200:], axis=0)).max()
+    assert jitter < JITTER_N, f"step-to-step force change {jitter:.2f} N"
+    x_base = world.T_world_base[:3, :3].T @ np.array([1.0, 0.0, 0.0])
+    # steady state: the arm's springs take a little of the push as the hand moves
+    assert v[-1] @ x_base == pytest.approx(a_stiff * (f[-1] @ x_base), rel=0.05)
+    assert f[-1] @ x_base > 0.8 * push

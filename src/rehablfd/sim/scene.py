@@ -278,6 +278,24 @@ def _add_patient(spec: mujoco.MjSpec, patient: PatientSpec) -> None:
                   size=[0.015] * 3)
 
 
+def _add_cameras(spec: mujoco.MjSpec, patient: PatientSpec, robot_base: np.ndarray) -> None:
+    """A light over the scene and two fixed cameras aimed between the shoulder and the robot."""
+    seat = np.asarray(patient.trunk_position)
+    target = 0.5 * (seat + np.array([0.0, 0.0, patient.trunk_height]) + robot_base)
+    spec.worldbody.add_light(name="overhead", pos=[target[0], target[1], 3.0], dir=[0, 0, -1],
+                             diffuse=[0.7, 0.7, 0.7], castshadow=False)
+    for name, offset in (("overview", np.array([1.6, -1.2, 1.0])), ("side", np.array([2.2, 0.0, 0.3]))):
+        eye = target + offset * np.array([patient.side, 1.0, 1.0])
+        fwd = target - eye
+        fwd /= np.linalg.norm(fwd)
+        right = np.cross(fwd, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, fwd)
+        # MuJoCo cameras look along −z with y up: columns (x, y, z) = (right, up, −forward)
+        spec.worldbody.add_camera(name=name, pos=eye.tolist(),
+                                  quat=_quat_from_matrix(np.column_stack((right, up, -fwd))))
+
+
 def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
     """The uncompiled :class:`mujoco.MjSpec` of the whole scene."""
     spec = mujoco.MjSpec.from_file(str(menagerie_ur5e_path()))
@@ -293,6 +311,7 @@ def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
                             conaffinity=0)
     _add_robot(spec, config, patient)
     _add_patient(spec, patient)
+    _add_cameras(spec, patient, pos)
     eq = spec.add_equality(name="grip", type=mujoco.mjtEq.mjEQ_WELD, name1="handle",
                            name2="patient/hand", objtype=mujoco.mjtObj.mjOBJ_BODY)
     eq.data = np.array([0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  1.0, 0.0, 0.0, 0.0,  1.0] + [0.0])[: len(eq.data)]
