@@ -44,6 +44,7 @@ $EPIP install -q --no-deps "ultralytics==8.4.190" ultralytics-thop polars "torch
 cp "$PT" "$WORK/yolo11n-pose.pt"
 (cd "$WORK" && YOLO_OFFLINE=1 YOLO_CONFIG_DIR="$WORK/cfg" "$WORK/venv/bin/python" - <<'EOF'
 from ultralytics import YOLO
+# 640x640 as trained (a 480x640 export was measured less accurate on the renders: wrist 35 px RMS vs 3)
 YOLO("yolo11n-pose.pt").export(format="onnx", imgsz=640, simplify=False, dynamic=False, opset=17)
 EOF
 )

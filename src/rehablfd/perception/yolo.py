@@ -5,7 +5,8 @@ exports them once to ONNX in a throw-away environment, so the run time needs onl
 (~15 MB) instead of torch + ultralytics (GBs). The model file is looked up, offline, at
 ``$REHAB_YOLO_MODEL`` or ``<sys.prefix>/share/rehablfd/yolo11n-pose.onnx``.
 
-Pre-/post-processing as Ultralytics does it: letterbox to 640×640 (grey 114 padding), RGB in
+Pre-/post-processing as Ultralytics does it: letterbox to the model's input (640×640 as
+``setup_yolo.sh`` exports it, grey 114 padding), RGB in
 [0, 1], output (1, 56, 8400) = box centre/size [px], person score, 17 COCO keypoints × (u, v,
 score), score threshold then non-maximum suppression (IoU 0.45). Every person found is returned;
 the pipeline keeps the nearest. Citation: Maji et al., "YOLO-Pose", CVPR-W 2022; Jocher et al.,
@@ -51,17 +52,20 @@ def model_path() -> Path:
     return Path(sys.prefix) / "share" / "rehablfd" / "yolo11n-pose.onnx"
 
 
-def letterbox(color: NDArray[np.uint8], size: int = INPUT_PX) -> tuple[NDArray[np.float32], float, float, float]:
-    """(input tensor (1, 3, size, size), scale, pad u, pad v) as Ultralytics' LetterBox."""
+def letterbox(
+    color: NDArray[np.uint8], size: tuple[int, int] = (INPUT_PX, INPUT_PX)
+) -> tuple[NDArray[np.float32], float, float, float]:
+    """(input tensor (1, 3, H, W), scale, pad u, pad v) as Ultralytics' LetterBox, ``size = (H, W)``."""
     import cv2
 
     h, w = color.shape[:2]
-    scale = min(size / h, size / w)
+    sh, sw = size
+    scale = min(sh / h, sw / w)
     nh, nw = int(round(h * scale)), int(round(w * scale))
     img = cv2.resize(color, (nw, nh), interpolation=cv2.INTER_LINEAR) if (nh, nw) != (h, w) else color
-    pad_v, pad_u = (size - nh) / 2, (size - nw) / 2
+    pad_v, pad_u = (sh - nh) / 2, (sw - nw) / 2
     top, left = int(round(pad_v - 0.1)), int(round(pad_u - 0.1))
-    canvas = np.full((size, size, 3), 114, dtype=np.uint8)
+    canvas = np.full((sh, sw, 3), 114, dtype=np.uint8)
     canvas[top:top + nh, left:left + nw] = img
     tensor = canvas.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
     return tensor, scale, float(left), float(top)
@@ -108,10 +112,13 @@ class YoloPose:
             self._session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types
             raise InputFileError(f"{path}: not a loadable ONNX model ({exc}); re-run scripts/setup_yolo.sh") from exc
-        self._input = self._session.get_inputs()[0].name
+        inp = self._session.get_inputs()[0]
+        self._input = inp.name
+        shape = inp.shape  # (1, 3, H, W)
+        self._size = (int(shape[2]), int(shape[3])) if all(isinstance(x, int) for x in shape[2:]) else (INPUT_PX, INPUT_PX)
 
     def detect(self, color: NDArray[np.uint8]) -> list[Person2D]:
-        tensor, scale, pu, pv = letterbox(color)
+        tensor, scale, pu, pv = letterbox(color, self._size)
         (out,) = self._session.run(None, {self._input: tensor})
         return decode(out, scale, pu, pv)
 
