@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rehablfd.perception.limbs import arm_kinematics
@@ -25,6 +25,8 @@ def test_fast_angles_equal_the_perception_reference(u: list[float], f: list[floa
     e = s + 0.3 * np.asarray(u) / np.linalg.norm(u)
     w = e + 0.25 * np.asarray(f) / np.linalg.norm(f)
     t = np.asarray(thumb)
+    fu = np.asarray(f) / np.linalg.norm(f)
+    assume(np.linalg.norm(t - (t @ fu) * fu) > 1e-3)  # a thumb along the forearm is "hand not seen"
     ref = arm_kinematics(s[None], e[None], w[None], (w + 0.02 * t)[None], (w - 0.02 * t)[None], arm)
     fast = arm_angles_deg(s, e, w, t, arm)
     assert list(fast) == list(ref.angles_deg)

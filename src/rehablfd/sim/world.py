@@ -24,23 +24,15 @@ from numpy.typing import ArrayLike, NDArray
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
-from rehablfd.sim import ur5e_dh
+from rehablfd.sim import posing, ur5e_dh
 from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.behaviours import NO_EFFECT, Behaviour, BehaviourContext, Effect, Relaxed
-from rehablfd.sim.ik import solve_site_pose
 from rehablfd.sim.joint_angles import arm_angles_deg
 from rehablfd.sim.patient import JOINT_NAMES, PatientSpec, trunk_rotation
 from rehablfd.sim.scene import SimConfig, build_model
 
 Array = NDArray[np.float64]
 
-#: seeds of the robot IK at reset, tried in order (elbow up, wrist down, facing the base's +x)
-ROBOT_IK_SEEDS: tuple[tuple[float, ...], ...] = (
-    (0.0, -1.9, 1.9, -1.57, -1.57, 0.0),
-    (0.0, -1.2, 1.5, -1.9, -1.57, 0.0),
-    (0.5, -1.5, 1.8, -1.8, -1.57, 0.0),
-    (-0.5, -1.5, 1.8, -1.8, -1.57, 0.0),
-)
 #: tracking error of a robot joint that triggers the emulated protective stop [rad]
 PROTECTIVE_STOP_ERROR = 0.05
 #: stretch of the grip weld at which the wrist is considered out of the handle [m]
@@ -198,9 +190,9 @@ class SimWorld:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         t_world_tcp = self.T_world_body @ frames.from_pose(p_body, q_body)
-        self._solve_robot(t_world_tcp)
-        self._solve_patient(t_world_tcp)
-        self._set_grip_from_current()
+        d.qpos[self._robot_qadr] = posing.solve_robot(m, d, t_world_tcp)
+        posing.solve_patient(m, d, self.patient, t_world_tcp)
+        posing.weld_grip_as_is(m, d)
         d.qvel[:] = 0.0
         self.set_robot_reference(d.qpos[self._robot_qadr].copy(), np.zeros(6), np.zeros(6))
         self._behaviour_backup, self._behaviour = self._behaviour, Relaxed()
@@ -214,49 +206,6 @@ class SimWorld:
         self.reset_count += 1
         if zero_sensor:
             self.zero_wrench()
-
-    def _solve_robot(self, t_world_tcp: Array) -> None:
-        best = None
-        for seed in ROBOT_IK_SEEDS:
-            res = solve_site_pose(self.model, self.data, "tcp", list(ur5e_dh.JOINT_NAMES),
-                                  t_world_tcp[:3, 3], t_world_tcp[:3, :3], np.array(seed))
-            if best is None or res.position_error + 0.1 * res.rotation_error < best.position_error + 0.1 * best.rotation_error:
-                best = res
-            if res.position_error < 1e-5 and res.rotation_error < 1e-4:
-                break
-        assert best is not None
-        if best.position_error > 1e-4 or best.rotation_error > 1e-3:
-            raise ParameterError(
-                f"start pose unreachable by the robot: IK error {best.position_error * 1e3:.1f} mm, "
-                f"{math.degrees(best.rotation_error):.1f} deg"
-            )
-        self.data.qpos[self._robot_qadr] = best.q
-
-    def _solve_patient(self, t_world_tcp: Array) -> None:
-        rest = np.array([math.radians(self.patient.joint(j).rest_deg) for j in JOINT_NAMES])
-        init = rest.copy()
-        init[JOINT_NAMES.index("elbow_flexion")] = math.radians(80.0)
-        res = solve_site_pose(self.model, self.data, "patient/wrist", [f"patient/{j}" for j in JOINT_NAMES],
-                              t_world_tcp[:3, 3], t_world_tcp[:3, :3], init,
-                              q_rest=rest, max_iterations=500)
-        if res.position_error > 2e-3 or res.rotation_error > math.radians(3.0):
-            raise ParameterError(
-                f"start pose outside the patient's reach or range of motion: wrist "
-                f"{res.position_error * 1e3:.1f} mm and {math.degrees(res.rotation_error):.1f} deg from the handle"
-            )
-
-    def _set_grip_from_current(self) -> None:
-        """Weld the hand to the handle in their current relative pose (anchor at the wrist centre)."""
-        d = self.data
-        mujoco.mj_kinematics(self.model, d)
-        t_w_handle = _pose_matrix(d.xpos[self._handle], d.xmat[self._handle])
-        t_w_hand = _pose_matrix(d.xpos[self._hand], d.xmat[self._hand])
-        rel_p, rel_q = frames.to_pose(frames.invert(t_w_handle) @ t_w_hand)
-        eq = self.model.eq_data[self._eq]
-        eq[0:3] = 0.0  # anchor: the hand body's origin, i.e. the wrist centre
-        eq[3:6] = rel_p
-        eq[6:10] = rel_q
-        eq[10] = 1.0  # torquescale
 
     # --- stepping -----------------------------------------------------------------------------
     def set_robot_reference(self, q: Array, qd: Array, qdd: Array) -> None:
