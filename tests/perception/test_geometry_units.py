@@ -17,7 +17,7 @@ from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps
 from rehablfd.perception.knuckles import thumb_directions
 from rehablfd.perception.lifting import DepthSampling, SurfaceOffsets, lift_keypoints, sample_depth
 from rehablfd.perception.limbs import arm_kinematics, range_of_motion
-from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase, smooth_quaternions
+from rehablfd.perception.smoothing import lowpass_zero_phase, smooth_quaternions
 
 DEPTH_ATOL_M = 1e-6
 POS_ATOL_M = 1e-9
@@ -151,7 +151,7 @@ def test_first_frame_orientation_is_kept_per_frame_follows() -> None:
 
 
 def test_degenerate_trunk_names_the_frames() -> None:
-    ls, rs, rh = _facing_camera()
+    ls, _, rh = _facing_camera()
     with pytest.raises(RehabError, match="frames 7"):
         body_rotations(ls, ls, rh, np.array([7]))
 

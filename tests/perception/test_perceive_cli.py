@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from pipeline_fixtures import MEDIUM, wrist_rms_m
+
 from rehablfd.cli.main import main
 
 pytest.importorskip("mediapipe")

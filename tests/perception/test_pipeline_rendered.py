@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from pipeline_fixtures import MEDIUM, oracle_result, wrist_rms_m
+
 from rehablfd.errors import RehabError
 
 pytest.importorskip("mediapipe")

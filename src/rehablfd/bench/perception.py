@@ -78,7 +78,7 @@ def run(quick: bool = False) -> dict[str, Any]:
             yolo = _pipeline(clip, "yolo")
             out["yolo_fps"] = round(yolo["fps"], 2)
             out["yolo_pose_ms"] = round(yolo["pose_ms"], 2)
-        except Exception as exc:  # a missing optional backend is a figure, not a failure
+        except Exception as exc:  # noqa: BLE001 - a missing optional backend is a figure, not a failure
             out["yolo_fps"] = None
             out["yolo_note"] = str(exc).splitlines()[0]
     out["camera_fps_goal"] = FPS

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"limb length L = {result.limb_length_m:.3f} m (upper arm {result.upper_arm_m:.3f} m, "
           f"forearm {result.forearm_m:.3f} m)")
     print("range of motion: " + ", ".join(
-        f"{k} {v:.1f} deg" if v == v else f"{k} n/a" for k, v in result.rom_deg.items()))
+        f"{k} {v:.1f} deg" if math.isfinite(v) else f"{k} n/a" for k, v in result.rom_deg.items()))
     for note in result.notes:
         print(f"note: {note}")
     print(f"speed: {result.processing_fps:.1f} fps ({result.backend}; per frame: pose {s['pose']:.0f} ms, "

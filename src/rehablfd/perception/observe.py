@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from rehablfd.errors import InputFileError, RehabError
+from rehablfd.errors import InputFileError
 from rehablfd.perception.frames_io import Intrinsics, RecordingReader, RGBDFrame
 from rehablfd.perception.keypoints import (
     BODY_KEYPOINTS,
@@ -101,8 +101,8 @@ class Observations:
         return int(self.frame_indices.shape[0])
 
 
-def _prefetch(reader: RecordingReader, depth: int = 3) -> Iterator[tuple[RGBDFrame | None, float, BaseException | None]]:
-    """Frames from ``reader`` decoded in a background thread: (frame, read seconds, error)."""
+def _prefetch(reader: RecordingReader, depth: int = 3) -> Iterator[tuple[RGBDFrame, float]]:
+    """Frames from ``reader`` decoded in a background thread: (frame, read seconds)."""
     q: queue.Queue[tuple[RGBDFrame | None, float, BaseException | None]] = queue.Queue(maxsize=depth)
     stop = threading.Event()
 
@@ -116,7 +116,7 @@ def _prefetch(reader: RecordingReader, depth: int = 3) -> Iterator[tuple[RGBDFra
                 except StopIteration:
                     break
                 q.put((frame, time.perf_counter() - t0, None))
-        except BaseException as exc:  # handed to the consumer, raised there
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer, raised there
             q.put((None, 0.0, exc))
             return
         q.put((None, 0.0, None))
@@ -125,12 +125,12 @@ def _prefetch(reader: RecordingReader, depth: int = 3) -> Iterator[tuple[RGBDFra
     thread.start()
     try:
         while True:
-            item = q.get()
-            if item[0] is None:
-                if item[2] is not None:
-                    raise item[2]
+            frame, seconds, error = q.get()
+            if frame is None:
+                if error is not None:
+                    raise error
                 return
-            yield item
+            yield frame, seconds
     finally:
         stop.set()
         while thread.is_alive():
@@ -140,7 +140,7 @@ def _prefetch(reader: RecordingReader, depth: int = 3) -> Iterator[tuple[RGBDFra
                 thread.join(timeout=0.05)
 
 
-def _direct(reader: RecordingReader) -> Iterator[tuple[RGBDFrame | None, float, BaseException | None]]:
+def _direct(reader: RecordingReader) -> Iterator[tuple[RGBDFrame, float]]:
     it = iter(reader)
     while True:
         t0 = time.perf_counter()
@@ -148,7 +148,7 @@ def _direct(reader: RecordingReader) -> Iterator[tuple[RGBDFrame | None, float, 
             frame = next(it)
         except StopIteration:
             return
-        yield frame, time.perf_counter() - t0, None
+        yield frame, time.perf_counter() - t0
 
 
 def _nearest_person(people: list[Person2D], depth: NDArray[np.float32], params: ObserveParams) -> tuple[Person2D | None, float]:
@@ -242,7 +242,7 @@ def observe(
     pending: Future[tuple[float, float]] | None = None
     frames_in = _prefetch(reader) if params.prefetch else _direct(reader)
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="rehab-hands") as pool:
-        for frame, read_s, _ in frames_in:
+        for frame, read_s in frames_in:
             totals["read"] += read_s
             t0 = time.perf_counter()
             people = pose.detect(frame.color)
@@ -283,6 +283,3 @@ def observe(
         stage_ms=stage_ms,
     )
 
-
-def check_not_rehab_error(exc: BaseException) -> bool:  # pragma: no cover - helper for callers
-    return isinstance(exc, RehabError)

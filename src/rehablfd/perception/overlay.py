@@ -37,8 +37,8 @@ HAND_RGB = (250, 210, 0)
 def _as_mapping(keypoints: Any) -> Mapping[str, NDArray[np.float64]]:
     if isinstance(keypoints, Mapping):
         return keypoints
-    names = getattr(keypoints, "names")
-    uv = np.asarray(getattr(keypoints, "uv"))
+    names = keypoints.names
+    uv = np.asarray(keypoints.uv)
     return {n: uv[i] for i, n in enumerate(names)}
 
 
@@ -84,7 +84,8 @@ class OverlayWriter:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputFileError(f"{self.path}: cannot create its folder ({exc.strerror})") from None
-        self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (width, height))
+        fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
+        self._writer = cv2.VideoWriter(str(self.path), fourcc, float(fps), (width, height))
         if not self._writer.isOpened():
             raise InputFileError(f"{self.path}: cannot open the overlay video for writing")
 

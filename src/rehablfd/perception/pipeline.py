@@ -30,7 +30,7 @@ from rehablfd.perception.gaps import GapPolicy
 from rehablfd.perception.keypoints import BACKENDS, make_hand_detector, make_pose_detector
 from rehablfd.perception.limbs import ANGLE_NAMES
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations, ObserveParams, observe
-from rehablfd.perception.reconstruct import ReconstructParams, Reconstruction, reconstruct
+from rehablfd.perception.reconstruct import Reconstruction, ReconstructParams, reconstruct
 from rehablfd.perception.smoothing import SmoothingParams
 
 Array = NDArray[np.float64]

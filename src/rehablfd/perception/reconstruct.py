@@ -24,14 +24,14 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import RehabError
 from rehablfd.geometry import quaternion as quat
-from rehablfd.perception.bones import BoneCheck, repair_bone
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body
+from rehablfd.perception.bones import BoneCheck, repair_bone
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
 from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
 from rehablfd.perception.limbs import arm_kinematics, range_of_motion
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations
-from rehablfd.perception.wrist import refine_wrist
 from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
+from rehablfd.perception.wrist import refine_wrist
 
 Array = NDArray[np.float64]
 
@@ -109,7 +109,7 @@ def _smooth_finite_runs(series: Array, fps: float, params: SmoothingParams) -> A
 
 
 def _thumb_directions(obs: Observations, kept: NDArray[np.int64], pts: Array, arm: str,
-                      params: "ReconstructParams") -> Array:
+                      params: ReconstructParams) -> Array:
     """Thumb-side direction per kept frame (camera frame), bridged and smoothed; NaN: no hand."""
     ik, pk = _k("index_mcp"), _k("pinky_mcp")
     raw = obs.points_camera[kept]
