@@ -11,6 +11,8 @@ Timed, in one process, on the same world:
   says so.
 * **backend only** — the same read/send/wait loop with a constant command: the simulator's cost.
 * **physics only** — :meth:`SimWorld.step_period` alone (MuJoCo plus the patient, no servo).
+* **servo figures** — latency, time constant and acceleration of the speedL emulation measured
+  from the simulated TCP velocity after step commands (not timings).
 
 ``realtime_factor`` is simulated seconds per wall-clock second of the closed loop; the goal is
 ≥ 10. On a shared machine the wall clock also counts other processes' time:
@@ -38,6 +40,7 @@ from rehablfd.sim.behaviours import Tremor
 from rehablfd.sim.patient import PatientSpec
 from rehablfd.sim.scene import SimConfig
 from rehablfd.sim.sensor import FtNoise
+from rehablfd.sim.servo import ServoConfig
 from rehablfd.sim.world import SimWorld
 
 DT = 0.002
@@ -126,6 +129,44 @@ def _closed_loop(world: SimWorld, n_steps: int) -> dict[str, Any]:
             "wrist_vs_tcp_max_mm": 1e3 * max(errors), "fault": fault}
 
 
+def _step_response(world: SimWorld, servo: ServoConfig, speed: float, acceleration: float,
+                   n: int = 150) -> tuple[np.ndarray, np.ndarray, float]:
+    """Times [s] and measured TCP speed along base z [m/s] after a step command sent at t_send."""
+    world.reset()
+    backend = MujocoUR5eBackend(world, ft_noise=FtNoise.ideal(), servo=servo)
+    ts, vs, t_send = [], [], math.nan
+    with backend:
+        for k in range(n):
+            r = backend.read()
+            ts.append(r.stamp)
+            vs.append(float(r.tcp_twist[2]))
+            if k == 10:
+                t_send = r.stamp
+            backend.send(np.array([0.0, 0.0, speed if k >= 10 else 0.0, 0.0, 0.0, 0.0]), acceleration)
+            backend.wait_period()
+    return np.array(ts), np.array(vs), t_send
+
+
+def _crossing(ts: np.ndarray, vs: np.ndarray, level: float, detect: float | None = None) -> float:
+    """Time where ``vs`` reaches ``level``, interpolated on the first segment that rises above
+    ``detect`` (default ``level``)."""
+    i = int(np.argmax(vs > (level if detect is None else detect)))
+    return float(ts[i - 1] + (ts[i] - ts[i - 1]) * (level - vs[i - 1]) / (vs[i] - vs[i - 1]))
+
+
+def _servo_figures(world: SimWorld) -> dict[str, float]:
+    """The speedL emulation measured from the simulated TCP (not from its internal state)."""
+    fast = ServoConfig(max_acceleration=1e3, max_angular_acceleration=2e3)
+    ts, vs, t_send = _step_response(world, fast, 0.05, 1e3)
+    onset = _crossing(ts, vs, 0.0, detect=0.02 * 0.05)  # extrapolated to zero from the 2 % rise
+    tau = _crossing(ts, vs, (1 - math.exp(-1)) * 0.05) - onset
+    ts, vs, _ = _step_response(world, ServoConfig(), 0.2, 5.0)
+    mid = (vs > 0.06) & (vs < 0.14)
+    slope = float(np.polyfit(ts[mid], vs[mid], 1)[0])
+    return {"servo_latency_ms": 1e3 * (onset - t_send), "servo_time_constant_ms": 1e3 * tau,
+            "servo_acceleration_m_s2": slope}
+
+
 def _backend_only(world: SimWorld, n_steps: int) -> float:
     world.reset()
     backend = MujocoUR5eBackend(world)
@@ -169,6 +210,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     physics = [_physics_only(world, n // 2) for _ in range(ROUNDS)]
     physics_us = min(p[0] for p in physics)
     mj_step_us = min(p[1] for p in physics)
+    servo = _servo_figures(world)
     return {
         "suite": "sim",
         "rounds": ROUNDS,
@@ -181,6 +223,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         "physics_only_cpu_us_per_period": physics_us,
         "physics_only_per_mj_step": physics_us / mj_step_us,
         "mj_step_cpu_us": mj_step_us,
+        **servo,
         "substeps_per_period": world.config.n_substeps,
         "timestep_s": world.config.timestep,
         "world_build_and_reset_s": build_s,
