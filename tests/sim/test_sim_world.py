@@ -83,12 +83,19 @@ def test_patients_of_several_builds_and_postures(spec: PatientSpec) -> None:
         assert b.read().fault == ""
 
 
-def test_unreachable_start_is_refused(world: SimWorld) -> None:
+def test_unreachable_start_is_refused_and_leaves_the_world_as_it_was(world: SimWorld) -> None:
+    b = fresh_backend(world)
+    q_before = world.data.qpos.copy()
     with pytest.raises(ParameterError, match="reach"):
         world.reset(np.array([0.0, 0.9, 0.0]))  # 0.9 m in front of the shoulder: beyond the arm
     with pytest.raises(ParameterError, match="start_position_body"):
         world.reset(np.array([0.0, np.nan, 0.0]))
-    world.reset()
+    np.testing.assert_array_equal(world.data.qpos, q_before)
+    with b:
+        for _ in range(50):
+            b.wait_period()
+        assert b.read().fault == ""
+    assert world.grip_stretch() < WRIST_IN_HANDLE_M
 
 
 @pytest.mark.slow

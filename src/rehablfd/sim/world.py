@@ -1,15 +1,14 @@
 """The simulated world: UR5e + handle + seated patient, with ground truth for the analysis.
 
 :class:`SimWorld` owns the MuJoCo model and data, the patient's behaviour, and the raw wrench at
-the TCP. It knows nothing of speedL: the backend (:mod:`rehablfd.backends.mujoco_ur5e`) feeds the
-robot's joint reference through :meth:`SimWorld.set_robot_reference` and calls
-:meth:`SimWorld.step` once per physics sub-step. Used alone (no backend), :meth:`step_period`
-holds the robot where it is.
+the TCP. It knows nothing of speedL: the backend (:mod:`rehablfd.backends.mujoco_ur5e`) hands it
+the joint references of each physics sub-step with :meth:`SimWorld.advance_period` once per 2 ms
+period. Used alone (no backend), :meth:`step_period` holds the robot where it is.
 
 Frames (docs/conventions.md): ``world`` is MuJoCo's; ``base`` the UR base (site ``robot_base``);
-``body`` the patient's body frame — origin at the exercising shoulder, x from the left to the
-right shoulder, z up along the trunk, y forward — fixed to the trunk, so ``T_base_body`` is the
-ground-truth registration.
+``body`` the patient's body frame — origin at the exercising shoulder's rest position, x from the
+left to the right shoulder, z up along the trunk, y forward — fixed to the trunk, so
+``T_base_body`` is the ground-truth registration.
 """
 
 from __future__ import annotations
@@ -176,9 +175,11 @@ class SimWorld:
     ) -> None:
         """Pose the robot (TCP at the given body-frame pose) and the patient's arm (wrist in the
         handle) by IK, let the relaxed arm settle for ``settle_time`` [s] with the robot holding,
-        restart the clock (``time`` = 0) and, by default, zero the wrench.
+        restart the clock (``time`` = 0) and, by default, zero the wrench. The behaviour is
+        kept (it acts from ``time`` = 0); an external hand force is removed.
 
-        Raises :class:`ParameterError` when the robot or the patient cannot reach the pose.
+        Raises :class:`ParameterError` when the robot or the patient cannot reach the pose; the
+        world is then left as it was.
         """
         p0, q0 = self.default_start_pose()
         p_body = p0 if start_position_body is None else np.asarray(start_position_body, dtype=float)
@@ -188,10 +189,16 @@ class SimWorld:
         if not (math.isfinite(settle_time) and settle_time >= 0.0):
             raise ParameterError(f"settle_time: must be >= 0 s, got {settle_time}")
         m, d = self.model, self.data
+        saved = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), float(d.time), m.eq_data.copy())
         mujoco.mj_resetData(m, d)
         t_world_tcp = self.T_world_body @ frames.from_pose(p_body, q_body)
-        d.qpos[self._robot_qadr] = posing.solve_robot(m, d, t_world_tcp)
-        posing.solve_patient(m, d, self.patient, t_world_tcp)
+        try:
+            d.qpos[self._robot_qadr] = posing.solve_robot(m, d, t_world_tcp)
+            posing.solve_patient(m, d, self.patient, t_world_tcp)
+        except ParameterError:
+            d.qpos[:], d.qvel[:], d.act[:], d.time, m.eq_data[:] = saved
+            mujoco.mj_forward(m, d)
+            raise
         posing.weld_grip_as_is(m, d)
         d.qvel[:] = 0.0
         self.set_robot_reference(d.qpos[self._robot_qadr].copy(), np.zeros(6), np.zeros(6))
