@@ -1,0 +1,229 @@
+"""ArUco markers: detection, single-marker pose, and the wrist handle's grasp point.
+
+A marker of side ``L`` [m] has its frame at its centre, x to the right and y up in the printed
+image, z out of the printed face (towards a camera that sees it); its corners, in OpenCV's order
+(top-left, top-right, bottom-right, bottom-left), are ``(-L/2, L/2, 0)``, ``(L/2, L/2, 0)``,
+``(L/2, -L/2, 0)``, ``(-L/2, -L/2, 0)``. Corners are refined to sub-pixel accuracy
+(``CORNER_REFINE_SUBPIX``); a pose is solved by IPPE (Collins & Bartoli, IJCV 2014): the square
+solver for one marker, the planar solver for the corners of all the handle's markers at once
+(they lie on one plate), then Levenberg-Marquardt refinement.
+
+The **handle** (:class:`HandleMarkers`) is the cuff the patient wears at the wrist, which the robot
+grasps: its frame is the grasp frame (= the TCP frame when grasped = the patient's wrist frame,
+docs/conventions.md: x distal along the forearm, y towards the thumb, z = x × y), and each marker's
+pose in it is known by construction (``T_grasp_marker``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError, RehabError
+from rehablfd.geometry import frames
+from rehablfd.perception.frames_io import Intrinsics
+
+Array = NDArray[np.float64]
+
+#: the dictionary of every marker and board in this project
+ARUCO_DICTIONARY = "DICT_4X4_50"
+
+
+def aruco_dictionary():  # type: ignore[no-untyped-def]
+    """The OpenCV ArUco dictionary :data:`ARUCO_DICTIONARY`."""
+    import cv2
+
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, ARUCO_DICTIONARY))
+
+
+def marker_image(marker_id: int, side_px: int, margin_px: int = 0) -> NDArray[np.uint8]:
+    """The printable marker ``marker_id`` as an (H, W) uint8 image: ``side_px`` of marker (black
+    border included) plus a white ``margin_px`` on every side."""
+    import cv2
+
+    img = cv2.aruco.generateImageMarker(aruco_dictionary(), int(marker_id), int(side_px), borderBits=1)
+    if margin_px > 0:
+        img = cv2.copyMakeBorder(img, margin_px, margin_px, margin_px, margin_px, cv2.BORDER_CONSTANT, value=255)
+    return img
+
+
+def marker_corners(side_m: float) -> Array:
+    """(4, 3) corners of a marker of side ``side_m`` [m] in its own frame, OpenCV's order."""
+    h = side_m / 2.0
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+def camera_matrix(intrinsics: Intrinsics) -> Array:
+    """The 3x3 pinhole matrix K [px]."""
+    k = intrinsics
+    return np.array([[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerDetection:
+    """One detected marker: its id and its four corners (4, 2) [px], OpenCV's order."""
+
+    marker_id: int
+    corners_px: Array
+
+
+def detect_markers(rgb: NDArray[np.uint8]) -> list[MarkerDetection]:
+    """All markers of :data:`ARUCO_DICTIONARY` in an (H, W, 3) RGB image (sub-pixel corners)."""
+    import cv2
+
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    detector = cv2.aruco.ArucoDetector(aruco_dictionary(), params)
+    gray = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None:
+        return []
+    return [MarkerDetection(int(i), np.asarray(c, float).reshape(4, 2)) for i, c in zip(ids.ravel(), corners)]
+
+
+def _pose_from_rvec(rvec: Array, tvec: Array) -> Array:
+    import cv2
+
+    return frames.transform(cv2.Rodrigues(np.asarray(rvec, float))[0], np.asarray(tvec, float).ravel())
+
+
+def marker_pose(det: MarkerDetection, side_m: float, intrinsics: Intrinsics) -> Array:
+    """``T_cam_marker`` (4, 4) [m] of one detected marker of side ``side_m`` (IPPE square)."""
+    import cv2
+
+    ok, rvec, tvec = cv2.solvePnP(marker_corners(side_m), det.corners_px, camera_matrix(intrinsics), None,
+                                  flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    if not ok:
+        raise RehabError(f"marker {det.marker_id}: no pose from its corners")
+    return _pose_from_rvec(rvec, tvec)
+
+
+@dataclass(frozen=True, eq=False)
+class HandleMarkers:
+    """Markers on the wrist handle: ids, side [m] and pose of each in the grasp frame.
+
+    The default is the project's cuff: two 45 mm markers side by side (along the grasp frame's z)
+    on one plate 6 cm proximal to the wrist and 6 cm above it on the thumb side, tilted 45° so
+    that it faces distally and up (towards a camera in front of the patient and above the arm).
+    """
+
+    ids: tuple[int, ...] = (7, 11)
+    side_m: float = 0.045
+    T_grasp_markers: tuple[Array, ...] = field(default_factory=lambda: default_marker_poses())
+
+    def __post_init__(self) -> None:
+        if len(self.ids) != len(self.T_grasp_markers) or len(self.ids) == 0:
+            raise ParameterError(f"HandleMarkers: {len(self.ids)} ids but {len(self.T_grasp_markers)} poses")
+        if not 0.005 <= self.side_m <= 0.5:
+            raise ParameterError(f"HandleMarkers.side_m: expected 0.005..0.5 m, got {self.side_m}")
+
+    def corners_grasp(self, marker_id: int) -> Array:
+        """(4, 3) corners [m] of marker ``marker_id`` in the grasp frame."""
+        t = self.T_grasp_markers[self.ids.index(marker_id)]
+        return frames.apply(t, marker_corners(self.side_m))
+
+
+#: plate of the default handle in the grasp frame: centre [m] and normal (distal + thumb side)
+PLATE_CENTRE_GRASP = np.array([-0.06, 0.06, 0.0])
+MARKER_SPACING_M = 0.055
+
+
+def default_marker_poses() -> tuple[Array, ...]:
+    """``T_grasp_marker`` of the default handle's two markers (see :class:`HandleMarkers`)."""
+    z = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)  # out of the plate: distal and up
+    x = np.array([0.0, 0.0, 1.0])
+    y = np.cross(z, x)
+    r = np.column_stack((x, y, z))
+    return tuple(frames.transform(r, PLATE_CENTRE_GRASP + s * MARKER_SPACING_M / 2.0 * x) for s in (-1.0, 1.0))
+
+
+@dataclass(frozen=True, eq=False)
+class GraspObservation:
+    """The handle seen in one image: ``T_cam_grasp`` (4, 4) [m], the ids used and the RMS
+    reprojection error of the corners [px]."""
+
+    T_cam_grasp: Array
+    ids: tuple[int, ...]
+    reprojection_px: float
+
+
+def grasp_pose(detections: list[MarkerDetection], handle: HandleMarkers, intrinsics: Intrinsics) -> GraspObservation:
+    """``T_cam_grasp`` from the handle's markers among ``detections``.
+
+    Raises
+    ------
+    RehabError
+        None of the handle's markers is in the image (names the ids expected and those seen).
+    """
+    import cv2
+
+    mine = [d for d in detections if d.marker_id in handle.ids]
+    if not mine:
+        seen = sorted({d.marker_id for d in detections})
+        raise RehabError(f"the handle's markers {list(handle.ids)} are not in view (markers seen: {seen or 'none'})")
+    obj = np.concatenate([handle.corners_grasp(d.marker_id) for d in mine])
+    img = np.concatenate([d.corners_px for d in mine])
+    k = camera_matrix(intrinsics)
+    # initial guess: the first marker alone (IPPE square), then all corners refined together
+    t0 = marker_pose(mine[0], handle.side_m, intrinsics) @ frames.invert(
+        handle.T_grasp_markers[handle.ids.index(mine[0].marker_id)])
+    rvec0 = cv2.Rodrigues(t0[:3, :3])[0]
+    ok, rvec, tvec = cv2.solvePnP(obj, img, k, None, rvec=rvec0, tvec=t0[:3, 3].reshape(3, 1).copy(),
+                                  useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok:
+        raise RehabError("the handle's markers: no pose from their corners")
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
+    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
+    return GraspObservation(_pose_from_rvec(rvec, tvec), tuple(d.marker_id for d in mine), rms)
+
+
+#: depth refinement: sample the marker's inner area, shrunk to this fraction about its centre
+_DEPTH_AREA_SHRINK = 0.8
+#: fewer valid depth pixels than this on the markers leave the PnP distance unchanged
+MIN_DEPTH_PIXELS = 20
+
+
+def refine_distance_with_depth(
+    obs: GraspObservation,
+    detections: list[MarkerDetection],
+    depth: NDArray[np.float32],
+    handle: HandleMarkers,
+    intrinsics: Intrinsics,
+) -> GraspObservation:
+    """Correct the PnP distance of ``obs`` with the depth image.
+
+    The corners fix the bearing and the orientation of the handle well, but the distance along
+    the viewing ray poorly (a marker of 30 px: a 0.1 px corner error is ~0.3 % of the distance).
+    Scaling the whole handle about the camera centre by ``s`` leaves every projection unchanged,
+    so the depth image fixes ``s``: for each valid depth pixel ``(u, v)`` inside a marker, the
+    plane of the PnP solution predicts ``z_pred = (n · p0) / (n · K^-1 (u, v, 1))``, and
+    ``s = median(z_measured / z_pred)``; the refined pose is ``(R, s t)``.
+    """
+    import cv2
+
+    mine = [d for d in detections if d.marker_id in obs.ids]
+    h, w = depth.shape
+    kinv = np.linalg.inv(camera_matrix(intrinsics))
+    ratios = []
+    for det in mine:
+        t_cm = obs.T_cam_grasp @ handle.T_grasp_markers[handle.ids.index(det.marker_id)]
+        n, p0 = t_cm[:3, 2], t_cm[:3, 3]
+        centre = det.corners_px.mean(axis=0)
+        quad = centre + _DEPTH_AREA_SHRINK * (det.corners_px - centre)
+        mask = np.zeros((h, w), np.uint8)
+        cv2.fillConvexPoly(mask, np.round(quad).astype(np.int32), (1,))
+        vv, uu = np.nonzero(mask)
+        z = depth[vv, uu].astype(float)
+        ok = z > 0
+        rays = (kinv @ np.vstack((uu[ok], vv[ok], np.ones(int(ok.sum()))))).T
+        z_pred = (n @ p0) / (rays @ n)
+        ratios.append(z[ok] / z_pred)
+    r = np.concatenate(ratios) if ratios else np.zeros(0)
+    if r.size < MIN_DEPTH_PIXELS:
+        return obs
+    s = float(np.median(r))
+    t = obs.T_cam_grasp.copy()
+    t[:3, 3] *= s
+    return GraspObservation(t, obs.ids, obs.reprojection_px)

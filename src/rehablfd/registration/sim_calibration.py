@@ -1,0 +1,105 @@
+"""Simulated hand-eye calibration data: robot poses around a board and the board's corners seen
+from each (projected through the true camera mount, with pixel noise), for the tests and for
+:func:`rehablfd.registration.sim_register.register_in_simulation`.
+
+What is simulated: the flange poses (exact, as the robot reports them), the true mount
+``T_flange_wrist_cam`` (:data:`SIM_T_FLANGE_WRIST_CAM`), the board's chessboard corners projected
+by the pinhole model plus Gaussian pixel noise (``noise_px``, default 0.2 px, typical of sub-pixel
+ChArUco corners); the board's pose is then solved from the noisy corners as on the real camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError
+from rehablfd.geometry import frames
+from rehablfd.perception.frames_io import Intrinsics
+from rehablfd.registration.charuco import BoardSpec
+from rehablfd.registration.markers import _pose_from_rvec, camera_matrix
+
+Array = NDArray[np.float64]
+
+
+def look_at(eye: Array, target: Array, up: Array = np.array([0.0, 0.0, 1.0])) -> Array:
+    """Pose (4, 4) of an OpenCV camera at ``eye`` looking at ``target`` (x right, y down, z forward)
+    with image-up towards ``up``."""
+    z = np.asarray(target, float) - np.asarray(eye, float)
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-6:
+        raise ParameterError("look_at: viewing direction parallel to 'up'")
+    x /= np.linalg.norm(x)
+    return frames.transform(np.column_stack((x, np.cross(z, x), z)), eye)
+
+
+def _rot(rotvec: Array) -> Array:
+    import cv2
+
+    return cv2.Rodrigues(np.asarray(rotvec, float))[0]
+
+
+#: the simulated wrist camera's mount: 7 cm off the tool axis (flange -y), 3 cm along it, optical
+#: axis tilted 8 deg away from the tool axis, image x along the flange x
+SIM_T_FLANGE_WRIST_CAM: Array = frames.transform(_rot(np.array([np.radians(8.0), 0.0, 0.0])), np.array([0.0, -0.07, 0.03]))
+#: the simulated wrist D435's colour stream (640x480, fx = fy = 615 px)
+SIM_INTRINSICS = Intrinsics(640, 480, 615.0, 615.0, 319.5, 239.5)
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationViews:
+    """Robot poses and the board's pose seen at each (what :func:`calibrate_hand_eye` takes)."""
+
+    T_base_flanges: list[Array]
+    T_cam_boards: list[Array]
+
+
+def simulate_calibration_views(
+    T_base_board: Array,
+    *,
+    T_flange_cam: Array = SIM_T_FLANGE_WRIST_CAM,
+    intrinsics: Intrinsics = SIM_INTRINSICS,
+    board: BoardSpec = BoardSpec(),
+    n_poses: int = 12,
+    distance_m: float = 0.45,
+    noise_px: float = 0.2,
+    seed: int = 0,
+) -> CalibrationViews:
+    """Views of a board at ``T_base_board`` from ``n_poses`` camera poses on a cap above it.
+
+    Each camera looks at the board's centre from ``distance_m`` [m] at a random elevation
+    (50-85 deg) and azimuth, rolled by up to ±30 deg; the flange pose follows through the mount.
+    """
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    obj = board.corners_board()
+    centre_board = np.array([board.squares_x * board.square_m / 2, board.squares_y * board.square_m / 2, 0.0])
+    centre = frames.apply(T_base_board, centre_board)
+    normal = T_base_board[:3, 2]
+    k = camera_matrix(intrinsics)
+    flanges, cams = [], []
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    while len(flanges) < n_poses:
+        elev, az = np.radians(rng.uniform(50, 85)), rng.uniform(0, 2 * np.pi)
+        d = np.cos(elev) * (np.cos(az) * e1 + np.sin(az) * e2) + np.sin(elev) * normal
+        T_base_cam = look_at(centre + distance_m * d, centre, up=e2 if abs(d @ e2) < 0.9 else e1)
+        T_base_cam[:3, :3] = T_base_cam[:3, :3] @ _rot(np.array([0.0, 0.0, np.radians(rng.uniform(-30, 30))]))
+        T_cam_board = frames.invert(T_base_cam) @ T_base_board
+        p = frames.apply(T_cam_board, obj)
+        if np.any(p[:, 2] < 0.1):
+            continue
+        uv = p[:, :2] / p[:, 2:] * [intrinsics.fx, intrinsics.fy] + [intrinsics.cx, intrinsics.cy]
+        if np.any((uv < 0) | (uv > [intrinsics.width - 1, intrinsics.height - 1])):
+            continue
+        uv = uv + rng.normal(0.0, noise_px, uv.shape)
+        ok, rvec, tvec = cv2.solvePnP(obj, uv, k, None, flags=cv2.SOLVEPNP_ITERATIVE)
+        flanges.append(T_base_cam @ frames.invert(T_flange_cam))
+        cams.append(_pose_from_rvec(rvec, tvec))
+    return CalibrationViews(flanges, cams)
