@@ -16,7 +16,7 @@ _skipped: list[str] = []
 
 
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
-    if report.skipped:
+    if report.skipped and not hasattr(report, "wasxfail"):  # an xfail is a documented, unmet goal
         _skipped.append(report.nodeid)
 
 
