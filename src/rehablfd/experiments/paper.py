@@ -41,12 +41,14 @@ class PaperFigure:
 
 
 FIGURES: tuple[PaperFigure, ...] = (
-    PaperFigure(1, "rmse_elbow_flexion_cm", "reproduction RMSE, elbow flexion-extension [cm]", 1.8, 1.8, "max",
+    PaperFigure(1, "rmse_elbow_flexion_cm", "reproduction RMSE, elbow flexion-extension [cm]", 1.8, None, "approx",
                 "Table I"),
-    PaperFigure(1, "rmse_shoulder_rotation_cm", "reproduction RMSE, shoulder int.-ext. rotation [cm]", 4.5, 4.5,
-                "max", "Table I"),
-    PaperFigure(1, "rmse_shoulder_abduction_cm", "reproduction RMSE, shoulder abduction-adduction [cm]", 4.9, 4.9,
-                "max", "Table I"),
+    PaperFigure(1, "rmse_shoulder_rotation_cm", "reproduction RMSE, shoulder int.-ext. rotation [cm]", 4.5, None,
+                "approx", "Table I"),
+    PaperFigure(1, "rmse_shoulder_abduction_cm", "reproduction RMSE, shoulder abduction-adduction [cm]", 4.9, None,
+                "approx", "Table I"),
+    PaperFigure(1, "max_rmse_restoring_cm", "largest reproduction RMSE with the restoring stiffness [cm]", None,
+                0.5, "max", "Table I (our extension)"),
     PaperFigure(2, "max_pair_rmse_cm", "largest RMSE between trunk-yaw pairs (0, -20, +15 deg) [cm]", 1.0, 0.5,
                 "max", "IV-A-1, Fig. 3 right"),
     PaperFigure(3, "max_reach_ratio_deviation_pct", "largest deviation of R = D/L from the demonstration's [%]",

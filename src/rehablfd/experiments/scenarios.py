@@ -49,8 +49,8 @@ MAIN_JOINT: dict[str, str] = {
 }
 #: tangential effort of the nominal active patient on its own hand [N]. Part of it goes into the
 #: patient's own arm (weight, passive stiffness), so the sensor sees less on the way out and more
-#: on the way back: 15 N gives an assisted κ ≈ 0.3 over the elbow exercise.
-ASSISTED_EFFORT_N = 15.0
+#: on the way back: 18 N gives an assisted κ ≈ 0.5 over the elbow exercise.
+ASSISTED_EFFORT_N = 18.0
 #: the resistive patient's effort at the start and at the end of the exercise [N]; it eases off
 #: on the way back, where gravity helps, so the delivered f_t peaks near the paper's ≈ 30 N (§IV-C-2)
 RESISTIVE_EFFORT_RANGE_N = (30.0, 22.0)

@@ -11,7 +11,6 @@ import numpy as np
 from rehablfd import analysis
 from rehablfd.experiments import kinematics
 from rehablfd.experiments.common import ExperimentResult, Runner
-from rehablfd.experiments.plots import paths_overlay
 from rehablfd.experiments.paper import REACH_TABLE, TITLES
 from rehablfd.report import plots
 
@@ -43,6 +42,7 @@ def reproduction(run: Runner) -> ExperimentResult:
             {"demonstration": paper_ctrl.demo_positions, "reproduction (A_stiff only)": paper_ctrl.ground_truth["wrist_body"],
              f"reproduction (k_restore = {cfg.k_restore:g}/s)": restoring.ground_truth["wrist_body"]},
             title=f"Exp. 1 - {spec.name}: demonstration vs reproduction (body frame)")
+    metrics["max_rmse_restoring_cm"] = max(v for k, v in metrics.items() if k.endswith("_restoring_cm"))
     return ExperimentResult(1, TITLES[1], metrics, rows, figs, [
         f"passive mode, alpha = {cfg.alpha:g}, demonstrator and patient L = {cfg.demo_limb_length} m; the "
         "demonstration is ideal (no perception error), so the error is the controller's and the limb's",
@@ -74,9 +74,12 @@ def invariance(run: Runner) -> ExperimentResult:
                      "outcome": unreg[y].summary["outcome"]})
     metrics = {"max_pair_rmse_cm": max(r["rmse_cm"] for r in rows if r["registered"]),
                "max_pair_rmse_unregistered_cm": max(r["rmse_cm"] for r in rows if not r["registered"])}
-    fig = paths_overlay({f"trunk {y:+g} deg": p for y, p in paths.items()}
-                        | {f"trunk {y:+g} deg, no registration": s.ground_truth["wrist_body"] for y, s in unreg.items()},
-                        title="Exp. 2 - abduction at three trunk rotations (body frame, aligned at the start)")
+    aligned = {f"trunk {y:+g} deg": p - p[0] for y, p in paths.items()}
+    for y, s in unreg.items():
+        w = s.ground_truth["wrist_body"]
+        aligned[f"trunk {y:+g} deg, no registration"] = w - w[0]
+    fig = plots.paths_3views(aligned, title="Exp. 2 - abduction at three trunk rotations (body frame, aligned "
+                                            "at the start)")
     return ExperimentResult(2, TITLES[2], metrics, rows, {"exp2_trunk_paths.png": fig}, [
         "registered: the controller uses the true T_base_body (the wrist-camera registration); "
         "no registration: it assumes the patient faces forward (yaw 0)"])
