@@ -207,10 +207,12 @@ def test_repair_bone_fixes_only_implausible_frames() -> None:
     child = parent + np.column_stack((0.1 * np.sin(t), np.full(20, 0.25), 0.1 * np.cos(t)))
     child *= 1.0  # on their rays already
     bad = child.copy()
-    bad[7] *= 0.8  # 40 cm too near along the ray
+    bad[7] *= 0.92  # 18 cm too near along the ray: the hand in front of the wrist
+    bad[12] *= 0.7  # 70 cm too near: a panel in front of the arm, not the joint at all
     out, flagged, med = repair_bone(parent, bad, t)
-    assert flagged.tolist() == [i == 7 for i in range(20)]
+    assert flagged.tolist() == [i in (7, 12) for i in range(20)]
     np.testing.assert_allclose(out[7], child[7], atol=1e-3)
+    assert np.isnan(out[12]).all()
     assert med == pytest.approx(np.linalg.norm(child[0] - parent[0]), rel=1e-3)
 
 

@@ -32,6 +32,10 @@ class BoneCheck:
 
     rel_tol: float = 0.2
     abs_tol_m: float = 0.05
+    #: a reading that would have to move farther than this [m] is not of the joint at all (an
+    #: object in front of the arm, e.g. a panel): it is dropped, not repaired (measured on the
+    #: renders: hand-over-wrist occlusions move ≤ 0.2 m, a panel 0.4-0.8 m)
+    max_move_m: float = 0.3
 
 
 def ray_to_sphere(points: Array, parents: Array, length: float, t_ref: Array | None = None) -> Array:
@@ -56,7 +60,8 @@ def repair_bone(
 ) -> tuple[Array, NDArray[np.bool_], float]:
     """(repaired children, which frames were repaired, median bone length [m]).
 
-    ``times`` (n,) [s] orders the frames for the reference range. NaN rows are left alone. The
+    ``times`` (n,) [s] orders the frames for the reference range. NaN rows are left alone; rows
+    that would move more than ``check.max_move_m`` become NaN (flagged as repaired too). The
     median is over the frames where both points are finite.
     """
     out = np.array(children, dtype=float)
@@ -70,5 +75,8 @@ def repair_bone(
     if bad.any() and good.any():
         ranges = np.linalg.norm(out, axis=1)
         t_ref = np.interp(times[bad], times[good], ranges[good])
-        out[bad] = ray_to_sphere(out[bad], parents[bad], med, t_ref)
+        moved = ray_to_sphere(out[bad], parents[bad], med, t_ref)
+        far = np.linalg.norm(moved - out[bad], axis=1) > check.max_move_m
+        moved[far] = np.nan
+        out[bad] = moved
     return out, bad, med

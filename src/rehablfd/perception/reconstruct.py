@@ -84,12 +84,15 @@ def required_keypoints(arm: str) -> tuple[str, ...]:
     return ("left_shoulder", "right_shoulder", "right_hip", f"{arm}_elbow", f"{arm}_wrist")
 
 
-def _why(obs: Observations, k: int, idx: NDArray[np.int64]) -> str:
+def _why(obs: Observations, k: int, idx: NDArray[np.int64], hidden: NDArray[np.bool_] | None = None) -> str:
     """'not detected in 12, no depth in 30' for keypoint ``k`` over observation indices ``idx``."""
     no_depth = int(obs.no_depth[idx, k].sum())
     no_person = int((obs.people[idx] == 0).sum())
-    other = len(idx) - no_depth - no_person
+    behind = int(hidden[idx, k].sum()) if hidden is not None else 0
+    other = len(idx) - no_depth - no_person - behind
     parts = []
+    if behind:
+        parts.append(f"hidden behind something in front of the arm in {behind}")
     if no_person:
         parts.append(f"no person in {no_person}")
     if other:
@@ -174,10 +177,13 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
         wk = _k(f"{arm}_wrist")
         out[:, wk], _ = refine_wrist(times, out[:, wk], out[:, _k(f"{arm}_elbow")], out[:, _k("middle_mcp")])
     repaired = 0
+    hidden = np.zeros(pts.shape[:2], dtype=bool)  # depth far off the arm: something in front
     for parent, child in (("shoulder", "elbow"), ("elbow", "wrist")):
         pk, ck = _k(f"{arm}_{parent}"), _k(f"{arm}_{child}")
         out[:, ck], bad, _ = repair_bone(out[:, pk], out[:, ck], times, params.bones)
-        repaired += int(bad.sum())
+        dropped = bad & ~np.all(np.isfinite(out[:, ck]), axis=1)
+        hidden[kept[dropped], ck] = True
+        repaired += int((bad & ~dropped).sum())
     if repaired:
         notes.append(f"{repaired} elbow/wrist depth readings inconsistent with the bone lengths were moved along their rays")
     bridged = np.zeros(out.shape[:2], dtype=bool)
@@ -189,8 +195,8 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
             out[:, k], bridged[:, k] = bridge_gaps(times, out[:, k], fr, label, params.gaps)
         except KeypointLostError as exc:
             if k in req:
-                missing = kept[~np.all(np.isfinite(pts[kept, k]), axis=1)]
-                raise KeypointLostError(f"{exc}; {_why(obs, k, missing)} frames") from None
+                missing = kept[~np.all(np.isfinite(out[:, k]), axis=1)]
+                raise KeypointLostError(f"{exc}; {_why(obs, k, missing, hidden)} frames") from None
             if name in ("index_mcp", "pinky_mcp"):
                 lost = ~np.all(np.isfinite(pts[kept, k]), axis=1)
                 notes.append(f"hand ({label}) not seen in frames {format_runs(fr, runs(lost))}: pronation undefined there")
