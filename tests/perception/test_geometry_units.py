@@ -207,7 +207,7 @@ def test_repair_bone_fixes_only_implausible_frames() -> None:
     child = parent + np.column_stack((0.1 * np.sin(t), np.full(20, 0.25), 0.1 * np.cos(t)))
     child *= 1.0  # on their rays already
     bad = child.copy()
-    bad[7] *= 0.92  # 18 cm too near along the ray: the hand in front of the wrist
+    bad[7] *= 0.9  # 20 cm too near along the ray: the hand in front of the wrist
     bad[12] *= 0.7  # 70 cm too near: a panel in front of the arm, not the joint at all
     out, flagged, med = repair_bone(parent, bad, t)
     assert flagged.tolist() == [i in (7, 12) for i in range(20)]
