@@ -204,11 +204,11 @@ def test_ray_to_sphere_keeps_the_pixel_and_sets_the_length() -> None:
 def test_repair_bone_fixes_only_implausible_frames() -> None:
     t = np.arange(20) / 10.0
     parent = np.tile([0.0, 0.0, 2.0], (20, 1))
-    child = parent + np.column_stack((0.1 * np.sin(t), np.full(20, 0.25), 0.1 * np.cos(t)))
-    child *= 1.0  # on their rays already
+    # the forearm pointing at the camera: a depth error changes the bone's length
+    child = parent + np.column_stack((0.05 * np.sin(t), np.full(20, 0.1), np.full(20, -0.22)))
     bad = child.copy()
-    bad[7] *= 0.9  # 20 cm too near along the ray: the hand in front of the wrist
-    bad[12] *= 0.7  # 70 cm too near: a panel in front of the arm, not the joint at all
+    bad[7] *= 0.92  # 14 cm too near along the ray: the hand in front of the wrist
+    bad[12] *= 0.7  # 53 cm too near: a panel in front of the arm, not the joint at all
     out, flagged, med = repair_bone(parent, bad, t)
     assert flagged.tolist() == [i in (7, 12) for i in range(20)]
     np.testing.assert_allclose(out[7], child[7], atol=1e-3)
