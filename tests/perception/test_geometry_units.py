@@ -211,7 +211,7 @@ def test_repair_bone_fixes_only_implausible_frames() -> None:
     bad[12] *= 0.7  # 53 cm too near: a panel in front of the arm, not the joint at all
     out, flagged, med = repair_bone(parent, bad, t)
     assert flagged.tolist() == [i in (7, 12) for i in range(20)]
-    np.testing.assert_allclose(out[7], child[7], atol=1e-3)
+    np.testing.assert_allclose(out[7], child[7], atol=5e-3)  # the median length differs by 3 mm
     assert np.isnan(out[12]).all()
     assert med == pytest.approx(np.linalg.norm(child[0] - parent[0]), rel=1e-3)
 
