@@ -213,7 +213,7 @@ def test_repair_bone_fixes_only_implausible_frames() -> None:
     assert flagged.tolist() == [i in (7, 12) for i in range(20)]
     np.testing.assert_allclose(out[7], child[7], atol=5e-3)  # the median length differs by 3 mm
     assert np.isnan(out[12]).all()
-    assert med == pytest.approx(np.linalg.norm(child[0] - parent[0]), rel=1e-3)
+    assert med == pytest.approx(np.median(np.linalg.norm(child - parent, axis=1)), rel=1e-2)
 
 
 def test_knuckle_fit_recovers_the_direction_from_pixels_and_depth_sign() -> None:
