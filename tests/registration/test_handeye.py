@@ -10,7 +10,11 @@ import pytest
 from rehablfd.errors import InputFileError, ParameterError
 from rehablfd.geometry import frames
 from rehablfd.registration.handeye import calibrate_hand_eye, load_hand_eye, save_hand_eye
-from rehablfd.registration.sim_calibration import SIM_INTRINSICS, SIM_T_FLANGE_WRIST_CAM, simulate_calibration_views
+from rehablfd.registration.sim_calibration import (
+    SIM_INTRINSICS,
+    SIM_T_FLANGE_WRIST_CAM,
+    simulate_calibration_views,
+)
 
 #: recovered mount vs the true one, with 0.2 px corner noise and 12 poses
 MOUNT_POS_ATOL_M = 0.003

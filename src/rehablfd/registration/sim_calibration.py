@@ -24,7 +24,11 @@ from rehablfd.registration.markers import _pose_from_rvec, camera_matrix
 Array = NDArray[np.float64]
 
 
-def look_at(eye: Array, target: Array, up: Array = np.array([0.0, 0.0, 1.0])) -> Array:
+_Z_UP = np.array([0.0, 0.0, 1.0])
+_DEFAULT_BOARD = BoardSpec()
+
+
+def look_at(eye: Array, target: Array, up: Array = _Z_UP) -> Array:
     """Pose (4, 4) of an OpenCV camera at ``eye`` looking at ``target`` (x right, y down, z forward)
     with image-up towards ``up``."""
     z = np.asarray(target, float) - np.asarray(eye, float)
@@ -62,7 +66,7 @@ def simulate_calibration_views(
     *,
     T_flange_cam: Array = SIM_T_FLANGE_WRIST_CAM,
     intrinsics: Intrinsics = SIM_INTRINSICS,
-    board: BoardSpec = BoardSpec(),
+    board: BoardSpec = _DEFAULT_BOARD,
     n_poses: int = 12,
     distance_m: float = 0.45,
     noise_px: float = 0.2,
@@ -99,7 +103,7 @@ def simulate_calibration_views(
         if np.any((uv < 0) | (uv > [intrinsics.width - 1, intrinsics.height - 1])):
             continue
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
-        ok, rvec, tvec = cv2.solvePnP(obj, uv, k, None, flags=cv2.SOLVEPNP_ITERATIVE)
+        _, rvec, tvec = cv2.solvePnP(obj, uv, k, None, flags=cv2.SOLVEPNP_ITERATIVE)
         flanges.append(T_base_cam @ frames.invert(T_flange_cam))
         cams.append(_pose_from_rvec(rvec, tvec))
     return CalibrationViews(flanges, cams)

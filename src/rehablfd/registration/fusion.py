@@ -1,0 +1,147 @@
+"""Several views -> one registration in the base frame, with its uncertainty.
+
+View ``i`` was taken with the flange at ``T_base_flange_i``; with the hand-eye mount
+``X = T_flange_wrist_cam`` its measurements map to the base frame as
+``T_base_body_i = T_base_flange_i X T_cam_body_i`` (and likewise the grasp frame). Fusion:
+
+- positions: the mean; orientations: the chordal mean (the rotation nearest ``sum R_i``, SVD
+  projection; Hartley et al., IJCV 2013, §5.3); lengths: the mean;
+- a view whose body origin lies more than :data:`OUTLIER_ORIGIN_M` from the median of the views,
+  or whose limb length is more than :data:`OUTLIER_LIMB_M` from their median, is rejected as
+  inconsistent (with three or more views; ``view_ids`` name the views in the messages);
+- trunk axis: with ``trunk_axis="gravity"`` (the default) the body frame's z is the base frame's
+  vertical made orthogonal to the fused shoulder line x (the UR5e stands on the floor, so base z
+  is up): the hip keypoint's depth is unreliable with the exercising forearm in front of the hip
+  (on the simulated views it tilts z by ~25°, docs/registration.md), so trunk lean is not
+  measured; ``"hip"`` keeps the skeleton's own z (shoulders and right hip, paper §III-A);
+- uncertainty: the standard error of the mean (sample std / sqrt(n); for one view, NaN) of the
+  origin [m], the trunk yaw [deg], the limb length [m] and the grasp point [m].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError, RehabError
+from rehablfd.registration.skeleton import ViewMeasurement
+
+Array = NDArray[np.float64]
+OUTLIER_ORIGIN_M = 0.04
+OUTLIER_LIMB_M = 0.04
+
+
+@dataclass(frozen=True, eq=False)
+class CameraRegistration:
+    """The fused registration (base frame) and what it rests on.
+
+    Attributes
+    ----------
+    T_base_body : (4, 4) body frame in the base frame [m].
+    T_base_grasp : (4, 4) the handle's grasp frame (where the TCP must grasp) [m].
+    limb_length_m, upper_arm_m, forearm_m : [m].
+    arm : ``'right'`` or ``'left'``.
+    n_views : views used.
+    rejected : one line per view not used, with its reason.
+    origin_sem_m, yaw_sem_deg, limb_sem_m, grasp_sem_m : standard errors of the mean (NaN: 1 view).
+    """
+
+    T_base_body: Array
+    T_base_grasp: Array
+    limb_length_m: float
+    upper_arm_m: float
+    forearm_m: float
+    arm: str
+    n_views: int
+    rejected: tuple[str, ...]
+    origin_sem_m: float
+    yaw_sem_deg: float
+    limb_sem_m: float
+    grasp_sem_m: float
+
+    def registration(self, patient_id: str):  # type: ignore[no-untyped-def]
+        """The :class:`rehablfd.robot_session.Registration` (what ``rehab run`` reads)."""
+        from rehablfd.robot_session import Registration
+
+        return Registration(patient_id, self.T_base_body.copy(), self.limb_length_m, self.arm)
+
+
+def chordal_mean(rotations: Sequence[Array]) -> Array:
+    """The rotation nearest (Frobenius) to ``sum R_i``."""
+    u, _, vt = np.linalg.svd(np.sum(np.asarray(rotations, float), axis=0))
+    return u @ np.diag([1.0, 1.0, float(np.linalg.det(u @ vt))]) @ vt
+
+
+def _gravity_up(x: Array) -> Array:
+    """Body rotation with x along the shoulder line (made horizontal) and z the base vertical."""
+    z = np.array([0.0, 0.0, 1.0])
+    xh = x - (x @ z) * z
+    xh /= np.linalg.norm(xh)
+    return np.column_stack((xh, np.cross(z, xh), z))
+
+
+def _sem(values: Array) -> float:
+    v = np.asarray(values, float)
+    if len(v) < 2:
+        return float("nan")
+    return float(np.sqrt(np.sum(np.var(v, axis=0, ddof=1))) / np.sqrt(len(v)))
+
+
+def _pose(r: Array, p: Array) -> Array:
+    t = np.eye(4)
+    t[:3, :3], t[:3, 3] = r, p
+    return t
+
+
+def fuse_views(
+    measurements: Sequence[ViewMeasurement],
+    T_base_flanges: Sequence[Array],
+    T_flange_cam: Array,
+    arm: str,
+    rejected: Sequence[str] = (),
+    trunk_axis: str = "gravity",
+    view_ids: Sequence[int] | None = None,
+) -> CameraRegistration:
+    """Fuse per-view measurements (module docstring). :class:`RehabError` when no view is usable,
+    listing every rejection."""
+    if trunk_axis not in ("gravity", "hip"):
+        raise ParameterError(f"trunk_axis must be 'gravity' or 'hip', got {trunk_axis!r}")
+    rej = list(rejected)
+    bodies = [np.asarray(f) @ T_flange_cam @ m.T_cam_body for f, m in zip(T_base_flanges, measurements)]
+    grasps = [np.asarray(f) @ T_flange_cam @ m.T_cam_grasp for f, m in zip(T_base_flanges, measurements)]
+    keep = list(range(len(measurements)))
+    ids = list(view_ids) if view_ids is not None else keep.copy()
+    if len(keep) >= 3:
+        med_o = np.median([b[:3, 3] for b in bodies], axis=0)
+        med_l = float(np.median([m.limb_length_m for m in measurements]))
+        for i in list(keep):
+            d_o = float(np.linalg.norm(bodies[i][:3, 3] - med_o))
+            d_l = abs(measurements[i].limb_length_m - med_l)
+            if d_o > OUTLIER_ORIGIN_M or d_l > OUTLIER_LIMB_M:
+                rej.append(f"view {ids[i]}: inconsistent with the others (origin {d_o * 100:.1f} cm, limb length "
+                           f"{d_l * 100:.1f} cm from their median)")
+                keep.remove(i)
+    if not keep:
+        raise RehabError("registration: no usable view (" + "; ".join(rej) + ")")
+    b = [bodies[i] for i in keep]
+    g = [grasps[i] for i in keep]
+    ms = [measurements[i] for i in keep]
+    origins = np.array([t[:3, 3] for t in b])
+    yaws = np.degrees(np.unwrap([np.arctan2(t[1, 0], t[0, 0]) for t in b]))
+    limbs = np.array([m.limb_length_m for m in ms])
+    grasp_p = np.array([t[:3, 3] for t in g])
+    r_body = chordal_mean([t[:3, :3] for t in b])
+    if trunk_axis == "gravity":
+        r_body = _gravity_up(r_body[:, 0])
+    return CameraRegistration(
+        T_base_body=_pose(r_body, origins.mean(axis=0)),
+        T_base_grasp=_pose(chordal_mean([t[:3, :3] for t in g]), grasp_p.mean(axis=0)),
+        limb_length_m=float(limbs.mean()),
+        upper_arm_m=float(np.mean([m.upper_arm_m for m in ms])),
+        forearm_m=float(np.mean([m.forearm_m for m in ms])),
+        arm=arm, n_views=len(keep), rejected=tuple(rej),
+        origin_sem_m=_sem(origins), yaw_sem_deg=_sem(yaws), limb_sem_m=_sem(limbs), grasp_sem_m=_sem(grasp_p),
+    )

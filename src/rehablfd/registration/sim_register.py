@@ -1,0 +1,136 @@
+"""Registration of the simulated patient through the simulated wrist camera.
+
+:func:`register_in_simulation` does on a :class:`rehablfd.sim.world.SimWorld` what
+``rehab register`` does on the UR5e: hand-eye calibration (simulated board views,
+:mod:`rehablfd.registration.sim_calibration`), then ``views`` wrist-camera images of the patient
+from robot poses in front of them (:mod:`rehablfd.registration.sim_patient` renders what the
+camera sees), measured and fused with the estimated mount. :func:`registration_errors` compares
+the result with the simulator's ground truth (the keys of ``summary.json``).
+
+The viewing poses: the camera ~1.3 m in front of the patient (body frame), slightly to the
+exercising side and above the shoulder, looking at the upper trunk; each view jitters the eye by
+up to ±10 cm and the aim by ±3 cm (``seed``). An eye beyond :data:`UR5E_REACH_M` (less a 5 cm margin)
+from the robot's shoulder joint is pulled back along the line to it. The flange pose follows from the *true*
+mount; the fusion uses the *calibrated* one, so the hand-eye error propagates as on a real robot.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError
+from rehablfd.geometry import frames
+from rehablfd.registration.fusion import CameraRegistration, fuse_views
+from rehablfd.registration.handeye import HandEye, calibrate_hand_eye
+from rehablfd.registration.people import StillImagePose
+from rehablfd.registration.sim_calibration import (
+    SIM_INTRINSICS,
+    SIM_T_FLANGE_WRIST_CAM,
+    look_at,
+    simulate_calibration_views,
+)
+from rehablfd.registration.sim_patient import patient_scene, sim_truth
+from rehablfd.registration.sim_scene import WristCameraRenderer
+from rehablfd.registration.skeleton import ViewMeasurement, ViewRejected, measure_view
+
+Array = NDArray[np.float64]
+#: UR5e reach from the shoulder joint [m] (850 mm arm), and the shoulder joint above the base [m]
+UR5E_REACH_M = 0.85
+UR5E_SHOULDER_Z_M = 0.1625
+REACH_MARGIN_M = 0.05
+#: nominal eye and aim in the body frame [m], for a right arm (x mirrored for a left one)
+EYE_BODY = np.array([0.35, 1.25, 0.2])
+AIM_BODY = np.array([-0.15, 0.1, -0.18])
+
+
+def calibrate_sim_hand_eye(world: Any, seed: int = 0) -> HandEye:
+    """Hand-eye calibration on simulated board views (board on a table beside the robot)."""
+    T_base_board = frames.transform(np.eye(3), np.array([0.35, -0.25, 0.0]))
+    v = simulate_calibration_views(T_base_board, seed=seed)
+    return calibrate_hand_eye(v.T_base_flanges, v.T_cam_boards, SIM_INTRINSICS)
+
+
+def viewing_poses(world: Any, views: int, seed: int) -> list[Array]:
+    """``T_world_cam`` of each view (module docstring)."""
+    rng = np.random.default_rng(seed)
+    sx = 1.0 if world.patient.arm == "right" else -1.0
+    mirror = np.array([sx, 1.0, 1.0])
+    T_wb = np.asarray(world.T_world_body, float)
+    shoulder_joint = frames.apply(np.asarray(world.T_world_base, float), [0.0, 0.0, UR5E_SHOULDER_Z_M])
+    out = []
+    for i in range(views):
+        jitter_eye = np.zeros(3) if i == 0 else rng.uniform(-0.10, 0.10, 3)
+        jitter_aim = np.zeros(3) if i == 0 else rng.uniform(-0.03, 0.03, 3)
+        eye = frames.apply(T_wb, mirror * (EYE_BODY + jitter_eye))
+        aim = frames.apply(T_wb, mirror * (AIM_BODY + jitter_aim))
+        reach = float(np.linalg.norm(eye - shoulder_joint))
+        if reach > UR5E_REACH_M - REACH_MARGIN_M:  # pull the eye back into the robot's reach
+            eye = shoulder_joint + (eye - shoulder_joint) * (UR5E_REACH_M - REACH_MARGIN_M) / reach
+        out.append(look_at(eye, aim))
+    return out
+
+
+def register_views(
+    world: Any, T_world_cams: list[Array], *, hand_eye: HandEye, markers: bool = True,
+    second_person: bool = False, seed: int = 0,
+) -> CameraRegistration:
+    """Render, measure and fuse the views at ``T_world_cams`` (rejections are kept in the result;
+    :class:`~rehablfd.errors.RehabError` if none is usable)."""
+    T_base_world = frames.invert(np.asarray(world.T_world_base, float))
+    arm = str(world.patient.arm)
+    flanges = [T_base_world @ t @ frames.invert(SIM_T_FLANGE_WRIST_CAM) for t in T_world_cams]
+    measured: list[ViewMeasurement] = []
+    used: list[Array] = []
+    ids: list[int] = []
+    rejected: list[str] = []
+    detector = StillImagePose()
+    try:
+        with WristCameraRenderer(patient_scene(world, markers=markers, second_person=second_person),
+                                 hand_eye.intrinsics, seed=seed) as cam:
+            for i, (t_wc, f) in enumerate(zip(T_world_cams, flanges)):
+                try:
+                    measured.append(measure_view(cam.render(t_wc), hand_eye.intrinsics, arm, detector))
+                    used.append(f)
+                    ids.append(i)
+                except ViewRejected as exc:
+                    rejected.append(f"view {i}: {exc}")
+    finally:
+        detector.close()
+    return fuse_views(measured, used, hand_eye.T_flange_wrist_cam, arm, rejected, view_ids=ids)
+
+
+def register_in_simulation(world: Any, *, views: int = 3, seed: int = 0) -> CameraRegistration:
+    """Register ``world``'s patient with the simulated wrist camera (module docstring).
+
+    Call it with the patient in the start posture (after ``world.reset(...)``); it does not move
+    the simulated robot or change the world.
+    """
+    if views < 1:
+        raise ParameterError(f"views: expected >= 1, got {views}")
+    he = calibrate_sim_hand_eye(world, seed=seed)
+    return register_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed)
+
+
+def _angle_deg(r: Array) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0))))
+
+
+def registration_errors(world: Any, reg: CameraRegistration) -> dict[str, float]:
+    """Errors of ``reg`` against ``world``'s ground truth (the ``summary.json`` keys) [m], [deg]."""
+    tr = sim_truth(world)
+    e_body = frames.invert(tr.T_base_body) @ reg.T_base_body
+    yaw_true = np.arctan2(tr.T_base_body[1, 0], tr.T_base_body[0, 0])
+    yaw_est = np.arctan2(reg.T_base_body[1, 0], reg.T_base_body[0, 0])
+    dyaw = (np.degrees(yaw_est - yaw_true) + 180.0) % 360.0 - 180.0
+    return {
+        "registration_limb_length_error_m": abs(reg.limb_length_m - tr.limb_length_m),
+        "registration_origin_error_m": float(np.linalg.norm(e_body[:3, 3])),
+        "registration_origin_error_rest_m": float(np.linalg.norm(reg.T_base_body[:3, 3] - tr.T_base_body_rest[:3, 3])),
+        "registration_yaw_error_deg": abs(float(dyaw)),
+        "registration_rotation_error_deg": _angle_deg(e_body[:3, :3]),
+        "grasp_point_error_m": float(np.linalg.norm(reg.T_base_grasp[:3, 3] - tr.T_base_grasp[:3, 3])),
+        "grasp_rotation_error_deg": _angle_deg(tr.T_base_grasp[:3, :3].T @ reg.T_base_grasp[:3, :3]),
+    }

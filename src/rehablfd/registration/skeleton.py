@@ -1,0 +1,119 @@
+"""One wrist-camera view -> the patient's body frame, limb length and grasp point (camera frame).
+
+Per view (an :class:`~rehablfd.perception.frames_io.RGBDFrame`):
+
+1. people: MediaPipe on the still image, plus a second pass for another person
+   (:mod:`rehablfd.registration.people`); no person or two people -> :class:`ViewRejected`.
+2. upper body: both shoulders, the right hip (it fixes the trunk's z, paper §III-A) and the
+   exercising elbow must be detected (confidence >= :data:`MIN_CONFIDENCE`), inside the image and
+   with depth; otherwise the view is rejected naming what is missing.
+3. lifting: the perception module's robust depth read-out and surface-to-joint-centre offsets
+   (:func:`rehablfd.perception.lifting.lift_keypoints`); the body frame from the shoulders and the
+   right hip (:func:`rehablfd.perception.body_frame.body_rotations`), origin at the exercising
+   shoulder.
+4. the handle: its ArUco markers give the grasp frame ``T_cam_grasp`` (PnP + depth,
+   :mod:`rehablfd.registration.markers`); no marker -> rejected.
+5. limb length ``L = |S − E| + |E − W|`` with ``W`` the handle's grasp point (the wrist centre:
+   the cuff is built around it), which is far more precise than the detected wrist keypoint; a
+   detected wrist more than :data:`MAX_WRIST_GAP_M` from it means the handle is not on this
+   patient's exercising wrist -> rejected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import RehabError
+from rehablfd.geometry import frames
+from rehablfd.perception.body_frame import body_rotations
+from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
+from rehablfd.perception.keypoints import BODY_KEYPOINTS
+from rehablfd.perception.lifting import lift_keypoints
+from rehablfd.registration.markers import (
+    HandleMarkers,
+    detect_markers,
+    grasp_pose,
+    refine_distance_with_depth,
+)
+from rehablfd.registration.people import StillImagePose, find_people
+
+Array = NDArray[np.float64]
+MIN_CONFIDENCE = 0.5
+#: the detected wrist keypoint and the handle's grasp point may differ by this much [m]
+MAX_WRIST_GAP_M = 0.08
+
+
+class ViewRejected(RehabError):
+    """A view that cannot be used, with the reason."""
+
+
+@dataclass(frozen=True, eq=False)
+class ViewMeasurement:
+    """What one view measured, in its camera frame.
+
+    Attributes
+    ----------
+    T_cam_body : (4, 4) body frame (origin at the exercising shoulder) [m].
+    T_cam_grasp : (4, 4) the handle's grasp frame [m].
+    upper_arm_m, forearm_m : |S − E| and |E − W| [m].
+    keypoints_cam : (len(BODY_KEYPOINTS), 3) lifted keypoints [m] (NaN rows: no depth).
+    """
+
+    T_cam_body: Array
+    T_cam_grasp: Array
+    upper_arm_m: float
+    forearm_m: float
+    keypoints_cam: Array
+
+    @property
+    def limb_length_m(self) -> float:
+        return self.upper_arm_m + self.forearm_m
+
+
+def _required(arm: str) -> tuple[str, ...]:
+    return ("left_shoulder", "right_shoulder", "right_hip", f"{arm}_elbow")
+
+
+def measure_view(
+    frame: RGBDFrame,
+    intrinsics: Intrinsics,
+    arm: str,
+    detector: StillImagePose,
+    handle: HandleMarkers | None = None,
+) -> ViewMeasurement:
+    """Measure one view (see the module docstring); :class:`ViewRejected` names the reason."""
+    hm = handle or HandleMarkers()
+    people = find_people(frame.color, detector)
+    if not people:
+        raise ViewRejected("no person in view")
+    if len(people) > 1:
+        raise ViewRejected("two people in view (cannot tell which is the patient)")
+    person = people[0]
+    xyz = lift_keypoints(person.uv, BODY_KEYPOINTS, frame.depth, intrinsics)
+    missing = []
+    for name in _required(arm):
+        k = BODY_KEYPOINTS.index(name)
+        u, v = person.uv[k]
+        inside = 0 <= u < intrinsics.width and 0 <= v < intrinsics.height
+        if not (inside and person.confidence[k] >= MIN_CONFIDENCE and np.all(np.isfinite(xyz[k]))):
+            missing.append(name)
+    if missing:
+        raise ViewRejected(f"the whole upper body is not in view (missing or without depth: {', '.join(missing)})")
+    dets = detect_markers(frame.color)
+    try:
+        obs = grasp_pose(dets, hm, intrinsics)
+    except RehabError as exc:
+        raise ViewRejected(str(exc)) from None
+    obs = refine_distance_with_depth(obs, dets, frame.depth, hm, intrinsics)
+    p = {n: xyz[BODY_KEYPOINTS.index(n)] for n in BODY_KEYPOINTS}
+    r = body_rotations(p["left_shoulder"], p["right_shoulder"], p["right_hip"])[0]
+    s, e, w = p[f"{arm}_shoulder"], p[f"{arm}_elbow"], obs.T_cam_grasp[:3, 3]
+    w_kp = p[f"{arm}_wrist"]
+    if np.all(np.isfinite(w_kp)) and np.linalg.norm(w_kp - w) > MAX_WRIST_GAP_M:
+        raise ViewRejected(f"the handle is {np.linalg.norm(w_kp - w):.2f} m from the patient's {arm} wrist "
+                           f"(more than {MAX_WRIST_GAP_M} m): is it on the exercising arm?")
+    return ViewMeasurement(frames.transform(r, s), obs.T_cam_grasp, float(np.linalg.norm(e - s)),
+                           float(np.linalg.norm(w - e)), xyz)
