@@ -8,6 +8,8 @@ Figures, all from this one process:
 * ``fps`` — the pipeline as ``rehab perceive`` runs it (MediaPipe pose in tracking mode, hands on
   a wrist crop in tracking mode, pose / hands / reading pipelined over threads, reconstruction),
   and its mean ``*_ms`` per stage (stages overlap, so they add up to more than ``1000 / fps``);
+* ``threaded_hands_fps`` — the same with the hand model in a second thread overlapping the next
+  frame's body model (``ObserveParams(pipelined=True)``);
 * ``baseline_serial_fps`` — the naive peer: MediaPipe Pose then MediaPipe Hands on the *full*
   frame, one after the other, as the two libraries' examples do;
 * ``yolo_fps`` — the pipeline with the YOLO11n-pose backend (ONNX), when installed.
@@ -53,10 +55,12 @@ def _serial_baseline(path: Path) -> float:
         return len(frames) / (time.perf_counter() - t0)
 
 
-def _pipeline(path: Path, backend: str) -> dict[str, Any]:
-    from rehablfd.perception.pipeline import perceive
+def _pipeline(path: Path, backend: str, pipelined: bool = False) -> dict[str, Any]:
+    from rehablfd.perception.observe import ObserveParams
+    from rehablfd.perception.pipeline import PerceptionConfig, perceive
 
-    res = perceive(path, arm="right", backend=backend)
+    cfg = PerceptionConfig(arm="right", backend=backend, observe=ObserveParams(pipelined=pipelined))
+    res = perceive(path, config=cfg)
     return {"fps": res.processing_fps, **{f"{k}_ms": v for k, v in res.stage_ms.items()}}
 
 
@@ -72,6 +76,7 @@ def run(quick: bool = False) -> dict[str, Any]:
             "machine": platform.machine(),
         }
         out.update({k: round(v, 2) for k, v in _pipeline(clip, "mediapipe").items()})
+        out["threaded_hands_fps"] = round(_pipeline(clip, "mediapipe", pipelined=True)["fps"], 2)
         out["baseline_serial_fps"] = round(_serial_baseline(clip), 2)
         out["speedup_vs_serial"] = round(out["fps"] / out["baseline_serial_fps"], 2)
         try:
