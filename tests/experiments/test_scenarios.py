@@ -73,3 +73,11 @@ def test_rom_block_reverses_before_the_block(elbow, elbow_model):
 def test_tremor_does_not_halt(elbow, elbow_model):
     s = _run(elbow, elbow_model, "tremor")
     assert s.summary["outcome"] == "completed", s.summary["halt_reason"]
+
+
+@pytest.mark.slow
+def test_fatigue_slows_each_repetition(elbow):
+    s = simulate_session(elbow, mode="assisted", limb_length=0.61, scenario="fatigue", k_restore=5.0)
+    d = s.summary["repetition_durations_s"]
+    assert len(d) >= 2 and not s.summary["halted"]
+    assert all(a < b for a, b in zip(d, d[1:]))  # slower each time (the last may stall: timeout)

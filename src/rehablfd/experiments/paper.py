@@ -51,7 +51,7 @@ FIGURES: tuple[PaperFigure, ...] = (
                 0.5, "max", "Table I (our extension)"),
     PaperFigure(2, "max_pair_rmse_cm", "largest RMSE between trunk-yaw pairs (0, -20, +15 deg) [cm]", 1.0, 0.5,
                 "max", "IV-A-1, Fig. 3 right"),
-    PaperFigure(3, "max_reach_ratio_deviation_pct", "largest deviation of R = D/L from the demonstration's [%]",
+    PaperFigure(3, "max_reach_ratio_deviation_pct", "largest deviation of R = D/L across subjects (vs the demonstrator's reproduction) [%]",
                 4.0, 1.0, "max", "Table II"),
     PaperFigure(3, "unscaled_overshoot_pct", "unscaled baseline on the 0.50 m arm: overshoot of R [%]", 22.0,
                 None, "approx", "Table II"),

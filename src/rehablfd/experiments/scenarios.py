@@ -23,8 +23,8 @@ name                default mode  the patient ...                        signatu
 ``rom-block``       passive      has a stiff range-of-motion stop at    ≥ 1 reversal
                                  60 % of the demonstrated excursion
 ``tremor``          passive      trembles: 6 Hz, 2 N, random direction  completes (no halt)
-``fatigue``         assisted     pushes along the path, 20 % weaker     slower each repetition
-                                 each repetition
+``fatigue``         assisted     pushes along the path, 10 % weaker     slower each repetition
+                                 each repetition                        (then stalls: timeout)
 ==================  ===========  =============================================================
 
 Forces are the patient's on the robot (docs/conventions.md); times are fractions of the
@@ -66,6 +66,9 @@ BURST_FORCE_N = 15.0
 SPASM_FORCE_SHARE = 0.25
 #: a low-amplitude neurological tremor [N] (paper §IV-D: "low-amplitude nature")
 TREMOR_AMPLITUDE_N = 2.0
+#: effort lost per repetition by the tiring patient (an 18 N push has ~10 N to spare over the
+#: arm's own load in the elbow exercise, so a few repetitions slow down, then stall at ε_min)
+FATIGUE_DECAY = 0.1
 #: the paper's hard limit is 50 N (§IV-E); the hard-push scenario exceeds it
 HARD_PUSH_N = 60.0
 
@@ -157,7 +160,7 @@ def _fatigue(ctx: ScenarioContext) -> bh.Behaviour:
     base = _effort(ctx)
     if ctx.mode == "passive":
         return base
-    return bh.Fatigue(base, decay_per_repetition=0.2)
+    return bh.Fatigue(base, decay_per_repetition=FATIGUE_DECAY)
 
 
 @dataclass(frozen=True)
@@ -208,7 +211,7 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("rom-block", "a stiff range-of-motion stop at 60 % of the main joint's excursion", "passive",
                  "reversal", _rom_block),
         Scenario("tremor", "a 6 Hz, 2 N tremor in a random direction", "passive", "completes", _tremor),
-        Scenario("fatigue", "pushing along the path, 20 % weaker each repetition (3 repetitions)", "assisted",
+        Scenario("fatigue", "pushing along the path, 10 % weaker each repetition (3 repetitions)", "assisted",
                  "completes", _fatigue, repetitions=3),
     )
 }
