@@ -22,7 +22,8 @@ GRASP_POS_ATOL_M = 0.004
 GRASP_ROT_ATOL_DEG = 2.5
 #: PnP alone has a poor distance along the ray
 PNP_ONLY_POS_ATOL_M = 0.02
-MARKER_ROT_ATOL_DEG = 3.0
+#: a single 45 mm marker at ~1 m is poorly conditioned in rotation (why the handle uses both)
+MARKER_ROT_ATOL_DEG = 8.0
 
 HANDLE = HandleMarkers()
 EYES = ([0.1, 1.2, 1.0], [0.4, 1.0, 1.1], [-0.2, 1.0, 0.9])

@@ -17,11 +17,12 @@ from rehablfd.registration.sim_register import (
     viewing_poses,
 )
 
-#: what the pipeline achieves today on these renders (3 views, MediaPipe, 640x480)
-YAW_ATOL_DEG = 3.0
-ORIGIN_ATOL_M = 0.025
-GRASP_ATOL_M = 0.010
-LIMB_ATOL_M = 0.15
+#: what the pipeline achieves today on these renders (3 views, MediaPipe, 640x480): yaw and origin
+#: meet issue 8's goals; limb length and grasp point do for some patients only (test_issue_goals)
+YAW_ATOL_DEG = 2.0
+ORIGIN_ATOL_M = 0.015
+GRASP_ATOL_M = 0.005
+LIMB_ATOL_M = 0.02
 #: issue 8's goals
 GOAL_LIMB_M, GOAL_ORIGIN_M, GOAL_YAW_DEG, GOAL_GRASP_M = 0.01, 0.015, 2.0, 0.003
 
@@ -59,9 +60,8 @@ def test_registration_errors_per_patient(results, patient) -> None:  # type: ign
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="issue 8 goals not met yet: the elbow's depth is read on the forearm that points at "
-                          "the camera (limb 2-12 cm), origin 1.2-1.7 cm, grasp 4-6 mm (docs/registration.md)",
-                   strict=False)
+@pytest.mark.xfail(reason="issue 8 goals not all met yet: limb length 1-16 mm (goal 10), grasp point 2.3-4.0 mm "
+                          "(goal 3) on these renders (docs/registration.md)", strict=False)
 def test_issue_goals(results) -> None:  # type: ignore[no-untyped-def]
     for e in results.values():
         assert e["registration_limb_length_error_m"] <= GOAL_LIMB_M

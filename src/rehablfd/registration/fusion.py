@@ -4,11 +4,18 @@ View ``i`` was taken with the flange at ``T_base_flange_i``; with the hand-eye m
 ``X = T_flange_wrist_cam`` its measurements map to the base frame as
 ``T_base_body_i = T_base_flange_i X T_cam_body_i`` (and likewise the grasp frame). Fusion:
 
+- which view measures what: a view's obliquity is the angle between its optical axis and the
+  patient's backward direction (−y_body); the trunk's orientation is fused from the views within
+  :data:`FRONTAL_MAX_DEG` (both shoulders seen squarely), the arm's lengths from the views beyond
+  :data:`SIDE_MIN_DEG` (the elbow is not hidden behind a forearm pointing at the camera); when no
+  view qualifies, all views are used;
 - positions: the mean; orientations: the chordal mean (the rotation nearest ``sum R_i``, SVD
   projection; Hartley et al., IJCV 2013, §5.3); lengths: the mean;
-- a view whose body origin lies more than :data:`OUTLIER_ORIGIN_M` from the median of the views,
-  or whose limb length is more than :data:`OUTLIER_LIMB_M` from their median, is rejected as
-  inconsistent (with three or more views; ``view_ids`` name the views in the messages);
+- with three or more views, a view whose body origin lies more than :data:`OUTLIER_ORIGIN_M` from
+  the median of the views is rejected as inconsistent, and a limb length more than
+  :data:`OUTLIER_LIMB_M` from the median of the side views is not used (``view_ids`` name the
+  views in the messages); likewise a grasp pose more than :data:`OUTLIER_GRASP_M` or
+  :data:`OUTLIER_GRASP_DEG` from the medoid of the views' grasp poses;
 - trunk axis: with ``trunk_axis="gravity"`` (the default) the body frame's z is the base frame's
   vertical made orthogonal to the fused shoulder line x (the UR5e stands on the floor, so base z
   is up): the hip keypoint's depth is unreliable with the exercising forearm in front of the hip
@@ -32,6 +39,20 @@ from rehablfd.registration.skeleton import ViewMeasurement
 Array = NDArray[np.float64]
 OUTLIER_ORIGIN_M = 0.04
 OUTLIER_LIMB_M = 0.04
+OUTLIER_GRASP_M = 0.01
+OUTLIER_GRASP_DEG = 5.0
+FRONTAL_MAX_DEG = 35.0
+SIDE_MIN_DEG = 30.0
+
+
+def obliquity_deg(T_cam_body: Array) -> float:
+    """Angle [deg] between the camera's optical axis and the patient's backward direction."""
+    return float(np.degrees(np.arccos(np.clip(-T_cam_body[2, 1], -1.0, 1.0))))
+
+
+def _select(angles: list[float], ok: object) -> list[int]:
+    chosen = [i for i, a in enumerate(angles) if ok(a)]  # type: ignore[operator]
+    return chosen or list(range(len(angles)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +104,15 @@ def _gravity_up(x: Array) -> Array:
     return np.column_stack((xh, np.cross(z, xh), z))
 
 
+def _angle_deg(r: Array) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0))))
+
+
+def _pose_gap(a: Array, b: Array) -> float:
+    """Distance between two poses in units of the outlier thresholds."""
+    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / OUTLIER_GRASP_M + _angle_deg(a[:3, :3].T @ b[:3, :3]) / OUTLIER_GRASP_DEG
+
+
 def _sem(values: Array) -> float:
     v = np.asarray(values, float)
     if len(v) < 2:
@@ -116,32 +146,52 @@ def fuse_views(
     ids = list(view_ids) if view_ids is not None else keep.copy()
     if len(keep) >= 3:
         med_o = np.median([b[:3, 3] for b in bodies], axis=0)
-        med_l = float(np.median([m.limb_length_m for m in measurements]))
         for i in list(keep):
             d_o = float(np.linalg.norm(bodies[i][:3, 3] - med_o))
-            d_l = abs(measurements[i].limb_length_m - med_l)
-            if d_o > OUTLIER_ORIGIN_M or d_l > OUTLIER_LIMB_M:
-                rej.append(f"view {ids[i]}: inconsistent with the others (origin {d_o * 100:.1f} cm, limb length "
-                           f"{d_l * 100:.1f} cm from their median)")
+            if d_o > OUTLIER_ORIGIN_M:
+                rej.append(f"view {ids[i]}: inconsistent with the others (body origin {d_o * 100:.1f} cm from "
+                           "their median)")
                 keep.remove(i)
     if not keep:
         raise RehabError("registration: no usable view (" + "; ".join(rej) + ")")
     b = [bodies[i] for i in keep]
     g = [grasps[i] for i in keep]
     ms = [measurements[i] for i in keep]
+    angles = [obliquity_deg(m.T_cam_body) for m in ms]
+    front = _select(angles, lambda a: a <= FRONTAL_MAX_DEG)
+    side = _select(angles, lambda a: a >= SIDE_MIN_DEG)
+    if len(side) >= 3:  # limb-length outliers among the views that measure it
+        med_l = float(np.median([ms[i].limb_length_m for i in side]))
+        for i in list(side):
+            if abs(ms[i].limb_length_m - med_l) > OUTLIER_LIMB_M:
+                rej.append(f"view {ids[keep[i]]}: limb length {ms[i].limb_length_m:.3f} m inconsistent with the "
+                           f"others (median {med_l:.3f} m), not used for it")
+                side.remove(i)
     origins = np.array([t[:3, 3] for t in b])
-    yaws = np.degrees(np.unwrap([np.arctan2(t[1, 0], t[0, 0]) for t in b]))
-    limbs = np.array([m.limb_length_m for m in ms])
+    yaws = np.degrees(np.unwrap([np.arctan2(b[i][1, 0], b[i][0, 0]) for i in front]))
+    limbs = np.array([ms[i].limb_length_m for i in side])
+    use_g = list(range(len(g)))
+    if len(g) >= 3:  # grasp outliers (a marker pose flipped or partly hidden): against the medoid
+        cost = np.array([[_pose_gap(a, b) for b in g] for a in g])
+        ref = g[int(np.argmin(cost.sum(axis=1)))]
+        for i in range(len(g)):
+            d_g = float(np.linalg.norm(g[i][:3, 3] - ref[:3, 3]))
+            a_g = _angle_deg(ref[:3, :3].T @ g[i][:3, :3])
+            if d_g > OUTLIER_GRASP_M or a_g > OUTLIER_GRASP_DEG:
+                rej.append(f"view {ids[keep[i]]}: grasp pose inconsistent with the others ({d_g * 1e3:.0f} mm, "
+                           f"{a_g:.0f} deg), not used for it")
+                use_g.remove(i)
+    g = [g[i] for i in use_g]
     grasp_p = np.array([t[:3, 3] for t in g])
-    r_body = chordal_mean([t[:3, :3] for t in b])
+    r_body = chordal_mean([b[i][:3, :3] for i in front])
     if trunk_axis == "gravity":
         r_body = _gravity_up(r_body[:, 0])
     return CameraRegistration(
         T_base_body=_pose(r_body, origins.mean(axis=0)),
         T_base_grasp=_pose(chordal_mean([t[:3, :3] for t in g]), grasp_p.mean(axis=0)),
         limb_length_m=float(limbs.mean()),
-        upper_arm_m=float(np.mean([m.upper_arm_m for m in ms])),
-        forearm_m=float(np.mean([m.forearm_m for m in ms])),
+        upper_arm_m=float(np.mean([ms[i].upper_arm_m for i in side])),
+        forearm_m=float(np.mean([ms[i].forearm_m for i in side])),
         arm=arm, n_views=len(keep), rejected=tuple(rej),
         origin_sem_m=_sem(origins), yaw_sem_deg=_sem(yaws), limb_sem_m=_sem(limbs), grasp_sem_m=_sem(grasp_p),
     )

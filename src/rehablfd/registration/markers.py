@@ -126,7 +126,7 @@ class HandleMarkers:
 
 
 #: plate of the default handle in the grasp frame: centre [m] and normal (distal + thumb side)
-PLATE_CENTRE_GRASP = np.array([-0.06, 0.06, 0.0])
+PLATE_CENTRE_GRASP = np.array([-0.01, 0.065, 0.0])
 MARKER_SPACING_M = 0.055
 
 

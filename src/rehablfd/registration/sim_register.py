@@ -7,9 +7,11 @@ from robot poses in front of them (:mod:`rehablfd.registration.sim_patient` rend
 camera sees), measured and fused with the estimated mount. :func:`registration_errors` compares
 the result with the simulator's ground truth (the keys of ``summary.json``).
 
-The viewing poses: the camera ~1.3 m in front of the patient (body frame), slightly to the
-exercising side and above the shoulder, looking at the upper trunk; each view jitters the eye by
-up to ±10 cm and the aim by ±3 cm (``seed``). An eye beyond :data:`UR5E_REACH_M` (less a 5 cm margin)
+The viewing poses alternate between a side view (the camera ~1.2 m from the exercising shoulder,
+45° to the exercising side: the arm is seen across, its elbow not hidden behind the forearm) and
+a frontal view (~1.3 m in front, slightly to that side: both shoulders seen squarely), above the
+shoulder and looking at the upper trunk; each view after the first two jitters the eye by up to ±10 cm and
+the aim by ±3 cm (``seed``). An eye beyond :data:`UR5E_REACH_M` (less a 5 cm margin)
 from the robot's shoulder joint is pulled back along the line to it. The flange pose follows from the *true*
 mount; the fusion uses the *calibrated* one, so the hand-eye error propagates as on a real robot.
 """
@@ -41,8 +43,9 @@ Array = NDArray[np.float64]
 UR5E_REACH_M = 0.85
 UR5E_SHOULDER_Z_M = 0.1625
 REACH_MARGIN_M = 0.05
-#: nominal eye and aim in the body frame [m], for a right arm (x mirrored for a left one)
-EYE_BODY = np.array([0.35, 1.25, 0.2])
+#: nominal eyes (alternating: a frontal view for the shoulders, a side view for the arm) and aim,
+#: in the body frame [m], for a right arm (x mirrored for a left one)
+EYES_BODY = (np.array([0.8, 0.9, 0.2]), np.array([0.3, 1.25, 0.2]))
 AIM_BODY = np.array([-0.15, 0.1, -0.18])
 
 
@@ -62,9 +65,9 @@ def viewing_poses(world: Any, views: int, seed: int) -> list[Array]:
     shoulder_joint = frames.apply(np.asarray(world.T_world_base, float), [0.0, 0.0, UR5E_SHOULDER_Z_M])
     out = []
     for i in range(views):
-        jitter_eye = np.zeros(3) if i == 0 else rng.uniform(-0.10, 0.10, 3)
-        jitter_aim = np.zeros(3) if i == 0 else rng.uniform(-0.03, 0.03, 3)
-        eye = frames.apply(T_wb, mirror * (EYE_BODY + jitter_eye))
+        jitter_eye = np.zeros(3) if i < 2 else rng.uniform(-0.10, 0.10, 3)
+        jitter_aim = np.zeros(3) if i < 2 else rng.uniform(-0.03, 0.03, 3)
+        eye = frames.apply(T_wb, mirror * (EYES_BODY[i % 2] + jitter_eye))
         aim = frames.apply(T_wb, mirror * (AIM_BODY + jitter_aim))
         reach = float(np.linalg.norm(eye - shoulder_joint))
         if reach > UR5E_REACH_M - REACH_MARGIN_M:  # pull the eye back into the robot's reach

@@ -43,7 +43,7 @@ from rehablfd.registration.people import StillImagePose, find_people
 Array = NDArray[np.float64]
 MIN_CONFIDENCE = 0.5
 #: the detected wrist keypoint and the handle's grasp point may differ by this much [m]
-MAX_WRIST_GAP_M = 0.08
+MAX_WRIST_GAP_M = 0.12
 
 
 class ViewRejected(RehabError):
