@@ -8,8 +8,8 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from rehablfd.experiments.calibration import CalibrationConfig, calibrate  # noqa: E402
-from rehablfd.experiments.common import EXERCISES  # noqa: E402
+from rehablfd.experiments.calibration import CalibrationConfig, calibrate
+from rehablfd.experiments.common import EXERCISES
 
 #: every test session runs at the demonstration's pace with the restoring stiffness
 FAST = {"alpha": 1.0, "k_restore": 5.0}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from rehablfd.errors import ParameterError
@@ -80,4 +82,4 @@ def test_fatigue_slows_each_repetition(elbow):
     s = simulate_session(elbow, mode="assisted", limb_length=0.61, scenario="fatigue", k_restore=5.0)
     d = s.summary["repetition_durations_s"]
     assert len(d) >= 2 and not s.summary["halted"]
-    assert all(a < b for a, b in zip(d, d[1:]))  # slower each time (the last may stall: timeout)
+    assert all(a < b for a, b in itertools.pairwise(d))  # slower each time (the last may stall: timeout)

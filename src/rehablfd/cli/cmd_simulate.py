@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 HELP = (
     "Run an exercise on the simulated UR5e (MuJoCo) with a simulated patient and a scenario "
@@ -64,7 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
 
 
-def _model(args: argparse.Namespace, exercise: object, mode: str, limb: float, overrides: dict[str, object]) -> object:
+def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, overrides: dict[str, Any]) -> Any:
     from rehablfd.experiments.calibration import calibrate
     from rehablfd.learning.exercise import load_force_model
 
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     mode = args.mode or scenario.default_mode
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
-    overrides: dict[str, object] = dict(_override(s) for s in args.set)
+    overrides: dict[str, Any] = dict(_override(s) for s in args.set)
     if args.alpha is not None:
         if mode.strip().lower() != "passive":
             raise ParameterError(f"--alpha: only the passive mode takes alpha, not {mode!r}")

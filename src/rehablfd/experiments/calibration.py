@@ -98,7 +98,7 @@ def record_calibration(
             raise ParameterError(f"calibration repetition {rep + 1} did not complete: {sim.result.outcome}"
                                  f" ({sim.result.halt_reason})")
         log = sim.result.log
-        every = max(1, int(round(500.0 / config.sample_rate_hz)))
+        every = max(1, round(500.0 / config.sample_rate_hz))
         keep = np.flatnonzero(log["state"] == 0.0)[::every]
         phases.append(np.asarray(log["s"])[keep])
         forces.append(np.asarray(log["f_norm"])[keep])

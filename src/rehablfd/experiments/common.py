@@ -72,7 +72,7 @@ class SuiteConfig:
     exercises: tuple[ExerciseSpec, ...] = EXERCISES
 
     @staticmethod
-    def make(quick: bool = False, seed: int = 0) -> "SuiteConfig":
+    def make(quick: bool = False, seed: int = 0) -> SuiteConfig:
         """The standard configuration; ``quick`` runs the passive mode at the demonstration's pace."""
         return SuiteConfig(quick=quick, seed=seed, alpha=1.0 if quick else 0.5)
 

@@ -98,9 +98,9 @@ def dilation(run: Runner) -> ExperimentResult:
                "assisted_progress_rate_pushing_per_s": push_rate, "assisted_progress_rate_pause_per_s": pause_rate}
     fig = plots.progress_effort(figs_data, title="Exp. 6 - progress vs tangential effort")
     return ExperimentResult(6, TITLES[6], metrics, rows, {"exp6_dilation.png": fig}, [
-        f"assisted patient: {DILATION_EFFORT_N:g} N, resisting {DILATION_PAUSE_EFFORT_N:g} N during "
+        (f"assisted patient: {DILATION_EFFORT_N:g} N, resisting {DILATION_PAUSE_EFFORT_N:g} N during "
         f"{a:g}-{b:g} s; resistive patient: effort {RESISTIVE_EFFORT_RANGE_N[0]:g} -> "
-        f"{RESISTIVE_EFFORT_RANGE_N[1]:g} N with progress (its arm's weight takes part of it on the way out)"])
+        f"{RESISTIVE_EFFORT_RANGE_N[1]:g} N with progress (its arm's weight takes part of it on the way out)")])
 
 
 def reversal(run: Runner) -> ExperimentResult:
@@ -135,6 +135,6 @@ def reversal(run: Runner) -> ExperimentResult:
                "min_reversals": min(r["reversals"] for r in rows),
                "all_completed": all(r["outcome"] == "completed" for r in rows)}
     return ExperimentResult(7, TITLES[7], metrics, rows, figs, [
-        "reaction time: first sample above the corridor -> first step in REVERSING (the decision, as the paper "
-        "measures it); motion reversal: -> first step with the phase moving back (includes the deceleration)",
+        ("reaction time: first sample above the corridor -> first step in REVERSING (the decision, as the paper "
+        "measures it); motion reversal: -> first step with the phase moving back (includes the deceleration)"),
         f"corridor: GMR +-5 sigma from {cal.repetitions} guided repetitions of the relaxed limb (sigma >= 0.5 N)"])

@@ -18,7 +18,7 @@ def corridor_samples(phases: ArrayLike, forces: ArrayLike, grid: ArrayLike, mean
     s = np.asarray(phases, dtype=float)
     g = np.asarray(grid, dtype=float)
     span = max(float(g.max() - g.min()), 1e-9)
-    x_of = lambda v: (g.max() - np.asarray(v, dtype=float)) / span  # noqa: E731
+    x_of = lambda v: (g.max() - np.asarray(v, dtype=float)) / span
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(x_of(s), np.asarray(forces), ".", ms=2, color="#777777", alpha=0.5, label="calibration samples")
     ax.fill_between(x_of(g), np.asarray(lower), np.asarray(upper), color="#f4a6a6", alpha=0.4, label="corridor")

@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 from rehablfd.errors import ParameterError
 from rehablfd.sim import behaviours as bh
@@ -148,7 +149,7 @@ def _resistive_bursts(ctx: ScenarioContext) -> bh.Behaviour:
 def _rom_block(ctx: ScenarioContext) -> bh.Behaviour:
     a0, a1 = ctx.main_joint_range_deg
     stop = a0 + 0.6 * (a1 - a0)
-    side = "upper" if a1 >= a0 else "lower"
+    side: Literal["upper", "lower"] = "upper" if a1 >= a0 else "lower"
     return bh.combine(_effort(ctx), bh.RomBlock(ctx.main_joint, stop, side=side, stiffness=60.0, damping=1.0))
 
 

@@ -19,9 +19,8 @@ posture, so the exercise is replayed rotated about its start point.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,17 +29,21 @@ from numpy.typing import NDArray
 
 from rehablfd.control.modes import mode_from_name
 from rehablfd.control.params import ControllerParams
-from rehablfd.control.types import StepResult
 from rehablfd.errors import ParameterError
 from rehablfd.experiments import kinematics
+from rehablfd.experiments.placement import (
+    place,
+    registrations,
+    sim_world,
+    with_holds,
+)
+from rehablfd.experiments.recording import GROUND_TRUTH_EVERY, Recorder, merge_results
 from rehablfd.experiments.scenarios import (
     ASSISTED_EFFORT_N,
     RESISTIVE_EFFORT_RANGE_N,
     ScenarioContext,
     get_scenario,
 )
-from rehablfd.geometry import frames
-from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.corridor import ForceCorridor
 from rehablfd.learning.exercise import Exercise, load_exercise
 from rehablfd.learning.force_model import ForceModel
@@ -49,15 +52,10 @@ from rehablfd.runtime import LogSink, SessionResult, SessionSetup, run_session
 
 Array = NDArray[np.float64]
 
-#: ground truth is recorded every this many control steps (50 Hz at 500 Hz)
-GROUND_TRUTH_EVERY = 10
 #: a repeated exercise must end where it starts (out and back) to within this [m]
 CLOSED_PATH_TOL_M = 0.01
 #: smallest σ of a run-time corridor [N]: the F/T noise is ≈ 0.8 N per axis (sim.sensor.FtNoise)
 MIN_CORRIDOR_SIGMA_N = 0.5
-#: half-width of a held joint's range [deg] and the stiffness of its stops [N m/rad]
-JOINT_HOLD_DEG = 1.0
-JOINT_HOLD_STIFFNESS = 100.0
 _MODE_KEYS = frozenset({"alpha", "eps", "eps_min", "gamma"})
 
 
@@ -159,108 +157,10 @@ def _path(ex: Exercise, limb_length: float, scaled: bool) -> ReferencePath:
     return ex.dmp.reference_path(ex.dmp.limb_length, start=path.start_position, goal=path.goal_position)
 
 
-def _world(patient: PatientSetup) -> Any:
-    from rehablfd.sim.patient import PatientSpec
-    from rehablfd.sim.scene import SimConfig
-    from rehablfd.sim.world import SimWorld
-
-    spec = PatientSpec(limb_length=patient.limb_length, arm=patient.arm,  # type: ignore[arg-type]
-                       trunk_yaw_deg=patient.trunk_yaw_deg, trunk_lean_deg=patient.trunk_lean_deg,
-                       seed=patient.seed)
-    return SimWorld(spec, SimConfig(visual_meshes=False))
-
-
-def settled_body_frame(world: Any) -> Array:
-    """``T_world_body`` of the patient as a registration would see it now: the trunk's orientation
-    with its origin at the exercising shoulder's *current* centre (the shoulder girdle sags and
-    moves a little under the arm's weight; ``SimWorld.T_world_body`` is at its rest position)."""
-    T = np.asarray(world.T_world_body, dtype=float).copy()
-    shift = getattr(world, "girdle_displacement_body", None)
-    if shift is not None:
-        T[:3, 3] = T[:3, 3] + T[:3, :3] @ np.asarray(shift(), dtype=float)
-    return T
-
-
-def _registrations(world: Any, registration: bool, start_body: Array, settled: bool) -> tuple[Array, Array]:
-    """``(T_base_body_true, T_base_body_used)``: the settled true body frame, and what the
-    controller uses — the same with ``registration``, else the orientation of an upright patient
-    facing forward, placed so that the path starts at the patient's real start point (the robot
-    grasps the wrist where it is and replays the exercise in its default frame)."""
-    T_world_body = settled_body_frame(world) if settled else np.asarray(world.T_world_body, dtype=float)
-    true = frames.invert(np.asarray(world.T_world_base, dtype=float)) @ T_world_body
-    if registration:
-        return true, true
-    spec = replace(world.patient, trunk_yaw_deg=0.0, trunk_lean_deg=0.0, trunk_side_lean_deg=0.0)
-    from rehablfd.sim.world import SimWorld
-
-    guess = np.asarray(SimWorld(spec, world.config).T_base_body, dtype=float).copy()
-    guess[:3, 3] = frames.apply(true, start_body) - guess[:3, :3] @ start_body
-    return true, guess
-
-
-def _place(world: Any, T_base_body: Array, start: Any) -> None:
-    """Reset the world with the TCP at the path's start expressed through ``T_base_body``."""
-    T_rest_used = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_base_body
-    world.reset(frames.apply(T_rest_used, start.position),
-                quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion))
-
-
 def _backend(world: Any) -> Any:
     from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
 
     return MujocoUR5eBackend(world)
-
-
-class _Recorder:
-    """The runtime hook: feeds the behaviour context and samples the ground truth."""
-
-    def __init__(self, world: Any, T_world_body_true: Array, R_world_body: Array, every: int) -> None:
-        self.world = world
-        self.R_world_body = R_world_body
-        self.every = every
-        self.repetition = 0
-        self._n = 0
-        self.rows: list[list[float]] = []
-        self.joint_names: list[str] = list(world.patient_joint_angles().keys())
-        self._T_body_world = frames.invert(T_world_body_true)
-
-    def __call__(self, reading: Any, result: StepResult) -> None:
-        d = result.diagnostics
-        u = d.u_t
-        u_world = self.R_world_body @ np.array(u, dtype=float) if all(math.isfinite(x) for x in u) else np.zeros(3)
-        self.world.set_behaviour_context(u_world, d.progress if math.isfinite(d.progress) else 0.0, self.repetition)
-        self._n += 1
-        if self._n % self.every != 1 and self.every > 1:
-            return
-        w = self.world
-        tcp_world = frames.apply(w.T_world_base, np.asarray(reading.tcp_position, dtype=float))
-        tcp_body = frames.apply(self._T_body_world, tcp_world)
-        angles = w.patient_joint_angles()
-        wrist_body = frames.apply(self._T_body_world, w.wrist_pose_world()[0])
-        self.rows.append([result.state.t, *wrist_body.tolist(), *tcp_body.tolist(),
-                          d.progress, float(self.repetition), *(angles[n] for n in self.joint_names)])
-
-    def arrays(self) -> dict[str, Array]:
-        a = np.asarray(self.rows, dtype=float).reshape(-1, 9 + len(self.joint_names))
-        out = {"t": a[:, 0], "wrist_body": a[:, 1:4], "tcp_body": a[:, 4:7], "progress": a[:, 7],
-               "repetition": a[:, 8]}
-        for i, n in enumerate(self.joint_names):
-            out[n] = a[:, 9 + i]
-        return out
-
-
-def _merge(results: list[SessionResult]) -> SessionResult:
-    if len(results) == 1:
-        return results[0]
-    last = next((r for r in results if r.outcome != "completed"), results[-1])
-    log = {k: np.concatenate([r.log[k] for r in results]) for k in results[0].log}
-    return SessionResult(
-        outcome=last.outcome, halt_reason=last.halt_reason, events=[e for r in results for e in r.events],
-        log=log, steps=sum(r.steps for r in results), overruns=sum(r.overruns for r in results),
-        duration_s=sum(r.duration_s for r in results),
-        compute_us={k: max(r.compute_us.get(k, math.nan) for r in results) for k in results[0].compute_us},
-        final_state=results[-1].final_state,
-    )
 
 
 def simulate_session(
@@ -339,18 +239,18 @@ def simulate_session(
 
     patient = PatientSetup(limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg,
                            seed=seed)
-    world = _world(patient)
+    world = sim_world(patient)
     ctx = _scenario_context(mode, nominal_s, joint, path, limb_length, seed)
     patient_behaviour = behaviour if behaviour is not None else scen.behaviour(ctx)
     start = path.sample(path.s_start)
     # register the seated patient (arm relaxed at the start pose), then place the robot there
-    _place(world, np.asarray(world.T_base_body, dtype=float), start)
-    T_true, T_reg = _registrations(world, registration, start.position, settled_registration)
-    _place(world, T_reg, start)
-    world.set_behaviour(_with_holds(patient_behaviour, world, joint_holds))
+    place(world, np.asarray(world.T_base_body, dtype=float), start)
+    T_true, T_reg = registrations(world, registration, start.position, settled_registration)
+    place(world, T_reg, start)
+    world.set_behaviour(with_holds(patient_behaviour, world, joint_holds))
     backend = _backend(world)
     T_world_base = np.asarray(world.T_world_base, dtype=float)
-    recorder = _Recorder(world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY)
+    recorder = Recorder(world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY)
     setup = SessionSetup(path=path, corridor=corridor_from(corridor, corridor_k), params=params, T_base_body=T_reg,
                          max_duration_s=limit_s)
     results: list[SessionResult] = []
@@ -361,7 +261,7 @@ def simulate_session(
             results.append(r)
             if r.outcome != "completed":
                 break
-    merged = _merge(results)
+    merged = merge_results(results)
     gt = recorder.arrays()
     demo = ex.dmp.rollout(ex.dmp.limb_length).positions
     summary = session_summary(
@@ -375,23 +275,6 @@ def simulate_session(
         "corridor": corridor is not None,
     })
     return SimulatedSession(merged, summary, gt, path, demo, params, results)
-
-
-def _with_holds(behaviour: Any, world: Any, joints: Mapping[str, float | None] | None) -> Any:
-    """``behaviour`` plus a pair of stiff stops around each held joint's angle."""
-    if not joints:
-        return behaviour
-    from rehablfd.sim import behaviours as bh
-
-    angles = world.patient_joint_angles(include_wrist=True)
-    stops: list[Any] = []
-    for j, target in joints.items():
-        if j not in angles:
-            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(angles)}")
-        a = angles[j] if target is None else float(target)
-        stops += [bh.RomBlock(j, a + JOINT_HOLD_DEG, "upper", stiffness=JOINT_HOLD_STIFFNESS),
-                  bh.RomBlock(j, a - JOINT_HOLD_DEG, "lower", stiffness=JOINT_HOLD_STIFFNESS)]
-    return bh.combine(behaviour, *stops)
 
 
 def _scenario_context(mode: str, nominal_s: float, joint: str | None, path: ReferencePath, limb_length: float,

@@ -5,6 +5,7 @@ wrist in the true body frame (the simulation's OptiTrack)."""
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 
@@ -44,10 +45,10 @@ def reproduction(run: Runner) -> ExperimentResult:
             title=f"Exp. 1 - {spec.name}: demonstration vs reproduction (body frame)")
     metrics["max_rmse_restoring_cm"] = max(v for k, v in metrics.items() if k.endswith("_restoring_cm"))
     return ExperimentResult(1, TITLES[1], metrics, rows, figs, [
-        f"passive mode, alpha = {cfg.alpha:g}, demonstrator and patient L = {cfg.demo_limb_length} m; the "
-        "demonstration is ideal (no perception error), so the error is the controller's and the limb's",
-        "rmse_*_cm: the paper's controller (k_restore = 0): the relaxed limb's weight pushes the orthogonal "
-        "admittance off the path; rmse_*_restoring_cm: with the restoring stiffness"])
+        (f"passive mode, alpha = {cfg.alpha:g}, demonstrator and patient L = {cfg.demo_limb_length} m; the "
+        "demonstration is ideal (no perception error), so the error is the controller's and the limb's"),
+        ("rmse_*_cm: the paper's controller (k_restore = 0): the relaxed limb's weight pushes the orthogonal "
+        "admittance off the path; rmse_*_restoring_cm: with the restoring stiffness")])
 
 
 def _pair_rmse(a: np.ndarray, b: np.ndarray) -> float:
@@ -62,7 +63,7 @@ def invariance(run: Runner) -> ExperimentResult:
     name = "shoulder_abduction"
     paths = {y: run.passive(name, cfg.demo_limb_length, trunk_yaw_deg=y).ground_truth["wrist_body"]
              for y in TRUNK_YAWS_DEG}
-    rows = []
+    rows: list[dict[str, Any]] = []
     for ya, yb in itertools.combinations(TRUNK_YAWS_DEG, 2):
         rows.append({"pair_deg": f"{ya:+g} / {yb:+g}", "registered": True,
                      "rmse_cm": _pair_rmse(paths[ya], paths[yb]) * CM})
@@ -81,8 +82,8 @@ def invariance(run: Runner) -> ExperimentResult:
     fig = plots.paths_3views(aligned, title="Exp. 2 - abduction at three trunk rotations (body frame, aligned "
                                             "at the start)")
     return ExperimentResult(2, TITLES[2], metrics, rows, {"exp2_trunk_paths.png": fig}, [
-        "registered: the controller uses the true T_base_body (the wrist-camera registration); "
-        "no registration: it assumes the patient faces forward (yaw 0)"])
+        ("registered: the controller uses the true T_base_body (the wrist-camera registration); "
+        "no registration: it assumes the patient faces forward (yaw 0)")])
 
 
 def scaling(run: Runner) -> ExperimentResult:
@@ -118,9 +119,9 @@ def scaling(run: Runner) -> ExperimentResult:
     fig = plots.bars(labels, [r["reach_ratio"] for r in rows], [r["paper_reach_ratio"] for r in rows],
                      ylabel="reach ratio R = D / L", title="Exp. 3 - anatomical scaling (elbow flexion)")
     return ExperimentResult(3, TITLES[3], metrics, rows, {"exp3_reach_ratio.png": fig}, [
-        "deviation_pct: R against the demonstrator's own reproduction (consistency across subjects, as in "
+        ("deviation_pct: R against the demonstrator's own reproduction (consistency across subjects, as in "
         "Table II); deviation_from_demo_pct: against the demonstration's R (the executed path is ~1 % longer: "
-        "a 1-2 mm wobble of the limb about the path)",
+        "a 1-2 mm wobble of the limb about the path)"),
         "the unscaled baseline replays the demonstrator's (0.61 m) path from the patient's own start and goal"])
 
 
@@ -147,7 +148,7 @@ def range_of_motion(run: Runner) -> ExperimentResult:
     metrics = {"mean_rom_deviation_deg": float(np.mean(devs)), "worst_rom_deviation_deg": float(np.max(devs)),
                "worst_exercise": rows[int(np.argmax(devs))]["exercise"]}
     return ExperimentResult(4, TITLES[4], metrics, rows, figs, [
-        "patient angles are the simulated skeleton's (MuJoCo joints); the demonstration's come from its wrist "
-        "path and segment lengths (exact for the synthetic demonstrator)",
-        "shoulder rotation is run with the elbow held at the side (shoulder abduction fixed at its start angle): "
-        "with the 7-DoF arm free, the elbow's swivel takes ~14 deg of the rotation"])
+        ("patient angles are the simulated skeleton's (MuJoCo joints); the demonstration's come from its wrist "
+        "path and segment lengths (exact for the synthetic demonstrator)"),
+        ("shoulder rotation is run with the elbow held at the side (shoulder abduction fixed at its start angle): "
+        "with the 7-DoF arm free, the elbow's swivel takes ~14 deg of the rotation")])

@@ -35,7 +35,7 @@ EXPERIMENTS: dict[int, Callable[[Runner], ExperimentResult]] = {
 def _selection(only: Iterable[int] | None) -> list[int]:
     if only is None:
         return sorted(EXPERIMENTS)
-    chosen = sorted(set(int(n) for n in only))
+    chosen = sorted({int(n) for n in only})
     bad = [n for n in chosen if n not in EXPERIMENTS]
     if bad:
         raise ParameterError(f"experiments: unknown experiment number(s) {bad}; expected 1..8")
@@ -67,9 +67,9 @@ def _fmt(v: Any) -> str:
 def markdown_summary(results: dict[int, ExperimentResult], config: SuiteConfig, wall_s: float) -> str:
     """The summary table (and each experiment's notes) in Markdown."""
     lines = ["# rehab-lfd: the paper's experiments in simulation", "",
-             f"MuJoCo UR5e + simulated patient; {'quick' if config.quick else 'full'} run, seed {config.seed}, "
+             (f"MuJoCo UR5e + simulated patient; {'quick' if config.quick else 'full'} run, seed {config.seed}, "
              f"passive alpha {config.alpha:g}, restoring stiffness {config.k_restore:g}/s where stated; "
-             f"{wall_s:.0f} s wall-clock.", "",
+             f"{wall_s:.0f} s wall-clock."), "",
              "| # | experiment | figure | paper | simulation | goal | met |",
              "|---|---|---|---|---|---|---|"]
     for r in comparison_rows(results):

@@ -100,6 +100,6 @@ def passivity_sweep(run: Runner) -> ExperimentResult:
     fig = amplitude_map(forces, freqs, ratio, env_sim,
                         title="Exp. 8 - commanded / demanded orthogonal velocity (A = 0.001)")
     return ExperimentResult(8, TITLES[8], metrics, rows, {"exp8_sweep.png": fig}, [
-        f"sweep with path_accel_share = {SWEEP_PATH_ACCEL_SHARE}: the wall may use {a_wall:.1f} m/s^2 "
-        f"(envelope {env_sim:.0f} N Hz); the default 0.5 halves it ({passivity.acceleration_envelope(0.001, 1.0):.0f} N Hz)",
+        (f"sweep with path_accel_share = {SWEEP_PATH_ACCEL_SHARE}: the wall may use {a_wall:.1f} m/s^2 "
+        f"(envelope {env_sim:.0f} N Hz); the default 0.5 halves it ({passivity.acceleration_envelope(0.001, 1.0):.0f} N Hz)"),
         "forces are those the sensor measured (the arm's inertia and damping filter the applied force)"])

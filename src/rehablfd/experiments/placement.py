@@ -1,0 +1,93 @@
+"""Placing the simulated patient and the robot: registration, start pose, posture holds.
+
+The registration is the patient's body frame in the robot base, ``T_base_body``
+(docs/conventions.md). In simulation the true one is known (:attr:`SimWorld.T_base_body`: the
+trunk's orientation, origin at the exercising shoulder's rest position); without registration
+the robot assumes an upright patient facing forward.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import ParameterError
+from rehablfd.geometry import frames
+from rehablfd.geometry import quaternion as quat
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rehablfd.experiments.session import PatientSetup
+
+Array = NDArray[np.float64]
+
+#: half-width of a held joint's range [deg] and the stiffness of its stops [N m/rad]
+JOINT_HOLD_DEG = 1.0
+JOINT_HOLD_STIFFNESS = 100.0
+
+
+def sim_world(patient: PatientSetup) -> Any:
+    """The MuJoCo world (UR5e + this patient), without visual meshes."""
+    from rehablfd.sim.patient import PatientSpec
+    from rehablfd.sim.scene import SimConfig
+    from rehablfd.sim.world import SimWorld
+
+    spec = PatientSpec(limb_length=patient.limb_length, arm=patient.arm,  # type: ignore[arg-type]
+                       trunk_yaw_deg=patient.trunk_yaw_deg, trunk_lean_deg=patient.trunk_lean_deg,
+                       seed=patient.seed)
+    return SimWorld(spec, SimConfig(visual_meshes=False))
+
+
+def settled_body_frame(world: Any) -> Array:
+    """``T_world_body`` of the patient as a registration would see it now: the trunk's orientation
+    with its origin at the exercising shoulder's *current* centre (the shoulder girdle sags and
+    moves a little under the arm's weight; ``SimWorld.T_world_body`` is at its rest position)."""
+    T = np.asarray(world.T_world_body, dtype=float).copy()
+    shift = getattr(world, "girdle_displacement_body", None)
+    if shift is not None:
+        T[:3, 3] = T[:3, 3] + T[:3, :3] @ np.asarray(shift(), dtype=float)
+    return T
+
+
+def registrations(world: Any, registration: bool, start_body: Array, settled: bool) -> tuple[Array, Array]:
+    """``(T_base_body_true, T_base_body_used)``: the true body frame (origin at the shoulder's rest
+    position, or where it has settled with ``settled``), and what the controller uses — the same with ``registration``, else the orientation of an upright patient
+    facing forward, placed so that the path starts at the patient's real start point (the robot
+    grasps the wrist where it is and replays the exercise in its default frame)."""
+    T_world_body = settled_body_frame(world) if settled else np.asarray(world.T_world_body, dtype=float)
+    true = frames.invert(np.asarray(world.T_world_base, dtype=float)) @ T_world_body
+    if registration:
+        return true, true
+    spec = replace(world.patient, trunk_yaw_deg=0.0, trunk_lean_deg=0.0, trunk_side_lean_deg=0.0)
+    from rehablfd.sim.world import SimWorld
+
+    guess = np.asarray(SimWorld(spec, world.config).T_base_body, dtype=float).copy()
+    guess[:3, 3] = frames.apply(true, start_body) - guess[:3, :3] @ start_body
+    return true, guess
+
+
+def place(world: Any, T_base_body: Array, start: Any) -> None:
+    """Reset the world with the TCP at the path's start expressed through ``T_base_body``."""
+    T_rest_used = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_base_body
+    world.reset(frames.apply(T_rest_used, start.position),
+                quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion))
+
+
+def with_holds(behaviour: Any, world: Any, joints: Mapping[str, float | None] | None) -> Any:
+    """``behaviour`` plus a pair of stiff stops around each held joint's angle."""
+    if not joints:
+        return behaviour
+    from rehablfd.sim import behaviours as bh
+
+    angles = world.patient_joint_angles(include_wrist=True)
+    stops: list[Any] = []
+    for j, target in joints.items():
+        if j not in angles:
+            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(angles)}")
+        a = angles[j] if target is None else float(target)
+        stops += [bh.RomBlock(j, a + JOINT_HOLD_DEG, "upper", stiffness=JOINT_HOLD_STIFFNESS),
+                  bh.RomBlock(j, a - JOINT_HOLD_DEG, "lower", stiffness=JOINT_HOLD_STIFFNESS)]
+    return bh.combine(behaviour, *stops)
