@@ -164,3 +164,21 @@ def test_wrong_folder_format_is_an_error(tmp_path: Path) -> None:
     (tmp_path / "some.txt").write_text("x")
     with pytest.raises(RehabError, match="meta.json"):
         perceive(tmp_path)
+
+
+#: body model at 15 Hz on a 30 fps clip: wrist RMS error may grow by at most [m] (measured +0.1 cm
+#: on 3 s clips; the two runs differ by ~1.6 cm RMS from MediaPipe's own tracking)
+POSE_RATE_EXTRA_RMS_M = 0.01
+
+
+def test_pose_at_15_hz_on_a_30_fps_clip_gives_the_same_path(medium) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.observe import ObserveParams
+    from rehablfd.perception.pipeline import PerceptionConfig, perceive
+    from rehablfd.perception.synthetic import load_ground_truth
+
+    path = medium(fps=30.0, duration_s=1.5)
+    gt = load_ground_truth(path)
+    every = perceive(path)
+    half = perceive(path, config=PerceptionConfig(observe=ObserveParams(pose_rate_hz=15.0)))
+    assert half.frames == every.frames and half.valid_frames <= every.frames // 2 + 1
+    assert wrist_rms_m(half, gt) <= wrist_rms_m(every, gt) + POSE_RATE_EXTRA_RMS_M

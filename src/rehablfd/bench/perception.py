@@ -10,6 +10,7 @@ Figures, all from this one process:
   and its mean ``*_ms`` per stage (stages overlap, so they add up to more than ``1000 / fps``);
 * ``threaded_hands_fps`` — the same with the hand model in a second thread overlapping the next
   frame's body model (``ObserveParams(pipelined=True)``);
+* ``pose_15hz_fps`` — the pipeline with the body model on every 2nd frame (``--pose-rate 15``);
 * ``baseline_serial_fps`` — the naive peer: MediaPipe Pose then MediaPipe Hands on the *full*
   frame, one after the other, as the two libraries' examples do;
 * ``yolo_fps`` — the pipeline with the YOLO11n-pose backend (ONNX), when installed.
@@ -55,11 +56,12 @@ def _serial_baseline(path: Path) -> float:
         return len(frames) / (time.perf_counter() - t0)
 
 
-def _pipeline(path: Path, backend: str, pipelined: bool = False) -> dict[str, Any]:
+def _pipeline(path: Path, backend: str, pipelined: bool = False, pose_rate_hz: float = 0.0) -> dict[str, Any]:
     from rehablfd.perception.observe import ObserveParams
     from rehablfd.perception.pipeline import PerceptionConfig, perceive
 
-    cfg = PerceptionConfig(arm="right", backend=backend, observe=ObserveParams(pipelined=pipelined))
+    cfg = PerceptionConfig(arm="right", backend=backend,
+                           observe=ObserveParams(pipelined=pipelined, pose_rate_hz=pose_rate_hz))
     res = perceive(path, config=cfg)
     return {"fps": res.processing_fps, **{f"{k}_ms": v for k, v in res.stage_ms.items()}}
 
@@ -77,6 +79,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         }
         out.update({k: round(v, 2) for k, v in _pipeline(clip, "mediapipe").items()})
         out["threaded_hands_fps"] = round(_pipeline(clip, "mediapipe", pipelined=True)["fps"], 2)
+        out["pose_15hz_fps"] = round(_pipeline(clip, "mediapipe", pose_rate_hz=15.0)["fps"], 2)
         out["baseline_serial_fps"] = round(_serial_baseline(clip), 2)
         out["speedup_vs_serial"] = round(out["fps"] / out["baseline_serial_fps"], 2)
         try:

@@ -24,6 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, required=True, help="trajectory CSV to write; DEMO.json goes beside it")
     p.add_argument("--overlay", type=Path, help="also write the video with the detected skeleton drawn (MP4)")
     p.add_argument("--no-hands", action="store_true", help="skip hand landmarks (no forearm rotation)")
+    p.add_argument("--pose-rate", type=float, default=0.0, metavar="HZ",
+                   help="run the body model at about HZ (e.g. 15 on a 30 fps recording: ~1.6x faster; "
+                        "the frames between are interpolated); default every frame")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -62,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.perception.pipeline import PerceptionConfig, perceive, write_outputs
 
     cfg = PerceptionConfig(arm=args.arm, backend=args.backend, body_frame=args.body_frame,
-                           observe=replace(ObserveParams(), use_hands=not args.no_hands))
+                           observe=replace(ObserveParams(), use_hands=not args.no_hands,
+                                           pose_rate_hz=max(0.0, args.pose_rate)))
     bar = None if args.quiet else ProgressBar()
     try:
         result = perceive(args.recording, config=cfg, progress=bar, overlay_path=args.overlay)

@@ -62,6 +62,10 @@ class ObserveParams:
     #: the frames between are bridged. The knuckle line turns slowly and is low-passed at 6 Hz
     #: anyway, so 15 Hz loses nothing and saves half the hand model's time at 30 fps.
     hand_rate_hz: float = 15.0
+    #: run the body model at about this rate [Hz] (0: every frame). The frames between are
+    #: bridged like dropouts (PCHIP) before the 6 Hz low-pass, so 15 Hz keeps the motion of a
+    #: rehabilitation exercise while halving the dominant cost at 30 fps (``--pose-rate``).
+    pose_rate_hz: float = 0.0
     sampling: DepthSampling = field(default_factory=DepthSampling)
     offsets: SurfaceOffsets = field(default_factory=SurfaceOffsets)
     segment: SegmentCheck = field(default_factory=SegmentCheck)
@@ -78,7 +82,8 @@ class Observations:
         confidence: (n, k) detector confidence in [0, 1]; 0 where not detected.
         points_camera: (n, k, 3) lifted joint centres [m], camera frame; NaN where not detected,
             below ``min_confidence`` or without depth.
-        people: (n,) number of people the body detector reported.
+        people: (n,) number of people the body detector reported (-1: not run on this frame,
+            ``pose_rate_hz``).
         no_depth: (n, k) True where the keypoint was detected but had no usable depth.
         stage_ms: mean time per frame of each stage [ms] (``read``, ``pose``, ``hands``, ``lift``)
             and ``wall`` (whole stage per frame, overlapping stages counted once).
@@ -213,6 +218,7 @@ def observe(
     intr = reader.intrinsics
     total = reader.n_frames
     stride = max(1, int(round(float(reader.fps) / params.hand_rate_hz))) if params.hand_rate_hz > 0 else 1
+    pose_stride = max(1, int(round(float(reader.fps) / params.pose_rate_hz))) if params.pose_rate_hz > 0 else 1
 
     def finish(frame: RGBDFrame, person: Person2D | None, n_people: int) -> tuple[float, float]:
         """Hands + lifting of one frame (runs in the worker thread); returns (hands s, lift s)."""
@@ -242,21 +248,25 @@ def observe(
     pending: Future[tuple[float, float]] | None = None
     frames_in = _prefetch(reader) if params.prefetch else _direct(reader)
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="rehab-hands") as pool:
-        for frame, read_s in frames_in:
+        for count, (frame, read_s) in enumerate(frames_in):
             totals["read"] += read_s
-            t0 = time.perf_counter()
-            people = pose.detect(frame.color)
-            totals["pose"] += time.perf_counter() - t0
-            person, _z = _nearest_person(people, frame.depth, params) if len(people) > 1 else (
-                people[0] if people else None, 0.0)
+            if count % pose_stride:
+                person, n_people = None, -1  # body model skipped here: bridged later
+            else:
+                t0 = time.perf_counter()
+                people = pose.detect(frame.color)
+                totals["pose"] += time.perf_counter() - t0
+                n_people = len(people)
+                person = _nearest_person(people, frame.depth, params)[0] if n_people > 1 else (
+                    people[0] if people else None)
             if pending is not None:
                 h_s, l_s = pending.result()
                 totals["hands"] += h_s
                 totals["lift"] += l_s
             if params.pipelined:
-                pending = pool.submit(finish, frame, person, len(people))
+                pending = pool.submit(finish, frame, person, n_people)
             else:
-                h_s, l_s = finish(frame, person, len(people))
+                h_s, l_s = finish(frame, person, n_people)
                 totals["hands"] += h_s
                 totals["lift"] += l_s
         if pending is not None:

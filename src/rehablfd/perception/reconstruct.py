@@ -88,8 +88,9 @@ def _why(obs: Observations, k: int, idx: NDArray[np.int64], hidden: NDArray[np.b
     """'not detected in 12, no depth in 30' for keypoint ``k`` over observation indices ``idx``."""
     no_depth = int(obs.no_depth[idx, k].sum())
     no_person = int((obs.people[idx] == 0).sum())
+    skipped = int((obs.people[idx] < 0).sum())
     behind = int(hidden[idx, k].sum()) if hidden is not None else 0
-    other = len(idx) - no_depth - no_person - behind
+    other = len(idx) - no_depth - no_person - behind - skipped
     parts = []
     if behind:
         parts.append(f"hidden behind something in front of the arm in {behind}")
