@@ -1,1 +1,17 @@
-"""perception."""
+"""Perception: an RGB-D recording of a therapist -> the body-frame 6-DoF wrist trajectory (paper §III-A).
+
+Entry point: :func:`rehablfd.perception.pipeline.perceive` (``rehab perceive``); docs/perception.md.
+
+| module | what |
+|---|---|
+| ``frames_io``, ``sources`` (+ ``folder_format``, ``realsense_io``) | the reader interface and the readers |
+| ``keypoints`` | canonical keypoints, detector protocols, backend factory |
+| ``mediapipe_backend``, ``yolo``, ``hands`` | body detectors (MediaPipe Pose, YOLO11n-pose ONNX), hand crop |
+| ``observe`` | per-frame stage: detect, choose the person, hand, lift to 3D |
+| ``lifting``, ``bones``, ``gaps``, ``smoothing`` | depth read-out, occlusion repair, dropouts, zero-phase filter |
+| ``body_frame``, ``limbs``, ``knuckles``, ``wrist`` | body frame, joint angles and wrist frame, knuckle line |
+| ``reconstruct``, ``pipeline``, ``overlay`` | the pure geometry stage, the entry point and outputs, drawing |
+| ``synthetic`` | rendered recordings with exact ground truth (tests, benchmarks) |
+
+Nothing heavy is imported here.
+"""

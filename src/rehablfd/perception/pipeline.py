@@ -30,11 +30,14 @@ from rehablfd.perception.gaps import GapPolicy
 from rehablfd.perception.keypoints import BACKENDS, make_hand_detector, make_pose_detector
 from rehablfd.perception.limbs import ANGLE_NAMES
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations, ObserveParams, observe
+from rehablfd.perception.overlay import draw_skeleton  # re-exported for the report's frame figure
 from rehablfd.perception.reconstruct import Reconstruction, ReconstructParams, reconstruct
 from rehablfd.perception.smoothing import SmoothingParams
 
 Array = NDArray[np.float64]
 OUTPUT_FORMAT = "rehab-perception/1"
+__all__ = ["FrameKeypoints", "PerceptionConfig", "PerceptionResult", "draw_skeleton", "perceive", "result_from",
+           "result_to_json", "write_outputs"]
 
 
 @dataclass(frozen=True)
