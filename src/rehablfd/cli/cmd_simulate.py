@@ -13,7 +13,7 @@ HELP = (
 )
 
 
-def _bool(text: str) -> bool:
+def true_false(text: str) -> bool:
     from rehablfd.errors import ParameterError
 
     t = text.strip().lower()
@@ -53,7 +53,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "first (3 guided repetitions); 'none' runs without a corridor")
     p.add_argument("--corridor-k", type=float, default=5.0, help="corridor half-width [sigma] (default 5)")
     p.add_argument("--db", type=Path, default=None, help="also record the session in this session database")
-    p.add_argument("--registration", type=_bool, default=True, metavar="true|false",
+    p.add_argument("--registration", type=true_false, default=True, metavar="true|false",
                    help="use the patient's registered body frame (default true); false assumes an "
                         "upright patient facing forward")
     p.add_argument("--unscaled", action="store_true", help="do not scale the path to the limb length")
