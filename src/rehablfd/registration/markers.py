@@ -149,8 +149,14 @@ class GraspObservation:
     reprojection_px: float
 
 
-def grasp_pose(detections: list[MarkerDetection], handle: HandleMarkers, intrinsics: Intrinsics) -> GraspObservation:
-    """``T_cam_grasp`` from the handle's markers among ``detections``.
+def grasp_candidates(detections: list[MarkerDetection], handle: HandleMarkers,
+                     intrinsics: Intrinsics) -> list[GraspObservation]:
+    """The (up to two) planar PnP solutions for ``T_cam_grasp``, best reprojection first.
+
+    All the handle's marker corners lie on one plate, so IPPE returns the two poses a plane
+    seen in perspective can have (mirror-like tilts about the line of sight); at ~1 m with 45 mm
+    markers their reprojection errors are close, and the wrong one can win (a 50-130° flip):
+    :func:`grasp_pose` picks between them with the depth image.
 
     Raises
     ------
@@ -166,23 +172,80 @@ def grasp_pose(detections: list[MarkerDetection], handle: HandleMarkers, intrins
     obj = np.concatenate([handle.corners_grasp(d.marker_id) for d in mine])
     img = np.concatenate([d.corners_px for d in mine])
     k = camera_matrix(intrinsics)
-    # initial guess: the first marker alone (IPPE square), then all corners refined together
-    t0 = marker_pose(mine[0], handle.side_m, intrinsics) @ frames.invert(
-        handle.T_grasp_markers[handle.ids.index(mine[0].marker_id)])
-    rvec0 = cv2.Rodrigues(t0[:3, :3])[0]
-    ok, rvec, tvec = cv2.solvePnP(obj, img, k, None, rvec=rvec0, tvec=t0[:3, 3].reshape(3, 1).copy(),
-                                  useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
-    if not ok:
+    ids = tuple(d.marker_id for d in mine)
+    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, k, None, flags=cv2.SOLVEPNP_IPPE)
+    out = []
+    for rvec, tvec in zip(rvecs[:n], tvecs[:n]):
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, None, rvec.copy(), tvec.copy())
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
+        rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
+        out.append(GraspObservation(_pose_from_rvec(rvec, tvec), ids, rms))
+    if not out:
         raise RehabError("the handle's markers: no pose from their corners")
-    proj, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
-    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
-    return GraspObservation(_pose_from_rvec(rvec, tvec), tuple(d.marker_id for d in mine), rms)
+    return sorted(out, key=lambda o: o.reprojection_px)
+
+
+def grasp_pose(detections: list[MarkerDetection], handle: HandleMarkers, intrinsics: Intrinsics,
+               depth: NDArray[np.float32] | None = None) -> GraspObservation:
+    """``T_cam_grasp`` from the handle's markers among ``detections``.
+
+    Without ``depth``: the planar PnP solution of smallest reprojection error. With ``depth``
+    [m]: each candidate's distance is corrected (:func:`refine_distance_with_depth`) and the one
+    whose plate agrees best with the measured depth is kept (the smallest spread of
+    ``z_measured / z_predicted`` over the markers' pixels: a wrongly tilted plate makes that ratio
+    vary across the markers).
+
+    Raises
+    ------
+    RehabError
+        None of the handle's markers is in the image (names the ids expected and those seen).
+    """
+    cands = grasp_candidates(detections, handle, intrinsics)
+    if depth is None:
+        return cands[0]
+    scored = []
+    for c in cands:
+        ratios = _depth_ratios(c, detections, depth, handle, intrinsics)
+        if ratios.size < MIN_DEPTH_PIXELS:
+            scored.append((np.inf, c))
+            continue
+        s = float(np.median(ratios))
+        t = c.T_cam_grasp.copy()
+        t[:3, 3] *= s
+        refined = GraspObservation(t, c.ids, c.reprojection_px)
+        spread = float(np.median(np.abs(_depth_ratios(refined, detections, depth, handle, intrinsics) - 1.0)))
+        scored.append((spread, refined))
+    best = min(scored, key=lambda sc: sc[0])
+    return best[1] if np.isfinite(best[0]) else cands[0]
 
 
 #: depth refinement: sample the marker's inner area, shrunk to this fraction about its centre
 _DEPTH_AREA_SHRINK = 0.8
 #: fewer valid depth pixels than this on the markers leave the PnP distance unchanged
 MIN_DEPTH_PIXELS = 20
+
+
+def _depth_ratios(obs: GraspObservation, detections: list[MarkerDetection], depth: NDArray[np.float32],
+                  handle: HandleMarkers, intrinsics: Intrinsics) -> Array:
+    """``z_measured / z_predicted`` at the valid depth pixels inside the markers of ``obs``."""
+    import cv2
+
+    h, w = depth.shape
+    kinv = np.linalg.inv(camera_matrix(intrinsics))
+    ratios = []
+    for det in (d for d in detections if d.marker_id in obs.ids):
+        t_cm = obs.T_cam_grasp @ handle.T_grasp_markers[handle.ids.index(det.marker_id)]
+        n, p0 = t_cm[:3, 2], t_cm[:3, 3]
+        centre = det.corners_px.mean(axis=0)
+        quad = centre + _DEPTH_AREA_SHRINK * (det.corners_px - centre)
+        mask = np.zeros((h, w), np.uint8)
+        cv2.fillConvexPoly(mask, np.round(quad).astype(np.int32), (1,))
+        vv, uu = np.nonzero(mask)
+        z = depth[vv, uu].astype(float)
+        ok = z > 0
+        rays = (kinv @ np.vstack((uu[ok], vv[ok], np.ones(int(ok.sum()))))).T
+        ratios.append(z[ok] / ((n @ p0) / (rays @ n)))
+    return np.concatenate(ratios) if ratios else np.zeros(0)
 
 
 def refine_distance_with_depth(
@@ -201,29 +264,9 @@ def refine_distance_with_depth(
     plane of the PnP solution predicts ``z_pred = (n · p0) / (n · K^-1 (u, v, 1))``, and
     ``s = median(z_measured / z_pred)``; the refined pose is ``(R, s t)``.
     """
-    import cv2
-
-    mine = [d for d in detections if d.marker_id in obs.ids]
-    h, w = depth.shape
-    kinv = np.linalg.inv(camera_matrix(intrinsics))
-    ratios = []
-    for det in mine:
-        t_cm = obs.T_cam_grasp @ handle.T_grasp_markers[handle.ids.index(det.marker_id)]
-        n, p0 = t_cm[:3, 2], t_cm[:3, 3]
-        centre = det.corners_px.mean(axis=0)
-        quad = centre + _DEPTH_AREA_SHRINK * (det.corners_px - centre)
-        mask = np.zeros((h, w), np.uint8)
-        cv2.fillConvexPoly(mask, np.round(quad).astype(np.int32), (1,))
-        vv, uu = np.nonzero(mask)
-        z = depth[vv, uu].astype(float)
-        ok = z > 0
-        rays = (kinv @ np.vstack((uu[ok], vv[ok], np.ones(int(ok.sum()))))).T
-        z_pred = (n @ p0) / (rays @ n)
-        ratios.append(z[ok] / z_pred)
-    r = np.concatenate(ratios) if ratios else np.zeros(0)
+    r = _depth_ratios(obs, detections, depth, handle, intrinsics)
     if r.size < MIN_DEPTH_PIXELS:
         return obs
-    s = float(np.median(r))
     t = obs.T_cam_grasp.copy()
-    t[:3, 3] *= s
+    t[:3, 3] *= float(np.median(r))
     return GraspObservation(t, obs.ids, obs.reprojection_px)

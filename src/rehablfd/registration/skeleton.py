@@ -11,7 +11,8 @@ Per view (an :class:`~rehablfd.perception.frames_io.RGBDFrame`):
    (:func:`rehablfd.perception.lifting.lift_keypoints`); the body frame from the shoulders and the
    right hip (:func:`rehablfd.perception.body_frame.body_rotations`), origin at the exercising
    shoulder.
-4. the handle: its ArUco markers give the grasp frame ``T_cam_grasp`` (PnP + depth,
+4. the handle: its ArUco markers give the grasp frame ``T_cam_grasp`` (planar PnP, the
+   candidate and its distance chosen with the depth image,
    :mod:`rehablfd.registration.markers`); no marker -> rejected.
 5. limb length ``L = |S − E| + |E − W|`` with ``W`` the handle's grasp point (the wrist centre:
    the cuff is built around it), which is far more precise than the detected wrist keypoint; a
@@ -36,7 +37,6 @@ from rehablfd.registration.markers import (
     HandleMarkers,
     detect_markers,
     grasp_pose,
-    refine_distance_with_depth,
 )
 from rehablfd.registration.people import StillImagePose, find_people
 
@@ -77,15 +77,17 @@ def _required(arm: str) -> tuple[str, ...]:
     return ("left_shoulder", "right_shoulder", "right_hip", f"{arm}_elbow")
 
 
-def measure_view(
-    frame: RGBDFrame,
-    intrinsics: Intrinsics,
-    arm: str,
-    detector: StillImagePose,
-    handle: HandleMarkers | None = None,
-) -> ViewMeasurement:
-    """Measure one view (see the module docstring); :class:`ViewRejected` names the reason."""
-    hm = handle or HandleMarkers()
+@dataclass(frozen=True, eq=False)
+class TrunkMeasurement:
+    """The body frame ``T_cam_body`` (4, 4) [m] of one view and its lifted keypoints (k, 3) [m]."""
+
+    T_cam_body: Array
+    keypoints_cam: Array
+    person_uv: Array
+
+
+def measure_trunk(frame: RGBDFrame, intrinsics: Intrinsics, arm: str, detector: StillImagePose) -> TrunkMeasurement:
+    """Steps 1-3 of the module docstring: the body frame of the one person in view."""
     people = find_people(frame.color, detector)
     if not people:
         raise ViewRejected("no person in view")
@@ -102,18 +104,33 @@ def measure_view(
             missing.append(name)
     if missing:
         raise ViewRejected(f"the whole upper body is not in view (missing or without depth: {', '.join(missing)})")
-    dets = detect_markers(frame.color)
-    try:
-        obs = grasp_pose(dets, hm, intrinsics)
-    except RehabError as exc:
-        raise ViewRejected(str(exc)) from None
-    obs = refine_distance_with_depth(obs, dets, frame.depth, hm, intrinsics)
     p = {n: xyz[BODY_KEYPOINTS.index(n)] for n in BODY_KEYPOINTS}
     r = body_rotations(p["left_shoulder"], p["right_shoulder"], p["right_hip"])[0]
-    s, e, w = p[f"{arm}_shoulder"], p[f"{arm}_elbow"], obs.T_cam_grasp[:3, 3]
-    w_kp = p[f"{arm}_wrist"]
+    return TrunkMeasurement(frames.transform(r, p[f"{arm}_shoulder"]), xyz, person.uv)
+
+
+def measure_view(
+    frame: RGBDFrame,
+    intrinsics: Intrinsics,
+    arm: str,
+    detector: StillImagePose,
+    handle: HandleMarkers | None = None,
+) -> ViewMeasurement:
+    """Measure one view (see the module docstring); :class:`ViewRejected` names the reason."""
+    hm = handle or HandleMarkers()
+    trunk = measure_trunk(frame, intrinsics, arm, detector)
+    dets = detect_markers(frame.color)
+    try:
+        obs = grasp_pose(dets, hm, intrinsics, frame.depth)
+    except RehabError as exc:
+        raise ViewRejected(str(exc)) from None
+    xyz = trunk.keypoints_cam
+    s = trunk.T_cam_body[:3, 3]
+    e = xyz[BODY_KEYPOINTS.index(f"{arm}_elbow")]
+    w = obs.T_cam_grasp[:3, 3]
+    w_kp = xyz[BODY_KEYPOINTS.index(f"{arm}_wrist")]
     if np.all(np.isfinite(w_kp)) and np.linalg.norm(w_kp - w) > MAX_WRIST_GAP_M:
         raise ViewRejected(f"the handle is {np.linalg.norm(w_kp - w):.2f} m from the patient's {arm} wrist "
                            f"(more than {MAX_WRIST_GAP_M} m): is it on the exercising arm?")
-    return ViewMeasurement(frames.transform(r, s), obs.T_cam_grasp, float(np.linalg.norm(e - s)),
+    return ViewMeasurement(trunk.T_cam_body, obs.T_cam_grasp, float(np.linalg.norm(e - s)),
                            float(np.linalg.norm(w - e)), xyz)

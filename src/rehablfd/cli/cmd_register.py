@@ -1,0 +1,129 @@
+"""``rehab register``: the patient's registration from the wrist camera (docs/registration.md).
+
+Three uses::
+
+    rehab register --robot ur5e --host IP --calibrate-hand-eye --hand-eye HE.json [--views 12]
+    rehab register --robot ur5e --host IP --hand-eye HE.json --patient ID --out REG.json [--views 3]
+    rehab register --robot sim --patient ID --out REG.json [--limb-length L --trunk-yaw-deg Y]
+
+The first writes the wrist camera's hand-eye calibration (ChArUco board views); the second the
+registration ``rehab run`` requires (``T_base_body``, limb length, arm); the third registers a
+simulated patient through the simulated wrist camera and prints the errors against the truth.
+The robot is never moved by this command: the operator poses it between views.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from rehablfd.errors import RehabError
+
+HELP = (
+    "Register the patient with the wrist camera: body frame and limb length from the skeleton, "
+    "grasp point from the handle's ArUco markers, fused over several views (or calibrate the "
+    "camera's hand-eye extrinsics with --calibrate-hand-eye); writes the file 'rehab run' needs."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", choices=("ur5e", "sim"), required=True, help="the UR5e, or the simulation")
+    p.add_argument("--host", help="IP address of the UR controller (--robot ur5e)")
+    p.add_argument("--hand-eye", type=Path, help="hand-eye file: read (registration) or written (calibration)")
+    p.add_argument("--calibrate-hand-eye", action="store_true", help="calibrate the camera mount instead")
+    p.add_argument("--patient", help="the patient's pseudonymous id")
+    p.add_argument("--arm", choices=("right", "left"), default="right", help="the exercising arm")
+    p.add_argument("--out", type=Path, help="registration JSON to write")
+    p.add_argument("--views", type=int, default=None, help="views to take (default 3; 12 to calibrate)")
+    p.add_argument("--tcp", type=float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+                   help="the controller's TCP in the flange frame (UR pose; default: the flange)")
+    p.add_argument("--serial", help="RealSense serial number (default: the first camera)")
+    p.add_argument("--limb-length", type=float, default=0.58, help="simulated patient's limb length [m] (--robot sim)")
+    p.add_argument("--trunk-yaw-deg", type=float, default=0.0, help="simulated patient's trunk yaw [deg] (--robot sim)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated views (--robot sim)")
+
+
+def _print_result(reg: object) -> None:
+    r = reg  # CameraRegistration
+    print(f"registered from {r.n_views} view(s): limb length {r.limb_length_m:.3f} m "  # type: ignore[attr-defined]
+          f"(+-{r.limb_sem_m * 1e3:.1f} mm), body origin in base {r.T_base_body[:3, 3].round(3).tolist()} m "  # type: ignore[attr-defined]
+          f"(+-{r.origin_sem_m * 1e3:.1f} mm), grasp point {r.T_base_grasp[:3, 3].round(3).tolist()} m")  # type: ignore[attr-defined]
+    for line in r.rejected:  # type: ignore[attr-defined]
+        print(f"  rejected {line}")
+
+
+def _need(args: argparse.Namespace, *names: str) -> None:
+    for n in names:
+        if getattr(args, n.replace("-", "_")) is None:
+            raise RehabError(f"rehab register: --{n} is required here")
+
+
+def _run_sim(args: argparse.Namespace) -> int:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from rehablfd.registration.sim_register import register_in_simulation, registration_errors
+    from rehablfd.robot_session import save_registration
+    from rehablfd.sim.patient import PatientSpec
+    from rehablfd.sim.scene import SimConfig
+    from rehablfd.sim.world import SimWorld
+
+    world = SimWorld(PatientSpec(limb_length=args.limb_length, arm=args.arm, trunk_yaw_deg=args.trunk_yaw_deg),
+                     SimConfig(visual_meshes=False))
+    world.reset()
+    reg = register_in_simulation(world, views=args.views or 3, seed=args.seed)
+    _print_result(reg)
+    errors = registration_errors(world, reg)
+    print(json.dumps({k: round(v, 5) for k, v in errors.items()}))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save_registration(args.out, reg.registration(args.patient))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _run_ur5e(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from rehablfd.backends.ur_config import UrConfig
+    from rehablfd.backends.ur_conversions import pose_from_ur
+    from rehablfd.backends.ur_interfaces import ur_rtde_receive
+    from rehablfd.geometry import frames
+    from rehablfd.perception.realsense_live import LiveRealSense
+    from rehablfd.registration import live
+    from rehablfd.registration.charuco import BoardSpec
+    from rehablfd.registration.handeye import load_hand_eye, save_hand_eye
+    from rehablfd.robot_session import save_registration
+
+    _need(args, "host", "hand-eye")
+    T_flange_tcp = np.eye(4) if args.tcp is None else frames.from_pose(*pose_from_ur(args.tcp))
+    receive = ur_rtde_receive(UrConfig(host=args.host))
+    with LiveRealSense(serial=args.serial) as cam:
+        stream = iter(cam)
+        if args.calibrate_hand_eye:
+            views = live.capture_views(receive, stream, args.views or 12, input, print, T_flange_tcp,
+                                       what="the ChArUco board (tilt the wrist differently each time)")
+            he = live.calibrate_from_views(views, BoardSpec(), cam.intrinsics, print)
+            save_hand_eye(args.hand_eye, he)
+            print(f"hand-eye: residual {he.residual_translation_m * 1e3:.1f} mm / {he.residual_rotation_deg:.2f} deg "
+                  f"over {he.n_poses} poses; wrote {args.hand_eye}")
+            return 0
+        _need(args, "patient", "out")
+        he = load_hand_eye(args.hand_eye)
+        views = live.capture_views(receive, stream, args.views or 3, input, print, T_flange_tcp,
+                                   what="the patient's whole upper body and the handle (alternate front and side)")
+    reg = live.register_from_views(views, he, args.arm)
+    _print_result(reg)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save_registration(args.out, reg.registration(args.patient))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.views is not None and args.views < 1:
+        raise RehabError(f"--views: expected >= 1, got {args.views}")
+    if args.robot == "sim":
+        _need(args, "patient", "out")
+        return _run_sim(args)
+    return _run_ur5e(args)

@@ -1,0 +1,97 @@
+"""Registration on the hardware: the UR5e's reported pose + the live RealSense on its wrist.
+
+The command never moves the robot: between views the operator brings the camera to a viewing
+pose (freedrive or the teach pendant) and presses Enter; the flange pose is read through RTDE's
+*receive* interface only (``getActualTCPPose``: the TCP set on the controller, mapped back to
+the flange with ``T_flange_tcp``, identity when the controller's TCP is the flange), and the
+camera's newest frame is taken after :data:`SETTLE_FRAMES` frames (auto-exposure settles).
+The same measurement and fusion code as in simulation turns the views into a registration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd.errors import HardwareError
+from rehablfd.geometry import frames
+from rehablfd.perception.frames_io import RGBDFrame
+from rehablfd.registration.charuco import BoardSpec, board_pose
+from rehablfd.registration.fusion import CameraRegistration, fuse_views
+from rehablfd.registration.handeye import HandEye, calibrate_hand_eye
+from rehablfd.registration.people import StillImagePose
+from rehablfd.registration.skeleton import ViewMeasurement, ViewRejected, measure_view
+
+Array = NDArray[np.float64]
+Ask = Callable[[str], str]
+Say = Callable[[str], None]
+#: frames skipped after each Enter before the one used
+SETTLE_FRAMES = 5
+
+
+@dataclass(frozen=True, eq=False)
+class CapturedView:
+    """One view: the flange pose (4, 4) [m] and the frame."""
+
+    T_base_flange: Array
+    frame: RGBDFrame
+
+
+def flange_pose(receive: Any, T_flange_tcp: Array) -> Array:
+    """``T_base_flange`` from RTDE's ``getActualTCPPose`` (UR pose ``[x, y, z, rx, ry, rz]``)."""
+    from rehablfd.backends.ur_conversions import pose_from_ur
+
+    try:
+        p, q = pose_from_ur(receive.getActualTCPPose())
+    except Exception as exc:  # noqa: BLE001 - ur_rtde raises RuntimeError and others
+        raise HardwareError(f"cannot read the robot's pose ({exc})") from None
+    return frames.from_pose(p, q) @ frames.invert(T_flange_tcp)
+
+
+def capture_views(receive: Any, camera: Iterator[RGBDFrame], n_views: int, ask: Ask, say: Say,
+                  T_flange_tcp: Array, what: str = "the patient") -> list[CapturedView]:
+    """``n_views`` (pose, frame) pairs, each after the operator's Enter."""
+    out = []
+    for i in range(n_views):
+        ask(f"view {i + 1}/{n_views}: bring the wrist camera to a pose that sees {what}, then press Enter ")
+        frame = None
+        for _ in range(SETTLE_FRAMES):
+            frame = next(camera)
+        assert frame is not None
+        out.append(CapturedView(flange_pose(receive, T_flange_tcp), frame))
+        say(f"view {i + 1}: captured")
+    return out
+
+
+def calibrate_from_views(views: list[CapturedView], board: BoardSpec, intrinsics: Any, say: Say) -> HandEye:
+    """Hand-eye calibration from board views (views without the board are skipped, said)."""
+    flanges, cams = [], []
+    for i, v in enumerate(views):
+        try:
+            cams.append(board_pose(v.frame.color, board, intrinsics))
+            flanges.append(v.T_base_flange)
+        except Exception as exc:  # noqa: BLE001 - a RehabError naming the corners found
+            say(f"view {i + 1}: skipped ({exc})")
+    return calibrate_hand_eye(flanges, cams, intrinsics)
+
+
+def register_from_views(views: list[CapturedView], hand_eye: HandEye, arm: str) -> CameraRegistration:
+    """Measure every view and fuse them (rejections listed in the result)."""
+    measured: list[ViewMeasurement] = []
+    used, ids, rejected = [], [], []
+    detector = StillImagePose()
+    try:
+        for i, v in enumerate(views):
+            try:
+                measured.append(measure_view(v.frame, hand_eye.intrinsics, arm, detector))
+                used.append(v.T_base_flange)
+                ids.append(i)
+            except ViewRejected as exc:
+                rejected.append(f"view {i}: {exc}")
+    finally:
+        detector.close()
+    return fuse_views(measured, used, hand_eye.T_flange_wrist_cam, arm, rejected, view_ids=ids)
