@@ -89,3 +89,32 @@ def test_file_round_trip_and_checks(tmp_path) -> None:  # type: ignore[no-untype
         del doc["intrinsics"]
         (tmp_path / "bad.json").write_text(json.dumps(doc))
         load_hand_eye(tmp_path / "bad.json")
+
+
+#: rendered board views (MuJoCo texture, 640x480, ChArUco corners): the whole chain
+RENDERED_POS_ATOL_M = 0.004
+RENDERED_ROT_ATOL_DEG = 0.5
+
+
+@pytest.mark.slow
+def test_recovers_the_mount_from_rendered_board_views() -> None:
+    from rehablfd.registration.charuco import BoardSpec, board_pose
+    from rehablfd.registration.sim_scene import BoardInScene, SceneContent, WristCameraRenderer
+
+    spec = BoardSpec()
+    t_world_board = frames.transform(np.eye(3), np.array([0.5, 0.2, 0.0]))
+    # the synthetic generator's poses, whose cameras look at the board's centre (board frame at its
+    # corner there; here the textured box is centred on that point)
+    centre = frames.transform(np.eye(3), [spec.squares_x * spec.square_m / 2, spec.squares_y * spec.square_m / 2, 0])
+    v = simulate_calibration_views(t_world_board, n_poses=10, noise_px=0.0, seed=5)
+    content = SceneContent([], board=BoardInScene(spec, t_world_board @ centre))
+    flanges, cams = [], []
+    with WristCameraRenderer(content, SIM_INTRINSICS) as r:
+        for f in v.T_base_flanges:
+            frame = r.render(f @ SIM_T_FLANGE_WRIST_CAM)
+            cams.append(board_pose(frame.color, spec, SIM_INTRINSICS))
+            flanges.append(f)
+    he = calibrate_hand_eye(flanges, cams, SIM_INTRINSICS)
+    dp, dr = _errors(he.T_flange_wrist_cam)
+    print(f"rendered hand-eye: {dp * 1e3:.2f} mm, {dr:.3f} deg; residual {he.residual_translation_m * 1e3:.2f} mm")
+    assert dp < RENDERED_POS_ATOL_M and dr < RENDERED_ROT_ATOL_DEG

@@ -27,6 +27,7 @@ from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
 from rehablfd.perception.synthetic.depth_noise import DepthNoise, degrade_depth
 from rehablfd.perception.synthetic.humanoid import Part
 from rehablfd.perception.synthetic.scene import import_mujoco
+from rehablfd.registration.charuco import BoardSpec
 from rehablfd.registration.markers import HandleMarkers, marker_image
 
 Array = NDArray[np.float64]
@@ -58,12 +59,23 @@ class HandleInScene:
 
 
 @dataclass(frozen=True, eq=False)
+class BoardInScene:
+    """A ChArUco board on a thin box whose top face (+z) carries the printed board, centred at
+    ``T_world_board_centre`` (4, 4) [m] (the board's own frame is found by detection)."""
+
+    spec: BoardSpec
+    T_world_board_centre: Array
+
+
+@dataclass(frozen=True, eq=False)
 class SceneContent:
-    """What the wrist camera can see: primitives in the world frame, the handle (or None)."""
+    """What the wrist camera can see: primitives in the world frame, the handle (or None), a
+    calibration board (or None)."""
 
     parts: list[Part]
     handle: HandleInScene | None = None
     noise: DepthNoise = field(default_factory=DepthNoise)
+    board: BoardInScene | None = None
 
 
 def _marker_xml(content: HandleInScene, tex_dir: Path) -> tuple[str, str]:
@@ -95,10 +107,35 @@ def _marker_xml(content: HandleInScene, tex_dir: Path) -> tuple[str, str]:
     return "".join(assets), "".join(geoms)
 
 
+def _board_xml(board: BoardInScene, tex_dir: Path) -> tuple[str, str]:
+    """(asset XML, geom XML) of the textured calibration board (with a white margin of one square)."""
+    import cv2
+
+    b = board.spec
+    px_per_m = 4000.0
+    img = b.image(px_per_m)
+    margin = round(b.square_m * px_per_m)
+    img = cv2.copyMakeBorder(img, margin, margin, margin, margin, cv2.BORDER_CONSTANT, value=255)
+    png = tex_dir / "board.png"
+    cv2.imwrite(str(png), cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+    hx = (b.squares_x + 2) * b.square_m / 2.0
+    hy = (b.squares_y + 2) * b.square_m / 2.0
+    t = board.T_world_board_centre
+    centre = t[:3, 3] - 0.002 * t[:3, 2]
+    asset = ('<texture name="board_tex" type="2d" file="' + str(png) + '"/>'
+             '<material name="board_mat" texture="board_tex" texrepeat="1 1" texuniform="false"/>')
+    geom = (f'<geom type="box" size="{hx:.9g} {hy:.9g} 0.002" pos="{_fmt(centre)}" '
+            f'quat="{_fmt(quat.from_matrix(t[:3, :3]))}" material="board_mat" contype="0" conaffinity="0"/>')
+    return asset, geom
+
+
 def scene_xml(content: SceneContent, intrinsics: Intrinsics, tex_dir: Path) -> str:
     """MJCF of the scene; the camera ``wrist_cam`` sits in the mocap body ``cam_body``."""
     fovy = np.degrees(2.0 * np.arctan(intrinsics.height / 2.0 / intrinsics.fy))
     assets, handle = ("", "") if content.handle is None else _marker_xml(content.handle, tex_dir)
+    if content.board is not None:
+        a, g = _board_xml(content.board, tex_dir)
+        assets, handle = assets + a, handle + g
     return f"""<mujoco model="wrist_camera_view">
   <asset>{assets}</asset>
   <visual>
