@@ -55,6 +55,9 @@ class DemoConfig:
     height: int = 480
     backend: str = "mediapipe"
     patient_id: str = "DEMO-001"
+    #: restoring stiffness towards the path [1/s] (the paper's future work; 0 = the paper's
+    #: controller, whose orthogonal admittance lets sustained sideways force accumulate deviation)
+    k_restore: float = 5.0
     seed: int = 0
     quick: bool = False
 

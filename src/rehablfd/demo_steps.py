@@ -95,7 +95,8 @@ def calibrate_patient(learned: dict[str, Any], out: Path, config: "DemoConfig", 
 
     cfg = CalibrationConfig(repetitions=1 if config.quick else 2)
     rec = record_calibration(learned["exercise"], mode=mode, limb_length=config.patient_limb_length,
-                             trunk_yaw_deg=config.patient_trunk_yaw_deg, seed=config.seed, config=cfg)
+                             trunk_yaw_deg=config.patient_trunk_yaw_deg, seed=config.seed, config=cfg,
+                             k_restore=config.k_restore)
     model = calibrate(learned["exercise"], record=rec, config=cfg)
     path = out / f"calibration-{mode}.json"
     model.save(path)
@@ -110,14 +111,14 @@ def record_session(store: "SessionStore", learned: dict[str, Any], calib: dict[s
     from rehablfd.experiments.session import simulate_session
 
     writer = store.start_session(
-        mode=mode, params={"label": label}, backend="sim", scenario=scenario, patient_id=patient_id,
+        mode=mode, params={"label": label, "k_restore": config.k_restore, "corridor_k": 5.0}, backend="sim", scenario=scenario, patient_id=patient_id,
         exercise_id=exercise_id, calibration_id=calibration_id,
     )
     try:
         sim = simulate_session(
             learned["exercise"], mode=mode, limb_length=config.patient_limb_length,
             trunk_yaw_deg=config.patient_trunk_yaw_deg, scenario=scenario, seed=config.seed,
-            corridor=calib["model"], sink=writer,
+            corridor=calib["model"], corridor_k=5.0, sink=writer, k_restore=config.k_restore,
         )
     except BaseException as exc:
         writer.finish("aborted", halt_reason=f"{type(exc).__name__}: {exc}")

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.backends.base import Backend, RobotReading
 from rehablfd.backends.ur_drift import DriftConfig, DriftMonitor, RestAssessment, assess_rest
 from rehablfd.control.modes import mode_from_name
@@ -445,7 +446,7 @@ def run_robot_session(
     )
     if T is None:
         raise RehabError("no T_base_body: give --registration FILE")
-    corridor = prep.model.corridor(opt.corridor_k)
+    corridor = prep.model.exact_corridor(opt.corridor_k, min_sigma=RUNTIME_MIN_SIGMA_N)
     say(f"connecting to the {opt.robot} ...")
     with backend:
         reading = backend.read()

@@ -46,3 +46,13 @@ def test_limits_k_clamp_and_fail_safe(model):
     assert c.with_k(3.0).limits(0.5) == pytest.approx((m - 3 * sd, m + 3 * sd))
     lo, hi = c.limits_many(np.array([0.3, 0.6]))
     assert lo[0] == pytest.approx(c.limits(0.3)[0], rel=1e-9) and hi[1] == pytest.approx(c.limits(0.6)[1], rel=1e-9)
+
+
+def test_sigma_floor(model):
+    raw = model.exact_corridor(k=5.0)
+    floored = model.exact_corridor(k=5.0, min_sigma=50.0)  # far above any fitted σ
+    m, _ = raw.mean_sigma(0.4)
+    assert floored.mean_sigma(0.4) == (pytest.approx(m), 50.0)
+    assert floored.limits(0.4) == pytest.approx((m - 250.0, m + 250.0))
+    with pytest.raises(Exception, match="min_sigma"):
+        model.exact_corridor(min_sigma=-1.0)

@@ -47,6 +47,7 @@ from rehablfd.experiments.scenarios import (
 from rehablfd.learning.corridor import ForceCorridor
 from rehablfd.learning.exercise import Exercise, load_exercise
 from rehablfd.learning.force_model import ForceModel
+from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.learning.reference import ReferencePath
 from rehablfd.runtime import LogSink, SessionResult, SessionSetup, run_session
 
@@ -55,7 +56,7 @@ Array = NDArray[np.float64]
 #: a repeated exercise must end where it starts (out and back) to within this [m]
 CLOSED_PATH_TOL_M = 0.01
 #: smallest σ of a run-time corridor [N]: the F/T noise is ≈ 0.8 N per axis (sim.sensor.FtNoise)
-MIN_CORRIDOR_SIGMA_N = 0.5
+MIN_CORRIDOR_SIGMA_N = RUNTIME_MIN_SIGMA_N
 _MODE_KEYS = frozenset({"alpha", "eps", "eps_min", "gamma"})
 
 
@@ -112,15 +113,17 @@ def _load(exercise: Exercise | str | Path) -> Exercise:
     return load_exercise(exercise)
 
 
-def corridor_from(corridor: ForceCorridor | ForceModel | None, k: float = 5.0) -> ForceCorridor | None:
-    """The run-time corridor: a model's ``μ ± kσ`` with σ floored at :data:`MIN_CORRIDOR_SIGMA_N`
-    (a corridor narrower than the sensor noise would reverse on noise), or the corridor given."""
+def corridor_from(corridor: Any, k: float = 5.0) -> Any:
+    """The run-time corridor: a model's exact-GMR ``μ ± kσ`` with σ floored at
+    :data:`MIN_CORRIDOR_SIGMA_N` (a corridor narrower than the sensor noise would reverse on noise),
+    or the corridor given (anything with ``limits(s)``, e.g. a :class:`ForceCorridor`)."""
     if corridor is None or isinstance(corridor, ForceCorridor):
         return corridor
     if isinstance(corridor, ForceModel):
-        c = corridor.corridor(k)
-        return ForceCorridor(c.s_min, c.s_max, c.means, np.maximum(c.sigmas, MIN_CORRIDOR_SIGMA_N), c.k)
-    raise ParameterError(f"corridor: expected a ForceModel or ForceCorridor, got {type(corridor).__name__}")
+        return corridor.exact_corridor(k, min_sigma=MIN_CORRIDOR_SIGMA_N)
+    if callable(getattr(corridor, "limits", None)):
+        return corridor
+    raise ParameterError(f"corridor: expected a ForceModel or a corridor, got {type(corridor).__name__}")
 
 
 def build_params(mode: str, tau: float, overrides: dict[str, Any]) -> ControllerParams:

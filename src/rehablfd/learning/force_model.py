@@ -212,12 +212,12 @@ class ForceModel:
         mean, var = self.predict(phases)
         return ForceCorridor(self.phase_range[0], self.phase_range[1], mean, np.sqrt(var), k)
 
-    def exact_corridor(self, k: float = 5.0) -> "GmrCorridor":
-        """The corridor ``mean ± k σ`` by exact GMR at every query (:mod:`rehablfd.learning.gmr_corridor`):
-        identical to gmr's conditioning, a few µs per query."""
+    def exact_corridor(self, k: float = 5.0, min_sigma: float = 0.0) -> "GmrCorridor":
+        """The corridor ``mean ± k max(σ, min_sigma)`` by exact GMR at every query
+        (:mod:`rehablfd.learning.gmr_corridor`): identical to gmr's conditioning, a few µs per query."""
         from rehablfd.learning.gmr_corridor import GmrCorridor
 
-        return GmrCorridor(self, k)
+        return GmrCorridor(self, k, min_sigma=min_sigma)
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:

@@ -31,6 +31,10 @@ from rehablfd.errors import ParameterError
 if TYPE_CHECKING:  # pragma: no cover
     from rehablfd.learning.force_model import ForceModel
 
+#: default floor of a run-time corridor's σ [N]: a UR5e-class F/T sensor's noise is ≈ 1 N per axis
+#: (the simulated one 0.8 N), and a corridor narrower than the noise would reverse on noise
+RUNTIME_MIN_SIGMA_N = 0.5
+
 #: components further than this below the dominant log-responsibility are skipped [nats]
 PRUNE_NATS = 60.0
 
@@ -40,13 +44,17 @@ _Term = tuple[float, float, float, float, float, float]
 class GmrCorridor:
     """``mean(s) ± k σ(s)`` [N] from exact GMR of a force-magnitude :class:`ForceModel`."""
 
-    def __init__(self, model: "ForceModel", k: float = 5.0, n_bins: int = 256) -> None:
+    def __init__(self, model: "ForceModel", k: float = 5.0, n_bins: int = 256, min_sigma: float = 0.0) -> None:
         if model.vector:
             raise ParameterError("force corridor: needs a force-magnitude model, this one is 3-D")
         if not (math.isfinite(float(k)) and float(k) > 0.0):
             raise ParameterError(f"force corridor k: must be a finite number > 0, got {k!r}")
+        if not (math.isfinite(float(min_sigma)) and float(min_sigma) >= 0.0):
+            raise ParameterError(f"force corridor min_sigma: must be a finite number >= 0 N, got {min_sigma!r}")
         self.model = model
         self.k = float(k)
+        #: floor of σ [N]: a corridor narrower than the sensor noise would reverse on noise
+        self.min_sigma = float(min_sigma)
         self.s_min, self.s_max = model.phase_range
         pri, mu, cov = model.priors, model.means, model.covariances
         v = cov[:, 0, 0]
@@ -81,7 +89,7 @@ class GmrCorridor:
         terms = self._bins[i if i <= self._last else self._last]
         if len(terms) == 1:
             _, ms, _, mf, b, cv = terms[0]
-            return mf + b * (s - ms), math.sqrt(cv)
+            return mf + b * (s - ms), max(math.sqrt(cv), self.min_sigma)
         top = -math.inf
         for t in terms:
             d = s - t[1]
@@ -97,7 +105,7 @@ class GmrCorridor:
             tm += w * m
             tq += w * (cv + m * m)
         mean = tm / tw
-        return mean, math.sqrt(max(tq / tw - mean * mean, 0.0))
+        return mean, max(math.sqrt(max(tq / tw - mean * mean, 0.0)), self.min_sigma)
 
     def limits(self, s: float) -> tuple[float, float]:
         """``(lower, upper)`` [N] at phase ``s``; a non-finite phase gives ``(inf, -inf)``."""
@@ -111,8 +119,8 @@ class GmrCorridor:
         """Vectorised limits (analysis and plots), through the model's exact GMR."""
         s = np.clip(np.asarray(phases, dtype=float), self.s_min, self.s_max)
         m, var = self.model.predict(s)
-        sd = np.sqrt(var)
+        sd = np.maximum(np.sqrt(var), self.min_sigma)
         return m - self.k * sd, m + self.k * sd
 
     def with_k(self, k: float) -> "GmrCorridor":
-        return GmrCorridor(self.model, k, len(self._bins))
+        return GmrCorridor(self.model, k, len(self._bins), self.min_sigma)

@@ -89,7 +89,7 @@ CREATE TABLE sessions (
     scenario TEXT NOT NULL DEFAULT '',   -- simulation scenario, or robot host
     started_at REAL NOT NULL,
     ended_at REAL,
-    outcome TEXT NOT NULL DEFAULT 'running',  -- running | completed | halted | aborted | crashed
+    outcome TEXT NOT NULL DEFAULT 'running',  -- running | completed | halted | timeout | aborted | crashed
     halt_reason TEXT NOT NULL DEFAULT '',
     summary TEXT NOT NULL DEFAULT '{{}}'
 );
@@ -381,7 +381,7 @@ class SessionWriter:
             )
 
     def finish(self, outcome: str, halt_reason: str = "", summary: dict[str, Any] | None = None) -> None:
-        if outcome not in ("completed", "halted", "aborted", "crashed"):
+        if outcome not in ("completed", "halted", "timeout", "aborted", "crashed"):
             raise ParameterError(f"session outcome: unknown {outcome!r}")
         self.flush()
         with self._store._transaction() as c:
