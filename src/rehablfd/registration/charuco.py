@@ -16,7 +16,12 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import RehabError
 from rehablfd.perception.frames_io import Intrinsics
-from rehablfd.registration.markers import _pose_from_rvec, aruco_dictionary, camera_matrix
+from rehablfd.registration.markers import (
+    NO_DISTORTION,
+    aruco_dictionary,
+    camera_matrix,
+    pose_from_rvec,
+)
 
 Array = NDArray[np.float64]
 BOARD_FIRST_ID = 20
@@ -71,7 +76,7 @@ def board_pose(rgb: NDArray[np.uint8], spec: BoardSpec, intrinsics: Intrinsics) 
     if n < MIN_CORNERS:
         raise RehabError(f"calibration board: {n} chessboard corners found, need {MIN_CORNERS}")
     obj, img = board.matchImagePoints(ch_corners, ch_ids)
-    ok, rvec, tvec = cv2.solvePnP(obj, img, camera_matrix(intrinsics), None, flags=cv2.SOLVEPNP_ITERATIVE)
+    ok, rvec, tvec = cv2.solvePnP(obj, img, camera_matrix(intrinsics), NO_DISTORTION, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
         raise RehabError("calibration board: no pose from its corners")
-    return _pose_from_rvec(rvec, tvec)
+    return pose_from_rvec(rvec, tvec)

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.geometry import frames
@@ -29,6 +29,8 @@ Array = NDArray[np.float64]
 
 #: the dictionary of every marker and board in this project
 ARUCO_DICTIONARY = "DICT_4X4_50"
+#: distortion coefficients of a rectified stream (the D435's colour stream is delivered rectified)
+NO_DISTORTION = np.zeros(5)
 
 
 def aruco_dictionary():  # type: ignore[no-untyped-def]
@@ -45,8 +47,8 @@ def marker_image(marker_id: int, side_px: int, margin_px: int = 0) -> NDArray[np
 
     img = cv2.aruco.generateImageMarker(aruco_dictionary(), int(marker_id), int(side_px), borderBits=1)
     if margin_px > 0:
-        img = cv2.copyMakeBorder(img, margin_px, margin_px, margin_px, margin_px, cv2.BORDER_CONSTANT, value=255)
-    return img
+        img = cv2.copyMakeBorder(img, margin_px, margin_px, margin_px, margin_px, cv2.BORDER_CONSTANT, value=(255,))
+    return np.asarray(img, np.uint8)
 
 
 def marker_corners(side_m: float) -> Array:
@@ -83,7 +85,8 @@ def detect_markers(rgb: NDArray[np.uint8]) -> list[MarkerDetection]:
     return [MarkerDetection(int(i), np.asarray(c, float).reshape(4, 2)) for i, c in zip(ids.ravel(), corners)]
 
 
-def _pose_from_rvec(rvec: Array, tvec: Array) -> Array:
+def pose_from_rvec(rvec: ArrayLike, tvec: ArrayLike) -> Array:
+    """``T`` (4, 4) from OpenCV's rotation vector and translation (object frame in the camera)."""
     import cv2
 
     return frames.transform(cv2.Rodrigues(np.asarray(rvec, float))[0], np.asarray(tvec, float).ravel())
@@ -93,11 +96,11 @@ def marker_pose(det: MarkerDetection, side_m: float, intrinsics: Intrinsics) -> 
     """``T_cam_marker`` (4, 4) [m] of one detected marker of side ``side_m`` (IPPE square)."""
     import cv2
 
-    ok, rvec, tvec = cv2.solvePnP(marker_corners(side_m), det.corners_px, camera_matrix(intrinsics), None,
+    ok, rvec, tvec = cv2.solvePnP(marker_corners(side_m), det.corners_px, camera_matrix(intrinsics), NO_DISTORTION,
                                   flags=cv2.SOLVEPNP_IPPE_SQUARE)
     if not ok:
         raise RehabError(f"marker {det.marker_id}: no pose from its corners")
-    return _pose_from_rvec(rvec, tvec)
+    return pose_from_rvec(rvec, tvec)
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,13 +176,13 @@ def grasp_candidates(detections: list[MarkerDetection], handle: HandleMarkers,
     img = np.concatenate([d.corners_px for d in mine])
     k = camera_matrix(intrinsics)
     ids = tuple(d.marker_id for d in mine)
-    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, k, None, flags=cv2.SOLVEPNP_IPPE)
+    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, k, NO_DISTORTION, flags=cv2.SOLVEPNP_IPPE)
     out = []
     for rvec, tvec in zip(rvecs[:n], tvecs[:n]):
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, None, rvec.copy(), tvec.copy())
-        proj, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, NO_DISTORTION, rvec.copy(), tvec.copy())
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, k, NO_DISTORTION)
         rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
-        out.append(GraspObservation(_pose_from_rvec(rvec, tvec), ids, rms))
+        out.append(GraspObservation(pose_from_rvec(rvec, tvec), ids, rms))
     if not out:
         raise RehabError("the handle's markers: no pose from their corners")
     return sorted(out, key=lambda o: o.reprojection_px)

@@ -19,7 +19,7 @@ from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.registration.charuco import BoardSpec
-from rehablfd.registration.markers import _pose_from_rvec, camera_matrix
+from rehablfd.registration.markers import NO_DISTORTION, camera_matrix, pose_from_rvec
 
 Array = NDArray[np.float64]
 
@@ -43,7 +43,7 @@ def look_at(eye: Array, target: Array, up: Array = _Z_UP) -> Array:
 def _rot(rotvec: Array) -> Array:
     import cv2
 
-    return cv2.Rodrigues(np.asarray(rotvec, float))[0]
+    return np.asarray(cv2.Rodrigues(np.asarray(rotvec, float))[0], float)
 
 
 #: the simulated wrist camera's mount: 7 cm off the tool axis (flange -y), 3 cm along it, optical
@@ -85,7 +85,8 @@ def simulate_calibration_views(
     centre = frames.apply(T_base_board, centre_board)
     normal = T_base_board[:3, 2]
     k = camera_matrix(intrinsics)
-    flanges, cams = [], []
+    flanges: list[Array] = []
+    cams: list[Array] = []
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = np.cross(normal, helper)
     e1 /= np.linalg.norm(e1)
@@ -103,7 +104,7 @@ def simulate_calibration_views(
         if np.any((uv < 0) | (uv > [intrinsics.width - 1, intrinsics.height - 1])):
             continue
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
-        _, rvec, tvec = cv2.solvePnP(obj, uv, k, None, flags=cv2.SOLVEPNP_ITERATIVE)
+        _, rvec, tvec = cv2.solvePnP(obj, uv, k, NO_DISTORTION, flags=cv2.SOLVEPNP_ITERATIVE)
         flanges.append(T_base_cam @ frames.invert(T_flange_cam))
-        cams.append(_pose_from_rvec(rvec, tvec))
+        cams.append(pose_from_rvec(rvec, tvec))
     return CalibrationViews(flanges, cams)

@@ -40,8 +40,8 @@ _PLATE_RGBA = "0.55 0.55 0.58 1"
 _CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
 
 
-def _fmt(values: object) -> str:
-    return " ".join(f"{float(v):.9g}" for v in np.ravel(values))  # type: ignore[arg-type]
+def _fmt(values: Array | tuple[float, ...] | list[float]) -> str:
+    return " ".join(f"{float(v):.9g}" for v in np.ravel(np.asarray(values, float)))
 
 
 def _geom(p: Part) -> str:
@@ -115,7 +115,7 @@ def _board_xml(board: BoardInScene, tex_dir: Path) -> tuple[str, str]:
     px_per_m = 4000.0
     img = b.image(px_per_m)
     margin = round(b.square_m * px_per_m)
-    img = cv2.copyMakeBorder(img, margin, margin, margin, margin, cv2.BORDER_CONSTANT, value=255)
+    img = np.asarray(cv2.copyMakeBorder(img, margin, margin, margin, margin, cv2.BORDER_CONSTANT, value=(255,)), np.uint8)
     png = tex_dir / "board.png"
     cv2.imwrite(str(png), cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
     hx = (b.squares_x + 2) * b.square_m / 2.0
