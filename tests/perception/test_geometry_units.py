@@ -246,3 +246,13 @@ def test_knuckle_fit_does_not_flip_where_the_depth_difference_lies() -> None:
     got = thumb_directions(f, h, np.array([INTR.project(x) for x in i]), np.array([INTR.project(x) for x in p]), dz, INTR)
     err = np.degrees(np.arccos(np.clip(np.sum(got * n, axis=1), -1, 1)))
     assert err.max() < KNUCKLE_TOL_DEG + 2.0
+
+
+def test_limb_length_is_at_least_the_observed_reach() -> None:
+    from rehablfd.perception.pipeline import consistent_limb_length
+
+    wrist = np.array([[0.0, 0.0, -0.60]] * 50 + [[0.0, 0.3, -0.2]] * 50)
+    limb, notes = consistent_limb_length(0.58, wrist)
+    assert limb == pytest.approx(0.60, abs=1e-9) and notes and "raised" in notes[0]
+    limb, notes = consistent_limb_length(0.62, wrist)
+    assert limb == 0.62 and notes == ()

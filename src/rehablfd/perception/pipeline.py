@@ -15,7 +15,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -114,6 +114,32 @@ def _frame_keypoints(obs: Observations, rec: Reconstruction) -> list[FrameKeypoi
     ]
 
 
+#: percentile of the shoulder→wrist distance the limb length may not be shorter than
+REACH_PERCENTILE = 98.0
+
+
+def consistent_limb_length(bone_sum_m: float, wrist_body: Array) -> tuple[float, tuple[str, ...]]:
+    """The limb length [m], at least the wrist's observed reach from the shoulder.
+
+    The wrist cannot be further from the shoulder than the arm is long, but the median bone
+    lengths (``bone_sum_m``) and the wrist trajectory come from different keypoints and depths,
+    and near full extension (elbow flexion starting at 5°) the trajectory can reach beyond them.
+    Learning normalises by the limb length, so such a trajectory would ask every patient for more
+    than full reach. The limb length is therefore raised to the :data:`REACH_PERCENTILE` th
+    percentile of ``‖p_wrist‖`` (robust to a few outlier frames) when that is longer, with a note.
+    """
+    r = np.linalg.norm(np.asarray(wrist_body, dtype=float), axis=1)
+    r = r[np.isfinite(r)]
+    if r.size == 0 or not np.isfinite(bone_sum_m):
+        return float(bone_sum_m), ()
+    reach = float(np.percentile(r, REACH_PERCENTILE))
+    if reach <= bone_sum_m:
+        return float(bone_sum_m), ()
+    note = (f"limb length raised from {bone_sum_m:.3f} m (median bone lengths) to the wrist's observed reach "
+            f"{reach:.3f} m ({REACH_PERCENTILE:g}th percentile of the shoulder-wrist distance)")
+    return reach, (note,)
+
+
 def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | None = None) -> PerceptionResult:
     """Run the pure stage on ``obs`` and assemble the result (used by :func:`perceive` and tests)."""
     t0 = time.perf_counter()
@@ -123,8 +149,11 @@ def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | Non
     stage_ms["reconstruct"] = 1000.0 * (time.perf_counter() - t0) / obs.n_frames
     wall = wall_s if wall_s is not None else stage_ms["wall"] * obs.n_frames / 1000.0
     traj = Trajectory(times=rec.times, positions=rec.wrist_position_body, quaternions=rec.wrist_quat_body)
+    limb, notes = consistent_limb_length(rec.upper_arm_m + rec.forearm_m, rec.wrist_position_body)
+    if notes:
+        rec = replace(rec, notes=tuple(rec.notes) + notes)
     return PerceptionResult(
-        trajectory=traj, limb_length_m=rec.upper_arm_m + rec.forearm_m, upper_arm_m=rec.upper_arm_m,
+        trajectory=traj, limb_length_m=limb, upper_arm_m=rec.upper_arm_m,
         forearm_m=rec.forearm_m, frames=obs.n_frames, valid_frames=rec.valid_frames,
         keypoints=_frame_keypoints(obs, rec), joint_angles_deg=rec.angles_deg, rom_deg=rec.rom_deg,
         fps=obs.fps, arm=config.arm, backend=obs.backend, body_frame=config.body_frame,
