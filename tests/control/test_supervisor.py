@@ -504,3 +504,26 @@ def test_the_tcp_stays_on_the_travelled_path_through_any_reversals(segments, alp
     run, _ = closed_loop(path, params, force, len(schedule), CORRIDOR)
     for pos, res in zip(run.positions[1:], run.results[:-1], strict=True):
         assert np.linalg.norm(pos - path.sample(res.state.s).position) <= RETRACE_ATOL_M
+
+
+def test_a_reversal_lasts_at_least_min_reversal_s_before_resuming():
+    """At a range-of-motion block the force falls back inside as soon as the robot backs off; the
+    reversal must still last ``min_reversal_s`` so the controller does not chatter."""
+    from rehablfd.control.modes import passive
+    from rehablfd.control.params import ControllerParams
+    from rehablfd.control.supervisor import corridor_transition
+    from rehablfd.control.types import EventKind, Mode
+
+    dt = 0.002
+    params = ControllerParams(mode=passive(0.5), tau=4.0, min_reversal_s=0.3)
+    mode, count, holding = Mode.REVERSING, 0, False
+    steps = 0
+    while mode is Mode.REVERSING:
+        mode, count, holding, events = corridor_transition(mode, 1.0, 0.0, 10.0, count, holding, params, steps * dt, dt)
+        steps += 1
+        assert steps < 10_000
+    assert steps * dt == pytest.approx(0.3, abs=dt)
+    assert [e.kind for e in events] == [EventKind.REVERSAL_END, EventKind.RESUME]
+    # holding at the start: resume as soon as the force is inside
+    mode, *_ = corridor_transition(Mode.REVERSING, 1.0, 0.0, 10.0, 0, True, params, 0.0, dt)
+    assert mode is Mode.FORWARD

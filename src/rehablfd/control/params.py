@@ -111,6 +111,11 @@ class ControllerParams:
     violation_steps : int
         Consecutive violating samples before a reversal starts (1 = the first; at most 5,
         i.e. 10 ms at 500 Hz).
+    min_reversal_s : float
+        Shortest reversal [s] before forward motion may resume, in [0, 5]. Without it, at a
+        range-of-motion block the force drops back inside as soon as the robot backs off by a
+        millimetre and the controller chatters between reversing and resuming (≈1000 reversals
+        in 37 s in simulation); 0.3 s backs off a few centimetres and relieves the patient.
     corridor_sides : {"upper", "both"}
         Which side of the corridor triggers a reversal. The paper reverses on excess force;
         ``"both"`` also reverses when the force drops below the corridor's lower limit.
@@ -141,6 +146,7 @@ class ControllerParams:
     tunnel_angle: float = 0.6
     hysteresis: float = 2.0
     violation_steps: int = 1
+    min_reversal_s: float = 0.3
     corridor_sides: Literal["upper", "both"] = "upper"
     reverse_kappa: float = 0.5
     reverse_speed: float = 0.1
@@ -189,6 +195,7 @@ class ControllerParams:
         steps = self.violation_steps
         if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 5:
             raise ParameterError(f"violation_steps: expected an integer in [1, 5], got {steps!r}")
+        fix(self, "min_reversal_s", _num("min_reversal_s", self.min_reversal_s, 0.0, 5.0))
         if self.corridor_sides not in ("upper", "both"):
             raise ParameterError(
                 f"corridor_sides: expected 'upper' or 'both', got {self.corridor_sides!r}"

@@ -316,7 +316,7 @@ def _supervise(
     if mode is Mode.FINISHED:
         return mode, 0, False, state.s, 0.0, 0.0, False
     mode, count, holding, new = corridor_transition(
-        mode, force_norm, lower, upper, state.violation_steps, state.holding_at_start, params, t
+        mode, force_norm, lower, upper, state.violation_steps, state.holding_at_start, params, t, dt
     )
     events.extend(new)
     s_new, s_dot_new, kappa, capped = plan_phase(

@@ -145,6 +145,7 @@ def corridor_transition(
     holding: bool,
     params: ControllerParams,
     t: float,
+    dt: float = 0.002,
 ) -> tuple[Mode, int, bool, tuple[Event, ...]]:
     """The corridor -> reverse -> resume machine for one sample (FORWARD or REVERSING only).
 
@@ -152,9 +153,11 @@ def corridor_transition(
     ``corridor_sides="both"``) emits VIOLATION on the first one; after ``violation_steps``
     consecutive ones the mode becomes REVERSING (REVERSAL_START) in the same step.
 
-    REVERSING: once ``‖f‖ <= upper - h`` (and ``>= lower + h`` for both sides), with
-    ``h = min(hysteresis, (upper - lower)/2)`` so the resume band is never empty, the reversal
-    ends (REVERSAL_END, unless it already ended at the start) and forward motion resumes (RESUME).
+    REVERSING: ``count`` counts the steps since the reversal started. Once the reversal has lasted
+    ``min_reversal_s`` (or is holding at the start) and ``‖f‖ <= upper - h`` (and ``>= lower + h``
+    for both sides), with ``h = min(hysteresis, (upper - lower)/2)`` so the resume band is never
+    empty, the reversal ends (REVERSAL_END, unless it already ended at the start) and forward
+    motion resumes (RESUME).
 
     Returns
     -------
@@ -183,8 +186,9 @@ def corridor_transition(
     if upper - lower < 2.0 * h:
         h = 0.5 * (upper - lower)
     inside = force_norm <= upper - h and (not both or force_norm >= lower + h)
-    if not inside:
-        return mode, 0, holding, ()
+    count += 1
+    if not inside or (not holding and count * dt < params.min_reversal_s - 1e-12):
+        return mode, count, holding, ()
     detail = (
         f"|f| = {force_norm:.2f} N back inside [{lower:.2f}, {upper:.2f}] N (hysteresis {h:g} N)"
     )

@@ -229,7 +229,8 @@ class ControllerState:
     extra_velocity : tuple
         Last orthogonal-admittance + restoring velocity after its own rate limit [m/s].
     violation_steps : int
-        Consecutive samples outside the corridor (debounce counter).
+        FORWARD: consecutive samples outside the corridor (debounce counter); REVERSING: steps
+        since the reversal started (for ``min_reversal_s``).
     pace_capped : bool
         The pace was at the demonstration's at the previous step.
     holding_at_start : bool
