@@ -115,7 +115,7 @@ def _frame_keypoints(obs: Observations, rec: Reconstruction) -> list[FrameKeypoi
 
 
 #: percentile of the shoulder→wrist distance the limb length may not be shorter than
-REACH_PERCENTILE = 98.0
+REACH_PERCENTILE = 100.0
 
 
 def consistent_limb_length(bone_sum_m: float, wrist_body: Array) -> tuple[float, tuple[str, ...]]:
@@ -126,7 +126,8 @@ def consistent_limb_length(bone_sum_m: float, wrist_body: Array) -> tuple[float,
     and near full extension (elbow flexion starting at 5°) the trajectory can reach beyond them.
     Learning normalises by the limb length, so such a trajectory would ask every patient for more
     than full reach. The limb length is therefore raised to the :data:`REACH_PERCENTILE` th
-    percentile of ``‖p_wrist‖`` (robust to a few outlier frames) when that is longer, with a note.
+    percentile of ``‖p_wrist‖`` (the largest: the DMP would reproduce an outlier too) when that is
+    longer, with a note.
     """
     r = np.linalg.norm(np.asarray(wrist_body, dtype=float), axis=1)
     r = r[np.isfinite(r)]
@@ -136,7 +137,7 @@ def consistent_limb_length(bone_sum_m: float, wrist_body: Array) -> tuple[float,
     if reach <= bone_sum_m:
         return float(bone_sum_m), ()
     note = (f"limb length raised from {bone_sum_m:.3f} m (median bone lengths) to the wrist's observed reach "
-            f"{reach:.3f} m ({REACH_PERCENTILE:g}th percentile of the shoulder-wrist distance)")
+            f"{reach:.3f} m (the largest shoulder-wrist distance of the trajectory)")
     return reach, (note,)
 
 
