@@ -60,7 +60,7 @@ def test_registration_errors_per_patient(results, patient) -> None:  # type: ign
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="issue 8 goals not all met yet: limb length 1-16 mm (goal 10), grasp point 2.3-4.0 mm "
+@pytest.mark.xfail(reason="issue 8 goals not all met yet: limb length 1-16 mm (goal 10), grasp point 1.2-3.2 mm "
                           "(goal 3) on these renders (docs/registration.md)", strict=False)
 def test_issue_goals(results) -> None:  # type: ignore[no-untyped-def]
     for e in results.values():

@@ -2,7 +2,7 @@
 
 Three uses::
 
-    rehab register --robot ur5e --host IP --calibrate-hand-eye --hand-eye HE.json [--views 12]
+    rehab register --robot ur5e --host IP --calibrate-hand-eye --hand-eye HE.json [--views 20]
     rehab register --robot ur5e --host IP --hand-eye HE.json --patient ID --out REG.json [--views 3]
     rehab register --robot sim --patient ID --out REG.json [--limb-length L --trunk-yaw-deg Y]
 
@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--patient", help="the patient's pseudonymous id")
     p.add_argument("--arm", choices=("right", "left"), default="right", help="the exercising arm")
     p.add_argument("--out", type=Path, help="registration JSON to write")
-    p.add_argument("--views", type=int, default=None, help="views to take (default 3; 12 to calibrate)")
+    p.add_argument("--views", type=int, default=None, help="views to take (default 3; 20 to calibrate)")
     p.add_argument("--tcp", type=float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
                    help="the controller's TCP in the flange frame (UR pose; default: the flange)")
     p.add_argument("--serial", help="RealSense serial number (default: the first camera)")
@@ -101,7 +101,7 @@ def _run_ur5e(args: argparse.Namespace) -> int:
     with LiveRealSense(serial=args.serial) as cam:
         stream = iter(cam)
         if args.calibrate_hand_eye:
-            views = live.capture_views(receive, stream, args.views or 12, input, print, T_flange_tcp,
+            views = live.capture_views(receive, stream, args.views or 20, input, print, T_flange_tcp,
                                        what="the ChArUco board (tilt the wrist differently each time)")
             he = live.calibrate_from_views(views, BoardSpec(), cam.intrinsics, print)
             save_hand_eye(args.hand_eye, he)

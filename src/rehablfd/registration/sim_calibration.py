@@ -53,6 +53,11 @@ SIM_T_FLANGE_WRIST_CAM: Array = frames.transform(_rot(np.array([np.radians(8.0),
 SIM_INTRINSICS = Intrinsics(640, 480, 615.0, 615.0, 319.5, 239.5)
 
 
+#: the calibration poses' elevation above the board [deg] and roll about the optical axis [deg]
+ELEVATION_DEG = (40.0, 85.0)
+ROLL_DEG = 60.0
+
+
 @dataclass(frozen=True, eq=False)
 class CalibrationViews:
     """Robot poses and the board's pose seen at each (what :func:`calibrate_hand_eye` takes)."""
@@ -75,7 +80,7 @@ def simulate_calibration_views(
     """Views of a board at ``T_base_board`` from ``n_poses`` camera poses on a cap above it.
 
     Each camera looks at the board's centre from ``distance_m`` [m] at a random elevation
-    (50-85 deg) and azimuth, rolled by up to ±30 deg; the flange pose follows through the mount.
+    (:data:`ELEVATION_DEG`) and azimuth, rolled by up to ±:data:`ROLL_DEG`; the flange pose follows through the mount.
     """
     import cv2
 
@@ -92,10 +97,10 @@ def simulate_calibration_views(
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(normal, e1)
     while len(flanges) < n_poses:
-        elev, az = np.radians(rng.uniform(50, 85)), rng.uniform(0, 2 * np.pi)
+        elev, az = np.radians(rng.uniform(ELEVATION_DEG[0], ELEVATION_DEG[1])), rng.uniform(0, 2 * np.pi)
         d = np.cos(elev) * (np.cos(az) * e1 + np.sin(az) * e2) + np.sin(elev) * normal
         T_base_cam = look_at(centre + distance_m * d, centre, up=e2 if abs(d @ e2) < 0.9 else e1)
-        T_base_cam[:3, :3] = T_base_cam[:3, :3] @ _rot(np.array([0.0, 0.0, np.radians(rng.uniform(-30, 30))]))
+        T_base_cam[:3, :3] = T_base_cam[:3, :3] @ _rot(np.array([0.0, 0.0, np.radians(rng.uniform(-ROLL_DEG, ROLL_DEG))]))
         T_cam_board = frames.invert(T_base_cam) @ T_base_board
         p = frames.apply(T_cam_board, obj)
         if np.any(p[:, 2] < 0.1):

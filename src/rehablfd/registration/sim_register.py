@@ -49,10 +49,15 @@ EYES_BODY = (np.array([0.8, 0.9, 0.2]), np.array([0.3, 1.25, 0.2]))
 AIM_BODY = np.array([-0.15, 0.1, -0.18])
 
 
+#: board poses of the simulated hand-eye calibration (the hardware command's default is the same)
+CALIBRATION_POSES = 20
+
+
 def calibrate_sim_hand_eye(world: Any, seed: int = 0) -> HandEye:
-    """Hand-eye calibration on simulated board views (board on a table beside the robot)."""
+    """Hand-eye calibration on :data:`CALIBRATION_POSES` simulated board views (board on a table
+    beside the robot, 0.2 px corner noise)."""
     T_base_board = frames.transform(np.eye(3), np.array([0.35, -0.25, 0.0]))
-    v = simulate_calibration_views(T_base_board, seed=seed)
+    v = simulate_calibration_views(T_base_board, n_poses=CALIBRATION_POSES, seed=seed)
     return calibrate_hand_eye(v.T_base_flanges, v.T_cam_boards, SIM_INTRINSICS)
 
 
