@@ -70,6 +70,21 @@ def test_issue_goals(results) -> None:  # type: ignore[no-untyped-def]
         assert e["grasp_point_error_m"] <= GOAL_GRASP_M
 
 
+@pytest.mark.slow
+def test_left_arm_patient() -> None:
+    from rehablfd.sim.patient import PatientSpec
+    from rehablfd.sim.scene import SimConfig
+    from rehablfd.sim.world import SimWorld
+
+    w = SimWorld(PatientSpec(limb_length=0.56, arm="left", trunk_yaw_deg=8.0), SimConfig(visual_meshes=False))
+    w.reset()
+    reg = register_in_simulation(w)
+    e = registration_errors(w, reg)
+    assert reg.arm == "left" and reg.n_views == 3
+    assert e["registration_yaw_error_deg"] < YAW_ATOL_DEG and e["registration_origin_error_m"] < ORIGIN_ATOL_M
+    assert e["grasp_point_error_m"] < GRASP_ATOL_M and e["registration_limb_length_error_m"] < LIMB_ATOL_M
+
+
 @pytest.fixture(scope="module")
 def world():  # type: ignore[no-untyped-def]
     return _world(0.58, 0.0)

@@ -21,6 +21,7 @@ from typing import Self
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.errors import MissingDependencyError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
@@ -168,7 +169,13 @@ class WristCameraRenderer:
         with tempfile.TemporaryDirectory(prefix="rehab_markers_") as tmp:
             self.model = mj.MjModel.from_xml_string(scene_xml(content, intrinsics, Path(tmp)))
         self.data = mj.MjData(self.model)
-        self._renderer = mj.Renderer(self.model, intrinsics.height, intrinsics.width)
+        try:
+            self._renderer = mj.Renderer(self.model, intrinsics.height, intrinsics.width)
+        except Exception as exc:  # noqa: BLE001 - GL failures come as several types
+            raise MissingDependencyError(
+                f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl (or osmesa) before MuJoCo is "
+                "first imported, and install the EGL / OSMesa libraries"
+            ) from None
         self._count = 0
 
     def render(self, T_world_cam: Array) -> RGBDFrame:
