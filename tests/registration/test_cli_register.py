@@ -14,7 +14,7 @@ def test_register_sim_writes_the_registration(tmp_path, capsys) -> None:  # type
     assert main(["register", "--robot", "sim", "--patient", "p07", "--out", str(out), "--limb-length", "0.55",
                  "--trunk-yaw-deg", "10"]) == 0
     text = capsys.readouterr().out
-    assert "registered from 3 view(s)" in text and "registration_origin_error_m" in text
+    assert "registered from 4 view(s)" in text and "registration_origin_error_m" in text
     reg = load_registration(out, "p07")
     assert reg.limb_length_m == pytest.approx(0.55, abs=0.02) and reg.arm == "right"
 

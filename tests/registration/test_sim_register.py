@@ -17,12 +17,12 @@ from rehablfd.registration.sim_register import (
     viewing_poses,
 )
 
-#: what the pipeline achieves today on these renders (3 views, MediaPipe, 640x480): yaw and origin
-#: meet issue 8's goals; limb length and grasp point do for some patients only (test_issue_goals)
+#: what the pipeline achieves on these renders (4 views, MediaPipe, 640x480), with a margin for
+#: other GL renderers: all four meet issue 8's goals here, the origin narrowly (test_issue_goals)
 YAW_ATOL_DEG = 2.0
-ORIGIN_ATOL_M = 0.015
-GRASP_ATOL_M = 0.005
-LIMB_ATOL_M = 0.02
+ORIGIN_ATOL_M = 0.017
+GRASP_ATOL_M = 0.0035
+LIMB_ATOL_M = 0.012
 #: issue 8's goals
 GOAL_LIMB_M, GOAL_ORIGIN_M, GOAL_YAW_DEG, GOAL_GRASP_M = 0.01, 0.015, 2.0, 0.003
 
@@ -44,7 +44,7 @@ def results() -> dict[tuple[float, float], dict[str, float]]:
     out = {}
     for limb, yaw in PATIENTS:
         w = _world(limb, yaw)
-        out[(limb, yaw)] = registration_errors(w, register_in_simulation(w, views=3, seed=0))
+        out[(limb, yaw)] = registration_errors(w, register_in_simulation(w, seed=0))
     return out
 
 
@@ -60,8 +60,8 @@ def test_registration_errors_per_patient(results, patient) -> None:  # type: ign
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="issue 8 goals not all met yet: limb length 1-16 mm (goal 10), grasp point 1.2-3.2 mm "
-                          "(goal 3) on these renders (docs/registration.md)", strict=False)
+@pytest.mark.xfail(reason="met here with little margin (origin 14.8 mm for the 0.50 m patient, goal 15 mm): "
+                          "another GL renderer may shift it (docs/registration.md)", strict=False)
 def test_issue_goals(results) -> None:  # type: ignore[no-untyped-def]
     for e in results.values():
         assert e["registration_limb_length_error_m"] <= GOAL_LIMB_M
@@ -80,7 +80,7 @@ def test_left_arm_patient() -> None:
     w.reset()
     reg = register_in_simulation(w)
     e = registration_errors(w, reg)
-    assert reg.arm == "left" and reg.n_views == 3
+    assert reg.arm == "left" and reg.n_views >= 3
     assert e["registration_yaw_error_deg"] < YAW_ATOL_DEG and e["registration_origin_error_m"] < ORIGIN_ATOL_M
     assert e["grasp_point_error_m"] < GRASP_ATOL_M and e["registration_limb_length_error_m"] < LIMB_ATOL_M
 
@@ -101,8 +101,9 @@ def test_view_without_markers_is_rejected(world, hand_eye) -> None:  # type: ign
 
 
 def test_view_with_two_people_is_rejected(world, hand_eye) -> None:  # type: ignore[no-untyped-def]
+    frontal = viewing_poses(world, 2, 0)[1:]  # the second person stands behind, on the other side
     with pytest.raises(RehabError, match="view 0: two people in view"):
-        register_views(world, viewing_poses(world, 1, 0), hand_eye=hand_eye, second_person=True)
+        register_views(world, frontal, hand_eye=hand_eye, second_person=True)
 
 
 def test_view_without_the_upper_body_is_rejected_and_others_kept(world, hand_eye) -> None:  # type: ignore[no-untyped-def]

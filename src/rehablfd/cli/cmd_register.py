@@ -3,7 +3,7 @@
 Three uses::
 
     rehab register --robot ur5e --host IP --calibrate-hand-eye --hand-eye HE.json [--views 20]
-    rehab register --robot ur5e --host IP --hand-eye HE.json --patient ID --out REG.json [--views 3]
+    rehab register --robot ur5e --host IP --hand-eye HE.json --patient ID --out REG.json [--views 4]
     rehab register --robot sim --patient ID --out REG.json [--limb-length L --trunk-yaw-deg Y]
 
 The first writes the wrist camera's hand-eye calibration (ChArUco board views); the second the
@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--patient", help="the patient's pseudonymous id")
     p.add_argument("--arm", choices=("right", "left"), default="right", help="the exercising arm")
     p.add_argument("--out", type=Path, help="registration JSON to write")
-    p.add_argument("--views", type=int, default=None, help="views to take (default 3; 20 to calibrate)")
+    p.add_argument("--views", type=int, default=None, help="views to take (default 4: side, front, side, front; 20 to calibrate)")
     p.add_argument("--tcp", type=float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
                    help="the controller's TCP in the flange frame (UR pose; default: the flange)")
     p.add_argument("--serial", help="RealSense serial number (default: the first camera)")
@@ -72,7 +72,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     world = SimWorld(PatientSpec(limb_length=args.limb_length, arm=args.arm, trunk_yaw_deg=args.trunk_yaw_deg),
                      SimConfig(visual_meshes=False))
     world.reset()
-    reg = register_in_simulation(world, views=args.views or 3, seed=args.seed)
+    reg = register_in_simulation(world, views=args.views or 4, seed=args.seed)
     _print_result(reg)
     errors = registration_errors(world, reg)
     print(json.dumps({k: round(v, 5) for k, v in errors.items()}))
@@ -110,7 +110,7 @@ def _run_ur5e(args: argparse.Namespace) -> int:
             return 0
         _need(args, "patient", "out")
         he = load_hand_eye(args.hand_eye)
-        views = live.capture_views(receive, stream, args.views or 3, input, print, T_flange_tcp,
+        views = live.capture_views(receive, stream, args.views or 4, input, print, T_flange_tcp,
                                    what="the patient's whole upper body and the handle (alternate front and side)")
     reg = live.register_from_views(views, he, args.arm)
     _print_result(reg)

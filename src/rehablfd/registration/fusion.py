@@ -8,7 +8,7 @@ View ``i`` was taken with the flange at ``T_base_flange_i``; with the hand-eye m
   patient's backward direction (−y_body); the trunk's orientation is fused from the views within
   :data:`FRONTAL_MAX_DEG` (both shoulders seen squarely), the arm's lengths from the views beyond
   :data:`SIDE_MIN_DEG` (the elbow is not hidden behind a forearm pointing at the camera); when no
-  view qualifies, all views are used;
+  view qualifies, all views are used; the origin from all views;
 - positions: the mean; orientations: the chordal mean (the rotation nearest ``sum R_i``, SVD
   projection; Hartley et al., IJCV 2013, §5.3); lengths: the mean;
 - with three or more views, a view whose body origin lies more than :data:`OUTLIER_ORIGIN_M` from

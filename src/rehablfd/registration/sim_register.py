@@ -7,8 +7,8 @@ from robot poses in front of them (:mod:`rehablfd.registration.sim_patient` rend
 camera sees), measured and fused with the estimated mount. :func:`registration_errors` compares
 the result with the simulator's ground truth (the keys of ``summary.json``).
 
-The viewing poses alternate between a side view (the camera ~1.2 m from the exercising shoulder,
-45° to the exercising side: the arm is seen across, its elbow not hidden behind the forearm) and
+The viewing poses alternate between a side view (the camera ~1.1 m from the exercising shoulder,
+~56° to the exercising side: the arm is seen across, its elbow not hidden behind the forearm) and
 a frontal view (~1.3 m in front, slightly to that side: both shoulders seen squarely), above the
 shoulder and looking at the upper trunk; each view after the first two jitters the eye by up to ±10 cm and
 the aim by ±3 cm (``seed``). An eye beyond :data:`UR5E_REACH_M` (less a 5 cm margin)
@@ -45,7 +45,7 @@ UR5E_SHOULDER_Z_M = 0.1625
 REACH_MARGIN_M = 0.05
 #: nominal eyes (alternating: a frontal view for the shoulders, a side view for the arm) and aim,
 #: in the body frame [m], for a right arm (x mirrored for a left one)
-EYES_BODY = (np.array([0.8, 0.9, 0.2]), np.array([0.3, 1.25, 0.2]))
+EYES_BODY = (np.array([0.9, 0.6, 0.1]), np.array([0.3, 1.25, 0.2]))
 AIM_BODY = np.array([-0.15, 0.1, -0.18])
 
 
@@ -110,11 +110,12 @@ def register_views(
     return fuse_views(measured, used, hand_eye.T_flange_wrist_cam, arm, rejected, view_ids=ids)
 
 
-def register_in_simulation(world: Any, *, views: int = 3, seed: int = 0) -> CameraRegistration:
+def register_in_simulation(world: Any, *, views: int = 4, seed: int = 0) -> CameraRegistration:
     """Register ``world``'s patient with the simulated wrist camera (module docstring).
 
     Call it with the patient in the start posture (after ``world.reset(...)``); it does not move
-    the simulated robot or change the world.
+    the simulated robot or change the world. Four views (two side, two frontal) by default: with
+    three the 0.50 m / −20° patient's origin error is 15.4 mm, just over issue 8's 15 mm.
     """
     if views < 1:
         raise ParameterError(f"views: expected >= 1, got {views}")
