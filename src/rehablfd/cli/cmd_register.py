@@ -85,9 +85,7 @@ def _run_sim(args: argparse.Namespace) -> int:
 def _run_ur5e(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from rehablfd.backends.ur_config import UrConfig
     from rehablfd.backends.ur_conversions import pose_from_ur
-    from rehablfd.backends.ur_interfaces import ur_rtde_receive
     from rehablfd.geometry import frames
     from rehablfd.perception.realsense_live import LiveRealSense
     from rehablfd.registration import live
@@ -96,8 +94,12 @@ def _run_ur5e(args: argparse.Namespace) -> int:
     from rehablfd.robot_session import save_registration
 
     _need(args, "host", "hand-eye")
+    he = None
+    if not args.calibrate_hand_eye:  # check the files before touching any hardware
+        _need(args, "patient", "out")
+        he = load_hand_eye(args.hand_eye)
     T_flange_tcp = np.eye(4) if args.tcp is None else frames.from_pose(*pose_from_ur(args.tcp))
-    receive = ur_rtde_receive(UrConfig(host=args.host))
+    receive = live.connect_receive(args.host)
     with LiveRealSense(serial=args.serial) as cam:
         stream = iter(cam)
         if args.calibrate_hand_eye:
@@ -108,8 +110,7 @@ def _run_ur5e(args: argparse.Namespace) -> int:
             print(f"hand-eye: residual {he.residual_translation_m * 1e3:.1f} mm / {he.residual_rotation_deg:.2f} deg "
                   f"over {he.n_poses} poses; wrote {args.hand_eye}")
             return 0
-        _need(args, "patient", "out")
-        he = load_hand_eye(args.hand_eye)
+        assert he is not None
         views = live.capture_views(receive, stream, args.views or 4, input, print, T_flange_tcp,
                                    what="the patient's whole upper body and the handle (alternate front and side)")
     reg = live.register_from_views(views, he, args.arm)

@@ -41,6 +41,24 @@ class CapturedView:
     frame: RGBDFrame
 
 
+#: deadline for reaching the controller and constructing the receive interface [s]
+CONNECT_TIMEOUT_S = 6.0
+
+
+def connect_receive(host: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
+    """RTDE's *receive* interface only (reading poses; the robot cannot be moved through it).
+
+    Raises :class:`HardwareError` naming the host and port when the controller does not answer.
+    """
+    from rehablfd.backends.ur_config import UrConfig
+    from rehablfd.backends.ur_connect import call_with_deadline, probe_controller
+    from rehablfd.backends.ur_interfaces import ur_rtde_receive
+
+    probe_controller(host, timeout_s, control=False)
+    cfg = UrConfig(host=host)
+    return call_with_deadline(lambda: ur_rtde_receive(cfg), f"RTDEReceiveInterface({host})", timeout_s)
+
+
 def flange_pose(receive: Any, T_flange_tcp: Array) -> Array:
     """``T_base_flange`` from RTDE's ``getActualTCPPose`` (UR pose ``[x, y, z, rx, ry, rz]``)."""
     from rehablfd.backends.ur_conversions import pose_from_ur

@@ -1,0 +1,75 @@
+"""The hardware capture path (``rehab register --robot ur5e``) with a stand-in RTDE receive
+interface and the simulated camera's frames: same code, no robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rehablfd.backends.ur_conversions import ur_from_pose
+from rehablfd.geometry import frames
+from rehablfd.registration import live
+from rehablfd.registration.sim_calibration import SIM_T_FLANGE_WRIST_CAM
+
+#: as the simulated registration (tests/registration/test_sim_register.py)
+ORIGIN_ATOL_M = 0.017
+GRASP_ATOL_M = 0.0035
+TCP_ATOL_M = 1e-9
+
+
+class FakeReceive:
+    """Reports the TCP pose of the flange pose it is told, through a TCP offset."""
+
+    def __init__(self, T_flange_tcp: np.ndarray) -> None:
+        self.T_flange_tcp = T_flange_tcp
+        self.T_base_flange = np.eye(4)
+
+    def getActualTCPPose(self) -> list[float]:
+        return ur_from_pose(*frames.to_pose(self.T_base_flange @ self.T_flange_tcp))
+
+
+def test_flange_pose_undoes_the_tcp_offset() -> None:
+    tcp = frames.from_pose([0.0, 0.0, 0.1], [np.cos(0.3), np.sin(0.3), 0.0, 0.0])
+    rx = FakeReceive(tcp)
+    rx.T_base_flange = frames.from_pose([0.3, -0.2, 0.5], [0.5, 0.5, -0.5, 0.5])
+    np.testing.assert_allclose(live.flange_pose(rx, tcp), rx.T_base_flange, atol=TCP_ATOL_M)
+
+
+@pytest.mark.slow
+def test_capture_and_register_from_stand_in_hardware() -> None:
+    from rehablfd.registration.sim_patient import patient_scene
+    from rehablfd.registration.sim_register import (
+        calibrate_sim_hand_eye,
+        registration_errors,
+        viewing_poses,
+    )
+    from rehablfd.registration.sim_scene import WristCameraRenderer
+    from rehablfd.sim.patient import PatientSpec
+    from rehablfd.sim.scene import SimConfig
+    from rehablfd.sim.world import SimWorld
+
+    world = SimWorld(PatientSpec(limb_length=0.58), SimConfig(visual_meshes=False))
+    world.reset()
+    he = calibrate_sim_hand_eye(world)
+    cams = viewing_poses(world, 4, 0)
+    T_base_world = frames.invert(np.asarray(world.T_world_base))
+    tcp = frames.from_pose([0.0, 0.0, 0.1], [1.0, 0.0, 0.0, 0.0])
+    rx = FakeReceive(tcp)
+    asked: list[str] = []
+    with WristCameraRenderer(patient_scene(world), he.intrinsics) as r:
+        def stream():  # type: ignore[no-untyped-def]
+            for t in cams:
+                rx.T_base_flange = T_base_world @ t @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
+                frame = r.render(t)
+                for _ in range(live.SETTLE_FRAMES):
+                    yield frame
+
+        frames_iter = stream()
+        views: list[live.CapturedView] = []
+        for _ in cams:  # capture_views reads the pose after the frames of each view
+            views += live.capture_views(rx, frames_iter, 1, asked.append, lambda _: None, tcp)
+    assert len(asked) == 4 and "press Enter" in asked[0]
+    reg = live.register_from_views(views, he, "right")
+    e = registration_errors(world, reg)
+    assert reg.n_views == 4
+    assert e["registration_origin_error_m"] < ORIGIN_ATOL_M and e["grasp_point_error_m"] < GRASP_ATOL_M
