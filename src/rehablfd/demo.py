@@ -8,7 +8,7 @@ simulated sessions, with a report a person can read.
    becomes a Cartesian DMP (exercise file).
 3. **Assist** — a simulated patient with another limb length and trunk posture is calibrated
    (passive, GMR corridor), then exercised in passive, active-assisted and active-resistive mode,
-   with a spasm (a reversal) and with orthogonal pushes, on the simulated UR5e at 500 Hz. Every
+   with sudden resistive forces (reversals) and with orthogonal pushes, on the simulated UR5e at 500 Hz. Every
    session is recorded in the session database.
 4. **Report** — ``report.html`` (self-contained) and ``summary.json``.
 """
@@ -42,10 +42,10 @@ PAPER = {
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """What the demo shows. Defaults: the paper's elbow flexion-extension, a 0.61 m therapist,
-    a 0.53 m patient sitting turned by +15°."""
+    """What the demo shows. Defaults: the paper's shoulder internal-external rotation (its
+    virtual-tunnel exercise), a 0.61 m therapist, a 0.53 m patient sitting turned by +15°."""
 
-    exercise: str = "elbow_flexion"
+    exercise: str = "shoulder_rotation"
     therapist_limb_length: float = 0.61
     patient_limb_length: float = 0.53
     patient_trunk_yaw_deg: float = 15.0
@@ -70,12 +70,16 @@ class DemoConfig:
                 raise ParameterError(f"demo {name}: {v} m is not a human arm (0.3-0.9 m)")
 
 
+#: posture instructions to the simulated patient per exercise (the experiments' choice): in shoulder
+#: rotation the upper arm stays at the side (a free arm would swing the elbow out instead of rotating)
+HOLDS: dict[str, dict[str, float | None]] = {"shoulder_rotation": {"shoulder_abduction": None}}
+
 #: (label, mode, scenario) of the sessions the demo runs after calibration
 SESSIONS: tuple[tuple[str, str, str], ...] = (
     ("passive", "passive", "nominal"),
     ("active-assisted", "assisted", "nominal"),
     ("active-resistive", "resistive", "nominal"),
-    ("passive + spasm", "passive", "spasm"),
+    ("passive + sudden resistive forces", "passive", "resistive-bursts"),
     ("assisted + orthogonal pushes", "assisted", "orthogonal-push"),
 )
 
@@ -138,7 +142,8 @@ def run_demo(out: str | Path, *, config: DemoConfig = DemoConfig(), db: str | Pa
             float(seen["metrics"]["limb_length_m"]),
         )
         calibrations: dict[str, dict[str, Any]] = {}
-        needed = [m for m in ("passive", "assisted", "resistive") if any(m == mode for _, mode, _ in SESSIONS)]
+        selected = SESSIONS[:2] + SESSIONS[3:4] if config.quick else SESSIONS
+        needed = [m for m in ("passive", "assisted", "resistive") if any(m == mode for _, mode, _ in selected)]
         for mode in needed:
             timer.stage(f"calibrate_{mode}", f"4/6 calibrating the GMR corridor on the patient in {mode} mode "
                         f"(L = {config.patient_limb_length} m, trunk {config.patient_trunk_yaw_deg:+.0f}°)")
@@ -150,7 +155,6 @@ def run_demo(out: str | Path, *, config: DemoConfig = DemoConfig(), db: str | Pa
             timer.done(f"{calib['n_samples']} samples, {calib['n_components']} Gaussian components")
 
         sessions = []
-        selected = SESSIONS[:2] + SESSIONS[3:4] if config.quick else SESSIONS
         for i, (label, mode, scenario) in enumerate(selected, 1):
             timer.stage(f"session_{i}", f"5/6 session {i}/{len(selected)}: {label}")
             calib = calibrations[mode]

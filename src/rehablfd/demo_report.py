@@ -89,6 +89,7 @@ def write_demo_report(out: Path, config: "DemoConfig", seen: dict[str, Any], lea
     # 4. Calibration
     calib = calibrations.get("passive") or next(iter(calibrations.values()))
     model = calib["model"]
+    log_s_end = float(np.log(learned["exercise"].dmp.s_end))
     per_mode = ", ".join(f"{m}: {c['n_samples']} samples" for m, c in calibrations.items())
     s_grid = np.linspace(float(np.min(calib["phases"])), float(np.max(calib["phases"])), 300)
     mean, var = model.predict(s_grid)
@@ -98,7 +99,8 @@ def write_demo_report(out: Path, config: "DemoConfig", seen: dict[str, Any], lea
         f"against the phase were fitted with a {calib['n_components']}-component GMM (BIC). The safety corridor is the GMR mean ± 5σ. "
         "The active modes are calibrated in their own mode, the robot transparent along the path while the patient moves "
         f"({per_mode}).",
-        [Figure(plots.gmr_corridor(calib["phases"], calib["forces"], s_grid, mean, np.sqrt(var)), "Calibration samples, GMR mean and ±5σ corridor.")],
+        [Figure(plots.gmr_corridor(np.log(calib["phases"]) / log_s_end, calib["forces"], np.log(s_grid) / log_s_end, mean,
+                                   np.sqrt(var)), "Calibration samples, GMR mean and ±5σ corridor against progress (the GMM is over the phase s; progress = ln s / ln s_end).")],
     ))
 
     # 5. Modes: progress vs effort
@@ -121,17 +123,17 @@ def write_demo_report(out: Path, config: "DemoConfig", seen: dict[str, Any], lea
 
     # 6. Safety and tunnel: the sessions
     for s in sessions:
-        if s["scenario"] in ("spasm", "orthogonal-push"):
+        if s["scenario"] in ("resistive-bursts", "orthogonal-push"):
             log = s["sim"].result.log
             events = [(e.t, e.kind.value, e.detail) for e in s["sim"].result.events]
             sections.extend(session_sections(f"Session {s['session_id']}: {s['label']}", log, events, _short(s["summary"])))
 
     # Figures vs the paper
-    spasm = by_label.get("passive + spasm")
+    spasm = by_label.get("passive + sudden resistive forces")
     push = by_label.get("assisted + orthogonal pushes")
     resist, assist = by_label.get("active-resistive"), by_label.get("active-assisted")
     table_rows = [
-        ["reproduction error, elbow (wrist path vs scaled reference) [cm]", _cm(passive["summary"]["reproduction_rmse_m"]) if passive else float("nan"), paper["reproduction_error_cm"]],
+        [f"reproduction error, {main.replace('_', ' ')} (wrist path vs scaled reference) [cm]", _cm(passive["summary"]["reproduction_rmse_m"]) if passive else float("nan"), paper["reproduction_error_cm"]],
         ["reach ratio R, patient vs demonstration [%]", 100 * (passive["summary"]["reach_ratio"] / passive["summary"]["reach_ratio_demo"] - 1) if passive else float("nan"), paper["reach_ratio_spread_pct"]],
         ["ROM deviation of the main joint vs demonstration [deg]", (passive["summary"]["rom_deg"] - passive["summary"]["rom_demo_deg"]) if passive and passive["summary"]["rom_deg"] is not None and passive["summary"]["rom_demo_deg"] is not None else float("nan"), paper["rom_deviation_deg"]],
         ["max tunnel deviation with orthogonal pushes [cm]", _cm(push["summary"]["max_tunnel_deviation_m"]) if push else float("nan"), paper["tunnel_deviation_cm"]],

@@ -91,12 +91,13 @@ def learn(seen: dict[str, Any], out: Path, config: "DemoConfig") -> dict[str, An
 def calibrate_patient(learned: dict[str, Any], out: Path, config: "DemoConfig", mode: str = "passive") -> dict[str, Any]:
     """The patient's GMR force model for ``mode`` (paper §III-C-3): passive — the robot guides the
     healthy limb; active modes — the robot is transparent along the path while the patient moves."""
+    from rehablfd.demo import HOLDS
     from rehablfd.experiments.calibration import CalibrationConfig, calibrate, record_calibration
 
     cfg = CalibrationConfig(repetitions=1 if config.quick else 2)
     rec = record_calibration(learned["exercise"], mode=mode, limb_length=config.patient_limb_length,
                              trunk_yaw_deg=config.patient_trunk_yaw_deg, seed=config.seed, config=cfg,
-                             k_restore=config.k_restore)
+                             k_restore=config.k_restore, joint_holds=HOLDS.get(config.exercise))
     model = calibrate(learned["exercise"], record=rec, config=cfg)
     path = out / f"calibration-{mode}.json"
     model.save(path)
@@ -108,6 +109,7 @@ def record_session(store: "SessionStore", learned: dict[str, Any], calib: dict[s
                    label: str, mode: str, scenario: str, *, patient_id: str, exercise_id: int,
                    calibration_id: int) -> dict[str, Any]:
     """One simulated session, recorded incrementally in the session database."""
+    from rehablfd.demo import HOLDS
     from rehablfd.experiments.session import simulate_session
 
     writer = store.start_session(
@@ -119,6 +121,7 @@ def record_session(store: "SessionStore", learned: dict[str, Any], calib: dict[s
             learned["exercise"], mode=mode, limb_length=config.patient_limb_length,
             trunk_yaw_deg=config.patient_trunk_yaw_deg, scenario=scenario, seed=config.seed,
             corridor=calib["model"], corridor_k=5.0, sink=writer, k_restore=config.k_restore,
+            joint_holds=HOLDS.get(config.exercise),
         )
     except BaseException as exc:
         writer.finish("aborted", halt_reason=f"{type(exc).__name__}: {exc}")

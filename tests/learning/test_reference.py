@@ -124,6 +124,12 @@ def test_outside_the_range_holds_the_ends(path: ReferencePath) -> None:
     assert path.progress(1.0) == 0.0 and path.progress(path.s_end) == 1.0
 
 
+def test_progress_is_the_share_of_the_demonstration_time(path: ReferencePath) -> None:
+    """s = exp(-alpha_s t / tau): half the demonstration's time is progress 0.5 (conventions.md)."""
+    assert path.progress(math.sqrt(path.s_end)) == pytest.approx(0.5, abs=1e-12)
+    assert path.progress(0.0) == 1.0 and math.isnan(path.progress(float("nan")))
+
+
 def test_samples_are_independent_arrays(path: ReferencePath) -> None:
     a = path.sample(0.5)
     a.position[:] = 0.0

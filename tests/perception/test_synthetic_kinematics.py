@@ -87,7 +87,7 @@ def test_neutral_wrist_frame() -> None:
 
 def test_exercises_hit_their_range() -> None:
     t = np.linspace(0, 4, 81)
-    for ex, moving, lo, hi in (("elbow_flexion", "elbow_flexion", 5, 130),
+    for ex, moving, lo, hi in (("elbow_flexion", "elbow_flexion", 20, 130),
                                ("shoulder_rotation", "shoulder_rotation", -45, 45),
                                ("shoulder_abduction", "shoulder_abduction", 8, 95)):
         vals = np.degrees([getattr(a, moving) for a in exercise_angles(ex, t, 4.0, 2)])

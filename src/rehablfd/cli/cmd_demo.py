@@ -8,15 +8,15 @@ from pathlib import Path
 
 HELP = (
     "Run the whole system on this machine: render a therapist's RGB-D demonstration, perceive it, learn the DMP, "
-    "calibrate a simulated patient's force corridor, run passive/assisted/resistive sessions (with a spasm and "
+    "calibrate a simulated patient's force corridor, run passive/assisted/resistive sessions (with sudden resistive forces and "
     "orthogonal pushes) on the simulated UR5e, and write DIR/report.html and DIR/summary.json."
 )
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory (default: demo-out)")
-    p.add_argument("--exercise", default="elbow_flexion", choices=("elbow_flexion", "shoulder_abduction", "shoulder_rotation"),
-                   help="the exercise the therapist demonstrates (default: elbow_flexion)")
+    p.add_argument("--exercise", default="shoulder_rotation", choices=("elbow_flexion", "shoulder_abduction", "shoulder_rotation"),
+                   help="the exercise the therapist demonstrates (default: shoulder_rotation)")
     p.add_argument("--patient-limb-length", type=float, default=0.53, help="simulated patient's shoulder→wrist length [m] (default 0.53)")
     p.add_argument("--patient-trunk-yaw-deg", type=float, default=15.0, help="simulated patient's trunk rotation [deg] (default +15)")
     p.add_argument("--backend", default="mediapipe", choices=("mediapipe", "yolo"), help="body keypoint detector (default mediapipe)")

@@ -282,7 +282,7 @@ def _step(
         corridor_upper=upper,
         ref_position=state.ref_position,
         ref_quaternion=state.ref_quaternion,
-        progress=(path.s_start - s_new) / (path.s_start - path.s_end),
+        progress=path.progress(s_new),
         kappa=kappa,
         v_wall=v_wall,
         position_error=pos_err,

@@ -288,7 +288,8 @@ class Diagnostics:
     ref_quaternion : tuple (4,)
         ``q(s)`` at ``phase``.
     progress : float
-        ``(1 - s) / (1 - s_end)`` ∈ [0, 1] after the step.
+        ``ln(s_start / s) / ln(s_start / s_end)`` ∈ [0, 1] after the step: the share of the
+        demonstration's duration the phase corresponds to (docs/conventions.md).
     kappa : float
         Progression factor ``κ = max(ε_min, ε + γ f_t)`` after the cap (eq. 4); 0 when not forward.
     v_wall : tuple (3,)

@@ -121,6 +121,7 @@ class ReferencePath:
         self._omega = quat.to_rotvec(rel) / h[:, None]
         self.s_end = float(self._s[0])
         self.s_start = float(self._s[-1])
+        self._log_span = math.log(self.s_start / self.s_end)
         self._build_intervals(h)
 
     def _build_intervals(self, h: Array) -> None:
@@ -164,8 +165,13 @@ class ReferencePath:
         return float(np.sum(np.linalg.norm(np.diff(self._p, axis=0), axis=1)))
 
     def progress(self, s: float) -> float:
-        """Progress ``(s_start − s) / (s_start − s_end)`` in [0, 1] (docs/conventions.md)."""
-        return min(1.0, max(0.0, (self.s_start - float(s)) / (self.s_start - self.s_end)))
+        """Progress ``ln(s_start / s) / ln(s_start / s_end)`` in [0, 1] (docs/conventions.md): the
+        share of the demonstration's duration that phase ``s`` corresponds to (the canonical system
+        is ``s = exp(-α_s t / τ)``). NaN for a NaN phase."""
+        sv = float(s)
+        if not sv > 0.0:
+            return 1.0 if sv <= 0.0 else math.nan
+        return min(1.0, max(0.0, math.log(self.s_start / sv) / self._log_span))
 
     # ------------------------------------------------------------------ evaluation
     def _held(self, sv: float) -> PathSample:

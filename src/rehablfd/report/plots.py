@@ -176,17 +176,17 @@ def bars(labels: Sequence[str], values: Sequence[float], reference: Sequence[flo
 
 
 def gmr_corridor(phases: ArrayLike, forces: ArrayLike, s_grid: ArrayLike, mean: ArrayLike, sigma: ArrayLike,
-                 k: float = 5.0, title: str = "GMR force model (calibration)") -> bytes:
-    """Calibration samples |f| against progress, with the GMR mean and the ±kσ corridor (paper Fig. 4 left).
-    ``s_grid`` and ``phases`` are phases; the x axis shows them as they were recorded (1 → s_end)."""
+                 k: float = 5.0, title: str = "GMR force model (calibration)",
+                 xlabel: str = "progress (share of the demonstration's time)") -> bytes:
+    """Calibration samples |f| with the GMR mean and the ±kσ corridor (paper Fig. 4 left), against
+    whatever ``phases``/``s_grid`` hold (the caller maps phases to progress)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.plot(np.asarray(phases), np.asarray(forces), ".", ms=2, color="#777777", alpha=0.5, label="calibration samples")
     sg, m, sd = np.asarray(s_grid), np.asarray(mean), np.asarray(sigma)
     ax.fill_between(sg, m - k * sd, m + k * sd, color="#f4a6a6", alpha=0.45, label=f"corridor ±{k:g}σ")
     ax.plot(sg, m, color=COLORS[1], lw=1.8, label="GMR mean")
-    ax.invert_xaxis()
-    ax.set_xlabel("phase s (1 = start → end)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("|f| [N]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

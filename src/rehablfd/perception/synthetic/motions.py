@@ -5,7 +5,7 @@ Each exercise moves one angle between a rest value and a target value with a rai
 
 | exercise | moving angle | rest -> target | held posture |
 |---|---|---|---|
-| ``elbow_flexion`` | elbow flexion | 5° -> 130° | arm at the side (abduction 6°), forearm supinated 75° (palm forward/up) |
+| ``elbow_flexion`` | elbow flexion | 20° -> 130° | arm at the side (abduction 6°), forearm supinated 75° (palm forward/up) |
 | ``shoulder_rotation`` | shoulder internal(-)/external(+) rotation | -45° <-> +45° | elbow 90°, upper arm at the side |
 | ``shoulder_abduction`` | shoulder abduction | 8° -> 95° | elbow straight (3°), forearm supinated 80° (palm forward) |
 
@@ -41,7 +41,7 @@ class ExerciseSpec:
 
 SPECS: dict[str, ExerciseSpec] = {
     "elbow_flexion": ExerciseSpec(
-        "elbow_flexion", np.radians(5.0), np.radians(130.0),
+        "elbow_flexion", np.radians(20.0), np.radians(130.0),
         ArmAngles(shoulder_abduction=np.radians(6.0), forearm_pronation=np.radians(-75.0)),
     ),
     "shoulder_rotation": ExerciseSpec(
