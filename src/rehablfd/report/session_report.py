@@ -35,7 +35,7 @@ def session_sections(
                 title=f"{title}: interaction force vs GMR corridor",
             ),
             "Measured interaction-force magnitude against the GMR corridor (±kσ) at the current phase; "
-            "reversal spans shaded; below, the exercise progress (1 - s)/(1 - s_end).",
+            "reversal spans shaded; below, the exercise progress (ln s / ln s_end: the share of the demonstration's time).",
         ),
         Figure(
             plots.tunnel(t, {"|p - p(s)|": log["tunnel_dev"]}, log["f_o"], title=f"{title}: virtual tunnel"),
