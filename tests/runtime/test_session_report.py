@@ -30,3 +30,13 @@ def test_report_of_a_recorded_session(tmp_path, capsys):
     assert "http" not in html.replace("http-equiv", "")  # nothing fetched from the network
     assert main(["report", "999", "--db", str(db), "--out", str(out)]) == 1
     assert "no such session" in capsys.readouterr().err
+
+
+def test_collapse_events():
+    from rehablfd.report.session_report import collapse_events
+
+    ev = [(0.0, "violation", "a"), (1.0, "pace_capped", "x"), (1.2, "pace_capped", "y"), (1.9, "pace_capped", "z"),
+          (2.5, "pace_capped", "w"), (3.0, "finished", "")]
+    out = collapse_events(ev)
+    assert [k for _, k, _ in out] == ["violation", "pace_capped", "pace_capped", "finished"]
+    assert "×3" in out[1][2]

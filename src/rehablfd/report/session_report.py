@@ -49,7 +49,7 @@ def session_sections(
         elif isinstance(value, list) and len(value) <= 12:
             rows.append([key, ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value) or "-"])
     tables = [Table(["figure", "value"], rows, "Summary")] if rows else []
-    ev_rows = [[f"{te - float(log['t'][0]):.3f}", kind, detail] for te, kind, detail in events]
+    ev_rows = [[f"{te - float(log['t'][0]):.3f}", kind, detail] for te, kind, detail in collapse_events(events)]
     tables.append(Table(["t [s]", "event", "detail"], ev_rows or [["-", "no events", ""]], "Events"))
     text = (
         f"{t.size} samples over {t[-1]:.1f} s; final state {_STATE_NAMES.get(int(state[-1]), '?')}; "
@@ -57,6 +57,22 @@ def session_sections(
         f"max distance from the reference {100 * np.nanmax(np.asarray(log['tunnel_dev'], float)):.2f} cm."
     )
     return [Section(title, text, figures, tables)]
+
+
+def collapse_events(events: Sequence[tuple[float, str, str]], window_s: float = 1.0,
+                    kinds: tuple[str, ...] = ("pace_capped",)) -> list[tuple[float, str, str]]:
+    """Events for a table: a burst of the same informational kind (the pace cap flickers with the
+    sensor noise) within ``window_s`` of the first becomes one row counting them."""
+    out: list[tuple[float, str, str]] = []
+    count = 0
+    for t, kind, detail in events:
+        if out and kind in kinds and out[-1][1] == kind and t - first_t <= window_s:
+            count += 1
+            out[-1] = (out[-1][0], kind, f"{first_detail} (×{count} within {window_s:g} s)")
+            continue
+        out.append((t, kind, detail))
+        first_t, first_detail, count = t, detail, 1
+    return out
 
 
 def write_session_report(db_path: str | Path | None, session_id: int, out: str | Path) -> Path:
