@@ -22,7 +22,8 @@ def test_corridor_contains_the_calibration(elbow):
     lo, hi = corridor.limits_many(rec.phases)
     inside = np.mean((rec.forces >= lo) & (rec.forces <= hi))
     assert inside >= INSIDE_SHARE
-    assert np.min(corridor.sigmas) >= MIN_CORRIDOR_SIGMA_N
+    sigmas = np.array([corridor.mean_sigma(s)[1] for s in np.linspace(0.0, 1.0, 201)])
+    assert np.min(sigmas) >= MIN_CORRIDOR_SIGMA_N
     assert len(rec.sessions) == 2 and rec.phases.size == rec.forces.size
 
 

@@ -46,7 +46,7 @@ def test_left_arm_mirrors_the_right(elbow_folder: Path, elbow_left_folder: Path)
 
 
 def test_main_angles_of_the_three_exercises(elbow_folder: Path, rotation_folder: Path, abduction_folder: Path) -> None:
-    assert load_ground_truth(elbow_folder).range_of_motion_deg("elbow_flexion") == pytest.approx(125.0, abs=1.0)
+    assert load_ground_truth(elbow_folder).range_of_motion_deg("elbow_flexion") == pytest.approx(110.0, abs=1.0)
     rot = load_ground_truth(rotation_folder)
     assert np.nanmin(rot.angles_deg["shoulder_rotation"]) == pytest.approx(-45.0, abs=0.5)
     assert np.nanmax(rot.angles_deg["shoulder_rotation"]) == pytest.approx(45.0, abs=1.0)

@@ -54,7 +54,7 @@ MAIN_JOINT: dict[str, str] = {
 ASSISTED_EFFORT_N = 18.0
 #: the resistive patient's effort at the start and at the end of the exercise [N]; it eases off
 #: on the way back, where gravity helps, so the delivered f_t peaks near the paper's ≈ 30 N (§IV-C-2)
-RESISTIVE_EFFORT_RANGE_N = (30.0, 22.0)
+RESISTIVE_EFFORT_RANGE_N = (28.0, 20.0)
 #: wrist force a spasm or a resistive burst produces [N]: well outside a relaxed limb's corridor,
 #: well below the 50 N hard limit
 ANOMALY_FORCE_N = 25.0
