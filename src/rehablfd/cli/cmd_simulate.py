@@ -13,6 +13,11 @@ HELP = (
 )
 
 
+def registration_choice(text: str) -> bool | str:
+    """``true``/``false`` or ``camera`` (for ``--registration``)."""
+    return "camera" if text.strip().lower() == "camera" else true_false(text)
+
+
 def true_false(text: str) -> bool:
     from rehablfd.errors import ParameterError
 
@@ -53,9 +58,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "first (3 guided repetitions); 'none' runs without a corridor")
     p.add_argument("--corridor-k", type=float, default=5.0, help="corridor half-width [sigma] (default 5)")
     p.add_argument("--db", type=Path, default=None, help="also record the session in this session database")
-    p.add_argument("--registration", type=true_false, default=True, metavar="true|false",
-                   help="use the patient's registered body frame (default true); false assumes an "
-                        "upright patient facing forward")
+    p.add_argument("--registration", type=registration_choice, default=True, metavar="true|false|camera",
+                   help="true (default): the simulated patient's true body frame and limb length; camera: "
+                        "estimate both with the simulated wrist camera (skeleton + ArUco handle, 4 views) and "
+                        "report the registration errors; false: assume an upright patient facing forward")
     p.add_argument("--unscaled", action="store_true", help="do not scale the path to the limb length")
     p.add_argument("--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)")
     p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s] (default 0)")

@@ -178,7 +178,7 @@ def simulate_session(
     corridor: ForceCorridor | ForceModel | None = None,
     corridor_k: float = 5.0,
     sink: LogSink | None = None,
-    registration: bool = True,
+    registration: bool | str = True,
     scaled: bool = True,
     repetitions: int | None = None,
     max_duration_s: float | None = None,
@@ -202,8 +202,10 @@ def simulate_session(
         the tunnel still apply).
     corridor_k : corridor half-width [σ] when ``corridor`` is a :class:`ForceModel`.
     sink : where the runtime writes the log incrementally (e.g. a session-store writer).
-    registration : use the true ``T_base_body`` (the wrist-camera registration), else assume an
-        upright patient facing forward.
+    registration : ``True``: the true ``T_base_body`` and limb length; ``"camera"``: both estimated
+        by the simulated wrist camera (:func:`rehablfd.registration.sim_register.register_in_simulation`,
+        4 views), the path scaled to the estimated limb length, and the registration errors added to
+        the summary; ``False``: assume an upright patient facing forward.
     scaled : scale the path to ``limb_length`` (False: the unscaled baseline of §IV-A-2).
     repetitions : repetitions of the exercise (default: the scenario's); needs a closed path.
     max_duration_s : time limit per repetition [s] (default: 4× the nominal duration + 5 s).
@@ -248,7 +250,20 @@ def simulate_session(
     start = path.sample(path.s_start)
     # register the seated patient (arm relaxed at the start pose), then place the robot there
     place(world, np.asarray(world.T_base_body, dtype=float), start)
-    T_true, T_reg = registrations(world, registration, start.position, settled_registration)
+    camera_errors: dict[str, float] = {}
+    if registration == "camera":
+        from rehablfd.registration.sim_register import register_in_simulation, registration_errors
+
+        cam = register_in_simulation(world, views=4, seed=seed)
+        camera_errors = registration_errors(world, cam)
+        T_true, _ = registrations(world, True, start.position, settled_registration)
+        T_reg = np.asarray(cam.T_base_body, dtype=float)
+        path = _path(ex, float(cam.limb_length_m), scaled)  # scaled to the *estimated* limb length
+        start = path.sample(path.s_start)
+    elif isinstance(registration, bool):
+        T_true, T_reg = registrations(world, registration, start.position, settled_registration)
+    else:
+        raise ParameterError(f"registration: expected true, false or 'camera', got {registration!r}")
     place(world, T_reg, start)
     world.set_behaviour(with_holds(patient_behaviour, world, joint_holds))
     backend = _backend(world)
@@ -274,8 +289,9 @@ def simulate_session(
     summary.update({
         "exercise": ex.name, "mode": params.mode.name, "scenario": scenario, "limb_length_m": float(limb_length),
         "trunk_yaw_deg": float(trunk_yaw_deg), "trunk_lean_deg": float(trunk_lean_deg), "seed": int(seed),
-        "registration": bool(registration), "scaled": bool(scaled), "backend": "mujoco",
-        "corridor": corridor is not None,
+        "registration": registration if isinstance(registration, str) else bool(registration),
+        "scaled": bool(scaled), "backend": "mujoco", "corridor": corridor is not None,
+        **camera_errors,
     })
     return SimulatedSession(merged, summary, gt, path, demo, params, results)
 
