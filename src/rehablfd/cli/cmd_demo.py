@@ -38,6 +38,9 @@ def run(args: argparse.Namespace) -> int:
     def progress(msg: str) -> None:
         print(msg, flush=True)
 
-    run_demo(args.out, config=config, db=args.db, progress=progress)
+    from rehablfd.cli.native_logs import filtered_stderr
+
+    with filtered_stderr():
+        run_demo(args.out, config=config, db=args.db, progress=progress)
     sys.stdout.flush()
     return 0

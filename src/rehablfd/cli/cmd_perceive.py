@@ -67,9 +67,12 @@ def run(args: argparse.Namespace) -> int:
     cfg = PerceptionConfig(arm=args.arm, backend=args.backend, body_frame=args.body_frame,
                            observe=replace(ObserveParams(), use_hands=not args.no_hands,
                                            pose_rate_hz=max(0.0, args.pose_rate)))
+    from rehablfd.cli.native_logs import filtered_stderr
+
     bar = None if args.quiet else ProgressBar()
     try:
-        result = perceive(args.recording, config=cfg, progress=bar, overlay_path=args.overlay)
+        with filtered_stderr():
+            result = perceive(args.recording, config=cfg, progress=bar, overlay_path=args.overlay)
     finally:
         if bar is not None:
             bar.close()
