@@ -111,3 +111,10 @@ def test_kill_loses_at_most_one_second(tmp_path):
         assert t, "nothing survived the kill"
         lost_s = written - max(t)
         assert lost_s <= 1.0 + 0.2 + 1e-9, f"lost {lost_s:.3f} s of log"
+
+
+def test_reading_a_missing_database_does_not_create_it(tmp_path):
+    missing = tmp_path / "nowhere" / "s.sqlite3"
+    with pytest.raises(InputFileError, match="no session database"):
+        SessionStore.open(missing, create=False)
+    assert not missing.exists()

@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.action in ("show", "export") and args.session is None:
         raise ParameterError(f"sessions {args.action}: give a session id (see 'rehab sessions list')")
-    with SessionStore.open(args.db) as store:
+    with SessionStore.open(args.db, create=args.action == "list") as store:
         if args.action == "list":
             rows = store.sessions(patient_id=args.patient, limit=args.limit)
             if not rows:

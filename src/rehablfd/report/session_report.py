@@ -79,7 +79,7 @@ def write_session_report(db_path: str | Path | None, session_id: int, out: str |
     """Render the report of a session recorded in the database."""
     from rehablfd.store import SessionStore
 
-    with SessionStore.open(db_path) as store:
+    with SessionStore.open(db_path, create=False) as store:
         s = store.session(session_id)
         log = store.samples(session_id)
         events = store.events(session_id)

@@ -143,8 +143,11 @@ class SessionStore:
         self.path = path
 
     @classmethod
-    def open(cls, path: str | Path | None = None) -> "SessionStore":
+    def open(cls, path: str | Path | None = None, *, create: bool = True) -> "SessionStore":
+        """Open (``create``: or create) the database at ``path`` (default :func:`default_db_path`)."""
         p = Path(path) if path is not None else default_db_path()
+        if not create and not p.is_file():
+            raise InputFileError(f"{p}: no session database there (give --db PATH or set $REHAB_DB)")
         p.parent.mkdir(parents=True, exist_ok=True)
         try:
             conn = sqlite3.connect(str(p), timeout=10.0, isolation_level=None)
