@@ -52,7 +52,7 @@ class BehaviourContext:
         (3,) unit tangent of the reference path at the current phase, world frame (zero when the
         runtime has not set one).
     progress : float
-        Exercise progress ``(1 − s)/(1 − s_end)`` ∈ [0, 1].
+        Exercise progress ``ln s / ln s_end`` ∈ [0, 1] (the share of the demonstration's time).
     repetition : int
         Index of the current repetition, from 0.
     joint_angles : Mapping[str, float]

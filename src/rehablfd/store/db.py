@@ -33,7 +33,7 @@ LOG_COLUMNS: tuple[str, ...] = (
     "t",  # controller time [s]
     "s",  # phase
     "s_dot",  # phase rate [1/s]
-    "progress",  # (1 - s) / (1 - s_end)
+    "progress",  # ln s / ln s_end: share of the demonstration's time (conventions.md)
     "state",  # 0 forward, 1 reversing, 2 halted, 3 finished
     "x", "y", "z",  # measured TCP position, body frame [m]
     "x_ref", "y_ref", "z_ref",  # reference position at s, body frame [m]
