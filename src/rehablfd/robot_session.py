@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.backends.base import Backend, RobotReading
 from rehablfd.backends.ur_drift import DriftConfig, DriftMonitor, RestAssessment, assess_rest
 from rehablfd.control.modes import mode_from_name
@@ -46,6 +45,7 @@ from rehablfd.control.types import initial_state
 from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
+from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.learning.exercise import FORCE_MODEL_FORMAT, VERSION, Exercise, load_exercise
 from rehablfd.learning.force_model import ForceModel
 from rehablfd.runtime import BodyFrameConverter, LogSink, SessionResult, SessionSetup, run_session

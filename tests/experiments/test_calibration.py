@@ -37,3 +37,20 @@ def test_active_calibration_records_the_patients_effort(elbow):
 def test_bad_config_is_refused():
     with pytest.raises(ParameterError, match="repetitions"):
         CalibrationConfig(repetitions=0)
+
+
+def test_cli_calibration_bound_to_a_patient_is_what_rehab_run_accepts(elbow, tmp_path):
+    from rehablfd.cli.main import main
+    from rehablfd.errors import InputFileError
+    from rehablfd.learning.exercise import save_exercise
+    from rehablfd.robot_session import file_sha256, load_calibration
+
+    ex_path = tmp_path / "ex.json"
+    save_exercise(ex_path, elbow)
+    out = tmp_path / "model.json"
+    assert main(["calibrate", str(ex_path), "--limb-length", "0.61", "--repetitions", "1", "--alpha", "1",
+                 "--k-restore", "5", "--patient", "P-07", "--out", str(out), "--no-plot"]) == 0
+    model = load_calibration(out, "P-07", file_sha256(ex_path))
+    assert model.n_components >= 1
+    with pytest.raises(InputFileError):
+        load_calibration(out, "P-08", file_sha256(ex_path))  # another patient's model is refused

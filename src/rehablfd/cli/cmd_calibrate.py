@@ -19,6 +19,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)")
     p.add_argument("--trunk-yaw-deg", type=float, default=0.0, metavar="Y", help="trunk rotation [deg]")
     p.add_argument("--out", type=Path, required=True, help="force-model JSON to write")
+    p.add_argument("--patient", default=None, metavar="ID",
+                   help="bind the model to this pseudonymous patient and this exercise file, the form "
+                        "'rehab run --calibration' requires")
     p.add_argument("--repetitions", type=int, default=3, help="guided repetitions (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     p.add_argument("--alpha", type=float, default=None, help="passive speed factor (default 0.5)")
@@ -46,7 +49,12 @@ def run(args: argparse.Namespace) -> int:
                              seed=args.seed, config=config, **overrides)
     model = calibrate(exercise, config=config, record=rec)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    save_force_model(args.out, model)
+    if args.patient:
+        from rehablfd.robot_session import file_sha256, save_calibration
+
+        save_calibration(args.out, model, args.patient, file_sha256(args.exercise))
+    else:
+        save_force_model(args.out, model)
     corridor = corridor_from(model, args.corridor_k)
     assert corridor is not None
     grid = np.linspace(corridor.s_min, corridor.s_max, 200)
