@@ -111,8 +111,14 @@ class _Timer:
 def run_demo(out: str | Path, *, config: DemoConfig = DemoConfig(), db: str | Path | None = None,
              progress: Progress = print) -> dict[str, Any]:
     """Run the whole demo into ``out``; returns the summary (also written to ``out/summary.json``)."""
-    from rehablfd.demo_steps import calibrate_patient, learn, perceive_demo, record_session, render_recording
     from rehablfd.demo_report import write_demo_report
+    from rehablfd.demo_steps import (
+        calibrate_patient,
+        learn,
+        perceive_demo,
+        record_session,
+        render_recording,
+    )
     from rehablfd.store import SessionStore
 
     out = Path(out)

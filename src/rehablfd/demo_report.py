@@ -24,7 +24,7 @@ def _cm(x: float | None) -> float:
     return float("nan") if x is None else 100.0 * float(x)
 
 
-def write_demo_report(out: Path, config: "DemoConfig", seen: dict[str, Any], learned: dict[str, Any],
+def write_demo_report(out: Path, config: DemoConfig, seen: dict[str, Any], learned: dict[str, Any],
                       calibrations: dict[str, dict[str, Any]], sessions: list[dict[str, Any]], db_path: Path,
                       stages: dict[str, float], paper: dict[str, str]) -> dict[str, Any]:
     by_label = {s["label"]: s for s in sessions}

@@ -15,7 +15,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from rehablfd.store.db import SessionStore
 
 
-def render_recording(out: Path, config: "DemoConfig") -> tuple[Path, Any]:
+def render_recording(out: Path, config: DemoConfig) -> tuple[Path, Any]:
     """Render the therapist's demonstration (rgbd-folder/1) with its ground truth."""
     from rehablfd.perception.synthetic import render_demonstration
     from rehablfd.perception.synthetic.ground_truth import ground_truth_path, load_ground_truth
@@ -28,7 +28,7 @@ def render_recording(out: Path, config: "DemoConfig") -> tuple[Path, Any]:
     return rec, load_ground_truth(ground_truth_path(rec))
 
 
-def perceive_demo(recording: Path, out: Path, config: "DemoConfig", gt: Any) -> dict[str, Any]:
+def perceive_demo(recording: Path, out: Path, config: DemoConfig, gt: Any) -> dict[str, Any]:
     """Perception → DEMO.csv + DEMO.json, measured against the renderer's ground truth."""
     from rehablfd.perception.overlay import draw_skeleton
     from rehablfd.perception.pipeline import perceive, write_outputs
@@ -68,7 +68,7 @@ def perceive_demo(recording: Path, out: Path, config: "DemoConfig", gt: Any) -> 
     return {"result": result, "csv": csv_path, "metrics": metrics, "image": image, "gt": gt, "true_wrist": true_at}
 
 
-def learn(seen: dict[str, Any], out: Path, config: "DemoConfig") -> dict[str, Any]:
+def learn(seen: dict[str, Any], out: Path, config: DemoConfig) -> dict[str, Any]:
     """DEMO.csv → exercise.json (the DMP, normalised by the therapist's measured limb length)."""
     from rehablfd.learning.dmp import CartesianDMP
     from rehablfd.learning.exercise import Exercise, save_exercise
@@ -88,7 +88,7 @@ def learn(seen: dict[str, Any], out: Path, config: "DemoConfig") -> dict[str, An
                         "reach_ratio_demo": analysis.reach_ratio(traj.positions, limb)}}
 
 
-def calibrate_patient(learned: dict[str, Any], out: Path, config: "DemoConfig", mode: str = "passive") -> dict[str, Any]:
+def calibrate_patient(learned: dict[str, Any], out: Path, config: DemoConfig, mode: str = "passive") -> dict[str, Any]:
     """The patient's GMR force model for ``mode`` (paper §III-C-3): passive — the robot guides the
     healthy limb; active modes — the robot is transparent along the path while the patient moves."""
     from rehablfd.demo import HOLDS
@@ -105,7 +105,7 @@ def calibrate_patient(learned: dict[str, Any], out: Path, config: "DemoConfig", 
             "n_components": int(model.n_components), "phases": rec.phases, "forces": rec.forces}
 
 
-def record_session(store: "SessionStore", learned: dict[str, Any], calib: dict[str, Any], config: "DemoConfig",
+def record_session(store: SessionStore, learned: dict[str, Any], calib: dict[str, Any], config: DemoConfig,
                    label: str, mode: str, scenario: str, *, patient_id: str, exercise_id: int,
                    calibration_id: int) -> dict[str, Any]:
     """One simulated session, recorded incrementally in the session database."""

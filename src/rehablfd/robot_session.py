@@ -45,9 +45,9 @@ from rehablfd.control.types import initial_state
 from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
-from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.learning.exercise import FORCE_MODEL_FORMAT, VERSION, Exercise, load_exercise
 from rehablfd.learning.force_model import ForceModel
+from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.runtime import BodyFrameConverter, LogSink, SessionResult, SessionSetup, run_session
 
 Array = NDArray[np.float64]

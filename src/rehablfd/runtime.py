@@ -29,7 +29,14 @@ from numpy.typing import NDArray
 from rehablfd.backends.base import Backend, RobotReading
 from rehablfd.control.params import ControllerParams
 from rehablfd.control.step import CorridorLike, step
-from rehablfd.control.types import ControllerState, Event, Measurement, Mode, StepResult, initial_state
+from rehablfd.control.types import (
+    ControllerState,
+    Event,
+    Measurement,
+    Mode,
+    StepResult,
+    initial_state,
+)
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat

@@ -71,7 +71,7 @@ class IdealKinematicBackend:
         self.stop_calls += 1
         self._twist = np.zeros(6)
 
-    def __enter__(self) -> "IdealKinematicBackend":
+    def __enter__(self) -> IdealKinematicBackend:
         self.connect()
         return self
 

@@ -8,8 +8,8 @@ Times are medians over repetitions (``time.perf_counter``); the peers are import
 
 from __future__ import annotations
 
-import statistics
 import math
+import statistics
 import time
 from collections.abc import Callable
 from typing import Any

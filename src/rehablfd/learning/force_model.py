@@ -212,7 +212,7 @@ class ForceModel:
         mean, var = self.predict(phases)
         return ForceCorridor(self.phase_range[0], self.phase_range[1], mean, np.sqrt(var), k)
 
-    def exact_corridor(self, k: float = 5.0, min_sigma: float = 0.0) -> "GmrCorridor":
+    def exact_corridor(self, k: float = 5.0, min_sigma: float = 0.0) -> GmrCorridor:
         """The corridor ``mean ± k max(σ, min_sigma)`` by exact GMR at every query
         (:mod:`rehablfd.learning.gmr_corridor`): identical to gmr's conditioning, a few µs per query."""
         from rehablfd.learning.gmr_corridor import GmrCorridor

@@ -44,7 +44,7 @@ _Term = tuple[float, float, float, float, float, float]
 class GmrCorridor:
     """``mean(s) ± k σ(s)`` [N] from exact GMR of a force-magnitude :class:`ForceModel`."""
 
-    def __init__(self, model: "ForceModel", k: float = 5.0, n_bins: int = 256, min_sigma: float = 0.0) -> None:
+    def __init__(self, model: ForceModel, k: float = 5.0, n_bins: int = 256, min_sigma: float = 0.0) -> None:
         if model.vector:
             raise ParameterError("force corridor: needs a force-magnitude model, this one is 3-D")
         if not (math.isfinite(float(k)) and float(k) > 0.0):
@@ -86,7 +86,7 @@ class GmrCorridor:
         elif s > self.s_max:
             s = self.s_max
         i = int((s - self.s_min) * self._inv_h)
-        terms = self._bins[i if i <= self._last else self._last]
+        terms = self._bins[min(i, self._last)]
         if len(terms) == 1:
             _, ms, _, mf, b, cv = terms[0]
             return mf + b * (s - ms), max(math.sqrt(cv), self.min_sigma)
@@ -94,8 +94,7 @@ class GmrCorridor:
         for t in terms:
             d = s - t[1]
             lw = t[0] - d * d * t[2]
-            if lw > top:
-                top = lw
+            top = max(top, lw)
         tw = tm = tq = 0.0
         for ln, ms, hv, mf, b, cv in terms:
             d = s - ms
@@ -122,5 +121,5 @@ class GmrCorridor:
         sd = np.maximum(np.sqrt(var), self.min_sigma)
         return m - self.k * sd, m + self.k * sd
 
-    def with_k(self, k: float) -> "GmrCorridor":
+    def with_k(self, k: float) -> GmrCorridor:
         return GmrCorridor(self.model, k, len(self._bins), self.min_sigma)

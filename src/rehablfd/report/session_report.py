@@ -64,14 +64,14 @@ def collapse_events(events: Sequence[tuple[float, str, str]], window_s: float = 
     """Events for a table: a burst of the same informational kind (the pace cap flickers with the
     sensor noise) within ``window_s`` of the first becomes one row counting them."""
     out: list[tuple[float, str, str]] = []
-    count = 0
+    burst: tuple[float, str, int] | None = None  # (first t, first detail, count) of the open burst
     for t, kind, detail in events:
-        if out and kind in kinds and out[-1][1] == kind and t - first_t <= window_s:
-            count += 1
-            out[-1] = (out[-1][0], kind, f"{first_detail} (×{count} within {window_s:g} s)")
+        if burst is not None and out[-1][1] == kind and t - burst[0] <= window_s:
+            burst = (burst[0], burst[1], burst[2] + 1)
+            out[-1] = (burst[0], kind, f"{burst[1]} (×{burst[2]} within {window_s:g} s)")
             continue
         out.append((t, kind, detail))
-        first_t, first_detail, count = t, detail, 1
+        burst = (t, detail, 1) if kind in kinds else None
     return out
 
 

@@ -143,7 +143,7 @@ class SessionStore:
         self.path = path
 
     @classmethod
-    def open(cls, path: str | Path | None = None, *, create: bool = True) -> "SessionStore":
+    def open(cls, path: str | Path | None = None, *, create: bool = True) -> SessionStore:
         """Open (``create``: or create) the database at ``path`` (default :func:`default_db_path`)."""
         p = Path(path) if path is not None else default_db_path()
         if not create and not p.is_file():
@@ -187,7 +187,7 @@ class SessionStore:
     def close(self) -> None:
         self._conn.close()
 
-    def __enter__(self) -> "SessionStore":
+    def __enter__(self) -> SessionStore:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -273,7 +273,7 @@ class SessionStore:
         exercise_id: int | None = None,
         calibration_id: int | None = None,
         flush_interval_s: float = 1.0,
-    ) -> "SessionWriter":
+    ) -> SessionWriter:
         with self._transaction() as c:
             cur = c.execute(
                 "INSERT INTO sessions (patient_id, exercise_id, calibration_id, mode, params, backend,"
