@@ -95,8 +95,12 @@ def record_calibration(
                                scenario=scenario, seed=seed * 1000 + rep, corridor=None, repetitions=1,
                                **param_overrides)
         if sim.result.outcome != "completed":
+            hint = ""
+            if sim.result.outcome == "timeout" and mode != "passive":
+                hint = ("; the simulated patient's effort did not carry the exercise to its end in this mode "
+                        "(the robot waited at eps_min), e.g. too weak against the limb's weight")
             raise ParameterError(f"calibration repetition {rep + 1} did not complete: {sim.result.outcome}"
-                                 f" ({sim.result.halt_reason})")
+                                 f" ({sim.result.halt_reason}){hint}")
         log = sim.result.log
         every = max(1, round(500.0 / config.sample_rate_hz))
         keep = np.flatnonzero(log["state"] == 0.0)[::every]
