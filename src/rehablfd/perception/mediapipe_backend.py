@@ -48,14 +48,16 @@ def import_mediapipe():  # type: ignore[no-untyped-def]
 
 
 class MediaPipePose:
-    """Body keypoints from MediaPipe Pose in video (tracking) mode."""
+    """Body keypoints from MediaPipe Pose, in video (tracking) mode by default; with
+    ``static_image_mode`` every image is detected afresh (independent views)."""
 
     name = "mediapipe"
 
-    def __init__(self, min_detection_confidence: float = 0.5, min_tracking_confidence: float = 0.5) -> None:
+    def __init__(self, min_detection_confidence: float = 0.5, min_tracking_confidence: float = 0.5,
+                 static_image_mode: bool = False) -> None:
         mp = import_mediapipe()
         self._pose = mp.solutions.pose.Pose(
-            static_image_mode=False,
+            static_image_mode=static_image_mode,
             model_complexity=1,
             smooth_landmarks=False,  # we smooth offline, without lag
             enable_segmentation=False,

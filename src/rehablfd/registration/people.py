@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rehablfd.perception.keypoints import BODY_KEYPOINTS, Person2D
-from rehablfd.perception.mediapipe_backend import MEDIAPIPE_INDEX, import_mediapipe
+from rehablfd.perception.keypoints import Person2D
+from rehablfd.perception.mediapipe_backend import MediaPipePose
 
 #: the first person's keypoint box is grown by this fraction of its size on every side
 MASK_GROW = 0.2
@@ -21,29 +21,11 @@ MASK_GROW = 0.2
 SECOND_PERSON_MIN_SCORE = 0.5
 
 
-class StillImagePose:
+class StillImagePose(MediaPipePose):
     """MediaPipe Pose in still-image mode (every image detected afresh: views are independent)."""
 
-    name = "mediapipe"
-
     def __init__(self, min_detection_confidence: float = 0.5) -> None:
-        mp = import_mediapipe()
-        self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=False,
-                                            min_detection_confidence=min_detection_confidence)
-        self._idx = np.array([MEDIAPIPE_INDEX[n] for n in BODY_KEYPOINTS])
-
-    def detect(self, color: NDArray[np.uint8]) -> list[Person2D]:
-        h, w = color.shape[:2]
-        res = self._pose.process(np.ascontiguousarray(color))
-        if res.pose_landmarks is None:
-            return []
-        lm = res.pose_landmarks.landmark
-        uv = np.array([[lm[i].x * w, lm[i].y * h] for i in self._idx])
-        conf = np.array([lm[i].visibility for i in self._idx])
-        return [Person2D(uv=uv, confidence=conf, score=float(np.mean(conf)))]
-
-    def close(self) -> None:
-        self._pose.close()
+        super().__init__(min_detection_confidence, static_image_mode=True)
 
 
 def mask_person(color: NDArray[np.uint8], person: Person2D) -> NDArray[np.uint8]:
