@@ -19,7 +19,7 @@ The runtime's loop is the same for every backend::
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Protocol, Self, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,6 +49,31 @@ class RobotReading:
     wrench: Array
     fault: str = ""
     extra: dict[str, float] = field(default_factory=dict)
+
+
+class StopOnExit:
+    """Context-manager half of a backend, written once: ``with backend:`` connects, and leaving the
+    block — normally, on an exception, on Ctrl-C — calls ``stop()`` then ``disconnect()``, even if
+    ``stop()`` itself fails."""
+
+    def connect(self) -> None:  # pragma: no cover - provided by the backend
+        raise NotImplementedError
+
+    def stop(self) -> None:  # pragma: no cover - provided by the backend
+        raise NotImplementedError
+
+    def disconnect(self) -> None:  # pragma: no cover - provided by the backend
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self.stop()
+        finally:
+            self.disconnect()
 
 
 @runtime_checkable

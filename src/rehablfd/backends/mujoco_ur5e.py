@@ -30,12 +30,11 @@ Example::
 from __future__ import annotations
 
 import math
-from typing import Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rehablfd.backends.base import RobotReading
+from rehablfd.backends.base import RobotReading, StopOnExit
 from rehablfd.errors import ParameterError
 from rehablfd.sim.sensor import FtNoise, FtSensorModel
 from rehablfd.sim.servo import ServoConfig, SpeedLServo
@@ -45,7 +44,7 @@ Array = NDArray[np.float64]
 _TRUE_KEYS = ("true_fx", "true_fy", "true_fz", "true_tx", "true_ty", "true_tz")
 
 
-class MujocoUR5eBackend:
+class MujocoUR5eBackend(StopOnExit):
     """The simulated robot; see the module docstring.
 
     Parameters
@@ -92,16 +91,6 @@ class MujocoUR5eBackend:
     def disconnect(self) -> None:
         self.stop()
         self._connected = False
-
-    def __enter__(self) -> Self:
-        self.connect()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        try:
-            self.stop()
-        finally:
-            self.disconnect()
 
     def reset(
         self,

@@ -33,12 +33,12 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rehablfd.backends.base import RobotReading
+from rehablfd.backends.base import RobotReading, StopOnExit
 from rehablfd.backends.ur_config import (
     ROBOT_MODE_RUNNING,
     SAFETY_MODES_OK,
@@ -88,7 +88,7 @@ def clip_twist(twist: ArrayLike, max_linear: float, max_angular: float) -> Array
     return t
 
 
-class UrRtdeBackend:
+class UrRtdeBackend(StopOnExit):
     """A UR5e driven by ``speedL`` at ``config.frequency`` (see the module docstring).
 
     Args:
@@ -258,16 +258,6 @@ class UrRtdeBackend:
         self.cleanup_errors.append(
             f"TCP not still {self.config.stop_settle_s:g} s after speedStop; ending the script anyway"
         )
-
-    def __enter__(self) -> Self:
-        self.connect()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        try:
-            self.stop()
-        finally:
-            self.disconnect()
 
     # -- the loop ---------------------------------------------------------------------------
 
