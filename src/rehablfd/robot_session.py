@@ -43,6 +43,7 @@ from rehablfd.control.params import ControllerParams
 from rehablfd.control.step import step
 from rehablfd.control.types import initial_state
 from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError
+from rehablfd.files import read_versioned_json
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.exercise import FORCE_MODEL_FORMAT, VERSION, Exercise, load_exercise
@@ -70,20 +71,7 @@ def file_sha256(path: str | Path) -> str:
 
 
 def _read(path: str | Path, fmt: str, what: str) -> dict[str, Any]:
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputFileError(f"{what} {path}: cannot read ({exc.strerror})") from exc
-    except json.JSONDecodeError as exc:
-        raise InputFileError(f"{what} {path}: not valid JSON (line {exc.lineno})") from None
-    if not isinstance(doc, dict) or doc.get("format") != fmt:
-        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-        raise InputFileError(f"{what} {path}: field 'format': expected '{fmt}', got {got!r}")
-    if doc.get("version") != VERSION:
-        raise InputFileError(
-            f"{what} {path}: field 'version': expected {VERSION}, got {doc.get('version')!r}"
-        )
-    return doc
+    return read_versioned_json(path, fmt, VERSION, what)
 
 
 @dataclass(frozen=True, eq=False)

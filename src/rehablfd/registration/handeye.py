@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rehablfd.errors import InputFileError, ParameterError, RehabError
+from rehablfd.files import read_versioned_json
 from rehablfd.geometry import frames
 from rehablfd.perception.frames_io import Intrinsics
 
@@ -165,17 +166,7 @@ def _field(doc: dict[str, Any], name: str, path: str | Path) -> Any:
 
 def load_hand_eye(path: str | Path) -> HandEye:
     """Read and check a hand-eye file (:class:`InputFileError` naming the field otherwise)."""
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputFileError(f"hand-eye {path}: cannot read ({exc.strerror})") from exc
-    except json.JSONDecodeError as exc:
-        raise InputFileError(f"hand-eye {path}: not valid JSON (line {exc.lineno})") from None
-    if not isinstance(doc, dict) or doc.get("format") != HAND_EYE_FORMAT:
-        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-        raise InputFileError(f"hand-eye {path}: field 'format': expected '{HAND_EYE_FORMAT}', got {got!r}")
-    if doc.get("version") != HAND_EYE_VERSION:
-        raise InputFileError(f"hand-eye {path}: field 'version': expected {HAND_EYE_VERSION}, got {doc.get('version')!r}")
+    doc = read_versioned_json(path, HAND_EYE_FORMAT, HAND_EYE_VERSION, "hand-eye")
     try:
         X = frames.check_transform(np.asarray(_field(doc, "T_flange_wrist_cam", path), float), "T_flange_wrist_cam")
     except (ParameterError, TypeError, ValueError) as exc:

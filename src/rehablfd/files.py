@@ -1,0 +1,29 @@
+"""Reading the project's versioned JSON documents (registration, calibration, hand-eye files)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from rehablfd.errors import InputFileError
+
+
+def read_versioned_json(path: str | Path, fmt: str, version: int, what: str) -> dict[str, Any]:
+    """The JSON object in ``path`` after checking its ``format`` and ``version`` fields.
+
+    Every problem is an :class:`InputFileError` naming ``what`` (e.g. ``"registration"``), the
+    path and the field: unreadable file, invalid JSON, another format, another version.
+    """
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputFileError(f"{what} {path}: cannot read ({exc.strerror})") from exc
+    except json.JSONDecodeError as exc:
+        raise InputFileError(f"{what} {path}: not valid JSON (line {exc.lineno})") from None
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise InputFileError(f"{what} {path}: field 'format': expected '{fmt}', got {got!r}")
+    if doc.get("version") != version:
+        raise InputFileError(f"{what} {path}: field 'version': expected {version}, got {doc.get('version')!r}")
+    return doc
