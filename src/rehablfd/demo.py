@@ -15,15 +15,12 @@ simulated sessions, with a report a person can read.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from rehablfd.errors import ParameterError
 
@@ -84,10 +81,6 @@ SESSIONS: tuple[tuple[str, str, str], ...] = (
 )
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 class _Timer:
     def __init__(self, progress: Progress) -> None:
         self.progress = progress
@@ -119,6 +112,7 @@ def run_demo(out: str | Path, *, config: DemoConfig = DemoConfig(), db: str | Pa
         record_session,
         render_recording,
     )
+    from rehablfd.files import file_sha256
     from rehablfd.store import SessionStore
 
     out = Path(out)
@@ -144,7 +138,7 @@ def run_demo(out: str | Path, *, config: DemoConfig = DemoConfig(), db: str | Pa
         store.upsert_patient(config.patient_id, "right", config.patient_limb_length)
         ex_path = Path(learned["exercise_path"])
         exercise_id = store.add_exercise(
-            config.exercise, str(ex_path), ex_path.read_text(), _sha256(ex_path), str(recording),
+            config.exercise, str(ex_path), ex_path.read_text(), file_sha256(ex_path), str(recording),
             float(seen["metrics"]["limb_length_m"]),
         )
         calibrations: dict[str, dict[str, Any]] = {}
@@ -181,10 +175,3 @@ def run_demo(out: str | Path, *, config: DemoConfig = DemoConfig(), db: str | Pa
     progress(f"done in {total:.0f} s. Report: {out / 'report.html'}  (sessions recorded in {db_path})")
     return summary
 
-
-def config_dict(config: DemoConfig) -> dict[str, Any]:
-    return asdict(config)
-
-
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None

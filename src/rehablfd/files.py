@@ -1,7 +1,9 @@
-"""Reading the project's versioned JSON documents (registration, calibration, hand-eye files)."""
+"""Reading the project's files: versioned JSON documents (registration, calibration, hand-eye),
+and the content hash that ties a calibration to the exercise file it was made for."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -27,3 +29,11 @@ def read_versioned_json(path: str | Path, fmt: str, version: int, what: str) -> 
     if doc.get("version") != version:
         raise InputFileError(f"{what} {path}: field 'version': expected {version}, got {doc.get('version')!r}")
     return doc
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InputFileError(f"{path}: cannot read ({exc.strerror})") from exc

@@ -25,7 +25,6 @@ File formats (registration, calibration) are documented in docs/robot.md.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from collections.abc import Callable
@@ -43,7 +42,7 @@ from rehablfd.control.params import ControllerParams
 from rehablfd.control.step import step
 from rehablfd.control.types import initial_state
 from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError
-from rehablfd.files import read_versioned_json
+from rehablfd.files import file_sha256, read_versioned_json
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.exercise import FORCE_MODEL_FORMAT, VERSION, Exercise, load_exercise
@@ -62,14 +61,6 @@ CLOSED_PATH_TOL_M = 0.01  # an exercise "ends where it starts" within this [m]
 
 
 # ---------------------------------------------------------------------------- files
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 (hex) of a file's bytes."""
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError as exc:
-        raise InputFileError(f"{path}: cannot read ({exc.strerror})") from exc
-
-
 def _read(path: str | Path, fmt: str, what: str) -> dict[str, Any]:
     return read_versioned_json(path, fmt, VERSION, what)
 
