@@ -3,29 +3,64 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rehablfd import analysis
+from rehablfd.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from rehablfd.demo import DemoConfig
     from rehablfd.store.db import SessionStore
 
 
+#: the entries of a recording the demo rendered (rgbd-folder/1 with the renderer's ground truth)
+_RENDERED_ENTRIES = frozenset({"color", "depth", "meta.json", "ground_truth.json"})
+
+
+def _is_previous_render(folder: Path) -> bool:
+    """Whether ``folder`` holds a demonstration rendered by an earlier ``rehab demo`` and nothing else."""
+    if not folder.is_dir() or not {e.name for e in folder.iterdir()} <= _RENDERED_ENTRIES:
+        return False
+    try:
+        meta = json.loads((folder / "meta.json").read_text())
+        gt = json.loads((folder / "ground_truth.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and meta.get("format") == "rgbd-folder/1" \
+        and isinstance(gt, dict) and gt.get("format") == "synthetic-gt/1"
+
+
 def render_recording(out: Path, config: DemoConfig) -> tuple[Path, Any]:
-    """Render the therapist's demonstration (rgbd-folder/1) with its ground truth."""
+    """Render the therapist's demonstration (rgbd-folder/1) with its ground truth into
+    ``out/therapist-recording``.
+
+    A recording an earlier demo rendered there is replaced (it is made anew from the seed; the
+    new one is rendered beside it first, so a failed render leaves the old one in place). Anything
+    else in its place is refused: the demo deletes only what it made.
+    """
     from rehablfd.perception.synthetic import render_demonstration
     from rehablfd.perception.synthetic.ground_truth import ground_truth_path, load_ground_truth
 
-    rec = render_demonstration(
-        config.exercise, out / "therapist-recording", limb_length=config.therapist_limb_length,
+    target = out / "therapist-recording"
+    if target.exists() and not _is_previous_render(target):
+        raise ParameterError(f"{target}: exists and is not a recording an earlier demo rendered; "
+                             "choose another --out or move it away")
+    staging = out / ".therapist-recording.rendering" if target.exists() else target
+    if staging != target and staging.exists():
+        shutil.rmtree(staging)  # left by an interrupted re-run
+    rendered = render_demonstration(
+        config.exercise, staging, limb_length=config.therapist_limb_length,
         duration_s=config.duration_s * (0.6 if config.quick else 1.0), fps=config.fps,
         width=config.width, height=config.height, seed=config.seed, repetitions=1,
     )
-    return rec, load_ground_truth(ground_truth_path(rec))
+    if staging != target:
+        shutil.rmtree(target)
+        Path(rendered).rename(target)
+    return target, load_ground_truth(ground_truth_path(target))
 
 
 def perceive_demo(recording: Path, out: Path, config: DemoConfig, gt: Any) -> dict[str, Any]:

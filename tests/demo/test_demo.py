@@ -30,3 +30,38 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
         recorded = store.sessions()
         assert len(recorded) == len(summary["sessions"])
         assert all(len(store.samples(r.id)["t"]) > 500 for r in recorded)
+
+
+def _small_config():
+    from rehablfd.demo import DemoConfig
+
+    return DemoConfig(duration_s=1.0, fps=10.0, width=160, height=120, quick=True)
+
+
+def test_demo_rerun_replaces_its_own_rendering(tmp_path):
+    """`bash scripts/demo.sh` twice into the same folder works: the recording the first run
+    rendered is made anew (rendered beside it first), a stale half-rendering is cleared."""
+    from rehablfd.demo_steps import render_recording
+
+    first, gt1 = render_recording(tmp_path, _small_config())
+    frames1 = sorted(p.name for p in (first / "color").iterdir())
+    (tmp_path / ".therapist-recording.rendering").mkdir()  # left by an interrupted run
+    (tmp_path / ".therapist-recording.rendering" / "junk").write_text("x")
+    second, gt2 = render_recording(tmp_path, _small_config())
+    assert second == first == tmp_path / "therapist-recording"
+    assert sorted(p.name for p in (second / "color").iterdir()) == frames1
+    assert not (tmp_path / ".therapist-recording.rendering").exists()
+    assert gt1.timestamps == pytest.approx(gt2.timestamps, abs=1e-12)
+
+
+def test_demo_refuses_to_replace_a_folder_it_did_not_make(tmp_path):
+    from rehablfd.demo_steps import render_recording
+    from rehablfd.errors import ParameterError
+
+    mine = tmp_path / "therapist-recording"
+    mine.mkdir()
+    (mine / "meta.json").write_text('{"format": "rgbd-folder/1"}')
+    (mine / "session-notes.txt").write_text("a real recording's notes")
+    with pytest.raises(ParameterError, match="not a recording an earlier demo rendered"):
+        render_recording(tmp_path, _small_config())
+    assert (mine / "session-notes.txt").read_text() == "a real recording's notes"
