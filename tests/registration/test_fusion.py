@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from rehablfd.geometry import frames
 from rehablfd.perception.keypoints import BODY_KEYPOINTS
+from rehablfd.registration.arm_axes import ArmJoints
 from rehablfd.registration.fusion import fuse_views
 from rehablfd.registration.sim_calibration import look_at
 from rehablfd.registration.skeleton import ViewMeasurement
@@ -50,3 +53,48 @@ def test_without_frontal_views_the_shoulder_comes_from_all_views() -> None:
     views = [_view(e, SIDE_SHOULDER_BIAS_M) for e in SIDE_EYES]
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
     assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M + SIDE_SHOULDER_BIAS_M, abs=1e-6)
+
+
+def _with_arm(view: tuple[ViewMeasurement, np.ndarray], ok: bool = True) -> tuple[ViewMeasurement, np.ndarray]:
+    """The view with the arm's depth geometry: the true shoulder centre (the body origin), axis
+    points on the true upper arm and forearm (camera frame); ``ok=False``: a failed fit."""
+    m, T_base_cam = view
+    T_cam_base = frames.invert(T_base_cam)
+    shoulder = np.zeros(3)
+    pts = [frames.apply(T_cam_base, p) for p in (shoulder, 0.7 * ELBOW, ELBOW + 0.3 * (WRIST - ELBOW))]
+    arm = ArmJoints(True, "", pts[0], frames.apply(T_cam_base, ELBOW), pts[1], pts[2]) if ok else \
+        ArmJoints(False, "shoulder: too few depth points on the shoulder's cap (3 < 50)", *(np.full(3, np.nan),) * 4)
+    return replace(m, arm=arm), T_base_cam
+
+
+def test_limb_length_from_the_arms_depth_geometry() -> None:
+    """With the arm's geometry in the side views, neither the keypoints' shoulder height nor their
+    elbow enters the limb length: the side views read the shoulder 15 mm high and the elbow 10 mm
+    low, and the frontal views' shoulder is 15 mm high too."""
+    low_elbow = np.array([0.0, 0.0, -0.010])
+    views = [_view(e, SIDE_SHOULDER_BIAS_M) for e in FRONT_EYES]
+    for e in SIDE_EYES:
+        m, t = _view(e, SIDE_SHOULDER_BIAS_M)
+        kp = m.keypoints_cam.copy()
+        kp[BODY_KEYPOINTS.index("right_elbow")] = frames.apply(frames.invert(t), ELBOW + low_elbow)
+        views.append(_with_arm((replace(m, keypoints_cam=kp), t)))
+    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
+    assert reg.upper_arm_m == pytest.approx(UPPER_M, abs=1e-6)
+    assert reg.forearm_m == pytest.approx(FORE_M, abs=1e-6)
+    assert not any("depth geometry" in r for r in reg.rejected)
+
+
+def test_views_without_the_arms_geometry_are_not_mixed_in() -> None:
+    """One side view has the geometry, the other not: only the first measures the limb (the second's
+    keypoints would add their 15 mm high shoulder); with none, the keypoints, each named."""
+    side = [_view(e, SIDE_SHOULDER_BIAS_M) for e in SIDE_EYES]
+    views = [_with_arm(side[0]), _with_arm(side[1], ok=False)]
+    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
+    assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M, abs=1e-6)
+    assert [r for r in reg.rejected if "depth geometry" in r] == [
+        "view 1: shoulder: too few depth points on the shoulder's cap (3 < 50): the arm's depth geometry is not "
+        "usable, not used for the limb length"]
+    views = [_with_arm(v, ok=False) for v in side]
+    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
+    assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M + SIDE_SHOULDER_BIAS_M, abs=1e-6)
+    assert sum("limb length from the keypoints" in r for r in reg.rejected) == 2

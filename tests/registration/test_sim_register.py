@@ -24,7 +24,7 @@ from rehablfd.registration.sim_register import (
 YAW_ATOL_DEG = 2.0
 ORIGIN_ATOL_M = 0.017
 GRASP_ATOL_M = 0.003
-LIMB_ATOL_M = 0.012
+LIMB_ATOL_M = 0.010
 #: issue 8's goals (the two-step registration of every exercise's start posture meets them)
 GOAL_LIMB_M, GOAL_ORIGIN_M, GOAL_YAW_DEG, GOAL_GRASP_M = 0.01, 0.015, 2.0, 0.003
 
@@ -110,9 +110,10 @@ def test_registration_errors_per_patient(results, patient) -> None:  # type: ign
     assert e["registration_limb_length_error_m"] < LIMB_ATOL_M
 
 
-#: patients off issue 8's four whose standard-posture limb length meets the goal since the shoulder is
-#: taken from the frontal views (measured 7.2 / 2.8 / 3.2 / 4.0 mm; 0.52 m / +5° was 10.0 mm before)
-MORE_PATIENTS = [(0.52, 5.0), (0.56, -12.0), (0.59, -20.0), (0.57, 15.0)]
+#: patients off issue 8's four, among them the corners of the range that the keypoints missed
+#: (0.50 m / +15° 15.3 mm, 0.61 m / -20° 10.7 mm); with the arm's depth geometry measured 0.1 / 0.6 /
+#: 0.9 / 3.6 / 1.8 / 0.6 mm (docs/registration.md)
+MORE_PATIENTS = [(0.52, 5.0), (0.56, -12.0), (0.59, -20.0), (0.57, 15.0), (0.50, 15.0), (0.61, -20.0)]
 
 
 @pytest.mark.slow
@@ -134,11 +135,6 @@ def test_issue_goals_in_every_exercise_start(name: str) -> None:
         assert reg.n_views >= 3
 
 
-#: the demo's patient (0.53 m, +15°): limb length measured 11.3 mm (standard posture, 4 views; 15.8 mm
-#: before the shoulder was taken from the frontal views)
-DEMO_PATIENT_LIMB_ATOL_M = 0.013
-
-
 @pytest.fixture(scope="module")
 def demo_results() -> dict[str, dict[str, float]]:
     return {name: _two_step(0.53, 15.0, demo_start(name, 0.53))[1] for name in EXERCISE_NAMES}
@@ -147,23 +143,18 @@ def demo_results() -> dict[str, dict[str, float]]:
 @pytest.mark.slow
 def test_demo_start_postures(demo_results) -> None:  # type: ignore[no-untyped-def]
     """The demo's patient (0.53 m, +15°) in the start posture of each of the demo's exercises: the
-    body frame and the grasp meet the goals; the limb length within its measured bound."""
+    body frame and the grasp meet the goals (the limb length: the next test)."""
     for name, e in demo_results.items():
         print(name, {k: round(v, 4) for k, v in e.items()})
         assert e["registration_origin_error_m"] <= GOAL_ORIGIN_M
         assert e["registration_yaw_error_deg"] <= GOAL_YAW_DEG
         assert e["grasp_point_error_m"] <= GOAL_GRASP_M
-        assert e["registration_limb_length_error_m"] <= DEMO_PATIENT_LIMB_ATOL_M
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="limb length 11.3 mm for the 0.53 m / +15° patient (goal 10 mm), with the shoulder "
-                          "from the frontal views (15.8 mm with each side view's own): the shoulder and elbow "
-                          "keypoints' height varies with the view, the body size and turn; 8 views, the median, "
-                          "averaging 2-4 shoulder postures and a functional (SCoRE) shoulder centre from the "
-                          "handle poses (14-29 mm off) do not remove it; on a 5 x 3 grid 3 of 17 patients miss "
-                          "10 mm, up to 15.3 mm (docs/registration.md)", strict=False)
 def test_demo_patient_limb_length_goal(demo_results) -> None:  # type: ignore[no-untyped-def]
+    """The demo's patient's limb length meets issue 8's goal (measured 0.2 mm with the arm's depth
+    geometry; 11.3 mm with the keypoints)."""
     for e in demo_results.values():
         assert e["registration_limb_length_error_m"] <= GOAL_LIMB_M
 

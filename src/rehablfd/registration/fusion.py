@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.perception.frames_io import Intrinsics
+from rehablfd.registration.arm_axes import elbow_from_lines
 from rehablfd.registration.markers import HandleMarkers, refine_grasp_multiview
 from rehablfd.registration.skeleton import ViewMeasurement
 
@@ -232,6 +233,8 @@ def fuse_views(
         if i not in side:
             rej.append(f"view {ids[keep[i]]}: sees the arm foreshortened (|cos| {c:.2f} between a bone and the "
                        f"viewing ray, more than {MAX_FORESHORTENING}), not used for the limb length")
+    uppers, fores, side = _arm_from_depth(ms, [to_base[i] for i in keep], w, side, uppers, fores,
+                                          [ids[i] for i in keep], rej)
     if len(side) >= 3:  # limb-length outliers among the views that measure it
         med_l = float(np.median(uppers[side] + fores[side]))
         for i in list(side):
@@ -254,6 +257,35 @@ def fuse_views(
         arm=arm, n_views=len(keep), rejected=tuple(rej),
         origin_sem_m=_sem(origins), yaw_sem_deg=_sem(yaws), limb_sem_m=_sem(limbs), grasp_sem_m=_sem(grasp_p),
     )
+
+
+def _arm_from_depth(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], w: Array, side: list[int],
+                    uppers: Array, fores: Array, ids: Sequence[int], rej: list[str]) -> tuple[Array, Array, list[int]]:
+    """The arm's lengths of the views in ``side`` from their depth geometry
+    (:mod:`rehablfd.registration.arm_axes`: the shoulder cap's centre, the elbow where the upper
+    arm's and the forearm's lines meet, the latter through the fused grasp point ``w``), in the
+    base frame. When no view in ``side`` has it, the keypoints' ``uppers``, ``fores`` are kept
+    (and ``rej`` says so); else only the views that have it measure the limb length."""
+    up, fo = uppers.copy(), fores.copy()
+    ok: list[int] = []
+    why: list[str] = []
+    for i in side:
+        joints = ms[i].arm
+        if joints is None or not joints.ok:
+            why.append(f"view {ids[i]}: {'not measured' if joints is None else joints.reason}")
+            continue
+        s, pu, pf = (_apply(to_base[i], p) for p in (joints.shoulder, joints.upper_point, joints.fore_point))
+        e, _, _, reason = elbow_from_lines(s, pu, w, pf)
+        if reason:
+            why.append(f"view {ids[i]}: elbow: {reason}")
+            continue
+        up[i], fo[i] = float(np.linalg.norm(e - s)), float(np.linalg.norm(w - e))
+        ok.append(i)
+    if not ok:
+        rej += [f"{line}: the arm's depth geometry is not usable, limb length from the keypoints" for line in why]
+        return uppers, fores, side
+    rej += [f"{line}: the arm's depth geometry is not usable, not used for the limb length" for line in why]
+    return up, fo, ok
 
 
 def _apply(t: Array, p: Array) -> Array:

@@ -37,6 +37,7 @@ from rehablfd.perception.body_frame import body_rotations
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
 from rehablfd.perception.keypoints import BODY_KEYPOINTS
 from rehablfd.perception.lifting import lift_keypoints
+from rehablfd.registration.arm_axes import ArmAxesParams, ArmJoints, arm_joints
 from rehablfd.registration.markers import (
     HandleMarkers,
     MarkerDetection,
@@ -69,6 +70,9 @@ class ViewMeasurement:
     grasp_rejected : why the view gives no grasp (None when it does).
     handle_detections : the handle's markers detected in the view (their corners [px]), for the
         multi-view refinement of the grasp pose.
+    arm : the shoulder and elbow centres from the arm's depth points
+        (:func:`rehablfd.registration.arm_axes.arm_joints`; None without the grasp point, which
+        it needs; ``arm.ok`` False with the reason when the geometry did not fit).
     """
 
     T_cam_body: Array
@@ -78,6 +82,7 @@ class ViewMeasurement:
     keypoints_cam: Array
     grasp_rejected: str | None = None
     handle_detections: tuple[MarkerDetection, ...] = ()
+    arm: ArmJoints | None = None
 
     @property
     def limb_length_m(self) -> float:
@@ -130,6 +135,7 @@ def measure_view(
     arm: str,
     detector: StillImagePose,
     handle: HandleMarkers | None = None,
+    arm_params: ArmAxesParams = ArmAxesParams(),
 ) -> ViewMeasurement:
     """Measure one view (see the module docstring); :class:`ViewRejected` names the reason."""
     hm = handle or HandleMarkers()
@@ -149,5 +155,7 @@ def measure_view(
         return ViewMeasurement(trunk.T_cam_body, None, upper, float("nan"), xyz,
                                f"the handle is {np.linalg.norm(w_kp - w):.2f} m from the patient's {arm} wrist "
                                f"(more than {MAX_WRIST_GAP_M} m): is it on the exercising arm?")
+    joints = arm_joints(frame.depth, intrinsics, trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_shoulder")],
+                        trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_elbow")], s, e, w, arm_params)
     return ViewMeasurement(trunk.T_cam_body, obs.T_cam_grasp, upper, float(np.linalg.norm(w - e)), xyz,
-                           handle_detections=tuple(d for d in dets if d.marker_id in hm.ids))
+                           handle_detections=tuple(d for d in dets if d.marker_id in hm.ids), arm=joints)
