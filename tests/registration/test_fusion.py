@@ -92,8 +92,8 @@ def test_views_without_the_arms_geometry_are_not_mixed_in() -> None:
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
     assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M, abs=1e-6)
     assert [r for r in reg.rejected if "depth geometry" in r] == [
-        "view 1: shoulder: too few depth points on the shoulder's cap (3 < 50): the arm's depth geometry is not "
-        "usable, not used for the limb length"]
+        ("view 1: shoulder: too few depth points on the shoulder's cap (3 < 50): the arm's depth geometry is not "
+         "usable, not used for the limb length")]
     views = [_with_arm(v, ok=False) for v in side]
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
     assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M + SIDE_SHOULDER_BIAS_M, abs=1e-6)

@@ -41,7 +41,7 @@ with the reason (callers keep the keypoints).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,7 +60,7 @@ class ArmAxesParams:
     """Settings of :func:`arm_joints` (lengths [m], angles [deg])."""
 
     #: anthropometric radii of the upper arm and of the forearm below the elbow
-    capsules: ArmCapsules = ArmCapsules()
+    capsules: ArmCapsules = field(default_factory=ArmCapsules)
     #: part of the 2-D shoulder -> elbow segment whose depth points give the upper arm's axis
     upper_range: tuple[float, float] = (0.5, 0.85)
     #: part of the 2-D elbow -> grasp point segment whose depth points give the forearm's axis
@@ -183,7 +183,7 @@ def elbow_from_lines(shoulder: ArrayLike, upper_point: ArrayLike, grasp_point: A
     u1, u2 = pu - s, pf - w
     if min(np.linalg.norm(u1), np.linalg.norm(u2)) < 1e-6:
         return np.full(3, np.nan), float("nan"), float("nan"), "an axis point coincides with its joint"
-    cos = abs(float(u1 @ u2)) / (np.linalg.norm(u1) * np.linalg.norm(u2))
+    cos = abs(float(u1 @ u2)) / float(np.linalg.norm(u1) * np.linalg.norm(u2))
     bend = float(np.degrees(np.arccos(min(cos, 1.0))))
     if bend < params.min_bend_deg:
         return np.full(3, np.nan), bend, float("nan"), (f"the elbow is nearly straight ({bend:.0f} deg between the upper "

@@ -22,6 +22,10 @@ Per view (an :class:`~rehablfd.perception.frames_io.RGBDFrame`):
    detected wrist more than :data:`MAX_WRIST_GAP_M` from it means the handle is not on this
    patient's exercising wrist (or the wrist keypoint is wrong): the view gives no grasp, with
    that reason.
+6. with the grasp point, the shoulder and elbow *centres* from the arm's depth points
+   (:func:`rehablfd.registration.arm_axes.arm_joints`: the shoulder cap's sphere, the elbow where
+   the upper arm's and the forearm's lines meet), which the fusion prefers to the keypoints for
+   the limb length (``ViewMeasurement.arm``; the keypoints read the shoulder 1-1.8 cm high).
 """
 
 from __future__ import annotations
@@ -135,7 +139,7 @@ def measure_view(
     arm: str,
     detector: StillImagePose,
     handle: HandleMarkers | None = None,
-    arm_params: ArmAxesParams = ArmAxesParams(),
+    arm_params: ArmAxesParams | None = None,
 ) -> ViewMeasurement:
     """Measure one view (see the module docstring); :class:`ViewRejected` names the reason."""
     hm = handle or HandleMarkers()
@@ -156,6 +160,6 @@ def measure_view(
                                f"the handle is {np.linalg.norm(w_kp - w):.2f} m from the patient's {arm} wrist "
                                f"(more than {MAX_WRIST_GAP_M} m): is it on the exercising arm?")
     joints = arm_joints(frame.depth, intrinsics, trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_shoulder")],
-                        trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_elbow")], s, e, w, arm_params)
+                        trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_elbow")], s, e, w, arm_params or ArmAxesParams())
     return ViewMeasurement(trunk.T_cam_body, obs.T_cam_grasp, upper, float(np.linalg.norm(w - e)), xyz,
                            handle_detections=tuple(d for d in dets if d.marker_id in hm.ids), arm=joints)
