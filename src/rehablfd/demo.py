@@ -69,9 +69,14 @@ class DemoConfig:
             raise ParameterError(f"demo patient_trunk_yaw_deg: expected within ±90 deg, got {self.patient_trunk_yaw_deg}")
 
 
-#: posture instructions to the simulated patient per exercise (the experiments' choice): in shoulder
-#: rotation the upper arm stays at the side (a free arm would swing the elbow out instead of rotating)
-HOLDS: dict[str, dict[str, float | None]] = {"shoulder_rotation": {"shoulder_abduction": None}}
+#: posture instructions to the simulated patient per exercise: the joints strapped during it. In
+#: shoulder rotation the upper arm is strapped (a free arm would swing the elbow out instead of
+#: rotating), at the angle the therapist held it in the demonstration (the median of the perceived
+#: angle: :func:`rehablfd.demo_steps.strap_angles`), so the path's circle is centred on the
+#: patient's elbow. Strapped where the relaxed arm fell instead (−2° against the demonstrated
+#: 8°), the patient's rotation ran −31° → +57° against the demonstration's −45° → +45° and the
+#: passive peak force was 23 N instead of 13 N.
+HOLDS: dict[str, tuple[str, ...]] = {"shoulder_rotation": ("shoulder_abduction",)}
 
 #: (label, mode, scenario) of the sessions the demo runs after calibration
 SESSIONS: tuple[tuple[str, str, str], ...] = (

@@ -98,7 +98,7 @@ def write_demo_report(out: Path, config: DemoConfig, seen: dict[str, Any], learn
         f"In passive mode the robot guided the patient's relaxed limb along the path; {calib['n_samples']} samples of |f| "
         f"against the phase were fitted with a {calib['n_components']}-component GMM (BIC). The safety corridor is the GMR mean ± 5σ. "
         "The active modes are calibrated in their own mode, the robot transparent along the path while the patient moves "
-        f"({per_mode}).",
+        f"({per_mode}).{_straps_text(learned.get('holds'))}",
         [Figure(plots.gmr_corridor(np.log(calib["phases"]) / log_s_end, calib["forces"], np.log(s_grid) / log_s_end, mean,
                                    np.sqrt(var)), "Calibration samples, GMR mean and ±5σ corridor against progress (the GMM is over the phase s; progress = ln s / ln s_end).")],
     ))
@@ -160,7 +160,7 @@ def write_demo_report(out: Path, config: DemoConfig, seen: dict[str, Any], learn
     return {
         "config": {k: getattr(config, k) for k in config.__dataclass_fields__},
         "perception": pm,
-        "learning": lm,
+        "learning": {**lm, "patient_straps_deg": learned.get("holds")},
         "calibration": {m: {"n_samples": c["n_samples"], "n_components": c["n_components"], "model": c["model_path"]} for m, c in calibrations.items()},
         "sessions": [{"session_id": s["session_id"], "label": s["label"], "mode": s["mode"], "scenario": s["scenario"], **_short(s["summary"])} for s in sessions],
         "figures_vs_paper": [{"figure": r[0], "ours": r[1], "paper": r[2]} for r in table_rows],
@@ -175,3 +175,12 @@ def _short(summary: dict[str, Any]) -> dict[str, Any]:
             "reach_ratio_demo", "rom_deg", "rom_demo_deg", "reversals", "reaction_time_s", "peak_force_n", "peak_f_t_n",
             "progress_final", "overruns")
     return {k: summary.get(k) for k in keep}
+
+
+def _straps_text(holds: dict[str, float | None] | None) -> str:
+    """The report's sentence on how the patient's arm is strapped (empty without straps)."""
+    if not holds:
+        return ""
+    parts = [f"{j.replace('_', ' ')} at {a:.1f}° (as the therapist held it)" if a is not None
+             else f"{j.replace('_', ' ')} where the relaxed arm settled" for j, a in holds.items()]
+    return " The patient's arm is strapped: " + ", ".join(parts) + "."

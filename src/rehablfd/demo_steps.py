@@ -119,20 +119,37 @@ def learn(seen: dict[str, Any], out: Path, config: DemoConfig) -> dict[str, Any]
     ref_at = np.column_stack([np.interp(traj.times, roll.times, roll.positions[:, k]) for k in range(3)])
     rmse = float(np.sqrt(np.mean(np.sum((traj.positions - ref_at) ** 2, axis=1))))
     return {"exercise": ex, "exercise_path": str(path), "demo": traj, "rollout": roll,
+            "holds": strap_angles(config.exercise, seen["result"].joint_angles_deg),
             "metrics": {"reproduction_rmse_m": rmse, "duration_s": float(dmp.tau),
                         "reach_ratio_demo": analysis.reach_ratio(traj.positions, limb)}}
+
+
+def strap_angles(exercise: str, demo_angles_deg: dict[str, Any]) -> dict[str, float | None] | None:
+    """The patient's straps for ``exercise`` (:data:`rehablfd.demo.HOLDS`) at the angles [deg] the
+    therapist held those joints in the demonstration (median over the perceived frames; None, i.e.
+    where the relaxed arm settles, when the angle was never perceived)."""
+    from rehablfd.demo import HOLDS
+
+    joints = HOLDS.get(exercise, ())
+    if not joints:
+        return None
+    out: dict[str, float | None] = {}
+    for j in joints:
+        a = np.asarray(demo_angles_deg.get(j, []), dtype=float)
+        a = a[np.isfinite(a)]
+        out[j] = float(np.median(a)) if a.size else None
+    return out
 
 
 def calibrate_patient(learned: dict[str, Any], out: Path, config: DemoConfig, mode: str = "passive") -> dict[str, Any]:
     """The patient's GMR force model for ``mode`` (paper §III-C-3): passive — the robot guides the
     healthy limb; active modes — the robot is transparent along the path while the patient moves."""
-    from rehablfd.demo import HOLDS
     from rehablfd.experiments.calibration import CalibrationConfig, calibrate, record_calibration
 
     cfg = CalibrationConfig(repetitions=1 if config.quick else 2)
     rec = record_calibration(learned["exercise"], mode=mode, limb_length=config.patient_limb_length,
                              trunk_yaw_deg=config.patient_trunk_yaw_deg, seed=config.seed, config=cfg,
-                             k_restore=config.k_restore, joint_holds=HOLDS.get(config.exercise))
+                             k_restore=config.k_restore, joint_holds=learned["holds"])
     model = calibrate(learned["exercise"], record=rec, config=cfg)
     path = out / f"calibration-{mode}.json"
     model.save(path)
@@ -144,7 +161,6 @@ def record_session(store: SessionStore, learned: dict[str, Any], calib: dict[str
                    label: str, mode: str, scenario: str, *, patient_id: str, exercise_id: int,
                    calibration_id: int) -> dict[str, Any]:
     """One simulated session, recorded incrementally in the session database."""
-    from rehablfd.demo import HOLDS
     from rehablfd.experiments.session import simulate_session
 
     writer = store.start_session(
@@ -156,7 +172,7 @@ def record_session(store: SessionStore, learned: dict[str, Any], calib: dict[str
             learned["exercise"], mode=mode, limb_length=config.patient_limb_length,
             trunk_yaw_deg=config.patient_trunk_yaw_deg, scenario=scenario, seed=config.seed,
             corridor=calib["model"], corridor_k=5.0, sink=writer, k_restore=config.k_restore,
-            joint_holds=HOLDS.get(config.exercise),
+            joint_holds=learned["holds"],
         )
     except BaseException as exc:
         writer.finish("aborted", halt_reason=f"{type(exc).__name__}: {exc}")

@@ -32,6 +32,10 @@ Array = NDArray[np.float64]
 #: follow (a perceived path's error): docs/experiments.md, experiment 4.
 JOINT_HOLD_DEG = 0.0
 JOINT_HOLD_STIFFNESS = 200.0
+#: how long an arm strapped at a set angle settles before the sensor is zeroed [s]: the strap
+#: moves it from where the relaxed arm would hang, and it comes to rest more slowly (measured in
+#: shoulder rotation, 8° out: |f| drifted 5.2 N within 0.1 s after a 0.3 s settle, 0.07 N after 1 s)
+STRAPPED_SETTLE_S = 1.0
 
 
 def sim_world(patient: PatientSetup) -> Any:
@@ -74,26 +78,44 @@ def registrations(world: Any, registration: bool, start_body: Array, settled: bo
     return true, guess
 
 
-def place(world: Any, T_base_body: Array, start: Any) -> None:
-    """Reset the world with the TCP at the path's start expressed through ``T_base_body``."""
+def place(world: Any, T_base_body: Array, start: Any,
+          holds: Mapping[str, float | None] | None = None) -> dict[str, float]:
+    """Reset the world with the TCP at the path's start expressed through ``T_base_body``, the
+    patient's arm strapped as ``holds`` says; returns the strap angles [deg] for :func:`with_holds`.
+
+    A hold at a given angle is strapped *before* the arm settles, as a therapist sets a joint
+    (e.g. the upper arm as the demonstrator held it) and straps it: a strap added after the
+    relaxed arm has settled elsewhere would pull it over through the robot's grip (measured: 47 N,
+    a halt, for the demo's upper arm taken from −2° to the demonstrated 8°). A hold of None is
+    strapped where the relaxed arm settles.
+    """
     T_rest_used = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_base_body
-    world.reset(frames.apply(T_rest_used, start.position),
-                quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion))
+    p = frames.apply(T_rest_used, start.position)
+    q = quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion)
+    names = world.patient_joint_angles(include_wrist=True)
+    for j in holds or {}:
+        if j not in names:
+            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(names)}")
+    fixed = {j: float(a) for j, a in (holds or {}).items() if a is not None}
+    if fixed:
+        from rehablfd.sim.behaviours import Relaxed
+
+        world.reset(p, q, settle_time=STRAPPED_SETTLE_S, settle_behaviour=with_holds(Relaxed(), fixed))
+    else:
+        world.reset(p, q)
+    settled = world.patient_joint_angles(include_wrist=True)
+    return {j: fixed.get(j, settled[j]) for j in holds or {}}
 
 
-def with_holds(behaviour: Any, world: Any, joints: Mapping[str, float | None] | None) -> Any:
+def with_holds(behaviour: Any, angles: Mapping[str, float]) -> Any:
     """``behaviour`` plus a pair of stops at ±:data:`JOINT_HOLD_DEG` of each held joint's angle
-    (with 0: a two-sided spring of :data:`JOINT_HOLD_STIFFNESS` about it, a strap)."""
-    if not joints:
+    [deg] (with 0: a two-sided spring of :data:`JOINT_HOLD_STIFFNESS` about it, a strap)."""
+    if not angles:
         return behaviour
     from rehablfd.sim import behaviours as bh
 
-    angles = world.patient_joint_angles(include_wrist=True)
     stops: list[Any] = []
-    for j, target in joints.items():
-        if j not in angles:
-            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(angles)}")
-        a = angles[j] if target is None else float(target)
+    for j, a in angles.items():
         stops += [bh.RomBlock(j, a + JOINT_HOLD_DEG, "upper", stiffness=JOINT_HOLD_STIFFNESS),
                   bh.RomBlock(j, a - JOINT_HOLD_DEG, "lower", stiffness=JOINT_HOLD_STIFFNESS)]
     return bh.combine(behaviour, *stops)

@@ -212,7 +212,8 @@ def simulate_session(
     max_duration_s : time limit per repetition [s] (default: 4× the nominal duration + 5 s).
     main_joint : the joint whose ROM is reported (default: from the exercise's name).
     behaviour : a patient behaviour to use instead of the scenario's (experiments).
-    joint_holds : patient joints strapped at an angle [deg] (None: the start angle) by a spring of
+    joint_holds : patient joints strapped at an angle [deg], before the arm settles (None: where the
+        relaxed arm settles at the start; :func:`~rehablfd.experiments.placement.place`) by a spring of
         :data:`JOINT_HOLD_STIFFNESS` (free play ±:data:`JOINT_HOLD_DEG`, 0) — a posture
         instruction, e.g. ``{"shoulder_abduction": 0}`` for the elbow kept at the side during
         shoulder rotation (the clinical set-up; it removes the elbow's swivel about the
@@ -268,8 +269,8 @@ def simulate_session(
         T_true, T_reg = registrations(world, registration, start.position, settled_registration)
     else:
         raise ParameterError(f"registration: expected true, false or 'camera', got {registration!r}")
-    place(world, T_reg, start)
-    world.set_behaviour(with_holds(patient_behaviour, world, joint_holds))
+    straps = place(world, T_reg, start, holds=joint_holds)
+    world.set_behaviour(with_holds(patient_behaviour, straps))
     backend = _backend(world)
     T_world_base = np.asarray(world.T_world_base, dtype=float)
     recorder = Recorder(world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY)

@@ -194,11 +194,13 @@ class SimWorld:
         start_quaternion_body: ArrayLike | None = None,
         settle_time: float = 0.3,
         zero_sensor: bool = True,
+        settle_behaviour: Behaviour | None = None,
     ) -> None:
         """Pose the robot (TCP at the given body-frame pose) and the patient's arm (wrist in the
-        handle) by IK, let the relaxed arm settle for ``settle_time`` [s] with the robot holding,
-        restart the clock (``time`` = 0) and, by default, zero the wrench. The behaviour is
-        kept (it acts from ``time`` = 0); an external hand force is removed.
+        handle) by IK, let the arm settle for ``settle_time`` [s] with the robot holding (relaxed,
+        or as ``settle_behaviour`` acts, e.g. relaxed with straps), restart the clock (``time`` = 0)
+        and, by default, zero the wrench. The behaviour is kept (it acts from ``time`` = 0); an
+        external hand force is removed.
 
         Raises :class:`ParameterError` when the robot or the patient cannot reach the pose; the
         world is then left as it was.
@@ -224,7 +226,7 @@ class SimWorld:
         posing.weld_grip_as_is(m, d)
         d.qvel[:] = 0.0
         self.set_robot_reference(d.qpos[self._robot_qadr].copy(), np.zeros(6), np.zeros(6))
-        self._behaviour_backup, self._behaviour = self._behaviour, Relaxed()
+        self._behaviour_backup, self._behaviour = self._behaviour, settle_behaviour or Relaxed()
         self.set_external_hand_force(np.zeros(3))
         mujoco.mj_forward(m, d)
         for _ in range(round(settle_time / 0.002)):
