@@ -37,9 +37,13 @@ def polyline_length(points: ArrayLike, min_step_m: float = 0.0) -> float:
 def distances_to_polyline(points: ArrayLike, polyline: ArrayLike) -> Array:
     """Distance [m] of each point (n, 3) to the nearest point of a polyline (m, 3) (segments, not
     only vertices). Pace-independent: compares shapes, not timings."""
-    p = np.asarray(points, dtype=float)
-    a = np.asarray(polyline, dtype=float)[:-1]
-    b = np.asarray(polyline, dtype=float)[1:]
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    line = np.asarray(polyline, dtype=float).reshape(-1, 3)
+    if line.shape[0] == 0:
+        return np.full(p.shape[0], np.nan)
+    if line.shape[0] == 1:  # a path that never left its start (a session halted at once)
+        return np.linalg.norm(p - line[0], axis=1)
+    a, b = line[:-1], line[1:]
     ab = b - a
     denom = np.maximum(np.sum(ab * ab, axis=1), 1e-18)
     out = np.empty(p.shape[0])
