@@ -14,7 +14,10 @@ Per view, camera frame (all lengths [m]):
    from the shoulder to the elbow pixel, its distal part only (:attr:`ArmAxesParams.upper_range`:
    the proximal part is covered by the deltoid and the sleeve, which are wider than the arm); the
    forearm from the elbow pixel to the handle's grasp point, its proximal part
-   (:attr:`ArmAxesParams.fore_range`: the cuff covers the distal part). Only the axis *points*
+   (:attr:`ArmAxesParams.fore_range`: the cuff covers the distal part). Two passes
+   (:func:`segment_axis`): the detector's joint pixels are a few pixels off, so the first band is
+   widened by that error and takes in some of the trunk beside the upper arm; the second band is
+   the first fit's own silhouette, refitted. Only the axis *points*
    near the inliers are used (``P_u``, ``P_f``): a fitted direction is a few degrees off, which
    over the 5-20 cm to the joints would be centimetres.
 2. **Shoulder centre** ``S``: the centre of the sphere through the shoulder's cap, the depth points
@@ -41,7 +44,7 @@ with the reason (callers keep the keypoints).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -65,6 +68,8 @@ class ArmAxesParams:
     upper_range: tuple[float, float] = (0.5, 0.85)
     #: part of the 2-D elbow -> grasp point segment whose depth points give the forearm's axis
     fore_range: tuple[float, float] = (0.1, 0.5)
+    #: the second pass of each segment's band: its margin beyond the fitted cylinder's silhouette [px]
+    refine_margin_px: float = 0.0
     #: the shoulder cap: depth points within this of the lifted shoulder keypoint ...
     cap_neighbourhood_m: float = 0.07
     #: ... and within this of the upper arm's axis (its radius plus 5 mm: not the trunk)
@@ -88,6 +93,8 @@ class ArmAxesParams:
         lo, hi = self.cap_radius_range_m
         if not 0 < lo < hi:
             raise ParameterError(f"ArmAxesParams.cap_radius_range_m must satisfy 0 < low < high, got {self.cap_radius_range_m}")
+        if not (math.isfinite(self.refine_margin_px) and self.refine_margin_px >= 0):
+            raise ParameterError(f"ArmAxesParams.refine_margin_px must be finite and >= 0, got {self.refine_margin_px!r}")
         if self.cap_min_points < 4:
             raise ParameterError(f"ArmAxesParams.cap_min_points must be >= 4, got {self.cap_min_points}")
 
@@ -196,6 +203,33 @@ def elbow_from_lines(shoulder: ArrayLike, upper_point: ArrayLike, grasp_point: A
     return 0.5 * (a + b), bend, gap, ""
 
 
+def _pixel_on_axis(fit: AxisFit, uv: Array, intrinsics: Intrinsics) -> Array:
+    """The pixel of the axis point nearest the viewing ray through ``uv``."""
+    ray = np.array([(uv[0] - intrinsics.cx) / intrinsics.fx, (uv[1] - intrinsics.cy) / intrinsics.fy, 1.0])
+    p, _ = closest_points(fit.point, fit.direction, np.zeros(3), ray)
+    return intrinsics.project(p)
+
+
+def segment_axis(depth: NDArray[np.floating], intrinsics: Intrinsics, uv_a: Array, uv_b: Array, radius_m: float,
+                 fraction_range: tuple[float, float], direction0: Array, params: ArmAxesParams = ArmAxesParams()) -> AxisFit:
+    """Step 1 of the module docstring for one segment: the cylinder axis through the depth points
+    of the band around the 2-D segment ``uv_a -> uv_b`` (its ``fraction_range``), in two passes.
+    The first band is widened by the detector's pixel error (``SegmentBand.pixel_margin_px``) and
+    so takes in some of what lies beside the limb (the trunk beside the upper arm); the second is
+    the first fit's own silhouette (the band around the fitted axis's projection, exactly one
+    projected radius wide, :attr:`ArmAxesParams.refine_margin_px`), refitted. The second pass is
+    kept when it fits, else the first; ``ok=False`` with the reason when neither does."""
+    pts = segment_points(depth, intrinsics, uv_a, uv_b, radius_m, params=SegmentBand(fraction_range=fraction_range))
+    first = fit_segment_axis(pts.points, radius_m, direction0=direction0)
+    if not first.ok:
+        return first if not pts.reason else replace(first, reason=pts.reason)
+    a2, b2 = _pixel_on_axis(first, np.asarray(uv_a, float), intrinsics), _pixel_on_axis(first, np.asarray(uv_b, float), intrinsics)
+    band = SegmentBand(fraction_range=fraction_range, pixel_margin_px=params.refine_margin_px)
+    second = fit_segment_axis(segment_points(depth, intrinsics, a2, b2, radius_m, params=band).points, radius_m,
+                              direction0=first.direction)
+    return second if second.ok else first
+
+
 def _depth_cloud(depth: Array, intrinsics: Intrinsics, uv: Array, half_px: float) -> Array:
     """Back-projected depth pixels (n, 3) [m] in a square of half-width ``half_px`` around ``uv``."""
     h, w = depth.shape
@@ -253,15 +287,12 @@ def arm_joints(depth_m: NDArray[np.floating], intrinsics: Intrinsics, uv_shoulde
     if not all(x.shape == (2,) and np.all(np.isfinite(x)) for x in (uvs, uve)):
         return _failed("a joint pixel is missing")
     caps = params.capsules
-    up = segment_points(depth, intrinsics, uvs, uve, caps.upper_arm, params=SegmentBand(fraction_range=params.upper_range))
-    upper = fit_segment_axis(up.points, caps.upper_arm, direction0=ke - ks)
+    upper = segment_axis(depth, intrinsics, uvs, uve, caps.upper_arm, params.upper_range, ke - ks, params)
     if not upper.ok:
-        return _failed(f"upper arm: {up.reason or upper.reason}")
-    uvw = intrinsics.project(w)
-    fp = segment_points(depth, intrinsics, uve, uvw, caps.forearm, params=SegmentBand(fraction_range=params.fore_range))
-    fore = fit_segment_axis(fp.points, caps.forearm, direction0=w - ke)
+        return _failed(f"upper arm: {upper.reason}")
+    fore = segment_axis(depth, intrinsics, uve, intrinsics.project(w), caps.forearm, params.fore_range, w - ke, params)
     if not fore.ok:
-        return _failed(f"forearm: {fp.reason or fore.reason}")
+        return _failed(f"forearm: {fore.reason}")
     f = 0.5 * (intrinsics.fx + intrinsics.fy)
     cloud = _depth_cloud(depth, intrinsics, uvs, 1.2 * params.cap_neighbourhood_m * f / max(float(ks[2]), 0.2))
     cap, why = shoulder_cap_centre(cloud, ks, upper, params)
