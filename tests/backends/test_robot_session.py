@@ -309,26 +309,31 @@ def test_drift_between_repetitions_re_zeroes_or_stops(exercise_files, drift_n_pe
 # -- the CLI ----------------------------------------------------------------------------------------
 
 
+def _run_argv(ex, db, *, cal=None, reg=None, host=HOST, handle_mass="0.5"):
+    """``rehab run EX --robot ur5e ...`` with the given files (None: the option left out)."""
+    argv = ["run", str(ex), "--robot", "ur5e", "--patient", PATIENT, "--db", str(db)]
+    for flag, value in (("--host", host), ("--calibration", cal), ("--registration", reg),
+                        ("--handle-mass", handle_mass)):
+        if value is not None:
+            argv += [flag, str(value)]
+    return argv
+
+
+def _patch_ur5e(monkeypatch, controller, *, scaled=True):
+    """``rehab run --robot ur5e`` talks to ``controller`` (the ur_rtde stand-in) instead of a robot;
+    ``scaled``: the first-run speed factor reaches its config, as on the robot."""
+
+    def fake_backend(args, factor):
+        cfg = UrConfig(host=args.host, stop_settle_s=0.02, handle_mass_kg=args.handle_mass)
+        return UrRtdeBackend(cfg.scaled(factor) if scaled and factor < 1 else cfg, controller.control_factory,
+                             controller.receive_factory, clock=controller.clock, sleep=controller.sleep)
+
+    monkeypatch.setattr(cmd_run, "_ur5e_backend", fake_backend)
+
+
 def test_cli_refuses_without_calibration(exercise_files, tmp_path, capsys):
     ex, _, reg, _ = exercise_files
-    rc = main(
-        [
-            "run",
-            str(ex),
-            "--robot",
-            "ur5e",
-            "--host",
-            HOST,
-            "--patient",
-            PATIENT,
-            "--registration",
-            str(reg),
-            "--handle-mass",
-            "0.5",
-            "--db",
-            str(tmp_path / "db.sqlite3"),
-        ]
-    )
+    rc = main(_run_argv(ex, tmp_path / "db.sqlite3", reg=reg))
     assert rc == 1
     assert "no calibration for patient 'P07'" in capsys.readouterr().err
     assert not (tmp_path / "db.sqlite3").exists(), "the store was opened before the refusal"
@@ -337,39 +342,9 @@ def test_cli_refuses_without_calibration(exercise_files, tmp_path, capsys):
 def test_cli_dry_run_and_a_recorded_session(exercise_files, tmp_path, monkeypatch, capsys):
     ex, cal, reg, _ = exercise_files
     c = FakeUrController()
-
-    def fake_backend(args, factor):
-        cfg = UrConfig(host=args.host, stop_settle_s=0.02, handle_mass_kg=args.handle_mass)
-        return UrRtdeBackend(
-            cfg.scaled(factor) if factor < 1 else cfg,
-            c.control_factory,
-            c.receive_factory,
-            clock=c.clock,
-            sleep=c.sleep,
-        )
-
-    monkeypatch.setattr(cmd_run, "_ur5e_backend", fake_backend)
+    _patch_ur5e(monkeypatch, c)
     db = tmp_path / "db.sqlite3"
-    common = [
-        "run",
-        str(ex),
-        "--robot",
-        "ur5e",
-        "--host",
-        HOST,
-        "--patient",
-        PATIENT,
-        "--calibration",
-        str(cal),
-        "--registration",
-        str(reg),
-        "--handle-mass",
-        "0.5",
-        "--alpha",
-        "1.0",
-        "--db",
-        str(db),
-    ]
+    common = [*_run_argv(ex, db, cal=cal, reg=reg), "--alpha", "1.0"]
     assert main([*common, "--dry-run"]) == 0
     assert "speedL" not in c.names()
     assert c.payload == (0.5, [0.0, 0.0, 0.0])
@@ -400,38 +375,11 @@ def test_cli_sigterm_mid_session_stops_the_robot_and_records_the_abort(
             os.kill(os.getpid(), signal.SIGTERM)
 
     c.on_wait = terminate
-
-    def fake_backend(args, factor):
-        cfg = UrConfig(host=args.host, stop_settle_s=0.02, handle_mass_kg=args.handle_mass)
-        return UrRtdeBackend(
-            cfg, c.control_factory, c.receive_factory, clock=c.clock, sleep=c.sleep
-        )
-
-    monkeypatch.setattr(cmd_run, "_ur5e_backend", fake_backend)
+    _patch_ur5e(monkeypatch, c, scaled=False)
     db = tmp_path / "db.sqlite3"
     before = signal.getsignal(signal.SIGTERM)
     with pytest.raises(SystemExit, match="SIGTERM"):
-        main(
-            [
-                "run",
-                str(ex),
-                "--robot",
-                "ur5e",
-                "--host",
-                HOST,
-                "--patient",
-                PATIENT,
-                "--calibration",
-                str(cal),
-                "--registration",
-                str(reg),
-                "--handle-mass",
-                "0.5",
-                "--yes",
-                "--db",
-                str(db),
-            ]
-        )
+        main([*_run_argv(ex, db, cal=cal, reg=reg), "--yes"])
     assert signal.getsignal(signal.SIGTERM) is before, "the SIGTERM handler was not restored"
     names = c.names()
     last = len(names) - 1 - names[::-1].index("speedL")
@@ -442,21 +390,7 @@ def test_cli_sigterm_mid_session_stops_the_robot_and_records_the_abort(
 
 def test_cli_ur5e_needs_host_and_handle_mass(exercise_files, tmp_path, capsys):
     ex, cal, reg, _ = exercise_files
-    args = [
-        "run",
-        str(ex),
-        "--robot",
-        "ur5e",
-        "--patient",
-        PATIENT,
-        "--calibration",
-        str(cal),
-        "--registration",
-        str(reg),
-        "--db",
-        str(tmp_path / "db.sqlite3"),
-        "--dry-run",
-    ]
+    args = [*_run_argv(ex, tmp_path / "db.sqlite3", cal=cal, reg=reg, host=None, handle_mass=None), "--dry-run"]
     assert main(args) == 1
     assert "--host" in capsys.readouterr().err
     assert main([*args, "--host", HOST]) == 1
