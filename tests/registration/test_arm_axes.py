@@ -114,16 +114,17 @@ def test_elbow_from_lines_refuses_a_straight_arm() -> None:
     assert bend == pytest.approx(10.0, abs=1e-6)
 
 
-def _render_arm(s: np.ndarray, e: np.ndarray, w: np.ndarray) -> np.ndarray:
+def _render_arm(s: np.ndarray, e: np.ndarray, w: np.ndarray,
+                extra: tuple[tuple[np.ndarray, np.ndarray, float], ...] = ()) -> np.ndarray:
     """Depth image [m] (camera at the origin, looking along +z) of a capsule arm: the deltoid
-    (a sphere at the shoulder), the upper arm and the forearm (the anthropometric radii), a wall
-    at 3 m behind."""
+    (a sphere at the shoulder), the upper arm and the forearm (the anthropometric radii), the
+    ``extra`` capsules ``(a, b, radius)``, a wall at 3 m behind."""
     vv, uu = np.mgrid[0:K.height, 0:K.width]
     d = np.column_stack(((uu.ravel() - K.cx) / K.fx, (vv.ravel() - K.cy) / K.fy, np.ones(uu.size)))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     n = len(d)
-    hits = [capsule_entry(d, np.tile(a, (n, 1)), np.tile(b, (n, 1)), r)
-            for a, b, r in ((s, s + 1e-4 * (e - s), DELTOID_M), (s, e, CAPS.upper_arm), (e, w, CAPS.forearm))]
+    parts = ((s, s + 1e-4 * (e - s), DELTOID_M), (s, e, CAPS.upper_arm), (e, w, CAPS.forearm), *extra)
+    hits = [capsule_entry(d, np.tile(a, (n, 1)), np.tile(b, (n, 1)), r) for a, b, r in parts]
     t = np.nanmin(np.where(np.isnan(hits), np.inf, hits), axis=0)
     z = np.where(np.isfinite(t), t * d[:, 2], 3.0)
     return z.reshape(K.height, K.width).astype(np.float32)
@@ -148,6 +149,24 @@ def test_arm_joints_on_a_ray_cast_arm(bend_deg: float, yaw_deg: float) -> None:
     assert joints.cap_radius_m == pytest.approx(DELTOID_M, abs=JOINT_ATOL_M)
     limb = np.linalg.norm(joints.shoulder - joints.elbow) + np.linalg.norm(joints.elbow - w)
     assert limb == pytest.approx(0.28 + 0.26, abs=JOINT_ATOL_M)
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_arm_joints_beside_a_trunk_with_the_pixels_off(side: float) -> None:
+    """A trunk (a 12 cm capsule) just beside the upper arm and the detector's joint pixels 6 px off
+    towards it: the first band takes in the trunk's surface (one pass: elbow 6.5 mm off), the
+    second, the first fit's own silhouette, does not."""
+    s = np.array([0.0, -0.15, 1.0])
+    e = s + np.array([0.0, 0.28, 0.0])
+    w = e + 0.26 * np.array([np.sin(np.radians(50.0)), 0.0, -np.cos(np.radians(50.0))])
+    trunk = (np.array([0.17 * side, -0.2, 1.06]), np.array([0.17 * side, 0.35, 1.06]), 0.12)
+    depth = _render_arm(s, e, w, (trunk,))
+    ks, ke = s + np.array([0.0, -0.015, 0.0]), e + np.array([0.0, 0.010, 0.0])
+    off = np.array([6.0 * side, 0.0])
+    joints = arm_joints(depth, K, K.project(ks) + off, K.project(ke) + off, ks, ke, w)
+    assert joints.ok, joints.reason
+    assert np.linalg.norm(joints.shoulder - s) < JOINT_ATOL_M
+    assert np.linalg.norm(joints.elbow - e) < JOINT_ATOL_M
 
 
 def test_arm_joints_without_depth_says_why() -> None:
