@@ -381,3 +381,25 @@ def test_demo_absurd_patient_before_any_output(files, capsys, option, value, exp
     rc, err = rehab(capsys, "demo", "--quick", "--out", out, option, value)
     assert_error(rc, err, 1, expected, value)
     assert not out.exists()
+
+
+# --- --strap: a joint of the simulated patient and an angle within its range --------------------------
+
+@pytest.mark.parametrize(("value", "expected"), [
+    ("knee=3", "unknown joint 'knee'"),
+    ("elbow_flexion=200", "outside its range of motion -5..145"),
+    ("elbow_flexion=nan", "outside its range of motion"),
+    ("elbow_flexion=bent", "expected an angle [deg], got 'bent'"),
+])
+@pytest.mark.parametrize("command", ["simulate", "calibrate"])
+def test_bad_strap_is_a_usage_error(files, capsys, command, value, expected):
+    out = files["dir"] / f"strap-{command}"
+    rc, err = rehab(capsys, command, files["exercise"], "--out", out, "--strap", value)
+    assert_error(rc, err, 2, "--strap", expected)
+    assert not out.exists()
+
+
+def test_strap_given_twice_is_refused(files, capsys):
+    rc, err = rehab(capsys, "simulate", files["exercise"], "--out", files["dir"] / "strap2", "--calibration", "none",
+                    "--strap", "elbow_flexion", "--strap", "elbow_flexion=3")
+    assert_error(rc, err, 1, "--strap elbow_flexion: given twice")

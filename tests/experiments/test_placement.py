@@ -60,3 +60,29 @@ def test_demo_straps_the_upper_arm_as_the_therapist_held_it():
     assert strap_angles("shoulder_rotation", angles) == {"shoulder_abduction": 8.0}
     assert strap_angles("shoulder_rotation", {"shoulder_abduction": np.full(4, np.nan)}) == {"shoulder_abduction": None}
     assert strap_angles("elbow_flexion", angles) is None
+
+
+def test_cli_strap_keeps_the_upper_arm_out_of_shoulder_rotation(tmp_path, capsys):
+    """`rehab simulate --strap`: with the upper arm free the elbow swings and the shoulder rotates
+    less than demonstrated (measured 44.5° of 60°); strapped, within 2° of it (58.5°)."""
+    import json
+
+    from rehablfd.cli.main import main
+    from rehablfd.learning import synthetic
+    from rehablfd.learning.trajectory import write_trajectory_csv
+
+    demo = synthetic.demonstration("shoulder_rotation", n_samples=200, duration=3.0, limb_length=0.61, range_deg=60.0)
+    write_trajectory_csv(tmp_path / "shoulder_rotation.csv", demo)
+    ex = tmp_path / "ex.json"
+    assert main(["learn", str(tmp_path / "shoulder_rotation.csv"), "--limb-length", "0.61", "--out", str(ex)]) == 0
+    roms = {}
+    for label, extra in (("free", []), ("strapped", ["--strap", "shoulder_abduction=0"])):
+        out = tmp_path / label
+        assert main(["simulate", str(ex), "--out", str(out), "--calibration", "none", "--no-plots", "--k-restore", "5",
+                     "--limb-length", "0.55", *extra]) == 0
+        s = json.loads((out / "summary.json").read_text())
+        roms[label] = (s["rom_deg"], s["rom_demo_deg"])
+    free, demo_rom = roms["free"]
+    strapped, _ = roms["strapped"]
+    assert demo_rom - free > 10.0
+    assert abs(strapped - demo_rom) < 2.0

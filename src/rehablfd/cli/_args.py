@@ -75,3 +75,46 @@ def path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a path, got an empty string")
     return Path(text)
+
+
+def strap(text: str) -> tuple[str, float | None]:
+    """``--strap JOINT[=DEG]``: a simulated patient's joint held by a strap (docs/simulation.md,
+    "Straps"), at DEG [deg] within the joint's range of motion, or without ``=DEG`` where the
+    relaxed arm settles at the start."""
+    from rehablfd.sim.patient import DEFAULT_JOINTS
+
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    ranges = {j.name: j.rom_deg for j in DEFAULT_JOINTS}
+    if name not in ranges:
+        raise argparse.ArgumentTypeError(f"unknown joint {name!r}, expected one of {', '.join(ranges)}")
+    if not sep:
+        return name, None
+    try:
+        angle = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: expected an angle [deg], got {value!r}") from None
+    lo, hi = ranges[name]
+    if not (math.isfinite(angle) and lo <= angle <= hi):
+        raise argparse.ArgumentTypeError(f"{name}: {value} deg is outside its range of motion {lo:g}..{hi:g} deg")
+    return name, angle
+
+
+STRAP_HELP = ("strap a joint not involved in the exercise (repeatable): JOINT=DEG at that angle, JOINT alone "
+              "where the relaxed arm settles; joints: shoulder_abduction, shoulder_flexion, shoulder_rotation, "
+              "elbow_flexion, forearm_pronation, wrist_flexion, wrist_deviation. The paper's protocol (as in "
+              "rehab experiments): elbow flexion --strap shoulder_abduction --strap shoulder_flexion; shoulder "
+              "rotation --strap shoulder_abduction; shoulder abduction --strap elbow_flexion (default: none, "
+              "the arm free)")
+
+
+def straps(values: list[tuple[str, float | None]]) -> dict[str, float | None] | None:
+    """The ``--strap`` options as ``joint_holds`` (None without any); a joint given twice is an error."""
+    from rehablfd.errors import ParameterError
+
+    out: dict[str, float | None] = {}
+    for name, angle in values:
+        if name in out:
+            raise ParameterError(f"--strap {name}: given twice")
+        out[name] = angle
+    return out or None

@@ -30,6 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)")
     p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)")
     p.add_argument("--corridor-k", type=_args.positive_float, default=5.0, help="corridor half-width for the figure [sigma], > 0 (default 5)")
+    p.add_argument("--strap", type=_args.strap, action="append", default=[], metavar="JOINT[=DEG]", help=_args.STRAP_HELP)
     p.add_argument("--no-plot", action="store_true", help="skip the figure (MODEL.png)")
 
 
@@ -51,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         overrides["k_restore"] = args.k_restore
     config = CalibrationConfig(repetitions=args.repetitions)
     rec = record_calibration(exercise, mode=args.mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
-                             seed=args.seed, config=config, **overrides)
+                             seed=args.seed, config=config, joint_holds=_args.straps(args.strap), **overrides)
     model = calibrate(exercise, config=config, record=rec)
     if args.patient:
         from rehablfd.robot_session import file_sha256, save_calibration

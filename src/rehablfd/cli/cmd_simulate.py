@@ -79,6 +79,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repetitions", type=int, default=None, help="repetitions, >= 1 (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="any other controller parameter (e.g. --set gamma=0.02 --set deadband=1)")
+    p.add_argument("--strap", type=_args.strap, action="append", default=[], metavar="JOINT[=DEG]", help=_args.STRAP_HELP)
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
 
 
@@ -95,7 +96,7 @@ def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, over
         return exercise.force_model  # type: ignore[attr-defined]
     print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")
     return calibrate(exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,  # type: ignore[arg-type]
-                     seed=args.seed, **overrides)
+                     seed=args.seed, joint_holds=_args.straps(args.strap), **overrides)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -130,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
             exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
             trunk_lean_deg=args.trunk_lean_deg, scenario=args.scenario, seed=args.seed, corridor=model,
             corridor_k=args.corridor_k, sink=writer, registration=args.registration, scaled=not args.unscaled,
-            repetitions=args.repetitions, **overrides)
+            repetitions=args.repetitions, joint_holds=_args.straps(args.strap), **overrides)
         if writer is not None:
             outcome = session.result.outcome if session.result.outcome != "timeout" else "aborted"
             summary = {k: v for k, v in session.summary.items() if k != "events"}
