@@ -55,10 +55,10 @@ def write_demo_report(out: Path, config: DemoConfig, seen: dict[str, Any], learn
     paths = {
         "demonstration (perceived)": demo,
         "ground truth wrist": seen["true_wrist"],
-        "DMP rollout (therapist, L=%.2f m)" % pm["limb_length_m"]: learned["rollout"].positions,
+        f"DMP rollout (therapist, L={pm['limb_length_m']:.2f} m)": learned["rollout"].positions,
     }
     if passive is not None:
-        paths["reference scaled to patient (L=%.2f m)" % config.patient_limb_length] = passive["sim"].path.positions
+        paths[f"reference scaled to patient (L={config.patient_limb_length:.2f} m)"] = passive["sim"].path.positions
         paths["executed by the patient (passive)"] = passive["sim"].ground_truth["wrist_body"]
     sections.append(Section(
         "2. Learn: the body-frame path",
