@@ -18,6 +18,9 @@ noise (tests/perception/pipeline_fixtures.py): it measures the geometry alone.
     MUJOCO_GL=egl .venv/bin/python scripts/measure_perception.py oracle mediapipe yolo \\
         --exercises elbow_flexion shoulder_rotation --yaws 0 --json out.jsonl
 
+``--no-arm-fit`` switches off the limb-axis fit to the depth points (``ObserveParams(arm_fit=None)``,
+:mod:`rehablfd.perception.arm_fit`): the pipeline before it, for the before/after comparison.
+
 Clips are rendered once into ``--clips`` (default /tmp/rehab_perception_clips) and reused; delete
 the folder after changing the renderer.
 """
@@ -51,16 +54,23 @@ def clip(root: Path, exercise: str, yaw: float) -> Path:
     return p
 
 
-def run(backend: str, path: Path):  # type: ignore[no-untyped-def]
-    """(PerceptionResult, GroundTruth) of one clip with the pipeline's defaults."""
+def run(backend: str, path: Path, arm_fit: bool = True):  # type: ignore[no-untyped-def]
+    """(PerceptionResult, GroundTruth) of one clip with the pipeline's defaults (``arm_fit``
+    False: without the limb-axis fit)."""
+    from dataclasses import replace
+
     from pipeline_fixtures import oracle_result
 
-    from rehablfd.perception.pipeline import perceive
+    from rehablfd.perception.observe import ObserveParams
+    from rehablfd.perception.pipeline import PerceptionConfig, perceive
     from rehablfd.perception.synthetic import load_ground_truth
 
+    off = {} if arm_fit else {"arm_fit": None}
     if backend == "oracle":
-        return oracle_result(path)
-    return perceive(path, backend=backend), load_ground_truth(path)
+        return oracle_result(path, **off)
+    gt = load_ground_truth(path)
+    cfg = PerceptionConfig(arm=gt.arm, backend=backend, observe=replace(ObserveParams(), **off))
+    return perceive(path, config=cfg), gt
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--yaws", nargs="+", type=float, default=[-20.0, 0.0, 15.0], help="trunk yaws [deg]")
     ap.add_argument("--clips", type=Path, default=Path("/tmp/rehab_perception_clips"), help="clip folder (cache)")
     ap.add_argument("--json", type=Path, default=None, help="also append every row to this JSON-lines file")
+    ap.add_argument("--no-arm-fit", action="store_true", help="without the limb-axis fit (the pipeline before it)")
     args = ap.parse_args(argv)
 
     from pipeline_fixtures import wrist_rms_m
@@ -91,13 +102,13 @@ def main(argv: list[str] | None = None) -> int:
         for ex in args.exercises:
             paths: dict[float, np.ndarray] = {}
             for yaw in args.yaws:
-                res, gt = run(be, clip(args.clips, ex, yaw))
+                res, gt = run(be, clip(args.clips, ex, yaw), not args.no_arm_fit)
                 paths[yaw] = res.trajectory.positions - res.trajectory.positions[0]
                 idx = np.array([k.index for k in res.keypoints])
                 qerr = np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx]))
                 a = MAIN_ANGLE[ex]
                 rom_gt = gt.range_of_motion_deg(a)
-                emit({"backend": be, "exercise": ex, "yaw": yaw, "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
+                emit({"backend": be, "arm_fit": not args.no_arm_fit, "exercise": ex, "yaw": yaw, "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
                       "rom": round(res.rom_deg[a], 1), "rom_gt": round(rom_gt, 1),
                       "rom_err": round(res.rom_deg[a] - rom_gt, 1),
                       "quat_err_mean_deg": round(float(np.nanmean(qerr)), 1),
@@ -108,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
                     a_, b_ = paths[yaws[i]], paths[yaws[j]]
                     n = min(len(a_), len(b_))
                     rms = float(np.sqrt(np.mean(np.sum((a_[:n] - b_[:n]) ** 2, axis=1))))
-                    emit({"backend": be, "exercise": ex, "yaw_pair": [yaws[i], yaws[j]],
+                    emit({"backend": be, "arm_fit": not args.no_arm_fit, "exercise": ex, "yaw_pair": [yaws[i], yaws[j]],
                           "path_rms_cm": round(100 * rms, 2)})
     if sink is not None:
         sink.close()

@@ -4,6 +4,8 @@ capsules in front of a wall, and degenerate input. No detector, no rendering."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -13,7 +15,9 @@ from rehablfd.errors import ParameterError
 from rehablfd.perception.arm_fit import (
     AxisFit,
     SegmentBand,
+    fit_arm_axes,
     fit_segment_axis,
+    pack_axes,
     segment_points,
     taper,
 )
@@ -227,3 +231,25 @@ def test_segment_points_degenerate_input() -> None:
     sp = segment_points(depth2, K, K.project(E), K.project(w_on_ray) + [0.5, 0.5], 0.04)
     fit = fit_segment_axis(sp.points, 0.04, direction0=w_on_ray - E)
     assert not fit.ok and fit.reason
+
+
+def test_fit_arm_axes_on_a_ray_cast_arm() -> None:
+    """Upper arm and tapering forearm (the model's own radii: what it assumes), exact pixels."""
+    steps = np.linspace(0.0, 1.0, 9)  # the cone as 8 short capsules
+    fore = [(E + a * (W - E), E + b * (W - E), float(taper(0.5 * (a + b), 0.040, 0.024))) for a, b in itertools.pairwise(steps)]
+    depth = _render([(S, E, R_UPPER), *fore], noise_m=0.005, seed=3)
+    upper, forearm = fit_arm_axes(depth, K, K.project(S), K.project(E), K.project(W), guess=(S, E, W))
+    assert upper.ok and forearm.ok, (upper.reason, forearm.reason)
+    for fit, (a, b) in ((upper, (S, E)), (forearm, (E, W))):
+        ang, off = _axis_errors(fit, a, _unit(b - a))
+        assert ang < NOISY_DIR_DEG and off < NOISY_AXIS_M
+        assert float(fit.direction @ (b - a)) > 0  # shoulder -> elbow, elbow -> wrist
+    packed = pack_axes([upper, forearm, AxisFit(False, "x", *[np.full(3, np.nan)] * 2, *[np.nan] * 2, 0, 0,
+                                                 np.nan, np.nan)])
+    assert packed.shape == (3, 6) and np.isnan(packed[2]).all()
+    np.testing.assert_allclose(packed[0, 3:], upper.direction)
+    # the forearm pointing straight at the camera: its fit says why it has none, the upper arm's stands
+    w_on_ray = E - 0.25 * _unit(E)
+    depth2 = _render([(S, E, R_UPPER), (E, w_on_ray, 0.04)], noise_m=0.005, seed=4)
+    upper2, fore2 = fit_arm_axes(depth2, K, K.project(S), K.project(E), K.project(w_on_ray) + [0.5, 0.5])
+    assert upper2.ok and not fore2.ok and fore2.reason

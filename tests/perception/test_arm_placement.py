@@ -114,3 +114,27 @@ def test_fuse_hand_wrist_gates_averages_and_bridges() -> None:
     np.testing.assert_allclose(gap[2], body[2] + [0.0, 0.02, 0.0], atol=EXACT_M)
     alone, used_alone = fuse_hand_wrist(t, body * np.nan, hand, uv_b, uv_h, uv_e)
     assert used_alone[0] and np.allclose(alone[0], hand[0])
+
+
+def test_ray_solve_takes_a_hidden_joints_range_from_a_limb_axis() -> None:
+    """Bone across the ray, reading only a bound (the forearm in front, 10 cm too near) and the
+    clip's bone length 1 cm long (the sphere then meets the ray ~7 cm off): the fitted upper-arm
+    axis through the joint decides the range; an axis that misses the ray by far (a fit of the
+    wrong surface) changes nothing (the capped cost is flat)."""
+    t, parent, child = _bone_clip(towards=False)
+    n = len(t)
+    reading = child * (1.0 - 0.10 / np.linalg.norm(child, axis=1, keepdims=True))
+    hidden = np.ones(n, bool)
+    # the axis through parent and child, 2 mm off (a fit's error)
+    u = (child - parent) / np.linalg.norm(child - parent, axis=1, keepdims=True)
+    axis = ((parent + [0.002, 0.0, 0.0], u),)
+    with_axis, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=axis)
+    assert np.linalg.norm(with_axis - child, axis=1).max() <= RAY_SOLVE_TOL_M
+    without, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0)
+    assert np.linalg.norm(without - child, axis=1).max() > 3 * RAY_SOLVE_TOL_M  # what the axis fixes
+    far = ((parent + [1.0, 0.0, 0.0], u),)
+    with_far, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=far)
+    np.testing.assert_allclose(with_far, without, atol=EXACT_M)
+    nan_axis = ((np.full((n, 3), np.nan), u),)
+    with_nan, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=nan_axis)
+    np.testing.assert_allclose(with_nan, without, atol=EXACT_M)

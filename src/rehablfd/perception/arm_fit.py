@@ -180,31 +180,49 @@ def _surface_line(lam: Array, z: Array, params: SegmentBand) -> tuple[float, flo
     return icpt, icpt + slope
 
 
-def _band_pixels(depth: NDArray[np.floating], a: Array, b: Array, half_px: float,
-                 params: SegmentBand) -> tuple[Array, Array, Array, Array] | None:
+def _band_pixels(depth: NDArray[np.floating], a: Array, b: Array, half_px: float, params: SegmentBand,
+                 samples: int | None = None) -> tuple[Array, Array, Array, Array] | None:
     """(pixels (n, 2), depths (n,), fractions (n,), distances to the segment (n,) [px]) of the
-    pixels with depth within ``half_px`` of the 2-D segment ``a -> b`` and in its fraction range."""
+    pixels with depth within ``half_px`` of the 2-D segment ``a -> b``, in its fraction range.
+
+    The band is walked in the segment's own coordinates (along, across) on a grid of about
+    ``samples`` points (every pixel when None), so a long diagonal segment costs no more than its
+    band's area.
+    """
     h, w = depth.shape
     half_px = min(half_px, float(max(h, w)))
-    lo = np.floor(np.minimum(a, b) - half_px).astype(int)
-    hi = np.ceil(np.maximum(a, b) + half_px).astype(int)
-    u0, v0, u1, v1 = max(lo[0], 0), max(lo[1], 0), min(hi[0] + 1, w), min(hi[1] + 1, h)
-    if u0 >= u1 or v0 >= v1:
-        return None
-    z = depth[v0:v1, u0:u1].astype(np.float64)
-    valid = (z > params.min_depth_m) & (z < params.max_depth_m)
-    vv, uu = np.nonzero(valid)
-    if vv.size == 0:
-        return None
-    pix = np.column_stack((uu + u0, vv + v0)).astype(float)
-    z = z[vv, uu]
     ab = b - a
-    den = float(ab @ ab)
-    lam = (pix - a) @ ab / den if den > 1e-12 else np.full(len(pix), 0.5)
-    dist = _point_segment_distance(pix, a, b)
+    length = float(np.linalg.norm(ab))
     f0, f1 = params.fraction_range
+    if length > 1e-6:
+        along_dir = ab / length
+        s_lo, s_hi = f0 * length, f1 * length
+    else:  # both joints on one pixel: a disc around it
+        along_dir = np.array([1.0, 0.0])
+        s_lo, s_hi = -half_px, half_px
+    across_dir = np.array([-along_dir[1], along_dir[0]])
+    area = max((s_hi - s_lo) * 2.0 * half_px, 1.0)
+    step = 1.0 if samples is None else max(1.0, math.sqrt(area / samples))
+    ss = np.arange(s_lo, s_hi + 1e-9, step)
+    tt = np.arange(-half_px, half_px + 1e-9, step)
+    grid = a + ss[:, None, None] * along_dir + tt[None, :, None] * across_dir
+    ui = np.rint(grid[..., 0]).astype(np.int64).ravel()
+    vi = np.rint(grid[..., 1]).astype(np.int64).ravel()
+    inside = (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
+    if not inside.any():
+        return None
+    lin = np.unique(vi[inside] * w + ui[inside])
+    vv, uu = np.divmod(lin, w)
+    z = depth[vv, uu].astype(np.float64)
+    valid = (z > params.min_depth_m) & (z < params.max_depth_m)
+    if not valid.any():
+        return None
+    pix = np.column_stack((uu[valid], vv[valid])).astype(float)
+    z = z[valid]
+    lam = (pix - a) @ ab / length**2 if length > 1e-6 else np.full(len(pix), 0.5)
+    dist = _point_segment_distance(pix, a, b)
     keep = dist <= half_px
-    if den > 1e-12:
+    if length > 1e-6:
         keep &= (lam >= f0) & (lam <= f1)
     if not keep.any():
         return None
@@ -265,7 +283,8 @@ def segment_points(
         if line is None:
             return _empty("too little depth along the segment's centre line")
     z_near = max(min(line), params.min_depth_m)
-    band = _band_pixels(depth, a, b, params.width_radii * radius_m * f / z_near + params.pixel_margin_px, params)
+    band = _band_pixels(depth, a, b, params.width_radii * radius_m * f / z_near + params.pixel_margin_px, params,
+                        samples=3 * params.max_points)
     if band is None:
         return _empty("no depth in the band around the segment")
     pix, z, lam, dist = band
@@ -489,8 +508,8 @@ def fit_segment_axis(
         u = -u
     rms = float(np.sqrt(np.mean(e[inl] ** 2)))
     try:
-        cov = np.linalg.inv(normal) * max(rms, 1e-6) ** 2
-        sig_dir = float(math.sqrt(max(cov[2, 2], 0.0) + max(cov[3, 3], 0.0)))
+        cov = np.linalg.solve(normal, np.eye(len(normal))[:, 2:4])[2:4] * max(rms, 1e-6) ** 2
+        sig_dir = float(math.sqrt(max(cov[0, 0], 0.0) + max(cov[1, 1], 0.0)))
     except np.linalg.LinAlgError:
         sig_dir = float("inf")
     return AxisFit(True, "", p, u, float(s), rms, n, n_in, length, sig_dir)
@@ -499,3 +518,83 @@ def fit_segment_axis(
 def _huber(e: Array, k: float) -> Array:
     a = np.abs(e)
     return np.where(a <= k, 0.5 * e**2, k * (a - 0.5 * k))
+
+
+# --------------------------------------------------------------------------------------------
+# the arm: upper arm and forearm of one frame
+
+
+@dataclass(frozen=True)
+class ArmFitParams:
+    """Settings of :func:`fit_arm_axes`: the segmentation, the fit and the limb radii.
+
+    The radii are :class:`~rehablfd.perception.limb_surface.ArmCapsules`' adult anthropometry
+    (upper arm 4.5 cm; forearm 4.0 cm below the elbow tapering to 2.4 cm at the wrist), not
+    values read off this project's renders.
+    """
+
+    #: the segments' middle 70 % (the primitive's default, 60 %, measured slightly worse on the
+    #: renders: a shorter lever for the axis' tilt)
+    band: SegmentBand = SegmentBand(fraction_range=(0.15, 0.85))
+    fit: AxisFitParams = AxisFitParams()
+    upper_arm_radius_m: float = 0.045
+    forearm_radius_m: float = 0.040
+    wrist_radius_m: float = 0.024
+    #: leave out pixels nearer (in the image) the trunk's side (shoulder -> hip) than the upper arm
+    exclude_trunk: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("upper_arm_radius_m", "forearm_radius_m", "wrist_radius_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 < v < 0.3):
+                raise ParameterError(f"ArmFitParams.{name} must lie in (0, 0.3) m, got {v!r}")
+
+
+def fit_arm_axes(
+    depth_m: NDArray[np.floating],
+    intrinsics: Intrinsics,
+    uv_shoulder: ArrayLike,
+    uv_elbow: ArrayLike,
+    uv_wrist: ArrayLike,
+    uv_hip: ArrayLike | None = None,
+    guess: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
+    params: ArmFitParams = ArmFitParams(),
+) -> tuple[AxisFit, AxisFit]:
+    """(upper-arm axis, forearm axis) of one frame from the joints' pixels [px] and the depth image.
+
+    Each segment's points come from :func:`segment_points` (the upper arm's band excluding what is
+    nearer the forearm's segment and, with ``exclude_trunk`` and ``uv_hip``, the trunk's side;
+    the forearm's excluding the upper arm's), the axes from :func:`fit_segment_axis` (the
+    forearm as a truncated cone). ``guess``: the lifted (shoulder, elbow, wrist) [m], camera frame,
+    whose bones give the fits' first directions (NaN rows: the points' principal direction).
+    """
+    s, e, w = (np.asarray(x, dtype=float).reshape(-1) for x in (uv_shoulder, uv_elbow, uv_wrist))
+    hip = None if uv_hip is None else np.asarray(uv_hip, dtype=float).reshape(-1)
+    p = params
+    dirs: list[Array | None] = [None, None]
+    if guess is not None:
+        g = [np.asarray(x, dtype=float).reshape(-1) for x in guess]
+        for i, (a, b) in enumerate(((g[0], g[1]), (g[1], g[2]))):
+            d = b - a
+            if np.all(np.isfinite(d)) and np.linalg.norm(d) > 1e-6:
+                dirs[i] = d
+    ex_upper: list[tuple[ArrayLike, ArrayLike]] = [(e, w)]
+    if p.exclude_trunk and hip is not None:
+        ex_upper.append((s, hip))
+    up = segment_points(depth_m, intrinsics, s, e, p.upper_arm_radius_m, exclude=ex_upper, params=p.band)
+    upper = (fit_segment_axis(up.points, p.upper_arm_radius_m, direction0=dirs[0], params=p.fit) if up.n
+             else _failed(0, f"no upper-arm points: {up.reason}"))
+    fo = segment_points(depth_m, intrinsics, e, w, p.forearm_radius_m, exclude=[(s, e)], params=p.band)
+    fore = (fit_segment_axis(fo.points, taper(fo.fraction, p.forearm_radius_m, p.wrist_radius_m),
+                             direction0=dirs[1], params=p.fit) if fo.n
+            else _failed(0, f"no forearm points: {fo.reason}"))
+    return upper, fore
+
+
+def pack_axes(fits: Sequence[AxisFit]) -> Array:
+    """(len(fits), 6) rows ``point (3) [m], direction (3)``; NaN rows for fits that are not ok."""
+    out = np.full((len(fits), 6), np.nan)
+    for i, f in enumerate(fits):
+        if f.ok:
+            out[i, :3], out[i, 3:] = f.point, f.direction
+    return out

@@ -116,11 +116,19 @@ class RaySolve:
     sigma_accel_m_s2: float = 4.0
     grid_m: float = 0.005
     margin_m: float = 0.1
+    #: spread of a limb axis fitted to the depth points (:mod:`~rehablfd.perception.arm_fit`):
+    #: the joint's distance from it costs ``(distance / sigma_axis_m)^2`` (measured on the
+    #: renders: the fitted axes pass 1.2-2.5 cm (median) from the true joints, mostly their tilt
+    #: towards the camera under the depth noise)
+    sigma_axis_m: float = 0.02
+    #: cap of that cost (in squared sigmas): a fit of the wrong surface pulls no harder
+    axis_cost_cap: float = 9.0
 
 
 def solve_on_rays(
     parents: Array, children: Array, times: Array, length: float, params: RaySolve = RaySolve(),
     occluded: NDArray[np.bool_] | None = None, parent_sigma_m: Array | None = None, focal_px: float | None = None,
+    axes: tuple[tuple[Array, Array], ...] = (),
 ) -> tuple[Array, NDArray[np.bool_], Array]:
     """Children (n, 3) [m] placed on their camera rays by depth reading, bone length and continuity.
 
@@ -150,6 +158,12 @@ def solve_on_rays(
     ``parent_sigma_m`` (n,) widens the bone term where the parent itself is uncertain
     (``sigma_length`` and it added in quadrature), so a badly placed parent does not drag the
     child off its own reading.
+
+    ``axes``: limb axes the joint lies on, each ``(points (n, 3) [m], unit directions (n, 3))``
+    (NaN rows: none that frame), e.g. the upper arm's and the forearm's for the elbow, fitted to
+    the depth points: each adds ``min((distance of t d from the axis / sigma_axis)^2, axis_cost_cap)``. It decides
+    the range where the bone lies across the ray and the reading is only a bound (the elbow
+    hidden behind a forearm pointing at the camera): there the ray crosses the upper arm's axis.
 
     Returns (points, inlier, sigma): ``inlier`` marks the frames whose reading agrees with the
     solution within ``2 sigma_depth`` (their bone length is a measurement); ``sigma`` [m] is the
@@ -192,6 +206,17 @@ def solve_on_rays(
         occ_cost = np.minimum(sq, params.self_occluded_cost)
         front = np.where(np.asarray(occluded, dtype=bool)[idx, None], occ_cost, front)
     cost += np.where(e >= 0.0, front, np.minimum(sq, params.behind_cost))
+    for ax_p, ax_u in axes:
+        pa, ua = np.asarray(ax_p, dtype=float)[idx], np.asarray(ax_u, dtype=float)[idx]
+        has = np.all(np.isfinite(pa), axis=1) & np.all(np.isfinite(ua), axis=1)
+        if not has.any():
+            continue
+        pa, ua = np.where(has[:, None], pa, 0.0), np.where(has[:, None], ua, 0.0)
+        # |t d - p|^2 - ((t d - p) . u)^2, a quadratic in t
+        du, pu = np.sum(d * ua, axis=1)[:, None], np.sum(pa * ua, axis=1)[:, None]
+        dp, pp = np.sum(d * pa, axis=1)[:, None], np.sum(pa * pa, axis=1)[:, None]
+        d2 = np.maximum(grid**2 - 2.0 * grid * dp + pp - (grid * du - pu) ** 2, 0.0)
+        cost += np.where(has[:, None], np.minimum(d2 / params.sigma_axis_m**2, params.axis_cost_cap), 0.0)
     dt = np.diff(np.asarray(times, dtype=float)[idx])
     diff = offsets[:, None] - offsets[None, :]
     n_states = len(offsets)

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import InputFileError, ParameterError
+from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_axes, pack_axes
 from rehablfd.perception.frames_io import Intrinsics, RecordingReader, RGBDFrame
 from rehablfd.perception.keypoints import (
     BODY_KEYPOINTS,
@@ -73,6 +74,9 @@ class ObserveParams:
     sampling: DepthSampling = field(default_factory=DepthSampling)
     offsets: SurfaceOffsets = field(default_factory=SurfaceOffsets)
     segment: SegmentCheck = field(default_factory=SegmentCheck)
+    #: fit the upper arm's and the forearm's axes to their depth points on every body-model frame
+    #: (:func:`~rehablfd.perception.arm_fit.fit_arm_axes`, used by the arm placement); None: off
+    arm_fit: ArmFitParams | None = field(default_factory=ArmFitParams)
 
     def __post_init__(self) -> None:
         for name in ("hand_rate_hz", "pose_rate_hz"):
@@ -117,6 +121,9 @@ class Observations:
     #: (n, k) True where the joint's own depth reading was replaced by the one extrapolated along
     #: its bone (the joint hidden, its bone's surface in view); None: not recorded
     depth_from_bone: NDArray[np.bool_] | None = None
+    #: (n, 2, 6) the upper arm's and the forearm's fitted axes, camera frame: a point [m] and the
+    #: unit direction (shoulder -> elbow, elbow -> wrist); NaN where not fitted; None: not recorded
+    arm_axes: Array | None = None
 
     @property
     def n_frames(self) -> int:
@@ -233,7 +240,8 @@ def observe(
     wrist_k, elbow_k = body_index(f"{arm}_wrist"), body_index(f"{arm}_elbow")
     shoulder_k = body_index(f"{arm}_shoulder")
     k_body, k_all = len(BODY_KEYPOINTS), len(ALL_KEYPOINTS)
-    rows: list[tuple[int, float, Array, Array, Array, int, NDArray[np.bool_], NDArray[np.bool_]]] = []
+    rows: list[tuple[int, float, Array, Array, Array, int, NDArray[np.bool_], NDArray[np.bool_], Array]] = []
+    hip_k = body_index(f"{arm}_hip")
     totals = {"read": 0.0, "pose": 0.0, "hands": 0.0, "lift": 0.0}
     intr = reader.intrinsics
     total = reader.n_frames
@@ -257,7 +265,12 @@ def observe(
                              params.sampling, params.offsets)
         from_bone = _check_arm_depths(pts, uv, detected, frame.depth, intr, arm, params)
         no_depth = detected & ~np.all(np.isfinite(pts), axis=1)
-        rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth, from_bone))
+        axes = np.full((2, 6), np.nan)
+        if params.arm_fit is not None and detected[shoulder_k] and detected[elbow_k] and detected[wrist_k]:
+            axes = pack_axes(fit_arm_axes(frame.depth, intr, uv[shoulder_k], uv[elbow_k], uv[wrist_k],
+                                          uv[hip_k] if detected[hip_k] else None,
+                                          (pts[shoulder_k], pts[elbow_k], pts[wrist_k]), params.arm_fit))
+        rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth, from_bone, axes))
         if on_frame is not None:
             on_frame(frame, uv, detected)
         if progress is not None:
@@ -314,5 +327,6 @@ def observe(
         backend=getattr(pose, "name", "?"),
         stage_ms=stage_ms,
         depth_from_bone=np.stack([r[7] for r in rows]),
+        arm_axes=np.stack([r[8] for r in rows]),
     )
 

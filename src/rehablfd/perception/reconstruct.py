@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from rehablfd.errors import RehabError
+from rehablfd.errors import ParameterError, RehabError
 from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
@@ -42,6 +42,10 @@ Array = NDArray[np.float64]
 
 class NoPersonError(RehabError):
     """No usable person in the recording."""
+
+
+#: the joint / limb-axis pairs of ``ReconstructParams.axis_cost``
+AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,19 @@ class ReconstructParams:
     #: the hand model's wrist landmark in place of the body model's where it passes the gate
     #: (:func:`~rehablfd.perception.wrist.fuse_hand_wrist`); None: the body model's wrist only
     hand_wrist: HandWristFusion | None = field(default_factory=HandWristFusion)
+    #: which joint is pulled towards which limb axis that observe fitted to the depth points
+    #: (:mod:`~rehablfd.perception.arm_fit`, ``Observations.arm_axes``) in the ray solve
+    #: (``RaySolve.sigma_axis_m``), as ``joint/segment`` of ``elbow/upper_arm``,
+    #: ``elbow/forearm``, ``wrist/forearm``; (): none (the pipeline before the fit). The elbow
+    #: is not pulled towards the forearm's axis by default: on the renders that raised
+    #: MediaPipe's elbow-flexion ROM error (docs/perception.md)
+    axis_cost: tuple[str, ...] = ("elbow/upper_arm", "wrist/forearm")
+
+    def __post_init__(self) -> None:
+        bad = [c for c in self.axis_cost if c not in AXIS_COSTS]
+        if bad:
+            raise ParameterError(f"ReconstructParams.axis_cost: unknown {', '.join(map(repr, bad))}; "
+                                 f"choose from {', '.join(AXIS_COSTS)}")
 
 
 @dataclass(frozen=True)
@@ -160,10 +177,11 @@ def _thumb_directions(obs: Observations, kept: NDArray[np.int64], pts: Array, ar
 
 def _solve_bone(parents: Array, reading: Array, times: Array, length: float, rays: RaySolve,
                 occluded: NDArray[np.bool_] | None = None, parent_sigma: Array | None = None,
-                focal_px: float | None = None) -> tuple[Array, Array]:
+                focal_px: float | None = None, axes: tuple[tuple[Array, Array], ...] = ()) -> tuple[Array, Array]:
     """:func:`solve_on_rays`, twice: the bone length re-measured on the frames whose reading agrees."""
     for _ in range(2):
-        solved, inlier, sigma = solve_on_rays(parents, reading, times, length, rays, occluded, parent_sigma, focal_px)
+        solved, inlier, sigma = solve_on_rays(parents, reading, times, length, rays, occluded, parent_sigma, focal_px,
+                                              axes)
         if occluded is not None:
             inlier &= ~occluded
         length = bone_length(parents, solved, inlier) if inlier.sum() >= 3 else length
@@ -171,7 +189,7 @@ def _solve_bone(parents: Array, reading: Array, times: Array, length: float, ray
 
 
 def _place_arm(out: Array, times: Array, from_bone: NDArray[np.bool_], focal_px: float,
-               params: ReconstructParams) -> tuple[int, dict[int, NDArray[np.bool_]]]:
+               params: ReconstructParams, axes: Array | None = None) -> tuple[int, dict[int, NDArray[np.bool_]]]:
     """Elbow, then wrist of ``out`` (m, k, 3) (in place): bone repair, then the ray solve.
 
     1. :func:`~rehablfd.perception.bones.repair_bone` drops readings that would have to move
@@ -195,6 +213,12 @@ def _place_arm(out: Array, times: Array, from_bone: NDArray[np.bool_], focal_px:
     def parent_sigma(child: str) -> Array | None:
         return sig if child == "wrist" and params.propagate_sigma else None
 
+    def axis_terms(child: str) -> tuple[tuple[Array, Array], ...]:
+        if axes is None:
+            return ()
+        segs = [i for i, seg in enumerate(("upper_arm", "forearm")) if f"{child}/{seg}" in params.axis_cost]
+        return tuple((axes[:, i, :3], axes[:, i, 3:]) for i in segs)
+
     for parent, child in chain:
         pk, ck = _k(f"{arm}_{parent}"), _k(f"{arm}_{child}")
         reading = out[:, ck].copy()
@@ -204,7 +228,8 @@ def _place_arm(out: Array, times: Array, from_bone: NDArray[np.bool_], focal_px:
         readings[child], lengths[child], dropped_by[ck] = reading, med, dropped
         repaired += int((bad & ~dropped).sum())
         if params.rays is not None:
-            out[:, ck], sig = _solve_bone(out[:, pk], reading, times, med, params.rays, None, parent_sigma(child), focal_px)
+            out[:, ck], sig = _solve_bone(out[:, pk], reading, times, med, params.rays, None, parent_sigma(child), focal_px,
+                                          axis_terms(child))
     if params.rays is None or params.capsules is None:
         return repaired, dropped_by
     sk, ek, wk = (_k(f"{arm}_{j}") for j in ("shoulder", "elbow", "wrist"))
@@ -224,7 +249,7 @@ def _place_arm(out: Array, times: Array, from_bone: NDArray[np.bool_], focal_px:
             t_centre = np.linalg.norm(r, axis=1)
             relifted = r * ((t_centre - r_const + o) / t_centre)[:, None]
             out[:, ck], sig = _solve_bone(out[:, pk], relifted, times, lengths[child], params.rays, occ,
-                                          parent_sigma(child), focal_px)
+                                          parent_sigma(child), focal_px, axis_terms(child))
     return repaired, dropped_by
 
 
@@ -286,7 +311,8 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     if params.hand_wrist is not None:
         from_bone[hand_used, _k(f"{arm}_wrist")] = False
     hidden = np.zeros(pts.shape[:2], dtype=bool)  # depth far off the arm: something in front
-    repaired, dropped = _place_arm(out, times, from_bone, 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy), params)
+    repaired, dropped = _place_arm(out, times, from_bone, 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy), params,
+                                   None if obs.arm_axes is None else obs.arm_axes[kept])
     for ck, d in dropped.items():
         hidden[kept[d], ck] = True
     if repaired:
