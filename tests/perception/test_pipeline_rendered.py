@@ -24,17 +24,27 @@ pytest.importorskip("mediapipe")
 #: main angle of each exercise
 MAIN_ANGLE = {"elbow_flexion": "elbow_flexion", "shoulder_rotation": "shoulder_rotation",
               "shoulder_abduction": "shoulder_abduction"}
-#: oracle 2D: wrist RMS [m] per exercise (measured 0.65 / 0.94 / 0.62 cm: the elbow and wrist on
-#: their pixel rays from depth, bone length and continuity; the issue's goal is 1.5 cm)
-ORACLE_WRIST_RMS_M = {"elbow_flexion": 0.015, "shoulder_rotation": 0.015, "shoulder_abduction": 0.015}
-#: main-angle ROM error [deg] (measured +2.3 / -1.4 / -0.5; goal 2)
-ORACLE_ROM_TOL_DEG = {"elbow_flexion": 3.0, "shoulder_rotation": 2.5, "shoulder_abduction": 1.5}
-#: real MediaPipe (pose + hand, wrists fused): measured 2.5 / 3.1 / 3.3 cm, ROM +4.8 / -1.2 / -4.1 deg
+#: oracle 2D: wrist RMS [m] per exercise (measured 0.59 / 0.69 / 0.60 cm with the limb-axis fit,
+#: 0.65 / 0.94 / 0.62 without: the elbow and wrist on their pixel rays from depth, bone length,
+#: continuity and the fitted axes; the issue's goal is 1.5 cm)
+ORACLE_WRIST_RMS_M = {"elbow_flexion": 0.010, "shoulder_rotation": 0.010, "shoulder_abduction": 0.010}
+#: main-angle ROM error [deg] (measured +1.7 / -0.7 / -0.5 with the fit, +2.3 / -1.4 / -0.5
+#: without; goal 2)
+ORACLE_ROM_TOL_DEG = {"elbow_flexion": 2.5, "shoulder_rotation": 1.5, "shoulder_abduction": 1.0}
+#: real MediaPipe (pose + hand, wrists fused): measured 2.6 / 3.0 / 3.3 cm (2.5 / 3.1 / 3.3 without
+#: the fit)
 MEDIAPIPE_WRIST_RMS_M = 0.045
-MEDIAPIPE_ROM_TOL_DEG = 7.0
+#: ... ROM error [deg]: measured +6.9 / -0.6 / -4.0 (+4.8 / -1.2 / -4.1 without the fit: on this
+#: clip the fit makes elbow flexion worse, docs/perception.md)
+MEDIAPIPE_ROM_TOL_DEG = {"elbow_flexion": 8.0, "shoulder_rotation": 2.0, "shoulder_abduction": 5.0}
 #: same motion, trunk turned -20° / 0 / +15°: body-frame paths after aligning the starts [m]
-#: (measured 2.2 / 2.1 / 0.7 cm on these 2 s clips)
-YAW_PAIR_RMS_M = 0.03
+#: (measured 1.9 / 1.9 / 0.7 cm on these 2 s clips with the fit, 2.2 / 2.0 / 0.7 without)
+YAW_PAIR_RMS_M = 0.025
+#: the limb-axis fit's gain on the oracle shoulder rotation (0.94 -> 0.69 cm measured) [m]
+ARM_FIT_MIN_GAIN_M = 0.0015
+#: share of the body-model frames whose upper-arm / forearm axis was fitted (oracle rotation:
+#: measured 1.00 / 0.98)
+ARM_FIT_MIN_SHARE = 0.9
 LIMB_LENGTH_TOL_M = 0.02
 #: mean angle between the wrist orientation and the ground truth [deg] (measured oracle 4.9 / 6.9 /
 #: 7.9; MediaPipe 5.8 / 9.3 / 5.7)
@@ -81,6 +91,28 @@ def test_oracle_body_frame_paths_do_not_depend_on_trunk_yaw(medium) -> None:  # 
             assert rms <= YAW_PAIR_RMS_M, (i, j, rms)
 
 
+def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type: ignore[no-untyped-def]
+    from pipeline_fixtures import OracleHands, OraclePose
+
+    from rehablfd.perception.observe import ObserveParams, observe
+    from rehablfd.perception.sources import open_recording
+    from rehablfd.perception.synthetic import load_ground_truth
+
+    path = medium("shoulder_rotation")
+    with_fit, gt = oracle_result(path)
+    without, _ = oracle_result(path, arm_fit=None)
+    assert wrist_rms_m(with_fit, gt) <= wrist_rms_m(without, gt) - ARM_FIT_MIN_GAIN_M
+    gt = load_ground_truth(path)
+    with open_recording(path) as reader:
+        obs = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0))
+    assert obs.arm_axes is not None and obs.arm_axes.shape == (obs.n_frames, 2, 6)
+    fitted = np.all(np.isfinite(obs.arm_axes), axis=2).mean(axis=0)
+    assert np.all(fitted >= ARM_FIT_MIN_SHARE), fitted
+    with open_recording(path) as reader:
+        off = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0, arm_fit=None))
+    assert np.isnan(off.arm_axes).all()
+
+
 def test_per_frame_body_frame_option_runs_and_differs_only_slightly_for_a_still_trunk(medium) -> None:  # type: ignore[no-untyped-def]
     path = medium("shoulder_abduction")
     first, _ = oracle_result(path, body_frame="first")
@@ -107,7 +139,7 @@ def test_mediapipe_on_rendered_images(medium, exercise: str) -> None:  # type: i
     res = perceive(path, arm="right")
     assert wrist_rms_m(res, gt) <= MEDIAPIPE_WRIST_RMS_M
     angle = MAIN_ANGLE[exercise]
-    assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= MEDIAPIPE_ROM_TOL_DEG
+    assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= MEDIAPIPE_ROM_TOL_DEG[exercise]
     assert _orientation_error_deg(res, gt) <= MEDIAPIPE_ORIENT_MEAN_DEG
     assert res.trajectory.positions.shape == (res.frames, 3)
     assert set(res.joint_angles_deg) == set(MAIN_ANGLE) | {"shoulder_flexion", "forearm_pronation"}
