@@ -98,3 +98,15 @@ def test_views_without_the_arms_geometry_are_not_mixed_in() -> None:
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
     assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M + SIDE_SHOULDER_BIAS_M, abs=1e-6)
     assert sum("limb length from the keypoints" in r for r in reg.rejected) == 2
+
+
+def test_body_origin_from_the_side_views_shoulder_caps() -> None:
+    """The side views' shoulder caps give the body origin; the keypoints' 15 mm high shoulder (all
+    views) does not enter it. A view whose cap was fitted but whose elbow was not still counts."""
+    views = [_view(e, SIDE_SHOULDER_BIAS_M) for e in FRONT_EYES]
+    views += [_with_arm(_view(e, SIDE_SHOULDER_BIAS_M)) for e in SIDE_EYES]
+    m, t = views[-1]
+    views[-1] = (replace(m, arm=replace(m.arm, ok=False, reason="elbow: the elbow is nearly straight",
+                                        elbow=np.full(3, np.nan))), t)
+    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
+    assert np.linalg.norm(reg.T_base_body[:3, 3]) == pytest.approx(0.0, abs=1e-6)

@@ -158,7 +158,8 @@ class ArmJoints:
 
     Attributes:
         ok: both joints usable; False: ``reason`` says why (the other fields may be NaN).
-        shoulder: (3,) the shoulder centre ``S`` (centre of the cap's sphere).
+        shoulder: (3,) the shoulder centre ``S`` (centre of the cap's sphere); finite whenever the
+            upper arm and the cap were fitted, even when the elbow was not (:attr:`has_shoulder`).
         elbow: (3,) the elbow centre ``E``.
         upper_point, fore_point: (3,) the axis points ``P_u``, ``P_f`` the elbow's lines pass through.
         cap_radius_m: the fitted radius of the shoulder's cap.
@@ -175,6 +176,11 @@ class ArmJoints:
     cap_radius_m: float = float("nan")
     bend_deg: float = float("nan")
     gap_m: float = float("nan")
+
+    @property
+    def has_shoulder(self) -> bool:
+        """The shoulder centre was measured (the elbow may not have been)."""
+        return bool(np.all(np.isfinite(self.shoulder)))
 
 
 def _failed(reason: str, shoulder: Array | None = None) -> ArmJoints:
@@ -290,14 +296,15 @@ def arm_joints(depth_m: NDArray[np.floating], intrinsics: Intrinsics, uv_shoulde
     upper = segment_axis(depth, intrinsics, uvs, uve, caps.upper_arm, params.upper_range, ke - ks, params)
     if not upper.ok:
         return _failed(f"upper arm: {upper.reason}")
-    fore = segment_axis(depth, intrinsics, uve, intrinsics.project(w), caps.forearm, params.fore_range, w - ke, params)
-    if not fore.ok:
-        return _failed(f"forearm: {fore.reason}")
     f = 0.5 * (intrinsics.fx + intrinsics.fy)
     cloud = _depth_cloud(depth, intrinsics, uvs, 1.2 * params.cap_neighbourhood_m * f / max(float(ks[2]), 0.2))
     cap, why = shoulder_cap_centre(cloud, ks, upper, params)
     if cap is None:
         return _failed(f"shoulder: {why}")
+    fore = segment_axis(depth, intrinsics, uve, intrinsics.project(w), caps.forearm, params.fore_range, w - ke, params)
+    if not fore.ok:  # the shoulder is still measured
+        return ArmJoints(False, f"forearm: {fore.reason}", cap.centre, np.full(3, np.nan), upper.point,
+                         np.full(3, np.nan), cap.radius_m)
     elbow, bend, gap, why = elbow_from_lines(cap.centre, upper.point, w, fore.point, params)
     if why:
         return ArmJoints(False, f"elbow: {why}", cap.centre, elbow, upper.point, fore.point, cap.radius_m, bend, gap)

@@ -242,7 +242,7 @@ def fuse_views(
                 rej.append(f"view {ids[keep[i]]}: limb length {uppers[i] + fores[i]:.3f} m inconsistent with the "
                            f"others (median {med_l:.3f} m), not used for it")
                 side.remove(i)
-    origins = np.array([t[:3, 3] for t in b])
+    origins = _origins(ms, [to_base[i] for i in keep], b, angles)
     yaws = np.degrees(np.unwrap([np.arctan2(b[i][1, 0], b[i][0, 0]) for i in front]))
     limbs = uppers[side] + fores[side]
     r_body = chordal_mean([b[i][:3, :3] for i in front])
@@ -257,6 +257,17 @@ def fuse_views(
         arm=arm, n_views=len(keep), rejected=tuple(rej),
         origin_sem_m=_sem(origins), yaw_sem_deg=_sem(yaws), limb_sem_m=_sem(limbs), grasp_sem_m=_sem(grasp_p),
     )
+
+
+def _origins(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], bodies: Sequence[Array],
+             angles: Sequence[float]) -> Array:
+    """The body origins (n, 3) the fused origin is the mean of: the shoulder caps' centres of the
+    side views (obliquity beyond :data:`FRONTAL_MAX_DEG`) that measured one
+    (:mod:`rehablfd.registration.arm_axes`: no keypoint height enters); without any, every
+    view's shoulder keypoint (the body frame's origin)."""
+    caps = [_apply(t, m.arm.shoulder) for m, t, a in zip(ms, to_base, angles)
+            if a > FRONTAL_MAX_DEG and m.arm is not None and m.arm.has_shoulder]
+    return np.array(caps) if caps else np.array([t[:3, 3] for t in bodies])
 
 
 def _arm_from_depth(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], w: Array, side: list[int],
