@@ -54,6 +54,7 @@ from rehablfd.runtime import (
     SessionResult,
     SessionSetup,
     StepHook,
+    StopPoll,
     run_session,
 )
 
@@ -306,7 +307,7 @@ def start_motion(
     backend: Backend,
     setup: SessionSetup,
     sink: LogSink | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopPoll | None = None,
     hook: StepHook | None = None,
 ) -> SessionResult:
     """The one place a robot session starts moving: :func:`rehablfd.runtime.run_session`."""
@@ -406,7 +407,7 @@ def run_robot_session(
     first_run: bool = True,
     open_sink: Callable[[ControllerParams], LogSink] | None = None,
     hook: StepHook | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopPoll | None = None,
 ) -> list[SessionResult]:
     """Steps 2–8 (see the module docstring) after :func:`prepare`.
 
@@ -507,7 +508,7 @@ def _repetitions(
     sink: LogSink | None,
     say: Say,
     hook: StepHook | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopPoll | None = None,
 ) -> list[SessionResult]:
     results: list[SessionResult] = []
     monitor = DriftMonitor(DriftConfig(deadband=params.deadband)).zeroed(

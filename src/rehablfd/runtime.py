@@ -64,6 +64,12 @@ class StepHook(Protocol):
     def __call__(self, reading: RobotReading, result: StepResult) -> None: ...
 
 
+#: polled every step: falsy to go on; a non-empty string stops the session with that reason
+#: (e.g. the trunk watch's "trunk moved 6.2 cm ..."), ``True`` with "stopped by the operator"
+StopPoll = Callable[[], "str | bool"]
+OPERATOR_STOP = "stopped by the operator"
+
+
 @dataclass(frozen=True)
 class SessionSetup:
     """What one session runs.
@@ -179,7 +185,7 @@ def run_session(
     *,
     sink: LogSink | None = None,
     hook: StepHook | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopPoll | None = None,
     wall_clock: Callable[[], float] = time.perf_counter,
     initial: ControllerState | None = None,
 ) -> SessionResult:
@@ -187,7 +193,8 @@ def run_session(
 
     The backend must already be connected, its F/T sensor zeroed, and its TCP at the start of the
     path (the caller's job: simulation reset or the robot's approach move). ``should_stop`` is
-    polled every step (operator stop → outcome ``aborted``). Exceptions (and Ctrl-C) stop the
+    polled every step (:data:`StopPoll`: a stop → outcome ``aborted``, its reason the returned
+    text or :data:`OPERATOR_STOP`). Exceptions (and Ctrl-C) stop the
     robot, are recorded in the sink as an ``aborted`` event, and propagate.
     """
     conv = BodyFrameConverter(setup.T_base_body)
@@ -241,9 +248,11 @@ def run_session(
             if state.t - t_start >= setup.max_duration_s:
                 outcome, reason = "timeout", f"not finished after {setup.max_duration_s:g} s"
                 break
-            if should_stop is not None and should_stop():
-                outcome, reason = "aborted", "stopped by the operator"
-                break
+            if should_stop is not None:
+                stop = should_stop()
+                if stop:
+                    outcome, reason = "aborted", stop if isinstance(stop, str) else OPERATOR_STOP
+                    break
             backend.wait_period()
             reading = backend.read()
     except BaseException as exc:

@@ -214,6 +214,7 @@ def test_a_shift_stops_the_robot_in_the_step_after_it_was_measured(exercise_file
     assert result.outcome == "aborted"
     assert sink.kinds() == ["trunk_watch_skipped", "trunk_shift"]
     assert "trunk moved 8.0 cm" in sink.first("trunk_shift")[2]
+    assert result.halt_reason == sink.first("trunk_shift")[2]  # the outcome says why, not "the operator"
     # every result reached the loop at the step it was posted or the next one, and the robot was
     # stopped in the step that took the shift: the hook drains, should_stop is polled after it
     assert thread.lags and max(thread.lags) <= 1
@@ -259,6 +260,7 @@ def test_a_camera_thread_that_raises_stops_the_exercise_with_an_event(exercise_f
     assert result.outcome == "aborted"
     assert sink.kinds() == ["trunk_watch_failed"]
     assert "HardwareError" in sink.first("trunk_watch_failed")[2] and "no frames" in sink.first("trunk_watch_failed")[2]
+    assert result.halt_reason.startswith("trunk watch failed: HardwareError")
     assert result.steps == state["raised"] + 1  # the very next step saw it and stopped
     assert meas.closed_in == "trunk-watch-camera"
 

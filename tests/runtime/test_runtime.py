@@ -109,6 +109,22 @@ def test_operator_stop(path):
 
     result = run_session(backend, _setup(path, T), should_stop=should_stop)
     assert result.outcome == "aborted" and result.steps == 101
+    assert result.halt_reason == "stopped by the operator"
+    assert backend.stop_calls >= 1
+
+
+def test_a_stop_with_a_reason_keeps_it(path):
+    """A watch that stops the session says why in the outcome (not "the operator")."""
+    T = _registration()
+    backend = _backend(path, T)
+    calls = {"n": 0}
+
+    def should_stop():
+        calls["n"] += 1
+        return "trunk moved 6.0 cm" if calls["n"] > 50 else ""
+
+    result = run_session(backend, _setup(path, T), should_stop=should_stop)
+    assert (result.outcome, result.halt_reason, result.steps) == ("aborted", "trunk moved 6.0 cm", 51)
     assert backend.stop_calls >= 1
 
 

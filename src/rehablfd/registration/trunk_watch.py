@@ -122,6 +122,7 @@ class TrunkWatch:
             self._next_t = t + self.config.period_s
             self.report(t, self._measure(t))
 
-    def should_stop(self) -> bool:
-        """True once a shift is latched (the runtime stops the robot)."""
-        return self.shift is not None
+    def should_stop(self) -> str:
+        """The shift's description once one is latched, else "" (a
+        :data:`rehablfd.runtime.StopPoll`: the runtime stops the robot with it as the reason)."""
+        return self.shift.detail if self.shift is not None else ""

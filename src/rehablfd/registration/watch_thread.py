@@ -236,6 +236,9 @@ class WatchThread:
             sink.event(t, "trunk_watch_failed",
                        f"trunk watch failed ({why}): exercise stopped; fix the camera or run without --trunk-watch")
 
-    def should_stop(self) -> bool:
-        """True once a trunk shift is latched or the watch has failed."""
-        return self.failure is not None or self.watch.should_stop()
+    def should_stop(self) -> str:
+        """Why the exercise must stop, once the watch has failed or a trunk shift is latched, else ""
+        (a :data:`rehablfd.runtime.StopPoll`)."""
+        if self.failure is not None:
+            return f"trunk watch failed: {self.failure}"
+        return self.watch.should_stop()
