@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.perception.keypoints import BODY_KEYPOINTS
 from rehablfd.registration.arm_axes import ArmJoints
@@ -101,12 +102,18 @@ def test_views_without_the_arms_geometry_are_not_mixed_in() -> None:
 
 
 def test_body_origin_from_the_side_views_shoulder_caps() -> None:
-    """The side views' shoulder caps give the body origin; the keypoints' 15 mm high shoulder (all
-    views) does not enter it. A view whose cap was fitted but whose elbow was not still counts."""
+    """With ``origin="caps"`` the side views' shoulder caps give the body origin; the keypoints' 15 mm
+    high shoulder (all views) does not enter it. A view whose cap was fitted but whose elbow was
+    not still counts."""
     views = [_view(e, SIDE_SHOULDER_BIAS_M) for e in FRONT_EYES]
     views += [_with_arm(_view(e, SIDE_SHOULDER_BIAS_M)) for e in SIDE_EYES]
     m, t = views[-1]
     views[-1] = (replace(m, arm=replace(m.arm, ok=False, reason="elbow: the elbow is nearly straight",
                                         elbow=np.full(3, np.nan))), t)
-    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
+    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right", origin="caps")
     assert np.linalg.norm(reg.T_base_body[:3, 3]) == pytest.approx(0.0, abs=1e-6)
+    # the default: the keypoints' mean
+    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
+    assert reg.T_base_body[2, 3] == pytest.approx(SIDE_SHOULDER_BIAS_M, abs=1e-6)
+    with pytest.raises(ParameterError, match="origin must be"):
+        fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right", origin="cap")

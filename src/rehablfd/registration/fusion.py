@@ -17,6 +17,8 @@ View ``i`` was taken with the flange at ``T_base_flange_i``; with the hand-eye m
   and ``W`` the fused grasp point, from the views that see both bones across (:func:`foreshortening` at most
   :data:`MAX_FORESHORTENING`; else the least foreshortened view); with three or more, a limb
   length more than :data:`OUTLIER_LIMB_M` from their median is not used;
+- the body origin: the mean of the views' shoulder keypoints (``origin="caps"``: of the side
+  views' shoulder-cap centres, docs/registration.md);
 - positions: the mean; orientations: the chordal mean (the rotation nearest ``sum R_i``, SVD
   projection; Hartley et al., IJCV 2013, §5.3);
 - with three or more views, a view whose body origin lies more than :data:`OUTLIER_ORIGIN_M` from
@@ -158,11 +160,15 @@ def fuse_views(
     view_ids: Sequence[int] | None = None,
     intrinsics: Intrinsics | None = None,
     handle: HandleMarkers | None = None,
+    origin: str = "keypoints",
 ) -> CameraRegistration:
     """Fuse per-view measurements (module docstring). :class:`RehabError` when no view is usable,
-    listing every rejection."""
+    listing every rejection. ``origin``: ``"keypoints"`` (the default) or ``"caps"`` (the side
+    views' shoulder-cap centres, :func:`_origins`)."""
     if trunk_axis not in ("gravity", "hip"):
         raise ParameterError(f"trunk_axis must be 'gravity' or 'hip', got {trunk_axis!r}")
+    if origin not in ("keypoints", "caps"):
+        raise ParameterError(f"origin must be 'keypoints' or 'caps', got {origin!r}")
     rej = list(rejected)
     to_base = [np.asarray(f) @ T_flange_cam for f in T_base_flanges]
     bodies = [t @ m.T_cam_body for t, m in zip(to_base, measurements)]
@@ -242,7 +248,8 @@ def fuse_views(
                 rej.append(f"view {ids[keep[i]]}: limb length {uppers[i] + fores[i]:.3f} m inconsistent with the "
                            f"others (median {med_l:.3f} m), not used for it")
                 side.remove(i)
-    origins = _origins(ms, [to_base[i] for i in keep], b, angles)
+    origins = _origins(ms, [to_base[i] for i in keep], b, angles) if origin == "caps" else \
+        np.array([t[:3, 3] for t in b])
     yaws = np.degrees(np.unwrap([np.arctan2(b[i][1, 0], b[i][0, 0]) for i in front]))
     limbs = uppers[side] + fores[side]
     r_body = chordal_mean([b[i][:3, :3] for i in front])
@@ -261,10 +268,12 @@ def fuse_views(
 
 def _origins(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], bodies: Sequence[Array],
              angles: Sequence[float]) -> Array:
-    """The body origins (n, 3) the fused origin is the mean of: the shoulder caps' centres of the
-    side views (obliquity beyond :data:`FRONTAL_MAX_DEG`) that measured one
-    (:mod:`rehablfd.registration.arm_axes`: no keypoint height enters); without any, every
-    view's shoulder keypoint (the body frame's origin)."""
+    """With ``origin="caps"``, the body origins (n, 3) the fused origin is the mean of: the
+    shoulder caps' centres of the side views (obliquity beyond :data:`FRONTAL_MAX_DEG`) that
+    measured one (:mod:`rehablfd.registration.arm_axes`: no keypoint height enters); without any,
+    every view's shoulder keypoint (the body frame's origin). Not the default: with the accurate
+    origin, ``rehab simulate``'s straight-arm abduction start is out of the simulated arm's reach
+    for a limb length estimated even a few mm long (docs/registration.md)."""
     caps = [_apply(t, m.arm.shoulder) for m, t, a in zip(ms, to_base, angles)
             if a > FRONTAL_MAX_DEG and m.arm is not None and m.arm.has_shoulder]
     return np.array(caps) if caps else np.array([t[:3, 3] for t in bodies])

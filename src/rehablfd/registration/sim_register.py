@@ -85,10 +85,11 @@ def viewing_poses(world: Any, views: int, seed: int) -> list[Array]:
 
 def register_views(
     world: Any, T_world_cams: list[Array], *, hand_eye: HandEye, markers: bool = True,
-    second_person: bool = False, seed: int = 0,
+    second_person: bool = False, seed: int = 0, origin: str = "keypoints",
 ) -> CameraRegistration:
     """Render, measure and fuse the views at ``T_world_cams`` (rejections are kept in the result;
-    :class:`~rehablfd.errors.RehabError` if none is usable)."""
+    :class:`~rehablfd.errors.RehabError` if none is usable; ``origin``: see
+    :func:`~rehablfd.registration.fusion.fuse_views`)."""
     T_base_world = frames.invert(np.asarray(world.T_world_base, float))
     arm = str(world.patient.arm)
     flanges = [T_base_world @ t @ frames.invert(SIM_T_FLANGE_WRIST_CAM) for t in T_world_cams]
@@ -110,10 +111,11 @@ def register_views(
     finally:
         detector.close()
     return fuse_views(measured, used, hand_eye.T_flange_wrist_cam, arm, rejected, view_ids=ids,
-                      intrinsics=hand_eye.intrinsics)
+                      intrinsics=hand_eye.intrinsics, origin=origin)
 
 
-def register_in_simulation(world: Any, *, views: int = 4, seed: int = 0) -> CameraRegistration:
+def register_in_simulation(world: Any, *, views: int = 4, seed: int = 0,
+                           origin: str = "keypoints") -> CameraRegistration:
     """Register ``world``'s patient with the simulated wrist camera (module docstring).
 
     Call it with the patient in the start posture (after ``world.reset(...)``); it does not move
@@ -123,11 +125,11 @@ def register_in_simulation(world: Any, *, views: int = 4, seed: int = 0) -> Came
     if views < 1:
         raise ParameterError(f"views: expected >= 1, got {views}")
     he = calibrate_sim_hand_eye(world, seed=seed)
-    return register_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed)
+    return register_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed, origin=origin)
 
 
 def register_for_exercise(world: Any, start_position_body: Array, start_quaternion_body: Array, *,
-                          views: int = 4, seed: int = 0) -> CameraRegistration:
+                          views: int = 4, seed: int = 0, origin: str = "keypoints") -> CameraRegistration:
     """The clinic's two-step registration (docs/registration.md): the patient first holds the
     **standard posture** (``SimWorld.default_start_pose``: elbow at 90°, forearm forward, thumb
     up), in which ``views`` views measure the limb length; then takes the exercise's **start
@@ -144,7 +146,8 @@ def register_for_exercise(world: Any, start_position_body: Array, start_quaterni
     world.reset(p_std, q_std)
     standard = register_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed)
     world.reset(np.asarray(start_position_body, float), np.asarray(start_quaternion_body, float))
-    at_start = register_views(world, viewing_poses(world, views, seed + 1), hand_eye=he, seed=seed + 1)
+    at_start = register_views(world, viewing_poses(world, views, seed + 1), hand_eye=he, seed=seed + 1,
+                              origin=origin)
     return with_limb_from(at_start, standard)
 
 
