@@ -169,6 +169,20 @@ def test_arm_joints_beside_a_trunk_with_the_pixels_off(side: float) -> None:
     assert np.linalg.norm(joints.elbow - e) < JOINT_ATOL_M
 
 
+def test_arm_joints_keeps_the_shoulder_without_the_forearm() -> None:
+    """The forearm outside the depth image's range (nothing to fit): no elbow, but the shoulder's
+    cap is still measured (the body origin can use it)."""
+    s = np.array([0.0, -0.15, 1.0])
+    e = s + np.array([0.0, 0.28, 0.0])
+    w = e + np.array([0.2, 0.0, -0.15])
+    depth = _render_arm(s, e, e + 1e-4 * (w - e))  # no forearm rendered
+    ks, ke = s + np.array([0.0, -0.015, 0.0]), e + np.array([0.0, 0.010, 0.0])
+    joints = arm_joints(depth, K, K.project(ks), K.project(ke), ks, ke, w)
+    assert not joints.ok and joints.reason.startswith("forearm:")
+    assert joints.has_shoulder and np.linalg.norm(joints.shoulder - s) < JOINT_ATOL_M
+    assert np.all(np.isnan(joints.elbow))
+
+
 def test_arm_joints_without_depth_says_why() -> None:
     depth = np.zeros((K.height, K.width), np.float32)
     s, e, w = np.array([0.0, -0.15, 1.0]), np.array([0.0, 0.13, 1.0]), np.array([0.2, 0.13, 0.85])
