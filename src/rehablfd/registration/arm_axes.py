@@ -38,7 +38,10 @@ near its own points, so an error ``d`` at ``P`` moves the elbow by about ``d / 0
 **What it assumes about a real arm**: a roughly round upper arm and forearm near the elbow (bare
 or a tight sleeve), a rounded shoulder cap centred near the humeral head, the cuff's grasp point on
 the forearm's axis at the wrist. Any step that cannot be done returns ``ArmJoints.ok = False``
-with the reason (callers keep the keypoints).
+with the reason (callers keep the keypoints); the shoulder is kept when only the forearm or the
+elbow fails (:attr:`ArmJoints.has_shoulder`). Measured (docs/registration.md): on exact ray-cast
+capsule arms both joints within 0.25 mm for elbow angles of 90-140°; on the simulated wrist-camera
+views the shoulder +0.7 ± 2.2 mm high (the keypoint +8.1 ± 5.0 mm), the elbow -1.3 ± 1.6 mm low.
 """
 
 from __future__ import annotations
