@@ -69,14 +69,22 @@ class DemoConfig:
             raise ParameterError(f"demo patient_trunk_yaw_deg: expected within ±90 deg, got {self.patient_trunk_yaw_deg}")
 
 
-#: posture instructions to the simulated patient per exercise: the joints strapped during it. In
-#: shoulder rotation the upper arm is strapped (a free arm would swing the elbow out instead of
-#: rotating), at the angle the therapist held it in the demonstration (the median of the perceived
-#: angle: :func:`rehablfd.demo_steps.strap_angles`), so the path's circle is centred on the
-#: patient's elbow. Strapped where the relaxed arm fell instead (−2° against the demonstrated
-#: 8°), the patient's rotation ran −31° → +57° against the demonstration's −45° → +45° and the
-#: passive peak force was 23 N instead of 13 N.
-HOLDS: dict[str, tuple[str, ...]] = {"shoulder_rotation": ("shoulder_abduction",)}
+#: posture instructions to the simulated patient per exercise: the joints strapped during it (the
+#: paper's protocol, §V: the segments not involved are fixed; as in ``rehab experiments``), each
+#: ``"demonstrated"`` (at the angle the therapist held it, the median of the perceived angle:
+#: :func:`rehablfd.demo_steps.strap_angles`) or ``"settled"`` (where the relaxed arm settles).
+#: In shoulder rotation the upper arm is strapped as demonstrated, so the path's circle is
+#: centred on the patient's elbow: strapped where the relaxed arm fell instead (−2° against the
+#: demonstrated 8°), the patient's rotation ran −31° → +57° against the demonstration's −45° →
+#: +45° and the passive peak force was 23 N instead of 13 N. In abduction the elbow is splinted
+#: where it settles: free, it bent under the patient's effort and the assisted calibration timed
+#: out. Elbow flexion is not strapped: strapped (where the upper arm settles, or at the perceived
+#: angles) the passive calibration halted at 50 N, the perceived 110° path being one the strapped
+#: arm cannot follow (docs/experiments.md, "rehab demo"); free, its assisted calibration times out.
+HOLDS: dict[str, tuple[tuple[str, str], ...]] = {
+    "shoulder_rotation": (("shoulder_abduction", "demonstrated"),),
+    "shoulder_abduction": (("elbow_flexion", "settled"),),
+}
 
 #: (label, mode, scenario) of the sessions the demo runs after calibration
 SESSIONS: tuple[tuple[str, str, str], ...] = (

@@ -125,19 +125,19 @@ def learn(seen: dict[str, Any], out: Path, config: DemoConfig) -> dict[str, Any]
 
 
 def strap_angles(exercise: str, demo_angles_deg: dict[str, Any]) -> dict[str, float | None] | None:
-    """The patient's straps for ``exercise`` (:data:`rehablfd.demo.HOLDS`) at the angles [deg] the
-    therapist held those joints in the demonstration (median over the perceived frames; None, i.e.
-    where the relaxed arm settles, when the angle was never perceived)."""
+    """The patient's straps for ``exercise`` (:data:`rehablfd.demo.HOLDS`): a ``"demonstrated"``
+    joint at the angle [deg] the therapist held it (median over the perceived frames; None, i.e.
+    where the relaxed arm settles, when it was never perceived), a ``"settled"`` one at None."""
     from rehablfd.demo import HOLDS
 
-    joints = HOLDS.get(exercise, ())
-    if not joints:
+    holds = HOLDS.get(exercise, ())
+    if not holds:
         return None
     out: dict[str, float | None] = {}
-    for j in joints:
-        a = np.asarray(demo_angles_deg.get(j, []), dtype=float)
+    for joint, how in holds:
+        a = np.asarray(demo_angles_deg.get(joint, []), dtype=float) if how == "demonstrated" else np.empty(0)
         a = a[np.isfinite(a)]
-        out[j] = float(np.median(a)) if a.size else None
+        out[joint] = float(np.median(a)) if a.size else None
     return out
 
 

@@ -65,3 +65,22 @@ def test_demo_refuses_to_replace_a_folder_it_did_not_make(tmp_path):
     with pytest.raises(ParameterError, match="not a recording an earlier demo rendered"):
         render_recording(tmp_path, _small_config())
     assert (mine / "session-notes.txt").read_text() == "a real recording's notes"
+
+
+@pytest.mark.slow
+def test_quick_demo_of_shoulder_abduction_completes(tmp_path):
+    """`rehab demo --exercise shoulder_abduction`: with the elbow free, the patient's effort bent
+    it and the assisted calibration timed out; splinted, as the paper's protocol does, it runs."""
+    out = tmp_path / "abd"
+    assert main(["demo", "--quick", "--exercise", "shoulder_abduction", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["learning"]["patient_straps_deg"] == {"elbow_flexion": None}
+    assert [s["outcome"] for s in summary["sessions"]] == ["completed"] * len(summary["sessions"])
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known limit (docs/experiments.md, 'rehab demo'): the perceived 110-degree "
+                   "elbow-flexion path scaled by the limb-length ratio is not one the patient's arm follows: "
+                   "free, the assisted calibration times out; strapped, the passive one halts at 50 N")
+def test_quick_demo_of_elbow_flexion_completes(tmp_path):
+    assert main(["demo", "--quick", "--exercise", "elbow_flexion", "--out", str(tmp_path / "ef")]) == 0

@@ -59,6 +59,8 @@ def test_demo_straps_the_upper_arm_as_the_therapist_held_it():
     angles = {"shoulder_abduction": np.array([np.nan, 7.0, 8.0, 9.0, np.nan])}
     assert strap_angles("shoulder_rotation", angles) == {"shoulder_abduction": 8.0}
     assert strap_angles("shoulder_rotation", {"shoulder_abduction": np.full(4, np.nan)}) == {"shoulder_abduction": None}
+    assert strap_angles("shoulder_abduction", {"elbow_flexion": np.full(3, 5.0)}) == {
+        "elbow_flexion": None}  # splinted where the arm settles
     assert strap_angles("elbow_flexion", angles) is None
 
 
