@@ -128,12 +128,11 @@ def test_degenerate_input_is_a_clear_fallback() -> None:
     line = np.outer(np.linspace(0, 0.2, 100), [0.0, 1.0, 0.0]) + [0.0, 0.0, 2.0]
     collinear = fit_segment_axis(line, 0.04)
     assert not collinear.ok and "line" in collinear.reason
-    # a disc of points facing the camera (a segment seen end-on): the axis' direction is unknown
-    ang = rng.uniform(0, 2 * np.pi, 300)
-    rad = 0.04 * np.sqrt(rng.uniform(0, 1, 300))
-    disc = np.column_stack((rad * np.cos(ang), rad * np.sin(ang), np.full(300, 2.0)))
-    end_on = fit_segment_axis(disc, 0.04)
-    assert not end_on.ok and end_on.reason
+    # a 3 cm patch of a cylinder's surface (a segment seen end-on shows no more): its axis'
+    # direction is not determined, the fit says so
+    pts, _ = _visible_cylinder(np.array([0.0, 0.0, 2.0]), np.array([0.0, 1.0, 0.0]), 0.03, 0.04, 0.04, 300, 0.0, rng)
+    end_on = fit_segment_axis(pts, 0.04)
+    assert not end_on.ok and "ill-conditioned" in end_on.reason
     nan_rows = np.vstack([line, np.full((5, 3), np.nan)])
     assert fit_segment_axis(nan_rows, 0.04).n_points == len(line)
 

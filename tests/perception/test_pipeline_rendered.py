@@ -42,8 +42,8 @@ MEDIAPIPE_ROM_TOL_DEG = {"elbow_flexion": 8.0, "shoulder_rotation": 2.0, "should
 YAW_PAIR_RMS_M = 0.025
 #: the limb-axis fit's gain on the oracle shoulder rotation (0.94 -> 0.69 cm measured) [m]
 ARM_FIT_MIN_GAIN_M = 0.0015
-#: share of the body-model frames whose upper-arm / forearm axis was fitted (oracle rotation:
-#: measured 1.00 / 0.98)
+#: share of the body-model frames with enough upper-arm / forearm depth points for a fit (oracle
+#: rotation)
 ARM_FIT_MIN_SHARE = 0.9
 LIMB_LENGTH_TOL_M = 0.02
 #: mean angle between the wrist orientation and the ground truth [deg] (measured oracle 4.9 / 6.9 /
@@ -94,6 +94,7 @@ def test_oracle_body_frame_paths_do_not_depend_on_trunk_yaw(medium) -> None:  # 
 def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type: ignore[no-untyped-def]
     from pipeline_fixtures import OracleHands, OraclePose
 
+    from rehablfd.perception.arm_fit import AxisFitParams
     from rehablfd.perception.observe import ObserveParams, observe
     from rehablfd.perception.sources import open_recording
     from rehablfd.perception.synthetic import load_ground_truth
@@ -105,12 +106,12 @@ def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type:
     gt = load_ground_truth(path)
     with open_recording(path) as reader:
         obs = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0))
-    assert obs.arm_axes is not None and obs.arm_axes.shape == (obs.n_frames, 2, 6)
-    fitted = np.all(np.isfinite(obs.arm_axes), axis=2).mean(axis=0)
-    assert np.all(fitted >= ARM_FIT_MIN_SHARE), fitted
+    assert obs.arm_points is not None and obs.arm_points.shape[:2] == (obs.n_frames, 2)
+    enough = np.isfinite(obs.arm_points[..., 0]).sum(axis=2) >= AxisFitParams().min_points  # (n, 2)
+    assert np.all(enough.mean(axis=0) >= ARM_FIT_MIN_SHARE), enough.mean(axis=0)
     with open_recording(path) as reader:
         off = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0, arm_fit=None))
-    assert np.isnan(off.arm_axes).all()
+    assert off.arm_points is None
 
 
 def test_per_frame_body_frame_option_runs_and_differs_only_slightly_for_a_still_trunk(medium) -> None:  # type: ignore[no-untyped-def]

@@ -4,7 +4,8 @@ The standard remedy for a 2-D body detector's joint pixels when a depth image is
 body-part model to the depth points, initialised by the detector. Each arm segment (upper arm,
 forearm) is modelled as a cylinder of known radius (a truncated cone where the radius is given
 per point, e.g. the forearm tapering towards the wrist) whose axis is the bone between the two
-joints. Two public primitives, used by :func:`fit_arm_axes` here and by the registration module:
+joints. Two public primitives, used by :func:`arm_points` / :func:`fit_arm_points` here (observe
+collects the points, reconstruct fits them) and by the registration module:
 
 * :func:`segment_points`: the depth pixels of one segment, from the two joints' pixels: a band
   around the 2-D segment ``a -> b`` (its middle part, ``SegmentBand.fraction_range``, so the joints'
@@ -399,7 +400,7 @@ def _normal_basis(u: Array) -> tuple[Array, Array]:
 def _residuals(q: Array, r: Array, p: Array, u: Array, s: float) -> tuple[Array, Array, Array]:
     """(residuals e, unit normals n from the axis, axial coordinates v . u)."""
     v = q - p
-    along = v @ u
+    along = np.sum(v * u, axis=1)
     wv = v - along[:, None] * u
     rho = np.linalg.norm(wv, axis=1)
     n = wv / np.maximum(rho, 1e-12)[:, None]
@@ -459,16 +460,19 @@ def fit_segment_axis(
     converged = False
     for _ in range(params.max_iterations):
         e2, e3 = _normal_basis(u)
-        ne2, ne3 = nrm @ e2, nrm @ e3
+        ne2, ne3 = np.sum(nrm * e2, axis=1), np.sum(nrm * e3, axis=1)  # no BLAS for tiny products
         cols = [-ne2, -ne3, -along * ne2, -along * ne3]
         if params.fit_radius:
             cols.append(-r)
         jac = np.column_stack(cols)
         wgt = np.where(np.abs(e) <= k, 1.0, k / np.maximum(np.abs(e), 1e-12))
         jw = jac * wgt[:, None]
-        normal = jac.T @ jw
-        grad = jw.T @ e
-        step = -np.linalg.solve(normal + damping * np.diag(np.diag(normal) + 1e-12), grad)
+        normal = np.einsum("ij,ik->jk", jac, jw)
+        grad = np.einsum("ij,i->j", jw, e)
+        try:
+            step = -_solve_spd(normal + damping * np.diag(np.diag(normal) + 1e-12), grad)
+        except np.linalg.LinAlgError:
+            return _failed(n, "the fit's normal equations are singular")
         u_new = u + step[2] * e2 + step[3] * e3
         u_new /= np.linalg.norm(u_new)
         p_new = p + step[0] * e2 + step[1] * e3
@@ -477,7 +481,7 @@ def fit_segment_axis(
         if np.sum(_huber(e_new, k)) <= np.sum(_huber(e, k)) + 1e-15:
             u, p, s, e, nrm, along = u_new, p_new, s_new, e_new, nrm_new, along_new
             damping = max(damping * 0.3, 1e-9)
-            if np.max(np.abs(step[:4])) < 1e-6:
+            if np.max(np.abs(step[:4])) < 1e-4:  # 0.1 mm, 0.1 mrad: far below the fit's accuracy
                 converged = True
                 break
         else:
@@ -508,11 +512,36 @@ def fit_segment_axis(
         u = -u
     rms = float(np.sqrt(np.mean(e[inl] ** 2)))
     try:
-        cov = np.linalg.solve(normal, np.eye(len(normal))[:, 2:4])[2:4] * max(rms, 1e-6) ** 2
-        sig_dir = float(math.sqrt(max(cov[0, 0], 0.0) + max(cov[1, 1], 0.0)))
-    except np.linalg.LinAlgError:
+        eye = np.eye(len(normal))
+        var = [float(_solve_spd(normal, eye[:, k])[k]) for k in (2, 3)]
+        sig_dir = float(math.sqrt(max(var[0], 0.0) + max(var[1], 0.0))) * max(rms, 1e-6)
+    except (np.linalg.LinAlgError, ValueError):
         sig_dir = float("inf")
     return AxisFit(True, "", p, u, float(s), rms, n, n_in, length, sig_dir)
+
+
+def _solve_spd(a: Array, b: Array) -> Array:
+    """``a^-1 b`` for a small symmetric positive-definite ``a`` (Cholesky in plain Python: LAPACK's
+    call overhead for a 4x4 system was 0.5 ms under load on the shared 2-core machine)."""
+    n = len(b)
+    m = a.tolist()
+    low = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            acc = m[i][j] - sum(low[i][k] * low[j][k] for k in range(j))
+            if i == j:
+                if acc <= 0.0:
+                    raise np.linalg.LinAlgError("matrix not positive definite")
+                low[i][i] = math.sqrt(acc)
+            else:
+                low[i][j] = acc / low[j][j]
+    y = [0.0] * n
+    for i in range(n):
+        y[i] = (float(b[i]) - sum(low[i][k] * y[k] for k in range(i))) / low[i][i]
+    x = [0.0] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum(low[k][i] * x[k] for k in range(i + 1, n))) / low[i][i]
+    return np.array(x)
 
 
 def _huber(e: Array, k: float) -> Array:
@@ -526,7 +555,8 @@ def _huber(e: Array, k: float) -> Array:
 
 @dataclass(frozen=True)
 class ArmFitParams:
-    """Settings of :func:`fit_arm_axes`: the segmentation, the fit and the limb radii.
+    """Settings of :func:`arm_points` and :func:`fit_arm_points`: the segmentation, the fit and
+    the limb radii.
 
     The radii are :class:`~rehablfd.perception.limb_surface.ArmCapsules`' adult anthropometry
     (upper arm 4.5 cm; forearm 4.0 cm below the elbow tapering to 2.4 cm at the wrist), not
@@ -534,8 +564,9 @@ class ArmFitParams:
     """
 
     #: the segments' middle 70 % (the primitive's default, 60 %, measured slightly worse on the
-    #: renders: a shorter lever for the axis' tilt)
-    band: SegmentBand = SegmentBand(fraction_range=(0.15, 0.85))
+    #: renders: a shorter lever for the axis' tilt), at most 200 points (400 measured no better:
+    #: the depth noise is spatially correlated, more pixels of one blob add little)
+    band: SegmentBand = SegmentBand(fraction_range=(0.15, 0.85), max_points=200)
     fit: AxisFitParams = AxisFitParams()
     upper_arm_radius_m: float = 0.045
     forearm_radius_m: float = 0.040
@@ -550,6 +581,64 @@ class ArmFitParams:
                 raise ParameterError(f"ArmFitParams.{name} must lie in (0, 0.3) m, got {v!r}")
 
 
+def arm_points(
+    depth_m: NDArray[np.floating],
+    intrinsics: Intrinsics,
+    uv_shoulder: ArrayLike,
+    uv_elbow: ArrayLike,
+    uv_wrist: ArrayLike,
+    uv_hip: ArrayLike | None = None,
+    params: ArmFitParams = ArmFitParams(),
+) -> NDArray[np.float32]:
+    """The upper arm's and the forearm's depth points of one frame, packed: (2, P, 4) float32
+    rows ``x, y, z [m], fraction along the segment`` (P = ``params.band.max_points``; NaN rows
+    pad), from :func:`segment_points` (the upper arm's band excluding what is nearer the forearm's
+    segment and, with ``exclude_trunk`` and ``uv_hip``, the trunk's side; the forearm's excluding
+    the upper arm's)."""
+    s, e, w = (np.asarray(x, dtype=float).reshape(-1) for x in (uv_shoulder, uv_elbow, uv_wrist))
+    p = params
+    ex_upper: list[tuple[ArrayLike, ArrayLike]] = [(e, w)]
+    if p.exclude_trunk and uv_hip is not None:
+        ex_upper.append((s, np.asarray(uv_hip, dtype=float).reshape(-1)))
+    out = np.full((2, p.band.max_points, 4), np.nan, dtype=np.float32)
+    ex_fore: list[tuple[ArrayLike, ArrayLike]] = [(s, e)]
+    segments: tuple[tuple[Array, Array, float, list[tuple[ArrayLike, ArrayLike]]], ...] = (
+        (s, e, p.upper_arm_radius_m, ex_upper), (e, w, p.forearm_radius_m, ex_fore))
+    for i, (a, b, r, ex) in enumerate(segments):
+        sp = segment_points(depth_m, intrinsics, a, b, r, exclude=ex, params=p.band)
+        out[i, :sp.n, :3], out[i, :sp.n, 3] = sp.points, sp.fraction
+    return out
+
+
+def fit_arm_points(points: ArrayLike, guess: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
+                   params: ArmFitParams = ArmFitParams()) -> tuple[AxisFit, AxisFit]:
+    """(upper-arm axis, forearm axis) from :func:`arm_points`' (2, P, 4) array, by
+    :func:`fit_segment_axis` (the forearm as a truncated cone). ``guess``: the lifted (shoulder,
+    elbow, wrist) [m], camera frame, whose bones give the fits' first directions and the axes'
+    sense (NaN: the points' principal direction)."""
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 3 or pts.shape[0] != 2 or pts.shape[2] != 4:
+        raise ParameterError(f"fit_arm_points: expected points (2, P, 4), got shape {pts.shape}")
+    dirs: list[Array | None] = [None, None]
+    if guess is not None:
+        g = [np.asarray(x, dtype=float).reshape(-1) for x in guess]
+        for i, (a, b) in enumerate(((g[0], g[1]), (g[1], g[2]))):
+            d = b - a
+            if np.all(np.isfinite(d)) and np.linalg.norm(d) > 1e-6:
+                dirs[i] = d
+    p = params
+    fits = []
+    for i, name in enumerate(("upper-arm", "forearm")):
+        seg = pts[i][np.all(np.isfinite(pts[i]), axis=1)]
+        if len(seg) == 0:
+            fits.append(_failed(0, f"no {name} points"))
+            continue
+        r = (np.full(len(seg), p.upper_arm_radius_m) if i == 0
+             else taper(seg[:, 3], p.forearm_radius_m, p.wrist_radius_m))
+        fits.append(fit_segment_axis(seg[:, :3], r, direction0=dirs[i], params=p.fit))
+    return fits[0], fits[1]
+
+
 def fit_arm_axes(
     depth_m: NDArray[np.floating],
     intrinsics: Intrinsics,
@@ -560,35 +649,10 @@ def fit_arm_axes(
     guess: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
     params: ArmFitParams = ArmFitParams(),
 ) -> tuple[AxisFit, AxisFit]:
-    """(upper-arm axis, forearm axis) of one frame from the joints' pixels [px] and the depth image.
-
-    Each segment's points come from :func:`segment_points` (the upper arm's band excluding what is
-    nearer the forearm's segment and, with ``exclude_trunk`` and ``uv_hip``, the trunk's side;
-    the forearm's excluding the upper arm's), the axes from :func:`fit_segment_axis` (the
-    forearm as a truncated cone). ``guess``: the lifted (shoulder, elbow, wrist) [m], camera frame,
-    whose bones give the fits' first directions (NaN rows: the points' principal direction).
-    """
-    s, e, w = (np.asarray(x, dtype=float).reshape(-1) for x in (uv_shoulder, uv_elbow, uv_wrist))
-    hip = None if uv_hip is None else np.asarray(uv_hip, dtype=float).reshape(-1)
-    p = params
-    dirs: list[Array | None] = [None, None]
-    if guess is not None:
-        g = [np.asarray(x, dtype=float).reshape(-1) for x in guess]
-        for i, (a, b) in enumerate(((g[0], g[1]), (g[1], g[2]))):
-            d = b - a
-            if np.all(np.isfinite(d)) and np.linalg.norm(d) > 1e-6:
-                dirs[i] = d
-    ex_upper: list[tuple[ArrayLike, ArrayLike]] = [(e, w)]
-    if p.exclude_trunk and hip is not None:
-        ex_upper.append((s, hip))
-    up = segment_points(depth_m, intrinsics, s, e, p.upper_arm_radius_m, exclude=ex_upper, params=p.band)
-    upper = (fit_segment_axis(up.points, p.upper_arm_radius_m, direction0=dirs[0], params=p.fit) if up.n
-             else _failed(0, f"no upper-arm points: {up.reason}"))
-    fo = segment_points(depth_m, intrinsics, e, w, p.forearm_radius_m, exclude=[(s, e)], params=p.band)
-    fore = (fit_segment_axis(fo.points, taper(fo.fraction, p.forearm_radius_m, p.wrist_radius_m),
-                             direction0=dirs[1], params=p.fit) if fo.n
-            else _failed(0, f"no forearm points: {fo.reason}"))
-    return upper, fore
+    """(upper-arm axis, forearm axis) of one frame from the joints' pixels [px] and the depth
+    image: :func:`arm_points` then :func:`fit_arm_points`."""
+    return fit_arm_points(arm_points(depth_m, intrinsics, uv_shoulder, uv_elbow, uv_wrist, uv_hip, params),
+                          guess, params)
 
 
 def pack_axes(fits: Sequence[AxisFit]) -> Array:

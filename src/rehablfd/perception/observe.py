@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import InputFileError, ParameterError
-from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_axes, pack_axes
+from rehablfd.perception.arm_fit import ArmFitParams, arm_points
 from rehablfd.perception.frames_io import Intrinsics, RecordingReader, RGBDFrame
 from rehablfd.perception.keypoints import (
     BODY_KEYPOINTS,
@@ -74,8 +74,9 @@ class ObserveParams:
     sampling: DepthSampling = field(default_factory=DepthSampling)
     offsets: SurfaceOffsets = field(default_factory=SurfaceOffsets)
     segment: SegmentCheck = field(default_factory=SegmentCheck)
-    #: fit the upper arm's and the forearm's axes to their depth points on every body-model frame
-    #: (:func:`~rehablfd.perception.arm_fit.fit_arm_axes`, used by the arm placement); None: off
+    #: collect the upper arm's and the forearm's depth points on every body-model frame
+    #: (:func:`~rehablfd.perception.arm_fit.arm_points`; reconstruct fits their axes for the arm
+    #: placement); None: none (the pipeline without the limb-axis fit)
     arm_fit: ArmFitParams | None = field(default_factory=ArmFitParams)
 
     def __post_init__(self) -> None:
@@ -121,9 +122,10 @@ class Observations:
     #: (n, k) True where the joint's own depth reading was replaced by the one extrapolated along
     #: its bone (the joint hidden, its bone's surface in view); None: not recorded
     depth_from_bone: NDArray[np.bool_] | None = None
-    #: (n, 2, 6) the upper arm's and the forearm's fitted axes, camera frame: a point [m] and the
-    #: unit direction (shoulder -> elbow, elbow -> wrist); NaN where not fitted; None: not recorded
-    arm_axes: Array | None = None
+    #: (n, 2, P, 4) float32: per frame the upper arm's and the forearm's depth points, camera
+    #: frame, ``x, y, z [m], fraction along the segment`` (NaN rows pad; all NaN where the body
+    #: model did not run or the arm was not detected); None: not collected
+    arm_points: NDArray[np.float32] | None = None
 
     @property
     def n_frames(self) -> int:
@@ -240,7 +242,8 @@ def observe(
     wrist_k, elbow_k = body_index(f"{arm}_wrist"), body_index(f"{arm}_elbow")
     shoulder_k = body_index(f"{arm}_shoulder")
     k_body, k_all = len(BODY_KEYPOINTS), len(ALL_KEYPOINTS)
-    rows: list[tuple[int, float, Array, Array, Array, int, NDArray[np.bool_], NDArray[np.bool_], Array]] = []
+    rows: list[tuple[int, float, Array, Array, Array, int, NDArray[np.bool_], NDArray[np.bool_],
+                     NDArray[np.float32] | None]] = []
     hip_k = body_index(f"{arm}_hip")
     totals = {"read": 0.0, "pose": 0.0, "hands": 0.0, "lift": 0.0}
     intr = reader.intrinsics
@@ -265,12 +268,11 @@ def observe(
                              params.sampling, params.offsets)
         from_bone = _check_arm_depths(pts, uv, detected, frame.depth, intr, arm, params)
         no_depth = detected & ~np.all(np.isfinite(pts), axis=1)
-        axes = np.full((2, 6), np.nan)
+        limb = None
         if params.arm_fit is not None and detected[shoulder_k] and detected[elbow_k] and detected[wrist_k]:
-            axes = pack_axes(fit_arm_axes(frame.depth, intr, uv[shoulder_k], uv[elbow_k], uv[wrist_k],
-                                          uv[hip_k] if detected[hip_k] else None,
-                                          (pts[shoulder_k], pts[elbow_k], pts[wrist_k]), params.arm_fit))
-        rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth, from_bone, axes))
+            limb = arm_points(frame.depth, intr, uv[shoulder_k], uv[elbow_k], uv[wrist_k],
+                              uv[hip_k] if detected[hip_k] else None, params.arm_fit)
+        rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth, from_bone, limb))
         if on_frame is not None:
             on_frame(frame, uv, detected)
         if progress is not None:
@@ -327,6 +329,8 @@ def observe(
         backend=getattr(pose, "name", "?"),
         stage_ms=stage_ms,
         depth_from_bone=np.stack([r[7] for r in rows]),
-        arm_axes=np.stack([r[8] for r in rows]),
+        arm_points=None if params.arm_fit is None else np.stack(
+            [r[8] if r[8] is not None else np.full((2, params.arm_fit.band.max_points, 4), np.nan, np.float32)
+             for r in rows]),
     )
 

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.geometry import quaternion as quat
+from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
@@ -81,8 +82,11 @@ class ReconstructParams:
     #: the hand model's wrist landmark in place of the body model's where it passes the gate
     #: (:func:`~rehablfd.perception.wrist.fuse_hand_wrist`); None: the body model's wrist only
     hand_wrist: HandWristFusion | None = field(default_factory=HandWristFusion)
-    #: which joint is pulled towards which limb axis that observe fitted to the depth points
-    #: (:mod:`~rehablfd.perception.arm_fit`, ``Observations.arm_axes``) in the ray solve
+    #: fit the upper arm's and the forearm's axes to the depth points observe collected
+    #: (``Observations.arm_points``, :func:`~rehablfd.perception.arm_fit.fit_arm_points`; the
+    #: radii and the fit's settings); None: no axes (the pipeline without the limb-axis fit)
+    arm_fit: ArmFitParams | None = field(default_factory=ArmFitParams)
+    #: which joint is pulled towards which of those limb axes in the ray solve
     #: (``RaySolve.sigma_axis_m``), as ``joint/segment`` of ``elbow/upper_arm``,
     #: ``elbow/forearm``, ``wrist/forearm``; (): none (the pipeline before the fit). The elbow
     #: is not pulled towards the forearm's axis by default: on the renders that raised
@@ -186,6 +190,16 @@ def _solve_bone(parents: Array, reading: Array, times: Array, length: float, ray
             inlier &= ~occluded
         length = bone_length(parents, solved, inlier) if inlier.sum() >= 3 else length
     return solved, sigma
+
+
+def _fit_axes(points: NDArray[np.float32], out: Array, arm: str, params: ArmFitParams) -> Array:
+    """(m, 2, 6) upper-arm and forearm axes (point [m], unit direction; NaN: none) of each kept
+    frame's depth points (m, 2, P, 4), started from the lifted bones of ``out`` (m, k, 3)."""
+    ks = [_k(f"{arm}_{j}") for j in ("shoulder", "elbow", "wrist")]
+    axes = np.full((len(points), 2, 6), np.nan)
+    for i in np.flatnonzero(np.any(np.isfinite(points[:, :, 0, 0]), axis=1)):
+        axes[i] = pack_axes(fit_arm_points(points[i], tuple(out[i, ks]), params))  # type: ignore[arg-type]
+    return axes
 
 
 def _place_arm(out: Array, times: Array, from_bone: NDArray[np.bool_], focal_px: float,
@@ -311,8 +325,9 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     if params.hand_wrist is not None:
         from_bone[hand_used, _k(f"{arm}_wrist")] = False
     hidden = np.zeros(pts.shape[:2], dtype=bool)  # depth far off the arm: something in front
-    repaired, dropped = _place_arm(out, times, from_bone, 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy), params,
-                                   None if obs.arm_axes is None else obs.arm_axes[kept])
+    axes = (_fit_axes(obs.arm_points[kept], out, arm, params.arm_fit)
+            if params.arm_fit is not None and obs.arm_points is not None and params.axis_cost else None)
+    repaired, dropped = _place_arm(out, times, from_bone, 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy), params, axes)
     for ck, d in dropped.items():
         hidden[kept[d], ck] = True
     if repaired:
