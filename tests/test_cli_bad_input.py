@@ -257,6 +257,18 @@ def test_learn_refuses_a_wrist_far_beyond_the_limb_length(files, capsys):
     assert not out.exists()
 
 
+def test_learn_warns_when_the_wrist_goes_beyond_the_limb_length(files, capsys):
+    """The demo (a 0.61 m arm in rotation, elbow bent: the wrist at most 0.434 m from the shoulder)
+    learned with a limb length below that reach: the path would pull a straight arm. Learned,
+    with a warning that names the figures; none with the right limb length."""
+    out = files["dir"] / "short.json"
+    assert main(["learn", str(files["demo"]), "--limb-length", "0.40", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "warning: the wrist goes" in printed and "of --limb-length 0.4 m" in printed and out.exists()
+    assert main(["learn", str(files["demo"]), "--limb-length", "0.61", "--out", str(files["dir"] / "ok.json")]) == 0
+    assert "warning" not in capsys.readouterr().out
+
+
 # --- already one-line errors, kept that way -------------------------------------------------------------
 
 def _csv_case(demo: Path, case: str) -> str:

@@ -13,6 +13,11 @@ HELP = (
 )
 
 
+#: a wrist farther from the shoulder than this share of the limb length is warned about: the arm
+#: cannot reach it (the path is scaled with L, so the share is the patient's too)
+REACH_WARN = 1.0
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("demo", type=Path, help="demonstration trajectory CSV (header t,x,y,z,qw,qx,qy,qz)")
     p.add_argument("--limb-length", type=float, required=True, metavar="L",
@@ -42,6 +47,10 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(
             f"{args.demo}: the wrist goes {reach:.3g} m from the shoulder, more than twice --limb-length "
             f"{limb:g} m; is the file in metres and in the body frame (header t,x,y,z,qw,qx,qy,qz)?")
+    if math.isfinite(limb) and limb > 0 and reach > REACH_WARN * limb:
+        print(f"warning: the wrist goes {reach:.3f} m from the shoulder, {100 * reach / limb:.1f} % of --limb-length "
+              f"{limb:g} m, farther than a straight arm reaches: scaled to a patient, the path pulls the arm straight "
+              "there (the 50 N halt may stop it); check the limb length (DEMO.json's limb_length_m) or re-record")
     params = DmpParams() if args.basis is None else DmpParams(n_basis=args.basis)
     dmp = CartesianDMP.fit(demo, args.limb_length, params)
     name = args.name if args.name is not None else args.demo.stem
