@@ -11,7 +11,7 @@ from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.perception.keypoints import BODY_KEYPOINTS
 from rehablfd.registration.arm_axes import ArmJoints
-from rehablfd.registration.fusion import fuse_views
+from rehablfd.registration.fusion import fuse_views, joint_shoulder
 from rehablfd.registration.sim_calibration import look_at
 from rehablfd.registration.skeleton import ViewMeasurement
 
@@ -117,3 +117,31 @@ def test_body_origin_from_the_side_views_shoulder_caps() -> None:
     assert reg.T_base_body[2, 3] == pytest.approx(SIDE_SHOULDER_BIAS_M, abs=1e-6)
     with pytest.raises(ParameterError, match="origin must be"):
         fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right", origin="cap")
+
+
+def test_joint_shoulder_fits_one_sphere_through_every_views_cap() -> None:
+    """Two side views each give a few mm wrong cap centre (their own sphere fits) but the cap's
+    exact points: the shoulder is the sphere through all the points, in the base frame; without
+    the points, the mean of the views' centres."""
+    rng = np.random.default_rng(3)
+    centre, radius = np.array([0.02, -0.01, 0.0]), 0.055
+    views = []
+    for eye, bias in zip(SIDE_EYES, (np.array([0.0, 0.0, 0.004]), np.array([0.003, 0.0, -0.001]))):
+        m, t = _with_arm(_view(eye, 0.0))
+        t_cam_base = frames.invert(t)
+        d = rng.normal(size=(400, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        d = d[d @ _unit_to(eye, centre) > 0.2]  # the half facing the camera
+        pts_cam = np.array([frames.apply(t_cam_base, centre + radius * u) for u in d])
+        arm = replace(m.arm, shoulder=frames.apply(t_cam_base, centre + bias), cap_points=pts_cam, cap_radius_m=0.05)
+        views.append((replace(m, arm=arm), t))
+    ms, tb = [m for m, _ in views], [t for _, t in views]
+    assert np.linalg.norm(joint_shoulder(ms, tb, [0, 1]) - centre) < 1e-6
+    no_pts = [replace(m, arm=replace(m.arm, cap_points=np.zeros((0, 3)))) for m in ms]
+    assert np.linalg.norm(joint_shoulder(no_pts, tb, [0, 1]) - (centre + np.array([0.0015, 0.0, 0.0015]))) < 1e-9
+    assert joint_shoulder([replace(m, arm=None) for m in ms], tb, [0, 1]) is None
+
+
+def _unit_to(eye: np.ndarray, p: np.ndarray) -> np.ndarray:
+    v = eye - p
+    return v / np.linalg.norm(v)

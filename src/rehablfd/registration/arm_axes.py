@@ -168,6 +168,8 @@ class ArmJoints:
         cap_radius_m: the fitted radius of the shoulder's cap.
         bend_deg: angle between the upper arm's and the forearm's lines.
         gap_m: their distance at the elbow.
+        cap_points: (n, 3) the shoulder cap's depth points the sphere was fitted to (the fusion
+            fits one sphere to several views' points).
     """
 
     ok: bool
@@ -179,6 +181,7 @@ class ArmJoints:
     cap_radius_m: float = float("nan")
     bend_deg: float = float("nan")
     gap_m: float = float("nan")
+    cap_points: Array = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def has_shoulder(self) -> bool:
@@ -254,19 +257,30 @@ def _depth_cloud(depth: Array, intrinsics: Intrinsics, uv: Array, half_px: float
 
 
 def shoulder_cap_centre(cloud: ArrayLike, shoulder_keypoint: ArrayLike, upper_axis: AxisFit,
-                        params: ArmAxesParams = ArmAxesParams()) -> tuple[SphereFit | None, str]:
-    """Step 2 of the module docstring: the sphere through the shoulder's cap points of ``cloud``
-    (n, 3) [m], or ``(None, reason)``. ``upper_axis`` runs from the shoulder towards the elbow."""
+                        params: ArmAxesParams = ArmAxesParams()) -> tuple[SphereFit | None, Array, str]:
+    """Step 2 of the module docstring: ``(sphere, cap points (n, 3), '')`` through the shoulder's
+    cap points of ``cloud`` (m, 3) [m], or ``(None, points, reason)``. ``upper_axis`` runs from
+    the shoulder towards the elbow."""
     q = np.asarray(cloud, dtype=float)
     k = np.asarray(shoulder_keypoint, dtype=float)
     u = upper_axis.direction
     v = q - upper_axis.point
     radial = np.linalg.norm(v - np.outer(v @ u, u), axis=1)
     sel = (np.linalg.norm(q - k, axis=1) < params.cap_neighbourhood_m) & ((q - k) @ u < 0.0) & (radial < params.cap_radial_m)
-    n = int(sel.sum())
-    if n < params.cap_min_points:
-        return None, f"too few depth points on the shoulder's cap ({n} < {params.cap_min_points})"
-    fit = fit_sphere(q[sel], k, params.capsules.upper_arm, params.huber_m)
+    pts = q[sel]
+    fit, why = cap_sphere(pts, k, params.capsules.upper_arm, params)
+    return fit, pts, why
+
+
+def cap_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float,
+               params: ArmAxesParams = ArmAxesParams()) -> tuple[SphereFit | None, str]:
+    """The sphere through a shoulder's cap points (n, 3) [m] (one view's, or several views' in one
+    frame: :func:`~rehablfd.registration.fusion.fuse_views` fits the side views' together), or
+    ``(None, reason)`` for too few points or a radius outside :attr:`ArmAxesParams.cap_radius_range_m`."""
+    q = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(q) < params.cap_min_points:
+        return None, f"too few depth points on the shoulder's cap ({len(q)} < {params.cap_min_points})"
+    fit = fit_sphere(q, centre0, radius0_m, params.huber_m)
     lo, hi = params.cap_radius_range_m
     if not lo <= fit.radius_m <= hi:
         return None, f"the shoulder's cap fits a sphere of radius {100 * fit.radius_m:.1f} cm (outside {100 * lo:.0f}-{100 * hi:.0f} cm)"
@@ -301,14 +315,15 @@ def arm_joints(depth_m: NDArray[np.floating], intrinsics: Intrinsics, uv_shoulde
         return _failed(f"upper arm: {upper.reason}")
     f = 0.5 * (intrinsics.fx + intrinsics.fy)
     cloud = _depth_cloud(depth, intrinsics, uvs, 1.2 * params.cap_neighbourhood_m * f / max(float(ks[2]), 0.2))
-    cap, why = shoulder_cap_centre(cloud, ks, upper, params)
+    cap, pts, why = shoulder_cap_centre(cloud, ks, upper, params)
     if cap is None:
         return _failed(f"shoulder: {why}")
     fore = segment_axis(depth, intrinsics, uve, intrinsics.project(w), caps.forearm, params.fore_range, w - ke, params)
     if not fore.ok:  # the shoulder is still measured
         return ArmJoints(False, f"forearm: {fore.reason}", cap.centre, np.full(3, np.nan), upper.point,
-                         np.full(3, np.nan), cap.radius_m)
+                         np.full(3, np.nan), cap.radius_m, cap_points=pts)
     elbow, bend, gap, why = elbow_from_lines(cap.centre, upper.point, w, fore.point, params)
     if why:
-        return ArmJoints(False, f"elbow: {why}", cap.centre, elbow, upper.point, fore.point, cap.radius_m, bend, gap)
-    return ArmJoints(True, "", cap.centre, elbow, upper.point, fore.point, cap.radius_m, bend, gap)
+        return ArmJoints(False, f"elbow: {why}", cap.centre, elbow, upper.point, fore.point, cap.radius_m, bend, gap,
+                         cap_points=pts)
+    return ArmJoints(True, "", cap.centre, elbow, upper.point, fore.point, cap.radius_m, bend, gap, cap_points=pts)

@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.perception.frames_io import Intrinsics
-from rehablfd.registration.arm_axes import elbow_from_lines
+from rehablfd.registration.arm_axes import ArmAxesParams, ArmJoints, cap_sphere, elbow_from_lines
 from rehablfd.registration.markers import HandleMarkers, refine_grasp_multiview
 from rehablfd.registration.skeleton import ViewMeasurement
 
@@ -248,15 +248,17 @@ def fuse_views(
                 rej.append(f"view {ids[keep[i]]}: limb length {uppers[i] + fores[i]:.3f} m inconsistent with the "
                            f"others (median {med_l:.3f} m), not used for it")
                 side.remove(i)
-    origins = _origins(ms, [to_base[i] for i in keep], b, angles) if origin == "caps" else \
-        np.array([t[:3, 3] for t in b])
+    origins = np.array([t[:3, 3] for t in b])
+    origin_point = origins.mean(axis=0)
+    if origin == "caps":
+        origin_point, origins = _cap_origin(ms, [to_base[i] for i in keep], angles, origin_point, origins)
     yaws = np.degrees(np.unwrap([np.arctan2(b[i][1, 0], b[i][0, 0]) for i in front]))
     limbs = uppers[side] + fores[side]
     r_body = chordal_mean([b[i][:3, :3] for i in front])
     if trunk_axis == "gravity":
         r_body = _gravity_up(r_body[:, 0])
     return CameraRegistration(
-        T_base_body=_pose(r_body, origins.mean(axis=0)),
+        T_base_body=_pose(r_body, origin_point),
         T_base_grasp=T_grasp,
         limb_length_m=float(limbs.mean()),
         upper_arm_m=float(uppers[side].mean()),
@@ -266,35 +268,66 @@ def fuse_views(
     )
 
 
-def _origins(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], bodies: Sequence[Array],
-             angles: Sequence[float]) -> Array:
-    """With ``origin="caps"``, the body origins (n, 3) the fused origin is the mean of: the
-    shoulder caps' centres of the side views (obliquity beyond :data:`FRONTAL_MAX_DEG`) that
-    measured one (:mod:`rehablfd.registration.arm_axes`: no keypoint height enters); without any,
-    every view's shoulder keypoint (the body frame's origin). Not the default: with the accurate
-    origin, ``rehab simulate``'s straight-arm abduction start is out of the simulated arm's reach
-    for a limb length estimated even a few mm long (docs/registration.md)."""
-    caps = [_apply(t, m.arm.shoulder) for m, t, a in zip(ms, to_base, angles)
-            if a > FRONTAL_MAX_DEG and m.arm is not None and m.arm.has_shoulder]
-    return np.array(caps) if caps else np.array([t[:3, 3] for t in bodies])
+def joint_shoulder(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], views: Sequence[int],
+                   params: ArmAxesParams | None = None) -> Array | None:
+    """The shoulder centre (3,) [base frame] of the views ``views`` that measured a shoulder cap:
+    the centre of one sphere through all their caps' points (the views see the cap from different
+    directions, which a single view's sphere, its centre and radius correlated along the view,
+    lacks: per patient +2.2 ± 1.3 mm high as the mean of the views' centres, +0.0 ± 0.8 mm fitted
+    together, docs/registration.md); the mean of their centres when the joint fit is refused or the
+    caps' points are not kept; None when no view measured one."""
+    caps: list[tuple[ArmJoints, Array]] = []
+    for i in views:
+        joints = ms[i].arm
+        if joints is not None and joints.has_shoulder:
+            caps.append((joints, to_base[i]))
+    if not caps:
+        return None
+    centres = np.array([_apply(t, a.shoulder) for a, t in caps])
+    pts = [(t[:3, :3] @ a.cap_points.T).T + t[:3, 3] for a, t in caps if len(a.cap_points)]
+    if len(pts) == len(caps):
+        fit, _ = cap_sphere(np.vstack(pts), centres.mean(axis=0), float(np.mean([a.cap_radius_m for a, _ in caps])),
+                            params or ArmAxesParams())
+        if fit is not None:
+            return fit.centre
+    return np.asarray(centres.mean(axis=0), float)
+
+
+def _cap_origin(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], angles: Sequence[float],
+                origin: Array, origins: Array) -> tuple[Array, Array]:
+    """With ``origin="caps"``: the body origin from the shoulder caps of the side views (obliquity
+    beyond :data:`FRONTAL_MAX_DEG`) that measured one (:func:`joint_shoulder`: no keypoint height
+    enters) and the per-view cap centres for its standard error; without any, the keypoints'
+    ``origin`` and ``origins`` as given. Not the default: with the accurate origin, ``rehab
+    simulate``'s straight-arm abduction start is out of the simulated arm's reach for a limb length
+    estimated even a few mm long (docs/registration.md)."""
+    views = [i for i, a in enumerate(angles) if a > FRONTAL_MAX_DEG]
+    s = joint_shoulder(ms, to_base, views)
+    if s is None:
+        return origin, origins
+    centres = np.array([_apply(to_base[i], ms[i].arm.shoulder) for i in views  # type: ignore[union-attr]
+                        if ms[i].arm is not None and ms[i].arm.has_shoulder])  # type: ignore[union-attr]
+    return s, centres
 
 
 def _arm_from_depth(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], w: Array, side: list[int],
                     uppers: Array, fores: Array, ids: Sequence[int], rej: list[str]) -> tuple[Array, Array, list[int]]:
     """The arm's lengths of the views in ``side`` from their depth geometry
-    (:mod:`rehablfd.registration.arm_axes`: the shoulder cap's centre, the elbow where the upper
-    arm's and the forearm's lines meet, the latter through the fused grasp point ``w``), in the
-    base frame. When no view in ``side`` has it, the keypoints' ``uppers``, ``fores`` are kept
-    (and ``rej`` says so); else only the views that have it measure the limb length."""
+    (:mod:`rehablfd.registration.arm_axes`), in the base frame: the shoulder ``S`` the centre of
+    one sphere through all their shoulder caps' points (:func:`joint_shoulder`), each view's elbow
+    where the line ``S -> P_u`` and the forearm's line through the fused grasp point ``w`` meet.
+    When no view in ``side`` has it, the keypoints' ``uppers``, ``fores`` are kept (and ``rej``
+    says so); else only the views that have it measure the limb length."""
     up, fo = uppers.copy(), fores.copy()
     ok: list[int] = []
     why: list[str] = []
+    s = joint_shoulder(ms, to_base, side)
     for i in side:
         joints = ms[i].arm
-        if joints is None or not joints.ok:
-            why.append(f"view {ids[i]}: {'not measured' if joints is None else joints.reason}")
+        if s is None or joints is None or not joints.ok:
+            why.append(f"view {ids[i]}: {'not measured' if joints is None else joints.reason or 'no shoulder cap'}")
             continue
-        s, pu, pf = (_apply(to_base[i], p) for p in (joints.shoulder, joints.upper_point, joints.fore_point))
+        pu, pf = (_apply(to_base[i], p) for p in (joints.upper_point, joints.fore_point))
         e, _, _, reason = elbow_from_lines(s, pu, w, pf)
         if reason:
             why.append(f"view {ids[i]}: elbow: {reason}")
