@@ -31,6 +31,8 @@ EXACT_DIR_DEG = 1e-3
 #: 5 mm depth noise along the ray (a D435 at ~1.5 m), a 25 cm segment, 400 points
 NOISY_AXIS_M = 0.004
 NOISY_DIR_DEG = 2.5
+#: the analytic Jacobian against forward differences with a 1e-7 step [m per unit]
+JACOBIAN_ATOL = 1e-5
 #: a radius 30 % off moves the axis by about the radius error (points are on the front half)
 WRONG_RADIUS_DIR_DEG = 3.0
 
@@ -119,6 +121,23 @@ def test_radius_30_percent_wrong_moves_the_axis_by_about_the_radius_error(scale:
     ang, off = _axis_errors(fit, p0, u)
     assert fit.ok and ang < WRONG_RADIUS_DIR_DEG
     assert 0.5 * abs(scale - 1) * r < off < 1.5 * abs(scale - 1) * r + NOISY_AXIS_M
+
+
+def test_analytic_jacobian_matches_finite_differences() -> None:
+    from rehablfd.perception.arm_fit import _jacobian, _normal_basis, _residuals
+
+    rng = np.random.default_rng(7)
+    q = rng.normal(0.0, 0.1, (50, 3)) + [0.0, 0.0, 2.0]
+    r = rng.uniform(0.02, 0.05, 50)
+    p, u, s = np.array([0.01, -0.02, 2.05]), _unit(np.array([0.3, 1.0, -0.2])), 1.1
+    e0, nrm, along = _residuals(q, r, p, u, s)
+    e2, e3 = _normal_basis(u)
+    jac = _jacobian(nrm, along, r, e2, e3, fit_radius=True)
+    h = 1e-7
+    steps = [(h * e2, u, s), (h * e3, u, s), (0.0, _unit(u + h * e2), s), (0.0, _unit(u + h * e3), s), (0.0, u, s + h)]
+    for k, (dp, uk, sk) in enumerate(steps):
+        fd = (_residuals(q, r, p + dp, uk, sk)[0] - e0) / h
+        np.testing.assert_allclose(jac[:, k], fd, atol=JACOBIAN_ATOL)
 
 
 def test_degenerate_input_is_a_clear_fallback() -> None:

@@ -397,6 +397,15 @@ def _normal_basis(u: Array) -> tuple[Array, Array]:
     return e2, np.array([y * e2[2] - z * e2[1], z * e2[0] - x * e2[2], x * e2[1] - y * e2[0]])
 
 
+def _jacobian(nrm: Array, along: Array, r: Array, e2: Array, e3: Array, fit_radius: bool) -> Array:
+    """(n, 4 or 5) d e_i / d(x, y, a, b[, s]) at zero step (the module docstring's formulas)."""
+    ne2, ne3 = np.sum(nrm * e2, axis=1), np.sum(nrm * e3, axis=1)  # no BLAS for tiny products
+    cols = [-ne2, -ne3, -along * ne2, -along * ne3]
+    if fit_radius:
+        cols.append(-r)
+    return np.column_stack(cols)
+
+
 def _residuals(q: Array, r: Array, p: Array, u: Array, s: float) -> tuple[Array, Array, Array]:
     """(residuals e, unit normals n from the axis, axial coordinates v . u)."""
     v = q - p
@@ -460,11 +469,7 @@ def fit_segment_axis(
     converged = False
     for _ in range(params.max_iterations):
         e2, e3 = _normal_basis(u)
-        ne2, ne3 = np.sum(nrm * e2, axis=1), np.sum(nrm * e3, axis=1)  # no BLAS for tiny products
-        cols = [-ne2, -ne3, -along * ne2, -along * ne3]
-        if params.fit_radius:
-            cols.append(-r)
-        jac = np.column_stack(cols)
+        jac = _jacobian(nrm, along, r, e2, e3, params.fit_radius)
         wgt = np.where(np.abs(e) <= k, 1.0, k / np.maximum(np.abs(e), 1e-12))
         jw = jac * wgt[:, None]
         normal = np.einsum("ij,ik->jk", jac, jw)
