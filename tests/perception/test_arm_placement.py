@@ -138,3 +138,13 @@ def test_ray_solve_takes_a_hidden_joints_range_from_a_limb_axis() -> None:
     nan_axis = ((np.full((n, 3), np.nan), u),)
     with_nan, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=nan_axis)
     np.testing.assert_allclose(with_nan, without, atol=EXACT_M)
+
+
+def test_axis_cost_names_are_checked() -> None:
+    from rehablfd.errors import ParameterError
+    from rehablfd.perception.reconstruct import AXIS_COSTS, ReconstructParams
+
+    assert ReconstructParams(axis_cost=AXIS_COSTS).axis_cost == AXIS_COSTS
+    assert ReconstructParams(axis_cost=()).axis_cost == ()
+    with pytest.raises(ParameterError, match="unknown 'wrist/upper_arm'"):
+        ReconstructParams(axis_cost=("wrist/upper_arm",))
