@@ -111,8 +111,8 @@ def test_registration_errors_per_patient(results, patient) -> None:  # type: ign
 
 
 #: patients off issue 8's four, among them the corners of the range that the keypoints missed
-#: (0.50 m / +15° 15.3 mm, 0.61 m / -20° 10.7 mm); with the arm's depth geometry measured 0.8 / 4.4 /
-#: 4.9 / 4.9 / 1.2 / 3.4 mm (docs/registration.md)
+#: (0.50 m / +15° 15.3 mm, 0.61 m / -20° 10.7 mm); with the arm's depth geometry measured 1.0 / 1.2 /
+#: 1.4 / 2.7 / 1.0 / 1.1 mm (docs/registration.md)
 MORE_PATIENTS = [(0.52, 5.0), (0.56, -12.0), (0.59, -20.0), (0.57, 15.0), (0.50, 15.0), (0.61, -20.0)]
 
 
@@ -153,7 +153,7 @@ def test_demo_start_postures(demo_results) -> None:  # type: ignore[no-untyped-d
 
 @pytest.mark.slow
 def test_demo_patient_limb_length_goal(demo_results) -> None:  # type: ignore[no-untyped-def]
-    """The demo's patient's limb length meets issue 8's goal (measured 3.9 mm with the arm's depth
+    """The demo's patient's limb length meets issue 8's goal (measured 2.7 mm with the arm's depth
     geometry; 11.3 mm with the keypoints)."""
     for e in demo_results.values():
         assert e["registration_limb_length_error_m"] <= GOAL_LIMB_M
