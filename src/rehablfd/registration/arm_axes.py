@@ -115,8 +115,11 @@ class SphereFit:
 
 def fit_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float, huber_m: float = 0.005) -> SphereFit:
     """The sphere through ``points`` (n, 3) [m]: ``min sum huber((|q_i - c| - r) / k)`` over
-    ``c`` and ``r`` (scipy's trust-region least squares, ``k = huber_m``), started at
-    ``centre0``, ``radius0_m``. Needs at least 4 points."""
+    ``c`` and ``r`` (scipy's trust-region least squares, ``k = huber_m``). Started at the
+    algebraic fit (``|q|^2 = 2 c . q + r^2 - |c|^2``, linear in ``c`` and ``r^2 - |c|^2``; exact
+    for points on a sphere, so the robust loss never starts far from the sphere, where it can slide
+    off to a huge sphere through a small cap), or at ``centre0``, ``radius0_m`` when that fit is
+    degenerate (points on a plane). Needs at least 4 points."""
     q = np.asarray(points, dtype=float)
     if q.ndim != 2 or q.shape[1] != 3 or len(q) < 4:
         raise ParameterError(f"fit_sphere: expected (n >= 4, 3) points, got shape {q.shape}")
@@ -132,7 +135,13 @@ def fit_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float, huber_m:
         n = diff / np.maximum(np.linalg.norm(diff, axis=1), 1e-12)[:, None]
         return np.column_stack((-n, -np.ones(len(q))))
 
-    sol = least_squares(residuals, np.r_[c0, radius0_m], jac=jacobian, loss="huber", f_scale=huber_m)
+    x0 = np.r_[c0, radius0_m]
+    a = np.column_stack((2.0 * q, np.ones(len(q))))
+    sol_alg, _, rank, _ = np.linalg.lstsq(a, np.sum(q * q, axis=1), rcond=None)
+    r2 = float(sol_alg[3] + sol_alg[:3] @ sol_alg[:3])
+    if rank == 4 and r2 > 0 and math.sqrt(r2) < 10.0 * max(radius0_m, float(np.ptp(q, axis=0).max())):
+        x0 = np.r_[sol_alg[:3], math.sqrt(r2)]
+    sol = least_squares(residuals, x0, jac=jacobian, loss="huber", f_scale=huber_m)
     e = np.abs(sol.fun)
     near = e[e <= 0.02]
     rms = float(np.sqrt(np.mean(near**2))) if near.size else float("nan")
