@@ -23,8 +23,8 @@ from rehablfd.registration.arm_axes import (
 #: exact synthetic points: the fits recover the geometry to numerical precision
 EXACT_ATOL_M = 1e-6
 #: the whole measurement on a ray-cast (pixel-sampled, noise-free) depth image, elbow at 90° or
-#: more open (measured <= 0.25 mm; at 70° the forearm's band takes in the upper arm's surface near
-#: the elbow: 2.9 mm, limb -4.7 mm; docs/registration.md)
+#: more open (measured <= 0.05 mm; at 70° the forearm's band takes in the upper arm's surface near
+#: the elbow: 2.2 mm, limb -3.1 mm; docs/registration.md)
 JOINT_ATOL_M = 0.001
 
 K = Intrinsics(width=640, height=480, fx=615.0, fy=615.0, cx=319.5, cy=239.5)

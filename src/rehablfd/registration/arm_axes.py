@@ -40,7 +40,7 @@ or a tight sleeve), a rounded shoulder cap centred near the humeral head, the cu
 the forearm's axis at the wrist. Any step that cannot be done returns ``ArmJoints.ok = False``
 with the reason (callers keep the keypoints); the shoulder is kept when only the forearm or the
 elbow fails (:attr:`ArmJoints.has_shoulder`). Measured (docs/registration.md): on exact ray-cast
-capsule arms both joints within 0.25 mm for elbow angles of 90-140°; on the simulated wrist-camera
+capsule arms both joints within 0.05 mm for elbow angles of 90-140°; on the simulated wrist-camera
 views the shoulder +0.7 ± 2.2 mm high (the keypoint +8.1 ± 5.0 mm), the elbow -1.3 ± 1.6 mm low.
 """
 
