@@ -14,7 +14,7 @@ GRASP_TOL_M = 0.003
 ORIGIN_TOL_M = 0.015
 LIMB_TOL_M = 0.01
 #: the executed reach ratio against the true registration's: the path is scaled to the estimated
-#: limb length, so it follows the limb-length error (2.1 mm of 0.55 m here: 0.4 % measured); the
+#: limb length, so it follows the limb-length error (1.7 mm of 0.55 m here: +0.34 % measured, with the arm's depth geometry); the
 #: simulation issue's reach-ratio goal is 1 % across subjects
 REACH_RATIO_REL_TOL = 0.01
 
