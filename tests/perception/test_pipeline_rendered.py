@@ -46,6 +46,9 @@ ARM_FIT_MIN_GAIN_M = 0.0015
 #: rotation)
 ARM_FIT_MIN_SHARE = 0.9
 LIMB_LENGTH_TOL_M = 0.02
+#: ... limb length L [m]: measured +0.04 / -1.1 / +2.5 cm (rotation -1.8 cm when L came from the arm
+#: placed with the limb axes' pull; abduction: the raised arm's shoulder keypoint, docs/perception.md)
+MEDIAPIPE_LIMB_TOL_M = {"elbow_flexion": 0.01, "shoulder_rotation": 0.015, "shoulder_abduction": 0.03}
 #: mean angle between the wrist orientation and the ground truth [deg] (measured oracle 4.9 / 6.9 /
 #: 7.9; MediaPipe 5.8 / 9.3 / 5.7)
 ORACLE_ORIENT_MEAN_DEG = 10.0
@@ -91,6 +94,10 @@ def test_oracle_body_frame_paths_do_not_depend_on_trunk_yaw(medium) -> None:  # 
             assert rms <= YAW_PAIR_RMS_M, (i, j, rms)
 
 
+#: the fit's and the unfitted pipeline's limb lengths: the same placement, smoothed or not [m]
+LIMB_FROM_UNPULLED_M = 0.003
+
+
 def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type: ignore[no-untyped-def]
     from pipeline_fixtures import OracleHands, OraclePose
 
@@ -103,6 +110,9 @@ def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type:
     with_fit, gt = oracle_result(path)
     without, _ = oracle_result(path, arm_fit=None)
     assert wrist_rms_m(with_fit, gt) <= wrist_rms_m(without, gt) - ARM_FIT_MIN_GAIN_M
+    # the limb lengths are from the arm placed without the axes' pull (which shortened them)
+    assert with_fit.upper_arm_m == pytest.approx(without.upper_arm_m, abs=LIMB_FROM_UNPULLED_M)
+    assert with_fit.forearm_m == pytest.approx(without.forearm_m, abs=LIMB_FROM_UNPULLED_M)
     gt = load_ground_truth(path)
     with open_recording(path) as reader:
         obs = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0))
@@ -142,6 +152,7 @@ def test_mediapipe_on_rendered_images(medium, exercise: str) -> None:  # type: i
     angle = MAIN_ANGLE[exercise]
     assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= MEDIAPIPE_ROM_TOL_DEG[exercise]
     assert _orientation_error_deg(res, gt) <= MEDIAPIPE_ORIENT_MEAN_DEG
+    assert abs(res.limb_length_m - gt.limb_length_m) <= MEDIAPIPE_LIMB_TOL_M[exercise]
     assert res.trajectory.positions.shape == (res.frames, 3)
     assert set(res.joint_angles_deg) == set(MAIN_ANGLE) | {"shoulder_flexion", "forearm_pronation"}
 

@@ -327,7 +327,13 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     hidden = np.zeros(pts.shape[:2], dtype=bool)  # depth far off the arm: something in front
     axes = (_fit_axes(obs.arm_points[kept], out, arm, params.arm_fit)
             if params.arm_fit is not None and obs.arm_points is not None and params.axis_cost else None)
-    repaired, dropped = _place_arm(out, times, from_bone, 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy), params, axes)
+    focal = 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy)
+    # the limb lengths from the arm placed without the axes' pull: the pull trades a hidden joint's
+    # range for bone length, and shortened MediaPipe's shoulder-rotation limb by 2-3 cm
+    unpulled = out.copy() if axes is not None else None
+    repaired, dropped = _place_arm(out, times, from_bone, focal, params, axes)
+    if unpulled is not None:
+        _place_arm(unpulled, times, from_bone, focal, params, None)
     for ck, d in dropped.items():
         hidden[kept[d], ck] = True
     if repaired:
@@ -357,7 +363,7 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     n_cam = _thumb_directions(obs, kept, out, arm, params)
     rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
                               arm, params.body_frame, fr,
-                              first_window=max(1, int(round(params.first_window_s * obs.fps))))
+                              first_window=max(1, round(params.first_window_s * obs.fps)))
     body = to_body(out, rot, origin)
     n_body = np.einsum("nji,nj->ni", rot, n_cam)
     w_body = body[:, _k(f"{arm}_wrist")]
@@ -365,8 +371,11 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
                          w_body + n_body, w_body, arm)
     q = quat.make_continuous(np.array([quat.from_matrix(r) for r in kin.wrist]))
     raw_ok = complete[kept]
-    upper = np.linalg.norm(out[:, _k(f"{arm}_elbow")] - out[:, _k(f"{arm}_shoulder")], axis=1)
-    fore = np.linalg.norm(out[:, _k(f"{arm}_wrist")] - out[:, _k(f"{arm}_elbow")], axis=1)
+    limbs = out if unpulled is None else unpulled
+    upper = np.linalg.norm(limbs[:, _k(f"{arm}_elbow")] - limbs[:, _k(f"{arm}_shoulder")], axis=1)
+    fore = np.linalg.norm(limbs[:, _k(f"{arm}_wrist")] - limbs[:, _k(f"{arm}_elbow")], axis=1)
+    if unpulled is not None:
+        raw_ok = raw_ok & np.isfinite(upper) & np.isfinite(fore)
     return Reconstruction(
         kept=kept, times=times, points_camera=out, bridged=bridged, R_camera_body=rot, origin_camera=origin,
         wrist_position_body=body[:, _k(f"{arm}_wrist")], wrist_quat_body=q, angles_deg=kin.angles_deg,
