@@ -76,7 +76,7 @@ class DemoConfig:
 #: In shoulder rotation the upper arm is strapped as demonstrated, so the path's circle is
 #: centred on the patient's elbow: strapped where the relaxed arm fell instead (−2° against the
 #: demonstrated 8°), the patient's rotation ran −31° → +57° against the demonstration's −45° →
-#: +45° (now −45° → +45°) and the passive peak force was 23 N instead of 12.5 N. In abduction the elbow is splinted
+#: +45° (now −44° → +44°) and the passive peak force was 23 N instead of 10.6 N. In abduction the elbow is splinted
 #: where it settles: free, it bent under the patient's effort and the assisted calibration timed
 #: out. Elbow flexion is not strapped: strapped (where the upper arm settles, or at the perceived
 #: angles) the passive calibration halted at 50 N, the perceived 110° path being one the strapped
