@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fake_rtde import FakeUrController
+from run_files import LIMB_M, PATIENT, write_run_files
 
 from rehablfd.backends.ur_config import UrConfig
 from rehablfd.backends.ur_rtde import UrRtdeBackend
@@ -13,13 +14,7 @@ from rehablfd.cli import cmd_run
 from rehablfd.cli.main import main
 from rehablfd.errors import HardwareError, InputFileError, RehabError
 from rehablfd.geometry import frames
-from rehablfd.geometry import quaternion as quat
-from rehablfd.learning.dmp import CartesianDMP
-from rehablfd.learning.exercise import Exercise, save_exercise
-from rehablfd.learning.force_model import ForceModel
-from rehablfd.learning.synthetic import demonstration
 from rehablfd.robot_session import (
-    Registration,
     RunOptions,
     file_sha256,
     first_run_params,
@@ -27,41 +22,16 @@ from rehablfd.robot_session import (
     load_registration,
     prepare,
     run_robot_session,
-    save_calibration,
-    save_registration,
 )
 from rehablfd.store import SessionStore
 
-PATIENT = "P07"
-LIMB_M = 0.55
 HOST = "192.0.2.20"  # TEST-NET-1, never contacted
 
 
 @pytest.fixture(scope="module")
 def exercise_files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("run")
-    demo = demonstration(
-        "elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0
-    )
-    dmp = CartesianDMP.fit(demo, 0.61)
-    ex_path = d / "elbow.json"
-    save_exercise(ex_path, Exercise("elbow flexion", dmp, source="synthetic"))
-    rng = np.random.default_rng(0)
-    s = rng.uniform(dmp.s_end, 1.0, 400)
-    f = 3.0 + 2.0 * np.sin(3 * s) + rng.normal(0, 0.3, 400)
-    model = ForceModel.from_samples(s, f, max_components=2)
-    cal = d / "cal.json"
-    save_calibration(cal, model, PATIENT, file_sha256(ex_path))
-    # the fake robot's TCP (base) sits exactly at the exercise's start
-    c = FakeUrController()
-    path = dmp.reference_path(LIMB_M)
-    T_base_tcp = frames.from_pose(c.position, quat.from_rotvec(c.rotvec))
-    T_body_tcp = frames.from_pose(path.start_position, path.sample(path.s_start).quaternion)
-    reg_path = d / "reg.json"
-    save_registration(
-        reg_path, Registration(PATIENT, T_base_tcp @ frames.invert(T_body_tcp), LIMB_M, "right")
-    )
-    return ex_path, cal, reg_path, model
+    f = write_run_files(tmp_path_factory.mktemp("run"))
+    return f.exercise, f.calibration, f.registration, f.model
 
 
 def options(files, **kw):

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 from fake_rtde import FakeUrController
+from run_files import PATIENT, write_run_files
 
 from rehablfd.backends.ur_config import UrConfig
 from rehablfd.backends.ur_rtde import UrRtdeBackend
@@ -25,28 +26,17 @@ from rehablfd.cli import cmd_run
 from rehablfd.cli.main import main
 from rehablfd.errors import HardwareError
 from rehablfd.geometry import frames
-from rehablfd.geometry import quaternion as quat
-from rehablfd.learning.dmp import CartesianDMP
-from rehablfd.learning.exercise import Exercise, save_exercise
-from rehablfd.learning.force_model import ForceModel
-from rehablfd.learning.synthetic import demonstration
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.registration import watch_thread as wt
 from rehablfd.registration.handeye import HandEye, save_hand_eye
 from rehablfd.registration.trunk_watch import TrunkWatch, TrunkWatchConfig
 from rehablfd.registration.watch_thread import WatchThread
 from rehablfd.robot_session import (
-    Registration,
     RunOptions,
-    file_sha256,
     run_robot_session,
-    save_calibration,
-    save_registration,
 )
 from rehablfd.store import SessionStore
 
-PATIENT = "P07"
-LIMB_M = 0.55
 HOST = "192.0.2.20"  # TEST-NET-1, never contacted
 T_REF = np.eye(4)
 #: a guard against a hung test only (the assertions never use it)
@@ -132,27 +122,12 @@ def _wait(cond: Any) -> None:
 
 
 @pytest.fixture(scope="module")
-def exercise_files(tmp_path_factory):  # as tests/backends/test_robot_session.py
+def exercise_files(tmp_path_factory):
     d = tmp_path_factory.mktemp("watch")
-    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
-    dmp = CartesianDMP.fit(demo, 0.61)
-    ex_path = d / "elbow.json"
-    save_exercise(ex_path, Exercise("elbow flexion", dmp, source="synthetic"))
-    rng = np.random.default_rng(0)
-    s = rng.uniform(dmp.s_end, 1.0, 400)
-    f = 3.0 + 2.0 * np.sin(3 * s) + rng.normal(0, 0.3, 400)
-    cal = d / "cal.json"
-    save_calibration(cal, ForceModel.from_samples(s, f, max_components=2), PATIENT, file_sha256(ex_path))
-    c = FakeUrController()
-    path = dmp.reference_path(LIMB_M)
-    T_base_tcp = frames.from_pose(c.position, quat.from_rotvec(c.rotvec))
-    T_body_tcp = frames.from_pose(path.start_position, path.sample(path.s_start).quaternion)
-    reg_path = d / "reg.json"
-    T_base_body = T_base_tcp @ frames.invert(T_body_tcp)
-    save_registration(reg_path, Registration(PATIENT, T_base_body, LIMB_M, "right"))
+    f = write_run_files(d)
     he_path = d / "he.json"
     save_hand_eye(he_path, HandEye(np.eye(4), Intrinsics(640, 480, 600.0, 600.0, 320.0, 240.0), 0.001, 0.1, 10))
-    return ex_path, cal, reg_path, he_path, T_base_body
+    return f.exercise, f.calibration, f.registration, he_path, f.T_base_body
 
 
 def _backend(c: FakeUrController) -> Any:
