@@ -92,10 +92,11 @@ def place(world: Any, T_base_body: Array, start: Any,
     T_rest_used = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_base_body
     p = frames.apply(T_rest_used, start.position)
     q = quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion)
-    names = world.patient_joint_angles(include_wrist=True)
+    from rehablfd.sim.patient import JOINT_NAMES
+
     for j in holds or {}:
-        if j not in names:
-            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(names)}")
+        if j not in JOINT_NAMES:
+            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(JOINT_NAMES)}")
     fixed = {j: float(a) for j, a in (holds or {}).items() if a is not None}
     if fixed:
         from rehablfd.sim.behaviours import Relaxed
