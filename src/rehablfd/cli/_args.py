@@ -100,12 +100,16 @@ def strap(text: str) -> tuple[str, float | None]:
     return name, angle
 
 
-STRAP_HELP = ("strap a joint not involved in the exercise (repeatable): JOINT=DEG at that angle, JOINT alone "
-              "where the relaxed arm settles; joints: shoulder_abduction, shoulder_flexion, shoulder_rotation, "
-              "elbow_flexion, forearm_pronation, wrist_flexion, wrist_deviation. The paper's protocol (as in "
-              "rehab experiments): elbow flexion --strap shoulder_abduction --strap shoulder_flexion; shoulder "
-              "rotation --strap shoulder_abduction; shoulder abduction --strap elbow_flexion (default: none, "
-              "the arm free)")
+def add_strap_option(p: argparse.ArgumentParser) -> None:
+    """``--strap JOINT[=DEG]`` (repeatable; :func:`strap`, :func:`straps`), the joints named from
+    the simulated patient's model."""
+    from rehablfd.sim.patient import JOINT_NAMES
+
+    p.add_argument("--strap", type=strap, action="append", default=[], metavar="JOINT[=DEG]", help=(
+        "strap a joint not involved in the exercise (repeatable): JOINT=DEG at that angle, JOINT alone where the "
+        f"relaxed arm settles; joints: {', '.join(JOINT_NAMES)}. The paper's protocol (as in rehab experiments): "
+        "elbow flexion --strap shoulder_abduction --strap shoulder_flexion; shoulder rotation --strap "
+        "shoulder_abduction; shoulder abduction --strap elbow_flexion (default: none, the arm free)"))
 
 
 def straps(values: list[tuple[str, float | None]]) -> dict[str, float | None] | None:

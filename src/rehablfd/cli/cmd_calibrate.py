@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)")
     p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)")
     p.add_argument("--corridor-k", type=_args.positive_float, default=5.0, help="corridor half-width for the figure [sigma], > 0 (default 5)")
-    p.add_argument("--strap", type=_args.strap, action="append", default=[], metavar="JOINT[=DEG]", help=_args.STRAP_HELP)
+    _args.add_strap_option(p)
     p.add_argument("--no-plot", action="store_true", help="skip the figure (MODEL.png)")
 
 

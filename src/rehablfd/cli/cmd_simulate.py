@@ -79,7 +79,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repetitions", type=int, default=None, help="repetitions, >= 1 (default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="any other controller parameter (e.g. --set gamma=0.02 --set deadband=1)")
-    p.add_argument("--strap", type=_args.strap, action="append", default=[], metavar="JOINT[=DEG]", help=_args.STRAP_HELP)
+    _args.add_strap_option(p)
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
 
 
