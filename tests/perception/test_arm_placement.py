@@ -9,7 +9,7 @@ import pytest
 
 from rehablfd.perception.bones import RaySolve, solve_on_rays
 from rehablfd.perception.limb_surface import ArmCapsules, capsule_entry, joint_offsets
-from rehablfd.perception.wrist import HandWristFusion, fuse_hand_wrist
+from rehablfd.perception.wrist import WRIST_TO_MCP3_M, HandWristFusion, fuse_hand_wrist, refine_wrist
 
 #: exact geometry [m]
 EXACT_M = 1e-9
@@ -114,6 +114,23 @@ def test_fuse_hand_wrist_gates_averages_and_bridges() -> None:
     np.testing.assert_allclose(gap[2], body[2] + [0.0, 0.02, 0.0], atol=EXACT_M)
     alone, used_alone = fuse_hand_wrist(t, body * np.nan, hand, uv_b, uv_h, uv_e)
     assert used_alone[0] and np.allclose(alone[0], hand[0])
+
+
+def test_refine_wrist_from_the_knuckle_bridges_short_losses_only() -> None:
+    """The wrist 8.5 cm behind the middle knuckle along elbow -> knuckle; the body model's wrist
+    2 cm up the forearm is corrected, a 0.3 s hand loss is bridged, beyond 0.5 s the wrist is kept."""
+    n = 30
+    t = np.arange(n) / 10.0
+    elbow = np.tile([0.0, 0.0, 2.0], (n, 1))
+    true_wrist = elbow + [0.0, 0.25, 0.0]
+    knuckle = true_wrist + [0.0, WRIST_TO_MCP3_M, 0.0]
+    body = true_wrist - [0.0, 0.02, 0.0]
+    knuckle[5:8] = np.nan     # 0.3 s without the hand: bridged
+    knuckle[15:] = np.nan     # the hand gone for good: kept 0.5 s, then the body model's wrist
+    out, used = refine_wrist(t, body, elbow, knuckle)
+    assert used == 12
+    np.testing.assert_allclose(out[:20], true_wrist[:20], atol=EXACT_M)
+    np.testing.assert_allclose(out[20:], body[20:], atol=EXACT_M)
 
 
 def test_ray_solve_takes_a_hidden_joints_range_from_a_limb_axis() -> None:

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from rehablfd.errors import RehabError
 from rehablfd.geometry import quaternion as quat
-from rehablfd.perception.body_frame import body_frames, body_rotations, to_body
+from rehablfd.perception.body_frame import body_frames, body_rotations, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import ray_to_sphere, repair_bone
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps
@@ -148,6 +148,39 @@ def test_first_frame_orientation_is_kept_per_frame_follows() -> None:
     per, _ = body_frames(ls, rs, rh, "right", "per-frame")
     np.testing.assert_allclose(first[1], first[0])
     assert not np.allclose(per[1], per[0])
+
+
+def _rot_z(deg: float) -> np.ndarray:
+    c, s_ = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-0.1, 0.1), st.floats(-0.1, 0.1), st.floats(-15.0, 15.0), st.integers(0, 2), st.integers(0, 10**6))
+def test_trunk_anchored_shoulder_rides_with_the_trunk_not_with_its_keypoint(
+        dx: float, dz: float, turn_deg: float, bad_carrier: int, seed: int) -> None:
+    """A rigid trunk that shifts and turns after a still start: the anchored shoulder is the true
+    one in every frame although its keypoint wanders off after the start (the arm pulling it) and
+    one of the three carriers is 6 cm off in the second half (hidden, misread)."""
+    rng = np.random.default_rng(seed)
+    n, m = 40, 8
+    local = np.array([[0.18, 0.0, 0.0], [-0.18, 0.0, 0.0], [-0.1, 0.0, -0.5], [0.1, 0.0, -0.5]])  # R sh, L sh, hips
+    frac = np.clip((np.arange(n) - m) / (n - m), 0.0, 1.0)
+    poses = [(_rot_z(turn_deg * f), np.array([dx * f, 0.0, 2.0 + dz * f])) for f in frac]
+    pts = np.stack([[r @ p + t for p in local] for r, t in poses])             # (n, 4, 3) camera frame
+    truth = pts[:, 0].copy()
+    keypoint = truth + np.where(np.arange(n)[:, None] >= m, rng.normal(0.0, 0.03, (n, 3)), 0.0)
+    carriers = pts[:, 1:].copy()
+    carriers[n // 2:, bad_carrier] += [0.0, 0.06, 0.0]
+    rotations = np.stack([r for r, _ in poses])
+    got = trunk_anchored_origin(keypoint, carriers, rotations, first_window=m)
+    np.testing.assert_allclose(got, truth, atol=POS_ATOL_M)
+
+
+def test_trunk_anchored_shoulder_needs_the_start_seen() -> None:
+    carriers = np.full((5, 3, 3), np.nan)
+    with pytest.raises(RehabError, match="first 2 frames"):
+        trunk_anchored_origin(np.zeros((5, 3)), carriers, np.repeat(np.eye(3)[None], 5, axis=0), first_window=2)
 
 
 def test_degenerate_trunk_names_the_frames() -> None:

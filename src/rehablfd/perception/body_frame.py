@@ -104,3 +104,36 @@ def to_body(points_camera: Array, rotations: Array, origin: Array) -> Array:
     p = np.asarray(points_camera, dtype=float)
     d = p - origin.reshape(origin.shape[0], *([1] * (p.ndim - 2)), 3)
     return np.einsum("nji,n...j->n...i", rotations, d)
+
+
+def trunk_anchored_origin(shoulder: Array, carriers: Array, rotations: Array, first_window: int = 1) -> Array:
+    """The exercising shoulder (n, 3) as a point fixed in the trunk [m], camera frame.
+
+    The shoulder keypoint moves with the arm it carries, not only with the trunk: raising the arm
+    lifts it by 2-3 cm on the renders and a hand passing in front of it changes its depth reading
+    by up to 5 cm (docs/perception.md). The joint centre itself is fixed in the trunk. So it is
+    placed once, as the mean of its keypoint over the first ``first_window`` frames (the
+    demonstration starts at rest, the same window as the 'first' orientation), and carried along
+    by the trunk's pose in every frame: the orientation ``rotations`` (n, 3, 3) (``R_camera_body``
+    of :func:`body_frames`) and the translation of the ``carriers`` (n, c, 3), trunk landmarks the
+    exercising arm does not move (the other shoulder and the hips). Each carrier gives the
+    shoulder's position by the same rigid motion; the component-wise median over the carriers
+    stands a single landmark that is hidden or off (NaN rows are skipped; a carrier without a
+    finite position in the first window is not used).
+    """
+    s = np.atleast_2d(np.asarray(shoulder, dtype=float))
+    c = np.asarray(carriers, dtype=float)
+    if c.ndim != 3 or c.shape[0] != s.shape[0] or c.shape[2] != 3:
+        raise ParameterError(f"carriers must be (n, c, 3) with n = {s.shape[0]}, got {c.shape}")
+    m = max(1, min(int(first_window), len(s)))
+    usable = np.all(np.isfinite(c[:m]), axis=(0, 2))
+    if not usable.any() or not np.all(np.isfinite(s[:m])):
+        raise RehabError("body frame: no trunk landmark and shoulder seen in all of the first "
+                         f"{m} frames to carry the shoulder with the trunk")
+    c = c[:, usable]
+    r0 = rotations[0]
+    rel = np.einsum("nij,jk->nik", rotations, r0.T)           # R_i R_0^T: the trunk's turn since the start
+    s0, c0 = s[:m].mean(axis=0), c[:m].mean(axis=0)            # (3,), (c, 3)
+    # the shoulder as each carrier sees it: c_i + R_i R_0^T (s0 - c0)
+    seen = c + np.einsum("nij,cj->nci", rel, s0[None] - c0)
+    return np.nanmedian(seen, axis=1)

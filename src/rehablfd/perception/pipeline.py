@@ -50,8 +50,8 @@ class PerceptionConfig:
     observe: ObserveParams = field(default_factory=ObserveParams)
     gaps: GapPolicy = field(default_factory=GapPolicy)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
-    #: correct the body model's wrist with the hand's knuckles (see rehablfd.perception.wrist)
-    wrist_from_hand: bool = False
+    #: correct the wrist with the hand's middle knuckle (see rehablfd.perception.wrist)
+    wrist_from_hand: bool = True
 
     def __post_init__(self) -> None:
         check_arm(self.arm)

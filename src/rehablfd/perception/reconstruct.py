@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
-from rehablfd.perception.body_frame import body_frames, check_arm, to_body
+from rehablfd.perception.body_frame import body_frames, check_arm, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
 from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
@@ -47,6 +47,8 @@ class NoPersonError(RehabError):
 
 #: the joint / limb-axis pairs of ``ReconstructParams.axis_cost``
 AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")
+#: where the body frame's origin comes from (``ReconstructParams.shoulder``)
+SHOULDER_MODES = ("trunk", "keypoint")
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,16 @@ class ReconstructParams:
     body_frame: str = "first"
     #: 'first' body-frame orientation: averaged over this much of the clip's start [s]
     first_window_s: float = 0.5
+    #: the exercising shoulder (the body frame's origin): ``'trunk'``, a point fixed in the trunk,
+    #: placed over the first window (the arm at rest) and carried along by the trunk's motion
+    #: (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin`), or ``'keypoint'``, the
+    #: shoulder keypoint of every frame
+    shoulder: str = "trunk"
+    #: low-pass of the trunk-carried shoulder's path [Hz]: standing sway and weight shifts lie
+    #: below ~1 Hz and the landmarks that carry the shoulder are noisy (on the renders 0.5 Hz lost
+    #: a 0.7 Hz, 2 cm forward-back sway: 1.57 cm wrist RMS against 1.16 cm at 1 Hz; 1-3 Hz give
+    #: the same figures on still clips)
+    trunk_cutoff_hz: float = 1.0
     gaps: GapPolicy = field(default_factory=GapPolicy)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
     bones: BoneCheck = field(default_factory=BoneCheck)
@@ -75,10 +87,10 @@ class ReconstructParams:
     #: constant one by more than this [m]
     occlusion_margin_m: float = 0.02
     knuckles: KnuckleFit = field(default_factory=KnuckleFit)
-    #: correct the body model's wrist with the hand's knuckles (:mod:`~rehablfd.perception.wrist`).
-    #: Off by default: on the renders it helps when the hand is seen throughout (shoulder rotation
-    #: 5.7 -> 2.8 cm RMS with MediaPipe) and hurts when the hand is lost in the flexed poses.
-    wrist_from_hand: bool = False
+    #: correct the (fused) wrist with the hand's middle knuckle (:func:`~rehablfd.perception.wrist.refine_wrist`):
+    #: the hand model's knuckles are its sharpest points (1-3 px on the renders, the body model's
+    #: wrist 4-12 px up the forearm); False: the fused wrist as it is
+    wrist_from_hand: bool = True
     #: the hand model's wrist landmark in place of the body model's where it passes the gate
     #: (:func:`~rehablfd.perception.wrist.fuse_hand_wrist`); None: the body model's wrist only
     hand_wrist: HandWristFusion | None = field(default_factory=HandWristFusion)
@@ -94,6 +106,11 @@ class ReconstructParams:
     axis_cost: tuple[str, ...] = ("elbow/upper_arm", "wrist/forearm")
 
     def __post_init__(self) -> None:
+        if self.shoulder not in SHOULDER_MODES:
+            raise ParameterError(f"ReconstructParams.shoulder must be one of {', '.join(SHOULDER_MODES)}, "
+                                 f"got {self.shoulder!r}")
+        if not (np.isfinite(self.trunk_cutoff_hz) and self.trunk_cutoff_hz > 0):
+            raise ParameterError(f"ReconstructParams.trunk_cutoff_hz must be > 0 Hz, got {self.trunk_cutoff_hz}")
         bad = [c for c in self.axis_cost if c not in AXIS_COSTS]
         if bad:
             raise ParameterError(f"ReconstructParams.axis_cost: unknown {', '.join(map(repr, bad))}; "
@@ -317,8 +334,9 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
                                            params.hand_wrist)
         if hand_used.any():
             notes.append(f"wrist: body and hand model landmarks fused in {int(hand_used.sum())} of {len(kept)} frames")
+    wk = _k(f"{arm}_wrist")
+    fused_wrist = out[:, wk].copy()
     if params.wrist_from_hand:
-        wk = _k(f"{arm}_wrist")
         out[:, wk], _ = refine_wrist(times, out[:, wk], out[:, _k(f"{arm}_elbow")], out[:, _k("middle_mcp")])
     from_bone = (np.zeros(out.shape[:2], dtype=bool) if obs.depth_from_bone is None
                  else obs.depth_from_bone[kept].copy())
@@ -328,9 +346,15 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     axes = (_fit_axes(obs.arm_points[kept], out, arm, params.arm_fit)
             if params.arm_fit is not None and obs.arm_points is not None and params.axis_cost else None)
     focal = 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy)
-    # the limb lengths from the arm placed without the axes' pull: the pull trades a hidden joint's
-    # range for bone length, and shortened MediaPipe's shoulder-rotation limb by 2-3 cm
-    unpulled = out.copy() if axes is not None else None
+    # the limb lengths from the arm placed without the axes' pull and with the wrist before the
+    # knuckle refinement, between the shoulder keypoint of each frame (not the trunk-anchored one):
+    # the pull trades a hidden joint's range for bone length (it shortened MediaPipe's
+    # shoulder-rotation limb by 2-3 cm), and the body model's keypoints are off up the arm
+    # together, which their distances cancel and a corrected joint alone does not (MediaPipe's
+    # forearm +0.3 to +4.8 cm with the refined wrist, docs/perception.md)
+    unpulled = out.copy() if (axes is not None or params.wrist_from_hand) else None
+    if unpulled is not None:
+        unpulled[:, wk] = fused_wrist
     repaired, dropped = _place_arm(out, times, from_bone, focal, params, axes)
     if unpulled is not None:
         _place_arm(unpulled, times, from_bone, focal, params, None)
@@ -361,9 +385,15 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
             "following the one nearest the camera"
         )
     n_cam = _thumb_directions(obs, kept, out, arm, params)
+    first_window = max(1, round(params.first_window_s * obs.fps))
     rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
-                              arm, params.body_frame, fr,
-                              first_window=max(1, round(params.first_window_s * obs.fps)))
+                              arm, params.body_frame, fr, first_window=first_window)
+    if params.shoulder == "trunk":
+        other = "left" if arm == "right" else "right"
+        carriers = np.stack([out[:, _k(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
+        origin = trunk_anchored_origin(out[:, _k(f"{arm}_shoulder")], carriers, rot, first_window)
+        origin = lowpass_zero_phase(origin, obs.fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
+        out[:, _k(f"{arm}_shoulder")] = origin
     body = to_body(out, rot, origin)
     n_body = np.einsum("nji,nj->ni", rot, n_cam)
     w_body = body[:, _k(f"{arm}_wrist")]

@@ -1,8 +1,8 @@
 """The wrist centre refined from the hand landmarks.
 
-Default (:func:`fuse_hand_wrist`): the hand model's own wrist landmark, gated and averaged with
-the body model's wrist. Optional (:func:`refine_wrist`, ``wrist_from_hand``): the wrist from the
-middle knuckle, described next.
+Two steps, both on by default (``ReconstructParams.hand_wrist`` and ``wrist_from_hand``): first
+(:func:`fuse_hand_wrist`) the hand model's own wrist landmark, gated and averaged with the body
+model's wrist; then (:func:`refine_wrist`) the wrist from the middle knuckle, described next.
 
 Body models place the wrist keypoint loosely (on the renders MediaPipe Pose puts it ~4.5 cm up
 the forearm whenever the elbow is bent); the hand model's knuckles are sharper. The wrist joint
@@ -14,7 +14,13 @@ hand, and the hand continues the forearm, so ::
 The correction ``W_hand - W_body`` (where both exist and it is below :data:`MAX_CORRECTION_M`) is
 interpolated in time over the frames without a hand and added to the body model's wrist: the
 hand fixes the bias, the body model keeps the frame-to-frame detail, and nothing jumps when the
-hand drops out. Without any hand the body model's wrist is kept.
+hand drops out. Farther than ``max_bridge_s`` from a frame with the hand, and without any hand,
+the wrist is left as it was.
+
+Measured on the nine rendered clips of docs/perception.md (MediaPipe, after the fusion): the
+body model's wrist pixel lies 4-12 px up the forearm, the hand model's wrist -2 to +8 px and its
+knuckles 1-3 px from the truth; with this step the wrist RMS goes from 3.24 to 2.42 cm (mean of
+the nine; the exact-pixel oracle 0.99 -> 0.87 cm).
 
 Anthropometry: wrist crease to the 3rd MCP ≈ 0.46 of the hand length (≈ 0.108 of the stature,
 Winter 2009, Table 4.1), i.e. 8.5 cm for a 1.72 m adult.
@@ -32,19 +38,33 @@ WRIST_TO_MCP3_M = 0.085
 MAX_CORRECTION_M = 0.08
 
 
-def refine_wrist(times: Array, wrist: Array, elbow: Array, middle_mcp: Array) -> tuple[Array, int]:
+def _bridged(times: Array, where: NDArray[np.bool_], values: Array, max_bridge_s: float) -> tuple[Array, NDArray[np.bool_]]:
+    """``values`` (n, 3) known ``where`` (n,), linearly interpolated in ``times`` over the other
+    frames, and which frames lie within ``max_bridge_s`` of a known one."""
+    tb = times[where]
+    full = np.column_stack([np.interp(times, tb, values[where, i]) for i in range(values.shape[1])])
+    j = np.clip(np.searchsorted(tb, times), 1, len(tb) - 1) if len(tb) > 1 else np.zeros(len(times), dtype=int)
+    gap = np.minimum(np.abs(times - tb[j]), np.abs(times - tb[np.maximum(j - 1, 0)]))
+    return full, gap <= max_bridge_s
+
+
+def refine_wrist(times: Array, wrist: Array, elbow: Array, middle_mcp: Array,
+                 max_bridge_s: float = 0.5) -> tuple[Array, int]:
     """(refined wrist (n, 3) [m], number of frames where the hand gave the correction).
 
-    All inputs camera frame, (n, 3), NaN where missing; ``wrist`` is not modified.
+    All inputs camera frame, (n, 3), NaN where missing; ``times`` (n,) [s] increasing; ``wrist``
+    is not modified. The correction is interpolated up to ``max_bridge_s`` from a frame that
+    gave it (as in :class:`HandWristFusion`); farther, the wrist is kept.
     """
     axis = middle_mcp - elbow
-    w_hand = middle_mcp - WRIST_TO_MCP3_M * axis / np.linalg.norm(axis, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore"):
+        w_hand = middle_mcp - WRIST_TO_MCP3_M * axis / np.linalg.norm(axis, axis=1, keepdims=True)
     corr = w_hand - wrist
     ok = np.all(np.isfinite(corr), axis=1) & (np.linalg.norm(np.nan_to_num(corr, nan=1e9), axis=1) < MAX_CORRECTION_M)
     if not ok.any():
         return wrist.copy(), 0
-    smooth = np.column_stack([np.interp(times, times[ok], corr[ok, i]) for i in range(3)])
-    return wrist + smooth, int(ok.sum())
+    smooth, near = _bridged(times, ok, corr, max_bridge_s)
+    return np.where(near[:, None], wrist + smooth, wrist), int(ok.sum())
 
 
 @dataclass(frozen=True)
@@ -90,12 +110,7 @@ def fuse_hand_wrist(
     diff = np.zeros_like(out)
     near = np.zeros(len(out), dtype=bool)
     if both.any():
-        tb = times[both]
-        full = hand_wrist[both] - body_wrist[both]
-        diff = np.column_stack([np.interp(times, tb, full[:, i]) for i in range(3)])
-        j = np.clip(np.searchsorted(tb, times), 1, len(tb) - 1) if len(tb) > 1 else np.zeros(len(times), dtype=int)
-        gap = np.minimum(np.abs(times - tb[j]), np.abs(times - tb[np.maximum(j - 1, 0)]))
-        near = gap <= params.max_bridge_s
+        diff, near = _bridged(times, both, hand_wrist - body_wrist, params.max_bridge_s)
     w = params.hand_weight
     out = np.where((near & have_body)[:, None], body_wrist + w * diff, out)
     only_hand = gated & ~have_body
