@@ -28,34 +28,27 @@ MAIN_ANGLE = {"elbow_flexion": "elbow_flexion", "shoulder_rotation": "shoulder_r
 #: 0.65 / 0.94 / 0.62 without: the elbow and wrist on their pixel rays from depth, bone length,
 #: continuity and the fitted axes; the issue's goal is 1.5 cm)
 ORACLE_WRIST_RMS_M = {"elbow_flexion": 0.010, "shoulder_rotation": 0.010, "shoulder_abduction": 0.010}
-#: main-angle ROM error [deg] (measured -2.6 / -0.8 / +0.2 with the knuckle wrist and the
-#: trunk-anchored shoulder, +1.3 / -0.8 / -0.5 before: with exact pixels the knuckle wrist, set
-#: off along the raw elbow -> knuckle line, costs elbow flexion 1-4°, while it takes MediaPipe's
-#: elbow-flexion ROM error from +7.3 to +4.0° on these clips, docs/perception.md; goal 2)
-ORACLE_ROM_TOL_DEG = {"elbow_flexion": 3.0, "shoulder_rotation": 1.5, "shoulder_abduction": 1.0}
-#: ... and the left arm's elbow flexion (measured -3.5°, -2.4° before)
-ORACLE_LEFT_ROM_TOL_DEG = 4.0
-#: real MediaPipe (pose + hand, wrists fused, knuckle wrist, trunk-anchored shoulder): measured
-#: 1.6 / 1.9 / 3.2 cm (2.6 / 3.0 / 3.3 without the last two)
-MEDIAPIPE_WRIST_RMS_M = 0.04
-#: ... ROM error [deg]: measured +4.0 / -0.0 / -4.1 (+7.3 / -0.6 / -4.0 without the last two)
-MEDIAPIPE_ROM_TOL_DEG = {"elbow_flexion": 5.5, "shoulder_rotation": 2.0, "shoulder_abduction": 5.0}
+#: main-angle ROM error [deg] (measured +1.7 / -0.7 / -0.5 with the fit, +2.3 / -1.4 / -0.5
+#: without; goal 2)
+ORACLE_ROM_TOL_DEG = {"elbow_flexion": 2.5, "shoulder_rotation": 1.5, "shoulder_abduction": 1.0}
+#: real MediaPipe (pose + hand, wrists fused): measured 2.6 / 3.0 / 3.3 cm (2.5 / 3.1 / 3.3 without
+#: the fit)
+MEDIAPIPE_WRIST_RMS_M = 0.045
+#: ... ROM error [deg]: measured +6.9 / -0.6 / -4.0 (+4.8 / -1.2 / -4.1 without the fit: on this
+#: clip the fit makes elbow flexion worse, docs/perception.md)
+MEDIAPIPE_ROM_TOL_DEG = {"elbow_flexion": 8.0, "shoulder_rotation": 2.0, "shoulder_abduction": 5.0}
 #: same motion, trunk turned -20° / 0 / +15°: body-frame paths after aligning the starts [m]
 #: (measured 1.9 / 1.9 / 0.7 cm on these 2 s clips with the fit, 2.2 / 2.0 / 0.7 without)
 YAW_PAIR_RMS_M = 0.025
-#: the limb-axis fit's gain on the oracle shoulder rotation (0.69 -> 0.59 cm measured; 0.94 -> 0.69
-#: before the knuckle wrist and the trunk-anchored shoulder took the rest of the error) [m]
-ARM_FIT_MIN_GAIN_M = 0.0005
+#: the limb-axis fit's gain on the oracle shoulder rotation (0.94 -> 0.69 cm measured) [m]
+ARM_FIT_MIN_GAIN_M = 0.0015
 #: share of the body-model frames with enough upper-arm / forearm depth points for a fit (oracle
 #: rotation)
 ARM_FIT_MIN_SHARE = 0.9
 LIMB_LENGTH_TOL_M = 0.02
-#: ... limb length L [m]: measured +1.3 / -1.1 / +3.1 cm (+0.04 / -1.1 / +2.5 before the knuckle
-#: wrist: the bone lengths are the same, but the wrist now reaches farther from the shoulder near
-#: full extension and L is raised to that reach, pipeline.consistent_limb_length; rotation -1.8 cm
-#: when L came from the arm placed with the limb axes' pull; abduction: the raised arm's shoulder
-#: keypoint, docs/perception.md)
-MEDIAPIPE_LIMB_TOL_M = {"elbow_flexion": 0.02, "shoulder_rotation": 0.015, "shoulder_abduction": 0.035}
+#: ... limb length L [m]: measured +0.04 / -1.1 / +2.5 cm (rotation -1.8 cm when L came from the arm
+#: placed with the limb axes' pull; abduction: the raised arm's shoulder keypoint, docs/perception.md)
+MEDIAPIPE_LIMB_TOL_M = {"elbow_flexion": 0.01, "shoulder_rotation": 0.015, "shoulder_abduction": 0.03}
 #: mean angle between the wrist orientation and the ground truth [deg] (measured oracle 4.9 / 6.9 /
 #: 7.9; MediaPipe 5.8 / 9.3 / 5.7)
 ORACLE_ORIENT_MEAN_DEG = 10.0
@@ -162,7 +155,7 @@ SHOULDER_DRAG_KEPT_M = 0.001
 def test_body_frame_origin_ignores_a_dragged_shoulder_keypoint(medium) -> None:  # type: ignore[no-untyped-def]
     """Fault injected into the observations: after the first window the exercising shoulder's
     reading is 3 cm up (the keypoint pulled by the raised arm, a hand in front of it). The
-    trunk-anchored origin (default) does not move; the per-frame keypoint origin carries it."""
+    trunk-anchored origin (``shoulder='trunk'``) does not move; the per-frame keypoint origin carries it."""
     from dataclasses import replace
 
     from rehablfd.perception.observe import ALL_KEYPOINTS
@@ -185,23 +178,27 @@ def test_body_frame_origin_ignores_a_dragged_shoulder_keypoint(medium) -> None: 
             assert moved <= bound, moved
 
 
-#: oracle wrist RMS on the swaying 320x240, 10 fps clip [m] (measured 1.16 cm; the same clip without
-#: sway 1.20 cm; an origin fixed at the start 5.9 cm, a 0.5 Hz trunk low-pass 1.57 cm)
-SWAY_WRIST_RMS_M = 0.014
+#: oracle wrist RMS on the swaying 320x240, 10 fps clip [m] (measured 1.48 cm; the same clip without
+#: sway 1.27 cm; the shoulder keypoint of each frame 1.56 cm; an origin fixed at the start 5.9 cm)
+SWAY_WRIST_RMS_M = 0.017
 
 
-def test_swaying_trunk_moves_the_origin_with_it(elbow_sway_folder: Path) -> None:
-    """The whole person sways 8 cm sideways and 4 cm forward-back: the body-frame wrist path stays
+def test_swaying_trunk_moves_the_trunk_anchored_origin_with_it(elbow_sway_folder: Path) -> None:
+    """``shoulder='trunk'``: the whole person sways 8 cm sideways and 4 cm forward-back: the body-frame wrist path stays
     as accurate as a still person's (the trunk-anchored shoulder follows the trunk)."""
-    res, gt = oracle_result(elbow_sway_folder)
-    assert wrist_rms_m(res, gt) <= SWAY_WRIST_RMS_M
+    from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
+
+    obs, gt = _oracle_observations(elbow_sway_folder)
+    rec = reconstruct(obs, ReconstructParams(arm=gt.arm, shoulder="trunk"))
+    d = rec.wrist_position_body - gt.wrist_position_body[obs.frame_indices[rec.kept]]
+    assert float(np.sqrt(np.mean(np.sum(d**2, axis=1)))) <= SWAY_WRIST_RMS_M
 
 
 def test_left_arm(medium) -> None:  # type: ignore[no-untyped-def]
     res, gt = oracle_result(medium("elbow_flexion", arm="left"))
     assert res.arm == "left"
     assert wrist_rms_m(res, gt) <= ORACLE_WRIST_RMS_M["elbow_flexion"]
-    assert abs(res.rom_deg["elbow_flexion"] - gt.range_of_motion_deg("elbow_flexion")) <= ORACLE_LEFT_ROM_TOL_DEG
+    assert abs(res.rom_deg["elbow_flexion"] - gt.range_of_motion_deg("elbow_flexion")) <= ORACLE_ROM_TOL_DEG["elbow_flexion"]
 
 
 @pytest.mark.parametrize("exercise", list(MAIN_ANGLE))

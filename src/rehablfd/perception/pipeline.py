@@ -51,7 +51,10 @@ class PerceptionConfig:
     gaps: GapPolicy = field(default_factory=GapPolicy)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
     #: correct the wrist with the hand's middle knuckle (see rehablfd.perception.wrist)
-    wrist_from_hand: bool = True
+    wrist_from_hand: bool = False
+    #: the body frame's origin: 'keypoint' (the shoulder keypoint of every frame) or 'trunk' (the
+    #: shoulder fixed in the trunk; ReconstructParams.shoulder)
+    shoulder: str = "keypoint"
 
     def __post_init__(self) -> None:
         check_arm(self.arm)
@@ -145,7 +148,8 @@ def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | Non
     """Run the pure stage on ``obs`` and assemble the result (used by :func:`perceive` and tests)."""
     t0 = time.perf_counter()
     rec = reconstruct(obs, ReconstructParams(arm=config.arm, body_frame=config.body_frame, gaps=config.gaps,
-                                             smoothing=config.smoothing, wrist_from_hand=config.wrist_from_hand))
+                                             smoothing=config.smoothing, wrist_from_hand=config.wrist_from_hand,
+                                             shoulder=config.shoulder))
     stage_ms = dict(obs.stage_ms)
     stage_ms["reconstruct"] = 1000.0 * (time.perf_counter() - t0) / obs.n_frames
     wall = wall_s if wall_s is not None else stage_ms["wall"] * obs.n_frames / 1000.0

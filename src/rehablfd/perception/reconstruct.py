@@ -57,11 +57,14 @@ class ReconstructParams:
     body_frame: str = "first"
     #: 'first' body-frame orientation: averaged over this much of the clip's start [s]
     first_window_s: float = 0.5
-    #: the exercising shoulder (the body frame's origin): ``'trunk'``, a point fixed in the trunk,
-    #: placed over the first window (the arm at rest) and carried along by the trunk's motion
-    #: (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin`), or ``'keypoint'``, the
-    #: shoulder keypoint of every frame
-    shoulder: str = "trunk"
+    #: the exercising shoulder (the body frame's origin): ``'keypoint'``, the shoulder keypoint of
+    #: every frame, or ``'trunk'``, a point fixed in the trunk, placed over the first window (the
+    #: arm at rest) and carried along by the trunk's motion
+    #: (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin`). 'trunk' is the more
+    #: accurate on the renders (MediaPipe wrist RMS 3.56 -> 3.07 cm, ROM error 2.92 -> 2.26°,
+    #: YOLO's ROM error 13.8 -> 3.6°) but not yet the default: with it `rehab demo`'s abduction
+    #: patient halted at 50.6 N in the passive calibration (docs/perception.md)
+    shoulder: str = "keypoint"
     #: low-pass of the trunk-carried shoulder's path [Hz]: standing sway and weight shifts lie
     #: below ~1 Hz and the landmarks that carry the shoulder are noisy (on the renders 0.5 Hz lost
     #: a 0.7 Hz, 2 cm forward-back sway: 1.57 cm wrist RMS against 1.16 cm at 1 Hz; 1-3 Hz give
@@ -89,8 +92,10 @@ class ReconstructParams:
     knuckles: KnuckleFit = field(default_factory=KnuckleFit)
     #: correct the (fused) wrist with the hand's middle knuckle (:func:`~rehablfd.perception.wrist.refine_wrist`):
     #: the hand model's knuckles are its sharpest points (1-3 px on the renders, the body model's
-    #: wrist 4-12 px up the forearm); False: the fused wrist as it is
-    wrist_from_hand: bool = True
+    #: wrist 4-12 px up the forearm). Off by default: it takes MediaPipe's wrist RMS on the renders
+    #: from 3.07 to 2.42 cm (with shoulder="trunk"), but the longer forearm it perceives made `rehab demo`'s strapped
+    #: patient time out in the assisted calibration (docs/perception.md)
+    wrist_from_hand: bool = False
     #: the hand model's wrist landmark in place of the body model's where it passes the gate
     #: (:func:`~rehablfd.perception.wrist.fuse_hand_wrist`); None: the body model's wrist only
     hand_wrist: HandWristFusion | None = field(default_factory=HandWristFusion)

@@ -1,8 +1,8 @@
 """The wrist centre refined from the hand landmarks.
 
-Two steps, both on by default (``ReconstructParams.hand_wrist`` and ``wrist_from_hand``): first
-(:func:`fuse_hand_wrist`) the hand model's own wrist landmark, gated and averaged with the body
-model's wrist; then (:func:`refine_wrist`) the wrist from the middle knuckle, described next.
+Two steps: by default (``ReconstructParams.hand_wrist``, :func:`fuse_hand_wrist`) the hand
+model's own wrist landmark, gated and averaged with the body model's wrist; optionally after it
+(``wrist_from_hand``, :func:`refine_wrist`) the wrist from the middle knuckle, described next.
 
 Body models place the wrist keypoint loosely (on the renders MediaPipe Pose puts it ~4.5 cm up
 the forearm whenever the elbow is bent); the hand model's knuckles are sharper. The wrist joint
@@ -19,8 +19,10 @@ the wrist is left as it was.
 
 Measured on the nine rendered clips of docs/perception.md (MediaPipe, after the fusion): the
 body model's wrist pixel lies 4-12 px up the forearm, the hand model's wrist -2 to +8 px and its
-knuckles 1-3 px from the truth; with this step the wrist RMS goes from 3.24 to 2.42 cm (mean of
-the nine; the exact-pixel oracle 0.99 -> 0.87 cm).
+knuckles 1-3 px from the truth; with this step the wrist RMS goes from 3.07 to 2.42 cm (mean of
+the nine, with the trunk-anchored shoulder; the exact-pixel oracle 0.99 -> 0.87 cm). It is off by
+default for now: the forearm it perceives is longer, and `rehab demo`'s strapped patient then
+timed out in the assisted calibration of the shoulder-rotation exercise (docs/perception.md).
 
 Anthropometry: wrist crease to the 3rd MCP ≈ 0.46 of the hand length (≈ 0.108 of the stature,
 Winter 2009, Table 4.1), i.e. 8.5 cm for a 1.72 m adult.
