@@ -90,10 +90,11 @@ class ReconstructParams:
     #: constant one by more than this [m]
     occlusion_margin_m: float = 0.02
     knuckles: KnuckleFit = field(default_factory=KnuckleFit)
-    #: correct the (fused) wrist with the hand's middle knuckle (:func:`~rehablfd.perception.wrist.refine_wrist`):
-    #: the hand model's knuckles are its sharpest points (1-3 px on the renders, the body model's
-    #: wrist 4-12 px up the forearm). Off by default: it takes MediaPipe's wrist RMS on the renders
-    #: from 3.07 to 2.42 cm (with shoulder="trunk"), but the longer forearm it perceives made `rehab demo`'s strapped
+    #: correct the (fused) wrist with the hand's middle knuckle
+    #: (:func:`~rehablfd.perception.wrist.refine_wrist`): the hand model's knuckles are its
+    #: sharpest points (1-3 px on the renders, the body model's wrist 4-12 px up the forearm).
+    #: Off by default: it takes MediaPipe's wrist RMS on the renders from 3.07 to 2.42 cm (with
+    #: shoulder='trunk'), but the longer forearm it perceives made `rehab demo`'s strapped
     #: patient time out in the assisted calibration (docs/perception.md)
     wrist_from_hand: bool = False
     #: the hand model's wrist landmark in place of the body model's where it passes the gate
