@@ -52,6 +52,20 @@ def test_cli_writes_the_trajectory_json_and_overlay(elbow_medium: Path, tmp_path
     assert "fps" in text and "range of motion" in text
 
 
+def test_cli_opt_ins_reach_the_pipeline_and_the_json(elbow_medium: Path, tmp_path: Path) -> None:
+    """--shoulder trunk / --knuckle-wrist change the trajectory and are recorded in DEMO.json."""
+    from rehablfd.learning.trajectory import read_trajectory_csv
+
+    paths = {}
+    for name, extra in (("default", []), ("opt", ["--shoulder", "trunk", "--knuckle-wrist"])):
+        out = tmp_path / name / "DEMO.csv"
+        assert main(["perceive", str(elbow_medium), "--out", str(out), "--quiet", *extra]) == 0
+        doc = json.loads(out.with_suffix(".json").read_text())
+        assert (doc["shoulder"], doc["wrist_from_hand"]) == (("keypoint", False) if name == "default" else ("trunk", True))
+        paths[name] = read_trajectory_csv(out).positions
+    assert float(abs(paths["default"] - paths["opt"]).max()) > 0.005  # [m]: they are not the same path
+
+
 def test_cli_bad_input_exits_1_with_one_line(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     rc = main(["perceive", str(tmp_path / "missing"), "--out", str(tmp_path / "x.csv")])
     err = capsys.readouterr().err
@@ -75,6 +89,14 @@ def test_unknown_backend_is_a_parameter_error() -> None:
 
     with pytest.raises(ParameterError, match="mediapipe, yolo"):
         make_pose_detector("openpose")
+
+
+def test_unknown_shoulder_mode_is_refused_before_any_processing() -> None:
+    from rehablfd.errors import RehabError
+    from rehablfd.perception.pipeline import PerceptionConfig
+
+    with pytest.raises(RehabError, match="shoulder must be one of trunk, keypoint, got 'hip'"):
+        PerceptionConfig(shoulder="hip")
 
 
 @pytest.mark.yolo

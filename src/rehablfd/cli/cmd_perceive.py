@@ -30,6 +30,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run the body model at about HZ at most (default 15: every 2nd frame of a 30 fps "
                         "recording, every frame of a 15 fps one; the frames between are interpolated "
                         "before the 3 Hz low-pass); 0 runs it on every frame")
+    p.add_argument("--shoulder", choices=("keypoint", "trunk"), default="keypoint",
+                   help="the body frame's origin: the shoulder keypoint of every frame (default) or the "
+                        "shoulder fixed in the trunk (placed over the first 0.5 s at rest, carried by the "
+                        "other shoulder and the hips; more accurate on the renders, docs/perception.md)")
+    p.add_argument("--knuckle-wrist", action="store_true",
+                   help="refine the wrist from the hand model's middle knuckle (more accurate on most "
+                        "renders, a longer forearm; docs/perception.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -71,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     if args.overlay is not None:
         _args.check_out_file(args.overlay, "--overlay")
     cfg = PerceptionConfig(arm=args.arm, backend=args.backend, body_frame=args.body_frame,
+                           shoulder=args.shoulder, wrist_from_hand=args.knuckle_wrist,
                            observe=replace(ObserveParams(), use_hands=not args.no_hands,
                                            pose_rate_hz=args.pose_rate))
     from rehablfd.cli.native_logs import filtered_stderr

@@ -31,7 +31,7 @@ from rehablfd.perception.keypoints import BACKENDS, make_hand_detector, make_pos
 from rehablfd.perception.limbs import ANGLE_NAMES
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations, ObserveParams, observe
 from rehablfd.perception.overlay import draw_skeleton  # re-exported for the report's frame figure
-from rehablfd.perception.reconstruct import Reconstruction, ReconstructParams, reconstruct
+from rehablfd.perception.reconstruct import SHOULDER_MODES, Reconstruction, ReconstructParams, reconstruct
 from rehablfd.perception.smoothing import SmoothingParams
 
 Array = NDArray[np.float64]
@@ -60,6 +60,8 @@ class PerceptionConfig:
         check_arm(self.arm)
         if self.backend not in BACKENDS:
             raise RehabError(f"unknown backend {self.backend!r}; choose one of {', '.join(BACKENDS)}")
+        if self.shoulder not in SHOULDER_MODES:
+            raise RehabError(f"shoulder must be one of {', '.join(SHOULDER_MODES)}, got {self.shoulder!r}")
         if self.body_frame not in BODY_FRAME_MODES:
             raise RehabError(f"body_frame must be one of {', '.join(BODY_FRAME_MODES)}, got {self.body_frame!r}")
 
@@ -105,6 +107,10 @@ class PerceptionResult:
     notes: tuple[str, ...]
     R_camera_body: Array
     origin_camera: Array
+    #: the body frame's origin (``PerceptionConfig.shoulder``) and whether the wrist was refined
+    #: from the knuckle (``PerceptionConfig.wrist_from_hand``)
+    shoulder: str = "keypoint"
+    wrist_from_hand: bool = False
 
 
 def _frame_keypoints(obs: Observations, rec: Reconstruction) -> list[FrameKeypoints]:
@@ -164,6 +170,7 @@ def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | Non
         fps=obs.fps, arm=config.arm, backend=obs.backend, body_frame=config.body_frame,
         processing_fps=obs.n_frames / max(wall, 1e-9), stage_ms=stage_ms, notes=rec.notes,
         R_camera_body=rec.R_camera_body, origin_camera=rec.origin_camera,
+        shoulder=config.shoulder, wrist_from_hand=config.wrist_from_hand,
     )
 
 
@@ -257,6 +264,8 @@ def result_to_json(result: PerceptionResult) -> dict[str, Any]:
         "arm": result.arm,
         "backend": result.backend,
         "body_frame": result.body_frame,
+        "shoulder": result.shoulder,
+        "wrist_from_hand": result.wrist_from_hand,
         "fps": result.fps,
         "frames": result.frames,
         "valid_frames": result.valid_frames,
