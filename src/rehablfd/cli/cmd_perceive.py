@@ -33,10 +33,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shoulder", choices=("keypoint", "trunk"), default="keypoint",
                    help="the body frame's origin: the shoulder keypoint of every frame (default) or the "
                         "shoulder fixed in the trunk (placed over the first 0.5 s at rest, carried by the "
-                        "other shoulder and the hips; more accurate on the renders, docs/perception.md)")
+                        "other shoulder and the hips; a smaller ROM error on the renders, docs/perception.md)")
     p.add_argument("--knuckle-wrist", action="store_true",
-                   help="refine the wrist from the hand model's middle knuckle (more accurate on most "
-                        "renders, a longer forearm; docs/perception.md)")
+                   help="refine the wrist from the hand model's middle knuckle (experimental: more "
+                        "accurate on one set of renders, less on another; docs/perception.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

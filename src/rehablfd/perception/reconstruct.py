@@ -61,9 +61,11 @@ class ReconstructParams:
     #: every frame, or ``'trunk'``, a point fixed in the trunk, placed over the first window (the
     #: arm at rest) and carried along by the trunk's motion
     #: (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin`). 'trunk' is the more
-    #: accurate on the renders (MediaPipe wrist RMS 3.56 -> 3.07 cm, ROM error 2.92 -> 2.26°,
-    #: YOLO's ROM error 13.8 -> 3.6°) but not yet the default: with it `rehab demo`'s abduction
-    #: patient halted at 50.6 N in the passive calibration (docs/perception.md)
+    #: accurate on the renders (MediaPipe wrist RMS 3.56 -> 3.07 cm on one set, 4.13 -> 4.11 on
+    #: another; ROM error 2.92 -> 2.26° and 2.68 -> 1.61°; YOLO's ROM error 13.8 -> 3.6°) but not
+    #: yet the default: MediaPipe's yaw pairs get worse (2.47 -> 2.76, 3.16 -> 3.65 cm) and with it
+    #: `rehab demo`'s abduction patient halted at 50.6 N in the passive calibration
+    #: (docs/perception.md)
     shoulder: str = "keypoint"
     #: low-pass of the trunk-carried shoulder's path [Hz]: standing sway and weight shifts lie
     #: below ~1 Hz and the landmarks that carry the shoulder are noisy (on the renders 0.5 Hz lost
@@ -93,9 +95,10 @@ class ReconstructParams:
     #: correct the (fused) wrist with the hand's middle knuckle
     #: (:func:`~rehablfd.perception.wrist.refine_wrist`): the hand model's knuckles are its
     #: sharpest points (1-3 px on the renders, the body model's wrist 4-12 px up the forearm).
-    #: Off by default: it takes MediaPipe's wrist RMS on the renders from 3.07 to 2.42 cm (with
-    #: shoulder='trunk'), but the longer forearm it perceives made `rehab demo`'s strapped
-    #: patient time out in the assisted calibration (docs/perception.md)
+    #: Off by default: on one set of renders it takes MediaPipe's wrist RMS from 3.07 to 2.42 cm
+    #: (with shoulder='trunk'), on a second one from 4.11 to 4.13 cm and the oracle's up, and the
+    #: longer forearm it perceives made `rehab demo`'s strapped patient time out in the assisted
+    #: calibration (docs/perception.md)
     wrist_from_hand: bool = False
     #: the hand model's wrist landmark in place of the body model's where it passes the gate
     #: (:func:`~rehablfd.perception.wrist.fuse_hand_wrist`); None: the body model's wrist only
