@@ -20,6 +20,9 @@ noise (tests/perception/pipeline_fixtures.py): it measures the geometry alone.
 
 ``--no-arm-fit`` switches off the limb-axis fit to the depth points (``ObserveParams(arm_fit=None)``,
 :mod:`rehablfd.perception.arm_fit`): the pipeline before it, for the before/after comparison.
+``--shoulder trunk`` and ``--knuckle-wrist`` measure the two opt-ins (``PerceptionConfig.shoulder``,
+``wrist_from_hand``); ``--limb-length 0.61 --seed 2`` renders the second set of clips of
+docs/perception.md (a 0.61 m therapist).
 
 Clips are rendered once into ``--clips`` (default /tmp/rehab_perception_clips) and reused; delete
 the folder after changing the renderer.
@@ -45,31 +48,41 @@ MAIN_ANGLE = {e: e for e in EXERCISES}
 CLIP = {"width": 640, "height": 480, "fps": 15.0, "duration_s": 4.0, "repetitions": 2, "seed": 1}
 
 
-def clip(root: Path, exercise: str, yaw: float) -> Path:
+def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed: int = 1) -> Path:
     from rehablfd.perception.synthetic import render_demonstration
 
-    p = root / f"{exercise}_{int(yaw)}"
+    tag = "" if (limb_length, seed) == (0.55, 1) else f"_L{limb_length:g}_s{seed}"
+    p = root / f"{exercise}_{int(yaw)}{tag}"
     if not (p / "meta.json").exists():
-        render_demonstration(exercise, p, trunk_yaw_deg=yaw, **CLIP)
+        render_demonstration(exercise, p, trunk_yaw_deg=yaw, limb_length=limb_length, **{**CLIP, "seed": seed})
     return p
 
 
-def run(backend: str, path: Path, arm_fit: bool = True):  # type: ignore[no-untyped-def]
+def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
+        knuckle_wrist: bool = False):
     """(PerceptionResult, GroundTruth) of one clip with the pipeline's defaults (``arm_fit``
-    False: without the limb-axis fit)."""
+    False: without the limb-axis fit; ``shoulder`` / ``knuckle_wrist``: the opt-ins)."""
     from dataclasses import replace
-
-    from pipeline_fixtures import oracle_result
 
     from rehablfd.perception.observe import ObserveParams
     from rehablfd.perception.pipeline import PerceptionConfig, perceive
     from rehablfd.perception.synthetic import load_ground_truth
 
     off = {} if arm_fit else {"arm_fit": None}
-    if backend == "oracle":
-        return oracle_result(path, **off)
     gt = load_ground_truth(path)
-    cfg = PerceptionConfig(arm=gt.arm, backend=backend, observe=replace(ObserveParams(), **off))
+    opt = {"shoulder": shoulder, "wrist_from_hand": knuckle_wrist}
+    if backend == "oracle":
+        from pipeline_fixtures import OracleHands, OraclePose
+
+        from rehablfd.perception.observe import observe
+        from rehablfd.perception.pipeline import result_from
+        from rehablfd.perception.sources import open_recording
+
+        with open_recording(path) as reader:
+            obs = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm,
+                          replace(ObserveParams(hand_rate_hz=0), **off))
+        return result_from(obs, PerceptionConfig(arm=gt.arm, **opt)), gt
+    cfg = PerceptionConfig(arm=gt.arm, backend=backend, observe=replace(ObserveParams(), **off), **opt)
     return perceive(path, config=cfg), gt
 
 
@@ -82,6 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clips", type=Path, default=Path("/tmp/rehab_perception_clips"), help="clip folder (cache)")
     ap.add_argument("--json", type=Path, default=None, help="also append every row to this JSON-lines file")
     ap.add_argument("--no-arm-fit", action="store_true", help="without the limb-axis fit (the pipeline before it)")
+    ap.add_argument("--shoulder", choices=("keypoint", "trunk"), default="keypoint", help="the body frame's origin")
+    ap.add_argument("--knuckle-wrist", action="store_true", help="refine the wrist from the middle knuckle")
+    ap.add_argument("--limb-length", type=float, default=0.55, help="the rendered therapist's limb length [m]")
+    ap.add_argument("--seed", type=int, default=1, help="the renders' seed")
     args = ap.parse_args(argv)
 
     from pipeline_fixtures import wrist_rms_m
@@ -102,13 +119,16 @@ def main(argv: list[str] | None = None) -> int:
         for ex in args.exercises:
             paths: dict[float, np.ndarray] = {}
             for yaw in args.yaws:
-                res, gt = run(be, clip(args.clips, ex, yaw), not args.no_arm_fit)
+                res, gt = run(be, clip(args.clips, ex, yaw, args.limb_length, args.seed), not args.no_arm_fit,
+                              args.shoulder, args.knuckle_wrist)
                 paths[yaw] = res.trajectory.positions - res.trajectory.positions[0]
                 idx = np.array([k.index for k in res.keypoints])
                 qerr = np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx]))
                 a = MAIN_ANGLE[ex]
                 rom_gt = gt.range_of_motion_deg(a)
-                emit({"backend": be, "arm_fit": not args.no_arm_fit, "exercise": ex, "yaw": yaw, "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
+                emit({"backend": be, "arm_fit": not args.no_arm_fit, "shoulder": args.shoulder,
+                      "knuckle_wrist": args.knuckle_wrist, "limb_length": args.limb_length, "seed": args.seed,
+                      "exercise": ex, "yaw": yaw, "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
                       "rom": round(res.rom_deg[a], 1), "rom_gt": round(rom_gt, 1),
                       "rom_err": round(res.rom_deg[a] - rom_gt, 1),
                       "quat_err_mean_deg": round(float(np.nanmean(qerr)), 1),
