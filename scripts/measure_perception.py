@@ -64,24 +64,17 @@ def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoin
     False: without the limb-axis fit; ``shoulder`` / ``knuckle_wrist``: the opt-ins)."""
     from dataclasses import replace
 
+    from pipeline_fixtures import oracle_result
+
     from rehablfd.perception.observe import ObserveParams
     from rehablfd.perception.pipeline import PerceptionConfig, perceive
     from rehablfd.perception.synthetic import load_ground_truth
 
     off = {} if arm_fit else {"arm_fit": None}
-    gt = load_ground_truth(path)
     opt = {"shoulder": shoulder, "wrist_from_hand": knuckle_wrist}
     if backend == "oracle":
-        from pipeline_fixtures import OracleHands, OraclePose
-
-        from rehablfd.perception.observe import observe
-        from rehablfd.perception.pipeline import result_from
-        from rehablfd.perception.sources import open_recording
-
-        with open_recording(path) as reader:
-            obs = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm,
-                          replace(ObserveParams(hand_rate_hz=0), **off))
-        return result_from(obs, PerceptionConfig(arm=gt.arm, **opt)), gt
+        return oracle_result(path, **opt, **off)
+    gt = load_ground_truth(path)
     cfg = PerceptionConfig(arm=gt.arm, backend=backend, observe=replace(ObserveParams(), **off), **opt)
     return perceive(path, config=cfg), gt
 

@@ -64,19 +64,30 @@ class OracleHands:
         pass
 
 
-def oracle_result(path: Path, noise_px: float = 1.0, body_frame: str = "first", **config: object):  # type: ignore[no-untyped-def]
-    """:class:`PerceptionResult` of a synthetic recording with the oracle detectors."""
+def oracle_observations(path: Path, noise_px: float = 1.0, **config: object):  # type: ignore[no-untyped-def]
+    """(:class:`Observations`, ground truth) of a synthetic recording with the oracle detectors;
+    ``config`` overrides :class:`ObserveParams` fields."""
     from dataclasses import replace
 
     from rehablfd.perception.observe import ObserveParams, observe
-    from rehablfd.perception.pipeline import PerceptionConfig, result_from
     from rehablfd.perception.sources import open_recording
     from rehablfd.perception.synthetic import load_ground_truth
 
     gt = load_ground_truth(path)
-    cfg = PerceptionConfig(arm=gt.arm, body_frame=body_frame, observe=replace(ObserveParams(hand_rate_hz=0), **config))
     with open_recording(path) as reader:
-        obs = observe(reader, OraclePose(gt, noise_px), OracleHands(gt, noise_px), gt.arm, cfg.observe)
+        obs = observe(reader, OraclePose(gt, noise_px), OracleHands(gt, noise_px), gt.arm,
+                      replace(ObserveParams(hand_rate_hz=0), **config))
+    return obs, gt
+
+
+def oracle_result(path: Path, noise_px: float = 1.0, body_frame: str = "first", shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
+                  wrist_from_hand: bool = False, **config: object):
+    """:class:`PerceptionResult` of a synthetic recording with the oracle detectors (``shoulder``,
+    ``wrist_from_hand``: the :class:`PerceptionConfig` opt-ins; ``config``: ObserveParams fields)."""
+    from rehablfd.perception.pipeline import PerceptionConfig, result_from
+
+    obs, gt = oracle_observations(path, noise_px, **config)
+    cfg = PerceptionConfig(arm=gt.arm, body_frame=body_frame, shoulder=shoulder, wrist_from_hand=wrist_from_hand)
     return result_from(obs, cfg), gt
 
 

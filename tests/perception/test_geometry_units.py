@@ -10,7 +10,12 @@ from hypothesis import strategies as st
 
 from rehablfd.errors import RehabError
 from rehablfd.geometry import quaternion as quat
-from rehablfd.perception.body_frame import body_frames, body_rotations, to_body, trunk_anchored_origin
+from rehablfd.perception.body_frame import (
+    body_frames,
+    body_rotations,
+    to_body,
+    trunk_anchored_origin,
+)
 from rehablfd.perception.bones import ray_to_sphere, repair_bone
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps
@@ -18,6 +23,7 @@ from rehablfd.perception.knuckles import thumb_directions
 from rehablfd.perception.lifting import DepthSampling, SurfaceOffsets, lift_keypoints, sample_depth
 from rehablfd.perception.limbs import arm_kinematics, range_of_motion
 from rehablfd.perception.smoothing import lowpass_zero_phase, smooth_quaternions
+from rehablfd.perception.synthetic.skeleton import rot_z
 
 DEPTH_ATOL_M = 1e-6
 POS_ATOL_M = 1e-9
@@ -150,11 +156,6 @@ def test_first_frame_orientation_is_kept_per_frame_follows() -> None:
     assert not np.allclose(per[1], per[0])
 
 
-def _rot_z(deg: float) -> np.ndarray:
-    c, s_ = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-    return np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 @settings(max_examples=40, deadline=None)
 @given(st.floats(-0.1, 0.1), st.floats(-0.1, 0.1), st.floats(-15.0, 15.0), st.integers(0, 2), st.integers(0, 10**6))
 def test_trunk_anchored_shoulder_rides_with_the_trunk_not_with_its_keypoint(
@@ -166,7 +167,7 @@ def test_trunk_anchored_shoulder_rides_with_the_trunk_not_with_its_keypoint(
     n, m = 40, 8
     local = np.array([[0.18, 0.0, 0.0], [-0.18, 0.0, 0.0], [-0.1, 0.0, -0.5], [0.1, 0.0, -0.5]])  # R sh, L sh, hips
     frac = np.clip((np.arange(n) - m) / (n - m), 0.0, 1.0)
-    poses = [(_rot_z(turn_deg * f), np.array([dx * f, 0.0, 2.0 + dz * f])) for f in frac]
+    poses = [(rot_z(np.radians(turn_deg * f)), np.array([dx * f, 0.0, 2.0 + dz * f])) for f in frac]
     pts = np.stack([[r @ p + t for p in local] for r, t in poses])             # (n, 4, 3) camera frame
     truth = pts[:, 0].copy()
     keypoint = truth + np.where(np.arange(n)[:, None] >= m, rng.normal(0.0, 0.03, (n, 3)), 0.0)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pipeline_fixtures import MEDIUM, oracle_result, wrist_rms_m
+from pipeline_fixtures import MEDIUM, oracle_observations, oracle_result, wrist_rms_m
 
 from rehablfd.errors import RehabError
 
@@ -99,12 +99,7 @@ LIMB_FROM_UNPULLED_M = 0.003
 
 
 def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type: ignore[no-untyped-def]
-    from pipeline_fixtures import OracleHands, OraclePose
-
     from rehablfd.perception.arm_fit import AxisFitParams
-    from rehablfd.perception.observe import ObserveParams, observe
-    from rehablfd.perception.sources import open_recording
-    from rehablfd.perception.synthetic import load_ground_truth
 
     path = medium("shoulder_rotation")
     with_fit, gt = oracle_result(path)
@@ -113,14 +108,11 @@ def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type:
     # the limb lengths are from the arm placed without the axes' pull (which shortened them)
     assert with_fit.upper_arm_m == pytest.approx(without.upper_arm_m, abs=LIMB_FROM_UNPULLED_M)
     assert with_fit.forearm_m == pytest.approx(without.forearm_m, abs=LIMB_FROM_UNPULLED_M)
-    gt = load_ground_truth(path)
-    with open_recording(path) as reader:
-        obs = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0))
+    obs, _ = oracle_observations(path)
     assert obs.arm_points is not None and obs.arm_points.shape[:2] == (obs.n_frames, 2)
     enough = np.isfinite(obs.arm_points[..., 0]).sum(axis=2) >= AxisFitParams().min_points  # (n, 2)
     assert np.all(enough.mean(axis=0) >= ARM_FIT_MIN_SHARE), enough.mean(axis=0)
-    with open_recording(path) as reader:
-        off = observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0, arm_fit=None))
+    off, _ = oracle_observations(path, arm_fit=None)
     assert off.arm_points is None
 
 
@@ -131,18 +123,6 @@ def test_per_frame_body_frame_option_runs_and_differs_only_slightly_for_a_still_
     assert per.body_frame == "per-frame"
     d = np.linalg.norm(first.trajectory.positions - per.trajectory.positions, axis=1)
     assert d.max() < 0.05  # the trunk does not move: only noise differs
-
-
-def _oracle_observations(path: Path):  # type: ignore[no-untyped-def]
-    from pipeline_fixtures import OracleHands, OraclePose
-
-    from rehablfd.perception.observe import ObserveParams, observe
-    from rehablfd.perception.sources import open_recording
-    from rehablfd.perception.synthetic import load_ground_truth
-
-    gt = load_ground_truth(path)
-    with open_recording(path) as reader:
-        return observe(reader, OraclePose(gt, 1.0), OracleHands(gt, 1.0), gt.arm, ObserveParams(hand_rate_hz=0)), gt
 
 
 #: a shoulder keypoint dragged 3 cm after the start moves the keypoint-origin path by at least
@@ -161,7 +141,7 @@ def test_body_frame_origin_ignores_a_dragged_shoulder_keypoint(medium) -> None: 
     from rehablfd.perception.observe import ALL_KEYPOINTS
     from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
 
-    obs, gt = _oracle_observations(medium("shoulder_abduction"))
+    obs, gt = oracle_observations(medium("shoulder_abduction"))
     params = ReconstructParams(arm=gt.arm)
     dragged_pts = obs.points_camera.copy()
     start = round(params.first_window_s * obs.fps) + 2
@@ -186,12 +166,8 @@ SWAY_WRIST_RMS_M = 0.017
 def test_swaying_trunk_moves_the_trunk_anchored_origin_with_it(elbow_sway_folder: Path) -> None:
     """``shoulder='trunk'``: the whole person sways 8 cm sideways and 4 cm forward-back: the body-frame wrist path stays
     as accurate as a still person's (the trunk-anchored shoulder follows the trunk)."""
-    from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
-
-    obs, gt = _oracle_observations(elbow_sway_folder)
-    rec = reconstruct(obs, ReconstructParams(arm=gt.arm, shoulder="trunk"))
-    d = rec.wrist_position_body - gt.wrist_position_body[obs.frame_indices[rec.kept]]
-    assert float(np.sqrt(np.mean(np.sum(d**2, axis=1)))) <= SWAY_WRIST_RMS_M
+    res, gt = oracle_result(elbow_sway_folder, shoulder="trunk")
+    assert wrist_rms_m(res, gt) <= SWAY_WRIST_RMS_M
 
 
 def test_left_arm(medium) -> None:  # type: ignore[no-untyped-def]
