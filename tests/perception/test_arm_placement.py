@@ -9,7 +9,12 @@ import pytest
 
 from rehablfd.perception.bones import RaySolve, solve_on_rays
 from rehablfd.perception.limb_surface import ArmCapsules, capsule_entry, joint_offsets
-from rehablfd.perception.wrist import WRIST_TO_MCP3_M, HandWristFusion, fuse_hand_wrist, refine_wrist
+from rehablfd.perception.wrist import (
+    WRIST_TO_MCP3_M,
+    HandWristFusion,
+    fuse_hand_wrist,
+    refine_wrist,
+)
 
 #: exact geometry [m]
 EXACT_M = 1e-9

@@ -31,7 +31,12 @@ from rehablfd.perception.keypoints import BACKENDS, make_hand_detector, make_pos
 from rehablfd.perception.limbs import ANGLE_NAMES
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations, ObserveParams, observe
 from rehablfd.perception.overlay import draw_skeleton  # re-exported for the report's frame figure
-from rehablfd.perception.reconstruct import SHOULDER_MODES, Reconstruction, ReconstructParams, reconstruct
+from rehablfd.perception.reconstruct import (
+    SHOULDER_MODES,
+    Reconstruction,
+    ReconstructParams,
+    reconstruct,
+)
 from rehablfd.perception.smoothing import SmoothingParams
 
 Array = NDArray[np.float64]
