@@ -22,7 +22,10 @@ noise (tests/perception/pipeline_fixtures.py): it measures the geometry alone.
 :mod:`rehablfd.perception.arm_fit`): the pipeline before it, for the before/after comparison.
 ``--shoulder trunk`` and ``--knuckle-wrist`` measure the two opt-ins (``PerceptionConfig.shoulder``,
 ``wrist_from_hand``); ``--limb-length 0.61 --seed 2`` renders the second set of clips of
-docs/perception.md (a 0.61 m therapist).
+docs/perception.md (a 0.61 m therapist). ``--depth-noise none`` renders the clips with perfect depth
+(``DepthNoise.none()``: 1 mm quantisation only) and ``--pixel-noise 0`` gives the oracle exact
+pixels: together they measure the pipeline's own floor, what a single view leaves when neither the
+sensor nor the detector errs (docs/perception.md, "What limits the accuracy").
 
 Clips are rendered once into ``--clips`` (default /tmp/rehab_perception_clips) and reused; delete
 the folder after changing the renderer.
@@ -48,20 +51,26 @@ MAIN_ANGLE = {e: e for e in EXERCISES}
 CLIP = {"width": 640, "height": 480, "fps": 15.0, "duration_s": 4.0, "repetitions": 2, "seed": 1}
 
 
-def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed: int = 1) -> Path:
+def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed: int = 1,
+         depth_noise: str = "d435") -> Path:
     from rehablfd.perception.synthetic import render_demonstration
+    from rehablfd.perception.synthetic.depth_noise import DepthNoise
 
     tag = "" if (limb_length, seed) == (0.55, 1) else f"_L{limb_length:g}_s{seed}"
+    tag += "" if depth_noise == "d435" else f"_{depth_noise}"
     p = root / f"{exercise}_{int(yaw)}{tag}"
     if not (p / "meta.json").exists():
-        render_demonstration(exercise, p, trunk_yaw_deg=yaw, limb_length=limb_length, **{**CLIP, "seed": seed})
+        noise = DepthNoise() if depth_noise == "d435" else DepthNoise.none()
+        render_demonstration(exercise, p, trunk_yaw_deg=yaw, limb_length=limb_length, noise=noise,
+                             **{**CLIP, "seed": seed})
     return p
 
 
 def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
-        knuckle_wrist: bool = False):
+        knuckle_wrist: bool = False, pixel_noise: float = 1.0):
     """(PerceptionResult, GroundTruth) of one clip with the pipeline's defaults (``arm_fit``
-    False: without the limb-axis fit; ``shoulder`` / ``knuckle_wrist``: the opt-ins)."""
+    False: without the limb-axis fit; ``shoulder`` / ``knuckle_wrist``: the opt-ins;
+    ``pixel_noise``: the oracle's pixel error [px])."""
     from dataclasses import replace
 
     from pipeline_fixtures import oracle_result
@@ -73,7 +82,7 @@ def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoin
     off = {} if arm_fit else {"arm_fit": None}
     opt = {"shoulder": shoulder, "wrist_from_hand": knuckle_wrist}
     if backend == "oracle":
-        return oracle_result(path, **opt, **off)
+        return oracle_result(path, pixel_noise, **opt, **off)
     gt = load_ground_truth(path)
     cfg = PerceptionConfig(arm=gt.arm, backend=backend, observe=replace(ObserveParams(), **off), **opt)
     return perceive(path, config=cfg), gt
@@ -92,6 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--knuckle-wrist", action="store_true", help="refine the wrist from the middle knuckle")
     ap.add_argument("--limb-length", type=float, default=0.55, help="the rendered therapist's limb length [m]")
     ap.add_argument("--seed", type=int, default=1, help="the renders' seed")
+    ap.add_argument("--depth-noise", choices=("d435", "none"), default="d435",
+                    help="the renders' depth: D435-like noise and holes, or perfect (1 mm steps)")
+    ap.add_argument("--pixel-noise", type=float, default=1.0,
+                    help="the oracle's Gaussian pixel error [px] (0: the exact pixels)")
     args = ap.parse_args(argv)
 
     from pipeline_fixtures import wrist_rms_m
@@ -112,8 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         for ex in args.exercises:
             paths: dict[float, np.ndarray] = {}
             for yaw in args.yaws:
-                res, gt = run(be, clip(args.clips, ex, yaw, args.limb_length, args.seed), not args.no_arm_fit,
-                              args.shoulder, args.knuckle_wrist)
+                res, gt = run(be, clip(args.clips, ex, yaw, args.limb_length, args.seed, args.depth_noise),
+                              not args.no_arm_fit, args.shoulder, args.knuckle_wrist, args.pixel_noise)
                 paths[yaw] = res.trajectory.positions - res.trajectory.positions[0]
                 idx = np.array([k.index for k in res.keypoints])
                 qerr = np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx]))
@@ -121,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
                 rom_gt = gt.range_of_motion_deg(a)
                 emit({"backend": be, "arm_fit": not args.no_arm_fit, "shoulder": args.shoulder,
                       "knuckle_wrist": args.knuckle_wrist, "limb_length": args.limb_length, "seed": args.seed,
+                      "depth_noise": args.depth_noise, "pixel_noise": args.pixel_noise if be == "oracle" else None,
                       "exercise": ex, "yaw": yaw, "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
                       "rom": round(res.rom_deg[a], 1), "rom_gt": round(rom_gt, 1),
                       "rom_err": round(res.rom_deg[a] - rom_gt, 1),
