@@ -94,6 +94,33 @@ def test_oracle_body_frame_paths_do_not_depend_on_trunk_yaw(medium) -> None:  # 
             assert rms <= YAW_PAIR_RMS_M, (i, j, rms)
 
 
+#: the pipeline's own floor, perfect depth (``DepthNoise.none()``) and exact pixels, on the exercise
+#: whose arm the camera sees whole (abduction): yaw pairs measured 0.36 / 0.15 / 0.46 cm, wrist RMS
+#: 0.79 / 0.37 / 0.30 cm, ROM error -0.25 / -0.09 / +0.11° (docs/perception.md, "What limits the
+#: accuracy"). A regression of the geometry (lifting offsets, body frame, placement) shows here
+#: first: no detector or sensor error hides it.
+FLOOR_YAW_PAIR_RMS_M = 0.006
+FLOOR_WRIST_RMS_M = 0.010
+FLOOR_ROM_TOL_DEG = 0.5
+
+
+def test_with_perfect_depth_and_pixels_the_abduction_path_does_not_depend_on_trunk_yaw(medium) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.synthetic.depth_noise import DepthNoise
+
+    paths = []
+    for yaw in (-20.0, 0.0, 15.0):
+        res, gt = oracle_result(medium("shoulder_abduction", trunk_yaw_deg=yaw, noise=DepthNoise.none()), 0.0)
+        assert wrist_rms_m(res, gt) <= FLOOR_WRIST_RMS_M, yaw
+        err = res.rom_deg["shoulder_abduction"] - gt.range_of_motion_deg("shoulder_abduction")
+        assert abs(err) <= FLOOR_ROM_TOL_DEG, (yaw, err)
+        paths.append(_aligned(res))
+    for i in range(3):
+        for j in range(i + 1, 3):
+            n = min(len(paths[i]), len(paths[j]))
+            rms = float(np.sqrt(np.mean(np.sum((paths[i][:n] - paths[j][:n]) ** 2, axis=1))))
+            assert rms <= FLOOR_YAW_PAIR_RMS_M, (i, j, rms)
+
+
 #: the fit's and the unfitted pipeline's limb lengths: the same placement, smoothed or not [m]
 LIMB_FROM_UNPULLED_M = 0.003
 
