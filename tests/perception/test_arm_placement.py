@@ -6,9 +6,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rehablfd.perception.bones import RaySolve, solve_on_rays
-from rehablfd.perception.limb_surface import ArmCapsules, capsule_entry, joint_offsets
+from rehablfd.perception.limb_surface import (
+    ArmCapsules,
+    PalmPlate,
+    capsule_entry,
+    joint_offsets,
+    palm_offset,
+)
 from rehablfd.perception.wrist import (
     WRIST_TO_MCP3_M,
     HandWristFusion,
@@ -34,6 +42,49 @@ def test_capsule_entry_across_along_and_oblique() -> None:
     assert across[0] == pytest.approx(1.95, abs=EXACT_M)  # the radius
     assert oblique[0] == pytest.approx(2.0 - 0.05 / np.sin(th), abs=EXACT_M)  # r / sin(theta)
     assert np.isnan(miss[0])
+
+
+def _palm_offset_by_marching(elbow, wrist, index_mcp, pinky_mcp, palm: PalmPlate) -> float:  # type: ignore[no-untyped-def]
+    """The same offset by stepping along the ray in 0.1 mm steps and testing each point."""
+    f = (wrist - elbow) / np.linalg.norm(wrist - elbow)
+    n = pinky_mcp - index_mcp
+    n = n - (n @ f) * f
+    n /= np.linalg.norm(n)
+    axes = np.column_stack((f, n, np.cross(f, n)))
+    centre = wrist + 0.5 * palm.length * f
+    half = np.array([0.5 * palm.length, palm.half_width, palm.half_thickness])
+    t_j = np.linalg.norm(wrist)
+    d = wrist / t_j
+    for t in np.arange(t_j - 0.25, t_j + 1e-9, 1e-4):
+        if np.all(np.abs(axes.T @ (t * d - centre)) <= half):
+            return float(t_j - t)
+    return 0.0
+
+
+@given(st.floats(0.0, np.pi), st.floats(0.0, 2.0 * np.pi), st.floats(0.0, 2.0 * np.pi))
+@settings(max_examples=60, deadline=None)
+def test_palm_offset_matches_a_ray_march_for_any_hand_orientation(polar: float, azimuth: float, roll: float) -> None:
+    # the forearm (elbow -> wrist) in any direction, the knuckle line rolled about it
+    palm = PalmPlate()
+    wrist = np.array([0.05, -0.1, 1.8])
+    f = np.array([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), -np.cos(polar)])
+    e1 = np.cross(f, [0.0, 1.0, 0.0] if abs(f[1]) < 0.9 else [1.0, 0.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    across = np.cos(roll) * e1 + np.sin(roll) * np.cross(f, e1)
+    elbow = wrist - 0.25 * f
+    index_mcp, pinky_mcp = wrist + 0.09 * f - 0.03 * across, wrist + 0.09 * f + 0.03 * across
+    got = palm_offset(elbow[None], wrist[None], index_mcp[None], pinky_mcp[None], palm)[0]
+    assert got == pytest.approx(_palm_offset_by_marching(elbow, wrist, index_mcp, pinky_mcp, palm), abs=2e-4)  # [m]
+    assert 0.0 <= got <= np.sqrt(palm.length**2 + 4 * palm.half_width**2 + 4 * palm.half_thickness**2) + 1e-9
+
+
+def test_palm_offset_towards_away_and_without_knuckles() -> None:
+    wrist, towards = np.array([[0.0, 0.0, 2.0]]), np.array([[0.0, 0.0, 2.25]])  # forearm points at the camera
+    idx, pky = np.array([[-0.03, 0.0, 1.91]]), np.array([[0.03, 0.0, 1.91]])
+    assert palm_offset(towards, wrist, idx, pky)[0] == pytest.approx(0.09, abs=1e-9)  # the palm's length [m]
+    away = np.array([[0.0, 0.0, 1.75]])
+    assert palm_offset(away, wrist, idx + [0, 0, 0.18], pky + [0, 0, 0.18])[0] == 0.0  # the palm behind the wrist
+    assert np.isnan(palm_offset(towards, wrist, np.full((1, 3), np.nan), pky)[0])  # knuckles not seen
 
 
 def test_joint_offsets_follow_the_forearm_orientation() -> None:

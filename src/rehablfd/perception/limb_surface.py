@@ -70,6 +70,51 @@ def capsule_entry(d: Array, a: Array, b: Array, r: float) -> Array:
         return np.where(np.all(np.isnan(hits), axis=1), np.nan, np.nanmin(np.where(np.isnan(hits), np.inf, hits), axis=1))
 
 
+@dataclass(frozen=True)
+class PalmPlate:
+    """The palm as a flat box [m] in front of the wrist, oriented by the knuckle line: adult
+    anthropometry (palm ~9 cm long from the wrist crease to the knuckles, ~8 cm wide, ~2.5-3 cm
+    thick), not fitted to the renders. A capsule of the hand's half thickness misses the plate's
+    width: with the forearm 30° off the ray through the wrist, the ray stays inside an 8 cm wide
+    palm for ~8 cm, inside a 1.5 cm capsule for 3 cm."""
+
+    length: float = 0.09
+    half_width: float = 0.04
+    half_thickness: float = 0.014
+
+
+def box_entry(d: Array, centre: Array, axes: Array, half: Array) -> Array:
+    """Range [m] at which rays from the camera centre along unit ``d`` (n, 3) enter the boxes
+    ``centre`` (n, 3), orthonormal ``axes`` (n, 3, 3) (columns), half sizes ``half`` (3,); NaN where
+    a ray misses or a box is NaN (slab method)."""
+    dl = np.einsum("nji,nj->ni", axes, d)            # ray direction in the box's axes
+    cl = np.einsum("nji,nj->ni", axes, centre)       # box centre in the box's axes
+    with np.errstate(all="ignore"):
+        inv = 1.0 / np.where(np.abs(dl) > 1e-12, dl, 1e-12)
+        t1, t2 = (cl - half) * inv, (cl + half) * inv
+        near = np.max(np.minimum(t1, t2), axis=1)
+        far = np.min(np.maximum(t1, t2), axis=1)
+    return np.where(np.isfinite(near) & np.isfinite(far) & (near <= far) & (far >= 0.0), np.maximum(near, 0.0), np.nan)
+
+
+def palm_offset(elbow: Array, wrist: Array, index_mcp: Array, pinky_mcp: Array, palm: PalmPlate = PalmPlate()) -> Array:
+    """The wrist's range minus the range where its ray enters the palm plate (n,) [m] (0: the
+    plate not in front; NaN where the knuckles are not seen), camera frame."""
+    f = wrist - elbow
+    f = f / np.linalg.norm(f, axis=1, keepdims=True)
+    across = pinky_mcp - index_mcp
+    across = across - np.sum(across * f, axis=1)[:, None] * f
+    with np.errstate(all="ignore"):
+        across = across / np.linalg.norm(across, axis=1, keepdims=True)
+    axes = np.stack((f, across, np.cross(f, across)), axis=2)
+    t_j = np.linalg.norm(wrist, axis=1)
+    d = wrist / t_j[:, None]
+    entry = box_entry(d, wrist + 0.5 * palm.length * f, axes,
+                      np.array([0.5 * palm.length, palm.half_width, palm.half_thickness]))
+    seen = np.all(np.isfinite(across), axis=1)
+    return np.where(seen, np.where(np.isfinite(entry), np.maximum(t_j - entry, 0.0), 0.0), np.nan)
+
+
 def joint_offsets(shoulder: Array, elbow: Array, wrist: Array, caps: ArmCapsules = ArmCapsules()) -> tuple[Array, Array]:
     """(elbow offset, wrist offset) (n,) [m]: the joint's range minus the range where its ray first
     meets the arm's capsules, for the skeleton hypothesis ``shoulder, elbow, wrist`` (n, 3), camera frame."""

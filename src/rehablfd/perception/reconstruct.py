@@ -32,7 +32,7 @@ from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_b
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
 from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
 from rehablfd.perception.lifting import SurfaceOffsets
-from rehablfd.perception.limb_surface import ArmCapsules, joint_offsets
+from rehablfd.perception.limb_surface import ArmCapsules, PalmPlate, joint_offsets, palm_offset
 from rehablfd.perception.limbs import arm_kinematics, range_of_motion
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations
 from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
@@ -86,6 +86,9 @@ class ReconstructParams:
     capsule_iterations: int = 2
     #: capsules for the occlusion test only (None: ``capsules``)
     occlusion_capsules: ArmCapsules | None = None
+    #: the palm as a plate oriented by the knuckles, in the wrist's occlusion test
+    #: (:func:`~rehablfd.perception.limb_surface.palm_offset`); None: the capsules alone
+    palm: PalmPlate | None = None
     #: widen the wrist's bone term by the elbow's own spread along its ray
     propagate_sigma: bool = True
     #: a joint counts as hidden by its own arm when the capsule model's offset exceeds the
@@ -276,7 +279,10 @@ def _place_arm(out: Array, times: Array, from_bone: NDArray[np.bool_], focal_px:
     for _ in range(params.capsule_iterations):
         off = dict(zip(("elbow", "wrist"), joint_offsets(out[:, sk], out[:, ek], out[:, wk], params.capsules)))
         wide = (dict(zip(("elbow", "wrist"), joint_offsets(out[:, sk], out[:, ek], out[:, wk], params.occlusion_capsules)))
-                if params.occlusion_capsules is not None else off)
+                if params.occlusion_capsules is not None else dict(off))
+        if params.palm is not None:
+            plate = palm_offset(out[:, ek], out[:, wk], out[:, _k("index_mcp")], out[:, _k("pinky_mcp")], params.palm)
+            wide["wrist"] = np.fmax(wide["wrist"], plate)
         for parent, child in chain:
             pk, ck = _k(f"{arm}_{parent}"), _k(f"{arm}_{child}")
             r_const = params.offsets.for_keypoint(f"{arm}_{child}")
