@@ -7,6 +7,7 @@ repetitions, seed 1, right arm), and per clip
 * ``wrist_rms_cm``: RMS distance between the perceived and the true wrist path, body frame [cm];
 * ``rom``, ``rom_gt``, ``rom_err``: range of motion of the exercise's main angle [deg];
 * ``quat_err_mean_deg``: mean angle between the perceived and the true wrist orientation [deg];
+* ``frame_err_deg``: angle between the perceived and the true body-frame orientation [deg];
 * ``limb_m``: the perceived limb length L [m] (truth 0.55 m);
 
 and per pair of yaws the RMS distance between the two body-frame paths after aligning their
@@ -20,7 +21,8 @@ noise (tests/perception/pipeline_fixtures.py): it measures the geometry alone.
 
 ``--no-arm-fit`` switches off the limb-axis fit to the depth points (``ObserveParams(arm_fit=None)``,
 :mod:`rehablfd.perception.arm_fit`): the pipeline before it, for the before/after comparison.
-``--shoulder trunk`` and ``--knuckle-wrist`` measure the two opt-ins (``PerceptionConfig.shoulder``,
+``--trunk-yaw keypoints`` gives the body frame's yaw from the shoulders' depths (the default before
+the chest's plane); ``--shoulder trunk`` and ``--knuckle-wrist`` measure the two opt-ins (``PerceptionConfig.shoulder``,
 ``wrist_from_hand``); ``--limb-length 0.61 --seed 2`` renders the second set of clips of
 docs/perception.md (a 0.61 m therapist). ``--depth-noise none`` renders the clips with perfect depth
 (``DepthNoise.none()``: 1 mm quantisation only) and ``--pixel-noise 0`` gives the oracle exact
@@ -67,7 +69,7 @@ def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed:
 
 
 def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
-        knuckle_wrist: bool = False, pixel_noise: float = 1.0):
+        knuckle_wrist: bool = False, pixel_noise: float = 1.0, trunk_yaw: str = "chest"):
     """(PerceptionResult, GroundTruth) of one clip with the pipeline's defaults (``arm_fit``
     False: without the limb-axis fit; ``shoulder`` / ``knuckle_wrist``: the opt-ins;
     ``pixel_noise``: the oracle's pixel error [px])."""
@@ -80,7 +82,7 @@ def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoin
     from rehablfd.perception.synthetic import load_ground_truth
 
     off = {} if arm_fit else {"arm_fit": None}
-    opt = {"shoulder": shoulder, "wrist_from_hand": knuckle_wrist}
+    opt = {"shoulder": shoulder, "wrist_from_hand": knuckle_wrist, "trunk_yaw": trunk_yaw}
     if backend == "oracle":
         return oracle_result(path, pixel_noise, **opt, **off)
     gt = load_ground_truth(path)
@@ -99,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-arm-fit", action="store_true", help="without the limb-axis fit (the pipeline before it)")
     ap.add_argument("--shoulder", choices=("keypoint", "trunk"), default="keypoint", help="the body frame's origin")
     ap.add_argument("--knuckle-wrist", action="store_true", help="refine the wrist from the middle knuckle")
+    ap.add_argument("--trunk-yaw", choices=("chest", "keypoints"), default="chest",
+                    help="the body frame's yaw: the chest's plane (default) or the shoulders' depths")
     ap.add_argument("--limb-length", type=float, default=0.55, help="the rendered therapist's limb length [m]")
     ap.add_argument("--seed", type=int, default=1, help="the renders' seed")
     ap.add_argument("--depth-noise", choices=("d435", "none"), default="d435",
@@ -126,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
             paths: dict[float, np.ndarray] = {}
             for yaw in args.yaws:
                 res, gt = run(be, clip(args.clips, ex, yaw, args.limb_length, args.seed, args.depth_noise),
-                              not args.no_arm_fit, args.shoulder, args.knuckle_wrist, args.pixel_noise)
+                              not args.no_arm_fit, args.shoulder, args.knuckle_wrist, args.pixel_noise,
+                              args.trunk_yaw)
                 paths[yaw] = res.trajectory.positions - res.trajectory.positions[0]
                 idx = np.array([k.index for k in res.keypoints])
                 qerr = np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx]))
@@ -134,11 +139,13 @@ def main(argv: list[str] | None = None) -> int:
                 rom_gt = gt.range_of_motion_deg(a)
                 emit({"backend": be, "arm_fit": not args.no_arm_fit, "shoulder": args.shoulder,
                       "knuckle_wrist": args.knuckle_wrist, "limb_length": args.limb_length, "seed": args.seed,
-                      "depth_noise": args.depth_noise, "pixel_noise": args.pixel_noise if be == "oracle" else None,
+                      "trunk_yaw": args.trunk_yaw, "depth_noise": args.depth_noise, "pixel_noise": args.pixel_noise if be == "oracle" else None,
                       "exercise": ex, "yaw": yaw, "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
                       "rom": round(res.rom_deg[a], 1), "rom_gt": round(rom_gt, 1),
                       "rom_err": round(res.rom_deg[a] - rom_gt, 1),
                       "quat_err_mean_deg": round(float(np.nanmean(qerr)), 1),
+                      "frame_err_deg": round(float(np.degrees(np.arccos(np.clip(
+                          (np.trace(res.R_camera_body[0].T @ gt.T_camera_body[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))), 2),
                       "limb_m": round(res.limb_length_m, 3), "fps": round(res.processing_fps, 1)})
             yaws = list(args.yaws)
             for i in range(len(yaws)):

@@ -81,13 +81,15 @@ def oracle_observations(path: Path, noise_px: float = 1.0, **config: object):  #
 
 
 def oracle_result(path: Path, noise_px: float = 1.0, body_frame: str = "first", shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
-                  wrist_from_hand: bool = False, **config: object):
+                  wrist_from_hand: bool = False, trunk_yaw: str = "chest", **config: object):
     """:class:`PerceptionResult` of a synthetic recording with the oracle detectors (``shoulder``,
-    ``wrist_from_hand``: the :class:`PerceptionConfig` opt-ins; ``config``: ObserveParams fields)."""
+    ``wrist_from_hand``, ``trunk_yaw``: the :class:`PerceptionConfig` choices; ``config``:
+    ObserveParams fields)."""
     from rehablfd.perception.pipeline import PerceptionConfig, result_from
 
     obs, gt = oracle_observations(path, noise_px, **config)
-    cfg = PerceptionConfig(arm=gt.arm, body_frame=body_frame, shoulder=shoulder, wrist_from_hand=wrist_from_hand)
+    cfg = PerceptionConfig(arm=gt.arm, body_frame=body_frame, shoulder=shoulder, wrist_from_hand=wrist_from_hand,
+                           trunk_yaw=trunk_yaw)
     return result_from(obs, cfg), gt
 
 

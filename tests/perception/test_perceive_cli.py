@@ -53,17 +53,22 @@ def test_cli_writes_the_trajectory_json_and_overlay(elbow_medium: Path, tmp_path
 
 
 def test_cli_opt_ins_reach_the_pipeline_and_the_json(elbow_medium: Path, tmp_path: Path) -> None:
-    """--shoulder trunk / --knuckle-wrist change the trajectory and are recorded in DEMO.json."""
+    """--shoulder trunk / --knuckle-wrist / --trunk-yaw keypoints change the trajectory and are
+    recorded in DEMO.json."""
     from rehablfd.learning.trajectory import read_trajectory_csv
 
     paths = {}
-    for name, extra in (("default", []), ("opt", ["--shoulder", "trunk", "--knuckle-wrist"])):
+    for name, extra in (("default", []), ("opt", ["--shoulder", "trunk", "--knuckle-wrist"]),
+                        ("keypoints", ["--trunk-yaw", "keypoints"])):
         out = tmp_path / name / "DEMO.csv"
         assert main(["perceive", str(elbow_medium), "--out", str(out), "--quiet", *extra]) == 0
         doc = json.loads(out.with_suffix(".json").read_text())
-        assert (doc["shoulder"], doc["wrist_from_hand"]) == (("keypoint", False) if name == "default" else ("trunk", True))
+        want = {"default": ("keypoint", False, "chest"), "opt": ("trunk", True, "chest"),
+                "keypoints": ("keypoint", False, "keypoints")}[name]
+        assert (doc["shoulder"], doc["wrist_from_hand"], doc["trunk_yaw"]) == want
         paths[name] = read_trajectory_csv(out).positions
     assert float(abs(paths["default"] - paths["opt"]).max()) > 0.005  # [m]: they are not the same path
+    assert float(abs(paths["default"] - paths["keypoints"]).max()) > 1e-4  # [m]: the frame turned
 
 
 def test_cli_bad_input_exits_1_with_one_line(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -24,21 +24,23 @@ pytest.importorskip("mediapipe")
 #: main angle of each exercise
 MAIN_ANGLE = {"elbow_flexion": "elbow_flexion", "shoulder_rotation": "shoulder_rotation",
               "shoulder_abduction": "shoulder_abduction"}
-#: oracle 2D: wrist RMS [m] per exercise (measured 0.59 / 0.69 / 0.60 cm with the limb-axis fit,
-#: 0.65 / 0.94 / 0.62 without: the elbow and wrist on their pixel rays from depth, bone length,
-#: continuity and the fitted axes; the issue's goal is 1.5 cm)
+#: oracle 2D: wrist RMS [m] per exercise (measured 0.60 / 0.74 / 0.67 cm with the limb-axis fit and
+#: the chest's yaw, 0.57 / 0.70 / 0.61 with the keypoints' yaw, 0.65 / 0.94 / 0.62 without the fit:
+#: the elbow and wrist on their pixel rays from depth, bone length, continuity and the fitted axes;
+#: the issue's goal is 1.5 cm)
 ORACLE_WRIST_RMS_M = {"elbow_flexion": 0.010, "shoulder_rotation": 0.010, "shoulder_abduction": 0.010}
 #: main-angle ROM error [deg] (measured +1.7 / -0.7 / -0.5 with the fit, +2.3 / -1.4 / -0.5
 #: without; goal 2)
 ORACLE_ROM_TOL_DEG = {"elbow_flexion": 2.5, "shoulder_rotation": 1.5, "shoulder_abduction": 1.0}
-#: real MediaPipe (pose + hand, wrists fused): measured 2.6 / 3.0 / 3.3 cm (2.5 / 3.1 / 3.3 without
+#: real MediaPipe (pose + hand, wrists fused): measured 2.6 / 3.0 / 3.2 cm (2.5 / 3.1 / 3.3 without
 #: the fit)
 MEDIAPIPE_WRIST_RMS_M = 0.045
 #: ... ROM error [deg]: measured +6.9 / -0.6 / -4.0 (+4.8 / -1.2 / -4.1 without the fit: on this
 #: clip the fit makes elbow flexion worse, docs/perception.md)
 MEDIAPIPE_ROM_TOL_DEG = {"elbow_flexion": 8.0, "shoulder_rotation": 2.0, "shoulder_abduction": 5.0}
 #: same motion, trunk turned -20° / 0 / +15°: body-frame paths after aligning the starts [m]
-#: (measured 1.9 / 1.9 / 0.7 cm on these 2 s clips with the fit, 2.2 / 2.0 / 0.7 without)
+#: (measured 1.9 / 1.8 / 0.7 cm on these 2 s clips with the fit and the chest yaw, 1.9 / 1.7 / 0.7
+#: with the keypoints' yaw, 2.2 / 2.0 / 0.7 without the fit)
 YAW_PAIR_RMS_M = 0.025
 #: the limb-axis fit's gain on the oracle shoulder rotation (0.94 -> 0.69 cm measured) [m]
 ARM_FIT_MIN_GAIN_M = 0.0015
@@ -95,8 +97,8 @@ def test_oracle_body_frame_paths_do_not_depend_on_trunk_yaw(medium) -> None:  # 
 
 
 #: the pipeline's own floor, perfect depth (``DepthNoise.none()``) and exact pixels, on the exercise
-#: whose arm the camera sees whole (abduction): yaw pairs measured 0.36 / 0.15 / 0.46 cm, wrist RMS
-#: 0.79 / 0.37 / 0.30 cm, ROM error -0.25 / -0.09 / +0.11° (docs/perception.md, "What limits the
+#: whose arm the camera sees whole (abduction): yaw pairs measured 0.38 / 0.15 / 0.48 cm, wrist RMS
+#: 0.77 / 0.37 / 0.29 cm, ROM error -0.25 / -0.09 / +0.11° (docs/perception.md, "What limits the
 #: accuracy"). A regression of the geometry (lifting offsets, body frame, placement) shows here
 #: first: no detector or sensor error hides it.
 FLOOR_YAW_PAIR_RMS_M = 0.006
@@ -183,6 +185,50 @@ def test_body_frame_origin_ignores_a_dragged_shoulder_keypoint(medium) -> None: 
             assert moved >= SHOULDER_DRAG_MOVES_M, moved
         else:
             assert moved <= bound, moved
+
+
+#: the body frame's error [deg] with one shoulder's depth read 4 cm near in the first window (the
+#: sleeve in front of it, MediaPipe's pixel a few px off: 4-7° measured on the second set of
+#: renders): the keypoints' yaw carries it (measured 5.9°), the chest's does not (0.7°; 0.9 / 1.0°
+#: without the fault, the keypoints' pitch)
+SLEEVE_KEYPOINT_YAW_MIN_DEG = 4.0
+SLEEVE_CHEST_MAX_DEG = 1.5
+
+
+def _rotation_error_deg(r: np.ndarray, gt) -> float:  # type: ignore[no-untyped-def]
+    c = (np.trace(r.T @ gt.T_camera_body[:3, :3]) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def test_chest_yaw_ignores_a_shoulder_depth_read_on_the_sleeve(medium) -> None:  # type: ignore[no-untyped-def]
+    """Fault injected into the observations: the left shoulder's depth 4 cm near in every frame.
+    The keypoints' body frame turns with it; the chest's plane (the default) holds the trunk's yaw."""
+    from dataclasses import replace
+
+    from rehablfd.perception.observe import ALL_KEYPOINTS
+    from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
+
+    obs, gt = oracle_observations(medium("shoulder_rotation", trunk_yaw_deg=-20.0))
+    pts = obs.points_camera.copy()
+    k = ALL_KEYPOINTS.index("left_shoulder")
+    pts[:, k] *= (1.0 - 0.04 / np.linalg.norm(pts[:, k], axis=1))[:, None]  # 4 cm nearer along the ray
+    sleeve = replace(obs, points_camera=pts)
+    chest = reconstruct(sleeve, ReconstructParams(arm=gt.arm, trunk_yaw="chest"))
+    keypoints = reconstruct(sleeve, ReconstructParams(arm=gt.arm, trunk_yaw="keypoints"))
+    assert _rotation_error_deg(keypoints.R_camera_body[0], gt) >= SLEEVE_KEYPOINT_YAW_MIN_DEG
+    assert _rotation_error_deg(chest.R_camera_body[0], gt) <= SLEEVE_CHEST_MAX_DEG
+    assert not any("trunk yaw" in n for n in chest.notes)  # the plane was used
+
+
+def test_without_chest_points_the_keypoints_yaw_is_kept_and_said(medium) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
+
+    obs, gt = oracle_observations(medium("shoulder_abduction"), chest=None)
+    assert obs.chest_points is None
+    a = reconstruct(obs, ReconstructParams(arm=gt.arm, trunk_yaw="chest"))
+    b = reconstruct(obs, ReconstructParams(arm=gt.arm, trunk_yaw="keypoints"))
+    assert np.array_equal(a.R_camera_body, b.R_camera_body)
+    assert any("no chest points" in n for n in a.notes)
 
 
 #: oracle wrist RMS on the swaying 320x240, 10 fps clip [m] (measured 1.48 cm; the same clip without

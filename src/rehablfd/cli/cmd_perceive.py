@@ -34,6 +34,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the body frame's origin: the shoulder keypoint of every frame (default) or the "
                         "shoulder fixed in the trunk (placed over the first 0.5 s at rest, carried by the "
                         "other shoulder and the hips; a smaller ROM error on the renders, docs/perception.md)")
+    p.add_argument("--trunk-yaw", choices=("chest", "keypoints"), default="chest",
+                   help="the body frame's turn about the trunk's axis: from the plane of the chest's depth "
+                        "pixels (default) or from the two shoulders' depths (the paper's keypoints alone); "
+                        "pitch and roll come from the keypoints either way (docs/perception.md)")
     p.add_argument("--knuckle-wrist", action="store_true",
                    help="refine the wrist from the hand model's middle knuckle (experimental: more "
                         "accurate on one set of renders, less on another; docs/perception.md)")
@@ -78,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     if args.overlay is not None:
         _args.check_out_file(args.overlay, "--overlay")
     cfg = PerceptionConfig(arm=args.arm, backend=args.backend, body_frame=args.body_frame,
-                           shoulder=args.shoulder, wrist_from_hand=args.knuckle_wrist,
+                           shoulder=args.shoulder, wrist_from_hand=args.knuckle_wrist, trunk_yaw=args.trunk_yaw,
                            observe=replace(ObserveParams(), use_hands=not args.no_hands,
                                            pose_rate_hz=args.pose_rate))
     from rehablfd.cli.native_logs import filtered_stderr

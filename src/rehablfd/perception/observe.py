@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import InputFileError, ParameterError
 from rehablfd.perception.arm_fit import ArmFitParams, arm_points
+from rehablfd.perception.chest import ChestParams, chest_points
 from rehablfd.perception.frames_io import Intrinsics, RecordingReader, RGBDFrame
 from rehablfd.perception.keypoints import (
     BODY_KEYPOINTS,
@@ -78,6 +79,10 @@ class ObserveParams:
     #: (:func:`~rehablfd.perception.arm_fit.arm_points`; reconstruct fits their axes for the arm
     #: placement); None: none (the pipeline without the limb-axis fit)
     arm_fit: ArmFitParams | None = field(default_factory=ArmFitParams)
+    #: collect the chest's depth points on every body-model frame
+    #: (:func:`~rehablfd.perception.chest.chest_points`; reconstruct takes the trunk's yaw from
+    #: their plane); None: none
+    chest: ChestParams | None = field(default_factory=ChestParams)
 
     def __post_init__(self) -> None:
         for name in ("hand_rate_hz", "pose_rate_hz"):
@@ -126,6 +131,10 @@ class Observations:
     #: frame, ``x, y, z [m], fraction along the segment`` (NaN rows pad; all NaN where the body
     #: model did not run or the arm was not detected); None: not collected
     arm_points: NDArray[np.float32] | None = None
+    #: (n, P, 3) float32: per frame the chest's depth points, camera frame [m] (NaN rows pad; all
+    #: NaN where the body model did not run or a shoulder or hip was not detected); None: not
+    #: collected
+    chest_points: NDArray[np.float32] | None = None
 
     @property
     def n_frames(self) -> int:
@@ -243,7 +252,9 @@ def observe(
     shoulder_k = body_index(f"{arm}_shoulder")
     k_body, k_all = len(BODY_KEYPOINTS), len(ALL_KEYPOINTS)
     rows: list[tuple[int, float, Array, Array, Array, int, NDArray[np.bool_], NDArray[np.bool_],
-                     NDArray[np.float32] | None]] = []
+                     NDArray[np.float32] | None, NDArray[np.float32] | None]] = []
+    quad_k = [body_index(n) for n in ("left_shoulder", "right_shoulder", "right_hip", "left_hip")]
+    arms_k = [tuple(body_index(f"{side}_{j}") for j in ("shoulder", "elbow", "wrist")) for side in ("left", "right")]
     hip_k = body_index(f"{arm}_hip")
     totals = {"read": 0.0, "pose": 0.0, "hands": 0.0, "lift": 0.0}
     intr = reader.intrinsics
@@ -272,7 +283,12 @@ def observe(
         if params.arm_fit is not None and detected[shoulder_k] and detected[elbow_k] and detected[wrist_k]:
             limb = arm_points(frame.depth, intr, uv[shoulder_k], uv[elbow_k], uv[wrist_k],
                               uv[hip_k] if detected[hip_k] else None, params.arm_fit)
-        rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth, from_bone, limb))
+        chest = None
+        if params.chest is not None and np.all(detected[quad_k]):
+            z_sh = float(np.nanmean(pts[quad_k[:2], 2])) if np.any(np.isfinite(pts[quad_k[:2], 2])) else float("nan")
+            arms = tuple((uv[a], uv[b], uv[c]) for a, b, c in arms_k)
+            chest = chest_points(frame.depth, intr, uv[quad_k], arms, z_sh, params.chest)
+        rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth, from_bone, limb, chest))
         if on_frame is not None:
             on_frame(frame, uv, detected)
         if progress is not None:
@@ -332,5 +348,13 @@ def observe(
         arm_points=None if params.arm_fit is None else np.stack(
             [r[8] if r[8] is not None else np.full((2, params.arm_fit.band.max_points, 4), np.nan, np.float32)
              for r in rows]),
+        chest_points=None if params.chest is None else np.stack([_padded(r[9], params.chest.max_points) for r in rows]),
     )
+
+
+def _padded(points: NDArray[np.float32] | None, size: int) -> NDArray[np.float32]:
+    out = np.full((size, 3), np.nan, dtype=np.float32)
+    if points is not None:
+        out[:len(points)] = points[:size]
+    return out
 

@@ -33,6 +33,7 @@ from rehablfd.perception.observe import ALL_KEYPOINTS, Observations, ObservePara
 from rehablfd.perception.overlay import draw_skeleton  # re-exported for the report's frame figure
 from rehablfd.perception.reconstruct import (
     SHOULDER_MODES,
+    TRUNK_YAW_MODES,
     Reconstruction,
     ReconstructParams,
     reconstruct,
@@ -60,6 +61,9 @@ class PerceptionConfig:
     #: the body frame's origin: 'keypoint' (the shoulder keypoint of every frame) or 'trunk' (the
     #: shoulder fixed in the trunk; ReconstructParams.shoulder)
     shoulder: str = "keypoint"
+    #: the body frame's yaw: 'chest' (the plane of the chest's depth points) or 'keypoints' (the
+    #: shoulders' depth difference, the paper's); ReconstructParams.trunk_yaw
+    trunk_yaw: str = "chest"
 
     def __post_init__(self) -> None:
         check_arm(self.arm)
@@ -67,6 +71,8 @@ class PerceptionConfig:
             raise RehabError(f"unknown backend {self.backend!r}; choose one of {', '.join(BACKENDS)}")
         if self.shoulder not in SHOULDER_MODES:
             raise RehabError(f"shoulder must be one of {', '.join(SHOULDER_MODES)}, got {self.shoulder!r}")
+        if self.trunk_yaw not in TRUNK_YAW_MODES:
+            raise RehabError(f"trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, got {self.trunk_yaw!r}")
         if self.body_frame not in BODY_FRAME_MODES:
             raise RehabError(f"body_frame must be one of {', '.join(BODY_FRAME_MODES)}, got {self.body_frame!r}")
 
@@ -116,6 +122,8 @@ class PerceptionResult:
     #: from the knuckle (``PerceptionConfig.wrist_from_hand``)
     shoulder: str = "keypoint"
     wrist_from_hand: bool = False
+    #: where the body frame's yaw came from (``PerceptionConfig.trunk_yaw``)
+    trunk_yaw: str = "keypoints"
 
 
 def _frame_keypoints(obs: Observations, rec: Reconstruction) -> list[FrameKeypoints]:
@@ -160,7 +168,7 @@ def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | Non
     t0 = time.perf_counter()
     rec = reconstruct(obs, ReconstructParams(arm=config.arm, body_frame=config.body_frame, gaps=config.gaps,
                                              smoothing=config.smoothing, wrist_from_hand=config.wrist_from_hand,
-                                             shoulder=config.shoulder))
+                                             shoulder=config.shoulder, trunk_yaw=config.trunk_yaw))
     stage_ms = dict(obs.stage_ms)
     stage_ms["reconstruct"] = 1000.0 * (time.perf_counter() - t0) / obs.n_frames
     wall = wall_s if wall_s is not None else stage_ms["wall"] * obs.n_frames / 1000.0
@@ -175,7 +183,7 @@ def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | Non
         fps=obs.fps, arm=config.arm, backend=obs.backend, body_frame=config.body_frame,
         processing_fps=obs.n_frames / max(wall, 1e-9), stage_ms=stage_ms, notes=rec.notes,
         R_camera_body=rec.R_camera_body, origin_camera=rec.origin_camera,
-        shoulder=config.shoulder, wrist_from_hand=config.wrist_from_hand,
+        shoulder=config.shoulder, wrist_from_hand=config.wrist_from_hand, trunk_yaw=config.trunk_yaw,
     )
 
 
@@ -271,6 +279,7 @@ def result_to_json(result: PerceptionResult) -> dict[str, Any]:
         "body_frame": result.body_frame,
         "shoulder": result.shoulder,
         "wrist_from_hand": result.wrist_from_hand,
+        "trunk_yaw": result.trunk_yaw,
         "fps": result.fps,
         "frames": result.frames,
         "valid_frames": result.valid_frames,

@@ -29,6 +29,7 @@ from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
+from rehablfd.perception.chest import ChestParams, fit_plane, yaw_change_deg, yaw_from_chest
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
 from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
 from rehablfd.perception.lifting import SurfaceOffsets
@@ -49,6 +50,8 @@ class NoPersonError(RehabError):
 AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")
 #: where the body frame's origin comes from (``ReconstructParams.shoulder``)
 SHOULDER_MODES = ("trunk", "keypoint")
+#: where the body frame's yaw comes from (``ReconstructParams.trunk_yaw``)
+TRUNK_YAW_MODES = ("chest", "keypoints")
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,12 @@ class ReconstructParams:
     #: a 0.7 Hz, 2 cm forward-back sway: 1.57 cm wrist RMS against 1.16 cm at 1 Hz; 1-3 Hz give
     #: the same figures on still clips)
     trunk_cutoff_hz: float = 1.0
+    #: the body frame's turn about the trunk's long axis: ``'keypoints'``, the two shoulders'
+    #: depth difference (the paper), or ``'chest'``, the plane of the chest's depth points
+    #: (:mod:`~rehablfd.perception.chest`; the pitch and roll stay the keypoints'); where the
+    #: chest gives no plane the keypoints' is kept, with a note
+    trunk_yaw: str = "keypoints"
+    chest: ChestParams = field(default_factory=ChestParams)
     gaps: GapPolicy = field(default_factory=GapPolicy)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
     bones: BoneCheck = field(default_factory=BoneCheck)
@@ -121,6 +130,9 @@ class ReconstructParams:
         if self.shoulder not in SHOULDER_MODES:
             raise ParameterError(f"ReconstructParams.shoulder must be one of {', '.join(SHOULDER_MODES)}, "
                                  f"got {self.shoulder!r}")
+        if self.trunk_yaw not in TRUNK_YAW_MODES:
+            raise ParameterError(f"ReconstructParams.trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, "
+                                 f"got {self.trunk_yaw!r}")
         if not (np.isfinite(self.trunk_cutoff_hz) and self.trunk_cutoff_hz > 0):
             raise ParameterError(f"ReconstructParams.trunk_cutoff_hz must be > 0 Hz, got {self.trunk_cutoff_hz}")
         bad = [c for c in self.axis_cost if c not in AXIS_COSTS]
@@ -219,6 +231,40 @@ def _solve_bone(parents: Array, reading: Array, times: Array, length: float, ray
             inlier &= ~occluded
         length = bone_length(parents, solved, inlier) if inlier.sum() >= 3 else length
     return solved, sigma
+
+
+def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: ReconstructParams,
+               first_window: int, notes: list[str]) -> Array:
+    """The body rotations (m, 3, 3) with their yaw from the chest's plane
+    (:func:`~rehablfd.perception.chest.yaw_from_chest`): one plane through the first window's
+    points for the 'first' orientation, one per frame for 'per-frame'; the keypoints' yaw where
+    the chest gives no plane (too few points, too few of them on it, or a turn beyond
+    ``max_yaw_change_deg``)."""
+    c = params.chest
+    if obs.chest_points is None:
+        notes.append("trunk yaw: no chest points were collected; the keypoints' yaw is used")
+        return rot
+    pts = obs.chest_points[kept].astype(float)
+    groups = [np.arange(min(first_window, len(kept)))] if params.body_frame == "first" else [
+        np.array([i]) for i in range(len(kept))]
+    out = rot.copy()
+    failed = 0
+    for g in groups:
+        p = pts[g].reshape(-1, 3)
+        p = p[np.all(np.isfinite(p), axis=1)]
+        normal, share = fit_plane(p) if len(p) >= c.min_points else (np.full(3, np.nan), 0.0)
+        turned = yaw_from_chest(rot[g[0]], normal) if share >= c.min_inlier_share else None
+        if turned is None or yaw_change_deg(rot[g[0]], turned) > c.max_yaw_change_deg:
+            failed += 1
+            continue
+        if params.body_frame == "first":
+            out[:] = turned
+        else:
+            out[g[0]] = turned
+    if failed:
+        what = "the first window" if params.body_frame == "first" else f"{failed} of {len(groups)} frames"
+        notes.append(f"trunk yaw: the chest gave no plane in {what}; the keypoints' yaw is used there")
+    return out
 
 
 def _fit_axes(points: NDArray[np.float32], out: Array, arm: str, params: ArmFitParams) -> Array:
@@ -403,6 +449,8 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     first_window = max(1, round(params.first_window_s * obs.fps))
     rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
                               arm, params.body_frame, fr, first_window=first_window)
+    if params.trunk_yaw == "chest":
+        rot = _chest_yaw(rot, obs, kept, params, first_window, notes)
     if params.shoulder == "trunk":
         other = "left" if arm == "right" else "right"
         carriers = np.stack([out[:, _k(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
