@@ -123,7 +123,7 @@ class PerceptionResult:
     shoulder: str = "keypoint"
     wrist_from_hand: bool = False
     #: where the body frame's yaw came from (``PerceptionConfig.trunk_yaw``)
-    trunk_yaw: str = "keypoints"
+    trunk_yaw: str = "chest"
 
 
 def _frame_keypoints(obs: Observations, rec: Reconstruction) -> list[FrameKeypoints]:

@@ -79,7 +79,7 @@ class ReconstructParams:
     #: depth difference (the paper), or ``'chest'``, the plane of the chest's depth points
     #: (:mod:`~rehablfd.perception.chest`; the pitch and roll stay the keypoints'); where the
     #: chest gives no plane the keypoints' is kept, with a note
-    trunk_yaw: str = "keypoints"
+    trunk_yaw: str = "chest"
     chest: ChestParams = field(default_factory=ChestParams)
     gaps: GapPolicy = field(default_factory=GapPolicy)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
