@@ -93,8 +93,8 @@ def chest_points(depth_m: NDArray[np.floating], intrinsics: Intrinsics, quad_uv:
     u1, v1 = np.minimum(np.ceil(q.max(axis=0)).astype(int) + 1, (w, h))
     if u1 <= u0 or v1 <= v0:
         return empty
-    # a regular grid of about 4 candidates per point kept: the cost stays ~0.3 ms a frame whatever
-    # the chest's size in the image (every pixel of a 100 x 150 px chest: ~4 ms)
+    # a regular grid of about 4 candidates per point kept: the cost stays ~1.3 ms a frame whatever
+    # the chest's size in the image (every pixel of the renders' chest: ~4 ms)
     step = max(1, int(np.sqrt((u1 - u0) * (v1 - v0) / (4.0 * params.max_points))))
     uu, vv = np.meshgrid(np.arange(u0, u1, step), np.arange(v0, v1, step))
     uv = np.column_stack((uu.ravel(), vv.ravel())).astype(float)
