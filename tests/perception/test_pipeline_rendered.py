@@ -220,6 +220,40 @@ def test_chest_yaw_ignores_a_shoulder_depth_read_on_the_sleeve(medium) -> None: 
     assert not any("trunk yaw" in n for n in chest.notes)  # the plane was used
 
 
+#: a hand in front of the exercising shoulder for 0.4 s, its reading 5 cm near: the origin's
+#: largest error against the true shoulder [m] with the occluder check (measured 9.4 mm, as on the
+#: clip without the fault; RMS 4.8 -> 5.3 mm) and without it (60.6 mm, RMS 23.3 mm)
+SHOULDER_OCCLUDED_KEPT_M = 0.012
+SHOULDER_OCCLUDED_MOVES_M = 0.04
+
+
+def test_a_hand_in_front_of_the_shoulder_does_not_move_the_origin(medium) -> None:  # type: ignore[no-untyped-def]
+    """Fault injected into the observations: the exercising shoulder's reading 5 cm nearer along its
+    ray in six frames after the first window (a hand passing in front of it, as MediaPipe's
+    rotation at −20° does). The readings nearer than the trunk-carried shoulder are dropped and
+    bridged; without the check the origin follows the hand."""
+    from dataclasses import replace
+
+    from rehablfd.perception.observe import ALL_KEYPOINTS
+    from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
+
+    obs, gt = oracle_observations(medium("shoulder_rotation"))
+    k = ALL_KEYPOINTS.index("right_shoulder")
+    pts = obs.points_camera.copy()
+    hit = slice(14, 20)
+    pts[hit, k] *= (1.0 - 0.05 / np.linalg.norm(pts[hit, k], axis=1))[:, None]
+    hand = replace(obs, points_camera=pts)
+    for margin in (0.03, None):
+        rec = reconstruct(hand, ReconstructParams(arm=gt.arm, shoulder_occluder_m=margin))
+        truth = gt.keypoints_camera["right_shoulder"][hand.frame_indices[rec.kept]]
+        worst = float(np.linalg.norm(rec.origin_camera - truth, axis=1).max())
+        said = any("read something in front of it" in n for n in rec.notes)
+        if margin is None:
+            assert worst >= SHOULDER_OCCLUDED_MOVES_M and not said, worst
+        else:
+            assert worst <= SHOULDER_OCCLUDED_KEPT_M and said, worst
+
+
 def test_without_chest_points_the_keypoints_yaw_is_kept_and_said(medium) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
 

@@ -75,6 +75,10 @@ class ReconstructParams:
     #: a 0.7 Hz, 2 cm forward-back sway: 1.57 cm wrist RMS against 1.16 cm at 1 Hz; 1-3 Hz give
     #: the same figures on still clips)
     trunk_cutoff_hz: float = 1.0
+    #: with ``shoulder='keypoint'``: a shoulder reading nearer than the trunk-carried shoulder by
+    #: more than this [m] is of something in front of it (the hand), and takes the carried range
+    #: (:func:`_unoccluded_shoulder`); None: the reading as it is
+    shoulder_occluder_m: float | None = 0.03
     #: the body frame's turn about the trunk's long axis: ``'keypoints'``, the two shoulders'
     #: depth difference (the paper), or ``'chest'``, the plane of the chest's depth points
     #: (:mod:`~rehablfd.perception.chest`; the pitch and roll stay the keypoints'); where the
@@ -231,6 +235,42 @@ def _solve_bone(parents: Array, reading: Array, times: Array, length: float, ray
             inlier &= ~occluded
         length = bone_length(parents, solved, inlier) if inlier.sum() >= 3 else length
     return solved, sigma
+
+
+def _unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Array, frames: NDArray[np.int64],
+                         fps: float, params: ReconstructParams, notes: list[str]) -> Array:
+    """The shoulder keypoint (m, 3) [m] without the readings of something in front of it.
+
+    A reading (``raw``, before bridging and smoothing) nearer than the trunk-carried shoulder
+    (``carried``) by more than ``params.shoulder_occluder_m`` is an occluder's: an occluder only
+    reads nearer, and a hand or forearm passing in front of the shoulder does (4.6 cm on the
+    renders, MediaPipe, rotation at −20°). Those readings are dropped and the keypoint bridged
+    and smoothed again (``smoothed`` is the series before); over a gap longer than the gap rule
+    allows, the keypoint keeps its pixel and takes the carried range. Its pixel, and so its rise
+    with the raised arm, is the keypoint's throughout.
+    """
+    margin = params.shoulder_occluder_m
+    if margin is None:
+        return smoothed
+    r_raw = np.linalg.norm(raw, axis=1)
+    r_tr = np.linalg.norm(carried, axis=1)
+    hidden = np.isfinite(r_raw) & np.isfinite(r_tr) & (r_tr - r_raw > margin)
+    if not hidden.any():
+        return smoothed
+    notes.append(f"shoulder: the depth read something in front of it in frames {format_runs(frames, runs(hidden))}; "
+                 "those readings were dropped")
+    r_s = np.linalg.norm(smoothed, axis=1)
+    moved = smoothed / r_s[:, None] * r_tr[:, None]  # the keypoint's pixel at the carried range
+    cleaned = raw.copy()
+    cleaned[hidden] = np.nan
+    try:
+        cleaned, _ = bridge_gaps(times, cleaned, frames, "shoulder", params.gaps)
+    except KeypointLostError:
+        cleaned = raw.copy()
+        cleaned[hidden] = moved[hidden]
+    rest = ~np.all(np.isfinite(cleaned), axis=1)  # at the clip's ends, where nothing bridges
+    cleaned[rest] = moved[rest]
+    return _smooth_finite_runs(cleaned, fps, params.smoothing)
 
 
 def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: ReconstructParams,
@@ -423,6 +463,7 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
         hidden[kept[d], ck] = True
     if repaired:
         notes.append(f"{repaired} elbow/wrist depth readings inconsistent with the bone lengths were moved along their rays")
+    raw_shoulder = out[:, _k(f"{arm}_shoulder")].copy()  # as read, before bridging and smoothing
     bridged = np.zeros(out.shape[:2], dtype=bool)
     for k, name in enumerate(ALL_KEYPOINTS):
         if not np.any(np.isfinite(out[:, k, 0])):
@@ -451,11 +492,21 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
                               arm, params.body_frame, fr, first_window=first_window)
     if params.trunk_yaw == "chest":
         rot = _chest_yaw(rot, obs, kept, params, first_window, notes)
-    if params.shoulder == "trunk":
+    if params.shoulder == "trunk" or params.shoulder_occluder_m is not None:
         other = "left" if arm == "right" else "right"
         carriers = np.stack([out[:, _k(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
-        origin = trunk_anchored_origin(out[:, _k(f"{arm}_shoulder")], carriers, rot, first_window)
-        origin = lowpass_zero_phase(origin, obs.fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
+        try:
+            carried = trunk_anchored_origin(out[:, _k(f"{arm}_shoulder")], carriers, rot, first_window)
+        except RehabError:
+            if params.shoulder == "trunk":
+                raise
+            carried = None  # no trunk to carry a shoulder with: the keypoint as it is
+        if carried is not None:
+            carried = lowpass_zero_phase(carried, obs.fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
+            if params.shoulder == "trunk":
+                origin = carried
+            else:
+                origin = _unoccluded_shoulder(raw_shoulder, origin, carried, times, fr, obs.fps, params, notes)
         out[:, _k(f"{arm}_shoulder")] = origin
     body = to_body(out, rot, origin)
     n_body = np.einsum("nji,nj->ni", rot, n_cam)
