@@ -254,6 +254,27 @@ def test_a_hand_in_front_of_the_shoulder_does_not_move_the_origin(medium) -> Non
             assert worst <= SHOULDER_OCCLUDED_KEPT_M and said, worst
 
 
+def test_per_frame_chest_yaw_on_a_30_fps_clip_does_not_jump_between_body_model_frames(medium) -> None:  # type: ignore[no-untyped-def]
+    """At 30 fps the body model runs on every 2nd frame, so only those have chest points; the
+    per-frame yaw is interpolated between them, not the keypoints' on the others (measured before
+    the fix: max step 4.1°, median 1.0° against the keypoints' 1.2° / 0.4°; after: 2.4° at the
+    clip's last frame, median 0.3°)."""
+    from rehablfd.perception.pipeline import PerceptionConfig, perceive
+
+    path = medium(fps=30.0, duration_s=1.5)
+
+    def steps(trunk_yaw: str) -> tuple[np.ndarray, tuple[str, ...]]:
+        res = perceive(path, config=PerceptionConfig(body_frame="per-frame", trunk_yaw=trunk_yaw))
+        r = res.R_camera_body
+        c = (np.einsum("nji,nji->n", r[:-1], r[1:]) - 1.0) / 2.0
+        return np.degrees(np.arccos(np.clip(c, -1.0, 1.0))), res.notes
+
+    chest, notes = steps("chest")
+    keypoints, _ = steps("keypoints")
+    assert np.median(chest) <= np.median(keypoints)  # [deg]: no alternation
+    assert not any("trunk yaw" in n for n in notes)  # every body-model frame gave a plane
+
+
 def test_without_chest_points_the_keypoints_yaw_is_kept_and_said(medium) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.perception.reconstruct import ReconstructParams, reconstruct
 

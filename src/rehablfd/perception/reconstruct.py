@@ -274,37 +274,59 @@ def _unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Arr
 
 
 def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: ReconstructParams,
-               first_window: int, notes: list[str]) -> Array:
+               first_window: int, times: Array, notes: list[str]) -> Array:
     """The body rotations (m, 3, 3) with their yaw from the chest's plane
-    (:func:`~rehablfd.perception.chest.yaw_from_chest`): one plane through the first window's
-    points for the 'first' orientation, one per frame for 'per-frame'; the keypoints' yaw where
+    (:func:`~rehablfd.perception.chest.yaw_from_chest`).
+
+    'first': one plane through the first window's points. 'per-frame': a plane per frame with
+    chest points, the turn it asks for (about each frame's z) interpolated over the frames
+    without one (the body model skipped, ``pose_rate_hz``) and low-passed like the keypoints, so
+    the frame does not jump between the chest's yaw and the keypoints'. The keypoints' yaw where
     the chest gives no plane (too few points, too few of them on it, or a turn beyond
-    ``max_yaw_change_deg``)."""
+    ``max_yaw_change_deg``), with a note.
+    """
     c = params.chest
     if obs.chest_points is None:
         notes.append("trunk yaw: no chest points were collected; the keypoints' yaw is used")
         return rot
     pts = obs.chest_points[kept].astype(float)
-    groups = [np.arange(min(first_window, len(kept)))] if params.body_frame == "first" else [
-        np.array([i]) for i in range(len(kept))]
-    out = rot.copy()
-    failed = 0
-    for g in groups:
-        p = pts[g].reshape(-1, 3)
+
+    def turn(points: Array, r: Array) -> float:
+        """The signed turn [rad] about ``r``'s z to the chest's plane; NaN: no plane."""
+        p = points.reshape(-1, 3)
         p = p[np.all(np.isfinite(p), axis=1)]
-        normal, share = fit_plane(p) if len(p) >= c.min_points else (np.full(3, np.nan), 0.0)
-        turned = yaw_from_chest(rot[g[0]], normal) if share >= c.min_inlier_share else None
-        if turned is None or yaw_change_deg(rot[g[0]], turned) > c.max_yaw_change_deg:
-            failed += 1
-            continue
-        if params.body_frame == "first":
-            out[:] = turned
-        else:
-            out[g[0]] = turned
-    if failed:
-        what = "the first window" if params.body_frame == "first" else f"{failed} of {len(groups)} frames"
-        notes.append(f"trunk yaw: the chest gave no plane in {what}; the keypoints' yaw is used there")
-    return out
+        if len(p) < c.min_points:
+            return float("nan")
+        normal, share = fit_plane(p)
+        if share < c.min_inlier_share:
+            return float("nan")
+        turned = yaw_from_chest(r, normal)
+        if yaw_change_deg(r, turned) > c.max_yaw_change_deg:
+            return float("nan")
+        y = turned[:, 1]
+        return float(np.arctan2(-(y @ r[:, 0]), y @ r[:, 1]))  # y' = R Rz(a) e_y
+
+    if params.body_frame == "first":
+        a = np.full(len(kept), turn(pts[:min(first_window, len(kept))], rot[0]))
+        if not np.isfinite(a[0]):
+            notes.append("trunk yaw: the chest gave no plane in the first window; the keypoints' yaw is used")
+            return rot
+    else:
+        seen = np.any(np.isfinite(pts[:, :, 0]), axis=1)  # frames the body model ran on
+        a = np.array([turn(pts[i], rot[i]) if seen[i] else np.nan for i in range(len(kept))])
+        ok = np.isfinite(a)
+        if not ok.any():
+            notes.append("trunk yaw: the chest gave no plane in any frame; the keypoints' yaw is used")
+            return rot
+        if (seen & ~ok).any():
+            notes.append(f"trunk yaw: the chest gave no plane in {int((seen & ~ok).sum())} of {int(seen.sum())} "
+                         "frames with the body model; interpolated there")
+        a = np.interp(times, times[ok], a[ok])
+        a = lowpass_zero_phase(a[:, None], obs.fps, params.smoothing)[:, 0]
+    ca, sa = np.cos(a), np.sin(a)
+    rz = np.zeros((len(a), 3, 3))
+    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = ca, -sa, sa, ca, 1.0
+    return np.einsum("nij,njk->nik", rot, rz)
 
 
 def _fit_axes(points: NDArray[np.float32], out: Array, arm: str, params: ArmFitParams) -> Array:
@@ -491,7 +513,7 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
                               arm, params.body_frame, fr, first_window=first_window)
     if params.trunk_yaw == "chest":
-        rot = _chest_yaw(rot, obs, kept, params, first_window, notes)
+        rot = _chest_yaw(rot, obs, kept, params, first_window, times, notes)
     if params.shoulder == "trunk" or params.shoulder_occluder_m is not None:
         other = "left" if arm == "right" else "right"
         carriers = np.stack([out[:, _k(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
