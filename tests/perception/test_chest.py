@@ -12,11 +12,12 @@ from rehablfd.errors import ParameterError
 from rehablfd.perception.chest import (
     ChestParams,
     chest_points,
+    chest_turn,
     fit_plane,
-    yaw_change_deg,
-    yaw_from_chest,
+    turned_about_z,
 )
 from rehablfd.perception.frames_io import Intrinsics
+from rehablfd.perception.synthetic.skeleton import rot_x, rot_z
 
 INTR = Intrinsics(width=640, height=480, fx=615.0, fy=615.0, cx=320.0, cy=240.0)
 
@@ -24,13 +25,9 @@ INTR = Intrinsics(width=640, height=480, fx=615.0, fy=615.0, cx=320.0, cy=240.0)
 def _rot(yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
     """R_camera_body of a person facing the camera (body y, anterior, towards the camera = -z_c),
     turned by ``yaw`` about the body's up axis and tilted by ``pitch`` about its x."""
-    base = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]])  # columns: x, y, z in the camera
-    base[:, 0] *= -1  # x towards the person's right = the camera's -x... then right-handed:
-    base[:, 0] = np.cross(base[:, 1], base[:, 2])
-    y, p = np.radians(yaw_deg), np.radians(pitch_deg)
-    rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
-    rx = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
-    return base @ rz @ rx
+    # columns x, y, z in the camera: the person's right = the camera's -x, anterior = -z, up = -y
+    base = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]])
+    return base @ rot_z(np.radians(yaw_deg)) @ rot_x(np.radians(pitch_deg))
 
 
 def _plane_depth(r: np.ndarray, centre: np.ndarray, noise_m: float = 0.0, seed: int = 0) -> np.ndarray:
@@ -66,18 +63,14 @@ def test_the_chest_plane_gives_the_trunks_yaw_whatever_the_keypoints_yaw(yaw: fl
     assert all(len(f) == ChestParams().max_points for f in frames)
     normal, share = fit_plane(np.concatenate(frames))
     assert share > 0.9
-    # the keypoints' frame: the right pitch and roll, the yaw off by kp_error
-    keypoints = _rot(yaw + kp_error, pitch)
-    keypoints = np.column_stack((keypoints[:, 0], keypoints[:, 1], truth[:, 2]))
-    keypoints[:, 0] = np.cross(keypoints[:, 1], keypoints[:, 2])
-    keypoints[:, 0] /= np.linalg.norm(keypoints[:, 0])
-    keypoints[:, 1] = np.cross(keypoints[:, 2], keypoints[:, 0])
-    fixed = yaw_from_chest(keypoints, normal)
+    # the keypoints' frame: the right pitch and roll, the yaw off by kp_error about the trunk's axis
+    keypoints = truth @ rot_z(np.radians(kp_error))
+    fixed = turned_about_z(keypoints[None], np.array([chest_turn(keypoints, normal)]))[0]
     assert np.allclose(fixed.T @ fixed, np.eye(3), atol=1e-9)
     assert np.linalg.det(fixed) == pytest.approx(1.0)
     assert np.allclose(fixed[:, 2], keypoints[:, 2])  # the trunk's axis untouched
     # [deg]: 2048 points of 8 mm noise over a ~0.1 m spread give ~0.1° (1 sigma)
-    assert yaw_change_deg(truth, fixed) < 0.5
+    assert np.degrees(np.arccos(np.clip(truth[:, 1] @ fixed[:, 1], -1.0, 1.0))) < 0.5
 
 
 def test_the_arms_pixels_are_cut_out_and_an_arm_in_front_does_not_tilt_the_plane() -> None:

@@ -135,7 +135,7 @@ def _empty(reason: str) -> SegmentPoints:
     return SegmentPoints(np.zeros((0, 3)), np.zeros(0), np.zeros((0, 2)), reason)
 
 
-def _point_segment_distance(p: Array, a: Array, b: Array) -> Array:
+def point_segment_distance(p: Array, a: Array, b: Array) -> Array:
     """Distance [px] of pixels ``p`` (n, 2) to the 2-D segment ``a -> b``."""
     ab = b - a
     den = float(ab @ ab)
@@ -221,7 +221,7 @@ def _band_pixels(depth: NDArray[np.floating], a: Array, b: Array, half_px: float
     pix = np.column_stack((uu[valid], vv[valid])).astype(float)
     z = z[valid]
     lam = (pix - a) @ ab / length**2 if length > 1e-6 else np.full(len(pix), 0.5)
-    dist = _point_segment_distance(pix, a, b)
+    dist = point_segment_distance(pix, a, b)
     keep = dist <= half_px
     if length > 1e-6:
         keep &= (lam >= f0) & (lam <= f1)
@@ -297,7 +297,7 @@ def segment_points(
         if c_.shape != (2,) or d_.shape != (2,):
             raise ParameterError(f"segment_points: exclude segments must be pairs of (2,) pixels, got {c_.shape}, {d_.shape}")
         if np.all(np.isfinite(c_)) and np.all(np.isfinite(d_)):
-            keep &= dist <= _point_segment_distance(pix, c_, d_)
+            keep &= dist <= point_segment_distance(pix, c_, d_)
     pix, z, lam = pix[keep], z[keep], lam[keep]
     if z.size == 0:
         return _empty("no depth on the limb's surface in the band")

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
+from rehablfd.perception.arm_fit import point_segment_distance
 from rehablfd.perception.frames_io import Intrinsics
 
 Array = NDArray[np.float64]
@@ -55,12 +56,6 @@ class ChestParams:
             raise ParameterError(f"ChestParams.shrink must be in [0, 1), got {self.shrink}")
         if self.max_points < 3 or self.min_points < 3:
             raise ParameterError("ChestParams.max_points and min_points must be at least 3")
-
-
-def _segment_distance(p: Array, a: Array, b: Array) -> Array:
-    ab = b - a
-    t = np.clip(((p - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
 def _inside(p: Array, quad: Array) -> NDArray[np.bool_]:
@@ -105,7 +100,7 @@ def chest_points(depth_m: NDArray[np.floating], intrinsics: Intrinsics, quad_uv:
         if not (np.all(np.isfinite(s)) and np.all(np.isfinite(e)) and np.all(np.isfinite(wr))):
             continue
         for a, b in ((s, e), (e, wr), (wr, wr + 0.8 * (wr - e))):
-            keep &= _segment_distance(uv, a, b) > r_px
+            keep &= point_segment_distance(uv, a, b) > r_px
     uv = uv[keep]
     z = np.asarray(depth_m, dtype=float)[uv[:, 1].astype(int), uv[:, 0].astype(int)]
     ok = np.isfinite(z) & (z > 0.0)
@@ -150,21 +145,24 @@ def fit_plane(points: Array, iterations: int = 4) -> tuple[Array, float]:
     return -k / norm, float(keep.mean())  # k points from the camera to the plane
 
 
-def yaw_from_chest(rotation: Array, normal: Array) -> Array:
-    """``R_camera_body`` (3, 3) turned about its own z (the trunk's long axis) so that its y (the
-    anterior direction) lies along the chest ``normal``'s component perpendicular to z; x, z
-    otherwise as they were (the pitch and roll of the keypoints)."""
+def chest_turn(rotation: Array, normal: Array) -> float:
+    """The signed turn [rad] about ``rotation``'s own z (the trunk's long axis) that brings its y
+    (the anterior direction) onto the chest ``normal``'s component perpendicular to z, within
+    ±90° (a normal pointing backwards counts as the same plane); NaN for a NaN normal.
+    :func:`turned_about_z` applies it: x and y turn, z (so pitch and roll) stays."""
     r = np.asarray(rotation, dtype=float)
     z = r[:, 2]
     a = np.asarray(normal, dtype=float)
     a = a - (a @ z) * z
-    a = a / np.linalg.norm(a)
     if a @ r[:, 1] < 0.0:
         a = -a
-    return np.column_stack((np.cross(a, z), a, z))
+    return float(np.arctan2(-(a @ r[:, 0]), a @ r[:, 1]))  # y' = R Rz(angle) e_y = -sin x + cos y
 
 
-def yaw_change_deg(before: Array, after: Array) -> float:
-    """The turn about z between two body rotations [deg]."""
-    c = float(np.clip(np.asarray(before)[:, 1] @ np.asarray(after)[:, 1], -1.0, 1.0))
-    return float(np.degrees(np.arccos(c)))
+def turned_about_z(rotations: Array, angles: Array) -> Array:
+    """``R_i Rz(angle_i)`` (n, 3, 3): each rotation turned about its own z by ``angles`` (n,) [rad]."""
+    a = np.asarray(angles, dtype=float)
+    ca, sa = np.cos(a), np.sin(a)
+    rz = np.zeros((len(a), 3, 3))
+    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = ca, -sa, sa, ca, 1.0
+    return np.einsum("nij,njk->nik", np.asarray(rotations, dtype=float), rz)

@@ -29,7 +29,7 @@ from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
-from rehablfd.perception.chest import ChestParams, fit_plane, yaw_change_deg, yaw_from_chest
+from rehablfd.perception.chest import ChestParams, chest_turn, fit_plane, turned_about_z
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
 from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
 from rehablfd.perception.lifting import SurfaceOffsets
@@ -276,7 +276,7 @@ def _unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Arr
 def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: ReconstructParams,
                first_window: int, times: Array, notes: list[str]) -> Array:
     """The body rotations (m, 3, 3) with their yaw from the chest's plane
-    (:func:`~rehablfd.perception.chest.yaw_from_chest`).
+    (:func:`~rehablfd.perception.chest.chest_turn`).
 
     'first': one plane through the first window's points. 'per-frame': a plane per frame with
     chest points, the turn it asks for (about each frame's z) interpolated over the frames
@@ -300,11 +300,8 @@ def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: R
         normal, share = fit_plane(p)
         if share < c.min_inlier_share:
             return float("nan")
-        turned = yaw_from_chest(r, normal)
-        if yaw_change_deg(r, turned) > c.max_yaw_change_deg:
-            return float("nan")
-        y = turned[:, 1]
-        return float(np.arctan2(-(y @ r[:, 0]), y @ r[:, 1]))  # y' = R Rz(a) e_y
+        a = chest_turn(r, normal)
+        return a if abs(a) <= np.radians(c.max_yaw_change_deg) else float("nan")
 
     if params.body_frame == "first":
         a = np.full(len(kept), turn(pts[:min(first_window, len(kept))], rot[0]))
@@ -323,10 +320,7 @@ def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: R
                          "frames with the body model; interpolated there")
         a = np.interp(times, times[ok], a[ok])
         a = lowpass_zero_phase(a[:, None], obs.fps, params.smoothing)[:, 0]
-    ca, sa = np.cos(a), np.sin(a)
-    rz = np.zeros((len(a), 3, 3))
-    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = ca, -sa, sa, ca, 1.0
-    return np.einsum("nij,njk->nik", rot, rz)
+    return turned_about_z(rot, a)
 
 
 def _fit_axes(points: NDArray[np.float32], out: Array, arm: str, params: ArmFitParams) -> Array:
