@@ -252,13 +252,14 @@ def _unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Arr
     margin = params.shoulder_occluder_m
     if margin is None:
         return smoothed
-    r_raw = np.linalg.norm(raw, axis=1)
-    r_tr = np.linalg.norm(carried, axis=1)
-    hidden = np.isfinite(r_raw) & np.isfinite(r_tr) & (r_tr - r_raw > margin)
+    hidden = _occluded_readings(raw, carried, margin)
     if not hidden.any():
         return smoothed
-    notes.append(f"shoulder: the depth read something in front of it in frames {format_runs(frames, runs(hidden))}; "
-                 "those readings were dropped")
+    note = (f"shoulder: the depth read something in front of it in frames {format_runs(frames, runs(hidden))}; "
+            "those readings were dropped")
+    if note not in notes:
+        notes.append(note)
+    r_tr = np.linalg.norm(carried, axis=1)
     r_s = np.linalg.norm(smoothed, axis=1)
     moved = smoothed / r_s[:, None] * r_tr[:, None]  # the keypoint's pixel at the carried range
     cleaned = raw.copy()
@@ -271,6 +272,53 @@ def _unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Arr
     rest = ~np.all(np.isfinite(cleaned), axis=1)  # at the clip's ends, where nothing bridges
     cleaned[rest] = moved[rest]
     return _smooth_finite_runs(cleaned, fps, params.smoothing)
+
+
+def _occluded_readings(raw: Array, carried: Array, margin_m: float) -> NDArray[np.bool_]:
+    """Frames whose reading (m, 3) [m] is nearer the camera than ``carried`` by more than ``margin_m``."""
+    r_raw = np.linalg.norm(raw, axis=1)
+    r_tr = np.linalg.norm(carried, axis=1)
+    return np.isfinite(r_raw) & np.isfinite(r_tr) & (r_tr - r_raw > margin_m)
+
+
+def _clear_shoulder_before_arm(out: Array, times: Array, frames: NDArray[np.int64], fps: float,
+                               params: ReconstructParams, first_window: int, notes: list[str]) -> None:
+    """The exercising shoulder's readings of something in front of it replaced (in place) before
+    the elbow is placed from it.
+
+    A hand reaching towards the camera passes in front of its own shoulder: the shoulder then reads
+    the hand, up to an arm's length nearer, and the elbow solved at the upper arm's length from
+    that point lands on the root behind it, at the true shoulder (the upper arm collapses, the
+    limb length and the path follow). The trunk keypoints do not depend on the arm, so the trunk
+    frame, the trunk-carried shoulder and the occluder test (:func:`_unoccluded_shoulder`) can run
+    first; the readings it drops take its bridged values. A trunk too incomplete for this is left
+    to the main pass, which reports it.
+    """
+    if params.shoulder_occluder_m is None:
+        return
+    arm = params.arm
+    other = "left" if arm == "right" else "right"
+    trunk: dict[str, Array] = {}
+    for name in ("left_shoulder", "right_shoulder", "left_hip", "right_hip"):
+        series = out[:, _k(name)].copy()
+        try:
+            series, _ = bridge_gaps(times, series, frames, name.replace("_", " "), params.gaps)
+        except KeypointLostError:
+            return
+        trunk[name] = _smooth_finite_runs(series, fps, params.smoothing)
+    rot, origin = body_frames(trunk["left_shoulder"], trunk["right_shoulder"], trunk["right_hip"], arm,
+                              params.body_frame, frames, first_window=first_window)
+    carriers = np.stack([trunk[n] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
+    try:
+        carried = trunk_anchored_origin(trunk[f"{arm}_shoulder"], carriers, rot, first_window)
+    except RehabError:
+        return
+    carried = lowpass_zero_phase(carried, fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
+    sk = _k(f"{arm}_shoulder")
+    hidden = _occluded_readings(out[:, sk], carried, params.shoulder_occluder_m)
+    if hidden.any():
+        cleaned = _unoccluded_shoulder(out[:, sk], origin, carried, times, frames, fps, params, notes)
+        out[hidden, sk] = cleaned[hidden]
 
 
 def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: ReconstructParams,
@@ -472,6 +520,10 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     unpulled = out.copy() if (axes is not None or params.wrist_from_hand) else None
     if unpulled is not None:
         unpulled[:, wk] = fused_wrist
+    first_window = max(1, round(params.first_window_s * obs.fps))
+    _clear_shoulder_before_arm(out, times, fr, obs.fps, params, first_window, notes)
+    if unpulled is not None:
+        unpulled[:, _k(f"{arm}_shoulder")] = out[:, _k(f"{arm}_shoulder")]
     repaired, dropped = _place_arm(out, times, from_bone, focal, params, axes)
     if unpulled is not None:
         _place_arm(unpulled, times, from_bone, focal, params, None)
@@ -503,7 +555,6 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
             "following the one nearest the camera"
         )
     n_cam = _thumb_directions(obs, kept, out, arm, params)
-    first_window = max(1, round(params.first_window_s * obs.fps))
     rot, origin = body_frames(out[:, _k("left_shoulder")], out[:, _k("right_shoulder")], out[:, _k("right_hip")],
                               arm, params.body_frame, fr, first_window=first_window)
     if params.trunk_yaw == "chest":
