@@ -459,3 +459,24 @@ def test_pose_at_15_hz_on_a_30_fps_clip_gives_the_same_path(medium) -> None:  # 
     half = perceive(path)  # the default: body model at <= 15 Hz
     assert half.frames == every.frames and half.valid_frames <= every.frames // 2 + 1
     assert wrist_rms_m(half, gt) <= wrist_rms_m(every, gt) + POSE_RATE_EXTRA_RMS_M
+
+
+#: the elbow where the reaching hand hides it and the shoulder behind it [m]: measured 0.4-0.6 cm
+#: (30 cm, the upper arm collapsed onto the shoulder, when the elbow was placed from the
+#: shoulder's occluded reading)
+REACH_ELBOW_MAX_ERR_M = 0.03
+
+
+def test_forward_reach_elbow_is_placed_from_the_unoccluded_shoulder(medium) -> None:  # type: ignore[no-untyped-def]
+    """A forward flexion to 100° by a shorter subject (L = 0.52 m) 2.2 m from the camera: the hand
+    passes in front of its own shoulder, whose depth then reads the hand; the elbow must be solved
+    from the shoulder the trunk carries, not from that reading."""
+    from rehablfd.perception.synthetic.scene import CameraConfig
+
+    res, gt = oracle_result(medium("shoulder_flexion", limb_length=0.52, camera=CameraConfig(distance_m=2.2)))
+    assert any("shoulder: the depth read something in front of it" in n for n in res.notes)
+    names = list(res.keypoints[0].names)
+    ie = names.index("right_elbow")
+    err = [np.linalg.norm(k.xyz_camera[ie] - gt.keypoints_camera["right_elbow"][k.index]) for k in res.keypoints]
+    assert max(err) <= REACH_ELBOW_MAX_ERR_M
+    assert np.all(np.isfinite(res.trajectory.positions))

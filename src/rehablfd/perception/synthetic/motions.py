@@ -1,4 +1,4 @@
-"""The paper's three exercises (§IV) as arm-angle time series.
+"""The paper's three exercises (§IV) and a forward flexion as arm-angle time series.
 
 Each exercise moves one angle between a rest value and a target value with a raised-cosine profile
 (zero velocity at the ends), ``repetitions`` times over the clip; the other angles hold a posture.
@@ -8,6 +8,7 @@ Each exercise moves one angle between a rest value and a target value with a rai
 | ``elbow_flexion`` | elbow flexion | 20° -> 130° | arm at the side (abduction 6°), forearm supinated 75° (palm forward/up) |
 | ``shoulder_rotation`` | shoulder internal(-)/external(+) rotation | -45° <-> +45° | elbow 90°, upper arm at the side |
 | ``shoulder_abduction`` | shoulder abduction | 8° -> 95° | elbow straight (3°), forearm supinated 80° (palm forward) |
+| ``shoulder_flexion`` | shoulder flexion (forward) | 5° -> 100° | elbow 15°, forearm pronated 10° (thumb up): a forward reach, the hand passing in front of its own shoulder |
 
 The arm that does not exercise hangs relaxed (:data:`REST_ARM`).
 """
@@ -22,7 +23,7 @@ from numpy.typing import NDArray
 from rehablfd.errors import ParameterError
 from rehablfd.perception.synthetic.skeleton import ArmAngles
 
-EXERCISES: tuple[str, ...] = ("elbow_flexion", "shoulder_rotation", "shoulder_abduction")
+EXERCISES: tuple[str, ...] = ("elbow_flexion", "shoulder_rotation", "shoulder_abduction", "shoulder_flexion")
 
 REST_ARM = ArmAngles(
     shoulder_abduction=np.radians(6.0), elbow_flexion=np.radians(8.0), forearm_pronation=np.radians(-30.0)
@@ -51,6 +52,11 @@ SPECS: dict[str, ExerciseSpec] = {
     "shoulder_abduction": ExerciseSpec(
         "shoulder_abduction", np.radians(8.0), np.radians(95.0),
         ArmAngles(elbow_flexion=np.radians(3.0), forearm_pronation=np.radians(-80.0)),
+    ),
+    "shoulder_flexion": ExerciseSpec(
+        "shoulder_flexion", np.radians(5.0), np.radians(100.0),
+        ArmAngles(shoulder_abduction=np.radians(6.0), elbow_flexion=np.radians(15.0),
+                  forearm_pronation=np.radians(10.0)),
     ),
 }
 
