@@ -480,3 +480,28 @@ def test_forward_reach_elbow_is_placed_from_the_unoccluded_shoulder(medium) -> N
     err = [np.linalg.norm(k.xyz_camera[ie] - gt.keypoints_camera["right_elbow"][k.index]) for k in res.keypoints]
     assert max(err) <= REACH_ELBOW_MAX_ERR_M
     assert np.all(np.isfinite(res.trajectory.positions))
+
+
+@pytest.mark.parametrize(("joint", "head", "tail"), [("right_wrist", 3, 0), ("right_wrist", 0, 2), ("right_elbow", 2, 2)])
+def test_a_joint_dropped_at_the_clip_ends_is_trimmed_not_nan(medium, joint: str, head: int, tail: int) -> None:  # type: ignore[no-untyped-def]
+    """Readings 0.6 m behind the joint (the wall through a gap) at the clip's first / last frames are
+    dropped by the bone repair; bridging cannot fill the ends, so those frames must go with a note
+    naming the joint, never a NaN in the trajectory ("NaN or inf at sample 0" before)."""
+    from dataclasses import replace
+
+    from rehablfd.perception.observe import ALL_KEYPOINTS
+    from rehablfd.perception.pipeline import PerceptionConfig, result_from
+
+    obs, _ = oracle_observations(medium("elbow_flexion"))
+    pts = obs.points_camera.copy()
+    k = ALL_KEYPOINTS.index(joint)
+    frames = list(range(head)) + list(range(len(pts) - tail, len(pts)))
+    for i in frames:
+        t = np.linalg.norm(pts[i, k])
+        pts[i, k] *= (t + 0.6) / t
+    res = result_from(replace(obs, points_camera=pts), PerceptionConfig(arm="right"))
+    assert np.all(np.isfinite(res.trajectory.positions)) and np.all(np.isfinite(res.trajectory.quaternions))
+    assert res.trajectory.times[0] == 0.0
+    assert len(res.trajectory.times) >= len(pts) - len(frames)
+    dropped = [n for n in res.notes if "could not be placed at the clip's ends" in n]
+    assert len(res.trajectory.times) == len(pts) or dropped

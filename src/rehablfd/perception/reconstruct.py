@@ -321,6 +321,31 @@ def _clear_shoulder_before_arm(out: Array, times: Array, frames: NDArray[np.int6
         out[hidden, sk] = cleaned[hidden]
 
 
+def _placed_span(out: Array, obs: Observations, kept: NDArray[np.int64], req: list[int],
+                 hidden: NDArray[np.bool_], params: ReconstructParams, notes: list[str]) -> slice:
+    """The kept frames from the first to the last one with every required joint of ``out`` placed.
+
+    After bridging, only the clip's ends can lack a required joint (a reading dropped there has
+    no neighbour on one side to bridge from): those frames are dropped with a note naming the
+    joint; too few left is an error that names the joint and the frames.
+    """
+    fr = obs.frame_indices[kept]
+    unplaced = ~np.all(np.isfinite(out[:, req]), axis=2)  # (m, len(req))
+    placed = ~unplaced.any(axis=1)
+    worst = int(np.argmax(unplaced.sum(axis=0)))
+    name = ALL_KEYPOINTS[req[worst]].replace("_", " ")
+    good = np.flatnonzero(placed)
+    if good.size < params.gaps.min_frames:
+        raise KeypointLostError(
+            f"{name} could not be placed in frames {format_runs(fr, runs(unplaced[:, worst]))}: only {good.size} "
+            f"of {len(kept)} frames have every arm and trunk joint, at least {params.gaps.min_frames} needed; "
+            f"{_why(obs, req[worst], kept[unplaced[:, worst]], hidden)} frames"
+        )
+    notes.append(f"{name} could not be placed at the clip's ends (frames {format_runs(fr, runs(~placed))}): "
+                 "those frames were dropped")
+    return slice(int(good[0]), int(good[-1]) + 1)
+
+
 def _chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: ReconstructParams,
                first_window: int, times: Array, notes: list[str]) -> Array:
     """The body rotations (m, 3, 3) with their yaw from the chest's plane
@@ -546,6 +571,14 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
             if name in ("index_mcp", "pinky_mcp"):
                 lost = ~np.all(np.isfinite(pts[kept, k]), axis=1)
                 notes.append(f"hand ({label}) not seen in frames {format_runs(fr, runs(lost))}: pronation undefined there")
+    placed = np.all(np.isfinite(out[:, req]), axis=(1, 2))
+    if not placed.all():
+        # bridging fills interior gaps only: a joint dropped at the clip's ends stays unplaced there
+        sl = _placed_span(out, obs, kept, req, hidden, params, notes)
+        kept, times, fr, out, bridged = kept[sl], times[sl] - times[sl][0], fr[sl], out[sl], bridged[sl]
+        raw_shoulder = raw_shoulder[sl]
+        if unpulled is not None:
+            unpulled = unpulled[sl]
     for k in range(out.shape[1]):
         out[:, k] = _smooth_finite_runs(out[:, k], obs.fps, params.smoothing)
     many = obs.people[kept] > 1
