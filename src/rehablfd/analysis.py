@@ -117,3 +117,64 @@ def reversal_count(log: Mapping[str, ArrayLike]) -> int:
 def positions(log: Mapping[str, ArrayLike], prefix: str = "") -> Array:
     """(n, 3) positions from a log's x, y, z (or x_ref, ... with ``suffix='_ref'``)."""
     return np.column_stack([np.asarray(log[f"{c}{prefix}"], dtype=float) for c in ("x", "y", "z")])
+
+
+def force_norms(log: Mapping[str, ArrayLike]) -> Array:
+    """|f| [N] per row: the ``f_norm`` column, and ``‖(fx, fy, fz)‖`` where it is NaN (a halting
+    row written before the halt recorded its force, or a step that evaluated no law)."""
+    f = np.asarray(log["f_norm"], dtype=float).copy()
+    gap = ~np.isfinite(f)
+    if gap.any():
+        xyz = np.column_stack([np.asarray(log[c], dtype=float) for c in ("fx", "fy", "fz")])
+        f[gap] = np.linalg.norm(xyz[gap], axis=1)
+    return f
+
+
+def peak_force(log: Mapping[str, ArrayLike]) -> float:
+    """Largest measured |f| of a log [N] (:func:`force_norms`; NaN for an empty log)."""
+    f = force_norms(log)
+    f = f[np.isfinite(f)]
+    return float(f.max()) if f.size else float("nan")
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _last_finite(values: ArrayLike) -> float | None:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v[-1]) if v.size else None
+
+
+def log_summary(log: Mapping[str, ArrayLike]) -> dict[str, object]:
+    """What a 500 Hz log alone says about a session (JSON-ready: NaN becomes None): the summary of
+    a session that ended without writing its own (killed, interrupted, a robot session).
+
+    Keys: ``steps``, ``duration_s`` (first to last logged row [s]), ``log_end_t`` (controller
+    time of the last row [s]), ``progress_final``, ``peak_force_n``, ``peak_f_t_n``,
+    ``peak_f_o_n``, ``max_controller_tunnel_dev_m``, ``reversals``, ``reaction_time_s``,
+    ``summary_source`` = ``"log"``. ``progress_final`` is the last finite progress (a halting
+    row has none).
+    """
+    t = np.asarray(log["t"], dtype=float)
+    n = int(t.size)
+
+    def peak(name: str) -> float | None:
+        v = np.asarray(log[name], dtype=float)
+        v = v[np.isfinite(v)]
+        return float(v.max()) if v.size else None
+
+    return {
+        "summary_source": "log",
+        "steps": n,
+        "duration_s": float(t[-1] - t[0]) if n else 0.0,
+        "log_end_t": float(t[-1]) if n else None,
+        "progress_final": _last_finite(log["progress"]),
+        "peak_force_n": _finite_or_none(peak_force(log)) if n else None,
+        "peak_f_t_n": peak("f_t") if n else None,
+        "peak_f_o_n": peak("f_o") if n else None,
+        "max_controller_tunnel_dev_m": peak("tunnel_dev") if n else None,
+        "reversals": reversal_count(log) if n else 0,
+        "reaction_time_s": reaction_times(log) if n else [],
+    }

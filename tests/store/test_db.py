@@ -106,10 +106,11 @@ def test_kill_loses_at_most_one_second(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     written = float(progress.read_text())
-    with SessionStore.open(db) as store:
-        assert store.mark_crashed_sessions() == 1
+    with SessionStore.open(db) as store:  # the open marks the dead writer's session
+        assert store.mark_crashed_sessions() == 0
         (session,) = store.sessions()
         assert session.outcome == "crashed"
+        assert session.summary["summary_source"] == "log" and session.summary["steps"] > 0
         t = store.samples(session.id)["t"]
         assert t, "nothing survived the kill"
         lost_s = written - max(t)

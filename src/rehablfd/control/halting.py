@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
+from rehablfd.control.law import decompose
 from rehablfd.control.params import ControllerParams
 from rehablfd.control.types import (
     ZERO3,
@@ -42,10 +44,30 @@ def nan_diagnostics(state: ControllerState, force_norm: float = NAN) -> Diagnost
     )
 
 
+def measured_force_diagnostics(
+    state: ControllerState, force: tuple[float, ...] | None, params: ControllerParams
+) -> Diagnostics:
+    """Diagnostics of a halting step: NaN like :func:`nan_diagnostics`, except the force channels
+    (``‖f‖``, ``f_t``, ``f_o`` along the state's tangent, eqs. 2-3) wherever the measured force
+    is three finite numbers. The halting sample is the record's most important one: a halt on the
+    50 N limit must show the force that caused it."""
+    d = nan_diagnostics(state)
+    if force is None or len(force) != 3 or not all(math.isfinite(v) for v in force):
+        return d
+    fx, fy, fz = force
+    f_t, f_t_raw, f_o = decompose((fx, fy, fz), state.tangent, params.deadband)
+    return replace(d, force_norm=math.sqrt(fx * fx + fy * fy + fz * fz), f_t=f_t, f_t_raw=f_t_raw, f_o=f_o)
+
+
 def halt(
-    state: ControllerState, t: float, reason: str, params: ControllerParams, force_norm: float = NAN
+    state: ControllerState,
+    t: float,
+    reason: str,
+    params: ControllerParams,
+    force: tuple[float, ...] | None = None,
 ) -> StepResult:
-    """Latch HALTED: zero twist, stop as fast as the robot allows, one HALT event."""
+    """Latch HALTED: zero twist, stop as fast as the robot allows, one HALT event. ``force`` is
+    this step's measured force [N] (body frame), recorded in the diagnostics when finite."""
     command = Command.zero(params.halt_deceleration)
     new_state = replace(
         state,
@@ -64,7 +86,7 @@ def halt(
         n_steps=state.n_steps + 1,
     )
     event = Event(t, EventKind.HALT, reason)
-    return StepResult(new_state, command, (event,), nan_diagnostics(state, force_norm))
+    return StepResult(new_state, command, (event,), measured_force_diagnostics(state, force, params))
 
 
 def stay_halted(

@@ -215,7 +215,7 @@ def _step(
         return stay_halted(state, t_now, stamp, params)
     checked = _check_inputs(state, measurement, params, path, dt, stamp, t_now)
     if isinstance(checked, str):
-        return halt(state, t_now, checked, params)
+        return halt(state, t_now, checked, params, as_floats(measurement.force, 3))
     p, q, f, force_norm, pos_err, ang_err = checked
 
     # stage 2: the law at the current phase (eqs. 1-3)
@@ -224,7 +224,7 @@ def _step(
     lower, upper = _corridor_limits(corridor, state.s)
     reason = corridor_fault(lower, upper)
     if reason:
-        return halt(state, t_now, reason, params)
+        return halt(state, t_now, reason, params, f)
 
     # stages 3-4: supervisor and pace
     events: list[Event] = []
@@ -247,7 +247,7 @@ def _step(
         linear, angular, v_path, extra = twist(state, params, dt, p, q, p1, q1, v_wall)
     check = sum(linear) + sum(angular) + sum(p1) + sum(q1) + s_new + s_dot_new + dpn1
     if check - check != 0.0:
-        return halt(state, t_now, "internal: non-finite command or reference", params)
+        return halt(state, t_now, "internal: non-finite command or reference", params, f)
 
     command = Command.fast(linear, angular, params.a_max)
     new_state = assemble(

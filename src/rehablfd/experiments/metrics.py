@@ -104,7 +104,7 @@ def session_summary(
         "reaction_time_s": analysis.reaction_times(log),
         "motion_reversal_time_s": motion_reversal_times(log),
         "progress_final": _finite(float(log["progress"][-1])) if result.steps else None,
-        "peak_force_n": _finite(float(np.nanmax(log["f_norm"]))) if result.steps else None,
+        "peak_force_n": _finite(analysis.peak_force(log)) if result.steps else None,
         "peak_f_t_n": _finite(float(np.nanmax(f_t))) if result.steps else None,
         "peak_f_o_n": _finite(float(np.nanmax(log["f_o"]))) if result.steps else None,
         "events": [{"t": e.t, "kind": e.kind.value, "detail": e.detail} for e in result.events],

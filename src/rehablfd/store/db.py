@@ -26,7 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd import analysis
 from rehablfd.errors import InputFileError, ParameterError
+from rehablfd.store.owner import Owner, is_gone, this_process
 
 #: Columns of the 500 Hz session log, in order. Positions in the body frame [m], forces [N].
 LOG_COLUMNS: tuple[str, ...] = (
@@ -46,7 +51,11 @@ LOG_COLUMNS: tuple[str, ...] = (
     "tunnel_dev",  # distance of the TCP from the reference path point [m]
 )
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: how long an open or a write waits for another process's transaction [s]
+BUSY_TIMEOUT_S = 30.0
+#: outcomes a session can end with (``running`` until then)
+OUTCOMES = ("completed", "halted", "timeout", "aborted", "interrupted", "crashed")
 
 _SCHEMA_V1 = f"""
 CREATE TABLE patients (
@@ -89,7 +98,7 @@ CREATE TABLE sessions (
     scenario TEXT NOT NULL DEFAULT '',   -- simulation scenario, or robot host
     started_at REAL NOT NULL,
     ended_at REAL,
-    outcome TEXT NOT NULL DEFAULT 'running',  -- running | completed | halted | timeout | aborted | crashed
+    outcome TEXT NOT NULL DEFAULT 'running',  -- running | completed | halted | timeout | aborted | crashed (v2: | interrupted)
     halt_reason TEXT NOT NULL DEFAULT '',
     summary TEXT NOT NULL DEFAULT '{{}}'
 );
@@ -107,8 +116,16 @@ CREATE TABLE samples (
 CREATE INDEX samples_by_session ON samples (session_id, t);
 """
 
+# v2: the process that writes a running session (store.owner), and when it last wrote
+_SCHEMA_V2 = """
+ALTER TABLE sessions ADD COLUMN owner_host TEXT NOT NULL DEFAULT '';
+ALTER TABLE sessions ADD COLUMN owner_pid INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE sessions ADD COLUMN owner_start TEXT NOT NULL DEFAULT '';
+ALTER TABLE sessions ADD COLUMN last_write_at REAL
+"""
+
 #: migrations[i] takes a database from user_version i to i + 1.
-MIGRATIONS: tuple[str, ...] = (_SCHEMA_V1,)
+MIGRATIONS: tuple[str, ...] = (_SCHEMA_V1, _SCHEMA_V2)
 
 
 def default_db_path() -> Path:
@@ -144,42 +161,75 @@ class SessionStore:
 
     @classmethod
     def open(cls, path: str | Path | None = None, *, create: bool = True) -> SessionStore:
-        """Open (``create``: or create) the database at ``path`` (default :func:`default_db_path`)."""
+        """Open (``create``: or create) the database at ``path`` (default :func:`default_db_path`).
+
+        The schema check and the migrations run in one ``BEGIN IMMEDIATE`` transaction, so that
+        processes opening a new database at the same moment create its tables once (the others
+        wait up to :data:`BUSY_TIMEOUT_S`, then see the new version). Sessions left ``running``
+        by a process that is gone are then marked ``crashed`` (:meth:`mark_crashed_sessions`).
+        """
         p = Path(path) if path is not None else default_db_path()
         if not create and not p.is_file():
             raise InputFileError(f"{p}: no session database there (give --db PATH or set $REHAB_DB)")
-        p.parent.mkdir(parents=True, exist_ok=True)
+        if p.exists() and not p.is_file():
+            raise InputFileError(f"{p}: is not a file (a session database is one SQLite file)")
         try:
-            conn = sqlite3.connect(str(p), timeout=10.0, isolation_level=None)
-            version = int(conn.execute("PRAGMA user_version").fetchone()[0])
-            # another program's SQLite file: refuse before changing anything in it
-            foreign = version == 0 and conn.execute("SELECT count(*) FROM sqlite_master").fetchone()[0] > 0
-            if not foreign:
-                conn.execute("PRAGMA journal_mode=WAL")
-                conn.execute("PRAGMA synchronous=NORMAL")
-                conn.execute("PRAGMA foreign_keys=ON")
-        except sqlite3.DatabaseError as exc:
-            raise InputFileError(f"{p}: not a rehab-lfd session database ({exc})") from exc
-        if foreign:
-            conn.close()
-            raise InputFileError(f"{p}: not a rehab-lfd session database (an SQLite file with other tables "
-                                 "and no rehab-lfd schema version); left unchanged")
-        if version > SCHEMA_VERSION:
-            conn.close()
-            raise InputFileError(
-                f"{p}: schema version {version} is newer than this rehab-lfd understands "
-                f"({SCHEMA_VERSION}); upgrade rehab-lfd"
-            )
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputFileError(f"{p}: cannot create the folder {p.parent} ({exc.strerror})") from None
+        try:
+            conn = sqlite3.connect(str(p), timeout=BUSY_TIMEOUT_S, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise InputFileError(f"{p}: cannot open the session database ({exc})") from exc
         store = cls(conn, p)
-        store._migrate(version)
+        try:
+            store._check_and_migrate()
+            store._enable_wal()
+            conn.execute("PRAGMA synchronous=NORMAL")
+            conn.execute("PRAGMA foreign_keys=ON")
+        except sqlite3.DatabaseError as exc:
+            conn.close()
+            raise InputFileError(f"{p}: not a rehab-lfd session database ({exc})") from exc
+        except BaseException:
+            conn.close()
+            raise
+        store.mark_crashed_sessions()
         return store
 
-    def _migrate(self, version: int) -> None:
-        for target in range(version, SCHEMA_VERSION):
-            with self._transaction():
+    def _enable_wal(self) -> None:
+        """Switch the file to WAL (once per file). The switch needs the file to itself and SQLite
+        answers "database is locked" at once, without its busy wait, while another process is
+        opening it; so retry until :data:`BUSY_TIMEOUT_S`."""
+        deadline = time.monotonic() + BUSY_TIMEOUT_S
+        while True:
+            try:
+                if str(self._conn.execute("PRAGMA journal_mode").fetchone()[0]).lower() != "wal":
+                    self._conn.execute("PRAGMA journal_mode=WAL")
+                return
+            except sqlite3.OperationalError as exc:
+                if "locked" not in str(exc) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.01)
+
+    def _check_and_migrate(self) -> None:
+        """Read the schema version and migrate, atomically (one writer at a time)."""
+        p = self.path
+        with self._transaction() as c:
+            version = int(c.execute("PRAGMA user_version").fetchone()[0])
+            if version == 0 and c.execute("SELECT count(*) FROM sqlite_master").fetchone()[0] > 0:
+                # another program's SQLite file: refuse before changing anything in it
+                raise InputFileError(f"{p}: not a rehab-lfd session database (an SQLite file with other tables "
+                                     "and no rehab-lfd schema version); left unchanged")
+            if version > SCHEMA_VERSION:
+                raise InputFileError(
+                    f"{p}: schema version {version} is newer than this rehab-lfd understands "
+                    f"({SCHEMA_VERSION}); upgrade rehab-lfd"
+                )
+            for target in range(version, SCHEMA_VERSION):
                 for statement in _split_sql(MIGRATIONS[target]):
-                    self._conn.execute(statement)
-                self._conn.execute(f"PRAGMA user_version = {target + 1}")
+                    c.execute(statement)
+            if version != SCHEMA_VERSION:
+                c.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:
@@ -280,15 +330,29 @@ class SessionStore:
         exercise_id: int | None = None,
         calibration_id: int | None = None,
         flush_interval_s: float = 1.0,
+        defer: bool = False,
     ) -> SessionWriter:
+        """A writer for a new session, owned by this process (:mod:`rehablfd.store.owner`).
+
+        ``defer``: the session's row is written with its first log row or event, so that a run
+        refused before its first control step leaves no session behind."""
+        values = (patient_id, exercise_id, calibration_id, mode, json.dumps(params), backend, scenario)
+        writer = SessionWriter(self, values, flush_interval_s)
+        if not defer:
+            writer.begin()
+        return writer
+
+    def _insert_session(self, values: tuple[Any, ...]) -> int:
+        owner = this_process()
+        now = time.time()
         with self._transaction() as c:
             cur = c.execute(
                 "INSERT INTO sessions (patient_id, exercise_id, calibration_id, mode, params, backend,"
-                " scenario, started_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                (patient_id, exercise_id, calibration_id, mode, json.dumps(params), backend, scenario, time.time()),
+                " scenario, started_at, owner_host, owner_pid, owner_start, last_write_at)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (*values, now, owner.host, owner.pid, owner.start, now),
             )
-            session_id = int(cur.lastrowid or 0)
-        return SessionWriter(self, session_id, flush_interval_s)
+            return int(cur.lastrowid or 0)
 
     def sessions(self, patient_id: str | None = None, limit: int = 50) -> list[SessionRow]:
         query = "SELECT * FROM sessions"
@@ -340,22 +404,49 @@ class SessionStore:
         rows = cur.fetchall()
         return {c: [r[i] for r in rows] for i, c in enumerate(LOG_COLUMNS)}
 
+    def log(self, session_id: int) -> dict[str, NDArray[np.float64]]:
+        """The session's 500 Hz log as float arrays (NaN where a value is NULL)."""
+        samples = self.samples(session_id)
+        return {c: np.asarray([np.nan if v is None else v for v in samples[c]], dtype=float) for c in LOG_COLUMNS}
+
     def mark_crashed_sessions(self) -> int:
-        """Mark sessions left 'running' by a process that died as 'crashed'; returns how many."""
-        with self._transaction() as c:
-            cur = c.execute(
-                "UPDATE sessions SET outcome = 'crashed', ended_at = (SELECT MAX(t) FROM samples"
-                " WHERE samples.session_id = sessions.id) + started_at WHERE outcome = 'running'"
-            )
-            return int(cur.rowcount)
+        """Mark ``crashed`` every session left ``running`` by a process that is gone
+        (:func:`rehablfd.store.owner.is_gone`), with a summary written from the log it left;
+        returns how many. A session without an owner record was started before schema v2 by a
+        rehab-lfd that can no longer open this database, and counts as gone. Runs at every
+        :meth:`open`; a session whose owner still runs (here or on another host) is left alone."""
+        running = self._conn.execute(
+            "SELECT id, owner_host, owner_pid, owner_start, started_at, last_write_at FROM sessions"
+            " WHERE outcome = 'running'"
+        ).fetchall()
+        marked = 0
+        for sid, host, pid, start, started_at, last_write_at in running:
+            if pid and not is_gone(Owner(str(host), int(pid), str(start))):
+                continue
+            reason = (f"the recording process (pid {pid} on {host}) ended without closing the session"
+                      if pid else "left running by a rehab-lfd older than schema version 2")
+            summary = analysis.log_summary(self.log(int(sid)))
+            ended_at = float(last_write_at if last_write_at is not None else started_at)
+            with self._transaction() as c:
+                cur = c.execute(
+                    "UPDATE sessions SET outcome = 'crashed', ended_at = ?, halt_reason = ?, summary = ?"
+                    " WHERE id = ? AND outcome = 'running'",
+                    (ended_at, reason, json.dumps(summary, default=float), int(sid)),
+                )
+                marked += int(cur.rowcount)
+        return marked
 
 
 class SessionWriter:
-    """Writes one session incrementally: log rows buffered ≤ ``flush_interval_s``, events at once."""
+    """Writes one session incrementally: log rows buffered ≤ ``flush_interval_s``, events at once.
 
-    def __init__(self, store: SessionStore, session_id: int, flush_interval_s: float) -> None:
+    Every commit also stamps the session's ``last_write_at`` (wall time), the last moment the
+    session is known to have been alive if its process dies."""
+
+    def __init__(self, store: SessionStore, values: tuple[Any, ...], flush_interval_s: float) -> None:
         self._store = store
-        self.session_id = session_id
+        self._values = values
+        self.session_id: int | None = None
         self.flush_interval_s = float(flush_interval_s)
         self._rows: list[tuple[Any, ...]] = []
         self._last_flush_t: float | None = None
@@ -364,12 +455,19 @@ class SessionWriter:
             f"({', '.join('?' * (len(LOG_COLUMNS) + 1))})"
         )
 
+    def begin(self) -> int:
+        """Write the session's row now (once); its id."""
+        if self.session_id is None:
+            self.session_id = self._store._insert_session(self._values)
+        return self.session_id
+
     def append(self, row: Sequence[float]) -> None:
         """Append one log row (values in :data:`LOG_COLUMNS` order; ``row[0]`` is the time [s])."""
         if len(row) != len(LOG_COLUMNS):
             raise ParameterError(f"log row: expected {len(LOG_COLUMNS)} values, got {len(row)}")
+        sid = self.begin()
         t = float(row[0])
-        self._rows.append((self.session_id, *[float(v) for v in row]))
+        self._rows.append((sid, *[float(v) for v in row]))
         if self._last_flush_t is None:
             self._last_flush_t = t
         elif t - self._last_flush_t >= self.flush_interval_s:
@@ -380,24 +478,38 @@ class SessionWriter:
         if not self._rows:
             return
         rows, self._rows = self._rows, []
-        with self._store._transaction() as c:
-            c.executemany(self._insert, rows)
+        try:
+            with self._store._transaction() as c:
+                c.executemany(self._insert, rows)
+                c.execute("UPDATE sessions SET last_write_at = ? WHERE id = ?", (time.time(), self.session_id))
+        except BaseException:
+            self._rows = rows + self._rows  # not committed (e.g. Ctrl-C inside it): keep them for finish
+            raise
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
+        sid = self.begin()
         with self._store._transaction() as c:
             c.execute(
                 "INSERT INTO events (session_id, t, kind, detail) VALUES (?, ?, ?, ?)",
-                (self.session_id, float(t), kind, detail),
+                (sid, float(t), kind, detail),
             )
+            c.execute("UPDATE sessions SET last_write_at = ? WHERE id = ?", (time.time(), sid))
 
     def finish(self, outcome: str, halt_reason: str = "", summary: dict[str, Any] | None = None) -> None:
-        if outcome not in ("completed", "halted", "timeout", "aborted", "crashed"):
-            raise ParameterError(f"session outcome: unknown {outcome!r}")
+        """Close the session: ``outcome`` (one of :data:`OUTCOMES`), the reason, and its summary
+        (None: :func:`rehablfd.analysis.log_summary` of the log written). A deferred session
+        that never wrote anything stays unwritten."""
+        if outcome not in OUTCOMES:
+            raise ParameterError(f"session outcome: unknown {outcome!r}, expected one of {', '.join(OUTCOMES)}")
+        if self.session_id is None:
+            return
         self.flush()
+        if summary is None:
+            summary = analysis.log_summary(self._store.log(self.session_id))
         with self._store._transaction() as c:
             c.execute(
                 "UPDATE sessions SET ended_at = ?, outcome = ?, halt_reason = ?, summary = ? WHERE id = ?",
-                (time.time(), outcome, halt_reason, json.dumps(summary or {}, default=float), self.session_id),
+                (time.time(), outcome, halt_reason, json.dumps(summary, default=float), self.session_id),
             )
 
 
