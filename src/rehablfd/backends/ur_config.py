@@ -10,7 +10,9 @@ Status codes are UR's RTDE output values (``safety_mode``, ``robot_mode``), as r
 
 from __future__ import annotations
 
+import ipaddress
 import math
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -77,6 +79,27 @@ def _positive(name: str, value: float) -> None:
         raise ParameterError(f"UrConfig.{name}: expected a finite number > 0, got {value!r}")
 
 
+_HOST_LABEL = re.compile(r"[A-Za-z0-9](?:[A-Za-z0-9-]{0,61}[A-Za-z0-9])?")
+
+
+def check_host(text: str, what: str = "host") -> str:
+    """``text`` as the robot's address: an IPv4 or IPv6 literal, or a host name of RFC 1123
+    labels (letters, digits, inner hyphens; 1-63 characters each, 253 in all). Anything else
+    (``not..a..host``, a URL, a space) is a :class:`ParameterError` here, before a socket sees it
+    (the IDNA codec would raise a ``UnicodeError`` on an empty label)."""
+    host = str(text).strip()
+    try:
+        return str(ipaddress.ip_address(host))
+    except ValueError:
+        pass
+    name = host.removesuffix(".")
+    labels = name.split(".")
+    if not name or len(name) > 253 or not all(_HOST_LABEL.fullmatch(label) for label in labels) \
+            or labels[-1].isdigit():
+        raise ParameterError(f"{what}: expected an IPv4/IPv6 address or a host name, got {text!r}")
+    return host
+
+
 @dataclass(frozen=True)
 class UrConfig:
     """How to reach and drive one UR5e (e-Series) through ur_rtde.
@@ -140,6 +163,7 @@ class UrConfig:
             raise ParameterError(
                 "UrConfig.host: expected the robot's IP address, got an empty value"
             )
+        object.__setattr__(self, "host", check_host(self.host, "UrConfig.host"))
         for name in (
             "frequency",
             "connect_timeout_s",

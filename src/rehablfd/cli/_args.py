@@ -41,9 +41,95 @@ fraction = _checked(float, lambda v: math.isfinite(v) and 0.0 < v <= 1.0, "a num
                     "A factor in (0, 1].")
 
 
+#: written into every output directory a command claims: ``--force`` replaces only directories
+#: that carry it (never a folder of the user's own files)
+OUTPUT_MARK = ".rehab-output"
+#: SQLite's companions of a database file, kept with it
+_DB_COMPANIONS = ("-wal", "-shm", "-journal")
+
+
+def add_force_option(p: argparse.ArgumentParser) -> None:
+    """``--force``: the one rule for outputs that exist already (:func:`claim_out_dir`,
+    :func:`claim_out_files`; docs/reliability.md, "Outputs")."""
+    p.add_argument("--force", action="store_true",
+                   help="replace an output that exists: a file is overwritten, a directory written by rehab is "
+                        "emptied first (a session database in it is kept); without --force an existing output "
+                        "is refused")
+
+
+def claim_out_dir(path: Path, force: bool = False, option: str = "--out", keep: tuple[Path | None, ...] = ()) -> None:
+    """Claim the output directory now, before any work: the one rule for outputs.
+
+    A new or empty directory is created or used; one with files in it is refused unless
+    ``force``, which empties it first (only a directory marked :data:`OUTPUT_MARK`, i.e. written
+    by rehab), so no earlier run's file survives beside the new ones; the files in ``keep``
+    (a session database, with its ``-wal``/``-shm``) stay. A path that cannot be a directory (an
+    existing file, a file on the way, no permission) fails at once, not after a session's run.
+    """
+    from rehablfd.errors import InputFileError
+
+    if path.exists() and not path.is_dir():
+        raise InputFileError(f"{option} {path}: exists and is not a directory")
+    entries = sorted(e for e in path.iterdir() if e.name != OUTPUT_MARK) if path.is_dir() else []
+    if entries and not force:
+        raise InputFileError(f"{option} {path}: exists and is not empty; give --force to replace it, "
+                             "or another directory")
+    if entries:
+        if not (path / OUTPUT_MARK).is_file():
+            raise InputFileError(f"{option} {path}: not a directory rehab wrote (no {OUTPUT_MARK} in it); "
+                                 "--force replaces only those: give a new or empty directory")
+        kept = {k.resolve() for k in keep if k is not None}
+        kept |= {Path(f"{k}{c}") for k in set(kept) for c in _DB_COMPANIONS}
+        for entry in entries:
+            if entry.resolve() not in kept:
+                _remove(entry, option)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        (path / OUTPUT_MARK).write_text("written by rehab-lfd; --force may replace this directory\n")
+    except OSError as exc:
+        raise InputFileError(f"{option} {path}: cannot create the output directory ({exc.strerror})") from None
+
+
+def claim_out_files(paths: tuple[Path | None, ...], force: bool = False, option: str = "--out") -> None:
+    """Claim output files now, before any work: the one rule for outputs (:func:`claim_out_dir`).
+
+    ``paths`` are every file the command may write (the first is the one ``option`` names,
+    then its companions, e.g. ``MODEL.png`` beside ``MODEL.json``). One that exists is refused
+    unless ``force``, which removes them all first, so that no companion of an earlier run
+    (a figure this run does not draw) survives. Each folder must exist or be creatable.
+    """
+    from rehablfd.errors import InputFileError
+
+    files = [p for p in paths if p is not None]
+    for f in files:
+        check_out_file(f, option)
+    existing = [f for f in files if f.exists() or f.is_symlink()]
+    if existing and not force:
+        names = ", ".join(str(f) for f in existing)
+        raise InputFileError(f"{option} {files[0]}: {names} exist{'s' if len(existing) == 1 else ''} already; "
+                             "give --force to replace, or another name")
+    for f in existing:
+        _remove(f, option)
+
+
+def _remove(entry: Path, option: str) -> None:
+    import shutil
+
+    from rehablfd.errors import InputFileError
+
+    try:
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
+    except OSError as exc:
+        raise InputFileError(f"{option}: cannot remove {entry} to replace it ({exc.strerror})") from None
+
+
 def make_out_dir(path: Path, option: str = "--out") -> None:
     """Create the output directory now, before any work, so that a path that cannot be one (an
-    existing file, a file on the way, no permission) fails at once, not after a session's run."""
+    existing file, a file on the way, no permission) fails at once, not after a session's run.
+    Leaves what is in it (use :func:`claim_out_dir` for a command's output)."""
     from rehablfd.errors import InputFileError
 
     if path.exists() and not path.is_dir():
@@ -61,13 +147,13 @@ def check_out_file(path: Path, option: str = "--out") -> None:
 
     if path.is_dir():
         raise InputFileError(f"{option} {path}: is a directory, expected a file name")
-    parent = path.parent
-    if parent.exists() and not parent.is_dir():
-        raise InputFileError(f"{option} {path}: {parent} is not a directory")
+    for parent in reversed(path.parents):
+        if parent.exists() and not parent.is_dir():
+            raise InputFileError(f"{option} {path}: {parent} is not a directory")
     try:
-        parent.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputFileError(f"{option} {path}: cannot create the folder {parent} ({exc.strerror})") from None
+        raise InputFileError(f"{option} {path}: cannot create the folder {path.parent} ({exc.strerror})") from None
 
 
 def path(text: str) -> Path:
@@ -75,6 +161,18 @@ def path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a path, got an empty string")
     return Path(text)
+
+
+def host(text: str) -> str:
+    """``--host``: the UR controller's IPv4/IPv6 address or host name
+    (:func:`rehablfd.backends.ur_config.check_host`)."""
+    from rehablfd.backends.ur_config import check_host
+    from rehablfd.errors import ParameterError
+
+    try:
+        return check_host(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("host: ")) from None
 
 
 def strap(text: str) -> tuple[str, float | None]:

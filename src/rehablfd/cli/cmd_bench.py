@@ -22,11 +22,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
     p.add_argument("--out", type=_args.path, help="also write the figures to this JSON file (default: none)")
+    _args.add_force_option(p)
 
 
 def run(args: argparse.Namespace) -> int:
     if args.out:
-        _args.check_out_file(args.out)  # before the benchmark, not after
+        _args.claim_out_files((args.out,), args.force)  # before the benchmark, not after
     try:
         module = importlib.import_module(f"rehablfd.bench.{args.suite}")
     except ModuleNotFoundError as exc:

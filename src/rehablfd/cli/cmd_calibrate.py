@@ -21,7 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)")
     p.add_argument("--trunk-yaw-deg", type=float, default=0.0, metavar="Y",
                    help="simulated patient's trunk rotation [deg], within +-90 (default 0)")
-    p.add_argument("--out", type=_args.path, required=True, help="force-model JSON to write")
+    p.add_argument("--out", type=_args.path, required=True, help="force-model JSON to write (and MODEL.png beside it)")
+    _args.add_force_option(p)
     p.add_argument("--patient", default=None, metavar="ID",
                    help="bind the model to this pseudonymous patient and this exercise file, the form "
                         "'rehab run --calibration' requires")
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.experiments.session import corridor_from
     from rehablfd.learning.exercise import load_exercise, save_force_model
 
-    _args.check_out_file(args.out)
+    _args.claim_out_files((args.out, args.out.with_suffix(".png")), args.force)
     exercise = load_exercise(args.exercise)
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
     overrides: dict[str, object] = {}

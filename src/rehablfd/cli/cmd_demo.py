@@ -17,6 +17,7 @@ HELP = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=_args.path, default=Path("demo-out"), help="output directory (default: demo-out)")
+    _args.add_force_option(p)
     p.add_argument("--exercise", default="shoulder_rotation", choices=("elbow_flexion", "shoulder_abduction", "shoulder_rotation"),
                    help="the exercise the therapist demonstrates (default: shoulder_rotation)")
     p.add_argument("--patient-limb-length", type=float, default=0.53, help="simulated patient's shoulder→wrist length [m], 0.3..0.9 (default 0.53)")
@@ -36,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
     config = DemoConfig(exercise=args.exercise, patient_limb_length=args.patient_limb_length,
                         patient_trunk_yaw_deg=args.patient_trunk_yaw_deg, backend=args.backend, quick=args.quick,
                         seed=args.seed)
-    _args.make_out_dir(args.out)
+    # the session database keeps the earlier runs' sessions (README); everything else is replaced
+    _args.claim_out_dir(args.out, args.force, keep=(args.db or args.out / "sessions.sqlite3",))
 
     def progress(msg: str) -> None:
         print(msg, flush=True)

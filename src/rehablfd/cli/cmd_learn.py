@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--limb-length", type=float, required=True, metavar="L",
                    help="the demonstrator's shoulder-to-wrist length [m], 0.1..2 (required)")
     p.add_argument("--out", type=_args.path, required=True, help="exercise JSON to write")
+    _args.add_force_option(p)
     p.add_argument("--basis", type=int, default=None, metavar="N",
                    help="Gaussian basis functions per degree of freedom (default 50)")
     p.add_argument("--name", default=None, help="exercise name (default: the CSV's file name)")
@@ -40,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.learning.trajectory import read_trajectory_csv
 
     demo = read_trajectory_csv(args.demo)
+    _args.claim_out_files((args.out,), args.force)
     reach = float(np.max(np.linalg.norm(demo.positions, axis=1)))
     limb = args.limb_length
     if math.isfinite(limb) and limb > 0 and reach > 2.0 * limb:

@@ -25,6 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="body-frame orientation from the first frame (default, the paper's) or every frame")
     p.add_argument("--out", type=_args.path, required=True, help="trajectory CSV to write; DEMO.json goes beside it")
     p.add_argument("--overlay", type=Path, help="also write the video with the detected skeleton drawn (MP4)")
+    _args.add_force_option(p)
     p.add_argument("--no-hands", action="store_true", help="skip hand landmarks (no forearm rotation)")
     p.add_argument("--pose-rate", type=float, default=15.0, metavar="HZ",
                    help="run the body model at about HZ at most (default 15: every 2nd frame of a 30 fps "
@@ -78,9 +79,10 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.perception.observe import ObserveParams
     from rehablfd.perception.pipeline import PerceptionConfig, perceive, write_outputs
 
-    _args.check_out_file(args.out)  # before minutes of processing, not after
+    # before minutes of processing, not after
+    _args.claim_out_files((args.out, args.out.with_suffix(".json")), args.force)
     if args.overlay is not None:
-        _args.check_out_file(args.overlay, "--overlay")
+        _args.claim_out_files((args.overlay,), args.force, "--overlay")
     cfg = PerceptionConfig(arm=args.arm, backend=args.backend, body_frame=args.body_frame,
                            shoulder=args.shoulder, wrist_from_hand=args.knuckle_wrist, trunk_yaw=args.trunk_yaw,
                            observe=replace(ObserveParams(), use_hands=not args.no_hands,

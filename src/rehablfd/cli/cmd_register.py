@@ -32,12 +32,13 @@ HELP = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", choices=("ur5e", "sim"), required=True, help="the UR5e, or the simulation")
-    p.add_argument("--host", help="IP address of the UR controller (--robot ur5e)")
+    p.add_argument("--host", type=_args.host, help="IP address or host name of the UR controller (--robot ur5e)")
     p.add_argument("--hand-eye", type=Path, help="hand-eye file: read (registration) or written (calibration)")
     p.add_argument("--calibrate-hand-eye", action="store_true", help="calibrate the camera mount instead")
     p.add_argument("--patient", help="the patient's pseudonymous id")
     p.add_argument("--arm", choices=("right", "left"), default="right", help="the exercising arm")
     p.add_argument("--out", type=_args.path, help="registration JSON to write")
+    _args.add_force_option(p)
     p.add_argument("--views", type=int, default=None, help="views to take (default 4: side, front, side, front; 20 to calibrate)")
     p.add_argument("--tcp", type=_args.finite_float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
                    help="the controller's TCP in the flange frame (UR pose; default: the flange)")
@@ -138,9 +139,9 @@ def run(args: argparse.Namespace) -> int:
     if args.views is not None and args.views < 1:
         raise RehabError(f"--views: expected >= 1, got {args.views}")
     if args.out is not None:
-        _args.check_out_file(args.out)
+        _args.claim_out_files((args.out,), args.force)
     if args.hand_eye is not None and args.calibrate_hand_eye:
-        _args.check_out_file(args.hand_eye, "--hand-eye")
+        _args.claim_out_files((args.hand_eye,), args.force, "--hand-eye")
     if args.robot == "sim":
         _need(args, "patient", "out")
         return _run_sim(args)

@@ -33,7 +33,7 @@ HELP = (
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("exercise", type=Path, help="the exercise JSON file (rehab learn)")
     p.add_argument("--robot", choices=("ur5e", "sim"), required=True, help="which robot")
-    p.add_argument("--host", help="IP address of the UR controller (--robot ur5e)")
+    p.add_argument("--host", type=_args.host, help="IP address or host name of the UR controller (--robot ur5e)")
     p.add_argument("--mode", default="passive", choices=("passive", "assisted", "resistive"),
                    help="passive | assisted | resistive (default passive)")
     p.add_argument("--alpha", type=float, help="passive speed factor in (0, 1] (default 0.5)")
@@ -101,6 +101,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", type=_args.path, help="also write run.json and one CSV log per repetition here"
     )
+    _args.add_force_option(p)
     w = p.add_argument_group("trunk watch (--robot ur5e; docs/registration.md, 'Trunk watch')")
     w.add_argument("--trunk-watch", action="store_true",
                    help="watch the patient's trunk with the wrist camera during the exercise; stop when it "
@@ -331,7 +332,7 @@ def run(args: argparse.Namespace) -> int:
     prep = prepare(opt)  # refuses before the store is opened or the robot contacted
     hand_eye = _check_trunk_watch(args, prep)
     if args.out is not None:
-        _args.make_out_dir(args.out)  # a bad --out fails now, not after the session
+        _args.claim_out_dir(args.out, args.force, keep=(args.db, args.exercise, args.calibration, args.registration))  # now, not after the session
     store, ex_id, first_run = _store_session(args, prep)
     writers: list[Any] = []
 
@@ -363,8 +364,12 @@ def run(args: argparse.Namespace) -> int:
                 should_stop=watcher.should_stop if watcher is not None else None,
             )
     except BaseException as exc:
-        for w in writers:
-            w.finish("aborted", f"{type(exc).__name__}: {exc}")
+        interrupted = isinstance(exc, KeyboardInterrupt)
+        for w in writers:  # the summary from the log written so far
+            if interrupted:
+                w.finish("interrupted", "interrupted by the operator (SIGINT)")
+            else:
+                w.finish("aborted", f"{type(exc).__name__}: {exc}")
         store.close()
         raise
     for w in writers:

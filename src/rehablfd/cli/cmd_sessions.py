@@ -22,6 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--limit", type=_args.positive_int, default=20,
                    help="how many sessions to list, >= 1 (default 20)")
     p.add_argument("--out", type=_args.path, help="export: output directory (default: session-ID)")
+    _args.add_force_option(p)
 
 
 def _when(ts: float | None) -> str:
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"    {t:9.3f} s  {kind}  {detail}")
             return 0
         out = args.out or Path(f"session-{session.id}")
-        _args.make_out_dir(out)
+        _args.claim_out_dir(out, args.force, keep=(store.path,))
         samples = store.samples(session.id)
         try:
             with open(out / "log.csv", "w", newline="") as fh:

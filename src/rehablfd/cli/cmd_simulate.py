@@ -36,19 +36,72 @@ def true_false(text: str) -> bool:
     raise ParameterError(f"expected true or false, got {text!r}")
 
 
-def _override(text: str) -> tuple[str, object]:
+#: ``--set`` names that go to the mode (eq. 4), all numbers
+MODE_SETTINGS = ("alpha", "eps", "eps_min", "gamma")
+#: ControllerParams fields ``--set`` cannot give: the mode is --mode, tau the exercise's duration
+_NOT_SETTABLE = ("mode", "tau")
+
+
+def settable_types() -> dict[str, Any]:
+    """Every ``--set`` name and the type its value is parsed as (from ControllerParams' fields)."""
+    import typing
+
+    from rehablfd.control.params import ControllerParams
+
+    hints = typing.get_type_hints(ControllerParams)
+    out: dict[str, Any] = {name: float for name in MODE_SETTINGS}
+    out.update({name: hints[name] for name in ControllerParams.__dataclass_fields__ if name not in _NOT_SETTABLE})
+    return out
+
+
+def _parse_value(name: str, kind: Any, text: str) -> object:
+    """``text`` as a value of ``kind``: an int field takes an integer, a 3-vector field one number or
+    three separated by commas, a Literal field one of its words, anything else a number."""
+    import typing
+
+    from rehablfd.errors import ParameterError
+
+    value = text.strip()
+    if kind is int:
+        try:
+            return int(value)
+        except ValueError:
+            raise ParameterError(f"--set {name}: expected an integer, got {text!r}") from None
+    if typing.get_origin(kind) is typing.Literal:
+        choices = typing.get_args(kind)
+        if value not in choices:
+            raise ParameterError(f"--set {name}: expected one of {', '.join(map(str, choices))}, got {text!r}")
+        return value
+    parts = [v.strip() for v in value.split(",")] if typing.get_origin(kind) is tuple else [value]
+    try:
+        numbers = [float(v) for v in parts]
+    except ValueError:
+        what = "a number or 3 numbers separated by commas" if len(parts) > 1 or kind is not float else "a number"
+        raise ParameterError(f"--set {name}: expected {what}, got {text!r}") from None
+    if typing.get_origin(kind) is tuple:
+        if len(numbers) not in (1, 3):
+            raise ParameterError(f"--set {name}: expected 1 or 3 numbers (the diagonal), got {len(numbers)}")
+        return numbers[0] if len(numbers) == 1 else tuple(numbers)
+    return numbers[0]
+
+
+def controller_setting(text: str) -> tuple[str, object]:
+    """``--set NAME=VALUE``: a controller parameter, its value typed by the field it sets
+    (``violation_steps=3`` an int, ``a_stiff=0.001,0.001,0.002`` a diagonal). Ranges are checked
+    by :class:`~rehablfd.control.params.ControllerParams` itself."""
     from rehablfd.errors import ParameterError
 
     if "=" not in text:
         raise ParameterError(f"--set: expected NAME=VALUE, got {text!r}")
-    key, value = text.split("=", 1)
-    if not key.strip():
+    key, value = (part.strip() for part in text.split("=", 1))
+    if not key:
         raise ParameterError(f"--set: empty NAME in {text!r}; expected NAME=VALUE")
-    try:
-        number: object = float(value)
-    except ValueError:
-        number = value
-    return key.strip(), number
+    if key in _NOT_SETTABLE:
+        raise ParameterError(f"--set {key}: not a setting (the mode is --mode, tau the exercise's duration)")
+    types = settable_types()
+    if key not in types:
+        raise ParameterError(f"--set: unknown controller parameter {key!r}; expected one of {', '.join(sorted(types))}")
+    return key, _parse_value(key, types[key], value)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -63,6 +116,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "tremor or fatigue (default nominal)")
     p.add_argument("--seed", type=_args.seed, default=0, help="seed of the patient and the sensor noise, an integer >= 0 (default 0)")
     p.add_argument("--out", type=_args.path, required=True, help="output directory (created if missing)")
+    _args.add_force_option(p)
     p.add_argument("--calibration", default="auto", metavar="MODEL.json|auto|none",
                    help="GMR force model (rehab calibrate) for the safety corridor; 'auto' (default) "
                         "uses the exercise's own model or else calibrates on the simulated patient "
@@ -110,22 +164,27 @@ def run(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     mode = args.mode or scenario.default_mode
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
-    overrides: dict[str, Any] = dict(_override(s) for s in args.set)
+    overrides: dict[str, Any] = dict(controller_setting(s) for s in args.set)
     if args.alpha is not None:
         if mode.strip().lower() != "passive":
             raise ParameterError(f"--alpha: only the passive mode takes alpha, not {mode!r}")
         overrides["alpha"] = args.alpha
     if args.k_restore is not None:
         overrides["k_restore"] = args.k_restore
-    _args.make_out_dir(args.out)
+    from rehablfd.experiments.session import build_params
+
+    build_params(mode, exercise.dmp.tau, overrides)  # a refused parameter stops here: no work, no file, no session
+    calibration_file = Path(args.calibration) if args.calibration not in ("auto", "none") else None
+    _args.claim_out_dir(args.out, args.force, keep=(args.db, args.exercise, calibration_file))
     model = _model(args, exercise, mode, limb, overrides)
     store = writer = None
     if args.db is not None:
         from rehablfd.store import SessionStore
 
         store = SessionStore.open(args.db)
-        writer = store.start_session(mode=mode, params={k: str(v) for k, v in overrides.items()},
-                                     backend="mujoco", scenario=args.scenario)
+        # the session's row is written with its first control step: a run refused before it leaves none
+        writer = store.start_session(mode=mode, params=dict(overrides), backend="mujoco", scenario=args.scenario,
+                                     defer=True)
     try:
         session = simulate_session(
             exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
@@ -137,6 +196,14 @@ def run(args: argparse.Namespace) -> int:
             summary = {k: v for k, v in session.summary.items() if k != "events"}
             writer.finish(outcome, session.result.halt_reason, summary)
             session.summary["session_id"] = writer.session_id
+    except KeyboardInterrupt:
+        if writer is not None:  # Ctrl-C / SIGINT: close the record, its summary from the log written so far
+            writer.finish("interrupted", "interrupted by the user (SIGINT)")
+        raise
+    except BaseException as exc:
+        if writer is not None:
+            writer.finish("aborted", f"{type(exc).__name__}: {exc}")
+        raise
     finally:
         if store is not None:
             store.close()
