@@ -4,4 +4,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
-exec .venv/bin/rehab demo --out "${1:-demo-out}"
+# --force: a second run replaces the outputs; demo-out/sessions.sqlite3 keeps every run's sessions
+exec .venv/bin/rehab demo --force --out "${1:-demo-out}"

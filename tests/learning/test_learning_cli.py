@@ -32,7 +32,7 @@ def test_learn_then_rollout(demo_csv: Path, tmp_path: Path, capsys: pytest.Captu
     demo, out = read_trajectory_csv(demo_csv), read_trajectory_csv(out_path)
     np.testing.assert_allclose(out.times, demo.times, atol=1e-9)
     assert np.sqrt(np.mean(np.sum((out.positions - demo.positions) ** 2, axis=1))) <= REPRO_POS_RMS_M
-    assert main(["rollout", str(ex_path), "--limb-length", "0.5", "--out", str(out_path)]) == 0
+    assert main(["rollout", str(ex_path), "--limb-length", "0.5", "--out", str(out_path), "--force"]) == 0
     scaled = read_trajectory_csv(out_path)
     assert scaled.path_length() / 0.5 == pytest.approx(out.path_length() / 0.61, rel=1e-6)
     assert "wrote" in capsys.readouterr().out

@@ -323,6 +323,23 @@ def test_report_into_a_path_under_a_regular_file(exercise_file, tmp_path, capsys
     _one_line_error(capsys, "is not a directory")
 
 
+def test_report_of_a_session_without_a_corridor(tmp_path):
+    """NaN (no corridor) is stored as NULL; the log reads back as NaN and the report draws it
+    (before: a TypeError traceback from matplotlib on a column of None)."""
+    db = tmp_path / "s.sqlite3"
+    with SessionStore.open(db) as store:
+        w = store.start_session(mode="passive", params={}, backend="sim")
+        for i in range(50):
+            row = [0.0] * len(LOG_COLUMNS)
+            row[0] = i * DT_S
+            row[LOG_COLUMNS.index("corridor_lo")] = row[LOG_COLUMNS.index("corridor_hi")] = math.nan
+            w.append(row)
+        w.finish("completed")
+        assert all(math.isnan(v) for v in store.samples(w.session_id)["corridor_hi"])
+    assert main(["report", "1", "--db", str(db), "--out", str(tmp_path / "r.html")]) == 0
+    assert (tmp_path / "r.html").stat().st_size > 0
+
+
 @pytest.mark.parametrize("command", ["run", "register"])
 @pytest.mark.parametrize("host", ["not..a..host", "robot_1", "http://10.0.0.2", "10.0.0.300", "a" * 64 + ".lab"])
 def test_a_malformed_host_is_a_usage_error(tmp_path, capsys, command, host):

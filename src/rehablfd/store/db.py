@@ -17,6 +17,7 @@ Default location: ``$REHAB_DB`` if set, else ``$XDG_DATA_HOME/rehab-lfd/sessions
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 import time
@@ -396,18 +397,18 @@ class SessionStore:
         return [(float(t), str(k), str(d)) for t, k, d in cur.fetchall()]
 
     def samples(self, session_id: int) -> dict[str, list[float]]:
-        """The session's 500 Hz log as columns (see :data:`LOG_COLUMNS`)."""
+        """The session's 500 Hz log as columns (see :data:`LOG_COLUMNS`); NaN where SQLite holds NULL."""
         cur = self._conn.execute(
             f"SELECT {', '.join(LOG_COLUMNS)} FROM samples WHERE session_id = ? ORDER BY t, rowid",
             (int(session_id),),
         )
         rows = cur.fetchall()
-        return {c: [r[i] for r in rows] for i, c in enumerate(LOG_COLUMNS)}
+        # SQLite stores a NaN (no corridor, a halting row's law terms) as NULL: give it back as NaN
+        return {c: [math.nan if r[i] is None else r[i] for r in rows] for i, c in enumerate(LOG_COLUMNS)}
 
     def log(self, session_id: int) -> dict[str, NDArray[np.float64]]:
         """The session's 500 Hz log as float arrays (NaN where a value is NULL)."""
-        samples = self.samples(session_id)
-        return {c: np.asarray([np.nan if v is None else v for v in samples[c]], dtype=float) for c in LOG_COLUMNS}
+        return {c: np.asarray(v, dtype=float) for c, v in self.samples(session_id).items()}
 
     def mark_crashed_sessions(self) -> int:
         """Mark ``crashed`` every session left ``running`` by a process that is gone
