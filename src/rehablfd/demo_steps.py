@@ -175,7 +175,7 @@ def record_session(store: SessionStore, learned: dict[str, Any], calib: dict[str
             joint_holds=learned["holds"],
         )
     except BaseException as exc:
-        writer.finish("aborted", halt_reason=f"{type(exc).__name__}: {exc}")
+        writer.finish_after(exc)  # Ctrl-C: interrupted, else aborted
         raise
     summary = {k: v for k, v in sim.summary.items() if k != "events"}
     outcome = "completed" if sim.result.outcome == "completed" else ("halted" if sim.result.outcome == "halted" else "aborted")

@@ -93,7 +93,7 @@ def _trial(exercise: Path, tmp: Path, sig: signal.Signals, delay_s: float) -> di
     with sqlite3.connect(db) as conn:  # before any rehab process opens it again
         (outcome_before_open,) = conn.execute("SELECT outcome FROM sessions").fetchone()
     shown = subprocess.run([sys.executable, "-m", "rehablfd.cli.main", "sessions", "show", "1", "--db", str(db)],
-                           env=_env(), capture_output=True, text=True, timeout=60)
+                           env=_env(), capture_output=True, text=True, timeout=60, check=False)
     assert shown.returncode == 0, shown.stderr
     with SessionStore.open(db, create=False) as store:
         (session,) = store.sessions()

@@ -364,12 +364,8 @@ def run(args: argparse.Namespace) -> int:
                 should_stop=watcher.should_stop if watcher is not None else None,
             )
     except BaseException as exc:
-        interrupted = isinstance(exc, KeyboardInterrupt)
-        for w in writers:  # the summary from the log written so far
-            if interrupted:
-                w.finish("interrupted", "interrupted by the operator (SIGINT)")
-            else:
-                w.finish("aborted", f"{type(exc).__name__}: {exc}")
+        for w in writers:  # Ctrl-C: interrupted, else aborted; the summary from the log written so far
+            w.finish_after(exc)
         store.close()
         raise
     for w in writers:

@@ -196,13 +196,9 @@ def run(args: argparse.Namespace) -> int:
             summary = {k: v for k, v in session.summary.items() if k != "events"}
             writer.finish(outcome, session.result.halt_reason, summary)
             session.summary["session_id"] = writer.session_id
-    except KeyboardInterrupt:
-        if writer is not None:  # Ctrl-C / SIGINT: close the record, its summary from the log written so far
-            writer.finish("interrupted", "interrupted by the user (SIGINT)")
-        raise
     except BaseException as exc:
-        if writer is not None:
-            writer.finish("aborted", f"{type(exc).__name__}: {exc}")
+        if writer is not None:  # Ctrl-C: interrupted, else aborted; the summary from the log written so far
+            writer.finish_after(exc)
         raise
     finally:
         if store is not None:

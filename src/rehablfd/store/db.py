@@ -25,7 +25,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,6 +57,8 @@ SCHEMA_VERSION = 2
 BUSY_TIMEOUT_S = 30.0
 #: outcomes a session can end with (``running`` until then)
 OUTCOMES = ("completed", "halted", "timeout", "aborted", "interrupted", "crashed")
+#: the reason recorded for a session ended by Ctrl-C (SIGINT)
+INTERRUPTED_REASON = "interrupted by the operator (SIGINT)"
 
 _SCHEMA_V1 = f"""
 CREATE TABLE patients (
@@ -245,7 +247,7 @@ class SessionStore:
     def close(self) -> None:
         self._conn.close()
 
-    def __enter__(self) -> SessionStore:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -512,6 +514,19 @@ class SessionWriter:
                 "UPDATE sessions SET ended_at = ?, outcome = ?, halt_reason = ?, summary = ? WHERE id = ?",
                 (time.time(), outcome, halt_reason, json.dumps(summary, default=float), self.session_id),
             )
+
+    def finish_after(self, exc: BaseException) -> None:
+        """Close the session that ``exc`` ended: ``interrupted`` for Ctrl-C (KeyboardInterrupt),
+        ``aborted`` with the error otherwise; the summary from the log. Never raises: a database
+        error here must not hide ``exc`` (the session then stays ``running`` until this process
+        ends, and the next open marks it ``crashed``)."""
+        try:
+            if isinstance(exc, KeyboardInterrupt):
+                self.finish("interrupted", INTERRUPTED_REASON)
+            else:
+                self.finish("aborted", f"{type(exc).__name__}: {exc}")
+        except (sqlite3.Error, OSError):
+            pass
 
 
 def _split_sql(script: str) -> list[str]:
