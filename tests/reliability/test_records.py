@@ -356,3 +356,21 @@ def test_a_valid_host_is_taken(host):
     from rehablfd.backends.ur_config import UrConfig
 
     assert UrConfig(host=host).host == host
+
+
+def test_a_schema_1_database_is_migrated_and_its_stale_running_session_closed(tmp_path):
+    """A database written by a rehab-lfd before the owner records: migrated to version 2 in the
+    open, and its session left 'running' (no process can still write it) marked crashed."""
+    from rehablfd.store.schema import MIGRATIONS, _split_sql
+
+    db = tmp_path / "v1.sqlite3"
+    with sqlite3.connect(db) as conn:
+        for statement in _split_sql(MIGRATIONS[0]):
+            conn.execute(statement)
+        conn.execute("PRAGMA user_version = 1")
+        conn.execute("INSERT INTO sessions (mode, params, backend, started_at) VALUES ('passive', '{}', 'sim', 0)")
+    with SessionStore.open(db) as store:
+        assert store.schema_version == 2
+        (s,) = store.sessions()
+        assert s.outcome == "crashed" and "older than schema version 2" in s.halt_reason
+        assert s.summary["steps"] == 0

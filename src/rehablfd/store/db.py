@@ -33,102 +33,18 @@ from numpy.typing import NDArray
 from rehablfd import analysis
 from rehablfd.errors import InputFileError, ParameterError
 from rehablfd.store.owner import Owner, is_gone, this_process
-
-#: Columns of the 500 Hz session log, in order. Positions in the body frame [m], forces [N].
-LOG_COLUMNS: tuple[str, ...] = (
-    "t",  # controller time [s]
-    "s",  # phase
-    "s_dot",  # phase rate [1/s]
-    "progress",  # ln s / ln s_end: share of the demonstration's time (conventions.md)
-    "state",  # 0 forward, 1 reversing, 2 halted, 3 finished
-    "x", "y", "z",  # measured TCP position, body frame [m]
-    "x_ref", "y_ref", "z_ref",  # reference position at s, body frame [m]
-    "fx", "fy", "fz",  # measured force, patient on robot, body frame [N]
-    "f_norm",  # |f| [N]
-    "f_t",  # tangential effort after the deadband [N]
-    "f_o",  # |orthogonal force| [N]
-    "corridor_lo", "corridor_hi",  # GMR corridor at s [N] (NaN without a model)
-    "vx", "vy", "vz",  # commanded linear velocity, body frame [m/s]
-    "tunnel_dev",  # distance of the TCP from the reference path point [m]
+from rehablfd.store.schema import (  # noqa: F401 - LOG_COLUMNS, OUTCOMES re-exported: the store's API
+    INTERRUPTED_REASON,
+    LOG_COLUMNS,
+    MIGRATIONS,
+    OUTCOMES,
+    SCHEMA_VERSION,
+    _split_sql,
 )
+from rehablfd.store.writer import SessionWriter
 
-SCHEMA_VERSION = 2
 #: how long an open or a write waits for another process's transaction [s]
 BUSY_TIMEOUT_S = 30.0
-#: outcomes a session can end with (``running`` until then)
-OUTCOMES = ("completed", "halted", "timeout", "aborted", "interrupted", "crashed")
-#: the reason recorded for a session ended by Ctrl-C (SIGINT)
-INTERRUPTED_REASON = "interrupted by the operator (SIGINT)"
-
-_SCHEMA_V1 = f"""
-CREATE TABLE patients (
-    id TEXT PRIMARY KEY,                 -- pseudonymous id, never a name
-    arm TEXT NOT NULL CHECK (arm IN ('right', 'left')),
-    limb_length_m REAL NOT NULL,
-    upper_arm_m REAL,
-    forearm_m REAL,
-    notes TEXT NOT NULL DEFAULT '',
-    created_at REAL NOT NULL
-);
-CREATE TABLE exercises (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    name TEXT NOT NULL,
-    file_path TEXT NOT NULL,
-    sha256 TEXT NOT NULL,
-    source_recording TEXT NOT NULL DEFAULT '',
-    demonstrator_limb_length_m REAL,
-    content TEXT NOT NULL,               -- the exercise JSON document itself
-    created_at REAL NOT NULL,
-    UNIQUE (sha256)
-);
-CREATE TABLE calibrations (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    patient_id TEXT NOT NULL REFERENCES patients(id),
-    exercise_id INTEGER NOT NULL REFERENCES exercises(id),
-    mode TEXT NOT NULL,
-    n_samples INTEGER NOT NULL,
-    model TEXT NOT NULL,                 -- the force model JSON document
-    created_at REAL NOT NULL
-);
-CREATE TABLE sessions (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    patient_id TEXT REFERENCES patients(id),
-    exercise_id INTEGER REFERENCES exercises(id),
-    calibration_id INTEGER REFERENCES calibrations(id),
-    mode TEXT NOT NULL,
-    params TEXT NOT NULL,                -- controller parameters, JSON
-    backend TEXT NOT NULL,               -- 'sim' or 'ur5e'
-    scenario TEXT NOT NULL DEFAULT '',   -- simulation scenario, or robot host
-    started_at REAL NOT NULL,
-    ended_at REAL,
-    outcome TEXT NOT NULL DEFAULT 'running',  -- running | completed | halted | timeout | aborted | crashed (v2: | interrupted)
-    halt_reason TEXT NOT NULL DEFAULT '',
-    summary TEXT NOT NULL DEFAULT '{{}}'
-);
-CREATE TABLE events (
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    t REAL NOT NULL,
-    kind TEXT NOT NULL,
-    detail TEXT NOT NULL DEFAULT ''
-);
-CREATE INDEX events_by_session ON events (session_id, t);
-CREATE TABLE samples (
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    {", ".join(f"{c} REAL" for c in LOG_COLUMNS)}
-);
-CREATE INDEX samples_by_session ON samples (session_id, t);
-"""
-
-# v2: the process that writes a running session (store.owner), and when it last wrote
-_SCHEMA_V2 = """
-ALTER TABLE sessions ADD COLUMN owner_host TEXT NOT NULL DEFAULT '';
-ALTER TABLE sessions ADD COLUMN owner_pid INTEGER NOT NULL DEFAULT 0;
-ALTER TABLE sessions ADD COLUMN owner_start TEXT NOT NULL DEFAULT '';
-ALTER TABLE sessions ADD COLUMN last_write_at REAL
-"""
-
-#: migrations[i] takes a database from user_version i to i + 1.
-MIGRATIONS: tuple[str, ...] = (_SCHEMA_V1, _SCHEMA_V2)
 
 
 def default_db_path() -> Path:
@@ -215,8 +131,11 @@ class SessionStore:
                 time.sleep(0.01)
 
     def _check_and_migrate(self) -> None:
-        """Read the schema version and migrate, atomically (one writer at a time)."""
+        """Read the schema version and migrate, atomically (one writer at a time). A database at
+        this version is only read (no write lock: readers of a read-only copy open it too)."""
         p = self.path
+        if int(self._conn.execute("PRAGMA user_version").fetchone()[0]) == SCHEMA_VERSION:
+            return
         with self._transaction() as c:
             version = int(c.execute("PRAGMA user_version").fetchone()[0])
             if version == 0 and c.execute("SELECT count(*) FROM sqlite_master").fetchone()[0] > 0:
@@ -438,101 +357,3 @@ class SessionStore:
                 )
                 marked += int(cur.rowcount)
         return marked
-
-
-class SessionWriter:
-    """Writes one session incrementally: log rows buffered ≤ ``flush_interval_s``, events at once.
-
-    Every commit also stamps the session's ``last_write_at`` (wall time), the last moment the
-    session is known to have been alive if its process dies."""
-
-    def __init__(self, store: SessionStore, values: tuple[Any, ...], flush_interval_s: float) -> None:
-        self._store = store
-        self._values = values
-        self.session_id: int | None = None
-        self.flush_interval_s = float(flush_interval_s)
-        self._rows: list[tuple[Any, ...]] = []
-        self._last_flush_t: float | None = None
-        self._insert = (
-            f"INSERT INTO samples (session_id, {', '.join(LOG_COLUMNS)}) VALUES "
-            f"({', '.join('?' * (len(LOG_COLUMNS) + 1))})"
-        )
-
-    def begin(self) -> int:
-        """Write the session's row now (once); its id."""
-        if self.session_id is None:
-            self.session_id = self._store._insert_session(self._values)
-        return self.session_id
-
-    def append(self, row: Sequence[float]) -> None:
-        """Append one log row (values in :data:`LOG_COLUMNS` order; ``row[0]`` is the time [s])."""
-        if len(row) != len(LOG_COLUMNS):
-            raise ParameterError(f"log row: expected {len(LOG_COLUMNS)} values, got {len(row)}")
-        sid = self.begin()
-        t = float(row[0])
-        self._rows.append((sid, *[float(v) for v in row]))
-        if self._last_flush_t is None:
-            self._last_flush_t = t
-        elif t - self._last_flush_t >= self.flush_interval_s:
-            self.flush()
-            self._last_flush_t = t
-
-    def flush(self) -> None:
-        if not self._rows:
-            return
-        rows, self._rows = self._rows, []
-        try:
-            with self._store._transaction() as c:
-                c.executemany(self._insert, rows)
-                c.execute("UPDATE sessions SET last_write_at = ? WHERE id = ?", (time.time(), self.session_id))
-        except BaseException:
-            self._rows = rows + self._rows  # not committed (e.g. Ctrl-C inside it): keep them for finish
-            raise
-
-    def event(self, t: float, kind: str, detail: str = "") -> None:
-        sid = self.begin()
-        with self._store._transaction() as c:
-            c.execute(
-                "INSERT INTO events (session_id, t, kind, detail) VALUES (?, ?, ?, ?)",
-                (sid, float(t), kind, detail),
-            )
-            c.execute("UPDATE sessions SET last_write_at = ? WHERE id = ?", (time.time(), sid))
-
-    def finish(self, outcome: str, halt_reason: str = "", summary: dict[str, Any] | None = None) -> None:
-        """Close the session: ``outcome`` (one of :data:`OUTCOMES`), the reason, and its summary
-        (None: :func:`rehablfd.analysis.log_summary` of the log written). A deferred session
-        that never wrote anything stays unwritten."""
-        if outcome not in OUTCOMES:
-            raise ParameterError(f"session outcome: unknown {outcome!r}, expected one of {', '.join(OUTCOMES)}")
-        if self.session_id is None:
-            return
-        self.flush()
-        if summary is None:
-            summary = analysis.log_summary(self._store.log(self.session_id))
-        with self._store._transaction() as c:
-            c.execute(
-                "UPDATE sessions SET ended_at = ?, outcome = ?, halt_reason = ?, summary = ? WHERE id = ?",
-                (time.time(), outcome, halt_reason, json.dumps(summary, default=float), self.session_id),
-            )
-
-    def finish_after(self, exc: BaseException) -> None:
-        """Close the session that ``exc`` ended: ``interrupted`` for Ctrl-C (KeyboardInterrupt),
-        ``aborted`` with the error otherwise; the summary from the log. Never raises: a database
-        error here must not hide ``exc`` (the session then stays ``running`` until this process
-        ends, and the next open marks it ``crashed``)."""
-        try:
-            if isinstance(exc, KeyboardInterrupt):
-                self.finish("interrupted", INTERRUPTED_REASON)
-            else:
-                self.finish("aborted", f"{type(exc).__name__}: {exc}")
-        except (sqlite3.Error, OSError):
-            pass
-
-
-def _split_sql(script: str) -> list[str]:
-    parts = []
-    for chunk in script.split(";"):
-        lines = [ln for ln in chunk.splitlines() if ln.strip() and not ln.strip().startswith("--")]
-        if lines:
-            parts.append("\n".join(ln.split("--")[0] if "--" in ln else ln for ln in lines))
-    return parts

@@ -1,0 +1,110 @@
+"""The session database's schema: the 500 Hz log's columns, the tables, the migrations.
+
+``PRAGMA user_version`` holds the schema version; ``MIGRATIONS[i]`` takes a database from
+version ``i`` to ``i + 1`` (:meth:`rehablfd.store.db.SessionStore.open` runs them atomically).
+"""
+
+from __future__ import annotations
+
+#: Columns of the 500 Hz session log, in order. Positions in the body frame [m], forces [N].
+LOG_COLUMNS: tuple[str, ...] = (
+    "t",  # controller time [s]
+    "s",  # phase
+    "s_dot",  # phase rate [1/s]
+    "progress",  # ln s / ln s_end: share of the demonstration's time (conventions.md)
+    "state",  # 0 forward, 1 reversing, 2 halted, 3 finished
+    "x", "y", "z",  # measured TCP position, body frame [m]
+    "x_ref", "y_ref", "z_ref",  # reference position at s, body frame [m]
+    "fx", "fy", "fz",  # measured force, patient on robot, body frame [N]
+    "f_norm",  # |f| [N]
+    "f_t",  # tangential effort after the deadband [N]
+    "f_o",  # |orthogonal force| [N]
+    "corridor_lo", "corridor_hi",  # GMR corridor at s [N] (NaN without a model)
+    "vx", "vy", "vz",  # commanded linear velocity, body frame [m/s]
+    "tunnel_dev",  # distance of the TCP from the reference path point [m]
+)
+
+SCHEMA_VERSION = 2
+#: outcomes a session can end with (``running`` until then)
+OUTCOMES = ("completed", "halted", "timeout", "aborted", "interrupted", "crashed")
+#: the reason recorded for a session ended by Ctrl-C (SIGINT)
+INTERRUPTED_REASON = "interrupted by the operator (SIGINT)"
+
+_SCHEMA_V1 = f"""
+CREATE TABLE patients (
+    id TEXT PRIMARY KEY,                 -- pseudonymous id, never a name
+    arm TEXT NOT NULL CHECK (arm IN ('right', 'left')),
+    limb_length_m REAL NOT NULL,
+    upper_arm_m REAL,
+    forearm_m REAL,
+    notes TEXT NOT NULL DEFAULT '',
+    created_at REAL NOT NULL
+);
+CREATE TABLE exercises (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    name TEXT NOT NULL,
+    file_path TEXT NOT NULL,
+    sha256 TEXT NOT NULL,
+    source_recording TEXT NOT NULL DEFAULT '',
+    demonstrator_limb_length_m REAL,
+    content TEXT NOT NULL,               -- the exercise JSON document itself
+    created_at REAL NOT NULL,
+    UNIQUE (sha256)
+);
+CREATE TABLE calibrations (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    patient_id TEXT NOT NULL REFERENCES patients(id),
+    exercise_id INTEGER NOT NULL REFERENCES exercises(id),
+    mode TEXT NOT NULL,
+    n_samples INTEGER NOT NULL,
+    model TEXT NOT NULL,                 -- the force model JSON document
+    created_at REAL NOT NULL
+);
+CREATE TABLE sessions (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    patient_id TEXT REFERENCES patients(id),
+    exercise_id INTEGER REFERENCES exercises(id),
+    calibration_id INTEGER REFERENCES calibrations(id),
+    mode TEXT NOT NULL,
+    params TEXT NOT NULL,                -- controller parameters, JSON
+    backend TEXT NOT NULL,               -- 'sim' or 'ur5e'
+    scenario TEXT NOT NULL DEFAULT '',   -- simulation scenario, or robot host
+    started_at REAL NOT NULL,
+    ended_at REAL,
+    outcome TEXT NOT NULL DEFAULT 'running',  -- running | completed | halted | timeout | aborted | crashed (v2: | interrupted)
+    halt_reason TEXT NOT NULL DEFAULT '',
+    summary TEXT NOT NULL DEFAULT '{{}}'
+);
+CREATE TABLE events (
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    t REAL NOT NULL,
+    kind TEXT NOT NULL,
+    detail TEXT NOT NULL DEFAULT ''
+);
+CREATE INDEX events_by_session ON events (session_id, t);
+CREATE TABLE samples (
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    {", ".join(f"{c} REAL" for c in LOG_COLUMNS)}
+);
+CREATE INDEX samples_by_session ON samples (session_id, t);
+"""
+
+# v2: the process that writes a running session (store.owner), and when it last wrote
+_SCHEMA_V2 = """
+ALTER TABLE sessions ADD COLUMN owner_host TEXT NOT NULL DEFAULT '';
+ALTER TABLE sessions ADD COLUMN owner_pid INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE sessions ADD COLUMN owner_start TEXT NOT NULL DEFAULT '';
+ALTER TABLE sessions ADD COLUMN last_write_at REAL
+"""
+
+#: migrations[i] takes a database from user_version i to i + 1.
+MIGRATIONS: tuple[str, ...] = (_SCHEMA_V1, _SCHEMA_V2)
+
+
+def _split_sql(script: str) -> list[str]:
+    parts = []
+    for chunk in script.split(";"):
+        lines = [ln for ln in chunk.splitlines() if ln.strip() and not ln.strip().startswith("--")]
+        if lines:
+            parts.append("\n".join(ln.split("--")[0] if "--" in ln else ln for ln in lines))
+    return parts
