@@ -374,3 +374,22 @@ def test_a_schema_1_database_is_migrated_and_its_stale_running_session_closed(tm
         (s,) = store.sessions()
         assert s.outcome == "crashed" and "older than schema version 2" in s.halt_reason
         assert s.summary["steps"] == 0
+
+
+def test_an_output_that_is_an_input_is_refused_even_with_force(exercise_file, tmp_path, capsys):
+    copy = tmp_path / "ex.json"
+    copy.write_bytes(exercise_file.read_bytes())
+    assert main(["rollout", str(copy), "--limb-length", "0.55", "--out", str(copy), "--force"]) == 1
+    _one_line_error(capsys, "is also an input")
+    assert copy.read_bytes() == exercise_file.read_bytes()
+
+
+def test_force_keeps_a_folder_that_holds_an_input(tmp_path):
+    out = tmp_path / "out"
+    _args.claim_out_dir(out)
+    (out / "inputs").mkdir()
+    exercise = out / "inputs" / "ex.json"
+    exercise.write_text("{}")
+    (out / "old.png").write_bytes(b"")
+    _args.claim_out_dir(out, force=True, keep=(exercise,))
+    assert exercise.read_text() == "{}" and not (out / "old.png").exists()

@@ -81,7 +81,8 @@ def claim_out_dir(path: Path, force: bool = False, option: str = "--out", keep: 
         kept = {k.resolve() for k in keep if k is not None}
         kept |= {Path(f"{k}{c}") for k in set(kept) for c in _DB_COMPANIONS}
         for entry in entries:
-            if entry.resolve() not in kept:
+            here = entry.resolve()
+            if not any(k == here or k.is_relative_to(here) for k in kept):  # a kept file, or a folder holding one
                 _remove(entry, option)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -90,17 +91,23 @@ def claim_out_dir(path: Path, force: bool = False, option: str = "--out", keep: 
         raise InputFileError(f"{option} {path}: cannot create the output directory ({exc.strerror})") from None
 
 
-def claim_out_files(paths: tuple[Path | None, ...], force: bool = False, option: str = "--out") -> None:
+def claim_out_files(paths: tuple[Path | None, ...], force: bool = False, option: str = "--out",
+                    inputs: tuple[Path | None, ...] = ()) -> None:
     """Claim output files now, before any work: the one rule for outputs (:func:`claim_out_dir`).
 
     ``paths`` are every file the command may write (the first is the one ``option`` names,
     then its companions, e.g. ``MODEL.png`` beside ``MODEL.json``). One that exists is refused
     unless ``force``, which removes them all first, so that no companion of an earlier run
-    (a figure this run does not draw) survives. Each folder must exist or be creatable.
+    (a figure this run does not draw) survives. Each folder must exist or be creatable. An
+    output that is one of the command's ``inputs`` is refused, ``force`` or not.
     """
     from rehablfd.errors import InputFileError
 
     files = [p for p in paths if p is not None]
+    sources = {i.resolve() for i in inputs if i is not None}
+    for f in files:
+        if f.resolve() in sources:
+            raise InputFileError(f"{option} {f}: is also an input of this command; write the output elsewhere")
     for f in files:
         check_out_file(f, option)
     existing = [f for f in files if f.exists() or f.is_symlink()]

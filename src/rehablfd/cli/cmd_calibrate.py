@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.experiments.session import corridor_from
     from rehablfd.learning.exercise import load_exercise, save_force_model
 
-    _args.claim_out_files((args.out, args.out.with_suffix(".png")), args.force)
+    _args.claim_out_files((args.out, args.out.with_suffix(".png")), args.force, inputs=(args.exercise,))
     exercise = load_exercise(args.exercise)
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
     overrides: dict[str, object] = {}

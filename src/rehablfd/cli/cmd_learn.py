@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.learning.trajectory import read_trajectory_csv
 
     demo = read_trajectory_csv(args.demo)
-    _args.claim_out_files((args.out,), args.force)
+    _args.claim_out_files((args.out,), args.force, inputs=(args.demo,))
     reach = float(np.max(np.linalg.norm(demo.positions, axis=1)))
     limb = args.limb_length
     if math.isfinite(limb) and limb > 0 and reach > 2.0 * limb:

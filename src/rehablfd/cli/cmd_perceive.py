@@ -80,9 +80,9 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.perception.pipeline import PerceptionConfig, perceive, write_outputs
 
     # before minutes of processing, not after
-    _args.claim_out_files((args.out, args.out.with_suffix(".json")), args.force)
+    _args.claim_out_files((args.out, args.out.with_suffix(".json")), args.force, inputs=(Path(args.recording),))
     if args.overlay is not None:
-        _args.claim_out_files((args.overlay,), args.force, "--overlay")
+        _args.claim_out_files((args.overlay,), args.force, "--overlay", inputs=(Path(args.recording),))
     cfg = PerceptionConfig(arm=args.arm, backend=args.backend, body_frame=args.body_frame,
                            shoulder=args.shoulder, wrist_from_hand=args.knuckle_wrist, trunk_yaw=args.trunk_yaw,
                            observe=replace(ObserveParams(), use_hands=not args.no_hands,

@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or Path(f"session-{args.session}.html")
     with SessionStore.open(args.db, create=False) as store:
         store.session(args.session)  # a missing session is named before the output is looked at
-    _args.claim_out_files((out,), args.force)
+    _args.claim_out_files((out,), args.force, inputs=(store.path,))
     path = write_session_report(args.db, args.session, out)
     print(f"report: {path}")
     return 0

@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.learning.trajectory import write_trajectory_csv
 
     ex = load_exercise(args.exercise)
-    _args.claim_out_files((args.out,), args.force)
+    _args.claim_out_files((args.out,), args.force, inputs=(args.exercise,))
     traj = ex.dmp.rollout(args.limb_length, dt=args.dt)
     write_trajectory_csv(args.out, traj)
     print(f"'{ex.name}' for L = {args.limb_length:.3f} m: {traj.n_samples} poses over {traj.duration:.2f} s, "
