@@ -132,8 +132,9 @@ def test_a_refused_parameter_leaves_no_session(exercise_file, tmp_path, capsys):
 
 
 def test_a_run_refused_before_its_first_step_leaves_no_session(exercise_file, tmp_path):
-    """Refused inside the simulation, before the runtime (a closed-path check on an open path's
-    repetitions, or any placement error): the deferred session row is never written."""
+    """What simulate does when the simulation refuses before the runtime's first step (an open
+    path's repetitions, a placement error): its deferred session row is never written, and
+    closing it writes nothing."""
     db = tmp_path / "s.sqlite3"
     with SessionStore.open(db) as store:
         w = store.start_session(mode="passive", params={}, backend="mujoco", defer=True)
