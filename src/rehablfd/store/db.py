@@ -17,6 +17,7 @@ Default location: ``$REHAB_DB`` if set, else ``$XDG_DATA_HOME/rehab-lfd/sessions
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 import time
@@ -24,91 +25,26 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
+import numpy as np
+from numpy.typing import NDArray
+
+from rehablfd import analysis
 from rehablfd.errors import InputFileError, ParameterError
-
-#: Columns of the 500 Hz session log, in order. Positions in the body frame [m], forces [N].
-LOG_COLUMNS: tuple[str, ...] = (
-    "t",  # controller time [s]
-    "s",  # phase
-    "s_dot",  # phase rate [1/s]
-    "progress",  # ln s / ln s_end: share of the demonstration's time (conventions.md)
-    "state",  # 0 forward, 1 reversing, 2 halted, 3 finished
-    "x", "y", "z",  # measured TCP position, body frame [m]
-    "x_ref", "y_ref", "z_ref",  # reference position at s, body frame [m]
-    "fx", "fy", "fz",  # measured force, patient on robot, body frame [N]
-    "f_norm",  # |f| [N]
-    "f_t",  # tangential effort after the deadband [N]
-    "f_o",  # |orthogonal force| [N]
-    "corridor_lo", "corridor_hi",  # GMR corridor at s [N] (NaN without a model)
-    "vx", "vy", "vz",  # commanded linear velocity, body frame [m/s]
-    "tunnel_dev",  # distance of the TCP from the reference path point [m]
+from rehablfd.store.owner import Owner, is_gone, this_process
+from rehablfd.store.schema import (  # noqa: F401 - LOG_COLUMNS, OUTCOMES re-exported: the store's API
+    INTERRUPTED_REASON,
+    LOG_COLUMNS,
+    MIGRATIONS,
+    OUTCOMES,
+    SCHEMA_VERSION,
+    _split_sql,
 )
+from rehablfd.store.writer import SessionWriter
 
-SCHEMA_VERSION = 1
-
-_SCHEMA_V1 = f"""
-CREATE TABLE patients (
-    id TEXT PRIMARY KEY,                 -- pseudonymous id, never a name
-    arm TEXT NOT NULL CHECK (arm IN ('right', 'left')),
-    limb_length_m REAL NOT NULL,
-    upper_arm_m REAL,
-    forearm_m REAL,
-    notes TEXT NOT NULL DEFAULT '',
-    created_at REAL NOT NULL
-);
-CREATE TABLE exercises (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    name TEXT NOT NULL,
-    file_path TEXT NOT NULL,
-    sha256 TEXT NOT NULL,
-    source_recording TEXT NOT NULL DEFAULT '',
-    demonstrator_limb_length_m REAL,
-    content TEXT NOT NULL,               -- the exercise JSON document itself
-    created_at REAL NOT NULL,
-    UNIQUE (sha256)
-);
-CREATE TABLE calibrations (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    patient_id TEXT NOT NULL REFERENCES patients(id),
-    exercise_id INTEGER NOT NULL REFERENCES exercises(id),
-    mode TEXT NOT NULL,
-    n_samples INTEGER NOT NULL,
-    model TEXT NOT NULL,                 -- the force model JSON document
-    created_at REAL NOT NULL
-);
-CREATE TABLE sessions (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    patient_id TEXT REFERENCES patients(id),
-    exercise_id INTEGER REFERENCES exercises(id),
-    calibration_id INTEGER REFERENCES calibrations(id),
-    mode TEXT NOT NULL,
-    params TEXT NOT NULL,                -- controller parameters, JSON
-    backend TEXT NOT NULL,               -- 'sim' or 'ur5e'
-    scenario TEXT NOT NULL DEFAULT '',   -- simulation scenario, or robot host
-    started_at REAL NOT NULL,
-    ended_at REAL,
-    outcome TEXT NOT NULL DEFAULT 'running',  -- running | completed | halted | timeout | aborted | crashed
-    halt_reason TEXT NOT NULL DEFAULT '',
-    summary TEXT NOT NULL DEFAULT '{{}}'
-);
-CREATE TABLE events (
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    t REAL NOT NULL,
-    kind TEXT NOT NULL,
-    detail TEXT NOT NULL DEFAULT ''
-);
-CREATE INDEX events_by_session ON events (session_id, t);
-CREATE TABLE samples (
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    {", ".join(f"{c} REAL" for c in LOG_COLUMNS)}
-);
-CREATE INDEX samples_by_session ON samples (session_id, t);
-"""
-
-#: migrations[i] takes a database from user_version i to i + 1.
-MIGRATIONS: tuple[str, ...] = (_SCHEMA_V1,)
+#: how long an open or a write waits for another process's transaction [s]
+BUSY_TIMEOUT_S = 30.0
 
 
 def default_db_path() -> Path:
@@ -144,42 +80,78 @@ class SessionStore:
 
     @classmethod
     def open(cls, path: str | Path | None = None, *, create: bool = True) -> SessionStore:
-        """Open (``create``: or create) the database at ``path`` (default :func:`default_db_path`)."""
+        """Open (``create``: or create) the database at ``path`` (default :func:`default_db_path`).
+
+        The schema check and the migrations run in one ``BEGIN IMMEDIATE`` transaction, so that
+        processes opening a new database at the same moment create its tables once (the others
+        wait up to :data:`BUSY_TIMEOUT_S`, then see the new version). Sessions left ``running``
+        by a process that is gone are then marked ``crashed`` (:meth:`mark_crashed_sessions`).
+        """
         p = Path(path) if path is not None else default_db_path()
         if not create and not p.is_file():
             raise InputFileError(f"{p}: no session database there (give --db PATH or set $REHAB_DB)")
-        p.parent.mkdir(parents=True, exist_ok=True)
+        if p.exists() and not p.is_file():
+            raise InputFileError(f"{p}: is not a file (a session database is one SQLite file)")
         try:
-            conn = sqlite3.connect(str(p), timeout=10.0, isolation_level=None)
-            version = int(conn.execute("PRAGMA user_version").fetchone()[0])
-            # another program's SQLite file: refuse before changing anything in it
-            foreign = version == 0 and conn.execute("SELECT count(*) FROM sqlite_master").fetchone()[0] > 0
-            if not foreign:
-                conn.execute("PRAGMA journal_mode=WAL")
-                conn.execute("PRAGMA synchronous=NORMAL")
-                conn.execute("PRAGMA foreign_keys=ON")
-        except sqlite3.DatabaseError as exc:
-            raise InputFileError(f"{p}: not a rehab-lfd session database ({exc})") from exc
-        if foreign:
-            conn.close()
-            raise InputFileError(f"{p}: not a rehab-lfd session database (an SQLite file with other tables "
-                                 "and no rehab-lfd schema version); left unchanged")
-        if version > SCHEMA_VERSION:
-            conn.close()
-            raise InputFileError(
-                f"{p}: schema version {version} is newer than this rehab-lfd understands "
-                f"({SCHEMA_VERSION}); upgrade rehab-lfd"
-            )
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputFileError(f"{p}: cannot create the folder {p.parent} ({exc.strerror})") from None
+        try:
+            conn = sqlite3.connect(str(p), timeout=BUSY_TIMEOUT_S, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise InputFileError(f"{p}: cannot open the session database ({exc})") from exc
         store = cls(conn, p)
-        store._migrate(version)
+        try:
+            store._check_and_migrate()
+            store._enable_wal()
+            conn.execute("PRAGMA synchronous=NORMAL")
+            conn.execute("PRAGMA foreign_keys=ON")
+        except sqlite3.DatabaseError as exc:
+            conn.close()
+            raise InputFileError(f"{p}: not a rehab-lfd session database ({exc})") from exc
+        except BaseException:
+            conn.close()
+            raise
+        store.mark_crashed_sessions()
         return store
 
-    def _migrate(self, version: int) -> None:
-        for target in range(version, SCHEMA_VERSION):
-            with self._transaction():
+    def _enable_wal(self) -> None:
+        """Switch the file to WAL (once per file). The switch needs the file to itself and SQLite
+        answers "database is locked" at once, without its busy wait, while another process is
+        opening it; so retry until :data:`BUSY_TIMEOUT_S`."""
+        deadline = time.monotonic() + BUSY_TIMEOUT_S
+        while True:
+            try:
+                if str(self._conn.execute("PRAGMA journal_mode").fetchone()[0]).lower() != "wal":
+                    self._conn.execute("PRAGMA journal_mode=WAL")
+                return
+            except sqlite3.OperationalError as exc:
+                if "locked" not in str(exc) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.01)
+
+    def _check_and_migrate(self) -> None:
+        """Read the schema version and migrate, atomically (one writer at a time). A database at
+        this version is only read (no write lock: readers of a read-only copy open it too)."""
+        p = self.path
+        if int(self._conn.execute("PRAGMA user_version").fetchone()[0]) == SCHEMA_VERSION:
+            return
+        with self._transaction() as c:
+            version = int(c.execute("PRAGMA user_version").fetchone()[0])
+            if version == 0 and c.execute("SELECT count(*) FROM sqlite_master").fetchone()[0] > 0:
+                # another program's SQLite file: refuse before changing anything in it
+                raise InputFileError(f"{p}: not a rehab-lfd session database (an SQLite file with other tables "
+                                     "and no rehab-lfd schema version); left unchanged")
+            if version > SCHEMA_VERSION:
+                raise InputFileError(
+                    f"{p}: schema version {version} is newer than this rehab-lfd understands "
+                    f"({SCHEMA_VERSION}); upgrade rehab-lfd"
+                )
+            for target in range(version, SCHEMA_VERSION):
                 for statement in _split_sql(MIGRATIONS[target]):
-                    self._conn.execute(statement)
-                self._conn.execute(f"PRAGMA user_version = {target + 1}")
+                    c.execute(statement)
+            if version != SCHEMA_VERSION:
+                c.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:
@@ -194,7 +166,7 @@ class SessionStore:
     def close(self) -> None:
         self._conn.close()
 
-    def __enter__(self) -> SessionStore:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -280,15 +252,29 @@ class SessionStore:
         exercise_id: int | None = None,
         calibration_id: int | None = None,
         flush_interval_s: float = 1.0,
+        defer: bool = False,
     ) -> SessionWriter:
+        """A writer for a new session, owned by this process (:mod:`rehablfd.store.owner`).
+
+        ``defer``: the session's row is written with its first log row or event, so that a run
+        refused before its first control step leaves no session behind."""
+        values = (patient_id, exercise_id, calibration_id, mode, json.dumps(params), backend, scenario)
+        writer = SessionWriter(self, values, flush_interval_s)
+        if not defer:
+            writer.begin()
+        return writer
+
+    def _insert_session(self, values: tuple[Any, ...]) -> int:
+        owner = this_process()
+        now = time.time()
         with self._transaction() as c:
             cur = c.execute(
                 "INSERT INTO sessions (patient_id, exercise_id, calibration_id, mode, params, backend,"
-                " scenario, started_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                (patient_id, exercise_id, calibration_id, mode, json.dumps(params), backend, scenario, time.time()),
+                " scenario, started_at, owner_host, owner_pid, owner_start, last_write_at)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (*values, now, owner.host, owner.pid, owner.start, now),
             )
-            session_id = int(cur.lastrowid or 0)
-        return SessionWriter(self, session_id, flush_interval_s)
+            return int(cur.lastrowid or 0)
 
     def sessions(self, patient_id: str | None = None, limit: int = 50) -> list[SessionRow]:
         query = "SELECT * FROM sessions"
@@ -332,79 +318,42 @@ class SessionStore:
         return [(float(t), str(k), str(d)) for t, k, d in cur.fetchall()]
 
     def samples(self, session_id: int) -> dict[str, list[float]]:
-        """The session's 500 Hz log as columns (see :data:`LOG_COLUMNS`)."""
+        """The session's 500 Hz log as columns (see :data:`LOG_COLUMNS`); NaN where SQLite holds NULL."""
         cur = self._conn.execute(
             f"SELECT {', '.join(LOG_COLUMNS)} FROM samples WHERE session_id = ? ORDER BY t, rowid",
             (int(session_id),),
         )
         rows = cur.fetchall()
-        return {c: [r[i] for r in rows] for i, c in enumerate(LOG_COLUMNS)}
+        # SQLite stores a NaN (no corridor, a halting row's law terms) as NULL: give it back as NaN
+        return {c: [math.nan if r[i] is None else r[i] for r in rows] for i, c in enumerate(LOG_COLUMNS)}
+
+    def log(self, session_id: int) -> dict[str, NDArray[np.float64]]:
+        """The session's 500 Hz log as float arrays (NaN where a value is NULL)."""
+        return {c: np.asarray(v, dtype=float) for c, v in self.samples(session_id).items()}
 
     def mark_crashed_sessions(self) -> int:
-        """Mark sessions left 'running' by a process that died as 'crashed'; returns how many."""
-        with self._transaction() as c:
-            cur = c.execute(
-                "UPDATE sessions SET outcome = 'crashed', ended_at = (SELECT MAX(t) FROM samples"
-                " WHERE samples.session_id = sessions.id) + started_at WHERE outcome = 'running'"
-            )
-            return int(cur.rowcount)
-
-
-class SessionWriter:
-    """Writes one session incrementally: log rows buffered ≤ ``flush_interval_s``, events at once."""
-
-    def __init__(self, store: SessionStore, session_id: int, flush_interval_s: float) -> None:
-        self._store = store
-        self.session_id = session_id
-        self.flush_interval_s = float(flush_interval_s)
-        self._rows: list[tuple[Any, ...]] = []
-        self._last_flush_t: float | None = None
-        self._insert = (
-            f"INSERT INTO samples (session_id, {', '.join(LOG_COLUMNS)}) VALUES "
-            f"({', '.join('?' * (len(LOG_COLUMNS) + 1))})"
-        )
-
-    def append(self, row: Sequence[float]) -> None:
-        """Append one log row (values in :data:`LOG_COLUMNS` order; ``row[0]`` is the time [s])."""
-        if len(row) != len(LOG_COLUMNS):
-            raise ParameterError(f"log row: expected {len(LOG_COLUMNS)} values, got {len(row)}")
-        t = float(row[0])
-        self._rows.append((self.session_id, *[float(v) for v in row]))
-        if self._last_flush_t is None:
-            self._last_flush_t = t
-        elif t - self._last_flush_t >= self.flush_interval_s:
-            self.flush()
-            self._last_flush_t = t
-
-    def flush(self) -> None:
-        if not self._rows:
-            return
-        rows, self._rows = self._rows, []
-        with self._store._transaction() as c:
-            c.executemany(self._insert, rows)
-
-    def event(self, t: float, kind: str, detail: str = "") -> None:
-        with self._store._transaction() as c:
-            c.execute(
-                "INSERT INTO events (session_id, t, kind, detail) VALUES (?, ?, ?, ?)",
-                (self.session_id, float(t), kind, detail),
-            )
-
-    def finish(self, outcome: str, halt_reason: str = "", summary: dict[str, Any] | None = None) -> None:
-        if outcome not in ("completed", "halted", "timeout", "aborted", "crashed"):
-            raise ParameterError(f"session outcome: unknown {outcome!r}")
-        self.flush()
-        with self._store._transaction() as c:
-            c.execute(
-                "UPDATE sessions SET ended_at = ?, outcome = ?, halt_reason = ?, summary = ? WHERE id = ?",
-                (time.time(), outcome, halt_reason, json.dumps(summary or {}, default=float), self.session_id),
-            )
-
-
-def _split_sql(script: str) -> list[str]:
-    parts = []
-    for chunk in script.split(";"):
-        lines = [ln for ln in chunk.splitlines() if ln.strip() and not ln.strip().startswith("--")]
-        if lines:
-            parts.append("\n".join(ln.split("--")[0] if "--" in ln else ln for ln in lines))
-    return parts
+        """Mark ``crashed`` every session left ``running`` by a process that is gone
+        (:func:`rehablfd.store.owner.is_gone`), with a summary written from the log it left;
+        returns how many. A session without an owner record was started before schema v2 by a
+        rehab-lfd that can no longer open this database, and counts as gone. Runs at every
+        :meth:`open`; a session whose owner still runs (here or on another host) is left alone."""
+        running = self._conn.execute(
+            "SELECT id, owner_host, owner_pid, owner_start, started_at, last_write_at FROM sessions"
+            " WHERE outcome = 'running'"
+        ).fetchall()
+        marked = 0
+        for sid, host, pid, start, started_at, last_write_at in running:
+            if pid and not is_gone(Owner(str(host), int(pid), str(start))):
+                continue
+            reason = (f"the recording process (pid {pid} on {host}) ended without closing the session"
+                      if pid else "left running by a rehab-lfd older than schema version 2")
+            summary = analysis.log_summary(self.log(int(sid)))
+            ended_at = float(last_write_at if last_write_at is not None else started_at)
+            with self._transaction() as c:
+                cur = c.execute(
+                    "UPDATE sessions SET outcome = 'crashed', ended_at = ?, halt_reason = ?, summary = ?"
+                    " WHERE id = ? AND outcome = 'running'",
+                    (ended_at, reason, json.dumps(summary, default=float), int(sid)),
+                )
+                marked += int(cur.rowcount)
+        return marked
