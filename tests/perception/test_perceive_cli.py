@@ -16,7 +16,8 @@ pytest.importorskip("mediapipe")
 YOLO_WRIST_RMS_M = 0.08
 JSON_KEYS = {"limb_length_m", "upper_arm_m", "forearm_m", "frames", "valid_frames", "keypoints", "rom_deg",
              "joint_angles_deg"}
-ROM_KEYS = {"elbow_flexion", "shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation"}
+ROM_KEYS = {"elbow_flexion", "shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation",
+            "plane_of_elevation", "elevation", "axial_rotation", "forward_flexion", "horizontal_adduction"}
 
 
 def _yolo_installed() -> bool:

@@ -319,7 +319,10 @@ def test_mediapipe_on_rendered_images(medium, exercise: str) -> None:  # type: i
     assert _orientation_error_deg(res, gt) <= MEDIAPIPE_ORIENT_MEAN_DEG
     assert abs(res.limb_length_m - gt.limb_length_m) <= MEDIAPIPE_LIMB_TOL_M[exercise]
     assert res.trajectory.positions.shape == (res.frames, 3)
-    assert set(res.joint_angles_deg) == set(MAIN_ANGLE) | {"shoulder_flexion", "forearm_pronation"}
+    from rehablfd.perception.pipeline import REPORTED_ANGLES
+
+    assert set(res.joint_angles_deg) == set(REPORTED_ANGLES)
+    assert set(MAIN_ANGLE) | {"shoulder_flexion", "forearm_pronation", "elevation", "plane_of_elevation"} <= set(REPORTED_ANGLES)
 
 
 # --- bad input ---------------------------------------------------------------------------------

@@ -89,11 +89,12 @@ def test_exercises_hit_their_range() -> None:
     t = np.linspace(0, 4, 81)
     for ex, moving, lo, hi in (("elbow_flexion", "elbow_flexion", 20, 130),
                                ("shoulder_rotation", "shoulder_rotation", -45, 45),
-                               ("shoulder_abduction", "shoulder_abduction", 8, 95)):
+                               ("shoulder_abduction", "shoulder_abduction", 8, 95),
+                               ("shoulder_flexion", "shoulder_flexion", 5, 100)):
         vals = np.degrees([getattr(a, moving) for a in exercise_angles(ex, t, 4.0, 2)])
         assert vals.min() == np.float64(lo) or np.isclose(vals.min(), lo)
         assert np.isclose(vals.max(), hi)
-    assert set(EXERCISES) == {"elbow_flexion", "shoulder_rotation", "shoulder_abduction"}
+    assert set(EXERCISES) == {"elbow_flexion", "shoulder_rotation", "shoulder_abduction", "shoulder_flexion"}
 
 
 def test_proportional_body_scales_with_the_limb() -> None:

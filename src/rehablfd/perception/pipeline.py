@@ -32,6 +32,7 @@ from rehablfd.perception.limbs import ANGLE_NAMES
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations, ObserveParams, observe
 from rehablfd.perception.overlay import draw_skeleton  # re-exported for the report's frame figure
 from rehablfd.perception.reconstruct import (
+    CHART_ANGLES,
     SHOULDER_MODES,
     TRUNK_YAW_MODES,
     Reconstruction,
@@ -42,6 +43,8 @@ from rehablfd.perception.smoothing import SmoothingParams
 
 Array = NDArray[np.float64]
 OUTPUT_FORMAT = "rehab-perception/1"
+#: the joint angles DEMO.json carries: the Euler chain's and the arm model's (docs/conventions.md)
+REPORTED_ANGLES: tuple[str, ...] = ANGLE_NAMES + CHART_ANGLES
 __all__ = ["FrameKeypoints", "PerceptionConfig", "PerceptionResult", "draw_skeleton", "perceive", "result_from",
            "result_to_json", "write_outputs"]
 
@@ -286,8 +289,8 @@ def result_to_json(result: PerceptionResult) -> dict[str, Any]:
         "limb_length_m": _num(result.limb_length_m),
         "upper_arm_m": _num(result.upper_arm_m),
         "forearm_m": _num(result.forearm_m),
-        "rom_deg": {k: _num(result.rom_deg[k]) for k in ANGLE_NAMES},
-        "joint_angles_deg": {k: _arr(result.joint_angles_deg[k]) for k in ANGLE_NAMES},
+        "rom_deg": {k: _num(result.rom_deg[k]) for k in REPORTED_ANGLES},
+        "joint_angles_deg": {k: _arr(result.joint_angles_deg[k]) for k in REPORTED_ANGLES},
         "times": _arr(result.trajectory.times),
         "T_camera_body_first": _arr(np.vstack((np.column_stack((result.R_camera_body[0], result.origin_camera[0])),
                                                [0.0, 0.0, 0.0, 1.0]))),

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.geometry import quaternion as quat
+from rehablfd.patients.arm_model import arm_angles_from_joints
 from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
@@ -47,6 +48,10 @@ class NoPersonError(RehabError):
 
 
 #: the joint / limb-axis pairs of ``ReconstructParams.axis_cost``
+#: the arm model's angles reported beside the Euler chain's (rehablfd.patients.arm_model; the
+#: elbow flexion and the frontal abduction are the same numbers under the chain's names)
+CHART_ANGLES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation", "forward_flexion",
+                                 "horizontal_adduction")
 AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")
 #: where the body frame's origin comes from (``ReconstructParams.shoulder``)
 SHOULDER_MODES = ("trunk", "keypoint")
@@ -614,6 +619,9 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     kin = arm_kinematics(body[:, _k(f"{arm}_shoulder")], body[:, _k(f"{arm}_elbow")], w_body,
                          w_body + n_body, w_body, arm)
     q = quat.make_continuous(np.array([quat.from_matrix(r) for r in kin.wrist]))
+    angles = dict(kin.angles_deg)
+    chart = arm_angles_from_joints(body[:, _k(f"{arm}_shoulder")], body[:, _k(f"{arm}_elbow")], w_body, arm)
+    angles.update({k: v for k, v in chart.as_dict().items() if k in CHART_ANGLES})
     raw_ok = complete[kept]
     limbs = out if unpulled is None else unpulled
     upper = np.linalg.norm(limbs[:, _k(f"{arm}_elbow")] - limbs[:, _k(f"{arm}_shoulder")], axis=1)
@@ -622,7 +630,7 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
         raw_ok = raw_ok & np.isfinite(upper) & np.isfinite(fore)
     return Reconstruction(
         kept=kept, times=times, points_camera=out, bridged=bridged, R_camera_body=rot, origin_camera=origin,
-        wrist_position_body=body[:, _k(f"{arm}_wrist")], wrist_quat_body=q, angles_deg=kin.angles_deg,
-        rom_deg=range_of_motion(kin.angles_deg), upper_arm_m=float(np.median(upper[raw_ok])),
+        wrist_position_body=body[:, _k(f"{arm}_wrist")], wrist_quat_body=q, angles_deg=angles,
+        rom_deg=range_of_motion(angles), upper_arm_m=float(np.median(upper[raw_ok])),
         forearm_m=float(np.median(fore[raw_ok])), valid_frames=int(raw_ok.sum()), notes=tuple(notes),
     )

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from rehablfd.errors import InputFileError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
+from rehablfd.patients.arm_model import arm_angles_from_joints
 from rehablfd.perception.frames_io import Intrinsics
 
 Array = NDArray[np.float64]
@@ -87,12 +88,15 @@ def joint_angles_deg(
     abd = np.degrees(np.arctan2(u[:, 0], -u[:, 2]))
     abd[np.hypot(u[:, 0], u[:, 2]) < MIN_PROJECTION] = np.nan
     sflex = np.degrees(np.arcsin(np.clip(u[:, 1], -1.0, 1.0)))
+    chart = arm_angles_from_joints(shoulder, elbow, wrist, side).as_dict()
     return {
         "elbow_flexion": flex,
         "shoulder_abduction": abd,
         "shoulder_flexion": sflex,
         "shoulder_rotation": rot,
         "forearm_pronation": pron,
+        **{k: chart[k] for k in ("plane_of_elevation", "elevation", "axial_rotation", "forward_flexion",
+                                 "horizontal_adduction")},
     }
 
 
