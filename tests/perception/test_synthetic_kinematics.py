@@ -86,15 +86,20 @@ def test_neutral_wrist_frame() -> None:
 
 
 def test_exercises_hit_their_range() -> None:
+    """Every library exercise reaches its key poses: the moving angles at rest and at the far pose."""
+    from rehablfd.patients import library
+
     t = np.linspace(0, 4, 81)
     for ex, moving, lo, hi in (("elbow_flexion", "elbow_flexion", 20, 130),
-                               ("shoulder_rotation", "shoulder_rotation", -45, 45),
-                               ("shoulder_abduction", "shoulder_abduction", 8, 95),
-                               ("shoulder_flexion", "shoulder_flexion", 5, 100)):
-        vals = np.degrees([getattr(a, moving) for a in exercise_angles(ex, t, 4.0, 2)])
-        assert vals.min() == np.float64(lo) or np.isclose(vals.min(), lo)
-        assert np.isclose(vals.max(), hi)
-    assert set(EXERCISES) == {"elbow_flexion", "shoulder_rotation", "shoulder_abduction", "shoulder_flexion"}
+                               ("shoulder_abduction", "humerus_deg", 8, 95),
+                               ("shoulder_flexion", "humerus_deg", 5, 100)):
+        angles = exercise_angles(ex, t, 4.0, 2)
+        vals = np.array([a.humerus_deg[1] if moving == "humerus_deg" else np.degrees(getattr(a, moving))
+                         for a in angles])
+        assert np.isclose(vals.min(), lo) and np.isclose(vals.max(), hi)
+    rot = np.array([a.humerus_deg[2] for a in exercise_angles("shoulder_rotation", t, 4.0, 2)])
+    assert np.isclose(rot.min(), -45.0) and np.isclose(rot.max(), 45.0)
+    assert set(EXERCISES) == set(library.NAMES) and len(EXERCISES) >= 10
 
 
 def test_proportional_body_scales_with_the_limb() -> None:

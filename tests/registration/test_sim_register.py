@@ -55,16 +55,14 @@ def synthetic_start(name: str, limb: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def demo_start(name: str, limb: float) -> tuple[np.ndarray, np.ndarray]:
-    """Where ``rehab demo``'s exercise starts: the rendered therapist's rest posture
-    (:data:`rehablfd.perception.synthetic.motions.SPECS`), scaled to ``limb``."""
-    from dataclasses import replace
-
+    """Where ``rehab demo``'s exercise starts: the rendered therapist's rest posture (the library's
+    first key pose, :mod:`rehablfd.perception.synthetic.motions`), scaled to ``limb``."""
     from rehablfd.geometry import quaternion as quat
-    from rehablfd.perception.synthetic.motions import SPECS
+    from rehablfd.perception.synthetic.motions import exercise_angles
     from rehablfd.perception.synthetic.skeleton import BodyShape, arm_points
 
-    spec = SPECS[name]
-    a = arm_points(BodyShape.proportional(limb), replace(spec.posture, **{spec.moving: float(spec.rest)}), "right")
+    rest = exercise_angles(name, np.zeros(1), 1.0, 1)[0]
+    a = arm_points(BodyShape.proportional(limb), rest, "right")
     return a.wrist - a.shoulder, quat.from_matrix(np.column_stack((a.hand_x, a.hand_y, a.hand_z)))
 
 

@@ -135,3 +135,26 @@ def upper_arm_direction(plane_deg: float, elevation_deg: float) -> Array:
     of the chart: ``u = (sin t cos p, sin t sin p, -cos t)``)."""
     p, t = np.radians(plane_deg), np.radians(elevation_deg)
     return np.array([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), -np.cos(t)])
+
+
+def humerus_rotation(plane_deg: float, elevation_deg: float, axial_rotation_deg: float) -> Array:
+    """The humerus's rotation (3, 3) from the hanging arm: the swing to the direction of
+    :func:`upper_arm_direction`, then the twist by the axial rotation about the arm's own axis
+    (``R = R_twist(psi, u) R_swing``), so that :func:`arm_angles` reads the three angles back.
+
+    In the frontal plane without rotation it equals the Euler chain's ``R_y(-abduction)``, and
+    with the arm there and rotated, ``R_y(-abduction) R_z(-rotation)``: the chain and the chart
+    agree wherever the chain is defined without flexion.
+    """
+    u = upper_arm_direction(plane_deg, elevation_deg)
+    c = float(u @ _HANG)
+    k = np.cross(_HANG, u)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    if 1.0 + c < 1e-12:  # straight up: any half turn about a horizontal axis; take the frontal one
+        swing = np.diag([-1.0, 1.0, -1.0])
+    else:
+        swing = np.eye(3) + kx + (kx @ kx) / (1.0 + c)
+    psi = np.radians(axial_rotation_deg)
+    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    twist = np.eye(3) + np.sin(psi) * ux + (1.0 - np.cos(psi)) * (ux @ ux)
+    return twist @ swing

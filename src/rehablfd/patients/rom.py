@@ -14,11 +14,14 @@ plane of elevation [deg]    where               elevation limit
 180 (= -180)                across the body     ``cross_body_deg``
 ==========================  ==================  ==========================
 
-with horizontal adduction bounding the plane itself for an arm raised near the horizontal. The
-defaults are normal adult ranges (American Academy of Orthopaedic Surgeons, *Joint Motion: Method
+with horizontal adduction bounding the plane itself for an arm within
+:data:`HORIZONTAL_CHECK_BAND_DEG` of the horizontal (lower, the hand reaches further across, to the
+opposite hip). Between the planes where a therapist measures, the limit is an interpolation of
+those measurements, not a model of the joint's true range cone. The defaults are normal adult ranges (American Academy of Orthopaedic Surgeons, *Joint Motion: Method
 of Measuring and Recording*, 1965; the values clinics still use): flexion 180°, extension 60°,
 abduction 180°, horizontal adduction 135°, internal rotation 70°, external rotation 90°, elbow
-flexion 150°. A patient with a reduced range is the same object with smaller numbers.
+flexion 150°; across the body (plane 180°, the arm over the opposite side) 130°, from the
+horizontal adduction. A patient with a reduced range is the same object with smaller numbers.
 """
 
 from __future__ import annotations
@@ -29,9 +32,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
-from rehablfd.patients.arm_model import HORIZONTAL_BAND_DEG, ArmAngles
+from rehablfd.patients.arm_model import ArmAngles
 
 Array = NDArray[np.float64]
+
+#: horizontal adduction is judged while the elevation is within this of 90° [deg]
+HORIZONTAL_CHECK_BAND_DEG = 20.0
 
 
 @dataclass(frozen=True)
@@ -41,7 +47,7 @@ class RangeOfMotion:
     forward_flexion_deg: float = 180.0
     extension_deg: float = 60.0
     abduction_deg: float = 180.0
-    cross_body_deg: float = 45.0
+    cross_body_deg: float = 130.0
     horizontal_adduction_deg: float = 135.0
     internal_rotation_deg: float = 70.0
     external_rotation_deg: float = 90.0
@@ -98,7 +104,7 @@ def rom_violations(angles: ArmAngles, rom: RangeOfMotion, tolerance_deg: float =
         ("elevation", angles.elevation, lim),
         ("elbow flexion", angles.elbow_flexion, np.full_like(angles.elevation, rom.elbow_flexion_deg)),
     ]
-    near_horizontal = np.abs(angles.elevation - 90.0) <= HORIZONTAL_BAND_DEG
+    near_horizontal = np.abs(angles.elevation - 90.0) <= HORIZONTAL_CHECK_BAND_DEG
     horizontal = np.where(near_horizontal, angles.plane_of_elevation, np.nan)
     checks.append(("horizontal adduction", horizontal, np.full_like(lim, rom.horizontal_adduction_deg)))
     psi = angles.axial_rotation

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
+from rehablfd.patients.arm_model import humerus_rotation
 
 Array = NDArray[np.float64]
 
@@ -106,6 +107,10 @@ class ArmAngles:
     shoulder_rotation: float = 0.0
     elbow_flexion: float = 0.0
     forearm_pronation: float = 0.0
+    #: the humerus as the arm model's (plane of elevation, elevation, axial rotation) [deg]
+    #: (rehablfd.patients.arm_model); when given, it replaces the three shoulder angles above,
+    #: whose Euler chain locks at 90° of flexion
+    humerus_deg: tuple[float, float, float] | None = None
 
 
 def rot_x(a: float) -> Array:
@@ -151,7 +156,10 @@ def arm_points(shape: BodyShape, angles: ArmAngles, side: str) -> ArmPoints:
     if side not in ("right", "left"):
         raise ParameterError(f"side must be 'right' or 'left', got {side!r}")
     e = angles.elbow_flexion
-    r_h = rot_y(-angles.shoulder_abduction) @ rot_x(angles.shoulder_flexion) @ rot_z(-angles.shoulder_rotation)
+    if angles.humerus_deg is not None:
+        r_h = humerus_rotation(*angles.humerus_deg)
+    else:
+        r_h = rot_y(-angles.shoulder_abduction) @ rot_x(angles.shoulder_flexion) @ rot_z(-angles.shoulder_rotation)
     shoulder = np.array([shape.shoulder_half_width, 0.0, shape.shoulder_height])
     u = r_h @ np.array([0.0, 0.0, -1.0])
     f = r_h @ np.array([0.0, np.sin(e), -np.cos(e)])
