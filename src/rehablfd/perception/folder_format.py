@@ -12,6 +12,12 @@ Layout (docs/perception_data.md)::
 
 Frame ``i`` has timestamp ``i / fps`` [s]. Optional ``meta.json`` key ``timestamps`` (a list of
 ``frames`` floats [s]) overrides that.
+
+Refused at opening, naming the field or the file: intrinsics no camera has
+(:func:`~rehablfd.perception.frames_io.check_intrinsics`), ``fps`` outside :data:`FPS_RANGE`,
+``depth_scale_m`` outside :data:`DEPTH_SCALE_RANGE_M`, a missing frame, and an image that does not
+end as its format requires (a JPEG without its end-of-image marker after the last scan, a PNG
+without its ``IEND`` chunk: a truncated file, which OpenCV would decode with the missing part grey).
 """
 
 from __future__ import annotations
@@ -26,11 +32,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import InputFileError, ParameterError
-from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
+from rehablfd.perception.frames_io import Intrinsics, RGBDFrame, check_intrinsics
 
 FORMAT = "rgbd-folder/1"
 _COLOR_SUFFIXES = (".jpg", ".jpeg", ".png")
 _UINT16_MAX = 65535
+#: frame rates [Hz] an RGB-D camera records at
+FPS_RANGE = (1.0, 1000.0)
+#: depth units [m] of a 16-bit depth image: 10 µm (0.65 m range) .. 1 cm (655 m)
+DEPTH_SCALE_RANGE_M = (1e-5, 0.01)
+#: bytes read from the end of an image to find its end marker (a writer's trailing padding)
+_TAIL_BYTES = 4096
+_PNG_IEND = b"IEND\xaeB`\x82"  # the IEND chunk's type and CRC, the last 8 bytes of a PNG
+_JPEG_SOS, _JPEG_EOI = b"\xff\xda", b"\xff\xd9"
 
 
 def _cv2() -> Any:
@@ -61,11 +75,35 @@ def _parse_intrinsics(raw: Any, where: Path) -> Intrinsics:
     width = _require(raw, "width", int, where)
     height = _require(raw, "height", int, where)
     vals = {k: float(_require(raw, k, num, where)) for k in ("fx", "fy", "cx", "cy")}
-    if width <= 0 or height <= 0:
-        raise InputFileError(f"{where}: image size {width}x{height} is not positive")
-    if not all(math.isfinite(v) for v in vals.values()) or vals["fx"] <= 0 or vals["fy"] <= 0:
-        raise InputFileError(f"{where}: focal lengths must be finite and positive, got {vals}")
-    return Intrinsics(width=width, height=height, **vals)
+    intr = Intrinsics(width=width, height=height, **vals)
+    try:
+        check_intrinsics(intr)
+    except ParameterError as exc:
+        raise InputFileError(f"{where}: {exc}") from None
+    return intr
+
+
+def image_truncated(path: Path) -> bool:
+    """Whether the image file lacks the end its format requires: a PNG's ``IEND`` chunk, a JPEG's
+    end-of-image marker (FFD9) after its last start-of-scan (FFDA). Neither marker can occur inside
+    a JPEG's entropy-coded data (an FF byte there is followed by 00 or a restart marker), so a file
+    cut inside the last scan has none. Only the last :data:`_TAIL_BYTES` are read."""
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(8)
+            size = fh.seek(0, 2)
+            fh.seek(max(0, size - _TAIL_BYTES))
+            tail = fh.read()
+    except OSError:
+        return True
+    if not head:
+        return True  # empty
+    if head.startswith(b"\x89PNG"):
+        return _PNG_IEND not in tail
+    if head.startswith(b"\xff\xd8"):
+        sos = tail.rfind(_JPEG_SOS)
+        return tail.find(_JPEG_EOI, max(sos + 2, 0)) < 0
+    return False  # another format: left to the decoder
 
 
 def read_meta(folder: Path) -> dict[str, Any]:
@@ -86,10 +124,12 @@ def read_meta(folder: Path) -> dict[str, Any]:
     scale = float(_require(meta, "depth_scale_m", (int, float), where))
     n = _require(meta, "frames", int, where)
     aligned = _require(meta, "depth_aligned_to_color", bool, where)
-    if not (math.isfinite(fps) and fps > 0):
-        raise InputFileError(f"{where}: fps must be positive, got {fps}")
-    if not (math.isfinite(scale) and scale > 0):
-        raise InputFileError(f"{where}: depth_scale_m must be positive, got {scale}")
+    if not (math.isfinite(fps) and FPS_RANGE[0] <= fps <= FPS_RANGE[1]):
+        raise InputFileError(f"{where}: fps {fps!r} is not a camera's frame rate "
+                             f"(expected {FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} Hz)")
+    if not (math.isfinite(scale) and DEPTH_SCALE_RANGE_M[0] <= scale <= DEPTH_SCALE_RANGE_M[1]):
+        raise InputFileError(f"{where}: depth_scale_m {scale!r} is not a depth unit "
+                             f"(expected {DEPTH_SCALE_RANGE_M[0]:g}..{DEPTH_SCALE_RANGE_M[1]:g} m)")
     if n < 1:
         raise InputFileError(f"{where}: 'frames' must be at least 1, got {n}")
     if not aligned:
@@ -121,9 +161,10 @@ def _color_path(folder: Path, index: int) -> Path | None:
 class FolderReader:
     """Reader for an ``rgbd-folder/1`` recording (implements ``RecordingReader``).
 
-    The constructor checks ``meta.json`` and that every colour and depth file is present (naming
-    the missing frames); each image's size and bit depth are checked when it is read, so a corrupt
-    file raises :class:`InputFileError` naming that frame.
+    The constructor checks ``meta.json`` and that every colour and depth file is present and
+    complete (naming the missing frames, or the first truncated file: :func:`image_truncated`);
+    each image's size and bit depth are checked when it is read, so a corrupt file raises
+    :class:`InputFileError` naming that frame.
 
     Parameters
     ----------
@@ -156,7 +197,13 @@ class FolderReader:
             raise InputFileError(
                 f"{self.folder}: meta.json announces {n} frames but " + "; ".join(problems)
             )
-        return [p for p in colors if p is not None]
+        found = [p for p in colors if p is not None]
+        for i, (color, depth) in enumerate(zip(found, (self.folder / "depth" / f"{i:06d}.png" for i in range(n)))):
+            for kind, path in (("colour", color), ("depth", depth)):
+                if image_truncated(path):
+                    raise InputFileError(f"{path}: frame {i}: {kind} image truncated (it does not end with "
+                                         "its format's end marker); copy or export the recording again")
+        return found
 
     def timestamp(self, index: int) -> float:
         """Time of frame ``index`` [s] from the start of the recording."""

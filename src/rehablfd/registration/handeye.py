@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from rehablfd.errors import InputFileError, ParameterError, RehabError
 from rehablfd.files import read_versioned_json
 from rehablfd.geometry import frames
-from rehablfd.perception.frames_io import Intrinsics
+from rehablfd.perception.frames_io import Intrinsics, check_intrinsics
 
 Array = NDArray[np.float64]
 
@@ -180,8 +180,10 @@ def load_hand_eye(path: str | Path) -> HandEye:
         intr = Intrinsics(int(k["width"]), int(k["height"]), float(k["fx"]), float(k["fy"]), float(k["cx"]), float(k["cy"]))
     except (KeyError, TypeError, ValueError) as exc:
         raise InputFileError(f"hand-eye {path}: field 'intrinsics': {exc!r}") from None
-    if not (intr.fx > 0 and intr.fy > 0 and intr.width > 0 and intr.height > 0):
-        raise InputFileError(f"hand-eye {path}: field 'intrinsics': focal lengths and size must be > 0")
+    try:
+        check_intrinsics(intr)
+    except ParameterError as exc:
+        raise InputFileError(f"hand-eye {path}: field 'intrinsics': {exc}") from None
     res_t = float(_field(doc, "residual_translation_m", path))
     res_r = float(_field(doc, "residual_rotation_deg", path))
     if not (res_t <= MAX_RESIDUAL_TRANSLATION_M and res_r <= MAX_RESIDUAL_ROTATION_DEG):
