@@ -107,11 +107,14 @@ def learn(seen: dict[str, Any], out: Path, config: DemoConfig) -> dict[str, Any]
     """DEMO.csv → exercise.json (the DMP, normalised by the therapist's measured limb length)."""
     from rehablfd.learning.dmp import CartesianDMP
     from rehablfd.learning.exercise import Exercise, save_exercise
+    from rehablfd.learning.plausibility import check_demonstration, check_dmp
     from rehablfd.learning.trajectory import read_trajectory_csv
 
     traj = read_trajectory_csv(seen["csv"])
     limb = float(seen["metrics"]["limb_length_m"])
+    check_demonstration(traj, f"{seen['csv']}: the demonstration")
     dmp = CartesianDMP.fit(traj, limb)
+    check_dmp(dmp)
     ex = Exercise(name=config.exercise, dmp=dmp, source=str(seen["csv"]))
     path = out / "exercise.json"
     save_exercise(path, ex)

@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.geometry import quaternion as quat
     from rehablfd.learning.dmp import CartesianDMP, DmpParams
     from rehablfd.learning.exercise import Exercise, save_exercise
+    from rehablfd.learning.plausibility import check_demonstration, check_dmp
     from rehablfd.learning.trajectory import read_trajectory_csv
 
     demo = read_trajectory_csv(args.demo)
@@ -51,8 +52,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: the wrist goes {reach:.3f} m from the shoulder, {100 * reach / limb:.1f} % of --limb-length "
               f"{limb:g} m, farther than a straight arm reaches: scaled to a patient, the path pulls the arm straight "
               "there (the 50 N halt may stop it); check the limb length (DEMO.json's limb_length_m) or re-record")
+    try:
+        check_demonstration(demo)
+    except ParameterError as exc:
+        raise ParameterError(f"{args.demo}: {exc}") from None
     params = DmpParams() if args.basis is None else DmpParams(n_basis=args.basis)
     dmp = CartesianDMP.fit(demo, args.limb_length, params)
+    try:
+        check_dmp(dmp)  # what every loader of the file checks: learn writes no file they refuse
+    except ParameterError as exc:
+        raise ParameterError(f"{args.demo}: the learned exercise: {exc}") from None
     name = args.name if args.name is not None else args.demo.stem
     save_exercise(args.out, Exercise(name, dmp, str(args.demo)))
     out = dmp.rollout(args.limb_length)

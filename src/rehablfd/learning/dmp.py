@@ -223,9 +223,11 @@ class CartesianDMP:
         return x @ np.hstack((self.weights_position, self.weights_orientation))
 
     # ------------------------------------------------------------------ execution
-    def _integrate(self, times: Array, start: Array, goal: Array) -> Array:
-        """States ``(y, v, q, w)`` (normalised) at ``times`` [s] from 0, RK4 on a fine grid."""
-        h_max = self.tau / max(MIN_STEPS_PER_TAU, 20 * self.params.n_basis)
+    def _integrate(self, times: Array, start: Array, goal: Array, h_max: float | None = None) -> Array:
+        """States ``(y, v, q, w)`` (normalised) at ``times`` [s] from 0, RK4 on a fine grid
+        (steps of at most ``h_max`` [s], default :data:`MIN_STEPS_PER_TAU` per τ)."""
+        if h_max is None:
+            h_max = self.tau / max(MIN_STEPS_PER_TAU, 20 * self.params.n_basis)
         grid, idx = dmp_core.fine_grid(times, h_max)
         stage_t = np.empty(2 * grid.shape[0] - 1)
         stage_t[0::2] = grid
@@ -282,6 +284,14 @@ class CartesianDMP:
         times = np.linspace(0.0, self.tau, n_knots)
         states = self._integrate(times, start7, goal7)
         return ReferencePath(self.phase(times), states[:, :3] * length, states[:, 6:10])
+
+    def coarse_states(self, n_steps: int) -> Array:
+        """States ``(y, v, q, w)`` (n_steps + 1, 13) at the demonstration's timing on an RK4 grid of
+        ``n_steps`` equal steps, normalised units (limb lengths, rad/s): for checking a DMP's
+        path (:mod:`rehablfd.learning.plausibility`), not for executing it."""
+        times = np.linspace(0.0, self.tau, int(n_steps) + 1)
+        start7, goal7 = self._endpoints(self.limb_length, None, None, None, None)
+        return self._integrate(times, start7, goal7, h_max=self.tau / int(n_steps))
 
     def rollout(self, limb_length: float, dt: float | None = None) -> Trajectory:
         """The trajectory at the demonstration's timing, scaled to ``limb_length`` [m].

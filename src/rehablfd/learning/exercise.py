@@ -25,8 +25,10 @@ Example (weights shortened)::
 
 ``basis_centers`` / ``basis_widths`` are written for readers in other languages; on loading they
 are recomputed from the gains and must agree. A file of another format or version, a missing or
-malformed field, or a value the DMP rejects raises :class:`~rehablfd.errors.InputFileError`
-naming the file and the field.
+malformed field, a value the DMP rejects, or numbers and a rolled-out path no demonstration gives
+(:func:`rehablfd.learning.plausibility.check_dmp`: a weight of 1e12, a path that leaves the
+workspace, moves too fast or not at all) raise :class:`~rehablfd.errors.InputFileError` naming the
+file and the field.
 
 A force model may be stored inside the exercise (``force_model``) or beside it in its own file
 (``"format": "rehab-lfd/force-model"``).
@@ -48,6 +50,7 @@ from rehablfd.files import read_versioned_json
 from rehablfd.learning import dmp_core
 from rehablfd.learning.dmp import CartesianDMP, DmpParams
 from rehablfd.learning.force_model import ForceModel
+from rehablfd.learning.plausibility import check_dmp
 
 EXERCISE_FORMAT = "rehab-lfd/exercise"
 FORCE_MODEL_FORMAT = "rehab-lfd/force-model"
@@ -181,12 +184,14 @@ def _dmp_from_dict(d: Any, limb_length: float) -> CartesianDMP:
     for key, ref in (("basis_centers", centers), ("basis_widths", widths)):
         if arrays[key].shape != ref.shape or not np.allclose(arrays[key], ref, rtol=_BASIS_RTOL, atol=0):
             raise ParameterError(f"field 'dmp.{key}': does not match the basis of n_basis/alpha_s/basis_overlap")
-    return CartesianDMP(
+    dmp = CartesianDMP(
         params, _field(d, "tau_s", "dmp.", num), arrays["weights_position"], arrays["weights_orientation"],
         arrays["start_position"], arrays["goal_position"], arrays["start_quaternion_wxyz"],
         arrays["goal_quaternion_wxyz"], limb_length, _field(d, "n_demo_samples", "dmp.", int),
         arrays["start_velocity"], arrays["start_angular_velocity"],
     )
+    check_dmp(dmp)
+    return dmp
 
 
 def exercise_from_dict(doc: dict[str, Any]) -> Exercise:
