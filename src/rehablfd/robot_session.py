@@ -45,9 +45,16 @@ from rehablfd.errors import HardwareError, InputFileError, ParameterError, Rehab
 from rehablfd.files import file_sha256, read_versioned_json
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
-from rehablfd.learning.exercise import FORCE_MODEL_FORMAT, VERSION, Exercise, load_exercise
+from rehablfd.learning.exercise import (  # noqa: F401  (load/save_calibration: re-exported)
+    VERSION,
+    Exercise,
+    load_calibration,
+    load_exercise,
+    save_calibration,
+)
 from rehablfd.learning.force_model import ForceModel
 from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
+from rehablfd.patient_id import check_patient_id
 from rehablfd.runtime import (
     BodyFrameConverter,
     LogSink,
@@ -108,6 +115,7 @@ def load_registration(path: str | Path, patient_id: str) -> Registration:
 
 def save_registration(path: str | Path, reg: Registration) -> None:
     """Write a registration file (inverse of :func:`load_registration`)."""
+    check_patient_id(reg.patient_id)
     doc = {
         "format": REGISTRATION_FORMAT,
         "version": VERSION,
@@ -117,47 +125,6 @@ def save_registration(path: str | Path, reg: Registration) -> None:
         "arm": reg.arm,
     }
     Path(path).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-
-
-def load_calibration(path: str | Path, patient_id: str, exercise_sha256: str) -> ForceModel:
-    """Read a force model and check it was made for this patient and this exercise file.
-
-    Raises:
-        InputFileError: unreadable; no ``patient_id`` / ``exercise_sha256``; another patient's
-            or another exercise's; a malformed model.
-    """
-    doc = _read(path, FORCE_MODEL_FORMAT, "calibration")
-    owner, made_for = doc.get("patient_id"), doc.get("exercise_sha256")
-    if owner is None or made_for is None:
-        raise InputFileError(
-            f"calibration {path}: does not say which patient and exercise it was made for (fields "
-            "'patient_id', 'exercise_sha256'): calibrate this patient on this exercise first"
-        )
-    if owner != patient_id:
-        raise InputFileError(f"calibration {path}: made for patient {owner!r}, not {patient_id!r}")
-    if made_for != exercise_sha256:
-        raise InputFileError(
-            f"calibration {path}: made for another exercise file (sha-256 {str(made_for)[:12]}..., "
-            f"this one {exercise_sha256[:12]}...): calibrate this patient on this exercise first"
-        )
-    try:
-        return ForceModel.from_dict(doc.get("model"))  # type: ignore[arg-type]
-    except ParameterError as exc:
-        raise InputFileError(f"calibration {path}: field 'model': {exc}") from None
-
-
-def save_calibration(
-    path: str | Path, model: ForceModel, patient_id: str, exercise_sha256: str
-) -> None:
-    """Write a force model with the patient and the exercise file it was made for."""
-    doc = {
-        "format": FORCE_MODEL_FORMAT,
-        "version": VERSION,
-        "model": model.to_dict(),
-        "patient_id": patient_id,
-        "exercise_sha256": exercise_sha256,
-    }
-    Path(path).write_text(json.dumps(doc) + "\n", encoding="utf-8")
 
 
 # ---------------------------------------------------------------------------- parameters and plan

@@ -12,13 +12,14 @@ from rehablfd.backends.ur_config import UrConfig
 from rehablfd.backends.ur_rtde import UrRtdeBackend
 from rehablfd.cli import cmd_run
 from rehablfd.cli.main import main
-from rehablfd.errors import HardwareError, InputFileError, RehabError
+from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError
 from rehablfd.geometry import frames
 from rehablfd.robot_session import (
     RunOptions,
     file_sha256,
     first_run_params,
     load_calibration,
+    save_calibration,
     load_registration,
     prepare,
     run_robot_session,
@@ -85,6 +86,28 @@ def test_calibration_must_name_this_patient_and_this_exercise(exercise_files, tm
     model.save(bare)  # a plain force-model file says nothing about whom it was made for
     with pytest.raises(InputFileError, match="does not say which patient"):
         load_calibration(bare, PATIENT, sha)
+
+
+def test_simulation_checks_the_same_binding_to_the_exercise(exercise_files, tmp_path):
+    """simulate --calibration took a force model of another exercise (37 reversals, a timeout)
+    while run refused it: one check, the patient left out for the simulated one."""
+    ex, cal, _, model = exercise_files
+    sha = file_sha256(ex)
+    assert load_calibration(cal, None, sha).n_components == model.n_components  # a patient's file, simulated
+    with pytest.raises(InputFileError, match="made for another exercise file"):
+        load_calibration(cal, None, "0" * 64)
+    unbound = tmp_path / "unbound.json"
+    model.save(unbound)
+    with pytest.raises(InputFileError, match="does not say which exercise it was made for"):
+        load_calibration(unbound, None, sha)
+    simulated = tmp_path / "simulated.json"
+    save_calibration(simulated, model, None, sha)  # rehab calibrate without --patient
+    assert load_calibration(simulated, None, sha).n_components == model.n_components
+    with pytest.raises(InputFileError, match="does not say which patient"):
+        load_calibration(simulated, PATIENT, sha)  # not for a patient on the robot
+    for blank in ("", "  "):
+        with pytest.raises(ParameterError, match="expected a pseudonymous patient id"):
+            save_calibration(simulated, model, blank, sha)
 
 
 def test_registration_round_trip_and_owner(exercise_files):

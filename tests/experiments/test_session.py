@@ -12,7 +12,8 @@ from rehablfd.errors import ParameterError
 from rehablfd.experiments import kinematics
 from rehablfd.experiments.outputs import write_session_outputs
 from rehablfd.experiments.session import build_params, simulate_session
-from rehablfd.learning.exercise import save_exercise, save_force_model
+from rehablfd.files import file_sha256
+from rehablfd.learning.exercise import save_calibration, save_exercise
 
 from .conftest import FAST
 
@@ -84,7 +85,7 @@ def test_outputs_and_cli(elbow, elbow_model, tmp_path, nominal):
     assert {f.name for f in files} >= {"summary.json", "log.csv", "ground_truth.csv", "paths.png", "force.png"}
     ex_path, model_path = tmp_path / "elbow.json", tmp_path / "model.json"
     save_exercise(ex_path, elbow)
-    save_force_model(model_path, elbow_model)
+    save_calibration(model_path, elbow_model, None, file_sha256(ex_path))  # made for this exercise file
     out = tmp_path / "cli"
     rc = main(["simulate", str(ex_path), "--scenario", "spasm", "--calibration", str(model_path), "--alpha", "1",
                "--k-restore", "5", "--db", str(tmp_path / "s.db"), "--out", str(out), "--no-plots"])

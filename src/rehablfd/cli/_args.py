@@ -77,6 +77,18 @@ def path(text: str) -> Path:
     return Path(text)
 
 
+def patient_id(text: str) -> str:
+    """``--patient ID``: a pseudonymous patient id (:func:`rehablfd.patient_id.check_patient_id`;
+    an empty id bound a calibration to no patient)."""
+    from rehablfd.errors import ParameterError
+    from rehablfd.patient_id import check_patient_id
+
+    try:
+        return check_patient_id(text, "expected")
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("expected: ")) from None
+
+
 def strap(text: str) -> tuple[str, float | None]:
     """``--strap JOINT[=DEG]``: a simulated patient's joint held by a strap (docs/simulation.md,
     "Straps"), at DEG [deg] within the joint's range of motion, or without ``=DEG`` where the

@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trunk-yaw-deg", type=float, default=0.0, metavar="Y",
                    help="simulated patient's trunk rotation [deg], within +-90 (default 0)")
     p.add_argument("--out", type=_args.path, required=True, help="force-model JSON to write")
-    p.add_argument("--patient", default=None, metavar="ID",
+    p.add_argument("--patient", type=_args.patient_id, default=None, metavar="ID",
                    help="bind the model to this pseudonymous patient and this exercise file, the form "
                         "'rehab run --calibration' requires")
     p.add_argument("--repetitions", type=_args.positive_int, default=3, help="guided repetitions, >= 1 (default 3)")
@@ -40,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.errors import InputFileError
     from rehablfd.experiments.calibration import CalibrationConfig, calibrate, record_calibration
     from rehablfd.experiments.session import corridor_from
-    from rehablfd.learning.exercise import load_exercise, save_force_model
+    from rehablfd.files import file_sha256
+    from rehablfd.learning.exercise import load_exercise, save_calibration
 
     _args.check_out_file(args.out)
     exercise = load_exercise(args.exercise)
@@ -54,12 +55,8 @@ def run(args: argparse.Namespace) -> int:
     rec = record_calibration(exercise, mode=args.mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
                              seed=args.seed, config=config, joint_holds=_args.straps(args.strap), **overrides)
     model = calibrate(exercise, config=config, record=rec)
-    if args.patient:
-        from rehablfd.robot_session import file_sha256, save_calibration
-
-        save_calibration(args.out, model, args.patient, file_sha256(args.exercise))
-    else:
-        save_force_model(args.out, model)
+    # bound to this exercise file always (simulate and run check it), to the patient with --patient
+    save_calibration(args.out, model, args.patient, file_sha256(args.exercise))
     corridor = corridor_from(model, args.corridor_k)
     assert corridor is not None
     grid = np.linspace(corridor.s_min, corridor.s_max, 200)

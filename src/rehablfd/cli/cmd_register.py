@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", help="IP address of the UR controller (--robot ur5e)")
     p.add_argument("--hand-eye", type=Path, help="hand-eye file: read (registration) or written (calibration)")
     p.add_argument("--calibrate-hand-eye", action="store_true", help="calibrate the camera mount instead")
-    p.add_argument("--patient", help="the patient's pseudonymous id")
+    p.add_argument("--patient", type=_args.patient_id, help="the patient's pseudonymous id")
     p.add_argument("--arm", choices=("right", "left"), default="right", help="the exercising arm")
     p.add_argument("--out", type=_args.path, help="registration JSON to write")
     p.add_argument("--views", type=int, default=None, help="views to take (default 4: side, front, side, front; 20 to calibrate)")

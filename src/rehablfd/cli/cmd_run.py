@@ -37,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", default="passive", choices=("passive", "assisted", "resistive"),
                    help="passive | assisted | resistive (default passive)")
     p.add_argument("--alpha", type=float, help="passive speed factor in (0, 1] (default 0.5)")
-    p.add_argument("--patient", required=True, help="the patient's pseudonymous id")
+    p.add_argument("--patient", type=_args.patient_id, required=True, help="the patient's pseudonymous id")
     p.add_argument(
         "--calibration",
         type=Path,

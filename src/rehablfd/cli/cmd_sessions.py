@@ -18,7 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", choices=("list", "show", "export"), help="what to do")
     p.add_argument("session", nargs="?", type=int, help="session id (show, export)")
     p.add_argument("--db", type=_args.path, help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd/sessions.sqlite3)")
-    p.add_argument("--patient", help="only this patient's sessions (list)")
+    p.add_argument("--patient", type=_args.patient_id, help="only this patient's sessions (list)")
     p.add_argument("--limit", type=_args.positive_int, default=20,
                    help="how many sessions to list, >= 1 (default 20)")
     p.add_argument("--out", type=_args.path, help="export: output directory (default: session-ID)")

@@ -85,13 +85,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, overrides: dict[str, Any]) -> Any:
     from rehablfd.experiments.calibration import calibrate
-    from rehablfd.learning.exercise import load_force_model
+    from rehablfd.files import file_sha256
+    from rehablfd.learning.exercise import load_calibration
 
     choice = str(args.calibration)
     if choice == "none":
         return None
-    if choice != "auto":
-        return load_force_model(Path(choice))
+    if choice != "auto":  # rehab run's check, for the simulated patient (no patient id)
+        return load_calibration(Path(choice), None, file_sha256(args.exercise))
     if getattr(exercise, "force_model", None) is not None:
         return exercise.force_model  # type: ignore[attr-defined]
     print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")

@@ -51,6 +51,7 @@ from rehablfd.learning import dmp_core
 from rehablfd.learning.dmp import CartesianDMP, DmpParams
 from rehablfd.learning.force_model import ForceModel
 from rehablfd.learning.plausibility import check_dmp
+from rehablfd.patient_id import check_patient_id
 
 EXERCISE_FORMAT = "rehab-lfd/exercise"
 FORCE_MODEL_FORMAT = "rehab-lfd/force-model"
@@ -237,3 +238,56 @@ def load_force_model(path: str | Path) -> ForceModel:
         return ForceModel.from_dict(doc.get("model"))  # type: ignore[arg-type]
     except ParameterError as exc:
         raise InputFileError(f"{path}: field 'model': {exc}") from None
+
+
+def load_calibration(path: str | Path, patient_id: str | None, exercise_sha256: str) -> ForceModel:
+    """Read a force model and check it was made for this exercise file (and this patient).
+
+    The one check of a calibration file for ``rehab run`` (a patient: ``patient_id``) and
+    ``rehab simulate --calibration`` (the simulated patient: ``None``, the file's patient is not
+    checked). Either way the file must name the exercise file it was calibrated on
+    (``exercise_sha256``, the SHA-256 of its bytes): a corridor of another exercise is another
+    force profile over the phase (it reversed 37 times and timed out in simulation).
+
+    Raises:
+        InputFileError: unreadable; no ``exercise_sha256`` (or, with a patient, no
+            ``patient_id``); another patient's or another exercise's; a malformed model.
+    """
+    if patient_id is not None:
+        check_patient_id(patient_id)
+    doc = read_versioned_json(path, FORCE_MODEL_FORMAT, VERSION, "calibration")
+    owner, made_for = doc.get("patient_id"), doc.get("exercise_sha256")
+    if patient_id is not None and (owner is None or made_for is None):
+        raise InputFileError(
+            f"calibration {path}: does not say which patient and exercise it was made for (fields "
+            "'patient_id', 'exercise_sha256'): calibrate this patient on this exercise first"
+        )
+    if made_for is None:
+        raise InputFileError(
+            f"calibration {path}: does not say which exercise it was made for (field 'exercise_sha256'): "
+            "calibrate on this exercise first (rehab calibrate EXERCISE --out MODEL.json)"
+        )
+    if patient_id is not None and owner != patient_id:
+        raise InputFileError(f"calibration {path}: made for patient {owner!r}, not {patient_id!r}")
+    if made_for != exercise_sha256:
+        raise InputFileError(
+            f"calibration {path}: made for another exercise file (sha-256 {str(made_for)[:12]}..., "
+            f"this one {exercise_sha256[:12]}...): calibrate {'this patient ' if patient_id else ''}"
+            "on this exercise first"
+        )
+    try:
+        return ForceModel.from_dict(doc.get("model"))  # type: ignore[arg-type]
+    except ParameterError as exc:
+        raise InputFileError(f"calibration {path}: field 'model': {exc}") from None
+
+
+def save_calibration(path: str | Path, model: ForceModel, patient_id: str | None, exercise_sha256: str) -> None:
+    """Write a force model with the exercise file it was made for, and the patient (``None``: the
+    simulated patient; ``rehab run`` refuses such a file)."""
+    if not isinstance(model, ForceModel):
+        raise ParameterError(f"save_calibration: expected a ForceModel, got {type(model).__name__}")
+    doc: dict[str, Any] = {"format": FORCE_MODEL_FORMAT, "version": VERSION, "model": model.to_dict(),
+                           "exercise_sha256": exercise_sha256}
+    if patient_id is not None:
+        doc["patient_id"] = check_patient_id(patient_id)
+    _write_json(path, doc)

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from rehablfd.errors import InputFileError, ParameterError
+from rehablfd.patient_id import check_patient_id
 
 #: Columns of the 500 Hz session log, in order. Positions in the body frame [m], forces [N].
 LOG_COLUMNS: tuple[str, ...] = (
@@ -214,8 +215,7 @@ class SessionStore:
         forearm_m: float | None = None,
         notes: str = "",
     ) -> None:
-        if not patient_id or len(patient_id) > 64:
-            raise ParameterError("patient id: expected 1-64 characters (a pseudonym, not a name)")
+        check_patient_id(patient_id)
         if arm not in ("right", "left"):
             raise ParameterError(f"patient arm: expected 'right' or 'left', got {arm!r}")
         if not (0.2 < float(limb_length_m) < 1.2):
