@@ -54,6 +54,7 @@ from rehablfd.learning.exercise import (  # noqa: F401  (load/save_calibration: 
 )
 from rehablfd.learning.force_model import ForceModel
 from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
+from rehablfd.learning.plausibility import LIMB_LENGTH_RANGE_M
 from rehablfd.patient_id import check_patient_id
 from rehablfd.runtime import (
     BodyFrameConverter,
@@ -349,6 +350,9 @@ def prepare(opt: RunOptions) -> Prepared:
         raise RehabError(
             "the patient's limb length is unknown: give --limb-length M or a registration with it"
         )
+    lo, hi = LIMB_LENGTH_RANGE_M
+    if not (math.isfinite(limb) and lo <= limb <= hi):  # before the store is opened or the robot contacted
+        raise ParameterError(f"limb length: {limb!r} m is not a human arm (expected {lo:g}..{hi:g} m)")
     if opt.repetitions < 1:
         raise ParameterError(f"--repetitions: expected >= 1, got {opt.repetitions}")
     return Prepared(ex, sha, model, reg, float(limb), build_params(opt.mode, ex, opt.alpha))

@@ -19,10 +19,10 @@ from rehablfd.robot_session import (
     file_sha256,
     first_run_params,
     load_calibration,
-    save_calibration,
     load_registration,
     prepare,
     run_robot_session,
+    save_calibration,
 )
 from rehablfd.store import SessionStore
 

@@ -143,6 +143,9 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
         text = path.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise InputFileError(f"{path}: cannot read trajectory file ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected a "
+                             f"trajectory CSV with header {','.join(COLUMNS)}") from None
     # (file line number, 1-based; fields) of every non-empty, non-comment line
     rows = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1)
             if r and not r[0].lstrip().startswith("#")]

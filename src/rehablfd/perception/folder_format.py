@@ -115,6 +115,8 @@ def read_meta(folder: Path) -> dict[str, Any]:
         raise InputFileError(f"{folder}: not an {FORMAT} folder (no meta.json)") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputFileError(f"{where}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise InputFileError(f"{where}: not valid meta.json (JSON nested too deeply to read)") from None
     if not isinstance(meta, dict):
         raise InputFileError(f"{where}: expected a JSON object")
     fmt = meta.get("format")
