@@ -37,7 +37,7 @@ Array = NDArray[np.float64]
 
 MIN_EXCURSION_M = 0.04
 """Least distance [m] the wrist must move from its start: 10° of elbow flexion with a 0.25 m
-forearm moves it 4.4 cm; a still wrist seen by a depth camera moves ~0.5 cm (noise)."""
+forearm moves it 4.4 cm; a still wrist under 3 mm of camera noise stays within ~1.2 cm."""
 MIN_ROTATION_DEG = 10.0
 """Least rotation [deg] of the wrist from its starting orientation when it barely moves (forearm
 pronation/supination): 10° is below any clinically prescribed range of motion."""
@@ -66,6 +66,7 @@ controller's path, as exact for finding one that explodes, and 4x cheaper."""
 
 
 def check_duration(duration_s: float, what: str) -> None:
+    """Refuse a duration [s] outside :data:`DURATION_RANGE_S` (``what`` names it)."""
     lo, hi = DURATION_RANGE_S
     if not (math.isfinite(duration_s) and lo <= duration_s <= hi):
         raise ParameterError(f"{what}: {duration_s:.6g} s is not the duration of an exercise "
