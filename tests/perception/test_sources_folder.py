@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rehablfd.errors import InputFileError
@@ -85,8 +85,8 @@ def test_corrupt_and_wrong_images_name_the_frame(tmp_path: Path) -> None:
 
     folder = _write(tmp_path)
     (folder / "color" / "000002.png").write_bytes(b"\x89PNG truncated")
-    with pytest.raises(InputFileError, match="frame 2: colour image truncated"):  # refused at opening
-        open_recording(folder)
+    with open_recording(folder) as reader, pytest.raises(InputFileError, match="frame 2: colour image unreadable"):
+        list(reader)
     folder2 = write_rgbd_folder(tmp_path / "rec2", _frames(), INTR, 10.0)
     cv2.imwrite(str(folder2 / "depth" / "000001.png"), np.zeros((24, 32), np.uint8))
     with open_recording(folder2) as reader, pytest.raises(InputFileError, match="frame 1: depth must be a 16-bit"):
@@ -158,6 +158,7 @@ def test_complete_images_with_trailing_padding_are_read(tmp_path: Path) -> None:
 
 
 @given(cut=st.floats(0.0, 1.0, exclude_max=True), progressive=st.booleans())
+@example(cut=6.103515625e-05, progressive=False)  # 2 of the 39 kB: cut inside the SOI marker
 @settings(max_examples=40, deadline=None)
 def test_every_cut_of_a_jpeg_is_truncated(tmp_path_factory: pytest.TempPathFactory, cut: float,
                                           progressive: bool) -> None:

@@ -44,7 +44,8 @@ DEPTH_SCALE_RANGE_M = (1e-5, 0.01)
 #: bytes read from the end of an image to find its end marker (a writer's trailing padding)
 _TAIL_BYTES = 4096
 _PNG_IEND = b"IEND\xaeB`\x82"  # the IEND chunk's type and CRC, the last 8 bytes of a PNG
-_JPEG_SOS, _JPEG_EOI = b"\xff\xda", b"\xff\xd9"
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_JPEG_SOI, _JPEG_SOS, _JPEG_EOI = b"\xff\xd8", b"\xff\xda", b"\xff\xd9"
 
 
 def _cv2() -> Any:
@@ -96,11 +97,11 @@ def image_truncated(path: Path) -> bool:
             tail = fh.read()
     except OSError:
         return True
-    if not head:
-        return True  # empty
-    if head.startswith(b"\x89PNG"):
+    if len(head) < len(_PNG_SIGNATURE) and (_PNG_SIGNATURE.startswith(head) or _JPEG_SOI.startswith(head)):
+        return True  # empty, or cut inside the signature
+    if head.startswith(_PNG_SIGNATURE):
         return _PNG_IEND not in tail
-    if head.startswith(b"\xff\xd8"):
+    if head.startswith(_JPEG_SOI):
         sos = tail.rfind(_JPEG_SOS)
         return tail.find(_JPEG_EOI, max(sos + 2, 0)) < 0
     return False  # another format: left to the decoder
