@@ -139,13 +139,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, overrides: dict[str, Any]) -> Any:
     from rehablfd.experiments.calibration import calibrate
-    from rehablfd.learning.exercise import load_force_model
+    from rehablfd.files import file_sha256
+    from rehablfd.learning.exercise import load_calibration
 
     choice = str(args.calibration)
     if choice == "none":
         return None
-    if choice != "auto":
-        return load_force_model(Path(choice))
+    if choice != "auto":  # rehab run's check, for the simulated patient (no patient id)
+        return load_calibration(Path(choice), None, file_sha256(args.exercise))
     if getattr(exercise, "force_model", None) is not None:
         return exercise.force_model  # type: ignore[attr-defined]
     print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")
@@ -174,9 +175,17 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.experiments.session import build_params
 
     build_params(mode, exercise.dmp.tau, overrides)  # a refused parameter stops here: no work, no file, no session
+    from rehablfd.sim.patient import PatientSpec
+
+    exercise.dmp.reference_path(limb)  # the limb length, checked as the session will
+    PatientSpec(limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg)
     calibration_file = Path(args.calibration) if args.calibration not in ("auto", "none") else None
+    # a calibration file is checked before the output is claimed (a refused input writes nothing);
+    # a calibration on the simulated patient is work, done after
+    model = _model(args, exercise, mode, limb, overrides) if calibration_file is not None else None
     _args.claim_out_dir(args.out, args.force, keep=(args.db, args.exercise, calibration_file))
-    model = _model(args, exercise, mode, limb, overrides)
+    if calibration_file is None:
+        model = _model(args, exercise, mode, limb, overrides)
     store = writer = None
     if args.db is not None:
         from rehablfd.store import SessionStore
