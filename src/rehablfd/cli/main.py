@@ -34,6 +34,8 @@ COMMANDS: tuple[str, ...] = (
     "report",
     "bench",
     "demo",
+    "serve",
+    "users",
 )
 
 

@@ -49,7 +49,7 @@ from rehablfd.learning.exercise import Exercise, load_exercise
 from rehablfd.learning.force_model import ForceModel
 from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.learning.reference import ReferencePath
-from rehablfd.runtime import LogSink, SessionResult, SessionSetup, run_session
+from rehablfd.runtime import LogSink, SessionResult, SessionSetup, StopPoll, run_session
 
 Array = NDArray[np.float64]
 
@@ -186,6 +186,7 @@ def simulate_session(
     behaviour: Any = None,
     joint_holds: Mapping[str, float | None] | None = None,
     settled_registration: bool = False,
+    should_stop: StopPoll | None = None,
     **param_overrides: Any,
 ) -> SimulatedSession:
     """Run one exercise on the simulated UR5e with a simulated patient.
@@ -220,6 +221,9 @@ def simulate_session(
         shoulder–wrist line, which the wrist pose leaves free).
     settled_registration : register the shoulder where it has settled with the robot holding the
         wrist at the start (the girdle sags), instead of its rest position in the trunk.
+    should_stop : polled every step (:data:`rehablfd.runtime.StopPoll`); a stop ends the session
+        through the runtime's stop path (``backend.stop()``, outcome ``aborted``) and skips the
+        remaining repetitions (the web app's stop button).
     **param_overrides : ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``, ``gamma``,
         or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
         ``k_restore``, ...).
@@ -280,7 +284,7 @@ def simulate_session(
     with backend:
         for rep in range(reps):
             recorder.repetition = rep
-            r = run_session(backend, setup, sink=sink, hook=recorder)
+            r = run_session(backend, setup, sink=sink, hook=recorder, should_stop=should_stop)
             results.append(r)
             if r.outcome != "completed":
                 break

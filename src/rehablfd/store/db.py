@@ -46,7 +46,7 @@ LOG_COLUMNS: tuple[str, ...] = (
     "tunnel_dev",  # distance of the TCP from the reference path point [m]
 )
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 _SCHEMA_V1 = f"""
 CREATE TABLE patients (
@@ -107,8 +107,63 @@ CREATE TABLE samples (
 CREATE INDEX samples_by_session ON samples (session_id, t);
 """
 
+# v2: the clinic's web app (rehablfd.web, rehablfd.store.clinic): accounts, which therapist owns
+# which patient and exercise, a patient's ROM limits, assignments, uploaded recordings, audit log
+_SCHEMA_V2 = """
+CREATE TABLE users (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    name TEXT NOT NULL UNIQUE,
+    role TEXT NOT NULL CHECK (role IN ('therapist', 'admin')),
+    password_hash TEXT NOT NULL,         -- argon2id (argon2-cffi), never the password
+    active INTEGER NOT NULL DEFAULT 1,
+    created_at REAL NOT NULL
+);
+CREATE TABLE patient_owners (
+    patient_id TEXT PRIMARY KEY REFERENCES patients(id),
+    user_id INTEGER NOT NULL REFERENCES users(id),
+    rom_limits TEXT NOT NULL DEFAULT '{}'  -- {joint: [lo_deg, hi_deg]}, JSON
+);
+CREATE TABLE exercise_owners (
+    exercise_id INTEGER NOT NULL REFERENCES exercises(id),
+    user_id INTEGER NOT NULL REFERENCES users(id),
+    main_joint TEXT NOT NULL DEFAULT '',
+    PRIMARY KEY (exercise_id, user_id)
+);
+CREATE TABLE assignments (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    patient_id TEXT NOT NULL REFERENCES patients(id),
+    exercise_id INTEGER NOT NULL REFERENCES exercises(id),
+    mode TEXT NOT NULL,
+    params TEXT NOT NULL DEFAULT '{}',   -- controller overrides within the presets, JSON
+    active INTEGER NOT NULL DEFAULT 1,
+    created_at REAL NOT NULL
+);
+CREATE TABLE recordings (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    user_id INTEGER NOT NULL REFERENCES users(id),
+    original_name TEXT NOT NULL,         -- shown only, never used as a path
+    kind TEXT NOT NULL CHECK (kind IN ('rgbd-zip', 'bag', 'db3')),
+    arm TEXT NOT NULL CHECK (arm IN ('right', 'left')),
+    status TEXT NOT NULL DEFAULT 'queued',  -- queued | perceiving | ready | failed | approved
+    progress REAL NOT NULL DEFAULT 0,
+    message TEXT NOT NULL DEFAULT '',
+    notes TEXT NOT NULL DEFAULT '',      -- the therapist's review notes
+    exercise_id INTEGER REFERENCES exercises(id),
+    created_at REAL NOT NULL
+);
+CREATE TABLE audit (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    t REAL NOT NULL,
+    user_id INTEGER REFERENCES users(id),
+    action TEXT NOT NULL,                -- e.g. 'view patient', 'start session', 'login failed'
+    patient_id TEXT,
+    detail TEXT NOT NULL DEFAULT ''
+);
+CREATE INDEX audit_by_patient ON audit (patient_id, t);
+"""
+
 #: migrations[i] takes a database from user_version i to i + 1.
-MIGRATIONS: tuple[str, ...] = (_SCHEMA_V1,)
+MIGRATIONS: tuple[str, ...] = (_SCHEMA_V1, _SCHEMA_V2)
 
 
 def default_db_path() -> Path:
