@@ -173,10 +173,9 @@ def _auth_routes(app: FastAPI) -> None:
 
     @app.post("/logout")
     def logout(request: Request) -> Any:
-        uid = request.session.get("uid")
-        if uid is not None:
-            with open_store(request) as store:
-                store.audit(int(uid), "logout")
+        user = current_user(request)
+        with open_store(request) as store:
+            store.audit(user.id, "logout")
         request.session.clear()
         return RedirectResponse("/login", status_code=303)
 

@@ -103,8 +103,8 @@ def check_archive(zf: zipfile.ZipFile, max_unpacked: int) -> list[tuple[zipfile.
     plan: list[tuple[zipfile.ZipInfo, PurePosixPath]] = []
     tops: set[str] = set()
     for info in infos:
-        mode = info.external_attr >> 16
-        if mode and (stat.S_ISLNK(mode) or not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))):
+        kind = stat.S_IFMT(info.external_attr >> 16)  # 0: no Unix type recorded (a plain file)
+        if kind not in (0, stat.S_IFREG, stat.S_IFDIR):
             raise UploadError(f"archive refused: member {info.filename[:80]!r} is a link or a device")
         if info.flag_bits & 0x1:
             raise UploadError("archive refused: encrypted members")
