@@ -5,7 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-APT_PACKAGES=(libegl1 libgl1 libgl1-mesa-dri libusb-1.0-0 libglib2.0-0)
+# chromium + chromium-driver: the web app's browser tests (Selenium uses /usr/bin/chromedriver)
+APT_PACKAGES=(libegl1 libgl1 libgl1-mesa-dri libusb-1.0-0 libglib2.0-0 chromium chromium-driver)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

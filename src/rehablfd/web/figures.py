@@ -62,5 +62,6 @@ def progress_figure(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                              text=text), 2, 1)
     fig.add_trace(go.Bar(x=x, y=[r["reversals"] for r in rows], name="reversals", text=text), 2, 2)
     fig.add_trace(go.Bar(x=x, y=[r["halts"] for r in rows], name="halts", text=text), 2, 2)
-    fig.update_layout(**{**_LAYOUT, "height": 560}, title="Progress over sessions", barmode="group")
+    fig.update_layout(**{**_LAYOUT, "height": 580, "margin": {**_LAYOUT["margin"], "t": 90}},
+                      title="Progress over sessions", barmode="group")
     return _plain(fig)

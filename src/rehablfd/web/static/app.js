@@ -92,7 +92,8 @@ plot("fig-progress", "fig-progress-data");
 const live = document.getElementById("live");
 if (live) {
   const job = live.dataset.job;
-  const layout = (title, ytitle) => ({ title, xaxis: { title: "t [s]" }, yaxis: { title: ytitle },
+  const layout = (title, ytitle) => ({ title: { text: title }, xaxis: { title: { text: "t [s]" } },
+    yaxis: { title: { text: ytitle } },
     margin: { l: 60, r: 20, t: 40, b: 45 }, template: "plotly_white", legend: { orientation: "h" } });
   Plotly.newPlot("fig-force", [
     { x: [], y: [], name: "corridor low", mode: "lines", line: { color: "#9ab", dash: "dot" } },
