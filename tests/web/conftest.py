@@ -30,7 +30,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 pytest.importorskip("fastapi")
 pytest.importorskip("httpx")
 
-from fastapi.testclient import TestClient  # noqa: E402
+from fastapi.testclient import TestClient
 
 PASSWORD = "correct horse battery"
 #: the clip: short and at a low frame rate, so perception takes seconds

@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
 from tests.web.conftest import CLIP, PASSWORD, zip_folder
 
 pytest.importorskip("selenium")

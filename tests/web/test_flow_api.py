@@ -7,7 +7,6 @@ import io
 import json
 
 import pytest
-
 from tests.web.conftest import Flow, Web, wait_for
 
 

@@ -8,7 +8,6 @@ import re
 from typing import Any
 
 import pytest
-
 from tests.web.conftest import PASSWORD, Flow, Web, csrf_of
 
 #: routes anyone may reach

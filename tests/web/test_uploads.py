@@ -9,7 +9,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
 from tests.web.conftest import PASSWORD, Flow, Web, csrf_of, upload, wait_for
 
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,13 @@ from rehablfd.web import deps
 from rehablfd.web.config import LOGIN_MAX_FAILURES, LOGIN_WINDOW_S, WebConfig
 from rehablfd.web.deps import NotSignedIn, current_user, open_store, page
 from rehablfd.web.jobs import PerceptionQueue, SessionRunner
-from rehablfd.web.security import LoginLimiter, hash_password, needs_rehash, new_csrf_token, verify_password
+from rehablfd.web.security import (
+    LoginLimiter,
+    hash_password,
+    needs_rehash,
+    new_csrf_token,
+    verify_password,
+)
 
 #: a signed-in session lasts this long without a new login [s]
 SESSION_MAX_AGE_S = 8 * 3600
@@ -51,10 +58,18 @@ def create_app(config: WebConfig, *, perceive_fn: Callable[..., Any] | None = No
     config.prepare()
     for stale in config.uploads_dir.glob("incoming-*"):  # uploads cut off by a stop of the server
         shutil.rmtree(stale, ignore_errors=True)
+    # sessions left 'running' are not marked crashed here: a CLI session (rehab run) may be
+    # writing to the same database right now
     with ClinicStore.open(config.db_path) as store:
-        store.mark_crashed_sessions()
         interrupted = store.interrupted_recordings()
-    app = FastAPI(title="rehab-lfd clinic", version=__version__, docs_url=None, redoc_url=None, openapi_url=None,
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        yield
+        app.state.sessions.stop_all()  # a running session stops through the runtime's stop path
+        app.state.perception.close()
+
+    app = FastAPI(lifespan=lifespan, title="rehab-lfd clinic", version=__version__, docs_url=None, redoc_url=None, openapi_url=None,
                   dependencies=[Depends(deps.csrf_protect)],
                   description="The clinic's web app of rehab-lfd (docs/web.md). Every route but /login and "
                               "/static needs a signed-in account; state-changing requests need the CSRF token.")
@@ -93,11 +108,6 @@ def create_app(config: WebConfig, *, perceive_fn: Callable[..., Any] | None = No
     app.include_router(routes_recordings.router)
     app.include_router(routes_live.router)
 
-    @app.on_event("shutdown")
-    def _shutdown() -> None:
-        app.state.sessions.stop_all()
-        app.state.perception.close()
-
     return app
 
 
@@ -110,15 +120,14 @@ def _handlers(app: FastAPI) -> None:
 
     @app.exception_handler(HTTPException)
     async def _http(request: Request, exc: HTTPException) -> Response:
-        if deps.wants_page(request) or request.headers.get("content-type", "").startswith(
-                "application/x-www-form-urlencoded"):
+        if deps.from_browser(request):
             return page(request, "error.html", status_code=exc.status_code, message=str(exc.detail))
         return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=exc.headers)
 
     @app.exception_handler(RehabError)
     async def _rehab(request: Request, exc: RehabError) -> Response:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        if deps.wants_page(request) or request.method == "POST" and "text/html" in request.headers.get("accept", ""):
+        if deps.from_browser(request):
             return page(request, "error.html", status_code=400, message=message)
         return JSONResponse({"detail": message}, status_code=400)
 
@@ -128,7 +137,7 @@ def _handlers(app: FastAPI) -> None:
         first = errs[0] if errs else {}
         where = ".".join(str(p) for p in first.get("loc", ()) if p not in ("body", "query", "path"))
         message = f"{where}: {first.get('msg', 'invalid value')}" if where else str(first.get("msg", "invalid request"))
-        if "text/html" in request.headers.get("accept", ""):
+        if deps.from_browser(request):
             return page(request, "error.html", status_code=422, message=message)
         return JSONResponse({"detail": message}, status_code=422)
 

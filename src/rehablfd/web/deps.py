@@ -121,3 +121,8 @@ def wants_page(request: Request) -> bool:
     path = request.url.path
     return (request.method in SAFE_METHODS and not path.startswith("/api/") and not path.endswith(".json")
             and "text/html" in request.headers.get("accept", ""))
+
+
+def from_browser(request: Request) -> bool:
+    """A browser's page load or form submission (answered with an HTML page), not a script's call."""
+    return not request.url.path.startswith("/api/") and "text/html" in request.headers.get("accept", "")

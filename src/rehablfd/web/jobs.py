@@ -31,6 +31,8 @@ from rehablfd.web.config import WebConfig
 LIVE_RATE_HZ = 25.0
 #: the most overlay frames kept for the review page (longer recordings keep every k-th frame)
 MAX_OVERLAY_FRAMES = 600
+#: finished session jobs kept in memory for their live pages (the sessions themselves are in the database)
+KEEP_FINISHED_JOBS = 50
 _COL = {c: i for i, c in enumerate(LOG_COLUMNS)}
 
 
@@ -228,7 +230,7 @@ class SessionRunner:
         self.config = config
         self.jobs: dict[str, SessionJob] = {}
         self._lock = threading.Lock()
-        self._threads: list[threading.Thread] = []
+        self._threads: list[threading.Thread] = []  # joined at shutdown
 
     def running(self) -> SessionJob | None:
         with self._lock:
@@ -241,6 +243,9 @@ class SessionRunner:
                 raise ParameterError("a session is already running on the simulated robot; stop it or wait "
                                      "for it to end")
             job = SessionJob(uuid.uuid4().hex, req.user_id, req.patient_id, req.exercise_name, req.mode, req.scenario)
+            finished = [k for k, j in self.jobs.items() if j.final]
+            for k in finished[:max(0, len(finished) - KEEP_FINISHED_JOBS)]:  # oldest first (dict order)
+                del self.jobs[k]
             self.jobs[job.id] = job
         th = threading.Thread(target=self._run, args=(job, req), name=f"session-{job.id[:8]}", daemon=True)
         self._threads.append(th)

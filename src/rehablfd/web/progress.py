@@ -30,7 +30,7 @@ def session_rows(store: ClinicStore, patient_id: str) -> list[dict[str, Any]]:
         sm = s.summary
         rows.append({
             "session_id": s.id,
-            "started_at": dt.datetime.fromtimestamp(s.started_at, dt.timezone.utc).isoformat(timespec="seconds"),
+            "started_at": dt.datetime.fromtimestamp(s.started_at, dt.UTC).isoformat(timespec="seconds"),
             "exercise_id": s.exercise_id,
             "mode": s.mode,
             "scenario": s.scenario,

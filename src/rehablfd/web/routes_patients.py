@@ -14,7 +14,15 @@ from fastapi.responses import FileResponse, RedirectResponse, Response
 from rehablfd.errors import ParameterError
 from rehablfd.store.clinic import User
 from rehablfd.web import figures, progress
-from rehablfd.web.deps import PATIENT_ID, config_of, not_found, open_store, owned_patient, page, therapist
+from rehablfd.web.deps import (
+    PATIENT_ID,
+    config_of,
+    not_found,
+    open_store,
+    owned_patient,
+    page,
+    therapist,
+)
 from rehablfd.web.jobs import SessionRequest
 
 router = APIRouter()
