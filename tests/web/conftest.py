@@ -4,7 +4,7 @@ therapist flow done once through the API (upload -> perception -> approve -> ass
 | fixture | what |
 |---|---|
 | ``web`` | a :class:`Web`: the app, its config, an anonymous client, ``login(name)`` -> a signed-in client |
-| ``clip_zip`` | a zip of a short rendered ``rgbd-folder/1`` recording (elbow flexion, 320x240, 6 fps, 3 s) |
+| ``clip_zip`` | a zip of a short rendered ``rgbd-folder/1`` recording (elbow flexion, 320x240, 6 fps, 2 s) |
 | ``flow`` | therapist ``alice``'s objects after the whole flow: patient, recording, exercise, assignment, session, job |
 
 Session-scoped: the rendering, perception, calibration and session run once for all web tests.
@@ -34,7 +34,7 @@ from fastapi.testclient import TestClient
 
 PASSWORD = "correct horse battery"
 #: the clip: short and at a low frame rate, so perception takes seconds
-CLIP = {"width": 320, "height": 240, "fps": 6.0, "duration_s": 3.0, "repetitions": 1, "seed": 0}
+CLIP = {"width": 320, "height": 240, "fps": 6.0, "duration_s": 2.0, "repetitions": 1, "seed": 0}
 #: longest wait for a background job in the tests [s]
 JOB_TIMEOUT_S = 120.0
 
@@ -156,7 +156,7 @@ def flow(web: Web, alice: TestClient, clip_zip: bytes) -> Flow:
     status = wait_for(lambda: alice.get(f"/api/recordings/{rid}").json(), lambda s: s["status"] in ("ready", "failed"))
     assert status["status"] == "ready", status
     r = alice.post(f"/recordings/{rid}/approve", data={"name": "elbow flexion", "trim_start_s": "0",
-                                                        "trim_end_s": "2.9", "main_joint": "elbow_flexion"})
+                                                        "trim_end_s": str(CLIP["duration_s"]), "main_joint": "elbow_flexion"})
     assert r.status_code == 303, r.text
     eid = alice.get(f"/api/recordings/{rid}").json()["exercise_id"]
     r = alice.post("/patients/P-0001/assignments", data={"exercise_id": str(eid), "mode": "passive", "alpha": "0.8"})

@@ -187,6 +187,8 @@ def test_therapist_flow_in_chromium(server: str, browser: Any, clip_zip_file: Pa
     p.el("#upload-file").send_keys(str(clip_zip_file))
     p.el("#upload-button").click()
     p.wait(lambda d: "/recordings/" in d.current_url, 60)
+    p.shot("perception")
+    browser.refresh()  # the job goes on; the page finds it again
     p.wait_css("#scrub")
     checked("review")
     frames_before = p.el("#overlay").get_attribute("src")
@@ -197,6 +199,8 @@ def test_therapist_flow_in_chromium(server: str, browser: Any, clip_zip_file: Pa
     p.wait(lambda d: d.find_elements(p.By.CSS_SELECTOR, "#fig-angles .main-svg"), 30)
     assert "elbow flexion" in p.text("#rom")
     p.shot("review")
+    browser.execute_script("document.getElementById('fig-path').scrollIntoView()")
+    p.shot("review-figures")
     p.fill("#trim-end", f"{CLIP['duration_s'] - 0.2:.2f}")
     p.el("#approve").click()
     p.wait(lambda d: d.current_url.rstrip("/") == server)

@@ -118,3 +118,19 @@ def test_a_zip_whose_headers_understate_its_size_is_stopped_while_extracting(tmp
     with pytest.raises(uploads.UploadError, match="headers understated"):
         uploads.extract_rgbd_zip(archive, tmp_path / "out", max_unpacked=4000)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_ros2_db3_recording_is_perceived(web: Web, alice, tmp_path: Path) -> None:
+    """A RealSense-style ROS2 .db3 (the synthetic generator's writer) goes through like the zip."""
+    pytest.importorskip("mujoco")
+    from rehablfd.perception.synthetic import render_demonstration
+
+    path = render_demonstration("elbow_flexion", tmp_path / "clip.db3", fmt="db3", width=320, height=240, fps=5.0,
+                                duration_s=2.0, repetitions=1)
+    r = upload(alice, path.read_bytes(), name="clip.db3")
+    assert r.status_code == 201 and r.json()["kind"] == "db3"
+    rid = r.json()["id"]
+    s = wait_for(lambda: alice.get(f"/api/recordings/{rid}").json(), lambda s: s["status"] in ("ready", "failed"))
+    assert s["status"] == "ready", s
+    page = alice.get(f"/recordings/{rid}", headers={"Accept": "text/html"}).text
+    assert "limb length L" in page
