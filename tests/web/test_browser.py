@@ -187,6 +187,8 @@ def test_therapist_flow_in_chromium(server: str, browser: Any, clip_zip_file: Pa
     p.el("#upload-file").send_keys(str(clip_zip_file))
     p.el("#upload-button").click()
     p.wait(lambda d: "/recordings/" in d.current_url, 60)
+    p.wait(lambda d: d.find_elements(p.By.CSS_SELECTOR, "#scrub")
+           or p.text("#job-status").startswith("perceiving"), 60)
     p.shot("perception")
     browser.refresh()  # the job goes on; the page finds it again
     p.wait_css("#scrub")

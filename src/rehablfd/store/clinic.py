@@ -22,7 +22,8 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import Any, Self, cast
 
 from rehablfd.errors import ParameterError
 from rehablfd.store.db import LOG_COLUMNS, SessionRow, SessionStore
@@ -98,6 +99,13 @@ def check_user_name(name: str) -> str:
 
 class ClinicStore(SessionStore):
     """The session database with the clinic's tables (see the module docstring)."""
+
+    @classmethod
+    def open(cls, path: str | Path | None = None, *, create: bool = True) -> ClinicStore:
+        return cast(ClinicStore, super().open(path, create=create))
+
+    def __enter__(self) -> Self:
+        return self
 
     # -- accounts ---------------------------------------------------------------------------
     def add_user(self, name: str, role: str, password_hash: str) -> int:

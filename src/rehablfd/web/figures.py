@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-_LAYOUT = {"margin": {"l": 60, "r": 20, "t": 40, "b": 50}, "template": "plotly_white", "height": 380}
+_LAYOUT: dict[str, Any] = {"margin": {"l": 60, "r": 20, "t": 40, "b": 50}, "template": "plotly_white", "height": 380}
 
 
 def _plain(fig: Any) -> dict[str, Any]:
@@ -26,13 +26,15 @@ def wrist_path_3d(positions_m: np.ndarray, times_s: np.ndarray) -> dict[str, Any
     p = 100.0 * np.asarray(positions_m, dtype=float)
     fig = go.Figure([
         go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines+markers", name="wrist",
-                     marker={"size": 3, "color": times_s, "colorscale": "Viridis", "colorbar": {"title": "t [s]"}},
+                     marker={"size": 3, "color": times_s, "colorscale": "Viridis",
+                             "colorbar": {"title": {"text": "t [s]"}, "len": 0.6, "x": 1.0}},
                      line={"width": 4, "color": "#2a6f97"}),
         go.Scatter3d(x=[0], y=[0], z=[0], mode="markers", name="shoulder (origin)", marker={"size": 6, "color": "#b00020"}),
     ])
     fig.update_layout(**{**_LAYOUT, "height": 460}, title="Wrist path in the body frame",
+                      legend={"orientation": "h", "y": -0.02},
                       scene={"xaxis_title": "x right [cm]", "yaxis_title": "y forward [cm]", "zaxis_title": "z up [cm]",
-                             "aspectmode": "data"})
+                             "aspectmode": "data", "camera": {"eye": {"x": 1.3, "y": 1.5, "z": 0.5}}})
     return _plain(fig)
 
 

@@ -149,7 +149,7 @@ class SessionJob:
     halt_reason: str = ""
     message: str = ""
     stop: threading.Event = field(default_factory=threading.Event)
-    points: list[dict[str, float]] = field(default_factory=list)
+    points: list[dict[str, float | None]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
     report_ready: bool = False
     #: nothing more will change (the report written or given up)
@@ -280,7 +280,7 @@ class SessionRunner:
             self._set(job, final=True)
 
     def _session(self, store: ClinicStore, job: SessionJob, req: SessionRequest) -> None:
-        from rehablfd.experiments.calibration import calibrate
+        from rehablfd.experiments.calibration import calibrate, record_calibration
         from rehablfd.experiments.session import simulate_session
         from rehablfd.learning.exercise import exercise_from_dict
         from rehablfd.learning.force_model import ForceModel
@@ -290,8 +290,12 @@ class SessionRunner:
         cal = store.calibration_for(req.patient_id, req.exercise_id, req.mode)
         if cal is None:
             self._set(job, status="calibrating")
-            model = calibrate(exercise, mode=req.mode, limb_length=req.limb_length_m, seed=req.seed, **req.params)
-            cal_id = store.add_calibration(req.patient_id, req.exercise_id, req.mode, 0,
+            overrides: dict[str, Any] = dict(req.params)
+            # guided repetitions on the simulated patient, then the GMR fit (rehab calibrate's)
+            record = record_calibration(exercise, mode=req.mode, limb_length=req.limb_length_m, seed=req.seed,
+                                        **overrides)
+            model = calibrate(exercise, mode=req.mode, record=record)
+            cal_id = store.add_calibration(req.patient_id, req.exercise_id, req.mode, len(record.phases),
                                            json.dumps(model.to_dict()))
         else:
             cal_id, model = cal[0], ForceModel.from_dict(json.loads(cal[1]))
@@ -306,7 +310,7 @@ class SessionRunner:
         try:
             session = simulate_session(exercise, mode=req.mode, limb_length=req.limb_length_m, scenario=req.scenario,
                                        seed=req.seed, corridor=model, sink=sink, should_stop=job.stop.is_set,
-                                       main_joint=req.main_joint or None, **req.params)
+                                       main_joint=req.main_joint or None, **dict[str, Any](req.params))
         except BaseException as exc:
             writer.finish("crashed", f"{type(exc).__name__}: {exc}"[:300])
             raise

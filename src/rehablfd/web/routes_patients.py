@@ -132,7 +132,7 @@ def _check_assignment(exercise_json: str, patient: Any, mode: str, params: dict[
     build_params(mode, ex.dmp.tau, params)  # ParameterError outside the presets' ranges
     joint = main_joint or kinematics.main_joint_for(ex.name)
     limits = patient.rom_limits.get(joint) if joint else None
-    if limits:
+    if limits and joint:
         path = ex.dmp.reference_path(patient.limb_length_m)
         angles = kinematics.joint_angle_deg(joint, path.positions, patient.limb_length_m)
         lo, hi = float(angles.min()), float(angles.max())
