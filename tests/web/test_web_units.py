@@ -32,6 +32,7 @@ def test_users_add_reads_the_password_from_stdin_and_stores_argon2(tmp_path, mon
     with ClinicStore.open(tmp_path / "sessions.sqlite3") as store:
         user, h = store.user_by_name("alice")  # type: ignore[misc]
     assert user.role == "therapist" and verify_password(h, PASSWORD) and not verify_password(h, PASSWORD + "x")
+    assert (tmp_path / "sessions.sqlite3").stat().st_mode & 0o077 == 0  # health data: owner-only
 
 
 @pytest.mark.parametrize(("args", "stdin", "message"), [

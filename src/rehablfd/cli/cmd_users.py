@@ -58,5 +58,6 @@ def run(args: argparse.Namespace) -> int:
     with ClinicStore.open(config.db_path) as store:
         uid = store.add_user(name, args.role, hash_password(password))
         store.audit(None, "add account", None, f"{name} ({args.role}), id {uid}, from the command line")
+    config.restrict_db()
     print(f"created {args.role} account {name!r} in {config.db_path}")
     return 0

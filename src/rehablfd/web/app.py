@@ -62,6 +62,7 @@ def create_app(config: WebConfig, *, perceive_fn: Callable[..., Any] | None = No
     # writing to the same database right now
     with ClinicStore.open(config.db_path) as store:
         interrupted = store.interrupted_recordings()
+    config.restrict_db()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

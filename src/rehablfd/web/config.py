@@ -77,6 +77,14 @@ class WebConfig:
         except OSError as exc:
             raise InputFileError(f"--data {self.data_dir}: cannot create the data folders ({exc.strerror})") from None
 
+    def restrict_db(self) -> None:
+        """Make the database file owner-only (SQLite gives its WAL and shared-memory files the same mode)."""
+        try:
+            if self.db_path.exists():
+                os.chmod(self.db_path, 0o600)
+        except OSError as exc:
+            raise InputFileError(f"{self.db_path}: cannot make it owner-only ({exc.strerror})") from None
+
     def secret_key(self) -> str:
         """The key that signs session cookies: made once, kept owner-only in ``data_dir/secret_key``."""
         path = self.data_dir / "secret_key"

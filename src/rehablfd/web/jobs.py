@@ -58,9 +58,6 @@ class PerceptionQueue:
         self._queue.put(None)
         self._thread.join(timeout=5.0)
 
-    def idle(self) -> bool:
-        return self._queue.unfinished_tasks == 0
-
     def _work(self) -> None:
         while True:
             rid = self._queue.get()
@@ -248,7 +245,7 @@ class SessionRunner:
                 del self.jobs[k]
             self.jobs[job.id] = job
         th = threading.Thread(target=self._run, args=(job, req), name=f"session-{job.id[:8]}", daemon=True)
-        self._threads.append(th)
+        self._threads = [t for t in self._threads if t.is_alive()] + [th]
         th.start()
         return job
 
