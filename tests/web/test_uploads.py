@@ -97,13 +97,16 @@ def test_an_upload_that_perception_cannot_read_fails_with_a_message(web: Web, al
     path = web.config.data_dir / "not-a-bag.db3"
     with sqlite3.connect(path) as conn:
         conn.execute("CREATE TABLE t (x)")
-    r = upload(alice, path.read_bytes(), name="camera.db3")
+    r = upload(alice, path.read_bytes(), name="<script>alert(1)</script>.db3")
     assert r.status_code == 201 and r.json()["kind"] == "db3"
     rid = r.json()["id"]
     s = wait_for(lambda: alice.get(f"/api/recordings/{rid}").json(), lambda s: s["status"] in ("ready", "failed"))
     assert s["status"] == "failed" and s["message"] and "\n" not in s["message"]
     page = alice.get(f"/recordings/{rid}", headers={"Accept": "text/html"})
     assert "Perception failed" in page.text
+    # the upload's name is shown, escaped, never run
+    dashboard = alice.get("/", headers={"Accept": "text/html"}).text
+    assert "<script>alert(1)" not in dashboard and "&lt;script&gt;alert(1)" in dashboard
 
 
 def test_a_zip_whose_headers_understate_its_size_is_stopped_while_extracting(tmp_path: Path, monkeypatch) -> None:
