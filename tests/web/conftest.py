@@ -73,7 +73,7 @@ def web(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Web]:
     from rehablfd.web.config import WebConfig
     from rehablfd.web.security import hash_password
 
-    config = WebConfig(data_dir=tmp_path_factory.mktemp("webdata"), realtime=False)
+    config = WebConfig(data_dir=tmp_path_factory.mktemp("webdata"), realtime=False, calibration_repetitions=1)
     config.prepare()
     with ClinicStore.open(config.db_path) as store:
         store.add_user("alice", "therapist", hash_password(PASSWORD))

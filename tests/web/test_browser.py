@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from tests.web.conftest import CLIP, PASSWORD, zip_folder
+
+from .conftest import CLIP, PASSWORD, zip_folder
 
 pytest.importorskip("selenium")
 pytest.importorskip("uvicorn")
@@ -50,7 +51,8 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     from rehablfd.web.security import hash_password
 
     # real time at twice the speed: slow enough to press STOP while the arm moves, quick for CI
-    config = WebConfig(data_dir=tmp_path_factory.mktemp("browserdata"), realtime=True, sim_speed=2.0)
+    config = WebConfig(data_dir=tmp_path_factory.mktemp("browserdata"), realtime=True, sim_speed=2.0,
+                       calibration_repetitions=1)
     config.prepare()
     with ClinicStore.open(config.db_path) as store:
         store.add_user("therapist1", "therapist", hash_password(PASSWORD))

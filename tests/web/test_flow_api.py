@@ -7,7 +7,8 @@ import io
 import json
 
 import pytest
-from tests.web.conftest import Flow, Web, wait_for
+
+from .conftest import Flow, Web, wait_for
 
 
 def test_flow_makes_an_exercise_and_a_completed_session(web: Web, alice, flow: Flow) -> None:

@@ -8,7 +8,8 @@ import re
 from typing import Any
 
 import pytest
-from tests.web.conftest import PASSWORD, Flow, Web, csrf_of
+
+from .conftest import PASSWORD, Flow, Web, csrf_of
 
 #: routes anyone may reach
 PUBLIC = {("GET", "/login"), ("POST", "/login"), ("GET", "/static/plotly.min.js")}
@@ -128,17 +129,20 @@ def test_a_stolen_cookie_from_another_key_is_not_accepted(web: Web) -> None:
 
 
 def test_login_is_rate_limited_per_account(web: Web) -> None:
-    from rehablfd.web.config import LOGIN_MAX_FAILURES
+    from rehablfd.web.config import LOGIN_MAX_FAILURES, LOGIN_WINDOW_S
+    from rehablfd.web.security import LoginLimiter
 
+    assert LOGIN_MAX_FAILURES == 5
+    web.app.state.limiter = LoginLimiter(2, LOGIN_WINDOW_S)  # fewer argon2 checks for the test
     c = web.client()
     token = csrf_of(c)
-    for _ in range(LOGIN_MAX_FAILURES):
+    for _ in range(2):
         r = c.post("/login", data={"name": "root", "password": "wrong password!", "csrf": token})
         assert r.status_code == 401
     # now even the right password is refused, so a guesser learns nothing
     r = c.post("/login", data={"name": "root", "password": PASSWORD, "csrf": token})
     assert r.status_code == 429 and "too many failed sign-ins" in r.text
-    web.app.state.limiter._failures.clear()
+    web.app.state.limiter = LoginLimiter(LOGIN_MAX_FAILURES, LOGIN_WINDOW_S)
     assert web.login("root").get("/admin/users").status_code == 200
 
 

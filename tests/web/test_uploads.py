@@ -9,7 +9,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from tests.web.conftest import PASSWORD, Flow, Web, csrf_of, upload, wait_for
+
+from .conftest import PASSWORD, Flow, Web, csrf_of, upload, wait_for
 
 
 def _zip(members: dict[str, bytes], *, deflate: bool = False, links: tuple[str, ...] = ()) -> bytes:

@@ -37,6 +37,8 @@ class WebConfig:
         realtime: pace simulated sessions to the wall clock (a therapist watches them live);
             False runs them as fast as the machine can (tests).
         sim_speed: wall-clock pacing factor with ``realtime`` (1 = real time, 2 = twice as fast).
+        calibration_repetitions: guided repetitions of a patient's first calibration on the
+            simulated patient (``CalibrationConfig.repetitions``; 3 as ``rehab calibrate``).
     """
 
     data_dir: Path
@@ -45,8 +47,11 @@ class WebConfig:
     max_unpacked_bytes: int = MAX_UNPACKED_BYTES
     realtime: bool = True
     sim_speed: float = 1.0
+    calibration_repetitions: int = 3
 
     def __post_init__(self) -> None:
+        if self.calibration_repetitions < 1:
+            raise ParameterError(f"calibration_repetitions: expected >= 1, got {self.calibration_repetitions}")
         if self.max_upload_bytes <= 0 or self.max_unpacked_bytes <= 0:
             raise ParameterError("upload limits: expected positive sizes in bytes")
         if not self.sim_speed > 0:

@@ -277,7 +277,11 @@ class SessionRunner:
             self._set(job, final=True)
 
     def _session(self, store: ClinicStore, job: SessionJob, req: SessionRequest) -> None:
-        from rehablfd.experiments.calibration import calibrate, record_calibration
+        from rehablfd.experiments.calibration import (
+            CalibrationConfig,
+            calibrate,
+            record_calibration,
+        )
         from rehablfd.experiments.session import simulate_session
         from rehablfd.learning.exercise import exercise_from_dict
         from rehablfd.learning.force_model import ForceModel
@@ -290,6 +294,7 @@ class SessionRunner:
             overrides: dict[str, Any] = dict(req.params)
             # guided repetitions on the simulated patient, then the GMR fit (rehab calibrate's)
             record = record_calibration(exercise, mode=req.mode, limb_length=req.limb_length_m, seed=req.seed,
+                                        config=CalibrationConfig(repetitions=self.config.calibration_repetitions),
                                         **overrides)
             model = calibrate(exercise, mode=req.mode, record=record)
             cal_id = store.add_calibration(req.patient_id, req.exercise_id, req.mode, len(record.phases),
