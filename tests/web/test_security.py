@@ -196,6 +196,8 @@ def test_views_and_changes_of_a_patient_are_audited(web: Web, alice, flow: Flow)
     log = alice.get(f"/api/patients/{flow.patient_id}/audit").json()
     actions = {e["action"] for e in log if e["user"] == "alice"}
     assert {"create patient", "assign exercise", "start session", "export progress CSV"} <= actions
+    page = alice.get(f"/patients/{flow.patient_id}", headers={"Accept": "text/html"}).text
+    assert 'id="audit"' in page and "export progress CSV" in page
 
 
 def test_admin_manages_accounts_but_sees_no_patient(web: Web, flow: Flow) -> None:

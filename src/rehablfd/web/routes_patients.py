@@ -119,6 +119,7 @@ def patient_page(request: Request, patient_id: str, user: User = Depends(therapi
         return page(request, "patient.html", user=user, patient=patient, joints=JOINTS, modes=MODES,
                     assignments=store.assignments_for(user.id, patient_id), exercises=store.exercises_for(user.id),
                     sessions=store.sessions(patient_id, limit=200), scenarios=list(SCENARIOS),
+                    audit=store.audit_log(patient_id, limit=20),
                     running=running if running is not None and running.user_id == user.id else None)
 
 
