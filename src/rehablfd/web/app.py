@@ -51,10 +51,9 @@ def plotly_js_path() -> Path:
     return path
 
 
-def create_app(config: WebConfig, *, perceive_fn: Callable[..., Any] | None = None,
-               limiter: LoginLimiter | None = None) -> FastAPI:
-    """The web app on ``config.data_dir``. ``perceive_fn`` replaces the perception pipeline
-    (tests); ``limiter`` the login rate limiter."""
+def create_app(config: WebConfig, *, limiter: LoginLimiter | None = None) -> FastAPI:
+    """The web app on ``config.data_dir`` (``limiter``: the login rate limiter, default
+    :data:`~rehablfd.web.config.LOGIN_MAX_FAILURES` in :data:`~rehablfd.web.config.LOGIN_WINDOW_S`)."""
     config.prepare()
     for stale in config.uploads_dir.glob("incoming-*"):  # uploads cut off by a stop of the server
         shutil.rmtree(stale, ignore_errors=True)
@@ -76,7 +75,7 @@ def create_app(config: WebConfig, *, perceive_fn: Callable[..., Any] | None = No
                               "/static needs a signed-in account; state-changing requests need the CSRF token.")
     app.state.config = config
     app.state.limiter = limiter or LoginLimiter(LOGIN_MAX_FAILURES, LOGIN_WINDOW_S)
-    app.state.perception = PerceptionQueue(config, perceive_fn)
+    app.state.perception = PerceptionQueue(config)
     app.state.sessions = SessionRunner(config)
     for rid in interrupted:
         app.state.perception.submit(rid)
@@ -164,14 +163,13 @@ def _auth_routes(app: FastAPI) -> None:
                 return page(request, "login.html", status_code=429, next=_safe_next(next),
                             error=f"too many failed sign-ins: try again in {wait:.0f} s")
             found = store.user_by_name(name.strip())
-            ok = verify_password(found[1] if found else None, password) and found is not None and found[0].active
-            if not ok:
+            ok = verify_password(found[1] if found else None, password)
+            if not ok or found is None or not found[0].active:
                 limiter.failed(*keys)
                 store.audit(found[0].id if found else None, "login failed", None,
                             f"name {name[:64]!r} from {_client(request)}")
                 return page(request, "login.html", status_code=401, next=_safe_next(next),
                             error="wrong name or password")
-            assert found is not None
             user, stored_hash = found
             if needs_rehash(stored_hash):
                 store.set_password_hash(user.id, hash_password(password))

@@ -17,7 +17,6 @@ import threading
 import time
 import traceback
 import uuid
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,10 +43,9 @@ def recording_dir(config: WebConfig, recording_id: int) -> Path:
 class PerceptionQueue:
     """One worker thread perceiving recordings in upload order."""
 
-    def __init__(self, config: WebConfig, perceive_fn: Callable[..., Any] | None = None) -> None:
+    def __init__(self, config: WebConfig) -> None:
         self.config = config
         self._queue: queue.Queue[int | None] = queue.Queue()
-        self._perceive = perceive_fn
         self._thread = threading.Thread(target=self._work, name="perception", daemon=True)
         self._thread.start()
 
@@ -96,8 +94,7 @@ class PerceptionQueue:
                 last[0] = now
                 store.update_recording(rid, progress=round(0.95 * done / total, 4))
 
-        run = self._perceive or perceive
-        result = run(str(source), config=PerceptionConfig(arm=arm), progress=progress)
+        result = perceive(str(source), config=PerceptionConfig(arm=arm), progress=progress)
         write_outputs(result, folder / "DEMO.csv")
         write_overlay_frames(source, result, folder / "overlay")
         store.update_recording(rid, status="ready", progress=1.0, message="")
