@@ -87,3 +87,24 @@ def test_review_page_shows_what_perception_found(web: Web, alice, flow: Flow) ->
     img = alice.get(f"/recordings/{flow.recording_id}/overlay/0.jpg")
     assert img.status_code == 200 and img.content[:3] == b"\xff\xd8\xff"
     assert alice.get(f"/recordings/{flow.recording_id}/overlay/99999.jpg").status_code == 404
+
+
+def test_stop_during_the_first_calibration_records_nothing(web: Web, alice, flow: Flow) -> None:
+    """A new mode needs a new calibration (guided repetitions on the simulated patient): STOP at
+    once lands in it, ends it through the same runtime stop, and no calibration or session is kept."""
+    from rehablfd.store.clinic import ClinicStore
+
+    r = alice.post(f"/patients/{flow.patient_id}/assignments", data={"exercise_id": str(flow.exercise_id),
+                                                                       "mode": "assisted"})
+    assert r.status_code == 303
+    aid = alice.get(f"/api/patients/{flow.patient_id}").json()["assignments"][-1]["id"]
+    sessions_before = alice.get(f"/api/patients/{flow.patient_id}").json()["sessions"]
+    r = alice.post(f"/patients/{flow.patient_id}/sessions", data={"assignment_id": str(aid)})
+    job = r.headers["location"].rsplit("/", 1)[1]
+    assert alice.post(f"/api/live/{job}/stop").status_code == 200
+    st = wait_for(lambda: alice.get(f"/api/live/{job}").json(), lambda s: s["final"], 60.0)
+    assert st["outcome"] == "aborted" and "during the calibration" in st["halt_reason"], st
+    assert st["session_id"] is None
+    assert alice.get(f"/api/patients/{flow.patient_id}").json()["sessions"] == sessions_before
+    with ClinicStore.open(web.config.db_path) as store:
+        assert store.calibration_for(flow.patient_id, flow.exercise_id, "assisted") is None

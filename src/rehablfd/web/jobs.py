@@ -290,9 +290,16 @@ class SessionRunner:
             self._set(job, status="calibrating")
             overrides: dict[str, Any] = dict(req.params)
             # guided repetitions on the simulated patient, then the GMR fit (rehab calibrate's)
-            record = record_calibration(exercise, mode=req.mode, limb_length=req.limb_length_m, seed=req.seed,
-                                        config=CalibrationConfig(repetitions=self.config.calibration_repetitions),
-                                        **overrides)
+            try:  # the STOP button acts during the guided repetitions too
+                record = record_calibration(exercise, mode=req.mode, limb_length=req.limb_length_m, seed=req.seed,
+                                            config=CalibrationConfig(repetitions=self.config.calibration_repetitions),
+                                            should_stop=job.stop.is_set, **overrides)
+            except ParameterError:
+                if not job.stop.is_set():
+                    raise
+                self._set(job, status="done", outcome="aborted",
+                          halt_reason="stopped by the operator during the calibration (nothing recorded)")
+                return
             model = calibrate(exercise, mode=req.mode, record=record)
             cal_id = store.add_calibration(req.patient_id, req.exercise_id, req.mode, len(record.phases),
                                            json.dumps(model.to_dict()))
