@@ -102,6 +102,12 @@ class MujocoUR5eBackend(StopOnExit):
         self.world.reset(start_position_body, start_quaternion_body, settle_time=settle_time)
         self._follow_world_reset()
 
+    def clear_fault(self) -> None:
+        """Clear a latched protective stop where the arm stands (as unlocking it on the pendant):
+        the robot holds its current joint positions; the world is not reset."""
+        self._fault = ""
+        self._servo.reset(self.world.robot_reference())
+
     # --- protocol -----------------------------------------------------------------------------
     def zero_ft_sensor(self) -> None:
         """Zero the wrench at its current value (ur_rtde ``zeroFtSensor``)."""

@@ -29,6 +29,7 @@ COMMANDS: tuple[str, ...] = (
     "simulate",
     "experiments",
     "run",
+    "emulate-ur5e",
     "register",
     "sessions",
     "report",
@@ -39,9 +40,9 @@ COMMANDS: tuple[str, ...] = (
 
 def _load(name: str) -> ModuleType | None:
     try:
-        return importlib.import_module(f"rehablfd.cli.cmd_{name}")
+        return importlib.import_module(f"rehablfd.cli.cmd_{name.replace('-', '_')}")
     except ModuleNotFoundError as exc:
-        if exc.name == f"rehablfd.cli.cmd_{name}":
+        if exc.name == f"rehablfd.cli.cmd_{name.replace('-', '_')}":
             return None  # not built yet
         raise
 
