@@ -67,6 +67,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault", type=fault_spec, action="append", default=[], metavar="KIND[=VALUE]@S",
                    help=f"inject a fault S seconds after the first speedL (repeatable): {', '.join(FAULT_KINDS)}; "
                         "VALUE: ft-drift N/s (default 5), late seconds (default 0.1)")
+    p.add_argument("--realtime", type=int, nargs="?", const=10, default=0, metavar="PRIORITY",
+                   help="run the 500 Hz period thread under SCHED_FIFO (default priority 10; Linux, needs "
+                        "CAP_SYS_NICE); without it the period timing follows the machine's load (docs/robot.md)")
     p.add_argument("--stats-out", type=_args.path, metavar="STATS.json",
                    help="write the emulator's counters and period timing here when it stops")
 
@@ -123,6 +126,8 @@ def stats_of(emulator: Any) -> dict[str, Any]:
         "late_periods": t.late_periods,
         "skipped_periods": t.skipped_periods,
         "max_lateness_ms": t.max_lateness_s * 1e3,
+        "realtime_priority": emulator.realtime_priority,
+        "realtime_error": emulator.realtime_error,
         "tick_compute_ms_p50": float(np.percentile(comp, 50)) if comp.size else None,
         "tick_compute_ms_p99": float(np.percentile(comp, 99)) if comp.size else None,
         "speedl_periods": c.stats.speedl_periods,
@@ -145,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         _args.check_out_file(args.stats_out, "--stats-out")
     controller, T_base_body = build(args)
     emulator = Ur5eEmulator(controller, host=args.host, idle_timeout_s=args.idle_timeout,
-                            fault_schedule=list(args.fault))
+                            fault_schedule=list(args.fault), realtime_priority=args.realtime)
     if args.registration_out is not None:
         from rehablfd.robot_session import Registration, save_registration
 
@@ -160,6 +165,9 @@ def run(args: argparse.Namespace) -> int:
         emulator.start()
         print(f"rehab emulate-ur5e: serving a UR5e on {args.host} (RTDE 30004, dashboard 29999, script 30003); "
               f"stops after {args.idle_timeout:g} s without a client", flush=True)
+        emulator.wait(0.3)
+        if emulator.realtime_error:
+            print(f"rehab emulate-ur5e: warning: {emulator.realtime_error}", file=sys.stderr, flush=True)
         emulator.wait()
     finally:
         emulator.stop(emulator.stop_reason or "stopped")

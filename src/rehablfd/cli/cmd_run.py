@@ -96,6 +96,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="deadline to reach the robot [s] (default 3)"
     )
     p.add_argument(
+        "--max-period-gap", type=_args.positive_float, default=20.0, metavar="MS",
+        help="--robot ur5e: fault when the controller's data stop for, or a loop period takes, longer "
+             "than this [ms], 2..250 (default 20; the emulator on a shared machine needs more, docs/robot.md)"
+    )
+    p.add_argument(
         "--db", type=_args.path, help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd)"
     )
     p.add_argument(
@@ -115,6 +120,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     w.add_argument("--camera-serial", help="the wrist RealSense's serial number (default: the first camera)")
 
 
+def _period_gap_s(ms: float) -> float:
+    if not 2.0 <= ms <= 250.0:
+        raise RehabError(f"--max-period-gap: {ms:g} ms is outside 2..250 ms")
+    return ms / 1e3
+
+
 def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
     from rehablfd.backends.ur_config import UrConfig
     from rehablfd.backends.ur_rtde import UrRtdeBackend
@@ -129,6 +140,7 @@ def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
     cfg = UrConfig(
         host=args.host,
         connect_timeout_s=args.connect_timeout,
+        max_period_gap_s=_period_gap_s(args.max_period_gap),
         handle_mass_kg=args.handle_mass,
         handle_cog_m=tuple(args.handle_cog),
         tcp_in_flange=tuple(args.tcp) if args.tcp else None,

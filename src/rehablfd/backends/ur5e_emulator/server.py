@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ipaddress
 import logging
+import os
 import socket
 import struct
 import threading
@@ -98,6 +99,8 @@ class Ur5eEmulator:
         ports: (RTDE, dashboard, script) ports; UR's fixed ones by default (ur_rtde 1.6.5
             cannot be told other ports for RTDE).
         fault_schedule: ``(kind, value, seconds after the first speedL)`` faults to inject.
+        realtime_priority: > 0: run the period thread under SCHED_FIFO at this priority
+            (Linux; needs CAP_SYS_NICE), as a UR controller's real-time loop; 0: normal scheduling.
     """
 
     def __init__(
@@ -107,6 +110,7 @@ class Ur5eEmulator:
         idle_timeout_s: float | None = 60.0,
         ports: tuple[int, int, int] = (RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORT),
         fault_schedule: list[tuple[str, float | None, float]] | None = None,
+        realtime_priority: int = 0,
     ) -> None:
         self.controller = controller
         self.host = check_loopback(host)
@@ -124,6 +128,8 @@ class Ur5eEmulator:
         self._cid = 0
         self._last_client_time = time.monotonic()
         self._input_owner: dict[str, int] = {}
+        self.realtime_priority = int(realtime_priority)
+        self.realtime_error = ""
         self.stop_reason = ""
         self.on_stop: Callable[[str], None] | None = None
 
@@ -337,7 +343,17 @@ class Ur5eEmulator:
             log.warning("RTDE connection %d: unknown message type %d ignored", conn.cid, msg_type)
 
     # -- the period thread -------------------------------------------------------------------
+    def _set_realtime(self) -> None:
+        if self.realtime_priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
+        except (AttributeError, OSError) as exc:
+            self.realtime_error = f"SCHED_FIFO {self.realtime_priority} refused ({exc}); normal scheduling"
+            log.warning("emulator period thread: %s", self.realtime_error)
+
     def _period_loop(self) -> None:
+        self._set_realtime()
         ctrl = self.controller
         period = ctrl.period
         due = time.perf_counter()
