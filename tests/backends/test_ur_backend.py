@@ -208,19 +208,23 @@ def test_quaternion_stays_sign_continuous_across_the_rotvec_flip_near_pi():
 
 
 @pytest.mark.parametrize(
-    ("change", "words"),
+    ("change", "words", "link_lost"),
     [
-        (lambda c: setattr(c, "safety_mode", 3), "PROTECTIVE_STOP"),
-        (lambda c: setattr(c, "safety_mode", 5), "SAFEGUARD_STOP"),
-        (lambda c: setattr(c, "connected", False), "lost RTDE connection"),
-        (lambda c: setattr(c, "program_running", False), "control script stopped"),
+        (lambda c: setattr(c, "safety_mode", 3), "PROTECTIVE_STOP", False),
+        (lambda c: setattr(c, "safety_mode", 5), "SAFEGUARD_STOP", False),
+        (lambda c: setattr(c, "connected", False), "lost RTDE connection", True),
+        (lambda c: setattr(c, "program_running", False), "control script stopped", False),
         (
             lambda c: c.fail_next.__setitem__("getActualTCPPose", RuntimeError("socket closed")),
             "lost connection",
+            True,
         ),
     ],
 )
-def test_a_fault_while_moving_stops_the_robot_and_is_sticky(change, words):
+def test_a_fault_while_moving_stops_the_robot_and_is_sticky(change, words, link_lost):
+    """A fault on a working link stops the arm with speedStop. On a lost link no ur_rtde command
+    is sent at all (the real client waits up to 300 s for speedStop against a frozen controller,
+    test_ur_emulator_faults.py): the controller's watchdog, armed with the first motion, stops it."""
     b, c = make()
     with b:
         for _ in range(5):
@@ -230,7 +234,17 @@ def test_a_fault_while_moving_stops_the_robot_and_is_sticky(change, words):
         change(c)
         r = b.read()
         assert words in r.fault
-        assert after(c.names(), "speedL", "speedStop"), "fault did not stop the robot"
+        if link_lost:
+            n_calls = len(c.names())
+            assert b.link_lost
+            b.wait_period()
+            b.stop()
+            assert c.names()[n_calls:].count("kickWatchdog") == 0, "the watchdog was fed after the link was lost"
+            assert "speedStop" not in c.names()[n_calls:]
+            c.stall(1.0 / b.config.watchdog_min_frequency + c.dt)
+            assert not c.program_running, "the controller's watchdog must stop the script"
+        else:
+            assert after(c.names(), "speedL", "speedStop"), "fault did not stop the robot"
         n_speedl = c.names().count("speedL")
         sent = b.send(np.array([0.05, 0, 0, 0, 0, 0]), 1.0)
         np.testing.assert_array_equal(sent, np.zeros(6))
@@ -264,7 +278,9 @@ def test_missed_deadline_while_moving_is_a_fault():
 
 
 def test_data_that_stop_arriving_are_a_fault():
-    """A frozen controller stamp (the link died without isConnected noticing) stops the robot."""
+    """A frozen controller stamp (the link died without isConnected noticing) is a lost link: no
+    speedStop (against a frozen controller the real ur_rtde waits 300 s for it, holding the GIL;
+    test_ur_emulator_faults.py), no more watchdog kicks, so the controller's watchdog stops the arm."""
     now = [0.0]
     c = FakeUrController()
     b = UrRtdeBackend(
@@ -283,7 +299,11 @@ def test_data_that_stop_arriving_are_a_fault():
             b.wait_period()
             r = b.read()
         assert "no new data from the UR5e" in r.fault
-        assert after(c.names(), "speedL", "speedStop")
+        assert b.link_lost
+        n_calls = len(c.names())
+        b.wait_period()
+        b.stop()
+        assert not {"speedStop", "kickWatchdog"} & set(c.names()[n_calls:])
 
 
 def test_a_long_pause_before_any_motion_is_not_a_fault():
@@ -486,3 +506,23 @@ def test_zero_ft_sensor_removes_the_offset_and_refuses_while_moving():
             b.wait_period()
         with pytest.raises(HardwareError, match="while the TCP moves"):
             b.zero_ft_sensor()
+
+
+def test_the_loop_backstop_is_armed_only_while_the_arm_is_commanded():
+    """While moving, a ur_rtde call that blocks for ``loop_backstop_s`` ends the process (SIGALRM's
+    default action: the real client holds the GIL while it blocks, so no Python thread could act);
+    stopping disarms it, so prompts and rest checks between repetitions are never cut short."""
+    import signal
+
+    if signal.getsignal(signal.SIGALRM) != signal.SIG_DFL:
+        pytest.skip("SIGALRM has a handler in this process")
+    b, c = make()
+    with b:
+        assert signal.getitimer(signal.ITIMER_REAL)[0] == 0.0
+        b.send(np.array([0.02, 0, 0, 0, 0, 0]), 1.0)
+        b.wait_period()
+        left = signal.getitimer(signal.ITIMER_REAL)[0]
+        assert 0.0 < left <= b.config.loop_backstop_s
+        b.stop()
+        assert signal.getitimer(signal.ITIMER_REAL)[0] == 0.0
+    assert signal.getitimer(signal.ITIMER_REAL)[0] == 0.0

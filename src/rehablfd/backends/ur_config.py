@@ -114,6 +114,11 @@ class UrConfig:
             patient's force on the robot, our convention); -1 to flip it. Check it during
             commissioning (docs/robot.md).
         rt_priority: real-time priority of ur_rtde's threads (0 = default scheduling).
+        loop_backstop_s: while the arm is commanded, a ur_rtde call that has not returned after
+            this long [s] ends the process (SIGALRM, default action): ur_rtde 1.6.5 holds the GIL
+            while it blocks (measured against the emulator: a reconnect after a dropped
+            connection, intermittently > 90 s), and the controller's watchdog has stopped the arm
+            long before; 0 disables it.
     """
 
     host: str
@@ -134,6 +139,7 @@ class UrConfig:
     max_period_gap_s: float = 0.02
     force_sign: float = 1.0
     rt_priority: int = 0
+    loop_backstop_s: float = 10.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.host, str) or not self.host.strip():
@@ -187,6 +193,10 @@ class UrConfig:
         if not (math.isfinite(wd) and (wd == 0.0 or 1.0 <= wd <= self.frequency)):
             raise ParameterError(
                 f"UrConfig.watchdog_min_frequency: expected 0 (off) or 1..{self.frequency:g} Hz, got {wd!r}"
+            )
+        if not (math.isfinite(self.loop_backstop_s) and (self.loop_backstop_s == 0.0 or 1.0 <= self.loop_backstop_s <= 600.0)):
+            raise ParameterError(
+                f"UrConfig.loop_backstop_s: expected 0 (off) or 1..600 s, got {self.loop_backstop_s!r}"
             )
         if self.force_sign not in (1.0, -1.0):
             raise ParameterError(f"UrConfig.force_sign: expected +1 or -1, got {self.force_sign!r}")

@@ -29,8 +29,10 @@ Nothing here has been run against a real UR5e or URSim; see docs/robot.md.
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
+import signal
 import time
 from collections.abc import Callable
 from typing import Any
@@ -124,7 +126,10 @@ class UrRtdeBackend(StopOnExit):
         self._ctrl: RtdeControl | None = None
         self._recv: RtdeReceive | None = None
         self._fault = ""
+        #: the link to the controller is lost or frozen: no blocking ur_rtde call is made any more
+        self.link_lost = False
         self._watchdog_armed = False
+        self._backstop_armed = False
         self._streaming = False
         self._fed_this_period = False
         self._t_cycle: Any = None
@@ -187,6 +192,7 @@ class UrRtdeBackend(StopOnExit):
             raise
         self._ctrl, self._recv = ctrl, recv
         self._fault = ""
+        self.link_lost = False
         self._watchdog_armed = self._streaming = False
         self._last_stamp = math.nan
         self.overruns = 0
@@ -233,6 +239,10 @@ class UrRtdeBackend(StopOnExit):
             ctrl, recv = self._ctrl, self._recv
             self._ctrl = self._recv = None
             self._watchdog_armed = self._streaming = False
+            if self.link_lost:
+                self._note_link_lost("stopScript and disconnect")
+                _abandon(ctrl, recv)
+                return
             if ctrl is not None:
                 self._quiet("stopScript", ctrl.stopScript)
                 self._quiet("control disconnect", ctrl.disconnect)
@@ -240,7 +250,7 @@ class UrRtdeBackend(StopOnExit):
                 self._quiet("receive disconnect", recv.disconnect)
 
     def _wait_until_still(self) -> None:
-        if self._recv is None:
+        if self._recv is None or self.link_lost:
             return
         ctrl = self._ctrl
         end = self._clock() + self.config.stop_settle_s
@@ -302,10 +312,10 @@ class UrRtdeBackend(StopOnExit):
             links_ok = bool(recv.isConnected()) and bool(ctrl.isConnected())
             script_ok = bool(ctrl.isProgramRunning())
         except Exception as exc:  # noqa: BLE001 - ur_rtde raises RuntimeError on a lost link
-            self._set_fault(f"lost connection to the UR5e at {self.config.host}: {exc}")
+            self._lose_link(f"lost connection to the UR5e at {self.config.host}: {exc}")
             return self._faulted_copy()
         if not links_ok:
-            self._set_fault(f"lost RTDE connection to the UR5e at {self.config.host}")
+            self._lose_link(f"lost RTDE connection to the UR5e at {self.config.host}")
         elif safety not in SAFETY_MODES_OK:
             self._set_fault(
                 f"robot safety mode {safety_mode_name(safety)} (protective or emergency stop)"
@@ -344,7 +354,7 @@ class UrRtdeBackend(StopOnExit):
         if stamp != self._last_stamp:
             self._last_stamp, self._stamp_mark = stamp, now
         elif now - self._stamp_mark > self.config.max_period_gap_s:
-            self._set_fault(
+            self._lose_link(
                 f"no new data from the UR5e at {self.config.host} for "
                 f"{(now - self._stamp_mark) * 1e3:.0f} ms (controller stamp {stamp:.3f} s)"
             )
@@ -408,13 +418,14 @@ class UrRtdeBackend(StopOnExit):
                 self._watchdog_armed = True
             ok = ctrl.speedL([float(v) for v in sent], acc, 0.0)
         except Exception as exc:  # noqa: BLE001
-            self._set_fault(f"speedL failed: {exc}")
+            self._lose_link(f"speedL failed: {exc}")
             return np.zeros(6)
         if not ok:
             self._set_fault("speedL rejected by the controller (script stopped?)")
             return np.zeros(6)
         if not self._streaming:  # the deadline check starts with the first command of a motion
             self._last_mark = self._clock()
+        self._arm_backstop()
         self._streaming = True
         self._fed_this_period = True
         self._last_sent = sent.copy()
@@ -425,14 +436,16 @@ class UrRtdeBackend(StopOnExit):
         (``waitPeriod``), and check the gap since the previous period (missed deadline → fault)."""
         _, ctrl = self._require()
         try:
-            if self._watchdog_armed and not self._fed_this_period:
+            if self._watchdog_armed and not self._fed_this_period and not self.link_lost:
                 ctrl.kickWatchdog()
             ctrl.waitPeriod(self._t_cycle)
             now = self._clock()
             self._t_cycle = ctrl.initPeriod()
         except Exception as exc:  # noqa: BLE001
-            self._set_fault(f"RTDE pacing failed: {exc}")
+            self._lose_link(f"RTDE pacing failed: {exc}")
             return
+        if self._streaming:
+            self._arm_backstop()
         gap = now - self._last_mark
         self._last_mark = now
         self._fed_this_period = False
@@ -451,14 +464,21 @@ class UrRtdeBackend(StopOnExit):
         self._streaming = False
         self._last_sent = np.zeros(6)
         ctrl = self._ctrl
-        if ctrl is None:
+        if ctrl is None or self.link_lost:
+            self._disarm_backstop()
+            if ctrl is not None:
+                self._note_link_lost("speedStop")
             return
         decel = self.config.stop_deceleration
+        if self._backstop_armed:
+            self._arm_backstop()  # a fresh window for speedStop itself
         try:
             self._quiet("speedStop", lambda: ctrl.speedStop(decel))
         except KeyboardInterrupt:
             self._quiet("speedStop (retry after Ctrl-C)", lambda: ctrl.speedStop(decel))
             raise
+        finally:
+            self._disarm_backstop()
 
     # -- helpers ----------------------------------------------------------------------------
 
@@ -467,11 +487,42 @@ class UrRtdeBackend(StopOnExit):
             raise HardwareError(f"UR5e at {self.config.host}: not connected (call connect() first)")
         return self._recv, self._ctrl
 
+    def _lose_link(self, message: str) -> None:
+        """A lost or frozen link: from now on no ur_rtde command is sent (ur_rtde 1.6.5 waits up to
+        300 s, holding the GIL, for a non-real-time command such as ``speedStop`` to be done on a
+        controller whose data stopped, and its disconnect blocks without a deadline); the
+        controller's RTDE watchdog, armed with the first motion, stops the arm."""
+        self.link_lost = True
+        self._set_fault(message)
+
     def _set_fault(self, message: str) -> None:
         if not self._fault:
             self._fault = message
             log.error("UR5e fault: %s; stopping", message)
             self.stop()
+
+    def _arm_backstop(self) -> None:
+        """(Re-)arm the SIGALRM backstop (``config.loop_backstop_s``); only where SIGALRM has its
+        default action (a program's own handler is left alone)."""
+        after = self.config.loop_backstop_s
+        if after <= 0 or not _ALARM_DEFAULT:
+            return
+        signal.setitimer(signal.ITIMER_REAL, after)
+        self._backstop_armed = True
+
+    def _disarm_backstop(self) -> None:
+        if self._backstop_armed:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            self._backstop_armed = False
+
+    def _note_link_lost(self, what: str) -> None:
+        wd = self.config.watchdog_min_frequency
+        after = (
+            f"the controller's watchdog stops the arm {1e3 / wd:.0f} ms after the last input"
+            if self._watchdog_armed or wd > 0
+            else "no watchdog is armed"
+        )
+        self.cleanup_errors.append(f"{what} not sent: the link to the controller is lost; {after}")
 
     def _quiet(self, what: str, fn: Callable[[], object]) -> None:
         try:
@@ -504,6 +555,23 @@ def _quietly(fn: Callable[[], object]) -> None:
         fn()
     except Exception as exc:  # noqa: BLE001 - cleanup of a half-built connection
         log.warning("UR5e cleanup step failed: %s", exc)
+
+
+#: SIGALRM has its default action (terminate) here, so the loop backstop may use it
+_ALARM_DEFAULT = hasattr(signal, "setitimer") and signal.getsignal(signal.SIGALRM) == signal.SIG_DFL
+
+#: interfaces left behind on a lost link: kept alive (never destroyed) because ur_rtde's destructor
+#: disconnects, and that blocks without a deadline on a controller that stopped answering
+_ABANDONED: list[object] = []
+
+
+def _abandon(*interfaces: object) -> None:
+    """Keep ``interfaces`` referenced for the life of the process, out of the garbage collector's
+    reach (a self-referencing list frozen by :func:`gc.freeze`), so that no destructor runs."""
+    keep: list[object] = [i for i in interfaces if i is not None]
+    keep.append(keep)
+    _ABANDONED.append(keep)
+    gc.freeze()
 
 
 def _abandon_control(ctrl: RtdeControl) -> None:
