@@ -136,6 +136,8 @@ def stats_of(emulator: Any) -> dict[str, Any]:
         "watchdog_stops": c.stats.watchdog_stops,
         "programs_started": c.stats.programs_started,
         "safety_mode": c.safety_mode,
+        "runtime_state": c.runtime_state,
+        "final_tcp_speed": float(np.linalg.norm(c.backend.read().tcp_twist[:3])),
         "messages": c.messages[-20:],
     }
 
