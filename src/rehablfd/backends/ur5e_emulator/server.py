@@ -220,6 +220,8 @@ class Ur5eEmulator:
             socks = [c.sock for c in self._rtde] + list(self._others)
             for c in self._rtde:
                 c.closed = True
+                c.started = False
+            self._input_owner.clear()  # the server closed them: their registers are free at once
         for s in socks:
             try:
                 s.shutdown(socket.SHUT_RDWR)
