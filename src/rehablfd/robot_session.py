@@ -345,6 +345,9 @@ class RunOptions:
     preview_steps: int = 5
     max_duration_s: float = 120.0
     out_dir: Path | None = None
+    #: the controller's staleness limit [s] (None: ControllerParams' 10 ms); looser only for the
+    #: controller emulator on a shared machine (docs/robot.md)
+    stale_after_s: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -384,7 +387,10 @@ def prepare(opt: RunOptions) -> Prepared:
         )
     if opt.repetitions < 1:
         raise ParameterError(f"--repetitions: expected >= 1, got {opt.repetitions}")
-    return Prepared(ex, sha, model, reg, float(limb), build_params(opt.mode, ex, opt.alpha))
+    params = build_params(opt.mode, ex, opt.alpha)
+    if opt.stale_after_s is not None:
+        params = replace(params, stale_after=float(opt.stale_after_s))
+    return Prepared(ex, sha, model, reg, float(limb), params)
 
 
 def _fmt_twists(twists: Array) -> list[str]:

@@ -80,7 +80,7 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
 
     from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
     from rehablfd.backends.ur5e_emulator import EmulatedController
-    from rehablfd.backends.ur5e_emulator.patient_view import ExerciseView
+    from rehablfd.backends.ur5e_emulator.patient_view import ExerciseView, WhileCommanded
     from rehablfd.errors import ParameterError
 
     if not 0.35 <= args.patient_limb_length <= 0.85:
@@ -105,8 +105,8 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
         params = build_params(args.mode, ex.dmp.tau, {})
         ctx = _scenario_context(args.mode, ex.dmp.tau / nominal_kappa(params), None, path,
                                 args.patient_limb_length, args.seed)
-        world.set_behaviour(get_scenario(args.scenario).behaviour(ctx))
         view = ExerciseView(path, T_base_body, np.asarray(world.T_world_base, dtype=float))
+        world.set_behaviour(WhileCommanded(get_scenario(args.scenario).behaviour(ctx), view))
     elif args.scenario != "nominal" or args.mode != "passive":
         raise ParameterError("--scenario / --mode need --exercise (the patient pushes along its path)")
     else:

@@ -96,6 +96,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="deadline to reach the robot [s] (default 3)"
     )
     p.add_argument(
+        "--stale-after", type=_args.positive_float, default=None, metavar="MS",
+        help="halt when the robot's measurement is older than this [ms], 1..100 (default 10; the emulator "
+             "on a shared machine needs more, docs/robot.md)"
+    )
+    p.add_argument(
         "--max-period-gap", type=_args.positive_float, default=20.0, metavar="MS",
         help="--robot ur5e: fault when the controller's data stop for, or a loop period takes, longer "
              "than this [ms], 2..250 (default 20; the emulator on a shared machine needs more, docs/robot.md)"
@@ -118,6 +123,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     w.add_argument("--trunk-period", type=_args.positive_float, default=1.0,
                    help="one trunk measurement every this many seconds [s] (default 1)")
     w.add_argument("--camera-serial", help="the wrist RealSense's serial number (default: the first camera)")
+
+
+def _stale_after_s(ms: float | None) -> float | None:
+    if ms is None:
+        return None
+    if not 1.0 <= ms <= 100.0:
+        raise RehabError(f"--stale-after: {ms:g} ms is outside 1..100 ms")
+    return ms / 1e3
 
 
 def _period_gap_s(ms: float) -> float:
@@ -339,6 +352,7 @@ def run(args: argparse.Namespace) -> int:
         repetitions=args.repetitions,
         max_start_offset_m=args.max_start_offset,
         out_dir=args.out,
+        stale_after_s=_stale_after_s(args.stale_after),
     )
     prep = prepare(opt)  # refuses before the store is opened or the robot contacted
     hand_eye = _check_trunk_watch(args, prep)

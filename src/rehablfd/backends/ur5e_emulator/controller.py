@@ -146,6 +146,7 @@ class EmulatedController:
         self.safety_mode = SAFETY_NORMAL
         self.robot_mode = ROBOT_MODE_RUNNING
         self.protective_since_tick = -1
+        self.skipped = 0
         self.program: ProgramState | None = None
         self.pending_program: tuple[int, int, int] | None = None  # (start tick, int, float offset)
         self.payload_mass = 0.0
@@ -163,7 +164,12 @@ class EmulatedController:
     # -- time --------------------------------------------------------------------------------
     @property
     def timestamp(self) -> float:
-        return self.boot_time_s + self.stats.ticks * self.period
+        return self.boot_time_s + (self.stats.ticks + self.skipped) * self.period
+
+    def skip_periods(self, n: int) -> None:
+        """The period thread fell ``n`` periods behind real time: the timestamp jumps by them."""
+        with self.lock:
+            self.skipped += int(n)
 
     def _after(self, ticks_ago: int) -> float:
         return (self.stats.ticks - ticks_ago) * self.period

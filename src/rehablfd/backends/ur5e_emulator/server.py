@@ -70,7 +70,8 @@ class TimingStats:
     tick_compute_s: list[float] = field(default_factory=list)
 
 
-MAX_CATCH_UP = 5
+#: periods the thread catches up back to back (physics 0.3-0.5 ms each) before it skips
+MAX_CATCH_UP = 50
 
 
 class _RtdeConn:
@@ -371,8 +372,11 @@ class Ur5eEmulator:
                     self.timing.late_periods += 1
                 self.timing.max_lateness_s = max(self.timing.max_lateness_s, lateness)
                 if lateness > MAX_CATCH_UP * period:
+                    # too far behind to catch up: the arm freezes for those periods, the clock
+                    # does not (a controller's timestamp follows real time)
                     skipped = int(lateness / period)
                     self.timing.skipped_periods += skipped
+                    ctrl.skip_periods(skipped)
                     due += skipped * period
                 t0 = time.perf_counter()
                 ctrl.tick()
