@@ -1,0 +1,105 @@
+"""The scripted check of issue 17: ``rehab emulate-ur5e`` + ``rehab calibrate`` + ``rehab run
+--robot ur5e --host 127.0.0.x`` with the real ur_rtde, compared with ``rehab run --robot sim``
+of the same exercise and patient; and a fault during a session, recorded as failed with its reason.
+
+Timing limits are loosened for the shared machine (--stale-after 100 ms, --max-period-gap 250 ms;
+the robot's defaults are 10 / 20 ms, docs/robot.md); the session's figures must not depend on
+the loop's speed (runtime.StepClock)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rtde_control")
+pytest.importorskip("mujoco")
+
+from emulator_harness import emulator_env, running_emulator  # noqa: E402
+
+from rehablfd.learning.dmp import CartesianDMP  # noqa: E402
+from rehablfd.learning.exercise import Exercise, save_exercise  # noqa: E402
+from rehablfd.learning.synthetic import demonstration  # noqa: E402
+
+LIMB_M = 0.55
+RUN_DEADLINE_S = 240.0
+LOOSE = ["--stale-after", "100", "--max-period-gap", "250"]
+
+
+def rehab(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "rehablfd.cli.main", *args], capture_output=True, text=True,
+                          timeout=RUN_DEADLINE_S, env=emulator_env(), cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("emulated-session")
+    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
+    save_exercise(d / "EX.json", Exercise("elbow flexion", CartesianDMP.fit(demo, 0.61), source="synthetic"))
+    cal = rehab(d, "calibrate", "EX.json", "--mode", "passive", "--limb-length", str(LIMB_M), "--patient", "P1",
+                "--repetitions", "1", "--no-plot", "--out", "MODEL.json")
+    assert cal.returncode == 0, cal.stderr
+    return d
+
+
+def figures(csv_path: Path) -> dict[str, float]:
+    rows = list(csv.DictReader(csv_path.open()))
+    a = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    err = np.sqrt((a["x"] - a["x_ref"]) ** 2 + (a["y"] - a["y_ref"]) ** 2 + (a["z"] - a["z_ref"]) ** 2)
+    ok = np.isfinite(a["tunnel_dev"])
+    return {"duration_s": float(a["t"][-1] - a["t"][0]), "tunnel_max_m": float(np.nanmax(a["tunnel_dev"])),
+            "track_rms_m": float(np.sqrt(np.mean(err[ok] ** 2))), "force_mean_n": float(np.nanmean(a["f_norm"]))}
+
+
+@pytest.mark.slow
+def test_a_passive_session_through_the_emulator_agrees_with_the_simulation(files):
+    d = files
+    with running_emulator(d, "--patient-limb-length", str(LIMB_M), "--exercise", "EX.json",
+                          "--registration-out", "REG.json", "--realtime", idle_timeout=20.0) as emu:
+        run = rehab(d, "run", "EX.json", "--robot", "ur5e", "--host", emu.host, "--mode", "passive",
+                    "--patient", "P1", "--calibration", "MODEL.json", "--registration", "REG.json",
+                    "--handle-mass", "0.3", "--first-run-speed", "1", "--yes", "--out", "DIR", "--db", "db.sqlite",
+                    *LOOSE)
+    assert run.returncode == 0, run.stdout[-1500:] + run.stderr[-1500:]
+    assert emu.returncode == 0
+    doc = json.loads((d / "DIR" / "run.json").read_text())
+    assert [r["outcome"] for r in doc["repetitions"]] == ["completed"]
+    with sqlite3.connect(d / "db.sqlite") as db:
+        assert db.execute("select backend, outcome from sessions").fetchall() == [("ur5e", "completed")]
+    sim = rehab(d, "run", "EX.json", "--robot", "sim", "--mode", "passive", "--patient", "P1",
+                "--calibration", "MODEL.json", "--registration", "REG.json", "--yes", "--out", "SIM",
+                "--db", "sim.sqlite")
+    assert sim.returncode == 0, sim.stderr[-1500:]
+    emulated, simulated = figures(d / "DIR" / "repetition_1.csv"), figures(d / "SIM" / "repetition_1.csv")
+    # same world, same controller; they differ by the emulator's wall-clock loop (StepClock) and
+    # the F/T noise drawn in another order
+    assert emulated["duration_s"] == pytest.approx(simulated["duration_s"], rel=0.05)
+    assert emulated["tunnel_max_m"] == pytest.approx(simulated["tunnel_max_m"], abs=0.005)  # [m]
+    assert emulated["track_rms_m"] == pytest.approx(simulated["track_rms_m"], abs=0.004)  # [m]
+    assert emulated["force_mean_n"] == pytest.approx(simulated["force_mean_n"], abs=2.0)  # [N]
+
+
+@pytest.mark.slow
+def test_a_protective_stop_mid_session_is_recorded_as_failed_with_its_reason(files):
+    d = files
+    with running_emulator(d, "--patient-limb-length", str(LIMB_M), "--exercise", "EX.json",
+                          "--registration-out", "REG2.json", "--fault", "protective-stop@1.0",
+                          idle_timeout=20.0) as emu:
+        run = rehab(d, "run", "EX.json", "--robot", "ur5e", "--host", emu.host, "--mode", "passive",
+                    "--patient", "P1", "--calibration", "MODEL.json", "--registration", "REG2.json",
+                    "--handle-mass", "0.3", "--yes", "--out", "FAULT", "--db", "fault.sqlite", *LOOSE)
+    assert run.returncode == 1
+    assert "Traceback" not in run.stderr
+    rep = json.loads((d / "FAULT" / "run.json").read_text())["repetitions"][-1]
+    assert rep["outcome"] == "halted"
+    assert "PROTECTIVE_STOP" in rep["halt_reason"] or "script stopped" in rep["halt_reason"]
+    with sqlite3.connect(d / "fault.sqlite") as db:
+        (outcome, reason), = db.execute("select outcome, halt_reason from sessions").fetchall()
+    assert outcome == "halted" and reason == rep["halt_reason"]
+    assert emu.stats()["final_tcp_speed"] < 0.005
