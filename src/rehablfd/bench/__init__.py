@@ -5,4 +5,4 @@ returning a flat JSON-serialisable dict of figures. Benchmarks are not tests: no
 asserts a time.
 """
 
-SUITES: tuple[str, ...] = ("learning", "control", "sim", "perception")
+SUITES: tuple[str, ...] = ("learning", "control", "sim", "perception", "robot")

@@ -13,7 +13,8 @@ from rehablfd.errors import MissingDependencyError, RehabError
 
 HELP = (
     "Measure speed: 'learning' (DMP fit, corridor query vs movement_primitives and gmr), "
-    "'control' (the 500 Hz step), 'sim' (real-time factor), 'perception' (frames per second)."
+    "'control' (the 500 Hz step), 'sim' (real-time factor), 'perception' (frames per second), "
+    "'robot' (the 500 Hz loop through the real ur_rtde against the controller emulator)."
 )
 
 
