@@ -211,7 +211,7 @@ class StepClock:
     def dt(self, stamp: float) -> float:
         period = self.period
         delta = float(stamp) - self.previous
-        if not (delta - delta == 0.0):
+        if delta - delta != 0.0:  # NaN or inf
             return period
         self.previous = float(stamp)
         if delta <= 0.0:

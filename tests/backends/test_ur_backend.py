@@ -516,7 +516,7 @@ def test_the_loop_backstop_is_armed_only_while_the_arm_is_commanded():
 
     if signal.getsignal(signal.SIGALRM) != signal.SIG_DFL:
         pytest.skip("SIGALRM has a handler in this process")
-    b, c = make()
+    b, _ = make()
     with b:
         assert signal.getitimer(signal.ITIMER_REAL)[0] == 0.0
         b.send(np.array([0.02, 0, 0, 0, 0, 0]), 1.0)

@@ -21,9 +21,9 @@ import pytest
 pytest.importorskip("rtde_receive")
 pytest.importorskip("mujoco")
 
-from emulator_harness import emulator_env, running_emulator  # noqa: E402
+from emulator_harness import emulator_env, running_emulator
 
-from rehablfd.backends.ur_connect import probe_controller  # noqa: E402
+from rehablfd.backends.ur_connect import probe_controller
 
 CLIENT = Path(__file__).with_name("emulator_client.py")
 CLIENT_DEADLINE_S = 60.0
@@ -31,7 +31,7 @@ CLIENT_DEADLINE_S = 60.0
 
 def run_client(host: str, scenario: str, seconds: float = 1.0) -> dict:
     """tests/backends/emulator_client.py against ``host``; its JSON result (asserts it exited)."""
-    proc = subprocess.run([sys.executable, str(CLIENT), host, scenario, str(seconds)], capture_output=True,
+    proc = subprocess.run([sys.executable, str(CLIENT), host, scenario, str(seconds)], capture_output=True, check=False,
                           text=True, timeout=CLIENT_DEADLINE_S, env=emulator_env())
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
     assert proc.returncode == 0 and lines, f"client exit {proc.returncode}: {proc.stdout[-800:]} {proc.stderr[-1500:]}"
@@ -113,7 +113,7 @@ def test_the_emulator_stops_by_itself_without_a_client(tmp_path):
 
 def test_the_emulator_refuses_any_address_but_loopback(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "rehablfd.cli.main", "emulate-ur5e", "--host", "10.0.0.2"],
-                          capture_output=True, text=True, timeout=60, env=emulator_env(), cwd=tmp_path)
+                          capture_output=True, check=False, text=True, timeout=60, env=emulator_env(), cwd=tmp_path)
     assert proc.returncode in (1, 2)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "loopback" in lines[0] and "Traceback" not in proc.stderr

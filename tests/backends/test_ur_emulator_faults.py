@@ -11,8 +11,8 @@ import pytest
 pytest.importorskip("rtde_control")
 pytest.importorskip("mujoco")
 
-from emulator_harness import running_emulator  # noqa: E402
-from test_ur_emulator import run_client  # noqa: E402
+from emulator_harness import running_emulator
+from test_ur_emulator import run_client
 
 INJECT_AFTER_S = 0.3
 #: fault seen by the backend at most this long after it was injected [s] (generous: the backend

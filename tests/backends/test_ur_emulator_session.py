@@ -21,11 +21,11 @@ import pytest
 pytest.importorskip("rtde_control")
 pytest.importorskip("mujoco")
 
-from emulator_harness import emulator_env, running_emulator  # noqa: E402
+from emulator_harness import emulator_env, running_emulator
 
-from rehablfd.learning.dmp import CartesianDMP  # noqa: E402
-from rehablfd.learning.exercise import Exercise, save_exercise  # noqa: E402
-from rehablfd.learning.synthetic import demonstration  # noqa: E402
+from rehablfd.learning.dmp import CartesianDMP
+from rehablfd.learning.exercise import Exercise, save_exercise
+from rehablfd.learning.synthetic import demonstration
 
 LIMB_M = 0.55
 RUN_DEADLINE_S = 240.0
@@ -33,7 +33,7 @@ LOOSE = ["--stale-after", "100", "--max-period-gap", "250"]
 
 
 def rehab(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "rehablfd.cli.main", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "rehablfd.cli.main", *args], capture_output=True, check=False, text=True,
                           timeout=RUN_DEADLINE_S, env=emulator_env(), cwd=cwd)
 
 

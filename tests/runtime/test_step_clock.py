@@ -13,7 +13,13 @@ from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.dmp import CartesianDMP
 from rehablfd.learning.synthetic import demonstration
-from rehablfd.runtime import MAX_STEP_PERIODS, MIN_STEP_PERIODS, SessionSetup, StepClock, run_session
+from rehablfd.runtime import (
+    MAX_STEP_PERIODS,
+    MIN_STEP_PERIODS,
+    SessionSetup,
+    StepClock,
+    run_session,
+)
 
 PERIOD = 0.002
 TRACK_ATOL_M = 2e-3  # an ideal robot on a slow loop must still follow the reference to 2 mm

@@ -242,12 +242,12 @@ class UrRtdeBackend(StopOnExit):
             if self.link_lost:
                 self._note_link_lost("stopScript and disconnect")
                 _abandon(ctrl, recv)
-                return
-            if ctrl is not None:
-                self._quiet("stopScript", ctrl.stopScript)
-                self._quiet("control disconnect", ctrl.disconnect)
-            if recv is not None:
-                self._quiet("receive disconnect", recv.disconnect)
+            else:
+                if ctrl is not None:
+                    self._quiet("stopScript", ctrl.stopScript)
+                    self._quiet("control disconnect", ctrl.disconnect)
+                if recv is not None:
+                    self._quiet("receive disconnect", recv.disconnect)
 
     def _wait_until_still(self) -> None:
         if self._recv is None or self.link_lost:

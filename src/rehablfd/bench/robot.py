@@ -93,9 +93,9 @@ def run(quick: bool = False) -> dict[str, Any]:
             t0 = time.perf_counter()
             backend.connect()
             connect_s = time.perf_counter() - t0
-            recv = backend._recv  # noqa: SLF001 - the bench reads target_TCP_speed directly
+            recv = backend._recv
             assert recv is not None
-            ctrl = backend._ctrl  # noqa: SLF001
+            ctrl = backend._ctrl
             payload = []
             for _ in range(5 if quick else 20):
                 t = time.perf_counter()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import sys
 from pathlib import Path
@@ -38,7 +39,7 @@ def fault_spec(text: str) -> tuple[str, float | None, float]:
         val = float(value) if eq else None
     except ValueError:
         raise argparse.ArgumentTypeError(f"fault {text!r}: expected KIND[=VALUE]@SECONDS") from None
-    if not (at >= 0.0 and at < 1e6) or (val is not None and not (val == val and abs(val) < 1e6)):
+    if not (0.0 <= at < 1e6) or (val is not None and not (math.isfinite(val) and abs(val) < 1e6)):
         raise argparse.ArgumentTypeError(f"fault {text!r}: SECONDS must be >= 0 and VALUE finite")
     return kind, val, at
 
@@ -88,7 +89,12 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     try:
         from rehablfd.experiments.placement import place, sim_world
         from rehablfd.experiments.scenarios import get_scenario
-        from rehablfd.experiments.session import PatientSetup, _scenario_context, build_params, nominal_kappa
+        from rehablfd.experiments.session import (
+            PatientSetup,
+            _scenario_context,
+            build_params,
+            nominal_kappa,
+        )
     except ModuleNotFoundError as exc:
         from rehablfd.errors import MissingDependencyError
 

@@ -18,6 +18,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Self
 
 from rehablfd.backends.ur5e_emulator import wire
 from rehablfd.backends.ur5e_emulator.controller import (
@@ -162,8 +163,9 @@ class Ur5eEmulator:
         log.info("UR5e emulator on %s (RTDE %d, dashboard %d, script %d)", self.host, *self.ports)
         return self
 
-    def __enter__(self) -> Ur5eEmulator:
-        return self.start()
+    def __enter__(self) -> Self:
+        self.start()
+        return self
 
     def __exit__(self, *exc: object) -> None:
         self.stop("context exit")
@@ -392,7 +394,7 @@ class Ur5eEmulator:
                     self.timing.tick_compute_s.append(time.perf_counter() - t0)
                 due += period
                 self._check_idle()
-        except Exception as exc:  # noqa: BLE001 - the emulator must stop, not hang, on a bug
+        except Exception as exc:
             log.exception("emulator period loop failed")
             self.stop(f"period loop failed: {exc}")
 
