@@ -93,9 +93,10 @@ def run(quick: bool = False) -> dict[str, Any]:
             t0 = time.perf_counter()
             backend.connect()
             connect_s = time.perf_counter() - t0
-            recv = backend._recv
-            assert recv is not None
-            ctrl = backend._ctrl
+            # the bench reads target_TCP_speed and sends setPayload on ur_rtde's interfaces directly
+            recv: Any = backend._recv
+            ctrl: Any = backend._ctrl
+            assert recv is not None and ctrl is not None
             payload = []
             for _ in range(5 if quick else 20):
                 t = time.perf_counter()
