@@ -72,6 +72,8 @@ def test_a_passive_session_through_the_emulator_agrees_with_the_simulation(files
     assert [r["outcome"] for r in doc["repetitions"]] == ["completed"]
     with sqlite3.connect(d / "db.sqlite") as db:
         assert db.execute("select backend, outcome from sessions").fetchall() == [("ur5e", "completed")]
+    report = rehab(d, "report", "1", "--db", "db.sqlite", "--out", "REPORT.html")
+    assert report.returncode == 0 and (d / "REPORT.html").stat().st_size > 10_000, report.stderr[-800:]
     sim = rehab(d, "run", "EX.json", "--robot", "sim", "--mode", "passive", "--patient", "P1",
                 "--calibration", "MODEL.json", "--registration", "REG.json", "--yes", "--out", "SIM",
                 "--db", "sim.sqlite")
