@@ -96,6 +96,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="deadline to reach the robot [s] (default 3)"
     )
     p.add_argument(
+        "--stale-after", type=_args.positive_float, default=None, metavar="MS",
+        help="halt when the robot's measurement is older than this [ms], 1..100 (default 10; the emulator "
+             "on a shared machine needs more, docs/robot.md)"
+    )
+    p.add_argument(
+        "--max-period-gap", type=_args.positive_float, default=20.0, metavar="MS",
+        help="--robot ur5e: fault when the controller's data stop for, or a loop period takes, longer "
+             "than this [ms], 2..250 (default 20; the emulator on a shared machine needs more, docs/robot.md)"
+    )
+    p.add_argument(
         "--db", type=_args.path, help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd)"
     )
     p.add_argument(
@@ -116,6 +126,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     w.add_argument("--camera-serial", help="the wrist RealSense's serial number (default: the first camera)")
 
 
+def _stale_after_s(ms: float | None) -> float | None:
+    if ms is None:
+        return None
+    if not 1.0 <= ms <= 100.0:
+        raise RehabError(f"--stale-after: {ms:g} ms is outside 1..100 ms")
+    return ms / 1e3
+
+
+def _period_gap_s(ms: float) -> float:
+    if not 2.0 <= ms <= 250.0:
+        raise RehabError(f"--max-period-gap: {ms:g} ms is outside 2..250 ms")
+    return ms / 1e3
+
+
 def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
     from rehablfd.backends.ur_config import UrConfig
     from rehablfd.backends.ur_rtde import UrRtdeBackend
@@ -130,6 +154,7 @@ def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
     cfg = UrConfig(
         host=args.host,
         connect_timeout_s=args.connect_timeout,
+        max_period_gap_s=_period_gap_s(args.max_period_gap),
         handle_mass_kg=args.handle_mass,
         handle_cog_m=tuple(args.handle_cog),
         tcp_in_flange=tuple(args.tcp) if args.tcp else None,
@@ -328,6 +353,7 @@ def run(args: argparse.Namespace) -> int:
         repetitions=args.repetitions,
         max_start_offset_m=args.max_start_offset,
         out_dir=args.out,
+        stale_after_s=_stale_after_s(args.stale_after),
     )
     prep = prepare(opt)  # refuses before the store is opened or the robot contacted
     hand_eye = _check_trunk_watch(args, prep)
