@@ -508,3 +508,31 @@ def test_a_joint_dropped_at_the_clip_ends_is_trimmed_not_nan(medium, joint: str,
     assert len(res.trajectory.times) >= len(pts) - len(frames)
     dropped = [n for n in res.notes if "could not be placed at the clip's ends" in n]
     assert len(res.trajectory.times) == len(pts) or dropped
+
+
+#: the shoulder of an arm held forward from the first frame [m]: measured 0.2-2.3 cm (9-19 cm when
+#: its depth, read on the arm in front, was the reference)
+FORWARD_ARM_SHOULDER_MAX_ERR_M = 0.035
+
+
+def test_an_arm_held_in_front_of_the_shoulder_from_the_start_does_not_move_it(medium) -> None:  # type: ignore[no-untyped-def]
+    """A horizontal sweep starts with the arm pointing at the camera at shoulder height: the shoulder's
+    depth is the arm's from the first frame on, so no reference taken over the clip's first frames can
+    tell; the trunk's plane (other shoulder and hips) can."""
+    res, gt = oracle_result(medium("horizontal_abduction"))
+    names = list(res.keypoints[0].names)
+    k = names.index("right_shoulder")
+    err = [np.linalg.norm(f.xyz_camera[k] - gt.keypoints_camera["right_shoulder"][f.index]) for f in res.keypoints]
+    assert max(err) <= FORWARD_ARM_SHOULDER_MAX_ERR_M
+    assert any("the arm covered it" in n for n in res.notes)
+    assert wrist_rms_m(res, gt) <= 0.04
+
+
+def test_a_joint_outside_the_image_is_named_as_such(medium) -> None:  # type: ignore[no-untyped-def]
+    """A forward flexion to 150° with the camera aimed at the default height: the raised hand leaves the
+    image, and the error says so instead of 'no depth at the joint'."""
+    from rehablfd.perception.synthetic.scene import CameraConfig
+
+    path = medium("forward_flexion", camera=CameraConfig(target_height_m=1.15), duration_s=3.0)
+    with pytest.raises(RehabError, match=r"right wrist lost in frames .*outside the image \(the camera does not frame"):
+        oracle_result(path)

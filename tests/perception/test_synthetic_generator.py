@@ -61,3 +61,22 @@ def test_same_seed_same_recording() -> None:
         np.testing.assert_array_equal(x.depth, y.depth)
         np.testing.assert_array_equal(x.color, z.color)  # the seed drives the depth noise only
         assert not np.array_equal(x.depth, z.depth)
+
+
+def test_the_camera_is_aimed_to_frame_an_overhead_exercise_and_left_alone_otherwise() -> None:
+    """An exercise that takes the hand above the default view raises the aim point (as a therapist
+    aims the camera); the paper's three keep the default aim, so their renders do not change."""
+    from rehablfd.perception.synthetic.generator import Demonstration, DemoConfig
+
+    default = DemoConfig().camera.for_person(Demonstration(DemoConfig()).shape.shoulder_height).target_height_m
+    for ex in ("elbow_flexion", "shoulder_rotation", "shoulder_abduction"):
+        assert Demonstration(DemoConfig(exercise=ex)).camera.target_height_m == default
+    d = Demonstration(DemoConfig(exercise="forward_flexion", duration_s=4.0, fps=15.0, repetitions=1))
+    assert d.camera.target_height_m > default
+    intr, t_cw = d.intrinsics, np.linalg.inv(d.T_world_camera)
+    for k in range(d.n_frames):
+        _, kp = d._parts(k)
+        for name in ("right_wrist", "right_index_mcp", "left_hip", "right_hip"):
+            u, v = intr.project(kp[name])
+            assert 0 <= u < intr.width and 0 <= v < intr.height, (k, name)
+    del t_cw

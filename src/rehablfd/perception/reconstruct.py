@@ -19,6 +19,7 @@ Steps (paper §III-A, with the choices docs/perception.md explains):
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +32,7 @@ from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
 from rehablfd.perception.chest import ChestParams, chest_turn, fit_plane, turned_about_z
+from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.perception.gaps import GapPolicy, KeypointLostError, bridge_gaps, format_runs, runs
 from rehablfd.perception.knuckles import KnuckleFit, thumb_directions
 from rehablfd.perception.lifting import SurfaceOffsets
@@ -52,6 +54,8 @@ class NoPersonError(RehabError):
 #: elbow flexion and the frontal abduction are the same numbers under the chain's names)
 CHART_ANGLES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation", "forward_flexion",
                                  "horizontal_adduction")
+#: the arm's image within this of a trunk keypoint [m] makes that keypoint's depth the arm's
+PLANE_CLEARANCE_M = 0.08
 AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")
 #: where the body frame's origin comes from (``ReconstructParams.shoulder``)
 SHOULDER_MODES = ("trunk", "keypoint")
@@ -84,6 +88,11 @@ class ReconstructParams:
     #: more than this [m] is of something in front of it (the hand), and takes the carried range
     #: (:func:`_unoccluded_shoulder`); None: the reading as it is
     shoulder_occluder_m: float | None = 0.03
+    #: a shoulder reading nearer than the trunk's frontal plane (other shoulder and hips) by more
+    #: than this [m] is the arm in front of it, replaced by the plane's point before anything else
+    #: (a reference that does not assume the clip starts with the arm away from the shoulder);
+    #: None: off
+    shoulder_plane_occluder_m: float | None = 0.06
     #: the body frame's turn about the trunk's long axis: ``'keypoints'``, the two shoulders'
     #: depth difference (the paper), or ``'chest'``, the plane of the chest's depth points
     #: (:mod:`~rehablfd.perception.chest`; the pitch and roll stay the keypoints'); where the
@@ -180,12 +189,18 @@ def required_keypoints(arm: str) -> tuple[str, ...]:
 
 def _why(obs: Observations, k: int, idx: NDArray[np.int64], hidden: NDArray[np.bool_] | None = None) -> str:
     """'not detected in 12, no depth in 30' for keypoint ``k`` over observation indices ``idx``."""
-    no_depth = int(obs.no_depth[idx, k].sum())
+    uv = obs.uv[idx, k]
+    w, h = obs.intrinsics.width, obs.intrinsics.height
+    outside = np.isfinite(uv).all(axis=1) & ((uv[:, 0] < 0) | (uv[:, 0] > w - 1) | (uv[:, 1] < 0) | (uv[:, 1] > h - 1))
+    no_depth = int((obs.no_depth[idx, k] & ~outside).sum())
+    out_of_view = int((obs.no_depth[idx, k] & outside).sum())
     no_person = int((obs.people[idx] == 0).sum())
     skipped = int((obs.people[idx] < 0).sum())
     behind = int(hidden[idx, k].sum()) if hidden is not None else 0
-    other = len(idx) - no_depth - no_person - behind - skipped
+    other = len(idx) - no_depth - out_of_view - no_person - behind - skipped
     parts = []
+    if out_of_view:
+        parts.append(f"outside the image (the camera does not frame the arm there) in {out_of_view}")
     if behind:
         parts.append(f"hidden behind something in front of the arm in {behind}")
     if no_person:
@@ -286,8 +301,53 @@ def _occluded_readings(raw: Array, carried: Array, margin_m: float) -> NDArray[n
     return np.isfinite(r_raw) & np.isfinite(r_tr) & (r_tr - r_raw > margin_m)
 
 
+def _segment_distance(p: Array, a: Array, b: Array) -> Array:
+    """Per row, the distance of ``p`` to the segment ``a -> b`` (each (m, d))."""
+    ab = b - a
+    lam = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + lam[:, None] * ab), axis=1)
+
+
+def _arm_covers(points: Array, out: Array, arm: str, intrinsics: Intrinsics, clearance_m: float) -> NDArray[np.bool_]:
+    """Frames where the image of the exercising arm (the upper arm's distal half, the forearm, the
+    hand) passes within ``clearance_m`` of ``points`` (m, 3) [m] (at the points' depth)."""
+    def px(q: Array) -> Array:
+        return np.column_stack((intrinsics.fx * q[:, 0] / q[:, 2] + intrinsics.cx,
+                                intrinsics.fy * q[:, 1] / q[:, 2] + intrinsics.cy))
+    s, e, w = (out[:, _k(f"{arm}_{j}")] for j in ("shoulder", "elbow", "wrist"))
+    hand = np.where(np.isfinite(out[:, _k("middle_mcp")]), out[:, _k("middle_mcp")], w)
+    chain = [0.5 * (s + e), e, w, hand]
+    target = px(points)
+    radius = clearance_m * intrinsics.fx / points[:, 2]
+    covered = np.zeros(len(points), dtype=bool)
+    for a, b in itertools.pairwise(chain):
+        d = _segment_distance(target, px(a), px(b))
+        covered |= np.nan_to_num(d, nan=np.inf) < radius
+    return covered
+
+
+def _shoulder_on_trunk_plane(raw: Array, trunk: dict[str, Array], arm: str) -> Array:
+    """The exercising shoulder's pixel ray (``raw`` (m, 3) [m]) met with the trunk's frontal plane:
+    the plane through the other shoulder spanned by the hips' lateral axis and the trunk's up
+    (other shoulder minus the hips' midpoint). The shoulders lie in it when the thorax turns with
+    the pelvis; an arm held in front of the shoulder (a reach or a horizontal sweep that starts
+    forward) cannot move it, unlike the shoulder's own depth reading or a reference placed over
+    the clip's first frames. NaN where a point is missing or the ray runs along the plane."""
+    other = "left" if arm == "right" else "right"
+    s_o = trunk[f"{other}_shoulder"]
+    lateral = trunk[f"{arm}_hip"] - trunk[f"{other}_hip"]
+    up = s_o - 0.5 * (trunk["left_hip"] + trunk["right_hip"])
+    normal = np.cross(lateral, up)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    d = raw / np.linalg.norm(raw, axis=1, keepdims=True)
+    den = np.sum(normal * d, axis=1)
+    t = np.sum(normal * s_o, axis=1) / np.where(np.abs(den) > 0.2, den, np.nan)
+    return d * t[:, None]
+
+
 def _clear_shoulder_before_arm(out: Array, times: Array, frames: NDArray[np.int64], fps: float,
-                               params: ReconstructParams, first_window: int, notes: list[str]) -> None:
+                               intrinsics: Intrinsics, params: ReconstructParams, first_window: int,
+                               notes: list[str]) -> None:
     """The exercising shoulder's readings of something in front of it replaced (in place) before
     the elbow is placed from it.
 
@@ -311,6 +371,23 @@ def _clear_shoulder_before_arm(out: Array, times: Array, frames: NDArray[np.int6
         except KeypointLostError:
             return
         trunk[name] = _smooth_finite_runs(series, fps, params.smoothing)
+    sk = _k(f"{arm}_shoulder")
+    if params.shoulder_plane_occluder_m is not None:
+        on_plane = _shoulder_on_trunk_plane(out[:, sk], trunk, arm)
+        # the plane needs the other shoulder and the hips themselves: not where the arm covers one
+        carriers_covered = np.zeros(len(out), dtype=bool)
+        for name in (f"{other}_shoulder", "left_hip", "right_hip"):
+            carriers_covered |= _arm_covers(out[:, _k(name)], out, arm, intrinsics, PLANE_CLEARANCE_M)
+        on_plane[carriers_covered] = np.nan
+        # an occluder of the shoulder is the arm itself: its image must cover the shoulder's
+        hidden = (_occluded_readings(out[:, sk], on_plane, params.shoulder_plane_occluder_m)
+                  & _arm_covers(out[:, sk], out, arm, intrinsics, PLANE_CLEARANCE_M))
+        if hidden.any():
+            notes.append(f"shoulder: the arm covered it in frames {format_runs(frames, runs(hidden))}; placed on "
+                         "the plane of the other shoulder and the hips there")
+            out[hidden, sk] = on_plane[hidden]
+            series, _ = bridge_gaps(times, out[:, sk].copy(), frames, "shoulder", params.gaps)
+            trunk[f"{arm}_shoulder"] = _smooth_finite_runs(series, fps, params.smoothing)
     rot, origin = body_frames(trunk["left_shoulder"], trunk["right_shoulder"], trunk["right_hip"], arm,
                               params.body_frame, frames, first_window=first_window)
     carriers = np.stack([trunk[n] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
@@ -319,7 +396,6 @@ def _clear_shoulder_before_arm(out: Array, times: Array, frames: NDArray[np.int6
     except RehabError:
         return
     carried = lowpass_zero_phase(carried, fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
-    sk = _k(f"{arm}_shoulder")
     hidden = _occluded_readings(out[:, sk], carried, params.shoulder_occluder_m)
     if hidden.any():
         cleaned = _unoccluded_shoulder(out[:, sk], origin, carried, times, frames, fps, params, notes)
@@ -551,7 +627,7 @@ def reconstruct(obs: Observations, params: ReconstructParams = ReconstructParams
     if unpulled is not None:
         unpulled[:, wk] = fused_wrist
     first_window = max(1, round(params.first_window_s * obs.fps))
-    _clear_shoulder_before_arm(out, times, fr, obs.fps, params, first_window, notes)
+    _clear_shoulder_before_arm(out, times, fr, obs.fps, obs.intrinsics, params, first_window, notes)
     if unpulled is not None:
         unpulled[:, _k(f"{arm}_shoulder")] = out[:, _k(f"{arm}_shoulder")]
     repaired, dropped = _place_arm(out, times, from_bone, focal, params, axes)

@@ -114,6 +114,9 @@ class Demonstration:
         self.angles = exercise_angles(config.exercise, self.times, config.duration_s, config.repetitions)
         self.T_world_camera = self.camera.T_world_camera()
         self.T_world_person = frames.transform(rot_z(np.radians(config.trunk_yaw_deg)), np.zeros(3))
+        if config.camera.target_height_m is None:
+            self.camera = self._framed(self.camera)
+            self.T_world_camera = self.camera.T_world_camera()
         self.other_shape = self.shape
         self.palettes = (humanoid.Palette(), humanoid.SECOND_PERSON_PALETTE)
         if config.scenario == "two_people_far_central":
@@ -130,6 +133,35 @@ class Demonstration:
         self._keypoints: dict[str, list[Array]] = {k: [] for k in KEYPOINTS}
         self._visible: dict[str, list[bool]] = {k: [] for k in KEYPOINTS}
         self._done = False
+
+    def _framed(self, camera: CameraConfig) -> CameraConfig:
+        """``camera`` aimed, and if need be stepped back (to 3 m), so that the exercise keeps the
+        arm and the trunk in the image (an overhead flexion leaves the default view), as a
+        therapist would set it up: the aim point at the middle of the motion's height span. Clips
+        that fit keep the default placement."""
+        world = []
+        for k in range(self.n_frames):
+            right, left = _person_pose(self.shape, self.config.arm, self.angles[k])
+            arm = right if self.config.arm == "right" else left
+            trunk = trunk_points(self.shape)
+            world += [frames.apply(self.T_world_person, p) for p in (
+                arm.elbow, arm.wrist, arm.index_mcp, arm.pinky_mcp,
+                *(trunk[n] for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "head")))]
+        pts = np.array(world)
+
+        def fits(cam: CameraConfig) -> bool:
+            intr = cam.intrinsics()
+            p = frames.apply(frames.invert(cam.T_world_camera()), pts)
+            u, v = intr.fx * p[:, 0] / p[:, 2] + intr.cx, intr.fy * p[:, 1] / p[:, 2] + intr.cy
+            mu, mv = 0.04 * cam.width, 0.04 * cam.height
+            return bool(np.all((u >= mu) & (u <= cam.width - 1 - mu) & (v >= mv) & (v <= cam.height - 1 - mv)))
+
+        if fits(camera):
+            return camera
+        aimed = replace(camera, target_height_m=0.5 * (float(pts[:, 2].min()) + float(pts[:, 2].max())))
+        while not fits(aimed) and aimed.distance_m < 3.0:
+            aimed = replace(aimed, distance_m=round(aimed.distance_m + 0.1, 2))
+        return aimed
 
     def _parts(self, k: int) -> tuple[list[Part], dict[str, Array]]:
         cfg = self.config
