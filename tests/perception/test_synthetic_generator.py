@@ -66,7 +66,7 @@ def test_same_seed_same_recording() -> None:
 def test_the_camera_is_aimed_to_frame_an_overhead_exercise_and_left_alone_otherwise() -> None:
     """An exercise that takes the hand above the default view raises the aim point (as a therapist
     aims the camera); the paper's three keep the default aim, so their renders do not change."""
-    from rehablfd.perception.synthetic.generator import Demonstration, DemoConfig
+    from rehablfd.perception.synthetic.generator import DemoConfig, Demonstration
 
     default = DemoConfig().camera.for_person(Demonstration(DemoConfig()).shape.shoulder_height).target_height_m
     for ex in ("elbow_flexion", "shoulder_rotation", "shoulder_abduction"):
