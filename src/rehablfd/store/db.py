@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from rehablfd import analysis
 from rehablfd.errors import InputFileError, ParameterError
+from rehablfd.patient_id import check_patient_id
 from rehablfd.store.owner import Owner, is_gone, this_process
 from rehablfd.store.schema import (  # noqa: F401 - LOG_COLUMNS, OUTCOMES re-exported: the store's API
     INTERRUPTED_REASON,
@@ -186,8 +187,7 @@ class SessionStore:
         forearm_m: float | None = None,
         notes: str = "",
     ) -> None:
-        if not patient_id or len(patient_id) > 64:
-            raise ParameterError("patient id: expected 1-64 characters (a pseudonym, not a name)")
+        check_patient_id(patient_id)
         if arm not in ("right", "left"):
             raise ParameterError(f"patient arm: expected 'right' or 'left', got {arm!r}")
         if not (0.2 < float(limb_length_m) < 1.2):
