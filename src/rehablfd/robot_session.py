@@ -56,6 +56,8 @@ from rehablfd.learning.force_model import ForceModel
 from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.learning.plausibility import LIMB_LENGTH_RANGE_M
 from rehablfd.patient_id import check_patient_id
+from rehablfd.patients.feasibility import check_reference, patient_arm
+from rehablfd.patients.rom import RangeOfMotion
 from rehablfd.runtime import (
     BodyFrameConverter,
     LogSink,
@@ -316,6 +318,8 @@ class RunOptions:
     #: the controller's staleness limit [s] (None: ControllerParams' 10 ms); looser only for the
     #: controller emulator on a shared machine (docs/robot.md)
     stale_after_s: float | None = None
+    #: the patient's range of motion (None: normal adult ranges), checked against the scaled path
+    rom: RangeOfMotion | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -358,6 +362,9 @@ def prepare(opt: RunOptions) -> Prepared:
         raise ParameterError(f"limb length: {limb!r} m is not a human arm (expected {lo:g}..{hi:g} m)")
     if opt.repetitions < 1:
         raise ParameterError(f"--repetitions: expected >= 1, got {opt.repetitions}")
+    # the scaled path against the patient's arm, before anything moves (reach, segments, ROM)
+    check_reference(ex.dmp.reference_path(float(limb)), patient_arm(float(limb), reg.arm if reg and reg.arm else "right",
+                                                                   opt.rom))
     params = build_params(opt.mode, ex, opt.alpha)
     if opt.stale_after_s is not None:
         params = replace(params, stale_after=float(opt.stale_after_s))

@@ -64,9 +64,9 @@ def test_a_150_degree_flexion_is_refused_for_a_patient_limited_to_90_naming_phas
     msg = str(err.value)
     assert "elevation in the plane of elevation 90°" in msg and "beyond the patient's 90°" in msg
     assert "\n" not in msg
-    # where it first exceeds 92° (90 + the 2° tolerance): the raised cosine's share of the way there
+    # where it first exceeds 95° (90 + the 5° tolerance): the raised cosine's share of the way there
     pct = float(msg.split(" % of the path")[0].rsplit(" ", 1)[-1])
-    share = np.arccos(1.0 - 2.0 * (92.0 - 5.0) / 145.0) / np.pi
+    share = np.arccos(1.0 - 2.0 * (95.0 - 5.0) / 145.0) / np.pi
     prog = np.log(_phases(len(pos))[0] / _phases(len(pos))) / 4.0
     expected = 100.0 * prog[int(np.ceil(share * (len(pos) - 1)))]
     assert pct == pytest.approx(expected, abs=1.0)
@@ -74,12 +74,12 @@ def test_a_150_degree_flexion_is_refused_for_a_patient_limited_to_90_naming_phas
 
 def test_a_path_beyond_the_patients_reach_is_refused_by_how_much() -> None:
     pos, q = _wrist_poses(np.zeros(50), np.linspace(10.0, 90.0, 50), 0.0)
-    with pytest.raises(InfeasiblePathError, match=r"beyond 100\.0 % by 2\.8 cm"):
+    with pytest.raises(InfeasiblePathError, match=r"beyond 101\.8 % by 1\.8 cm"):
         check_path(_phases(50), pos * 1.05, q, PatientArm(UPPER, FORE))
 
 
 def test_a_path_from_other_proportions_puts_the_elbow_in_the_air() -> None:
-    pos, q = _wrist_poses(np.full(50, 90.0), np.linspace(10.0, 80.0, 50), 90.0, upper=0.25, fore=0.31)
+    pos, q = _wrist_poses(np.full(50, 90.0), np.linspace(10.0, 80.0, 50), 90.0, upper=0.20, fore=0.36)
     f = assess(_phases(50), pos, q, PatientArm(0.31, 0.25))
     assert not f.ok and "elbow" in f.problems[0] and "upper arm" in f.problems[0]
 

@@ -7,7 +7,7 @@ import argparse
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 T = TypeVar("T", int, float)
 
@@ -215,6 +215,46 @@ def strap(text: str) -> tuple[str, float | None]:
     if not (math.isfinite(angle) and lo <= angle <= hi):
         raise argparse.ArgumentTypeError(f"{name}: {value} deg is outside its range of motion {lo:g}..{hi:g} deg")
     return name, angle
+
+
+def rom_limit(text: str) -> tuple[str, float]:
+    """``--rom NAME=DEG``: one range-of-motion limit of the patient, by clinical name."""
+    from rehablfd.patients.rom import LIMIT_NAMES
+
+    name, sep, value = text.partition("=")
+    name = name.strip().replace("-", "_")
+    if not sep or name not in LIMIT_NAMES:
+        raise argparse.ArgumentTypeError(f"expected NAME=DEG with NAME one of {', '.join(LIMIT_NAMES)}, got {text!r}")
+    try:
+        deg = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: expected degrees, got {value!r}") from None
+    if not (math.isfinite(deg) and 0.0 <= deg <= 180.0):
+        raise argparse.ArgumentTypeError(f"{name}: expected 0-180 degrees, got {value!r}")
+    return name, deg
+
+
+def add_rom_option(p: argparse.ArgumentParser) -> None:
+    """``--rom NAME=DEG`` (repeatable): the patient's range of motion, checked against the scaled path
+    before anything moves (:mod:`rehablfd.patients.feasibility`)."""
+    from rehablfd.patients.rom import LIMIT_NAMES
+
+    p.add_argument("--rom", type=rom_limit, action="append", default=[], metavar="NAME=DEG", help=(
+        "a limit of the patient's active range of motion (repeatable), e.g. --rom forward_flexion=90; the path "
+        "is refused before any motion where it needs more (names: " + ", ".join(LIMIT_NAMES) +
+        "; default: normal adult ranges, AAOS)"))
+
+
+def rom(values: list[tuple[str, float]]) -> Any:
+    """The ``--rom`` options as a :class:`~rehablfd.patients.rom.RangeOfMotion` (normal adult where not given)."""
+    from rehablfd.errors import ParameterError
+    from rehablfd.patients.rom import RangeOfMotion
+
+    names = [n for n, _ in values]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ParameterError(f"--rom: {', '.join(twice)} given twice")
+    return RangeOfMotion().with_limits(**dict(values))
 
 
 def add_strap_option(p: argparse.ArgumentParser) -> None:

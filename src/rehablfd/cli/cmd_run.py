@@ -38,6 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="passive | assisted | resistive (default passive)")
     p.add_argument("--alpha", type=float, help="passive speed factor in (0, 1] (default 0.5)")
     p.add_argument("--patient", type=_args.patient_id, required=True, help="the patient's pseudonymous id")
+    _args.add_rom_option(p)
     p.add_argument(
         "--calibration",
         type=Path,
@@ -354,6 +355,7 @@ def run(args: argparse.Namespace) -> int:
         max_start_offset_m=args.max_start_offset,
         out_dir=args.out,
         stale_after_s=_stale_after_s(args.stale_after),
+        rom=_args.rom(args.rom),
     )
     prep = prepare(opt)  # refuses before the store is opened or the robot contacted
     hand_eye = _check_trunk_watch(args, prep)

@@ -134,6 +134,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="any other controller parameter (e.g. --set gamma=0.02 --set deadband=1)")
     _args.add_strap_option(p)
+    _args.add_rom_option(p)
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
 
 
@@ -177,8 +178,12 @@ def run(args: argparse.Namespace) -> int:
     build_params(mode, exercise.dmp.tau, overrides)  # a refused parameter stops here: no work, no file, no session
     from rehablfd.sim.patient import PatientSpec
 
-    exercise.dmp.reference_path(limb)  # the limb length, checked as the session will
+    scaled_path = exercise.dmp.reference_path(limb)  # the limb length, checked as the session will
     PatientSpec(limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg)
+    if not args.unscaled:  # the unscaled baseline asks for more than the patient's reach on purpose
+        from rehablfd.patients.feasibility import check_reference, patient_arm
+
+        check_reference(scaled_path, patient_arm(limb, rom=_args.rom(args.rom)))
     calibration_file = Path(args.calibration) if args.calibration not in ("auto", "none") else None
     # a calibration file is checked before the output is claimed (a refused input writes nothing);
     # a calibration on the simulated patient is work, done after

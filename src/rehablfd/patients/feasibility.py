@@ -5,8 +5,9 @@ frame's x axis along the forearm (docs/conventions.md). With the patient's segme
 elbow of every knot follows, ``E = W - L_f x``, and from the shoulder, elbow and wrist the angles
 of :mod:`.arm_model`. Three things are checked at every knot:
 
-* **reach**: ``|W| <= L_u + L_f - reach_margin_m`` (beyond it the robot would pull the arm apart
-  at the shoulder; a straight elbow is a locked toggle that takes no compliance);
+* **reach**: ``|W| <= L_u + L_f - reach_margin_m + max_overreach_m`` (beyond it the robot would
+  pull the arm apart at the shoulder; a straight elbow is a locked toggle that takes no compliance;
+  the shoulder girdle's few millimetres of give are the overreach allowed);
 * **segments**: ``| |E| - L_u | <= segment_tolerance_m``: the path's position and its forearm
   direction agree with this patient's upper arm (a path scaled from a body of other proportions
   can ask for an elbow in the air);
@@ -45,12 +46,16 @@ class PatientArm:
     forearm_m: float
     arm: str = "right"
     rom: RangeOfMotion = field(default_factory=RangeOfMotion)
-    #: the wrist stays at least this much inside full reach [m]
+    #: the wrist stays at least this much inside full reach [m] (a clinical choice; 0: full reach)
     reach_margin_m: float = 0.0
-    #: allowed disagreement between the path's elbow and the patient's upper arm [m]
-    segment_tolerance_m: float = 0.03
+    #: how far beyond full reach a path may ask [m]: the shoulder girdle's give, and the rounding of a
+    #: straight-arm path scaled to the patient
+    max_overreach_m: float = 0.01
+    #: allowed disagreement between the path's elbow and the patient's upper arm [m]: a perceived
+    #: forearm axis is a few degrees off (docs/perception.md), which moves the implied elbow by cm
+    segment_tolerance_m: float = 0.08
     #: angles may exceed a limit by this much before the path is refused [deg]
-    rom_tolerance_deg: float = 2.0
+    rom_tolerance_deg: float = 5.0
 
     def __post_init__(self) -> None:
         for name in ("upper_arm_m", "forearm_m"):
@@ -59,7 +64,7 @@ class PatientArm:
                 raise RehabError(f"patient {name.removesuffix('_m').replace('_', ' ')}: expected 0.1-0.6 m, got {v!r}")
         if self.arm not in ("right", "left"):
             raise RehabError(f"patient arm must be 'right' or 'left', got {self.arm!r}")
-        for name in ("reach_margin_m", "segment_tolerance_m", "rom_tolerance_deg"):
+        for name in ("reach_margin_m", "max_overreach_m", "segment_tolerance_m", "rom_tolerance_deg"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.0):
                 raise RehabError(f"{name}: expected a finite value >= 0, got {v!r}")
@@ -103,7 +108,7 @@ def assess(phases: Array, positions: Array, quaternions: Array, patient: Patient
     ang = arm_angles(elbow, x)
     prog = _progress(phases)
     problems: list[tuple[int, str]] = []
-    limit = 1.0 - patient.reach_margin_m / patient.limb_length_m
+    limit = 1.0 + (patient.max_overreach_m - patient.reach_margin_m) / patient.limb_length_m
     far = np.flatnonzero(reach > limit + 1e-9)
     if far.size:
         i = int(far[0])
@@ -136,3 +141,23 @@ def check_path(phases: Array, positions: Array, quaternions: Array, patient: Pat
         more = f" (and {len(f.problems) - 1} more)" if len(f.problems) > 1 else ""
         raise InfeasiblePathError(f"infeasible for this patient: {f.problems[0]}{more}")
     return f
+
+
+#: the upper arm's share of the shoulder-to-wrist length when registration did not split it:
+#: Winter, *Biomechanics and Motor Control of Human Movement* (2009), Table 4.1, upper arm 0.186 H
+#: and forearm 0.146 H (the simulated patient's proportions)
+UPPER_ARM_FRACTION = 0.186 / (0.186 + 0.146)
+
+
+def patient_arm(limb_length_m: float, arm: str = "right", rom: RangeOfMotion | None = None,
+                upper_arm_m: float | None = None) -> PatientArm:
+    """A :class:`PatientArm` of ``limb_length_m`` [m], split by :data:`UPPER_ARM_FRACTION` unless
+    ``upper_arm_m`` is known."""
+    upper = UPPER_ARM_FRACTION * limb_length_m if upper_arm_m is None else float(upper_arm_m)
+    return PatientArm(upper_arm_m=upper, forearm_m=limb_length_m - upper, arm=arm,
+                      rom=rom if rom is not None else RangeOfMotion())
+
+
+def check_reference(path: object, patient: PatientArm) -> Feasibility:
+    """:func:`check_path` on a :class:`~rehablfd.learning.reference.ReferencePath`'s knots."""
+    return check_path(path.phases, path.positions, path.quaternions, patient)  # type: ignore[attr-defined]

@@ -81,6 +81,10 @@ class RangeOfMotion:
         return np.where(np.isfinite(p), np.interp(np.nan_to_num(p), knots, limits), 180.0)
 
 
+#: the clinical names of the limits (``RangeOfMotion.with_limits``, ``--rom NAME=DEG``)
+LIMIT_NAMES: tuple[str, ...] = tuple(f.name.removesuffix("_deg") for f in fields(RangeOfMotion))
+
+
 @dataclass(frozen=True)
 class RomViolation:
     """One sample outside the range: which limit, the value and the limit [deg]."""
