@@ -23,6 +23,8 @@ HALT_FORCE_CEILING_N = 50.0
 A_MAX_CEILING = 2.0
 #: 40 N at 4 Hz: the paper's largest intentional force at the top of voluntary motion [N Hz]
 VOLUNTARY_ENVELOPE_NHZ = 160.0
+#: most reversals one exercise may make before the supervisor halts (``max_reversals``)
+MAX_REVERSALS_CEILING = 100
 
 
 def _num(name: str, value: object, lo: float, hi: float, lo_open: bool = False) -> float:
@@ -134,6 +136,16 @@ class ControllerParams:
         Path-speed cap of a reversal [m/s] (default the paper's passive 0.1 m/s), ``<= v_max``.
     kappa_max : float
         Cap on κ = max(ε_min, ε + γ f_t): 1 = never faster than the demonstration. In (0, 1].
+    max_reversals : int
+        Reversals allowed in one exercise (one run of the path): when the last of them has ended
+        (the force back inside, the robot backed off) the supervisor halts instead of resuming,
+        with the reason "path blocked". A range-of-motion block otherwise reverses, resumes and
+        meets the block again until the time limit. In [1, 100]; default 5.
+    stall_after_s : float
+        A force-paced mode (γ > 0) whose pace stays below
+        :data:`~rehablfd.control.supervisor.STALL_KAPPA` of the demonstration's, or a reversal
+        held at the start with the force still outside, for this long halts with the reason
+        "stalled" [s] (the patient's effort no longer carries the exercise). In (0, 600]; default 10.
     """
 
     mode: ModeParams
@@ -161,6 +173,8 @@ class ControllerParams:
     reverse_kappa: float = 0.5
     reverse_speed: float = 0.1
     kappa_max: float = 1.0
+    max_reversals: int = 5
+    stall_after_s: float = 10.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.mode, ModeParams):
@@ -224,6 +238,16 @@ class ControllerParams:
             _num("reverse_speed", self.reverse_speed, 0.0, self.v_max, lo_open=True),
         )
         fix(self, "kappa_max", _num("kappa_max", self.kappa_max, 0.0, 1.0, lo_open=True))
+        n = self.max_reversals
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_REVERSALS_CEILING:
+            raise ParameterError(
+                f"max_reversals: expected an integer in [1, {MAX_REVERSALS_CEILING}], got {n!r}"
+            )
+        fix(
+            self,
+            "stall_after_s",
+            _num("stall_after_s", self.stall_after_s, 0.0, 600.0, lo_open=True),
+        )
         if self.mode.eps > self.kappa_max:
             raise ParameterError(
                 f"mode.eps: baseline {self.mode.eps:g} is above kappa_max {self.kappa_max:g}"

@@ -11,7 +11,9 @@ Stages, in order (docs/control.md has the equations and thresholds):
    limit, tunnel (position and orientation distance to the reference at ``s``): any -> HALT.
 2. **Law** - forward tangent ``u_t`` (eq. 1), ``f_t`` with deadband and ``f_o`` (eqs. 2-3).
 3. **Supervisor** - corridor at ``s``: FORWARD -> REVERSING on a violation, back to FORWARD
-   when the force is inside again (with hysteresis).
+   when the force is inside again (with hysteresis); HALT instead of the resume after
+   ``max_reversals`` reversals, and after ``stall_after_s`` without progress
+   (:func:`~rehablfd.control.supervisor.repetition_policy`).
 4. **Pace** - eq. 4 with the demonstration-pace cap, the path-speed cap, the braking envelope
    at the ends and the acceleration limit (``resume_accel`` out of a reversal, until the
    forward pace is back); explicit integration of ``s``.
@@ -33,6 +35,7 @@ import math
 from dataclasses import replace
 from typing import Protocol
 
+from rehablfd.control.approach import approach_done, approach_twist
 from rehablfd.control.command import hold_still, sample_within_speed, twist
 from rehablfd.control.halting import NAN, NAN3, halt, nan_diagnostics, stay_halted
 from rehablfd.control.law import (
@@ -49,6 +52,7 @@ from rehablfd.control.supervisor import (
     input_fault,
     orientation_error,
     plan_phase,
+    repetition_policy,
     tunnel_fault,
 )
 from rehablfd.control.types import (
@@ -225,6 +229,11 @@ def _step(
     reason = corridor_fault(lower, upper)
     if reason:
         return halt(state, t_now, reason, params)
+    if state.approaching:
+        if not approach_done(pos_err, ang_err):
+            return _approach(state, params, path, dt, t_now, stamp, p, q, checked, (f_t, f_t_raw, f_o),
+                             (lower, upper))
+        state = replace(state, approaching=False, stall_steps=0)
 
     # stages 3-4: supervisor and pace
     events: list[Event] = []
@@ -233,6 +242,13 @@ def _step(
     mode, count, holding, s_new, s_dot_new, kappa, capped, resuming = _supervise(
         state, params, path, f_t, force_norm, lower, upper, t_now, dt, events
     )
+    reversals, stall_steps, reason = repetition_policy(
+        events, mode, holding, kappa, state.reversals, state.stall_steps, params, dt
+    )
+    if reason:
+        halted = halt(replace(state, reversals=reversals), t_now, reason, params, force_norm)
+        kept = tuple(e for e in events if e.kind is not EventKind.RESUME)
+        return replace(halted, events=kept + halted.events)
 
     # stage 5: the command towards the reference at the new phase
     backwards = mode is Mode.REVERSING and s_dot_new > 0.0  # the reversal's own speed cap
@@ -272,6 +288,9 @@ def _step(
         resuming=resuming,
         reset_note="",
         n_steps=state.n_steps + 1,
+        reversals=reversals,
+        stall_steps=stall_steps,
+        approaching=False,
     )
     diagnostics = assemble(
         Diagnostics,
@@ -294,6 +313,41 @@ def _step(
     return assemble(
         StepResult, state=new_state, command=command, events=tuple(events), diagnostics=diagnostics
     )
+
+
+def _approach(
+    state: ControllerState,
+    params: ControllerParams,
+    path: ReferencePath,
+    dt: float,
+    t_now: float,
+    stamp: float,
+    p: Vec3,
+    q: Quat,
+    checked: _Checked,
+    law: tuple[float, float, Vec3],
+    limits: tuple[float, float],
+) -> StepResult:
+    """A step of the approach to the start pose: the phase held, the twist towards the start
+    (:func:`~rehablfd.control.approach.approach_twist`); halts after ``stall_after_s``."""
+    pos_err, ang_err = checked[4], checked[5]
+    stall = state.stall_steps + 1
+    if stall * dt >= params.stall_after_s - 1e-12:
+        reason = (f"stalled: the TCP did not reach the start pose in {params.stall_after_s:g} s "
+                  f"({pos_err * 100:.1f} cm, {math.degrees(ang_err):.1f} deg away)")
+        return halt(state, t_now, reason, params, checked[3])
+    linear, angular = approach_twist(state, params, dt, p, q)
+    command = Command.fast(linear, angular, params.a_max)
+    new_state = replace(state, t=t_now, last_stamp=stamp, last_command=command, stall_steps=stall,
+                        n_steps=state.n_steps + 1)
+    f_t, f_t_raw, f_o = law
+    diagnostics = Diagnostics(
+        phase=state.s, f_t=f_t, f_t_raw=f_t_raw, f_o=f_o, u_t=state.tangent, force_norm=checked[3],
+        corridor_lower=limits[0], corridor_upper=limits[1], ref_position=state.ref_position,
+        ref_quaternion=state.ref_quaternion, progress=path.progress(state.s), kappa=0.0, v_wall=ZERO3,
+        position_error=pos_err, orientation_error=ang_err,
+    )
+    return StepResult(new_state, command, (), diagnostics)
 
 
 def _supervise(

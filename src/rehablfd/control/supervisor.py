@@ -31,6 +31,9 @@ from rehablfd.control.types import Event, EventKind, Mode, Quat, Vec3
 FIELD_NAMES = ("position", "quaternion", "force", "torque")
 #: a unit quaternion's norm may differ from 1 by this much before the step halts
 QUAT_NORM_TOL = 1e-3
+#: below this pace factor κ a force-paced mode is "stalled" (1 % of the demonstration's pace:
+#: an assisted patient pushing < 0.25 N beyond the deadband, a resistive one < 2 N)
+STALL_KAPPA = 0.01
 
 
 def as_floats(x: object, n: int) -> tuple[float, ...] | None:
@@ -288,6 +291,44 @@ def plan_phase(
         s_new, s_dot_new = s_start, 0.0
     still = ramp and (held_back or s_dot_new > 0.0) and s_new > s_end
     return s_new, s_dot_new, kappa, capped, still
+
+
+def repetition_policy(
+    events: list[Event],
+    mode: Mode,
+    holding: bool,
+    kappa: float,
+    reversals: int,
+    stall_steps: int,
+    params: ControllerParams,
+    dt: float,
+) -> tuple[int, int, str]:
+    """What ends an exercise that no longer progresses: ``(reversals, stall_steps, reason)``.
+
+    ``reversals`` counts this step's REVERSAL_START; once ``max_reversals`` reversals have been
+    made, the RESUME that would follow the last one is a halt instead ("path blocked"): the force
+    is back inside and the robot has backed off, so the limb is relieved when it stops.
+    ``stall_steps`` counts consecutive steps that are FORWARD below :data:`STALL_KAPPA` in a
+    force-paced mode (γ > 0), or held at the start; after ``stall_after_s`` the reason is
+    "stalled". ``reason`` is empty while the exercise goes on.
+    """
+    reversals += sum(1 for e in events if e.kind is EventKind.REVERSAL_START)
+    if reversals >= params.max_reversals and any(e.kind is EventKind.RESUME for e in events):
+        return reversals, 0, (
+            f"path blocked: {reversals} reversals in this exercise (max_reversals "
+            f"{params.max_reversals}); halted with the force back inside the corridor"
+        )
+    slow = mode is Mode.FORWARD and params.mode.gamma > 0.0 and kappa < STALL_KAPPA
+    stalled = slow or (mode is Mode.REVERSING and holding)
+    stall_steps = stall_steps + 1 if stalled else 0
+    if stall_steps * dt >= params.stall_after_s - 1e-12:
+        what = (
+            f"pace below {STALL_KAPPA:g} of the demonstration's"
+            if slow
+            else "held at the start with the force outside the corridor"
+        )
+        return reversals, stall_steps, f"stalled: {what} for {params.stall_after_s:g} s"
+    return reversals, stall_steps, ""
 
 
 def add3(a: Vec3, b: Vec3) -> Vec3:

@@ -242,6 +242,14 @@ class ControllerState:
         Non-empty after an operator reset; the next step emits it as :attr:`EventKind.RESET`.
     n_steps : int
         Steps taken.
+    reversals : int
+        Reversals started since :func:`initial_state` (for ``max_reversals``).
+    stall_steps : int
+        Consecutive steps stalled: forward below the stall pace in a force-paced mode, held at
+        the start, or approaching the start (for ``stall_after_s``).
+    approaching : bool
+        The exercise has not begun: the phase is held at ``s_start`` while the TCP is brought to
+        the start pose (:mod:`rehablfd.control.approach`); set by :func:`initial_state`.
     """
 
     t: float
@@ -264,6 +272,9 @@ class ControllerState:
     resuming: bool = False
     reset_note: str = ""
     n_steps: int = 0
+    reversals: int = 0
+    stall_steps: int = 0
+    approaching: bool = False
 
 
 @dataclass(frozen=True)
@@ -346,7 +357,9 @@ def initial_state(path: ReferencePath, t0: float, a_max: float = 2.0) -> Control
     Notes
     -----
     At ``s = 1`` a DMP starts at rest, so ``dp/ds`` vanishes and eq. 1 is undefined; the tangent
-    is taken from a 0.1 mm chord (:func:`rehablfd.control.law.chord_tangent`).
+    is taken from a 0.1 mm chord (:func:`rehablfd.control.law.chord_tangent`). The state starts
+    ``approaching``: the first steps bring the TCP to the start pose if it is not there
+    (:mod:`rehablfd.control.approach`).
     """
     sample = path.sample(path.s_start)
     p = sample.position.tolist()
@@ -364,4 +377,5 @@ def initial_state(path: ReferencePath, t0: float, a_max: float = 2.0) -> Control
         tangent=chord_tangent(path, path.s_start),
         dp_ds_norm=float(np.linalg.norm(sample.dp_ds)),
         tangent_trust=tangent_trust(path),
+        approaching=True,
     )
