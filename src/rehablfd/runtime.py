@@ -20,7 +20,7 @@ import gc
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -81,6 +81,10 @@ class SessionSetup:
         T_base_body: the patient's body frame in the robot base frame (registration), (4, 4).
         max_duration_s: the session stops (outcome ``timeout``) after this long [s].
         settle_after_finish_s: time spent at the goal after FINISHED before stopping [s].
+        frozen_ft_after_s: a wrench that has not changed in a single digit for this long is a
+            frozen F/T sensor: the runtime treats it as a backend fault and the step halts [s].
+            None (the default) turns the check off: only for a sensor with noise (MuJoCo's
+            F/T model, a real sensor), never for a scripted, noise-free one.
     """
 
     path: ReferencePath
@@ -89,11 +93,36 @@ class SessionSetup:
     T_base_body: Array
     max_duration_s: float = 120.0
     settle_after_finish_s: float = 0.2
+    frozen_ft_after_s: float | None = None
 
     def __post_init__(self) -> None:
         frames.check_transform(self.T_base_body, "T_base_body")
         if not (math.isfinite(self.max_duration_s) and self.max_duration_s > 0):
             raise ParameterError(f"max_duration_s: expected a positive duration, got {self.max_duration_s}")
+        frozen = self.frozen_ft_after_s
+        if frozen is not None and not (math.isfinite(frozen) and 0.0 < frozen <= 1.0):
+            raise ParameterError(f"frozen_ft_after_s: expected a duration in (0, 1] s or None, got {frozen}")
+
+
+class FrozenWrenchWatch:
+    """Counts consecutive readings whose wrench is identical to the previous one: a sensor with
+    noise (≈ 0.8 N per axis in simulation) never repeats a 6-vector exactly, a frozen one does."""
+
+    def __init__(self, after_s: float | None, period: float) -> None:
+        self.limit = None if after_s is None else max(1, round(after_s / period))
+        self._last: tuple[float, ...] = ()
+        self._same = 0
+
+    def fault(self, reading: RobotReading) -> str:
+        """A one-line fault once the wrench has repeated for the limit, else ``""``."""
+        if self.limit is None:
+            return ""
+        w = tuple(np.asarray(reading.wrench, dtype=float).reshape(-1).tolist())
+        self._same = self._same + 1 if w == self._last else 0
+        self._last = w
+        if self._same >= self.limit:
+            return f"F/T sensor frozen: the same wrench for {self._same + 1} samples"
+        return ""
 
 
 @dataclass
@@ -205,6 +234,7 @@ def run_session(
     overruns = 0
     outcome, reason = "timeout", ""
     finished_at: float | None = None
+    frozen = FrozenWrenchWatch(setup.frozen_ft_after_s, dt)
     reading = backend.read()
     state = initial if initial is not None else initial_state(setup.path, reading.stamp, setup.params.a_max)
     t_start = state.t
@@ -212,6 +242,9 @@ def run_session(
     try:
         while True:
             c0 = wall_clock()
+            stuck = frozen.fault(reading)
+            if stuck and not reading.fault:
+                reading = replace(reading, fault=stuck)
             measured = conv.measurement(reading)
             if reading.fault:
                 measured = Measurement(float("nan"), measured.position, measured.quaternion, measured.force)
