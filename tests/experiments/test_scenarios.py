@@ -7,7 +7,7 @@ import itertools
 import pytest
 
 from rehablfd.errors import ParameterError
-from rehablfd.experiments.scenarios import SCENARIOS, ScenarioContext, get_scenario
+from rehablfd.experiments.scenarios import PROTOCOL_HOLDS, SCENARIOS, ScenarioContext, get_scenario
 from rehablfd.experiments.session import simulate_session
 
 from .conftest import FAST
@@ -18,7 +18,8 @@ REACTION_TOL_S = 0.002 + 1e-9
 
 
 def test_every_scenario_builds_a_behaviour():
-    ctx = ScenarioContext(mode="assisted", nominal_duration_s=5.0)
+    ctx = ScenarioContext(mode="assisted", nominal_duration_s=5.0,
+                          held_joints=frozenset(PROTOCOL_HOLDS["elbow_flexion"]))
     for scen in SCENARIOS.values():
         assert hasattr(scen.behaviour(ctx), "effect"), scen.name
         assert scen.signature in ("completes", "reversal", "halt")
@@ -45,11 +46,14 @@ def test_nominal_completes_without_reversal(elbow, elbow_model):
     assert s.summary["progress_final"] == pytest.approx(1.0)
 
 
-def test_spasm_makes_a_reversal_and_no_halt(elbow, elbow_model):
-    s = _run(elbow, elbow_model, "spasm")
-    assert s.summary["reversals"] >= 1
-    assert not s.summary["halted"], s.summary["halt_reason"]
-    assert all(rt <= REACTION_TOL_S for rt in s.summary["reaction_time_s"])
+@pytest.mark.parametrize("scenario", ["spasm", "rom-block"])
+def test_joint_scenarios_need_the_protocol_straps(elbow, scenario):
+    """Unstrapped, the shoulder takes a torque meant for the elbow (the signatures per exercise,
+    strapped, are in tests/reliability/test_fault_matrix.py)."""
+    with pytest.raises(ParameterError, match="--strap shoulder_abduction --strap shoulder_flexion"):
+        _run(elbow, None, scenario)
+    with pytest.raises(ParameterError, match="--strap shoulder_flexion"):
+        _run(elbow, None, scenario, joint_holds={"shoulder_abduction": None})
 
 
 def test_resistive_bursts_reverse_twice(elbow, elbow_model):
@@ -65,13 +69,6 @@ def test_sixty_newton_push_halts(elbow, elbow_model):
     assert s.summary["peak_force_n"] < HARD_LIMIT_N + 15.0  # stopped on the way up, not after
 
 
-def test_rom_block_reverses_before_the_block(elbow, elbow_model):
-    s = _run(elbow, elbow_model, "rom-block", max_duration_s=4.0)
-    assert s.summary["reversals"] >= 1
-    assert not s.summary["halted"], s.summary["halt_reason"]
-    assert s.summary["rom_deg"] < 0.8 * s.summary["rom_demo_deg"]  # the stop held the joint back
-
-
 def test_tremor_does_not_halt(elbow, elbow_model):
     s = _run(elbow, elbow_model, "tremor")
     assert s.summary["outcome"] == "completed", s.summary["halt_reason"]
@@ -81,5 +78,6 @@ def test_tremor_does_not_halt(elbow, elbow_model):
 def test_fatigue_slows_each_repetition(elbow):
     s = simulate_session(elbow, mode="assisted", limb_length=0.61, scenario="fatigue", k_restore=5.0)
     d = s.summary["repetition_durations_s"]
-    assert len(d) >= 2 and not s.summary["halted"]
-    assert all(a < b for a, b in itertools.pairwise(d))  # slower each time (the last may stall: timeout)
+    assert len(d) >= 2
+    assert not s.summary["halted"] or s.summary["halt_reason"].startswith("stalled"), s.summary["halt_reason"]
+    assert all(a < b for a, b in itertools.pairwise(d))  # slower each time (the last may stall or time out)

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rehablfd.errors import ParameterError
+from rehablfd.experiments.scenarios import PROTOCOL_HOLDS
 from rehablfd.experiments.session import SimulatedSession, simulate_session
 from rehablfd.learning.dmp import CartesianDMP
 from rehablfd.learning.exercise import Exercise
@@ -45,10 +46,10 @@ class ExerciseSpec:
 #: L = 0.61 m (Table II). The holds are the paper's protocol (§V: "fixation of the patient's body
 #: segments not involved in the motion"): the upper arm strapped at the side for elbow flexion and
 #: shoulder rotation, the elbow splinted straight for abduction (docs/experiments.md, experiment 4).
-EXERCISES: tuple[ExerciseSpec, ...] = (
-    ExerciseSpec("elbow_flexion", 4.0, 50.0, holds=(("shoulder_abduction", None), ("shoulder_flexion", None))),
-    ExerciseSpec("shoulder_rotation", 5.0, 60.0, holds=(("shoulder_abduction", None),)),
-    ExerciseSpec("shoulder_abduction", 6.0, 45.0, holds=(("elbow_flexion", None),)),
+EXERCISES: tuple[ExerciseSpec, ...] = tuple(
+    ExerciseSpec(name, duration, excursion, holds=tuple((j, None) for j in PROTOCOL_HOLDS[name]))
+    for name, duration, excursion in (
+        ("elbow_flexion", 4.0, 50.0), ("shoulder_rotation", 5.0, 60.0), ("shoulder_abduction", 6.0, 45.0))
 )
 
 

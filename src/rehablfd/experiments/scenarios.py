@@ -16,16 +16,29 @@ name                default mode  the patient ...                        signatu
                                  walls, twice, 25 N for 0.8 s           ≈ A_stiff·F·t
 ``hard-push``       passive      pushes 60 N sideways (over the 50 N    halts (hard limit)
                                  hard limit)
-``spasm``           passive      spasms: a joint torque against the     ≥ 1 reversal, no halt
-                                 motion (6 N·lever; ≈ 20 N at the wrist)
-``resistive-bursts`` passive     resists suddenly along the path,       ≥ 2 reversals
-                                 twice, 15 N for 0.5 s (paper §IV-E)
-``rom-block``       passive      has a stiff range-of-motion stop at    ≥ 1 reversal
-                                 60 % of the demonstrated excursion
+``spasm``           passive      spasms: the main joint's torque        ≥ 1 reversal, completes
+                                 against the motion, sized to 25 N at
+                                 the wrist (torque = F · lever arm)
+``resistive-bursts`` passive     resists suddenly along the path,       ≥ 1 reversal, completes
+                                 twice, 15 N for 0.5 s (paper §IV-E)    (≥ 2 in passive)
+``rom-block``       passive      has a stiff range-of-motion stop at    halts: "path blocked"
+                                 60 % of the demonstrated excursion     after max_reversals
+                                                                        (passive), "stalled"
+                                                                        (force-paced modes)
 ``tremor``          passive      trembles: 6 Hz, 2 N, random direction  completes (no halt)
 ``fatigue``         assisted     pushes along the path, 10 % weaker     slower each repetition
-                                 each repetition                        (then stalls: timeout)
+                                 each repetition                        (then "stalled")
 ==================  ===========  =============================================================
+
+The joint scenarios (``spasm``, ``rom-block``) act on the exercise's main joint, and a wrist
+force ``F`` balances a joint torque ``F · r`` (``r`` the lever arm of the main joint to the
+wrist) only when the joints the exercise does not involve are strapped (:data:`PROTOCOL_HOLDS`,
+the paper's protocol): with the shoulder free in shoulder rotation the elbow swivels about the
+shoulder–wrist line and takes the torque (0 reversals, the sensor moved ≤ 3.8 N), with the
+shoulder free in elbow flexion the same torque needs several times ``F``. They are refused
+without those straps. In the force-paced modes a disturbance "against the motion" (spasm,
+resistive burst) first cancels the patient's own push along the path: it is sized to leave the
+stated force against the motion, or the magnitude corridor would see the force fall.
 
 Forces are the patient's on the robot (docs/conventions.md); times are fractions of the
 exercise's nominal duration ``T = τ / κ_nominal`` so that a scenario means the same thing for a
@@ -60,11 +73,15 @@ RESISTIVE_EFFORT_RANGE_N = (28.0, 20.0)
 ANOMALY_FORCE_N = 25.0
 #: a sudden resistive burst [N]: on top of a straight arm's ≈ 35 N in abduction it stays < 50 N
 BURST_FORCE_N = 15.0
-#: share of ANOMALY_FORCE_N a spasm's joint torque is sized for (torque = share · F · lever arm).
-#: The robot holds the wrist and the shoulder is soft, so the wrist force must balance the torque
-#: about the elbow *and* carry almost none about the shoulder: it points along the shoulder–wrist
-#: line and is several times torque / lever arm (≈ 40 N for share 0.5 near full extension).
-SPASM_FORCE_SHARE = 0.25
+#: the joints held (strapped) for each main joint: the paper's protocol (§V, "fixation of the
+#: patient's body segments not involved in the motion"); the joint scenarios need them
+PROTOCOL_HOLDS: dict[str, tuple[str, ...]] = {
+    "elbow_flexion": ("shoulder_abduction", "shoulder_flexion"),
+    "shoulder_rotation": ("shoulder_abduction",),
+    "shoulder_abduction": ("elbow_flexion",),
+}
+#: scenarios that put a torque on the main joint (they need :data:`PROTOCOL_HOLDS`)
+JOINT_SCENARIOS = frozenset({"spasm", "rom-block"})
 #: a low-amplitude neurological tremor [N] (paper §IV-D: "low-amplitude nature")
 TREMOR_AMPLITUDE_N = 2.0
 #: effort lost per repetition by the tiring patient (an 18 N push has ~10 N to spare over the
@@ -94,6 +111,11 @@ class ScenarioContext:
         Angles of the main joint at the start and at the furthest point of the exercise [deg].
     seed : int
         Seed of random behaviours.
+    held_joints : frozenset[str]
+        Patient joints strapped during the exercise (``joint_holds``).
+    corridor : callable or None
+        ``corridor(progress) -> (lower, upper)`` [N], the run-time corridor at a progress in
+        [0, 1] (None: no corridor); sizes the anomalies (:func:`anomaly_force`).
     """
 
     mode: str
@@ -103,6 +125,8 @@ class ScenarioContext:
     motion_sign: float = 1.0
     main_joint_range_deg: tuple[float, float] = (15.0, 65.0)
     seed: int = 0
+    held_joints: frozenset[str] = frozenset()
+    corridor: Callable[[float], tuple[float, float]] | None = None
 
 
 def _effort(ctx: ScenarioContext) -> bh.Behaviour:
@@ -113,6 +137,16 @@ def _effort(ctx: ScenarioContext) -> bh.Behaviour:
         lo, hi = RESISTIVE_EFFORT_RANGE_N
         return bh.TangentialEffort(bh.ramp(lo, hi))
     return bh.TangentialEffort(bh.constant(ASSISTED_EFFORT_N))
+
+
+def _effort_at(ctx: ScenarioContext, progress: float) -> float:
+    """The tangential effort [N] of :func:`_effort` at ``progress`` (0 in passive mode)."""
+    if ctx.mode == "passive":
+        return 0.0
+    if ctx.mode == "resistive":
+        lo, hi = RESISTIVE_EFFORT_RANGE_N
+        return lo + (hi - lo) * progress
+    return ASSISTED_EFFORT_N
 
 
 def _nominal(ctx: ScenarioContext) -> bh.Behaviour:
@@ -132,16 +166,55 @@ def _hard_push(ctx: ScenarioContext) -> bh.Behaviour:
     return bh.combine(_effort(ctx), push)
 
 
+#: when the spasm starts, as a fraction of the nominal duration (≈ the progress then)
+SPASM_AT = 0.25
+#: an anomaly puts |f| this share of the way from the corridor's upper limit to the hard limit
+ANOMALY_HEADROOM_SHARE = 0.5
+#: the hard force limit the anomalies stay below [N] (ControllerParams.halt_force)
+HALT_FORCE_N = 50.0
+
+
+def anomaly_force(ctx: ScenarioContext, progress: float) -> float:
+    """Force [N] against the motion at the wrist of a spasm or an active-mode burst at ``progress``.
+
+    ``F = F_effort + X``: first the active patient's own push ``F_effort`` along the path is
+    cancelled, then ``X`` is left against the motion. ``X`` is sized from the corridor
+    ``[lo, hi]`` there: the sensor is to read ``T = hi + share · (50 N − hi)``
+    (:data:`ANOMALY_HEADROOM_SHARE`), over the limb's own load ``max(mid − F_effort, 0)`` (``mid``
+    the corridor's centre), so ``X = T − max(mid − F_effort, 0)``, at most
+    :data:`ANOMALY_FORCE_N` (the corridor's centre does not tell the limb's own load in the
+    force-paced modes: in elbow flexion the forearm's weight adds ≈ 20 N to ``X``). Without a
+    corridor ``X`` = :data:`ANOMALY_FORCE_N`.
+    """
+    effort = _effort_at(ctx, progress)
+    if ctx.corridor is None:
+        return effort + ANOMALY_FORCE_N
+    lo, hi = ctx.corridor(progress)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return effort + ANOMALY_FORCE_N
+    target = hi + ANOMALY_HEADROOM_SHARE * (HALT_FORCE_N - hi)
+    return effort + min(target - max(0.5 * (lo + hi) - effort, 0.0), ANOMALY_FORCE_N)
+
+
+def spasm_torque(ctx: ScenarioContext) -> float:
+    """The spasm's torque at the main joint [N m]: ``−sign · F · r``, ``F`` the
+    :func:`anomaly_force` at the wrist, ``r`` the lever arm of the main joint to the wrist (the
+    strapped arm's statics: the robot holding the wrist balances a joint torque τ with τ / r)."""
+    return -ctx.motion_sign * anomaly_force(ctx, SPASM_AT) * ctx.lever_arm_m
+
+
 def _spasm(ctx: ScenarioContext) -> bh.Behaviour:
-    torque = -ctx.motion_sign * SPASM_FORCE_SHARE * ANOMALY_FORCE_N * ctx.lever_arm_m
-    spasm = bh.Spasm(t_start=0.25 * ctx.nominal_duration_s, torque=torque, joint=ctx.main_joint,
+    spasm = bh.Spasm(t_start=SPASM_AT * ctx.nominal_duration_s, torque=spasm_torque(ctx), joint=ctx.main_joint,
                      duration=0.6, rise_time=0.1)
     return bh.combine(_effort(ctx), spasm)
 
 
 def _resistive_bursts(ctx: ScenarioContext) -> bh.Behaviour:
     t = ctx.nominal_duration_s
-    bursts = [bh.During(bh.TangentialEffort(bh.constant(-BURST_FORCE_N), onset=0.0), f * t, f * t + 0.5)
+    def force(f: float) -> float:  # the paper's 15 N on a relaxed limb; sized in the force-paced modes
+        return BURST_FORCE_N if ctx.mode == "passive" else anomaly_force(ctx, f)
+
+    bursts = [bh.During(bh.TangentialEffort(bh.constant(-force(f)), onset=0.0), f * t, f * t + 0.5)
               for f in (0.2, 0.6)]
     return bh.combine(_effort(ctx), *bursts)
 
@@ -191,9 +264,23 @@ class Scenario:
     repetitions: int = 1
 
     def behaviour(self, ctx: ScenarioContext) -> bh.Behaviour:
-        """The patient's behaviour for one exercise (see :class:`ScenarioContext`)."""
+        """The patient's behaviour for one exercise (see :class:`ScenarioContext`).
+
+        Raises
+        ------
+        ParameterError
+            A bad duration; a joint scenario on an exercise whose other joints are not strapped
+            (:data:`PROTOCOL_HOLDS`).
+        """
         if not (math.isfinite(ctx.nominal_duration_s) and ctx.nominal_duration_s > 0):
             raise ParameterError(f"scenario {self.name}: nominal duration must be > 0 s, got {ctx.nominal_duration_s}")
+        if self.name in JOINT_SCENARIOS:
+            missing = [j for j in PROTOCOL_HOLDS.get(ctx.main_joint, ()) if j not in ctx.held_joints]
+            if missing:
+                straps = " ".join(f"--strap {j}" for j in missing)
+                raise ParameterError(
+                    f"scenario {self.name} acts on the {ctx.main_joint} joint, which carries the motion only "
+                    f"with {' and '.join(missing)} strapped (the paper's protocol): add {straps}")
         return self.build(ctx)
 
 
@@ -205,12 +292,12 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("orthogonal-push", "two 25 N sideways pushes against the tunnel walls (paper IV-B)", "assisted",
                  "completes", _orthogonal_push),
         Scenario("hard-push", "a 60 N sideways push, above the 50 N hard limit", "passive", "halt", _hard_push),
-        Scenario("spasm", "a 0.6 s spasm of the main joint against the motion (~20 N at the wrist)", "passive",
+        Scenario("spasm", "a 0.6 s spasm of the main joint against the motion (25 N at the wrist)", "passive",
                  "reversal", _spasm),
         Scenario("resistive-bursts", "two sudden 15 N resistive bursts along the path (paper IV-E)", "passive",
                  "reversal", _resistive_bursts),
         Scenario("rom-block", "a stiff range-of-motion stop at 60 % of the main joint's excursion", "passive",
-                 "reversal", _rom_block),
+                 "halt", _rom_block),
         Scenario("tremor", "a 6 Hz, 2 N tremor in a random direction", "passive", "completes", _tremor),
         Scenario("fatigue", "pushing along the path, 10 % weaker each repetition (3 repetitions)", "assisted",
                  "completes", _fatigue, repetitions=3),

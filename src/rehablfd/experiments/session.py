@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.backends.faults import FaultyFtBackend, SensorFault
 from rehablfd.control.modes import mode_from_name
 from rehablfd.control.params import ControllerParams
 from rehablfd.errors import ParameterError
@@ -40,6 +41,7 @@ from rehablfd.experiments.placement import (
 from rehablfd.experiments.recording import GROUND_TRUTH_EVERY, Recorder, merge_results
 from rehablfd.experiments.scenarios import (
     ASSISTED_EFFORT_N,
+    JOINT_SCENARIOS,
     RESISTIVE_EFFORT_RANGE_N,
     ScenarioContext,
     get_scenario,
@@ -57,6 +59,8 @@ Array = NDArray[np.float64]
 CLOSED_PATH_TOL_M = 0.01
 #: smallest σ of a run-time corridor [N]: the F/T noise is ≈ 0.8 N per axis (sim.sensor.FtNoise)
 MIN_CORRIDOR_SIGMA_N = RUNTIME_MIN_SIGMA_N
+#: a wrench repeated exactly for this long is a frozen sensor (the simulated F/T has 0.8 N noise) [s]
+FROZEN_FT_AFTER_S = 0.05
 _MODE_KEYS = frozenset({"alpha", "eps", "eps_min", "gamma"})
 
 
@@ -96,6 +100,8 @@ class SimulatedSession:
     demo_positions : the demonstration's wrist path at the demonstrator's limb length [m].
     params : the controller parameters used.
     repetition_results : one :class:`SessionResult` per repetition.
+    fault_onset_stamp : stamp [s] of the first reading an injected ``sensor_fault`` corrupted
+        (None: no fault, or it never began).
     """
 
     result: SessionResult
@@ -105,6 +111,7 @@ class SimulatedSession:
     demo_positions: Array
     params: ControllerParams
     repetition_results: list[SessionResult]
+    fault_onset_stamp: float | None = None
 
 
 def _load(exercise: Exercise | str | Path) -> Exercise:
@@ -186,6 +193,7 @@ def simulate_session(
     behaviour: Any = None,
     joint_holds: Mapping[str, float | None] | None = None,
     settled_registration: bool = False,
+    sensor_fault: SensorFault | None = None,
     **param_overrides: Any,
 ) -> SimulatedSession:
     """Run one exercise on the simulated UR5e with a simulated patient.
@@ -220,6 +228,8 @@ def simulate_session(
         shoulder–wrist line, which the wrist pose leaves free).
     settled_registration : register the shoulder where it has settled with the robot holding the
         wrist at the start (the girdle sags), instead of its rest position in the trunk.
+    sensor_fault : an F/T fault injected at the backend boundary
+        (:class:`~rehablfd.backends.faults.FaultyFtBackend`; the fault matrix).
     **param_overrides : ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``, ``gamma``,
         or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
         ``k_restore``, ...).
@@ -242,13 +252,18 @@ def simulate_session(
         raise ParameterError(f"repetitions: {reps} repetitions need an exercise that ends where it starts "
                              f"(out and back); this one ends {np.linalg.norm(path.goal_position - path.start_position):.3f} m away")
     joint = main_joint or kinematics.main_joint_for(ex.name)
+    if joint is None and behaviour is None and scen.name in JOINT_SCENARIOS:
+        raise ParameterError(f"scenario {scen.name} acts on the exercise's main joint, and the exercise's name "
+                             f"{ex.name!r} does not say which (elbow, abduction, rotation)")
     nominal_s = ex.dmp.tau / nominal_kappa(params)  # the demonstration's duration at pace κ
     limit_s = max_duration_s if max_duration_s is not None else 4.0 * nominal_s + 5.0
 
     patient = PatientSetup(limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg,
                            seed=seed)
     world = sim_world(patient)
-    ctx = _scenario_context(mode, nominal_s, joint, path, limb_length, seed)
+    run_corridor = corridor_from(corridor, corridor_k)
+    ctx = _scenario_context(mode, nominal_s, joint, path, limb_length, seed, frozenset(joint_holds or {}),
+                            run_corridor)
     patient_behaviour = behaviour if behaviour is not None else scen.behaviour(ctx)
     start = path.sample(path.s_start)
     # register the seated patient (arm relaxed at the start pose), then place the robot there
@@ -271,11 +286,11 @@ def simulate_session(
         raise ParameterError(f"registration: expected true, false or 'camera', got {registration!r}")
     straps = place(world, T_reg, start, holds=joint_holds)
     world.set_behaviour(with_holds(patient_behaviour, straps))
-    backend = _backend(world)
+    backend = _backend(world) if sensor_fault is None else FaultyFtBackend(_backend(world), sensor_fault)
     T_world_base = np.asarray(world.T_world_base, dtype=float)
     recorder = Recorder(world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY)
-    setup = SessionSetup(path=path, corridor=corridor_from(corridor, corridor_k), params=params, T_base_body=T_reg,
-                         max_duration_s=limit_s)
+    setup = SessionSetup(path=path, corridor=run_corridor, params=params, T_base_body=T_reg,
+                         max_duration_s=limit_s, frozen_ft_after_s=FROZEN_FT_AFTER_S)
     results: list[SessionResult] = []
     with backend:
         for rep in range(reps):
@@ -298,15 +313,23 @@ def simulate_session(
         "scaled": bool(scaled), "backend": "mujoco", "corridor": corridor is not None,
         **camera_errors,
     })
-    return SimulatedSession(merged, summary, gt, path, demo, params, results)
+    onset = backend.onset_stamp if isinstance(backend, FaultyFtBackend) else None
+    return SimulatedSession(merged, summary, gt, path, demo, params, results, onset)
 
 
 def _scenario_context(mode: str, nominal_s: float, joint: str | None, path: ReferencePath, limb_length: float,
-                      seed: int) -> ScenarioContext:
+                      seed: int, held: frozenset[str], corridor: Any) -> ScenarioContext:
     main = joint or "elbow_flexion"
     angles = kinematics.joint_angle_deg(main, path.positions, limb_length)
     a0 = float(angles[0])
     far = float(angles[int(np.argmax(np.abs(angles - a0)))])
+    s0, s1 = path.s_start, path.s_end
+
+    def at(progress: float) -> tuple[float, float]:  # progress = ln(s0/s) / ln(s0/s1)
+        lo, hi = corridor.limits(s0 * (s1 / s0) ** min(max(progress, 0.0), 1.0))
+        return float(lo), float(hi)
+
     return ScenarioContext(mode=mode_from_name(mode).name, nominal_duration_s=nominal_s, main_joint=main,
                            lever_arm_m=kinematics.lever_arm(main, limb_length),
-                           motion_sign=1.0 if far >= a0 else -1.0, main_joint_range_deg=(a0, far), seed=seed)
+                           motion_sign=1.0 if far >= a0 else -1.0, main_joint_range_deg=(a0, far), seed=seed,
+                           held_joints=held, corridor=at if corridor is not None else None)
