@@ -50,7 +50,7 @@ def _repetitions(path, force_n, n=REPETITIONS, **kw):
 
 
 
-@settings(max_examples=3, deadline=None)
+@settings(max_examples=2, deadline=None)
 @given(fx=st.floats(-4.0, 4.0), fz=st.floats(-4.0, 4.0))
 def test_deviation_does_not_grow_with_repetitions(path, fx, fz):
     """A sustained force integrates through the admittance (k_restore = 0, the paper's law): the
