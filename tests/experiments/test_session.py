@@ -86,7 +86,7 @@ def test_outputs_and_cli(elbow, elbow_model, tmp_path, nominal):
     save_exercise(ex_path, elbow)
     save_force_model(model_path, elbow_model)
     out = tmp_path / "cli"
-    rc = main(["simulate", str(ex_path), "--scenario", "spasm", "--calibration", str(model_path), "--alpha", "1",
+    rc = main(["simulate", str(ex_path), "--scenario", "resistive-bursts", "--calibration", str(model_path), "--alpha", "1",
                "--k-restore", "5", "--db", str(tmp_path / "s.db"), "--out", str(out), "--no-plots"])
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
@@ -98,3 +98,14 @@ def test_cli_rejects_a_bad_scenario(elbow, tmp_path, capsys):
     save_exercise(ex_path, elbow)
     assert main(["simulate", str(ex_path), "--scenario", "sneeze", "--out", str(tmp_path / "x")]) == 1
     assert "unknown scenario" in capsys.readouterr().err
+
+
+def test_cli_refuses_a_joint_scenario_without_the_straps_before_any_work(elbow, tmp_path, capsys):
+    ex_path = tmp_path / "elbow.json"
+    save_exercise(ex_path, elbow)
+    out, db = tmp_path / "x", tmp_path / "s.db"
+    assert main(["simulate", str(ex_path), "--scenario", "rom-block", "--strap", "shoulder_abduction",
+                 "--db", str(db), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "add --strap shoulder_flexion" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and not db.exists()  # refused before the output, the calibration, the database

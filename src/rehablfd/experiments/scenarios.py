@@ -48,7 +48,7 @@ exercise's nominal duration ``T = τ / κ_nominal`` so that a scenario means the
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Literal
 
@@ -263,6 +263,21 @@ class Scenario:
     build: Callable[[ScenarioContext], bh.Behaviour]
     repetitions: int = 1
 
+    def check_offered(self, main_joint: str | None, held_joints: Collection[str]) -> None:
+        """Refuse (ParameterError) a joint scenario on an exercise whose main joint is unknown or
+        whose other joints are not strapped (:data:`PROTOCOL_HOLDS`); other scenarios pass."""
+        if self.name not in JOINT_SCENARIOS:
+            return
+        if main_joint is None:
+            raise ParameterError(f"scenario {self.name} acts on the exercise's main joint, and the exercise's name "
+                                 "does not say which (elbow, abduction, rotation)")
+        missing = [j for j in PROTOCOL_HOLDS.get(main_joint, ()) if j not in held_joints]
+        if missing:
+            straps = " ".join(f"--strap {j}" for j in missing)
+            raise ParameterError(
+                f"scenario {self.name} acts on the {main_joint} joint, which carries the motion only "
+                f"with {' and '.join(missing)} strapped (the paper's protocol): add {straps}")
+
     def behaviour(self, ctx: ScenarioContext) -> bh.Behaviour:
         """The patient's behaviour for one exercise (see :class:`ScenarioContext`).
 
@@ -274,13 +289,7 @@ class Scenario:
         """
         if not (math.isfinite(ctx.nominal_duration_s) and ctx.nominal_duration_s > 0):
             raise ParameterError(f"scenario {self.name}: nominal duration must be > 0 s, got {ctx.nominal_duration_s}")
-        if self.name in JOINT_SCENARIOS:
-            missing = [j for j in PROTOCOL_HOLDS.get(ctx.main_joint, ()) if j not in ctx.held_joints]
-            if missing:
-                straps = " ".join(f"--strap {j}" for j in missing)
-                raise ParameterError(
-                    f"scenario {self.name} acts on the {ctx.main_joint} joint, which carries the motion only "
-                    f"with {' and '.join(missing)} strapped (the paper's protocol): add {straps}")
+        self.check_offered(ctx.main_joint, ctx.held_joints)
         return self.build(ctx)
 
 

@@ -41,7 +41,6 @@ from rehablfd.experiments.placement import (
 from rehablfd.experiments.recording import GROUND_TRUTH_EVERY, Recorder, merge_results
 from rehablfd.experiments.scenarios import (
     ASSISTED_EFFORT_N,
-    JOINT_SCENARIOS,
     RESISTIVE_EFFORT_RANGE_N,
     ScenarioContext,
     get_scenario,
@@ -252,9 +251,8 @@ def simulate_session(
         raise ParameterError(f"repetitions: {reps} repetitions need an exercise that ends where it starts "
                              f"(out and back); this one ends {np.linalg.norm(path.goal_position - path.start_position):.3f} m away")
     joint = main_joint or kinematics.main_joint_for(ex.name)
-    if joint is None and behaviour is None and scen.name in JOINT_SCENARIOS:
-        raise ParameterError(f"scenario {scen.name} acts on the exercise's main joint, and the exercise's name "
-                             f"{ex.name!r} does not say which (elbow, abduction, rotation)")
+    if behaviour is None:
+        scen.check_offered(joint, joint_holds or {})
     nominal_s = ex.dmp.tau / nominal_kappa(params)  # the demonstration's duration at pace κ
     limit_s = max_duration_s if max_duration_s is not None else 4.0 * nominal_s + 5.0
 
