@@ -38,27 +38,42 @@ def _params(**kw):
     return ControllerParams(mode=passive(1.0), tau=2.0, **kw)
 
 
-def test_the_last_allowed_reversal_ends_in_a_halt_not_a_resume():
+def test_the_last_allowed_reversal_at_one_place_ends_in_a_halt_not_a_resume():
     p = _params(max_reversals=2)
+    start = [Event(0.0, EventKind.REVERSAL_START)]
     resume = [Event(0.0, EventKind.REVERSAL_END), Event(0.0, EventKind.RESUME)]
-    n, _, reason = repetition_policy(resume, Mode.FORWARD, False, 1.0, 1, 0, p, DT)
-    assert (n, reason) == (1, "")
-    n, _, reason = repetition_policy([Event(0.0, EventKind.REVERSAL_START)], Mode.REVERSING, False, 0.0, n, 0, p, DT)
-    assert (n, reason) == (2, "")
-    _, _, reason = repetition_policy(resume, Mode.FORWARD, False, 1.0, n, 0, p, DT)
-    assert reason.startswith("path blocked: 2 reversals")
+    block, reason = repetition_policy(start, Mode.REVERSING, False, 0.0, 0.60, (0, -1.0, 0), p, DT)
+    assert block[:2] == (1, 0.60) and reason == ""
+    block, reason = repetition_policy(resume, Mode.FORWARD, False, 1.0, 0.58, block, p, DT)
+    assert reason == ""
+    block, reason = repetition_policy(start, Mode.REVERSING, False, 0.0, 0.62, block, p, DT)
+    assert block[:2] == (2, 0.60) and reason == ""
+    _, reason = repetition_policy(resume, Mode.FORWARD, False, 1.0, 0.58, block, p, DT)
+    assert reason.startswith("path blocked: 2 reversals at 60 % progress")
+
+
+def test_reversals_at_different_places_do_not_add_up():
+    """A tremor grazing a narrow corridor reverses here and there along the path, not at a block."""
+    p = _params(max_reversals=2)
+    start = [Event(0.0, EventKind.REVERSAL_START)]
+    resume = [Event(0.0, EventKind.REVERSAL_END), Event(0.0, EventKind.RESUME)]
+    block = (0, -1.0, 0)
+    for progress in (0.2, 0.4, 0.6, 0.8):
+        block, reason = repetition_policy(start, Mode.REVERSING, False, 0.0, progress, block, p, DT)
+        block, reason = repetition_policy(resume, Mode.FORWARD, False, 1.0, progress, block, p, DT)
+        assert block[0] == 1 and reason == ""
 
 
 def test_a_force_paced_mode_below_the_stall_pace_halts_after_stall_after_s():
     p = ControllerParams(mode=assisted(), tau=2.0, stall_after_s=0.1)
-    steps, reason = 0, ""
+    block, reason = (0, -1.0, 0), ""
     for _ in range(round(0.1 / DT)):
-        _, steps, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0, steps, p, DT)
+        block, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, block, p, DT)
     assert reason.startswith("stalled: pace below")
-    _, steps, reason = repetition_policy([], Mode.FORWARD, False, 2 * STALL_KAPPA, 0, steps, p, DT)
-    assert (steps, reason) == (0, "")
+    block, reason = repetition_policy([], Mode.FORWARD, False, 2 * STALL_KAPPA, 0.3, block, p, DT)
+    assert (block[2], reason) == (0, "")
     # the passive pace is not the patient's: a slow α never stalls
-    _, steps, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0, 10**6, _params(), DT)
+    _, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, (0, -1.0, 10**6), _params(), DT)
     assert reason == ""
 
 

@@ -137,10 +137,11 @@ class ControllerParams:
     kappa_max : float
         Cap on κ = max(ε_min, ε + γ f_t): 1 = never faster than the demonstration. In (0, 1].
     max_reversals : int
-        Reversals allowed in one exercise (one run of the path): when the last of them has ended
-        (the force back inside, the robot backed off) the supervisor halts instead of resuming,
-        with the reason "path blocked". A range-of-motion block otherwise reverses, resumes and
-        meets the block again until the time limit. In [1, 100]; default 5.
+        Reversals allowed at one place of the path (starting within 5 % of progress of each
+        other, ``supervisor.BLOCK_PROGRESS_TOL``): when the last of them has ended (the force back
+        inside, the robot backed off) the supervisor halts instead of resuming, with the reason
+        "path blocked". A range-of-motion block otherwise reverses, resumes and meets the block
+        again until the time limit. In [1, 100]; default 5.
     stall_after_s : float
         A force-paced mode (γ > 0) whose pace stays below
         :data:`~rehablfd.control.supervisor.STALL_KAPPA` of the demonstration's, or a reversal

@@ -242,8 +242,9 @@ def _step(
     mode, count, holding, s_new, s_dot_new, kappa, capped, resuming = _supervise(
         state, params, path, f_t, force_norm, lower, upper, t_now, dt, events
     )
-    reversals, stall_steps, reason = repetition_policy(
-        events, mode, holding, kappa, state.reversals, state.stall_steps, params, dt
+    block = (state.reversals, state.block_progress, state.stall_steps)
+    (reversals, block_at, stall_steps), reason = repetition_policy(
+        events, mode, holding, kappa, path.progress(state.s), block, params, dt
     )
     if reason:
         halted = halt(replace(state, reversals=reversals), t_now, reason, params, force_norm)
@@ -289,6 +290,7 @@ def _step(
         reset_note="",
         n_steps=state.n_steps + 1,
         reversals=reversals,
+        block_progress=block_at,
         stall_steps=stall_steps,
         approaching=False,
     )

@@ -34,6 +34,10 @@ QUAT_NORM_TOL = 1e-3
 #: below this pace factor κ a force-paced mode is "stalled" (1 % of the demonstration's pace:
 #: an assisted patient pushing < 0.25 N beyond the deadband, a resistive one < 2 N)
 STALL_KAPPA = 0.01
+#: reversals that start within this much progress of each other are "at the same place" (the
+#: ``max_reversals`` count): a ROM block reverses at one point, a tremor grazing a narrow corridor
+#: anywhere along the path
+BLOCK_PROGRESS_TOL = 0.05
 
 
 def as_floats(x: object, n: int) -> tuple[float, ...] | None:
@@ -298,24 +302,31 @@ def repetition_policy(
     mode: Mode,
     holding: bool,
     kappa: float,
-    reversals: int,
-    stall_steps: int,
+    progress: float,
+    block: tuple[int, float, int],
     params: ControllerParams,
     dt: float,
-) -> tuple[int, int, str]:
-    """What ends an exercise that no longer progresses: ``(reversals, stall_steps, reason)``.
+) -> tuple[tuple[int, float, int], str]:
+    """What ends an exercise that no longer progresses: ``((reversals, at, stall_steps), reason)``.
 
-    ``reversals`` counts this step's REVERSAL_START; once ``max_reversals`` reversals have been
-    made, the RESUME that would follow the last one is a halt instead ("path blocked"): the force
-    is back inside and the robot has backed off, so the limb is relieved when it stops.
-    ``stall_steps`` counts consecutive steps that are FORWARD below :data:`STALL_KAPPA` in a
-    force-paced mode (γ > 0), or held at the start; after ``stall_after_s`` the reason is
-    "stalled". ``reason`` is empty while the exercise goes on.
+    ``reversals`` counts the reversals started at the same place, within
+    :data:`BLOCK_PROGRESS_TOL` of progress ``at`` (a reversal elsewhere starts a new count at its
+    own ``progress``). Once ``max_reversals`` reversals have started at one place, the RESUME
+    that would follow the last one is a halt instead ("path blocked"): the force is back inside
+    and the robot has backed off, so the limb is relieved when it stops. ``stall_steps`` counts
+    consecutive steps that are FORWARD below :data:`STALL_KAPPA` in a force-paced mode (γ > 0),
+    or held at the start; after ``stall_after_s`` the reason is "stalled". ``reason`` is empty
+    while the exercise goes on.
     """
-    reversals += sum(1 for e in events if e.kind is EventKind.REVERSAL_START)
+    reversals, at, stall_steps = block
+    if any(e.kind is EventKind.REVERSAL_START for e in events):
+        if reversals > 0 and abs(progress - at) <= BLOCK_PROGRESS_TOL:
+            reversals += 1
+        else:
+            reversals, at = 1, progress
     if reversals >= params.max_reversals and any(e.kind is EventKind.RESUME for e in events):
-        return reversals, 0, (
-            f"path blocked: {reversals} reversals in this exercise (max_reversals "
+        return (reversals, at, 0), (
+            f"path blocked: {reversals} reversals at {100 * at:.0f} % progress (max_reversals "
             f"{params.max_reversals}); halted with the force back inside the corridor"
         )
     slow = mode is Mode.FORWARD and params.mode.gamma > 0.0 and kappa < STALL_KAPPA
@@ -327,8 +338,8 @@ def repetition_policy(
             if slow
             else "held at the start with the force outside the corridor"
         )
-        return reversals, stall_steps, f"stalled: {what} for {params.stall_after_s:g} s"
-    return reversals, stall_steps, ""
+        return (reversals, at, stall_steps), f"stalled: {what} for {params.stall_after_s:g} s"
+    return (reversals, at, stall_steps), ""
 
 
 def add3(a: Vec3, b: Vec3) -> Vec3:

@@ -243,7 +243,10 @@ class ControllerState:
     n_steps : int
         Steps taken.
     reversals : int
-        Reversals started since :func:`initial_state` (for ``max_reversals``).
+        Reversals started at the same place, within ``BLOCK_PROGRESS_TOL`` of
+        ``block_progress`` (for ``max_reversals``).
+    block_progress : float
+        Progress at which the first of those reversals started (-1 before any).
     stall_steps : int
         Consecutive steps stalled: forward below the stall pace in a force-paced mode, held at
         the start, or approaching the start (for ``stall_after_s``).
@@ -273,6 +276,7 @@ class ControllerState:
     reset_note: str = ""
     n_steps: int = 0
     reversals: int = 0
+    block_progress: float = -1.0
     stall_steps: int = 0
     approaching: bool = False
 

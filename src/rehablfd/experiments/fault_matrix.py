@@ -88,6 +88,8 @@ class Expectation:
 
 
 COMPLETES = frozenset({"completed"})
+#: reversals a grazing disturbance (tremor, sideways push) may cause along the whole path
+GRAZES = 100
 HALTS = frozenset({"halted"})
 
 
@@ -95,8 +97,8 @@ def scenario_expectation(scenario: str, mode: str) -> Expectation:
     """The signature a scenario must show in ``mode`` (the table of docs/experiments.md)."""
     if scenario == "nominal":
         return Expectation(COMPLETES, 0, 0)
-    if scenario in ("orthogonal-push", "tremor"):
-        return Expectation(COMPLETES)
+    if scenario in ("orthogonal-push", "tremor"):  # they may graze the corridor anywhere along the path
+        return Expectation(COMPLETES, 0, GRAZES)
     if scenario == "hard-push":
         return Expectation(HALTS, reasons=("hard limit",))
     if scenario == "spasm":
@@ -218,15 +220,18 @@ class MatrixRunner:
 
     Parameters
     ----------
-    quick : calibrate on one repetition (two otherwise) and run passive at the demonstration's
-        pace (α = 1; 0.5 otherwise).
+    quick : run passive at the demonstration's pace (α = 1; 0.5 otherwise).
+    calibration_repetitions : guided repetitions of each calibration (the demo's 2: one gives a
+        corridor narrow enough for a 2 N tremor to reverse at the same place again and again).
     limb_length : the patient's (and the demonstrator's) limb length [m].
     k_restore : restoring stiffness [1/s] (the demo's 5; 0 is the paper's controller).
     seed : seed of the patient and the sensor noise.
     """
 
-    def __init__(self, quick: bool = True, limb_length: float = 0.61, k_restore: float = 5.0, seed: int = 0) -> None:
+    def __init__(self, quick: bool = True, limb_length: float = 0.61, k_restore: float = 5.0, seed: int = 0,
+                 calibration_repetitions: int = 2) -> None:
         self.quick = quick
+        self.calibration_repetitions = calibration_repetitions
         self.limb_length = limb_length
         self.k_restore = k_restore
         self.seed = seed
@@ -255,7 +260,7 @@ class MatrixRunner:
         """The calibrated force model of ``name`` in ``mode`` (ParameterError if it cannot be)."""
         key = (name, mode)
         if key not in self._models:
-            cfg = CalibrationConfig(repetitions=1 if self.quick else 2)
+            cfg = CalibrationConfig(repetitions=self.calibration_repetitions)
             try:
                 self._models[key] = calibrate(self.exercise(name), mode=mode, config=cfg, **self._kwargs(name, mode))
             except ParameterError as exc:
