@@ -108,8 +108,8 @@ def scenario_expectation(scenario: str, mode: str) -> Expectation:
     if scenario == "rom-block":
         return Expectation(HALTS, reasons=("path blocked", "stalled"))
     if scenario == "fatigue":  # a repetition too slow for the time limit (4 T + 5 s) but above the stall pace
-        if mode == "passive":
-            return Expectation(COMPLETES, 0, 0)
+        if mode == "passive":  # relaxed repetitions after the first start in motion: they may graze
+            return Expectation(COMPLETES, 0, GRAZES)
         return Expectation(COMPLETES | HALTS | {"timeout"}, reasons=("stalled",), slower_each_repetition=True)
     raise ParameterError(f"no expectation for scenario {scenario!r}")
 
