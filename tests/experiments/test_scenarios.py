@@ -56,6 +56,13 @@ def test_joint_scenarios_need_the_protocol_straps(elbow, scenario):
         _run(elbow, None, scenario, joint_holds={"shoulder_abduction": None})
 
 
+@pytest.mark.parametrize("scenario", ["spasm", "resistive-bursts"])
+def test_disturbances_against_the_motion_are_not_offered_in_the_resistive_mode(elbow, scenario):
+    with pytest.raises(ParameterError, match=f"{scenario} is not offered in the resistive mode.*20-28 N push"):
+        simulate_session(elbow, mode="resistive", scenario=scenario,
+                         joint_holds={"shoulder_abduction": None, "shoulder_flexion": None})
+
+
 def test_resistive_bursts_reverse_twice(elbow, elbow_model):
     s = _run(elbow, elbow_model, "resistive-bursts")
     assert s.summary["reversals"] >= 2

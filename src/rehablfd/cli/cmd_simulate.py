@@ -100,6 +100,7 @@ def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, over
 
 
 def run(args: argparse.Namespace) -> int:
+    from rehablfd.control.modes import mode_from_name
     from rehablfd.errors import ParameterError
     from rehablfd.experiments.kinematics import main_joint_for
     from rehablfd.experiments.outputs import write_session_outputs
@@ -109,8 +110,9 @@ def run(args: argparse.Namespace) -> int:
 
     exercise = load_exercise(args.exercise)
     scenario = get_scenario(args.scenario)
-    scenario.check_offered(main_joint_for(exercise.name), _args.straps(args.strap) or {})  # before any work
     mode = args.mode or scenario.default_mode
+    scenario.check_offered(main_joint_for(exercise.name), _args.straps(args.strap) or {},  # before any work
+                           mode_from_name(mode).name)
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
     overrides: dict[str, Any] = dict(_override(s) for s in args.set)
     if args.alpha is not None:

@@ -29,6 +29,7 @@ import numpy as np
 from rehablfd.backends.faults import SensorFault
 from rehablfd.control.params import HALT_FORCE_CEILING_N
 from rehablfd.errors import ParameterError
+from rehablfd.experiments import kinematics
 from rehablfd.experiments.calibration import CalibrationConfig, calibrate
 from rehablfd.experiments.common import EXERCISES, ExerciseSpec
 from rehablfd.experiments.scenarios import SCENARIOS
@@ -272,6 +273,8 @@ class MatrixRunner:
 
     def run(self, case: Case) -> CaseResult:
         """Run one case; a case that cannot be run raises ParameterError with the reason."""
+        SCENARIOS[case.scenario].check_offered(kinematics.main_joint_for(case.exercise),
+                                               dict(self.spec(case.exercise).holds), case.mode)
         model = self.model(case.exercise, case.mode) if case.corridor else None
         if case.fault is not None:
             fault = FAULTS[case.fault]

@@ -17,10 +17,11 @@ name                default mode  the patient ...                        signatu
 ``hard-push``       passive      pushes 60 N sideways (over the 50 N    halts (hard limit)
                                  hard limit)
 ``spasm``           passive      spasms: the main joint's torque        ≥ 1 reversal, completes
-                                 against the motion, sized to 25 N at
-                                 the wrist (torque = F · lever arm)
+                                 against the motion, sized to the       (not offered in
+                                 exercise (torque = F · lever arm)      resistive mode)
 ``resistive-bursts`` passive     resists suddenly along the path,       ≥ 1 reversal, completes
-                                 twice, 15 N for 0.5 s (paper §IV-E)    (≥ 2 in passive)
+                                 twice, 15 N for 0.5 s (paper §IV-E)    (≥ 2 in passive; not
+                                                                        offered in resistive)
 ``rom-block``       passive      has a stiff range-of-motion stop at    halts: "path blocked"
                                  60 % of the demonstrated excursion     after max_reversals
                                                                         (passive), "stalled"
@@ -79,6 +80,14 @@ PROTOCOL_HOLDS: dict[str, tuple[str, ...]] = {
     "elbow_flexion": ("shoulder_abduction", "shoulder_flexion"),
     "shoulder_rotation": ("shoulder_abduction",),
     "shoulder_abduction": ("elbow_flexion",),
+}
+#: why a scenario is not offered in a mode (:attr:`Scenario.modes`). Measured (fault matrix): in
+#: shoulder rotation the disturbance stayed inside the resistive corridor (0 reversals), in elbow
+#: flexion the spasm reached the 50 N limit after its reversal
+NOT_OFFERED: dict[str, str] = {
+    s: "a disturbance against the motion must first cancel the resistive patient's 20-28 N push, then "
+       "leave a corridor whose upper limit is 30-44 N, under the 50 N limit: too narrow a window"
+    for s in ("spasm", "resistive-bursts")
 }
 #: scenarios that put a torque on the main joint (they need :data:`PROTOCOL_HOLDS`)
 JOINT_SCENARIOS = frozenset({"spasm", "rom-block"})
@@ -252,6 +261,8 @@ class Scenario:
         What the session should show: ``completes``, ``reversal`` or ``halt``.
     repetitions : int
         Repetitions the scenario runs by default (fatigue needs several).
+    modes : tuple[str, ...]
+        The modes it is offered in (:meth:`check_offered` refuses the others).
     build : Callable
         ``build(ctx) -> Behaviour``.
     """
@@ -262,10 +273,15 @@ class Scenario:
     signature: str
     build: Callable[[ScenarioContext], bh.Behaviour]
     repetitions: int = 1
+    modes: tuple[str, ...] = ("passive", "assisted", "resistive")
 
-    def check_offered(self, main_joint: str | None, held_joints: Collection[str]) -> None:
-        """Refuse (ParameterError) a joint scenario on an exercise whose main joint is unknown or
-        whose other joints are not strapped (:data:`PROTOCOL_HOLDS`); other scenarios pass."""
+    def check_offered(self, main_joint: str | None, held_joints: Collection[str], mode: str = "passive") -> None:
+        """Refuse (ParameterError) a mode the scenario is not offered in, and a joint scenario on
+        an exercise whose main joint is unknown or whose other joints are not strapped
+        (:data:`PROTOCOL_HOLDS`)."""
+        if mode not in self.modes:
+            raise ParameterError(f"scenario {self.name} is not offered in the {mode} mode ({NOT_OFFERED.get(self.name, '')}); "
+                                 f"offered in: {', '.join(self.modes)}")
         if self.name not in JOINT_SCENARIOS:
             return
         if main_joint is None:
@@ -289,7 +305,7 @@ class Scenario:
         """
         if not (math.isfinite(ctx.nominal_duration_s) and ctx.nominal_duration_s > 0):
             raise ParameterError(f"scenario {self.name}: nominal duration must be > 0 s, got {ctx.nominal_duration_s}")
-        self.check_offered(ctx.main_joint, ctx.held_joints)
+        self.check_offered(ctx.main_joint, ctx.held_joints, ctx.mode)
         return self.build(ctx)
 
 
@@ -302,9 +318,9 @@ SCENARIOS: dict[str, Scenario] = {
                  "completes", _orthogonal_push),
         Scenario("hard-push", "a 60 N sideways push, above the 50 N hard limit", "passive", "halt", _hard_push),
         Scenario("spasm", "a 0.6 s spasm of the main joint against the motion (25 N at the wrist)", "passive",
-                 "reversal", _spasm),
+                 "reversal", _spasm, modes=("passive", "assisted")),
         Scenario("resistive-bursts", "two sudden 15 N resistive bursts along the path (paper IV-E)", "passive",
-                 "reversal", _resistive_bursts),
+                 "reversal", _resistive_bursts, modes=("passive", "assisted")),
         Scenario("rom-block", "a stiff range-of-motion stop at 60 % of the main joint's excursion", "passive",
                  "halt", _rom_block),
         Scenario("tremor", "a 6 Hz, 2 N tremor in a random direction", "passive", "completes", _tremor),

@@ -252,7 +252,7 @@ def simulate_session(
                              f"(out and back); this one ends {np.linalg.norm(path.goal_position - path.start_position):.3f} m away")
     joint = main_joint or kinematics.main_joint_for(ex.name)
     if behaviour is None:
-        scen.check_offered(joint, joint_holds or {})
+        scen.check_offered(joint, joint_holds or {}, mode_from_name(mode).name)
     nominal_s = ex.dmp.tau / nominal_kappa(params)  # the demonstration's duration at pace κ
     limit_s = max_duration_s if max_duration_s is not None else 4.0 * nominal_s + 5.0
 
