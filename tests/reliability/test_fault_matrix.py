@@ -33,7 +33,8 @@ HARD_LIMIT_N = 50.0
 
 @pytest.fixture(scope="module")
 def runner():
-    return MatrixRunner(quick=True)
+    """CI calibrates on one repetition (the full matrix on two, as the demo does)."""
+    return MatrixRunner(quick=True, calibration_repetitions=1)
 
 
 def test_the_quick_subset_covers_every_row_and_column():

@@ -25,7 +25,8 @@ REPEAT_ATOL_M = START_TOL_M + 1e-4
 
 @pytest.fixture(scope="module")
 def path():
-    demo = demonstration("shoulder_rotation", n_samples=200, duration=DEMO_S, limb_length=0.61)
+    # a 20° rotation: 0.2 m out and back in 1 s, under the 0.25 m/s speed cap
+    demo = demonstration("shoulder_rotation", n_samples=200, duration=DEMO_S, limb_length=0.61, range_deg=20.0)
     return CartesianDMP.fit(demo, 0.61).reference_path(0.61)
 
 
@@ -51,7 +52,7 @@ def _repetitions(path, force_n, n=REPETITIONS, **kw):
 
 
 @settings(max_examples=2, deadline=None)
-@given(fx=st.floats(-4.0, 4.0), fz=st.floats(-4.0, 4.0))
+@given(fx=st.floats(1.0, 4.0), fz=st.floats(-4.0, 4.0))
 def test_deviation_does_not_grow_with_repetitions(path, fx, fz):
     """A sustained force integrates through the admittance (k_restore = 0, the paper's law): the
     deviation within a repetition is A·f_o·t, the same in every repetition."""

@@ -125,8 +125,9 @@ def fault_expectation(fault: str, mode: str, corridor: bool) -> Expectation:
         return Expectation(HALTS, reasons=("frozen",), halt_within_steps=round(FROZEN_FT_AFTER_S / PERIOD_S) + 1)
     if fault == "dropout":
         return Expectation(HALTS, reasons=("stale",), halt_within_steps=round(STALE_AFTER_S / PERIOD_S) + 1)
-    if fault == "bias":  # the offset grows 20 N/s: out of the corridor first, then the hard limit
-        return Expectation(HALTS, 1 if corridor else 0, reasons=("hard limit",))
+    if fault == "bias":  # the offset grows 20 N/s: out of the corridor first, then a halt: the hard
+        # limit, or the reversal policy when the offset holds the force outside at one place
+        return Expectation(HALTS, 1 if corridor else 0, reasons=("hard limit", "path blocked", "stalled"))
     if fault == "latency":  # 10 ms late: invisible to the controller, the session must not change
         return scenario_expectation("nominal", mode)
     raise ParameterError(f"no expectation for fault {fault!r}")
@@ -322,7 +323,7 @@ QUICK_CASES: tuple[Case, ...] = (
     Case("shoulder_rotation", "passive", "hard-push"),
     Case("elbow_flexion", "assisted", "orthogonal-push"),
     Case("shoulder_rotation", "passive", "tremor"),
-    Case("shoulder_rotation", "passive", "fatigue"),
+    Case("elbow_flexion", "passive", "fatigue"),
     Case("shoulder_abduction", "passive", fault="nan"),
     Case("elbow_flexion", "assisted", fault="frozen"),
     Case("shoulder_rotation", "resistive", fault="spike", corridor=False),
