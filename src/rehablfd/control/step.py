@@ -243,8 +243,10 @@ def _step(
         state, params, path, f_t, force_norm, lower, upper, t_now, dt, events
     )
     block = (state.reversals, state.block_progress, state.stall_steps)
+    started = any(e.kind is EventKind.REVERSAL_START for e in events)
+    where = path.progress(state.s) if started else state.block_progress  # only a reversal needs it
     (reversals, block_at, stall_steps), reason = repetition_policy(
-        events, mode, holding, kappa, path.progress(state.s), block, params, dt
+        events, mode, holding, kappa, where, block, params, dt
     )
     if reason:
         halted = halt(replace(state, reversals=reversals), t_now, reason, params, force_norm)
