@@ -21,9 +21,25 @@ code                meaning                                                     
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+from rehablfd.control.halting import halt
 from rehablfd.control.law import clip_norm, rate_limit, rotvec_between
 from rehablfd.control.params import ControllerParams
-from rehablfd.control.types import ControllerState, Quat, Vec3
+from rehablfd.control.types import (
+    ZERO3,
+    Command,
+    ControllerState,
+    Diagnostics,
+    Quat,
+    StepResult,
+    Vec3,
+)
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from rehablfd.learning.reference import ReferencePath
 
 #: the approach ends within 1 mm of the start (the first repetition is placed within ≈ 0.8 mm)
 START_TOL_M = 1e-3
@@ -57,3 +73,61 @@ def approach_twist(
     linear, _ = rate_limit(linear, (ll[0], ll[1], ll[2]), params.a_max * dt)
     angular, _ = rate_limit(angular, (la[0], la[1], la[2]), params.alpha_max * dt)
     return linear, angular
+
+
+def approach_step(
+    state: ControllerState,
+    params: ControllerParams,
+    path: ReferencePath,
+    dt: float,
+    clock: tuple[float, float],
+    p: Vec3,
+    q: Quat,
+    errors: tuple[float, float, float],
+    law: tuple[float, float, Vec3],
+    limits: tuple[float, float],
+) -> StepResult:
+    """One step of the approach (the step has checked the inputs): the phase held, the twist of
+    :func:`approach_twist`; a halt "stalled" once it has lasted ``stall_after_s``.
+
+    ``clock`` is ``(t_now, stamp)`` [s], ``errors`` ``(‖f‖ [N], position error [m], orientation
+    error [rad])``, ``law`` ``(f_t, f_t_raw, f_o)`` and ``limits`` the corridor at ``s``, for the log.
+    """
+    t_now, stamp = clock
+    force_norm, pos_err, ang_err = errors
+    stall = state.stall_steps + 1
+    if stall * dt >= params.stall_after_s - 1e-12:
+        reason = (
+            f"stalled: the TCP did not reach the start pose in {params.stall_after_s:g} s "
+            f"({pos_err * 100:.1f} cm, {math.degrees(ang_err):.1f} deg away)"
+        )
+        return halt(state, t_now, reason, params, force_norm)
+    linear, angular = approach_twist(state, params, dt, p, q)
+    command = Command.fast(linear, angular, params.a_max)
+    new_state = replace(
+        state,
+        t=t_now,
+        last_stamp=stamp,
+        last_command=command,
+        stall_steps=stall,
+        n_steps=state.n_steps + 1,
+    )
+    f_t, f_t_raw, f_o = law
+    diagnostics = Diagnostics(
+        phase=state.s,
+        f_t=f_t,
+        f_t_raw=f_t_raw,
+        f_o=f_o,
+        u_t=state.tangent,
+        force_norm=force_norm,
+        corridor_lower=limits[0],
+        corridor_upper=limits[1],
+        ref_position=state.ref_position,
+        ref_quaternion=state.ref_quaternion,
+        progress=path.progress(state.s),
+        kappa=0.0,
+        v_wall=ZERO3,
+        position_error=pos_err,
+        orientation_error=ang_err,
+    )
+    return StepResult(new_state, command, (), diagnostics)

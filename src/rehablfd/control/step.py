@@ -35,7 +35,7 @@ import math
 from dataclasses import replace
 from typing import Protocol
 
-from rehablfd.control.approach import approach_done, approach_twist
+from rehablfd.control.approach import approach_done, approach_step
 from rehablfd.control.command import hold_still, sample_within_speed, twist
 from rehablfd.control.halting import NAN, NAN3, halt, nan_diagnostics, stay_halted
 from rehablfd.control.law import (
@@ -231,8 +231,18 @@ def _step(
         return halt(state, t_now, reason, params)
     if state.approaching:
         if not approach_done(pos_err, ang_err):
-            return _approach(state, params, path, dt, t_now, stamp, p, q, checked, (f_t, f_t_raw, f_o),
-                             (lower, upper))
+            return approach_step(
+                state,
+                params,
+                path,
+                dt,
+                (t_now, stamp),
+                p,
+                q,
+                (force_norm, pos_err, ang_err),
+                (f_t, f_t_raw, f_o),
+                (lower, upper),
+            )
         state = replace(state, approaching=False, stall_steps=0)
 
     # stages 3-4: supervisor and pace
@@ -317,41 +327,6 @@ def _step(
     return assemble(
         StepResult, state=new_state, command=command, events=tuple(events), diagnostics=diagnostics
     )
-
-
-def _approach(
-    state: ControllerState,
-    params: ControllerParams,
-    path: ReferencePath,
-    dt: float,
-    t_now: float,
-    stamp: float,
-    p: Vec3,
-    q: Quat,
-    checked: _Checked,
-    law: tuple[float, float, Vec3],
-    limits: tuple[float, float],
-) -> StepResult:
-    """A step of the approach to the start pose: the phase held, the twist towards the start
-    (:func:`~rehablfd.control.approach.approach_twist`); halts after ``stall_after_s``."""
-    pos_err, ang_err = checked[4], checked[5]
-    stall = state.stall_steps + 1
-    if stall * dt >= params.stall_after_s - 1e-12:
-        reason = (f"stalled: the TCP did not reach the start pose in {params.stall_after_s:g} s "
-                  f"({pos_err * 100:.1f} cm, {math.degrees(ang_err):.1f} deg away)")
-        return halt(state, t_now, reason, params, checked[3])
-    linear, angular = approach_twist(state, params, dt, p, q)
-    command = Command.fast(linear, angular, params.a_max)
-    new_state = replace(state, t=t_now, last_stamp=stamp, last_command=command, stall_steps=stall,
-                        n_steps=state.n_steps + 1)
-    f_t, f_t_raw, f_o = law
-    diagnostics = Diagnostics(
-        phase=state.s, f_t=f_t, f_t_raw=f_t_raw, f_o=f_o, u_t=state.tangent, force_norm=checked[3],
-        corridor_lower=limits[0], corridor_upper=limits[1], ref_position=state.ref_position,
-        ref_quaternion=state.ref_quaternion, progress=path.progress(state.s), kappa=0.0, v_wall=ZERO3,
-        position_error=pos_err, orientation_error=ang_err,
-    )
-    return StepResult(new_state, command, (), diagnostics)
 
 
 def _supervise(
