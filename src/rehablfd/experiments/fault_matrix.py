@@ -127,7 +127,7 @@ def fault_expectation(fault: str, mode: str, corridor: bool) -> Expectation:
         return Expectation(HALTS, reasons=("stale",), halt_within_steps=round(STALE_AFTER_S / PERIOD_S) + 1)
     if fault == "bias":  # the offset grows 20 N/s: out of the corridor first, then a halt: the hard
         # limit, or the reversal policy when the offset holds the force outside at one place
-        return Expectation(HALTS, 1 if corridor else 0, reasons=("hard limit", "path blocked", "stalled"))
+        return Expectation(HALTS, 1 if corridor else 0, GRAZES, reasons=("hard limit", "path blocked", "stalled"))
     if fault == "latency":  # 10 ms late: invisible to the controller, the session must not change
         return scenario_expectation("nominal", mode)
     raise ParameterError(f"no expectation for fault {fault!r}")
