@@ -11,7 +11,9 @@ Stages, in order (docs/control.md has the equations and thresholds):
    limit, tunnel (position and orientation distance to the reference at ``s``): any -> HALT.
 2. **Law** - forward tangent ``u_t`` (eq. 1), ``f_t`` with deadband and ``f_o`` (eqs. 2-3).
 3. **Supervisor** - corridor at ``s``: FORWARD -> REVERSING on a violation, back to FORWARD
-   when the force is inside again (with hysteresis).
+   when the force is inside again (with hysteresis); HALT instead of the resume after
+   ``max_reversals`` reversals, and after ``stall_after_s`` without progress
+   (:func:`~rehablfd.control.supervisor.repetition_policy`).
 4. **Pace** - eq. 4 with the demonstration-pace cap, the path-speed cap, the braking envelope
    at the ends and the acceleration limit (``resume_accel`` out of a reversal, until the
    forward pace is back); explicit integration of ``s``.
@@ -33,6 +35,7 @@ import math
 from dataclasses import replace
 from typing import Protocol
 
+from rehablfd.control.approach import approach_done, approach_step
 from rehablfd.control.command import hold_still, sample_within_speed, twist
 from rehablfd.control.halting import NAN, NAN3, halt, nan_diagnostics, stay_halted
 from rehablfd.control.law import (
@@ -49,6 +52,7 @@ from rehablfd.control.supervisor import (
     input_fault,
     orientation_error,
     plan_phase,
+    repetition_policy,
     tunnel_fault,
 )
 from rehablfd.control.types import (
@@ -225,6 +229,21 @@ def _step(
     reason = corridor_fault(lower, upper)
     if reason:
         return halt(state, t_now, reason, params, f)
+    if state.approaching:
+        if not approach_done(pos_err, ang_err):
+            return approach_step(
+                state,
+                params,
+                path,
+                dt,
+                (t_now, stamp),
+                p,
+                q,
+                (force_norm, pos_err, ang_err),
+                (f_t, f_t_raw, f_o),
+                (lower, upper),
+            )
+        state = replace(state, approaching=False, stall_steps=0)
 
     # stages 3-4: supervisor and pace
     events: list[Event] = []
@@ -233,6 +252,16 @@ def _step(
     mode, count, holding, s_new, s_dot_new, kappa, capped, resuming = _supervise(
         state, params, path, f_t, force_norm, lower, upper, t_now, dt, events
     )
+    block = (state.reversals, state.block_progress, state.stall_steps)
+    started = any(e.kind is EventKind.REVERSAL_START for e in events)
+    where = path.progress(state.s) if started else state.block_progress  # only a reversal needs it
+    (reversals, block_at, stall_steps), reason = repetition_policy(
+        events, mode, holding, kappa, where, block, params, dt
+    )
+    if reason:
+        halted = halt(replace(state, reversals=reversals), t_now, reason, params, f)
+        kept = tuple(e for e in events if e.kind is not EventKind.RESUME)
+        return replace(halted, events=kept + halted.events)
 
     # stage 5: the command towards the reference at the new phase
     backwards = mode is Mode.REVERSING and s_dot_new > 0.0  # the reversal's own speed cap
@@ -272,6 +301,10 @@ def _step(
         resuming=resuming,
         reset_note="",
         n_steps=state.n_steps + 1,
+        reversals=reversals,
+        block_progress=block_at,
+        stall_steps=stall_steps,
+        approaching=False,
     )
     diagnostics = assemble(
         Diagnostics,

@@ -31,6 +31,13 @@ from rehablfd.control.types import Event, EventKind, Mode, Quat, Vec3
 FIELD_NAMES = ("position", "quaternion", "force", "torque")
 #: a unit quaternion's norm may differ from 1 by this much before the step halts
 QUAT_NORM_TOL = 1e-3
+#: below this pace factor κ a force-paced mode is "stalled" (1 % of the demonstration's pace:
+#: an assisted patient pushing < 0.25 N beyond the deadband, a resistive one < 2 N)
+STALL_KAPPA = 0.01
+#: reversals that start within this much progress of each other are "at the same place" (the
+#: ``max_reversals`` count): a ROM block reverses at one point, a tremor grazing a narrow corridor
+#: anywhere along the path
+BLOCK_PROGRESS_TOL = 0.05
 
 
 def as_floats(x: object, n: int) -> tuple[float, ...] | None:
@@ -288,6 +295,51 @@ def plan_phase(
         s_new, s_dot_new = s_start, 0.0
     still = ramp and (held_back or s_dot_new > 0.0) and s_new > s_end
     return s_new, s_dot_new, kappa, capped, still
+
+
+def repetition_policy(
+    events: list[Event],
+    mode: Mode,
+    holding: bool,
+    kappa: float,
+    progress: float,
+    block: tuple[int, float, int],
+    params: ControllerParams,
+    dt: float,
+) -> tuple[tuple[int, float, int], str]:
+    """What ends an exercise that no longer progresses: ``((reversals, at, stall_steps), reason)``.
+
+    ``reversals`` counts the reversals started at the same place, within
+    :data:`BLOCK_PROGRESS_TOL` of progress ``at`` (a reversal elsewhere starts a new count at its
+    own ``progress``). Once ``max_reversals`` reversals have started at one place, the RESUME
+    that would follow the last one is a halt instead ("path blocked"): the force is back inside
+    and the robot has backed off, so the limb is relieved when it stops. ``stall_steps`` counts
+    consecutive steps that are FORWARD below :data:`STALL_KAPPA` in a force-paced mode (γ > 0),
+    or held at the start; after ``stall_after_s`` the reason is "stalled". ``reason`` is empty
+    while the exercise goes on.
+    """
+    reversals, at, stall_steps = block
+    if any(e.kind is EventKind.REVERSAL_START for e in events):
+        if reversals > 0 and abs(progress - at) <= BLOCK_PROGRESS_TOL:
+            reversals += 1
+        else:
+            reversals, at = 1, progress
+    if reversals >= params.max_reversals and any(e.kind is EventKind.RESUME for e in events):
+        return (reversals, at, 0), (
+            f"path blocked: {reversals} reversals at {100 * at:.0f} % progress (max_reversals "
+            f"{params.max_reversals}); halted with the force back inside the corridor"
+        )
+    slow = mode is Mode.FORWARD and params.mode.gamma > 0.0 and kappa < STALL_KAPPA
+    stalled = slow or (mode is Mode.REVERSING and holding)
+    stall_steps = stall_steps + 1 if stalled else 0
+    if stall_steps * dt >= params.stall_after_s - 1e-12:
+        what = (
+            f"pace below {STALL_KAPPA:g} of the demonstration's"
+            if slow
+            else "held at the start with the force outside the corridor"
+        )
+        return (reversals, at, stall_steps), f"stalled: {what} for {params.stall_after_s:g} s"
+    return (reversals, at, stall_steps), ""
 
 
 def add3(a: Vec3, b: Vec3) -> Vec3:
