@@ -110,7 +110,7 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
         place(world, T_base_body, path.sample(path.s_start))
         params = build_params(args.mode, ex.dmp.tau, {})
         ctx = _scenario_context(args.mode, ex.dmp.tau / nominal_kappa(params), None, path,
-                                args.patient_limb_length, args.seed)
+                                args.patient_limb_length, args.seed, frozenset(), None)
         view = ExerciseView(path, T_base_body, np.asarray(world.T_world_base, dtype=float))
         world.set_behaviour(WhileCommanded(get_scenario(args.scenario).behaviour(ctx), view))
     elif args.scenario != "nominal" or args.mode != "passive":
