@@ -13,8 +13,9 @@ import sys
 import time
 
 from rehablfd.errors import RehabError
-from rehablfd.perception.synthetic.generator import SCENARIOS, render_demonstration
+from rehablfd.perception.synthetic.generator import BODIES, SCENARIOS, render_demonstration
 from rehablfd.perception.synthetic.ground_truth import ground_truth_path
+from rehablfd.perception.synthetic.human import PHENOTYPES, parse_phenotype
 from rehablfd.perception.synthetic.motions import EXERCISES
 from rehablfd.perception.synthetic.scene import CameraConfig
 
@@ -43,6 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", choices=SCENARIOS, default="single")
     p.add_argument("--color-format", choices=("jpg", "png"), default="jpg")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--body", choices=BODIES, default="capsules",
+                   help="capsules (default) or human: the anny MakeHuman body (needs rehab-lfd[human])")
+    p.add_argument("--phenotype", choices=tuple(PHENOTYPES), default=None,
+                   help="named human phenotype (--body human; default a 1.75 m man)")
     return p
 
 
@@ -55,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
             args.exercise, args.out, limb_length=args.limb_length, trunk_yaw_deg=args.yaw, arm=args.arm,
             duration_s=args.duration, fps=args.fps, seed=args.seed, fmt=args.fmt, scenario=args.scenario,
             repetitions=args.repetitions, sway_m=args.sway, camera=camera, color_format=args.color_format,
+            body=args.body, phenotype=parse_phenotype(args.phenotype) if args.phenotype else None,
         )
     except RehabError as exc:
         print(f"error: {exc}", file=sys.stderr)

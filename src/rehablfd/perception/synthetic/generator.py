@@ -34,9 +34,10 @@ from rehablfd.perception.synthetic.ground_truth import (
     GroundTruth,
     build_ground_truth,
 )
+from rehablfd.perception.synthetic.human import Phenotype
 from rehablfd.perception.synthetic.humanoid import Part
 from rehablfd.perception.synthetic.motions import EXERCISES, REST_ARM, exercise_angles
-from rehablfd.perception.synthetic.scene import CameraConfig, SceneRenderer
+from rehablfd.perception.synthetic.scene import CameraConfig, MeshPart, SceneRenderer
 from rehablfd.perception.synthetic.skeleton import (
     KEYPOINTS,
     BodyShape,
@@ -50,6 +51,8 @@ SCENARIOS: tuple[str, ...] = ("single", "two_people", "two_people_far_central", 
                               "no_arm_depth")
 _TWO_PEOPLE = ("two_people", "two_people_far_central")
 _HIDDEN = np.array([0.0, 0.0, -20.0])  # parked under the floor
+#: the demonstrator's body: MuJoCo capsules (humanoid.py) or the anny mesh (human.py)
+BODIES: tuple[str, ...] = ("capsules", "human")
 
 
 @dataclass(frozen=True)
@@ -69,8 +72,16 @@ class DemoConfig:
     seed: int = 0
     camera: CameraConfig = field(default_factory=CameraConfig)
     noise: DepthNoise = field(default_factory=DepthNoise)
+    #: ``"capsules"`` or ``"human"`` (the anny body of ``phenotype``, whose dimensions then
+    #: replace ``limb_length``)
+    body: str = "capsules"
+    phenotype: Phenotype | None = None
 
     def __post_init__(self) -> None:
+        if self.body not in BODIES:
+            raise ParameterError(f"unknown body {self.body!r}; expected one of {', '.join(BODIES)}")
+        if self.phenotype is not None and self.body != "human":
+            raise ParameterError("a phenotype needs body='human'")
         if self.exercise not in EXERCISES:
             raise ParameterError(f"unknown exercise {self.exercise!r}; expected one of {', '.join(EXERCISES)}")
         if self.arm not in ("right", "left"):
@@ -108,7 +119,16 @@ class Demonstration:
         self.intrinsics: Intrinsics = config.camera.intrinsics()
         self.fps = config.fps
         self.n_frames = config.n_frames
-        self.shape = BodyShape.proportional(config.limb_length)
+        self.human = None
+        if config.body == "human":
+            from rehablfd.perception.synthetic.human import REGIONS, human_body
+
+            self.human = human_body(config.phenotype if config.phenotype is not None else Phenotype())
+            self.shape = self.human.shape
+            self._regions = REGIONS
+            self._surface: dict[str, list[Array]] = {k: [] for k in self.human.coco_labels}
+        else:
+            self.shape = BodyShape.proportional(config.limb_length)
         self.camera = config.camera.for_person(self.shape.shoulder_height)
         self.times = np.arange(self.n_frames) / config.fps
         self.angles = exercise_angles(config.exercise, self.times, config.duration_s, config.repetitions)
@@ -134,7 +154,8 @@ class Demonstration:
     def _parts(self, k: int) -> tuple[list[Part], dict[str, Array]]:
         cfg = self.config
         right, left = _person_pose(self.shape, cfg.arm, self.angles[k])
-        local = humanoid.person_parts(self.shape, right, left, self.palettes[0], "p0_")  # type: ignore[arg-type]
+        local = ([] if self.human is not None else
+                 humanoid.person_parts(self.shape, right, left, self.palettes[0], "p0_"))  # type: ignore[arg-type]
         t_wp = self.T_world_person.copy()
         t_wp[:3, 3] += self.sway[k]
         parts = _to_world(local, t_wp)
@@ -147,6 +168,29 @@ class Demonstration:
         t_cp = frames.invert(self.T_world_camera) @ t_wp
         kp = {k2: frames.apply(t_cp, pts[k2]) for k2 in KEYPOINTS}
         return parts + self._extras(k, kp), kp
+
+    def _meshes(self, k: int) -> tuple[tuple[MeshPart, ...], dict[str, Array]]:
+        """The human body's region meshes in the world frame, and its surface (COCO) keypoints in
+        the camera frame, at frame ``k``."""
+        assert self.human is not None
+        cfg = self.config
+        rest = REST_ARM
+        verts, surf = self.human.pose(self.angles[k] if cfg.arm == "right" else rest,
+                                      self.angles[k] if cfg.arm == "left" else rest)
+        t_wp = self.T_world_person.copy()
+        t_wp[:3, 3] += self.sway[k]
+        world = frames.apply(t_wp, verts)
+        if cfg.scenario == "no_person":
+            world = world + _HIDDEN
+        t_cp = frames.invert(self.T_world_camera) @ t_wp
+        surf_c = {n: frames.apply(t_cp, p) for n, p in surf.items()}
+        pal = self.human.phenotype.palette
+        colours = {"skin": pal.skin, "shirt": pal.shirt, "trousers": pal.trousers, "shoes": pal.shoes,
+                   "hair": pal.hair}
+        out = []
+        for name, (used, faces) in zip(self._regions, self.human.region_faces, strict=True):
+            out.append(MeshPart(f"p0_{name}", world[used], faces, colours[name]))
+        return tuple(out), surf_c
 
     def _extras(self, k: int, kp: dict[str, Array]) -> list[Part]:
         cfg = self.config
@@ -171,9 +215,16 @@ class Demonstration:
         cfg = self.config
         rng = np.random.default_rng(cfg.seed)
         parts0, _ = self._parts(0)
-        with SceneRenderer(parts0, self.camera) as scene:
+        meshes0 = self._meshes(0)[0] if self.human is not None else ()
+        with SceneRenderer(parts0, self.camera, meshes0) as scene:
             for k in range(self.n_frames):
                 parts, kp = self._parts(k)
+                if self.human is not None:
+                    meshes, surf = self._meshes(k)
+                    for m in meshes:
+                        scene.set_mesh(m.name, m.vertices)
+                    for n, p in surf.items():
+                        self._surface[n].append(p)
                 scene.pose(parts)
                 rgb, depth = scene.render()
                 self._record_truth(kp, depth)
@@ -220,8 +271,16 @@ class Demonstration:
             extra={"seed": cfg.seed, "repetitions": cfg.repetitions, "duration_s": cfg.duration_s,
                    "sway_m": cfg.sway_m,
                    "depth_noise": cfg.noise.__dict__ | {"dropout_radius_px": list(cfg.noise.dropout_radius_px)},
-                   "camera": self.camera.__dict__, "person_present": cfg.scenario != "no_person"},
+                   "camera": self.camera.__dict__, "person_present": cfg.scenario != "no_person",
+                   "body": cfg.body},
         )
+        if self.human is not None:
+            ph = self.human.phenotype
+            gt.extra["phenotype"] = {"height_m": ph.height_m, "sex": ph.sex, "weight": ph.weight,
+                                     "muscle": ph.muscle, "age": ph.age}
+            # anny's COCO keypoint regressor on the posed mesh: surface points, camera frame [m]
+            gt.extra["surface_keypoints_camera"] = {n: np.array(v).round(6).tolist()
+                                                    for n, v in self._surface.items()}
         return gt
 
 
@@ -244,6 +303,8 @@ def render_demonstration(
     camera: CameraConfig | None = None,
     noise: DepthNoise | None = None,
     color_format: str = "jpg",
+    body: str = "capsules",
+    phenotype: Phenotype | None = None,
 ) -> Path:
     """Render ``exercise`` and write it with its ground truth; return the recording's path.
 
@@ -277,6 +338,9 @@ def render_demonstration(
         Camera placement and depth-noise model (defaults: D435 1.8 m in front, 1.55 m high).
     color_format
         Folder colour images: ``"jpg"`` (quality 95) or ``"png"``.
+    body, phenotype
+        ``"capsules"`` (default) or ``"human"``: the anny body of ``phenotype`` (human.py), whose
+        dimensions replace ``limb_length``.
     """
     from rehablfd.perception.folder_format import write_rgbd_folder
     from rehablfd.perception.synthetic.ground_truth import ground_truth_path
@@ -285,7 +349,8 @@ def render_demonstration(
     cfg = DemoConfig(exercise=exercise, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, arm=arm,
                      duration_s=duration_s, fps=fps, repetitions=repetitions, scenario=scenario, seed=seed,
                      sway_m=sway_m,
-                     camera=cam, noise=noise if noise is not None else DepthNoise())
+                     camera=cam, noise=noise if noise is not None else DepthNoise(), body=body,
+                     phenotype=phenotype)
     demo = Demonstration(cfg)
     path = Path(out)
     meta = {"source": "rehablfd.perception.synthetic", "exercise": exercise, "scenario": scenario}

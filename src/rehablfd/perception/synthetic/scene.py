@@ -97,8 +97,20 @@ def _room_xml() -> str:
     """
 
 
-def scene_xml(parts: list[Part], camera: CameraConfig) -> str:
-    """MJCF of the room, one mocap body per primitive in ``parts`` and the camera ``cam``."""
+@dataclass(frozen=True)
+class MeshPart:
+    """A triangle mesh re-shaped every frame (:meth:`SceneRenderer.set_mesh`): vertices (V, 3) of the
+    first frame in the world frame [m], faces (F, 3) indices, one colour."""
+
+    name: str
+    vertices: Array
+    faces: NDArray[np.int64]
+    rgba: tuple[float, float, float, float]
+
+
+def scene_xml(parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, ...] = ()) -> str:
+    """MJCF of the room, one mocap body per primitive in ``parts``, one static mesh geom per entry
+    of ``meshes`` and the camera ``cam``."""
     t = camera.T_world_camera()
     fovy = np.degrees(2.0 * np.arctan(camera.height / 2.0 / camera.intrinsics().fy))
     x_mj, y_mj = t[:3, 0], -t[:3, 1]  # MuJoCo camera: x right, y up, looks along -z
@@ -108,7 +120,14 @@ def scene_xml(parts: list[Part], camera: CameraConfig) -> str:
             f'<body name="{p.name}" mocap="true"><geom type="{p.kind}" size="{_fmt(p.size)}" '
             f'rgba="{_fmt(p.rgba)}" contype="0" conaffinity="0"/></body>'
         )
+    assets = "".join(
+        f'<mesh name="{m.name}" vertex="{_fmt(m.vertices)}" face="{" ".join(str(int(i)) for i in np.ravel(m.faces))}"/>'
+        for m in meshes)
+    geoms = "".join(
+        f'<geom name="{m.name}" type="mesh" mesh="{m.name}" rgba="{_fmt(m.rgba)}" contype="0" conaffinity="0"/>'
+        for m in meshes)
     return f"""<mujoco model="synthetic_demonstration">
+  <asset>{assets}</asset>
   <visual>
     <global offwidth="{camera.width}" offheight="{camera.height}"/>
     <quality offsamples="4"/>
@@ -122,6 +141,7 @@ def scene_xml(parts: list[Part], camera: CameraConfig) -> str:
     {_room_xml()}
     <camera name="cam" pos="{_fmt(t[:3, 3])}" xyaxes="{_fmt(x_mj)} {_fmt(y_mj)}" fovy="{fovy:.8g}"/>
     {''.join(bodies)}
+    {geoms}
   </worldbody>
 </mujoco>"""
 
@@ -149,11 +169,11 @@ class SceneRenderer:
         Camera placement and image size.
     """
 
-    def __init__(self, parts: list[Part], camera: CameraConfig) -> None:
+    def __init__(self, parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, ...] = ()) -> None:
         mj = import_mujoco()
         self._mj = mj
         self.camera = camera
-        self.model = mj.MjModel.from_xml_string(scene_xml(parts, camera))
+        self.model = mj.MjModel.from_xml_string(scene_xml(parts, camera, meshes))
         self.data = mj.MjData(self.model)
         self._mocap = {
             p.name: int(self.model.body_mocapid[mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, p.name)])
@@ -166,6 +186,39 @@ class SceneRenderer:
                 f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl (or osmesa) and install "
                 "the EGL / OSMesa libraries"
             ) from None
+
+    def set_mesh(self, name: str, vertices_world: Array) -> None:
+        """Move the vertices of mesh ``name`` to ``vertices_world`` (V, 3) [m] and re-upload it.
+
+        MuJoCo stores a mesh in its own frame (centred and turned to its principal axes at
+        compile, the offset going into the geom's pose): the vertices are taken into that frame.
+        The vertex normals are recomputed (area-weighted face normals) for the shading.
+        """
+        mj, m = self._mj, self.model
+        g = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, name)
+        mid = int(m.geom_dataid[g])
+        adr, num = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
+        if vertices_world.shape != (num, 3):
+            raise ParameterError(f"mesh {name}: {vertices_world.shape} vertices, the model has ({num}, 3)")
+        local = (vertices_world - m.geom_pos[g]) @ quat.to_matrix(m.geom_quat[g])
+        m.mesh_vert[adr:adr + num] = local
+        fadr, fnum = int(m.mesh_faceadr[mid]), int(m.mesh_facenum[mid])
+        faces = m.mesh_face[fadr:fadr + fnum]
+        tri = local[faces]
+        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        vn = np.zeros((num, 3))
+        for c in range(3):
+            vn[:, c] = (np.bincount(faces[:, 0], fn[:, c], num) + np.bincount(faces[:, 1], fn[:, c], num)
+                        + np.bincount(faces[:, 2], fn[:, c], num))
+        vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
+        nadr, nnum = int(m.mesh_normaladr[mid]), int(m.mesh_normalnum[mid])
+        if nnum == num:
+            m.mesh_normal[nadr:nadr + nnum] = vn
+            m.mesh_facenormal[fadr:fadr + fnum] = faces
+        gl = getattr(self._renderer, "_gl_context", None)
+        if gl is not None:
+            gl.make_current()
+        mj.mjr_uploadMesh(m, self._renderer._mjr_context, mid)
 
     def pose(self, parts_world: list[Part]) -> None:
         """Place every primitive at its world pose."""
