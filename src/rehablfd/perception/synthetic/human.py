@@ -168,6 +168,8 @@ class HumanBody:
     #: (23, V) COCO surface keypoint regressor of anny (rows sum to 1)
     coco_weights: Array
     coco_labels: tuple[str, ...]
+    #: rest-pose rig joints of each arm (``<side>_<shoulder|elbow|wrist|index_mcp|pinky_mcp>``)
+    rest_joints: dict[str, Array] = field(default_factory=dict)
 
     @functools.cached_property
     def _carried(self) -> list[NDArray[np.int64]]:
@@ -197,6 +199,13 @@ class HumanBody:
             verts[idx] += self.weights[idx, j:j + 1] * (v @ (r - np.eye(3)).T + t)
         kps = self.coco_weights @ verts
         return verts, dict(zip(self.coco_labels, kps, strict=True))
+
+    def rig_joints(self, side: str, angles: ArmAngles) -> dict[str, Array]:
+        """The rig's joints of arm ``side`` carried by the same segment motions as the mesh:
+        the skeleton's joint centres, if the posing is right (the tests check it)."""
+        tr = dict(zip(_ARM_SEGMENTS, self._arm_transforms(side, angles), strict=True))
+        carry = {"shoulder": "upper", "elbow": "upper", "wrist": "fore2", "index_mcp": "hand", "pinky_mcp": "hand"}
+        return {j: tr[seg][0] @ self.rest_joints[f"{side}_{j}"] + tr[seg][1] for j, seg in carry.items()}
 
     def _arm_transforms(self, side: str, angles: ArmAngles) -> list[tuple[Array, Array]]:
         from rehablfd.perception.synthetic.skeleton import arm_points
@@ -302,7 +311,7 @@ def human_body(pheno: Phenotype) -> HumanBody:
     s_mid = (hb["upperarm01.R"] + hb["upperarm01.L"]) / 2.0
     h_mid = (hb["upperleg01.R"] + hb["upperleg01.L"]) / 2.0
     d = s_mid - h_mid
-    pitch = rot_x(-np.arctan2(d[1], d[2]))
+    pitch = rot_x(np.arctan2(d[1], d[2]))
     floor = np.array([0.0, 0.0, 0.0])
     verts, heads = verts @ pitch.T, heads @ pitch.T
     hb = {name: heads[i] for i, name in enumerate(labels)}
@@ -320,6 +329,7 @@ def human_body(pheno: Phenotype) -> HumanBody:
     weights /= weights.sum(axis=1, keepdims=True)
 
     rest_frames: dict[str, tuple[Array, Array]] = {}
+    rest_joints: dict[str, Array] = {}
     arm_pts = {}
     for side, tag in (("right", "R"), ("left", "L")):
         s, e, w = hb[f"upperarm01.{tag}"], hb[f"lowerarm01.{tag}"], hb[f"wrist.{tag}"]
@@ -347,6 +357,8 @@ def human_body(pheno: Phenotype) -> HumanBody:
         rest_frames[f"{side}_fore"] = (_frame(f_r, n_r), e)
         rest_frames[f"{side}_hand"] = (_frame(f_r, n_r), w)
         arm_pts[side] = (s, e, w, i, p, f_r, n_r)
+        rest_joints.update({f"{side}_shoulder": s, f"{side}_elbow": e, f"{side}_wrist": w,
+                            f"{side}_index_mcp": i, f"{side}_pinky_mcp": p})
 
     s, e, w, i, p, f_r, n_r = arm_pts["right"]
     upper, fore = float(np.linalg.norm(e - s)), float(np.linalg.norm(w - e))
@@ -372,7 +384,7 @@ def human_body(pheno: Phenotype) -> HumanBody:
     else:
         dense = kp.regression_weights.numpy().astype(np.float64)
     return HumanBody(pheno, shape, verts, faces, weights, segments, rest_frames, face_region, dense,
-                     tuple(kp.labels))
+                     tuple(kp.labels), rest_joints)
 
 
 def _face_regions(verts: Array, faces: NDArray[np.int64], weights: Array, segments: tuple[str, ...],
