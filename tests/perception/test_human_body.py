@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 pytest.importorskip("torch", reason="the human body needs torch (pip install 'rehab-lfd[human]')")
 pytest.importorskip("anny", reason="the human body needs anny (pip install 'rehab-lfd[human]')")
 
-from rehablfd.errors import ParameterError  # noqa: E402
-from rehablfd.perception.synthetic.human import PHENOTYPES, Phenotype, human_body  # noqa: E402
-from rehablfd.perception.synthetic.motions import REST_ARM, exercise_angles  # noqa: E402
-from rehablfd.perception.synthetic.skeleton import ArmAngles, arm_points  # noqa: E402
+from rehablfd.errors import ParameterError
+from rehablfd.perception.synthetic.human import PHENOTYPES, Phenotype, human_body
+from rehablfd.perception.synthetic.motions import REST_ARM, exercise_angles
+from rehablfd.perception.synthetic.skeleton import ArmAngles, arm_points
 
 JOINTS = ("shoulder", "elbow", "wrist", "index_mcp", "pinky_mcp")
 

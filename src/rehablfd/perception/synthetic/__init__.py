@@ -1,7 +1,8 @@
 """Synthetic RGB-D demonstrations with exact ground truth (docs/perception_data.md).
 
-A capsule humanoid rendered offscreen in MuJoCo (``MUJOCO_GL=egl``) performs one of the paper's
-three exercises in a plain room, filmed by a D435-like camera with realistic depth noise; the
+A capsule humanoid (the default) or a human-looking MakeHuman body (``body="human"``, the
+``anny`` model, perception/synthetic/human.py) rendered offscreen in MuJoCo (``MUJOCO_GL=egl``)
+performs an exercise of the library in a plain room, filmed by a D435-like camera with realistic depth noise; the
 recording is written as ``rgbd-folder/1`` or as a RealSense ``.db3``, with the ground truth beside it.
 
 >>> from rehablfd.perception.synthetic import render_demonstration, load_ground_truth
@@ -11,6 +12,7 @@ recording is written as ``rgbd-folder/1`` or as a RealSense ``.db3``, with the g
 
 from rehablfd.perception.synthetic.depth_noise import DepthNoise
 from rehablfd.perception.synthetic.generator import (
+    BODIES,
     SCENARIOS,
     DemoConfig,
     Demonstration,
@@ -23,14 +25,17 @@ from rehablfd.perception.synthetic.ground_truth import (
     joint_angles_deg,
     load_ground_truth,
 )
+from rehablfd.perception.synthetic.human import PHENOTYPES, Phenotype
 from rehablfd.perception.synthetic.motions import EXERCISES
 from rehablfd.perception.synthetic.scene import CameraConfig
 from rehablfd.perception.synthetic.skeleton import KEYPOINTS, BodyShape
 
 __all__ = [
     "ANGLE_NAMES",
+    "BODIES",
     "EXERCISES",
     "KEYPOINTS",
+    "PHENOTYPES",
     "SCENARIOS",
     "BodyShape",
     "CameraConfig",
@@ -38,6 +43,7 @@ __all__ = [
     "Demonstration",
     "DepthNoise",
     "GroundTruth",
+    "Phenotype",
     "ground_truth_path",
     "joint_angles_deg",
     "load_ground_truth",
