@@ -85,7 +85,7 @@ def surface_rom_deg(gt, angle: str) -> float:  # type: ignore[no-untyped-def]
     from rehablfd.geometry import frames
 
     surf = gt.extra.get("surface_keypoints_camera")
-    if surf is None or angle not in ("elevation", "shoulder_abduction", "elbow_flexion", "plane_of_elevation"):
+    if surf is None or angle not in ("elevation", "shoulder_abduction", "elbow_flexion"):
         return float("nan")
     t_bc = frames.invert(gt.T_camera_body)
     pts = {k: frames.apply(t_bc, np.array(surf[f"{gt.arm}_{k}"])) for k in ("shoulder", "elbow", "wrist")}
@@ -96,8 +96,9 @@ def surface_rom_deg(gt, angle: str) -> float:  # type: ignore[no-untyped-def]
         a = np.degrees(np.arccos(np.clip(np.sum(u * f, axis=1), -1, 1)))
     elif angle == "elevation":
         a = np.degrees(np.arccos(np.clip(-u[:, 2], -1, 1)))
-    else:
-        return float("nan")
+    else:  # shoulder_abduction, ground_truth.py's definition
+        lat = 1.0 if gt.arm == "right" else -1.0
+        a = np.degrees(np.arctan2(lat * u[:, 0], -u[:, 2]))
     return float(np.nanmax(a) - np.nanmin(a))
 
 
