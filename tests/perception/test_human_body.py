@@ -124,3 +124,12 @@ def test_human_render_is_detected_and_its_ground_truth_is_the_skeleton(tmp_path)
     finally:
         pose.close()
     assert hits >= len(frames_) - 1, f"MediaPipe found the wrist in {hits} of {len(frames_)} frames"
+
+
+def test_generator_cli_refuses_a_phenotype_without_the_human_body(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from rehablfd.perception.synthetic.__main__ import main
+
+    rc = main(["elbow_flexion", str(tmp_path / "x"), "--phenotype", "female_164", "--duration", "0.2"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and err == "error: a phenotype needs body='human'"
+    assert not (tmp_path / "x").exists()
