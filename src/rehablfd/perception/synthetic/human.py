@@ -30,6 +30,7 @@ from __future__ import annotations
 import functools
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,7 +63,7 @@ class Phenotype:
 
     Attributes:
         height_m: stature, floor to the top of the head [m], 1.50-1.95.
-        sex: anny's ``gender`` in [0, 1]: 0 female, 1 male.
+        sex: in [0, 1]: 0 female, 1 male (anny's ``gender`` is ``1 - sex``: 0 is its male).
         weight, muscle: anny's build parameters in [0, 1] (0.5 = average).
         age: anny's age parameter in [0.5, 1] (0.5 = young adult, 1 = old).
         palette: skin, shirt, trousers, hair and shoe colours.
@@ -112,7 +113,7 @@ def parse_phenotype(name: str) -> Phenotype:
 
 
 @functools.lru_cache(maxsize=1)
-def _anny_model() -> object:
+def _anny_model() -> tuple[Any, Any]:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     try:
         import anny
@@ -262,21 +263,22 @@ def _segment_of(label: str) -> str:
     return "body"
 
 
-def _stature(model: object, pheno: Phenotype, height_param: float) -> float:
+def _stature(model: Any, pheno: Phenotype, height_param: float) -> float:
     import torch
 
     coeffs = {"gender": 1.0 - pheno.sex, "age": pheno.age, "muscle": pheno.muscle, "weight": pheno.weight,
               "height": height_param, "proportions": 0.5}
     with torch.no_grad():
-        out = model(phenotype_kwargs=coeffs)  # type: ignore[operator]
+        out = model(phenotype_kwargs=coeffs)
     v = out["rest_vertices"][0].numpy().astype(np.float64)
     return float(v[:, 2].max() - v[:, 2].min())
 
 
 @functools.lru_cache(maxsize=8)
 def human_body(pheno: Phenotype) -> HumanBody:
-    """The rest body of ``pheno``: anny's mesh at the stature ``pheno.height_m`` (to 0.5 mm), in
-    the person frame, with its :class:`BodyShape`."""
+    """The rest body of ``pheno`` in the person frame, with its :class:`BodyShape`: anny's mesh
+    at the stature ``pheno.height_m`` (to 0.5 mm before the < 3° pitch that puts shoulders and
+    hips in one frontal plane; within 5 mm after it)."""
     import torch
 
     model, kp = _anny_model()
@@ -299,10 +301,10 @@ def human_body(pheno: Phenotype) -> HumanBody:
     coeffs = {"gender": 1.0 - pheno.sex, "age": pheno.age, "muscle": pheno.muscle, "weight": pheno.weight,
               "height": param, "proportions": 0.5}
     with torch.no_grad():
-        out = model(phenotype_kwargs=coeffs)  # type: ignore[operator]
+        out = model(phenotype_kwargs=coeffs)
     verts = out["rest_vertices"][0].numpy().astype(np.float64)
     heads = out["rest_bone_heads"][0].numpy().astype(np.float64)
-    labels = list(model.bone_labels)  # type: ignore[attr-defined]
+    labels = list(model.bone_labels)
     # anny: x to the person's left, y backward, z up -> person frame: turn 180 deg about z
     flip = np.diag([-1.0, -1.0, 1.0])
     verts, heads = verts @ flip, heads @ flip
@@ -320,8 +322,8 @@ def human_body(pheno: Phenotype) -> HumanBody:
     verts, heads = verts - floor, heads - floor
     hb = {name: heads[i] for i, name in enumerate(labels)}
 
-    vw = model.vertex_bone_weights.numpy().astype(np.float64)  # type: ignore[attr-defined]
-    vi = model.vertex_bone_indices.numpy()  # type: ignore[attr-defined]
+    vw = model.vertex_bone_weights.numpy().astype(np.float64)
+    vi = model.vertex_bone_indices.numpy()
     segments = ("body",) + tuple(f"{s}_{g}" for s in ("right", "left") for g in _ARM_SEGMENTS)
     seg_of_bone = np.array([segments.index(_segment_of(b)) for b in labels])
     weights = np.zeros((verts.shape[0], len(segments)))
@@ -375,7 +377,7 @@ def human_body(pheno: Phenotype) -> HumanBody:
         pinky_mcp_offset=(float(np.dot(p - w, f_r)), float(np.dot(p - w, n_r))),
         hand_scale=float(np.linalg.norm(i - w) / 0.094),
     )
-    faces = model.faces.numpy().astype(np.int64)  # type: ignore[attr-defined]
+    faces = model.faces.numpy().astype(np.int64)
     face_region = _face_regions(verts, faces, weights, segments, shape, hb)
     dense = np.zeros((len(kp.labels), verts.shape[0]))
     if getattr(kp, "is_sparse", False):
