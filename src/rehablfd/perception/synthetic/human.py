@@ -28,7 +28,6 @@ shoes, hair on the scalp), not cloth geometry: the silhouette is the body's.
 from __future__ import annotations
 
 import functools
-import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -114,7 +113,6 @@ def parse_phenotype(name: str) -> Phenotype:
 
 @functools.lru_cache(maxsize=1)
 def _anny_model() -> tuple[Any, Any]:
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")
     try:
         import anny
         import torch  # noqa: F401 - anny's backend
