@@ -11,9 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import random
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -22,29 +20,11 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rehablfd.backends.ur5e_emulator.server import free_loopback_host
+
 STARTUP_DEADLINE_S = 30.0
 STOP_DEADLINE_S = 10.0
 PORTS = (30004, 29999, 30003)
-
-
-def free_loopback_host() -> str:
-    """A 127.0.0.x address whose three UR ports are free (x random, so that parallel runs differ)."""
-    rng = random.Random(os.getpid() ^ time.monotonic_ns())
-    for _ in range(50):
-        host = f"127.0.0.{rng.randrange(20, 250)}"
-        socks = []
-        try:
-            for port in PORTS:
-                s = socket.socket()
-                socks.append(s)
-                s.bind((host, port))
-            return host
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free 127.0.0.x address for the emulator")
 
 
 @dataclass

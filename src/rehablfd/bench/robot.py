@@ -36,28 +36,6 @@ PERIOD_S = 0.002
 ROUND_TRIP_EVERY = 25  # periods between two distinct speed commands
 
 
-def _free_host() -> str:
-    import random
-    import socket
-
-    rng = random.Random(os.getpid() ^ time.monotonic_ns())
-    for _ in range(50):
-        host = f"127.0.0.{rng.randrange(20, 250)}"
-        socks: list[socket.socket] = []
-        try:
-            for port in (30004, 29999, 30003):
-                s = socket.socket()
-                socks.append(s)
-                s.bind((host, port))
-            return host
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free 127.0.0.x address for the emulator")
-
-
 def _start_emulator(host: str, stats: Path) -> subprocess.Popen[str]:
     cmd = [sys.executable, "-m", "rehablfd.cli.main", "emulate-ur5e", "--host", host, "--idle-timeout", "10",
            "--realtime", "--stats-out", str(stats)]
@@ -84,7 +62,9 @@ def run(quick: bool = False) -> dict[str, Any]:
     from rehablfd.backends.ur_rtde import UrRtdeBackend
 
     n = 1000 if quick else 5000
-    host = _free_host()
+    from rehablfd.backends.ur5e_emulator.server import free_loopback_host
+
+    host = free_loopback_host()
     with tempfile.TemporaryDirectory() as tmp:
         stats_path = Path(tmp) / "stats.json"
         proc = _start_emulator(host, stats_path)

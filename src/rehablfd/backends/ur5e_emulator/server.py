@@ -34,6 +34,30 @@ log = logging.getLogger(__name__)
 RTDE_PORT = 30004
 DASHBOARD_PORT = 29999
 SCRIPT_PORT = 30003
+
+
+def free_loopback_host() -> str:
+    """A 127.0.0.x address whose three UR ports are free (x random, so that parallel runs differ)."""
+    import os
+    import random
+    import time
+
+    rng = random.Random(os.getpid() ^ time.monotonic_ns())
+    for _ in range(50):
+        host = f"127.0.0.{rng.randrange(20, 250)}"
+        socks: list[socket.socket] = []
+        try:
+            for port in (RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORT):
+                s = socket.socket()
+                socks.append(s)
+                s.bind((host, port))
+            return host
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free 127.0.0.x address for the emulator")
 #: how often blocked threads look at the stop event [s]
 POLL_S = 0.1
 #: a client that does not take a data package within this long is dropped [s]
