@@ -500,14 +500,18 @@ class Ur5eEmulator:
         except OSError:
             return
         finally:
-            with self._conns_lock:
-                if sock in self._others:
-                    self._others.remove(sock)
-            self._last_client_time = time.monotonic()
-            try:
-                sock.close()
-            except OSError:
-                pass
+            self._release(sock)
+
+    def _release(self, sock: socket.socket) -> None:
+        """A dashboard or script connection's end: forgotten, the idle clock restarted, closed."""
+        with self._conns_lock:
+            if sock in self._others:
+                self._others.remove(sock)
+        self._last_client_time = time.monotonic()
+        try:
+            sock.close()
+        except OSError:
+            pass
 
     def _dashboard_answer(self, cmd: str) -> str:
         ctrl = self.controller
@@ -562,14 +566,7 @@ class Ur5eEmulator:
                     self.last_program = program
                     self.controller.load_program(io, fo)
         finally:
-            with self._conns_lock:
-                if sock in self._others:
-                    self._others.remove(sock)
-            self._last_client_time = time.monotonic()
-            try:
-                sock.close()
-            except OSError:
-                pass
+            self._release(sock)
 
     last_program: bytes = b""
 
