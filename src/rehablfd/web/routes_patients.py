@@ -80,12 +80,17 @@ async def create_patient(request: Request, user: User = Depends(therapist)) -> A
     if not PATIENT_ID.match(pid):
         raise ParameterError("patient id: expected 1-64 letters, digits or . _ - (a pseudonym, never a name)")
     with open_store(request) as store:
-        store.add_patient(user.id, pid, form.get("arm", ""), _length(form.get("limb_length_m", "")),
-                          _optional_length(form.get("upper_arm_m", ""), "upper arm"),
-                          _optional_length(form.get("forearm_m", ""), "forearm"), form.get("notes", "")[:2000],
-                          _rom_limits(form))
+        store.add_patient(user.id, pid, *_patient_fields(form))
         store.audit(user.id, "create patient", pid)
     return RedirectResponse(f"/patients/{pid}", status_code=303)
+
+
+def _patient_fields(form: dict[str, str]) -> tuple[Any, ...]:
+    """The patient form's fields, checked, in the order ``add_patient`` / ``update_patient`` take them:
+    arm, limb length, upper arm, forearm, notes, ROM limits."""
+    return (form.get("arm", ""), _length(form.get("limb_length_m", "")),
+            _optional_length(form.get("upper_arm_m", ""), "upper arm"),
+            _optional_length(form.get("forearm_m", ""), "forearm"), form.get("notes", "")[:2000], _rom_limits(form))
 
 
 def _length(text: str) -> float:
@@ -100,10 +105,7 @@ async def update_patient(request: Request, patient_id: str, user: User = Depends
     form = await _form(request)
     with open_store(request) as store:
         owned_patient(store, user, patient_id)
-        store.update_patient(user.id, patient_id, form.get("arm", ""), _length(form.get("limb_length_m", "")),
-                             _optional_length(form.get("upper_arm_m", ""), "upper arm"),
-                             _optional_length(form.get("forearm_m", ""), "forearm"), form.get("notes", "")[:2000],
-                             _rom_limits(form))
+        store.update_patient(user.id, patient_id, *_patient_fields(form))
         store.audit(user.id, "change patient", patient_id)
     return RedirectResponse(f"/patients/{patient_id}", status_code=303)
 
