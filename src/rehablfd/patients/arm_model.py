@@ -73,6 +73,10 @@ class ArmAngles:
 
 ANGLE_NAMES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation", "elbow_flexion",
                                 "forward_flexion", "abduction", "horizontal_adduction")
+#: the angles reported beside the Euler chain's (perception, the synthetic ground truth): the elbow
+#: flexion and the frontal abduction are the same numbers as the chain's, under its names
+CHART_ANGLES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation", "forward_flexion",
+                                 "horizontal_adduction")
 
 
 def _unit(v: Array) -> Array:
@@ -158,3 +162,20 @@ def humerus_rotation(plane_deg: float, elevation_deg: float, axial_rotation_deg:
     ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
     twist = np.eye(3) + np.sin(psi) * ux + (1.0 - np.cos(psi)) * (ux @ ux)
     return twist @ swing
+
+
+def arm_axes(r_humerus: Array, elbow_flexion_rad: float, pronation_rad: float) -> tuple[Array, Array, Array]:
+    """The upper arm ``u``, forearm ``f`` and thumb-side ``n`` unit directions (3,) of an arm whose
+    humerus has turned by ``r_humerus`` (3, 3) from hanging.
+
+    In the hanging humerus's frame the forearm flexes forward, ``f = (0, sin e, -cos e)``, and the
+    thumb side of a neutral forearm is ``n0 = (0, cos e, sin e)``; pronation turns it about ``-f``
+    (Rodrigues). Both the rendered therapist and the library's wrist paths are built from these.
+    """
+    e = elbow_flexion_rad
+    u = r_humerus @ np.array([0.0, 0.0, -1.0])
+    f = r_humerus @ np.array([0.0, np.sin(e), -np.cos(e)])
+    n0 = r_humerus @ np.array([0.0, np.cos(e), np.sin(e)])
+    k = -f
+    n = n0 * np.cos(pronation_rad) + np.cross(k, n0) * np.sin(pronation_rad) + k * (k @ n0) * (1.0 - np.cos(pronation_rad))
+    return u, f, n

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import quaternion as quat
-from rehablfd.patients.arm_model import humerus_rotation
+from rehablfd.patients.arm_model import arm_axes, humerus_rotation
 
 Array = NDArray[np.float64]
 
@@ -135,13 +135,7 @@ def arm_frames(poses: Array, upper_arm_m: float, forearm_m: float) -> tuple[Arra
     rows = np.atleast_2d(np.asarray(poses, dtype=float))
     elbows, wrists, frames = [], [], []
     for plane, elev, axial, flex, pron in rows:
-        r_h = humerus_rotation(plane, elev, axial)
-        e, p = np.radians(flex), np.radians(pron)
-        u = r_h @ np.array([0.0, 0.0, -1.0])
-        f = r_h @ np.array([0.0, np.sin(e), -np.cos(e)])
-        n0 = r_h @ np.array([0.0, np.cos(e), np.sin(e)])
-        # pronation turns the thumb side about -f (the renderer's convention)
-        n = n0 * np.cos(p) + np.cross(-f, n0) * np.sin(p)
+        u, f, n = arm_axes(humerus_rotation(plane, elev, axial), np.radians(flex), np.radians(pron))
         elbow = upper_arm_m * u
         elbows.append(elbow)
         wrists.append(elbow + forearm_m * f)

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.geometry import quaternion as quat
-from rehablfd.patients.arm_model import arm_angles_from_joints
+from rehablfd.patients.arm_model import CHART_ANGLES, arm_angles_from_joints
 from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
@@ -50,10 +50,6 @@ class NoPersonError(RehabError):
 
 
 #: the joint / limb-axis pairs of ``ReconstructParams.axis_cost``
-#: the arm model's angles reported beside the Euler chain's (rehablfd.patients.arm_model; the
-#: elbow flexion and the frontal abduction are the same numbers under the chain's names)
-CHART_ANGLES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation", "forward_flexion",
-                                 "horizontal_adduction")
 #: the arm's image within this of a trunk keypoint [m] makes that keypoint's depth the arm's
 PLANE_CLEARANCE_M = 0.08
 AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from rehablfd.errors import InputFileError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
-from rehablfd.patients.arm_model import arm_angles_from_joints
+from rehablfd.patients.arm_model import CHART_ANGLES, arm_angles_from_joints
 from rehablfd.perception.frames_io import Intrinsics
 
 Array = NDArray[np.float64]
@@ -95,8 +95,7 @@ def joint_angles_deg(
         "shoulder_flexion": sflex,
         "shoulder_rotation": rot,
         "forearm_pronation": pron,
-        **{k: chart[k] for k in ("plane_of_elevation", "elevation", "axial_rotation", "forward_flexion",
-                                 "horizontal_adduction")},
+        **{k: chart[k] for k in CHART_ANGLES},
     }
 
 

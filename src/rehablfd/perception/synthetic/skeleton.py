@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
-from rehablfd.patients.arm_model import humerus_rotation
+from rehablfd.patients.arm_model import arm_axes, humerus_rotation
 
 Array = NDArray[np.float64]
 
@@ -155,16 +155,12 @@ def arm_points(shape: BodyShape, angles: ArmAngles, side: str) -> ArmPoints:
     """Joint centres of the ``side`` ('right' | 'left') arm for ``angles``, person frame [m]."""
     if side not in ("right", "left"):
         raise ParameterError(f"side must be 'right' or 'left', got {side!r}")
-    e = angles.elbow_flexion
     if angles.humerus_deg is not None:
         r_h = humerus_rotation(*angles.humerus_deg)
     else:
         r_h = rot_y(-angles.shoulder_abduction) @ rot_x(angles.shoulder_flexion) @ rot_z(-angles.shoulder_rotation)
     shoulder = np.array([shape.shoulder_half_width, 0.0, shape.shoulder_height])
-    u = r_h @ np.array([0.0, 0.0, -1.0])
-    f = r_h @ np.array([0.0, np.sin(e), -np.cos(e)])
-    n0 = r_h @ np.array([0.0, np.cos(e), np.sin(e)])
-    n = rot_axis(-f, angles.forearm_pronation) @ n0
+    u, f, n = arm_axes(r_h, angles.elbow_flexion, angles.forearm_pronation)
     elbow = shoulder + shape.upper_arm_length * u
     wrist = elbow + shape.forearm_length * f
     index = wrist + shape.index_mcp_offset[0] * f + shape.index_mcp_offset[1] * n
