@@ -65,11 +65,10 @@ class RangeOfMotion:
 
     def with_limits(self, **limits_deg: float) -> RangeOfMotion:
         """A copy with some limits changed, by clinical name (``forward_flexion=90``)."""
-        names = {f.name.removesuffix("_deg") for f in fields(self)}
-        unknown = sorted(set(limits_deg) - names)
+        unknown = sorted(set(limits_deg) - set(LIMIT_NAMES))
         if unknown:
             raise ParameterError(f"unknown range-of-motion limit {', '.join(unknown)}; expected one of "
-                                 f"{', '.join(sorted(names))}")
+                                 f"{', '.join(sorted(LIMIT_NAMES))}")
         return replace(self, **{f"{k}_deg": float(v) for k, v in limits_deg.items()})
 
     def elevation_limit(self, plane_deg: Array) -> Array:

@@ -136,11 +136,15 @@ def _empty(reason: str) -> SegmentPoints:
 
 
 def point_segment_distance(p: Array, a: Array, b: Array) -> Array:
-    """Distance [px] of pixels ``p`` (n, 2) to the 2-D segment ``a -> b``."""
+    """Distance of points ``p`` (n, d) to the segment ``a -> b``: one segment (``a``, ``b`` of shape
+    (d,)) for all of them, or one per row ((n, d) each); a degenerate segment is its point ``a``, a
+    segment with a NaN end gives NaN."""
     ab = b - a
-    den = float(ab @ ab)
-    lam = np.clip((p - a) @ ab / den, 0.0, 1.0) if den > 1e-12 else np.zeros(len(p))
-    return np.linalg.norm(p - (a + lam[:, None] * ab), axis=1)
+    den = np.sum(ab * ab, axis=-1)
+    ok = den > 1e-12
+    lam = np.where(ok, np.clip(np.sum((p - a) * ab, axis=-1) / np.where(ok, den, 1.0), 0.0, 1.0),
+                   np.where(np.isfinite(den), 0.0, np.nan))
+    return np.linalg.norm(p - (a + lam[..., None] * ab), axis=-1)
 
 
 def _front_cluster(values: Array, cluster_m: float, min_count: int) -> float:

@@ -28,7 +28,12 @@ from numpy.typing import NDArray
 from rehablfd.errors import ParameterError, RehabError
 from rehablfd.geometry import quaternion as quat
 from rehablfd.patients.arm_model import CHART_ANGLES, arm_angles_from_joints
-from rehablfd.perception.arm_fit import ArmFitParams, fit_arm_points, pack_axes
+from rehablfd.perception.arm_fit import (
+    ArmFitParams,
+    fit_arm_points,
+    pack_axes,
+    point_segment_distance,
+)
 from rehablfd.perception.body_frame import body_frames, check_arm, to_body, trunk_anchored_origin
 from rehablfd.perception.bones import BoneCheck, RaySolve, bone_length, repair_bone, solve_on_rays
 from rehablfd.perception.chest import ChestParams, chest_turn, fit_plane, turned_about_z
@@ -297,13 +302,6 @@ def _occluded_readings(raw: Array, carried: Array, margin_m: float) -> NDArray[n
     return np.isfinite(r_raw) & np.isfinite(r_tr) & (r_tr - r_raw > margin_m)
 
 
-def _segment_distance(p: Array, a: Array, b: Array) -> Array:
-    """Per row, the distance of ``p`` to the segment ``a -> b`` (each (m, d))."""
-    ab = b - a
-    lam = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + lam[:, None] * ab), axis=1)
-
-
 def _arm_covers(points: Array, out: Array, arm: str, intrinsics: Intrinsics, clearance_m: float) -> NDArray[np.bool_]:
     """Frames where the image of the exercising arm (the upper arm's distal half, the forearm, the
     hand) passes within ``clearance_m`` of ``points`` (m, 3) [m] (at the points' depth)."""
@@ -317,7 +315,7 @@ def _arm_covers(points: Array, out: Array, arm: str, intrinsics: Intrinsics, cle
     radius = clearance_m * intrinsics.fx / points[:, 2]
     covered = np.zeros(len(points), dtype=bool)
     for a, b in itertools.pairwise(chain):
-        d = _segment_distance(target, px(a), px(b))
+        d = point_segment_distance(target, px(a), px(b))
         covered |= np.nan_to_num(d, nan=np.inf) < radius
     return covered
 

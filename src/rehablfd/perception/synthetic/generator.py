@@ -40,6 +40,8 @@ from rehablfd.perception.synthetic.motions import EXERCISES, REST_ARM, exercise_
 from rehablfd.perception.synthetic.scene import CameraConfig, MeshPart, SceneRenderer
 from rehablfd.perception.synthetic.skeleton import (
     KEYPOINTS,
+    ArmAngles,
+    ArmPoints,
     BodyShape,
     arm_points,
     rot_z,
@@ -105,9 +107,9 @@ def _to_world(parts: list[Part], t_world_person: Array) -> list[Part]:
     return [replace(q, pos=r @ q.pos + p, rot=r @ q.rot) for q in parts]
 
 
-def _person_pose(shape: BodyShape, exercising: str, angles: object) -> tuple[object, object]:
-    right = arm_points(shape, angles if exercising == "right" else REST_ARM, "right")  # type: ignore[arg-type]
-    left = arm_points(shape, angles if exercising == "left" else REST_ARM, "left")  # type: ignore[arg-type]
+def _person_pose(shape: BodyShape, exercising: str, angles: ArmAngles) -> tuple[ArmPoints, ArmPoints]:
+    right = arm_points(shape, angles if exercising == "right" else REST_ARM, "right")
+    left = arm_points(shape, angles if exercising == "left" else REST_ARM, "left")
     return right, left
 
 
@@ -159,15 +161,13 @@ class Demonstration:
         arm and the trunk in the image (an overhead flexion leaves the default view), as a
         therapist would set it up: the aim point at the middle of the motion's height span. Clips
         that fit keep the default placement."""
-        world = []
+        trunk = trunk_points(self.shape)
+        person = [trunk[n] for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "head")]
         for k in range(self.n_frames):
             right, left = _person_pose(self.shape, self.config.arm, self.angles[k])
             arm = right if self.config.arm == "right" else left
-            trunk = trunk_points(self.shape)
-            world += [frames.apply(self.T_world_person, p) for p in (
-                arm.elbow, arm.wrist, arm.index_mcp, arm.pinky_mcp,
-                *(trunk[n] for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "head")))]
-        pts = np.array(world)
+            person += [arm.elbow, arm.wrist, arm.index_mcp, arm.pinky_mcp]
+        pts = frames.apply(self.T_world_person, np.array(person))
 
         def fits(cam: CameraConfig) -> bool:
             intr = cam.intrinsics()
