@@ -464,9 +464,8 @@ def test_pose_at_15_hz_on_a_30_fps_clip_gives_the_same_path(medium) -> None:  # 
     assert wrist_rms_m(half, gt) <= wrist_rms_m(every, gt) + POSE_RATE_EXTRA_RMS_M
 
 
-#: the elbow where the reaching hand hides it and the shoulder behind it [m]: measured 0.4-0.6 cm
-#: (30 cm, the upper arm collapsed onto the shoulder, when the elbow was placed from the
-#: shoulder's occluded reading)
+#: the elbow where the reaching hand hides it and the shoulder behind it [m] (figures:
+#: docs/perception.md, "The shoulder cleared before the arm is placed")
 REACH_ELBOW_MAX_ERR_M = 0.03
 
 
@@ -489,7 +488,7 @@ def test_forward_reach_elbow_is_placed_from_the_unoccluded_shoulder(medium) -> N
 def test_a_joint_dropped_at_the_clip_ends_is_trimmed_not_nan(medium, joint: str, head: int, tail: int) -> None:  # type: ignore[no-untyped-def]
     """Readings 0.6 m behind the joint (the wall through a gap) at the clip's first / last frames are
     dropped by the bone repair; bridging cannot fill the ends, so those frames must go with a note
-    naming the joint, never a NaN in the trajectory ("NaN or inf at sample 0" before)."""
+    naming the joint, never a NaN in the trajectory."""
     from dataclasses import replace
 
     from rehablfd.perception.observe import ALL_KEYPOINTS
@@ -510,8 +509,8 @@ def test_a_joint_dropped_at_the_clip_ends_is_trimmed_not_nan(medium, joint: str,
     assert len(res.trajectory.times) == len(pts) or dropped
 
 
-#: the shoulder of an arm held forward from the first frame [m]: measured 0.2-2.3 cm (9-19 cm when
-#: its depth, read on the arm in front, was the reference)
+#: the shoulder of an arm held forward from the first frame [m] (figures: docs/perception.md,
+#: "The exercise library perceived")
 FORWARD_ARM_SHOULDER_MAX_ERR_M = 0.035
 
 
