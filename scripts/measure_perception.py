@@ -30,7 +30,7 @@ pixels: together they measure the pipeline's own floor, what a single view leave
 sensor nor the detector errs (docs/perception.md, "What limits the accuracy").
 
 ``--body human --phenotypes male_177 female_164 male_192_heavy`` renders the clips with the anny
-body (perception/synthetic/human.py) of each named phenotype, the camera at the phenotype's
+body (sim/bodies/human.py) of each named phenotype, the camera at the phenotype's
 distance of :data:`HUMAN_DISTANCE_M`; any library exercise can then be named, its main angle
 the library's. Those rows add ``wrist_rms_aligned_cm`` (after the rigid alignment, Kabsch, of
 the perceived onto the true path) and ``rom_gt_surface`` (the main angle's ROM from anny's COCO
@@ -104,10 +104,10 @@ def surface_rom_deg(gt, angle: str) -> float:  # type: ignore[no-untyped-def]
 
 def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed: int = 1,
          depth_noise: str = "d435", phenotype: str | None = None) -> Path:
-    from rehablfd.perception.synthetic import render_demonstration
-    from rehablfd.perception.synthetic.depth_noise import DepthNoise
-    from rehablfd.perception.synthetic.human import parse_phenotype
-    from rehablfd.perception.synthetic.scene import CameraConfig
+    from rehablfd.sim.cameras.recording import render_demonstration
+    from rehablfd.sim.cameras.depth_noise import DepthNoise
+    from rehablfd.sim.bodies.human import parse_phenotype
+    from rehablfd.sim.cameras.scene import CameraConfig
 
     tag = "" if (limb_length, seed) == (0.55, 1) else f"_L{limb_length:g}_s{seed}"
     tag += "" if depth_noise == "d435" else f"_{depth_noise}"
@@ -136,7 +136,7 @@ def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoin
 
     from rehablfd.perception.observe import ObserveParams
     from rehablfd.perception.pipeline import PerceptionConfig, perceive
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     off = {} if arm_fit else {"arm_fit": None}
     opt = {"shoulder": shoulder, "wrist_from_hand": knuckle_wrist, "trunk_yaw": trunk_yaw}
@@ -151,8 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("backends", nargs="*", default=["oracle", "mediapipe", "yolo"],
                     choices=["oracle", "mediapipe", "yolo"])
-    from rehablfd.perception.synthetic.human import PHENOTYPES
-    from rehablfd.perception.synthetic.motions import EXERCISES as LIBRARY
+    from rehablfd.sim.bodies.human import PHENOTYPES
+    from rehablfd.sim.bodies.motions import EXERCISES as LIBRARY
 
     ap.add_argument("--exercises", nargs="+", default=list(EXERCISES), choices=LIBRARY)
     ap.add_argument("--body", choices=("capsules", "human"), default="capsules",

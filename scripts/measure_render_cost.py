@@ -17,9 +17,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def main() -> int:
-    from rehablfd.perception.synthetic.generator import DemoConfig, Demonstration
-    from rehablfd.perception.synthetic.human import PHENOTYPES, human_body
-    from rehablfd.perception.synthetic.scene import SceneRenderer
+    from rehablfd.sim.cameras.recording.generator import DemoConfig, Demonstration
+    from rehablfd.sim.bodies.human import PHENOTYPES, human_body
+    from rehablfd.sim.cameras.scene import SceneRenderer
 
     t = time.perf_counter()
     human_body(PHENOTYPES["male_177"])

@@ -42,8 +42,8 @@ def render_recording(out: Path, config: DemoConfig) -> tuple[Path, Any]:
     new one is rendered beside it first, so a failed render leaves the old one in place). Anything
     else in its place is refused: the demo deletes only what it made.
     """
-    from rehablfd.perception.synthetic import render_demonstration
-    from rehablfd.perception.synthetic.ground_truth import ground_truth_path, load_ground_truth
+    from rehablfd.sim.cameras.recording import render_demonstration
+    from rehablfd.sim.cameras.recording.ground_truth import ground_truth_path, load_ground_truth
 
     target = out / "therapist-recording"
     if target.exists() and not _is_previous_render(target):

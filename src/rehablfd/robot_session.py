@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.backends.base import Backend, RobotReading
-from rehablfd.backends.ur_drift import DriftConfig, DriftMonitor, RestAssessment, assess_rest
+from rehablfd.backends.ur5e.drift import DriftConfig, DriftMonitor, RestAssessment, assess_rest
 from rehablfd.control.modes import mode_from_name
 from rehablfd.control.params import ControllerParams
 from rehablfd.control.step import step

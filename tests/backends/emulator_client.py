@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from rehablfd.backends.ur_config import UrConfig
-from rehablfd.backends.ur_rtde import UrRtdeBackend
+from rehablfd.backends.ur5e.config import UrConfig
+from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
 #: generous for a shared 2-core machine (the robot's default is 20 ms; docs/robot.md)
 MAX_PERIOD_GAP_S = 0.1

@@ -20,7 +20,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rehablfd.backends.ur5e_emulator.server import free_loopback_host
+from rehablfd.backends.ur5e.emulator.server import free_loopback_host
 
 STARTUP_DEADLINE_S = 30.0
 STOP_DEADLINE_S = 10.0

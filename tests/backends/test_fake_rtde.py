@@ -9,7 +9,7 @@ import re
 import pytest
 from fake_rtde import FakeRtdeControl, FakeRtdeReceive
 
-from rehablfd.backends.ur_interfaces import RtdeControl, RtdeReceive
+from rehablfd.backends.ur5e.interfaces import RtdeControl, RtdeReceive
 
 rtde_control = pytest.importorskip("rtde_control")
 rtde_receive = pytest.importorskip("rtde_receive")
@@ -95,8 +95,8 @@ def test_the_protocols_cover_what_the_stand_in_is_called_with():
     """A method the backend calls but the protocol omits would escape the signature check."""
     from fake_rtde import FakeUrController
 
-    from rehablfd.backends.ur_config import UrConfig
-    from rehablfd.backends.ur_rtde import UrRtdeBackend
+    from rehablfd.backends.ur5e.config import UrConfig
+    from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
     c = FakeUrController()
     used: set[str] = set()

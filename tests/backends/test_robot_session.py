@@ -8,8 +8,8 @@ import pytest
 from fake_rtde import FakeUrController
 from run_files import LIMB_M, PATIENT, write_run_files
 
-from rehablfd.backends.ur_config import UrConfig
-from rehablfd.backends.ur_rtde import UrRtdeBackend
+from rehablfd.backends.ur5e.config import UrConfig
+from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 from rehablfd.cli import cmd_run
 from rehablfd.cli.main import main
 from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError

@@ -17,8 +17,8 @@ from contract import CONTRACT_CHECKS, check_backend_contract
 from fake_rtde import FakeUrController
 
 from rehablfd.backends.base import Backend
-from rehablfd.backends.ur_config import UrConfig
-from rehablfd.backends.ur_rtde import UrRtdeBackend, clip_twist
+from rehablfd.backends.ur5e.config import UrConfig
+from rehablfd.backends.ur5e.rtde import UrRtdeBackend, clip_twist
 from rehablfd.errors import HardwareError, ParameterError
 
 HOST = "192.0.2.10"  # TEST-NET-1: never contacted (the stand-in replaces ur_rtde)

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from rehablfd.backends.ur_config import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT, UrConfig
-from rehablfd.backends.ur_connect import (
+from rehablfd.backends.ur5e.config import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT, UrConfig
+from rehablfd.backends.ur5e.connect import (
     RTDE_PROTOCOL_REQUEST,
     call_with_deadline,
     probe_controller,
@@ -209,7 +209,7 @@ def test_ctrl_c_while_waiting_cleans_up_what_comes_back_later():
 @pytest.mark.robot
 def test_real_ur_rtde_on_an_unreachable_host_fails_within_5_s():
     pytest.importorskip("rtde_control")
-    from rehablfd.backends.ur_rtde import UrRtdeBackend
+    from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
     host = closed_host()
     t0 = time.monotonic()
@@ -221,7 +221,7 @@ def test_real_ur_rtde_on_an_unreachable_host_fails_within_5_s():
 @pytest.mark.robot
 def test_real_ur_rtde_without_the_probe_reports_refusal_too():
     pytest.importorskip("rtde_control")
-    from rehablfd.backends.ur_rtde import UrRtdeBackend
+    from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
     host = closed_host()
     with pytest.raises(HardwareError, match=r"RTDEReceiveInterface.*failed: .*Could not connect"):
@@ -232,7 +232,7 @@ def test_real_ur_rtde_without_the_probe_reports_refusal_too():
 def test_real_ur_rtde_on_a_silent_host_fails_within_5_s(robot_at):
     """ur_rtde's own constructor would block > 65 s here (holding the GIL); the probe stops it."""
     pytest.importorskip("rtde_control")
-    from rehablfd.backends.ur_rtde import UrRtdeBackend
+    from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
     robot = robot_at({RTDE_PORT: "silent", DASHBOARD_PORT: "silent", SCRIPT_PORT: "silent"})
     t0 = time.monotonic()
@@ -250,8 +250,8 @@ def test_the_backstop_ends_a_process_stuck_in_ur_rtde(robot_at):
     src = Path(__file__).resolve().parents[2] / "src"
     code = textwrap.dedent(
         f"""
-        from rehablfd.backends.ur_config import UrConfig
-        from rehablfd.backends.ur_rtde import UrRtdeBackend
+        from rehablfd.backends.ur5e.config import UrConfig
+        from rehablfd.backends.ur5e.rtde import UrRtdeBackend
         cfg = UrConfig(host={robot.host!r}, construct_timeout_s=1.0, connect_backstop_s=1.0)
         UrRtdeBackend(cfg, probe=False).connect()
         print("returned")
@@ -278,7 +278,7 @@ def test_the_backstop_ends_a_process_stuck_in_ur_rtde(robot_at):
 def test_the_default_factories_pass_arguments_ur_rtde_accepts():
     """A TypeError here would mean our constructor arguments do not match ur_rtde 1.6.5."""
     pytest.importorskip("rtde_control")
-    from rehablfd.backends.ur_interfaces import ur_rtde_control, ur_rtde_receive
+    from rehablfd.backends.ur5e.interfaces import ur_rtde_control, ur_rtde_receive
 
     cfg = UrConfig(host=closed_host(), rt_priority=0)
     for factory in (ur_rtde_control, ur_rtde_receive):

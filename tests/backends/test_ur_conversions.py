@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
 from rehablfd.backends.base import RobotReading
-from rehablfd.backends.ur_conversions import (
+from rehablfd.backends.ur5e.conversions import (
     pose_base_from_body,
     pose_body_from_base,
     pose_from_ur,

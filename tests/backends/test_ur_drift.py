@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rehablfd.backends.ur_drift import DriftConfig, DriftMonitor, assess_rest
+from rehablfd.backends.ur5e.drift import DriftConfig, DriftMonitor, assess_rest
 from rehablfd.errors import ParameterError
 
 N = 200  # samples in a rest window (0.4 s at 500 Hz)

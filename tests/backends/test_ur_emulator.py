@@ -23,7 +23,7 @@ pytest.importorskip("mujoco")
 
 from emulator_harness import emulator_env, running_emulator
 
-from rehablfd.backends.ur_connect import probe_controller
+from rehablfd.backends.ur5e.connect import probe_controller
 
 CLIENT = Path(__file__).with_name("emulator_client.py")
 CLIENT_DEADLINE_S = 60.0

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rehablfd.backends.ur5e_emulator import wire
-from rehablfd.backends.ur5e_emulator.server import _complete_program, check_loopback
+from rehablfd.backends.ur5e.emulator import wire
+from rehablfd.backends.ur5e.emulator.server import _complete_program, check_loopback
 from rehablfd.errors import ParameterError
 
 #: the 58 outputs RTDEReceiveInterface(host) of ur_rtde 1.6.5 sets up (captured on the wire)

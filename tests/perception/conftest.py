@@ -4,7 +4,7 @@ All recordings are rendered once per test session (session-scoped) into a pytest
 lazily: a test that does not ask for a fixture does not pay for it. Every recording is 320x240
 (the D435 camera model scaled: fx = fy = 307.5 px), 10 fps, 2 s = 20 frames, one repetition,
 seed 0, with the default D435-like depth noise; the ground truth is read with
-``rehablfd.perception.synthetic.load_ground_truth(path)``.
+``rehablfd.sim.cameras.recording.load_ground_truth(path)``.
 
 | fixture | what |
 |---|---|
@@ -43,7 +43,7 @@ def synthetic_recording(tmp_path_factory: pytest.TempPathFactory) -> Callable[..
     """Factory ``make(exercise="elbow_flexion", fmt="folder", **render_kwargs) -> Path`` (cached)."""
     pytest.importorskip("mujoco")
     from rehablfd.errors import MissingDependencyError
-    from rehablfd.perception.synthetic import render_demonstration
+    from rehablfd.sim.cameras.recording import render_demonstration
 
     root = tmp_path_factory.mktemp("synthetic")
     cache: dict[tuple[Any, ...], Path] = {}

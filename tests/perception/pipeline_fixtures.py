@@ -71,7 +71,7 @@ def oracle_observations(path: Path, noise_px: float = 1.0, **config: object):  #
 
     from rehablfd.perception.observe import ObserveParams, observe
     from rehablfd.perception.sources import open_recording
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     gt = load_ground_truth(path)
     with open_recording(path) as reader:

@@ -17,7 +17,7 @@ from rehablfd.perception.chest import (
     turned_about_z,
 )
 from rehablfd.perception.frames_io import Intrinsics
-from rehablfd.perception.synthetic.skeleton import rot_x, rot_z
+from rehablfd.sim.bodies.skeleton import rot_x, rot_z
 
 INTR = Intrinsics(width=640, height=480, fx=615.0, fy=615.0, cx=320.0, cy=240.0)
 

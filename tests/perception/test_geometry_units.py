@@ -23,7 +23,7 @@ from rehablfd.perception.knuckles import thumb_directions
 from rehablfd.perception.lifting import DepthSampling, SurfaceOffsets, lift_keypoints, sample_depth
 from rehablfd.perception.limbs import arm_kinematics, range_of_motion
 from rehablfd.perception.smoothing import lowpass_zero_phase, smooth_quaternions
-from rehablfd.perception.synthetic.skeleton import rot_z
+from rehablfd.sim.bodies.skeleton import rot_z
 
 DEPTH_ATOL_M = 1e-6
 POS_ATOL_M = 1e-9
@@ -193,8 +193,8 @@ def test_degenerate_trunk_names_the_frames() -> None:
 # --- limbs -------------------------------------------------------------------------------------
 
 def test_joint_angles_and_wrist_frame_match_the_synthetic_ground_truth() -> None:
-    synth = pytest.importorskip("rehablfd.perception.synthetic.skeleton")
-    gt = pytest.importorskip("rehablfd.perception.synthetic.ground_truth")
+    synth = pytest.importorskip("rehablfd.sim.bodies.skeleton")
+    gt = pytest.importorskip("rehablfd.sim.cameras.recording.ground_truth")
     rng = np.random.default_rng(3)
     for side in ("right", "left"):
         for _ in range(20):

@@ -1,4 +1,4 @@
-"""The human-looking synthetic body (perception/synthetic/human.py): anny's MakeHuman mesh posed by
+"""The human-looking synthetic body (sim/bodies/human.py): anny's MakeHuman mesh posed by
 the skeleton.
 
 Skipped only where ``torch`` or ``anny`` (extra ``rehab-lfd[human]``) are not installed; CI
@@ -16,9 +16,9 @@ pytest.importorskip("torch", reason="the human body needs torch (pip install 're
 pytest.importorskip("anny", reason="the human body needs anny (pip install 'rehab-lfd[human]')")
 
 from rehablfd.errors import ParameterError
-from rehablfd.perception.synthetic.human import PHENOTYPES, Phenotype, human_body
-from rehablfd.perception.synthetic.motions import REST_ARM, exercise_angles
-from rehablfd.perception.synthetic.skeleton import ArmAngles, arm_points
+from rehablfd.sim.bodies.human import PHENOTYPES, Phenotype, human_body
+from rehablfd.sim.bodies.motions import REST_ARM, exercise_angles
+from rehablfd.sim.bodies.skeleton import ArmAngles, arm_points
 
 JOINTS = ("shoulder", "elbow", "wrist", "index_mcp", "pinky_mcp")
 
@@ -92,8 +92,8 @@ def test_human_render_is_detected_and_its_ground_truth_is_the_skeleton(tmp_path)
     from rehablfd.geometry import frames
     from rehablfd.perception.keypoints import body_index
     from rehablfd.perception.mediapipe_backend import MediaPipePose
-    from rehablfd.perception.synthetic.generator import DemoConfig, Demonstration
-    from rehablfd.perception.synthetic.scene import CameraConfig
+    from rehablfd.sim.cameras.recording.generator import DemoConfig, Demonstration
+    from rehablfd.sim.cameras.scene import CameraConfig
 
     pheno = PHENOTYPES["male_177"]
     cfg = DemoConfig(exercise="shoulder_abduction", body="human", phenotype=pheno, duration_s=1.0, fps=4.0,
@@ -127,7 +127,7 @@ def test_human_render_is_detected_and_its_ground_truth_is_the_skeleton(tmp_path)
 
 
 def test_generator_cli_refuses_a_phenotype_without_the_human_body(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.perception.synthetic.__main__ import main
+    from rehablfd.sim.cameras.recording.__main__ import main
 
     rc = main(["elbow_flexion", str(tmp_path / "x"), "--phenotype", "female_164", "--duration", "0.2"])
     err = capsys.readouterr().err.strip()

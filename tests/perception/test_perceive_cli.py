@@ -109,7 +109,7 @@ def test_unknown_shoulder_mode_is_refused_before_any_processing() -> None:
 @pytest.mark.skipif(not _yolo_installed(), reason="YOLO backend not installed: bash scripts/setup_yolo.sh")
 def test_yolo_backend_on_rendered_images(elbow_medium: Path) -> None:
     from rehablfd.perception.pipeline import perceive
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     res = perceive(elbow_medium, backend="yolo")
     assert res.backend == "yolo"

@@ -107,7 +107,7 @@ FLOOR_ROM_TOL_DEG = 0.5
 
 
 def test_with_perfect_depth_and_pixels_the_abduction_path_does_not_depend_on_trunk_yaw(medium) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.perception.synthetic.depth_noise import DepthNoise
+    from rehablfd.sim.cameras.depth_noise import DepthNoise
 
     paths = []
     for yaw in (-20.0, 0.0, 15.0):
@@ -308,7 +308,7 @@ def test_left_arm(medium) -> None:  # type: ignore[no-untyped-def]
 @pytest.mark.parametrize("exercise", list(MAIN_ANGLE))
 def test_mediapipe_on_rendered_images(medium, exercise: str) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.perception.pipeline import perceive
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     path = medium(exercise)
     gt = load_ground_truth(path)
@@ -350,7 +350,7 @@ def test_no_depth_at_the_joints_is_an_error(medium) -> None:  # type: ignore[no-
 
 def test_two_people_follows_the_demonstrator(medium) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.perception.pipeline import perceive
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     path = medium(scenario="two_people")
     res = perceive(path)
@@ -372,7 +372,7 @@ def test_two_people_far_central_is_a_clip_where_mediapipe_alone_follows_the_fart
     second person, more than 100 px away from the demonstrator's shoulder."""
     from rehablfd.perception.keypoints import body_index
     from rehablfd.perception.mediapipe_backend import MediaPipePose
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     path = medium(scenario="two_people_far_central")
     gt = load_ground_truth(path)
@@ -389,7 +389,7 @@ def test_two_people_far_central_is_a_clip_where_mediapipe_alone_follows_the_fart
 
 def test_two_people_follows_the_nearer_one_mediapipe_would_not_pick(medium) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.perception.pipeline import perceive
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     path = medium(scenario="two_people_far_central")
     res = perceive(path)
@@ -454,7 +454,7 @@ POSE_RATE_EXTRA_RMS_M = 0.01
 def test_pose_at_15_hz_on_a_30_fps_clip_gives_the_same_path(medium) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.perception.observe import ObserveParams
     from rehablfd.perception.pipeline import PerceptionConfig, perceive
-    from rehablfd.perception.synthetic import load_ground_truth
+    from rehablfd.sim.cameras.recording import load_ground_truth
 
     path = medium(fps=30.0, duration_s=1.5)
     gt = load_ground_truth(path)
@@ -473,7 +473,7 @@ def test_forward_reach_elbow_is_placed_from_the_unoccluded_shoulder(medium) -> N
     """A forward flexion to 100° by a shorter subject (L = 0.52 m) 2.2 m from the camera: the hand
     passes in front of its own shoulder, whose depth then reads the hand; the elbow must be solved
     from the shoulder the trunk carries, not from that reading."""
-    from rehablfd.perception.synthetic.scene import CameraConfig
+    from rehablfd.sim.cameras.scene import CameraConfig
 
     res, gt = oracle_result(medium("shoulder_flexion", limb_length=0.52, camera=CameraConfig(distance_m=2.2)))
     assert any("shoulder: the depth read something in front of it" in n for n in res.notes)
@@ -530,7 +530,7 @@ def test_an_arm_held_in_front_of_the_shoulder_from_the_start_does_not_move_it(me
 def test_a_joint_outside_the_image_is_named_as_such(medium) -> None:  # type: ignore[no-untyped-def]
     """A forward flexion to 150° with the camera aimed at the default height: the raised hand leaves the
     image, and the error says so instead of 'no depth at the joint'."""
-    from rehablfd.perception.synthetic.scene import CameraConfig
+    from rehablfd.sim.cameras.scene import CameraConfig
 
     path = medium("forward_flexion", camera=CameraConfig(target_height_m=1.15), duration_s=3.0)
     with pytest.raises(RehabError, match=r"right wrist lost in frames .*outside the image \(the camera does not frame"):

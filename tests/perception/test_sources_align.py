@@ -45,7 +45,7 @@ def test_matches_librealsense_align(tmp_path: Path) -> None:
     """Same pixels filled and same depths as rs.align on an unaligned .db3 (pure translation)."""
     rs = pytest.importorskip("pyrealsense2")
     from rehablfd.perception.sources import open_recording
-    from rehablfd.perception.synthetic.db3_writer import write_db3
+    from rehablfd.sim.cameras.recording.db3_writer import write_db3
 
     t = np.eye(4)
     t[:3, 3] = [-0.015, 0.002, 0.0]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rehablfd.perception.sources import open_recording
-from rehablfd.perception.synthetic import load_ground_truth
+from rehablfd.sim.cameras.recording import load_ground_truth
 
 PIXEL_ATOL_PX = 1e-6
 POS_ATOL_M = 1e-6
@@ -51,7 +51,7 @@ def test_depth_at_visible_joints_is_the_surface_in_front(elbow_folder: Path) -> 
 
 def test_same_seed_same_recording() -> None:
     pytest.importorskip("mujoco")
-    from rehablfd.perception.synthetic import CameraConfig, DemoConfig, Demonstration
+    from rehablfd.sim.cameras.recording import CameraConfig, DemoConfig, Demonstration
 
     cfg = DemoConfig(duration_s=0.3, fps=10.0, camera=CameraConfig(width=96, height=72), seed=3)
     a, b = list(Demonstration(cfg)), list(Demonstration(cfg))
@@ -66,7 +66,7 @@ def test_same_seed_same_recording() -> None:
 def test_the_camera_is_aimed_to_frame_an_overhead_exercise_and_left_alone_otherwise() -> None:
     """An exercise that takes the hand above the default view raises the aim point (as a therapist
     aims the camera); the paper's three keep the default aim, so their renders do not change."""
-    from rehablfd.perception.synthetic.generator import DemoConfig, Demonstration
+    from rehablfd.sim.cameras.recording.generator import DemoConfig, Demonstration
 
     default = DemoConfig().camera.for_person(Demonstration(DemoConfig()).shape.shoulder_height).target_height_m
     for ex in ("elbow_flexion", "shoulder_rotation", "shoulder_abduction"):

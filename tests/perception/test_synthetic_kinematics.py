@@ -7,9 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rehablfd.geometry import quaternion as quat
-from rehablfd.perception.synthetic.ground_truth import body_frame, joint_angles_deg, wrist_rotation
-from rehablfd.perception.synthetic.motions import EXERCISES, exercise_angles
-from rehablfd.perception.synthetic.skeleton import ArmAngles, BodyShape, arm_points, trunk_points
+from rehablfd.sim.bodies.motions import EXERCISES, exercise_angles
+from rehablfd.sim.bodies.skeleton import ArmAngles, BodyShape, arm_points, trunk_points
+from rehablfd.sim.cameras.recording.ground_truth import body_frame, joint_angles_deg, wrist_rotation
 
 ANGLE_ATOL_DEG = 1e-6
 POS_ATOL_M = 1e-9

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from rehablfd.perception.sources import open_recording
-from rehablfd.perception.synthetic import load_ground_truth
+from rehablfd.sim.cameras.recording import load_ground_truth
 
 mp = pytest.importorskip("mediapipe")
 pytestmark = [pytest.mark.slow, pytest.mark.perception]

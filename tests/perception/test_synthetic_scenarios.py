@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from rehablfd.perception.sources import open_recording
-from rehablfd.perception.synthetic import DepthNoise, load_ground_truth
-from rehablfd.perception.synthetic.depth_noise import degrade_depth
+from rehablfd.sim.cameras.depth_noise import degrade_depth
+from rehablfd.sim.cameras.recording import DepthNoise, load_ground_truth
 
 POS_ATOL_M = 1e-6
 ANGLE_ATOL_DEG = 1e-6
@@ -120,7 +120,7 @@ def test_depth_noise_makes_holes_at_edges_and_dropouts() -> None:
 
 
 def test_cli_help_and_errors(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    from rehablfd.perception.synthetic.__main__ import main
+    from rehablfd.sim.cameras.recording.__main__ import main
 
     with pytest.raises(SystemExit) as info:
         main(["--help"])
@@ -131,7 +131,7 @@ def test_cli_help_and_errors(capsys: pytest.CaptureFixture[str], tmp_path: Path)
 
 def test_cli_renders_a_tiny_clip(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     pytest.importorskip("mujoco")
-    from rehablfd.perception.synthetic.__main__ import main
+    from rehablfd.sim.cameras.recording.__main__ import main
 
     out = tmp_path / "tiny"
     assert main(["shoulder_rotation", str(out), "--duration", "0.5", "--fps", "4", "--width", "160",
@@ -145,7 +145,7 @@ def test_cli_renders_a_tiny_clip(capsys: pytest.CaptureFixture[str], tmp_path: P
 
 def test_bad_parameters_are_named(tmp_path: Path) -> None:
     from rehablfd.errors import ParameterError
-    from rehablfd.perception.synthetic import render_demonstration
+    from rehablfd.sim.cameras.recording import render_demonstration
 
     with pytest.raises(ParameterError, match="unknown exercise 'jumping'"):
         render_demonstration("jumping", tmp_path / "x")

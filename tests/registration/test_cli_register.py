@@ -38,7 +38,7 @@ def test_register_ur5e_checks_the_hand_eye_file_before_the_robot(tmp_path, capsy
 
 def test_register_ur5e_names_an_unreachable_controller(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.registration.handeye import save_hand_eye
-    from rehablfd.registration.sim_register import calibrate_sim_hand_eye
+    from rehablfd.sim.cameras.wrist.register import calibrate_sim_hand_eye
 
     he = tmp_path / "he.json"
     save_hand_eye(he, calibrate_sim_hand_eye(None))

@@ -12,8 +12,8 @@ from rehablfd.geometry import frames
 from rehablfd.perception.keypoints import BODY_KEYPOINTS
 from rehablfd.registration.arm_axes import ArmJoints
 from rehablfd.registration.fusion import fuse_views, joint_shoulder
-from rehablfd.registration.sim_calibration import look_at
 from rehablfd.registration.skeleton import ViewMeasurement
+from rehablfd.sim.cameras.wrist.calibration import look_at
 
 #: the arm in the base frame (= the body frame here) [m]: upper arm hanging, forearm forward
 UPPER_M, FORE_M = 0.30, 0.25

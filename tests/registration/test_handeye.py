@@ -10,7 +10,7 @@ import pytest
 from rehablfd.errors import InputFileError, ParameterError
 from rehablfd.geometry import frames
 from rehablfd.registration.handeye import calibrate_hand_eye, load_hand_eye, save_hand_eye
-from rehablfd.registration.sim_calibration import (
+from rehablfd.sim.cameras.wrist.calibration import (
     SIM_INTRINSICS,
     SIM_T_FLANGE_WRIST_CAM,
     simulate_calibration_views,
@@ -99,7 +99,7 @@ RENDERED_ROT_ATOL_DEG = 0.5
 @pytest.mark.slow
 def test_recovers_the_mount_from_rendered_board_views() -> None:
     from rehablfd.registration.charuco import BoardSpec, board_pose
-    from rehablfd.registration.sim_scene import BoardInScene, SceneContent, WristCameraRenderer
+    from rehablfd.sim.cameras.wrist.scene import BoardInScene, SceneContent, WristCameraRenderer
 
     spec = BoardSpec()
     t_world_board = frames.transform(np.eye(3), np.array([0.5, 0.2, 0.0]))

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rehablfd.backends.ur_conversions import ur_from_pose
+from rehablfd.backends.ur5e.conversions import ur_from_pose
 from rehablfd.geometry import frames
 from rehablfd.registration import live
-from rehablfd.registration.sim_calibration import SIM_T_FLANGE_WRIST_CAM
+from rehablfd.sim.cameras.wrist.calibration import SIM_T_FLANGE_WRIST_CAM
 
 #: as the simulated registration (tests/registration/test_sim_register.py)
 ORIGIN_ATOL_M = 0.017
@@ -39,13 +39,13 @@ def test_flange_pose_undoes_the_tcp_offset() -> None:
 
 @pytest.mark.slow
 def test_capture_and_register_from_stand_in_hardware() -> None:
-    from rehablfd.registration.sim_patient import patient_scene
-    from rehablfd.registration.sim_register import (
+    from rehablfd.sim.cameras.wrist.patient import patient_scene
+    from rehablfd.sim.cameras.wrist.register import (
         calibrate_sim_hand_eye,
         registration_errors,
         viewing_poses,
     )
-    from rehablfd.registration.sim_scene import WristCameraRenderer
+    from rehablfd.sim.cameras.wrist.scene import WristCameraRenderer
     from rehablfd.sim.patient import PatientSpec
     from rehablfd.sim.scene import SimConfig
     from rehablfd.sim.world import SimWorld
@@ -83,13 +83,13 @@ def test_two_posture_capture_from_stand_in_hardware() -> None:
     posture, the body frame and the handle from views at the exercise's start (elbow flexion's
     hanging arm, where one posture alone misses the limb-length goal)."""
     from rehablfd.experiments.common import EXERCISES
-    from rehablfd.registration.sim_patient import patient_scene
-    from rehablfd.registration.sim_register import (
+    from rehablfd.sim.cameras.wrist.patient import patient_scene
+    from rehablfd.sim.cameras.wrist.register import (
         calibrate_sim_hand_eye,
         registration_errors,
         viewing_poses,
     )
-    from rehablfd.registration.sim_scene import WristCameraRenderer
+    from rehablfd.sim.cameras.wrist.scene import WristCameraRenderer
     from rehablfd.sim.patient import PatientSpec
     from rehablfd.sim.scene import SimConfig
     from rehablfd.sim.world import SimWorld

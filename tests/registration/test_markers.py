@@ -14,8 +14,8 @@ from rehablfd.registration.markers import (
     marker_pose,
     refine_distance_with_depth,
 )
-from rehablfd.registration.sim_calibration import SIM_INTRINSICS, look_at
-from rehablfd.registration.sim_scene import HandleInScene, SceneContent, WristCameraRenderer
+from rehablfd.sim.cameras.wrist.calibration import SIM_INTRINSICS, look_at
+from rehablfd.sim.cameras.wrist.scene import HandleInScene, SceneContent, WristCameraRenderer
 
 #: one view at ~0.9 m, 640x480, 45 mm markers
 GRASP_POS_ATOL_M = 0.004

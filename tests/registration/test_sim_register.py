@@ -9,8 +9,8 @@ import pytest
 
 from rehablfd.errors import RehabError
 from rehablfd.geometry import frames
-from rehablfd.registration.sim_calibration import look_at
-from rehablfd.registration.sim_register import (
+from rehablfd.sim.cameras.wrist.calibration import look_at
+from rehablfd.sim.cameras.wrist.register import (
     calibrate_sim_hand_eye,
     register_for_exercise,
     register_in_simulation,
@@ -56,10 +56,10 @@ def synthetic_start(name: str, limb: float) -> tuple[np.ndarray, np.ndarray]:
 
 def demo_start(name: str, limb: float) -> tuple[np.ndarray, np.ndarray]:
     """Where ``rehab demo``'s exercise starts: the rendered therapist's rest posture (the library's
-    first key pose, :mod:`rehablfd.perception.synthetic.motions`), scaled to ``limb``."""
+    first key pose, :mod:`rehablfd.sim.bodies.motions`), scaled to ``limb``."""
     from rehablfd.geometry import quaternion as quat
-    from rehablfd.perception.synthetic.motions import exercise_angles
-    from rehablfd.perception.synthetic.skeleton import BodyShape, arm_points
+    from rehablfd.sim.bodies.motions import exercise_angles
+    from rehablfd.sim.bodies.skeleton import BodyShape, arm_points
 
     rest = exercise_angles(name, np.zeros(1), 1.0, 1)[0]
     a = arm_points(BodyShape.proportional(limb), rest, "right")

@@ -43,7 +43,7 @@ def test_config_is_checked() -> None:
 @pytest.fixture(scope="module")
 def setup():  # type: ignore[no-untyped-def]
     from rehablfd.experiments.common import EXERCISES
-    from rehablfd.registration.sim_register import calibrate_sim_hand_eye, register_in_simulation
+    from rehablfd.sim.cameras.wrist.register import calibrate_sim_hand_eye, register_in_simulation
     from rehablfd.sim.patient import PatientSpec
     from rehablfd.sim.scene import SimConfig
     from rehablfd.sim.world import SimWorld
@@ -55,7 +55,7 @@ def setup():  # type: ignore[no-untyped-def]
 
 @pytest.mark.slow
 def test_a_still_patient_completes_the_exercise(setup) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.registration.sim_watch import watched_session
+    from rehablfd.sim.cameras.wrist.watch import watched_session
 
     w, ex, reg, he = setup
     sink = ListSink()
@@ -69,7 +69,7 @@ def test_a_still_patient_completes_the_exercise(setup) -> None:  # type: ignore[
 
 @pytest.mark.slow
 def test_a_trunk_turn_pauses_the_exercise(setup) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.registration.sim_watch import watched_session, yaw_turn
+    from rehablfd.sim.cameras.wrist.watch import watched_session, yaw_turn
 
     w, ex, reg, he = setup
     sink = ListSink()

@@ -38,11 +38,11 @@ class QueueCamera:
 
 @pytest.fixture(scope="module")
 def scene():  # type: ignore[no-untyped-def]
-    from rehablfd.registration.sim_calibration import SIM_T_FLANGE_WRIST_CAM
-    from rehablfd.registration.sim_patient import patient_scene
-    from rehablfd.registration.sim_register import calibrate_sim_hand_eye, viewing_poses
-    from rehablfd.registration.sim_scene import WristCameraRenderer
-    from rehablfd.registration.sim_watch import moved_scene, yaw_turn
+    from rehablfd.sim.cameras.wrist.calibration import SIM_T_FLANGE_WRIST_CAM
+    from rehablfd.sim.cameras.wrist.patient import patient_scene
+    from rehablfd.sim.cameras.wrist.register import calibrate_sim_hand_eye, viewing_poses
+    from rehablfd.sim.cameras.wrist.scene import WristCameraRenderer
+    from rehablfd.sim.cameras.wrist.watch import moved_scene, yaw_turn
     from rehablfd.sim.patient import PatientSpec
     from rehablfd.sim.scene import SimConfig
     from rehablfd.sim.world import SimWorld

@@ -354,7 +354,7 @@ def test_a_malformed_host_is_a_usage_error(tmp_path, capsys, command, host):
 
 @pytest.mark.parametrize("host", ["10.0.0.2", "::1", "fe80::1%eth0", "ur5e", "ur5e-3.lab.example.org"])
 def test_a_valid_host_is_taken(host):
-    from rehablfd.backends.ur_config import UrConfig
+    from rehablfd.backends.ur5e.config import UrConfig
 
     assert UrConfig(host=host).host == host
 

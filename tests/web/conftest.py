@@ -99,7 +99,7 @@ def zip_folder(folder: Path, top: str = "clip") -> bytes:
 @pytest.fixture(scope="session")
 def clip_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     pytest.importorskip("mujoco")
-    from rehablfd.perception.synthetic import render_demonstration
+    from rehablfd.sim.cameras.recording import render_demonstration
 
     return render_demonstration("elbow_flexion", tmp_path_factory.mktemp("clip") / "elbow", **CLIP)
 

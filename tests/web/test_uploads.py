@@ -127,7 +127,7 @@ def test_a_zip_whose_headers_understate_its_size_is_stopped_while_extracting(tmp
 def test_a_ros2_db3_recording_is_perceived(web: Web, alice, tmp_path: Path) -> None:
     """A RealSense-style ROS2 .db3 (the synthetic generator's writer) goes through like the zip."""
     pytest.importorskip("mujoco")
-    from rehablfd.perception.synthetic import render_demonstration
+    from rehablfd.sim.cameras.recording import render_demonstration
 
     path = render_demonstration("elbow_flexion", tmp_path / "clip.db3", fmt="db3", width=320, height=240, fps=5.0,
                                 duration_s=2.0, repetitions=1)

@@ -1,6 +1,6 @@
 """``rehab bench perception``: frames per second of the perception pipeline on 640×480 RGB-D.
 
-The clip is a synthetic demonstration (:func:`rehablfd.perception.synthetic.render_demonstration`,
+The clip is a synthetic demonstration (:func:`rehablfd.sim.cameras.recording.render_demonstration`,
 right elbow flexion, 30 fps) rendered once into a temporary folder; only the processing is timed.
 
 Figures, all from this one process:
@@ -35,7 +35,7 @@ FPS = 30.0
 
 
 def _clip(folder: Path, seconds: float) -> Path:
-    from rehablfd.perception.synthetic import render_demonstration
+    from rehablfd.sim.cameras.recording import render_demonstration
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     return render_demonstration("elbow_flexion", folder / "clip", duration_s=seconds, fps=FPS, width=640, height=480)

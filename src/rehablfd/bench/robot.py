@@ -4,7 +4,7 @@ emulator (``rehab emulate-ur5e``, started here in a subprocess on a free 127.0.0
 Figures (the budget is one period, 2 ms):
 
 * ``loop_period_ms_p50/p99`` — wall time between two ``wait_period`` returns of
-  :class:`~rehablfd.backends.ur_rtde.UrRtdeBackend` (read, speedL, waitPeriod), and
+  :class:`~rehablfd.backends.ur5e.rtde.UrRtdeBackend` (read, speedL, waitPeriod), and
   ``missed_periods``: periods longer than 1.5 × 2 ms (the backend's own overrun count);
 * ``read_us`` / ``speedl_us`` — the calls' own cost on this side;
 * ``command_round_trip_ms_p50/p99`` — from ``speedL`` with a new twist until the emulator's
@@ -58,11 +58,11 @@ def _pct(values: list[float], scale: float) -> tuple[float, float]:
 
 def run(quick: bool = False) -> dict[str, Any]:
     """Run the suite; ``quick`` runs 1000 periods instead of 5000."""
-    from rehablfd.backends.ur_config import UrConfig
-    from rehablfd.backends.ur_rtde import UrRtdeBackend
+    from rehablfd.backends.ur5e.config import UrConfig
+    from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
     n = 1000 if quick else 5000
-    from rehablfd.backends.ur5e_emulator.server import free_loopback_host
+    from rehablfd.backends.ur5e.emulator.server import free_loopback_host
 
     host = free_loopback_host()
     with tempfile.TemporaryDirectory() as tmp:

@@ -172,8 +172,8 @@ def path(text: str) -> Path:
 
 def host(text: str) -> str:
     """``--host``: the UR controller's IPv4/IPv6 address or host name
-    (:func:`rehablfd.backends.ur_config.check_host`)."""
-    from rehablfd.backends.ur_config import check_host
+    (:func:`rehablfd.backends.ur5e.config.check_host`)."""
+    from rehablfd.backends.ur5e.config import check_host
     from rehablfd.errors import ParameterError
 
     try:

@@ -80,8 +80,8 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     import numpy as np
 
     from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
-    from rehablfd.backends.ur5e_emulator import EmulatedController
-    from rehablfd.backends.ur5e_emulator.patient_view import ExerciseView, WhileCommanded
+    from rehablfd.backends.ur5e.emulator import EmulatedController
+    from rehablfd.backends.ur5e.emulator.patient_view import ExerciseView, WhileCommanded
     from rehablfd.errors import ParameterError
 
     if not 0.35 <= args.patient_limb_length <= 0.85:
@@ -149,7 +149,7 @@ def stats_of(emulator: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rehablfd.backends.ur5e_emulator import Ur5eEmulator, check_loopback
+    from rehablfd.backends.ur5e.emulator import Ur5eEmulator, check_loopback
 
     check_loopback(args.host)
     if args.registration_out is not None:

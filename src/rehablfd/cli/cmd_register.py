@@ -70,8 +70,8 @@ def _run_sim(args: argparse.Namespace) -> int:
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from rehablfd.registration.sim_register import register_in_simulation, registration_errors
     from rehablfd.robot_session import save_registration
+    from rehablfd.sim.cameras.wrist.register import register_in_simulation, registration_errors
     from rehablfd.sim.patient import PatientSpec
     from rehablfd.sim.scene import SimConfig
     from rehablfd.sim.world import SimWorld
@@ -92,7 +92,7 @@ def _run_sim(args: argparse.Namespace) -> int:
 def _run_ur5e(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from rehablfd.backends.ur_conversions import pose_from_ur
+    from rehablfd.backends.ur5e.conversions import pose_from_ur
     from rehablfd.geometry import frames
     from rehablfd.perception.realsense_live import LiveRealSense
     from rehablfd.registration import live

@@ -142,8 +142,8 @@ def _period_gap_s(ms: float) -> float:
 
 
 def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
-    from rehablfd.backends.ur_config import UrConfig
-    from rehablfd.backends.ur_rtde import UrRtdeBackend
+    from rehablfd.backends.ur5e.config import UrConfig
+    from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
     if not args.host:
         raise RehabError("--robot ur5e needs --host IP (the UR controller's address)")
@@ -259,7 +259,7 @@ def _check_trunk_watch(args: argparse.Namespace, prep: Any) -> Any:
     from rehablfd.registration.handeye import load_hand_eye
 
     if args.robot != "ur5e":
-        raise RehabError("--trunk-watch needs --robot ur5e (in simulation: rehablfd.registration.sim_watch)")
+        raise RehabError("--trunk-watch needs --robot ur5e (in simulation: rehablfd.sim.cameras.wrist.watch)")
     if prep.registration is None:
         raise RehabError("--trunk-watch needs --registration FILE (the trunk's reference pose)")
     if args.hand_eye is None:
@@ -282,7 +282,7 @@ def _trunk_watch(args: argparse.Namespace, prep: Any, hand_eye: Any) -> Iterator
     config = TrunkWatchConfig(args.trunk_max_shift, args.trunk_max_turn, args.trunk_period)
     T_flange_tcp = np.eye(4)
     if args.tcp is not None:
-        from rehablfd.backends.ur_conversions import pose_from_ur
+        from rehablfd.backends.ur5e.conversions import pose_from_ur
 
         T_flange_tcp = frames.from_pose(*pose_from_ur(args.tcp))
     cam = _open_camera(args.camera_serial, hand_eye.intrinsics)

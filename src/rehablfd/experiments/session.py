@@ -211,7 +211,7 @@ def simulate_session(
     corridor_k : corridor half-width [σ] when ``corridor`` is a :class:`ForceModel`.
     sink : where the runtime writes the log incrementally (e.g. a session-store writer).
     registration : ``True``: the true ``T_base_body`` and limb length; ``"camera"``: both estimated
-        by the simulated wrist camera (:func:`rehablfd.registration.sim_register.register_for_exercise`:
+        by the simulated wrist camera (:func:`rehablfd.sim.cameras.wrist.register.register_for_exercise`:
         4 views of the standard posture for the limb length, 4 of the start posture for the body
         frame and the handle), the path scaled to the estimated limb length, and the registration
         errors added to the summary; ``False``: assume an upright patient facing forward.
@@ -272,7 +272,7 @@ def simulate_session(
     place(world, np.asarray(world.T_base_body, dtype=float), start)
     camera_errors: dict[str, float] = {}
     if registration == "camera":
-        from rehablfd.registration.sim_register import register_for_exercise, registration_errors
+        from rehablfd.sim.cameras.wrist.register import register_for_exercise, registration_errors
 
         # the limb length in the standard posture, then the body frame and the handle at the start
         # (docs/registration.md); the world is left in the start posture

@@ -4,7 +4,7 @@ Each exercise is a short sequence of key poses (:class:`Pose`, degrees, :mod:`.a
 angles: plane of elevation, elevation, axial rotation, elbow flexion, forearm pronation). One
 repetition goes through the key poses and back, every segment a raised cosine (zero velocity at
 each key pose), so a clip of ``k`` repetitions starts and ends at rest. The same definition poses
-the rendered therapist (:mod:`rehablfd.perception.synthetic`) and gives the wrist path of a
+the rendered therapist (:mod:`rehablfd.sim.cameras.recording`) and gives the wrist path of a
 demonstration by forward kinematics (:func:`wrist_path`).
 
 | name | what the therapist does | main angle |

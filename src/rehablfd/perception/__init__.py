@@ -11,7 +11,7 @@ Entry point: :func:`rehablfd.perception.pipeline.perceive` (``rehab perceive``);
 | ``lifting``, ``bones``, ``gaps``, ``smoothing`` | depth read-out, occlusion repair, dropouts, zero-phase filter |
 | ``body_frame``, ``limbs``, ``knuckles``, ``wrist`` | body frame, joint angles and wrist frame, knuckle line |
 | ``reconstruct``, ``pipeline``, ``overlay`` | the pure geometry stage, the entry point and outputs, drawing |
-| ``synthetic`` | rendered recordings with exact ground truth (tests, benchmarks) |
 
-Nothing heavy is imported here.
+Rendered recordings with exact ground truth (tests, benchmarks) are made by the simulation:
+:mod:`rehablfd.sim.cameras.recording`. Nothing heavy is imported here.
 """

@@ -54,9 +54,9 @@ def connect_receive(host: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
 
     Raises :class:`HardwareError` naming the host and port when the controller does not answer.
     """
-    from rehablfd.backends.ur_config import UrConfig
-    from rehablfd.backends.ur_connect import call_with_deadline, probe_controller
-    from rehablfd.backends.ur_interfaces import ur_rtde_receive
+    from rehablfd.backends.ur5e.config import UrConfig
+    from rehablfd.backends.ur5e.connect import call_with_deadline, probe_controller
+    from rehablfd.backends.ur5e.interfaces import ur_rtde_receive
 
     probe_controller(host, timeout_s, control=False)
     cfg = UrConfig(host=host)
@@ -65,7 +65,7 @@ def connect_receive(host: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
 
 def flange_pose(receive: Any, T_flange_tcp: Array) -> Array:
     """``T_base_flange`` from RTDE's ``getActualTCPPose`` (UR pose ``[x, y, z, rx, ry, rz]``)."""
-    from rehablfd.backends.ur_conversions import pose_from_ur
+    from rehablfd.backends.ur5e.conversions import pose_from_ur
 
     try:
         p, q = pose_from_ur(receive.getActualTCPPose())

@@ -2,8 +2,8 @@
 
 :func:`register_in_simulation` does on a :class:`rehablfd.sim.world.SimWorld` what
 ``rehab register`` does on the UR5e: hand-eye calibration (simulated board views,
-:mod:`rehablfd.registration.sim_calibration`), then ``views`` wrist-camera images of the patient
-from robot poses in front of them (:mod:`rehablfd.registration.sim_patient` renders what the
+:mod:`rehablfd.sim.cameras.wrist.calibration`), then ``views`` wrist-camera images of the patient
+from robot poses in front of them (:mod:`rehablfd.sim.cameras.wrist.patient` renders what the
 camera sees), measured and fused with the estimated mount. :func:`register_for_exercise` is the
 clinic's two steps (the limb length in the standard posture, the body frame and the handle in the
 exercise's start posture; docs/registration.md). :func:`registration_errors` compares the result
@@ -30,15 +30,15 @@ from rehablfd.geometry import frames
 from rehablfd.registration.fusion import CameraRegistration, fuse_views, with_limb_from
 from rehablfd.registration.handeye import HandEye, calibrate_hand_eye
 from rehablfd.registration.people import StillImagePose
-from rehablfd.registration.sim_calibration import (
+from rehablfd.registration.skeleton import ViewMeasurement, ViewRejected, measure_view
+from rehablfd.sim.cameras.wrist.calibration import (
     SIM_INTRINSICS,
     SIM_T_FLANGE_WRIST_CAM,
     look_at,
     simulate_calibration_views,
 )
-from rehablfd.registration.sim_patient import patient_scene, sim_truth
-from rehablfd.registration.sim_scene import WristCameraRenderer
-from rehablfd.registration.skeleton import ViewMeasurement, ViewRejected, measure_view
+from rehablfd.sim.cameras.wrist.patient import patient_scene, sim_truth
+from rehablfd.sim.cameras.wrist.scene import WristCameraRenderer
 
 Array = NDArray[np.float64]
 #: UR5e reach from the shoulder joint [m] (850 mm arm), and the shoulder joint above the base [m]

@@ -4,7 +4,7 @@ The simulated patient's trunk is fixed to its seat in :class:`rehablfd.sim.world
 the movement is **rendered only**: at session time ``t`` the whole rendered patient (humanoid,
 arm at the simulator's current joint centres, handle) is moved by ``motion(t)``, a rigid
 transform about the point between the hips (world frame), and measured from the frontal
-registration viewpoint (:func:`rehablfd.registration.sim_register.viewing_poses`, view 1), as if
+registration viewpoint (:func:`rehablfd.sim.cameras.wrist.register.viewing_poses`, view 1), as if
 the camera kept the trunk in view. The exercise itself runs on the unchanged simulator.
 """
 
@@ -20,11 +20,11 @@ from numpy.typing import NDArray
 from rehablfd.geometry import frames
 from rehablfd.registration.handeye import HandEye
 from rehablfd.registration.people import StillImagePose
-from rehablfd.registration.sim_patient import patient_scene
-from rehablfd.registration.sim_register import viewing_poses
-from rehablfd.registration.sim_scene import HandleInScene, SceneContent, WristCameraRenderer
 from rehablfd.registration.skeleton import ViewRejected, measure_trunk
 from rehablfd.registration.trunk_watch import TrunkWatch, TrunkWatchConfig
+from rehablfd.sim.cameras.wrist.patient import patient_scene
+from rehablfd.sim.cameras.wrist.register import viewing_poses
+from rehablfd.sim.cameras.wrist.scene import HandleInScene, SceneContent, WristCameraRenderer
 
 Array = NDArray[np.float64]
 Motion = Callable[[float], Array]
@@ -71,7 +71,7 @@ class SimTrunkCamera:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        from rehablfd.registration.sim_calibration import SIM_T_FLANGE_WRIST_CAM
+        from rehablfd.sim.cameras.wrist.calibration import SIM_T_FLANGE_WRIST_CAM
 
         self._T_world_cam = viewing_poses(self.world, 2, self.seed)[1]
         T_base_world = frames.invert(np.asarray(self.world.T_world_base, float))

@@ -1,6 +1,6 @@
 """Simulated hand-eye calibration data: robot poses around a board and the board's corners seen
 from each (projected through the true camera mount, with pixel noise), for the tests and for
-:func:`rehablfd.registration.sim_register.register_in_simulation`.
+:func:`rehablfd.sim.cameras.wrist.register.register_in_simulation`.
 
 What is simulated: the flange poses (exact, as the robot reports them), the true mount
 ``T_flange_wrist_cam`` (:data:`SIM_T_FLANGE_WRIST_CAM`), the board's chessboard corners projected

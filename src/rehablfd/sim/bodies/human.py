@@ -8,10 +8,10 @@ network access in ``anny`` is for the non-commercial SMPL conversion data, which
 scripts/setup.sh does it at install time).
 
 Posing. The body is *not* posed through anny's own pose parameters: its rest-pose joints define a
-:class:`~rehablfd.perception.synthetic.skeleton.BodyShape` (shoulders = ``upperarm01`` heads,
+:class:`~rehablfd.sim.bodies.skeleton.BodyShape` (shoulders = ``upperarm01`` heads,
 elbows = ``lowerarm01``, wrists = ``wrist``, hips = ``upperleg01``, index / pinky MCP =
 ``finger2-1`` / ``finger5-1``), the arms are posed by
-:func:`~rehablfd.perception.synthetic.skeleton.arm_points` exactly as for the capsule body, and
+:func:`~rehablfd.sim.bodies.skeleton.arm_points` exactly as for the capsule body, and
 the mesh follows by linear blend skinning with anny's weights, each arm segment carried by the
 rigid motion that takes its rest frame onto the skeleton's: upper arm (axis shoulder -> elbow,
 flexion plane), forearm (axis elbow -> wrist, thumb-side direction; the two forearm twist bones
@@ -36,8 +36,8 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import MissingDependencyError, ParameterError
 from rehablfd.patients.arm_model import humerus_rotation
-from rehablfd.perception.synthetic.humanoid import Palette
-from rehablfd.perception.synthetic.skeleton import (
+from rehablfd.sim.bodies.humanoid import Palette
+from rehablfd.sim.bodies.skeleton import (
     ArmAngles,
     BodyShape,
     rot_axis,
@@ -207,7 +207,7 @@ class HumanBody:
         return {j: tr[seg][0] @ self.rest_joints[f"{side}_{j}"] + tr[seg][1] for j, seg in carry.items()}
 
     def _arm_transforms(self, side: str, angles: ArmAngles) -> list[tuple[Array, Array]]:
-        from rehablfd.perception.synthetic.skeleton import arm_points
+        from rehablfd.sim.bodies.skeleton import arm_points
 
         pts = arm_points(self.shape, angles, side)
         e = angles.elbow_flexion

@@ -41,7 +41,7 @@ import time
 from collections.abc import Callable
 from typing import TypeVar, cast
 
-from rehablfd.backends.ur_config import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
+from rehablfd.backends.ur5e.config import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
 from rehablfd.errors import HardwareError
 
 T = TypeVar("T")

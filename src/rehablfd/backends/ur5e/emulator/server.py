@@ -20,8 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Self
 
-from rehablfd.backends.ur5e_emulator import wire
-from rehablfd.backends.ur5e_emulator.controller import (
+from rehablfd.backends.ur5e.emulator import wire
+from rehablfd.backends.ur5e.emulator.controller import (
     RUNTIME_PLAYING,
     SAFETY_PROTECTIVE_STOP,
     EmulatedController,

@@ -1,10 +1,10 @@
 """An offscreen MuJoCo scene for the simulated wrist camera: a person (the perception module's
-synthetic humanoid, :mod:`rehablfd.perception.synthetic.humanoid`), the wrist handle with real
+synthetic humanoid, :mod:`rehablfd.sim.bodies.humanoid`), the wrist handle with real
 ArUco textures, and an optional second person; the camera is a mocap body re-posed per view.
 
-Rendering follows :mod:`rehablfd.perception.synthetic.scene`: a pinhole camera with the principal
+Rendering follows :mod:`rehablfd.sim.cameras.scene`: a pinhole camera with the principal
 point at the image centre, depth = MuJoCo's linearised z-buffer (distance along the optical axis
-[m]), then the D435-like depth noise of :mod:`rehablfd.perception.synthetic.depth_noise`. The
+[m]), then the D435-like depth noise of :mod:`rehablfd.sim.cameras.depth_noise`. The
 marker textures come from ``cv2.aruco.generateImageMarker`` at run time (a PNG per marker in a
 temporary folder, read once by the MuJoCo compiler). A marker is a thin textured box whose top
 face carries the printed marker (MuJoCo maps a 2D texture's image-up to the face's +y), the
@@ -25,11 +25,11 @@ from rehablfd.errors import MissingDependencyError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
-from rehablfd.perception.synthetic.depth_noise import DepthNoise, degrade_depth
-from rehablfd.perception.synthetic.humanoid import Part
-from rehablfd.perception.synthetic.scene import import_mujoco
 from rehablfd.registration.charuco import BoardSpec
 from rehablfd.registration.markers import HandleMarkers, marker_image
+from rehablfd.sim.bodies.humanoid import Part
+from rehablfd.sim.cameras.depth_noise import DepthNoise, degrade_depth
+from rehablfd.sim.cameras.scene import import_mujoco
 
 Array = NDArray[np.float64]
 #: white margin around each printed marker, in marker cells (a 4x4 marker is 6 cells wide)

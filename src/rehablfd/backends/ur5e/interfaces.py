@@ -1,10 +1,10 @@
 """The two ur_rtde interfaces, as far as the UR5e backend uses them, and their default factories.
 
 The :class:`RtdeControl` / :class:`RtdeReceive` protocols list exactly the methods
-:class:`~rehablfd.backends.ur_rtde.UrRtdeBackend` calls, with ur_rtde 1.6.5's signatures
+:class:`~rehablfd.backends.ur5e.rtde.UrRtdeBackend` calls, with ur_rtde 1.6.5's signatures
 (tests/backends/test_fake_rtde.py checks that each exists in the installed ur_rtde and that the
 test stand-ins match). A factory takes the :class:`UrConfig` and returns a connected interface;
-it may block (see :mod:`rehablfd.backends.ur_connect`).
+it may block (see :mod:`rehablfd.backends.ur5e.connect`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from rehablfd.backends.ur_config import UrConfig
+from rehablfd.backends.ur5e.config import UrConfig
 from rehablfd.errors import MissingDependencyError
 
 #: ur_rtde's default ``ur_cap_port`` (only used with FLAG_USE_EXT_UR_CAP)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from rehablfd.errors import MissingDependencyError, ParameterError
 from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.frames_io import Intrinsics
-from rehablfd.perception.synthetic.humanoid import Part
+from rehablfd.sim.bodies.humanoid import Part
 
 Array = NDArray[np.float64]
 

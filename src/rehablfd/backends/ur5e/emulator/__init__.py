@@ -6,7 +6,7 @@ It lives with the backends because it drives :class:`~rehablfd.backends.mujoco_u
 ``geometry`` and ``backends`` modules, never the runtime or the CLI.
 """
 
-from rehablfd.backends.ur5e_emulator.controller import FAULTS, EmulatedController
-from rehablfd.backends.ur5e_emulator.server import Ur5eEmulator, check_loopback
+from rehablfd.backends.ur5e.emulator.controller import FAULTS, EmulatedController
+from rehablfd.backends.ur5e.emulator.server import Ur5eEmulator, check_loopback
 
 __all__ = ["FAULTS", "EmulatedController", "Ur5eEmulator", "check_loopback"]

@@ -27,18 +27,11 @@ from numpy.typing import NDArray
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
-from rehablfd.perception.synthetic import humanoid
-from rehablfd.perception.synthetic.depth_noise import DepthNoise, degrade_depth
-from rehablfd.perception.synthetic.ground_truth import (
-    VISIBLE_SURFACE_DEPTH_M,
-    GroundTruth,
-    build_ground_truth,
-)
-from rehablfd.perception.synthetic.human import Phenotype
-from rehablfd.perception.synthetic.humanoid import Part
-from rehablfd.perception.synthetic.motions import EXERCISES, REST_ARM, exercise_angles
-from rehablfd.perception.synthetic.scene import CameraConfig, MeshPart, SceneRenderer
-from rehablfd.perception.synthetic.skeleton import (
+from rehablfd.sim.bodies import humanoid
+from rehablfd.sim.bodies.human import Phenotype
+from rehablfd.sim.bodies.humanoid import Part
+from rehablfd.sim.bodies.motions import EXERCISES, REST_ARM, exercise_angles
+from rehablfd.sim.bodies.skeleton import (
     KEYPOINTS,
     ArmAngles,
     ArmPoints,
@@ -47,6 +40,13 @@ from rehablfd.perception.synthetic.skeleton import (
     rot_z,
     trunk_points,
 )
+from rehablfd.sim.cameras.depth_noise import DepthNoise, degrade_depth
+from rehablfd.sim.cameras.recording.ground_truth import (
+    VISIBLE_SURFACE_DEPTH_M,
+    GroundTruth,
+    build_ground_truth,
+)
+from rehablfd.sim.cameras.scene import CameraConfig, MeshPart, SceneRenderer
 
 Array = NDArray[np.float64]
 SCENARIOS: tuple[str, ...] = ("single", "two_people", "two_people_far_central", "no_person", "occluded_arm",
@@ -123,7 +123,7 @@ class Demonstration:
         self.n_frames = config.n_frames
         self.human = None
         if config.body == "human":
-            from rehablfd.perception.synthetic.human import REGIONS, human_body
+            from rehablfd.sim.bodies.human import REGIONS, human_body
 
             self.human = human_body(config.phenotype if config.phenotype is not None else Phenotype())
             self.shape = self.human.shape
@@ -375,7 +375,7 @@ def render_demonstration(
         dimensions replace ``limb_length``.
     """
     from rehablfd.perception.folder_format import write_rgbd_folder
-    from rehablfd.perception.synthetic.ground_truth import ground_truth_path
+    from rehablfd.sim.cameras.recording.ground_truth import ground_truth_path
 
     cam = camera if camera is not None else CameraConfig(width=width, height=height)
     cfg = DemoConfig(exercise=exercise, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, arm=arm,
@@ -385,11 +385,11 @@ def render_demonstration(
                      phenotype=phenotype)
     demo = Demonstration(cfg)
     path = Path(out)
-    meta = {"source": "rehablfd.perception.synthetic", "exercise": exercise, "scenario": scenario}
+    meta = {"source": "rehablfd.sim.cameras.recording", "exercise": exercise, "scenario": scenario}
     if fmt == "folder":
         write_rgbd_folder(path, demo, demo.intrinsics, cfg.fps, color_format=color_format, extra_meta=meta)
     elif fmt == "db3":
-        from rehablfd.perception.synthetic.db3_writer import write_db3
+        from rehablfd.sim.cameras.recording.db3_writer import write_db3
 
         write_db3(path, demo, demo.intrinsics, cfg.fps)
     else:

@@ -2,7 +2,7 @@
 
 Every entry of the exercise library (:mod:`rehablfd.patients.library`, its table lists them) can
 be rendered: the library's key poses, in the arm model's angles, pose the skeleton's humerus
-directly (:attr:`~rehablfd.perception.synthetic.skeleton.ArmAngles.humerus_deg`), so forward
+directly (:attr:`~rehablfd.sim.bodies.skeleton.ArmAngles.humerus_deg`), so forward
 flexion past 90°, horizontal sweeps and diagonals render without the Euler chain's lock. The
 paper's three exercises (elbow flexion, shoulder rotation, shoulder abduction) lie in the frontal
 plane, where the chart and the chain agree: their renders are the same as with the chain.
@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.patients import library
-from rehablfd.perception.synthetic.skeleton import ArmAngles
+from rehablfd.sim.bodies.skeleton import ArmAngles
 
 EXERCISES: tuple[str, ...] = library.NAMES
 

@@ -40,7 +40,7 @@ MOVING_SPEED = 0.004
 
 
 class ExerciseView:
-    """The per-period hook of :class:`~rehablfd.backends.ur5e_emulator.EmulatedController`.
+    """The per-period hook of :class:`~rehablfd.backends.ur5e.emulator.EmulatedController`.
 
     Args:
         path: the exercise's :class:`~rehablfd.learning.reference.ReferencePath`, body frame,

@@ -1,6 +1,6 @@
 """The synthetic person as a list of coloured primitives (capsules, spheres, ellipsoids, boxes).
 
-Shapes are placed from the joint centres of :mod:`~rehablfd.perception.synthetic.skeleton`, so the
+Shapes are placed from the joint centres of :mod:`~rehablfd.sim.bodies.skeleton`, so the
 rendered surface lies in front of each joint centre by a realistic soft-tissue depth: 5.5 cm at
 the shoulder (deltoid sphere), about 4 cm at the elbow, 2.1 to 3.2 cm at the wrist (flattened distal forearm). The head has a
 face (eyes, brows, nose, mouth, ears, hair) and each hand a palm, four two-segment fingers and a
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rehablfd.perception.synthetic.skeleton import ArmPoints, BodyShape, trunk_points
+from rehablfd.sim.bodies.skeleton import ArmPoints, BodyShape, trunk_points
 
 Array = NDArray[np.float64]
 RGBA = tuple[float, float, float, float]

@@ -1,9 +1,9 @@
-"""``python -m rehablfd.perception.synthetic``: render a synthetic RGB-D demonstration.
+"""``python -m rehablfd.sim.cameras.recording``: render a synthetic RGB-D demonstration.
 
 Example::
 
-    python -m rehablfd.perception.synthetic elbow_flexion out/elbow --duration 6 --fps 15
-    python -m rehablfd.perception.synthetic shoulder_rotation out/rot.db3 --format db3 --yaw -20
+    python -m rehablfd.sim.cameras.recording elbow_flexion out/elbow --duration 6 --fps 15
+    python -m rehablfd.sim.cameras.recording shoulder_rotation out/rot.db3 --format db3 --yaw -20
 """
 
 from __future__ import annotations
@@ -13,16 +13,16 @@ import sys
 import time
 
 from rehablfd.errors import RehabError
-from rehablfd.perception.synthetic.generator import BODIES, SCENARIOS, render_demonstration
-from rehablfd.perception.synthetic.ground_truth import ground_truth_path
-from rehablfd.perception.synthetic.human import PHENOTYPES, parse_phenotype
-from rehablfd.perception.synthetic.motions import EXERCISES
-from rehablfd.perception.synthetic.scene import CameraConfig
+from rehablfd.sim.bodies.human import PHENOTYPES, parse_phenotype
+from rehablfd.sim.bodies.motions import EXERCISES
+from rehablfd.sim.cameras.recording.generator import BODIES, SCENARIOS, render_demonstration
+from rehablfd.sim.cameras.recording.ground_truth import ground_truth_path
+from rehablfd.sim.cameras.scene import CameraConfig
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m rehablfd.perception.synthetic",
+        prog="python -m rehablfd.sim.cameras.recording",
         description="Render a synthetic RGB-D demonstration of a rehabilitation exercise (MuJoCo, "
         "MUJOCO_GL=egl) with exact ground truth beside it.",
     )

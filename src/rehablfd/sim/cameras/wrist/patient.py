@@ -1,7 +1,7 @@
 """The simulated patient as the wrist camera sees it, with its ground truth.
 
 **What is rendered** (docs/registration.md): the perception module's synthetic humanoid
-(:mod:`rehablfd.perception.synthetic.humanoid`, which MediaPipe detects as a person), scaled to the
+(:mod:`rehablfd.sim.bodies.humanoid`, which MediaPipe detects as a person), scaled to the
 simulated patient's limb length with the simulator's upper-arm/forearm split, its trunk at the
 simulated trunk's pose (``SimWorld.T_world_body``: yaw, lean), its exercising arm through the
 simulator's *current* shoulder (humeral head, after the girdle settles), elbow and wrist centres
@@ -25,12 +25,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.geometry import frames
-from rehablfd.perception.synthetic import humanoid
-from rehablfd.perception.synthetic.humanoid import Part
-from rehablfd.perception.synthetic.motions import REST_ARM
-from rehablfd.perception.synthetic.skeleton import ArmPoints, BodyShape, arm_points
 from rehablfd.registration.markers import HandleMarkers
-from rehablfd.registration.sim_scene import HandleInScene, SceneContent
+from rehablfd.sim.bodies import humanoid
+from rehablfd.sim.bodies.humanoid import Part
+from rehablfd.sim.bodies.motions import REST_ARM
+from rehablfd.sim.bodies.skeleton import ArmPoints, BodyShape, arm_points
+from rehablfd.sim.cameras.wrist.scene import HandleInScene, SceneContent
 
 Array = NDArray[np.float64]
 #: where a second person stands in the "two people" scenario, in the body frame [m]

@@ -3,7 +3,7 @@ that moves a robot attached to a person's arm.
 
 What it does, and where (docs/robot.md has the operator's side):
 
-* **Connect with a deadline** (:mod:`rehablfd.backends.ur_connect`): socket probes of the
+* **Connect with a deadline** (:mod:`rehablfd.backends.ur5e.connect`): socket probes of the
   controller's ports, then each ur_rtde constructor in a worker thread with a deadline and a
   hard backstop — a stalled robot never keeps the user waiting.
 * **Reading** (``RTDEReceiveInterface``): TCP pose (rotation vector → w-x-y-z quaternion, kept
@@ -41,16 +41,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rehablfd.backends.base import RobotReading, StopOnExit
-from rehablfd.backends.ur_config import (
+from rehablfd.backends.ur5e.config import (
     ROBOT_MODE_RUNNING,
     SAFETY_MODES_OK,
     UrConfig,
     robot_mode_name,
     safety_mode_name,
 )
-from rehablfd.backends.ur_connect import call_with_deadline, probe_controller
-from rehablfd.backends.ur_conversions import pose_from_ur
-from rehablfd.backends.ur_interfaces import (
+from rehablfd.backends.ur5e.connect import call_with_deadline, probe_controller
+from rehablfd.backends.ur5e.conversions import pose_from_ur
+from rehablfd.backends.ur5e.interfaces import (
     ControlFactory,
     ReceiveFactory,
     RtdeControl,

@@ -1,0 +1,2 @@
+"""The rendered people: skeleton (joint centres from arm angles), capsule humanoid, anny human body,
+and the exercises' motions."""
