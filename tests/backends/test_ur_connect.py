@@ -270,7 +270,7 @@ def test_the_backstop_ends_a_process_stuck_in_ur_rtde(robot_at):
     waited = time.monotonic() - t0
     assert proc.returncode == 1, (proc.returncode, proc.stdout, proc.stderr[-2000:])
     assert "returned" not in proc.stdout
-    assert "Timeout" in proc.stderr and "ur_connect" in proc.stderr
+    assert "Timeout" in proc.stderr and "ur5e/connect.py" in proc.stderr
     assert waited < 2.0 + USER_WAIT_LIMIT_S
 
 
