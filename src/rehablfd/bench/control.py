@@ -35,11 +35,12 @@ from rehablfd.control import (
     initial_state,
     step,
 )
+from rehablfd.control.params import CONTROL_PERIOD_S
 from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.corridor import ForceCorridor
 from rehablfd.learning.reference import ReferencePath
 
-DT = 0.002
+DT = CONTROL_PERIOD_S
 TAU = 6.0
 ALPHA_S = 3.0
 

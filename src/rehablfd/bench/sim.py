@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
+from rehablfd.control.params import CONTROL_PERIOD_S
 from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.reference import ReferencePath
 from rehablfd.sim._mujoco import mujoco
@@ -45,7 +46,7 @@ from rehablfd.sim.sensor import FtNoise
 from rehablfd.sim.servo import ServoConfig
 from rehablfd.sim.world import SimWorld
 
-DT = 0.002
+DT = CONTROL_PERIOD_S
 ALPHA_S = 3.0
 TAU = 4.0
 

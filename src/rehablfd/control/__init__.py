@@ -6,7 +6,7 @@ Public API::
                                   passive, assisted, resistive, mode_from_name)
 
     state = initial_state(path, t0=reading.stamp)
-    result = step(state, measurement, params, path, corridor, dt=0.002)
+    result = step(state, measurement, params, path, corridor, dt=CONTROL_PERIOD_S)
     send(result.command); log(result.events, result.diagnostics); state = result.state
 """
 
@@ -18,7 +18,7 @@ from rehablfd.control.modes import (
     passive,
     resistive,
 )
-from rehablfd.control.params import ControllerParams
+from rehablfd.control.params import CONTROL_PERIOD_S, ControllerParams
 from rehablfd.control.step import CorridorLike, reset_halt, step
 from rehablfd.control.types import (
     Command,
@@ -33,6 +33,7 @@ from rehablfd.control.types import (
 )
 
 __all__ = [
+    "CONTROL_PERIOD_S",
     "Command",
     "ControllerParams",
     "ControllerState",

@@ -17,6 +17,9 @@ from rehablfd.errors import ParameterError
 
 Vec3 = tuple[float, float, float]
 
+#: the control period [s]: the runtime's loop, the simulation's and the emulated UR5e's servo
+#: run at 500 Hz, the paper's rate and the UR5e's RTDE rate
+CONTROL_PERIOD_S = 0.002
 #: the hard force limit may be lowered, never raised above the paper's 50 N
 HALT_FORCE_CEILING_N = 50.0
 #: the UR5e's Cartesian acceleration, the basis of the paper's passivity envelope [m/s²]

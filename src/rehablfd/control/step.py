@@ -103,7 +103,7 @@ def step(
     corridor : CorridorLike or None
         Force-magnitude corridor; ``None`` disables the reversal (hard limits stay active).
     dt : float
-        Time since the previous step [s] (the control period, 0.002 at 500 Hz).
+        Time since the previous step [s] (the control period, :data:`~rehablfd.control.params.CONTROL_PERIOD_S`).
 
     Returns
     -------

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from rehablfd.control.law import DP_DS_MIN, demonstration_alpha, phase_rate, progression_factor
-from rehablfd.control.params import ControllerParams
+from rehablfd.control.params import CONTROL_PERIOD_S, ControllerParams
 from rehablfd.control.types import Event, EventKind, Mode, Quat, Vec3
 
 #: names of the measurement's vector fields, in the order :func:`input_fault` receives them
@@ -152,7 +152,7 @@ def corridor_transition(
     holding: bool,
     params: ControllerParams,
     t: float,
-    dt: float = 0.002,
+    dt: float = CONTROL_PERIOD_S,
 ) -> tuple[Mode, int, bool, tuple[Event, ...]]:
     """The corridor -> reverse -> resume machine for one sample (FORWARD or REVERSING only).
 

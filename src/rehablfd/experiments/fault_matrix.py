@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from rehablfd.backends.faults import SensorFault
-from rehablfd.control.params import HALT_FORCE_CEILING_N
+from rehablfd.control.params import CONTROL_PERIOD_S, HALT_FORCE_CEILING_N
 from rehablfd.errors import ParameterError
 from rehablfd.experiments import kinematics
 from rehablfd.experiments.calibration import CalibrationConfig, calibrate
@@ -42,7 +42,7 @@ _HALTED = 2.0
 #: onset of every sensor fault, seconds into the session [s]
 FAULT_ONSET_S = 1.0
 #: the control period [s]
-PERIOD_S = 0.002
+PERIOD_S = CONTROL_PERIOD_S
 #: the controller's default staleness limit [s] (ControllerParams.stale_after)
 STALE_AFTER_S = 0.010
 

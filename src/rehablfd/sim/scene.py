@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rehablfd.control.params import CONTROL_PERIOD_S
 from rehablfd.errors import MissingDependencyError, ParameterError
 from rehablfd.sim import ur5e_dh
 from rehablfd.sim._mujoco import mujoco
@@ -50,7 +51,7 @@ class SimConfig:
     Attributes
     ----------
     timestep : float
-        Physics step [s]; the 2 ms control period is divided into ``round(0.002 / timestep)``
+        Physics step [s]; the 2 ms control period is divided into ``round(CONTROL_PERIOD_S / timestep)``
         sub-steps. 0.0005–0.002.
     robot_base_position : tuple[float, float, float] | None
         UR base origin in the world [m]. ``None``: in front of the patient on the exercising side,
@@ -86,9 +87,9 @@ class SimConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.timestep) and 0.0005 <= self.timestep <= 0.002):
             raise ParameterError(f"SimConfig.timestep: expected 0.0005..0.002 s, got {self.timestep}")
-        n_sub = 0.002 / self.timestep
+        n_sub = CONTROL_PERIOD_S / self.timestep
         if abs(n_sub - round(n_sub)) > 1e-9:
-            raise ParameterError(f"SimConfig.timestep: must divide the 0.002 s period, got {self.timestep}")
+            raise ParameterError(f"SimConfig.timestep: must divide the {CONTROL_PERIOD_S} s period, got {self.timestep}")
         if not (math.isfinite(self.handle_mass) and 0.0 < self.handle_mass <= 5.0):
             raise ParameterError(f"SimConfig.handle_mass: expected (0, 5] kg, got {self.handle_mass}")
         if not (math.isfinite(self.handle_length) and 0.0 <= self.handle_length <= 0.3):
@@ -105,7 +106,7 @@ class SimConfig:
     @property
     def n_substeps(self) -> int:
         """Physics steps per 2 ms control period."""
-        return round(0.002 / self.timestep)
+        return round(CONTROL_PERIOD_S / self.timestep)
 
     def base_pose(self, patient: PatientSpec) -> tuple[np.ndarray, float]:
         """(base position in the world [m], base yaw [rad]) for ``patient``."""

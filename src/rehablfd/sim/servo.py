@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from rehablfd.control.params import CONTROL_PERIOD_S
 from rehablfd.errors import ParameterError
 from rehablfd.sim import ur5e_dh
 
@@ -72,7 +73,7 @@ class ServoConfig:
         (UR's default "normal" force limit is 150 N).
     """
 
-    period: float = 0.002
+    period: float = CONTROL_PERIOD_S
     latency: float = 0.002
     time_constant: float = 0.010
     max_acceleration: float = 2.0

@@ -20,6 +20,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rehablfd.control.params import CONTROL_PERIOD_S
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
@@ -229,7 +230,7 @@ class SimWorld:
         self._behaviour_backup, self._behaviour = self._behaviour, settle_behaviour or Relaxed()
         self.set_external_hand_force(np.zeros(3))
         mujoco.mj_forward(m, d)
-        for _ in range(round(settle_time / 0.002)):
+        for _ in range(round(settle_time / CONTROL_PERIOD_S)):
             self.step_period()
         self._behaviour = self._behaviour_backup
         self._t0 = float(d.time)
