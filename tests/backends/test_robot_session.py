@@ -14,6 +14,7 @@ from rehablfd.cli import cmd_run
 from rehablfd.cli.main import main
 from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError
 from rehablfd.geometry import frames
+from rehablfd.learning.exercise import save_force_model
 from rehablfd.robot_session import (
     RunOptions,
     file_sha256,
@@ -83,7 +84,7 @@ def test_calibration_must_name_this_patient_and_this_exercise(exercise_files, tm
     with pytest.raises(InputFileError, match="another exercise file"):
         load_calibration(cal, PATIENT, "0" * 64)
     bare = tmp_path / "bare.json"
-    model.save(bare)  # a plain force-model file says nothing about whom it was made for
+    save_force_model(bare, model)  # a plain force-model file says nothing about whom it was made for
     with pytest.raises(InputFileError, match="does not say which patient"):
         load_calibration(bare, PATIENT, sha)
 
@@ -97,7 +98,7 @@ def test_simulation_checks_the_same_binding_to_the_exercise(exercise_files, tmp_
     with pytest.raises(InputFileError, match="made for another exercise file"):
         load_calibration(cal, None, "0" * 64)
     unbound = tmp_path / "unbound.json"
-    model.save(unbound)
+    save_force_model(unbound, model)
     with pytest.raises(InputFileError, match="does not say which exercise it was made for"):
         load_calibration(unbound, None, sha)
     simulated = tmp_path / "simulated.json"

@@ -103,7 +103,7 @@ def test_force_model_file(tmp_path: Path, force_model: ForceModel) -> None:
     save_force_model(path, force_model)
     again = load_force_model(path)
     np.testing.assert_array_equal(again.covariances, force_model.covariances)
-    assert ForceModel.load(path).n_components == force_model.n_components
+    assert again.n_components == force_model.n_components
     with pytest.raises(InputFileError, match="format"):
         load_exercise(path)
 

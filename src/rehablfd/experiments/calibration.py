@@ -124,7 +124,7 @@ def calibrate(
     """The patient's GMR force model for ``mode`` (paper §III-C-3), fitted on a simulated
     calibration (:func:`record_calibration`; pass ``record`` to fit on one already made).
 
-    Use ``model.corridor(k=5)`` for the paper's ±5σ corridor, ``model.save(path)`` to keep it.
+    Use ``model.corridor(k=5)`` for the paper's ±5σ corridor, ``rehablfd.learning.exercise.save_force_model(path, model)`` to keep it.
     """
     rec = record if record is not None else record_calibration(
         exercise, mode=mode, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, seed=seed, config=config,

@@ -28,16 +28,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rehablfd.errors import ParameterError
 from rehablfd.learning.corridor import ForceCorridor
-
-if TYPE_CHECKING:  # pragma: no cover
-    from rehablfd.learning.gmr_corridor import GmrCorridor
+from rehablfd.learning.gmr_corridor import GmrCorridor
 
 Array = NDArray[np.float64]
 
@@ -215,8 +213,6 @@ class ForceModel:
     def exact_corridor(self, k: float = 5.0, min_sigma: float = 0.0) -> GmrCorridor:
         """The corridor ``mean ± k max(σ, min_sigma)`` by exact GMR at every query
         (:mod:`rehablfd.learning.gmr_corridor`): identical to gmr's conditioning, a few µs per query."""
-        from rehablfd.learning.gmr_corridor import GmrCorridor
-
         return GmrCorridor(self, k, min_sigma=min_sigma)
 
     # ------------------------------------------------------------------ serialisation
@@ -248,16 +244,3 @@ class ForceModel:
         if len(rng) != 2:
             raise ParameterError("force model field 'phase_range': expected [min, max]")
         return cls(arrays[0], arrays[1], arrays[2], (rng[0], rng[1]), data["vector"])
-
-    def save(self, path: Any) -> None:
-        """Write the model as a versioned JSON file (see :mod:`rehablfd.learning.exercise`)."""
-        from rehablfd.learning.exercise import save_force_model
-
-        save_force_model(path, self)
-
-    @classmethod
-    def load(cls, path: Any) -> ForceModel:
-        """Read a model written by :meth:`save`."""
-        from rehablfd.learning.exercise import load_force_model
-
-        return load_force_model(path)

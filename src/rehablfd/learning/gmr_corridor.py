@@ -22,14 +22,12 @@ corridor ``(inf, -inf)``: every force lies outside it, so a broken phase fails s
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from rehablfd.errors import ParameterError
-
-if TYPE_CHECKING:  # pragma: no cover
-    from rehablfd.learning.force_model import ForceModel
 
 #: default floor of a run-time corridor's σ [N]: a UR5e-class F/T sensor's noise is ≈ 1 N per axis
 #: (the simulated one 0.8 N), and a corridor narrower than the noise would reverse on noise
@@ -41,10 +39,30 @@ PRUNE_NATS = 60.0
 _Term = tuple[float, float, float, float, float, float]
 
 
-class GmrCorridor:
-    """``mean(s) ± k σ(s)`` [N] from exact GMR of a force-magnitude :class:`ForceModel`."""
+class MixtureModel(Protocol):
+    """A Gaussian mixture over ``(s, f)``, phase first, as
+    :class:`~rehablfd.learning.force_model.ForceModel` holds it (a protocol, so that this module
+    does not import the model that builds corridors from it)."""
 
-    def __init__(self, model: ForceModel, k: float = 5.0, n_bins: int = 256, min_sigma: float = 0.0) -> None:
+    @property
+    def priors(self) -> NDArray[np.float64]: ...
+    @property
+    def means(self) -> NDArray[np.float64]: ...
+    @property
+    def covariances(self) -> NDArray[np.float64]: ...
+    @property
+    def phase_range(self) -> tuple[float, float]: ...
+    @property
+    def vector(self) -> bool: ...
+
+    def predict(self, phases: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+
+
+class GmrCorridor:
+    """``mean(s) ± k σ(s)`` [N] from exact GMR of a force-magnitude mixture (a
+    :class:`~rehablfd.learning.force_model.ForceModel`)."""
+
+    def __init__(self, model: MixtureModel, k: float = 5.0, n_bins: int = 256, min_sigma: float = 0.0) -> None:
         if model.vector:
             raise ParameterError("force corridor: needs a force-magnitude model, this one is 3-D")
         if not (math.isfinite(float(k)) and float(k) > 0.0):
