@@ -8,7 +8,7 @@
 #   2. A throw-away export environment (torch 2.13.0 CPU, the wheel on this machine's disk,
 #      ultralytics 8.4.190 without dependencies, onnx) converts yolo11n-pose.pt to ONNX once.
 #   3. The ONNX file lands in .venv/share/rehablfd/yolo11n-pose.onnx, where
-#      rehablfd.perception.yolo finds it; the export environment is deleted.
+#      rehablfd.perception.detectors.yolo finds it; the export environment is deleted.
 # Nothing is downloaded at run time. Set REHAB_YOLO_MODEL to use another ONNX file.
 set -euo pipefail
 cd "$(dirname "$0")/.."

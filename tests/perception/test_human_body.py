@@ -90,8 +90,8 @@ def test_human_render_is_detected_and_its_ground_truth_is_the_skeleton(tmp_path)
     pytest.importorskip("mujoco")
     pytest.importorskip("mediapipe")
     from rehablfd.geometry import frames
+    from rehablfd.perception.detectors.mediapipe import MediaPipePose
     from rehablfd.perception.keypoints import body_index
-    from rehablfd.perception.mediapipe_backend import MediaPipePose
     from rehablfd.sim.cameras.recording.generator import DemoConfig, Demonstration
     from rehablfd.sim.cameras.scene import CameraConfig
 

@@ -24,7 +24,7 @@ def _yolo_installed() -> bool:
     try:
         import onnxruntime  # noqa: F401
 
-        from rehablfd.perception.yolo import model_path
+        from rehablfd.perception.detectors.yolo import model_path
     except ImportError:
         return False
     return model_path().is_file()
@@ -82,7 +82,7 @@ def test_cli_bad_input_exits_1_with_one_line(tmp_path: Path, capsys) -> None:  #
 def test_missing_yolo_model_says_how_to_install(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     pytest.importorskip("onnxruntime")
     from rehablfd.errors import MissingDependencyError
-    from rehablfd.perception.keypoints import make_pose_detector
+    from rehablfd.perception.detectors import make_pose_detector
 
     monkeypatch.setenv("REHAB_YOLO_MODEL", str(tmp_path / "none.onnx"))
     with pytest.raises(MissingDependencyError, match="setup_yolo.sh"):
@@ -91,7 +91,7 @@ def test_missing_yolo_model_says_how_to_install(monkeypatch: pytest.MonkeyPatch,
 
 def test_unknown_backend_is_a_parameter_error() -> None:
     from rehablfd.errors import ParameterError
-    from rehablfd.perception.keypoints import make_pose_detector
+    from rehablfd.perception.detectors import make_pose_detector
 
     with pytest.raises(ParameterError, match="mediapipe, yolo"):
         make_pose_detector("openpose")

@@ -370,8 +370,8 @@ def _first_frames(path: Path, n: int):  # type: ignore[no-untyped-def]
 def test_two_people_far_central_is_a_clip_where_mediapipe_alone_follows_the_farther_one(medium) -> None:  # type: ignore[no-untyped-def]
     """The scenario exercises the switch: MediaPipe Pose by itself (no search) tracks the
     second person, more than 100 px away from the demonstrator's shoulder."""
+    from rehablfd.perception.detectors.mediapipe import MediaPipePose
     from rehablfd.perception.keypoints import body_index
-    from rehablfd.perception.mediapipe_backend import MediaPipePose
     from rehablfd.sim.cameras.recording import load_ground_truth
 
     path = medium(scenario="two_people_far_central")
@@ -408,8 +408,8 @@ def test_one_person_clip_reports_no_second_person(medium) -> None:  # type: igno
 
 
 def test_mediapipe_follow_and_search_every_reject_bad_input() -> None:
+    from rehablfd.perception.detectors.mediapipe import MediaPipePose
     from rehablfd.perception.keypoints import BODY_KEYPOINTS, Person2D
-    from rehablfd.perception.mediapipe_backend import MediaPipePose
 
     with pytest.raises(RehabError, match="search_every"):
         MediaPipePose(search_every=-1)

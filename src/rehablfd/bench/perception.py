@@ -43,7 +43,7 @@ def _clip(folder: Path, seconds: float) -> Path:
 
 def _serial_baseline(path: Path) -> float:
     """Frames per second of full-frame MediaPipe Pose then Hands, serially."""
-    from rehablfd.perception.mediapipe_backend import import_mediapipe
+    from rehablfd.perception.detectors.mediapipe import import_mediapipe
     from rehablfd.perception.sources import open_recording
 
     mp = import_mediapipe()

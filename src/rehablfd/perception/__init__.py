@@ -5,8 +5,8 @@ Entry point: :func:`rehablfd.perception.pipeline.perceive` (``rehab perceive``);
 | module | what |
 |---|---|
 | ``frames_io``, ``sources`` (+ ``folder_format``, ``realsense_io``) | the reader interface and the readers |
-| ``keypoints`` | canonical keypoints, detector protocols, backend factory |
-| ``mediapipe_backend``, ``yolo``, ``hands`` | body detectors (MediaPipe Pose, YOLO11n-pose ONNX), hand crop |
+| ``keypoints`` | canonical keypoints and the detector protocols (types only) |
+| ``detectors`` (``mediapipe``, ``yolo``, ``hands``) | the backends (MediaPipe Pose, YOLO11n-pose ONNX, the hand crop) and their factory |
 | ``observe`` | per-frame stage: detect, choose the person, hand, lift to 3D |
 | ``lifting``, ``bones``, ``gaps``, ``smoothing`` | depth read-out, occlusion repair, dropouts, zero-phase filter |
 | ``body_frame``, ``limbs``, ``knuckles``, ``wrist`` | body frame, joint angles and wrist frame, knuckle line |

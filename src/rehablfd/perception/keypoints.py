@@ -1,6 +1,6 @@
 """2D keypoints and the detector interface every pose / hand backend implements.
 
-Backends (:mod:`rehablfd.perception.mediapipe_backend`, :mod:`rehablfd.perception.yolo`) map their
+Backends (:mod:`rehablfd.perception.detectors`: MediaPipe Pose, YOLO11n-pose, MediaPipe Hands) map their
 own skeletons onto the canonical names below, so the geometry never sees a backend's indices.
 Image coordinates are pixels of the colour image: u to the right, v down, origin at the top-left
 pixel's corner (OpenCV), matching :class:`rehablfd.perception.frames_io.Intrinsics`.
@@ -35,7 +35,6 @@ HAND_KEYPOINTS: dict[str, int] = {
     "middle_mcp": 9,
     "pinky_mcp": 17,
 }
-BACKENDS: tuple[str, ...] = ("mediapipe", "yolo")
 
 
 def body_index(name: str) -> int:
@@ -93,7 +92,7 @@ class PoseDetector(Protocol):
 
     A tracking detector that reports several people may also offer ``follow(person)``: the caller
     chose ``person`` (one of the last :meth:`detect`'s list) and the tracker should hold that one
-    from the next image on (:class:`~rehablfd.perception.mediapipe_backend.MediaPipePose` does).
+    from the next image on (:class:`~rehablfd.perception.detectors.mediapipe.MediaPipePose` does).
     """
 
     name: str
@@ -118,27 +117,3 @@ class HandDetector(Protocol):
     ) -> Hand2D | None: ...
 
     def close(self) -> None: ...
-
-
-def make_pose_detector(backend: str) -> PoseDetector:
-    """The body detector of ``backend`` (``'mediapipe'`` or ``'yolo'``).
-
-    Raises :class:`~rehablfd.errors.MissingDependencyError` with the install command when the
-    backend is not installed.
-    """
-    if backend == "mediapipe":
-        from rehablfd.perception.mediapipe_backend import MediaPipePose
-
-        return MediaPipePose()
-    if backend == "yolo":
-        from rehablfd.perception.yolo import YoloPose
-
-        return YoloPose()
-    raise ParameterError(f"unknown perception backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-
-
-def make_hand_detector() -> HandDetector:
-    """MediaPipe Hands on a crop around the wrist (the only hand backend)."""
-    from rehablfd.perception.hands import MediaPipeHandCrop
-
-    return MediaPipeHandCrop()

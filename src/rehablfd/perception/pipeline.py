@@ -26,9 +26,9 @@ from rehablfd.errors import InputFileError, RehabError
 from rehablfd.learning.trajectory import Trajectory, write_trajectory_csv
 from rehablfd.patients.arm_model import CHART_ANGLES
 from rehablfd.perception.body_frame import BODY_FRAME_MODES, check_arm
+from rehablfd.perception.detectors import BACKENDS, make_hand_detector, make_pose_detector
 from rehablfd.perception.frames_io import RecordingReader, RGBDFrame
 from rehablfd.perception.gaps import GapPolicy
-from rehablfd.perception.keypoints import BACKENDS, make_hand_detector, make_pose_detector
 from rehablfd.perception.limbs import ANGLE_NAMES
 from rehablfd.perception.observe import ALL_KEYPOINTS, Observations, ObserveParams, observe
 from rehablfd.perception.overlay import draw_skeleton  # re-exported for the report's frame figure

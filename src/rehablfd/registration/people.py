@@ -1,7 +1,7 @@
 """Who is in a wrist-camera view: MediaPipe Pose on single images, and a second pass that looks
 for another person once the first is masked out.
 
-MediaPipe Pose follows one person (:mod:`rehablfd.perception.mediapipe_backend`), so a second
+MediaPipe Pose follows one person (:mod:`rehablfd.perception.detectors.mediapipe`), so a second
 person would go unnoticed; here each image is searched again with the first person's box
 (keypoints' bounding box grown by :data:`MASK_GROW`) painted grey. A view with two people is
 rejected by the registration (which of them is the patient?).
@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.perception.detectors.mediapipe import MediaPipePose
 from rehablfd.perception.keypoints import Person2D
-from rehablfd.perception.mediapipe_backend import MediaPipePose
 
 #: the first person's keypoint box is grown by this fraction of its size on every side
 MASK_GROW = 0.2

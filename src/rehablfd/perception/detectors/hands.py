@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.perception.detectors.mediapipe import import_mediapipe
 from rehablfd.perception.keypoints import HAND_KEYPOINTS, Hand2D
-from rehablfd.perception.mediapipe_backend import import_mediapipe
 
 #: forearm / upper-arm length ratio of an adult (Winter 2009, Table 4.1: 0.146 H / 0.186 H)
 FOREARM_PER_UPPER_ARM = 0.78
