@@ -41,7 +41,7 @@ def _small_config():
 def test_demo_rerun_replaces_its_own_rendering(tmp_path):
     """`bash scripts/demo.sh` twice into the same folder works: the recording the first run
     rendered is made anew (rendered beside it first), a stale half-rendering is cleared."""
-    from rehablfd.demo_steps import render_recording
+    from rehablfd.demo.steps import render_recording
 
     first, gt1 = render_recording(tmp_path, _small_config())
     frames1 = sorted(p.name for p in (first / "color").iterdir())
@@ -55,7 +55,7 @@ def test_demo_rerun_replaces_its_own_rendering(tmp_path):
 
 
 def test_demo_refuses_to_replace_a_folder_it_did_not_make(tmp_path):
-    from rehablfd.demo_steps import render_recording
+    from rehablfd.demo.steps import render_recording
     from rehablfd.errors import ParameterError
 
     mine = tmp_path / "therapist-recording"

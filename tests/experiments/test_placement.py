@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rehablfd.demo_steps import strap_angles
+from rehablfd.demo.steps import strap_angles
 from rehablfd.errors import ParameterError
 from rehablfd.experiments.common import EXERCISES
 from rehablfd.experiments.placement import place, sim_world, with_holds
