@@ -47,6 +47,7 @@ from rehablfd.perception.reconstruct.params import (
 from rehablfd.perception.reconstruct.series import (
     bridge_keypoints,
     placed_span,
+    prepare_trunk,
     smooth_keypoints,
     thumb_side,
 )
@@ -96,7 +97,8 @@ def reconstruct(obs: Observations, params: ReconstructParams = _DEFAULT_PARAMS) 
     if unpulled is not None:
         unpulled[:, kp(f"{arm}_wrist")] = fused_wrist
     first_window = max(1, round(params.first_window_s * obs.fps))
-    clear_shoulder_before_arm(out, clip.times, clip.frames, obs.fps, obs.intrinsics, params, first_window, notes)
+    trunk = prepare_trunk(out, clip, obs.fps, params)  # bridged and smoothed once: the arm does not move it
+    clear_shoulder_before_arm(out, trunk, clip.times, clip.frames, obs.fps, obs.intrinsics, params, first_window, notes)
     if unpulled is not None:
         unpulled[:, kp(f"{arm}_shoulder")] = out[:, kp(f"{arm}_shoulder")]
     focal = 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy)
@@ -109,14 +111,14 @@ def reconstruct(obs: Observations, params: ReconstructParams = _DEFAULT_PARAMS) 
     if repaired:
         notes.append(f"{repaired} elbow/wrist depth readings inconsistent with the bone lengths were moved along their rays")
     raw_shoulder = out[:, kp(f"{arm}_shoulder")].copy()  # as read, before bridging and smoothing
-    bridged = bridge_keypoints(out, obs, clip, req, hidden, params, notes)
+    bridged = bridge_keypoints(out, obs, clip, req, hidden, params, notes, trunk)
     if not np.all(np.isfinite(out[:, req])):
         # bridging fills interior gaps only: a joint dropped at the clip's ends stays unplaced there
         span = placed_span(out, obs, clip.kept, req, hidden, params, notes)
         clip, out, bridged, raw_shoulder = clip.sliced(span), out[span], bridged[span], raw_shoulder[span]
         if unpulled is not None:
             unpulled = unpulled[span]
-    smooth_keypoints(out, obs.fps, params.smoothing)
+    smooth_keypoints(out, obs.fps, params.smoothing, trunk)
     many = obs.people[clip.kept] > 1
     if many.any():
         notes.append(

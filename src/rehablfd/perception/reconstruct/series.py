@@ -3,6 +3,8 @@ ends, low-pass every series; the thumb-side direction from the knuckles, likewis
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -23,18 +25,56 @@ def smooth_finite_runs(series: Array, fps: float, params: SmoothingParams) -> Ar
     return out
 
 
+#: the trunk's keypoints, which the arm does not move
+TRUNK_KEYPOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
+
+
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
+class Prepared:
+    """One keypoint's series (m, 3) [m] as read, bridged (with the bridged samples (m,)) and smoothed."""
+
+    reading: Array
+    bridged: Array
+    was_bridged: NDArray[np.bool_]
+    smoothed: Array
+
+
+def prepare_trunk(out: Array, clip: Clip, fps: float, params: ReconstructParams) -> dict[int, Prepared]:
+    """The trunk keypoints of ``out`` (m, k, 3) bridged and smoothed once, by keypoint index (those
+    that bridge), for the shoulder's occluder test before the arm is placed and for the main pass
+    after it (:func:`bridge_keypoints`, :func:`smooth_keypoints`), which takes them as they are
+    where their readings did not change."""
+    done: dict[int, Prepared] = {}
+    for name in TRUNK_KEYPOINTS:
+        k = kp(name)
+        reading = out[:, k].copy()
+        try:
+            series, was = bridge_gaps(clip.times, reading, clip.frames, name.replace("_", " "), params.gaps)
+        except KeypointLostError:
+            continue  # the main pass says why, if the keypoint is required
+        done[k] = Prepared(reading, series, was, smooth_finite_runs(series, fps, params.smoothing))
+    return done
+
+
 def bridge_keypoints(out: Array, obs: Observations, clip: Clip, req: list[int], hidden: NDArray[np.bool_],
-                     params: ReconstructParams, notes: list[str]) -> NDArray[np.bool_]:
+                     params: ReconstructParams, notes: list[str],
+                     done: dict[int, Prepared] | None = None) -> NDArray[np.bool_]:
     """Bridge the short dropouts of every keypoint of ``out`` (m, k, 3) (in place); returns which
     samples were bridged (m, k).
 
     A required keypoint lost for longer than the gap rule allows is an error naming the frames
     and why (:func:`~rehablfd.perception.reconstruct.clip.why_missing`); a lost knuckle leaves
-    pronation undefined there, with a note; other keypoints keep their gaps.
+    pronation undefined there, with a note; other keypoints keep their gaps. A keypoint of
+    ``done`` (:func:`prepare_trunk`) whose readings are still those is taken as bridged there.
     """
+    done = done or {}
     bridged = np.zeros(out.shape[:2], dtype=bool)
     for k, name in enumerate(ALL_KEYPOINTS):
         if not np.any(np.isfinite(out[:, k, 0])):
+            continue
+        pre = done.get(k)
+        if pre is not None and np.array_equal(out[:, k], pre.reading, equal_nan=True):
+            out[:, k], bridged[:, k] = pre.bridged, pre.was_bridged
             continue
         label = name.replace("_", " ")
         try:
@@ -75,10 +115,17 @@ def placed_span(out: Array, obs: Observations, kept: NDArray[np.int64], req: lis
     return slice(int(good[0]), int(good[-1]) + 1)
 
 
-def smooth_keypoints(out: Array, fps: float, params: SmoothingParams) -> None:
-    """Low-pass every keypoint series of ``out`` (m, k, 3) (in place), run by finite run."""
+def smooth_keypoints(out: Array, fps: float, params: SmoothingParams, done: dict[int, Prepared] | None = None) -> None:
+    """Low-pass every keypoint series of ``out`` (m, k, 3) (in place), run by finite run; a
+    keypoint of ``done`` (:func:`prepare_trunk`) still as it was bridged there (the same frames:
+    not trimmed since) is taken as smoothed there."""
+    done = done or {}
     for k in range(out.shape[1]):
-        out[:, k] = smooth_finite_runs(out[:, k], fps, params)
+        pre = done.get(k)
+        if pre is not None and np.array_equal(out[:, k], pre.bridged, equal_nan=True):
+            out[:, k] = pre.smoothed
+        else:
+            out[:, k] = smooth_finite_runs(out[:, k], fps, params)
 
 
 def thumb_side(obs: Observations, kept: NDArray[np.int64], pts: Array, arm: str,

@@ -14,7 +14,7 @@ from rehablfd.perception.body_frame import body_frames, trunk_anchored_origin
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.perception.gaps import KeypointLostError, bridge_gaps, format_runs, runs
 from rehablfd.perception.reconstruct.params import PLANE_CLEARANCE_M, Array, ReconstructParams, kp
-from rehablfd.perception.reconstruct.series import smooth_finite_runs
+from rehablfd.perception.reconstruct.series import TRUNK_KEYPOINTS, Prepared, smooth_finite_runs
 from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
 
 
@@ -99,9 +99,35 @@ def _shoulder_on_trunk_plane(raw: Array, trunk: dict[str, Array], arm: str) -> A
     return d * t[:, None]
 
 
-def clear_shoulder_before_arm(out: Array, times: Array, frames: NDArray[np.int64], fps: float,
-                               intrinsics: Intrinsics, params: ReconstructParams, first_window: int,
+def _shoulder_onto_trunk_plane(out: Array, trunk: dict[str, Array], times: Array, frames: NDArray[np.int64],
+                               fps: float, intrinsics: Intrinsics, params: ReconstructParams, margin_m: float,
                                notes: list[str]) -> None:
+    """The exercising shoulder's readings (in ``out``, in place) nearer than the trunk's frontal
+    plane by more than ``margin_m`` where the arm's image covers it, put on the plane; ``trunk``'s
+    smoothed shoulder made again from them."""
+    arm = params.arm
+    other = "left" if arm == "right" else "right"
+    sk = kp(f"{arm}_shoulder")
+    on_plane = _shoulder_on_trunk_plane(out[:, sk], trunk, arm)
+    # the plane needs the other shoulder and the hips themselves: not where the arm covers one
+    carriers_covered = np.zeros(len(out), dtype=bool)
+    for name in (f"{other}_shoulder", "left_hip", "right_hip"):
+        carriers_covered |= _arm_covers(out[:, kp(name)], out, arm, intrinsics, PLANE_CLEARANCE_M)
+    on_plane[carriers_covered] = np.nan
+    # an occluder of the shoulder is the arm itself: its image must cover the shoulder's
+    hidden = (_occluded_readings(out[:, sk], on_plane, margin_m)
+              & _arm_covers(out[:, sk], out, arm, intrinsics, PLANE_CLEARANCE_M))
+    if hidden.any():
+        notes.append(f"shoulder: the arm covered it in frames {format_runs(frames, runs(hidden))}; placed on "
+                     "the plane of the other shoulder and the hips there")
+        out[hidden, sk] = on_plane[hidden]
+        series, _ = bridge_gaps(times, out[:, sk].copy(), frames, "shoulder", params.gaps)
+        trunk[f"{arm}_shoulder"] = smooth_finite_runs(series, fps, params.smoothing)
+
+
+def clear_shoulder_before_arm(out: Array, trunk_series: dict[int, Prepared], times: Array,
+                              frames: NDArray[np.int64], fps: float, intrinsics: Intrinsics,
+                              params: ReconstructParams, first_window: int, notes: list[str]) -> None:
     """The exercising shoulder's readings of something in front of it replaced (in place) before
     the elbow is placed from it.
 
@@ -109,39 +135,22 @@ def clear_shoulder_before_arm(out: Array, times: Array, frames: NDArray[np.int64
     the hand, up to an arm's length nearer, and the elbow solved at the upper arm's length from
     that point lands on the root behind it, at the true shoulder (the upper arm collapses, the
     limb length and the path follow). The trunk keypoints do not depend on the arm, so the trunk
-    frame, the trunk-carried shoulder and the occluder test (:func:`unoccluded_shoulder`) can run
-    first; the readings it drops take its bridged values. A trunk too incomplete for this is left
-    to the main pass, which reports it.
+    frame (from ``trunk_series``, :func:`~rehablfd.perception.reconstruct.series.prepare_trunk`),
+    the trunk-carried shoulder and the occluder test (:func:`unoccluded_shoulder`) can run first;
+    the readings it drops take its bridged values. A trunk too incomplete for this is left to the
+    main pass, which reports it.
     """
     if params.shoulder_occluder_m is None:
         return
+    if any(kp(name) not in trunk_series for name in TRUNK_KEYPOINTS):
+        return
     arm = params.arm
     other = "left" if arm == "right" else "right"
-    trunk: dict[str, Array] = {}
-    for name in ("left_shoulder", "right_shoulder", "left_hip", "right_hip"):
-        series = out[:, kp(name)].copy()
-        try:
-            series, _ = bridge_gaps(times, series, frames, name.replace("_", " "), params.gaps)
-        except KeypointLostError:
-            return
-        trunk[name] = smooth_finite_runs(series, fps, params.smoothing)
+    trunk = {name: trunk_series[kp(name)].smoothed for name in TRUNK_KEYPOINTS}
     sk = kp(f"{arm}_shoulder")
     if params.shoulder_plane_occluder_m is not None:
-        on_plane = _shoulder_on_trunk_plane(out[:, sk], trunk, arm)
-        # the plane needs the other shoulder and the hips themselves: not where the arm covers one
-        carriers_covered = np.zeros(len(out), dtype=bool)
-        for name in (f"{other}_shoulder", "left_hip", "right_hip"):
-            carriers_covered |= _arm_covers(out[:, kp(name)], out, arm, intrinsics, PLANE_CLEARANCE_M)
-        on_plane[carriers_covered] = np.nan
-        # an occluder of the shoulder is the arm itself: its image must cover the shoulder's
-        hidden = (_occluded_readings(out[:, sk], on_plane, params.shoulder_plane_occluder_m)
-                  & _arm_covers(out[:, sk], out, arm, intrinsics, PLANE_CLEARANCE_M))
-        if hidden.any():
-            notes.append(f"shoulder: the arm covered it in frames {format_runs(frames, runs(hidden))}; placed on "
-                         "the plane of the other shoulder and the hips there")
-            out[hidden, sk] = on_plane[hidden]
-            series, _ = bridge_gaps(times, out[:, sk].copy(), frames, "shoulder", params.gaps)
-            trunk[f"{arm}_shoulder"] = smooth_finite_runs(series, fps, params.smoothing)
+        _shoulder_onto_trunk_plane(out, trunk, times, frames, fps, intrinsics, params,
+                                   params.shoulder_plane_occluder_m, notes)
     rot, origin = body_frames(trunk["left_shoulder"], trunk["right_shoulder"], trunk["right_hip"], arm,
                               params.body_frame, frames, first_window=first_window)
     carriers = np.stack([trunk[n] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
