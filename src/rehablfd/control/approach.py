@@ -3,9 +3,9 @@
 The step's command carries the reference *velocity* (the path secant) plus the orthogonal
 admittance; with ``k_restore = 0`` (the paper's controller) nothing pulls the TCP back onto the
 path, so an offset present when an exercise starts stays for the whole exercise. Repetitions
-start one after the other where the last one ended: each repetition's final offset became the
-next one's initial offset and the deviation grew with the number of repetitions (0.3, 0.7, 1.0 cm
-over three passive shoulder rotations). So an exercise starts with the phase held at ``s_start``
+start one after the other where the last one ended: each repetition's final offset would become
+the next one's initial offset and the deviation grow with the number of repetitions
+(docs/reliability.md, "Tunnel over repetitions"). So an exercise starts with the phase held at ``s_start``
 while the TCP is brought to the reference start pose, slowly, with every halt check of the step
 still active; then the path begins.
 

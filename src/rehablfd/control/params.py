@@ -119,16 +119,16 @@ class ControllerParams:
     min_reversal_s : float
         Shortest reversal [s] before forward motion may resume, in [0, 5]. Without it, at a
         range-of-motion block the force drops back inside as soon as the robot backs off by a
-        millimetre and the controller chatters between reversing and resuming (≈1000 reversals
-        in 37 s in simulation); 0.3 s backs off a few centimetres and relieves the patient.
+        millimetre and the controller chatters between reversing and resuming (docs/control.md,
+        "Supervisor: corridor -> reverse -> resume"); 0.3 s backs off a few centimetres and relieves the patient.
     resume_accel : float
         Path-acceleration cap [m/s²] of the ramp out of a reversal (from RESUME until the forward
         pace is reached), in (0, 2]; the effective cap is ``min(resume_accel,
         path_accel_share a_max)``, so 2 reproduces the unramped law. Default 0.25 m/s²: the
         relaxed limb's inertial reaction ``m a`` (≈ 2 kg effective at the wrist) stays ≈ 0.5 N,
-        inside even a σ = 0.5 N corridor, where the 1.5 m/s² turn put |f| 2-3 N above its steady
-        value and re-triggered the reversal every ``min_reversal_s`` after a burst (exp. 7);
-        turning from a 0.1 m/s retreat to 0.1 m/s forward then takes 0.8 s. Speeding up only:
+        inside even a σ = 0.5 N corridor, where the 1.5 m/s² turn puts |f| above its steady value
+        and re-triggers the reversal every ``min_reversal_s`` after a burst (docs/control.md,
+        "Supervisor: corridor -> reverse -> resume", experiment 7); turning from a 0.1 m/s retreat to 0.1 m/s forward then takes 0.8 s. Speeding up only:
         the reversal itself, braking and the corridor check are unchanged.
     corridor_sides : {"upper", "both"}
         Which side of the corridor triggers a reversal. The paper reverses on excess force;

@@ -124,8 +124,7 @@ class CartesianDMP:
 
     The initial rates are the demonstration's (the finite-difference values the forcing targets
     assume). A filtered video demonstration rarely starts exactly at rest; starting the rollout at
-    rest regardless left a transient of ~4 mm / 9° RMS on a perception-like demo (1.1 mm / 1.2°
-    with the demonstrated rates).
+    rest regardless leaves a transient (docs/learning.md, "Initial rates").
     """
 
     params: DmpParams

@@ -155,7 +155,8 @@ class ForceModel:
         k_max = max(1, min(max_components, data.shape[0] // MIN_SAMPLES_PER_COMPONENT))
         best, best_bic = None, math.inf
         # One thread: EM on a few thousand 2-D points is far faster than the k-means
-        # initialisation's thread start-up on a loaded machine (4.3 s -> 0.22 s for 6 fits here).
+        # initialisation's thread start-up on a loaded machine (docs/learning.md, "Figures behind
+        # the defaults").
         with threadpool_limits(1):
             for k in range(1, k_max + 1):
                 gmm = GaussianMixture(k, covariance_type="full", reg_covar=REG_COVAR,

@@ -530,8 +530,8 @@ def fit_segment_axis(
 
 
 def _solve_spd(a: Array, b: Array) -> Array:
-    """``a^-1 b`` for a small symmetric positive-definite ``a`` (Cholesky in plain Python: LAPACK's
-    call overhead for a 4x4 system was 0.5 ms under load on the shared 2-core machine)."""
+    """``a^-1 b`` for a small symmetric positive-definite ``a`` (Cholesky in plain Python: for a 4x4
+    system LAPACK's call overhead is larger than the arithmetic)."""
     n = len(b)
     m = a.tolist()
     low = [[0.0] * n for _ in range(n)]
@@ -572,9 +572,9 @@ class ArmFitParams:
     values read off this project's renders.
     """
 
-    #: the segments' middle 70 % (the primitive's default, 60 %, measured slightly worse on the
-    #: renders: a shorter lever for the axis' tilt), at most 200 points (400 measured no better:
-    #: the depth noise is spatially correlated, more pixels of one blob add little)
+    #: the segments' middle 70 % (a narrower band is a shorter lever for the axis' tilt), at most
+    #: 200 points (the depth noise is spatially correlated: more pixels of one blob add little;
+    #: docs/perception.md, "The limb-axis fit")
     band: SegmentBand = SegmentBand(fraction_range=(0.15, 0.85), max_points=200)
     fit: AxisFitParams = AxisFitParams()
     upper_arm_radius_m: float = 0.045

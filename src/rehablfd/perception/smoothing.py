@@ -8,9 +8,8 @@ filter give a 4th-order response, with the cut-off corrected for the double pass
 *Biomechanics and Motor Control of Human Movement*, 4th ed., 2009, §3.4.4, eq. 3.23:
 ``f_c,single = f_c / 0.802`` for two passes). The default cut-off is 3 Hz: voluntary
 rehabilitation motions carry almost no power above it, and Winter's 6 Hz for limb markers sits at
-the Nyquist frequency of a 15 fps recording, where it filters nothing (measured on a rendered
-shoulder-rotation clip at 15 fps: frame-to-frame jitter of the wrist 8.3 mm at 6 Hz, 2.0 mm at
-2.5 Hz; wrist error 4.24 -> 3.97 cm RMS).
+the Nyquist frequency of a 15 fps recording, where it filters nothing (the figures:
+docs/perception.md, "Figures behind the defaults").
 
 Quaternions are smoothed **sign-continuously** (``q`` and ``-q`` made consistent first), component
 by component, then re-normalised. For rotations that change little over the filter's support

@@ -17,14 +17,11 @@ hand fixes the bias, the body model keeps the frame-to-frame detail, and nothing
 hand drops out. Farther than ``max_bridge_s`` from a frame with the hand, and without any hand,
 the wrist is left as it was.
 
-Measured on the nine rendered clips of docs/perception.md (MediaPipe, after the fusion): the
-body model's wrist pixel lies 4-12 px up the forearm, the hand model's wrist -2 to +8 px and its
-knuckles 1-3 px from the truth; with this step the wrist RMS goes from 3.07 to 2.42 cm (mean of
-the nine, with the trunk-anchored shoulder; the exact-pixel oracle 0.99 -> 0.87 cm). On a second
-set of nine (a 0.61 m therapist) it does not help: 4.11 -> 4.13 cm, the oracle 0.88 -> 1.05 cm.
-So it is off by default; also, the forearm it perceives is longer, and `rehab demo`'s strapped
-patient then timed out in the assisted calibration of the shoulder-rotation exercise
-(docs/perception.md).
+On the rendered clips the body model's wrist pixel lies up the forearm and the hand model's
+knuckles close to the truth, but the step's gain on one set of clips does not hold on a second
+one, and the longer forearm it perceives makes `rehab demo`'s strapped patient time out in the
+assisted calibration: so it is off by default (the figures: docs/perception.md, "The shoulder
+fixed in the trunk and the knuckle wrist").
 
 Anthropometry: wrist crease to the 3rd MCP ≈ 0.46 of the hand length (≈ 0.108 of the stature,
 Winter 2009, Table 4.1), i.e. 8.5 cm for a 1.72 m adult.

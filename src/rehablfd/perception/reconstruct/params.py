@@ -47,16 +47,13 @@ class ReconstructParams:
     #: every frame, or ``'trunk'``, a point fixed in the trunk, placed over the first window (the
     #: arm at rest) and carried along by the trunk's motion
     #: (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin`). 'trunk' is the more
-    #: accurate on the renders (MediaPipe wrist RMS 3.56 -> 3.07 cm on one set, 4.13 -> 4.11 on
-    #: another; ROM error 2.92 -> 2.26° and 2.68 -> 1.61°; YOLO's ROM error 13.8 -> 3.6°) but not
-    #: yet the default: MediaPipe's yaw pairs get worse (2.47 -> 2.76, 3.16 -> 3.65 cm) and with it
-    #: `rehab demo`'s abduction patient halted at 50.6 N in the passive calibration
-    #: (docs/perception.md)
+    #: accurate on the renders but not the default: the trunk-yaw invariance gets worse with it,
+    #: and `rehab demo`'s strapped abduction patient halts in the passive calibration
+    #: (docs/perception.md, "The shoulder fixed in the trunk and the knuckle wrist")
     shoulder: str = "keypoint"
     #: low-pass of the trunk-carried shoulder's path [Hz]: standing sway and weight shifts lie
-    #: below ~1 Hz and the landmarks that carry the shoulder are noisy (on the renders 0.5 Hz lost
-    #: a 0.7 Hz, 2 cm forward-back sway: 1.57 cm wrist RMS against 1.16 cm at 1 Hz; 1-3 Hz give
-    #: the same figures on still clips)
+    #: below ~1 Hz and the landmarks that carry the shoulder are noisy; a lower cut-off loses a
+    #: sway (docs/perception.md, "Figures behind the defaults")
     trunk_cutoff_hz: float = 1.0
     #: with ``shoulder='keypoint'``: a shoulder reading nearer than the trunk-carried shoulder by
     #: more than this [m] is of something in front of it (the hand), and takes the carried range
@@ -98,11 +95,10 @@ class ReconstructParams:
     knuckles: KnuckleFit = field(default_factory=KnuckleFit)
     #: correct the (fused) wrist with the hand's middle knuckle
     #: (:func:`~rehablfd.perception.wrist.refine_wrist`): the hand model's knuckles are its
-    #: sharpest points (1-3 px on the renders, the body model's wrist 4-12 px up the forearm).
-    #: Off by default: on one set of renders it takes MediaPipe's wrist RMS from 3.07 to 2.42 cm
-    #: (with shoulder='trunk'), on a second one from 4.11 to 4.13 cm and the oracle's up, and the
-    #: longer forearm it perceives made `rehab demo`'s strapped patient time out in the assisted
-    #: calibration (docs/perception.md)
+    #: sharpest points, the body model's wrist lies up the forearm. Off by default: its gain on
+    #: the renders does not hold on a second set, and the longer forearm it perceives makes
+    #: `rehab demo`'s strapped patient time out in the assisted calibration (docs/perception.md,
+    #: "The shoulder fixed in the trunk and the knuckle wrist")
     wrist_from_hand: bool = False
     #: the hand model's wrist landmark in place of the body model's where it passes the gate
     #: (:func:`~rehablfd.perception.wrist.fuse_hand_wrist`); None: the body model's wrist only

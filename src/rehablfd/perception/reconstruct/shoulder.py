@@ -24,8 +24,8 @@ def unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Arra
 
     A reading (``raw``, before bridging and smoothing) nearer than the trunk-carried shoulder
     (``carried``) by more than ``params.shoulder_occluder_m`` is an occluder's: an occluder only
-    reads nearer, and a hand or forearm passing in front of the shoulder does (4.6 cm on the
-    renders, MediaPipe, rotation at −20°). Those readings are dropped and the keypoint bridged
+    reads nearer, and a hand or forearm passing in front of the shoulder does (docs/perception.md,
+    "A hand in front of the shoulder"). Those readings are dropped and the keypoint bridged
     and smoothed again (``smoothed`` is the series before); over a gap longer than the gap rule
     allows, the keypoint keeps its pixel and takes the carried range. Its pixel, and so its rise
     with the raised arm, is the keypoint's throughout.
