@@ -247,11 +247,14 @@ def load_calibration(path: str | Path, patient_id: str | None, exercise_sha256: 
     ``rehab simulate --calibration`` (the simulated patient: ``None``, the file's patient is not
     checked). Either way the file must name the exercise file it was calibrated on
     (``exercise_sha256``, the SHA-256 of its bytes): a corridor of another exercise is another
-    force profile over the phase (it reversed 37 times and timed out in simulation).
+    force profile over the phase, on which the session reverses again and again and times out
+    (docs/learning.md, "What an exercise must be").
 
-    Raises:
-        InputFileError: unreadable; no ``exercise_sha256`` (or, with a patient, no
-            ``patient_id``); another patient's or another exercise's; a malformed model.
+    Raises
+    ------
+    InputFileError
+        Unreadable; no ``exercise_sha256`` (or, with a patient, no ``patient_id``); another
+        patient's or another exercise's; a malformed model.
     """
     if patient_id is not None:
         check_patient_id(patient_id)

@@ -112,13 +112,14 @@ class SegmentBand:
 class SegmentPoints:
     """Depth points of a limb segment (n of them), camera frame.
 
-    Attributes:
-        points: (n, 3) [m], on the limb's visible surface.
-        fraction: (n,) position of each point's pixel along the 2-D segment, 0 at joint a, 1 at b
-            (for a radius that tapers, :func:`taper`).
-        uv: (n, 2) their pixels [px].
-        reason: '' or why there are no points (a joint pixel not finite, no depth along the
-            segment, ...).
+    Attributes
+    ----------
+    points : (n, 3) [m], on the limb's visible surface.
+    fraction : (n,) position of each point's pixel along the 2-D segment, 0 at joint a, 1 at b
+        (for a radius that tapers, :func:`taper`).
+    uv : (n, 2) their pixels [px].
+    reason : '' or why there are no points (a joint pixel not finite, no depth along the
+        segment, ...).
     """
 
     points: Array
@@ -357,18 +358,19 @@ class AxisFitParams:
 class AxisFit:
     """A fitted segment axis, camera frame.
 
-    Attributes:
-        ok: the fit is usable; False: see ``reason`` (``point`` and ``direction`` are NaN).
-        reason: '' or why there is no fit.
-        point: (3,) [m] the axis point nearest the inliers' centroid.
-        direction: (3,) unit axis direction (towards ``direction0`` when given, else the sign
-            of the points' principal direction).
-        radius_scale: the fitted scale of the radii (1 unless ``fit_radius``).
-        residual_rms_m: RMS residual of the inliers [m].
-        n_points, n_inliers: points given, points within ``inlier_m`` of the surface.
-        length_m: the inliers' extent along the axis (5 - 95 %) [m].
-        direction_sigma_rad: the direction's standard error from the Gauss-Newton normal
-            matrix and the residual spread [rad].
+    Attributes
+    ----------
+    ok : the fit is usable; False: see ``reason`` (``point`` and ``direction`` are NaN).
+    reason : '' or why there is no fit.
+    point : (3,) [m] the axis point nearest the inliers' centroid.
+    direction : (3,) unit axis direction (towards ``direction0`` when given, else the sign
+        of the points' principal direction).
+    radius_scale : the fitted scale of the radii (1 unless ``fit_radius``).
+    residual_rms_m : RMS residual of the inliers [m].
+    n_points, n_inliers : points given, points within ``inlier_m`` of the surface.
+    length_m : the inliers' extent along the axis (5 - 95 %) [m].
+    direction_sigma_rad : the direction's standard error from the Gauss-Newton normal
+        matrix and the residual spread [rad].
     """
 
     ok: bool

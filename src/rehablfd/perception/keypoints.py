@@ -49,11 +49,12 @@ def body_index(name: str) -> int:
 class Person2D:
     """One person's body keypoints in one image.
 
-    Attributes:
-        uv: (len(BODY_KEYPOINTS), 2) pixel coordinates [px].
-        confidence: (len(BODY_KEYPOINTS),) detector confidence in [0, 1] (visibility for
-            MediaPipe, keypoint score for YOLO).
-        score: the detection's overall score in [0, 1].
+    Attributes
+    ----------
+    uv : (len(BODY_KEYPOINTS), 2) pixel coordinates [px].
+    confidence : (len(BODY_KEYPOINTS),) detector confidence in [0, 1] (visibility for
+        MediaPipe, keypoint score for YOLO).
+    score : the detection's overall score in [0, 1].
     """
 
     uv: NDArray[np.float64]
@@ -73,13 +74,14 @@ class Person2D:
 class Hand2D:
     """The exercising hand's landmarks in one image.
 
-    Attributes:
-        uv: (len(HAND_KEYPOINTS), 2) pixel coordinates [px] of the full image (not the crop).
-        score: the hand detector's presence score in [0, 1].
-        xyz_metric: (len(HAND_KEYPOINTS), 3) the model's metric 3D landmarks [m] (MediaPipe's
-            "world landmarks": origin near the hand's centre, axes parallel to the camera's
-            x right, y down, z forward), or None. Their *differences* give directions across the
-            hand without depth noise.
+    Attributes
+    ----------
+    uv : (len(HAND_KEYPOINTS), 2) pixel coordinates [px] of the full image (not the crop).
+    score : the hand detector's presence score in [0, 1].
+    xyz_metric : (len(HAND_KEYPOINTS), 3) the model's metric 3D landmarks [m] (MediaPipe's
+        "world landmarks": origin near the hand's centre, axes parallel to the camera's
+        x right, y down, z forward), or None. Their *differences* give directions across the
+        hand without depth noise.
     """
 
     uv: NDArray[np.float64]
