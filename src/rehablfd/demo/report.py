@@ -105,7 +105,7 @@ def _calibration_section(learned: Learned, calibrations: dict[str, Calibration])
 
 def _modes_section(by_label: dict[str, SessionRun]) -> Section | None:
     """5. Progress against tangential effort in the three nominal modes (None: none ran)."""
-    runs = {}
+    runs: dict[str, tuple[ArrayLike, ArrayLike, ArrayLike]] = {}
     for label in ("passive", "active-assisted", "active-resistive"):
         if label in by_label:
             log = by_label[label].sim.result.log
