@@ -57,7 +57,7 @@ class ReconstructParams:
     trunk_cutoff_hz: float = 1.0
     #: with ``shoulder='keypoint'``: a shoulder reading nearer than the trunk-carried shoulder by
     #: more than this [m] is of something in front of it (the hand), and takes the carried range
-    #: (:func:`_unoccluded_shoulder`); None: the reading as it is
+    #: (:func:`~rehablfd.perception.reconstruct.shoulder.unoccluded_shoulder`); None: the reading as it is
     shoulder_occluder_m: float | None = 0.03
     #: a shoulder reading nearer than the trunk's frontal plane (other shoulder and hips) by more
     #: than this [m] is the arm in front of it, replaced by the plane's point before anything else
