@@ -75,7 +75,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         clip = _clip(Path(tmp), seconds)
         out: dict[str, Any] = {
             "image": "640x480",
-            "frames": int(round(seconds * FPS)),
+            "frames": round(seconds * FPS),
             "cpu_count": os.cpu_count() or 0,
             "machine": platform.machine(),
         }

@@ -61,10 +61,10 @@ def letterbox(
     h, w = color.shape[:2]
     sh, sw = size
     scale = min(sh / h, sw / w)
-    nh, nw = int(round(h * scale)), int(round(w * scale))
+    nh, nw = round(h * scale), round(w * scale)
     img = cv2.resize(color, (nw, nh), interpolation=cv2.INTER_LINEAR) if (nh, nw) != (h, w) else color
     pad_v, pad_u = (sh - nh) / 2, (sw - nw) / 2
-    top, left = int(round(pad_v - 0.1)), int(round(pad_u - 0.1))
+    top, left = round(pad_v - 0.1), round(pad_u - 0.1)
     canvas = np.full((sh, sw, 3), 114, dtype=np.uint8)
     canvas[top:top + nh, left:left + nw] = img
     tensor = canvas.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
