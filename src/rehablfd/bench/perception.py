@@ -43,7 +43,7 @@ def _clip(folder: Path, seconds: float) -> Path:
 
 def _serial_baseline(path: Path) -> float:
     """Frames per second of full-frame MediaPipe Pose then Hands, serially."""
-    from rehablfd.perception.mediapipe_backend import import_mediapipe
+    from rehablfd.perception.detectors.mediapipe import import_mediapipe
     from rehablfd.perception.sources import open_recording
 
     mp = import_mediapipe()
@@ -75,7 +75,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         clip = _clip(Path(tmp), seconds)
         out: dict[str, Any] = {
             "image": "640x480",
-            "frames": int(round(seconds * FPS)),
+            "frames": round(seconds * FPS),
             "cpu_count": os.cpu_count() or 0,
             "machine": platform.machine(),
         }

@@ -112,13 +112,14 @@ class SegmentBand:
 class SegmentPoints:
     """Depth points of a limb segment (n of them), camera frame.
 
-    Attributes:
-        points: (n, 3) [m], on the limb's visible surface.
-        fraction: (n,) position of each point's pixel along the 2-D segment, 0 at joint a, 1 at b
-            (for a radius that tapers, :func:`taper`).
-        uv: (n, 2) their pixels [px].
-        reason: '' or why there are no points (a joint pixel not finite, no depth along the
-            segment, ...).
+    Attributes
+    ----------
+    points : (n, 3) [m], on the limb's visible surface.
+    fraction : (n,) position of each point's pixel along the 2-D segment, 0 at joint a, 1 at b
+        (for a radius that tapers, :func:`taper`).
+    uv : (n, 2) their pixels [px].
+    reason : '' or why there are no points (a joint pixel not finite, no depth along the
+        segment, ...).
     """
 
     points: Array
@@ -357,18 +358,19 @@ class AxisFitParams:
 class AxisFit:
     """A fitted segment axis, camera frame.
 
-    Attributes:
-        ok: the fit is usable; False: see ``reason`` (``point`` and ``direction`` are NaN).
-        reason: '' or why there is no fit.
-        point: (3,) [m] the axis point nearest the inliers' centroid.
-        direction: (3,) unit axis direction (towards ``direction0`` when given, else the sign
-            of the points' principal direction).
-        radius_scale: the fitted scale of the radii (1 unless ``fit_radius``).
-        residual_rms_m: RMS residual of the inliers [m].
-        n_points, n_inliers: points given, points within ``inlier_m`` of the surface.
-        length_m: the inliers' extent along the axis (5 - 95 %) [m].
-        direction_sigma_rad: the direction's standard error from the Gauss-Newton normal
-            matrix and the residual spread [rad].
+    Attributes
+    ----------
+    ok : the fit is usable; False: see ``reason`` (``point`` and ``direction`` are NaN).
+    reason : '' or why there is no fit.
+    point : (3,) [m] the axis point nearest the inliers' centroid.
+    direction : (3,) unit axis direction (towards ``direction0`` when given, else the sign
+        of the points' principal direction).
+    radius_scale : the fitted scale of the radii (1 unless ``fit_radius``).
+    residual_rms_m : RMS residual of the inliers [m].
+    n_points, n_inliers : points given, points within ``inlier_m`` of the surface.
+    length_m : the inliers' extent along the axis (5 - 95 %) [m].
+    direction_sigma_rad : the direction's standard error from the Gauss-Newton normal
+        matrix and the residual spread [rad].
     """
 
     ok: bool
@@ -530,8 +532,8 @@ def fit_segment_axis(
 
 
 def _solve_spd(a: Array, b: Array) -> Array:
-    """``a^-1 b`` for a small symmetric positive-definite ``a`` (Cholesky in plain Python: LAPACK's
-    call overhead for a 4x4 system was 0.5 ms under load on the shared 2-core machine)."""
+    """``a^-1 b`` for a small symmetric positive-definite ``a`` (Cholesky in plain Python: for a 4x4
+    system LAPACK's call overhead is larger than the arithmetic)."""
     n = len(b)
     m = a.tolist()
     low = [[0.0] * n for _ in range(n)]
@@ -572,9 +574,9 @@ class ArmFitParams:
     values read off this project's renders.
     """
 
-    #: the segments' middle 70 % (the primitive's default, 60 %, measured slightly worse on the
-    #: renders: a shorter lever for the axis' tilt), at most 200 points (400 measured no better:
-    #: the depth noise is spatially correlated, more pixels of one blob add little)
+    #: the segments' middle 70 % (a narrower band is a shorter lever for the axis' tilt), at most
+    #: 200 points (the depth noise is spatially correlated: more pixels of one blob add little;
+    #: docs/perception.md, "The limb-axis fit")
     band: SegmentBand = SegmentBand(fraction_range=(0.15, 0.85), max_points=200)
     fit: AxisFitParams = AxisFitParams()
     upper_arm_radius_m: float = 0.045

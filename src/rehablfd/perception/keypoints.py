@@ -1,6 +1,6 @@
 """2D keypoints and the detector interface every pose / hand backend implements.
 
-Backends (:mod:`rehablfd.perception.mediapipe_backend`, :mod:`rehablfd.perception.yolo`) map their
+Backends (:mod:`rehablfd.perception.detectors`: MediaPipe Pose, YOLO11n-pose, MediaPipe Hands) map their
 own skeletons onto the canonical names below, so the geometry never sees a backend's indices.
 Image coordinates are pixels of the colour image: u to the right, v down, origin at the top-left
 pixel's corner (OpenCV), matching :class:`rehablfd.perception.frames_io.Intrinsics`.
@@ -35,7 +35,6 @@ HAND_KEYPOINTS: dict[str, int] = {
     "middle_mcp": 9,
     "pinky_mcp": 17,
 }
-BACKENDS: tuple[str, ...] = ("mediapipe", "yolo")
 
 
 def body_index(name: str) -> int:
@@ -50,11 +49,12 @@ def body_index(name: str) -> int:
 class Person2D:
     """One person's body keypoints in one image.
 
-    Attributes:
-        uv: (len(BODY_KEYPOINTS), 2) pixel coordinates [px].
-        confidence: (len(BODY_KEYPOINTS),) detector confidence in [0, 1] (visibility for
-            MediaPipe, keypoint score for YOLO).
-        score: the detection's overall score in [0, 1].
+    Attributes
+    ----------
+    uv : (len(BODY_KEYPOINTS), 2) pixel coordinates [px].
+    confidence : (len(BODY_KEYPOINTS),) detector confidence in [0, 1] (visibility for
+        MediaPipe, keypoint score for YOLO).
+    score : the detection's overall score in [0, 1].
     """
 
     uv: NDArray[np.float64]
@@ -74,13 +74,14 @@ class Person2D:
 class Hand2D:
     """The exercising hand's landmarks in one image.
 
-    Attributes:
-        uv: (len(HAND_KEYPOINTS), 2) pixel coordinates [px] of the full image (not the crop).
-        score: the hand detector's presence score in [0, 1].
-        xyz_metric: (len(HAND_KEYPOINTS), 3) the model's metric 3D landmarks [m] (MediaPipe's
-            "world landmarks": origin near the hand's centre, axes parallel to the camera's
-            x right, y down, z forward), or None. Their *differences* give directions across the
-            hand without depth noise.
+    Attributes
+    ----------
+    uv : (len(HAND_KEYPOINTS), 2) pixel coordinates [px] of the full image (not the crop).
+    score : the hand detector's presence score in [0, 1].
+    xyz_metric : (len(HAND_KEYPOINTS), 3) the model's metric 3D landmarks [m] (MediaPipe's
+        "world landmarks": origin near the hand's centre, axes parallel to the camera's
+        x right, y down, z forward), or None. Their *differences* give directions across the
+        hand without depth noise.
     """
 
     uv: NDArray[np.float64]
@@ -93,7 +94,7 @@ class PoseDetector(Protocol):
 
     A tracking detector that reports several people may also offer ``follow(person)``: the caller
     chose ``person`` (one of the last :meth:`detect`'s list) and the tracker should hold that one
-    from the next image on (:class:`~rehablfd.perception.mediapipe_backend.MediaPipePose` does).
+    from the next image on (:class:`~rehablfd.perception.detectors.mediapipe.MediaPipePose` does).
     """
 
     name: str
@@ -118,27 +119,3 @@ class HandDetector(Protocol):
     ) -> Hand2D | None: ...
 
     def close(self) -> None: ...
-
-
-def make_pose_detector(backend: str) -> PoseDetector:
-    """The body detector of ``backend`` (``'mediapipe'`` or ``'yolo'``).
-
-    Raises :class:`~rehablfd.errors.MissingDependencyError` with the install command when the
-    backend is not installed.
-    """
-    if backend == "mediapipe":
-        from rehablfd.perception.mediapipe_backend import MediaPipePose
-
-        return MediaPipePose()
-    if backend == "yolo":
-        from rehablfd.perception.yolo import YoloPose
-
-        return YoloPose()
-    raise ParameterError(f"unknown perception backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-
-
-def make_hand_detector() -> HandDetector:
-    """MediaPipe Hands on a crop around the wrist (the only hand backend)."""
-    from rehablfd.perception.hands import MediaPipeHandCrop
-
-    return MediaPipeHandCrop()
