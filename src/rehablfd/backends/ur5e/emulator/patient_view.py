@@ -1,16 +1,22 @@
 """What the emulated patient knows of the exercise: where along the path the handle is.
 
-In ``rehab simulate`` the runtime tells the simulated patient the path's tangent and the
-progress from the controller's own state (experiments/recording.py). Over RTDE the emulator
-sees only the robot, so :class:`ExerciseView` infers them from the TCP: the progress from the
-nearest point of the exercise's path, searched forward from the last one (an out-and-back path
-passes every point twice), a new repetition once the path's end was reached and the arm has
-stopped, and the tangent there, or the direction the hand is being moved in where that points
-against it (the nearest point lags at the turning point of an out-and-back path; measured: the
-patient kept pushing outwards there, -10 N along the path, and the assisted session stalled). :class:`WhileCommanded` makes the patient relax whenever the arm is not
-commanded (the F/T zeroing and the rest checks of ``rehab run``). This is the emulator's stand-in for a patient who was shown the exercise;
-it lags the controller's phase by the tracking error and is blind to a reversal (the patient
-keeps pushing along the forward tangent, as the scenario behaviours do in ``rehab simulate``).
+In ``rehab simulate`` the runtime tells the simulated patient the path's forward tangent and the
+progress from the controller's own state (experiments/recording.py). Over RTDE the emulator sees
+only the robot, so :class:`ExerciseView` infers them from the TCP and the ``speedL`` command being
+executed: the nearest point of the exercise's path a short stretch of path ahead of the last one
+(an out-and-back path passes every point twice) whose tangent agrees with the direction the robot
+drives the hand in, a new repetition once the path's end was reached and the arm has stopped,
+and the path's tangent there. The direction matters at the turning point of an out-and-back path,
+where the hand, lagging its reference and cutting the corner, stays nearer the outward branch
+than the return. The patient pushes along the path there, never along the command (the
+command's wall component would feed the patient's own sideways force back).
+
+:class:`WhileCommanded` makes the patient relax whenever the arm is not commanded (the F/T
+zeroing and the rest checks of ``rehab run``). This is the emulator's stand-in for a patient who
+was shown the exercise and feels where the robot takes the hand. Unlike ``rehab simulate``'s
+patient it follows a reversal of the robot near a turning point as the turn (both go back along
+the same stretch of path); elsewhere a reversal leaves it pushing along the forward tangent, as
+in ``rehab simulate``.
 """
 
 from __future__ import annotations
@@ -27,20 +33,27 @@ from rehablfd.sim.behaviours import NO_EFFECT
 
 Array = NDArray[np.float64]
 
-#: samples of the path
+#: samples of the path, uniform in progress
 SAMPLES = 400
-#: how far ahead the nearest point is searched, as a share of the samples
-WINDOW = 0.08
-#: TCP speed below which the arm counts as stopped for a new repetition [m/s]
-STILL_SPEED = 0.003
-#: the direction of motion is low-passed with this time constant [s] ...
-DIRECTION_TAU_S = 0.05
-#: ... and followed (where it opposes the path's tangent) above this speed [m/s]
-MOVING_SPEED = 0.004
+#: how far along the path ahead of the last point the nearest point is searched [m]: more than
+#: the hand's lag behind its reference (the tunnel deviation reaches 3.6 cm at the turn of the
+#: elbow exercise), less than twice the stretch from a turning point that a reversal goes back
+ARC_WINDOW_M = 0.06
+#: ... and at least this many samples (where the path is slow)
+MIN_WINDOW = 3
+#: commanded speed above which its direction picks the branch of the path [m/s]
+COMMAND_SPEED = 0.002
 
 
 class ExerciseView:
     """The per-period hook of :class:`~rehablfd.backends.ur5e.emulator.EmulatedController`.
+
+    Each period: the nearest point of the path within :data:`ARC_WINDOW_M` of path ahead of the
+    last one, among the points whose tangent agrees with the direction the robot drives the hand
+    in (the linear part of the ``speedL`` command being executed, when faster than
+    :data:`COMMAND_SPEED`; the nearest point of all when none agrees or the command is slower);
+    the patient's push direction is the path's forward tangent there, as ``rehab simulate``'s
+    patient pushes along the controller's ``u_t``.
 
     Args:
         path: the exercise's :class:`~rehablfd.learning.reference.ReferencePath`, body frame,
@@ -51,64 +64,61 @@ class ExerciseView:
 
     def __init__(self, path: Any, T_base_body: ArrayLike, T_world_base: ArrayLike) -> None:
         s_start, s_end = float(path.s_start), float(path.s_end)
-        phases = np.exp(np.linspace(math.log(s_start), math.log(s_end), SAMPLES))
+        phases = np.exp(np.linspace(math.log(s_start), math.log(s_end), SAMPLES))  # uniform in progress
         samples = path.sample_many(phases)
         T_bb = np.asarray(T_base_body, dtype=float)
         self.positions_base = frames.apply(T_bb, samples.positions)
         tangent = np.gradient(samples.positions, axis=0)
         norm = np.linalg.norm(tangent, axis=1, keepdims=True)
         tangent = np.where(norm > 1e-12, tangent / np.maximum(norm, 1e-12), 0.0)
-        R_world_body = np.asarray(T_world_base, dtype=float)[:3, :3] @ T_bb[:3, :3]
-        self.tangents_world = tangent @ R_world_body.T
+        self.R_world_base = np.asarray(T_world_base, dtype=float)[:3, :3]
+        self.tangents_base = tangent @ T_bb[:3, :3].T
+        self.tangents_world = self.tangents_base @ self.R_world_base.T
+        step = np.linalg.norm(np.diff(self.positions_base, axis=0), axis=1)
+        self.arc_m = np.concatenate([[0.0], np.cumsum(step)])
         self.index = 0
         self.repetition = 0
         self._reached_end = False
         #: world time [s] when the arm started being commanded (None while it is not)
         self.motion_start: float | None = None
-        self.R_world_base = np.asarray(T_world_base, dtype=float)[:3, :3]
-        self._v_smooth = np.zeros(3)
         #: unit direction the patient pushes along, world frame (zero while the arm is not commanded)
         self.direction = np.zeros(3)
-        self._along_motion = False
-        self._motion_direction = np.zeros(3)
 
     @property
     def progress(self) -> float:
         return self.index / (SAMPLES - 1)
 
+    def locate(self, p_base: ArrayLike, command_base: ArrayLike | None) -> int:
+        """The path index the hand at ``p_base`` [m] is at, searched ahead of the last one (see the
+        class docstring); ``command_base``: the commanded linear velocity [m/s], or None."""
+        i0 = self.index
+        hi = int(np.searchsorted(self.arc_m, self.arc_m[i0] + ARC_WINDOW_M, side="right"))
+        hi = min(SAMPLES, max(hi, i0 + MIN_WINDOW))
+        d = np.linalg.norm(self.positions_base[i0:hi] - np.asarray(p_base, dtype=float), axis=1)
+        if command_base is not None:
+            v = np.asarray(command_base, dtype=float)
+            if float(np.linalg.norm(v)) > COMMAND_SPEED:
+                agrees = self.tangents_base[i0:hi] @ v > 0.0
+                if agrees.any():
+                    d = np.where(agrees, d, np.inf)
+        return i0 + int(np.argmin(d))
+
     def __call__(self, controller: Any) -> None:
         world = controller.backend.world
+        moving = controller.program is not None and controller.program.speeding
         p, _ = world.tcp_pose_base()
-        hi = min(SAMPLES, self.index + max(2, int(WINDOW * SAMPLES)))
-        d = np.linalg.norm(self.positions_base[self.index : hi] - np.asarray(p), axis=1)
-        self.index += int(np.argmin(d))
+        command = np.asarray(controller.program.speed_target[:3], dtype=float) if moving else None
+        self.index = self.locate(p, command)
         if self.index >= SAMPLES - 2:
             self._reached_end = True
-        if self._reached_end and not (controller.program is not None and controller.program.speeding):
+        if self._reached_end and not moving:
             self.index, self._reached_end = 0, False  # the arm was stopped at the end: next repetition
             self.repetition += 1
-        moving = controller.program is not None and controller.program.speeding
         if moving and self.motion_start is None:
             self.motion_start = float(world.time)
         elif not moving:
             self.motion_start = None
-        # the path's tangent at the nearest point, or the direction the hand is being moved in
-        # (low-passed) where the two disagree: past the turning point of an out-and-back path the
-        # nearest point lags behind
-        v = self.R_world_base @ np.asarray(world.tcp_twist_base()[:3], dtype=float)
-        k = controller.period / (controller.period + DIRECTION_TAU_S)
-        self._v_smooth = (1.0 - k) * self._v_smooth + k * v
-        speed = float(np.linalg.norm(self._v_smooth))
-        tangent = self.tangents_world[self.index]
-        if speed > MOVING_SPEED:
-            self._along_motion = float(self._v_smooth @ tangent) < 0.0
-            if self._along_motion:
-                self._motion_direction = self._v_smooth / speed
-        if self._along_motion:  # past the turning point: along the motion (kept when it slows)
-            tangent = self._motion_direction
-        if not moving:
-            self._along_motion = False
-        self.direction = tangent if moving else np.zeros(3)
+        self.direction = self.tangents_world[self.index].copy() if moving else np.zeros(3)
         world.set_behaviour_context(self.direction, self.progress, self.repetition)
 
 
