@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rehablfd.backends.ideal import IdealKinematicBackend
 from rehablfd.control.approach import APPROACH_SPEED, START_TOL_M
@@ -75,6 +77,24 @@ def test_a_force_paced_mode_below_the_stall_pace_halts_after_stall_after_s():
     # the passive pace is not the patient's: a slow α never stalls
     _, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, (0, -1.0, 10**6), _params(), DT)
     assert reason == ""
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.25 * DT, 5 * DT), min_size=1, max_size=400))
+def test_the_stall_halts_when_the_steps_dt_add_up_to_stall_after_s(dts):
+    """A robot's steps integrate the robot clock's advance (runtime.StepClock, 0.25 to 5 periods):
+    the stall is the sum of those, not the number of steps times the last one (through ur_rtde and
+    the controller emulator an assisted session halted "stalled ... for 10 s" after 3.8 s)."""
+    limit = 0.5 * sum(dts) + 1e-9
+    p = ControllerParams(mode=assisted(), tau=2.0, stall_after_s=limit)
+    block, stalled_for = (0, -1.0, 0.0), 0.0
+    for dt in dts:
+        block, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, block, p, dt)
+        stalled_for += dt
+        assert bool(reason) == (stalled_for >= limit - 1e-12), (stalled_for, limit)
+        if reason:
+            break
+    assert block[2] == pytest.approx(stalled_for, abs=1e-12)  # [s]
 
 
 @pytest.mark.parametrize("bad", [{"max_reversals": 0}, {"max_reversals": 2.5}, {"stall_after_s": 0.0},

@@ -95,8 +95,8 @@ def approach_step(
     """
     t_now, stamp = clock
     force_norm, pos_err, ang_err = errors
-    stall = state.stall_steps + 1
-    if stall * dt >= params.stall_after_s - 1e-12:
+    stall = state.stall_s + dt
+    if stall >= params.stall_after_s - 1e-12:
         reason = (
             f"stalled: the TCP did not reach the start pose in {params.stall_after_s:g} s "
             f"({pos_err * 100:.1f} cm, {math.degrees(ang_err):.1f} deg away)"
@@ -109,7 +109,7 @@ def approach_step(
         t=t_now,
         last_stamp=stamp,
         last_command=command,
-        stall_steps=stall,
+        stall_s=stall,
         n_steps=state.n_steps + 1,
     )
     f_t, f_t_raw, f_o = law

@@ -243,7 +243,7 @@ def _step(
                 (f_t, f_t_raw, f_o),
                 (lower, upper),
             )
-        state = replace(state, approaching=False, stall_steps=0)
+        state = replace(state, approaching=False, stall_s=0.0)
 
     # stages 3-4: supervisor and pace
     events: list[Event] = []
@@ -252,10 +252,10 @@ def _step(
     mode, count, holding, s_new, s_dot_new, kappa, capped, resuming = _supervise(
         state, params, path, f_t, force_norm, lower, upper, t_now, dt, events
     )
-    block = (state.reversals, state.block_progress, state.stall_steps)
+    block = (state.reversals, state.block_progress, state.stall_s)
     started = any(e.kind is EventKind.REVERSAL_START for e in events)
     where = path.progress(state.s) if started else state.block_progress  # only a reversal needs it
-    (reversals, block_at, stall_steps), reason = repetition_policy(
+    (reversals, block_at, stall_s), reason = repetition_policy(
         events, mode, holding, kappa, where, block, params, dt
     )
     if reason:
@@ -303,7 +303,7 @@ def _step(
         n_steps=state.n_steps + 1,
         reversals=reversals,
         block_progress=block_at,
-        stall_steps=stall_steps,
+        stall_s=stall_s,
         approaching=False,
     )
     diagnostics = assemble(

@@ -303,43 +303,45 @@ def repetition_policy(
     holding: bool,
     kappa: float,
     progress: float,
-    block: tuple[int, float, int],
+    block: tuple[int, float, float],
     params: ControllerParams,
     dt: float,
-) -> tuple[tuple[int, float, int], str]:
-    """What ends an exercise that no longer progresses: ``((reversals, at, stall_steps), reason)``.
+) -> tuple[tuple[int, float, float], str]:
+    """What ends an exercise that no longer progresses: ``((reversals, at, stall_s), reason)``.
 
     ``reversals`` counts the reversals started at the same place, within
     :data:`BLOCK_PROGRESS_TOL` of progress ``at`` (a reversal elsewhere starts a new count at its
     own ``progress``). Once ``max_reversals`` reversals have started at one place, the RESUME
     that would follow the last one is a halt instead ("path blocked"): the force is back inside
-    and the robot has backed off, so the limb is relieved when it stops. ``stall_steps`` counts
-    consecutive steps that are FORWARD below :data:`STALL_KAPPA` in a force-paced mode (γ > 0),
-    or held at the start; after ``stall_after_s`` the reason is "stalled". ``reason`` is empty
+    and the robot has backed off, so the limb is relieved when it stops. ``stall_s`` adds up
+    the ``dt`` [s] of consecutive steps that are FORWARD below :data:`STALL_KAPPA` in a
+    force-paced mode (γ > 0), or held at the start (the steps' own ``dt``, which varies on a
+    robot: a count of steps times the last ``dt`` is not the time stalled); after
+    ``stall_after_s`` the reason is "stalled". ``reason`` is empty
     while the exercise goes on.
     """
-    reversals, at, stall_steps = block
+    reversals, at, stall_s = block
     if any(e.kind is EventKind.REVERSAL_START for e in events):
         if reversals > 0 and abs(progress - at) <= BLOCK_PROGRESS_TOL:
             reversals += 1
         else:
             reversals, at = 1, progress
     if reversals >= params.max_reversals and any(e.kind is EventKind.RESUME for e in events):
-        return (reversals, at, 0), (
+        return (reversals, at, 0.0), (
             f"path blocked: {reversals} reversals at {100 * at:.0f} % progress (max_reversals "
             f"{params.max_reversals}); halted with the force back inside the corridor"
         )
     slow = mode is Mode.FORWARD and params.mode.gamma > 0.0 and kappa < STALL_KAPPA
     stalled = slow or (mode is Mode.REVERSING and holding)
-    stall_steps = stall_steps + 1 if stalled else 0
-    if stall_steps * dt >= params.stall_after_s - 1e-12:
+    stall_s = stall_s + dt if stalled else 0.0
+    if stall_s >= params.stall_after_s - 1e-12:
         what = (
             f"pace below {STALL_KAPPA:g} of the demonstration's"
             if slow
             else "held at the start with the force outside the corridor"
         )
-        return (reversals, at, stall_steps), f"stalled: {what} for {params.stall_after_s:g} s"
-    return (reversals, at, stall_steps), ""
+        return (reversals, at, stall_s), f"stalled: {what} for {params.stall_after_s:g} s"
+    return (reversals, at, stall_s), ""
 
 
 def add3(a: Vec3, b: Vec3) -> Vec3:

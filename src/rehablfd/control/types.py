@@ -247,9 +247,10 @@ class ControllerState:
         ``block_progress`` (for ``max_reversals``).
     block_progress : float
         Progress at which the first of those reversals started (-1 before any).
-    stall_steps : int
-        Consecutive steps stalled: forward below the stall pace in a force-paced mode, held at
-        the start, or approaching the start (for ``stall_after_s``).
+    stall_s : float
+        Time [s] stalled without a break, the sum of the steps' ``dt``: forward below the stall
+        pace in a force-paced mode, held at the start, or approaching the start (for
+        ``stall_after_s``).
     approaching : bool
         The exercise has not begun: the phase is held at ``s_start`` while the TCP is brought to
         the start pose (:mod:`rehablfd.control.approach`); set by :func:`initial_state`.
@@ -277,7 +278,7 @@ class ControllerState:
     n_steps: int = 0
     reversals: int = 0
     block_progress: float = -1.0
-    stall_steps: int = 0
+    stall_s: float = 0.0
     approaching: bool = False
 
 
