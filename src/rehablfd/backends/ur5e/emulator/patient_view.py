@@ -5,8 +5,8 @@ progress from the controller's own state (experiments/recording.py). Over RTDE t
 only the robot, so :class:`ExerciseView` infers them from the TCP and the ``speedL`` command being
 executed: the nearest point of the exercise's path a short stretch of path ahead of the last one
 (an out-and-back path passes every point twice) whose tangent agrees with the direction the robot
-drives the hand in, a new repetition once the path's end was reached and the arm has stopped,
-and the path's tangent there. The direction matters at the turning point of an out-and-back path,
+drives the hand in, while the arm is commanded; a new repetition when the arm is stopped past
+:data:`REPETITION_END`; and the path's tangent there. The direction matters at the turning point of an out-and-back path,
 where the hand, lagging its reference and cutting the corner, stays nearer the outward branch
 than the return. The patient pushes along the path there, never along the command (the
 command's wall component would feed the patient's own sideways force back).
@@ -43,6 +43,9 @@ ARC_WINDOW_M = 0.06
 MIN_WINDOW = 3
 #: commanded speed above which its direction picks the branch of the path [m/s]
 COMMAND_SPEED = 0.002
+#: the arm stopped at this progress or beyond ends a repetition (the hand lags its reference
+#: at the end of an exercise: measured through the emulator, resistive, 0.91 when it stopped)
+REPETITION_END = 0.8
 
 
 class ExerciseView:
@@ -78,7 +81,6 @@ class ExerciseView:
         self.arc_m = np.concatenate([[0.0], np.cumsum(step)])
         self.index = 0
         self.repetition = 0
-        self._reached_end = False
         #: world time [s] when the arm started being commanded (None while it is not)
         self.motion_start: float | None = None
         #: unit direction the patient pushes along, world frame (zero while the arm is not commanded)
@@ -106,18 +108,16 @@ class ExerciseView:
     def __call__(self, controller: Any) -> None:
         world = controller.backend.world
         moving = controller.program is not None and controller.program.speeding
-        p, _ = world.tcp_pose_base()
-        command = np.asarray(controller.program.speed_target[:3], dtype=float) if moving else None
-        self.index = self.locate(p, command)
-        if self.index >= SAMPLES - 2:
-            self._reached_end = True
-        if self._reached_end and not moving:
-            self.index, self._reached_end = 0, False  # the arm was stopped at the end: next repetition
-            self.repetition += 1
-        if moving and self.motion_start is None:
-            self.motion_start = float(world.time)
-        elif not moving:
+        if moving:
+            p, _ = world.tcp_pose_base()
+            self.index = self.locate(p, np.asarray(controller.program.speed_target[:3], dtype=float))
+            if self.motion_start is None:
+                self.motion_start = float(world.time)
+        else:
             self.motion_start = None
+            if self.progress >= REPETITION_END:  # the arm was stopped near the end: next repetition
+                self.index = 0
+                self.repetition += 1
         self.direction = self.tangents_world[self.index].copy() if moving else np.zeros(3)
         world.set_behaviour_context(self.direction, self.progress, self.repetition)
 
