@@ -1,6 +1,8 @@
 """The scripted check of issue 17: ``rehab emulate-ur5e`` + ``rehab calibrate`` + ``rehab run
 --robot ur5e --host 127.0.0.x`` with the real ur_rtde, compared with ``rehab run --robot sim``
-of the same exercise and patient; and a fault during a session, recorded as failed with its reason.
+of the same exercise and patient (passive), and with ``rehab simulate`` of the same exercise and
+patient (assisted, resistive: the patient pushes along the path); and a fault during a session,
+recorded as failed with its reason.
 
 Timing limits are loosened for the shared machine (--stale-after 100 ms, --max-period-gap 250 ms;
 the robot's defaults are 10 / 20 ms, docs/robot.md); the session's figures must not depend on
@@ -30,6 +32,8 @@ from rehablfd.learning.synthetic import demonstration
 LIMB_M = 0.55
 RUN_DEADLINE_S = 240.0
 LOOSE = ["--stale-after", "100", "--max-period-gap", "250"]
+#: f_t below this counts as the patient pushing against the path [N] (the deadband is 2 N)
+PUSHING_BACK_N = 2.0
 
 
 def rehab(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -49,12 +53,16 @@ def files(tmp_path_factory):
 
 
 def figures(csv_path: Path) -> dict[str, float]:
+    """Figures of a 500 Hz session log (``rehab run``'s repetition_N.csv, ``rehab simulate``'s log.csv)."""
     rows = list(csv.DictReader(csv_path.open()))
     a = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
     err = np.sqrt((a["x"] - a["x_ref"]) ** 2 + (a["y"] - a["y_ref"]) ** 2 + (a["z"] - a["z_ref"]) ** 2)
     ok = np.isfinite(a["tunnel_dev"])
     return {"duration_s": float(a["t"][-1] - a["t"][0]), "tunnel_max_m": float(np.nanmax(a["tunnel_dev"])),
-            "track_rms_m": float(np.sqrt(np.mean(err[ok] ** 2))), "force_mean_n": float(np.nanmean(a["f_norm"]))}
+            "tunnel_rms_m": float(np.sqrt(np.mean(a["tunnel_dev"][ok] ** 2))),
+            "track_rms_m": float(np.sqrt(np.mean(err[ok] ** 2))), "force_mean_n": float(np.nanmean(a["f_norm"])),
+            "force_peak_n": float(np.nanmax(a["f_norm"])),
+            "pushing_back_share": float(np.mean(a["f_t"][ok] < -PUSHING_BACK_N))}
 
 
 @pytest.mark.slow
@@ -85,6 +93,59 @@ def test_a_passive_session_through_the_emulator_agrees_with_the_simulation(files
     assert emulated["tunnel_max_m"] == pytest.approx(simulated["tunnel_max_m"], abs=0.005)  # [m]
     assert emulated["track_rms_m"] == pytest.approx(simulated["track_rms_m"], abs=0.004)  # [m]
     assert emulated["force_mean_n"] == pytest.approx(simulated["force_mean_n"], abs=2.0)  # [N]
+
+
+def active_session(d: Path, mode: str) -> dict[str, float]:
+    """Calibrate in ``mode``, run one repetition through the emulator; the run's figures."""
+    model = f"MODEL_{mode}.json"
+    cal = rehab(d, "calibrate", "EX.json", "--mode", mode, "--limb-length", str(LIMB_M), "--patient", "P1",
+                "--repetitions", "1", "--no-plot", "--out", model)
+    assert cal.returncode == 0, cal.stderr
+    with running_emulator(d, "--patient-limb-length", str(LIMB_M), "--exercise", "EX.json", "--mode", mode,
+                          "--registration-out", f"REG_{mode}.json", "--realtime", idle_timeout=20.0) as emu:
+        run = rehab(d, "run", "EX.json", "--robot", "ur5e", "--host", emu.host, "--mode", mode, "--patient", "P1",
+                    "--calibration", model, "--registration", f"REG_{mode}.json", "--handle-mass", "0.3",
+                    "--first-run-speed", "1", "--yes", "--out", f"RUN_{mode}", "--db", f"{mode}.sqlite", *LOOSE)
+    assert run.returncode == 0, run.stdout[-1500:] + run.stderr[-1500:]
+    assert emu.returncode == 0
+    doc = json.loads((d / f"RUN_{mode}" / "run.json").read_text())
+    assert [r["outcome"] for r in doc["repetitions"]] == ["completed"]
+    with sqlite3.connect(d / f"{mode}.sqlite") as db:
+        assert db.execute("select backend, outcome, mode from sessions").fetchall() == [("ur5e", "completed", mode)]
+    emulated = figures(d / f"RUN_{mode}" / "repetition_1.csv")
+    # the patient pushes along the path, as it was told (before the view followed the speedL
+    # command, 44 % of the assisted session's steps had f_t below -2 N and it stalled at the end)
+    assert emulated["pushing_back_share"] <= 0.05, emulated
+    return emulated
+
+
+@pytest.mark.slow
+def test_an_assisted_session_through_the_emulator_completes_and_agrees_with_rehab_simulate(files):
+    """The emulated patient pushes along the path it infers from the TCP and the speedL command
+    (emulator/patient_view.py); ``rehab simulate``'s patient along the controller's own tangent."""
+    d = files
+    emulated = active_session(d, "assisted")
+    sim = rehab(d, "simulate", "EX.json", "--mode", "assisted", "--limb-length", str(LIMB_M), "--calibration",
+                "MODEL_assisted.json", "--repetitions", "1", "--no-plots", "--out", "SIM_assisted")
+    assert sim.returncode == 0, sim.stderr[-1500:]
+    assert json.loads((d / "SIM_assisted" / "summary.json").read_text())["outcome"] == "completed"
+    simulated = figures(d / "SIM_assisted" / "log.csv")
+    # measured (docs/robot.md): 4.49 vs 4.41 s, tunnel RMS 17.9 vs 17.6 mm, peak force 30.8 vs 30.9 N;
+    # they differ by the patient's inferred phase (it lags the controller's by the tracking error),
+    # the zeroing with the relaxed arm on the handle (rehab run), the wall-clock loop, the F/T noise
+    assert emulated["duration_s"] == pytest.approx(simulated["duration_s"], rel=0.06)
+    assert emulated["tunnel_rms_m"] == pytest.approx(simulated["tunnel_rms_m"], abs=0.004)  # [m]
+    assert emulated["tunnel_max_m"] == pytest.approx(simulated["tunnel_max_m"], abs=0.006)  # [m]
+    assert emulated["force_peak_n"] == pytest.approx(simulated["force_peak_n"], abs=3.0)  # [N]
+    assert emulated["force_mean_n"] == pytest.approx(simulated["force_mean_n"], abs=2.0)  # [N]
+
+
+@pytest.mark.slow
+def test_a_resistive_session_through_the_emulator_completes(files):
+    """20 s of real time (the resistive pace); its agreement with ``rehab simulate`` is measured in
+    docs/robot.md (20.4 vs 20.0 s, peak force 31.3 vs 32.6 N), not repeated here for CI's time."""
+    emulated = active_session(files, "resistive")
+    assert emulated["force_peak_n"] < 50.0  # [N] the hard limit was never reached
 
 
 @pytest.mark.slow
