@@ -37,13 +37,15 @@ def main(host: str, scenario: str, seconds: float) -> dict:
         out["zeroed_force"] = b.read().wrench[:3].tolist()
     t_start = time.monotonic()
     n = 0
-    forces = []
+    forces, stamps = [], []
     while time.monotonic() - t_start < seconds or (scenario == "hang" and n < 150):
         r = b.read()
         forces.append(r.wrench[:3].tolist())
+        stamps.append(float(r.stamp))
         if r.fault:
             out["fault"] = r.fault
             out["fault_after_s"] = time.monotonic() - t_start
+            out["fault_monotonic"] = time.monotonic()  # system-wide: comparable with the emulator's
             break
         b.send(np.array([0.0, SPEED, 0.0, 0.0, 0.0, 0.0]), 0.5)
         b.wait_period()
@@ -53,8 +55,10 @@ def main(host: str, scenario: str, seconds: float) -> dict:
     out["periods"] = n
     out["loop_s"] = time.monotonic() - t_start
     last = b.read()
+    out["last_stamp"] = float(last.stamp)
     out["moved"] = (last.tcp_position - first.tcp_position).tolist()
     out["force_first"], out["force_last"] = forces[0], forces[-1]
+    out["stamps"], out["force_z"] = stamps, [f[2] for f in forces]  # the controller's clock [s], [N]
     out["link_lost"] = b.link_lost
     if scenario == "stop" and not last.fault:
         b.stop()

@@ -75,11 +75,16 @@ def test_the_backend_moves_the_mujoco_arm_and_stops_it(tmp_path):
     with running_emulator(tmp_path) as emu:
         out = run_client(emu.host, "stop", 0.6)
     assert "fault" not in out, out
-    expected = 0.02 * (out["loop_s"] - 0.02)  # ramp 0.02 m/s / 0.5 m/s² = 40 ms at half speed
-    assert out["moved"][1] == pytest.approx(expected, abs=0.004)  # [m]
+    stats = emu.stats()
+    # the arm moves on the controller's clock (the stamps), from the period that ran the first
+    # speedL, less the ramp (0.02 m/s / 0.5 m/s² = 40 ms at half speed); a period the emulator
+    # skipped (too late to catch up) advances the clock, not the arm
+    commanded_s = out["last_stamp"] - stats["first_speedl_stamp"]
+    expected = 0.02 * (commanded_s - 0.02)  # [m]
+    frozen = 0.02 * stats["skipped_periods"] * 0.002  # [m]
+    assert expected - frozen - 0.002 <= out["moved"][1] <= expected + 0.002, (out["moved"], expected, frozen)
     assert abs(out["moved"][0]) < 0.002 and abs(out["moved"][2]) < 0.002
     assert out["stop_s"] < 1.0
-    stats = emu.stats()
     assert {"17", "35", "10", "15", "255"} <= set(stats["commands"]), stats["commands"]
     assert stats["bad_packages"] == 0 and stats["programs_started"] == 1
     assert stats["final_tcp_speed"] < 0.005

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 pytest.importorskip("rtde_control")
@@ -15,10 +16,15 @@ from emulator_harness import running_emulator
 from test_ur_emulator import run_client
 
 INJECT_AFTER_S = 0.3
-#: fault seen by the backend at most this long after it was injected [s] (generous: the backend
-#: detects stale data after max_period_gap_s = 0.1 s in the test client; a real UR: 20 ms)
+#: fault seen by the backend at most this long after the emulator injected it [s] (generous: the
+#: backend detects stale data after max_period_gap_s = 0.1 s in the test client; a real UR: 20 ms)
 DETECT_WITHIN_S = 0.6
 WATCHDOG_GRACE_S = 0.5
+#: readings averaged at each end of the drift window (the raw F/T noise is ~0.6 N per reading)
+AVERAGE = 50
+#: the drift's expected growth is met within this [N]: the relaxed arm's load changes as the handle
+#: moves 2.6 cm (measured without drift: 0.5 N), plus the averages' noise (~0.1 N)
+DRIFT_ATOL_N = 1.5
 
 
 @pytest.mark.parametrize(
@@ -39,9 +45,14 @@ def test_a_fault_halts_with_its_reason_and_the_arm_at_rest(tmp_path, fault, word
         time.sleep(WATCHDOG_GRACE_S)  # the client is gone: the watchdog (50 ms) ends the program
     assert "fault" in out, out
     assert "\n" not in out["fault"] and any(w in out["fault"] for w in words.split("|")), out["fault"]
-    assert INJECT_AFTER_S <= out["fault_after_s"] <= INJECT_AFTER_S + DETECT_WITHIN_S, out
-    assert out["link_lost"] is link_lost
+    assert out["fault_after_s"] >= INJECT_AFTER_S, out
     stats = emu.stats()
+    # timed from the injection itself (time.monotonic is system-wide), not from the client's start:
+    # on a loaded machine the emulator's clock falls behind the client's, and the fault comes later
+    (kind, injected_at), = stats["faults_injected"]
+    assert fault.startswith(kind)
+    assert 0.0 <= out["fault_monotonic"] - injected_at <= DETECT_WITHIN_S, (out["fault_monotonic"] - injected_at)
+    assert out["link_lost"] is link_lost
     if link_lost:  # nothing more was sent: the controller's watchdog stopped the arm
         assert any("not sent: the link to the controller is lost" in e for e in out["cleanup_errors"])
         # by the watchdog, or (drop) by the stopScript that ur_rtde's own reconnect sends
@@ -57,8 +68,13 @@ def test_ft_drift_grows_in_the_reading_until_the_sensor_is_zeroed(tmp_path):
     with running_emulator(tmp_path, "--fault", f"ft-drift=5@{INJECT_AFTER_S}") as emu:
         out = run_client(emu.host, "run", 1.3)
     assert "fault" not in out, out.get("fault")
-    grown = out["force_last"][2] - out["force_first"][2]
-    # the drift runs on the emulator's clock and the loop time is the client's: on a loaded machine
-    # the two differ, so the bound is a factor, not a tolerance in newtons
-    expected = 5.0 * (out["loop_s"] - INJECT_AFTER_S)  # [N]
-    assert 0.5 * expected <= grown <= 2.0 * expected, (grown, expected)
+    # the drift runs on the controller's clock, which the readings carry: the expectation follows
+    # the stamps, not the client's loop time (a loaded machine slows the loop, not the drift)
+    t, fz = np.array(out["stamps"]), np.array(out["force_z"])
+    since = emu.stats()["ft_drift_since_stamp"]
+    assert since is not None and t[0] < since < t[-1], (since, t[0], t[-1])
+    before = fz[t < since][-AVERAGE:]
+    assert before.size >= 20, before.size
+    grown = float(np.mean(fz[-AVERAGE:]) - np.mean(before))
+    expected = 5.0 * float(np.mean(t[-AVERAGE:]) - since)  # [N]
+    assert grown == pytest.approx(expected, abs=DRIFT_ATOL_N), (grown, expected)

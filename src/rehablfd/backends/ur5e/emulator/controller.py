@@ -99,7 +99,8 @@ class FaultState:
     silent: bool = False
     late_until_tick: int = -1
     drift_rate_n_per_s: float = 0.0
-    drift_since_tick: int = -1
+    #: controller timestamp [s] the drift counts from (the injection or the last zeroing; NaN: none)
+    drift_since_s: float = math.nan
     drop_requested: bool = False
 
 
@@ -114,6 +115,8 @@ class Stats:
     watchdog_stops: int = 0
     programs_started: int = 0
     first_speedl_tick: int = -1
+    #: controller timestamp of the period that executed the first speedL [s] (NaN before)
+    first_speedl_stamp: float = math.nan
 
 
 class EmulatedController:
@@ -286,7 +289,7 @@ class EmulatedController:
                 self.faults.silent = True
             elif kind == "ft-drift":
                 self.faults.drift_rate_n_per_s = 5.0 if value is None else float(value)
-                self.faults.drift_since_tick = self.stats.ticks
+                self.faults.drift_since_s = self.timestamp
             elif kind == "late":
                 seconds = 0.1 if value is None else float(value)
                 self.faults.late_until_tick = self.stats.ticks + max(1, round(seconds / self.period))
@@ -357,12 +360,13 @@ class EmulatedController:
                 prog.speeding = True
                 if self.stats.first_speedl_tick < 0:
                     self.stats.first_speedl_tick = self.stats.ticks
+                    self.stats.first_speedl_stamp = self.timestamp
         elif cmd == CMD_SPEED_STOP:
             prog.speeding = False
             self.backend.send(np.zeros(6), self._in_double(0))
         elif cmd == CMD_ZERO_FT:
             self.backend.zero_ft_sensor()
-            self.faults.drift_since_tick = self.stats.ticks if self.faults.drift_rate_n_per_s else -1
+            self.faults.drift_since_s = self.timestamp if self.faults.drift_rate_n_per_s else math.nan
         elif cmd == CMD_SET_PAYLOAD:
             self.payload_mass = self._in_double(0)
             cog = tuple(self._in_double(i) for i in (1, 2, 3))
@@ -405,8 +409,9 @@ class EmulatedController:
         pose = [*np.asarray(r.tcp_position, dtype=float).tolist(), *quat.to_rotvec(q).tolist()]
         wrench = np.asarray(r.wrench, dtype=float).copy()
         f = self.faults
-        if f.drift_rate_n_per_s and f.drift_since_tick >= 0:
-            wrench[2] += f.drift_rate_n_per_s * self._after(f.drift_since_tick)
+        if f.drift_rate_n_per_s and math.isfinite(f.drift_since_s):
+            # on the controller's clock, as a sensor drifts in real time (periods skipped included)
+            wrench[2] += f.drift_rate_n_per_s * (self.timestamp - f.drift_since_s)
         world = self.backend.world
         qj = world.robot_q().tolist()
         qdj = world.robot_qd().tolist()

@@ -93,6 +93,9 @@ class TimingStats:
     skipped_periods: int = 0  # dropped when more than MAX_CATCH_UP periods behind
     max_lateness_s: float = 0.0
     tick_compute_s: list[float] = field(default_factory=list)
+    #: (kind, time.monotonic()) of each fault injected: the system-wide clock, so that a client
+    #: process can time its detection from the injection itself
+    faults_injected: list[tuple[str, float]] = field(default_factory=list)
 
 
 #: periods the thread catches up back to back (physics 0.3-0.5 ms each) before it skips
@@ -431,6 +434,7 @@ class Ur5eEmulator:
                 return
             self.fault_schedule.pop(0)
             ctrl.inject(kind, value)
+            self.timing.faults_injected.append((kind, time.monotonic()))
 
     def _stream(self, ctrl: EmulatedController, sent_messages: int) -> None:
         with self._conns_lock:
