@@ -12,6 +12,7 @@ as it did through the emulator (173)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -116,3 +117,72 @@ def test_a_still_or_uncommanded_arm_gets_no_push(path):
     assert np.all(world.context[0] == 0.0) and view.motion_start is None
     view(SimpleNamespace(backend=SimpleNamespace(world=world), program=None, period=PERIOD))
     assert np.all(world.context[0] == 0.0)
+
+
+def _exercise(tmp_path):
+    from rehablfd.learning.exercise import Exercise, save_exercise
+
+    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
+    ex = Exercise("elbow flexion", CartesianDMP.fit(demo, 0.61), source="synthetic")
+    save_exercise(tmp_path / "EX.json", ex)
+    return ex
+
+
+def _behaviour(tmp_path, ex, *args):
+    """The patient's behaviour ``rehab emulate-ur5e --exercise EX.json ARGS`` builds (no world)."""
+    from rehablfd.cli import cmd_emulate_ur5e
+    from rehablfd.cli.main import build_parser
+
+    parsed = build_parser().parse_args(["emulate-ur5e", "--exercise", str(tmp_path / "EX.json"), *args])
+    return cmd_emulate_ur5e.scenario_behaviour(parsed, ex, ex.dmp.reference_path(parsed.patient_limb_length))
+
+
+def test_the_emulated_patient_behaves_as_rehab_simulates_for_the_exercise_and_calibration(tmp_path):
+    """The scenario's context as rehab simulate builds it, with the corridor of the calibration
+    ``rehab run`` gets: assisted resistive bursts are sized from the corridor (without
+    ``--calibration`` the emulator sized them as a run without one, 18 + 25 = 43 N). The model is
+    fitted on made-up samples, a 45 N band: the sizing caps the excess at 25 N, so only a corridor
+    this high sizes a burst below it (this exercise's own assisted corridor, 13-22 N at 20 %
+    progress, gives 43 N either way)."""
+    from rehablfd.experiments.scenarios import get_scenario
+    from rehablfd.experiments.session import (
+        _scenario_context,
+        build_params,
+        corridor_from,
+        nominal_kappa,
+    )
+    from rehablfd.files import file_sha256
+    from rehablfd.learning.exercise import save_calibration
+    from rehablfd.learning.force_model import ForceModel
+    from rehablfd.sim.behaviours import BehaviourContext
+
+    ex = _exercise(tmp_path)
+    rng = np.random.default_rng(0)
+    phases = np.exp(np.linspace(0.0, math.log(0.01), 400))
+    model = ForceModel.from_samples(phases, 45.0 + rng.normal(0.0, 1.0, 400), max_components=1)
+    save_calibration(tmp_path / "MODEL.json", model, None, file_sha256(tmp_path / "EX.json"))
+    emulated = _behaviour(tmp_path, ex, "--patient-limb-length", "0.55", "--mode", "assisted", "--scenario",
+                          "resistive-bursts", "--calibration", str(tmp_path / "MODEL.json"))
+    path = ex.dmp.reference_path(0.55)
+    nominal_s = ex.dmp.tau / nominal_kappa(build_params("assisted", ex.dmp.tau, {}))
+    ctx = _scenario_context("assisted", nominal_s, "elbow_flexion", path, 0.55, 0, frozenset(), corridor_from(model))
+    simulated = get_scenario("resistive-bursts").behaviour(ctx)
+    unsized = get_scenario("resistive-bursts").behaviour(replace(ctx, corridor=None))
+    u = np.array([0.0, 1.0, 0.0])
+    for frac in (0.1, 0.2, 0.3, 0.6, 0.9):  # before, in and between the two bursts
+        c = BehaviourContext(t=frac * nominal_s + 0.25, u_t_world=u, progress=frac, repetition=0,
+                             joint_angles={}, joint_velocities={})
+        np.testing.assert_allclose(emulated.effect(c).hand_force, simulated.effect(c).hand_force, atol=1e-9)  # [N]
+        if frac in (0.2, 0.6):  # in a burst: the corridor sized it
+            assert abs(unsized.effect(c).hand_force[1] - simulated.effect(c).hand_force[1]) > 1.0  # [N]
+
+
+def test_a_calibration_of_another_exercise_is_refused_in_one_line(tmp_path):
+    from rehablfd.errors import RehabError
+
+    (tmp_path / "OTHER.json").write_text('{"format": "rehab-lfd/force-model", "version": 1, "model": {}, '
+                                         '"exercise_sha256": "' + "0" * 64 + '"}')
+    ex = _exercise(tmp_path)
+    with pytest.raises(RehabError, match="OTHER.json") as err:
+        _behaviour(tmp_path, ex, "--mode", "assisted", "--calibration", str(tmp_path / "OTHER.json"))
+    assert "\n" not in str(err.value)

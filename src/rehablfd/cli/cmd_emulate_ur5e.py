@@ -60,6 +60,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", default="passive",
                    help="the mode the patient behaves for: passive (relaxed), assisted or resistive (pushes "
                         "along the path) (default passive)")
+    p.add_argument("--calibration", type=Path, metavar="MODEL.json",
+                   help="the force model 'rehab run' gets: sizes the scenario's disturbances from its corridor as "
+                        "'rehab simulate --calibration' does (without it: the fixed sizes of a run without a corridor)")
     p.add_argument("--seed", type=_args.seed, default=0, help="seed of the patient and the F/T noise (default 0)")
     p.add_argument("--registration-out", type=_args.path, metavar="REG.json",
                    help="write the patient's true registration (T_base_body, limb length, arm) here")
@@ -75,6 +78,37 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write the emulator's counters and period timing here when it stops")
 
 
+def _sim_modules() -> Any:
+    try:
+        from rehablfd.experiments import placement, session
+    except ModuleNotFoundError as exc:
+        from rehablfd.errors import MissingDependencyError
+
+        raise MissingDependencyError(f"rehab emulate-ur5e needs '{exc.name}': pip install 'rehab-lfd[sim,robot]'") from exc
+    return placement, session
+
+
+def scenario_behaviour(args: argparse.Namespace, exercise: Any, path: Any) -> Any:
+    """The patient's behaviour for the options, with the scenario's context as ``rehab simulate``
+    builds it: the main joint from the exercise's name (its lever arm and direction size the
+    joint scenarios), the corridor of ``--calibration`` when given (it sizes the disturbances)."""
+    _, session = _sim_modules()
+    from rehablfd.experiments import kinematics
+    from rehablfd.experiments.scenarios import get_scenario
+
+    corridor = None
+    if args.calibration is not None:
+        from rehablfd.files import file_sha256
+        from rehablfd.learning.exercise import load_calibration
+
+        corridor = session.corridor_from(load_calibration(args.calibration, None, file_sha256(args.exercise)))
+    params = session.build_params(args.mode, exercise.dmp.tau, {})
+    ctx = session._scenario_context(args.mode, exercise.dmp.tau / session.nominal_kappa(params),
+                                    kinematics.main_joint_for(exercise.name), path, args.patient_limb_length,
+                                    args.seed, frozenset(), corridor)
+    return get_scenario(args.scenario).behaviour(ctx)
+
+
 def build(args: argparse.Namespace) -> tuple[Any, Any]:
     """(EmulatedController, T_base_body) for the options (the world reset at the start)."""
     import numpy as np
@@ -86,36 +120,26 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
 
     if not 0.35 <= args.patient_limb_length <= 0.85:
         raise ParameterError(f"--patient-limb-length: {args.patient_limb_length:g} m is outside 0.35..0.85")
-    try:
-        from rehablfd.experiments.placement import place, sim_world
-        from rehablfd.experiments.scenarios import get_scenario
-        from rehablfd.experiments.session import (
-            PatientSetup,
-            _scenario_context,
-            build_params,
-            nominal_kappa,
-        )
-    except ModuleNotFoundError as exc:
-        from rehablfd.errors import MissingDependencyError
-
-        raise MissingDependencyError(f"rehab emulate-ur5e needs '{exc.name}': pip install 'rehab-lfd[sim,robot]'") from exc
-    world = sim_world(PatientSetup(limb_length=args.patient_limb_length, arm=args.arm, seed=args.seed))
-    T_base_body = np.asarray(world.T_base_body, dtype=float).copy()
+    placement, session = _sim_modules()
     view = None
     if args.exercise is not None:
         from rehablfd.learning.exercise import load_exercise
 
         ex = load_exercise(args.exercise)
         path = ex.dmp.reference_path(args.patient_limb_length)
-        place(world, T_base_body, path.sample(path.s_start))
-        params = build_params(args.mode, ex.dmp.tau, {})
-        ctx = _scenario_context(args.mode, ex.dmp.tau / nominal_kappa(params), None, path,
-                                args.patient_limb_length, args.seed, frozenset(), None)
+        behaviour = scenario_behaviour(args, ex, path)  # bad options are refused before the world is built
+        world = placement.sim_world(session.PatientSetup(limb_length=args.patient_limb_length, arm=args.arm,
+                                                         seed=args.seed))
+        T_base_body = np.asarray(world.T_base_body, dtype=float).copy()
+        placement.place(world, T_base_body, path.sample(path.s_start))
         view = ExerciseView(path, T_base_body, np.asarray(world.T_world_base, dtype=float))
-        world.set_behaviour(WhileCommanded(get_scenario(args.scenario).behaviour(ctx), view))
-    elif args.scenario != "nominal" or args.mode != "passive":
-        raise ParameterError("--scenario / --mode need --exercise (the patient pushes along its path)")
+        world.set_behaviour(WhileCommanded(behaviour, view))
+    elif args.scenario != "nominal" or args.mode != "passive" or args.calibration is not None:
+        raise ParameterError("--scenario / --mode / --calibration need --exercise (the patient pushes along its path)")
     else:
+        world = placement.sim_world(session.PatientSetup(limb_length=args.patient_limb_length, arm=args.arm,
+                                                         seed=args.seed))
+        T_base_body = np.asarray(world.T_base_body, dtype=float).copy()
         world.reset()
     controller = EmulatedController(MujocoUR5eBackend(world), on_period=view)
     return controller, T_base_body
