@@ -130,10 +130,12 @@ def test_an_assisted_session_through_the_emulator_completes_and_agrees_with_reha
     assert sim.returncode == 0, sim.stderr[-1500:]
     assert json.loads((d / "SIM_assisted" / "summary.json").read_text())["outcome"] == "completed"
     simulated = figures(d / "SIM_assisted" / "log.csv")
-    # measured (docs/robot.md): 4.49 vs 4.41 s, tunnel RMS 17.9 vs 17.6 mm, peak force 30.8 vs 30.9 N;
-    # they differ by the patient's inferred phase (it lags the controller's by the tracking error),
-    # the zeroing with the relaxed arm on the handle (rehab run), the wall-clock loop, the F/T noise
-    assert emulated["duration_s"] == pytest.approx(simulated["duration_s"], rel=0.06)
+    # measured (docs/robot.md) at load 6-10 on 2 cores: 4.49-4.66 vs 4.41 s, tunnel RMS 17.9-18.2 vs
+    # 17.6 mm, tunnel max 29.5-31.6 vs 28.2 mm, peak force 30.8-31.9 vs 30.9 N. They differ by the
+    # patient's inferred phase (it lags the controller's by the tracking error, more with the
+    # command's latency under load), the zeroing with the relaxed arm on the handle (rehab run), the
+    # wall-clock loop and the F/T noise
+    assert emulated["duration_s"] == pytest.approx(simulated["duration_s"], rel=0.10)
     assert emulated["tunnel_rms_m"] == pytest.approx(simulated["tunnel_rms_m"], abs=0.004)  # [m]
     assert emulated["tunnel_max_m"] == pytest.approx(simulated["tunnel_max_m"], abs=0.006)  # [m]
     assert emulated["force_peak_n"] == pytest.approx(simulated["force_peak_n"], abs=3.0)  # [N]
