@@ -6,8 +6,8 @@ point of an out-and-back exercise, and count the repetitions.
 The hand here is a servo of a reference moving along the path at a constant pace (half its
 velocity fed forward, the error closed in 0.2 s): it lags the reference and cuts the corner at
 the turn, as the MuJoCo arm does with the patient attached (the tunnel deviation reaches 2.6-3.6 cm
-there, docs/robot.md). The view before the fix stayed before the turn here (index 180 of 400),
-as it did through the emulator (173)."""
+there, docs/robot.md). The view before the fix stayed before the turn here, as it did through
+the emulator."""
 
 from __future__ import annotations
 
@@ -140,10 +140,9 @@ def _behaviour(tmp_path, ex, *args):
 def test_the_emulated_patient_behaves_as_rehab_simulates_for_the_exercise_and_calibration(tmp_path):
     """The scenario's context as rehab simulate builds it, with the corridor of the calibration
     ``rehab run`` gets: assisted resistive bursts are sized from the corridor (without
-    ``--calibration`` the emulator sized them as a run without one, 18 + 25 = 43 N). The model is
-    fitted on made-up samples, a 45 N band: the sizing caps the excess at 25 N, so only a corridor
-    this high sizes a burst below it (this exercise's own assisted corridor, 13-22 N at 20 %
-    progress, gives 43 N either way)."""
+    ``--calibration`` the emulator sized them as a run without one). The model is fitted on
+    made-up samples, a 45 N band: the sizing caps the excess over the patient's effort, so only a
+    corridor this high sizes a burst below the cap."""
     from rehablfd.experiments.scenarios import get_scenario
     from rehablfd.experiments.session import (
         _scenario_context,

@@ -20,10 +20,10 @@ INJECT_AFTER_S = 0.3
 #: backend detects stale data after max_period_gap_s = 0.1 s in the test client; a real UR: 20 ms)
 DETECT_WITHIN_S = 0.6
 WATCHDOG_GRACE_S = 0.5
-#: readings averaged at each end of the drift window (the raw F/T noise is ~0.6 N per reading)
+#: readings averaged at each end of the drift window (the F/T noise is per reading)
 AVERAGE = 50
 #: the drift's expected growth is met within this [N]: the relaxed arm's load changes as the handle
-#: moves 2.6 cm (measured without drift: 0.5 N), plus the averages' noise (~0.1 N)
+#: moves 2.6 cm, plus the averages' noise
 DRIFT_ATOL_N = 1.5
 
 

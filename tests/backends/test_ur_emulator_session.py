@@ -114,7 +114,7 @@ def active_session(d: Path, mode: str) -> dict[str, float]:
         assert db.execute("select backend, outcome, mode from sessions").fetchall() == [("ur5e", "completed", mode)]
     emulated = figures(d / f"RUN_{mode}" / "repetition_1.csv")
     # the patient pushes along the path, as it was told (before the view followed the speedL
-    # command, 44 % of the assisted session's steps had f_t below -2 N and it stalled at the end)
+    # command, it pushed backwards for much of the way back and the assisted session stalled)
     assert emulated["pushing_back_share"] <= 0.05, emulated
     return emulated
 
@@ -130,11 +130,10 @@ def test_an_assisted_session_through_the_emulator_completes_and_agrees_with_reha
     assert sim.returncode == 0, sim.stderr[-1500:]
     assert json.loads((d / "SIM_assisted" / "summary.json").read_text())["outcome"] == "completed"
     simulated = figures(d / "SIM_assisted" / "log.csv")
-    # measured (docs/robot.md) at load 6-10 on 2 cores: 4.49-4.66 vs 4.41 s, tunnel RMS 17.9-18.2 vs
-    # 17.6 mm, tunnel max 29.5-31.6 vs 28.2 mm, peak force 30.8-31.9 vs 30.9 N. They differ by the
-    # patient's inferred phase (it lags the controller's by the tracking error, more with the
-    # command's latency under load), the zeroing with the relaxed arm on the handle (rehab run), the
-    # wall-clock loop and the F/T noise
+    # the bounds hold the differences measured on a loaded 2-core machine (docs/robot.md, "The
+    # emulator against rehab simulate") with a margin; they come from the patient's inferred phase
+    # (it lags the controller's by the tracking error, more with the command's latency under load),
+    # the zeroing with the relaxed arm on the handle (rehab run), the wall-clock loop, the F/T noise
     assert emulated["duration_s"] == pytest.approx(simulated["duration_s"], rel=0.10)
     assert emulated["tunnel_rms_m"] == pytest.approx(simulated["tunnel_rms_m"], abs=0.004)  # [m]
     assert emulated["tunnel_max_m"] == pytest.approx(simulated["tunnel_max_m"], abs=0.006)  # [m]
@@ -145,7 +144,7 @@ def test_an_assisted_session_through_the_emulator_completes_and_agrees_with_reha
 @pytest.mark.slow
 def test_a_resistive_session_through_the_emulator_completes(files):
     """20 s of real time (the resistive pace); its agreement with ``rehab simulate`` is measured in
-    docs/robot.md (20.4 vs 20.0 s, peak force 31.3 vs 32.6 N), not repeated here for CI's time."""
+    docs/robot.md, not repeated here for CI's time."""
     emulated = active_session(files, "resistive")
     assert emulated["force_peak_n"] < 50.0  # [N] the hard limit was never reached
 

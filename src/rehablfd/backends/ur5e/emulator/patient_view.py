@@ -3,12 +3,12 @@
 In ``rehab simulate`` the runtime tells the simulated patient the path's forward tangent and the
 progress from the controller's own state (experiments/recording.py). Over RTDE the emulator sees
 only the robot, so :class:`ExerciseView` infers them from the TCP and the ``speedL`` command being
-executed: the nearest point of the exercise's path a short stretch of path ahead of the last one
-(an out-and-back path passes every point twice) whose tangent agrees with the direction the robot
-drives the hand in, while the arm is commanded; a new repetition when the arm is stopped past
-:data:`REPETITION_END`; and the path's tangent there. The direction matters at the turning point of an out-and-back path,
-where the hand, lagging its reference and cutting the corner, stays nearer the outward branch
-than the return. The patient pushes along the path there, never along the command (the
+executed: while the arm is commanded, the nearest point of the exercise's path a short stretch of
+path ahead of the last one (an out-and-back path passes every point twice) whose tangent agrees
+with the direction the robot drives the hand in, and the path's tangent there; a new repetition
+when the arm is stopped past :data:`REPETITION_END`. The direction matters at the turning point
+of an out-and-back path, where the hand, lagging its reference and cutting the corner, stays
+nearer the outward branch than the return. The patient pushes along the path there, never along the command (the
 command's wall component would feed the patient's own sideways force back).
 
 :class:`WhileCommanded` makes the patient relax whenever the arm is not commanded (the F/T
@@ -35,16 +35,17 @@ Array = NDArray[np.float64]
 
 #: samples of the path, uniform in progress
 SAMPLES = 400
-#: how far along the path ahead of the last point the nearest point is searched [m]: more than
-#: the hand's lag behind its reference (the tunnel deviation reaches 3.6 cm at the turn of the
-#: elbow exercise), less than twice the stretch from a turning point that a reversal goes back
+#: how far along the path ahead of the last point the nearest point is searched [m]: farther
+#: than the hand lags behind its reference at a turning point, so that the return branch is
+#: within reach there (docs/robot.md), and short enough that elsewhere it is not (a reversal
+#: of the robot mid-way is not taken for the turn)
 ARC_WINDOW_M = 0.06
 #: ... and at least this many samples (where the path is slow)
 MIN_WINDOW = 3
 #: commanded speed above which its direction picks the branch of the path [m/s]
 COMMAND_SPEED = 0.002
-#: the arm stopped at this progress or beyond ends a repetition (the hand lags its reference
-#: at the end of an exercise: measured through the emulator, resistive, 0.91 when it stopped)
+#: the arm stopped at this progress or beyond ends a repetition (the hand, lagging its
+#: reference, stops short of the path's end)
 REPETITION_END = 0.8
 
 
