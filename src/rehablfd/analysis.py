@@ -11,10 +11,9 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rehablfd.runtime.log import ModeCode
+
 Array = NDArray[np.float64]
-
-STATE_FORWARD, STATE_REVERSING, STATE_HALTED, STATE_FINISHED = 0.0, 1.0, 2.0, 3.0
-
 
 def polyline_length(points: ArrayLike, min_step_m: float = 0.0) -> float:
     """Length of a polyline [m]. ``min_step_m`` > 0 resamples first so that sensor jitter of
@@ -93,14 +92,14 @@ def reaction_times(log: Mapping[str, ArrayLike]) -> list[float]:
     out: list[float] = []
     i, n = 1, t.size
     while i < n:
-        prev_forward = st[i - 1] == STATE_FORWARD
+        prev_forward = st[i - 1] == ModeCode.FORWARD
         if prev_forward and np.isfinite(hi[i]) and f[i] > hi[i]:
             j = i
-            while j < n and st[j] != STATE_REVERSING and st[j] != STATE_HALTED:
+            while j < n and st[j] != ModeCode.REVERSING and st[j] != ModeCode.HALTED:
                 j += 1
-            if j < n and st[j] == STATE_REVERSING:
+            if j < n and st[j] == ModeCode.REVERSING:
                 out.append(float(t[j] - t[i]))
-            while j < n and st[j] != STATE_FORWARD:
+            while j < n and st[j] != ModeCode.FORWARD:
                 j += 1
             i = j + 1
         else:
@@ -111,7 +110,7 @@ def reaction_times(log: Mapping[str, ArrayLike]) -> list[float]:
 def reversal_count(log: Mapping[str, ArrayLike]) -> int:
     """Number of FORWARD → REVERSING transitions."""
     st = np.asarray(log["state"], dtype=float)
-    return int(np.sum((st[1:] == STATE_REVERSING) & (st[:-1] != STATE_REVERSING)))
+    return int(np.sum((st[1:] == ModeCode.REVERSING) & (st[:-1] != ModeCode.REVERSING)))
 
 
 def positions(log: Mapping[str, ArrayLike], prefix: str = "") -> Array:

@@ -1,4 +1,4 @@
-"""The files ``rehab run`` needs for the ur_rtde stand-in's tests (test_robot_session.py,
+"""The files ``rehab run`` needs for the ur_rtde stand-in's tests (tests/session/test_robot_session.py,
 test_trunk_watch_robot.py): a short elbow exercise, this patient's calibration of it, and a
 registration that puts the exercise's start exactly at the fake robot's TCP."""
 
@@ -10,13 +10,15 @@ from typing import NamedTuple
 import numpy as np
 from fake_rtde import FakeUrController
 
+from rehablfd.files import file_sha256
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.dmp import CartesianDMP
-from rehablfd.learning.exercise import Exercise, save_exercise
+from rehablfd.learning.exercise import Exercise, save_calibration, save_exercise
 from rehablfd.learning.force_model import ForceModel
 from rehablfd.learning.synthetic import demonstration
-from rehablfd.robot_session import Registration, file_sha256, save_calibration, save_registration
+from rehablfd.registration.result import Registration
+from rehablfd.session.files import save_registration
 
 PATIENT = "P07"
 LIMB_M = 0.55
@@ -30,9 +32,11 @@ class RunFiles(NamedTuple):
     T_base_body: np.ndarray
 
 
-def write_run_files(d: Path) -> RunFiles:
-    """Write the exercise, calibration and registration into folder ``d``."""
-    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
+def write_run_files(d: Path, out_and_back: bool = True) -> RunFiles:
+    """Write the exercise (flexion and back, or flexion only), calibration and registration into
+    folder ``d``."""
+    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0,
+                         out_and_back=out_and_back)
     dmp = CartesianDMP.fit(demo, 0.61)
     ex_path = d / "elbow.json"
     save_exercise(ex_path, Exercise("elbow flexion", dmp, source="synthetic"))

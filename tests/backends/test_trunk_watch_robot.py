@@ -31,10 +31,7 @@ from rehablfd.registration import watch_thread as wt
 from rehablfd.registration.handeye import HandEye, save_hand_eye
 from rehablfd.registration.trunk_watch import TrunkWatch, TrunkWatchConfig
 from rehablfd.registration.watch_thread import WatchThread
-from rehablfd.robot_session import (
-    RunOptions,
-    run_robot_session,
-)
+from rehablfd.session.run import RunOptions, run_robot_session
 from rehablfd.store import SessionStore
 
 HOST = "192.0.2.20"  # TEST-NET-1, never contacted

@@ -7,7 +7,7 @@ import pytest
 
 from rehablfd.errors import ParameterError
 from rehablfd.experiments.calibration import CalibrationConfig, calibrate, record_calibration
-from rehablfd.experiments.session import MIN_CORRIDOR_SIGMA_N, corridor_from
+from rehablfd.session.plan import MIN_CORRIDOR_SIGMA_N, corridor_from
 
 from .conftest import FAST
 
@@ -42,8 +42,8 @@ def test_bad_config_is_refused():
 def test_cli_calibration_bound_to_a_patient_is_what_rehab_run_accepts(elbow, tmp_path):
     from rehablfd.cli.main import main
     from rehablfd.errors import InputFileError
-    from rehablfd.learning.exercise import save_exercise
-    from rehablfd.robot_session import file_sha256, load_calibration
+    from rehablfd.files import file_sha256
+    from rehablfd.learning.exercise import load_calibration, save_exercise
 
     ex_path = tmp_path / "ex.json"
     save_exercise(ex_path, elbow)

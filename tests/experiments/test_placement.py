@@ -9,8 +9,8 @@ import pytest
 from rehablfd.demo_steps import strap_angles
 from rehablfd.errors import ParameterError
 from rehablfd.experiments.common import EXERCISES
-from rehablfd.experiments.placement import place, sim_world, with_holds
-from rehablfd.experiments.session import PatientSetup, _path
+from rehablfd.experiments.placement import PatientSetup, place, sim_world, with_holds
+from rehablfd.session.plan import reference_path
 from rehablfd.sim.behaviours import Relaxed
 
 #: a strap is a 200 N m/rad spring against the rest of the arm's springs and weight, with the wrist
@@ -23,7 +23,7 @@ SETTLED_FORCE_N = 1.0
 @pytest.fixture(scope="module")
 def rotation_start():
     spec = next(e for e in EXERCISES if e.name == "shoulder_rotation")
-    path = _path(spec.exercise(0.61), 0.55, True)
+    path = reference_path(spec.exercise(0.61), 0.55, True)
     return path.sample(path.s_start)
 
 

@@ -11,9 +11,10 @@ from rehablfd.cli.main import main
 from rehablfd.errors import ParameterError
 from rehablfd.experiments import kinematics
 from rehablfd.experiments.outputs import write_session_outputs
-from rehablfd.experiments.session import build_params, simulate_session
+from rehablfd.experiments.session import simulate_session
 from rehablfd.files import file_sha256
 from rehablfd.learning.exercise import save_calibration, save_exercise
+from rehablfd.session.plan import build_params
 
 from .conftest import FAST
 

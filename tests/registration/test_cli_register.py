@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from rehablfd.cli.main import main
-from rehablfd.robot_session import load_registration
+from rehablfd.session.files import load_registration
 
 
 @pytest.mark.slow

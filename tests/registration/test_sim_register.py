@@ -204,7 +204,7 @@ def test_view_without_the_upper_body_is_rejected_and_others_kept(world, hand_eye
 
 
 def test_registration_file_round_trip(world, hand_eye, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.robot_session import load_registration, save_registration
+    from rehablfd.session.files import load_registration, save_registration
 
     reg = register_views(world, viewing_poses(world, 1, 0), hand_eye=hand_eye)
     save_registration(tmp_path / "reg.json", reg.registration("p01"))

@@ -55,7 +55,7 @@ def setup():  # type: ignore[no-untyped-def]
 
 @pytest.mark.slow
 def test_a_still_patient_completes_the_exercise(setup) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.sim.cameras.wrist.watch import watched_session
+    from rehablfd.session.watch import watched_session
 
     w, ex, reg, he = setup
     sink = ListSink()
@@ -69,7 +69,8 @@ def test_a_still_patient_completes_the_exercise(setup) -> None:  # type: ignore[
 
 @pytest.mark.slow
 def test_a_trunk_turn_pauses_the_exercise(setup) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.sim.cameras.wrist.watch import watched_session, yaw_turn
+    from rehablfd.session.watch import watched_session
+    from rehablfd.sim.cameras.wrist.watch import yaw_turn
 
     w, ex, reg, he = setup
     sink = ListSink()

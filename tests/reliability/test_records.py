@@ -29,10 +29,10 @@ from rehablfd.cli.main import build_parser, main
 from rehablfd.control import ControllerParams, Measurement, Mode, initial_state, passive, step
 from rehablfd.errors import InputFileError, ParameterError
 from rehablfd.experiments.common import EXERCISES
-from rehablfd.experiments.session import build_params
 from rehablfd.learning.exercise import save_exercise
 from rehablfd.learning.reference import ReferencePath
 from rehablfd.runtime import log_row
+from rehablfd.session.plan import build_params
 from rehablfd.store import LOG_COLUMNS, SessionStore
 
 FORCE_ATOL_N = 1e-9

@@ -40,9 +40,9 @@ def run(args: argparse.Namespace) -> int:
 
     from rehablfd.errors import InputFileError
     from rehablfd.experiments.calibration import CalibrationConfig, calibrate, record_calibration
-    from rehablfd.experiments.session import corridor_from
     from rehablfd.files import file_sha256
     from rehablfd.learning.exercise import load_exercise, save_calibration
+    from rehablfd.session.plan import corridor_from
 
     _args.claim_out_files((args.out, args.out.with_suffix(".png")), args.force, inputs=(args.exercise,))
     exercise = load_exercise(args.exercise)

@@ -87,14 +87,10 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     if not 0.35 <= args.patient_limb_length <= 0.85:
         raise ParameterError(f"--patient-limb-length: {args.patient_limb_length:g} m is outside 0.35..0.85")
     try:
-        from rehablfd.experiments.placement import place, sim_world
+        from rehablfd.experiments.placement import PatientSetup, place, sim_world
         from rehablfd.experiments.scenarios import get_scenario
-        from rehablfd.experiments.session import (
-            PatientSetup,
-            _scenario_context,
-            build_params,
-            nominal_kappa,
-        )
+        from rehablfd.experiments.session import _scenario_context, nominal_kappa
+        from rehablfd.session.plan import build_params
     except ModuleNotFoundError as exc:
         from rehablfd.errors import MissingDependencyError
 
@@ -160,7 +156,8 @@ def run(args: argparse.Namespace) -> int:
     emulator = Ur5eEmulator(controller, host=args.host, idle_timeout_s=args.idle_timeout,
                             fault_schedule=list(args.fault), realtime_priority=args.realtime)
     if args.registration_out is not None:
-        from rehablfd.robot_session import Registration, save_registration
+        from rehablfd.registration.result import Registration
+        from rehablfd.session.files import save_registration
 
         save_registration(args.registration_out,
                           Registration(args.patient, T_base_body, args.patient_limb_length, args.arm))

@@ -70,14 +70,11 @@ def _run_sim(args: argparse.Namespace) -> int:
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from rehablfd.robot_session import save_registration
+    from rehablfd.backends.factory import sim_world
+    from rehablfd.session.files import save_registration
     from rehablfd.sim.cameras.wrist.register import register_in_simulation, registration_errors
-    from rehablfd.sim.patient import PatientSpec
-    from rehablfd.sim.scene import SimConfig
-    from rehablfd.sim.world import SimWorld
 
-    world = SimWorld(PatientSpec(limb_length=args.limb_length, arm=args.arm, trunk_yaw_deg=args.trunk_yaw_deg),
-                     SimConfig(visual_meshes=False))
+    world = sim_world(args.limb_length, args.arm, trunk_yaw_deg=args.trunk_yaw_deg)
     world.reset()
     reg = register_in_simulation(world, views=args.views or 4, seed=args.seed)
     _print_result(reg)
@@ -98,7 +95,7 @@ def _run_ur5e(args: argparse.Namespace) -> int:
     from rehablfd.registration import live
     from rehablfd.registration.charuco import BoardSpec
     from rehablfd.registration.handeye import load_hand_eye, save_hand_eye
-    from rehablfd.robot_session import save_registration
+    from rehablfd.session.files import save_registration
 
     _need(args, "host", "hand-eye")
     he = None

@@ -1,7 +1,7 @@
 """``rehab run EXERCISE.json --robot ur5e --host IP --patient ID ...``: a session on a robot.
 
 Thin: parse, build the backend, open the session store, call
-:func:`rehablfd.robot_session.run_robot_session`, write the outputs. The flow (refusals,
+:func:`rehablfd.session.run.run_robot_session`, write the outputs. The flow (refusals,
 zeroing, plan, first commands, confirmation, reduced-speed first run) is documented there and in
 docs/robot.md.
 """
@@ -22,6 +22,7 @@ import numpy as np
 
 from rehablfd.cli import _args
 from rehablfd.errors import InputFileError, MissingDependencyError, RehabError
+from rehablfd.runtime.log import Outcome
 
 HELP = (
     "Deliver an exercise on a robot (the UR5e, or the simulation with --robot sim): refuses "
@@ -142,8 +143,8 @@ def _period_gap_s(ms: float) -> float:
 
 
 def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
+    from rehablfd.backends.factory import make_backend
     from rehablfd.backends.ur5e.config import UrConfig
-    from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
     if not args.host:
         raise RehabError("--robot ur5e needs --host IP (the UR controller's address)")
@@ -160,25 +161,20 @@ def _ur5e_backend(args: argparse.Namespace, factor: float) -> Any:
         handle_cog_m=tuple(args.handle_cog),
         tcp_in_flange=tuple(args.tcp) if args.tcp else None,
     )
-    return UrRtdeBackend(cfg.scaled(factor) if factor < 1.0 else cfg)
+    return make_backend("ur5e", ur_config=cfg, speed_factor=factor)
 
 
 def _sim_backend(prep: Any) -> tuple[Any, Any]:
-    try:
-        from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
-        from rehablfd.sim.patient import PatientSpec
-        from rehablfd.sim.scene import SimConfig
-        from rehablfd.sim.world import SimWorld
-    except ModuleNotFoundError as exc:
-        raise MissingDependencyError(
-            f"--robot sim needs '{exc.name}': pip install 'rehab-lfd[sim]'"
-        ) from exc
+    from rehablfd.backends.factory import make_backend, sim_world
+
     arm = (prep.registration.arm if prep.registration else None) or "right"
-    spec = PatientSpec(limb_length=prep.limb_length_m, arm=arm)  # type: ignore[arg-type]
-    world = SimWorld(spec, SimConfig(visual_meshes=False))
+    try:
+        world = sim_world(prep.limb_length_m, arm)
+    except MissingDependencyError as exc:
+        raise MissingDependencyError(f"--robot sim: {exc}") from None
     path = prep.exercise.dmp.reference_path(prep.limb_length_m)
     world.reset(path.start_position, path.sample(path.s_start).quaternion)
-    return MujocoUR5eBackend(world), np.asarray(world.T_base_body, dtype=float)
+    return make_backend("mujoco", world=world), np.asarray(world.T_base_body, dtype=float)
 
 
 def _store_session(args: argparse.Namespace, prep: Any) -> tuple[Any, int, bool]:
@@ -199,13 +195,13 @@ def _store_session(args: argparse.Namespace, prep: Any) -> tuple[Any, int, bool]
     done = [
         s
         for s in store.sessions(args.patient, limit=10000)
-        if s.backend == "ur5e" and s.exercise_id == ex_id and s.outcome == "completed"
+        if s.backend == "ur5e" and s.exercise_id == ex_id and s.outcome == Outcome.COMPLETED
     ]
     return store, ex_id, args.robot == "ur5e" and not done
 
 
 def _write_outputs(out: Path, args: argparse.Namespace, results: list[Any]) -> None:
-    from rehablfd.store.db import LOG_COLUMNS
+    from rehablfd.runtime.log import LOG_COLUMNS
 
     try:
         _write_output_files(out, args, results, LOG_COLUMNS)
@@ -337,7 +333,7 @@ def _terminate_as_exit() -> Iterator[None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rehablfd.robot_session import RunOptions, prepare, run_robot_session
+    from rehablfd.session.run import RunOptions, prepare, run_robot_session
 
     opt = RunOptions(
         exercise=args.exercise,
@@ -398,11 +394,11 @@ def run(args: argparse.Namespace) -> int:
         raise
     for w in writers:
         last = results[-1] if results else None
-        outcome = last.outcome if last is not None and last.outcome != "timeout" else "aborted"
+        outcome = last.outcome if last is not None and last.outcome != Outcome.TIMEOUT else Outcome.ABORTED
         w.finish(outcome, last.halt_reason if last else "")
     store.close()
     if args.out is not None:
         _write_outputs(args.out, args, results)
     if args.dry_run:
         return 0
-    return 0 if results and all(r.outcome == "completed" for r in results) else 1
+    return 0 if results and all(r.outcome == Outcome.COMPLETED for r in results) else 1

@@ -163,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.experiments.scenarios import get_scenario
     from rehablfd.experiments.session import simulate_session
     from rehablfd.learning.exercise import load_exercise
+    from rehablfd.runtime.log import Outcome
 
     exercise = load_exercise(args.exercise)
     scenario = get_scenario(args.scenario)
@@ -177,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
         overrides["alpha"] = args.alpha
     if args.k_restore is not None:
         overrides["k_restore"] = args.k_restore
-    from rehablfd.experiments.session import build_params
+    from rehablfd.session.plan import build_params
 
     build_params(mode, exercise.dmp.tau, overrides)  # a refused parameter stops here: no work, no file, no session
     from rehablfd.sim.patient import PatientSpec
@@ -210,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
             corridor_k=args.corridor_k, sink=writer, registration=args.registration, scaled=not args.unscaled,
             repetitions=args.repetitions, joint_holds=_args.straps(args.strap), **overrides)
         if writer is not None:
-            outcome = session.result.outcome if session.result.outcome != "timeout" else "aborted"
+            outcome = session.result.outcome if session.result.outcome != Outcome.TIMEOUT else Outcome.ABORTED
             summary = {k: v for k, v in session.summary.items() if k != "events"}
             writer.finish(outcome, session.result.halt_reason, summary)
             session.summary["session_id"] = writer.session_id

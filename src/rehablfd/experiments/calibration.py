@@ -29,6 +29,7 @@ from rehablfd.errors import ParameterError
 from rehablfd.experiments.session import SimulatedSession, simulate_session
 from rehablfd.learning.exercise import Exercise
 from rehablfd.learning.force_model import ForceModel
+from rehablfd.runtime.log import Outcome
 
 Array = NDArray[np.float64]
 
@@ -94,9 +95,9 @@ def record_calibration(
         sim = simulate_session(exercise, mode=mode, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg,
                                scenario=scenario, seed=seed * 1000 + rep, corridor=None, repetitions=1,
                                **param_overrides)
-        if sim.result.outcome != "completed":
+        if sim.result.outcome != Outcome.COMPLETED:
             hint = ""
-            if sim.result.outcome == "timeout" and mode != "passive":
+            if sim.result.outcome == Outcome.TIMEOUT and mode != "passive":
                 hint = ("; the simulated patient's effort did not carry the exercise to its end in this mode "
                         "(the robot waited at eps_min), e.g. too weak against the limb's weight")
             raise ParameterError(f"calibration repetition {rep + 1} did not complete: {sim.result.outcome}"

@@ -11,8 +11,9 @@ from rehablfd.experiments.calibration import CalibrationConfig, calibrate
 from rehablfd.experiments.common import ExperimentResult, Runner
 from rehablfd.experiments.paper import TITLES
 from rehablfd.experiments.scenarios import ASSISTED_EFFORT_N, RESISTIVE_EFFORT_RANGE_N
-from rehablfd.experiments.session import corridor_from
 from rehablfd.report import plots
+from rehablfd.runtime.log import Outcome
+from rehablfd.session.plan import corridor_from
 from rehablfd.sim import behaviours as bh
 
 CM = 100.0
@@ -133,7 +134,7 @@ def reversal(run: Runner) -> ExperimentResult:
     metrics = {"max_reaction_time_ms": max(rts) if rts else None,
                "mean_motion_reversal_ms": float(np.mean(mts)) if mts else None,
                "min_reversals": min(r["reversals"] for r in rows),
-               "all_completed": all(r["outcome"] == "completed" for r in rows)}
+               "all_completed": all(r["outcome"] == Outcome.COMPLETED for r in rows)}
     return ExperimentResult(7, TITLES[7], metrics, rows, figs, [
         ("reaction time: first sample above the corridor -> first step in REVERSING (the decision, as the paper "
         "measures it); motion reversal: -> first step with the phase moving back (includes the deceleration)"),

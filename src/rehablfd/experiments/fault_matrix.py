@@ -35,10 +35,9 @@ from rehablfd.experiments.common import EXERCISES, ExerciseSpec
 from rehablfd.experiments.scenarios import SCENARIOS
 from rehablfd.experiments.session import FROZEN_FT_AFTER_S, SimulatedSession, simulate_session
 from rehablfd.learning.exercise import Exercise
+from rehablfd.runtime.log import ModeCode, Outcome
 
 MODES = ("passive", "assisted", "resistive")
-#: the halting row of the log is the state code 2 (runtime._MODE_CODE)
-_HALTED = 2.0
 #: onset of every sensor fault, seconds into the session [s]
 FAULT_ONSET_S = 1.0
 #: the control period [s]
@@ -88,10 +87,10 @@ class Expectation:
         return out
 
 
-COMPLETES = frozenset({"completed"})
+COMPLETES = frozenset({Outcome.COMPLETED})
 #: reversals a grazing disturbance (tremor, sideways push) may cause along the whole path
 GRAZES = 100
-HALTS = frozenset({"halted"})
+HALTS = frozenset({Outcome.HALTED})
 
 
 def scenario_expectation(scenario: str, mode: str) -> Expectation:
@@ -111,7 +110,7 @@ def scenario_expectation(scenario: str, mode: str) -> Expectation:
     if scenario == "fatigue":  # a repetition too slow for the time limit (4 T + 5 s) but above the stall pace
         if mode == "passive":  # relaxed repetitions after the first start in motion: they may graze
             return Expectation(COMPLETES, 0, GRAZES)
-        return Expectation(COMPLETES | HALTS | {"timeout"}, reasons=("stalled",), slower_each_repetition=True)
+        return Expectation(COMPLETES | HALTS | {Outcome.TIMEOUT}, reasons=("stalled",), slower_each_repetition=True)
     raise ParameterError(f"no expectation for scenario {scenario!r}")
 
 
@@ -177,13 +176,13 @@ def unsafe_samples(log: dict[str, Any], halt_force: float = HALT_FORCE_CEILING_N
     """Samples whose measured ‖f‖ ≥ ``halt_force`` [N] in a step that did not halt."""
     f = np.sqrt(np.asarray(log["fx"]) ** 2 + np.asarray(log["fy"]) ** 2 + np.asarray(log["fz"]) ** 2)
     over = np.nan_to_num(f, nan=0.0) >= halt_force
-    return int(np.count_nonzero(over & (np.asarray(log["state"]) != _HALTED)))
+    return int(np.count_nonzero(over & (np.asarray(log["state"]) != ModeCode.HALTED)))
 
 
 def _fault_steps(log: dict[str, Any], onset_stamp: float | None) -> int | None:
     """Steps from the first corrupted reading to the halting step (None: no halt or no onset)."""
     state = np.asarray(log["state"])
-    halted = np.flatnonzero(state == _HALTED)
+    halted = np.flatnonzero(state == ModeCode.HALTED)
     if onset_stamp is None or halted.size == 0:
         return None
     t = np.asarray(log["t"])
@@ -196,7 +195,7 @@ def check(expect: Expectation, sim: SimulatedSession, onset_stamp: float | None)
     """Problems of one session against its expectation and the invariants (empty: it passes)."""
     sm, log = sim.summary, sim.result.log
     out: list[str] = []
-    if sm["outcome"] == "timeout" and "timeout" not in expect.outcomes:
+    if sm["outcome"] == Outcome.TIMEOUT and Outcome.TIMEOUT not in expect.outcomes:
         out.append(f"timed out ({sm['halt_reason']})")
     if sm["outcome"] not in expect.outcomes:
         out.append(f"outcome {sm['outcome']} ({sm['halt_reason'] or 'no reason'}), expected {sorted(expect.outcomes)}")
@@ -345,8 +344,8 @@ def counts(results: list[CaseResult], refused: list[tuple[Case, str]]) -> dict[s
         "passed": sum(1 for r in results if r.ok),
         "failed": [f"{r.case}: {'; '.join(r.problems)}" for r in results if not r.ok],
         "unsafe_samples": sum(r.unsafe_samples for r in results),
-        "timeouts": sum(1 for r in results if r.outcome == "timeout"),
+        "timeouts": sum(1 for r in results if r.outcome == Outcome.TIMEOUT),
         "refused": [f"{c}: {why}" for c, why in refused],
         "reversals": sum(r.reversals for r in results),
-        "halts": sum(1 for r in results if r.outcome == "halted"),
+        "halts": sum(1 for r in results if r.outcome == Outcome.HALTED),
     }

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from rehablfd import analysis
 from rehablfd.experiments import kinematics
 from rehablfd.learning.reference import ReferencePath
-from rehablfd.runtime import SessionResult
+from rehablfd.runtime import ModeCode, Outcome, SessionResult
 
 Array = NDArray[np.float64]
 
@@ -35,13 +35,13 @@ def motion_reversal_times(log: Mapping[str, ArrayLike]) -> list[float]:
     out: list[float] = []
     i, n = 1, t.size
     while i < n:
-        if st[i - 1] == analysis.STATE_FORWARD and np.isfinite(hi[i]) and f[i] > hi[i]:
+        if st[i - 1] == ModeCode.FORWARD and np.isfinite(hi[i]) and f[i] > hi[i]:
             j = i
-            while j < n and st[j] == analysis.STATE_REVERSING and not sd[j] > 0.0:
+            while j < n and st[j] == ModeCode.REVERSING and not sd[j] > 0.0:
                 j += 1
-            if j < n and st[j] == analysis.STATE_REVERSING:
+            if j < n and st[j] == ModeCode.REVERSING:
                 out.append(float(t[j] - t[i]))  # else: the episode ended before the motion reversed
-            while j < n and st[j] != analysis.STATE_FORWARD:
+            while j < n and st[j] != ModeCode.FORWARD:
                 j += 1
             i = j + 1
         else:
@@ -81,7 +81,7 @@ def session_summary(
     f_t = np.asarray(log["f_t"], dtype=float)
     summary: dict[str, Any] = {
         "outcome": result.outcome,
-        "halted": result.outcome == "halted",
+        "halted": result.outcome == Outcome.HALTED,
         "halt_reason": result.halt_reason,
         "duration_s": float(result.duration_s),
         "repetition_durations_s": [float(r.duration_s) for r in reps],

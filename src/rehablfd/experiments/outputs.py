@@ -15,7 +15,7 @@ import numpy as np
 
 from rehablfd.errors import InputFileError
 from rehablfd.experiments.session import SimulatedSession
-from rehablfd.store.db import LOG_COLUMNS
+from rehablfd.runtime.log import LOG_COLUMNS
 
 
 def _clean(value: Any) -> Any:

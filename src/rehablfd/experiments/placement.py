@@ -9,18 +9,16 @@ the robot assumes an upright patient facing forward.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.backends import factory
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
-from rehablfd.geometry import quaternion as quat
-
-if TYPE_CHECKING:  # pragma: no cover
-    from rehablfd.experiments.session import PatientSetup
+from rehablfd.session.plan import start_in_rest_frame
 
 Array = NDArray[np.float64]
 
@@ -38,16 +36,30 @@ JOINT_HOLD_STIFFNESS = 200.0
 STRAPPED_SETTLE_S = 1.0
 
 
+@dataclass(frozen=True)
+class PatientSetup:
+    """The simulated patient of a session (see :class:`rehablfd.sim.patient.PatientSpec`).
+
+    Attributes
+    ----------
+    limb_length : shoulder→wrist length L [m].
+    trunk_yaw_deg : trunk rotation about the vertical [deg] (paper §IV-A-1: 0, −20, +15).
+    trunk_lean_deg : forward lean [deg].
+    arm : ``right`` or ``left``.
+    seed : seed of the patient's random behaviour and of the F/T sensor noise.
+    """
+
+    limb_length: float = 0.61
+    trunk_yaw_deg: float = 0.0
+    trunk_lean_deg: float = 0.0
+    arm: str = "right"
+    seed: int = 0
+
+
 def sim_world(patient: PatientSetup) -> Any:
     """The MuJoCo world (UR5e + this patient), without visual meshes."""
-    from rehablfd.sim.patient import PatientSpec
-    from rehablfd.sim.scene import SimConfig
-    from rehablfd.sim.world import SimWorld
-
-    spec = PatientSpec(limb_length=patient.limb_length, arm=patient.arm,  # type: ignore[arg-type]
-                       trunk_yaw_deg=patient.trunk_yaw_deg, trunk_lean_deg=patient.trunk_lean_deg,
-                       seed=patient.seed)
-    return SimWorld(spec, SimConfig(visual_meshes=False))
+    return factory.sim_world(patient.limb_length, patient.arm, patient.trunk_yaw_deg, patient.trunk_lean_deg,
+                             patient.seed)
 
 
 def settled_body_frame(world: Any) -> Array:
@@ -89,9 +101,7 @@ def place(world: Any, T_base_body: Array, start: Any,
     a halt, for the demo's upper arm taken from −2° to the demonstrated 8°). A hold of None is
     strapped where the relaxed arm settles.
     """
-    T_rest_used = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_base_body
-    p = frames.apply(T_rest_used, start.position)
-    q = quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion)
+    p, q = start_in_rest_frame(np.asarray(world.T_base_body, dtype=float), T_base_body, start)
     from rehablfd.sim.patient import JOINT_NAMES
 
     for j in holds or {}:

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from rehablfd.control.types import StepResult
 from rehablfd.geometry import frames
-from rehablfd.runtime import SessionResult
+from rehablfd.runtime import Outcome, SessionResult
 
 Array = NDArray[np.float64]
 
@@ -64,7 +64,7 @@ class Recorder:
 def merge_results(results: list[SessionResult]) -> SessionResult:
     if len(results) == 1:
         return results[0]
-    last = next((r for r in results if r.outcome != "completed"), results[-1])
+    last = next((r for r in results if r.outcome != Outcome.COMPLETED), results[-1])
     log = {k: np.concatenate([r.log[k] for r in results]) for k in results[0].log}
     return SessionResult(
         outcome=last.outcome, halt_reason=last.halt_reason, events=[e for r in results for e in r.events],

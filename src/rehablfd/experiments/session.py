@@ -20,24 +20,20 @@ posture, so the exercise is replayed rotated about its start point.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.backends.factory import make_backend, sim_world
 from rehablfd.backends.faults import FaultyFtBackend, SensorFault
 from rehablfd.control.modes import mode_from_name
 from rehablfd.control.params import ControllerParams
 from rehablfd.errors import ParameterError
 from rehablfd.experiments import kinematics
-from rehablfd.experiments.placement import (
-    place,
-    registrations,
-    sim_world,
-    with_holds,
-)
+from rehablfd.experiments.placement import PatientSetup, place, registrations, with_holds
 from rehablfd.experiments.recording import GROUND_TRUTH_EVERY, Recorder, merge_results
 from rehablfd.experiments.scenarios import (
     ASSISTED_EFFORT_N,
@@ -48,39 +44,15 @@ from rehablfd.experiments.scenarios import (
 from rehablfd.learning.corridor import ForceCorridor
 from rehablfd.learning.exercise import Exercise, load_exercise
 from rehablfd.learning.force_model import ForceModel
-from rehablfd.learning.gmr_corridor import RUNTIME_MIN_SIGMA_N
 from rehablfd.learning.reference import ReferencePath
-from rehablfd.runtime import LogSink, SessionResult, SessionSetup, StopPoll, run_session
+from rehablfd.runtime import LogSink, SessionResult, SessionSetup, StopPoll
+from rehablfd.session import plan
+from rehablfd.session.run import run_repetitions
 
 Array = NDArray[np.float64]
 
-#: a repeated exercise must end where it starts (out and back) to within this [m]
-CLOSED_PATH_TOL_M = 0.01
-#: smallest σ of a run-time corridor [N]: the F/T noise is ≈ 0.8 N per axis (sim.sensor.FtNoise)
-MIN_CORRIDOR_SIGMA_N = RUNTIME_MIN_SIGMA_N
 #: a wrench repeated exactly for this long is a frozen sensor (the simulated F/T has 0.8 N noise) [s]
 FROZEN_FT_AFTER_S = 0.05
-_MODE_KEYS = frozenset({"alpha", "eps", "eps_min", "gamma"})
-
-
-@dataclass(frozen=True)
-class PatientSetup:
-    """The simulated patient of a session (see :class:`rehablfd.sim.patient.PatientSpec`).
-
-    Attributes
-    ----------
-    limb_length : shoulder→wrist length L [m].
-    trunk_yaw_deg : trunk rotation about the vertical [deg] (paper §IV-A-1: 0, −20, +15).
-    trunk_lean_deg : forward lean [deg].
-    arm : ``right`` or ``left``.
-    seed : seed of the patient's random behaviour and of the F/T sensor noise.
-    """
-
-    limb_length: float = 0.61
-    trunk_yaw_deg: float = 0.0
-    trunk_lean_deg: float = 0.0
-    arm: str = "right"
-    seed: int = 0
 
 
 @dataclass
@@ -113,94 +85,12 @@ class SimulatedSession:
     fault_onset_stamp: float | None = None
 
 
-def _load(exercise: Exercise | str | Path) -> Exercise:
-    if isinstance(exercise, Exercise):
-        return exercise
-    return load_exercise(exercise)
+@dataclass(frozen=True)
+class SimulationSpec:
+    """What one simulated session runs (the settings of :func:`simulate`).
 
-
-def corridor_from(corridor: Any, k: float = 5.0) -> Any:
-    """The run-time corridor: a model's exact-GMR ``μ ± kσ`` with σ floored at
-    :data:`MIN_CORRIDOR_SIGMA_N` (a corridor narrower than the sensor noise would reverse on noise),
-    or the corridor given (anything with ``limits(s)``, e.g. a :class:`ForceCorridor`)."""
-    if corridor is None or isinstance(corridor, ForceCorridor):
-        return corridor
-    if isinstance(corridor, ForceModel):
-        return corridor.exact_corridor(k, min_sigma=MIN_CORRIDOR_SIGMA_N)
-    if callable(getattr(corridor, "limits", None)):
-        return corridor
-    raise ParameterError(f"corridor: expected a ForceModel or a corridor, got {type(corridor).__name__}")
-
-
-def build_params(mode: str, tau: float, overrides: dict[str, Any]) -> ControllerParams:
-    """Controller parameters for ``mode`` with ``overrides`` (``alpha``, ``eps``, ``eps_min``,
-    ``gamma`` go to the mode; any other name must be a :class:`ControllerParams` field)."""
-    mode_kw = {k: v for k, v in overrides.items() if k in _MODE_KEYS}
-    rest = {k: v for k, v in overrides.items() if k not in _MODE_KEYS}
-    fields = set(ControllerParams.__dataclass_fields__)
-    unknown = sorted(set(rest) - fields)
-    if unknown:
-        raise ParameterError(f"unknown controller parameter(s) {unknown}; expected alpha, eps, eps_min, gamma "
-                             f"or one of {', '.join(sorted(fields - {'mode', 'tau'}))}")
-    if mode.strip().lower() == "passive" and "alpha" not in mode_kw:
-        mode_kw["alpha"] = 0.5
-    return ControllerParams(mode=mode_from_name(mode, **mode_kw), tau=tau, **rest)
-
-
-def nominal_kappa(params: ControllerParams) -> float:
-    """Expected pace factor κ of the scenario's patient (passive: α; active: ε + γ (F − deadband))."""
-    m = params.mode
-    if m.gamma == 0.0:
-        kappa = m.eps
-    else:
-        effort = ASSISTED_EFFORT_N if m.gamma >= 0.02 else sum(RESISTIVE_EFFORT_RANGE_N) / 2.0
-        kappa = max(m.eps_min, m.eps + m.gamma * max(effort - params.deadband, 0.0))
-    return min(kappa, params.kappa_max)
-
-
-def _path(ex: Exercise, limb_length: float, scaled: bool) -> ReferencePath:
-    path = ex.dmp.reference_path(limb_length)
-    if scaled:
-        return path
-    # unscaled baseline: the demonstrator's path (its size), anchored at this patient's start/goal
-    return ex.dmp.reference_path(ex.dmp.limb_length, start=path.start_position, goal=path.goal_position)
-
-
-def _backend(world: Any) -> Any:
-    from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
-
-    return MujocoUR5eBackend(world)
-
-
-def simulate_session(
-    exercise: Exercise | str | Path,
-    *,
-    mode: str = "passive",
-    limb_length: float = 0.61,
-    trunk_yaw_deg: float = 0.0,
-    trunk_lean_deg: float = 0.0,
-    scenario: str = "nominal",
-    seed: int = 0,
-    corridor: ForceCorridor | ForceModel | None = None,
-    corridor_k: float = 5.0,
-    sink: LogSink | None = None,
-    registration: bool | str = True,
-    scaled: bool = True,
-    repetitions: int | None = None,
-    max_duration_s: float | None = None,
-    main_joint: str | None = None,
-    behaviour: Any = None,
-    joint_holds: Mapping[str, float | None] | None = None,
-    settled_registration: bool = False,
-    should_stop: StopPoll | None = None,
-    sensor_fault: SensorFault | None = None,
-    **param_overrides: Any,
-) -> SimulatedSession:
-    """Run one exercise on the simulated UR5e with a simulated patient.
-
-    Parameters
+    Attributes
     ----------
-    exercise : an :class:`Exercise` or the path of an exercise JSON file.
     mode : ``passive``, ``assisted`` or ``resistive`` (paper §III-C-2).
     limb_length : the patient's shoulder→wrist length L [m]; the path is scaled to it.
     trunk_yaw_deg, trunk_lean_deg : the patient's posture [deg].
@@ -209,7 +99,6 @@ def simulate_session(
     corridor : GMR force model or corridor (None: no corridor supervision; the 50 N limit and
         the tunnel still apply).
     corridor_k : corridor half-width [σ] when ``corridor`` is a :class:`ForceModel`.
-    sink : where the runtime writes the log incrementally (e.g. a session-store writer).
     registration : ``True``: the true ``T_base_body`` and limb length; ``"camera"``: both estimated
         by the simulated wrist camera (:func:`rehablfd.sim.cameras.wrist.register.register_for_exercise`:
         4 views of the standard posture for the limb length, 4 of the start posture for the body
@@ -217,106 +106,202 @@ def simulate_session(
         errors added to the summary; ``False``: assume an upright patient facing forward.
     scaled : scale the path to ``limb_length`` (False: the unscaled baseline of §IV-A-2).
     repetitions : repetitions of the exercise (default: the scenario's); needs a closed path.
-    max_duration_s : time limit per repetition [s] (default: 4× the nominal duration + 5 s).
+    max_duration_s : time limit per repetition [s] (default: 4× the nominal duration + 5 s,
+        :func:`rehablfd.session.plan.duration_limit_s`).
     main_joint : the joint whose ROM is reported (default: from the exercise's name).
     behaviour : a patient behaviour to use instead of the scenario's (experiments).
     joint_holds : patient joints strapped at an angle [deg], before the arm settles (None: where the
         relaxed arm settles at the start; :func:`~rehablfd.experiments.placement.place`) by a spring of
-        :data:`JOINT_HOLD_STIFFNESS` (free play ±:data:`JOINT_HOLD_DEG`, 0) — a posture
-        instruction, e.g. ``{"shoulder_abduction": 0}`` for the elbow kept at the side during
-        shoulder rotation (the clinical set-up; it removes the elbow's swivel about the
-        shoulder–wrist line, which the wrist pose leaves free).
+        :data:`~rehablfd.experiments.placement.JOINT_HOLD_STIFFNESS` (free play
+        ±:data:`~rehablfd.experiments.placement.JOINT_HOLD_DEG`, 0) — a posture instruction, e.g.
+        ``{"shoulder_abduction": 0}`` for the elbow kept at the side during shoulder rotation (the
+        clinical set-up; it removes the elbow's swivel about the shoulder–wrist line, which the
+        wrist pose leaves free).
     settled_registration : register the shoulder where it has settled with the robot holding the
         wrist at the start (the girdle sags), instead of its rest position in the trunk.
+    sensor_fault : an F/T fault injected at the backend boundary
+        (:class:`~rehablfd.backends.faults.FaultyFtBackend`; the fault matrix).
+    params : controller settings: ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``,
+        ``gamma``, or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
+        ``k_restore``, ...).
+    """
+
+    mode: str = "passive"
+    limb_length: float = 0.61
+    trunk_yaw_deg: float = 0.0
+    trunk_lean_deg: float = 0.0
+    scenario: str = "nominal"
+    seed: int = 0
+    corridor: ForceCorridor | ForceModel | None = None
+    corridor_k: float = 5.0
+    registration: bool | str = True
+    scaled: bool = True
+    repetitions: int | None = None
+    max_duration_s: float | None = None
+    main_joint: str | None = None
+    behaviour: Any = None
+    joint_holds: Mapping[str, float | None] | None = None
+    settled_registration: bool = False
+    sensor_fault: SensorFault | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_settings(cls, **settings: Any) -> SimulationSpec:
+        """A spec from keyword settings: the fields by name, any other name a controller setting
+        (``params``)."""
+        names = {f.name for f in fields(cls)} - {"params"}
+        own = {k: v for k, v in settings.items() if k in names}
+        return cls(**own, params={k: v for k, v in settings.items() if k not in names})
+
+
+def _load(exercise: Exercise | str | Path) -> Exercise:
+    if isinstance(exercise, Exercise):
+        return exercise
+    return load_exercise(exercise)
+
+
+def scenario_effort_n(params: ControllerParams) -> float:
+    """The tangential effort [N] the scenarios' simulated patient pushes with in ``params``' mode
+    (assisted: :data:`ASSISTED_EFFORT_N`; resistive: the middle of :data:`RESISTIVE_EFFORT_RANGE_N`)."""
+    return ASSISTED_EFFORT_N if params.mode.gamma >= 0.02 else sum(RESISTIVE_EFFORT_RANGE_N) / 2.0
+
+
+def nominal_kappa(params: ControllerParams) -> float:
+    """Expected pace factor κ of the scenario's patient (passive: α; active: ε + γ (F − deadband))."""
+    return plan.nominal_kappa(params, scenario_effort_n(params))
+
+
+def simulate_session(
+    exercise: Exercise | str | Path,
+    *,
+    sink: LogSink | None = None,
+    should_stop: StopPoll | None = None,
+    **settings: Any,
+) -> SimulatedSession:
+    """:func:`simulate` with the spec's settings given by name (:meth:`SimulationSpec.from_settings`)."""
+    return simulate(exercise, SimulationSpec.from_settings(**settings), sink=sink, should_stop=should_stop)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationPlan:
+    """What :func:`simulate` derives from a spec before the world is built (:func:`simulation_plan`)."""
+
+    repetitions: int
+    params: ControllerParams
+    path: ReferencePath
+    joint: str | None
+    nominal_s: float
+    limit_s: float
+
+
+def simulation_plan(ex: Exercise, spec: SimulationSpec) -> SimulationPlan:
+    """The repetitions, controller parameters, reference path, main joint, nominal duration [s] and
+    duration limit [s] of ``spec`` for ``ex`` (:mod:`rehablfd.session.plan`); refuses before any work."""
+    scen = get_scenario(spec.scenario)
+    reps = scen.repetitions if spec.repetitions is None else int(spec.repetitions)
+    if reps < 1:
+        raise ParameterError(f"repetitions: expected >= 1, got {reps}")
+    params = plan.build_params(spec.mode, plan.controller_tau(ex), spec.params)
+    path = plan.reference_path(ex, spec.limb_length, spec.scaled)
+    plan.check_repetitions(path, reps)
+    joint = spec.main_joint or kinematics.main_joint_for(ex.name)
+    if spec.behaviour is None:
+        scen.check_offered(joint, spec.joint_holds or {}, mode_from_name(spec.mode).name)
+    nominal_s = plan.controller_tau(ex) / nominal_kappa(params)  # the demonstration's duration at pace κ
+    limit_s = spec.max_duration_s if spec.max_duration_s is not None else plan.duration_limit_s(nominal_s)
+    return SimulationPlan(reps, params, path, joint, nominal_s, limit_s)
+
+
+def _register(world: Any, ex: Exercise, spec: SimulationSpec,
+              path: ReferencePath) -> tuple[Array, Array, ReferencePath, dict[str, float]]:
+    """``(T_base_body true, T_base_body used, the path, the camera's errors)`` of the patient
+    placed relaxed at the path's start; with the camera, the path is rescaled to its limb length."""
+    start = path.sample(path.s_start)
+    place(world, np.asarray(world.T_base_body, dtype=float), start)
+    if spec.registration == "camera":
+        from rehablfd.sim.cameras.wrist.register import register_for_exercise, registration_errors
+
+        # the limb length in the standard posture, then the body frame and the handle at the start
+        # (docs/registration.md); the world is left in the start posture
+        cam = register_for_exercise(world, start.position, start.quaternion, views=4, seed=spec.seed)
+        T_true, _ = registrations(world, True, start.position, spec.settled_registration)
+        path = plan.reference_path(ex, float(cam.limb_length_m), spec.scaled)  # the *estimated* limb length
+        return T_true, np.asarray(cam.T_base_body, dtype=float), path, registration_errors(world, cam)
+    if isinstance(spec.registration, bool):
+        T_true, T_reg = registrations(world, spec.registration, start.position, spec.settled_registration)
+        return T_true, T_reg, path, {}
+    raise ParameterError(f"registration: expected true, false or 'camera', got {spec.registration!r}")
+
+
+def simulate(
+    exercise: Exercise | str | Path,
+    spec: SimulationSpec,
+    *,
+    sink: LogSink | None = None,
+    should_stop: StopPoll | None = None,
+) -> SimulatedSession:
+    """Run one exercise on the simulated UR5e with a simulated patient.
+
+    Parameters
+    ----------
+    exercise : an :class:`Exercise` or the path of an exercise JSON file.
+    spec : what to run (:class:`SimulationSpec`).
+    sink : where the runtime writes the log incrementally (e.g. a session-store writer).
     should_stop : polled every step (:data:`rehablfd.runtime.StopPoll`); a stop ends the session
         through the runtime's stop path (``backend.stop()``, outcome ``aborted``) and skips the
         remaining repetitions (the web app's stop button).
-    sensor_fault : an F/T fault injected at the backend boundary
-        (:class:`~rehablfd.backends.faults.FaultyFtBackend`; the fault matrix).
-    **param_overrides : ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``, ``gamma``,
-        or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
-        ``k_restore``, ...).
 
     Raises
     ------
     ParameterError
         Unknown scenario, mode or parameter; an unreachable start pose; repetitions of an open path.
     """
-    from rehablfd.experiments.metrics import session_summary
-
     ex = _load(exercise)
-    scen = get_scenario(scenario)
-    reps = scen.repetitions if repetitions is None else int(repetitions)
-    if reps < 1:
-        raise ParameterError(f"repetitions: expected >= 1, got {reps}")
-    params = build_params(mode, ex.dmp.tau, param_overrides)
-    path = _path(ex, limb_length, scaled)
-    if reps > 1 and np.linalg.norm(path.goal_position - path.start_position) > CLOSED_PATH_TOL_M:
-        raise ParameterError(f"repetitions: {reps} repetitions need an exercise that ends where it starts "
-                             f"(out and back); this one ends {np.linalg.norm(path.goal_position - path.start_position):.3f} m away")
-    joint = main_joint or kinematics.main_joint_for(ex.name)
-    if behaviour is None:
-        scen.check_offered(joint, joint_holds or {}, mode_from_name(mode).name)
-    nominal_s = ex.dmp.tau / nominal_kappa(params)  # the demonstration's duration at pace κ
-    limit_s = max_duration_s if max_duration_s is not None else 4.0 * nominal_s + 5.0
-
-    patient = PatientSetup(limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg,
-                           seed=seed)
-    world = sim_world(patient)
-    run_corridor = corridor_from(corridor, corridor_k)
-    ctx = _scenario_context(mode, nominal_s, joint, path, limb_length, seed, frozenset(joint_holds or {}),
-                            run_corridor)
-    patient_behaviour = behaviour if behaviour is not None else scen.behaviour(ctx)
-    start = path.sample(path.s_start)
+    p = simulation_plan(ex, spec)
+    world = sim_world(spec.limb_length, PatientSetup().arm, spec.trunk_yaw_deg, spec.trunk_lean_deg, spec.seed)
+    run_corridor = plan.corridor_from(spec.corridor, spec.corridor_k)
+    ctx = _scenario_context(spec.mode, p.nominal_s, p.joint, p.path, spec.limb_length, spec.seed,
+                            frozenset(spec.joint_holds or {}), run_corridor)
+    patient_behaviour = spec.behaviour if spec.behaviour is not None else get_scenario(spec.scenario).behaviour(ctx)
     # register the seated patient (arm relaxed at the start pose), then place the robot there
-    place(world, np.asarray(world.T_base_body, dtype=float), start)
-    camera_errors: dict[str, float] = {}
-    if registration == "camera":
-        from rehablfd.sim.cameras.wrist.register import register_for_exercise, registration_errors
-
-        # the limb length in the standard posture, then the body frame and the handle at the start
-        # (docs/registration.md); the world is left in the start posture
-        cam = register_for_exercise(world, start.position, start.quaternion, views=4, seed=seed)
-        camera_errors = registration_errors(world, cam)
-        T_true, _ = registrations(world, True, start.position, settled_registration)
-        T_reg = np.asarray(cam.T_base_body, dtype=float)
-        path = _path(ex, float(cam.limb_length_m), scaled)  # scaled to the *estimated* limb length
-        start = path.sample(path.s_start)
-    elif isinstance(registration, bool):
-        T_true, T_reg = registrations(world, registration, start.position, settled_registration)
-    else:
-        raise ParameterError(f"registration: expected true, false or 'camera', got {registration!r}")
-    straps = place(world, T_reg, start, holds=joint_holds)
+    T_true, T_reg, path, camera_errors = _register(world, ex, spec, p.path)
+    straps = place(world, T_reg, path.sample(path.s_start), holds=spec.joint_holds)
     world.set_behaviour(with_holds(patient_behaviour, straps))
-    backend = _backend(world) if sensor_fault is None else FaultyFtBackend(_backend(world), sensor_fault)
+    backend = make_backend("mujoco", world=world, sensor_fault=spec.sensor_fault)
     T_world_base = np.asarray(world.T_world_base, dtype=float)
     recorder = Recorder(world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY)
-    setup = SessionSetup(path=path, corridor=run_corridor, params=params, T_base_body=T_reg,
-                         max_duration_s=limit_s, frozen_ft_after_s=FROZEN_FT_AFTER_S)
-    results: list[SessionResult] = []
+    setup = SessionSetup(path=path, corridor=run_corridor, params=p.params, T_base_body=T_reg,
+                         max_duration_s=p.limit_s, frozen_ft_after_s=FROZEN_FT_AFTER_S)
     with backend:
-        for rep in range(reps):
-            recorder.repetition = rep
-            r = run_session(backend, setup, sink=sink, hook=recorder, should_stop=should_stop)
-            results.append(r)
-            if r.outcome != "completed":
-                break
+        results = run_repetitions(backend, setup, p.repetitions, sink=sink, hook=recorder, should_stop=should_stop,
+                                  before=lambda rep: setattr(recorder, "repetition", rep))
     merged = merge_results(results)
     gt = recorder.arrays()
     demo = ex.dmp.rollout(ex.dmp.limb_length).positions
+    summary = _summary(ex, spec, p, merged, gt, path, demo, results, camera_errors)
+    onset = backend.onset_stamp if isinstance(backend, FaultyFtBackend) else None
+    return SimulatedSession(merged, summary, gt, path, demo, p.params, results, onset)
+
+
+def _summary(ex: Exercise, spec: SimulationSpec, p: SimulationPlan, merged: SessionResult, gt: dict[str, Array],
+             path: ReferencePath, demo: Array, results: list[SessionResult],
+             camera_errors: dict[str, float]) -> dict[str, Any]:
+    from rehablfd.experiments.metrics import session_summary
+
     summary = session_summary(
-        merged, gt, path, demo, limb_length=limb_length, demo_limb_length=ex.dmp.limb_length, main_joint=joint,
-        side=1.0, repetition_results=results,
+        merged, gt, path, demo, limb_length=spec.limb_length, demo_limb_length=ex.dmp.limb_length,
+        main_joint=p.joint, side=1.0, repetition_results=results,
     )
+    reg = spec.registration
     summary.update({
-        "exercise": ex.name, "mode": params.mode.name, "scenario": scenario, "limb_length_m": float(limb_length),
-        "trunk_yaw_deg": float(trunk_yaw_deg), "trunk_lean_deg": float(trunk_lean_deg), "seed": int(seed),
-        "registration": registration if isinstance(registration, str) else bool(registration),
-        "scaled": bool(scaled), "backend": "mujoco", "corridor": corridor is not None,
+        "exercise": ex.name, "mode": p.params.mode.name, "scenario": spec.scenario,
+        "limb_length_m": float(spec.limb_length), "trunk_yaw_deg": float(spec.trunk_yaw_deg),
+        "trunk_lean_deg": float(spec.trunk_lean_deg), "seed": int(spec.seed),
+        "registration": reg if isinstance(reg, str) else bool(reg),
+        "scaled": bool(spec.scaled), "backend": "mujoco", "corridor": spec.corridor is not None,
         **camera_errors,
     })
-    onset = backend.onset_stamp if isinstance(backend, FaultyFtBackend) else None
-    return SimulatedSession(merged, summary, gt, path, demo, params, results, onset)
+    return summary
 
 
 def _scenario_context(mode: str, nominal_s: float, joint: str | None, path: ReferencePath, limb_length: float,

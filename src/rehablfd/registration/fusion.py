@@ -45,6 +45,7 @@ from rehablfd.errors import ParameterError, RehabError
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.registration.arm_axes import ArmAxesParams, ArmJoints, cap_sphere, elbow_from_lines
 from rehablfd.registration.markers import HandleMarkers, refine_grasp_multiview
+from rehablfd.registration.result import Registration
 from rehablfd.registration.skeleton import ViewMeasurement
 
 Array = NDArray[np.float64]
@@ -107,10 +108,8 @@ class CameraRegistration:
     limb_sem_m: float
     grasp_sem_m: float
 
-    def registration(self, patient_id: str):  # type: ignore[no-untyped-def]
-        """The :class:`rehablfd.robot_session.Registration` (what ``rehab run`` reads)."""
-        from rehablfd.robot_session import Registration
-
+    def registration(self, patient_id: str) -> Registration:
+        """The :class:`~rehablfd.registration.result.Registration` (what ``rehab run`` reads)."""
         return Registration(patient_id, self.T_base_body.copy(), self.limb_length_m, self.arm)
 
 

@@ -12,8 +12,9 @@ import numpy as np
 from rehablfd import analysis
 from rehablfd.report import plots
 from rehablfd.report.html import Figure, Section, Table, write_report
+from rehablfd.runtime.log import ModeCode
 
-_STATE_NAMES = {0: "forward", 1: "reversing", 2: "halted", 3: "finished"}
+_STATE_NAMES = {int(code): code.name.lower() for code in ModeCode}
 
 
 def session_sections(
@@ -31,7 +32,7 @@ def session_sections(
     figures = [
         Figure(
             plots.force_corridor(
-                t, log["f_norm"], log["corridor_lo"], log["corridor_hi"], state == 1.0, log["progress"],
+                t, log["f_norm"], log["corridor_lo"], log["corridor_hi"], state == ModeCode.REVERSING, log["progress"],
                 title=f"{title}: interaction force vs GMR corridor",
             ),
             "Measured interaction-force magnitude against the GMR corridor (±kσ) at the current phase; "

@@ -1,4 +1,5 @@
-"""The session database's schema: the 500 Hz log's columns, the tables, the migrations.
+"""The session database's schema: the tables (the 500 Hz log's columns are the runtime's
+:data:`~rehablfd.runtime.log.LOG_COLUMNS`), the migrations.
 
 ``PRAGMA user_version`` holds the schema version; ``MIGRATIONS[i]`` takes a database from
 version ``i`` to ``i + 1`` (:meth:`rehablfd.store.db.SessionStore.open` runs them atomically).
@@ -6,27 +7,11 @@ version ``i`` to ``i + 1`` (:meth:`rehablfd.store.db.SessionStore.open` runs the
 
 from __future__ import annotations
 
-#: Columns of the 500 Hz session log, in order. Positions in the body frame [m], forces [N].
-LOG_COLUMNS: tuple[str, ...] = (
-    "t",  # controller time [s]
-    "s",  # phase
-    "s_dot",  # phase rate [1/s]
-    "progress",  # ln s / ln s_end: share of the demonstration's time (conventions.md)
-    "state",  # 0 forward, 1 reversing, 2 halted, 3 finished
-    "x", "y", "z",  # measured TCP position, body frame [m]
-    "x_ref", "y_ref", "z_ref",  # reference position at s, body frame [m]
-    "fx", "fy", "fz",  # measured force, patient on robot, body frame [N]
-    "f_norm",  # |f| [N]
-    "f_t",  # tangential effort after the deadband [N]
-    "f_o",  # |orthogonal force| [N]
-    "corridor_lo", "corridor_hi",  # GMR corridor at s [N] (NaN without a model)
-    "vx", "vy", "vz",  # commanded linear velocity, body frame [m/s]
-    "tunnel_dev",  # distance of the TCP from the reference path point [m]
-)
+from rehablfd.runtime.log import LOG_COLUMNS, Outcome
 
 SCHEMA_VERSION = 3
 #: outcomes a session can end with (``running`` until then)
-OUTCOMES = ("completed", "halted", "timeout", "aborted", "interrupted", "crashed")
+OUTCOMES: tuple[str, ...] = tuple(o.value for o in Outcome)
 #: the reason recorded for a session ended by Ctrl-C (SIGINT)
 INTERRUPTED_REASON = "interrupted by the operator (SIGINT)"
 

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from rehablfd import analysis
 from rehablfd.errors import ParameterError
+from rehablfd.runtime.log import Outcome
 from rehablfd.store.schema import INTERRUPTED_REASON, LOG_COLUMNS, OUTCOMES
 
 if TYPE_CHECKING:
@@ -98,8 +99,8 @@ class SessionWriter:
         ends, and the next open marks it ``crashed``)."""
         try:
             if isinstance(exc, KeyboardInterrupt):
-                self.finish("interrupted", INTERRUPTED_REASON)
+                self.finish(Outcome.INTERRUPTED, INTERRUPTED_REASON)
             else:
-                self.finish("aborted", f"{type(exc).__name__}: {exc}")
+                self.finish(Outcome.ABORTED, f"{type(exc).__name__}: {exc}")
         except (sqlite3.Error, OSError):
             pass

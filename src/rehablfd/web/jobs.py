@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from rehablfd.errors import ParameterError, RehabError
+from rehablfd.runtime.log import LOG_COLUMNS, Outcome
 from rehablfd.store.clinic import ClinicStore
-from rehablfd.store.db import LOG_COLUMNS
 from rehablfd.web.config import WebConfig
 
 #: live samples sent to the page per simulated second (the log itself is 500 Hz) [Hz]
@@ -297,7 +297,7 @@ class SessionRunner:
             except ParameterError:
                 if not job.stop.is_set():
                     raise
-                self._set(job, status="done", outcome="aborted",
+                self._set(job, status="done", outcome=Outcome.ABORTED,
                           halt_reason="stopped by the operator during the calibration (nothing recorded)")
                 return
             model = calibrate(exercise, mode=req.mode, record=record)
@@ -306,7 +306,7 @@ class SessionRunner:
         else:
             cal_id, model = cal[0], ForceModel.from_dict(json.loads(cal[1]))
         if job.stop.is_set():
-            self._set(job, status="done", outcome="aborted", halt_reason="stopped by the operator before the start")
+            self._set(job, status="done", outcome=Outcome.ABORTED, halt_reason="stopped by the operator before the start")
             return
         writer = store.start_session(mode=req.mode, params={k: str(v) for k, v in req.params.items()},
                                      backend="mujoco", scenario=req.scenario, patient_id=req.patient_id,
@@ -318,9 +318,9 @@ class SessionRunner:
                                        seed=req.seed, corridor=model, sink=sink, should_stop=job.stop.is_set,
                                        main_joint=req.main_joint or None, **dict[str, Any](req.params))
         except BaseException as exc:
-            writer.finish("crashed", f"{type(exc).__name__}: {exc}"[:300])
+            writer.finish(Outcome.CRASHED, f"{type(exc).__name__}: {exc}"[:300])
             raise
-        outcome = session.result.outcome if session.result.outcome != "timeout" else "aborted"
+        outcome = session.result.outcome if session.result.outcome != Outcome.TIMEOUT else Outcome.ABORTED
         summary = {k: v for k, v in session.summary.items() if k != "events"}
         writer.finish(outcome, session.result.halt_reason, summary)
         store.audit(req.user_id, "session ended", req.patient_id, f"session {writer.session_id}: {outcome}")

@@ -6,6 +6,7 @@ import datetime as dt
 import math
 from typing import Any
 
+from rehablfd.runtime.log import Outcome
 from rehablfd.store.clinic import ClinicStore
 
 CSV_COLUMNS: tuple[str, ...] = (
@@ -40,7 +41,7 @@ def session_rows(store: ClinicStore, patient_id: str) -> list[dict[str, Any]]:
             "main_joint": sm.get("main_joint") or "",
             "rom_deg": _num(sm.get("rom_deg")),
             "reversals": sm.get("reversals") if isinstance(sm.get("reversals"), int) else None,
-            "halts": 1 if s.outcome == "halted" else 0,
+            "halts": 1 if s.outcome == Outcome.HALTED else 0,
             "mean_effort_n": _num(store.mean_abs_log(s.id, "f_t")),
             "peak_force_n": _num(sm.get("peak_force_n")),
             "progress_final": _num(sm.get("progress_final")),

@@ -128,8 +128,8 @@ def patient_page(request: Request, patient_id: str, user: User = Depends(therapi
 def _check_assignment(exercise_json: str, patient: Any, mode: str, params: dict[str, float], main_joint: str) -> None:
     """Refuse parameters outside the validated presets, and an exercise beyond the patient's ROM limits."""
     from rehablfd.experiments import kinematics
-    from rehablfd.experiments.session import build_params
     from rehablfd.learning.exercise import exercise_from_dict
+    from rehablfd.session.plan import build_params
 
     ex = exercise_from_dict(json.loads(exercise_json))
     build_params(mode, ex.dmp.tau, params)  # ParameterError outside the presets' ranges

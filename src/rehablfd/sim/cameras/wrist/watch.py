@@ -21,7 +21,6 @@ from rehablfd.geometry import frames
 from rehablfd.registration.handeye import HandEye
 from rehablfd.registration.people import StillImagePose
 from rehablfd.registration.skeleton import ViewRejected, measure_trunk
-from rehablfd.registration.trunk_watch import TrunkWatch, TrunkWatchConfig
 from rehablfd.sim.cameras.wrist.patient import patient_scene
 from rehablfd.sim.cameras.wrist.register import viewing_poses
 from rehablfd.sim.cameras.wrist.scene import HandleInScene, SceneContent, WristCameraRenderer
@@ -98,34 +97,3 @@ class SimTrunkCamera:
 
     def close(self) -> None:
         self._detector.close()
-
-
-def watched_session(world: Any, exercise: Any, T_base_body_ref: Array, hand_eye: HandEye, *,
-                    motion: Callable[[Any], Motion] | None = None, config: TrunkWatchConfig | None = None,
-                    alpha: float = 1.0, sink: Any = None) -> tuple[Any, TrunkWatch]:
-    """Run ``exercise`` (passive) on ``world`` with the trunk watch; ``(SessionResult, watch)``.
-
-    The world is reset with the TCP at the path's start (body frame of ``T_base_body_ref``).
-    """
-    from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
-    from rehablfd.robot_session import build_params
-    from rehablfd.runtime import SessionSetup, run_session
-
-    limb = float(world.patient.limb_length)
-    path = exercise.dmp.reference_path(limb)
-    T_rest_used = frames.invert(np.asarray(world.T_base_body, float)) @ T_base_body_ref
-    from rehablfd.geometry import quaternion as quat
-
-    start = path.sample(path.s_start)
-    world.reset(frames.apply(T_rest_used, start.position),
-                quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion))
-    camera = SimTrunkCamera(world, hand_eye, motion(world) if motion is not None else None)
-    watch = TrunkWatch(T_base_body_ref, camera, config, sink)
-    setup = SessionSetup(path=path, corridor=None, params=build_params("passive", exercise, alpha=alpha),
-                         T_base_body=T_base_body_ref, max_duration_s=4.0 * exercise.dmp.tau + 5.0)
-    try:
-        with MujocoUR5eBackend(world) as backend:
-            result = run_session(backend, setup, sink=sink, hook=watch.hook, should_stop=watch.should_stop)
-    finally:
-        camera.close()
-    return result, watch

@@ -6,7 +6,7 @@ One loop for every backend (MuJoCo or a real UR5e)::
     measured = to_body(reading)                  # through T_body_base (the registration)
     result   = control.step(state, measured, ...)  # pure
     backend.send(to_base(result.command))        # base frame, speedL-like
-    sink.append(log row); sink.event(...)        # incremental (≤ 1 s lost on a crash)
+    sink.append(log row); sink.event(...)        # the twist sent; incremental (≤ 1 s lost on a crash)
     backend.wait_period()                        # sim: physics; robot: RTDE waitPeriod
 
 Every exit path — finished, halted, time limit, operator stop, exception, Ctrl-C — goes through
@@ -39,17 +39,16 @@ from rehablfd.control.types import (
 )
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
-from rehablfd.geometry import quaternion as quat
 from rehablfd.learning.reference import ReferencePath
-from rehablfd.store.db import LOG_COLUMNS
+from rehablfd.runtime.clock import StepClock
+from rehablfd.runtime.convert import BodyFrameConverter
+from rehablfd.runtime.log import LOG_COLUMNS, Outcome, log_row
 
 Array = NDArray[np.float64]
 
-_MODE_CODE = {Mode.FORWARD: 0.0, Mode.REVERSING: 1.0, Mode.HALTED: 2.0, Mode.FINISHED: 3.0}
-
 
 class LogSink(Protocol):
-    """Where the runtime writes the session as it goes (e.g. :class:`rehablfd.store.db.SessionWriter`)."""
+    """Where the runtime writes the session as it goes (e.g. :class:`rehablfd.store.writer.SessionWriter`)."""
 
     def append(self, row: list[float]) -> None: ...
 
@@ -127,9 +126,9 @@ class FrozenWrenchWatch:
 
 @dataclass
 class SessionResult:
-    """What happened. ``log`` holds the :data:`~rehablfd.store.db.LOG_COLUMNS` as arrays."""
+    """What happened. ``log`` holds the :data:`~rehablfd.runtime.log.LOG_COLUMNS` as arrays."""
 
-    outcome: str  # completed | halted | timeout | aborted
+    outcome: Outcome  # completed | halted | timeout | aborted
     halt_reason: str
     events: list[Event]
     log: dict[str, Array]
@@ -138,120 +137,6 @@ class SessionResult:
     duration_s: float
     compute_us: dict[str, float] = field(default_factory=dict)
     final_state: ControllerState | None = None
-
-
-class BodyFrameConverter:
-    """Readings base → body and commands body → base through ``T_base_body`` (conventions.md).
-
-    Runs twice per control period, so it works on plain floats and single matrix products
-    (numpy's per-call overhead dominates for 3- and 4-vectors; ``ndarray.dot`` costs about a
-    third of ``@`` on them with numpy 1.26)."""
-
-    def __init__(self, T_base_body: Array) -> None:
-        self.T_base_body = frames.check_transform(T_base_body, "T_base_body")
-        self.T_body_base = frames.invert(self.T_base_body)
-        self._R_body_base = self.T_body_base[:3, :3]
-        self._R_base_body = self.T_base_body[:3, :3]
-        self._RT_body_base = np.ascontiguousarray(self._R_body_base.T)  # rows @ R^T = (R @ v) per row
-        self._p_body_base = self.T_body_base[:3, 3].copy()
-        self._q_body_base = quat.from_matrix(self._R_body_base)
-        self._q_body_base_floats = tuple(self._q_body_base.tolist())
-        # command rows (linear, angular) @ R_base_body^T
-        self._RT_base_body = np.ascontiguousarray(self._R_base_body.T)
-
-    def measurement(self, reading: RobotReading) -> Measurement:
-        p = self._R_body_base.dot(np.asarray(reading.tcp_position, float)) + self._p_body_base
-        # Hamilton product q_body_base * q_base_tcp (quaternion.multiply for one pair)
-        w1, x1, y1, z1 = self._q_body_base_floats
-        w2, x2, y2, z2 = np.asarray(reading.tcp_quaternion, float).tolist()
-        q = np.array((w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                      w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                      w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2))
-        wrench = np.asarray(reading.wrench, float)
-        if wrench.shape[0] >= 6:
-            ft = wrench[:6].reshape(2, 3).dot(self._RT_body_base)  # rows: force, torque (body axes)
-            f, tq = ft[0], ft[1]
-        else:
-            f, tq = self._R_body_base.dot(wrench[:3]), None
-        return Measurement(stamp=float(reading.stamp), position=p, quaternion=q, force=f, torque=tq)
-
-    def twist_to_base(self, linear: Array, angular: Array) -> Array:
-        out = np.empty(6)
-        out[:3] = linear
-        out[3:] = angular
-        return out.reshape(2, 3).dot(self._RT_base_body).reshape(6)
-
-    def point_to_base(self, p_body: Array) -> Array:
-        return frames.apply(self.T_base_body, p_body)
-
-
-def log_row(result: StepResult, measured: Measurement) -> list[float]:
-    """One row of :data:`LOG_COLUMNS` from a step's output."""
-    st, d, cmd = result.state, result.diagnostics, result.command
-    p = np.asarray(measured.position, dtype=float).reshape(-1)
-    f = np.asarray(measured.force, dtype=float).reshape(-1)
-    px, py, pz = p.tolist() if p.shape == (3,) else (math.nan,) * 3
-    fx, fy, fz = f.tolist() if f.shape == (3,) else (math.nan,) * 3
-    fo = d.f_o
-    rp = d.ref_position
-    vx, vy, vz = np.asarray(cmd.linear, dtype=float).tolist()
-    return [
-        st.t, st.s, st.s_dot, d.progress, _MODE_CODE[st.mode],
-        px, py, pz,
-        float(rp[0]), float(rp[1]), float(rp[2]),
-        fx, fy, fz,
-        d.force_norm, d.f_t, math.sqrt(fo[0] ** 2 + fo[1] ** 2 + fo[2] ** 2),
-        d.corridor_lower, d.corridor_upper,
-        vx, vy, vz,
-        d.position_error,
-    ]
-
-
-#: one step integrates at most this many periods (one late package does not make the phase jump;
-#: the staleness check halts on longer gaps), and at least this many (the controller needs dt > 0)
-MAX_STEP_PERIODS = 5.0
-MIN_STEP_PERIODS = 0.25
-
-
-class StepClock:
-    """The time [s] each control step integrates: the robot clock's advance (stamp differences).
-
-    A real robot moves for the wall-clock time between two ``speedL`` commands, not for the
-    nominal period: a loop that runs slower than 500 Hz and integrates the phase with the nominal
-    2 ms lets the arm run ahead of its reference by the ratio (measured with ur_rtde 1.6.5 and the
-    controller emulator on a loaded 2-core machine: 3.1 ms a step, the arm 1.6x ahead, a tunnel
-    exit after 4 s; docs/robot.md). Rules, per reading:
-
-    * a stamp within 1 % of one period after the previous one (a simulation, a punctual robot):
-      exactly ``period``, so fixed-step backends are bit-identical;
-    * a repeated stamp (no new data): ``period``, owed back from the next advance, so that the
-      controller's clock still runs ahead of a frozen stamp and the staleness check trips as before;
-    * otherwise the advance less what is owed, clipped to ``[MIN_STEP_PERIODS, MAX_STEP_PERIODS]``
-      periods (time credited below the advance is owed too);
-    * a stamp that is not a number: ``period``.
-    """
-
-    def __init__(self, first_stamp: float, period: float) -> None:
-        self.period = float(period)
-        self.previous = float(first_stamp) - self.period
-        self.owed = 0.0
-
-    def dt(self, stamp: float) -> float:
-        period = self.period
-        delta = float(stamp) - self.previous
-        if delta - delta != 0.0:  # NaN or inf
-            return period
-        self.previous = float(stamp)
-        if delta <= 0.0:
-            self.owed += period
-            return period
-        if self.owed == 0.0 and abs(delta - period) <= 0.01 * period:
-            return period
-        target = delta - self.owed
-        dt = min(max(target, MIN_STEP_PERIODS * period), MAX_STEP_PERIODS * period)
-        self.owed = max(0.0, dt - target)
-        return dt
 
 
 def run_session(
@@ -278,7 +163,7 @@ def run_session(
     events: list[Event] = []
     compute: list[float] = []
     overruns = 0
-    outcome, reason = "timeout", ""
+    outcome, reason = Outcome.TIMEOUT, ""
     finished_at: float | None = None
     frozen = FrozenWrenchWatch(setup.frozen_ft_after_s, dt)
     reading = backend.read()
@@ -299,12 +184,11 @@ def run_session(
             state = result.state
             sent = backend.send(conv.twist_to_base(result.command.linear, result.command.angular),
                                 result.command.acceleration)
-            del sent
             elapsed = wall_clock() - c0
             compute.append(elapsed)
             if elapsed > dt:
                 overruns += 1
-            row = log_row(result, measured)
+            row = log_row(result, measured, conv.linear_to_body(sent))
             rows.append(row)
             if sink is not None:
                 sink.append(row)
@@ -318,20 +202,20 @@ def run_session(
                 hook(reading, result)
             if state.mode is Mode.HALTED:
                 backend.stop()
-                outcome, reason = "halted", (f"backend fault: {reading.fault}" if reading.fault else state.halt_reason)
+                outcome, reason = Outcome.HALTED, (f"backend fault: {reading.fault}" if reading.fault else state.halt_reason)
                 break
             if state.mode is Mode.FINISHED:
                 finished_at = state.t if finished_at is None else finished_at
                 if state.t - finished_at >= setup.settle_after_finish_s:
-                    outcome = "completed"
+                    outcome = Outcome.COMPLETED
                     break
             if state.t - t_start >= setup.max_duration_s:
-                outcome, reason = "timeout", f"not finished after {setup.max_duration_s:g} s"
+                outcome, reason = Outcome.TIMEOUT, f"not finished after {setup.max_duration_s:g} s"
                 break
             if should_stop is not None:
                 stop = should_stop()
                 if stop:
-                    outcome, reason = "aborted", stop if isinstance(stop, str) else OPERATOR_STOP
+                    outcome, reason = Outcome.ABORTED, stop if isinstance(stop, str) else OPERATOR_STOP
                     break
             backend.wait_period()
             reading = backend.read()
@@ -339,7 +223,7 @@ def run_session(
         backend.stop()
         if sink is not None:
             try:
-                sink.event(state.t, "aborted", f"{type(exc).__name__}: {exc}")
+                sink.event(state.t, Outcome.ABORTED.value, f"{type(exc).__name__}: {exc}")
                 sink.flush()
             except Exception:  # noqa: BLE001, S110 - the log must not hide the original error
                 pass

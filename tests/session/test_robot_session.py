@@ -13,17 +13,12 @@ from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 from rehablfd.cli import cmd_run
 from rehablfd.cli.main import main
 from rehablfd.errors import HardwareError, InputFileError, ParameterError, RehabError
+from rehablfd.files import file_sha256
 from rehablfd.geometry import frames
-from rehablfd.robot_session import (
-    RunOptions,
-    file_sha256,
-    first_run_params,
-    load_calibration,
-    load_registration,
-    prepare,
-    run_robot_session,
-    save_calibration,
-)
+from rehablfd.learning.exercise import load_calibration, save_calibration
+from rehablfd.session.files import load_registration
+from rehablfd.session.plan import first_run_params
+from rehablfd.session.run import RunOptions, prepare, run_robot_session
 from rehablfd.store import SessionStore
 
 HOST = "192.0.2.20"  # TEST-NET-1, never contacted
