@@ -168,13 +168,14 @@ def _sim_backend(prep: Any) -> tuple[Any, Any]:
     from rehablfd.backends.factory import make_backend, sim_world
 
     arm = (prep.registration.arm if prep.registration else None) or "right"
+    path = prep.exercise.dmp.reference_path(prep.limb_length_m)
     try:
         world = sim_world(prep.limb_length_m, arm)
+        world.reset(path.start_position, path.sample(path.s_start).quaternion)
+        backend = make_backend("mujoco", world=world)
     except MissingDependencyError as exc:
         raise MissingDependencyError(f"--robot sim: {exc}") from None
-    path = prep.exercise.dmp.reference_path(prep.limb_length_m)
-    world.reset(path.start_position, path.sample(path.s_start).quaternion)
-    return make_backend("mujoco", world=world), np.asarray(world.T_base_body, dtype=float)
+    return backend, np.asarray(world.T_base_body, dtype=float)
 
 
 def _store_session(args: argparse.Namespace, prep: Any) -> tuple[Any, int, bool]:

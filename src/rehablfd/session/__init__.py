@@ -2,7 +2,7 @@
 
 * :mod:`~rehablfd.session.files` — the exercise, calibration and registration files, checked
 * :mod:`~rehablfd.session.plan` — controller parameters, corridor, path, limits, start placement
-* :mod:`~rehablfd.session.dialogue` — what the operator is asked and told (nothing in simulation)
+* :mod:`~rehablfd.session.dialogue` — what the operator is asked and told (a simulation asks nothing)
 * :mod:`~rehablfd.session.rest` — zeroing at rest and the drift check between repetitions
 * :mod:`~rehablfd.session.run` — the flow: plan → backend → runtime loop per repetition → results
 * :mod:`~rehablfd.session.watch` — a simulated session under the trunk watch

@@ -1,9 +1,9 @@
 """What the operator is asked and told during a session.
 
 On the robot every step that needs a person (handle unloaded, patient attached, start motion) is an
-explicit question; ``--yes`` answers them for scripted runs with no patient attached. A simulation
-asks nothing: :class:`Unattended` answers yes and keeps quiet unless given somewhere to say things.
-No question is ever asked after the first motion command.
+explicit question; ``--yes`` answers them for scripted runs with no patient attached. A simulated
+session (:func:`rehablfd.experiments.session.simulate`) has no operator and asks nothing. No
+question is ever asked after the first motion command.
 """
 
 from __future__ import annotations
@@ -61,21 +61,6 @@ class Operator:
 
     def confirm(self, question: str) -> bool:
         return self.assume_yes or confirm(self.ask, question)
-
-
-@dataclass(frozen=True)
-class Unattended:
-    """A simulation: nothing is asked (every question is a yes); ``tell`` (None: silence) hears
-    what would be said."""
-
-    tell: Say | None = None
-
-    def say(self, text: str) -> None:
-        if self.tell is not None:
-            self.tell(text)
-
-    def confirm(self, question: str) -> bool:
-        return True
 
 
 def twist_table(twists: Array) -> list[str]:
