@@ -200,23 +200,14 @@ def run_session(
                 sink.event(state.t, "backend_fault", reading.fault)
             if hook is not None:
                 hook(reading, result)
-            if state.mode is Mode.HALTED:
-                backend.stop()
-                outcome, reason = Outcome.HALTED, (f"backend fault: {reading.fault}" if reading.fault else state.halt_reason)
+            if state.mode is Mode.FINISHED and finished_at is None:
+                finished_at = state.t
+            ending = _ending(state, reading, setup, t_start, finished_at, should_stop)
+            if ending is not None:
+                outcome, reason = ending
+                if outcome is Outcome.HALTED:
+                    backend.stop()
                 break
-            if state.mode is Mode.FINISHED:
-                finished_at = state.t if finished_at is None else finished_at
-                if state.t - finished_at >= setup.settle_after_finish_s:
-                    outcome = Outcome.COMPLETED
-                    break
-            if state.t - t_start >= setup.max_duration_s:
-                outcome, reason = Outcome.TIMEOUT, f"not finished after {setup.max_duration_s:g} s"
-                break
-            if should_stop is not None:
-                stop = should_stop()
-                if stop:
-                    outcome, reason = Outcome.ABORTED, stop if isinstance(stop, str) else OPERATOR_STOP
-                    break
             backend.wait_period()
             reading = backend.read()
     except BaseException as exc:
@@ -234,20 +225,39 @@ def run_session(
     if sink is not None:
         sink.flush()
     arr = np.asarray(rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
-    log = {name: arr[:, i].copy() for i, name in enumerate(LOG_COLUMNS)}
-    us = np.asarray(compute) * 1e6
     return SessionResult(
         outcome=outcome,
         halt_reason=reason,
         events=events,
-        log=log,
+        log={name: arr[:, i].copy() for i, name in enumerate(LOG_COLUMNS)},
         steps=len(rows),
         overruns=overruns,
         duration_s=float(state.t - t_start),
-        compute_us={
-            "p50": float(np.percentile(us, 50)) if us.size else float("nan"),
-            "p99": float(np.percentile(us, 99)) if us.size else float("nan"),
-            "max": float(us.max()) if us.size else float("nan"),
-        },
+        compute_us=_percentiles_us(compute),
         final_state=state,
     )
+
+
+def _ending(state: ControllerState, reading: RobotReading, setup: SessionSetup, t_start: float,
+            finished_at: float | None, should_stop: StopPoll | None) -> tuple[Outcome, str] | None:
+    """How the session ends after this step (outcome, reason), or None to go on: a halt, the goal
+    held for the settle time, the time limit, a stop request — checked in that order."""
+    if state.mode is Mode.HALTED:
+        return Outcome.HALTED, (f"backend fault: {reading.fault}" if reading.fault else state.halt_reason)
+    if state.mode is Mode.FINISHED and finished_at is not None and state.t - finished_at >= setup.settle_after_finish_s:
+        return Outcome.COMPLETED, ""
+    if state.t - t_start >= setup.max_duration_s:
+        return Outcome.TIMEOUT, f"not finished after {setup.max_duration_s:g} s"
+    if should_stop is not None:
+        stop = should_stop()
+        if stop:
+            return Outcome.ABORTED, stop if isinstance(stop, str) else OPERATOR_STOP
+    return None
+
+
+def _percentiles_us(compute_s: list[float]) -> dict[str, float]:
+    """p50, p99 and max [µs] of the loop's compute times [s] (NaN when none)."""
+    us = np.asarray(compute_s) * 1e6
+    if not us.size:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+    return {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
