@@ -1,10 +1,13 @@
 """One simulated session: an exercise, a simulated patient, a scenario, the 500 Hz runtime.
 
-:func:`simulate_session` is the whole pipeline of ``rehab simulate``::
+:func:`simulate` (``simulate_session`` takes the same settings by name) is the whole pipeline of
+``rehab simulate``; its plan is the robot's (:mod:`rehablfd.session.plan`)::
 
-    exercise (DMP) ──► reference path scaled to the patient's limb length (body frame)
-    PatientSpec + SimWorld (MuJoCo UR5e + seated patient) ──► registration T_base_body
-    scenario ──► the patient's behaviour;  runtime.run_session(MujocoUR5eBackend, setup, hook)
+    SimulationSpec ──► simulation_plan: controller parameters, path scaled to the patient's limb
+                       length (body frame), repetitions, duration limit
+    backends.factory.sim_world (MuJoCo UR5e + seated patient) ──► registration T_base_body
+    scenario ──► the patient's behaviour
+    session.run.run_repetitions(make_backend("mujoco", world), setup, hook=Recorder)
     hook: behaviour context (u_t in the world, progress, repetition) + ground truth at 50 Hz
     ──► SimulatedSession(result, ground_truth, summary)
 
