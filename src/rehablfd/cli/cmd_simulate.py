@@ -161,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.experiments.kinematics import main_joint_for
     from rehablfd.experiments.outputs import write_session_outputs
     from rehablfd.experiments.scenarios import get_scenario
-    from rehablfd.experiments.session import simulate_session
+    from rehablfd.experiments.session import SimulationSpec, simulate
     from rehablfd.learning.exercise import load_exercise
     from rehablfd.runtime.log import Outcome
 
@@ -205,11 +205,12 @@ def run(args: argparse.Namespace) -> int:
         writer = store.start_session(mode=mode, params=dict(overrides), backend="mujoco", scenario=args.scenario,
                                      defer=True)
     try:
-        session = simulate_session(
-            exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
-            trunk_lean_deg=args.trunk_lean_deg, scenario=args.scenario, seed=args.seed, corridor=model,
-            corridor_k=args.corridor_k, sink=writer, registration=args.registration, scaled=not args.unscaled,
-            repetitions=args.repetitions, joint_holds=_args.straps(args.strap), **overrides)
+        spec = SimulationSpec(
+            mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg,
+            scenario=args.scenario, seed=args.seed, corridor=model, corridor_k=args.corridor_k,
+            registration=args.registration, scaled=not args.unscaled, repetitions=args.repetitions,
+            joint_holds=_args.straps(args.strap), params=overrides)
+        session = simulate(exercise, spec, sink=writer)
         if writer is not None:
             outcome = session.result.outcome if session.result.outcome != Outcome.TIMEOUT else Outcome.ABORTED
             summary = {k: v for k, v in session.summary.items() if k != "events"}

@@ -279,7 +279,7 @@ class SessionRunner:
             calibrate,
             record_calibration,
         )
-        from rehablfd.experiments.session import simulate_session
+        from rehablfd.experiments.session import SimulationSpec, simulate
         from rehablfd.learning.exercise import exercise_from_dict
         from rehablfd.learning.force_model import ForceModel
         from rehablfd.report.session_report import write_session_report
@@ -314,9 +314,9 @@ class SessionRunner:
         self._set(job, status="running", session_id=writer.session_id)
         sink = LiveSink(writer, job, round(500.0 / LIVE_RATE_HZ), self.config.realtime, self.config.sim_speed)
         try:
-            session = simulate_session(exercise, mode=req.mode, limb_length=req.limb_length_m, scenario=req.scenario,
-                                       seed=req.seed, corridor=model, sink=sink, should_stop=job.stop.is_set,
-                                       main_joint=req.main_joint or None, **dict[str, Any](req.params))
+            spec = SimulationSpec(mode=req.mode, limb_length=req.limb_length_m, scenario=req.scenario, seed=req.seed,
+                                  corridor=model, main_joint=req.main_joint or None, params=dict(req.params))
+            session = simulate(exercise, spec, sink=sink, should_stop=job.stop.is_set)
         except BaseException as exc:
             writer.finish(Outcome.CRASHED, f"{type(exc).__name__}: {exc}"[:300])
             raise
