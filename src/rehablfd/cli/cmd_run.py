@@ -375,7 +375,7 @@ def run(args: argparse.Namespace) -> int:
             watcher.sink = w  # the trunk watch's events go to this session's log (control thread)
         return w
 
-    def make_backend(factor: float, prepared: Any) -> tuple[Any, Any]:
+    def backend_for(factor: float, prepared: Any) -> tuple[Any, Any]:
         if args.robot == "sim":
             return _sim_backend(prepared)
         return _ur5e_backend(args, factor), None
@@ -384,7 +384,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with _terminate_as_exit(), _trunk_watch(args, prep, hand_eye) as watcher:
             results = run_robot_session(
-                opt, make_backend, prepared=prep, first_run=first_run, open_sink=open_sink,
+                opt, backend_for, prepared=prep, first_run=first_run, open_sink=open_sink,
                 hook=watcher.hook if watcher is not None else None,
                 should_stop=watcher.should_stop if watcher is not None else None,
             )
