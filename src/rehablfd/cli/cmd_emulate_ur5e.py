@@ -78,21 +78,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write the emulator's counters and period timing here when it stops")
 
 
-def _sim_modules() -> Any:
+def _sim_modules() -> tuple[Any, Any, Any]:
     try:
         from rehablfd.experiments import placement, session
+        from rehablfd.session import plan
     except ModuleNotFoundError as exc:
         from rehablfd.errors import MissingDependencyError
 
         raise MissingDependencyError(f"rehab emulate-ur5e needs '{exc.name}': pip install 'rehab-lfd[sim,robot]'") from exc
-    return placement, session
+    return placement, session, plan
 
 
 def scenario_behaviour(args: argparse.Namespace, exercise: Any, path: Any) -> Any:
     """The patient's behaviour for the options, with the scenario's context as ``rehab simulate``
     builds it: the main joint from the exercise's name (its lever arm and direction size the
     joint scenarios), the corridor of ``--calibration`` when given (it sizes the disturbances)."""
-    _, session = _sim_modules()
+    _, session, plan = _sim_modules()
     from rehablfd.experiments import kinematics
     from rehablfd.experiments.scenarios import get_scenario
 
@@ -101,8 +102,8 @@ def scenario_behaviour(args: argparse.Namespace, exercise: Any, path: Any) -> An
         from rehablfd.files import file_sha256
         from rehablfd.learning.exercise import load_calibration
 
-        corridor = session.corridor_from(load_calibration(args.calibration, None, file_sha256(args.exercise)))
-    params = session.build_params(args.mode, exercise.dmp.tau, {})
+        corridor = plan.corridor_from(load_calibration(args.calibration, None, file_sha256(args.exercise)))
+    params = plan.build_params(args.mode, exercise.dmp.tau, {})
     ctx = session._scenario_context(args.mode, exercise.dmp.tau / session.nominal_kappa(params),
                                     kinematics.main_joint_for(exercise.name), path, args.patient_limb_length,
                                     args.seed, frozenset(), corridor)
@@ -120,7 +121,7 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
 
     if not 0.35 <= args.patient_limb_length <= 0.85:
         raise ParameterError(f"--patient-limb-length: {args.patient_limb_length:g} m is outside 0.35..0.85")
-    placement, session = _sim_modules()
+    placement, _, _ = _sim_modules()
     view = None
     if args.exercise is not None:
         from rehablfd.learning.exercise import load_exercise
@@ -128,7 +129,7 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
         ex = load_exercise(args.exercise)
         path = ex.dmp.reference_path(args.patient_limb_length)
         behaviour = scenario_behaviour(args, ex, path)  # bad options are refused before the world is built
-        world = placement.sim_world(session.PatientSetup(limb_length=args.patient_limb_length, arm=args.arm,
+        world = placement.sim_world(placement.PatientSetup(limb_length=args.patient_limb_length, arm=args.arm,
                                                          seed=args.seed))
         T_base_body = np.asarray(world.T_base_body, dtype=float).copy()
         placement.place(world, T_base_body, path.sample(path.s_start))
@@ -137,7 +138,7 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     elif args.scenario != "nominal" or args.mode != "passive" or args.calibration is not None:
         raise ParameterError("--scenario / --mode / --calibration need --exercise (the patient pushes along its path)")
     else:
-        world = placement.sim_world(session.PatientSetup(limb_length=args.patient_limb_length, arm=args.arm,
+        world = placement.sim_world(placement.PatientSetup(limb_length=args.patient_limb_length, arm=args.arm,
                                                          seed=args.seed))
         T_base_body = np.asarray(world.T_base_body, dtype=float).copy()
         world.reset()
@@ -187,7 +188,8 @@ def run(args: argparse.Namespace) -> int:
     emulator = Ur5eEmulator(controller, host=args.host, idle_timeout_s=args.idle_timeout,
                             fault_schedule=list(args.fault), realtime_priority=args.realtime)
     if args.registration_out is not None:
-        from rehablfd.robot_session import Registration, save_registration
+        from rehablfd.registration.result import Registration
+        from rehablfd.session.files import save_registration
 
         save_registration(args.registration_out,
                           Registration(args.patient, T_base_body, args.patient_limb_length, args.arm))

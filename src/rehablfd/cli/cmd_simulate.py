@@ -161,8 +161,9 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.experiments.kinematics import main_joint_for
     from rehablfd.experiments.outputs import write_session_outputs
     from rehablfd.experiments.scenarios import get_scenario
-    from rehablfd.experiments.session import simulate_session
+    from rehablfd.experiments.session import SimulationSpec, simulate
     from rehablfd.learning.exercise import load_exercise
+    from rehablfd.runtime.log import Outcome
 
     exercise = load_exercise(args.exercise)
     scenario = get_scenario(args.scenario)
@@ -177,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
         overrides["alpha"] = args.alpha
     if args.k_restore is not None:
         overrides["k_restore"] = args.k_restore
-    from rehablfd.experiments.session import build_params
+    from rehablfd.session.plan import build_params
 
     build_params(mode, exercise.dmp.tau, overrides)  # a refused parameter stops here: no work, no file, no session
     from rehablfd.sim.patient import PatientSpec
@@ -204,13 +205,14 @@ def run(args: argparse.Namespace) -> int:
         writer = store.start_session(mode=mode, params=dict(overrides), backend="mujoco", scenario=args.scenario,
                                      defer=True)
     try:
-        session = simulate_session(
-            exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
-            trunk_lean_deg=args.trunk_lean_deg, scenario=args.scenario, seed=args.seed, corridor=model,
-            corridor_k=args.corridor_k, sink=writer, registration=args.registration, scaled=not args.unscaled,
-            repetitions=args.repetitions, joint_holds=_args.straps(args.strap), **overrides)
+        spec = SimulationSpec(
+            mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg,
+            scenario=args.scenario, seed=args.seed, corridor=model, corridor_k=args.corridor_k,
+            registration=args.registration, scaled=not args.unscaled, repetitions=args.repetitions,
+            joint_holds=_args.straps(args.strap), params=overrides)
+        session = simulate(exercise, spec, sink=writer)
         if writer is not None:
-            outcome = session.result.outcome if session.result.outcome != "timeout" else "aborted"
+            outcome = session.result.outcome if session.result.outcome != Outcome.TIMEOUT else Outcome.ABORTED
             summary = {k: v for k, v in session.summary.items() if k != "events"}
             writer.finish(outcome, session.result.halt_reason, summary)
             session.summary["session_id"] = writer.session_id
