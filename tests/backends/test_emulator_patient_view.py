@@ -144,15 +144,11 @@ def test_the_emulated_patient_behaves_as_rehab_simulates_for_the_exercise_and_ca
     made-up samples, a 45 N band: the sizing caps the excess over the patient's effort, so only a
     corridor this high sizes a burst below the cap."""
     from rehablfd.experiments.scenarios import get_scenario
-    from rehablfd.experiments.session import (
-        _scenario_context,
-        build_params,
-        corridor_from,
-        nominal_kappa,
-    )
+    from rehablfd.experiments.session import _scenario_context, nominal_kappa
     from rehablfd.files import file_sha256
     from rehablfd.learning.exercise import save_calibration
     from rehablfd.learning.force_model import ForceModel
+    from rehablfd.session.plan import build_params, corridor_from
     from rehablfd.sim.behaviours import BehaviourContext
 
     ex = _exercise(tmp_path)

@@ -7,9 +7,9 @@ fixed UR ports (30004, 29999, 30003) never collide with a parallel run. The test
 
 from __future__ import annotations
 
-import _thread
 import os
 import random
+import signal
 import socket
 import subprocess
 import sys
@@ -187,7 +187,9 @@ def test_call_with_deadline_returns_wraps_and_times_out():
 
 def test_ctrl_c_while_waiting_cleans_up_what_comes_back_later():
     release, cleaned = threading.Event(), threading.Event()
-    timer = threading.Timer(0.2, lambda: _thread.interrupt_main())
+    # a real SIGINT, as Ctrl-C sends: it wakes the main thread from its join (interrupt_main only
+    # schedules the handler for the next bytecode, which a loaded machine may run after the join)
+    timer = threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
