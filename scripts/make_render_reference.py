@@ -25,8 +25,8 @@ from types import SimpleNamespace
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+import numpy as np
+from numpy.typing import NDArray
 
 WIDTH, HEIGHT = 128, 96
 FX_PX = 615.0 * WIDTH / 640.0
@@ -67,7 +67,12 @@ def wrist() -> dict[str, NDArray]:  # type: ignore[type-arg]
     from rehablfd.registration.markers import HandleMarkers
     from rehablfd.sim.bodies.skeleton import rot_x
     from rehablfd.sim.cameras.wrist.calibration import look_at
-    from rehablfd.sim.cameras.wrist.scene import BoardInScene, HandleInScene, SceneContent, WristCameraRenderer
+    from rehablfd.sim.cameras.wrist.scene import (
+        BoardInScene,
+        HandleInScene,
+        SceneContent,
+        WristCameraRenderer,
+    )
 
     parts = [replace(p, pos=p.pos + np.array([0.0, 0.0, -0.2])) for p in _person()]
     T_world_grasp = frames.transform(rot_x(np.radians(-60.0)), np.array([0.25, 0.35, 1.0]))

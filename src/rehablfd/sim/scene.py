@@ -35,12 +35,28 @@ import numpy as np
 from rehablfd.errors import MissingDependencyError, ParameterError
 from rehablfd.sim import ur5e_dh
 from rehablfd.sim._mujoco import mujoco
+from rehablfd.sim.bodies.humanoid import Part, capsule
+from rehablfd.sim.mjcf import (
+    Light,
+    Room,
+    Surface,
+    add_camera,
+    add_light,
+    add_part,
+    add_room,
+    look_at,
+)
 from rehablfd.sim.patient import GIRDLE_JOINTS, PatientSpec, joint_axis, trunk_rotation
 from rehablfd.sim.patient import JOINT_NAMES as PATIENT_JOINTS
 
 #: joint-space PD gains of the robot's position servo [N m/rad], [N m s/rad]
 ROBOT_KP: tuple[float, ...] = (4.0e4, 4.0e4, 2.0e4, 4.0e3, 4.0e3, 4.0e3)
 ROBOT_KV: tuple[float, ...] = (1.2e3, 1.2e3, 6.0e2, 60.0, 60.0, 60.0)
+#: the floor under the robot and the patient
+ROOM = Room((Surface(None, "plane", (3.0, 3.0, 0.1), (0.8, 0.8, 0.8, 1.0)),))
+#: the patient's shirt and skin
+SHIRT_RGBA = (0.3, 0.4, 0.6, 1.0)
+SKIN_RGBA = (0.85, 0.68, 0.55, 1.0)
 
 
 @dataclass(frozen=True)
@@ -232,9 +248,7 @@ def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: objec
             range=[math.radians(js.rom_deg[0]), math.radians(js.rom_deg[1])],
         )
     length, radius = seg.length, seg.radius  # type: ignore[attr-defined]
-    body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, -length],
-                  size=[radius, 0, 0], rgba=[0.85, 0.68, 0.55, 1], contype=0, conaffinity=0,
-                  mass=0)
+    add_part(body, capsule(name, np.zeros(3), np.array([0.0, 0.0, -length]), radius, SKIN_RGBA))
     return body
 
 
@@ -244,12 +258,10 @@ def _add_patient(spec: mujoco.MjSpec, patient: PatientSpec) -> None:
                                     quat=_quat_from_matrix(r_world_trunk))
     half_w = 0.5 * patient.shoulder_width
     h = patient.trunk_height
-    trunk.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0.05, 0, 0, h - 0.05],
-                   size=[0.13, 0, 0], rgba=[0.3, 0.4, 0.6, 1], contype=0, conaffinity=0)
-    trunk.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[-half_w, 0, h, half_w, 0, h],
-                   size=[0.05, 0, 0], rgba=[0.3, 0.4, 0.6, 1], contype=0, conaffinity=0)
-    trunk.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=[0, 0, h + 0.22], size=[0.1, 0, 0],
-                   rgba=[0.85, 0.68, 0.55, 1], contype=0, conaffinity=0)
+    for part in (capsule("trunk", np.array([0.0, 0.0, 0.05]), np.array([0.0, 0.0, h - 0.05]), 0.13, SHIRT_RGBA),
+                 capsule("shoulders", np.array([-half_w, 0.0, h]), np.array([half_w, 0.0, h]), 0.05, SHIRT_RGBA),
+                 Part("head", "sphere", (0.1,), SKIN_RGBA, np.array([0.0, 0.0, h + 0.22]), np.eye(3))):
+        add_part(trunk, part)
     shoulder = [patient.side * half_w, 0.0, h]
     girdle = trunk.add_body(name="patient/girdle", pos=shoulder)
     girdle.mass = 0.2
@@ -282,18 +294,10 @@ def _add_cameras(spec: mujoco.MjSpec, patient: PatientSpec, robot_base: np.ndarr
     """A light over the scene and two fixed cameras aimed between the shoulder and the robot."""
     seat = np.asarray(patient.trunk_position)
     target = 0.5 * (seat + np.array([0.0, 0.0, patient.trunk_height]) + robot_base)
-    spec.worldbody.add_light(name="overhead", pos=[target[0], target[1], 3.0], dir=[0, 0, -1],
-                             diffuse=[0.7, 0.7, 0.7], castshadow=False)
+    add_light(spec, Light(dir=(0.0, 0.0, -1.0), diffuse=(0.7, 0.7, 0.7), pos=(target[0], target[1], 3.0),
+                          name="overhead"))
     for name, offset in (("overview", np.array([1.6, -1.2, 1.0])), ("side", np.array([2.2, 0.0, 0.3]))):
-        eye = target + offset * np.array([patient.side, 1.0, 1.0])
-        fwd = target - eye
-        fwd /= np.linalg.norm(fwd)
-        right = np.cross(fwd, [0.0, 0.0, 1.0])
-        right /= np.linalg.norm(right)
-        up = np.cross(right, fwd)
-        # MuJoCo cameras look along −z with y up: columns (x, y, z) = (right, up, −forward)
-        spec.worldbody.add_camera(name=name, pos=eye.tolist(),
-                                  quat=_quat_from_matrix(np.column_stack((right, up, -fwd))))
+        add_camera(spec.worldbody, name, look_at(target + offset * np.array([patient.side, 1.0, 1.0]), target))
 
 
 def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
@@ -303,8 +307,7 @@ def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
     spec.option.timestep = config.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],
-                            rgba=[0.8, 0.8, 0.8, 1], contype=0, conaffinity=0)
+    add_room(spec, ROOM)
     pos, _ = config.base_pose(patient)
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[pos[0], pos[1], pos[2] / 2],
                             size=[0.1, pos[2] / 2, 0], rgba=[0.4, 0.4, 0.4, 1], contype=0,

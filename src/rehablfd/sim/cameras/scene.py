@@ -1,5 +1,6 @@
-"""The MuJoCo scene (room, people, occluder, camera) and its offscreen renderer.
+"""The therapist-recording scene (room, people, occluder, camera) and its renderer.
 
+Built with :mod:`rehablfd.sim.mjcf` (the builder the wrist camera and the robot's world share).
 Every primitive is a mocap body, so a frame is posed by writing ``mocap_pos`` / ``mocap_quat`` and
 running ``mj_kinematics`` + ``mj_camlight`` — no physics. The camera is a D435-like pinhole: square pixels of focal
 ``fx`` [px] and principal point at the image centre, ``((W - 1) / 2, (H - 1) / 2)`` in OpenCV's
@@ -10,16 +11,16 @@ fixed to 1 because MuJoCo scales the clip planes by it): distance along the opti
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, replace
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rehablfd.errors import MissingDependencyError, ParameterError
+from rehablfd.errors import ParameterError
 from rehablfd.geometry import quaternion as quat
 from rehablfd.perception.frames_io import Intrinsics
+from rehablfd.sim import mjcf
 from rehablfd.sim.bodies.humanoid import Part
 
 Array = NDArray[np.float64]
@@ -72,29 +73,25 @@ class CameraConfig:
         """Camera optical frame (OpenCV axes) in the world frame (heights must be resolved)."""
         if self.height_m is None or self.target_height_m is None:
             raise ParameterError("camera heights unresolved: call CameraConfig.for_person first")
-        c = np.array([self.lateral_m, self.distance_m, self.height_m])
-        z = np.array([0.0, 0.0, self.target_height_m]) - c
-        z /= np.linalg.norm(z)
-        x = np.cross(z, [0.0, 0.0, 1.0])
-        x /= np.linalg.norm(x)
-        t = np.eye(4)
-        t[:3, :3] = np.column_stack((x, np.cross(z, x), z))
-        t[:3, 3] = c
-        return t
+        return mjcf.look_at(np.array([self.lateral_m, self.distance_m, self.height_m]),
+                       np.array([0.0, 0.0, self.target_height_m]))
 
 
-def _fmt(values: Any) -> str:
-    return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
-
-
-def _room_xml() -> str:
-    return """
-    <geom name="floor" type="plane" size="6 6 0.1" rgba="0.60 0.52 0.42 1"/>
-    <geom name="back_wall" type="plane" size="6 3 0.1" pos="0 -1.3 3" zaxis="0 1 0" rgba="0.74 0.72 0.68 1"/>
-    <geom name="left_wall" type="plane" size="6 3 0.1" pos="-2.6 0 3" zaxis="1 0 0" rgba="0.68 0.71 0.72 1"/>
-    <geom name="right_wall" type="plane" size="6 3 0.1" pos="2.6 0 3" zaxis="-1 0 0" rgba="0.68 0.71 0.72 1"/>
-    <geom name="skirting" type="box" size="6 0.02 0.05" pos="0 -1.28 0.05" rgba="0.95 0.95 0.95 1"/>
-    """
+#: the therapist's room: a floor, three walls and a skirting board behind the person; a key light
+#: from the camera's side and a weak fill from the other
+ROOM = mjcf.Room(
+    surfaces=(
+        mjcf.Surface("floor", "plane", (6.0, 6.0, 0.1), (0.60, 0.52, 0.42, 1.0)),
+        mjcf.Surface("back_wall", "plane", (6.0, 3.0, 0.1), (0.74, 0.72, 0.68, 1.0), (0.0, -1.3, 3.0), (0.0, 1.0, 0.0)),
+        mjcf.Surface("left_wall", "plane", (6.0, 3.0, 0.1), (0.68, 0.71, 0.72, 1.0), (-2.6, 0.0, 3.0), (1.0, 0.0, 0.0)),
+        mjcf.Surface("right_wall", "plane", (6.0, 3.0, 0.1), (0.68, 0.71, 0.72, 1.0), (2.6, 0.0, 3.0), (-1.0, 0.0, 0.0)),
+        mjcf.Surface("skirting", "box", (6.0, 0.02, 0.05), (0.95, 0.95, 0.95, 1.0), (0.0, -1.28, 0.05)),
+    ),
+    lights=(mjcf.Light((0.3, -1.0, -0.8), (0.45, 0.45, 0.43)), mjcf.Light((-0.4, -0.6, -0.5), (0.15, 0.15, 0.16))),
+    headlight=mjcf.Headlight(ambient=(0.30, 0.30, 0.30)),
+)
+#: near clip plane [m]
+ZNEAR_M = 0.1
 
 
 @dataclass(frozen=True)
@@ -108,57 +105,24 @@ class MeshPart:
     rgba: tuple[float, float, float, float]
 
 
-def scene_xml(parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, ...] = ()) -> str:
-    """MJCF of the room, one mocap body per primitive in ``parts``, one static mesh geom per entry
-    of ``meshes`` and the camera ``cam``."""
-    t = camera.T_world_camera()
-    fovy = np.degrees(2.0 * np.arctan(camera.height / 2.0 / camera.intrinsics().fy))
-    x_mj, y_mj = t[:3, 0], -t[:3, 1]  # MuJoCo camera: x right, y up, looks along -z
-    bodies = []
+def build_spec(parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, ...] = ()) -> Any:
+    """The :class:`mujoco.MjSpec` of the room, one mocap body per primitive in ``parts`` (named
+    after it), one mesh geom per entry of ``meshes`` and the camera ``cam``."""
+    mj = mjcf.import_mujoco()
+    spec = mjcf.camera_scene("synthetic_demonstration", ROOM, camera.width, camera.height, ZNEAR_M)
+    for m in meshes:
+        spec.add_mesh(name=m.name, uservert=np.asarray(m.vertices, float).ravel().tolist(),
+                      userface=np.asarray(m.faces, int).ravel().tolist())
+    mjcf.add_camera(spec.worldbody, "cam", camera.T_world_camera(), camera.intrinsics())
     for p in parts:
-        bodies.append(
-            f'<body name="{p.name}" mocap="true"><geom type="{p.kind}" size="{_fmt(p.size)}" '
-            f'rgba="{_fmt(p.rgba)}" contype="0" conaffinity="0"/></body>'
-        )
-    assets = "".join(
-        f'<mesh name="{m.name}" vertex="{_fmt(m.vertices)}" face="{" ".join(str(int(i)) for i in np.ravel(m.faces))}"/>'
-        for m in meshes)
-    geoms = "".join(
-        f'<geom name="{m.name}" type="mesh" mesh="{m.name}" rgba="{_fmt(m.rgba)}" contype="0" conaffinity="0"/>'
-        for m in meshes)
-    return f"""<mujoco model="synthetic_demonstration">
-  <asset>{assets}</asset>
-  <visual>
-    <global offwidth="{camera.width}" offheight="{camera.height}"/>
-    <quality offsamples="4"/>
-    <headlight ambient="0.30 0.30 0.30" diffuse="0.40 0.40 0.40" specular="0.05 0.05 0.05"/>
-    <map znear="0.1" zfar="20"/>
-  </visual>
-  <statistic extent="1" center="0 0 1"/>
-  <worldbody>
-    <light directional="true" dir="0.3 -1 -0.8" diffuse="0.45 0.45 0.43" castshadow="false"/>
-    <light directional="true" dir="-0.4 -0.6 -0.5" diffuse="0.15 0.15 0.16" castshadow="false"/>
-    {_room_xml()}
-    <camera name="cam" pos="{_fmt(t[:3, 3])}" xyaxes="{_fmt(x_mj)} {_fmt(y_mj)}" fovy="{fovy:.8g}"/>
-    {''.join(bodies)}
-    {geoms}
-  </worldbody>
-</mujoco>"""
+        mjcf.add_part(spec.worldbody, p, mocap=True)
+    for m in meshes:
+        g = spec.worldbody.add_geom(name=m.name, type=mj.mjtGeom.mjGEOM_MESH, meshname=m.name, rgba=list(m.rgba))
+        g.contype = g.conaffinity = 0
+    return spec
 
 
-def import_mujoco() -> Any:
-    """Import MuJoCo for offscreen rendering (``MUJOCO_GL=egl`` unless already set)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    try:
-        import mujoco
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise MissingDependencyError(
-            f"the synthetic renderer needs MuJoCo: pip install 'rehab-lfd[sim]' ({exc})"
-        ) from None
-    return mujoco
-
-
-class SceneRenderer:
+class SceneRenderer(mjcf.OffscreenRenderer):
     """Render colour and depth of a scene whose primitives are re-posed each frame.
 
     Parameters
@@ -170,22 +134,14 @@ class SceneRenderer:
     """
 
     def __init__(self, parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, ...] = ()) -> None:
-        mj = import_mujoco()
-        self._mj = mj
+        super().__init__(build_spec(parts, camera, meshes).compile(), camera.width, camera.height)
+        mj = self._mj
         self.camera = camera
-        self.model = mj.MjModel.from_xml_string(scene_xml(parts, camera, meshes))
         self.data = mj.MjData(self.model)
         self._mocap = {
             p.name: int(self.model.body_mocapid[mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, p.name)])
             for p in parts
         }
-        try:
-            self._renderer = mj.Renderer(self.model, camera.height, camera.width)
-        except Exception as exc:  # noqa: BLE001 - GL failures come as several types
-            raise MissingDependencyError(
-                f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl (or osmesa) and install "
-                "the EGL / OSMesa libraries"
-            ) from None
 
     def set_mesh(self, name: str, vertices_world: Array) -> None:
         """Move the vertices of mesh ``name`` to ``vertices_world`` (V, 3) [m] and re-upload it.
@@ -215,10 +171,7 @@ class SceneRenderer:
         if nnum == num:
             m.mesh_normal[nadr:nadr + nnum] = vn
             m.mesh_facenormal[fadr:fadr + fnum] = faces
-        gl = getattr(self._renderer, "_gl_context", None)
-        if gl is not None:
-            gl.make_current()
-        mj.mjr_uploadMesh(m, self._renderer._mjr_context, mid)
+        self.upload_mesh(mid)
 
     def pose(self, parts_world: list[Part]) -> None:
         """Place every primitive at its world pose."""
@@ -226,26 +179,8 @@ class SceneRenderer:
             i = self._mocap[p.name]
             self.data.mocap_pos[i] = p.pos
             self.data.mocap_quat[i] = quat.from_matrix(p.rot)
-        self._mj.mj_kinematics(self.model, self.data)
-        self._mj.mj_camlight(self.model, self.data)
+        self.kinematics(self.data)
 
     def render(self) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
         """(RGB (H, W, 3) uint8, depth (H, W) float32 [m] along the optical axis) of the current pose."""
-        r = self._renderer
-        r.disable_depth_rendering()
-        r.update_scene(self.data, camera="cam")
-        rgb = r.render().copy()
-        r.enable_depth_rendering()
-        r.update_scene(self.data, camera="cam")
-        depth = r.render().astype(np.float32)
-        r.disable_depth_rendering()
-        return rgb, depth
-
-    def close(self) -> None:
-        self._renderer.close()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        return self.rgbd(self.data, "cam")

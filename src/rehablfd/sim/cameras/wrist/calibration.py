@@ -15,29 +15,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.registration.charuco import BoardSpec
 from rehablfd.registration.markers import NO_DISTORTION, camera_matrix, pose_from_rvec
+from rehablfd.sim.mjcf import look_at
+
+__all__ = ["SIM_INTRINSICS", "SIM_T_FLANGE_WRIST_CAM", "CalibrationViews", "look_at", "simulate_calibration_views"]
 
 Array = NDArray[np.float64]
 
 
-_Z_UP = np.array([0.0, 0.0, 1.0])
 _DEFAULT_BOARD = BoardSpec()
-
-
-def look_at(eye: Array, target: Array, up: Array = _Z_UP) -> Array:
-    """Pose (4, 4) of an OpenCV camera at ``eye`` looking at ``target`` (x right, y down, z forward)
-    with image-up towards ``up``."""
-    z = np.asarray(target, float) - np.asarray(eye, float)
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-6:
-        raise ParameterError("look_at: viewing direction parallel to 'up'")
-    x /= np.linalg.norm(x)
-    return frames.transform(np.column_stack((x, np.cross(z, x), z)), eye)
 
 
 def _rot(rotvec: Array) -> Array:
