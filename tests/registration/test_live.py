@@ -8,7 +8,7 @@ import pytest
 
 from rehablfd.backends.ur5e.conversions import ur_from_pose
 from rehablfd.geometry import frames
-from rehablfd.registration import live
+from rehablfd.registration import live, views
 from rehablfd.sim.cameras.wrist.calibration import SIM_T_FLANGE_WRIST_CAM
 
 #: as the simulated registration (tests/registration/test_sim_register.py)
@@ -60,18 +60,16 @@ def test_capture_and_register_from_stand_in_hardware() -> None:
     asked: list[str] = []
     with WristCameraRenderer(patient_scene(world), he.intrinsics) as r:
         def stream():  # type: ignore[no-untyped-def]
-            for t in cams:
+            for t in cams:  # the camera reads the pose after the frames of each view
                 rx.T_base_flange = T_base_world @ t @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
                 frame = r.render(t)
                 for _ in range(live.SETTLE_FRAMES):
                     yield frame
 
-        frames_iter = stream()
-        views: list[live.CapturedView] = []
-        for _ in cams:  # capture_views reads the pose after the frames of each view
-            views += live.capture_views(rx, frames_iter, 1, asked.append, lambda _: None, tcp)
+        camera = live.RobotWristCamera(rx, stream(), he.intrinsics, tcp, asked.append)
+        captured = views.capture_views(camera, len(cams))
     assert len(asked) == 4 and "press Enter" in asked[0]
-    reg = live.register_from_views(views, he, "right")
+    reg = views.register_from_views(captured, he, "right")
     e = registration_errors(world, reg)
     assert reg.n_views == 4
     assert e["registration_origin_error_m"] < ORIGIN_ATOL_M and e["grasp_point_error_m"] < GRASP_ATOL_M
@@ -115,10 +113,11 @@ def test_two_posture_capture_from_stand_in_hardware() -> None:
                     for _ in range(live.SETTLE_FRAMES):
                         yield frame
 
-    standard, at_start = live.capture_two_postures(rx, stream(), 4, asked.append, said.append, np.eye(4))
+    camera = live.RobotWristCamera(rx, stream(), he.intrinsics, np.eye(4), asked.append)
+    standard, at_start = views.capture_two_postures(camera, 4, said.append)
     assert len(standard) == len(at_start) == 4 and len(asked) == 8
     assert "standard posture" in said[0] and "start posture" in said[5]
-    reg = live.register_two_postures(standard, at_start, he, "right")
+    reg = views.register_two_postures(standard, at_start, he, "right")
     e = registration_errors(world, reg)
     assert e["registration_limb_length_error_m"] <= LIMB_ATOL_M
     assert e["registration_origin_error_m"] < ORIGIN_ATOL_M and e["grasp_point_error_m"] < GRASP_ATOL_M

@@ -95,7 +95,7 @@ def _run_ur5e(args: argparse.Namespace) -> int:
     from rehablfd.backends.ur5e.conversions import pose_from_ur
     from rehablfd.geometry import frames
     from rehablfd.perception.realsense_live import LiveRealSense
-    from rehablfd.registration import live
+    from rehablfd.registration import live, views
     from rehablfd.registration.charuco import BoardSpec
     from rehablfd.registration.handeye import load_hand_eye, save_hand_eye
     from rehablfd.robot_session import save_registration
@@ -108,26 +108,24 @@ def _run_ur5e(args: argparse.Namespace) -> int:
     T_flange_tcp = np.eye(4) if args.tcp is None else frames.from_pose(*pose_from_ur(args.tcp))
     receive = live.connect_receive(args.host)
     with LiveRealSense(serial=args.serial) as cam:
-        stream = iter(cam)
+        wrist = live.RobotWristCamera(receive, iter(cam), cam.intrinsics, T_flange_tcp, input)
         if args.calibrate_hand_eye:
-            views = live.capture_views(receive, stream, args.views or 20, input, print, T_flange_tcp,
-                                       what="the ChArUco board (tilt the wrist differently each time)")
-            he = live.calibrate_from_views(views, BoardSpec(), cam.intrinsics, print)
+            captured = views.capture_views(wrist, args.views or 20, print,
+                                           what="the ChArUco board (tilt the wrist differently each time)")
+            he = views.calibrate_from_views(captured, BoardSpec(), print)
             save_hand_eye(args.hand_eye, he)
             print(f"hand-eye: residual {he.residual_translation_m * 1e3:.1f} mm / {he.residual_rotation_deg:.2f} deg "
                   f"over {he.n_poses} poses; wrote {args.hand_eye}")
             return 0
         assert he is not None
         if args.one_posture:
-            views = live.capture_views(receive, stream, args.views or 4, input, print, T_flange_tcp,
-                                       what=live.VIEW_TARGET)
+            captured = views.capture_views(wrist, args.views or 4, print)
         else:
-            standard, views = live.capture_two_postures(receive, stream, args.views or 4, input, print,
-                                                        T_flange_tcp)
+            standard, captured = views.capture_two_postures(wrist, args.views or 4, print)
     if args.one_posture:
-        reg = live.register_from_views(views, he, args.arm)
+        reg = views.register_from_views(captured, he, args.arm)
     else:
-        reg = live.register_two_postures(standard, views, he, args.arm)
+        reg = views.register_two_postures(standard, captured, he, args.arm)
     _print_result(reg)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     save_registration(args.out, reg.registration(args.patient))

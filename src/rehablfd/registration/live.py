@@ -5,13 +5,13 @@ pose (freedrive or the teach pendant) and presses Enter; the flange pose is read
 *receive* interface only (``getActualTCPPose``: the TCP set on the controller, mapped back to
 the flange with ``T_flange_tcp``, identity when the controller's TCP is the flange), and the
 camera's newest frame is taken after :data:`SETTLE_FRAMES` frames (auto-exposure settles).
-The same measurement and fusion code as in simulation turns the views into a registration.
+The same view loop as in simulation (:mod:`rehablfd.registration.views`) turns the views into a
+registration: :class:`RobotWristCamera` is the real camera behind its protocol.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,31 +19,16 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import HardwareError
 from rehablfd.geometry import frames
-from rehablfd.perception.frames_io import RGBDFrame
-from rehablfd.registration.charuco import BoardSpec, board_pose
-from rehablfd.registration.fusion import CameraRegistration, fuse_views, with_limb_from
-from rehablfd.registration.handeye import HandEye, calibrate_hand_eye
+from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
+from rehablfd.registration.camera import CapturedView
+from rehablfd.registration.handeye import HandEye
 from rehablfd.registration.people import StillImagePose
-from rehablfd.registration.skeleton import ViewMeasurement, ViewRejected, measure_view
+from rehablfd.registration.skeleton import ViewRejected
 
 Array = NDArray[np.float64]
 Ask = Callable[[str], str]
-Say = Callable[[str], None]
 #: frames skipped after each Enter before the one used
 SETTLE_FRAMES = 5
-#: the posture in which the limb length is measured (docs/registration.md, "Clinic workflow")
-STANDARD_POSTURE = "elbow at 90 deg, forearm forward, thumb up, the handle on the wrist"
-#: what each view should see
-VIEW_TARGET = "the patient's whole upper body and the handle (alternate front and side)"
-
-
-@dataclass(frozen=True, eq=False)
-class CapturedView:
-    """One view: the flange pose (4, 4) [m] and the frame."""
-
-    T_base_flange: Array
-    frame: RGBDFrame
-
 
 #: deadline for reaching the controller and constructing the receive interface [s]
 CONNECT_TIMEOUT_S = 6.0
@@ -74,74 +59,50 @@ def flange_pose(receive: Any, T_flange_tcp: Array) -> Array:
     return frames.from_pose(p, q) @ frames.invert(T_flange_tcp)
 
 
-def capture_views(receive: Any, camera: Iterator[RGBDFrame], n_views: int, ask: Ask, say: Say,
-                  T_flange_tcp: Array, what: str = "the patient") -> list[CapturedView]:
-    """``n_views`` (pose, frame) pairs, each after the operator's Enter."""
-    out = []
-    for i in range(n_views):
-        ask(f"view {i + 1}/{n_views}: bring the wrist camera to a pose that sees {what}, then press Enter ")
-        frame = None
-        for _ in range(SETTLE_FRAMES):
-            frame = next(camera)
-        assert frame is not None
-        out.append(CapturedView(flange_pose(receive, T_flange_tcp), frame))
-        say(f"view {i + 1}: captured")
-    return out
+class RobotWristCamera:
+    """The RealSense on the UR5e's wrist behind :class:`~rehablfd.registration.camera.WristCamera`.
 
+    :meth:`move_to_view` asks the operator to bring the camera to a pose that sees the target and
+    to press Enter (freedrive or the teach pendant: nothing here moves the robot); :meth:`capture`
+    takes the newest of :data:`SETTLE_FRAMES` frames (auto-exposure settles), then reads the flange
+    pose through RTDE's receive interface (:func:`flange_pose`).
 
-def calibrate_from_views(views: list[CapturedView], board: BoardSpec, intrinsics: Any, say: Say) -> HandEye:
-    """Hand-eye calibration from board views (views without the board are skipped, said)."""
-    flanges, cams = [], []
-    for i, v in enumerate(views):
+    Args:
+        receive: RTDE's receive interface (:func:`connect_receive`).
+        stream: the camera's frames (``iter(LiveRealSense(...))``).
+        intrinsics: the stream's intrinsics.
+        T_flange_tcp: the TCP set on the controller, in the flange frame (4, 4) [m].
+        ask: shows a prompt and waits for Enter (``input``).
+    """
+
+    def __init__(self, receive: Any, stream: Iterator[RGBDFrame], intrinsics: Intrinsics, T_flange_tcp: Array,
+                 ask: Ask) -> None:
+        self._receive = receive
+        self._stream = stream
+        self._intrinsics = intrinsics
+        self._T_flange_tcp = np.asarray(T_flange_tcp, float)
+        self._ask = ask
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        return self._intrinsics
+
+    def move_to_view(self, index: int, count: int, what: str) -> None:
+        self._ask(f"view {index + 1}/{count}: bring the wrist camera to a pose that sees {what}, then press Enter ")
+
+    def capture(self) -> CapturedView:
         try:
-            cams.append(board_pose(v.frame.color, board, intrinsics))
-            flanges.append(v.T_base_flange)
-        except Exception as exc:  # noqa: BLE001 - a RehabError naming the corners found
-            say(f"view {i + 1}: skipped ({exc})")
-    return calibrate_hand_eye(flanges, cams, intrinsics)
-
-
-def register_from_views(views: list[CapturedView], hand_eye: HandEye, arm: str) -> CameraRegistration:
-    """Measure every view and fuse them (rejections listed in the result)."""
-    measured: list[ViewMeasurement] = []
-    used, ids, rejected = [], [], []
-    detector = StillImagePose()
-    try:
-        for i, v in enumerate(views):
-            try:
-                measured.append(measure_view(v.frame, hand_eye.intrinsics, arm, detector))
-                used.append(v.T_base_flange)
-                ids.append(i)
-            except ViewRejected as exc:
-                rejected.append(f"view {i}: {exc}")
-    finally:
-        detector.close()
-    return fuse_views(measured, used, hand_eye.T_flange_wrist_cam, arm, rejected, view_ids=ids,
-                      intrinsics=hand_eye.intrinsics)
-
-
-def capture_two_postures(receive: Any, camera: Iterator[RGBDFrame], n_views: int, ask: Ask, say: Say,
-                         T_flange_tcp: Array) -> tuple[list[CapturedView], list[CapturedView]]:
-    """The clinic's two-step capture (docs/registration.md): ``n_views`` views with the patient in
-    the standard posture (:data:`STANDARD_POSTURE`), then ``n_views`` in the exercise's start
-    posture; returns ``(standard, at_start)`` for :func:`register_two_postures`."""
-    say(f"step 1/2: ask the patient to hold the standard posture ({STANDARD_POSTURE})")
-    standard = capture_views(receive, camera, n_views, ask, say, T_flange_tcp, what=VIEW_TARGET)
-    say("step 2/2: ask the patient to take the exercise's start posture and hold it")
-    at_start = capture_views(receive, camera, n_views, ask, say, T_flange_tcp, what=VIEW_TARGET)
-    return standard, at_start
-
-
-def register_two_postures(standard: list[CapturedView], at_start: list[CapturedView], hand_eye: HandEye,
-                          arm: str) -> CameraRegistration:
-    """The limb length from the standard posture's views, the body frame and the handle the robot
-    will hold from the start posture's (as ``sim_register.register_for_exercise`` in simulation)."""
-    return with_limb_from(register_from_views(at_start, hand_eye, arm),
-                          register_from_views(standard, hand_eye, arm))
+            for _ in range(SETTLE_FRAMES - 1):
+                next(self._stream)
+            frame = next(self._stream)
+        except StopIteration:
+            raise HardwareError("the wrist camera's frame stream ended") from None
+        return CapturedView(flange_pose(self._receive, self._T_flange_tcp), frame, self._intrinsics)
 
 
 class LiveTrunkMeasure:
-    """The trunk watch's per-frame measurement on the robot (``registration.watch_thread``):
+    """The trunk watch's per-frame measurement, on the robot (``registration.watch_thread``) and in
+    simulation (:class:`rehablfd.sim.cameras.wrist.watch.SimTrunkCamera`):
     ``(frame, T_base_flange) -> T_base_body`` through the calibrated mount, or None when the view
     is rejected (trunk not in view, two people, no depth: the wrist camera follows the TCP).
 

@@ -3,8 +3,9 @@
 :func:`register_in_simulation` does on a :class:`rehablfd.sim.world.SimWorld` what
 ``rehab register`` does on the UR5e: hand-eye calibration (simulated board views,
 :mod:`rehablfd.sim.cameras.wrist.calibration`), then ``views`` wrist-camera images of the patient
-from robot poses in front of them (:mod:`rehablfd.sim.cameras.wrist.patient` renders what the
-camera sees), measured and fused with the estimated mount. :func:`register_for_exercise` is the
+from robot poses in front of them (:class:`~rehablfd.sim.cameras.wrist.camera.SimWristCamera`
+renders what the camera sees), measured and fused with the estimated mount by the same view loop
+as on the robot (:mod:`rehablfd.registration.views`). :func:`register_for_exercise` is the
 clinic's two steps (the limb length in the standard posture, the body frame and the handle in the
 exercise's start posture; docs/registration.md). :func:`registration_errors` compares the result
 with the simulator's ground truth (the keys of ``summary.json``).
@@ -14,8 +15,7 @@ The viewing poses alternate between a side view (the camera ~1.1 m from the exer
 a frontal view (~1.3 m in front, slightly to that side: both shoulders seen squarely), above the
 shoulder and looking at the upper trunk; each view after the first two jitters the eye by up to ±10 cm and
 the aim by ±3 cm (``seed``). An eye beyond :data:`UR5E_REACH_M` (less a 5 cm margin)
-from the robot's shoulder joint is pulled back along the line to it. The flange pose follows from the *true*
-mount; the fusion uses the *calibrated* one, so the hand-eye error propagates as on a real robot.
+from the robot's shoulder joint is pulled back along the line to it.
 """
 
 from __future__ import annotations
@@ -27,18 +27,17 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
-from rehablfd.registration.fusion import CameraRegistration, fuse_views, with_limb_from
+from rehablfd.registration.camera import CapturedView
+from rehablfd.registration.fusion import CameraRegistration
 from rehablfd.registration.handeye import HandEye, calibrate_hand_eye
-from rehablfd.registration.people import StillImagePose
-from rehablfd.registration.skeleton import ViewMeasurement, ViewRejected, measure_view
+from rehablfd.registration.views import capture_views, register_from_views, register_two_postures
 from rehablfd.sim.cameras.wrist.calibration import (
     SIM_INTRINSICS,
-    SIM_T_FLANGE_WRIST_CAM,
     look_at,
     simulate_calibration_views,
 )
-from rehablfd.sim.cameras.wrist.patient import patient_scene, sim_truth
-from rehablfd.sim.cameras.wrist.scene import WristCameraRenderer
+from rehablfd.sim.cameras.wrist.camera import SimWristCamera
+from rehablfd.sim.cameras.wrist.patient import sim_truth
 
 Array = NDArray[np.float64]
 #: UR5e reach from the shoulder joint [m] (850 mm arm), and the shoulder joint above the base [m]
@@ -83,6 +82,14 @@ def viewing_poses(world: Any, views: int, seed: int) -> list[Array]:
     return out
 
 
+def capture_sim_views(world: Any, T_world_cams: list[Array], *, hand_eye: HandEye, markers: bool = True,
+                      second_person: bool = False, seed: int = 0) -> list[CapturedView]:
+    """The views at ``T_world_cams`` through the one view loop (:func:`rehablfd.registration.views.capture_views`)."""
+    with SimWristCamera(world, T_world_cams, hand_eye.intrinsics, markers=markers, second_person=second_person,
+                        seed=seed) as cam:
+        return capture_views(cam, len(T_world_cams))
+
+
 def register_views(
     world: Any, T_world_cams: list[Array], *, hand_eye: HandEye, markers: bool = True,
     second_person: bool = False, seed: int = 0, origin: str = "keypoints",
@@ -90,28 +97,9 @@ def register_views(
     """Render, measure and fuse the views at ``T_world_cams`` (rejections are kept in the result;
     :class:`~rehablfd.errors.RehabError` if none is usable; ``origin``: see
     :func:`~rehablfd.registration.fusion.fuse_views`)."""
-    T_base_world = frames.invert(np.asarray(world.T_world_base, float))
-    arm = str(world.patient.arm)
-    flanges = [T_base_world @ t @ frames.invert(SIM_T_FLANGE_WRIST_CAM) for t in T_world_cams]
-    measured: list[ViewMeasurement] = []
-    used: list[Array] = []
-    ids: list[int] = []
-    rejected: list[str] = []
-    detector = StillImagePose()
-    try:
-        with WristCameraRenderer(patient_scene(world, markers=markers, second_person=second_person),
-                                 hand_eye.intrinsics, seed=seed) as cam:
-            for i, (t_wc, f) in enumerate(zip(T_world_cams, flanges)):
-                try:
-                    measured.append(measure_view(cam.render(t_wc), hand_eye.intrinsics, arm, detector))
-                    used.append(f)
-                    ids.append(i)
-                except ViewRejected as exc:
-                    rejected.append(f"view {i}: {exc}")
-    finally:
-        detector.close()
-    return fuse_views(measured, used, hand_eye.T_flange_wrist_cam, arm, rejected, view_ids=ids,
-                      intrinsics=hand_eye.intrinsics, origin=origin)
+    captured = capture_sim_views(world, T_world_cams, hand_eye=hand_eye, markers=markers,
+                                 second_person=second_person, seed=seed)
+    return register_from_views(captured, hand_eye, str(world.patient.arm), origin=origin)
 
 
 def register_in_simulation(world: Any, *, views: int = 4, seed: int = 0,
@@ -144,11 +132,10 @@ def register_for_exercise(world: Any, start_position_body: Array, start_quaterni
     he = calibrate_sim_hand_eye(world, seed=seed)
     p_std, q_std = world.default_start_pose()
     world.reset(p_std, q_std)
-    standard = register_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed)
+    standard = capture_sim_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed)
     world.reset(np.asarray(start_position_body, float), np.asarray(start_quaternion_body, float))
-    at_start = register_views(world, viewing_poses(world, views, seed + 1), hand_eye=he, seed=seed + 1,
-                              origin=origin)
-    return with_limb_from(at_start, standard)
+    at_start = capture_sim_views(world, viewing_poses(world, views, seed + 1), hand_eye=he, seed=seed + 1)
+    return register_two_postures(standard, at_start, he, str(world.patient.arm), origin=origin)
 
 
 def _angle_deg(r: Array) -> float:

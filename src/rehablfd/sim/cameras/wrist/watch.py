@@ -19,12 +19,12 @@ from numpy.typing import NDArray
 
 from rehablfd.geometry import frames
 from rehablfd.registration.handeye import HandEye
-from rehablfd.registration.people import StillImagePose
-from rehablfd.registration.skeleton import ViewRejected, measure_trunk
+from rehablfd.registration.live import LiveTrunkMeasure
 from rehablfd.registration.trunk_watch import TrunkWatch, TrunkWatchConfig
+from rehablfd.sim.cameras.wrist.camera import SimWristCamera
 from rehablfd.sim.cameras.wrist.patient import patient_scene
 from rehablfd.sim.cameras.wrist.register import viewing_poses
-from rehablfd.sim.cameras.wrist.scene import HandleInScene, SceneContent, WristCameraRenderer
+from rehablfd.sim.cameras.wrist.scene import HandleInScene, SceneContent
 
 Array = NDArray[np.float64]
 Motion = Callable[[float], Array]
@@ -59,10 +59,9 @@ def moved_scene(content: SceneContent, T_world_moved: Array) -> SceneContent:
 
 @dataclass
 class SimTrunkCamera:
-    """``measure(t) -> T_base_body or None``: renders the (moved) patient and measures its trunk.
-
-    The measurement maps through the calibrated mount: ``T_base_cam = T_base_flange X`` with the
-    flange at the pose that puts the true camera at the frontal viewpoint.
+    """``measure(t) -> T_base_body or None``: the (moved) patient seen by the simulated wrist camera
+    (:class:`~rehablfd.sim.cameras.wrist.camera.SimWristCamera`) at the frontal viewpoint, measured as
+    on the robot (:class:`rehablfd.registration.live.LiveTrunkMeasure`: through the calibrated mount).
     """
 
     world: Any
@@ -71,33 +70,21 @@ class SimTrunkCamera:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        from rehablfd.sim.cameras.wrist.calibration import SIM_T_FLANGE_WRIST_CAM
-
         self._T_world_cam = viewing_poses(self.world, 2, self.seed)[1]
-        T_base_world = frames.invert(np.asarray(self.world.T_world_base, float))
-        self._T_base_cam_est = (T_base_world @ self._T_world_cam @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
-                                @ self.hand_eye.T_flange_wrist_cam)
-        self._detector = StillImagePose()
+        self._measure = LiveTrunkMeasure(self.hand_eye, str(self.world.patient.arm))
 
     def __call__(self, t: float) -> Array | None:
         content = patient_scene(self.world, markers=False)
         if self.motion is not None:
             content = moved_scene(content, self.motion(t))
-        with WristCameraRenderer(content, self.hand_eye.intrinsics, seed=self.seed) as cam:
-            frame = cam.render(self._T_world_cam)
-        try:
-            m = measure_trunk(frame, self.hand_eye.intrinsics, str(self.world.patient.arm), self._detector)
-        except ViewRejected:
-            return None
-        T = self._T_base_cam_est @ m.T_cam_body
-        # the same gravity-up trunk axis as the registration (rehablfd.registration.fusion)
-        from rehablfd.registration.fusion import _gravity_up
-
-        T[:3, :3] = _gravity_up(T[:3, 0])
-        return T
+        with SimWristCamera(self.world, [self._T_world_cam], self.hand_eye.intrinsics, content=content,
+                            seed=self.seed) as cam:
+            cam.move_to_view(0, 1, "the patient's trunk")
+            view = cam.capture()
+        return self._measure(view.frame, view.T_base_flange)
 
     def close(self) -> None:
-        self._detector.close()
+        self._measure.close()
 
 
 def watched_session(world: Any, exercise: Any, T_base_body_ref: Array, hand_eye: HandEye, *,
