@@ -181,16 +181,30 @@ def _size3(size: tuple[float, ...]) -> list[float]:
     return [float(v) for v in size] + [0.0] * (3 - len(size))
 
 
+#: how far the principal point may be from the image centre, and fx from fy [px]
+PINHOLE_TOL_PX = 1e-6
+
+
 def fovy_deg(intrinsics: Intrinsics) -> float:
-    """MuJoCo's vertical field of view [deg] of a pinhole with ``intrinsics``' height and fy."""
-    return float(np.degrees(2.0 * np.arctan(intrinsics.height / 2.0 / intrinsics.fy)))
+    """MuJoCo's vertical field of view [deg] of a pinhole with ``intrinsics``' height and fy.
+
+    MuJoCo renders square pixels with the optical axis through the image centre: other intrinsics
+    are refused (:class:`~rehablfd.errors.ParameterError`) rather than rendered wrongly.
+    """
+    i = intrinsics
+    if (abs(i.fx - i.fy) > PINHOLE_TOL_PX or abs(i.cx - (i.width - 1) / 2.0) > PINHOLE_TOL_PX
+            or abs(i.cy - (i.height - 1) / 2.0) > PINHOLE_TOL_PX):
+        raise ParameterError(f"a MuJoCo camera needs fx = fy and the principal point at the image centre "
+                             f"(({i.width} - 1) / 2, ({i.height} - 1) / 2), got fx {i.fx}, fy {i.fy}, "
+                             f"c ({i.cx}, {i.cy})")
+    return float(np.degrees(2.0 * np.arctan(i.height / 2.0 / i.fy)))
 
 
 def add_camera(parent: Any, name: str, T_parent_cam: Array | None = None,
                intrinsics: Intrinsics | None = None) -> Any:
-    """A camera named ``name`` in ``parent``: at the OpenCV pose ``T_parent_cam`` (4, 4) [m]
-    (identity: the parent's frame, a mocap body re-posed per view), with ``intrinsics``'
-    vertical field of view (None: MuJoCo's 45°)."""
+    """A camera named ``name`` in ``parent``: at the OpenCV pose ``T_parent_cam`` (4, 4) [m] (None:
+    MuJoCo's camera frame is the parent's, a mocap body posed with ``R_world_cam @ CV_TO_MJ``), with
+    ``intrinsics``' vertical field of view (None: MuJoCo's 45°)."""
     cam = parent.add_camera(name=name)
     if T_parent_cam is not None:
         t = frames.check_transform(T_parent_cam, "T_parent_cam", tol=1e-6)
