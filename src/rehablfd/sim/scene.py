@@ -20,7 +20,9 @@ The model is assembled with :class:`mujoco.MjSpec` in code:
 * **Weld** ``grip`` between the handle and the hand, anchored at the wrist centre; its relative
   pose is written explicitly at every reset (MjSpec's default anchor is not what we want).
 
-Contacts are disabled: nothing in the scene collides (a known limit, docs/simulation.md).
+Contacts are disabled: nothing in the scene collides (a known limit, docs/simulation.md). The
+floor, the light, the two cameras and the patient's visual capsules are built with
+:mod:`rehablfd.sim.mjcf`, as the camera scenes are.
 """
 
 from __future__ import annotations
