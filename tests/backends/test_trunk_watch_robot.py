@@ -300,11 +300,11 @@ def test_cli_trunk_watch_pauses_a_recorded_session(exercise_files, tmp_path, mon
         opened.append((serial, intrinsics.width))
         return cam
 
-    from rehablfd.registration import live
+    from rehablfd.registration import trunk_measure
 
     monkeypatch.setattr(cmd_run, "_ur5e_backend", fake_backend)
     monkeypatch.setattr(cmd_run, "_open_camera", open_camera)
-    monkeypatch.setattr(live, "LiveTrunkMeasure", lambda he, arm: ScriptedMeasure())
+    monkeypatch.setattr(trunk_measure, "LiveTrunkMeasure", lambda he, arm: ScriptedMeasure())
     monkeypatch.setattr(WatchThread, "__init__", spy_init)
 
     def on_wait(ctrl: FakeUrController) -> None:

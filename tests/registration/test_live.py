@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rehablfd.backends.ur5e import wrist_camera as live
 from rehablfd.backends.ur5e.conversions import ur_from_pose
 from rehablfd.geometry import frames
-from rehablfd.registration import live, views
+from rehablfd.registration import views
 from rehablfd.sim.cameras.wrist.calibration import SIM_T_FLANGE_WRIST_CAM
 
 #: as the simulated registration (tests/registration/test_sim_register.py)

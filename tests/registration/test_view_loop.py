@@ -10,11 +10,12 @@ from typing import Any
 import numpy as np
 import pytest
 
+from rehablfd.backends.ur5e import wrist_camera as live
 from rehablfd.backends.ur5e.conversions import ur_from_pose
 from rehablfd.errors import HardwareError, RehabError
 from rehablfd.geometry import frames
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
-from rehablfd.registration import live, views
+from rehablfd.registration import views
 from rehablfd.registration.camera import CapturedView
 from rehablfd.registration.charuco import BoardSpec
 from rehablfd.registration.handeye import HandEye

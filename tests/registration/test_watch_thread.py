@@ -1,4 +1,4 @@
-"""The robot's trunk watch (camera thread + ``live.LiveTrunkMeasure``) on simulated wrist-camera
+"""The robot's trunk watch (camera thread + ``trunk_measure.LiveTrunkMeasure``) on simulated wrist-camera
 frames: the real per-frame measurement (MediaPipe on the rendered patient, through the calibrated
 mount and the TCP pose the loop publishes), fed through a fake camera iterator, with the loop's
 steps driven by the test (tests/backends/test_trunk_watch_robot.py runs it beside the 500 Hz loop
@@ -64,7 +64,7 @@ def scene():  # type: ignore[no-untyped-def]
 
 @pytest.mark.slow
 def test_rendered_frames_through_the_camera_thread(scene) -> None:  # type: ignore[no-untyped-def]
-    from rehablfd.registration.live import LiveTrunkMeasure
+    from rehablfd.registration.trunk_measure import LiveTrunkMeasure
 
     w, he, T_base_flange, rendered = scene
     # the reference: the still patient measured once, synchronously, the same way
@@ -110,7 +110,7 @@ def test_rendered_frames_through_the_camera_thread(scene) -> None:  # type: igno
 
 def test_live_measure_maps_through_the_mount_and_skips_a_rejected_view() -> None:
     from rehablfd.perception.frames_io import Intrinsics
-    from rehablfd.registration import live
+    from rehablfd.registration import trunk_measure
     from rehablfd.registration.handeye import HandEye
     from rehablfd.registration.skeleton import ViewRejected
 
@@ -136,7 +136,7 @@ def test_live_measure_maps_through_the_mount_and_skips_a_rejected_view() -> None
     mp = pytest.MonkeyPatch()
     mp.setattr(skeleton, "measure_trunk", fake_measure_trunk)
     try:
-        m = live.LiveTrunkMeasure(he, "right", make_detector=lambda: made.append("made") or Detector())
+        m = trunk_measure.LiveTrunkMeasure(he, "right", make_detector=lambda: made.append("made") or Detector())
         T_bf = frames.from_pose([0.4, -0.1, 0.3], [0.0, 1.0, 0.0, 0.0])
         T = m(object(), T_bf)
         assert m(object(), T_bf) is None and m.last_reason == "no person in view"

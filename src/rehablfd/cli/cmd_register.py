@@ -89,10 +89,11 @@ def _run_sim(args: argparse.Namespace) -> int:
 def _run_ur5e(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from rehablfd.backends.ur5e import wrist_camera as live
     from rehablfd.backends.ur5e.conversions import pose_from_ur
     from rehablfd.geometry import frames
     from rehablfd.perception.realsense_live import LiveRealSense
-    from rehablfd.registration import live, views
+    from rehablfd.registration import views
     from rehablfd.registration.charuco import BoardSpec
     from rehablfd.registration.handeye import load_hand_eye, save_hand_eye
     from rehablfd.session.files import save_registration

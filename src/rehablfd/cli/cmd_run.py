@@ -272,7 +272,7 @@ def _trunk_watch(args: argparse.Namespace, prep: Any, hand_eye: Any) -> Iterator
         yield None
         return
     from rehablfd.geometry import frames
-    from rehablfd.registration.live import LiveTrunkMeasure
+    from rehablfd.registration.trunk_measure import LiveTrunkMeasure
     from rehablfd.registration.trunk_watch import TrunkWatch, TrunkWatchConfig
     from rehablfd.registration.watch_thread import WatchThread
 

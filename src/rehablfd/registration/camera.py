@@ -5,7 +5,7 @@ captures a :class:`CapturedView`: an RGB-D frame, the intrinsics it was taken wi
 pose ``T_base_flange`` the robot was at. The view loop (:mod:`rehablfd.registration.views`) takes
 any camera that has these two methods:
 
-* on the robot, :class:`rehablfd.registration.live.RobotWristCamera`: the operator brings the camera
+* on the robot, :class:`rehablfd.backends.ur5e.wrist_camera.RobotWristCamera`: the operator brings the camera
   to the pose and presses Enter (the command never moves the robot); the pose is read through RTDE;
 * in simulation, :class:`rehablfd.sim.cameras.wrist.camera.SimWristCamera`: planned viewing poses,
   rendered, the flange pose following through the true camera mount.

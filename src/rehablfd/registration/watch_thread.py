@@ -94,7 +94,7 @@ class WatchThread:
         watch: the latch and its limits (``watch.config.period_s`` paces the samples); its
             ``sink`` (the session log) is written from the control thread only.
         camera: an iterable of frames (``LiveRealSense``); iterated in the camera thread only.
-        measure: the per-frame measurement (:class:`rehablfd.registration.live.LiveTrunkMeasure`).
+        measure: the per-frame measurement (:class:`rehablfd.registration.trunk_measure.LiveTrunkMeasure`).
         T_flange_tcp: the controller's TCP in the flange frame (the loop reads TCP poses).
         stall_s: loop time [s] without any result (measured or skipped) that counts as a failure.
         on_close: called when the thread does not end after the stop request (closes the camera

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from rehablfd.geometry import frames
 from rehablfd.registration.handeye import HandEye
-from rehablfd.registration.live import LiveTrunkMeasure
+from rehablfd.registration.trunk_measure import LiveTrunkMeasure
 from rehablfd.sim.cameras.wrist.camera import SimWristCamera
 from rehablfd.sim.cameras.wrist.patient import patient_scene
 from rehablfd.sim.cameras.wrist.register import viewing_poses
@@ -60,7 +60,7 @@ def moved_scene(content: SceneContent, T_world_moved: Array) -> SceneContent:
 class SimTrunkCamera:
     """``measure(t) -> T_base_body or None``: the (moved) patient seen by the simulated wrist camera
     (:class:`~rehablfd.sim.cameras.wrist.camera.SimWristCamera`) at the frontal viewpoint, measured as
-    on the robot (:class:`rehablfd.registration.live.LiveTrunkMeasure`: through the calibrated mount).
+    on the robot (:class:`rehablfd.registration.trunk_measure.LiveTrunkMeasure`: through the calibrated mount).
     """
 
     world: Any

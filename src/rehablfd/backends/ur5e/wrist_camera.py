@@ -1,4 +1,4 @@
-"""Registration on the hardware: the UR5e's reported pose + the live RealSense on its wrist.
+"""The wrist camera on the UR5e: the robot's reported pose + the live RealSense on its wrist.
 
 The command never moves the robot: between views the operator brings the camera to a viewing
 pose (freedrive or the teach pendant) and presses Enter; the flange pose is read through RTDE's
@@ -17,13 +17,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rehablfd.backends.ur5e.config import UrConfig
+from rehablfd.backends.ur5e.connect import call_with_deadline, probe_controller
+from rehablfd.backends.ur5e.conversions import pose_from_ur
+from rehablfd.backends.ur5e.interfaces import ur_rtde_receive
 from rehablfd.errors import HardwareError
 from rehablfd.geometry import frames
 from rehablfd.perception.frames_io import Intrinsics, RGBDFrame
 from rehablfd.registration.camera import CapturedView
-from rehablfd.registration.handeye import HandEye
-from rehablfd.registration.people import StillImagePose
-from rehablfd.registration.skeleton import ViewRejected
 
 Array = NDArray[np.float64]
 Ask = Callable[[str], str]
@@ -39,10 +40,6 @@ def connect_receive(host: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
 
     Raises :class:`HardwareError` naming the host and port when the controller does not answer.
     """
-    from rehablfd.backends.ur5e.config import UrConfig
-    from rehablfd.backends.ur5e.connect import call_with_deadline, probe_controller
-    from rehablfd.backends.ur5e.interfaces import ur_rtde_receive
-
     probe_controller(host, timeout_s, control=False)
     cfg = UrConfig(host=host)
     return call_with_deadline(lambda: ur_rtde_receive(cfg), f"RTDEReceiveInterface({host})", timeout_s)
@@ -50,8 +47,6 @@ def connect_receive(host: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
 
 def flange_pose(receive: Any, T_flange_tcp: Array) -> Array:
     """``T_base_flange`` from RTDE's ``getActualTCPPose`` (UR pose ``[x, y, z, rx, ry, rz]``)."""
-    from rehablfd.backends.ur5e.conversions import pose_from_ur
-
     try:
         p, q = pose_from_ur(receive.getActualTCPPose())
     except Exception as exc:  # noqa: BLE001 - ur_rtde raises RuntimeError and others
@@ -98,50 +93,3 @@ class RobotWristCamera:
         except StopIteration:
             raise HardwareError("the wrist camera's frame stream ended") from None
         return CapturedView(flange_pose(self._receive, self._T_flange_tcp), frame, self._intrinsics)
-
-
-class LiveTrunkMeasure:
-    """The trunk watch's per-frame measurement, on the robot (``registration.watch_thread``) and in
-    simulation (:class:`rehablfd.sim.cameras.wrist.watch.SimTrunkCamera`):
-    ``(frame, T_base_flange) -> T_base_body`` through the calibrated mount, or None when the view
-    is rejected (trunk not in view, two people, no depth: the wrist camera follows the TCP).
-
-    The same measurement as the registration (:func:`rehablfd.registration.skeleton.measure_trunk`)
-    and the same gravity-up trunk axis (:mod:`rehablfd.registration.fusion`). The MediaPipe
-    detector is made by :meth:`prepare` or the first call (in the calling thread, the camera
-    thread) and closed by :meth:`close`.
-    """
-
-    def __init__(self, hand_eye: HandEye, arm: str, make_detector: Callable[[], Any] = StillImagePose) -> None:
-        self.hand_eye = hand_eye
-        self.arm = arm
-        self._make_detector = make_detector
-        self._detector: Any = None
-        #: the last rejection's reason ("" after a usable view)
-        self.last_reason = ""
-
-    def prepare(self) -> None:
-        """Make the detector now (loading MediaPipe's model takes seconds: the camera thread
-        calls this when it starts, before the exercise, not at the first sample)."""
-        if self._detector is None:
-            self._detector = self._make_detector()
-
-    def __call__(self, frame: RGBDFrame, T_base_flange: Array) -> Array | None:
-        from rehablfd.registration.fusion import _gravity_up
-        from rehablfd.registration.skeleton import measure_trunk
-
-        self.prepare()
-        try:
-            m = measure_trunk(frame, self.hand_eye.intrinsics, self.arm, self._detector)
-        except ViewRejected as exc:
-            self.last_reason = str(exc)
-            return None
-        self.last_reason = ""
-        T = np.asarray(T_base_flange, float) @ self.hand_eye.T_flange_wrist_cam @ m.T_cam_body
-        T[:3, :3] = _gravity_up(T[:3, 0])
-        return T
-
-    def close(self) -> None:
-        if self._detector is not None:
-            self._detector.close()
-            self._detector = None
