@@ -47,6 +47,6 @@ def test_world_angles_match_the_reference_on_the_simulated_arm(world: SimWorld) 
     ref = arm_kinematics(*(p[None] for p in pts), (pts[2] + 0.02 * y)[None], (pts[2] - 0.02 * y)[None],
                          world.patient.arm)
     got = world.patient_joint_angles()
-    for name, value in got.items():
-        assert value == pytest.approx(float(ref.angles_deg[name][0]), abs=1e-9), name
+    for name in ref.angles_deg:
+        assert got[name] == pytest.approx(float(ref.angles_deg[name][0]), abs=1e-9), name
     assert d.nq > 0

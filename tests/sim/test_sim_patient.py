@@ -1,6 +1,6 @@
 """PatientSpec: validation, anthropometric proportions, and the joint sign conventions (each hinge
-moves the limb in its anatomical positive direction, checked against the perception module's
-geometric joint-angle definitions)."""
+and the ball shoulder's coordinates move the limb in the anatomical positive direction, checked
+against the perception module's geometric joint-angle definitions)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rehablfd.errors import ParameterError
-from rehablfd.sim.patient import JOINT_NAMES, PatientSpec
+from rehablfd.sim.patient import HINGE_NAMES, PatientSpec
+from rehablfd.sim.posing import pose_arm
 from rehablfd.sim.scene import SimConfig
 from rehablfd.sim.world import SimWorld
 
@@ -55,12 +56,14 @@ def test_joint_overrides() -> None:
 
 
 def _pose(world: SimWorld, angles_deg: dict[str, float]) -> dict[str, float]:
-    import mujoco
-
-    d = world.data
-    for name in JOINT_NAMES:
-        d.qpos[world.model.jnt_qposadr[world.model.joint(f"patient/{name}").id]] = math.radians(angles_deg.get(name, 0.0))
-    mujoco.mj_kinematics(world.model, d)
+    """The arm posed by the old chain's angles: abduction in the frontal plane, flexion in the
+    sagittal plane (one of the two at a time), rotation about the hanging humerus, hinges."""
+    abd, flex = angles_deg.get("shoulder_abduction", 0.0), angles_deg.get("shoulder_flexion", 0.0)
+    assert abd == 0.0 or flex == 0.0
+    plane, elevation = (90.0, flex) if flex else (0.0, abd)
+    hinges = {k: v for k, v in angles_deg.items() if k in HINGE_NAMES}
+    pose_arm(world.model, world.data, world.patient, plane, elevation, angles_deg.get("shoulder_rotation", 0.0),
+             hinges)
     return world.patient_joint_angles()
 
 

@@ -14,7 +14,7 @@ from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
 from rehablfd.sim.behaviours import Spasm, Tremor, combine
-from rehablfd.sim.patient import PatientSpec
+from rehablfd.sim.patient import REPORTED_JOINTS, PatientSpec
 from rehablfd.sim.scene import SimConfig
 from rehablfd.sim.sensor import FtNoise
 from rehablfd.sim.world import SimWorld
@@ -53,7 +53,7 @@ def test_default_start_is_elbow_at_ninety(world: SimWorld) -> None:
     assert a["elbow_flexion"] == pytest.approx(90.0, abs=5.0)
     for name in ("shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation"):
         assert abs(a[name]) < 5.0, (name, a[name])
-    assert set(a) == {"elbow_flexion", "shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation"}
+    assert set(a) == set(REPORTED_JOINTS)
 
 
 @pytest.mark.parametrize(
@@ -117,7 +117,10 @@ def test_sixty_seconds_relaxed_is_stable(world: SimWorld) -> None:
     assert worst_stretch < STRETCH_M
     angles1 = world.patient_joint_angles()
     for name, a0 in angles0.items():
-        assert abs(angles1[name] - a0) < 1.0, (name, a0, angles1[name])
+        if math.isnan(a0):  # undefined at rest (the plane of a hanging arm) stays undefined
+            assert math.isnan(angles1[name]), name
+        else:
+            assert abs(angles1[name] - a0) < 1.0, (name, a0, angles1[name])
 
 
 @pytest.mark.slow

@@ -92,11 +92,11 @@ def place(world: Any, T_base_body: Array, start: Any,
     T_rest_used = frames.invert(np.asarray(world.T_base_body, dtype=float)) @ T_base_body
     p = frames.apply(T_rest_used, start.position)
     q = quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion)
-    from rehablfd.sim.patient import JOINT_NAMES
+    from rehablfd.sim.patient import COORDINATE_NAMES
 
     for j in holds or {}:
-        if j not in JOINT_NAMES:
-            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(JOINT_NAMES)}")
+        if j not in COORDINATE_NAMES:
+            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(COORDINATE_NAMES)}")
     fixed = {j: float(a) for j, a in (holds or {}).items() if a is not None}
     if fixed:
         from rehablfd.sim.behaviours import Relaxed
@@ -104,7 +104,8 @@ def place(world: Any, T_base_body: Array, start: Any,
         world.reset(p, q, settle_time=STRAPPED_SETTLE_S, settle_behaviour=with_holds(Relaxed(), fixed))
     else:
         world.reset(p, q)
-    settled = world.patient_joint_angles(include_wrist=True)
+    # the coordinates the straps act on (a shoulder's from the ball, defined with the elbow straight too)
+    settled = {j: float(np.degrees(a)) for j, a in world.patient_joint_positions().items()}
     return {j: fixed.get(j, settled[j]) for j in holds or {}}
 
 

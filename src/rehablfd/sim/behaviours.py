@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
-from rehablfd.sim.patient import JOINT_NAMES
+from rehablfd.sim.patient import COORDINATE_NAMES
 
 Array = NDArray[np.float64]
 _ZERO3 = np.zeros(3)
@@ -56,7 +56,7 @@ class BehaviourContext:
     repetition : int
         Index of the current repetition, from 0.
     joint_angles : Mapping[str, float]
-        Patient joint angles [rad] (anatomical, :data:`rehablfd.sim.patient.JOINT_NAMES`).
+        Patient joint coordinates [rad] (:data:`rehablfd.sim.patient.COORDINATE_NAMES`: the ball shoulder's, read from its quaternion, and the hinges).
     joint_velocities : Mapping[str, float]
         [rad/s].
     seed : int
@@ -222,7 +222,7 @@ class Spasm:
     def __post_init__(self) -> None:
         _check(_finite(self.t_start), "Spasm.t_start", f"must be finite, got {self.t_start}")
         _check(_finite(self.torque), "Spasm.torque", f"must be finite, got {self.torque}")
-        _check(self.joint in JOINT_NAMES, "Spasm.joint", f"unknown joint {self.joint!r}, expected one of {JOINT_NAMES}")
+        _check(self.joint in COORDINATE_NAMES, "Spasm.joint", f"unknown joint {self.joint!r}, expected one of {COORDINATE_NAMES}")
         _check(self.duration > 0.0, "Spasm.duration", f"must be > 0, got {self.duration}")
         _check(_finite(self.rise_time) and self.rise_time >= 0.0, "Spasm.rise_time",
                f"must be >= 0, got {self.rise_time}")
@@ -244,7 +244,7 @@ class RomBlock:
     damping: float = 2.0
 
     def __post_init__(self) -> None:
-        _check(self.joint in JOINT_NAMES, "RomBlock.joint", f"unknown joint {self.joint!r}, expected one of {JOINT_NAMES}")
+        _check(self.joint in COORDINATE_NAMES, "RomBlock.joint", f"unknown joint {self.joint!r}, expected one of {COORDINATE_NAMES}")
         _check(_finite(self.angle_deg), "RomBlock.angle_deg", f"must be finite, got {self.angle_deg}")
         _check(self.side in ("upper", "lower"), "RomBlock.side", f"expected 'upper' or 'lower', got {self.side!r}")
         _check(_finite(self.stiffness) and self.stiffness > 0.0, "RomBlock.stiffness",

@@ -16,13 +16,20 @@ plus biacromial (shoulder) width ``0.259 H`` and hip-joint-to-shoulder height
 ``(0.818 − 0.530) H = 0.288 H``. The only length the caller gives is ``limb_length`` (shoulder to
 wrist, the paper's ``L``), so ``H = L / (0.186 + 0.146)`` and the upper arm is 56 % of ``L``.
 
-Joints (a compliant 3-DoF translational shoulder girdle, then hinges, in this order from the
-trunk outwards; angles are the anatomical angles of
-docs/simulation.md, 0 at anatomical neutral: arm hanging, elbow straight, thumb forward):
-
-``shoulder_abduction`` → ``shoulder_flexion`` → ``shoulder_rotation`` (about the humerus) →
-``elbow_flexion`` → ``forearm_pronation`` (about the forearm) → ``wrist_flexion`` →
+Joints, from the trunk outwards (docs/simulation.md; 0 at anatomical neutral: arm hanging, elbow
+straight, thumb forward): a compliant 3-DoF translational shoulder girdle, then the glenohumeral
+joint as one MuJoCo **ball** joint ``shoulder`` (no gimbal lock anywhere: its angles are read in the
+arm model of :mod:`rehablfd.patients.arm_model` from its quaternion, :mod:`rehablfd.sim.joint_angles`),
+then hinges ``elbow_flexion`` → ``forearm_pronation`` (about the forearm) → ``wrist_flexion`` →
 ``wrist_deviation`` (radial positive).
+
+The shoulder's three :class:`JointSpec` entries (``shoulder_abduction``, ``shoulder_flexion``,
+``shoulder_rotation``) name *coordinates* of the ball (the angles a strap or a behaviour acts on)
+and carry its passive properties: the swing stiffness and damping (abduction's and flexion's, one
+number for the ball) and the axial ones (rotation's). The shoulder's range of motion is the
+patient's :class:`~rehablfd.patients.rom.RangeOfMotion` (``PatientSpec.rom``), enforced by a soft
+limit on the elevation that depends on the plane of elevation (:mod:`rehablfd.sim.shoulder`); the
+coordinates' ``rom_deg`` only bound the angles a strap may be set at.
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ from typing import Literal
 import numpy as np
 
 from rehablfd.errors import ParameterError
+from rehablfd.patients.rom import RangeOfMotion
 
 # Winter (2009) Table 4.1 ------------------------------------------------------------------------
 UPPER_ARM_LENGTH_PER_H = 0.186
@@ -51,7 +59,8 @@ HAND_GYRATION_PER_LENGTH = 0.297
 SHOULDER_WIDTH_PER_H = 0.259
 HIP_TO_SHOULDER_PER_H = 0.818 - 0.530
 
-#: joint names in kinematic order (trunk outwards)
+#: the patient's joint coordinates (trunk outwards): the ball shoulder's three (:data:`SHOULDER_COORDINATES`),
+#: then the hinges (:data:`HINGE_NAMES`); the names straps, behaviours and :class:`JointSpec` use
 JOINT_NAMES: tuple[str, ...] = (
     "shoulder_abduction",
     "shoulder_flexion",
@@ -62,16 +71,33 @@ JOINT_NAMES: tuple[str, ...] = (
     "wrist_deviation",
 )
 
+#: coordinates of the ball shoulder (values and torques through :mod:`rehablfd.sim.joint_angles`)
+SHOULDER_COORDINATES: tuple[str, ...] = JOINT_NAMES[:3]
+#: the MuJoCo hinges after the ball, in kinematic order
+HINGE_NAMES: tuple[str, ...] = JOINT_NAMES[3:]
+#: the arm model's shoulder angles a behaviour or a strap may also use (ISB, :mod:`rehablfd.patients.arm_model`)
+ARM_MODEL_COORDINATES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation")
+#: every name :class:`rehablfd.sim.behaviours.BehaviourContext` answers and ``joint_torques`` accepts
+COORDINATE_NAMES: tuple[str, ...] = JOINT_NAMES + ARM_MODEL_COORDINATES
+#: the MuJoCo ball joint of the shoulder (``patient/shoulder``)
+SHOULDER_JOINT = "shoulder"
+
 #: translational joints of the shoulder girdle (trunk axes), before the shoulder hinges
 GIRDLE_JOINTS: tuple[str, ...] = ("girdle_x", "girdle_y", "girdle_z")
 
-#: the joint angles reported by :meth:`rehablfd.sim.world.SimWorld.patient_joint_angles`
+#: the joint angles reported by :meth:`rehablfd.sim.world.SimWorld.patient_joint_angles`: the
+#: perception module's five, then the arm model's chart angles (as perception reports them)
 REPORTED_JOINTS: tuple[str, ...] = (
     "elbow_flexion",
     "shoulder_abduction",
     "shoulder_flexion",
     "shoulder_rotation",
     "forearm_pronation",
+    "plane_of_elevation",
+    "elevation",
+    "axial_rotation",
+    "forward_flexion",
+    "horizontal_adduction",
 )
 
 
@@ -88,7 +114,9 @@ class JointSpec:
     damping : float
         Viscous damping [N m s/rad].
     rom_deg : tuple[float, float]
-        Range of motion (lower, upper) [deg]; a stiff joint limit.
+        Range of motion (lower, upper) [deg]: a stiff limit of a hinge (narrowed further by the
+        patient's :class:`~rehablfd.patients.rom.RangeOfMotion` for the elbow); for a shoulder
+        coordinate only the angles a strap may hold it at.
     rest_deg : float
         Angle where the passive spring is relaxed [deg].
     """
@@ -115,7 +143,7 @@ class JointSpec:
 
 #: Relaxed adult defaults. Stiffness and damping are of the order measured for relaxed passive
 #: joints (elbow ≈ 2 N m/rad, shoulder ≈ 5 N m/rad; e.g. Wiegner & Watts 1986); ranges of motion
-#: are the AAOS normal values, slightly narrowed.
+#: are the AAOS normal values, slightly narrowed. The shoulder's rest posture is 10° of abduction.
 DEFAULT_JOINTS: tuple[JointSpec, ...] = (
     JointSpec("shoulder_abduction", 5.0, 0.8, (-30.0, 170.0), 10.0),
     JointSpec("shoulder_flexion", 5.0, 0.8, (-50.0, 170.0), 0.0),
@@ -173,7 +201,12 @@ class PatientSpec:
     trunk_side_lean_deg : float
         Sideways lean [deg] (positive = shoulders move to the patient's right), ±30.
     joints : tuple[JointSpec, ...]
-        One :class:`JointSpec` per name in :data:`JOINT_NAMES` (any order).
+        One :class:`JointSpec` per name in :data:`JOINT_NAMES` (any order); the shoulder's
+        abduction and flexion entries must have the same stiffness (the ball's swing spring).
+    rom : RangeOfMotion
+        The patient's range of motion (default normal adult, AAOS): the simulated shoulder's soft
+        limit on the elevation in each plane of elevation and on the axial rotation, and the
+        elbow's flexion / extension stop. A reduced range is the rehabilitation case.
     girdle_stiffness : float
         Translational stiffness of the shoulder girdle [N/m]: the humeral head can move a few
         centimetres (scapula and clavicle) instead of being fixed to the trunk. Without it a
@@ -199,6 +232,7 @@ class PatientSpec:
     girdle_damping: float = 40.0
     girdle_range: float = 0.04
     seed: int = 0
+    rom: RangeOfMotion = RangeOfMotion()
     _joint_map: dict[str, JointSpec] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -231,6 +265,15 @@ class PatientSpec:
         need(sorted(names) == sorted(JOINT_NAMES), "joints",
              f"need exactly one JointSpec per joint {JOINT_NAMES}, got {names}")
         object.__setattr__(self, "_joint_map", {j.name: j for j in self.joints})
+        abd, flex = self._joint_map["shoulder_abduction"], self._joint_map["shoulder_flexion"]
+        need(abd.stiffness == flex.stiffness, "joints",
+             f"the ball shoulder has one swing stiffness: shoulder_abduction's ({abd.stiffness}) and "
+             f"shoulder_flexion's ({flex.stiffness}) must be equal")
+        need(isinstance(self.rom, RangeOfMotion), "rom", f"expected a RangeOfMotion, got {self.rom!r}")
+        elbow = self._joint_map["elbow_flexion"]
+        need(-self.rom.elbow_extension_deg <= elbow.rest_deg <= self.rom.elbow_flexion_deg, "rom",
+             f"the elbow's rest angle {elbow.rest_deg} deg lies outside the elbow range "
+             f"{-self.rom.elbow_extension_deg:g}..{self.rom.elbow_flexion_deg:g} deg")
 
     # --- derived quantities ------------------------------------------------------------------
     @property
@@ -302,6 +345,15 @@ def trunk_rotation(spec: PatientSpec) -> np.ndarray:
     return rz @ rx @ ry
 
 
+def hinge_range_deg(spec: PatientSpec, name: str) -> tuple[float, float]:
+    """The stiff limits [deg] of hinge ``name``: its :class:`JointSpec` range, the elbow's narrowed
+    to the patient's :class:`~rehablfd.patients.rom.RangeOfMotion`."""
+    lo, hi = spec.joint(name).rom_deg
+    if name == "elbow_flexion":
+        lo, hi = max(lo, -spec.rom.elbow_extension_deg), min(hi, spec.rom.elbow_flexion_deg)
+    return lo, hi
+
+
 def joint_axis(name: str, side: float) -> tuple[float, float, float]:
     """Hinge axis of ``name`` in its body frame (aligned with the trunk at zero) for ``side`` ±1.
 
@@ -309,9 +361,6 @@ def joint_axis(name: str, side: float) -> tuple[float, float, float]:
     the left arm is the mirror image (axes along y and z flip sign).
     """
     right = {
-        "shoulder_abduction": (0.0, -1.0, 0.0),  # arm moves laterally (+x)
-        "shoulder_flexion": (1.0, 0.0, 0.0),  # arm moves forward (+y)
-        "shoulder_rotation": (0.0, 0.0, -1.0),  # external rotation (forearm moves laterally)
         "elbow_flexion": (1.0, 0.0, 0.0),  # hanging forearm moves forward
         "forearm_pronation": (0.0, 0.0, 1.0),  # thumb moves medially
         "wrist_flexion": (0.0, 1.0, 0.0),  # fingers move towards the palm (medial at neutral)

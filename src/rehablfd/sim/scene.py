@@ -11,8 +11,9 @@ The model is assembled with :class:`mujoco.MjSpec` in code:
   real tool) with the force/torque sensor site ``ft_site`` at the flange and the TCP site ``tcp``
   at the grasp point, ``handle_length`` along the flange z axis.
 * **Patient** — fixed trunk (posed by :class:`~rehablfd.sim.patient.PatientSpec`), a compliant
-  shoulder girdle (3 slide joints), a 7-hinge arm (shoulder 3, elbow, forearm, wrist 2) with
-  passive stiffness, damping, ROM limits and gravity; sites ``patient/shoulder`` (the moving
+  shoulder girdle (3 slide joints), a ball shoulder and four hinges (elbow, forearm, wrist 2)
+  with passive stiffness, damping, ROM limits (the shoulder's soft, :mod:`rehablfd.sim.shoulder`)
+  and gravity; sites ``patient/shoulder`` (the moving
   humeral head), ``patient/shoulder_rest`` (its rest position on the trunk), ``patient/elbow``,
   ``patient/wrist`` (the wrist site carries the
   wrist frame of :mod:`rehablfd.perception.limbs`: x distal, y towards the thumb, z = x × y;
@@ -35,8 +36,17 @@ import numpy as np
 from rehablfd.errors import MissingDependencyError, ParameterError
 from rehablfd.sim import ur5e_dh
 from rehablfd.sim._mujoco import mujoco
-from rehablfd.sim.patient import GIRDLE_JOINTS, PatientSpec, joint_axis, trunk_rotation
-from rehablfd.sim.patient import JOINT_NAMES as PATIENT_JOINTS
+from rehablfd.sim.patient import (
+    GIRDLE_JOINTS,
+    HINGE_NAMES,
+    SHOULDER_COORDINATES,
+    SHOULDER_JOINT,
+    PatientSpec,
+    hinge_range_deg,
+    joint_axis,
+    trunk_rotation,
+)
+from rehablfd.sim.shoulder import rest_quaternion
 
 #: joint-space PD gains of the robot's position servo [N m/rad], [N m s/rad]
 ROBOT_KP: tuple[float, ...] = (4.0e4, 4.0e4, 2.0e4, 4.0e3, 4.0e3, 4.0e3)
@@ -211,15 +221,24 @@ def _add_robot(spec: mujoco.MjSpec, config: SimConfig, patient: PatientSpec) -> 
 
 def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: object,
                  joints: tuple[str, ...], patient: PatientSpec) -> mujoco.MjsBody:
-    """A limb segment hanging along −z from its proximal joint(s) at the body origin."""
+    """A limb segment hanging along −z from its proximal joint(s) at the body origin: hinges
+    ``joints``, or for the upper arm the ball shoulder (``joints`` empty)."""
     body = parent.add_body(name=f"patient/{name}", pos=pos)
     body.mass = seg.mass  # type: ignore[attr-defined]
     body.ipos = [0.0, 0.0, -seg.com]  # type: ignore[attr-defined]
     it, ia = seg.inertia_transverse, seg.inertia_axial  # type: ignore[attr-defined]
     body.inertia = [it, it, ia]
     body.explicitinertial = True
+    if not joints:
+        swing = patient.joint("shoulder_abduction")
+        # the spring's reference (the rest posture) and the axial dof's damping are set on the
+        # compiled model (build_model): MjSpec holds one scalar of each for a joint
+        body.add_joint(name=f"patient/{SHOULDER_JOINT}", type=mujoco.mjtJoint.mjJNT_BALL,
+                       stiffness=swing.stiffness, damping=swing.damping, armature=0.005,
+                       limited=mujoco.mjtLimited.mjLIMITED_FALSE)
     for jname in joints:
         js = patient.joint(jname)
+        lo, hi = hinge_range_deg(patient, jname)
         body.add_joint(
             name=f"patient/{jname}",
             type=mujoco.mjtJoint.mjJNT_HINGE,
@@ -229,7 +248,7 @@ def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: objec
             damping=js.damping,
             armature=0.005,
             limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-            range=[math.radians(js.rom_deg[0]), math.radians(js.rom_deg[1])],
+            range=[math.radians(lo), math.radians(hi)],
         )
     length, radius = seg.length, seg.radius  # type: ignore[attr-defined]
     body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, -length],
@@ -265,12 +284,12 @@ def _add_patient(spec: mujoco.MjSpec, patient: PatientSpec) -> None:
                          range=[-patient.girdle_range, patient.girdle_range])
     girdle.add_site(name="patient/shoulder", pos=[0, 0, 0], size=[0.015] * 3)
     trunk.add_site(name="patient/shoulder_rest", pos=shoulder, size=[0.01] * 3)
-    upper = _add_segment(girdle, "upper_arm", [0, 0, 0], patient.upper_arm, PATIENT_JOINTS[:3], patient)
+    upper = _add_segment(girdle, "upper_arm", [0, 0, 0], patient.upper_arm, (), patient)
     fore = _add_segment(upper, "forearm", [0, 0, -patient.upper_arm.length], patient.forearm,
-                        PATIENT_JOINTS[3:5], patient)
+                        HINGE_NAMES[:2], patient)
     upper.add_site(name="patient/elbow", pos=[0, 0, -patient.upper_arm.length], size=[0.015] * 3)
     hand = _add_segment(fore, "hand", [0, 0, -patient.forearm.length], patient.hand,
-                        PATIENT_JOINTS[5:7], patient)
+                        HINGE_NAMES[2:4], patient)
     # the wrist frame of rehablfd.perception.limbs at neutral: x distal (= −z), y towards the
     # thumb (= +y, forward), z = x × y (= +x)
     r_hand = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
@@ -316,10 +335,20 @@ def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
                            name2="patient/hand", objtype=mujoco.mjtObj.mjOBJ_BODY)
     eq.data = np.array([0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  1.0, 0.0, 0.0, 0.0,  1.0] + [0.0])[: len(eq.data)]
     eq.solref = [config.weld_timeconst, 1.0]
-    spec.add_key(name="home", qpos=[0.0] * (6 + len(GIRDLE_JOINTS) + len(PATIENT_JOINTS)))
+    spec.add_key(name="home", qpos=[0.0] * (6 + len(GIRDLE_JOINTS)) + [1.0, 0.0, 0.0, 0.0] + [0.0] * len(HINGE_NAMES))
     return spec
 
 
 def build_model(patient: PatientSpec, config: SimConfig) -> mujoco.MjModel:
-    """Compile the scene; the ``home`` keyframe is filled in by :class:`~rehablfd.sim.world.SimWorld`."""
-    return build_spec(patient, config).compile()
+    """Compile the scene; the ``home`` keyframe is filled in by :class:`~rehablfd.sim.world.SimWorld`.
+
+    The ball shoulder's spring reference is the rest posture of the shoulder coordinates
+    (:func:`rehablfd.sim.shoulder.rest_quaternion`), and its axial dof (the child frame's z, the
+    humerus) gets ``shoulder_rotation``'s damping."""
+    model = build_spec(patient, config).compile()
+    j = model.joint(f"patient/{SHOULDER_JOINT}").id
+    qadr, vadr = model.jnt_qposadr[j], model.jnt_dofadr[j]
+    model.qpos_spring[qadr:qadr + 4] = rest_quaternion(*(patient.joint(n).rest_deg for n in SHOULDER_COORDINATES),
+                                                       patient.side)
+    model.dof_damping[vadr + 2] = patient.joint("shoulder_rotation").damping
+    return model

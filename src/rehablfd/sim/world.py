@@ -26,8 +26,10 @@ from rehablfd.geometry import quaternion as quat
 from rehablfd.sim import posing, ur5e_dh
 from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.behaviours import NO_EFFECT, Behaviour, BehaviourContext, Effect, Relaxed
+from rehablfd.sim import joint_angles as ja
 from rehablfd.sim.joint_angles import arm_angles_deg
-from rehablfd.sim.patient import JOINT_NAMES, PatientSpec, trunk_rotation
+from rehablfd.sim.patient import COORDINATE_NAMES, HINGE_NAMES, SHOULDER_JOINT, PatientSpec, trunk_rotation
+from rehablfd.sim.shoulder import passive_torque
 from rehablfd.sim.scene import SimConfig, build_model
 
 Array = NDArray[np.float64]
@@ -50,23 +52,36 @@ def _pose_matrix(pos: Array, mat: Array) -> Array:
 
 
 class _JointView(Mapping[str, float]):
-    """Read-only name → value view of the patient's joint vector (built every period; cheaper
-    than a dict when a behaviour looks at one joint or none)."""
+    """Read-only name → value view of the patient's joint coordinates (:data:`COORDINATE_NAMES`)
+    of one period: a hinge's angle [rad] or rate [rad/s] from its own entry, a shoulder
+    coordinate's from the ball's quaternion (and, for ``rates``, its angular velocity) through
+    :mod:`rehablfd.sim.joint_angles`, computed only when asked (a behaviour looks at one joint or
+    none)."""
 
-    __slots__ = ("_values",)
-    _INDEX: ClassVar[dict[str, int]] = {n: i for i, n in enumerate(JOINT_NAMES)}
+    __slots__ = ("_qpos", "_qvel", "_side", "_rates", "_cache")
+    _HINGE: ClassVar[dict[str, int]] = {n: i for i, n in enumerate(HINGE_NAMES)}
 
-    def __init__(self, values: Array) -> None:
-        self._values = values
+    def __init__(self, qpos: Array, qvel: Array, side: float, rates: bool) -> None:
+        self._qpos, self._qvel, self._side, self._rates = qpos, qvel, side, rates
+        self._cache: dict[str, float] | None = None
 
     def __getitem__(self, name: str) -> float:
-        return float(self._values[self._INDEX[name]])
+        i = self._HINGE.get(name)
+        if i is not None:
+            return float(self._qvel[3 + i] if self._rates else self._qpos[4 + i])
+        if not self._rates:
+            if self._cache is None:
+                self._cache = ja.shoulder_coordinates(self._qpos[:4].tolist(), self._side)
+            return self._cache[name]
+        g = ja.coordinate_gradient(name, self._qpos[:4].tolist(), self._side)
+        w0, w1, w2 = self._qvel[:3].tolist()
+        return g[0] * w0 + g[1] * w1 + g[2] * w2
 
     def __iter__(self) -> Iterator[str]:
-        return iter(JOINT_NAMES)
+        return iter(COORDINATE_NAMES)
 
     def __len__(self) -> int:
-        return len(JOINT_NAMES)
+        return len(COORDINATE_NAMES)
 
 
 class SimWorld:
@@ -87,9 +102,15 @@ class SimWorld:
         # the robot's and the patient's joints are contiguous in qpos/qvel: slices are cheaper
         self._robot_qadr = _contiguous([m.jnt_qposadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
         self._robot_vadr = _contiguous([m.jnt_dofadr[m.joint(j).id] for j in ur5e_dh.JOINT_NAMES])
-        pj = [m.joint(f"patient/{j}").id for j in JOINT_NAMES]
-        self._patient_qadr = _contiguous([m.jnt_qposadr[j] for j in pj])
-        self._patient_vadr = _contiguous([m.jnt_dofadr[j] for j in pj])
+        ball = m.joint(f"patient/{SHOULDER_JOINT}").id
+        pj = [m.joint(f"patient/{j}").id for j in HINGE_NAMES]
+        # qpos: the ball's quaternion (4) then the hinges; dofs: the ball's angular velocity (3), the hinges
+        self._patient_qadr = _contiguous([m.jnt_qposadr[ball] + k for k in range(4)] + [m.jnt_qposadr[j] for j in pj])
+        self._patient_vadr = _contiguous([m.jnt_dofadr[ball] + k for k in range(3)] + [m.jnt_dofadr[j] for j in pj])
+        self._shoulder_rest = m.qpos_spring[m.jnt_qposadr[ball]:m.jnt_qposadr[ball] + 4].tolist()
+        self._k_swing = float(m.jnt_stiffness[ball])
+        self._k_axial = self.patient.joint("shoulder_rotation").stiffness
+        self._joint_qfrc = np.zeros(3 + len(HINGE_NAMES))
         self._patient_dof0 = int(self._patient_vadr.start)
         self._site_tcp = m.site("tcp").id
         self._site_ft = m.site("ft_site").id
@@ -163,7 +184,6 @@ class SimWorld:
         self._progress = 0.0
         self._repetition = 0
         self._effect: Effect = NO_EFFECT
-        self._joint_torques_on = False  # qfrc_applied holds a behaviour's joint torques
         self._external_force = np.zeros(3)
         self._external_force_on = False
         self._t0 = 0.0
@@ -304,18 +324,33 @@ class SimWorld:
             self.step()
 
     def _apply_behaviour(self) -> None:
+        """The behaviour's hand wrench and joint torques and the shoulder's passive torques
+        (:func:`rehablfd.sim.shoulder.passive_torque`) for this period."""
+        qfrc = self._joint_qfrc
+        qfrc[:] = 0.0
+        self._behaviour_effect(qfrc)
+        t0, t1, t2 = passive_torque(self._patient_qpos[:4].tolist(), self._patient_qvel[:3].tolist(), self._shoulder_rest,
+                                    self.patient.side, self.patient.rom, self._k_swing, self._k_axial)
+        qfrc[0] += t0
+        qfrc[1] += t1
+        qfrc[2] += t2
+        self._patient_qfrc[:] = qfrc
+
+    def _behaviour_effect(self, qfrc: Array) -> None:
+        """Write the behaviour's hand wrench into ``xfrc_applied`` and add its joint torques to
+        ``qfrc`` (the patient's dofs)."""
         d = self.data
         if type(self._behaviour) is Relaxed and not self._external_force_on:
             if self._effect is not NO_EFFECT:
                 self._hand_xfrc[:] = 0.0
-                self._patient_qfrc[:] = 0.0
                 self._effect = NO_EFFECT
-                self._joint_torques_on = False
             return
+        qpos, qvel = self._patient_qpos.copy(), self._patient_qvel.copy()
+        side = self.patient.side
         ctx = BehaviourContext(
             t=float(d.time) - self._t0, u_t_world=self._u_t_world, progress=self._progress,
-            repetition=self._repetition, joint_angles=_JointView(self._patient_qpos.copy()),
-            joint_velocities=_JointView(self._patient_qvel.copy()), seed=self.patient.seed,
+            repetition=self._repetition, joint_angles=_JointView(qpos, qvel, side, False),
+            joint_velocities=_JointView(qpos, qvel, side, True), seed=self.patient.seed,
         )
         eff = self._behaviour.effect(ctx)
         self._effect = eff
@@ -328,11 +363,16 @@ class SimWorld:
         l0, l1, l2 = (self._hand_xpos - self._hand_xipos).tolist()
         t0, t1, t2 = np.asarray(eff.hand_torque, dtype=float).tolist()
         self._hand_xfrc[:] = (f0, f1, f2, t0 + l1 * f2 - l2 * f1, t1 + l2 * f0 - l0 * f2, t2 + l0 * f1 - l1 * f0)
-        if eff.joint_torques or self._joint_torques_on:
-            self._patient_qfrc[:] = 0.0
+        if eff.joint_torques:
+            q4 = qpos[:4].tolist()
             for name, tau in eff.joint_torques.items():
-                d.qfrc_applied[self._patient_dof0 + JOINT_NAMES.index(name)] = tau
-            self._joint_torques_on = bool(eff.joint_torques)
+                if name in _JointView._HINGE:
+                    qfrc[3 + _JointView._HINGE[name]] += tau
+                else:  # a shoulder coordinate: τ ∂c/∂ω on the ball's dofs
+                    g = ja.coordinate_gradient(name, q4, side)
+                    qfrc[0] += tau * g[0]
+                    qfrc[1] += tau * g[1]
+                    qfrc[2] += tau * g[2]
 
     # --- behaviour interface ------------------------------------------------------------------
     def set_behaviour(self, behaviour: Behaviour) -> None:
@@ -486,10 +526,11 @@ class SimWorld:
         vecs[3] = d.site_xmat[self._site_wrist].reshape(3, 3)[:, 1]
         shoulder, elbow, wrist, thumb = vecs.dot(self._R_body_world.T).tolist()
         out = arm_angles_deg(shoulder, elbow, wrist, thumb, self.patient.arm)
+        out.update(ja.chart_angles_deg(self._patient_qpos[:4].tolist(), self.patient.side, out["elbow_flexion"]))
         if include_wrist:
-            q = self.patient_joint_positions()
-            out["wrist_flexion"] = math.degrees(q["wrist_flexion"])
-            out["wrist_deviation"] = math.degrees(q["wrist_deviation"])
+            k = 4 + HINGE_NAMES.index("wrist_flexion")
+            out["wrist_flexion"] = math.degrees(float(self._patient_qpos[k]))
+            out["wrist_deviation"] = math.degrees(float(self._patient_qpos[k + 1]))
         return out
 
     def girdle_displacement_body(self) -> Array:
@@ -500,9 +541,17 @@ class SimWorld:
         return self.T_world_body[:3, :3].T @ delta
 
     def patient_joint_positions(self) -> dict[str, float]:
-        """The patient's hinge angles [rad] keyed by :data:`rehablfd.sim.patient.JOINT_NAMES`
-        (for pure movements equal to the anatomical angles; see docs/simulation.md)."""
-        return dict(zip(JOINT_NAMES, self.data.qpos[self._patient_qadr].tolist()))
+        """The patient's joint coordinates [rad] keyed by :data:`rehablfd.sim.patient.COORDINATE_NAMES`
+        (what behaviours and straps see): the ball shoulder's
+        (:func:`rehablfd.sim.joint_angles.shoulder_coordinates`, defined with the elbow straight
+        too) and the hinges' angles."""
+        view = _JointView(self._patient_qpos.copy(), self._patient_qvel.copy(), self.patient.side, False)
+        return {name: view[name] for name in COORDINATE_NAMES}
+
+    def patient_shoulder_quaternion(self) -> Array:
+        """The ball shoulder's quaternion (w-x-y-z): the humerus in the trunk's axes, identity with
+        the arm hanging (a copy)."""
+        return self._patient_qpos[:4].copy()
 
     def grip_stretch(self) -> float:
         """Distance between the handle's grasp point and the patient's wrist centre [m]."""
