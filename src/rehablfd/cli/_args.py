@@ -197,11 +197,14 @@ def patient_id(text: str) -> str:
 def strap(text: str) -> tuple[str, float | None]:
     """``--strap JOINT[=DEG]``: a simulated patient's joint held by a strap (docs/simulation.md,
     "Straps"), at DEG [deg] within the joint's range of motion, or without ``=DEG`` where the
-    relaxed arm settles at the start."""
+    relaxed arm settles at the start; ``auto``: the straps the exercise's motion needs
+    (:mod:`rehablfd.experiments.straps`), resolved by the command from the exercise."""
     from rehablfd.sim.patient import DEFAULT_JOINTS
 
     name, sep, value = text.partition("=")
     name = name.strip()
+    if name == AUTO_STRAPS and not sep:
+        return name, None
     ranges = {j.name: j.rom_deg for j in DEFAULT_JOINTS}
     if name not in ranges:
         raise argparse.ArgumentTypeError(f"unknown joint {name!r}, expected one of {', '.join(ranges)}")
@@ -257,6 +260,10 @@ def rom(values: list[tuple[str, float]]) -> Any:
     return RangeOfMotion().with_limits(**dict(values))
 
 
+#: ``--strap auto``: the straps derived from the exercise's motion
+AUTO_STRAPS = "auto"
+
+
 def add_strap_option(p: argparse.ArgumentParser) -> None:
     """``--strap JOINT[=DEG]`` (repeatable; :func:`strap`, :func:`straps`), the joints named from
     the simulated patient's model."""
@@ -264,9 +271,10 @@ def add_strap_option(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--strap", type=strap, action="append", default=[], metavar="JOINT[=DEG]", help=(
         "strap a joint not involved in the exercise (repeatable): JOINT=DEG at that angle, JOINT alone where the "
-        f"relaxed arm settles; joints: {', '.join(JOINT_NAMES)}. The paper's protocol (as in rehab experiments): "
-        "elbow flexion --strap shoulder_abduction --strap shoulder_flexion; shoulder rotation --strap "
-        "shoulder_abduction; shoulder abduction --strap elbow_flexion (default: none, the arm free)"))
+        f"relaxed arm settles; joints: {', '.join(JOINT_NAMES)}; or 'auto': the joints the exercise's motion leaves "
+        "still, as rehab experiments straps them (docs/simulation.md, \"Straps\"; e.g. elbow flexion: "
+        "shoulder_abduction and shoulder_flexion; shoulder rotation: shoulder_abduction; shoulder abduction: "
+        "elbow_flexion) (default: none, the arm free)"))
 
 
 def straps(values: list[tuple[str, float | None]]) -> dict[str, float | None] | None:
@@ -278,4 +286,18 @@ def straps(values: list[tuple[str, float | None]]) -> dict[str, float | None] | 
         if name in out:
             raise ParameterError(f"--strap {name}: given twice")
         out[name] = angle
+    if AUTO_STRAPS in out and len(out) > 1:
+        raise ParameterError("--strap auto: derives every strap from the exercise; give it alone")
     return out or None
+
+
+def resolve_straps(holds: dict[str, float | None] | None, exercise: Any, limb_length: float) -> dict[str, float | None] | None:
+    """``holds`` with ``--strap auto`` replaced by the straps of the exercise's reference path at
+    ``limb_length`` (:func:`rehablfd.experiments.straps.straps_for_path`, each where the relaxed arm
+    settles); the others as given."""
+    if not holds or AUTO_STRAPS not in holds:
+        return holds
+    from rehablfd.experiments.straps import straps_for_path
+
+    path = exercise.dmp.reference_path(limb_length)
+    return dict.fromkeys(straps_for_path(path.positions, path.quaternions, limb_length)) or None

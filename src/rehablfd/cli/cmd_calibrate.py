@@ -54,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         overrides["k_restore"] = args.k_restore
     config = CalibrationConfig(repetitions=args.repetitions)
     rec = record_calibration(exercise, mode=args.mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
-                             seed=args.seed, config=config, joint_holds=_args.straps(args.strap), **overrides)
+                             seed=args.seed, config=config,
+                             joint_holds=_args.resolve_straps(_args.straps(args.strap), exercise, limb), **overrides)
     model = calibrate(exercise, config=config, record=rec)
     # bound to this exercise file always (simulate and run check it), to the patient with --patient
     save_calibration(args.out, model, args.patient, file_sha256(args.exercise))

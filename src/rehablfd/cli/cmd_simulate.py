@@ -152,7 +152,12 @@ def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, over
         return exercise.force_model  # type: ignore[attr-defined]
     print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")
     return calibrate(exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,  # type: ignore[arg-type]
-                     seed=args.seed, joint_holds=_args.straps(args.strap), **overrides)
+                     seed=args.seed, joint_holds=_holds(args, exercise, limb), **overrides)
+
+
+def _holds(args: argparse.Namespace, exercise: Any, limb: float) -> dict[str, float | None] | None:
+    """The ``--strap`` options as ``joint_holds``, ``auto`` resolved from the exercise's path."""
+    return _args.resolve_straps(_args.straps(args.strap), exercise, limb)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -167,9 +172,9 @@ def run(args: argparse.Namespace) -> int:
     exercise = load_exercise(args.exercise)
     scenario = get_scenario(args.scenario)
     mode = args.mode or scenario.default_mode
-    scenario.check_offered(main_joint_for(exercise.name), _args.straps(args.strap) or {},  # before any work
-                           mode_from_name(mode).name)
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
+    scenario.check_offered(main_joint_for(exercise.name), _holds(args, exercise, limb) or {},  # before any work
+                           mode_from_name(mode).name)
     overrides: dict[str, Any] = dict(controller_setting(s) for s in args.set)
     if args.alpha is not None:
         if mode.strip().lower() != "passive":
@@ -208,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
             exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
             trunk_lean_deg=args.trunk_lean_deg, scenario=args.scenario, seed=args.seed, corridor=model,
             corridor_k=args.corridor_k, sink=writer, registration=args.registration, scaled=not args.unscaled,
-            repetitions=args.repetitions, joint_holds=_args.straps(args.strap), **overrides)
+            repetitions=args.repetitions, joint_holds=_holds(args, exercise, limb), **overrides)
         if writer is not None:
             outcome = session.result.outcome if session.result.outcome != "timeout" else "aborted"
             summary = {k: v for k, v in session.summary.items() if k != "events"}

@@ -54,6 +54,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from rehablfd.errors import ParameterError
+from rehablfd.experiments.straps import straps_for_library
 from rehablfd.sim import behaviours as bh
 
 #: the joint that carries each synthetic exercise (the ROM metric and the spasm use it)
@@ -75,12 +76,11 @@ ANOMALY_FORCE_N = 25.0
 #: a sudden resistive burst [N]: on top of a straight arm's ≈ 35 N in abduction it stays < 50 N
 BURST_FORCE_N = 15.0
 #: the joints held (strapped) for each main joint: the paper's protocol (§V, "fixation of the
-#: patient's body segments not involved in the motion"); the joint scenarios need them
-PROTOCOL_HOLDS: dict[str, tuple[str, ...]] = {
-    "elbow_flexion": ("shoulder_abduction", "shoulder_flexion"),
-    "shoulder_rotation": ("shoulder_abduction",),
-    "shoulder_abduction": ("elbow_flexion",),
-}
+#: patient's body segments not involved in the motion"), derived from the motion of the library's
+#: exercise of that name (:func:`rehablfd.experiments.straps.straps_for_library`: the upper arm in
+#: elbow flexion, its swivel in shoulder rotation, the straight elbow in abduction); the joint
+#: scenarios need them
+PROTOCOL_HOLDS: dict[str, tuple[str, ...]] = {name: straps_for_library(name) for name in MAIN_JOINT}
 #: why a scenario is not offered in a mode (:attr:`Scenario.modes`). Measured (fault matrix): in
 #: shoulder rotation the disturbance stayed inside the resistive corridor (0 reversals), in elbow
 #: flexion the spasm reached the 50 N limit after its reversal
