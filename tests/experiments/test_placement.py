@@ -47,7 +47,11 @@ def test_strap_at_an_angle_is_on_before_the_arm_settles(world, rotation_start):
 
 def test_strap_without_angle_is_where_the_relaxed_arm_settles(world, rotation_start):
     straps = place(world, np.asarray(world.T_base_body, float), rotation_start, holds={"shoulder_abduction": None})
-    assert straps["shoulder_abduction"] == pytest.approx(world.patient_joint_angles()["shoulder_abduction"], abs=1e-9)
+    # the coordinate the strap acts on (the ball's, from its quaternion) ...
+    held = np.degrees(world.patient_joint_positions()["shoulder_abduction"])
+    assert straps["shoulder_abduction"] == pytest.approx(held, abs=1e-9)
+    # ... is the reported angle (from the joint centres, which MuJoCo computes one sub-step behind)
+    assert straps["shoulder_abduction"] == pytest.approx(world.patient_joint_angles()["shoulder_abduction"], abs=0.01)
 
 
 def test_unknown_strapped_joint_is_named(world, rotation_start):
