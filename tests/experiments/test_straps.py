@@ -98,5 +98,6 @@ def test_strap_auto_on_the_command_line_resolves_from_the_exercise() -> None:
     t, p, q = library.wrist_path("shoulder_abduction", 0.57, duration_s=4.0, fps=25.0)
     ex = Exercise("shoulder_abduction", CartesianDMP.fit(Trajectory(times=t, positions=p, quaternions=q), 0.57),
                   source="synthetic")
-    assert _args.resolve_straps({"auto": None}, ex, 0.52) == {"elbow_flexion": None}
+    auto = _args.resolve_straps({"auto": None}, ex, 0.52)
+    assert list(auto) == ["elbow_flexion"] and auto["elbow_flexion"] == pytest.approx(3.0, abs=1.0)  # demonstrated
     assert _args.resolve_straps({"shoulder_flexion": 3.0}, ex, 0.52) == {"shoulder_flexion": 3.0}

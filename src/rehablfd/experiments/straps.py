@@ -19,8 +19,13 @@ elbow is a toggle, whose angle the wrist's distance from the shoulder hardly fix
    is strapped (splinted) at its angle (shoulder abduction, forward flexion).
 
 The forearm's pronation and the wrist are never strapped: the handle holds the hand.
-The straps are held where the relaxed arm settles at the start (``None``), as in
-:data:`rehablfd.experiments.common.EXERCISES`.
+
+Where a strap holds: :func:`strap_angles` gives each strapped joint's demonstrated angle (its
+median over the demonstration), the therapist setting the joint as demonstrated before strapping
+it (``rehab simulate --strap auto``). Held where the relaxed arm settles instead (``None``, as
+:data:`rehablfd.experiments.common.EXERCISES` does for the paper's three, whose upper arm hangs),
+a strapped upper arm that sagged off a demonstrated 90° of abduction fights the demonstrated
+rotation about it (docs/experiments.md, "Library sessions").
 """
 
 from __future__ import annotations
@@ -90,6 +95,21 @@ def straps_from_arm(upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike,
     return tuple(straps)
 
 
+def strap_angles(upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike, joints: tuple[str, ...]) -> dict[str, float]:
+    """The demonstrated angle [deg] of each of ``joints`` (``shoulder_abduction``,
+    ``shoulder_flexion``, ``elbow_flexion``): its median over the motion, in the ball's coordinate
+    definitions (:func:`rehablfd.sim.joint_angles.shoulder_coordinates`)."""
+    u = _unit(np.atleast_2d(np.asarray(upper_arm_dirs, dtype=float)))
+    f = _unit(np.atleast_2d(np.asarray(forearm_dirs, dtype=float)))
+    legacy = np.degrees(_legacy(u))
+    values = {"shoulder_abduction": legacy[:, 0], "shoulder_flexion": legacy[:, 1],
+              "elbow_flexion": arm_angles(u, f).elbow_flexion}
+    unknown = sorted(set(joints) - set(values))
+    if unknown:
+        raise ParameterError(f"straps: no demonstrated angle for {', '.join(unknown)}")
+    return {j: float(np.median(values[j])) for j in joints}
+
+
 def arm_from_wrist_path(positions: ArrayLike, quaternions: ArrayLike, limb_length: float,
                         upper_arm_fraction: float = UPPER_ARM_FRACTION) -> tuple[Array, Array]:
     """Upper-arm and forearm directions (n, 3) of a wrist path in the body frame (shoulder at the
@@ -110,6 +130,12 @@ def straps_for_path(positions: ArrayLike, quaternions: ArrayLike, limb_length: f
     """:func:`straps_from_arm` of a wrist path (:func:`arm_from_wrist_path`), e.g. an exercise's
     reference path at the patient's limb length."""
     return straps_from_arm(*arm_from_wrist_path(positions, quaternions, limb_length))
+
+
+def strapped_at_demonstrated(positions: ArrayLike, quaternions: ArrayLike, limb_length: float) -> dict[str, float]:
+    """:func:`straps_for_path` with each strap's demonstrated angle [deg] (:func:`strap_angles`)."""
+    u, f = arm_from_wrist_path(positions, quaternions, limb_length)
+    return strap_angles(u, f, straps_from_arm(u, f))
 
 
 def straps_for_library(name: str) -> tuple[str, ...]:

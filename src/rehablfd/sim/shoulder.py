@@ -121,7 +121,8 @@ def passive_torque(q: Sequence[float], omega: Sequence[float], q_rest: Sequence[
         a = (u[1] / sin_e, -u[0] / sin_e, 0.0)  # unit(u × z): the elevation's axis
         tau = _stop(excess, wx * a[0] + wy * a[1])
         world = [tau * a[0], tau * a[1], 0.0]
-    psi = ja.shoulder_coordinates(q, side)["axial_rotation"]
+    un = (side * u[0], u[1], u[2])  # side-normalised, as the arm model reads it
+    psi = ja._twist(un, (side * r[0][1], r[1][1], r[2][1]), ja.swing_reference(un))
     if math.isfinite(psi):
         spin = (wx * u[0] + wy * u[1] + wz * u[2]) * side  # + external, as psi (mirrored for the left arm)
         over = psi - math.radians(rom.external_rotation_deg)
