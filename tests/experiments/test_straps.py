@@ -98,6 +98,15 @@ def test_strap_auto_on_the_command_line_resolves_from_the_exercise() -> None:
     t, p, q = library.wrist_path("shoulder_abduction", 0.57, duration_s=4.0, fps=25.0)
     ex = Exercise("shoulder_abduction", CartesianDMP.fit(Trajectory(times=t, positions=p, quaternions=q), 0.57),
                   source="synthetic")
-    auto = _args.resolve_straps({"auto": None}, ex, 0.52)
-    assert list(auto) == ["elbow_flexion"] and auto["elbow_flexion"] == pytest.approx(3.0, abs=1.0)  # demonstrated
+    assert _args.resolve_straps({"auto": None}, ex, 0.52) == {"elbow_flexion": None}  # where it settles
     assert _args.resolve_straps({"shoulder_flexion": 3.0}, ex, 0.52) == {"shoulder_flexion": 3.0}
+
+
+def test_a_raised_upper_arm_is_strapped_as_demonstrated_a_hanging_one_where_it_settles() -> None:
+    from rehablfd.experiments.straps import strap_holds
+
+    _, p, q = library.wrist_path("external_rotation_90", 0.57, fps=20.0)
+    holds = strap_holds(p, q, 0.57)
+    assert list(holds) == ["shoulder_abduction"] and holds["shoulder_abduction"] == pytest.approx(90.0, abs=0.5)
+    _, p, q = library.wrist_path("elbow_flexion", 0.57, fps=20.0)
+    assert strap_holds(p, q, 0.57) == dict.fromkeys(UPPER_ARM)

@@ -293,11 +293,10 @@ def straps(values: list[tuple[str, float | None]]) -> dict[str, float | None] | 
 
 def resolve_straps(holds: dict[str, float | None] | None, exercise: Any, limb_length: float) -> dict[str, float | None] | None:
     """``holds`` with ``--strap auto`` replaced by the straps of the exercise's reference path at
-    ``limb_length``, each at its demonstrated angle
-    (:func:`rehablfd.experiments.straps.strapped_at_demonstrated`); the others as given."""
+    ``limb_length`` (:func:`rehablfd.experiments.straps.strap_holds`); the others as given."""
     if not holds or AUTO_STRAPS not in holds:
         return holds
-    from rehablfd.experiments.straps import strapped_at_demonstrated
+    from rehablfd.experiments.straps import strap_holds
 
     path = exercise.dmp.reference_path(limb_length)
-    return dict(strapped_at_demonstrated(path.positions, path.quaternions, limb_length)) or None
+    return strap_holds(path.positions, path.quaternions, limb_length) or None

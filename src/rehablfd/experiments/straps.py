@@ -20,12 +20,16 @@ elbow is a toggle, whose angle the wrist's distance from the shoulder hardly fix
 
 The forearm's pronation and the wrist are never strapped: the handle holds the hand.
 
-Where a strap holds: :func:`strap_angles` gives each strapped joint's demonstrated angle (its
-median over the demonstration), the therapist setting the joint as demonstrated before strapping
-it (``rehab simulate --strap auto``). Held where the relaxed arm settles instead (``None``, as
-:data:`rehablfd.experiments.common.EXERCISES` does for the paper's three, whose upper arm hangs),
-a strapped upper arm that sagged off a demonstrated 90° of abduction fights the demonstrated
-rotation about it (docs/experiments.md, "Library sessions").
+Where a strap holds (:func:`strap_holds`, ``rehab simulate --strap auto``): where the relaxed arm
+settles at the start (``None``), as :data:`rehablfd.experiments.common.EXERCISES` does for the
+paper's three; except an upper arm demonstrated away from hanging (elevation above
+:data:`RAISED_DEG`), which the relaxed arm would sag from: the therapist sets it as demonstrated
+first (its median over the demonstration, :func:`strap_angles`). Measured (docs/experiments.md,
+"Library sessions"): external rotation at 90° of abduction, strapped where the arm sagged to,
+halted at 50.4 N after 2.4 s; strapped as demonstrated it completes. The hanging arm is better
+left where it settles: elbow flexion with the upper arm strapped at its demonstrated 6° of
+abduction ran 2.9 cm off the path at 36 N, against 1.0 cm at 25 N where it settled (the girdle
+rises under the forearm's weight; the settled arm is strapped where it is).
 """
 
 from __future__ import annotations
@@ -43,6 +47,8 @@ Array = NDArray[np.float64]
 STILL_DEG = 15.0
 #: an elbow flexed less than this throughout is near the straight arm's toggle [deg]
 TOGGLE_DEG = 30.0
+#: an upper arm demonstrated higher than this [deg] is strapped at its demonstrated angles
+RAISED_DEG = 30.0
 #: the upper arm's share of the limb length (Winter 2009: 0.186 / (0.186 + 0.146)), used to find
 #: the elbow from a wrist path (the wrist frame's x is the forearm)
 UPPER_ARM_FRACTION = 0.186 / (0.186 + 0.146)
@@ -113,8 +119,12 @@ def strap_angles(upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike, joints: tup
 def arm_from_wrist_path(positions: ArrayLike, quaternions: ArrayLike, limb_length: float,
                         upper_arm_fraction: float = UPPER_ARM_FRACTION) -> tuple[Array, Array]:
     """Upper-arm and forearm directions (n, 3) of a wrist path in the body frame (shoulder at the
-    origin, a right arm or a side-normalised one): the wrist frame's x is the forearm
-    (docs/conventions.md, "Wrist frame"), so the elbow is ``wrist - forearm · x``."""
+    origin, a right arm or a side-normalised one): the wrist frame's x is the forearm ``x``
+    (docs/conventions.md, "Wrist frame"), so the elbow is ``p - l_f x``. The forearm's length
+    ``l_f`` is the one that makes the two segments add up to ``L``:
+    ``|p - l_f x| = L - l_f`` gives ``l_f = (L² - p·p) / (2 (L - p·x))``, the median over the
+    samples whose elbow is bent (the ratio is 0/0 for a straight arm); ``upper_arm_fraction`` is
+    used when none is."""
     p = np.atleast_2d(np.asarray(positions, dtype=float))
     q = np.atleast_2d(np.asarray(quaternions, dtype=float))
     if p.shape[1] != 3 or q.shape != (len(p), 4):
@@ -122,7 +132,11 @@ def arm_from_wrist_path(positions: ArrayLike, quaternions: ArrayLike, limb_lengt
     if not 0.2 <= limb_length <= 1.2:
         raise ParameterError(f"straps: limb_length must be 0.2..1.2 m, got {limb_length}")
     forearm = np.array([quat.to_matrix(qi)[:, 0] for qi in q])
-    elbow = p - (1.0 - upper_arm_fraction) * limb_length * forearm
+    den = 2.0 * (limb_length - np.sum(p * forearm, axis=1))
+    bent = den > 0.02 * limb_length
+    lf = (float(np.median((limb_length**2 - np.sum(p * p, axis=1))[bent] / den[bent])) if bent.any()
+          else (1.0 - upper_arm_fraction) * limb_length)
+    elbow = p - lf * forearm
     return _unit(elbow), forearm
 
 
@@ -132,10 +146,16 @@ def straps_for_path(positions: ArrayLike, quaternions: ArrayLike, limb_length: f
     return straps_from_arm(*arm_from_wrist_path(positions, quaternions, limb_length))
 
 
-def strapped_at_demonstrated(positions: ArrayLike, quaternions: ArrayLike, limb_length: float) -> dict[str, float]:
-    """:func:`straps_for_path` with each strap's demonstrated angle [deg] (:func:`strap_angles`)."""
+def strap_holds(positions: ArrayLike, quaternions: ArrayLike, limb_length: float) -> dict[str, float | None]:
+    """:func:`straps_for_path` as ``joint_holds``: ``None`` (where the relaxed arm settles), the
+    shoulder's at their demonstrated angles [deg] (:func:`strap_angles`) when the demonstrated upper
+    arm is raised above :data:`RAISED_DEG` (module docstring)."""
     u, f = arm_from_wrist_path(positions, quaternions, limb_length)
-    return strap_angles(u, f, straps_from_arm(u, f))
+    joints = straps_from_arm(u, f)
+    raised = float(np.median(np.degrees(np.arccos(np.clip(-u[:, 2], -1.0, 1.0))))) > RAISED_DEG
+    shoulder = tuple(j for j in joints if j != "elbow_flexion")
+    at = strap_angles(u, f, shoulder) if raised else {}
+    return {j: at.get(j) for j in joints}
 
 
 def straps_for_library(name: str) -> tuple[str, ...]:
