@@ -164,13 +164,23 @@ def test_a_start_pose_past_the_patients_range_is_refused() -> None:
     w.reset(*w.default_start_pose())  # the default start (arm at the side) is inside it
 
 
-def test_the_rest_posture_is_ten_degrees_of_abduction() -> None:
-    w = SimWorld(PatientSpec(), SimConfig(visual_meshes=False))
-    _free_arm(w)
-    pose_arm(w.model, w.data, w.patient, 0.0, 10.0, 0.0)
-    mujoco.mj_forward(w.model, w.data)
-    ball = w.model.jnt_dofadr[w.model.joint("patient/shoulder").id]
-    assert np.allclose(w.data.qfrc_spring[ball:ball + 3], 0.0, atol=1e-9)
+def test_the_spring_rests_at_ten_degrees_of_abduction_and_pulls_back_with_k() -> None:
+    """No torque at rest; 30° further out in the frontal plane (no twist) the swing spring gives
+    −k · 30° about the trunk's −y (abduction's axis) and nothing else; a twist alone gives
+    −k_axial ψ about the humerus."""
+    from rehablfd.sim.shoulder import passive_torque, rest_quaternion
+
+    spec = PatientSpec()
+    k, k_axial = spec.joint("shoulder_abduction").stiffness, spec.joint("shoulder_rotation").stiffness
+    rest = rest_quaternion(10.0, 0.0, 0.0, 1.0).tolist()
+    assert np.allclose(passive_torque(rest, [0, 0, 0], rest, 1.0, spec.rom, k, k_axial), 0.0, atol=1e-12)
+    r = humerus_rotation(0.0, 40.0, 0.0)
+    t_child = np.array(passive_torque(matrix_quaternion(r, 1.0).tolist(), [0, 0, 0], rest, 1.0, spec.rom, k, k_axial))
+    np.testing.assert_allclose(r @ t_child, [0.0, k * math.radians(30.0), 0.0], atol=1e-9)  # +y: back towards the body
+    r = humerus_rotation(0.0, 10.0, 20.0)
+    t_child = np.array(passive_torque(matrix_quaternion(r, 1.0).tolist(), [0, 0, 0], rest, 1.0, spec.rom, k, k_axial))
+    u = r @ np.array([0.0, 0.0, -1.0])
+    np.testing.assert_allclose(r @ t_child, -k_axial * math.radians(20.0) * u, atol=1e-9)
 
 
 def test_unequal_swing_stiffnesses_are_refused() -> None:

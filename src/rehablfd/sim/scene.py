@@ -231,10 +231,11 @@ def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: objec
     body.explicitinertial = True
     if not joints:
         swing = patient.joint("shoulder_abduction")
-        # the spring's reference (the rest posture) and the axial dof's damping are set on the
-        # compiled model (build_model): MjSpec holds one scalar of each for a joint
+        # no MuJoCo stiffness: the spring is rehablfd.sim.shoulder's (swing and twist apart); the
+        # spring reference (the rest posture, for that spring) and the axial dof's damping are set
+        # on the compiled model (build_model): MjSpec holds one scalar of each for a joint
         body.add_joint(name=f"patient/{SHOULDER_JOINT}", type=mujoco.mjtJoint.mjJNT_BALL,
-                       stiffness=swing.stiffness, damping=swing.damping, armature=0.005,
+                       stiffness=0.0, damping=swing.damping, armature=0.005,
                        limited=mujoco.mjtLimited.mjLIMITED_FALSE)
     for jname in joints:
         js = patient.joint(jname)

@@ -1,15 +1,18 @@
-"""The simulated patient's ball shoulder: its rest posture and the passive torques MuJoCo's ball
-joint does not give by itself.
+"""The simulated patient's ball shoulder: its rest posture and its passive torques.
 
-MuJoCo's ball joint (``patient/shoulder``) has one isotropic spring, ``−k · log(q_rest⁻¹ q)`` in
-the child frame [N m] with ``k`` the swing stiffness, and per-dof damping (the scene sets the
-axial dof's, the child frame's z being the humerus). Two things are added here, once per 2 ms
-control period and held over its physics sub-steps (like a behaviour's torques), as a generalised
-force on the ball's three dofs (child frame):
+MuJoCo's ball joint (``patient/shoulder``) carries the damping (per dof; the scene sets the axial
+dof's, the child frame's z being the humerus) and no stiffness: its one isotropic spring,
+``−k log(q_rest⁻¹ q)``, couples flexion with the twist once the arm is raised (log of a product:
+at 80° of abduction a flexion error also twists the arm), which took the wrist of a passive
+abduction 1.9 cm off its path against 0.7 cm on the hinge chain. Added here instead, once per
+2 ms control period and held over its physics sub-steps (like a behaviour's torques), as a
+generalised force on the ball's three dofs (child frame):
 
-* the **axial stiffness**: ``(k − k_axial) · r_z`` about the humerus, ``r`` the spring's rotation
-  vector, so that the twist feels ``k_axial`` (``shoulder_rotation``'s stiffness) and the swing
-  ``k``;
+* the **spring**, swing and twist apart: ``−k_swing θ_s a_s`` with ``θ_s`` the angle from the rest
+  direction of the upper arm ``u_0`` to ``u`` and ``a_s = unit(u_0 × u)`` (the great circle), and
+  ``−k_axial (ψ − ψ_0) u`` on the arm model's axial rotation ``ψ``
+  (:func:`rehablfd.sim.joint_angles.shoulder_coordinates`); with these the static forces on the
+  handle match the hinge chain's within 0.4 N in the poses where the chain is defined;
 * the **range of motion**, a soft stop: beyond the patient's elevation limit in the current plane
   of elevation (:meth:`rehablfd.patients.rom.RangeOfMotion.elevation_limit`, interpolated between
   the planes where a therapist measures it) a torque
@@ -21,6 +24,8 @@ Why not MuJoCo's own ball limit: it bounds the total angle of the ball's rotatio
 together, so it can express neither a limit that depends on the plane of elevation (180° overhead
 in flexion, 60° in extension) nor separate rotation limits; a stiff constraint also makes the
 patient a wall, where a soft stop is what a therapist feels at the end of a passive range.
+The spring's swing is singular only with the arm pointing opposite its rest direction (170° of
+elevation across the body, outside every range), the twist straight overhead (there it is off).
 """
 
 from __future__ import annotations
@@ -95,15 +100,6 @@ def passive_torque(q: Sequence[float], omega: Sequence[float], q_rest: Sequence[
                    rom: RangeOfMotion, k_swing: float, k_axial: float) -> tuple[float, float, float]:
     """The torque (3,) [N m] in the ball's child frame added to MuJoCo's (module docstring), at the
     ball's quaternion ``q`` and angular velocity ``omega`` (child frame, MuJoCo's ``qvel``)."""
-    tx = ty = tz = 0.0
-    if k_swing != k_axial:  # the spring's rotation vector log(q_rest⁻¹ q), child frame
-        w, x, y, z = ja._quat_mul((q_rest[0], -q_rest[1], -q_rest[2], -q_rest[3]), q)
-        if w < 0.0:
-            w, x, y, z = -w, -x, -y, -z
-        s = math.sqrt(x * x + y * y + z * z)
-        angle = 2.0 * math.atan2(s, w)
-        rz = z * angle / s if s > 1e-12 else 2.0 * z
-        tz += (k_swing - k_axial) * rz
     r = ja.quat_rows(q)
     # u and the humerus's forward axis in trunk axes (not mirrored: the elevation and the twist
     # about u are the same for both arms; the plane is read side-normalised)
@@ -112,17 +108,30 @@ def passive_torque(q: Sequence[float], omega: Sequence[float], q_rest: Sequence[
     wx = r[0][0] * omega[0] + r[0][1] * omega[1] + r[0][2] * omega[2]
     wy = r[1][0] * omega[0] + r[1][1] * omega[1] + r[1][2] * omega[2]
     wz = r[2][0] * omega[0] + r[2][1] * omega[1] + r[2][2] * omega[2]
+    un = (side * u[0], u[1], u[2])  # side-normalised, as the arm model reads it
+    psi = ja._twist(un, (side * r[0][1], r[1][1], r[2][1]), ja.swing_reference(un))
+    # the spring: the swing back to the rest direction along the great circle, the twist about u
+    rr = ja.quat_rows(q_rest)
+    u0 = (-rr[0][2], -rr[1][2], -rr[2][2])
+    ax = (u0[1] * u[2] - u0[2] * u[1], u0[2] * u[0] - u0[0] * u[2], u0[0] * u[1] - u0[1] * u[0])
+    sin_sw = math.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
+    world = [0.0, 0.0, 0.0]
+    if sin_sw > 1e-12:
+        k = -k_swing * math.atan2(sin_sw, u0[0] * u[0] + u0[1] * u[1] + u0[2] * u[2]) / sin_sw
+        world = [k * ax[0], k * ax[1], k * ax[2]]
+    u0n = (side * u0[0], u0[1], u0[2])
+    psi0 = ja._twist(u0n, (side * rr[0][1], rr[1][1], rr[2][1]), ja.swing_reference(u0n))
+    if math.isfinite(psi):
+        t = -k_axial * math.remainder(psi - psi0, math.tau) * side
+        world = [world[0] + t * u[0], world[1] + t * u[1], world[2] + t * u[2]]
     elevation = math.acos(max(-1.0, min(1.0, -u[2])))
     plane = math.degrees(math.atan2(u[1], side * u[0]))
     excess = elevation - math.radians(elevation_limit_deg(rom, plane))
-    world = [0.0, 0.0, 0.0]
     sin_e = math.hypot(u[0], u[1])
     if excess > 0.0 and sin_e > 1e-9:
         a = (u[1] / sin_e, -u[0] / sin_e, 0.0)  # unit(u × z): the elevation's axis
         tau = _stop(excess, wx * a[0] + wy * a[1])
-        world = [tau * a[0], tau * a[1], 0.0]
-    un = (side * u[0], u[1], u[2])  # side-normalised, as the arm model reads it
-    psi = ja._twist(un, (side * r[0][1], r[1][1], r[2][1]), ja.swing_reference(un))
+        world = [world[0] + tau * a[0], world[1] + tau * a[1], world[2]]
     if math.isfinite(psi):
         spin = (wx * u[0] + wy * u[1] + wz * u[2]) * side  # + external, as psi (mirrored for the left arm)
         over = psi - math.radians(rom.external_rotation_deg)
@@ -130,8 +139,7 @@ def passive_torque(q: Sequence[float], omega: Sequence[float], q_rest: Sequence[
         tau = _stop(over, spin) if over > 0.0 else (-_stop(under, -spin) if under > 0.0 else 0.0)
         if tau:
             world = [world[0] + side * tau * u[0], world[1] + side * tau * u[1], world[2] + side * tau * u[2]]
-    if world != [0.0, 0.0, 0.0]:  # to the child frame: Rᵀ t
-        tx += r[0][0] * world[0] + r[1][0] * world[1] + r[2][0] * world[2]
-        ty += r[0][1] * world[0] + r[1][1] * world[1] + r[2][1] * world[2]
-        tz += r[0][2] * world[0] + r[1][2] * world[1] + r[2][2] * world[2]
-    return tx, ty, tz
+    # to the child frame: Rᵀ t
+    return (r[0][0] * world[0] + r[1][0] * world[1] + r[2][0] * world[2],
+            r[0][1] * world[0] + r[1][1] * world[1] + r[2][1] * world[2],
+            r[0][2] * world[0] + r[1][2] * world[1] + r[2][2] * world[2])

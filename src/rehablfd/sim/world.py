@@ -108,7 +108,7 @@ class SimWorld:
         self._patient_qadr = _contiguous([m.jnt_qposadr[ball] + k for k in range(4)] + [m.jnt_qposadr[j] for j in pj])
         self._patient_vadr = _contiguous([m.jnt_dofadr[ball] + k for k in range(3)] + [m.jnt_dofadr[j] for j in pj])
         self._shoulder_rest = m.qpos_spring[m.jnt_qposadr[ball]:m.jnt_qposadr[ball] + 4].tolist()
-        self._k_swing = float(m.jnt_stiffness[ball])
+        self._k_swing = self.patient.joint("shoulder_abduction").stiffness
         self._k_axial = self.patient.joint("shoulder_rotation").stiffness
         self._joint_qfrc = np.zeros(3 + len(HINGE_NAMES))
         self._patient_dof0 = int(self._patient_vadr.start)
