@@ -10,7 +10,12 @@ from hypothesis import strategies as st
 
 from rehablfd.errors import ParameterError
 from rehablfd.experiments.scenarios import PROTOCOL_HOLDS
-from rehablfd.experiments.straps import STILL_DEG, straps_for_library, straps_for_path, straps_from_arm
+from rehablfd.experiments.straps import (
+    STILL_DEG,
+    straps_for_library,
+    straps_for_path,
+    straps_from_arm,
+)
 from rehablfd.patients import library
 from rehablfd.patients.arm_model import arm_axes, humerus_rotation
 

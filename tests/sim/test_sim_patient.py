@@ -4,8 +4,6 @@ against the perception module's geometric joint-angle definitions)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import given, settings

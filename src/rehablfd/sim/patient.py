@@ -232,7 +232,7 @@ class PatientSpec:
     girdle_damping: float = 40.0
     girdle_range: float = 0.04
     seed: int = 0
-    rom: RangeOfMotion = RangeOfMotion()
+    rom: RangeOfMotion = field(default_factory=RangeOfMotion)
     _joint_map: dict[str, JointSpec] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -313,6 +313,13 @@ class PatientSpec:
     def trunk_height(self) -> float:
         """Hip-joint midpoint to shoulder height along the trunk [m]."""
         return HIP_TO_SHOULDER_PER_H * self.height
+
+    @property
+    def shoulder_rest_deg(self) -> tuple[float, float, float]:
+        """The ball shoulder's rest posture: the rest angles [deg] of its coordinates
+        (abduction, flexion, rotation)."""
+        a, f, r = (self._joint_map[n].rest_deg for n in SHOULDER_COORDINATES)
+        return a, f, r
 
     def joint(self, name: str) -> JointSpec:
         """The :class:`JointSpec` called ``name``."""

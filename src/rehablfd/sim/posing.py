@@ -10,11 +10,11 @@ from numpy.typing import NDArray
 
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
+from rehablfd.sim import joint_angles as ja
 from rehablfd.sim import ur5e_dh
 from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.ik import solve_site_pose
-from rehablfd.sim import joint_angles as ja
-from rehablfd.sim.patient import HINGE_NAMES, SHOULDER_COORDINATES, SHOULDER_JOINT, PatientSpec
+from rehablfd.sim.patient import HINGE_NAMES, SHOULDER_JOINT, PatientSpec
 from rehablfd.sim.shoulder import elevation_limit_deg, rest_quaternion
 
 Array = NDArray[np.float64]
@@ -30,6 +30,7 @@ ROBOT_POS_TOL = 1e-4  # [m] IK residual accepted for the robot
 ROBOT_ROT_TOL = 1e-3  # [rad]
 PATIENT_POS_TOL = 2e-3  # [m] the wrist may sit this far from the handle at reset
 PATIENT_ROT_TOL = math.radians(3.0)
+
 
 
 def solve_robot(model: mujoco.MjModel, data: mujoco.MjData, t_world_tcp: Array) -> Array:
@@ -63,7 +64,7 @@ def _patient_joints() -> list[str]:
 
 def rest_configuration(patient: PatientSpec) -> Array:
     """The arm's ``qpos`` at rest (the ball's quaternion, then the hinges [rad])."""
-    shoulder = rest_quaternion(*(patient.joint(n).rest_deg for n in SHOULDER_COORDINATES), patient.side)
+    shoulder = rest_quaternion(*patient.shoulder_rest_deg, patient.side)
     return np.concatenate((shoulder, [math.radians(patient.joint(j).rest_deg) for j in HINGE_NAMES]))
 
 
@@ -82,7 +83,7 @@ def solve_patient(model: mujoco.MjModel, data: mujoco.MjData, patient: PatientSp
             f"start pose outside the patient's reach or range of motion: wrist "
             f"{res.position_error * 1e3:.1f} mm and {math.degrees(res.rotation_error):.1f} deg from the handle"
         )
-    c = ja.shoulder_coordinates(res.q[:4], patient.side)
+    c = ja.shoulder_coordinates(res.q[:4].tolist(), patient.side)
     plane, elevation, psi = (math.degrees(c[k]) for k in ("plane_of_elevation", "elevation", "axial_rotation"))
     rom, tol = patient.rom, START_ROM_TOLERANCE_DEG
     limit = elevation_limit_deg(rom, plane)

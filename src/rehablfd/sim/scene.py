@@ -39,7 +39,6 @@ from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.patient import (
     GIRDLE_JOINTS,
     HINGE_NAMES,
-    SHOULDER_COORDINATES,
     SHOULDER_JOINT,
     PatientSpec,
     hinge_range_deg,
@@ -130,6 +129,7 @@ class SimConfig:
         else:
             yaw = math.radians(self.robot_base_yaw_deg)
         return pos, yaw
+
 
 
 def menagerie_ur5e_path() -> Path:
@@ -349,7 +349,6 @@ def build_model(patient: PatientSpec, config: SimConfig) -> mujoco.MjModel:
     model = build_spec(patient, config).compile()
     j = model.joint(f"patient/{SHOULDER_JOINT}").id
     qadr, vadr = model.jnt_qposadr[j], model.jnt_dofadr[j]
-    model.qpos_spring[qadr:qadr + 4] = rest_quaternion(*(patient.joint(n).rest_deg for n in SHOULDER_COORDINATES),
-                                                       patient.side)
+    model.qpos_spring[qadr:qadr + 4] = rest_quaternion(*patient.shoulder_rest_deg, patient.side)
     model.dof_damping[vadr + 2] = patient.joint("shoulder_rotation").damping
     return model

@@ -23,14 +23,20 @@ from numpy.typing import ArrayLike, NDArray
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
 from rehablfd.geometry import quaternion as quat
+from rehablfd.sim import joint_angles as ja
 from rehablfd.sim import posing, ur5e_dh
 from rehablfd.sim._mujoco import mujoco
 from rehablfd.sim.behaviours import NO_EFFECT, Behaviour, BehaviourContext, Effect, Relaxed
-from rehablfd.sim import joint_angles as ja
 from rehablfd.sim.joint_angles import arm_angles_deg
-from rehablfd.sim.patient import COORDINATE_NAMES, HINGE_NAMES, SHOULDER_JOINT, PatientSpec, trunk_rotation
-from rehablfd.sim.shoulder import passive_torque
+from rehablfd.sim.patient import (
+    COORDINATE_NAMES,
+    HINGE_NAMES,
+    SHOULDER_JOINT,
+    PatientSpec,
+    trunk_rotation,
+)
 from rehablfd.sim.scene import SimConfig, build_model
+from rehablfd.sim.shoulder import passive_torque
 
 Array = NDArray[np.float64]
 
@@ -58,7 +64,7 @@ class _JointView(Mapping[str, float]):
     :mod:`rehablfd.sim.joint_angles`, computed only when asked (a behaviour looks at one joint or
     none)."""
 
-    __slots__ = ("_qpos", "_qvel", "_side", "_rates", "_cache")
+    __slots__ = ("_cache", "_qpos", "_qvel", "_rates", "_side")
     _HINGE: ClassVar[dict[str, int]] = {n: i for i, n in enumerate(HINGE_NAMES)}
 
     def __init__(self, qpos: Array, qvel: Array, side: float, rates: bool) -> None:
