@@ -92,3 +92,22 @@ def test_cli_strap_keeps_the_upper_arm_out_of_shoulder_rotation(tmp_path, capsys
     strapped, _ = roms["strapped"]
     assert demo_rom - free > 10.0
     assert abs(strapped - demo_rom) < 2.0
+
+
+def test_a_setup_with_a_range_of_motion_makes_that_patient():
+    """What simulate_session needs to hand a --rom patient to the simulator (a rom on its setup)."""
+    from dataclasses import dataclass, field
+
+    from rehablfd.patients.rom import RangeOfMotion
+
+    @dataclass(frozen=True)
+    class WithRom:
+        limb_length: float = 0.55
+        trunk_yaw_deg: float = 0.0
+        trunk_lean_deg: float = 0.0
+        arm: str = "right"
+        seed: int = 0
+        rom: RangeOfMotion = field(default_factory=lambda: RangeOfMotion().with_limits(forward_flexion=90.0))
+
+    assert sim_world(WithRom()).patient.rom.forward_flexion_deg == 90.0
+    assert sim_world(PatientSetup(limb_length=0.55)).patient.rom == RangeOfMotion()

@@ -39,14 +39,18 @@ STRAPPED_SETTLE_S = 1.0
 
 
 def sim_world(patient: PatientSetup) -> Any:
-    """The MuJoCo world (UR5e + this patient), without visual meshes."""
+    """The MuJoCo world (UR5e + this patient), without visual meshes; a ``rom``
+    (:class:`~rehablfd.patients.rom.RangeOfMotion`) on the setup, where it has one, is the simulated
+    patient's range of motion (default normal adult)."""
+    from rehablfd.patients.rom import RangeOfMotion
     from rehablfd.sim.patient import PatientSpec
     from rehablfd.sim.scene import SimConfig
     from rehablfd.sim.world import SimWorld
 
+    rom = getattr(patient, "rom", None)
     spec = PatientSpec(limb_length=patient.limb_length, arm=patient.arm,  # type: ignore[arg-type]
                        trunk_yaw_deg=patient.trunk_yaw_deg, trunk_lean_deg=patient.trunk_lean_deg,
-                       seed=patient.seed)
+                       seed=patient.seed, rom=rom if rom is not None else RangeOfMotion())
     return SimWorld(spec, SimConfig(visual_meshes=False))
 
 
