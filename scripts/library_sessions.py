@@ -8,6 +8,9 @@ markdown table row per session:
 
     MUJOCO_GL=egl nice -n 10 .venv/bin/python scripts/library_sessions.py [--only NAME ...] [--json rows.jsonl]
 
+The same straps on another tree (the hinge-chain baseline): ``--dump-straps straps.json`` here,
+then ``--straps-from straps.json`` there.
+
 The ROM columns are the main angle's excursion (max - min) [deg] over the session's ground truth
 (the ball shoulder's angles in the arm model) against the excursion of the library's key poses.
 """
@@ -66,11 +69,22 @@ def learn(name: str, work: Path) -> Path:
     return json_path
 
 
-def session(name: str, exercise: Path, mode: str, limb: float, work: Path) -> dict[str, object]:
+def strap_args(name: str, limb: float, given: dict[str, dict[str, float | None]] | None) -> list[str]:
+    """``--strap auto``, or the straps written by ``--dump-straps`` (for a tree without it)."""
+    if given is None:
+        return ["--strap", "auto"]
+    out: list[str] = []
+    for joint, angle in given[f"{name}@{limb:.2f}"].items():
+        out += ["--strap", joint if angle is None else f"{joint}={angle:.2f}"]
+    return out
+
+
+def session(name: str, exercise: Path, mode: str, limb: float, work: Path,
+            straps: dict[str, dict[str, float | None]] | None = None) -> dict[str, object]:
     out = work / f"{name}_{mode}_{limb:.2f}"
     row: dict[str, object] = {"exercise": name, "mode": mode, "limb_m": limb}
     args = ["simulate", str(exercise), "--mode", mode, "--scenario", "nominal", "--limb-length", str(limb),
-            "--strap", "auto", "--calibration", "none", "--no-plots", "--out", str(out), "--force"]
+            *strap_args(name, limb, straps), "--calibration", "none", "--no-plots", "--out", str(out), "--force"]
     try:
         with contextlib.redirect_stdout(io.StringIO()):
             rc = rehab(args)
@@ -103,8 +117,28 @@ def main() -> int:
     ap.add_argument("--other", type=float, default=0.52, help="the second patient's limb length [m] (default 0.52)")
     ap.add_argument("--modes", nargs="*", default=list(MODES))
     ap.add_argument("--json", type=Path, default=None, help="also append each row to this JSON-lines file")
+    ap.add_argument("--limbs", nargs="*", type=float, default=None, help="limb lengths [m] (default: 0.57 and --other)")
+    ap.add_argument("--dump-straps", type=Path, default=None,
+                    help="write the straps --strap auto derives per exercise and limb length to this JSON and stop")
+    ap.add_argument("--straps-from", type=Path, default=None,
+                    help="give the straps of this JSON explicitly instead of --strap auto (a tree without it)")
     args = ap.parse_args()
     names = args.only or list(library.NAMES)
+    limbs = args.limbs or [DEMONSTRATOR_M, args.other]
+    if args.dump_straps is not None:
+        from rehablfd.experiments.straps import strap_holds
+        from rehablfd.learning.exercise import load_exercise
+
+        table: dict[str, dict[str, float | None]] = {}
+        with tempfile.TemporaryDirectory() as tmp:
+            for name in names:
+                ex = load_exercise(learn(name, Path(tmp)))
+                for limb in limbs:
+                    path = ex.dmp.reference_path(limb)
+                    table[f"{name}@{limb:.2f}"] = strap_holds(path.positions, path.quaternions, limb)
+        args.dump_straps.write_text(json.dumps(table, indent=1))
+        return 0
+    straps = json.loads(args.straps_from.read_text()) if args.straps_from is not None else None
     print("| exercise | mode | limb [m] | outcome | peak force [N] | wrist RMS off path [cm] | main angle ROM reached / "
           "demonstrated [deg] | duration [s] |")
     print("|---|---|---|---|---|---|---|---|")
@@ -112,9 +146,9 @@ def main() -> int:
         work = Path(tmp)
         for name in names:
             exercise = learn(name, work)
-            for limb in (DEMONSTRATOR_M, args.other):
+            for limb in limbs:
                 for mode in args.modes:
-                    r = session(name, exercise, mode, limb, work)
+                    r = session(name, exercise, mode, limb, work, straps)
                     print(table_row(r), flush=True)
                     if args.json is not None:
                         with args.json.open("a") as fh:
