@@ -54,6 +54,8 @@ def demonstrated_excursion(name: str) -> float:
 def reached_excursion(ground_truth: Path, column: str) -> float:
     with ground_truth.open() as fh:
         rows = list(csv.DictReader(fh))
+    if not rows or column not in rows[0]:  # a tree whose ground truth lacks the arm model's angles
+        return math.nan
     v = np.array([float(r[column]) if r[column] not in ("", "nan") else math.nan for r in rows])
     v = v[np.isfinite(v)]
     return float(v.max() - v.min()) if len(v) else math.nan
