@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rehablfd.errors import ParameterError
@@ -48,6 +48,8 @@ def arm_world(request: pytest.FixtureRequest) -> SimWorld:
        elbow=st.floats(25.0, 140.0))
 def test_the_balls_angles_are_the_arm_models(arm_world: SimWorld, plane: float, elevation: float, axial: float,
                                              elbow: float) -> None:
+    # on a threshold of "undefined" the two sides may fall either way by float noise
+    assume(all(abs(elevation - edge) > 1e-6 for edge in (45.0, 135.0, 10.0, 170.0)) and abs(elbow - 20.0) > 1e-6)
     w = arm_world
     pose_arm(w.model, w.data, w.patient, plane, elevation, axial, {"elbow_flexion": elbow})
     got = w.patient_joint_angles()
@@ -186,3 +188,16 @@ def test_the_spring_rests_at_ten_degrees_of_abduction_and_pulls_back_with_k() ->
 def test_unequal_swing_stiffnesses_are_refused() -> None:
     with pytest.raises(ParameterError, match="one swing stiffness"):
         PatientSpec().with_joint("shoulder_flexion", stiffness=8.0)
+
+
+@settings(max_examples=50, deadline=None)
+@given(plane=st.floats(-170.0, 170.0), elevation=st.floats(1.0, 169.0), axial=st.floats(-170.0, 170.0),
+       side=st.sampled_from([1.0, -1.0]))
+def test_the_springs_written_out_axial_rotation_is_the_coordinates(plane: float, elevation: float, axial: float,
+                                                                  side: float) -> None:
+    from rehablfd.sim.shoulder import _axial_rotation
+
+    q = matrix_quaternion(humerus_rotation(plane, elevation, axial), side)
+    r = ja.quat_rows(q.tolist())
+    got = _axial_rotation((-r[0][2], -r[1][2], -r[2][2]), (r[0][1], r[1][1], r[2][1]), side)
+    assert abs(math.remainder(got - ja.shoulder_coordinates(q.tolist(), side)["axial_rotation"], math.tau)) < 1e-9

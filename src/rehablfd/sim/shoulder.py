@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -90,6 +91,36 @@ def elevation_limit_deg(rom: RangeOfMotion, plane_deg: float) -> float:
     return limits[-1]
 
 
+def _axial_rotation(u: tuple[float, float, float], yh: tuple[float, float, float], side: float) -> float:
+    """The arm model's axial rotation [rad] of the humerus with direction ``u`` and forward axis
+    ``yh`` (trunk axes, not mirrored), :func:`rehablfd.sim.joint_angles.shoulder_coordinates`'s
+    written out: the swing reference ``r`` of the side-normalised ``u`` is unit and normal to it,
+    so ``ψ = atan2(yh · (u × r), yh · r)``; NaN straight up."""
+    ux, uy, uz = side * u[0], u[1], u[2]
+    hx, hy, hz = side * yh[0], yh[1], yh[2]
+    c = -uz
+    if 1.0 + c < 1e-9:
+        return math.nan
+    k = -ux / (1.0 + c)
+    rx, ry, rz = uy * k, c - ux * k, uy
+    cx, cy, cz = uy * rz - uz * ry, uz * rx - ux * rz, ux * ry - uy * rx
+    return math.atan2(hx * cx + hy * cy + hz * cz, hx * rx + hy * ry + hz * rz)
+
+
+@lru_cache(maxsize=64)
+def _rest_axes(q_rest: tuple[float, ...], side: float) -> tuple[tuple[float, float, float], float]:
+    """The rest direction of the upper arm (trunk axes) and its axial rotation [rad]."""
+    rr = ja.quat_rows(q_rest)
+    u0 = (-rr[0][2], -rr[1][2], -rr[2][2])
+    return u0, _axial_rotation(u0, (rr[0][1], rr[1][1], rr[2][1]), side)
+
+
+@lru_cache(maxsize=64)
+def _lowest_limit_rad(rom: RangeOfMotion) -> float:
+    """The smallest elevation limit over all planes [rad] (below it no plane needs looking at)."""
+    return math.radians(min(rom.cross_body_deg, rom.extension_deg, rom.abduction_deg, rom.forward_flexion_deg))
+
+
 def _stop(excess: float, rate: float) -> float:
     """The soft stop's torque [N m] for an angle ``excess`` [rad] > 0 past a limit and its rate
     [rad/s] (positive outwards)."""
@@ -108,25 +139,22 @@ def passive_torque(q: Sequence[float], omega: Sequence[float], q_rest: Sequence[
     wx = r[0][0] * omega[0] + r[0][1] * omega[1] + r[0][2] * omega[2]
     wy = r[1][0] * omega[0] + r[1][1] * omega[1] + r[1][2] * omega[2]
     wz = r[2][0] * omega[0] + r[2][1] * omega[1] + r[2][2] * omega[2]
-    un = (side * u[0], u[1], u[2])  # side-normalised, as the arm model reads it
-    psi = ja._twist(un, (side * r[0][1], r[1][1], r[2][1]), ja.swing_reference(un))
+    psi = _axial_rotation(u, (r[0][1], r[1][1], r[2][1]), side)
     # the spring: the swing back to the rest direction along the great circle, the twist about u
-    rr = ja.quat_rows(q_rest)
-    u0 = (-rr[0][2], -rr[1][2], -rr[2][2])
+    u0, psi0 = _rest_axes(tuple(q_rest), side)
     ax = (u0[1] * u[2] - u0[2] * u[1], u0[2] * u[0] - u0[0] * u[2], u0[0] * u[1] - u0[1] * u[0])
     sin_sw = math.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
     world = [0.0, 0.0, 0.0]
     if sin_sw > 1e-12:
         k = -k_swing * math.atan2(sin_sw, u0[0] * u[0] + u0[1] * u[1] + u0[2] * u[2]) / sin_sw
         world = [k * ax[0], k * ax[1], k * ax[2]]
-    u0n = (side * u0[0], u0[1], u0[2])
-    psi0 = ja._twist(u0n, (side * rr[0][1], rr[1][1], rr[2][1]), ja.swing_reference(u0n))
     if math.isfinite(psi):
         t = -k_axial * math.remainder(psi - psi0, math.tau) * side
         world = [world[0] + t * u[0], world[1] + t * u[1], world[2] + t * u[2]]
     elevation = math.acos(max(-1.0, min(1.0, -u[2])))
-    plane = math.degrees(math.atan2(u[1], side * u[0]))
-    excess = elevation - math.radians(elevation_limit_deg(rom, plane))
+    excess = -1.0
+    if elevation > _lowest_limit_rad(rom):
+        excess = elevation - math.radians(elevation_limit_deg(rom, math.degrees(math.atan2(u[1], side * u[0]))))
     sin_e = math.hypot(u[0], u[1])
     if excess > 0.0 and sin_e > 1e-9:
         a = (u[1] / sin_e, -u[0] / sin_e, 0.0)  # unit(u × z): the elevation's axis
