@@ -82,10 +82,13 @@ def straps_from_arm(upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike,
                     upper_arm_fraction: float = UPPER_ARM_FRACTION) -> tuple[str, ...]:
     """The joints to strap (module docstring) for a demonstrated motion given as unit upper-arm
     and forearm directions (n, 3), body frame, side-normalised."""
-    u = _unit(np.atleast_2d(np.asarray(upper_arm_dirs, dtype=float)))
-    f = _unit(np.atleast_2d(np.asarray(forearm_dirs, dtype=float)))
-    if u.shape != f.shape or u.shape[1] != 3 or len(u) < 2 or not np.all(np.isfinite(u) & np.isfinite(f)):
-        raise ParameterError(f"straps: expected two finite (n >= 2, 3) direction arrays, got {u.shape}, {f.shape}")
+    u = np.atleast_2d(np.asarray(upper_arm_dirs, dtype=float))
+    f = np.atleast_2d(np.asarray(forearm_dirs, dtype=float))
+    if (u.shape != f.shape or u.shape[1] != 3 or len(u) < 2 or not np.all(np.isfinite(u) & np.isfinite(f))
+            or np.linalg.norm(u, axis=1).min() < 1e-9 or np.linalg.norm(f, axis=1).min() < 1e-9):
+        raise ParameterError(f"straps: expected two finite (n >= 2, 3) arrays of nonzero directions, got "
+                             f"{u.shape}, {f.shape}")
+    u, f = _unit(u), _unit(f)
     sub = u[np.linspace(0, len(u) - 1, min(len(u), 200)).astype(int)]
     spread = float(np.degrees(np.arccos(np.clip(sub @ sub.T, -1.0, 1.0))).max())  # the widest pair
     elbow = arm_angles(u, f).elbow_flexion
