@@ -18,8 +18,11 @@ from rehablfd.patients.library import LibraryExercise, Pose, arm_frames, wrist_p
 pytestmark = pytest.mark.sim
 
 LIMB_M = 0.57
-#: far under the 50 N hard limit: a passive arm carried to shoulder height needs ≈ 30 N
-FLEXION_PEAK_N = 40.0
+#: under the 50 N hard limit: a relaxed arm lifted by the wrist carries its weight (≈ 17 N at the
+#: horizontal) and the shoulder's linear spring (5 N m/rad: ≈ 17 N at 110°); measured 39.3 N at
+#: the demonstration's pace, where the hinge chain halted at 50 N
+FLEXION_PEAK_N = 45.0
+#: the sweep at shoulder height: the weight alone (measured 20.3 N; the hinge chain: 50.3 N, halted)
 SWEEP_PEAK_N = 25.0
 #: the elevation the flexion must reach [deg] (demonstrated 120°; the strapped elbow and the
 #: girdle give a little)
