@@ -1,6 +1,7 @@
 """The ball shoulder end to end: a clean forward flexion to 120° and the horizontal sweep at
-shoulder height (where the hinge chain locked and halted at 50 N), learned and run passively on
-the simulated patient at the demonstrator's size; ground truth from the simulator."""
+shoulder height (where the hinge chain locked and halted at 50 N: that test fails on it), learned
+and run passively on the simulated patient at the demonstrator's size; ground truth from the
+simulator."""
 
 from __future__ import annotations
 
@@ -20,7 +21,8 @@ pytestmark = pytest.mark.sim
 LIMB_M = 0.57
 #: under the 50 N hard limit: a relaxed arm lifted by the wrist carries its weight (≈ 17 N at the
 #: horizontal) and the shoulder's linear spring (5 N m/rad: ≈ 17 N at 110°); measured 39.3 N at
-#: the demonstration's pace, where the hinge chain halted at 50 N
+#: the demonstration's pace (the hinge chain, which passes its lock at 90° here once, 41.4 N: this
+#: test guards the ball's reach; the sweep below is the one the chain failed)
 FLEXION_PEAK_N = 45.0
 #: the sweep at shoulder height: the weight alone (measured 20.3 N; the hinge chain: 50.3 N, halted)
 SWEEP_PEAK_N = 25.0
