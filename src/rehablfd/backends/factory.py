@@ -26,23 +26,27 @@ if TYPE_CHECKING:  # pragma: no cover
     from rehablfd.backends.base import Backend
     from rehablfd.backends.faults import SensorFault
     from rehablfd.backends.ur5e.config import UrConfig
+    from rehablfd.patients.rom import RangeOfMotion
 
 BackendKind = Literal["ideal", "mujoco", "ur5e"]
 KINDS: tuple[str, ...] = ("ideal", "mujoco", "ur5e")
 
 
 def sim_world(limb_length: float, arm: str = "right", trunk_yaw_deg: float = 0.0,
-              trunk_lean_deg: float = 0.0, seed: int = 0) -> Any:
+              trunk_lean_deg: float = 0.0, seed: int = 0, rom: RangeOfMotion | None = None) -> Any:
     """A MuJoCo world (UR5e + a seated patient of this limb length [m], arm and posture [deg]),
-    without visual meshes; ``seed`` seeds the patient's random behaviour."""
+    without visual meshes; ``seed`` seeds the patient's random behaviour, ``rom`` is its range of
+    motion (None: normal adult ranges)."""
     try:
+        from rehablfd.patients.rom import RangeOfMotion
         from rehablfd.sim.patient import PatientSpec
         from rehablfd.sim.scene import SimConfig
         from rehablfd.sim.world import SimWorld
     except ModuleNotFoundError as exc:
         raise MissingDependencyError(f"the simulation needs '{exc.name}': pip install 'rehab-lfd[sim]'") from exc
     spec = PatientSpec(limb_length=limb_length, arm=arm,  # type: ignore[arg-type]
-                       trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg, seed=seed)
+                       trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg, seed=seed,
+                       rom=rom if rom is not None else RangeOfMotion())
     return SimWorld(spec, SimConfig(visual_meshes=False))
 
 

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from rehablfd.backends import factory
 from rehablfd.errors import ParameterError
 from rehablfd.geometry import frames
+from rehablfd.patients.rom import RangeOfMotion
 from rehablfd.session.plan import start_in_rest_frame
 
 Array = NDArray[np.float64]
@@ -47,6 +48,8 @@ class PatientSetup:
     trunk_lean_deg : forward lean [deg].
     arm : ``right`` or ``left``.
     seed : seed of the patient's random behaviour and of the F/T sensor noise.
+    rom : the patient's range of motion (:class:`~rehablfd.patients.rom.RangeOfMotion`); None:
+        normal adult ranges.
     """
 
     limb_length: float = 0.61
@@ -54,12 +57,13 @@ class PatientSetup:
     trunk_lean_deg: float = 0.0
     arm: str = "right"
     seed: int = 0
+    rom: RangeOfMotion | None = None
 
 
 def sim_world(patient: PatientSetup) -> Any:
     """The MuJoCo world (UR5e + this patient), without visual meshes."""
     return factory.sim_world(patient.limb_length, patient.arm, patient.trunk_yaw_deg, patient.trunk_lean_deg,
-                             patient.seed)
+                             patient.seed, rom=patient.rom)
 
 
 def settled_body_frame(world: Any) -> Array:
@@ -102,11 +106,11 @@ def place(world: Any, T_base_body: Array, start: Any,
     strapped where the relaxed arm settles.
     """
     p, q = start_in_rest_frame(np.asarray(world.T_base_body, dtype=float), T_base_body, start)
-    from rehablfd.sim.patient import JOINT_NAMES
+    from rehablfd.sim.patient import COORDINATE_NAMES
 
     for j in holds or {}:
-        if j not in JOINT_NAMES:
-            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(JOINT_NAMES)}")
+        if j not in COORDINATE_NAMES:
+            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(COORDINATE_NAMES)}")
     fixed = {j: float(a) for j, a in (holds or {}).items() if a is not None}
     if fixed:
         from rehablfd.sim.behaviours import Relaxed
@@ -114,7 +118,8 @@ def place(world: Any, T_base_body: Array, start: Any,
         world.reset(p, q, settle_time=STRAPPED_SETTLE_S, settle_behaviour=with_holds(Relaxed(), fixed))
     else:
         world.reset(p, q)
-    settled = world.patient_joint_angles(include_wrist=True)
+    # the coordinates the straps act on (a shoulder's from the ball, defined with the elbow straight too)
+    settled = {j: float(np.degrees(a)) for j, a in world.patient_joint_positions().items()}
     return {j: fixed.get(j, settled[j]) for j in holds or {}}
 
 

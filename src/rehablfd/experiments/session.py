@@ -48,6 +48,7 @@ from rehablfd.learning.corridor import ForceCorridor
 from rehablfd.learning.exercise import Exercise, load_exercise
 from rehablfd.learning.force_model import ForceModel
 from rehablfd.learning.reference import ReferencePath
+from rehablfd.patients.rom import RangeOfMotion
 from rehablfd.runtime import LogSink, SessionResult, SessionSetup, StopPoll
 from rehablfd.session import plan
 from rehablfd.session.run import run_repetitions
@@ -124,6 +125,8 @@ class SimulationSpec:
         wrist at the start (the girdle sags), instead of its rest position in the trunk.
     sensor_fault : an F/T fault injected at the backend boundary
         (:class:`~rehablfd.backends.faults.FaultyFtBackend`; the fault matrix).
+    rom : the simulated patient's range of motion (:class:`~rehablfd.patients.rom.RangeOfMotion`,
+        ``--rom``), which its shoulder and elbow enforce as soft stops (None: normal adult ranges).
     params : controller settings: ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``,
         ``gamma``, or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
         ``k_restore``, ...).
@@ -146,6 +149,7 @@ class SimulationSpec:
     joint_holds: Mapping[str, float | None] | None = None
     settled_registration: bool = False
     sensor_fault: SensorFault | None = None
+    rom: RangeOfMotion | None = None
     params: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -261,7 +265,8 @@ def simulate(
     """
     ex = _load(exercise)
     p = simulation_plan(ex, spec)
-    world = sim_world(spec.limb_length, PatientSetup().arm, spec.trunk_yaw_deg, spec.trunk_lean_deg, spec.seed)
+    world = sim_world(spec.limb_length, PatientSetup().arm, spec.trunk_yaw_deg, spec.trunk_lean_deg, spec.seed,
+                      rom=spec.rom)
     run_corridor = plan.corridor_from(spec.corridor, spec.corridor_k)
     ctx = _scenario_context(spec.mode, p.nominal_s, p.joint, p.path, spec.limb_length, spec.seed,
                             frozenset(spec.joint_holds or {}), run_corridor)
