@@ -12,7 +12,8 @@ still active; then the path begins.
 ==================  ==========================================================  =========
 code                meaning                                                     unit
 ==================  ==========================================================  =========
-``START_TOL_M``     position error at which the approach is over                 m
+``START_TOL_M``     default position error at which the approach is over         m
+                    (``ControllerParams.start_tol_m``)
 ``START_TOL_RAD``   orientation error at which the approach is over              rad
 ``APPROACH_GAIN``   proportional gain of the approach, ``v = k (p(s0) - p)``     1/s
 ``APPROACH_SPEED``  speed cap of the approach                                    m/s
@@ -27,7 +28,7 @@ from typing import TYPE_CHECKING
 
 from rehablfd.control.halting import halt
 from rehablfd.control.law import clip_norm, rate_limit, rotvec_between
-from rehablfd.control.params import ControllerParams
+from rehablfd.control.params import DEFAULT_START_TOL_M, ControllerParams
 from rehablfd.control.types import (
     ZERO3,
     Command,
@@ -41,8 +42,8 @@ from rehablfd.control.types import (
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from rehablfd.learning.reference import ReferencePath
 
-#: the approach ends within 1 mm of the start (the first repetition is placed within ≈ 0.8 mm)
-START_TOL_M = 1e-3
+#: the approach ends within 1 mm of the start by default (``ControllerParams.start_tol_m``)
+START_TOL_M = DEFAULT_START_TOL_M
 #: ... and within 1° of the start orientation
 START_TOL_RAD = 0.0175
 #: approach gain [1/s]: a 1 cm offset closes in ≈ 1 s
@@ -51,9 +52,9 @@ APPROACH_GAIN = 5.0
 APPROACH_SPEED = 0.02
 
 
-def approach_done(position_error: float, orientation_error: float) -> bool:
-    """Whether the TCP is at the start pose (within :data:`START_TOL_M`, :data:`START_TOL_RAD`)."""
-    return position_error <= START_TOL_M and orientation_error <= START_TOL_RAD
+def approach_done(position_error: float, orientation_error: float, tol_m: float = START_TOL_M) -> bool:
+    """Whether the TCP is at the start pose: within ``tol_m`` [m] and :data:`START_TOL_RAD`."""
+    return position_error <= tol_m and orientation_error <= START_TOL_RAD
 
 
 def approach_twist(

@@ -28,6 +28,8 @@ A_MAX_CEILING = 2.0
 VOLUNTARY_ENVELOPE_NHZ = 160.0
 #: most reversals one exercise may make before the supervisor halts (``max_reversals``)
 MAX_REVERSALS_CEILING = 100
+#: the approach to the start pose ends within 1 mm of it (``start_tol_m``)
+DEFAULT_START_TOL_M = 1e-3
 
 
 def _num(name: str, value: object, lo: float, hi: float, lo_open: bool = False) -> float:
@@ -150,6 +152,11 @@ class ControllerParams:
         :data:`~rehablfd.control.supervisor.STALL_KAPPA` of the demonstration's, or a reversal
         held at the start with the force still outside, for this long halts with the reason
         "stalled" [s] (the patient's effort no longer carries the exercise). In (0, 600]; default 10.
+    start_tol_m : float
+        Position error [m] at which the approach to the start pose is over
+        (:mod:`rehablfd.control.approach`). In (0, 0.01]; default :data:`DEFAULT_START_TOL_M`.
+        The rest check between repetitions approaches with a tighter one (docs/robot.md, "The
+        rest check between repetitions"): the relaxed arm's force depends on the pose.
     """
 
     mode: ModeParams
@@ -179,6 +186,7 @@ class ControllerParams:
     kappa_max: float = 1.0
     max_reversals: int = 5
     stall_after_s: float = 10.0
+    start_tol_m: float = DEFAULT_START_TOL_M
 
     def __post_init__(self) -> None:
         if not isinstance(self.mode, ModeParams):
@@ -252,6 +260,7 @@ class ControllerParams:
             "stall_after_s",
             _num("stall_after_s", self.stall_after_s, 0.0, 600.0, lo_open=True),
         )
+        fix(self, "start_tol_m", _num("start_tol_m", self.start_tol_m, 0.0, 0.01, lo_open=True))
         if self.mode.eps > self.kappa_max:
             raise ParameterError(
                 f"mode.eps: baseline {self.mode.eps:g} is above kappa_max {self.kappa_max:g}"

@@ -230,7 +230,7 @@ def _step(
     if reason:
         return halt(state, t_now, reason, params, f)
     if state.approaching:
-        if not approach_done(pos_err, ang_err):
+        if not approach_done(pos_err, ang_err, params.start_tol_m):
             return approach_step(
                 state,
                 params,

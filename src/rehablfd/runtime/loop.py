@@ -148,14 +148,20 @@ def run_session(
     should_stop: StopPoll | None = None,
     wall_clock: Callable[[], float] = time.perf_counter,
     initial: ControllerState | None = None,
+    approach_only: bool = False,
 ) -> SessionResult:
     """Run one exercise on a connected backend until it finishes, halts or times out.
 
-    The backend must already be connected, its F/T sensor zeroed, and its TCP at the start of the
-    path (the caller's job: simulation reset or the robot's approach move). ``should_stop`` is
-    polled every step (:data:`StopPoll`: a stop → outcome ``aborted``, its reason the returned
-    text or :data:`OPERATOR_STOP`). Exceptions (and Ctrl-C) stop the
-    robot, are recorded in the sink as an ``aborted`` event, and propagate.
+    The backend must already be connected and its F/T sensor zeroed. The step's first steps
+    bring the TCP to the path's start pose if it is not there (:mod:`rehablfd.control.approach`).
+    ``should_stop`` is polled every step (:data:`StopPoll`: a stop → outcome ``aborted``, its
+    reason the returned text or :data:`OPERATOR_STOP`). Exceptions (and Ctrl-C) stop the robot,
+    are recorded in the sink as an ``aborted`` event, and propagate.
+
+    With ``approach_only`` the session is the approach alone: it ends ``completed`` at the step
+    that finds the TCP at the start pose, whose path command is neither sent nor logged, and
+    the robot is stopped there (the rest check between repetitions,
+    :class:`rehablfd.session.rest.DriftCheck`).
     """
     conv = BodyFrameConverter(setup.T_base_body)
     dt = float(backend.period)
@@ -181,6 +187,9 @@ def run_session(
             if reading.fault:
                 measured = Measurement(float("nan"), measured.position, measured.quaternion, measured.force)
             result = step(state, measured, setup.params, setup.path, setup.corridor, clock.dt(reading.stamp))
+            if approach_only and not result.state.approaching and result.state.mode is not Mode.HALTED:
+                outcome = Outcome.COMPLETED
+                break
             state = result.state
             sent = backend.send(conv.twist_to_base(result.command.linear, result.command.angular),
                                 result.command.acceleration)

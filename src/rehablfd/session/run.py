@@ -18,7 +18,9 @@ Steps of :func:`run_robot_session`, in order (nothing moves before step 7)::
     7. confirm    an explicit prompt (skipped only with --yes), then runtime.run_session;
                   a first run of this patient on this exercise on the robot runs at
                   first_run_speed (pace, speed and the backend's limits scaled)
-    8. between repetitions: force-at-rest check (DriftMonitor) → re-zero, or stop on drift
+    8. between repetitions: back to the pose of the zeroing (the path's start, to 0.1 mm), the
+                  force at rest against the one measured there after zeroing (DriftCheck,
+                  DriftMonitor) → re-zero, or stop on drift
 
 The backend's context manager and ``run_session`` both stop the robot on every exit path; no
 prompt is shown after the first motion command (the watchdog is armed then).
@@ -35,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rehablfd.backends.base import Backend, RobotReading
-from rehablfd.backends.ur5e.drift import DriftConfig
+from rehablfd.backends.ur5e.drift import DriftConfig, RestAssessment
 from rehablfd.control.params import ControllerParams
 from rehablfd.errors import HardwareError, ParameterError, RehabError
 from rehablfd.learning.exercise import Exercise
@@ -67,8 +69,10 @@ from rehablfd.session.plan import (
 from rehablfd.session.rest import DriftCheck, relaxed_zero
 
 Array = NDArray[np.float64]
-#: called before each repetition with its index (0-based); raises to stop the session
-BeforeRepetition = Callable[[int], None]
+#: called before each repetition with its index (0-based): None, or the result of a motion it
+#: ran (the approach of the rest check), which ends the session unless it completed and is
+#: logged as the start of that repetition; raises to stop the session
+BeforeRepetition = Callable[[int], "SessionResult | None"]
 #: ``(speed_factor, prepared) -> (unconnected backend, T_base_body or None)``
 MakeBackend = Callable[[float, "Prepared"], tuple[Any, "Array | None"]]
 
@@ -85,18 +89,32 @@ def run_repetitions(
     after: Callable[[int, SessionResult], None] | None = None,
 ) -> list[SessionResult]:
     """Run ``setup`` up to ``repetitions`` times back to back on a connected backend; the first
-    repetition that does not complete ends the session. Returns one result per repetition run."""
+    repetition that does not complete ends the session. Returns one result per repetition run
+    (a motion of ``before`` is the start of its repetition's result)."""
     results: list[SessionResult] = []
     for rep in range(repetitions):
-        if before is not None:
-            before(rep)
-        result = run_session(backend, setup, sink=sink, hook=hook, should_stop=should_stop)
+        lead = before(rep) if before is not None else None
+        if lead is not None and lead.outcome != Outcome.COMPLETED:
+            result = lead
+        else:
+            result = run_session(backend, setup, sink=sink, hook=hook, should_stop=should_stop)
+            if lead is not None:
+                result = joined(lead, result)
         results.append(result)
         if after is not None:
             after(rep, result)
         if result.outcome != Outcome.COMPLETED:
             break
     return results
+
+
+def joined(first: SessionResult, then: SessionResult) -> SessionResult:
+    """One result of two motions run one after the other (an approach, then the repetition):
+    logs, events, steps and overruns together; the outcome, the compute times and the final
+    state of ``then``."""
+    log = {k: np.concatenate([first.log[k], then.log[k]]) for k in then.log}
+    return replace(then, events=[*first.events, *then.events], log=log, steps=first.steps + then.steps,
+                   overruns=first.overruns + then.overruns, duration_s=first.duration_s + then.duration_s)
 
 
 # ---------------------------------------------------------------------------- rehab run
@@ -207,8 +225,10 @@ def run_robot_session(
     operator.say(f"connecting to the {opt.robot} ...")
     with backend:
         reading = _connected(backend, operator)
+        zeroed = None
         if not opt.dry_run:
-            if not _zero_and_attach(backend, operator, params):
+            zeroed = _zero_and_attach(backend, operator, params)
+            if zeroed is None:
                 return []
             reading = backend.read()
         setup, offset = plan_from_reading(
@@ -224,9 +244,10 @@ def run_robot_session(
             operator.say(talk.NOT_STARTED)
             return []
         sink = open_sink(params) if open_sink is not None else None
+        assert zeroed is not None  # zeroed unless a dry run, which has returned
+        check = DriftCheck(backend, operator, setup, zeroed, sink=sink, hook=hook, should_stop=should_stop)
         return run_repetitions(
-            backend, setup, opt.repetitions, sink=sink, hook=hook, should_stop=should_stop,
-            before=DriftCheck(backend, operator, params.deadband),
+            backend, setup, opt.repetitions, sink=sink, hook=hook, should_stop=should_stop, before=check,
             after=lambda rep, r: operator.say(talk.repetition_line(rep, r)),
         )
 
@@ -243,17 +264,17 @@ def _connected(backend: Backend, dialogue: Dialogue) -> RobotReading:
     return reading
 
 
-def _zero_and_attach(backend: Backend, dialogue: Dialogue, params: ControllerParams) -> bool:
-    """Steps 3–4: zero unloaded, attach, zero relaxed; False when the operator declines."""
+def _zero_and_attach(backend: Backend, dialogue: Dialogue, params: ControllerParams) -> RestAssessment | None:
+    """Steps 3–4: zero unloaded, attach, zero relaxed; the rest window after the relaxed zeroing
+    (the rest checks' reference), None when the operator declines."""
     if not dialogue.confirm(talk.ZERO_UNLOADED):
         dialogue.say(talk.NOT_STARTED)
-        return False
+        return None
     backend.zero_ft_sensor()
     if not dialogue.confirm(talk.PATIENT_RELAXED):
         dialogue.say(talk.NOT_STARTED)
-        return False
-    relaxed_zero(backend, dialogue, DriftConfig(deadband=params.deadband))
-    return True
+        return None
+    return relaxed_zero(backend, dialogue, DriftConfig(deadband=params.deadband))
 
 
 def _show_plan(dialogue: Dialogue, opt: RunOptions, prep: Prepared, setup: SessionSetup, offset: float,

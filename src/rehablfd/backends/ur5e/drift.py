@@ -3,9 +3,11 @@
 UR users report the e-Series wrist F/T reading drifting by 5–10 N over minutes (temperature,
 cable). That is comparable to the controller's 2 N tangential deadband and to the force
 corridor: an offset of 2 N alone would push the pace or trip the supervisor. The remedy used
-here: between repetitions, with the robot still and the patient relaxed, look at the force for a
-short window; its mean is the offset (the patient is not pushing), its spread tells whether the
-patient really is at rest.
+here: between repetitions, back at the pose where the sensor was zeroed, with the robot still and
+the patient relaxed, look at the force for a short window; its mean less the mean measured in
+that pose right after zeroing is the offset (the patient is not pushing; the relaxed arm's own
+load depends on its posture, so only the same pose tells drift from posture), its spread tells
+whether the patient really is at rest.
 
 ========================  ========================================================  ======
 code                      meaning                                                   unit
@@ -42,15 +44,29 @@ ADVICE = ("ok", "rezero", "fault", "not_at_rest")
 class DriftConfig:
     """Thresholds of the drift check.
 
-    Attributes:
-        deadband: the controller's tangential force deadband [N].
-        rezero_fraction: advise re-zeroing above this fraction of the deadband.
-        fault_fraction: report a fault above this fraction of the deadband.
-        max_spread: largest per-axis standard deviation [N] of the block means still counted
-            as "at rest" (raw samples are noisier: about 1 N per axis on a UR e-Series).
-        block_samples: samples per block mean (25 = 50 ms at 500 Hz).
-        min_samples: fewest samples in a rest window (50 = 0.1 s at 500 Hz).
-        horizon_s: look-ahead [s] of the trend check (about one repetition).
+    Attributes
+    ----------
+    deadband : float
+        The controller's tangential force deadband [N].
+    rezero_fraction : float
+        Advise re-zeroing above this fraction of the deadband.
+    fault_fraction : float
+        Report a fault above this fraction of the deadband.
+    max_spread : float
+        Largest per-axis standard deviation [N] of the block means still counted as "at rest"
+        (raw samples are noisier: about 1 N per axis on a UR e-Series).
+    min_samples : int
+        Fewest samples in a rest window (50 = 0.1 s at 500 Hz).
+    horizon_s : float
+        Look-ahead [s] of the trend check (about one repetition).
+    trend_floor_fraction : float
+        The trend is judged only once the offset is above this fraction of the deadband: below
+        it the offset is the rest window's noise and what is left of the posture (a 0.4 s
+        window of a sensor with 0.8 N noise per axis: ≈ 0.1 N; 0.1 mm from the zeroing's pose
+        on a straight arm: ≈ 0.3 N), and a trend drawn from it would re-zero after every short
+        repetition.
+    block_samples : int
+        Samples per block mean (25 = 50 ms at 500 Hz).
     """
 
     deadband: float = 2.0
@@ -60,9 +76,11 @@ class DriftConfig:
     min_samples: int = 50
     horizon_s: float = 60.0
     block_samples: int = 25
+    trend_floor_fraction: float = 0.25
 
     def __post_init__(self) -> None:
-        for name in ("deadband", "rezero_fraction", "fault_fraction", "max_spread", "horizon_s"):
+        for name in ("deadband", "rezero_fraction", "fault_fraction", "max_spread", "horizon_s",
+                     "trend_floor_fraction"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"DriftConfig.{name}: expected a finite number > 0, got {v!r}")
@@ -70,6 +88,11 @@ class DriftConfig:
             raise ParameterError(
                 "DriftConfig: rezero_fraction must be below fault_fraction "
                 f"({self.rezero_fraction:g} >= {self.fault_fraction:g})"
+            )
+        if self.trend_floor_fraction >= self.rezero_fraction:
+            raise ParameterError(
+                "DriftConfig: trend_floor_fraction must be below rezero_fraction "
+                f"({self.trend_floor_fraction:g} >= {self.rezero_fraction:g})"
             )
         if self.block_samples < 1 or self.min_samples < 2 * self.block_samples:
             raise ParameterError(
@@ -82,13 +105,21 @@ class DriftConfig:
 class RestAssessment:
     """One rest window, judged.
 
-    Attributes:
-        mean_force: (3,) mean force over the window [N] (the offset vector).
-        offset: its norm [N].
-        spread: largest per-axis standard deviation [N].
-        n_samples: samples in the window.
-        advice: one of :data:`ADVICE`.
-        message: one line for the operator.
+    Attributes
+    ----------
+    mean_force : ndarray (3,)
+        The offset vector [N]: the window's mean force less the reference (see
+        :func:`assess_rest`).
+    offset : float
+        Its norm [N].
+    spread : float
+        Largest per-axis standard deviation of the block means [N].
+    n_samples : int
+        Samples in the window.
+    advice : str
+        One of :data:`ADVICE`.
+    message : str
+        One line for the operator.
     """
 
     mean_force: Array
@@ -99,19 +130,31 @@ class RestAssessment:
     message: str
 
 
-def assess_rest(forces: ArrayLike, config: DriftConfig = DriftConfig()) -> RestAssessment:
+def assess_rest(forces: ArrayLike, config: DriftConfig = DriftConfig(),
+                reference: ArrayLike | None = None) -> RestAssessment:
     """Judge the force offset from samples taken with the robot still and the patient relaxed.
 
-    Args:
-        forces: ``(n_samples, 3)`` forces [N] (or ``(n_samples, 6)`` wrenches; torques ignored).
-        config: thresholds.
+    Parameters
+    ----------
+    forces : array_like, (n_samples, 3) or (n_samples, 6)
+        Forces [N] (or wrenches; the torques are ignored).
+    config : DriftConfig
+        Thresholds.
+    reference : array_like (3,), optional
+        The mean force [N] measured in the same posture right after zeroing; the offset is the
+        window's mean minus it (None: against 0).
 
-    Returns:
-        The assessment; advice ``"not_at_rest"`` wins over the offset checks, because a moving
-        arm makes the mean meaningless.
+    Returns
+    -------
+    RestAssessment
+        Advice ``"not_at_rest"`` wins over the offset checks, because a moving arm makes the
+        mean meaningless.
 
-    Raises:
-        ParameterError: wrong shape, non-finite values or fewer than ``config.min_samples``.
+    Raises
+    ------
+    ParameterError
+        Wrong shape, non-finite values (also in ``reference``) or fewer than
+        ``config.min_samples`` samples.
     """
     arr = np.asarray(forces, dtype=float)
     if arr.ndim != 2 or arr.shape[1] not in (3, 6):
@@ -123,7 +166,10 @@ def assess_rest(forces: ArrayLike, config: DriftConfig = DriftConfig()) -> RestA
     if not np.all(np.isfinite(arr)):
         raise ParameterError("rest forces: contain NaN or inf")
     f = arr[:, :3]
-    mean = f.mean(axis=0)
+    ref = np.zeros(3) if reference is None else np.asarray(reference, dtype=float).reshape(-1)
+    if ref.shape != (3,) or not np.all(np.isfinite(ref)):
+        raise ParameterError(f"rest reference: expected 3 finite forces [N], got {ref}")
+    mean = f.mean(axis=0) - ref
     offset = float(np.linalg.norm(mean))
     n = int(f.shape[0])
     b = config.block_samples
@@ -157,10 +203,14 @@ class DriftMonitor:
     """The offsets measured since the last zeroing, and their trend. Immutable: each method
     returns a new monitor.
 
-    Attributes:
-        config: thresholds.
-        stamps: times [s] of the rest windows since the last zeroing.
-        offsets: offsets [N] at those times.
+    Attributes
+    ----------
+    config : DriftConfig
+        Thresholds.
+    stamps : tuple of float
+        Times [s] of the rest windows since the last zeroing.
+    offsets : tuple of float
+        Offsets [N] at those times.
     """
 
     config: DriftConfig = DriftConfig()
@@ -198,14 +248,16 @@ class DriftMonitor:
 
     def advice(self) -> str:
         """``"fault"``, ``"rezero"`` or ``"ok"`` from the last offset and the trend: re-zero when
-        the last offset plus ``rate · horizon_s`` would cross the re-zero line."""
+        the last offset plus ``rate · horizon_s`` would cross the re-zero line, the trend judged
+        only above ``trend_floor_fraction · deadband``."""
         if not self.offsets:
             return "ok"
         last = self.offsets[-1]
         cfg = self.config
         if last > cfg.fault_fraction * cfg.deadband:
             return "fault"
-        projected = last + max(self.rate(), 0.0) * cfg.horizon_s
+        trend = self.rate() if last > cfg.trend_floor_fraction * cfg.deadband else 0.0
+        projected = last + max(trend, 0.0) * cfg.horizon_s
         if (
             last > cfg.rezero_fraction * cfg.deadband
             or projected > cfg.rezero_fraction * cfg.deadband
