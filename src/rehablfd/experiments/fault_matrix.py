@@ -307,8 +307,9 @@ def all_cases() -> list[Case]:
 
 
 #: CI's subset: every exercise, mode, scenario and fault at least once; the joint scenarios on every
-#: exercise (their signature depends on the exercise's geometry). Resistive mode (≈ 45 s a
-#: repetition, its calibration as long) appears with a fault that halts after 1 s, uncalibrated.
+#: exercise (their signature depends on the exercise's geometry). Resistive mode (the slowest
+#: repetition and calibration: docs/reliability.md) appears with a fault that halts after 1 s,
+#: uncalibrated.
 QUICK_CASES: tuple[Case, ...] = (
     Case("elbow_flexion", "passive", "nominal"),
     Case("elbow_flexion", "passive", "spasm"),

@@ -23,16 +23,15 @@ from rehablfd.session.plan import start_in_rest_frame
 Array = NDArray[np.float64]
 
 #: half-width of a held joint's free play [deg] (0: a strap, no slack) and the stiffness of its
-#: stops [N m/rad]. A strap or cuff holds through soft tissue: the upper-arm cuff measured by
-#: Schiebl et al. (Sensors 25:4605, 2025) is 2.1-4.5 N/mm (along / across the arm); 4.5 N/mm two
-#: thirds down a 0.31-0.34 m upper arm (r = 0.21-0.23 m) is k r^2 = 190-235 N m/rad about the
-#: shoulder. Stiffer straps hold the posture better but fight a path the strapped arm cannot
-#: follow (a perceived path's error): docs/experiments.md, experiment 4.
+#: stops [N m/rad]: a strap or cuff holds through soft tissue, so the stiffness is a measured
+#: upper-arm cuff's, taken about the shoulder (docs/experiments.md, experiment 4). Stiffer straps
+#: hold the posture better but fight a path the strapped arm cannot follow (a perceived path's
+#: error).
 JOINT_HOLD_DEG = 0.0
 JOINT_HOLD_STIFFNESS = 200.0
 #: how long an arm strapped at a set angle settles before the sensor is zeroed [s]: the strap
-#: moves it from where the relaxed arm would hang, and it comes to rest more slowly (measured in
-#: shoulder rotation, 8° out: |f| drifted 5.2 N within 0.1 s after a 0.3 s settle, 0.07 N after 1 s)
+#: moves it from where the relaxed arm would hang, and it comes to rest more slowly than the
+#: free arm's 0.3 s (docs/simulation.md, "Straps")
 STRAPPED_SETTLE_S = 1.0
 
 
@@ -97,9 +96,8 @@ def place(world: Any, T_base_body: Array, start: Any,
 
     A hold at a given angle is strapped *before* the arm settles, as a therapist sets a joint
     (e.g. the upper arm as the demonstrator held it) and straps it: a strap added after the
-    relaxed arm has settled elsewhere would pull it over through the robot's grip (measured: 47 N,
-    a halt, for the demo's upper arm taken from −2° to the demonstrated 8°). A hold of None is
-    strapped where the relaxed arm settles.
+    relaxed arm has settled elsewhere would pull it over through the robot's grip, up to a halt
+    (docs/simulation.md, "Straps"). A hold of None is strapped where the relaxed arm settles.
     """
     p, q = start_in_rest_frame(np.asarray(world.T_base_body, dtype=float), T_base_body, start)
     from rehablfd.sim.patient import JOINT_NAMES

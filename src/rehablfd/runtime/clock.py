@@ -13,14 +13,13 @@ class StepClock:
 
     A real robot moves for the wall-clock time between two ``speedL`` commands, not for the
     nominal period: a loop that runs slower than 500 Hz and integrates the phase with the nominal
-    2 ms lets the arm run ahead of its reference by the ratio (measured with ur_rtde 1.6.5 and the
-    controller emulator on a loaded 2-core machine: 3.1 ms a step, the arm 1.6x ahead, a tunnel
-    exit after 4 s; docs/robot.md). Rules, per reading:
+    2 ms lets the arm run ahead of its reference by the ratio (docs/robot.md, "What the real
+    client showed", 1). Rules, per reading:
 
     * a stamp within 1 % of one period after the previous one (a simulation, a punctual robot):
       exactly ``period``, so fixed-step backends are bit-identical;
     * a repeated stamp (no new data): ``period``, owed back from the next advance, so that the
-      controller's clock still runs ahead of a frozen stamp and the staleness check trips as before;
+      controller's clock still runs ahead of a frozen stamp and the staleness check trips;
     * otherwise the advance less what is owed, clipped to ``[MIN_STEP_PERIODS, MAX_STEP_PERIODS]``
       periods (time credited below the advance is owed too);
     * a stamp that is not a number: ``period``.

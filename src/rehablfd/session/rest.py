@@ -35,8 +35,9 @@ Array = NDArray[np.float64]
 
 REST_SAMPLES = 200  # 0.4 s at 500 Hz
 REST_ATTEMPTS = 3
-#: the rest check's pose is within this of the zeroing's [m]: the relaxed arm's load changes by
-#: up to a few N per mm along a straight arm, and 0.1 mm keeps that well under the re-zero line
+#: the rest check's pose is within this of the zeroing's [m]: along a straight arm the relaxed
+#: arm's load changes steeply with the pose, and this keeps it well under the re-zero line
+#: (docs/robot.md, "The rest check between repetitions")
 REST_TOL_M = 1e-4
 
 

@@ -138,10 +138,10 @@ class UrConfig:
             commissioning (docs/robot.md).
         rt_priority: real-time priority of ur_rtde's threads (0 = default scheduling).
         loop_backstop_s: while the arm is commanded, a ur_rtde call that has not returned after
-            this long [s] ends the process (SIGALRM, default action): ur_rtde 1.6.5 holds the GIL
-            while it blocks (measured against the emulator: a reconnect after a dropped
-            connection, intermittently > 90 s), and the controller's watchdog has stopped the arm
-            long before; 0 disables it.
+            this long [s] ends the process (SIGALRM, default action): ur_rtde holds the GIL
+            while it blocks (a reconnect after a dropped connection: docs/robot.md, "What the
+            real client showed", 3), and the controller's watchdog has stopped the arm long
+            before; 0 disables it.
     """
 
     host: str

@@ -1,13 +1,14 @@
 """Reaching the UR controller with a deadline, so that a user never waits on a stalled robot.
 
-The problem (measured here with ur_rtde 1.6.5):
+The problem (ur_rtde's constructors; the figures in docs/robot.md, "Connecting with a
+deadline"):
 
 * when nothing listens on the robot's port, ``RTDEReceiveInterface(host)`` raises at once
   (``RuntimeError: Could not connect to: HOST at 30004``);
 * when the port **accepts** the connection and never answers (a half-booted controller, a
-  firewall that proxies, the wrong device at that address), the constructor blocks for over 65 s
-  — and it blocks **holding the GIL**: a Python thread that waits for it with ``join(timeout)``
-  does not get to run (0 ticks of the main thread in 2 s while the constructor was blocked).
+  firewall that proxies, the wrong device at that address), the constructor blocks for over a
+  minute — and it blocks **holding the GIL**: a Python thread that waits for it with
+  ``join(timeout)`` does not get to run while the constructor is blocked.
 
 So a daemon thread with a deadline alone cannot bound the wait, and a stuck constructor cannot be
 killed. The choice made here, in three layers:

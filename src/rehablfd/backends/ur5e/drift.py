@@ -61,10 +61,9 @@ class DriftConfig:
         Look-ahead [s] of the trend check (about one repetition).
     trend_floor_fraction : float
         The trend is judged only once the offset is above this fraction of the deadband: below
-        it the offset is the rest window's noise and what is left of the posture (a 0.4 s
-        window of a sensor with 0.8 N noise per axis: ≈ 0.1 N; 0.1 mm from the zeroing's pose
-        on a straight arm: ≈ 0.3 N), and a trend drawn from it would re-zero after every short
-        repetition.
+        it the offset is the rest window's noise and what is left of the posture, and a trend
+        drawn from it would re-zero after every short repetition (docs/robot.md, "The rest
+        check between repetitions").
     block_samples : int
         Samples per block mean (25 = 50 ms at 500 Hz).
     """

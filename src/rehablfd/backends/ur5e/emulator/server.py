@@ -98,7 +98,8 @@ class TimingStats:
     faults_injected: list[tuple[str, float]] = field(default_factory=list)
 
 
-#: periods the thread catches up back to back (physics 0.3-0.5 ms each) before it skips
+#: periods the thread catches up back to back (each a physics period, shorter than the 2 ms
+#: period) before it skips
 MAX_CATCH_UP = 50
 
 
