@@ -73,17 +73,25 @@ OPERATOR_STOP = "stopped by the operator"
 class SessionSetup:
     """What one session runs.
 
-    Attributes:
-        path: the reference, body frame, scaled to this patient.
-        corridor: the GMR corridor (``limits(s)``), or None (no corridor supervision).
-        params: controller parameters (mode, gains, limits).
-        T_base_body: the patient's body frame in the robot base frame (registration), (4, 4).
-        max_duration_s: the session stops (outcome ``timeout``) after this long [s].
-        settle_after_finish_s: time spent at the goal after FINISHED before stopping [s].
-        frozen_ft_after_s: a wrench that has not changed in a single digit for this long is a
-            frozen F/T sensor: the runtime treats it as a backend fault and the step halts [s].
-            None (the default) turns the check off: only for a sensor with noise (MuJoCo's
-            F/T model, a real sensor), never for a scripted, noise-free one.
+    Attributes
+    ----------
+    path
+        the reference, body frame, scaled to this patient.
+    corridor
+        the GMR corridor (``limits(s)``), or None (no corridor supervision).
+    params
+        controller parameters (mode, gains, limits).
+    T_base_body
+        the patient's body frame in the robot base frame (registration), (4, 4).
+    max_duration_s
+        the session stops (outcome ``timeout``) after this long [s].
+    settle_after_finish_s
+        time spent at the goal after FINISHED before stopping [s].
+    frozen_ft_after_s
+        a wrench that has not changed in a single digit for this long is a
+        frozen F/T sensor: the runtime treats it as a backend fault and the step halts [s].
+        None (the default) turns the check off: only for a sensor with noise (MuJoCo's
+        F/T model, a real sensor), never for a scripted, noise-free one.
     """
 
     path: ReferencePath

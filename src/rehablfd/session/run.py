@@ -197,20 +197,30 @@ def run_robot_session(
 ) -> list[SessionResult]:
     """Steps 2–8 (see the module docstring) after :func:`prepare`.
 
-    Args:
-        opt: the request.
-        make_backend: ``(speed_factor, prepared) -> (backend, T_base_body or None)``; the
-            backend is unconnected; ``T_base_body`` overrides the registration (simulation).
-        ask: the prompt function (``input``); say: the print function.
-        prepared: the result of :func:`prepare` for ``opt`` (computed here when ``None``).
-        first_run: whether this is the patient's first run of this exercise on this robot
-            (reduced speed ``opt.first_run_speed``).
-        open_sink: called once, right before the first motion, with the parameters used; returns
-            where the runtime logs (a session-store writer). Not called for a dry run.
-        hook, should_stop: passed to every repetition's ``run_session`` (the trunk watch:
-            :class:`rehablfd.registration.watch_thread.WatchThread`).
+    Parameters
+    ----------
+    opt
+        the request.
+    make_backend
+        ``(speed_factor, prepared) -> (backend, T_base_body or None)``; the
+        backend is unconnected; ``T_base_body`` overrides the registration (simulation).
+    ask, say
+        the prompt function (``input``) and the print function.
+    prepared
+        the result of :func:`prepare` for ``opt`` (computed here when ``None``).
+    first_run
+        whether this is the patient's first run of this exercise on this robot
+        (reduced speed ``opt.first_run_speed``).
+    open_sink
+        called once, right before the first motion, with the parameters used; returns
+        where the runtime logs (a session-store writer). Not called for a dry run.
+    hook, should_stop
+        passed to every repetition's ``run_session`` (the trunk watch:
+        :class:`rehablfd.registration.watch_thread.WatchThread`).
 
-    Returns:
+    Returns
+    -------
+    list of SessionResult
         The repetitions' results ([] for a dry run or when the operator declined).
     """
     prep = prepared if prepared is not None else prepare(opt)

@@ -104,44 +104,64 @@ def check_host(text: str, what: str = "host") -> str:
 class UrConfig:
     """How to reach and drive one UR5e (e-Series) through ur_rtde.
 
-    Attributes:
-        host: IP address or host name of the UR controller.
-        frequency: RTDE control frequency [Hz]; 500 on e-Series (the loop period is 1/frequency).
-        connect_timeout_s: deadline [s] for the socket probes of the controller's ports
-            (ur_connect.probe_controller): an unreachable or silent host fails within it.
-        construct_timeout_s: deadline [s] for each of ur_rtde's two constructors (the control
-            interface uploads and starts its script, about a second on a real robot).
-        connect_backstop_s: extra time [s] after which a constructor that is still blocked
-            (ur_rtde 1.6.5 holds the GIL while it blocks) ends the process with exit status 1
-            through :func:`faulthandler.dump_traceback_later`; 0 disables the backstop.
-        handle_mass_kg: mass of the wrist handle and everything mounted after the flange [kg],
-            sent with ``setPayload`` so the controller compensates its weight in the TCP force.
-        handle_cog_m: (3,) centre of mass of the handle in the **flange** frame [m].
-        tcp_in_flange: optional (6,) UR pose ``[x, y, z, rx, ry, rz]`` [m, rad] of the grasp point
-            in the flange frame, sent with ``setTcp``; ``None`` keeps the TCP set on the pendant.
-        max_linear_speed: norm limit on the commanded linear velocity [m/s].
-        max_angular_speed: norm limit on the commanded angular velocity [rad/s].
-        max_acceleration: limit on the ``speedL`` acceleration while speeding up [m/s²]
-            (the controller's ``a_max``, 2 m/s² by default).
-        stop_deceleration: deceleration of ``speedStop``, and the limit on the ``speedL``
-            acceleration while slowing down [m/s²] (the controller's ``halt_deceleration``, 10
-            m/s², is a fast stop that must not be softened here).
-        stop_settle_s: how long :meth:`disconnect` waits for standstill before ``stopScript`` [s].
-        still_speed: TCP speed below which the robot counts as still [m/s].
-        watchdog_min_frequency: ur_rtde watchdog [Hz]: the controller stops the control script
-            when no RTDE input arrives for ``1/watchdog_min_frequency`` s (the Python process
-            died or hung); 0 disables it (not allowed with a patient, see docs/robot.md).
-        max_period_gap_s: a gap between two loop periods longer than this [s] is a missed
-            deadline: the backend reports a fault and the runtime halts.
-        force_sign: +1 when ``getActualTCPForce`` reports the force applied **on** the tool (the
-            patient's force on the robot, our convention); -1 to flip it. Check it during
-            commissioning (docs/robot.md).
-        rt_priority: real-time priority of ur_rtde's threads (0 = default scheduling).
-        loop_backstop_s: while the arm is commanded, a ur_rtde call that has not returned after
-            this long [s] ends the process (SIGALRM, default action): ur_rtde holds the GIL
-            while it blocks (a reconnect after a dropped connection: docs/robot.md, "What the
-            real client showed", 3), and the controller's watchdog has stopped the arm long
-            before; 0 disables it.
+    Attributes
+    ----------
+    host
+        IP address or host name of the UR controller.
+    frequency
+        RTDE control frequency [Hz]; 500 on e-Series (the loop period is 1/frequency).
+    connect_timeout_s
+        deadline [s] for the socket probes of the controller's ports
+        (ur_connect.probe_controller): an unreachable or silent host fails within it.
+    construct_timeout_s
+        deadline [s] for each of ur_rtde's two constructors (the control
+        interface uploads and starts its script, about a second on a real robot).
+    connect_backstop_s
+        extra time [s] after which a constructor that is still blocked
+        (ur_rtde 1.6.5 holds the GIL while it blocks) ends the process with exit status 1
+        through :func:`faulthandler.dump_traceback_later`; 0 disables the backstop.
+    handle_mass_kg
+        mass of the wrist handle and everything mounted after the flange [kg],
+        sent with ``setPayload`` so the controller compensates its weight in the TCP force.
+    handle_cog_m
+        (3,) centre of mass of the handle in the **flange** frame [m].
+    tcp_in_flange
+        optional (6,) UR pose ``[x, y, z, rx, ry, rz]`` [m, rad] of the grasp point
+        in the flange frame, sent with ``setTcp``; ``None`` keeps the TCP set on the pendant.
+    max_linear_speed
+        norm limit on the commanded linear velocity [m/s].
+    max_angular_speed
+        norm limit on the commanded angular velocity [rad/s].
+    max_acceleration
+        limit on the ``speedL`` acceleration while speeding up [m/s²]
+        (the controller's ``a_max``, 2 m/s² by default).
+    stop_deceleration
+        deceleration of ``speedStop``, and the limit on the ``speedL``
+        acceleration while slowing down [m/s²] (the controller's ``halt_deceleration``, 10
+        m/s², is a fast stop that must not be softened here).
+    stop_settle_s
+        how long :meth:`disconnect` waits for standstill before ``stopScript`` [s].
+    still_speed
+        TCP speed below which the robot counts as still [m/s].
+    watchdog_min_frequency
+        ur_rtde watchdog [Hz]: the controller stops the control script
+        when no RTDE input arrives for ``1/watchdog_min_frequency`` s (the Python process
+        died or hung); 0 disables it (not allowed with a patient, see docs/robot.md).
+    max_period_gap_s
+        a gap between two loop periods longer than this [s] is a missed
+        deadline: the backend reports a fault and the runtime halts.
+    force_sign
+        +1 when ``getActualTCPForce`` reports the force applied **on** the tool (the
+        patient's force on the robot, our convention); -1 to flip it. Check it during
+        commissioning (docs/robot.md).
+    rt_priority
+        real-time priority of ur_rtde's threads (0 = default scheduling).
+    loop_backstop_s
+        while the arm is commanded, a ur_rtde call that has not returned after
+        this long [s] ends the process (SIGALRM, default action): ur_rtde holds the GIL
+        while it blocks (a reconnect after a dropped connection: docs/robot.md, "What the
+        real client showed", 3), and the controller's watchdog has stopped the arm long
+        before; 0 disables it.
     """
 
     host: str

@@ -96,14 +96,20 @@ def probe_rtde(host: str, deadline: float, port: int = RTDE_PORT) -> None:
     Sends ``RTDE_REQUEST_PROTOCOL_VERSION`` (v2) and waits for a reply of the same type; the
     ``accepted`` byte is not checked (ur_rtde itself falls back to v1 on old controllers).
 
-    Args:
-        host: the controller's address.
-        deadline: :func:`time.monotonic` time [s] by which the probe must have finished.
-        port: the RTDE port (30004 on every UR controller).
+    Parameters
+    ----------
+    host
+        the controller's address.
+    deadline
+        :func:`time.monotonic` time [s] by which the probe must have finished.
+    port
+        the RTDE port (30004 on every UR controller).
 
-    Raises:
-        HardwareError: refused, timed out, closed, or not an RTDE server; the message names
-            host, port and the step that failed.
+    Raises
+    ------
+    HardwareError
+        refused, timed out, closed, or not an RTDE server; the message names
+        host, port and the step that failed.
     """
     sock = _connect(host, port, deadline, "RTDE")
     try:
@@ -153,14 +159,20 @@ def probe_port(host: str, deadline: float, port: int = SCRIPT_PORT) -> None:
 def probe_controller(host: str, timeout_s: float, control: bool = True) -> None:
     """Run the probes ur_rtde's constructors need, all within ``timeout_s`` [s].
 
-    Args:
-        host: the controller's address.
-        timeout_s: total deadline [s] for all probes.
-        control: also probe the dashboard (29999) and script (30003) ports that
-            ``RTDEControlInterface`` opens; ``False`` probes RTDE (30004) only.
+    Parameters
+    ----------
+    host
+        the controller's address.
+    timeout_s
+        total deadline [s] for all probes.
+    control
+        also probe the dashboard (29999) and script (30003) ports that
+        ``RTDEControlInterface`` opens; ``False`` probes RTDE (30004) only.
 
-    Raises:
-        HardwareError: the first probe that failed, naming host, port and what timed out.
+    Raises
+    ------
+    HardwareError
+        the first probe that failed, naming host, port and what timed out.
     """
     deadline = time.monotonic() + timeout_s
     probe_rtde(host, deadline)
@@ -194,24 +206,34 @@ def call_with_deadline(
 ) -> T:
     """Call ``fn()`` in a daemon worker thread and wait at most ``timeout_s`` [s] for it.
 
-    Args:
-        fn: the blocking call (an RTDE interface constructor).
-        what: what is being called, for the error message (``"RTDEControlInterface(10.0.0.2)"``).
-        timeout_s: deadline [s].
-        backstop_s: if > 0, arm :func:`faulthandler.dump_traceback_later` for
-            ``timeout_s + backstop_s``: should ``fn`` block while holding the GIL (so that this
-            function cannot return), the process prints its stacks and exits with status 1.
-            This replaces any timer armed earlier with ``dump_traceback_later``.
-        on_late_result: called with the result if ``fn`` returns after the deadline was
-            reported or after the wait was interrupted (Ctrl-C), e.g. to disconnect an interface
-            that nobody will use.
+    Parameters
+    ----------
+    fn
+        the blocking call (an RTDE interface constructor).
+    what
+        what is being called, for the error message (``"RTDEControlInterface(10.0.0.2)"``).
+    timeout_s
+        deadline [s].
+    backstop_s
+        if > 0, arm :func:`faulthandler.dump_traceback_later` for
+        ``timeout_s + backstop_s``: should ``fn`` block while holding the GIL (so that this
+        function cannot return), the process prints its stacks and exits with status 1.
+        This replaces any timer armed earlier with ``dump_traceback_later``.
+    on_late_result
+        called with the result if ``fn`` returns after the deadline was
+        reported or after the wait was interrupted (Ctrl-C), e.g. to disconnect an interface
+        that nobody will use.
 
-    Returns:
+    Returns
+    -------
+    object
         What ``fn`` returned.
 
-    Raises:
-        HardwareError: ``fn`` did not return in time (the worker thread is abandoned; it is a
-            daemon thread and does not keep the process alive), or ``fn`` raised (chained).
+    Raises
+    ------
+    HardwareError
+        ``fn`` did not return in time (the worker thread is abandoned; it is a
+        daemon thread and does not keep the process alive), or ``fn`` raised (chained).
     """
     outcome: dict[str, object] = {}
     abandoned = threading.Event()

@@ -122,15 +122,22 @@ class _RtdeConn:
 class Ur5eEmulator:
     """The servers around one :class:`EmulatedController`; a context manager.
 
-    Args:
-        controller: the emulated controller (owns the MuJoCo UR5e).
-        host: loopback address to bind (other 127.x addresses let emulators run side by side).
-        idle_timeout_s: stop after this long with no client connected [s]; ``None`` never.
-        ports: (RTDE, dashboard, script) ports; UR's fixed ones by default (ur_rtde 1.6.5
-            cannot be told other ports for RTDE).
-        fault_schedule: ``(kind, value, seconds after the first speedL)`` faults to inject.
-        realtime_priority: > 0: run the period thread under SCHED_FIFO at this priority
-            (Linux; needs CAP_SYS_NICE), as a UR controller's real-time loop; 0: normal scheduling.
+    Parameters
+    ----------
+    controller
+        the emulated controller (owns the MuJoCo UR5e).
+    host
+        loopback address to bind (other 127.x addresses let emulators run side by side).
+    idle_timeout_s
+        stop after this long with no client connected [s]; ``None`` never.
+    ports
+        (RTDE, dashboard, script) ports; UR's fixed ones by default (ur_rtde 1.6.5
+        cannot be told other ports for RTDE).
+    fault_schedule
+        ``(kind, value, seconds after the first speedL)`` faults to inject.
+    realtime_priority
+        > 0: run the period thread under SCHED_FIFO at this priority
+        (Linux; needs CAP_SYS_NICE), as a UR controller's real-time loop; 0: normal scheduling.
     """
 
     def __init__(
@@ -167,8 +174,10 @@ class Ur5eEmulator:
     def start(self) -> Ur5eEmulator:
         """Bind the three ports and start the threads.
 
-        Raises:
-            ParameterError: a port is taken (another emulator or controller on this address).
+        Raises
+        ------
+        ParameterError
+            a port is taken (another emulator or controller on this address).
         """
         handlers = (self._serve_rtde, self._serve_dashboard, self._serve_script)
         try:
