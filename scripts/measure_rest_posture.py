@@ -26,10 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rehablfd.backends.base import Backend
 from rehablfd.backends.factory import make_backend, sim_world
 from rehablfd.backends.ur5e.drift import DriftConfig, assess_rest
 from rehablfd.experiments.common import EXERCISES
-from rehablfd.learning.exercise import load_exercise
+from rehablfd.learning.exercise import Exercise, load_exercise
 from rehablfd.runtime import BodyFrameConverter, run_session
 from rehablfd.session.plan import corridor_from, plan_from_reading
 from rehablfd.session.rest import REST_TOL_M, relaxed_zero, rest_forces
@@ -44,7 +45,7 @@ class _Say:
         return True
 
 
-def _true_force(backend) -> np.ndarray:  # type: ignore[no-untyped-def]
+def _true_force(backend: Backend) -> np.ndarray:
     r = backend.read()
     return np.array([r.extra["true_fx"], r.extra["true_fy"], r.extra["true_fz"]])
 
@@ -84,7 +85,7 @@ def rest_check_poses(exercise: Path, calibration: Path, limb: float) -> None:
         row(f"after the rest approach ({REST_TOL_M * 1e3:g} mm)", p0, q0, zeroed.mean_force)
 
 
-def stiffness(name: str, exercise, limb: float) -> None:  # type: ignore[no-untyped-def]
+def stiffness(name: str, exercise: Exercise, limb: float) -> None:
     path = exercise.dmp.reference_path(limb)
     per_axis = []
     for axis in range(6):
