@@ -73,11 +73,15 @@ def test_a_passive_session_through_the_emulator_agrees_with_the_simulation(files
         run = rehab(d, "run", "EX.json", "--robot", "ur5e", "--host", emu.host, "--mode", "passive",
                     "--patient", "P1", "--calibration", "MODEL.json", "--registration", "REG.json",
                     "--handle-mass", "0.3", "--first-run-speed", "1", "--yes", "--out", "DIR", "--db", "db.sqlite",
-                    *LOOSE)
+                    "--repetitions", "2", *LOOSE)
     assert run.returncode == 0, run.stdout[-1500:] + run.stderr[-1500:]
     assert emu.returncode == 0
     doc = json.loads((d / "DIR" / "run.json").read_text())
-    assert [r["outcome"] for r in doc["repetitions"]] == ["completed"]
+    # the rest check before repetition 2 reads the relaxed arm back at the pose of the zeroing
+    # (it stopped the session with 8.1 N of posture read as drift when it read it where
+    # repetition 1 ended)
+    assert [r["outcome"] for r in doc["repetitions"]] == ["completed", "completed"], run.stdout[-1500:]
+    assert "before repetition 2, at the start pose: force offset at rest" in run.stdout
     with sqlite3.connect(d / "db.sqlite") as db:
         assert db.execute("select backend, outcome from sessions").fetchall() == [("ur5e", "completed")]
     report = rehab(d, "report", "1", "--db", "db.sqlite", "--out", "REPORT.html")
