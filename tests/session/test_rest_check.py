@@ -198,3 +198,24 @@ def test_default_params_keep_the_exercise_approach_at_1_mm():
     from rehablfd.control.approach import START_TOL_M
 
     assert ControllerParams.__dataclass_fields__["start_tol_m"].default == START_TOL_M == 1e-3
+
+
+def test_a_motion_before_a_repetition_that_does_not_complete_ends_the_session():
+    """run_repetitions: a motion of ``before`` that did not complete (here a timeout) is that
+    repetition's result, and no later repetition runs (one that completed begins the
+    repetition's log: test_two_simulated_repetitions_complete_without_a_false_drift)."""
+    from rehablfd.session.run import run_repetitions
+
+    backend, setup = _ideal_setup(0.0)
+    seen: list[int] = []
+
+    def before(rep):
+        seen.append(rep)
+        if rep == 0:
+            return None
+        return run_session(backend, replace(setup, max_duration_s=0.01), approach_only=False)
+
+    with backend:
+        results = run_repetitions(backend, setup, 3, before=before)
+    assert seen == [0, 1]
+    assert [r.outcome for r in results] == [Outcome.COMPLETED, Outcome.TIMEOUT]
