@@ -17,8 +17,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def main() -> int:
-    from rehablfd.sim.cameras.recording.generator import DemoConfig, Demonstration
     from rehablfd.sim.bodies.human import PHENOTYPES, human_body
+    from rehablfd.sim.cameras.recording.generator import DemoConfig, Demonstration
     from rehablfd.sim.cameras.scene import SceneRenderer
 
     t = time.perf_counter()

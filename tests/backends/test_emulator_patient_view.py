@@ -178,6 +178,6 @@ def test_a_calibration_of_another_exercise_is_refused_in_one_line(tmp_path):
     (tmp_path / "OTHER.json").write_text('{"format": "rehab-lfd/force-model", "version": 1, "model": {}, '
                                          '"exercise_sha256": "' + "0" * 64 + '"}')
     ex = _exercise(tmp_path)
-    with pytest.raises(RehabError, match="OTHER.json") as err:
+    with pytest.raises(RehabError, match=r"OTHER\.json") as err:
         _behaviour(tmp_path, ex, "--mode", "assisted", "--calibration", str(tmp_path / "OTHER.json"))
     assert "\n" not in str(err.value)

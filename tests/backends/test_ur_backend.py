@@ -448,7 +448,7 @@ def test_ctrl_c_in_the_loop_stops_the_robot_and_disconnects():
             raise KeyboardInterrupt
 
     c.on_wait = interrupt
-    with pytest.raises(KeyboardInterrupt), b:
+    with pytest.raises(KeyboardInterrupt), b:  # noqa: PT012 - the loop is what Ctrl-C interrupts
         while True:
             b.read()
             b.send(np.array([0.03, 0, 0, 0, 0, 0]), 1.0)

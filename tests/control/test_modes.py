@@ -163,12 +163,12 @@ def test_controller_params_rejects(field, value):
 
 
 def test_controller_params_rejects_a_mode_that_is_not_a_mode():
-    with pytest.raises(ParameterError, match="^mode:"):
+    with pytest.raises(ParameterError, match=r"^mode:"):
         ControllerParams(mode="assisted", tau=10.0)  # type: ignore[arg-type]
 
 
 def test_baseline_above_kappa_max_is_rejected():
-    with pytest.raises(ParameterError, match="mode.eps"):
+    with pytest.raises(ParameterError, match=r"mode\.eps"):
         ControllerParams(mode=passive(0.9), tau=10.0, kappa_max=0.5)
 
 

@@ -446,7 +446,7 @@ def test_inputs_are_not_mutated():
     for a, b in zip((p, q, f), before, strict=True):
         np.testing.assert_array_equal(a, b)
     assert res.state is not state and state.n_steps == 100
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         res.command.linear[0] = 1.0  # read-only
 
 

@@ -27,7 +27,7 @@ def rotation_start():
     return path.sample(path.s_start)
 
 
-@pytest.fixture()
+@pytest.fixture
 def world():
     return sim_world(PatientSetup(limb_length=0.55, trunk_yaw_deg=0.0, trunk_lean_deg=0.0, seed=0))
 

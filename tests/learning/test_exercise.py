@@ -27,7 +27,7 @@ def force_model() -> ForceModel:
     return ForceModel.from_samples(s, 8.0 + 3.0 * s + rng.normal(0, 0.4, 300), max_components=2)
 
 
-@pytest.fixture()
+@pytest.fixture
 def saved(tmp_path: Path, dmp: CartesianDMP, force_model: ForceModel) -> Path:
     path = tmp_path / "ex.json"
     save_exercise(path, Exercise("shoulder rotation", dmp, "demo.csv", force_model))

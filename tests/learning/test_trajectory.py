@@ -81,7 +81,7 @@ def test_too_few_rows(tmp_path: Path) -> None:
 
 
 def test_missing_column(tmp_path: Path) -> None:
-    with pytest.raises(InputFileError, match="missing column.*qz"):
+    with pytest.raises(InputFileError, match=r"missing column.*qz"):
         read_trajectory_csv(_write(tmp_path, _rows()[:, :7], "t,x,y,z,qw,qx,qy"))
 
 

@@ -130,7 +130,7 @@ def _render_arm(s: np.ndarray, e: np.ndarray, w: np.ndarray,
     return z.reshape(K.height, K.width).astype(np.float32)
 
 
-@pytest.mark.parametrize("bend_deg, yaw_deg", [(90.0, 35.0), (90.0, 60.0), (105.0, 45.0), (120.0, 50.0), (140.0, 50.0)])
+@pytest.mark.parametrize(("bend_deg", "yaw_deg"), [(90.0, 35.0), (90.0, 60.0), (105.0, 45.0), (120.0, 50.0), (140.0, 50.0)])
 def test_arm_joints_on_a_ray_cast_arm(bend_deg: float, yaw_deg: float) -> None:
     """A side view of a capsule arm, the keypoints as a detector reads them (the shoulder 15 mm
     high, the elbow 10 mm low): the shoulder and the elbow centres come from the depth geometry,

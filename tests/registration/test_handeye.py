@@ -76,7 +76,7 @@ def test_file_round_trip_and_checks(tmp_path) -> None:  # type: ignore[no-untype
 
     far = np.eye(4)
     far[:3, 3] = [0.0, 0.0, 0.5]
-    with pytest.raises(InputFileError, match="0.500 m from the flange"):
+    with pytest.raises(InputFileError, match=r"0\.500 m from the flange"):
         broken(T_flange_wrist_cam=far.tolist())
     with pytest.raises(InputFileError, match="not a proper rotation"):
         broken(T_flange_wrist_cam=(2 * np.eye(4)).tolist())
@@ -84,10 +84,10 @@ def test_file_round_trip_and_checks(tmp_path) -> None:  # type: ignore[no-untype
         broken(residual_translation_m=0.02)
     with pytest.raises(InputFileError, match="field 'format'"):
         broken(format="rehab-lfd/registration")
+    doc = json.loads(path.read_text())
+    del doc["intrinsics"]
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
     with pytest.raises(InputFileError, match="missing field 'intrinsics'"):
-        doc = json.loads(path.read_text())
-        del doc["intrinsics"]
-        (tmp_path / "bad.json").write_text(json.dumps(doc))
         load_hand_eye(tmp_path / "bad.json")
 
 

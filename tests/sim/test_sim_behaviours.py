@@ -178,7 +178,7 @@ def test_tremor_is_seeded() -> None:
 
 
 @pytest.mark.parametrize(
-    "make, field",
+    ("make", "field"),
     [(lambda: Tremor(freq_hz=2.0), "freq_hz"), (lambda: Tremor(freq_hz=30.0), "freq_hz"),
      (lambda: Spasm(0.0, 1.0, joint="knee"), "joint"), (lambda: RomBlock("elbow_flexion", 90.0, side="up"), "side"),
      (lambda: Fatigue(Relaxed(), 1.0), "decay_per_repetition"), (lambda: OrthogonalPush(direction_world=(0, 0, 0)), "direction_world"),

@@ -102,7 +102,7 @@ def test_default_model_with_meshes_compiles() -> None:
 
 
 @pytest.mark.parametrize(
-    "field, value",
+    ("field", "value"),
     [("timestep", 0.0007), ("timestep", 0.01), ("handle_mass", 0.0), ("weld_timeconst", 0.001),
      ("robot_base_position", (0.0, float("nan"), 0.0)), ("handle_length", -0.1)],
 )

@@ -33,7 +33,7 @@ def test_segments_follow_winter_proportions() -> None:
 
 
 @pytest.mark.parametrize(
-    "field, value",
+    ("field", "value"),
     [("limb_length", 0.2), ("limb_length", float("nan")), ("arm", "both"), ("body_mass", 10.0),
      ("trunk_position", (0.0, 0.0)), ("trunk_yaw_deg", 120.0), ("trunk_lean_deg", 60.0),
      ("trunk_side_lean_deg", -40.0)],

@@ -162,7 +162,7 @@ def test_command_clips_speed_and_returns_a_copy() -> None:
     assert tw[0] == 3.0
 
 
-@pytest.mark.parametrize("field, value", [("time_constant", 0.0), ("latency", 0.003), ("max_acceleration", -1.0),
+@pytest.mark.parametrize(("field", "value"), [("time_constant", 0.0), ("latency", 0.003), ("max_acceleration", -1.0),
                                           ("tcp_force_limit", float("inf"))])
 def test_config_validation_names_the_field(field: str, value: float) -> None:
     with pytest.raises(ParameterError, match=field):

@@ -146,7 +146,7 @@ def test_same_seeds_reproduce_the_run_exactly() -> None:
         b = MujocoUR5eBackend(w, ft_noise=FtNoise())  # seeded by the patient too
         out = []
         with b:
-            for k in range(200):
+            for _k in range(200):
                 r = b.read()
                 out.append(np.concatenate((r.tcp_position, r.wrench)))
                 b.send(np.array([0.02, 0.0, 0.0, 0.0, 0.0, 0.0]), 1.0)

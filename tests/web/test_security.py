@@ -70,7 +70,7 @@ def test_another_therapists_objects_are_not_found_on_any_route(web: Web, flow: F
     """Bob guessing the ids of alice's patient, recording, session, assignment and job: 404 everywhere
     (403 on the admin pages, which no therapist may use); nothing of alice's changes."""
     for method, path in app_routes(web.app):
-        if (method, path) in PUBLIC or "{" not in path and not path.startswith("/admin"):
+        if (method, path) in PUBLIC or ("{" not in path and not path.startswith("/admin")):
             continue
         url = fill(path, flow)
         data = {"exercise_id": str(flow.exercise_id), "mode": "passive", "assignment_id": str(flow.assignment_id),

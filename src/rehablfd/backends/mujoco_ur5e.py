@@ -163,7 +163,7 @@ class MujocoUR5eBackend(StopOnExit):
         """speedStop: decelerate to standstill. Never raises."""
         try:
             self._servo.stop()
-        except Exception:  # noqa: BLE001, S110 - stop() must never raise
+        except Exception:  # noqa: BLE001 - stop() must never raise
             pass
 
     # --- for tests and analysis ----------------------------------------------------------------

@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.experiments.calibration import CalibrationConfig, calibrate, record_calibration
     from rehablfd.files import file_sha256
     from rehablfd.learning.exercise import load_exercise, save_calibration
+    from rehablfd.learning.gmr_corridor import GmrCorridor
     from rehablfd.session.plan import corridor_from
 
     _args.claim_out_files((args.out, args.out.with_suffix(".png")), args.force, inputs=(args.exercise,))
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     # bound to this exercise file always (simulate and run check it), to the patient with --patient
     save_calibration(args.out, model, args.patient, file_sha256(args.exercise))
     corridor = corridor_from(model, args.corridor_k)
-    assert corridor is not None
+    assert isinstance(corridor, GmrCorridor)
     grid = np.linspace(corridor.s_min, corridor.s_max, 200)
     lo, hi = corridor.limits_many(grid)
     print(f"calibrated on {len(rec.phases)} samples from {args.repetitions} repetitions: {model.n_components} "

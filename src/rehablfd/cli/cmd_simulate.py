@@ -149,9 +149,9 @@ def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, over
     if choice != "auto":  # rehab run's check, for the simulated patient (no patient id)
         return load_calibration(Path(choice), None, file_sha256(args.exercise))
     if getattr(exercise, "force_model", None) is not None:
-        return exercise.force_model  # type: ignore[attr-defined]
+        return exercise.force_model
     print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")
-    return calibrate(exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,  # type: ignore[arg-type]
+    return calibrate(exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
                      seed=args.seed, joint_holds=_holds(args, exercise, limb), **overrides)
 
 

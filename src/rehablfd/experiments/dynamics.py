@@ -11,6 +11,7 @@ from rehablfd.experiments.calibration import CalibrationConfig, calibrate
 from rehablfd.experiments.common import ExperimentResult, Runner
 from rehablfd.experiments.paper import TITLES
 from rehablfd.experiments.scenarios import ASSISTED_EFFORT_N, RESISTIVE_EFFORT_RANGE_N
+from rehablfd.learning.gmr_corridor import GmrCorridor
 from rehablfd.report import plots
 from rehablfd.runtime.log import Outcome
 from rehablfd.session.plan import corridor_from
@@ -117,7 +118,7 @@ def reversal(run: Runner) -> ExperimentResult:
         log = s.result.log
         t = log["t"] - log["t"][0]
         corridor = corridor_from(model)
-        assert corridor is not None
+        assert isinstance(corridor, GmrCorridor)
         mean = np.array([corridor.mean_sigma(x)[0] for x in log["s"]])
         figs[f"exp7_{spec.name}_reversal.png"] = plots.force_corridor(
             t, log["f_norm"], log["corridor_lo"], log["corridor_hi"], log["state"] == 1.0, log["progress"], mean,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -18,7 +19,10 @@ def corridor_samples(phases: ArrayLike, forces: ArrayLike, grid: ArrayLike, mean
     s = np.asarray(phases, dtype=float)
     g = np.asarray(grid, dtype=float)
     span = max(float(g.max() - g.min()), 1e-9)
-    x_of = lambda v: (g.max() - np.asarray(v, dtype=float)) / span
+
+    def x_of(v: Any) -> Any:
+        return (g.max() - np.asarray(v, dtype=float)) / span
+
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(x_of(s), np.asarray(forces), ".", ms=2, color="#777777", alpha=0.5, label="calibration samples")
     ax.fill_between(x_of(g), np.asarray(lower), np.asarray(upper), color="#f4a6a6", alpha=0.4, label="corridor")

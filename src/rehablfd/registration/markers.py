@@ -126,7 +126,7 @@ class HandleMarkers:
 
     ids: tuple[int, ...] = (7, 11, 1, 2, 3, 4)
     side_m: float = 0.045
-    T_grasp_markers: tuple[Array, ...] = field(default_factory=lambda: default_marker_poses())
+    T_grasp_markers: tuple[Array, ...] = field(default_factory=lambda: default_marker_poses())  # noqa: PLW0108 - defined below
     cuff: tuple[Array, Array] | None = field(default_factory=lambda: (CUFF_CENTRE_GRASP.copy(), CUFF_HALF_M.copy()))
 
     def __post_init__(self) -> None:

@@ -152,7 +152,7 @@ class WatchThread:
             if self._thread.is_alive() and self._on_close is not None:
                 try:
                     self._on_close()
-                except Exception:  # noqa: BLE001, S110 - closing must go on
+                except Exception:  # noqa: BLE001 - closing must go on
                     pass
                 self._thread.join(JOIN_TIMEOUT_S)
             ended = not self._thread.is_alive()
@@ -201,7 +201,7 @@ class WatchThread:
         finally:
             try:
                 self._measure.close()
-            except Exception:  # noqa: BLE001, S110 - the first failure is the one reported
+            except Exception:  # noqa: BLE001 - the first failure is the one reported
                 pass
             self._thread_done = True
 

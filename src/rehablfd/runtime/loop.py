@@ -233,7 +233,7 @@ def run_session(
             try:
                 sink.event(state.t, Outcome.ABORTED.value, f"{type(exc).__name__}: {exc}")
                 sink.flush()
-            except Exception:  # noqa: BLE001, S110 - the log must not hide the original error
+            except Exception:  # noqa: BLE001 - the log must not hide the original error
                 pass
         raise
     finally:

@@ -124,7 +124,7 @@ def corridor_from(corridor: Any, k: float = 5.0) -> CorridorLike | None:
     if isinstance(corridor, ForceModel):
         return corridor.exact_corridor(k, min_sigma=MIN_CORRIDOR_SIGMA_N)
     if callable(getattr(corridor, "limits", None)):
-        return corridor  # type: ignore[no-any-return]
+        return corridor
     raise ParameterError(f"corridor: expected a ForceModel or a corridor, got {type(corridor).__name__}")
 
 

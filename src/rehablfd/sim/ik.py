@@ -87,7 +87,7 @@ def solve_site_pose(
     n = len(vidx)
     it = 0
     ep = er = np.inf
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 - the count is the result's iterations
         data.qpos[:] = qpos
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)

@@ -35,7 +35,7 @@ class NotSignedIn(Exception):
 
 
 def config_of(request: Request) -> WebConfig:
-    return request.app.state.config  # type: ignore[no-any-return]
+    return request.app.state.config
 
 
 @contextmanager

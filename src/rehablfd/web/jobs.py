@@ -326,8 +326,9 @@ class SessionRunner:
         store.audit(req.user_id, "session ended", req.patient_id, f"session {writer.session_id}: {outcome}")
         self._set(job, status="done", outcome=outcome, halt_reason=session.result.halt_reason)
         try:
-            write_session_report(self.config.db_path, writer.session_id,
-                                 self.config.reports_dir / f"session-{writer.session_id}.html")
+            session_id = writer.begin()  # the row exists once the session ran: its id
+            write_session_report(self.config.db_path, session_id,
+                                 self.config.reports_dir / f"session-{session_id}.html")
             self._set(job, report_ready=True)
         except (RehabError, ImportError) as exc:
             self._set(job, message=f"the report could not be made: {exc}")

@@ -187,7 +187,7 @@ class Demonstration:
         cfg = self.config
         right, left = _person_pose(self.shape, cfg.arm, self.angles[k])
         local = ([] if self.human is not None else
-                 humanoid.person_parts(self.shape, right, left, self.palettes[0], "p0_"))  # type: ignore[arg-type]
+                 humanoid.person_parts(self.shape, right, left, self.palettes[0], "p0_"))
         t_wp = self.T_world_person.copy()
         t_wp[:3, 3] += self.sway[k]
         parts = _to_world(local, t_wp)
@@ -227,7 +227,7 @@ class Demonstration:
     def _extras(self, k: int, kp: dict[str, Array]) -> list[Part]:
         cfg = self.config
         r_o, l_o = _person_pose(self.other_shape, "none", REST_ARM)
-        other = humanoid.person_parts(self.other_shape, r_o, l_o, self.palettes[1], "p1_")  # type: ignore[arg-type]
+        other = humanoid.person_parts(self.other_shape, r_o, l_o, self.palettes[1], "p1_")
         other = _to_world(other, self.T_world_other)
         if cfg.scenario not in _TWO_PEOPLE:
             other = [replace(p, pos=_HIDDEN) for p in other]
