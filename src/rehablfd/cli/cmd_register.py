@@ -19,9 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rehablfd.cli import _args
 from rehablfd.errors import RehabError
+
+if TYPE_CHECKING:
+    from rehablfd.registration.fusion import CameraRegistration
 
 HELP = (
     "Register the patient with the wrist camera: body frame and limb length from the skeleton, "
@@ -89,14 +93,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _print_result(reg: object) -> None:
-    r = reg  # CameraRegistration
+def _print_result(r: CameraRegistration) -> None:
     print(
-        f"registered from {r.n_views} view(s): limb length {r.limb_length_m:.3f} m "  # type: ignore[attr-defined]
-        f"(+-{r.limb_sem_m * 1e3:.1f} mm), body origin in base {r.T_base_body[:3, 3].round(3).tolist()} m "  # type: ignore[attr-defined]
+        f"registered from {r.n_views} view(s): limb length {r.limb_length_m:.3f} m "
+        f"(+-{r.limb_sem_m * 1e3:.1f} mm), body origin in base {r.T_base_body[:3, 3].round(3).tolist()} m "
         f"(+-{r.origin_sem_m * 1e3:.1f} mm), grasp point {r.T_base_grasp[:3, 3].round(3).tolist()} m"
-    )  # type: ignore[attr-defined]
-    for line in r.rejected:  # type: ignore[attr-defined]
+    )
+    for line in r.rejected:
         print(f"  rejected {line}")
 
 

@@ -343,13 +343,14 @@ def _cap_origin(
     s = joint_shoulder(ms, to_base, views)
     if s is None:
         return origin, origins
+    arms = [(i, ms[i].arm) for i in views]
     centres = np.array(
         [
-            _apply(to_base[i], ms[i].arm.shoulder)
-            for i in views  # type: ignore[union-attr]
-            if ms[i].arm is not None and ms[i].arm.has_shoulder
+            _apply(to_base[i], arm.shoulder)
+            for i, arm in arms
+            if arm is not None and arm.has_shoulder
         ]
-    )  # type: ignore[union-attr]
+    )
     return s, centres
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -42,8 +43,8 @@ def image_png(rgb: ArrayLike, title: str = "") -> bytes:
 
 
 def shade(
-    ax, t: np.ndarray, mask: np.ndarray, color: str = "#f4a6a6", label: str | None = None
-) -> None:  # type: ignore[no-untyped-def]
+    ax: Any, t: np.ndarray, mask: np.ndarray, color: str = "#f4a6a6", label: str | None = None
+) -> None:
     """Shade the time spans where ``mask`` is true."""
     if not np.any(mask):
         return
