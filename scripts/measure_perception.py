@@ -9,6 +9,9 @@ repetitions, seed 1, right arm), and per clip
 * ``quat_err_mean_deg``: mean angle between the perceived and the true wrist orientation [deg];
 * ``frame_err_deg``: angle between the perceived and the true body-frame orientation [deg];
 * ``limb_m``: the perceived limb length L [m] (truth 0.55 m);
+* ``origin_err_cm``: RMS distance of the body frame's origin from the true exercising shoulder's
+  joint centre (the rig's glenohumeral centre) [cm], and ``origin_err_body_cm`` its mean along
+  the perceived body frame's x / y / z [cm];
 
 and per pair of yaws the RMS distance between the two body-frame paths after aligning their
 first points [cm] (the issue's trunk-yaw invariance).
@@ -21,7 +24,8 @@ noise (tests/perception/pipeline_fixtures.py): it measures the geometry alone.
 
 ``--no-arm-fit`` switches off the limb-axis fit to the depth points (``ObserveParams(arm_fit=None)``,
 :mod:`rehablfd.perception.arm_fit`): the pipeline before it, for the before/after comparison.
-``--trunk-yaw keypoints`` gives the body frame's yaw from the shoulders' depths (the default before
+``--shoulder functional`` measures the functional joint centre (the elbow's sphere,
+:mod:`rehablfd.perception.joint_centre`). ``--trunk-yaw keypoints`` gives the body frame's yaw from the shoulders' depths (the default before
 the chest's plane); ``--shoulder trunk`` and ``--knuckle-wrist`` measure the two opt-ins (``PerceptionConfig.shoulder``,
 ``wrist_from_hand``); ``--limb-length 0.61 --seed 2`` renders the second set of clips of
 docs/perception.md (a 0.61 m therapist). ``--depth-noise none`` renders the clips with perfect depth
@@ -163,7 +167,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clips", type=Path, default=Path("/tmp/rehab_perception_clips"), help="clip folder (cache)")
     ap.add_argument("--json", type=Path, default=None, help="also append every row to this JSON-lines file")
     ap.add_argument("--no-arm-fit", action="store_true", help="without the limb-axis fit (the pipeline before it)")
-    ap.add_argument("--shoulder", choices=("keypoint", "trunk"), default="keypoint", help="the body frame's origin")
+    ap.add_argument("--shoulder", choices=("keypoint", "trunk", "functional"), default="keypoint",
+                    help="the body frame's origin (functional: the GH joint centre fitted to the elbow's sphere)")
     ap.add_argument("--knuckle-wrist", action="store_true", help="refine the wrist from the middle knuckle")
     ap.add_argument("--trunk-yaw", choices=("chest", "keypoints"), default="chest",
                     help="the body frame's yaw: the chest's plane (default) or the shoulders' depths")
@@ -209,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
                     qerr = np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx]))
                     a = main_angle(ex)
                     rom_gt = gt.range_of_motion_deg(a)
+                    d_origin = res.origin_camera - gt.shoulder_camera[idx]  # against the GH joint centre
+                    origin_body = np.mean(np.einsum("nji,nj->ni", res.R_camera_body, d_origin), axis=0)
                     extra = {}
                     if ph is not None:
                         idx_ = np.array([k.index for k in res.keypoints])
@@ -224,7 +231,9 @@ def main(argv: list[str] | None = None) -> int:
                           "quat_err_mean_deg": round(float(np.nanmean(qerr)), 1),
                           "frame_err_deg": round(float(np.degrees(np.arccos(np.clip(
                               (np.trace(res.R_camera_body[0].T @ gt.T_camera_body[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))), 2),
-                          "limb_m": round(res.limb_length_m, 3), "fps": round(res.processing_fps, 1)})
+                          "limb_m": round(res.limb_length_m, 3), "fps": round(res.processing_fps, 1),
+                          "origin_err_cm": round(100 * float(np.sqrt(np.mean(np.sum(d_origin**2, axis=1)))), 2),
+                          "origin_err_body_cm": [round(100 * float(v), 2) for v in origin_body]})
                 yaws = list(args.yaws)
                 for i in range(len(yaws)):
                     for j in range(i + 1, len(yaws)):

@@ -31,10 +31,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run the body model at about HZ at most (default 15: every 2nd frame of a 30 fps "
                         "recording, every frame of a 15 fps one; the frames between are interpolated "
                         "before the 3 Hz low-pass); 0 runs it on every frame")
-    p.add_argument("--shoulder", choices=("keypoint", "trunk"), default="keypoint",
-                   help="the body frame's origin: the shoulder keypoint of every frame (default) or the "
+    p.add_argument("--shoulder", choices=("keypoint", "trunk", "functional"), default="keypoint",
+                   help="the body frame's origin: the shoulder keypoint of every frame (default), the "
                         "shoulder fixed in the trunk (placed over the first 0.5 s at rest, carried by the "
-                        "other shoulder and the hips; a smaller ROM error on the renders, docs/perception.md)")
+                        "other shoulder and the hips; a smaller ROM error on the renders), or the functional "
+                        "joint centre (the elbow's sphere over the clip, fixed in the trunk; docs/perception.md)")
     p.add_argument("--trunk-yaw", choices=("chest", "keypoints"), default="chest",
                    help="the body frame's turn about the trunk's axis: from the plane of the chest's depth "
                         "pixels (default) or from the two shoulders' depths (the paper's keypoints alone); "

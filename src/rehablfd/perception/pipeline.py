@@ -61,8 +61,9 @@ class PerceptionConfig:
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
     #: correct the wrist with the hand's middle knuckle (see rehablfd.perception.wrist)
     wrist_from_hand: bool = False
-    #: the body frame's origin: 'keypoint' (the shoulder keypoint of every frame) or 'trunk' (the
-    #: shoulder fixed in the trunk; ReconstructParams.shoulder)
+    #: the body frame's origin: 'keypoint' (the shoulder keypoint of every frame), 'trunk' (the
+    #: shoulder fixed in the trunk) or 'functional' (the GH joint centre fitted to the elbow's
+    #: sphere, fixed in the trunk); ReconstructParams.shoulder
     shoulder: str = "keypoint"
     #: the body frame's yaw: 'chest' (the plane of the chest's depth points) or 'keypoints' (the
     #: shoulders' depth difference, the paper's); ReconstructParams.trunk_yaw

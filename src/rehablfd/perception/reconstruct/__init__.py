@@ -51,7 +51,11 @@ from rehablfd.perception.reconstruct.series import (
     smooth_keypoints,
     thumb_side,
 )
-from rehablfd.perception.reconstruct.shoulder import body_origin, clear_shoulder_before_arm
+from rehablfd.perception.reconstruct.shoulder import (
+    body_origin,
+    clear_shoulder_before_arm,
+    functional_origin,
+)
 from rehablfd.perception.reconstruct.trunk_frame import body_rotation
 from rehablfd.perception.reconstruct.wrist_fusion import fuse_wrist
 
@@ -128,6 +132,8 @@ def reconstruct(obs: Observations, params: ReconstructParams = _DEFAULT_PARAMS) 
     thumb = thumb_side(obs, clip.kept, out, arm, params)
     rot, origin = body_rotation(out, obs, clip.kept, clip.times, clip.frames, params, first_window, notes)
     origin = body_origin(out, origin, raw_shoulder, rot, clip.times, clip.frames, obs.fps, params, first_window, notes)
+    if params.shoulder == "functional":
+        origin = functional_origin(out, origin, rot, obs.fps, params, first_window, notes)
     body = arm_in_body(out, rot, origin, thumb, arm)
     upper, fore, measured = limb_lengths(out if unpulled is None else unpulled, clip.complete[clip.kept], arm)
     return Reconstruction(

@@ -13,6 +13,7 @@ from rehablfd.perception.arm_fit import ArmFitParams
 from rehablfd.perception.bones import BoneCheck, RaySolve
 from rehablfd.perception.chest import ChestParams
 from rehablfd.perception.gaps import GapPolicy
+from rehablfd.perception.joint_centre import JointCentreParams
 from rehablfd.perception.knuckles import KnuckleFit
 from rehablfd.perception.lifting import SurfaceOffsets
 from rehablfd.perception.limb_surface import ArmCapsules, PalmPlate
@@ -32,7 +33,7 @@ class NoPersonError(RehabError):
 PLANE_CLEARANCE_M = 0.08
 AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")
 #: where the body frame's origin comes from (``ReconstructParams.shoulder``)
-SHOULDER_MODES = ("trunk", "keypoint")
+SHOULDER_MODES = ("trunk", "keypoint", "functional")
 #: where the body frame's yaw comes from (``ReconstructParams.trunk_yaw``)
 TRUNK_YAW_MODES = ("chest", "keypoints")
 
@@ -51,6 +52,9 @@ class ReconstructParams:
     #: and `rehab demo`'s strapped abduction patient halts in the passive calibration
     #: (docs/perception.md, "The shoulder fixed in the trunk and the knuckle wrist")
     shoulder: str = "keypoint"
+    #: with ``shoulder='functional'``: the functional GH joint centre's spreads
+    #: (:mod:`~rehablfd.perception.joint_centre`)
+    joint_centre: JointCentreParams = field(default_factory=JointCentreParams)
     #: low-pass of the trunk-carried shoulder's path [Hz]: standing sway and weight shifts lie
     #: below ~1 Hz and the landmarks that carry the shoulder are noisy; a lower cut-off loses a
     #: sway (docs/perception.md, "Figures behind the defaults")

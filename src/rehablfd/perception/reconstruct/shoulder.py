@@ -13,6 +13,7 @@ from rehablfd.perception.arm_fit import point_segment_distance
 from rehablfd.perception.body_frame import body_frames, trunk_anchored_origin
 from rehablfd.perception.frames_io import Intrinsics
 from rehablfd.perception.gaps import KeypointLostError, bridge_gaps, format_runs, runs
+from rehablfd.perception.joint_centre import fit_joint_centre, from_trunk, to_trunk
 from rehablfd.perception.reconstruct.params import PLANE_CLEARANCE_M, Array, ReconstructParams, kp
 from rehablfd.perception.reconstruct.series import TRUNK_KEYPOINTS, Prepared, smooth_finite_runs
 from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
@@ -178,13 +179,13 @@ def body_origin(out: Array, origin: Array, raw_shoulder: Array, rot: Array, time
     trunk to carry it, the keypoint as it is.
     """
     arm = params.arm
-    if params.shoulder == "trunk" or params.shoulder_occluder_m is not None:
+    if params.shoulder in ("trunk", "functional") or params.shoulder_occluder_m is not None:
         other = "left" if arm == "right" else "right"
         carriers = np.stack([out[:, kp(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
         try:
             carried = trunk_anchored_origin(out[:, kp(f"{arm}_shoulder")], carriers, rot, first_window)
         except RehabError:
-            if params.shoulder == "trunk":
+            if params.shoulder != "keypoint":
                 raise
             carried = None  # no trunk to carry a shoulder with: the keypoint as it is
         if carried is not None:
@@ -195,3 +196,37 @@ def body_origin(out: Array, origin: Array, raw_shoulder: Array, rot: Array, time
                 origin = unoccluded_shoulder(raw_shoulder, origin, carried, times, frames, fps, params, notes)
         out[:, kp(f"{arm}_shoulder")] = origin
     return origin
+
+
+def functional_origin(out: Array, origin: Array, rot: Array, fps: float, params: ReconstructParams,
+                      first_window: int, notes: list[str]) -> Array:
+    """The body frame's origin (m, 3) [m] as the functional GH joint centre
+    (:mod:`~rehablfd.perception.joint_centre`), written into ``out``'s exercising shoulder (in
+    place).
+
+    The trunk-carried point (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin` of
+    ``origin``, the keypoint origin of :func:`body_origin`, low-passed like the 'trunk' origin)
+    and the body frame's rotations ``rot`` give the trunk's frame; the elbow (placed and
+    smoothed) is expressed in it, the centre fitted there with ``origin``'s median in that frame
+    as the prior and carried back with the trunk.
+    """
+    arm = params.arm
+    other = "left" if arm == "right" else "right"
+    carriers = np.stack([out[:, kp(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
+    anchor = trunk_anchored_origin(origin, carriers, rot, first_window)
+    anchor = lowpass_zero_phase(anchor, fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
+    elbow = out[:, kp(f"{arm}_elbow")]
+    prior = np.nanmedian(to_trunk(origin, anchor, rot), axis=0)
+    length = float(np.nanmedian(np.linalg.norm(elbow - origin, axis=1)))
+    # a frame's share of an independent sample: the keypoints are low-passed at the smoothing cut-off
+    weight = float(min(1.0, 2.0 * params.smoothing.cutoff_hz / fps))
+    fit = fit_joint_centre(to_trunk(elbow, anchor, rot), length, prior, params.joint_centre, weight)
+    moved = fit.centre - prior
+    how = (f"the elbow's sphere, humerus spread {fit.spread_deg:.0f} deg" if fit.sphere_used else
+           f"humerus spread {fit.spread_deg:.0f} deg < {params.joint_centre.min_spread_deg:.0f}: the sphere is "
+           "ill-posed, the keypoint's median in the trunk")
+    notes.append(f"shoulder: functional joint centre ({how}), {100 * np.linalg.norm(moved):.1f} cm from the "
+                 f"keypoint's (body x/y/z {100 * moved[0]:+.1f}/{100 * moved[1]:+.1f}/{100 * moved[2]:+.1f} cm)")
+    centre = from_trunk(fit.centre, anchor, rot)
+    out[:, kp(f"{arm}_shoulder")] = centre
+    return centre
