@@ -216,12 +216,11 @@ def main(argv: list[str] | None = None) -> int:
                     rom_gt = gt.range_of_motion_deg(a)
                     d_origin = res.origin_camera - gt.shoulder_camera[idx]  # against the GH joint centre
                     origin_body = np.mean(np.einsum("nji,nj->ni", res.R_camera_body, d_origin), axis=0)
-                    extra = {}
+                    extra = {"wrist_rms_aligned_cm": round(100 * aligned_rms_m(
+                        res.trajectory.positions, gt.wrist_position_body[idx]), 2)}
                     if ph is not None:
-                        idx_ = np.array([k.index for k in res.keypoints])
-                        extra = {"phenotype": ph, "main_angle": a, "wrist_rms_aligned_cm": round(100 * aligned_rms_m(
-                            res.trajectory.positions, gt.wrist_position_body[idx_]), 2),
-                            "rom_gt_surface": round(surface_rom_deg(gt, a), 1)}
+                        extra.update({"phenotype": ph, "main_angle": a,
+                                      "rom_gt_surface": round(surface_rom_deg(gt, a), 1)})
                     emit({**extra, "backend": be, "arm_fit": not args.no_arm_fit, "shoulder": args.shoulder,
                           "knuckle_wrist": args.knuckle_wrist, "limb_length": args.limb_length, "seed": args.seed,
                           "trunk_yaw": args.trunk_yaw, "depth_noise": args.depth_noise, "pixel_noise": args.pixel_noise if be == "oracle" else None,

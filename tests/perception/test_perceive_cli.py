@@ -101,7 +101,7 @@ def test_unknown_shoulder_mode_is_refused_before_any_processing() -> None:
     from rehablfd.errors import RehabError
     from rehablfd.perception.pipeline import PerceptionConfig
 
-    with pytest.raises(RehabError, match="shoulder must be one of trunk, keypoint, got 'hip'"):
+    with pytest.raises(RehabError, match="shoulder must be one of trunk, keypoint, functional, got 'hip'"):
         PerceptionConfig(shoulder="hip")
 
 
