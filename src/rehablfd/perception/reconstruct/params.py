@@ -50,7 +50,12 @@ class ReconstructParams:
     #: (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin`). 'trunk' is the more
     #: accurate on the renders but not the default: the trunk-yaw invariance gets worse with it,
     #: and `rehab demo`'s strapped abduction patient halts in the passive calibration
-    #: (docs/perception.md, "The shoulder fixed in the trunk and the knuckle wrist")
+    #: (docs/perception.md, "The shoulder fixed in the trunk and the knuckle wrist"). Or
+    #: ``'functional'``, the GH joint centre fitted over the clip to the elbow's sphere in the
+    #: trunk frame, with the keypoint origin as its prior
+    #: (:func:`~rehablfd.perception.reconstruct.shoulder.functional_origin`); not the default:
+    #: better than the keypoint with exact pixels, not with MediaPipe's elbows
+    #: (docs/perception.md, "The origin as a functional joint centre")
     shoulder: str = "keypoint"
     #: with ``shoulder='functional'``: the functional GH joint centre's spreads
     #: (:mod:`~rehablfd.perception.joint_centre`)

@@ -1,5 +1,6 @@
 """The exercising shoulder, the body frame's origin, without the readings of something in front
-of it: before the arm is placed from it (stage 2a) and as the origin (stage 5)."""
+of it: before the arm is placed from it (stage 2a) and as the origin (stage 5), there
+optionally as the functional joint centre (:func:`functional_origin`)."""
 
 from __future__ import annotations
 
@@ -176,7 +177,8 @@ def body_origin(out: Array, origin: Array, raw_shoulder: Array, rot: Array, time
     the first window, low-passed at ``trunk_cutoff_hz``. ``'keypoint'``: the shoulder keypoint
     (``origin``, bridged and smoothed), with the readings (``raw_shoulder``) of something in
     front of it replaced by way of the carried one (:func:`unoccluded_shoulder`); without a
-    trunk to carry it, the keypoint as it is.
+    trunk to carry it, the keypoint as it is. ``'functional'``: the keypoint origin here, which
+    :func:`functional_origin` then takes as its prior (without a trunk to carry it: the error).
     """
     arm = params.arm
     if params.shoulder in ("trunk", "functional") or params.shoulder_occluder_m is not None:
