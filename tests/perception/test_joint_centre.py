@@ -149,3 +149,52 @@ def test_bad_inputs_are_one_line_errors(kwargs: dict, match: str) -> None:  # ty
 def test_bad_params_are_refused(field: str, value: float) -> None:
     with pytest.raises(ParameterError, match=field):
         JointCentreParams(**{field: value})
+
+
+def _abduction_series(n: int = 60) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(out (n, k, 3), keypoint origin (n, 3), rotations (n, 3, 3)): a trunk 2 m in front of the
+    camera (body x = camera x, y = -camera z, z = -camera y), the right elbow abducted 0-90 deg
+    about a GH centre 3 cm behind the keypoint origin."""
+    from rehablfd.perception.observe import ALL_KEYPOINTS
+    from rehablfd.perception.reconstruct.params import kp
+
+    rot = np.tile(np.column_stack(([1.0, 0, 0], [0, 0, -1.0], [0, -1.0, 0])), (n, 1, 1))
+    gh = np.array([0.18, -0.3, 2.0])
+    out = np.full((n, len(ALL_KEYPOINTS), 3), np.nan)
+    out[:, kp("left_shoulder")] = gh + rot[0] @ np.array([-0.36, 0.0, 0.0])
+    out[:, kp("left_hip")] = gh + rot[0] @ np.array([-0.28, 0.0, -0.5])
+    out[:, kp("right_hip")] = gh + rot[0] @ np.array([-0.08, 0.0, -0.5])
+    a = np.radians(np.linspace(0, 90, n))
+    out[:, kp("right_elbow")] = gh + (rot[0] @ np.stack((np.sin(a), np.zeros(n), -np.cos(a)))).T * 0.3
+    origin = np.tile(gh + rot[0] @ np.array([0.0, 0.03, 0.0]), (n, 1))
+    return out, origin, rot
+
+
+def test_functional_origin_keeps_the_prior_along_the_arcs_normal_and_notes_it() -> None:
+    """An abduction in the frontal plane about a centre 3 cm behind the keypoint origin: the
+    sphere is used (spread ~26 deg), the origin stays the keypoint's forward (the arc's normal)
+    and in the plane it is the arc's, within 3 mm; a note says so."""
+    from rehablfd.perception.reconstruct.params import ReconstructParams, kp
+    from rehablfd.perception.reconstruct.shoulder import functional_origin
+
+    out, origin, rot = _abduction_series()
+    notes: list[str] = []
+    centre = functional_origin(out, origin, rot, 15.0, ReconstructParams(shoulder="functional"), 8, notes)
+    err_body = (centre - origin) @ rot[0]  # body axes
+    assert np.all(np.abs(err_body) < 0.003)
+    np.testing.assert_array_equal(out[:, kp("right_shoulder")], centre)
+    assert notes and notes[0].startswith("shoulder: functional joint centre (the elbow's sphere, humerus spread")
+
+
+def test_functional_origin_without_a_trunk_to_carry_it_is_an_error() -> None:
+    """The other shoulder and both hips missing in the first window: a one-line RehabError, not
+    an origin from nothing."""
+    from rehablfd.errors import RehabError
+    from rehablfd.perception.reconstruct.params import ReconstructParams, kp
+    from rehablfd.perception.reconstruct.shoulder import functional_origin
+
+    out, origin, rot = _abduction_series()
+    for name in ("left_shoulder", "left_hip", "right_hip"):
+        out[:5, kp(name)] = np.nan
+    with pytest.raises(RehabError, match="no trunk landmark"):
+        functional_origin(out, origin, rot, 15.0, ReconstructParams(shoulder="functional"), 8, [])
