@@ -108,9 +108,9 @@ def surface_rom_deg(gt, angle: str) -> float:  # type: ignore[no-untyped-def]
 
 def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed: int = 1,
          depth_noise: str = "d435", phenotype: str | None = None) -> Path:
-    from rehablfd.sim.cameras.recording import render_demonstration
-    from rehablfd.sim.cameras.depth_noise import DepthNoise
     from rehablfd.sim.bodies.human import parse_phenotype
+    from rehablfd.sim.cameras.depth_noise import DepthNoise
+    from rehablfd.sim.cameras.recording import render_demonstration
     from rehablfd.sim.cameras.scene import CameraConfig
 
     tag = "" if (limb_length, seed) == (0.55, 1) else f"_L{limb_length:g}_s{seed}"
