@@ -16,7 +16,9 @@ pytest.importorskip("pyrealsense2")
 DEPTH_QUANTUM_M = 0.001
 
 
-def test_db3_matches_the_folder_recording(synthetic_recording: Callable[..., Path], elbow_db3: Path) -> None:
+def test_db3_matches_the_folder_recording(
+    synthetic_recording: Callable[..., Path], elbow_db3: Path
+) -> None:
     folder = synthetic_recording("elbow_flexion", color_format="png")
     with open_recording(elbow_db3) as a, open_recording(folder) as b:
         assert isinstance(a, RealSenseReader) and isinstance(a, RecordingReader)
@@ -33,11 +35,11 @@ def test_truncated_and_garbage_files_are_refused(elbow_db3: Path, tmp_path: Path
     data = elbow_db3.read_bytes()
     cut = tmp_path / "cut.db3"
     cut.write_bytes(data[: len(data) // 3])
-    with pytest.raises(InputFileError, match="cut.db3"), open_recording(cut) as reader:
+    with pytest.raises(InputFileError, match=r"cut\.db3"), open_recording(cut) as reader:
         list(reader)
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"not a rosbag" * 100)
-    with pytest.raises(InputFileError, match="junk.bag"):
+    with pytest.raises(InputFileError, match=r"junk\.bag"):
         open_recording(junk)
 
 

@@ -60,11 +60,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--shoulder",
-        choices=("keypoint", "trunk"),
+        choices=("keypoint", "trunk", "functional"),
         default="keypoint",
-        help="the body frame's origin: the shoulder keypoint of every frame (default) or the "
+        help="the body frame's origin: the shoulder keypoint of every frame (default), the "
         "shoulder fixed in the trunk (placed over the first 0.5 s at rest, carried by the "
-        "other shoulder and the hips; a smaller ROM error on the renders, docs/perception.md)",
+        "other shoulder and the hips; a smaller ROM error on the renders), or the functional "
+        "joint centre (the elbow's sphere over the clip, fixed in the trunk; docs/perception.md)",
     )
     p.add_argument(
         "--trunk-yaw",

@@ -42,7 +42,9 @@ def body_index(name: str) -> int:
     try:
         return BODY_KEYPOINTS.index(name)
     except ValueError:
-        raise ParameterError(f"unknown body keypoint {name!r}; known: {', '.join(BODY_KEYPOINTS)}")
+        raise ParameterError(
+            f"unknown body keypoint {name!r}; known: {', '.join(BODY_KEYPOINTS)}"
+        ) from None
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from rehablfd.perception.arm_fit import ArmFitParams
 from rehablfd.perception.bones import BoneCheck, RaySolve
 from rehablfd.perception.chest import ChestParams
 from rehablfd.perception.gaps import GapPolicy
+from rehablfd.perception.joint_centre import JointCentreParams
 from rehablfd.perception.knuckles import KnuckleFit
 from rehablfd.perception.lifting import SurfaceOffsets
 from rehablfd.perception.limb_surface import ArmCapsules, PalmPlate
@@ -32,7 +33,7 @@ class NoPersonError(RehabError):
 PLANE_CLEARANCE_M = 0.08
 AXIS_COSTS = ("elbow/upper_arm", "elbow/forearm", "wrist/forearm")
 #: where the body frame's origin comes from (``ReconstructParams.shoulder``)
-SHOULDER_MODES = ("trunk", "keypoint")
+SHOULDER_MODES = ("trunk", "keypoint", "functional")
 #: where the body frame's yaw comes from (``ReconstructParams.trunk_yaw``)
 TRUNK_YAW_MODES = ("chest", "keypoints")
 
@@ -49,8 +50,16 @@ class ReconstructParams:
     #: (:func:`~rehablfd.perception.body_frame.trunk_anchored_origin`). 'trunk' is the more
     #: accurate on the renders but not the default: the trunk-yaw invariance gets worse with it,
     #: and `rehab demo`'s strapped abduction patient halts in the passive calibration
-    #: (docs/perception.md, "The shoulder fixed in the trunk and the knuckle wrist")
+    #: (docs/perception.md, "The shoulder fixed in the trunk and the knuckle wrist"). Or
+    #: ``'functional'``, the GH joint centre fitted over the clip to the elbow's sphere in the
+    #: trunk frame, with the keypoint origin as its prior
+    #: (:func:`~rehablfd.perception.reconstruct.shoulder.functional_origin`); not the default:
+    #: better than the keypoint with exact pixels, not with MediaPipe's elbows
+    #: (docs/perception.md, "The origin as a functional joint centre")
     shoulder: str = "keypoint"
+    #: with ``shoulder='functional'``: the functional GH joint centre's spreads
+    #: (:mod:`~rehablfd.perception.joint_centre`)
+    joint_centre: JointCentreParams = field(default_factory=JointCentreParams)
     #: low-pass of the trunk-carried shoulder's path [Hz]: standing sway and weight shifts lie
     #: below ~1 Hz and the landmarks that carry the shoulder are noisy; a lower cut-off loses a
     #: sway (docs/perception.md, "Figures behind the defaults")
@@ -116,31 +125,39 @@ class ReconstructParams:
 
     def __post_init__(self) -> None:
         if self.shoulder not in SHOULDER_MODES:
-            raise ParameterError(f"ReconstructParams.shoulder must be one of {', '.join(SHOULDER_MODES)}, "
-                                 f"got {self.shoulder!r}")
+            raise ParameterError(
+                f"ReconstructParams.shoulder must be one of {', '.join(SHOULDER_MODES)}, "
+                f"got {self.shoulder!r}"
+            )
         if self.trunk_yaw not in TRUNK_YAW_MODES:
-            raise ParameterError(f"ReconstructParams.trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, "
-                                 f"got {self.trunk_yaw!r}")
+            raise ParameterError(
+                f"ReconstructParams.trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, "
+                f"got {self.trunk_yaw!r}"
+            )
         if not (np.isfinite(self.trunk_cutoff_hz) and self.trunk_cutoff_hz > 0):
-            raise ParameterError(f"ReconstructParams.trunk_cutoff_hz must be > 0 Hz, got {self.trunk_cutoff_hz}")
+            raise ParameterError(
+                f"ReconstructParams.trunk_cutoff_hz must be > 0 Hz, got {self.trunk_cutoff_hz}"
+            )
         bad = [c for c in self.axis_cost if c not in AXIS_COSTS]
         if bad:
-            raise ParameterError(f"ReconstructParams.axis_cost: unknown {', '.join(map(repr, bad))}; "
-                                 f"choose from {', '.join(AXIS_COSTS)}")
+            raise ParameterError(
+                f"ReconstructParams.axis_cost: unknown {', '.join(map(repr, bad))}; "
+                f"choose from {', '.join(AXIS_COSTS)}"
+            )
 
 
 @dataclass(frozen=True)
 class Reconstruction:
     """Everything derived from the observations, over the kept frames ``kept`` (m frames)."""
 
-    kept: NDArray[np.int64]          # indices into the observations
-    times: Array                     # (m,) [s] from the first kept frame
-    points_camera: Array             # (m, k, 3) bridged + smoothed [m]
-    bridged: NDArray[np.bool_]       # (m, k)
-    R_camera_body: Array             # (m, 3, 3)
-    origin_camera: Array             # (m, 3)
-    wrist_position_body: Array       # (m, 3) [m]
-    wrist_quat_body: Array           # (m, 4) w-x-y-z
+    kept: NDArray[np.int64]  # indices into the observations
+    times: Array  # (m,) [s] from the first kept frame
+    points_camera: Array  # (m, k, 3) bridged + smoothed [m]
+    bridged: NDArray[np.bool_]  # (m, k)
+    R_camera_body: Array  # (m, 3, 3)
+    origin_camera: Array  # (m, 3)
+    wrist_position_body: Array  # (m, 3) [m]
+    wrist_quat_body: Array  # (m, 4) w-x-y-z
     angles_deg: dict[str, Array]
     rom_deg: dict[str, float]
     upper_arm_m: float
