@@ -84,3 +84,18 @@ def test_mujoco_runs_the_world_it_is_given():
     b = make_backend("mujoco", world=world)
     assert isinstance(b, MujocoUR5eBackend) and b.world is world
     assert float(world.patient.limb_length) == 0.55
+
+
+@pytest.mark.sim
+def test_a_reduced_range_of_motion_reaches_the_simulated_patient():
+    """``--rom`` is the simulated patient's range too, not only the feasibility check's: the
+    setup's range arrives in the world's PatientSpec (whose soft stops tests/sim check)."""
+    pytest.importorskip("mujoco")
+    from rehablfd.experiments.placement import PatientSetup
+    from rehablfd.experiments.placement import sim_world as placed_world
+    from rehablfd.patients.rom import RangeOfMotion
+
+    limited = RangeOfMotion().with_limits(forward_flexion=90.0)
+    assert sim_world(0.55, rom=limited).patient.rom == limited
+    assert placed_world(PatientSetup(limb_length=0.55, rom=limited)).patient.rom == limited
+    assert sim_world(0.55).patient.rom == RangeOfMotion()
