@@ -7,6 +7,7 @@ and assisted modes on patients of the demonstrator's size and of ``--other`` m, 
 markdown table row per session:
 
     MUJOCO_GL=egl nice -n 10 .venv/bin/python scripts/library_sessions.py [--only NAME ...] [--json rows.jsonl]
+        [--placement auto]
 
 The same straps on another tree (the hinge-chain baseline): ``--dump-straps straps.json`` here,
 then ``--straps-from straps.json`` there.
@@ -82,11 +83,13 @@ def strap_args(name: str, limb: float, given: dict[str, dict[str, float | None]]
 
 
 def session(name: str, exercise: Path, mode: str, limb: float, work: Path,
-            straps: dict[str, dict[str, float | None]] | None = None) -> dict[str, object]:
+            straps: dict[str, dict[str, float | None]] | None = None, placement: str = "fixed") -> dict[str, object]:
     out = work / f"{name}_{mode}_{limb:.2f}"
     row: dict[str, object] = {"exercise": name, "mode": mode, "limb_m": limb}
     args = ["simulate", str(exercise), "--mode", mode, "--scenario", "nominal", "--limb-length", str(limb),
             *strap_args(name, limb, straps), "--calibration", "none", "--no-plots", "--out", str(out), "--force"]
+    if placement != "fixed":  # a tree without --placement takes the fixed one
+        args += ["--placement", placement]
     try:
         with contextlib.redirect_stdout(io.StringIO()):
             rc = rehab(args)
@@ -98,6 +101,8 @@ def session(name: str, exercise: Path, mode: str, limb: float, work: Path,
         return row
     sm = json.loads((out / "summary.json").read_text())
     main_angle = library.exercise(name).main_angle
+    if "robot_base_from_seat_m" in sm:
+        row.update(base_from_seat_m=sm["robot_base_from_seat_m"], placement_margin_mm=sm.get("placement_margin_mm"))
     row.update(outcome=sm["outcome"] + (f" ({sm['halt_reason']})" if sm.get("halt_reason") else ""),
                peak_force_n=sm["peak_force_n"], rmse_cm=100.0 * (sm["reproduction_rmse_m"] or math.nan),
                main_angle=main_angle, rom_deg=reached_excursion(out / "ground_truth.csv", COLUMNS[main_angle][0]),
@@ -118,6 +123,8 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", default=None, help="exercise names (default: the whole library)")
     ap.add_argument("--other", type=float, default=0.52, help="the second patient's limb length [m] (default 0.52)")
     ap.add_argument("--modes", nargs="*", default=list(MODES))
+    ap.add_argument("--placement", choices=("fixed", "auto"), default="fixed",
+                    help="where the robot stands ('rehab simulate --placement'; default fixed)")
     ap.add_argument("--json", type=Path, default=None, help="also append each row to this JSON-lines file")
     ap.add_argument("--limbs", nargs="*", type=float, default=None, help="limb lengths [m] (default: 0.57 and --other)")
     ap.add_argument("--dump-straps", type=Path, default=None,
@@ -150,7 +157,7 @@ def main() -> int:
             exercise = learn(name, work)
             for limb in limbs:
                 for mode in args.modes:
-                    r = session(name, exercise, mode, limb, work, straps)
+                    r = session(name, exercise, mode, limb, work, straps, args.placement)
                     print(table_row(r), flush=True)
                     if args.json is not None:
                         with args.json.open("a") as fh:

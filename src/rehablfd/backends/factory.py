@@ -33,10 +33,12 @@ KINDS: tuple[str, ...] = ("ideal", "mujoco", "ur5e")
 
 
 def sim_world(limb_length: float, arm: str = "right", trunk_yaw_deg: float = 0.0,
-              trunk_lean_deg: float = 0.0, seed: int = 0, rom: RangeOfMotion | None = None) -> Any:
+              trunk_lean_deg: float = 0.0, seed: int = 0, rom: RangeOfMotion | None = None,
+              base_position: tuple[float, float, float] | None = None, base_yaw_deg: float | None = None) -> Any:
     """A MuJoCo world (UR5e + a seated patient of this limb length [m], arm and posture [deg]),
     without visual meshes; ``seed`` seeds the patient's random behaviour, ``rom`` is its range of
-    motion (None: normal adult ranges)."""
+    motion (None: normal adult ranges); ``base_position`` [m] and ``base_yaw_deg`` place the robot
+    (None: the fixed placement, :class:`~rehablfd.sim.scene.SimConfig`)."""
     try:
         from rehablfd.patients.rom import RangeOfMotion
         from rehablfd.sim.patient import PatientSpec
@@ -47,7 +49,8 @@ def sim_world(limb_length: float, arm: str = "right", trunk_yaw_deg: float = 0.0
     spec = PatientSpec(limb_length=limb_length, arm=arm,  # type: ignore[arg-type]
                        trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg, seed=seed,
                        rom=rom if rom is not None else RangeOfMotion())
-    return SimWorld(spec, SimConfig(visual_meshes=False))
+    return SimWorld(spec, SimConfig(visual_meshes=False, robot_base_position=base_position,
+                                    robot_base_yaw_deg=base_yaw_deg))
 
 
 def make_backend(

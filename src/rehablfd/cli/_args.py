@@ -264,6 +264,14 @@ def rom(values: list[tuple[str, float]]) -> Any:
 AUTO_STRAPS = "auto"
 
 
+def add_placement_option(p: argparse.ArgumentParser) -> None:
+    """``--placement fixed|auto``: where the simulated robot stands (docs/simulation.md, "Robot placement")."""
+    p.add_argument("--placement", choices=("fixed", "auto"), default="fixed", help=(
+        "where the simulated UR5e stands: fixed, the built-in base pose; auto, the base (searched on a grid, "
+        ">= 40 cm from the trunk) whose IK reaches the whole path with the largest margin, refused in one line "
+        "when none does (default fixed)"))
+
+
 def add_strap_option(p: argparse.ArgumentParser) -> None:
     """``--strap JOINT[=DEG]`` (repeatable; :func:`strap`, :func:`straps`), the joints named from
     the simulated patient's model."""

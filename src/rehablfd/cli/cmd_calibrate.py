@@ -32,6 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)")
     p.add_argument("--corridor-k", type=_args.positive_float, default=5.0, help="corridor half-width for the figure [sigma], > 0 (default 5)")
     _args.add_strap_option(p)
+    _args.add_placement_option(p)
     p.add_argument("--no-plot", action="store_true", help="skip the figure (MODEL.png)")
 
 
@@ -56,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
     config = CalibrationConfig(repetitions=args.repetitions)
     rec = record_calibration(exercise, mode=args.mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
                              seed=args.seed, config=config,
-                             joint_holds=_args.resolve_straps(_args.straps(args.strap), exercise, limb), **overrides)
+                             joint_holds=_args.resolve_straps(_args.straps(args.strap), exercise, limb),
+                             placement=args.placement, **overrides)
     model = calibrate(exercise, config=config, record=rec)
     # bound to this exercise file always (simulate and run check it), to the patient with --patient
     save_calibration(args.out, model, args.patient, file_sha256(args.exercise))

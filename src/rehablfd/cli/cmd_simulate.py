@@ -135,6 +135,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="any other controller parameter (e.g. --set gamma=0.02 --set deadband=1)")
     _args.add_strap_option(p)
     _args.add_rom_option(p)
+    _args.add_placement_option(p)
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
 
 
@@ -152,7 +153,7 @@ def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, over
         return exercise.force_model
     print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")
     return calibrate(exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
-                     seed=args.seed, joint_holds=_holds(args, exercise, limb), **overrides)
+                     seed=args.seed, joint_holds=_holds(args, exercise, limb), placement=args.placement, **overrides)
 
 
 def _holds(args: argparse.Namespace, exercise: Any, limb: float) -> dict[str, float | None] | None:
@@ -214,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
             mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg,
             scenario=args.scenario, seed=args.seed, corridor=model, corridor_k=args.corridor_k,
             registration=args.registration, scaled=not args.unscaled, repetitions=args.repetitions,
-            joint_holds=_holds(args, exercise, limb), rom=_args.rom(args.rom),
+            joint_holds=_holds(args, exercise, limb), rom=_args.rom(args.rom), placement=args.placement,
             params=overrides)
         session = simulate(exercise, spec, sink=writer)
         if writer is not None:

@@ -65,6 +65,47 @@ def sim_world(patient: PatientSetup) -> Any:
                              patient.seed, rom=patient.rom)
 
 
+#: the robot's placements a simulated session takes: ``fixed`` (the built-in base pose, SimConfig)
+#: or ``auto`` (the base chosen for the path, :func:`auto_placement`)
+PLACEMENTS: tuple[str, ...] = ("fixed", "auto")
+
+
+def check_placement(placement: str) -> str:
+    """``placement`` if it is one of :data:`PLACEMENTS`, else a one-line ParameterError."""
+    if placement not in PLACEMENTS:
+        raise ParameterError(f"placement: expected one of {', '.join(PLACEMENTS)}, got {placement!r}")
+    return placement
+
+
+def auto_placement(world: Any, exercise: str, positions: Array, quaternions: Array) -> Any:
+    """The robot base (:class:`rehablfd.sim.reach.Placement`) that reaches the whole path
+    (``positions`` (n, 3) [m] and w-x-y-z ``quaternions``, the patient's body frame) with the
+    largest margin, for ``world``'s patient and handle; raises a one-line ParameterError naming the
+    exercise and the best margin when none does (:func:`rehablfd.sim.reach.choose_base`)."""
+    from rehablfd.sim import reach
+
+    cfg = world.config
+    return reach.choose_base(exercise, np.asarray(world.T_world_body, dtype=float), world.patient.trunk_position,
+                             float(world.patient.side), positions, quaternions,
+                             reach.tcp_offset(cfg.handle_length, cfg.tcp_rotvec))
+
+
+def placement_summary(world: Any, placement: str, chosen: Any = None) -> dict[str, Any]:
+    """The session summary's record of where the robot stood: the mode, the base in the world and
+    relative to the seat [m], its yaw [deg], and (``auto``) the path's margin [mm]."""
+    T = np.asarray(world.T_world_base, dtype=float)
+    seat = np.asarray(world.patient.trunk_position, dtype=float)
+    out: dict[str, Any] = {
+        "placement": placement,
+        "robot_base_m": [round(float(v), 4) for v in T[:3, 3]],
+        "robot_base_from_seat_m": [round(float(v), 4) for v in T[:3, 3] - seat],
+        "robot_base_yaw_deg": round(float(np.degrees(np.arctan2(T[1, 0], T[0, 0]))), 2),
+    }
+    if chosen is not None:
+        out["placement_margin_mm"] = round(1e3 * float(chosen.margin_m), 1)
+    return out
+
+
 def settled_body_frame(world: Any) -> Array:
     """``T_world_body`` of the patient as a registration would see it now: the trunk's orientation
     with its origin at the exercising shoulder's *current* centre (the shoulder girdle sags and

@@ -36,7 +36,15 @@ from rehablfd.control.modes import mode_from_name
 from rehablfd.control.params import ControllerParams
 from rehablfd.errors import ParameterError
 from rehablfd.experiments import kinematics
-from rehablfd.experiments.placement import PatientSetup, place, registrations, with_holds
+from rehablfd.experiments.placement import (
+    PatientSetup,
+    auto_placement,
+    check_placement,
+    place,
+    placement_summary,
+    registrations,
+    with_holds,
+)
 from rehablfd.experiments.recording import GROUND_TRUTH_EVERY, Recorder, merge_results
 from rehablfd.experiments.scenarios import (
     ASSISTED_EFFORT_N,
@@ -127,6 +135,10 @@ class SimulationSpec:
         (:class:`~rehablfd.backends.faults.FaultyFtBackend`; the fault matrix).
     rom : the simulated patient's range of motion (:class:`~rehablfd.patients.rom.RangeOfMotion`,
         ``--rom``), which its shoulder and elbow enforce as soft stops (None: normal adult ranges).
+    placement : where the robot stands: ``fixed`` (the built-in base pose,
+        :class:`~rehablfd.sim.scene.SimConfig`) or ``auto`` (the base whose IK reaches the whole
+        path with the largest margin, :func:`rehablfd.sim.reach.choose_base`; refused in one line
+        when none does).
     params : controller settings: ``alpha`` (passive speed, default 0.5), ``eps``, ``eps_min``,
         ``gamma``, or any :class:`~rehablfd.control.params.ControllerParams` field (``a_stiff``,
         ``k_restore``, ...).
@@ -151,6 +163,7 @@ class SimulationSpec:
     sensor_fault: SensorFault | None = None
     rom: RangeOfMotion | None = None
     params: Mapping[str, Any] = field(default_factory=dict)
+    placement: str = "fixed"
 
     @classmethod
     def from_settings(cls, **settings: Any) -> SimulationSpec:
@@ -265,8 +278,14 @@ def simulate(
     """
     ex = _load(exercise)
     p = simulation_plan(ex, spec)
+    check_placement(spec.placement)
     world = sim_world(spec.limb_length, PatientSetup().arm, spec.trunk_yaw_deg, spec.trunk_lean_deg, spec.seed,
                       rom=spec.rom)
+    chosen = None
+    if spec.placement == "auto":  # the patient does not move with the robot: its body frame is the same
+        chosen = auto_placement(world, ex.name, p.path.positions, p.path.quaternions)
+        world = sim_world(spec.limb_length, PatientSetup().arm, spec.trunk_yaw_deg, spec.trunk_lean_deg, spec.seed,
+                          rom=spec.rom, base_position=chosen.position, base_yaw_deg=chosen.yaw_deg)
     run_corridor = plan.corridor_from(spec.corridor, spec.corridor_k)
     ctx = _scenario_context(spec.mode, p.nominal_s, p.joint, p.path, spec.limb_length, spec.seed,
                             frozenset(spec.joint_holds or {}), run_corridor)
@@ -287,6 +306,7 @@ def simulate(
     gt = recorder.arrays()
     demo = ex.dmp.rollout(ex.dmp.limb_length).positions
     summary = _summary(ex, spec, p, merged, gt, path, demo, results, camera_errors)
+    summary.update(placement_summary(world, spec.placement, chosen))
     onset = backend.onset_stamp if isinstance(backend, FaultyFtBackend) else None
     return SimulatedSession(merged, summary, gt, path, demo, p.params, results, onset)
 
