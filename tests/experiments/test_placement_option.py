@@ -1,0 +1,37 @@
+"""``--placement``: the option's values and the summary's record of where the robot stood."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rehablfd.errors import ParameterError
+from rehablfd.experiments.placement import PLACEMENTS, check_placement, placement_summary
+
+pytestmark = pytest.mark.sim
+
+
+@pytest.mark.parametrize("bad", ["Auto", "", "grid", "fixed "])
+def test_an_unknown_placement_is_refused_in_one_line(bad: str) -> None:
+    with pytest.raises(ParameterError, match="placement: expected one of fixed, auto") as err:
+        check_placement(bad)
+    assert "\n" not in str(err.value)
+
+
+def test_the_known_placements_pass() -> None:
+    assert [check_placement(p) for p in PLACEMENTS] == ["fixed", "auto"]
+
+
+def test_the_summary_records_the_base_relative_to_the_seat() -> None:
+    from rehablfd.backends.factory import sim_world
+
+    fixed = sim_world(0.57)
+    rec = placement_summary(fixed, "fixed")
+    assert rec["robot_base_from_seat_m"] == pytest.approx([0.6, 0.6, 0.15], abs=1e-4)  # SimConfig's default
+    assert "placement_margin_mm" not in rec
+    moved = sim_world(0.57, base_position=(0.65, 0.3, 0.85), base_yaw_deg=30.0)
+    rec = placement_summary(moved, "auto", chosen=type("C", (), {"margin_m": 0.0576})())
+    assert rec["robot_base_from_seat_m"] == pytest.approx([0.65, 0.3, 0.3], abs=1e-4)
+    assert rec["robot_base_yaw_deg"] == pytest.approx(30.0, abs=1e-2)
+    assert rec["placement_margin_mm"] == pytest.approx(57.6)
+    np.testing.assert_allclose(moved.T_world_body, fixed.T_world_body, atol=1e-9)  # the patient stays
