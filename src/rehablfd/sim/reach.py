@@ -268,5 +268,5 @@ def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float
             f"placement auto for {exercise}: no robot base of {tried} reaches the whole path with "
             f"{MIN_MARGIN_M * 1e3:.0f} mm to spare (best margin {margin * 1e3:.1f} mm)")
     off = pos - seat_p
-    return Placement(tuple(float(v) for v in pos), math.degrees(yaw),  # type: ignore[arg-type]
-                     tuple(float(v) for v in off), float(margin), float(clearance), tried)  # type: ignore[arg-type]
+    return Placement((float(pos[0]), float(pos[1]), float(pos[2])), math.degrees(yaw),
+                     (float(off[0]), float(off[1]), float(off[2])), float(margin), float(clearance), tried)
