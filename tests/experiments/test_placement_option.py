@@ -35,3 +35,23 @@ def test_the_summary_records_the_base_relative_to_the_seat() -> None:
     assert rec["robot_base_yaw_deg"] == pytest.approx(30.0, abs=1e-2)
     assert rec["placement_margin_mm"] == pytest.approx(57.6)
     np.testing.assert_allclose(moved.T_world_body, fixed.T_world_body, atol=1e-9)  # the patient stays
+
+
+def test_an_auto_session_runs_from_the_chosen_base_and_records_it(elbow):
+    from rehablfd.experiments.session import simulate_session
+    from rehablfd.sim import reach
+
+    s = simulate_session(elbow, mode="passive", limb_length=0.55, placement="auto", alpha=1.0, k_restore=5.0)
+    sm = s.summary
+    assert sm["outcome"] == "completed"
+    assert sm["placement"] == "auto" and sm["placement_margin_mm"] >= 1e3 * reach.MIN_MARGIN_M
+    off = np.asarray(sm["robot_base_from_seat_m"])
+    assert np.hypot(off[0], off[1]) >= reach.MIN_TRUNK_CLEARANCE_M
+    assert not np.allclose(off, [0.6, 0.6, 0.15], atol=1e-3)  # a base other than the fixed one
+
+
+def test_an_unknown_placement_stops_a_session_before_any_world(elbow):
+    from rehablfd.experiments.session import simulate_session
+
+    with pytest.raises(ParameterError, match="placement: expected"):
+        simulate_session(elbow, mode="passive", limb_length=0.55, placement="near")
