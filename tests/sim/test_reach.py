@@ -64,16 +64,23 @@ def test_tcp_offset_matches_the_simulated_handle() -> None:
     assert np.allclose(world.data.site_xmat[sid].reshape(3, 3), want[:3, :3], atol=1e-6)
 
 
-def test_auto_reaches_a_path_the_fixed_base_cannot(d1: tuple[np.ndarray, np.ndarray]) -> None:
-    p, q = d1
+def _trunk(world: SimWorld) -> tuple[np.ndarray, np.ndarray, float]:
+    seat, up = np.asarray(world.patient.trunk_position), world.T_world_body[:3, 2]
+    return seat + 0.05 * up, seat + (world.patient.trunk_height - 0.05) * up, 0.13
+
+
+def test_auto_reaches_a_path_the_fixed_base_cannot() -> None:
+    """Forward flexion to 150°: the fixed base's arm straightens half-way; a chosen base reaches it all."""
+    _, p, q = library.wrist_path("forward_flexion", LIMB_M, duration_s=6.0, fps=50.0)
     world = SimWorld(config=SimConfig(visual_meshes=False))
     fixed = reach.path_reach(world.T_world_base, world.T_world_body, p[::6], q[::6], _tcp())
     assert not fixed.reached and fixed.worst_residual_m > 10 * RESIDUAL_M
-    with pytest.raises(ParameterError, match="start pose unreachable"):  # the simulator agrees
-        solve_robot(world.model, world.data, world.T_world_body @ frames.from_pose(p[0], q[0]))
+    k = round(fixed.worst_phase * (len(p[::6]) - 1)) * 6
+    with pytest.raises(ParameterError, match="unreachable"):  # the simulator agrees
+        solve_robot(world.model, world.data, world.T_world_body @ frames.from_pose(p[k], q[k]))
 
-    chosen = reach.choose_base("pnf_d1_flexion", world.T_world_body, world.patient.trunk_position,
-                               world.patient.side, p, q, _tcp())
+    chosen = reach.choose_base("forward_flexion", world.T_world_body, world.patient.trunk_position,
+                               world.patient.side, p, q, _tcp(), trunk=_trunk(world))
     assert chosen.margin_m >= reach.MIN_MARGIN_M
     T_base = reach.base_transform(chosen.position, math.radians(chosen.yaw_deg))
     # ground truth 1: UR's DH forward kinematics of the solved joints, at every sample of the path
@@ -82,11 +89,28 @@ def test_auto_reaches_a_path_the_fixed_base_cannot(d1: tuple[np.ndarray, np.ndar
     ep, er = _fk_residuals(T_base, world.T_world_body, p, q, full.q)
     assert ep < RESIDUAL_M and er < ROT_RESIDUAL_RAD
     assert np.max(np.abs(np.diff(full.q, axis=0))) < 0.3  # [rad] one continuous branch along the path
-    # ground truth 2: the simulator built with that base poses the robot at the start
+    # ground truth 2: the simulator built with that base poses the robot where the fixed one failed
     moved = SimWorld(config=SimConfig(visual_meshes=False, robot_base_position=chosen.position,
                                       robot_base_yaw_deg=chosen.yaw_deg))
     assert np.allclose(moved.T_world_body, world.T_world_body, atol=1e-9)  # the patient did not move
-    solve_robot(moved.model, moved.data, moved.T_world_body @ frames.from_pose(p[0], q[0]))
+    solve_robot(moved.model, moved.data, moved.T_world_body @ frames.from_pose(p[k], q[k]))
+
+
+def test_a_base_whose_forearm_crosses_the_trunk_is_not_taken(d1: tuple[np.ndarray, np.ndarray]) -> None:
+    """PNF D1 from (0.65, 0.3, 0.3) m off the seat: reached with margin, but the robot's forearm
+    passes through the trunk at the path's ends; with the trunk, no base of the grid is taken."""
+    p, q = d1
+    world = SimWorld(config=SimConfig(visual_meshes=False))
+    seat = np.asarray(world.patient.trunk_position)
+    pos = seat + np.array([0.65, 0.3, 0.3])
+    T = reach.base_transform(pos, math.atan2(0.3, 0.65))
+    free = reach.path_reach(T, world.T_world_body, p[::6], q[::6], _tcp())
+    assert free.reached and free.margin_m > reach.MIN_MARGIN_M
+    blocked = reach.path_reach(T, world.T_world_body, p[::6], q[::6], _tcp(), trunk=_trunk(world))
+    assert blocked.margin_m < 0.0  # [m] the forearm's capsule inside the trunk's
+    with pytest.raises(ParameterError, match=r"pnf_d1_flexion: .*best margin -?\d"):
+        reach.choose_base("pnf_d1_flexion", world.T_world_body, seat, world.patient.side, p, q, _tcp(),
+                          trunk=_trunk(world))
 
 
 def test_an_impossible_path_is_refused_in_one_line(d1: tuple[np.ndarray, np.ndarray]) -> None:
@@ -95,7 +119,7 @@ def test_an_impossible_path_is_refused_in_one_line(d1: tuple[np.ndarray, np.ndar
     far = p * 3.0  # a 1.7 m arm: out of the UR5e's reach from any base of the grid
     with pytest.raises(ParameterError) as err:
         reach.choose_base("giant_reach", world.T_world_body, world.patient.trunk_position, world.patient.side,
-                          far[::10], q[::10], _tcp())
+                          far[::25], q[::25], _tcp())
     msg = str(err.value)
     assert "\n" not in msg and "giant_reach" in msg and "best margin" in msg
     best = float(msg.split("best margin ")[1].split(" mm")[0])

@@ -70,6 +70,10 @@ def sim_world(patient: PatientSetup) -> Any:
 PLACEMENTS: tuple[str, ...] = ("fixed", "auto")
 
 
+#: the simulated trunk's radius [m] (its capsule in sim/scene.py), kept clear by the robot's links
+TRUNK_RADIUS_M = 0.13
+
+
 def check_placement(placement: str) -> str:
     """``placement`` if it is one of :data:`PLACEMENTS`, else a one-line ParameterError."""
     if placement not in PLACEMENTS:
@@ -85,9 +89,12 @@ def auto_placement(world: Any, exercise: str, positions: Array, quaternions: Arr
     from rehablfd.sim import reach
 
     cfg = world.config
-    return reach.choose_base(exercise, np.asarray(world.T_world_body, dtype=float), world.patient.trunk_position,
-                             float(world.patient.side), positions, quaternions,
-                             reach.tcp_offset(cfg.handle_length, cfg.tcp_rotvec))
+    T_world_body = np.asarray(world.T_world_body, dtype=float)
+    seat = np.asarray(world.patient.trunk_position, dtype=float)
+    up = T_world_body[:3, 2]  # the trunk's axis (the scene's trunk capsule, sim/scene.py)
+    trunk = (seat + 0.05 * up, seat + (float(world.patient.trunk_height) - 0.05) * up, TRUNK_RADIUS_M)
+    return reach.choose_base(exercise, T_world_body, seat, float(world.patient.side), positions, quaternions,
+                             reach.tcp_offset(cfg.handle_length, cfg.tcp_rotvec), trunk=trunk)
 
 
 def placement_summary(world: Any, placement: str, chosen: Any = None) -> dict[str, Any]:

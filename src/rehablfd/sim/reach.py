@@ -11,19 +11,23 @@ margin is the smallest, over the path, of
 * the reach margin: how far the wrist-1 point lies inside the sphere the straight arm reaches
   (``|a2| + |a3|`` from the shoulder-lift axis) [m];
 * the elbow's distance to folding on itself (``π − |q3|``) and the wrist's to its singularity
-  (``|q5|`` near 0 or π), as the arc they leave on a :data:`LINK_LEVER_M` lever [m].
+  (``|q5|`` near 0 or π), as the arc they leave on a :data:`LINK_LEVER_M` lever [m];
+* with the trunk given, the upper arm's and forearm's clearance from it (capsules of
+  :data:`LINK_RADIUS_M` about the segments between the DH origins 1…4, the trunk a capsule) [m];
+  the wrist links hold the patient's wrist and come as close to the body as the hand does.
 
 A path that is not reached scores minus its worst residual [m]. :func:`choose_base` searches a
 grid of base positions around the seat (the base facing the seat, as the fixed placement does),
 drops those closer than :data:`MIN_TRUNK_CLEARANCE_M` to the trunk's vertical axis, and returns
 the best; it refuses when no candidate reaches the path with :data:`MIN_MARGIN_M` to spare.
 
-Not checked here: collisions of the robot's links with the patient's arm along the path (the
-simulation shows them as contact forces).
+Not checked here: collisions of the robot's links with the patient's arm and head (the
+simulation has no contacts either: docs/simulation.md, "Known limits").
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -46,6 +50,7 @@ IK_SEEDS: tuple[tuple[float, ...], ...] = (
 )
 RESIDUAL_TOL_M = 1e-3  #: IK position residual accepted along the path [m]
 RESIDUAL_TOL_RAD = math.radians(0.5)  #: IK rotation residual accepted [rad]
+LINK_RADIUS_M = 0.06  #: the UR5e's links as capsules of this radius, for the trunk clearance [m]
 LINK_LEVER_M = 0.1  #: lever turning the elbow's and wrist's angular margins into metres [m]
 MIN_MARGIN_M = 0.02  #: the margin a chosen placement must keep everywhere on the path [m]
 #: the base's least horizontal distance from the trunk's axis [m]: the trunk's 0.13 m radius, the
@@ -120,12 +125,29 @@ def _solve(target: Array, t_flange_tcp: Array, q0: Array, iterations: int = 60,
     return q, ep, er, fr
 
 
-def _margin(q: Array, fr: list[Array]) -> float:
-    """The pose's margin [m]: reach, elbow fold and wrist singularity (module docstring)."""
+def _margin(q: Array, fr: list[Array], trunk: tuple[Array, Array, float] | None = None) -> float:
+    """The pose's margin [m]: reach, elbow fold, wrist singularity and, with ``trunk`` (its axis's
+    ends and radius, base frame), the links' clearance from the trunk (module docstring)."""
     reach = ARM_REACH_M - float(np.linalg.norm(fr[3][:3, 3] - fr[1][:3, 3]))
     elbow = LINK_LEVER_M * (math.pi - abs(float(q[2])))
     wrist = LINK_LEVER_M * abs(math.asin(max(-1.0, min(1.0, math.sin(float(q[4]))))))
-    return min(reach, elbow, wrist)
+    if trunk is None:
+        return min(reach, elbow, wrist)
+    return min(reach, elbow, wrist, _link_clearance(fr, *trunk))
+
+
+def _link_clearance(fr: list[Array], a: Array, b: Array, radius: float) -> float:
+    """Smallest distance [m] of the robot's upper arm and forearm (the segments between the DH
+    origins 1…4, each sampled every ≤ 5 cm, as capsules of :data:`LINK_RADIUS_M`) from a capsule
+    of axis a–b and ``radius``. The wrist links are left out: they hold the patient's wrist, so
+    they are as close to the body as the exercise brings the hand."""
+    origins = np.array([f[:3, 3] for f in fr[1:5]])
+    t = np.linspace(0.0, 1.0, 10)[:, None]
+    pts = np.concatenate([o0 + t * (o1 - o0) for o0, o1 in itertools.pairwise(origins)])
+    ab = b - a
+    u = np.clip((pts - a) @ ab / float(ab @ ab), 0.0, 1.0)
+    d = np.linalg.norm(pts - (a + u[:, None] * ab), axis=1)
+    return float(np.min(d)) - radius - LINK_RADIUS_M
 
 
 def base_transform(position: ArrayLike, yaw_rad: float) -> Array:
@@ -163,17 +185,24 @@ class PathReach:
 
 
 def path_reach(T_world_base: Array, T_world_body: Array, positions: ArrayLike, quaternions: ArrayLike,
-               t_flange_tcp: Array, stop_below: float = -math.inf) -> PathReach:
+               t_flange_tcp: Array, stop_below: float = -math.inf,
+               trunk: tuple[ArrayLike, ArrayLike, float] | None = None) -> PathReach:
     """Solve the UR5e's IK along the path (``positions`` (n, 3) [m], w-x-y-z ``quaternions`` (n, 4),
     body frame) from the base at ``T_world_base``. With ``stop_below`` [m], stop at the first
     sample whose margin is under it (a search's bound: the result's margin is then that sample's,
-    an upper bound of the path's, and ``q`` holds the samples solved)."""
+    an upper bound of the path's, and ``q`` holds the samples solved). With ``trunk`` (the ends of
+    the trunk's axis in the world [m] and its radius [m]) the links' clearance from it counts in
+    the margin."""
     from rehablfd.geometry import frames
 
     p = np.asarray(positions, dtype=float)
     qs = np.asarray(quaternions, dtype=float)
     T_base_body = frames.invert(np.asarray(T_world_base, dtype=float)) @ np.asarray(T_world_body, dtype=float)
     targets = [T_base_body @ frames.from_pose(p[i], qs[i]) for i in range(len(p))]
+    T_base_world = frames.invert(np.asarray(T_world_base, dtype=float))
+    obstacle = None if trunk is None else (frames.apply(T_base_world, np.asarray(trunk[0], dtype=float)),
+                                           frames.apply(T_base_world, np.asarray(trunk[1], dtype=float)),
+                                           float(trunk[2]))
     best = None
     for seed in IK_SEEDS:
         sol = _solve(targets[0], t_flange_tcp, np.array(seed), iterations=150)
@@ -192,7 +221,7 @@ def path_reach(T_world_base: Array, T_world_body: Array, positions: ArrayLike, q
         joints[i] = q
         residual[i] = ep
         solved[i] = ep < RESIDUAL_TOL_M and er < RESIDUAL_TOL_RAD
-        margins[i] = _margin(q, fr) if solved[i] else -ep
+        margins[i] = _margin(q, fr, obstacle) if solved[i] else -ep
         if margins[i] < stop_below:
             joints, margins, residual, solved = joints[:i + 1], margins[:i + 1], residual[:i + 1], solved[:i + 1]
             break
@@ -222,13 +251,14 @@ def _sample(positions: Array, quaternions: Array, n: int) -> tuple[Array, Array]
 def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float, positions: ArrayLike,
                 quaternions: ArrayLike, t_flange_tcp: Array,
                 offsets: Sequence[tuple[float, float, float]] | None = None,
-                n_samples: int = N_SAMPLES) -> Placement:
+                n_samples: int = N_SAMPLES, trunk: tuple[ArrayLike, ArrayLike, float] | None = None) -> Placement:
     """The base position (facing the seat) with the largest margin along the path.
 
     ``seat`` is the patient's trunk position in the world [m], ``side`` +1 for a right arm, −1
     for a left one; ``offsets`` the candidates relative to the seat (lateral towards ``side``,
     forward, up) [m], default the grid of :data:`GRID_LATERAL_M` × :data:`GRID_FORWARD_M` ×
-    :data:`GRID_UP_M`.
+    :data:`GRID_UP_M`; ``trunk`` (the ends of the trunk's axis in the world and its radius [m])
+    adds the links' clearance from the trunk to the margin.
 
     Raises:
         ParameterError: no candidate keeps :data:`MIN_TRUNK_CLEARANCE_M` from the trunk and reaches
@@ -250,13 +280,15 @@ def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float
     # coarse pass on a few samples, then the full path from the most promising candidate down,
     # each stopped as soon as it cannot beat the best so far (the score is a minimum over the path)
     pc, qc = _sample(p, q, N_COARSE)
-    coarse = [path_reach(T, T_world_body, pc, qc, t_flange_tcp, stop_below=-COARSE_GIVE_UP_M).margin_m for T, _ in kept]
+    coarse = [path_reach(T, T_world_body, pc, qc, t_flange_tcp, stop_below=-COARSE_GIVE_UP_M, trunk=trunk).margin_m
+              for T, _ in kept]
     best: tuple[float, Array, float, float] | None = None
     for k in np.argsort(coarse)[::-1]:
         T, clearance = kept[int(k)]
         if best is not None and coarse[int(k)] <= best[0]:
             break  # the coarse margin bounds the full one from above (on the same IK branch)
-        r = path_reach(T, T_world_body, p, q, t_flange_tcp, stop_below=-math.inf if best is None else best[0])
+        r = path_reach(T, T_world_body, p, q, t_flange_tcp, stop_below=-math.inf if best is None else best[0],
+                       trunk=trunk)
         if best is None or r.margin_m > best[0]:
             best = (r.margin_m, T[:3, 3].copy(), math.atan2(T[1, 0], T[0, 0]), clearance)
     if best is None:
