@@ -125,15 +125,17 @@ def _solve(target: Array, t_flange_tcp: Array, q0: Array, iterations: int = 60,
     return q, ep, er, fr
 
 
-def _margin(q: Array, fr: list[Array], trunk: tuple[Array, Array, float] | None = None) -> float:
+def _margin(q: Array, fr: list[Array], trunk: tuple[Array, Array, float] | None = None) -> tuple[float, str]:
     """The pose's margin [m]: reach, elbow fold, wrist singularity and, with ``trunk`` (its axis's
-    ends and radius, base frame), the links' clearance from the trunk (module docstring)."""
+    ends and radius, base frame), the links' clearance from the trunk (module docstring); and the
+    name of the smallest."""
     reach = ARM_REACH_M - float(np.linalg.norm(fr[3][:3, 3] - fr[1][:3, 3]))
     elbow = LINK_LEVER_M * (math.pi - abs(float(q[2])))
     wrist = LINK_LEVER_M * abs(math.asin(max(-1.0, min(1.0, math.sin(float(q[4]))))))
-    if trunk is None:
-        return min(reach, elbow, wrist)
-    return min(reach, elbow, wrist, _link_clearance(fr, *trunk))
+    named = [(reach, "the arm's reach"), (elbow, "the elbow folded"), (wrist, "the wrist singularity")]
+    if trunk is not None:
+        named.append((_link_clearance(fr, *trunk), "the robot's arm against the trunk"))
+    return min(named)
 
 
 def _link_clearance(fr: list[Array], a: Array, b: Array, radius: float) -> float:
@@ -181,6 +183,7 @@ class PathReach:
     reached: bool  # every sample solved within the residual tolerances
     worst_residual_m: float  # [m]
     worst_phase: float  # share of the path (0..1) at the smallest margin or worst residual
+    limit: str  # what sets the margin there ("the arm's reach", ..., "out of reach")
     q: Array  # (n, 6) joint angles along the path [rad]
 
 
@@ -216,19 +219,21 @@ def path_reach(T_world_base: Array, T_world_body: Array, positions: ArrayLike, q
     margins = np.empty(len(p))
     residual = np.empty(len(p))
     solved = np.empty(len(p), dtype=bool)
+    limits: list[str] = []
     for i, target in enumerate(targets):
         q, ep, er, fr = best if i == 0 else _solve(target, t_flange_tcp, q)
         joints[i] = q
         residual[i] = ep
         solved[i] = ep < RESIDUAL_TOL_M and er < RESIDUAL_TOL_RAD
-        margins[i] = _margin(q, fr, obstacle) if solved[i] else -ep
+        margins[i], name = _margin(q, fr, obstacle) if solved[i] else (-ep, "out of reach")
+        limits.append(name)
         if margins[i] < stop_below:
             joints, margins, residual, solved = joints[:i + 1], margins[:i + 1], residual[:i + 1], solved[:i + 1]
             break
     denom = max(len(p) - 1, 1)
     k = int(np.argmin(margins))
     return PathReach(float(margins[k]), bool(np.all(solved)) and len(solved) == len(p), float(np.max(residual)),
-                     k / denom, joints)
+                     k / denom, limits[k], joints)
 
 
 @dataclass(frozen=True)
@@ -283,6 +288,7 @@ def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float
     coarse = [path_reach(T, T_world_body, pc, qc, t_flange_tcp, stop_below=-COARSE_GIVE_UP_M, trunk=trunk).margin_m
               for T, _ in kept]
     best: tuple[float, Array, float, float] | None = None
+    why = ""
     for k in np.argsort(coarse)[::-1]:
         T, clearance = kept[int(k)]
         if best is not None and coarse[int(k)] <= best[0]:
@@ -291,6 +297,7 @@ def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float
                        trunk=trunk)
         if best is None or r.margin_m > best[0]:
             best = (r.margin_m, T[:3, 3].copy(), math.atan2(T[1, 0], T[0, 0]), clearance)
+            why = f"{r.limit} at {100 * r.worst_phase:.0f} % of the path"
     if best is None:
         raise ParameterError(f"placement auto for {exercise}: no candidate base keeps "
                              f"{MIN_TRUNK_CLEARANCE_M * 100:.0f} cm from the trunk")
@@ -298,7 +305,7 @@ def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float
     if margin < MIN_MARGIN_M:
         raise ParameterError(
             f"placement auto for {exercise}: no robot base of {tried} reaches the whole path with "
-            f"{MIN_MARGIN_M * 1e3:.0f} mm to spare (best margin {margin * 1e3:.1f} mm)")
+            f"{MIN_MARGIN_M * 1e3:.0f} mm to spare (best margin {margin * 1e3:.1f} mm: {why})")
     off = pos - seat_p
     return Placement((float(pos[0]), float(pos[1]), float(pos[2])), math.degrees(yaw),
                      (float(off[0]), float(off[1]), float(off[2])), float(margin), float(clearance), tried)
