@@ -55,3 +55,16 @@ def test_an_unknown_placement_stops_a_session_before_any_world(elbow):
 
     with pytest.raises(ParameterError, match="placement: expected"):
         simulate_session(elbow, mode="passive", limb_length=0.55, placement="near")
+
+
+@pytest.mark.parametrize("command", ["simulate", "calibrate"])
+def test_the_cli_takes_fixed_or_auto_only(command, tmp_path, capsys):
+    from rehablfd.cli.main import build_parser
+
+    parser = build_parser()
+    base = [command, str(tmp_path / "ex.json"), "--out", str(tmp_path / "out")]
+    assert parser.parse_args(base).placement == "fixed"  # the default: every existing figure stands
+    assert parser.parse_args([*base, "--placement", "auto"]).placement == "auto"
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args([*base, "--placement", "nearest"])
+    assert exc.value.code == 2 and "invalid choice: 'nearest'" in capsys.readouterr().err
