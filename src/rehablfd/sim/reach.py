@@ -109,9 +109,10 @@ def _solve(target: Array, t_flange_tcp: Array, q0: Array, iterations: int = 60,
         tcp = fr[6] @ t_flange_tcp
         err = np.concatenate((target[:3, 3] - tcp[:3, 3], _rot_log(target[:3, :3] @ tcp[:3, :3].T)))
         ep, er = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
-        if (ep < 1e-6 and er < 1e-5) or (ep > RESIDUAL_TOL_M and ep > prev - 1e-7):
-            break  # converged, or stalled short of the target (out of reach)
-        prev = ep
+        total = ep + LINK_LEVER_M * er
+        if (ep < 1e-6 and er < 1e-5) or (ep > RESIDUAL_TOL_M and total > prev - 1e-7):
+            break  # converged, or the pose error stalled short of the target (out of reach)
+        prev = total
         jac = np.empty((6, 6))
         for i in range(6):
             z, o = fr[i][:3, 2], fr[i][:3, 3]
