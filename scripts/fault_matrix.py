@@ -30,12 +30,24 @@ from rehablfd.experiments.fault_matrix import (
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="CI's subset (every exercise, mode, scenario and fault once)")
-    p.add_argument("--full-config", action="store_true",
-                   help="calibrate on two repetitions and run passive at alpha 0.5 (default: the quick configuration)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="CI's subset (every exercise, mode, scenario and fault once)",
+    )
+    p.add_argument(
+        "--full-config",
+        action="store_true",
+        help="calibrate on two repetitions and run passive at alpha 0.5 (default: the quick configuration)",
+    )
     p.add_argument("--exercises", nargs="*", default=None, help="only these exercises")
     p.add_argument("--modes", nargs="*", default=None, choices=MODES, help="only these modes")
-    p.add_argument("--k-restore", type=float, default=5.0, help="restoring stiffness [1/s] (default 5, the demo's)")
+    p.add_argument(
+        "--k-restore",
+        type=float,
+        default=5.0,
+        help="restoring stiffness [1/s] (default 5, the demo's)",
+    )
     p.add_argument("--json", default=None, help="append one JSON line per case to this file")
     args = p.parse_args(argv)
 
@@ -56,9 +68,12 @@ def main(argv: list[str] | None = None) -> int:
             continue
         results.append(r)
         mark = "ok  " if r.ok else "FAIL"
-        print(f"{mark} {case}: {r.outcome} ({r.halt_reason or '-'}), {r.reversals} rev, peak {r.peak_force_n:.1f} N, "
-              f"{r.duration_s:.1f} s sim / {r.wall_s:.1f} s; expected {r.expected}"
-              + (f"; {'; '.join(r.problems)}" if r.problems else ""), flush=True)
+        print(
+            f"{mark} {case}: {r.outcome} ({r.halt_reason or '-'}), {r.reversals} rev, peak {r.peak_force_n:.1f} N, "
+            f"{r.duration_s:.1f} s sim / {r.wall_s:.1f} s; expected {r.expected}"
+            + (f"; {'; '.join(r.problems)}" if r.problems else ""),
+            flush=True,
+        )
         if args.json:
             with open(args.json, "a") as fh:
                 row = {**asdict(r), "case": str(case), "ok": r.ok}

@@ -38,10 +38,12 @@ from rehablfd.patients.library import POSE_FIELDS
 DEMONSTRATOR_M = 0.57
 MODES = ("passive", "assisted")
 #: the library's main angle -> its column in a session's ground_truth.csv and its key-pose field
-COLUMNS = {"elbow_flexion": ("elbow_flexion_deg", "elbow_flexion"),
-           "axial_rotation": ("axial_rotation_deg", "axial_rotation"),
-           "elevation": ("elevation_deg", "elevation"),
-           "plane_of_elevation": ("plane_of_elevation_deg", "plane")}
+COLUMNS = {
+    "elbow_flexion": ("elbow_flexion_deg", "elbow_flexion"),
+    "axial_rotation": ("axial_rotation_deg", "axial_rotation"),
+    "elevation": ("elevation_deg", "elevation"),
+    "plane_of_elevation": ("plane_of_elevation_deg", "plane"),
+}
 
 
 def demonstrated_excursion(name: str) -> float:
@@ -67,12 +69,26 @@ def learn(name: str, work: Path) -> Path:
     csv_path, json_path = work / f"{name}.csv", work / f"{name}.json"
     write_trajectory_csv(csv_path, Trajectory(times=t, positions=p, quaternions=q))
     with contextlib.redirect_stdout(io.StringIO()):
-        if rehab(["learn", str(csv_path), "--limb-length", str(DEMONSTRATOR_M), "--out", str(json_path)]) != 0:
+        if (
+            rehab(
+                [
+                    "learn",
+                    str(csv_path),
+                    "--limb-length",
+                    str(DEMONSTRATOR_M),
+                    "--out",
+                    str(json_path),
+                ]
+            )
+            != 0
+        ):
             raise RuntimeError(f"rehab learn failed for {name}")
     return json_path
 
 
-def strap_args(name: str, limb: float, given: dict[str, dict[str, float | None]] | None) -> list[str]:
+def strap_args(
+    name: str, limb: float, given: dict[str, dict[str, float | None]] | None
+) -> list[str]:
     """``--strap auto``, or the straps written by ``--dump-straps`` (for a tree without it)."""
     if given is None:
         return ["--strap", "auto"]
@@ -82,12 +98,34 @@ def strap_args(name: str, limb: float, given: dict[str, dict[str, float | None]]
     return out
 
 
-def session(name: str, exercise: Path, mode: str, limb: float, work: Path,
-            straps: dict[str, dict[str, float | None]] | None = None, placement: str = "fixed") -> dict[str, object]:
+def session(
+    name: str,
+    exercise: Path,
+    mode: str,
+    limb: float,
+    work: Path,
+    straps: dict[str, dict[str, float | None]] | None = None,
+    placement: str = "fixed",
+) -> dict[str, object]:
     out = work / f"{name}_{mode}_{limb:.2f}"
     row: dict[str, object] = {"exercise": name, "mode": mode, "limb_m": limb}
-    args = ["simulate", str(exercise), "--mode", mode, "--scenario", "nominal", "--limb-length", str(limb),
-            *strap_args(name, limb, straps), "--calibration", "none", "--no-plots", "--out", str(out), "--force"]
+    args = [
+        "simulate",
+        str(exercise),
+        "--mode",
+        mode,
+        "--scenario",
+        "nominal",
+        "--limb-length",
+        str(limb),
+        *strap_args(name, limb, straps),
+        "--calibration",
+        "none",
+        "--no-plots",
+        "--out",
+        str(out),
+        "--force",
+    ]
     if placement != "fixed":  # a tree without --placement takes the fixed one
         args += ["--placement", placement]
     try:
@@ -102,35 +140,74 @@ def session(name: str, exercise: Path, mode: str, limb: float, work: Path,
     sm = json.loads((out / "summary.json").read_text())
     main_angle = library.exercise(name).main_angle
     if "robot_base_from_seat_m" in sm:
-        row.update(base_from_seat_m=sm["robot_base_from_seat_m"], placement_margin_mm=sm.get("placement_margin_mm"))
-    row.update(outcome=sm["outcome"] + (f" ({sm['halt_reason']})" if sm.get("halt_reason") else ""),
-               peak_force_n=sm["peak_force_n"], rmse_cm=100.0 * (sm["reproduction_rmse_m"] or math.nan),
-               main_angle=main_angle, rom_deg=reached_excursion(out / "ground_truth.csv", COLUMNS[main_angle][0]),
-               rom_demo_deg=demonstrated_excursion(name), duration_s=sm["duration_s"])
+        row.update(
+            base_from_seat_m=sm["robot_base_from_seat_m"],
+            placement_margin_mm=sm.get("placement_margin_mm"),
+        )
+    row.update(
+        outcome=sm["outcome"] + (f" ({sm['halt_reason']})" if sm.get("halt_reason") else ""),
+        peak_force_n=sm["peak_force_n"],
+        rmse_cm=100.0 * (sm["reproduction_rmse_m"] or math.nan),
+        main_angle=main_angle,
+        rom_deg=reached_excursion(out / "ground_truth.csv", COLUMNS[main_angle][0]),
+        rom_demo_deg=demonstrated_excursion(name),
+        duration_s=sm["duration_s"],
+    )
     return row
 
 
 def table_row(r: dict[str, object]) -> str:
     if "peak_force_n" not in r:
         return f"| {r['exercise']} | {r['mode']} | {r['limb_m']:.2f} | {r['outcome']} | | | | |"
-    return (f"| {r['exercise']} | {r['mode']} | {r['limb_m']:.2f} | {r['outcome']} | {r['peak_force_n']:.1f} | "
-            f"{r['rmse_cm']:.2f} | {r['main_angle']} {r['rom_deg']:.1f} / {r['rom_demo_deg']:.1f} | "
-            f"{r['duration_s']:.1f} |")
+    return (
+        f"| {r['exercise']} | {r['mode']} | {r['limb_m']:.2f} | {r['outcome']} | {r['peak_force_n']:.1f} | "
+        f"{r['rmse_cm']:.2f} | {r['main_angle']} {r['rom_deg']:.1f} / {r['rom_demo_deg']:.1f} | "
+        f"{r['duration_s']:.1f} |"
+    )
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", nargs="*", default=None, help="exercise names (default: the whole library)")
-    ap.add_argument("--other", type=float, default=0.52, help="the second patient's limb length [m] (default 0.52)")
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--only", nargs="*", default=None, help="exercise names (default: the whole library)"
+    )
+    ap.add_argument(
+        "--other",
+        type=float,
+        default=0.52,
+        help="the second patient's limb length [m] (default 0.52)",
+    )
     ap.add_argument("--modes", nargs="*", default=list(MODES))
-    ap.add_argument("--placement", choices=("fixed", "auto"), default="fixed",
-                    help="where the robot stands ('rehab simulate --placement'; default fixed)")
-    ap.add_argument("--json", type=Path, default=None, help="also append each row to this JSON-lines file")
-    ap.add_argument("--limbs", nargs="*", type=float, default=None, help="limb lengths [m] (default: 0.57 and --other)")
-    ap.add_argument("--dump-straps", type=Path, default=None,
-                    help="write the straps --strap auto derives per exercise and limb length to this JSON and stop")
-    ap.add_argument("--straps-from", type=Path, default=None,
-                    help="give the straps of this JSON explicitly instead of --strap auto (a tree without it)")
+    ap.add_argument(
+        "--placement",
+        choices=("fixed", "auto"),
+        default="fixed",
+        help="where the robot stands ('rehab simulate --placement'; default fixed)",
+    )
+    ap.add_argument(
+        "--json", type=Path, default=None, help="also append each row to this JSON-lines file"
+    )
+    ap.add_argument(
+        "--limbs",
+        nargs="*",
+        type=float,
+        default=None,
+        help="limb lengths [m] (default: 0.57 and --other)",
+    )
+    ap.add_argument(
+        "--dump-straps",
+        type=Path,
+        default=None,
+        help="write the straps --strap auto derives per exercise and limb length to this JSON and stop",
+    )
+    ap.add_argument(
+        "--straps-from",
+        type=Path,
+        default=None,
+        help="give the straps of this JSON explicitly instead of --strap auto (a tree without it)",
+    )
     args = ap.parse_args()
     names = args.only or list(library.NAMES)
     limbs = args.limbs or [DEMONSTRATOR_M, args.other]
@@ -144,12 +221,16 @@ def main() -> int:
                 ex = load_exercise(learn(name, Path(tmp)))
                 for limb in limbs:
                     path = ex.dmp.reference_path(limb)
-                    table[f"{name}@{limb:.2f}"] = strap_holds(path.positions, path.quaternions, limb)
+                    table[f"{name}@{limb:.2f}"] = strap_holds(
+                        path.positions, path.quaternions, limb
+                    )
         args.dump_straps.write_text(json.dumps(table, indent=1))
         return 0
     straps = json.loads(args.straps_from.read_text()) if args.straps_from is not None else None
-    print("| exercise | mode | limb [m] | outcome | peak force [N] | wrist RMS off path [cm] | main angle ROM reached / "
-          "demonstrated [deg] | duration [s] |")
+    print(
+        "| exercise | mode | limb [m] | outcome | peak force [N] | wrist RMS off path [cm] | main angle ROM reached / "
+        "demonstrated [deg] | duration [s] |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)

@@ -34,8 +34,18 @@ CONFIGS: dict[str, dict[str, object]] = {
     "per_frame": {"body_frame": "per-frame", "trunk_yaw": "keypoints"},
 }
 #: the Observations fields stored (all arrays; fps, backend and intrinsics apart)
-OBS_ARRAYS = ("frame_indices", "timestamps", "uv", "confidence", "points_camera", "people", "no_depth",
-              "depth_from_bone", "arm_points", "chest_points")
+OBS_ARRAYS = (
+    "frame_indices",
+    "timestamps",
+    "uv",
+    "confidence",
+    "points_camera",
+    "people",
+    "no_depth",
+    "depth_from_bone",
+    "arm_points",
+    "chest_points",
+)
 
 
 def main() -> None:
@@ -45,11 +55,21 @@ def main() -> None:
     from rehablfd.sim.cameras.recording import render_demonstration
 
     with tempfile.TemporaryDirectory() as tmp:
-        clip = render_demonstration("shoulder_abduction", Path(tmp) / "clip", width=320, height=240, fps=10.0,
-                                    duration_s=2.0, repetitions=1, seed=0)
+        clip = render_demonstration(
+            "shoulder_abduction",
+            Path(tmp) / "clip",
+            width=320,
+            height=240,
+            fps=10.0,
+            duration_s=2.0,
+            repetitions=1,
+            seed=0,
+        )
         obs, gt = oracle_observations(clip)
     obs = replace(obs, stage_ms={})
-    data: dict[str, np.ndarray] = {f"obs/{name}": np.asarray(getattr(obs, name)) for name in OBS_ARRAYS}
+    data: dict[str, np.ndarray] = {
+        f"obs/{name}": np.asarray(getattr(obs, name)) for name in OBS_ARRAYS
+    }
     data["obs/fps"] = np.asarray(obs.fps)
     data["obs/backend"] = np.asarray(obs.backend)
     data["obs/arm"] = np.asarray(gt.arm)

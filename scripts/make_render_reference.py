@@ -50,7 +50,9 @@ def therapist() -> dict[str, NDArray]:  # type: ignore[type-arg]
     verts = np.array([[0.3, 0.4, 0.9], [0.5, 0.4, 0.9], [0.4, 0.6, 0.9], [0.4, 0.5, 1.1]])
     faces = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]], dtype=np.int64)
     mesh = MeshPart("tetra", verts, faces, (0.8, 0.3, 0.2, 1.0))
-    cam = CameraConfig(width=WIDTH, height=HEIGHT).for_person(BodyShape.proportional(0.55).shoulder_height)
+    cam = CameraConfig(width=WIDTH, height=HEIGHT).for_person(
+        BodyShape.proportional(0.55).shoulder_height
+    )
     with SceneRenderer(parts, cam, (mesh,)) as r:
         r.set_mesh("tetra", verts + np.array([0.0, 0.0, 0.05]))
         r.pose(parts)
@@ -76,7 +78,9 @@ def wrist() -> dict[str, NDArray]:  # type: ignore[type-arg]
 
     parts = [replace(p, pos=p.pos + np.array([0.0, 0.0, -0.2])) for p in _person()]
     T_world_grasp = frames.transform(rot_x(np.radians(-60.0)), np.array([0.25, 0.35, 1.0]))
-    board = BoardInScene(BoardSpec(), frames.transform(rot_x(np.radians(70.0)), np.array([-0.35, 0.4, 0.9])))
+    board = BoardInScene(
+        BoardSpec(), frames.transform(rot_x(np.radians(70.0)), np.array([-0.35, 0.4, 0.9]))
+    )
     content = SceneContent(parts, HandleInScene(HandleMarkers(), T_world_grasp), board=board)
     intr = Intrinsics(WIDTH, HEIGHT, FX_PX, FX_PX, (WIDTH - 1) / 2, (HEIGHT - 1) / 2)
     with WristCameraRenderer(content, intr, seed=0) as r:
@@ -92,7 +96,9 @@ def robot() -> dict[str, NDArray]:  # type: ignore[type-arg]
 
     model = build_model(PatientSpec(), SimConfig(visual_meshes=False))
     for g in range(model.ngeom):
-        if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g])).startswith("patient/"):
+        if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g])).startswith(
+            "patient/"
+        ):
             model.geom_rgba[g, 3] = 0.0
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

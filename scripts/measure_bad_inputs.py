@@ -46,8 +46,14 @@ def main(test_file: str) -> None:
         if case.make is not None:
             case.make(d, base)
         out = d / "out"
-        values = {"ex": base["exercise"], "demo": base["demo"], "cal": base["calibration"], "db": db,
-                  "in": d / "input", "out": out}
+        values = {
+            "ex": base["exercise"],
+            "demo": base["demo"],
+            "cal": base["calibration"],
+            "db": db,
+            "in": d / "input",
+            "out": out,
+        }
         argv = [a.format(**values) for a in case.argv]
         db_before, inputs = m._db_content(db), m._digest(d, out)
         err = io.StringIO()
@@ -70,9 +76,14 @@ def main(test_file: str) -> None:
             kind = "refused"
         else:
             kind = "other"
-        met = (rc == case.code and kind == "refused" and re.search(case.message, last) is not None
-               and m._db_content(db) == db_before and m._digest(d, out) == inputs
-               and (not out.exists() or (out.is_dir() and not any(out.iterdir()))))
+        met = (
+            rc == case.code
+            and kind == "refused"
+            and re.search(case.message, last) is not None
+            and m._db_content(db) == db_before
+            and m._digest(d, out) == inputs
+            and (not out.exists() or (out.is_dir() and not any(out.iterdir())))
+        )
         counts[kind] += 1
         counts["all expectations"] += met
         print(f"{case.id:46s} {kind:9s} exit {rc!s:9s} {'ok ' if met else 'NOT'} | {last[:160]}")

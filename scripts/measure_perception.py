@@ -88,7 +88,10 @@ def surface_rom_deg(gt, angle: str) -> float:  # type: ignore[no-untyped-def]
     if surf is None or angle not in ("elevation", "shoulder_abduction", "elbow_flexion"):
         return float("nan")
     t_bc = frames.invert(gt.T_camera_body)
-    pts = {k: frames.apply(t_bc, np.array(surf[f"{gt.arm}_{k}"])) for k in ("shoulder", "elbow", "wrist")}
+    pts = {
+        k: frames.apply(t_bc, np.array(surf[f"{gt.arm}_{k}"]))
+        for k in ("shoulder", "elbow", "wrist")
+    }
     s, e, w = pts["shoulder"], pts["elbow"], pts["wrist"]
     u = (e - s) / np.linalg.norm(e - s, axis=1, keepdims=True)
     f = (w - e) / np.linalg.norm(w - e, axis=1, keepdims=True)
@@ -102,8 +105,15 @@ def surface_rom_deg(gt, angle: str) -> float:  # type: ignore[no-untyped-def]
     return float(np.nanmax(a) - np.nanmin(a))
 
 
-def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed: int = 1,
-         depth_noise: str = "d435", phenotype: str | None = None) -> Path:
+def clip(
+    root: Path,
+    exercise: str,
+    yaw: float,
+    limb_length: float = 0.55,
+    seed: int = 1,
+    depth_noise: str = "d435",
+    phenotype: str | None = None,
+) -> Path:
     from rehablfd.sim.bodies.human import parse_phenotype
     from rehablfd.sim.cameras.depth_noise import DepthNoise
     from rehablfd.sim.cameras.recording import render_demonstration
@@ -114,19 +124,39 @@ def clip(root: Path, exercise: str, yaw: float, limb_length: float = 0.55, seed:
     human = {}
     if phenotype is not None:
         tag += f"_human_{phenotype}"
-        human = {"body": "human", "phenotype": parse_phenotype(phenotype),
-                 "camera": CameraConfig(distance_m=HUMAN_DISTANCE_M.get(phenotype, 1.8),
-                                        width=CLIP["width"], height=CLIP["height"])}
+        human = {
+            "body": "human",
+            "phenotype": parse_phenotype(phenotype),
+            "camera": CameraConfig(
+                distance_m=HUMAN_DISTANCE_M.get(phenotype, 1.8),
+                width=CLIP["width"],
+                height=CLIP["height"],
+            ),
+        }
     p = root / f"{exercise}_{int(yaw)}{tag}"
     if not (p / "meta.json").exists():
         noise = DepthNoise() if depth_noise == "d435" else DepthNoise.none()
-        render_demonstration(exercise, p, trunk_yaw_deg=yaw, limb_length=limb_length, noise=noise,
-                             **{**CLIP, "seed": seed}, **human)
+        render_demonstration(
+            exercise,
+            p,
+            trunk_yaw_deg=yaw,
+            limb_length=limb_length,
+            noise=noise,
+            **{**CLIP, "seed": seed},
+            **human,
+        )
     return p
 
 
-def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
-        knuckle_wrist: bool = False, pixel_noise: float = 1.0, trunk_yaw: str = "chest"):
+def run(
+    backend: str,
+    path: Path,
+    arm_fit: bool = True,
+    shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
+    knuckle_wrist: bool = False,
+    pixel_noise: float = 1.0,
+    trunk_yaw: str = "chest",
+):
     """(PerceptionResult, GroundTruth) of one clip with the pipeline's defaults (``arm_fit``
     False: without the limb-axis fit; ``shoulder`` / ``knuckle_wrist``: the opt-ins;
     ``pixel_noise``: the oracle's pixel error [px])."""
@@ -143,36 +173,85 @@ def run(backend: str, path: Path, arm_fit: bool = True, shoulder: str = "keypoin
     if backend == "oracle":
         return oracle_result(path, pixel_noise, **opt, **off)
     gt = load_ground_truth(path)
-    cfg = PerceptionConfig(arm=gt.arm, backend=backend, observe=replace(ObserveParams(), **off), **opt)
+    cfg = PerceptionConfig(
+        arm=gt.arm, backend=backend, observe=replace(ObserveParams(), **off), **opt
+    )
     return perceive(path, config=cfg), gt
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("backends", nargs="*", default=["oracle", "mediapipe", "yolo"],
-                    choices=["oracle", "mediapipe", "yolo"])
+    ap.add_argument(
+        "backends",
+        nargs="*",
+        default=["oracle", "mediapipe", "yolo"],
+        choices=["oracle", "mediapipe", "yolo"],
+    )
     from rehablfd.sim.bodies.human import PHENOTYPES
     from rehablfd.sim.bodies.motions import EXERCISES as LIBRARY
 
     ap.add_argument("--exercises", nargs="+", default=list(EXERCISES), choices=LIBRARY)
-    ap.add_argument("--body", choices=("capsules", "human"), default="capsules",
-                    help="the rendered body: capsules (default) or the anny human mesh")
-    ap.add_argument("--phenotypes", nargs="+", default=["male_177"], choices=tuple(PHENOTYPES),
-                    help="the human phenotypes (--body human)")
-    ap.add_argument("--yaws", nargs="+", type=float, default=[-20.0, 0.0, 15.0], help="trunk yaws [deg]")
-    ap.add_argument("--clips", type=Path, default=Path("/tmp/rehab_perception_clips"), help="clip folder (cache)")
-    ap.add_argument("--json", type=Path, default=None, help="also append every row to this JSON-lines file")
-    ap.add_argument("--no-arm-fit", action="store_true", help="without the limb-axis fit (the pipeline before it)")
-    ap.add_argument("--shoulder", choices=("keypoint", "trunk"), default="keypoint", help="the body frame's origin")
-    ap.add_argument("--knuckle-wrist", action="store_true", help="refine the wrist from the middle knuckle")
-    ap.add_argument("--trunk-yaw", choices=("chest", "keypoints"), default="chest",
-                    help="the body frame's yaw: the chest's plane (default) or the shoulders' depths")
-    ap.add_argument("--limb-length", type=float, default=0.55, help="the rendered therapist's limb length [m]")
+    ap.add_argument(
+        "--body",
+        choices=("capsules", "human"),
+        default="capsules",
+        help="the rendered body: capsules (default) or the anny human mesh",
+    )
+    ap.add_argument(
+        "--phenotypes",
+        nargs="+",
+        default=["male_177"],
+        choices=tuple(PHENOTYPES),
+        help="the human phenotypes (--body human)",
+    )
+    ap.add_argument(
+        "--yaws", nargs="+", type=float, default=[-20.0, 0.0, 15.0], help="trunk yaws [deg]"
+    )
+    ap.add_argument(
+        "--clips",
+        type=Path,
+        default=Path("/tmp/rehab_perception_clips"),
+        help="clip folder (cache)",
+    )
+    ap.add_argument(
+        "--json", type=Path, default=None, help="also append every row to this JSON-lines file"
+    )
+    ap.add_argument(
+        "--no-arm-fit",
+        action="store_true",
+        help="without the limb-axis fit (the pipeline before it)",
+    )
+    ap.add_argument(
+        "--shoulder",
+        choices=("keypoint", "trunk"),
+        default="keypoint",
+        help="the body frame's origin",
+    )
+    ap.add_argument(
+        "--knuckle-wrist", action="store_true", help="refine the wrist from the middle knuckle"
+    )
+    ap.add_argument(
+        "--trunk-yaw",
+        choices=("chest", "keypoints"),
+        default="chest",
+        help="the body frame's yaw: the chest's plane (default) or the shoulders' depths",
+    )
+    ap.add_argument(
+        "--limb-length", type=float, default=0.55, help="the rendered therapist's limb length [m]"
+    )
     ap.add_argument("--seed", type=int, default=1, help="the renders' seed")
-    ap.add_argument("--depth-noise", choices=("d435", "none"), default="d435",
-                    help="the renders' depth: D435-like noise and holes, or perfect (1 mm steps)")
-    ap.add_argument("--pixel-noise", type=float, default=1.0,
-                    help="the oracle's Gaussian pixel error [px] (0: the exact pixels)")
+    ap.add_argument(
+        "--depth-noise",
+        choices=("d435", "none"),
+        default="d435",
+        help="the renders' depth: D435-like noise and holes, or perfect (1 mm steps)",
+    )
+    ap.add_argument(
+        "--pixel-noise",
+        type=float,
+        default=1.0,
+        help="the oracle's Gaussian pixel error [px] (0: the exact pixels)",
+    )
     args = ap.parse_args(argv)
 
     from pipeline_fixtures import wrist_rms_m
@@ -197,34 +276,101 @@ def main(argv: list[str] | None = None) -> int:
                 direct: dict[float, np.ndarray] = {}
                 for yaw in args.yaws:
                     try:
-                        res, gt = run(be, clip(args.clips, ex, yaw, args.limb_length, args.seed, args.depth_noise, ph),
-                                      not args.no_arm_fit, args.shoulder, args.knuckle_wrist, args.pixel_noise,
-                                      args.trunk_yaw)
+                        res, gt = run(
+                            be,
+                            clip(
+                                args.clips,
+                                ex,
+                                yaw,
+                                args.limb_length,
+                                args.seed,
+                                args.depth_noise,
+                                ph,
+                            ),
+                            not args.no_arm_fit,
+                            args.shoulder,
+                            args.knuckle_wrist,
+                            args.pixel_noise,
+                            args.trunk_yaw,
+                        )
                     except Exception as exc:  # noqa: BLE001 - a failed clip is a row of the table
-                        emit({"backend": be, "phenotype": ph, "exercise": ex, "yaw": yaw, "error": str(exc)})
+                        emit(
+                            {
+                                "backend": be,
+                                "phenotype": ph,
+                                "exercise": ex,
+                                "yaw": yaw,
+                                "error": str(exc),
+                            }
+                        )
                         continue
                     paths[yaw] = res.trajectory.positions - res.trajectory.positions[0]
                     direct[yaw] = res.trajectory.positions
                     idx = np.array([k.index for k in res.keypoints])
-                    qerr = np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx]))
+                    qerr = np.degrees(
+                        quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx])
+                    )
                     a = main_angle(ex)
                     rom_gt = gt.range_of_motion_deg(a)
                     extra = {}
                     if ph is not None:
                         idx_ = np.array([k.index for k in res.keypoints])
-                        extra = {"phenotype": ph, "main_angle": a, "wrist_rms_aligned_cm": round(100 * aligned_rms_m(
-                            res.trajectory.positions, gt.wrist_position_body[idx_]), 2),
-                            "rom_gt_surface": round(surface_rom_deg(gt, a), 1)}
-                    emit({**extra, "backend": be, "arm_fit": not args.no_arm_fit, "shoulder": args.shoulder,
-                          "knuckle_wrist": args.knuckle_wrist, "limb_length": args.limb_length, "seed": args.seed,
-                          "trunk_yaw": args.trunk_yaw, "depth_noise": args.depth_noise, "pixel_noise": args.pixel_noise if be == "oracle" else None,
-                          "exercise": ex, "yaw": yaw, "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
-                          "rom": round(res.rom_deg[a], 1), "rom_gt": round(rom_gt, 1),
-                          "rom_err": round(res.rom_deg[a] - rom_gt, 1),
-                          "quat_err_mean_deg": round(float(np.nanmean(qerr)), 1),
-                          "frame_err_deg": round(float(np.degrees(np.arccos(np.clip(
-                              (np.trace(res.R_camera_body[0].T @ gt.T_camera_body[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))), 2),
-                          "limb_m": round(res.limb_length_m, 3), "fps": round(res.processing_fps, 1)})
+                        extra = {
+                            "phenotype": ph,
+                            "main_angle": a,
+                            "wrist_rms_aligned_cm": round(
+                                100
+                                * aligned_rms_m(
+                                    res.trajectory.positions, gt.wrist_position_body[idx_]
+                                ),
+                                2,
+                            ),
+                            "rom_gt_surface": round(surface_rom_deg(gt, a), 1),
+                        }
+                    emit(
+                        {
+                            **extra,
+                            "backend": be,
+                            "arm_fit": not args.no_arm_fit,
+                            "shoulder": args.shoulder,
+                            "knuckle_wrist": args.knuckle_wrist,
+                            "limb_length": args.limb_length,
+                            "seed": args.seed,
+                            "trunk_yaw": args.trunk_yaw,
+                            "depth_noise": args.depth_noise,
+                            "pixel_noise": args.pixel_noise if be == "oracle" else None,
+                            "exercise": ex,
+                            "yaw": yaw,
+                            "wrist_rms_cm": round(100 * wrist_rms_m(res, gt), 2),
+                            "rom": round(res.rom_deg[a], 1),
+                            "rom_gt": round(rom_gt, 1),
+                            "rom_err": round(res.rom_deg[a] - rom_gt, 1),
+                            "quat_err_mean_deg": round(float(np.nanmean(qerr)), 1),
+                            "frame_err_deg": round(
+                                float(
+                                    np.degrees(
+                                        np.arccos(
+                                            np.clip(
+                                                (
+                                                    np.trace(
+                                                        res.R_camera_body[0].T
+                                                        @ gt.T_camera_body[:3, :3]
+                                                    )
+                                                    - 1.0
+                                                )
+                                                / 2.0,
+                                                -1.0,
+                                                1.0,
+                                            )
+                                        )
+                                    )
+                                ),
+                                2,
+                            ),
+                            "limb_m": round(res.limb_length_m, 3),
+                            "fps": round(res.processing_fps, 1),
+                        }
+                    )
                 yaws = list(args.yaws)
                 for i in range(len(yaws)):
                     for j in range(i + 1, len(yaws)):
@@ -236,9 +382,17 @@ def main(argv: list[str] | None = None) -> int:
                         da, db = direct[yaws[i]], direct[yaws[j]]
                         m = min(len(da), len(db))
                         rms_direct = float(np.sqrt(np.mean(np.sum((da[:m] - db[:m]) ** 2, axis=1))))
-                        emit({"backend": be, "phenotype": ph, "arm_fit": not args.no_arm_fit, "exercise": ex,
-                              "yaw_pair": [yaws[i], yaws[j]],
-                              "path_rms_cm": round(100 * rms, 2), "path_rms_direct_cm": round(100 * rms_direct, 2)})
+                        emit(
+                            {
+                                "backend": be,
+                                "phenotype": ph,
+                                "arm_fit": not args.no_arm_fit,
+                                "exercise": ex,
+                                "yaw_pair": [yaws[i], yaws[j]],
+                                "path_rms_cm": round(100 * rms, 2),
+                                "path_rms_direct_cm": round(100 * rms_direct, 2),
+                            }
+                        )
     if sink is not None:
         sink.close()
     return 0

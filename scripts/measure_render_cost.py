@@ -25,8 +25,13 @@ def main() -> int:
     human_body(PHENOTYPES["male_177"])
     print(f"human body build (male_177, anny cache warm): {time.perf_counter() - t:.1f} s")
     for body in ("capsules", "human"):
-        cfg = DemoConfig(exercise="shoulder_abduction", body=body, duration_s=2.0, fps=10.0,
-                         phenotype=PHENOTYPES["male_177"] if body == "human" else None)
+        cfg = DemoConfig(
+            exercise="shoulder_abduction",
+            body=body,
+            duration_s=2.0,
+            fps=10.0,
+            phenotype=PHENOTYPES["male_177"] if body == "human" else None,
+        )
         d = Demonstration(cfg)
         parts0, _ = d._parts(0)
         scene = SceneRenderer(parts0, d.camera, d._meshes(0)[0] if body == "human" else ())
@@ -45,8 +50,10 @@ def main() -> int:
             f = time.perf_counter()
             tp, ts, tu, tr = tp + b - a, ts + c - b, tu + e - c, tr + f - e
         n = d.n_frames
-        print(f"{body:8s} ms/frame: parts {1e3 * tp / n:.1f}  skin {1e3 * ts / n:.1f}  "
-              f"upload {1e3 * tu / n:.1f}  render {1e3 * tr / n:.1f}")
+        print(
+            f"{body:8s} ms/frame: parts {1e3 * tp / n:.1f}  skin {1e3 * ts / n:.1f}  "
+            f"upload {1e3 * tu / n:.1f}  render {1e3 * tr / n:.1f}"
+        )
         scene.close()
     return 0
 

@@ -51,7 +51,9 @@ def _true_force(backend: Backend) -> np.ndarray:
 
 
 def rest_check_poses(exercise: Path, calibration: Path, limb: float) -> None:
-    opt = RunOptions(exercise=exercise, patient_id="P1", calibration=calibration, robot="sim", limb_length_m=limb)
+    opt = RunOptions(
+        exercise=exercise, patient_id="P1", calibration=calibration, robot="sim", limb_length_m=limb
+    )
     prep = prepare(opt)
     path = prep.exercise.dmp.reference_path(limb)
     world = sim_world(limb, "right")
@@ -65,8 +67,10 @@ def rest_check_poses(exercise: Path, calibration: Path, limb: float) -> None:
         m = conv.measurement(b.read())
         dp = float(np.linalg.norm(np.asarray(m.position) - p0)) * 1e3
         dq = 2.0 * math.degrees(math.acos(min(1.0, abs(float(np.dot(m.quaternion, q0))))))
-        print(f"{tag:34s} offset {a.offset:5.2f} N  true {np.linalg.norm(_true_force(b)):5.2f} N  "
-              f"pose error {dp:6.2f} mm {dq:4.2f} deg")
+        print(
+            f"{tag:34s} offset {a.offset:5.2f} N  true {np.linalg.norm(_true_force(b)):5.2f} N  "
+            f"pose error {dp:6.2f} mm {dq:4.2f} deg"
+        )
 
     with b:
         b.zero_ft_sensor()
@@ -74,8 +78,16 @@ def rest_check_poses(exercise: Path, calibration: Path, limb: float) -> None:
         m0 = conv.measurement(b.read())
         p0, q0 = np.asarray(m0.position), np.asarray(m0.quaternion)
         row("after the relaxed zeroing", p0, q0, zeroed.mean_force)
-        setup, _ = plan_from_reading(prep.exercise, limb, corridor_from(prep.model, 5.0), prep.params,
-                                     np.asarray(world.T_base_body), b.read(), 0.05, 120.0)
+        setup, _ = plan_from_reading(
+            prep.exercise,
+            limb,
+            corridor_from(prep.model, 5.0),
+            prep.params,
+            np.asarray(world.T_base_body),
+            b.read(),
+            0.05,
+            120.0,
+        )
         print(f"repetition 1: {run_session(b, setup).outcome}")
         row("held where repetition 1 ended", p0, q0, zeroed.mean_force)
         run_session(b, setup, approach_only=True)
@@ -114,8 +126,13 @@ def stiffness(name: str, exercise: Exercise, limb: float) -> None:
                     b.wait_period()
                 worst = max(worst, float(np.linalg.norm(_true_force(b) - f0)))
         per_axis.append(worst)
-    print(f"{name:24s} per 1 mm along body x y z: " + " ".join(f"{x:.2f}" for x in per_axis[:3])
-          + " N;  per 1 deg about x y z: " + " ".join(f"{x:.2f}" for x in per_axis[3:]) + " N")
+    print(
+        f"{name:24s} per 1 mm along body x y z: "
+        + " ".join(f"{x:.2f}" for x in per_axis[:3])
+        + " N;  per 1 deg about x y z: "
+        + " ".join(f"{x:.2f}" for x in per_axis[3:])
+        + " N"
+    )
 
 
 def main() -> None:

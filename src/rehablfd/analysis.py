@@ -15,6 +15,7 @@ from rehablfd.runtime.log import ModeCode
 
 Array = NDArray[np.float64]
 
+
 def polyline_length(points: ArrayLike, min_step_m: float = 0.0) -> float:
     """Length of a polyline [m]. ``min_step_m`` > 0 resamples first so that sensor jitter of
     sub-millimetre steps does not inflate the length (a point is kept once it is that far from

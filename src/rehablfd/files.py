@@ -22,18 +22,26 @@ def read_versioned_json(path: str | Path, fmt: str, version: int, what: str) -> 
     except OSError as exc:
         raise InputFileError(f"{what} {path}: cannot read ({exc.strerror})") from exc
     except json.JSONDecodeError as exc:
-        raise InputFileError(f"{what} {path}: not valid JSON (truncated or edited?) at line {exc.lineno}") from None
+        raise InputFileError(
+            f"{what} {path}: not valid JSON (truncated or edited?) at line {exc.lineno}"
+        ) from None
     except RecursionError:
-        raise InputFileError(f"{what} {path}: not a {what} file (JSON nested too deeply to read)") from None
+        raise InputFileError(
+            f"{what} {path}: not a {what} file (JSON nested too deeply to read)"
+        ) from None
     except UnicodeDecodeError as exc:
-        raise InputFileError(f"{what} {path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); "
-                             f"expected the {what} JSON") from None
+        raise InputFileError(
+            f"{what} {path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); "
+            f"expected the {what} JSON"
+        ) from None
     if not isinstance(doc, dict) or doc.get("format") != fmt:
         got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
         raise InputFileError(f"{what} {path}: field 'format': expected '{fmt}', got {got!r}")
     if doc.get("version") != version:
-        raise InputFileError(f"{what} {path}: field 'version': this rehab-lfd reads version {version}, "
-                             f"the file is version {doc.get('version')!r}")
+        raise InputFileError(
+            f"{what} {path}: field 'version': this rehab-lfd reads version {version}, "
+            f"the file is version {doc.get('version')!r}"
+        )
     return doc
 
 

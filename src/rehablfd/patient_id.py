@@ -21,6 +21,8 @@ def check_patient_id(value: object, what: str = "patient id") -> str:
     if value != value.strip():
         raise ParameterError(f"{what}: {value!r} has leading or trailing spaces")
     if len(value) > MAX_LENGTH or not value.isprintable():
-        raise ParameterError(f"{what}: expected 1-{MAX_LENGTH} printable characters (a pseudonym, not a name), "
-                             f"got {value!r}")
+        raise ParameterError(
+            f"{what}: expected 1-{MAX_LENGTH} printable characters (a pseudonym, not a name), "
+            f"got {value!r}"
+        )
     return value

@@ -58,7 +58,10 @@ def main(host: str, scenario: str, seconds: float) -> dict:
     out["last_stamp"] = float(last.stamp)
     out["moved"] = (last.tcp_position - first.tcp_position).tolist()
     out["force_first"], out["force_last"] = forces[0], forces[-1]
-    out["stamps"], out["force_z"] = stamps, [f[2] for f in forces]  # the controller's clock [s], [N]
+    out["stamps"], out["force_z"] = (
+        stamps,
+        [f[2] for f in forces],
+    )  # the controller's clock [s], [N]
     out["link_lost"] = b.link_lost
     if scenario == "stop" and not last.fault:
         b.stop()
@@ -74,4 +77,9 @@ def main(host: str, scenario: str, seconds: float) -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(main(sys.argv[1], sys.argv[2], float(sys.argv[3]) if len(sys.argv) > 3 else 1.0)), flush=True)
+    print(
+        json.dumps(
+            main(sys.argv[1], sys.argv[2], float(sys.argv[3]) if len(sys.argv) > 3 else 1.0)
+        ),
+        flush=True,
+    )

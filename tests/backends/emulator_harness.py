@@ -82,10 +82,28 @@ def running_emulator(tmp_path: Path, *args: str, idle_timeout: float = 8.0) -> I
     """``rehab emulate-ur5e --host <free 127.0.0.x> ARGS`` until the block ends."""
     host = free_loopback_host()
     stats = tmp_path / f"emulator-stats-{host}.json"
-    cmd = [sys.executable, "-m", "rehablfd.cli.main", "emulate-ur5e", "--host", host,
-           "--idle-timeout", str(idle_timeout), "--stats-out", str(stats), *args]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                            env=emulator_env(), cwd=tmp_path)
+    cmd = [
+        sys.executable,
+        "-m",
+        "rehablfd.cli.main",
+        "emulate-ur5e",
+        "--host",
+        host,
+        "--idle-timeout",
+        str(idle_timeout),
+        "--stats-out",
+        str(stats),
+        *args,
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        bufsize=1,
+        env=emulator_env(),
+        cwd=tmp_path,
+    )
     emu = Emulator(host, proc, stats)
     serving = threading.Event()
 

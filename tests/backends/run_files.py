@@ -35,8 +35,14 @@ class RunFiles(NamedTuple):
 def write_run_files(d: Path, out_and_back: bool = True) -> RunFiles:
     """Write the exercise (flexion and back, or flexion only), calibration and registration into
     folder ``d``."""
-    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0,
-                         out_and_back=out_and_back)
+    demo = demonstration(
+        "elbow_flexion",
+        n_samples=300,
+        duration=2.0,
+        limb_length=0.61,
+        range_deg=40.0,
+        out_and_back=out_and_back,
+    )
     dmp = CartesianDMP.fit(demo, 0.61)
     ex_path = d / "elbow.json"
     save_exercise(ex_path, Exercise("elbow flexion", dmp, source="synthetic"))

@@ -29,7 +29,9 @@ LIMB_M = 0.55
 
 @pytest.fixture(scope="module")
 def path():
-    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
+    demo = demonstration(
+        "elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0
+    )
     return CartesianDMP.fit(demo, 0.61).reference_path(LIMB_M)
 
 
@@ -52,13 +54,24 @@ class FakeWorld:
         self.context = (np.asarray(u, dtype=float), float(progress), int(repetition))
 
 
-def servo_run(path, view, T_base_body, duration_s=4.2, lag_s=0.2, repetitions=1, feed_forward=0.5, settle_s=0.5):
+def servo_run(
+    path,
+    view,
+    T_base_body,
+    duration_s=4.2,
+    lag_s=0.2,
+    repetitions=1,
+    feed_forward=0.5,
+    settle_s=0.5,
+):
     """Drive the hand after a reference at a constant pace, then ``settle_s`` at the goal; per
     period: (u_t of the reference in the base frame, the view's direction, its progress, its
     repetition, the repetition driven)."""
     world = FakeWorld()
     program = SimpleNamespace(speeding=False, speed_target=np.zeros(6))
-    controller = SimpleNamespace(backend=SimpleNamespace(world=world), program=program, period=PERIOD)
+    controller = SimpleNamespace(
+        backend=SimpleNamespace(world=world), program=program, period=PERIOD
+    )
     s0, s1 = path.s_start, path.s_end
     n = round(duration_s / PERIOD)
     R = T_base_body[:3, :3]
@@ -79,7 +92,10 @@ def servo_run(path, view, T_base_body, duration_s=4.2, lag_s=0.2, repetitions=1,
             u_t = -R @ ref.dp_ds
             norm = float(np.linalg.norm(u_t))
             out.append((u_t / norm if norm > 1e-9 else np.zeros(3), *world.context, rep))
-        program.speeding, world.v = False, np.zeros(3)  # the arm stopped at the end of the repetition
+        program.speeding, world.v = (
+            False,
+            np.zeros(3),
+        )  # the arm stopped at the end of the repetition
         view(controller)
     return out
 
@@ -93,7 +109,7 @@ def test_the_patient_pushes_along_the_controllers_tangent_through_the_turn(path)
     # away from the turn the two agree; around it the view may follow the turn late by the lag
     assert np.mean(np.asarray(agree) > 0.0) >= 0.95, f"{np.mean(np.asarray(agree) > 0.0):.3f}"
     assert np.median(agree) > 0.99
-    late = [float(u @ d) for u, d, _, _, _ in rows[len(rows) // 2 + len(rows) // 10:]]
+    late = [float(u @ d) for u, d, _, _, _ in rows[len(rows) // 2 + len(rows) // 10 :]]
     assert min(late) > 0.0, "pushes against the path on the way back"
     progress = [p for _, _, p, _, _ in rows]
     assert progress[-1] >= 0.95 and np.all(np.diff(progress) >= 0.0)  # the hand lags the goal
@@ -122,7 +138,9 @@ def test_a_still_or_uncommanded_arm_gets_no_push(path):
 def _exercise(tmp_path):
     from rehablfd.learning.exercise import Exercise, save_exercise
 
-    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
+    demo = demonstration(
+        "elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0
+    )
     ex = Exercise("elbow flexion", CartesianDMP.fit(demo, 0.61), source="synthetic")
     save_exercise(tmp_path / "EX.json", ex)
     return ex
@@ -133,8 +151,12 @@ def _behaviour(tmp_path, ex, *args):
     from rehablfd.cli import cmd_emulate_ur5e
     from rehablfd.cli.main import build_parser
 
-    parsed = build_parser().parse_args(["emulate-ur5e", "--exercise", str(tmp_path / "EX.json"), *args])
-    return cmd_emulate_ur5e.scenario_behaviour(parsed, ex, ex.dmp.reference_path(parsed.patient_limb_length))
+    parsed = build_parser().parse_args(
+        ["emulate-ur5e", "--exercise", str(tmp_path / "EX.json"), *args]
+    )
+    return cmd_emulate_ur5e.scenario_behaviour(
+        parsed, ex, ex.dmp.reference_path(parsed.patient_limb_length)
+    )
 
 
 def test_the_emulated_patient_behaves_as_rehab_simulates_for_the_exercise_and_calibration(tmp_path):
@@ -156,28 +178,54 @@ def test_the_emulated_patient_behaves_as_rehab_simulates_for_the_exercise_and_ca
     phases = np.exp(np.linspace(0.0, math.log(0.01), 400))
     model = ForceModel.from_samples(phases, 45.0 + rng.normal(0.0, 1.0, 400), max_components=1)
     save_calibration(tmp_path / "MODEL.json", model, None, file_sha256(tmp_path / "EX.json"))
-    emulated = _behaviour(tmp_path, ex, "--patient-limb-length", "0.55", "--mode", "assisted", "--scenario",
-                          "resistive-bursts", "--calibration", str(tmp_path / "MODEL.json"))
+    emulated = _behaviour(
+        tmp_path,
+        ex,
+        "--patient-limb-length",
+        "0.55",
+        "--mode",
+        "assisted",
+        "--scenario",
+        "resistive-bursts",
+        "--calibration",
+        str(tmp_path / "MODEL.json"),
+    )
     path = ex.dmp.reference_path(0.55)
     nominal_s = ex.dmp.tau / nominal_kappa(build_params("assisted", ex.dmp.tau, {}))
-    ctx = _scenario_context("assisted", nominal_s, "elbow_flexion", path, 0.55, 0, frozenset(), corridor_from(model))
+    ctx = _scenario_context(
+        "assisted", nominal_s, "elbow_flexion", path, 0.55, 0, frozenset(), corridor_from(model)
+    )
     simulated = get_scenario("resistive-bursts").behaviour(ctx)
     unsized = get_scenario("resistive-bursts").behaviour(replace(ctx, corridor=None))
     u = np.array([0.0, 1.0, 0.0])
     for frac in (0.1, 0.2, 0.3, 0.6, 0.9):  # before, in and between the two bursts
-        c = BehaviourContext(t=frac * nominal_s + 0.25, u_t_world=u, progress=frac, repetition=0,
-                             joint_angles={}, joint_velocities={})
-        np.testing.assert_allclose(emulated.effect(c).hand_force, simulated.effect(c).hand_force, atol=1e-9)  # [N]
+        c = BehaviourContext(
+            t=frac * nominal_s + 0.25,
+            u_t_world=u,
+            progress=frac,
+            repetition=0,
+            joint_angles={},
+            joint_velocities={},
+        )
+        np.testing.assert_allclose(
+            emulated.effect(c).hand_force, simulated.effect(c).hand_force, atol=1e-9
+        )  # [N]
         if frac in (0.2, 0.6):  # in a burst: the corridor sized it
-            assert abs(unsized.effect(c).hand_force[1] - simulated.effect(c).hand_force[1]) > 1.0  # [N]
+            assert (
+                abs(unsized.effect(c).hand_force[1] - simulated.effect(c).hand_force[1]) > 1.0
+            )  # [N]
 
 
 def test_a_calibration_of_another_exercise_is_refused_in_one_line(tmp_path):
     from rehablfd.errors import RehabError
 
-    (tmp_path / "OTHER.json").write_text('{"format": "rehab-lfd/force-model", "version": 1, "model": {}, '
-                                         '"exercise_sha256": "' + "0" * 64 + '"}')
+    (tmp_path / "OTHER.json").write_text(
+        '{"format": "rehab-lfd/force-model", "version": 1, "model": {}, '
+        '"exercise_sha256": "' + "0" * 64 + '"}'
+    )
     ex = _exercise(tmp_path)
     with pytest.raises(RehabError, match=r"OTHER\.json") as err:
-        _behaviour(tmp_path, ex, "--mode", "assisted", "--calibration", str(tmp_path / "OTHER.json"))
+        _behaviour(
+            tmp_path, ex, "--mode", "assisted", "--calibration", str(tmp_path / "OTHER.json")
+        )
     assert "\n" not in str(err.value)

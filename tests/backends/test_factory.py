@@ -21,9 +21,11 @@ HOST = "192.0.2.20"  # TEST-NET-1, never contacted
 
 
 def test_importing_the_factory_imports_neither_mujoco_nor_ur_rtde():
-    code = ("import sys, rehablfd.backends.factory; "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'rtde_control', 'rtde_receive')"
-            " or m in ('rehablfd.backends.mujoco_ur5e', 'rehablfd.backends.ur5e.rtde')))")
+    code = (
+        "import sys, rehablfd.backends.factory; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'rtde_control', 'rtde_receive')"
+        " or m in ('rehablfd.backends.mujoco_ur5e', 'rehablfd.backends.ur5e.rtde')))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -43,8 +45,12 @@ def test_ideal_starts_where_asked_and_wraps_a_sensor_fault():
 def test_ur5e_is_built_from_its_config_scaled_for_a_first_run():
     c = FakeUrController()
     cfg = UrConfig(host=HOST)
-    opts = {"control_factory": c.control_factory, "receive_factory": c.receive_factory, "clock": c.clock,
-            "sleep": c.sleep}
+    opts = {
+        "control_factory": c.control_factory,
+        "receive_factory": c.receive_factory,
+        "clock": c.clock,
+        "sleep": c.sleep,
+    }
     full = make_backend("ur5e", ur_config=cfg, **opts)
     slow = make_backend("ur5e", ur_config=cfg, speed_factor=0.5, **opts)
     assert isinstance(full, UrRtdeBackend) and full.config == cfg
@@ -57,7 +63,11 @@ def test_ur5e_is_built_from_its_config_scaled_for_a_first_run():
         ("sim", {}, "unknown kind 'sim', expected one of ideal, mujoco, ur5e"),
         ("mujoco", {}, "needs the simulated world"),
         ("ur5e", {}, "needs the robot's configuration"),
-        ("ur5e", {"ur_config": UrConfig(host=HOST), "speed_factor": 0.0}, "speed factor expected in"),
+        (
+            "ur5e",
+            {"ur_config": UrConfig(host=HOST), "speed_factor": 0.0},
+            "speed factor expected in",
+        ),
     ],
 )
 def test_refusals_name_the_problem(kind, kw, words):

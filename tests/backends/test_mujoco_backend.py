@@ -36,10 +36,14 @@ def world() -> SimWorld:
     return SimWorld(config=SimConfig(visual_meshes=False))
 
 
-def fresh(world: SimWorld, servo: ServoConfig | None = None, noise: FtNoise | None = None) -> MujocoUR5eBackend:
+def fresh(
+    world: SimWorld, servo: ServoConfig | None = None, noise: FtNoise | None = None
+) -> MujocoUR5eBackend:
     world.reset()
     world.set_behaviour(Relaxed())
-    return MujocoUR5eBackend(world, ft_noise=noise if noise is not None else FtNoise.ideal(), servo=servo)
+    return MujocoUR5eBackend(
+        world, ft_noise=noise if noise is not None else FtNoise.ideal(), servo=servo
+    )
 
 
 @pytest.mark.parametrize("check", CONTRACT_CHECKS, ids=lambda c: c.__name__)
@@ -50,8 +54,14 @@ def test_backend_contract(check, world: SimWorld) -> None:
     check(lambda: fresh(world, noise=quiet))
 
 
-def step_response(world: SimWorld, servo: ServoConfig, speed: float, acceleration: float,
-                  n_before: int = 10, n_after: int = 120) -> tuple[np.ndarray, np.ndarray, float]:
+def step_response(
+    world: SimWorld,
+    servo: ServoConfig,
+    speed: float,
+    acceleration: float,
+    n_before: int = 10,
+    n_after: int = 120,
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(times [s], measured TCP speed along the command [m/s], time of the send [s])."""
     b = fresh(world, servo)
     direction = np.array([0.0, 0.0, 1.0])
@@ -64,7 +74,10 @@ def step_response(world: SimWorld, servo: ServoConfig, speed: float, acceleratio
             vs.append(float(r.tcp_twist[:3] @ direction))
             if k == n_before:
                 t_send = r.stamp
-            b.send(np.concatenate((speed * direction, np.zeros(3))) if k >= n_before else np.zeros(6), acceleration)
+            b.send(
+                np.concatenate((speed * direction, np.zeros(3))) if k >= n_before else np.zeros(6),
+                acceleration,
+            )
             b.wait_period()
     return np.array(ts), np.array(vs), t_send
 
@@ -77,9 +90,13 @@ def test_step_response_latency_and_time_constant(world: SimWorld) -> None:
     i = int(np.argmax(vs > 0.02 * speed))
     onset = ts[i - 1] + (ts[i] - ts[i - 1]) * (0.0 - vs[i - 1]) / (vs[i] - vs[i - 1])
     latency = onset - t_send
-    assert abs(latency - 0.002) <= LATENCY_ATOL_S, f"latency {latency * 1e3:.2f} ms (first motion at {moving:.4f} s)"
+    assert abs(latency - 0.002) <= LATENCY_ATOL_S, (
+        f"latency {latency * 1e3:.2f} ms (first motion at {moving:.4f} s)"
+    )
     j = int(np.argmax(vs > (1 - np.exp(-1)) * speed))
-    t63 = ts[j - 1] + (ts[j] - ts[j - 1]) * ((1 - np.exp(-1)) * speed - vs[j - 1]) / (vs[j] - vs[j - 1])
+    t63 = ts[j - 1] + (ts[j] - ts[j - 1]) * ((1 - np.exp(-1)) * speed - vs[j - 1]) / (
+        vs[j] - vs[j - 1]
+    )
     tau = t63 - onset
     assert abs(tau - 0.010) <= TIME_CONSTANT_RTOL * 0.010, f"time constant {tau * 1e3:.2f} ms"
     assert abs(vs[-1] - speed) < 0.01 * speed, f"final speed {vs[-1]} m/s, commanded {speed}"
@@ -113,7 +130,9 @@ def test_stop_decelerates_to_rest(world: SimWorld) -> None:
 
 def test_send_clips_speed_and_ignores_before_connect(world: SimWorld) -> None:
     b = fresh(world)
-    assert np.all(b.send(np.array([0.1, 0, 0, 0, 0, 0]), 1.0) == 0.0), "before connect nothing is sent"
+    assert np.all(b.send(np.array([0.1, 0, 0, 0, 0, 0]), 1.0) == 0.0), (
+        "before connect nothing is sent"
+    )
     with b:
         sent = b.send(np.array([3.0, 4.0, 0.0, 0.0, 0.0, 0.0]), 1.0)
         assert np.linalg.norm(sent[:3]) == pytest.approx(ServoConfig().max_linear_speed)
@@ -143,7 +162,9 @@ def test_protective_stop_latches_a_fault(world: SimWorld) -> None:
                 break
         r = b.read()
         assert r.fault, "a 400 N m spasm should trip the emulated protective stop"
-        assert np.all(b.send(np.array([0.01, 0, 0, 0, 0, 0]), 1.0) == 0.0), "no motion after a fault"
+        assert np.all(b.send(np.array([0.01, 0, 0, 0, 0, 0]), 1.0) == 0.0), (
+            "no motion after a fault"
+        )
     b.reset()
     assert b.read().fault == ""
 
@@ -179,7 +200,9 @@ def test_admittance_on_the_raw_reading_is_smooth(world: SimWorld) -> None:
     a_stiff = 0.002  # [m/(N s)], twice the paper's
     push = 30.0
     b = fresh(world, noise=FtNoise.ideal())
-    world.set_behaviour(OrthogonalPush(push, direction_world=(1.0, 0.0, 0.0), t_start=0.1, rise_time=0.2))
+    world.set_behaviour(
+        OrthogonalPush(push, direction_world=(1.0, 0.0, 0.0), t_start=0.1, rise_time=0.2)
+    )
     forces, speeds = [], []
     with b:
         for _ in range(1000):

@@ -42,7 +42,9 @@ PERIOD_S = 0.2  # 100 control steps at 500 Hz
 
 
 @pytest.fixture(autouse=True)
-def _short_join(monkeypatch):  # a scripted camera sends no frame after the last one: do not wait 3 s
+def _short_join(
+    monkeypatch,
+):  # a scripted camera sends no frame after the last one: do not wait 3 s
     monkeypatch.setattr(wt, "JOIN_TIMEOUT_S", 0.05)
 
 
@@ -123,31 +125,53 @@ def exercise_files(tmp_path_factory):
     d = tmp_path_factory.mktemp("watch")
     f = write_run_files(d)
     he_path = d / "he.json"
-    save_hand_eye(he_path, HandEye(np.eye(4), Intrinsics(640, 480, 600.0, 600.0, 320.0, 240.0), 0.001, 0.1, 10))
+    save_hand_eye(
+        he_path,
+        HandEye(np.eye(4), Intrinsics(640, 480, 600.0, 600.0, 320.0, 240.0), 0.001, 0.1, 10),
+    )
     return f.exercise, f.calibration, f.registration, he_path, f.T_base_body
 
 
 def _backend(c: FakeUrController) -> Any:
     def make(factor: float, prep: Any) -> Any:
         cfg = UrConfig(host=HOST, stop_settle_s=0.02)
-        return UrRtdeBackend(cfg.scaled(factor) if factor < 1 else cfg, c.control_factory, c.receive_factory,
-                             clock=c.clock, sleep=c.sleep), None
+        return UrRtdeBackend(
+            cfg.scaled(factor) if factor < 1 else cfg,
+            c.control_factory,
+            c.receive_factory,
+            clock=c.clock,
+            sleep=c.sleep,
+        ), None
 
     return make
 
 
 def _run(files: Any, c: FakeUrController, thread: WatchThread, sink: ListSink) -> Any:
     ex, cal, reg, _, _ = files
-    opt = RunOptions(exercise=ex, patient_id=PATIENT, calibration=cal, registration=reg, alpha=1.0,
-                     max_duration_s=20.0, assume_yes=True)
+    opt = RunOptions(
+        exercise=ex,
+        patient_id=PATIENT,
+        calibration=cal,
+        registration=reg,
+        alpha=1.0,
+        max_duration_s=20.0,
+        assume_yes=True,
+    )
 
     def open_sink(params: Any) -> ListSink:
         thread.sink = sink
         return sink
 
     with thread:
-        results = run_robot_session(opt, _backend(c), say=lambda _: None, first_run=False,
-                                    open_sink=open_sink, hook=thread.hook, should_stop=thread.should_stop)
+        results = run_robot_session(
+            opt,
+            _backend(c),
+            say=lambda _: None,
+            first_run=False,
+            open_sink=open_sink,
+            hook=thread.hook,
+            should_stop=thread.should_stop,
+        )
     return results
 
 
@@ -166,12 +190,16 @@ class Script:
             self.camera.q.put(self.at[step])
             _wait(lambda: len(self.thread.lags) + len(self.thread._results) > before)
             self.posted_at[step] = step
-            self.poses[step] = self.thread._pose  # this step's pose: the one the thread measured with
+            self.poses[step] = (
+                self.thread._pose
+            )  # this step's pose: the one the thread measured with
 
 
 def _watch(files: Any, **kw: Any) -> tuple[WatchThread, ScriptedCamera, ScriptedMeasure]:
     cam, meas = ScriptedCamera(), ScriptedMeasure()
-    watch = TrunkWatch(files[4], None, TrunkWatchConfig(max_shift_m=0.05, max_turn_deg=10.0, period_s=PERIOD_S))
+    watch = TrunkWatch(
+        files[4], None, TrunkWatchConfig(max_shift_m=0.05, max_turn_deg=10.0, period_s=PERIOD_S)
+    )
     return WatchThread(watch, cam, meas, on_close=cam.close, **kw), cam, meas
 
 
@@ -186,7 +214,9 @@ def test_a_shift_stops_the_robot_in_the_step_after_it_was_measured(exercise_file
     assert result.outcome == "aborted"
     assert sink.kinds() == ["trunk_watch_skipped", "trunk_shift"]
     assert "trunk moved 8.0 cm" in sink.first("trunk_shift")[2]
-    assert result.halt_reason == sink.first("trunk_shift")[2]  # the outcome says why, not "the operator"
+    assert (
+        result.halt_reason == sink.first("trunk_shift")[2]
+    )  # the outcome says why, not "the operator"
     # every result reached the loop at the step it was posted or the next one, and the robot was
     # stopped in the step that took the shift: the hook drains, should_stop is polled after it
     assert thread.lags and max(thread.lags) <= 1
@@ -231,7 +261,10 @@ def test_a_camera_thread_that_raises_stops_the_exercise_with_an_event(exercise_f
     (result,) = _run(exercise_files, c, thread, sink)
     assert result.outcome == "aborted"
     assert sink.kinds() == ["trunk_watch_failed"]
-    assert "HardwareError" in sink.first("trunk_watch_failed")[2] and "no frames" in sink.first("trunk_watch_failed")[2]
+    assert (
+        "HardwareError" in sink.first("trunk_watch_failed")[2]
+        and "no frames" in sink.first("trunk_watch_failed")[2]
+    )
     assert result.halt_reason.startswith("trunk watch failed: HardwareError")
     assert result.steps == state["raised"] + 1  # the very next step saw it and stopped
     assert meas.closed_in == "trunk-watch-camera"
@@ -267,25 +300,55 @@ def test_the_thread_is_joined_when_the_session_ends_in_an_exception(exercise_fil
 
 def test_cli_trunk_watch_refusals(exercise_files, tmp_path, capsys) -> None:
     ex, cal, reg, he, _ = exercise_files
-    base = ["run", str(ex), "--patient", PATIENT, "--calibration", str(cal), "--db", str(tmp_path / "db")]
+    base = [
+        "run",
+        str(ex),
+        "--patient",
+        PATIENT,
+        "--calibration",
+        str(cal),
+        "--db",
+        str(tmp_path / "db"),
+    ]
     ur = ["--robot", "ur5e", "--host", HOST, "--handle-mass", "0.5", "--registration", str(reg)]
     assert main([*base, *ur, "--trunk-watch"]) != 0
     assert "--hand-eye" in capsys.readouterr().err
-    assert main([*base, "--robot", "sim", "--registration", str(reg), "--trunk-watch", "--hand-eye", str(he)]) != 0
+    assert (
+        main(
+            [
+                *base,
+                "--robot",
+                "sim",
+                "--registration",
+                str(reg),
+                "--trunk-watch",
+                "--hand-eye",
+                str(he),
+            ]
+        )
+        != 0
+    )
     assert "--robot ur5e" in capsys.readouterr().err
     assert main([*base, *ur, "--hand-eye", str(he)]) != 0
     assert "only with --trunk-watch" in capsys.readouterr().err
     assert not (tmp_path / "db").exists()  # refused before the session store was opened
 
 
-def test_cli_trunk_watch_pauses_a_recorded_session(exercise_files, tmp_path, monkeypatch, capsys) -> None:
+def test_cli_trunk_watch_pauses_a_recorded_session(
+    exercise_files, tmp_path, monkeypatch, capsys
+) -> None:
     ex, cal, reg, he, T_ref = exercise_files
     c = FakeUrController()
 
     def fake_backend(args: Any, factor: float) -> Any:
         cfg = UrConfig(host=args.host, stop_settle_s=0.02, handle_mass_kg=args.handle_mass)
-        return UrRtdeBackend(cfg.scaled(factor) if factor < 1 else cfg, c.control_factory, c.receive_factory,
-                             clock=c.clock, sleep=c.sleep)
+        return UrRtdeBackend(
+            cfg.scaled(factor) if factor < 1 else cfg,
+            c.control_factory,
+            c.receive_factory,
+            clock=c.clock,
+            sleep=c.sleep,
+        )
 
     cam = ScriptedCamera()
     opened: list[Any] = []
@@ -315,9 +378,36 @@ def test_cli_trunk_watch_pauses_a_recorded_session(exercise_files, tmp_path, mon
 
     c.on_wait = on_wait
     db = tmp_path / "db.sqlite3"
-    rc = main(["run", str(ex), "--robot", "ur5e", "--host", HOST, "--patient", PATIENT, "--calibration", str(cal),
-               "--registration", str(reg), "--handle-mass", "0.5", "--alpha", "1.0", "--db", str(db), "--yes",
-               "--trunk-watch", "--hand-eye", str(he), "--trunk-max-turn", "12", "--camera-serial", "123"])
+    rc = main(
+        [
+            "run",
+            str(ex),
+            "--robot",
+            "ur5e",
+            "--host",
+            HOST,
+            "--patient",
+            PATIENT,
+            "--calibration",
+            str(cal),
+            "--registration",
+            str(reg),
+            "--handle-mass",
+            "0.5",
+            "--alpha",
+            "1.0",
+            "--db",
+            str(db),
+            "--yes",
+            "--trunk-watch",
+            "--hand-eye",
+            str(he),
+            "--trunk-max-turn",
+            "12",
+            "--camera-serial",
+            "123",
+        ]
+    )
     assert rc == 1, capsys.readouterr().err
     assert opened == [("123", 640)] and cam.closed and not threads[0].alive
     with SessionStore.open(db) as store:
@@ -325,10 +415,14 @@ def test_cli_trunk_watch_pauses_a_recorded_session(exercise_files, tmp_path, mon
         events = store.events(row.id)
     assert row.outcome == "aborted"
     kinds = [k for _, k, _ in events]
-    assert "trunk_shift" in kinds and "limits 5 cm, 12 deg" in {k: d for _, k, d in events}["trunk_shift"]
+    assert (
+        "trunk_shift" in kinds
+        and "limits 5 cm, 12 deg" in {k: d for _, k, d in events}["trunk_shift"]
+    )
 
 
 def _turn(deg: float) -> np.ndarray:
     a = np.radians(deg)
-    return frames.transform(np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]]),
-                            np.zeros(3))
+    return frames.transform(
+        np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]]), np.zeros(3)
+    )

@@ -239,7 +239,9 @@ def test_a_fault_while_moving_stops_the_robot_and_is_sticky(change, words, link_
             assert b.link_lost
             b.wait_period()
             b.stop()
-            assert c.names()[n_calls:].count("kickWatchdog") == 0, "the watchdog was fed after the link was lost"
+            assert c.names()[n_calls:].count("kickWatchdog") == 0, (
+                "the watchdog was fed after the link was lost"
+            )
             assert "speedStop" not in c.names()[n_calls:]
             c.stall(1.0 / b.config.watchdog_min_frequency + c.dt)
             assert not c.program_running, "the controller's watchdog must stop the script"

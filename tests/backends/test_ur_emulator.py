@@ -31,10 +31,18 @@ CLIENT_DEADLINE_S = 60.0
 
 def run_client(host: str, scenario: str, seconds: float = 1.0) -> dict:
     """tests/backends/emulator_client.py against ``host``; its JSON result (asserts it exited)."""
-    proc = subprocess.run([sys.executable, str(CLIENT), host, scenario, str(seconds)], capture_output=True, check=False,
-                          text=True, timeout=CLIENT_DEADLINE_S, env=emulator_env())
+    proc = subprocess.run(
+        [sys.executable, str(CLIENT), host, scenario, str(seconds)],
+        capture_output=True,
+        check=False,
+        text=True,
+        timeout=CLIENT_DEADLINE_S,
+        env=emulator_env(),
+    )
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
-    assert proc.returncode == 0 and lines, f"client exit {proc.returncode}: {proc.stdout[-800:]} {proc.stderr[-1500:]}"
+    assert proc.returncode == 0 and lines, (
+        f"client exit {proc.returncode}: {proc.stdout[-800:]} {proc.stderr[-1500:]}"
+    )
     return json.loads(lines[-1])
 
 
@@ -49,12 +57,18 @@ def test_the_real_receive_interface_decodes_what_the_emulator_serves(tmp_path):
         try:
             assert r.isConnected()
             pose = np.array(r.getActualTCPPose())
-            assert pose.shape == (6,) and np.all(np.isfinite(pose)) and np.linalg.norm(pose[:3]) < 1.5
+            assert (
+                pose.shape == (6,) and np.all(np.isfinite(pose)) and np.linalg.norm(pose[:3]) < 1.5
+            )
             assert np.linalg.norm(pose[3:]) <= math.pi + 1e-9  # a UR rotation vector
             assert (r.getSafetyMode(), r.getRobotMode(), r.getRuntimeState()) == (1, 7, 1)
             assert r.getSpeedScaling() == 1.0
-            assert np.all(np.isfinite(r.getActualTCPForce())) and np.all(np.isfinite(r.getActualQ()))
-            assert r.getSafetyStatusBits() == 1 and r.getRobotStatus() == 1  # normal; power on, no program
+            assert np.all(np.isfinite(r.getActualTCPForce())) and np.all(
+                np.isfinite(r.getActualQ())
+            )
+            assert (
+                r.getSafetyStatusBits() == 1 and r.getRobotStatus() == 1
+            )  # normal; power on, no program
             stamps = []
             end = time.monotonic() + 0.4
             while time.monotonic() < end:
@@ -62,7 +76,9 @@ def test_the_real_receive_interface_decodes_what_the_emulator_serves(tmp_path):
                 time.sleep(0.001)
             steps = np.diff(np.unique(stamps))
             assert len(steps) >= 40, "the stamp must advance (500 Hz; 0.4 s)"
-            np.testing.assert_allclose(steps / 0.002, np.round(steps / 0.002), atol=1e-6)  # whole 2 ms periods
+            np.testing.assert_allclose(
+                steps / 0.002, np.round(steps / 0.002), atol=1e-6
+            )  # whole 2 ms periods
         finally:
             r.disconnect()
     assert emu.returncode == 0
@@ -82,7 +98,11 @@ def test_the_backend_moves_the_mujoco_arm_and_stops_it(tmp_path):
     commanded_s = out["last_stamp"] - stats["first_speedl_stamp"]
     expected = 0.02 * (commanded_s - 0.02)  # [m]
     frozen = 0.02 * stats["skipped_periods"] * 0.002  # [m]
-    assert expected - frozen - 0.002 <= out["moved"][1] <= expected + 0.002, (out["moved"], expected, frozen)
+    assert expected - frozen - 0.002 <= out["moved"][1] <= expected + 0.002, (
+        out["moved"],
+        expected,
+        frozen,
+    )
     assert abs(out["moved"][0]) < 0.002 and abs(out["moved"][2]) < 0.002
     assert out["stop_s"] < 1.0
     assert {"17", "35", "10", "15", "255"} <= set(stats["commands"]), stats["commands"]
@@ -117,8 +137,15 @@ def test_the_emulator_stops_by_itself_without_a_client(tmp_path):
 
 
 def test_the_emulator_refuses_any_address_but_loopback(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "rehablfd.cli.main", "emulate-ur5e", "--host", "10.0.0.2"],
-                          capture_output=True, check=False, text=True, timeout=60, env=emulator_env(), cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "rehablfd.cli.main", "emulate-ur5e", "--host", "10.0.0.2"],
+        capture_output=True,
+        check=False,
+        text=True,
+        timeout=60,
+        env=emulator_env(),
+        cwd=tmp_path,
+    )
     assert proc.returncode in (1, 2)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "loopback" in lines[0] and "Traceback" not in proc.stderr

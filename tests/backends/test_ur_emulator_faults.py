@@ -44,17 +44,23 @@ def test_a_fault_halts_with_its_reason_and_the_arm_at_rest(tmp_path, fault, word
         out = run_client(emu.host, "run", 2.0)
         time.sleep(WATCHDOG_GRACE_S)  # the client is gone: the watchdog (50 ms) ends the program
     assert "fault" in out, out
-    assert "\n" not in out["fault"] and any(w in out["fault"] for w in words.split("|")), out["fault"]
+    assert "\n" not in out["fault"] and any(w in out["fault"] for w in words.split("|")), out[
+        "fault"
+    ]
     assert out["fault_after_s"] >= INJECT_AFTER_S, out
     stats = emu.stats()
     # timed from the injection itself (time.monotonic is system-wide), not from the client's start:
     # on a loaded machine the emulator's clock falls behind the client's, and the fault comes later
-    (kind, injected_at), = stats["faults_injected"]
+    ((kind, injected_at),) = stats["faults_injected"]
     assert fault.startswith(kind)
-    assert 0.0 <= out["fault_monotonic"] - injected_at <= DETECT_WITHIN_S, (out["fault_monotonic"] - injected_at)
+    assert 0.0 <= out["fault_monotonic"] - injected_at <= DETECT_WITHIN_S, (
+        out["fault_monotonic"] - injected_at
+    )
     assert out["link_lost"] is link_lost
     if link_lost:  # nothing more was sent: the controller's watchdog stopped the arm
-        assert any("not sent: the link to the controller is lost" in e for e in out["cleanup_errors"])
+        assert any(
+            "not sent: the link to the controller is lost" in e for e in out["cleanup_errors"]
+        )
         # by the watchdog, or (drop) by the stopScript that ur_rtde's own reconnect sends
         assert any("Script Terminated" in m for m in stats["messages"]), stats["messages"]
     assert stats["final_tcp_speed"] < 0.005, stats

@@ -37,17 +37,42 @@ PUSHING_BACK_N = 2.0
 
 
 def rehab(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "rehablfd.cli.main", *args], capture_output=True, check=False, text=True,
-                          timeout=RUN_DEADLINE_S, env=emulator_env(), cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "rehablfd.cli.main", *args],
+        capture_output=True,
+        check=False,
+        text=True,
+        timeout=RUN_DEADLINE_S,
+        env=emulator_env(),
+        cwd=cwd,
+    )
 
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("emulated-session")
-    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
-    save_exercise(d / "EX.json", Exercise("elbow flexion", CartesianDMP.fit(demo, 0.61), source="synthetic"))
-    cal = rehab(d, "calibrate", "EX.json", "--mode", "passive", "--limb-length", str(LIMB_M), "--patient", "P1",
-                "--repetitions", "1", "--no-plot", "--out", "MODEL.json")
+    demo = demonstration(
+        "elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0
+    )
+    save_exercise(
+        d / "EX.json", Exercise("elbow flexion", CartesianDMP.fit(demo, 0.61), source="synthetic")
+    )
+    cal = rehab(
+        d,
+        "calibrate",
+        "EX.json",
+        "--mode",
+        "passive",
+        "--limb-length",
+        str(LIMB_M),
+        "--patient",
+        "P1",
+        "--repetitions",
+        "1",
+        "--no-plot",
+        "--out",
+        "MODEL.json",
+    )
     assert cal.returncode == 0, cal.stderr
     return d
 
@@ -56,41 +81,107 @@ def figures(csv_path: Path) -> dict[str, float]:
     """Figures of a 500 Hz session log (``rehab run``'s repetition_N.csv, ``rehab simulate``'s log.csv)."""
     rows = list(csv.DictReader(csv_path.open()))
     a = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    err = np.sqrt((a["x"] - a["x_ref"]) ** 2 + (a["y"] - a["y_ref"]) ** 2 + (a["z"] - a["z_ref"]) ** 2)
+    err = np.sqrt(
+        (a["x"] - a["x_ref"]) ** 2 + (a["y"] - a["y_ref"]) ** 2 + (a["z"] - a["z_ref"]) ** 2
+    )
     ok = np.isfinite(a["tunnel_dev"])
-    return {"duration_s": float(a["t"][-1] - a["t"][0]), "tunnel_max_m": float(np.nanmax(a["tunnel_dev"])),
-            "tunnel_rms_m": float(np.sqrt(np.mean(a["tunnel_dev"][ok] ** 2))),
-            "track_rms_m": float(np.sqrt(np.mean(err[ok] ** 2))), "force_mean_n": float(np.nanmean(a["f_norm"])),
-            "force_peak_n": float(np.nanmax(a["f_norm"])),
-            "pushing_back_share": float(np.mean(a["f_t"][ok] < -PUSHING_BACK_N))}
+    return {
+        "duration_s": float(a["t"][-1] - a["t"][0]),
+        "tunnel_max_m": float(np.nanmax(a["tunnel_dev"])),
+        "tunnel_rms_m": float(np.sqrt(np.mean(a["tunnel_dev"][ok] ** 2))),
+        "track_rms_m": float(np.sqrt(np.mean(err[ok] ** 2))),
+        "force_mean_n": float(np.nanmean(a["f_norm"])),
+        "force_peak_n": float(np.nanmax(a["f_norm"])),
+        "pushing_back_share": float(np.mean(a["f_t"][ok] < -PUSHING_BACK_N)),
+    }
 
 
 @pytest.mark.slow
 def test_a_passive_session_through_the_emulator_agrees_with_the_simulation(files):
     d = files
-    with running_emulator(d, "--patient-limb-length", str(LIMB_M), "--exercise", "EX.json",
-                          "--registration-out", "REG.json", "--realtime", idle_timeout=20.0) as emu:
-        run = rehab(d, "run", "EX.json", "--robot", "ur5e", "--host", emu.host, "--mode", "passive",
-                    "--patient", "P1", "--calibration", "MODEL.json", "--registration", "REG.json",
-                    "--handle-mass", "0.3", "--first-run-speed", "1", "--yes", "--out", "DIR", "--db", "db.sqlite",
-                    "--repetitions", "2", *LOOSE)
+    with running_emulator(
+        d,
+        "--patient-limb-length",
+        str(LIMB_M),
+        "--exercise",
+        "EX.json",
+        "--registration-out",
+        "REG.json",
+        "--realtime",
+        idle_timeout=20.0,
+    ) as emu:
+        run = rehab(
+            d,
+            "run",
+            "EX.json",
+            "--robot",
+            "ur5e",
+            "--host",
+            emu.host,
+            "--mode",
+            "passive",
+            "--patient",
+            "P1",
+            "--calibration",
+            "MODEL.json",
+            "--registration",
+            "REG.json",
+            "--handle-mass",
+            "0.3",
+            "--first-run-speed",
+            "1",
+            "--yes",
+            "--out",
+            "DIR",
+            "--db",
+            "db.sqlite",
+            "--repetitions",
+            "2",
+            *LOOSE,
+        )
     assert run.returncode == 0, run.stdout[-1500:] + run.stderr[-1500:]
     assert emu.returncode == 0
     doc = json.loads((d / "DIR" / "run.json").read_text())
     # the rest check before repetition 2 reads the relaxed arm back at the pose of the zeroing
     # (it stopped the session with 8.1 N of posture read as drift when it read it where
     # repetition 1 ended)
-    assert [r["outcome"] for r in doc["repetitions"]] == ["completed", "completed"], run.stdout[-1500:]
+    assert [r["outcome"] for r in doc["repetitions"]] == ["completed", "completed"], run.stdout[
+        -1500:
+    ]
     assert "before repetition 2, at the start pose: force offset at rest" in run.stdout
     with sqlite3.connect(d / "db.sqlite") as db:
-        assert db.execute("select backend, outcome from sessions").fetchall() == [("ur5e", "completed")]
+        assert db.execute("select backend, outcome from sessions").fetchall() == [
+            ("ur5e", "completed")
+        ]
     report = rehab(d, "report", "1", "--db", "db.sqlite", "--out", "REPORT.html")
-    assert report.returncode == 0 and (d / "REPORT.html").stat().st_size > 10_000, report.stderr[-800:]
-    sim = rehab(d, "run", "EX.json", "--robot", "sim", "--mode", "passive", "--patient", "P1",
-                "--calibration", "MODEL.json", "--registration", "REG.json", "--yes", "--out", "SIM",
-                "--db", "sim.sqlite")
+    assert report.returncode == 0 and (d / "REPORT.html").stat().st_size > 10_000, report.stderr[
+        -800:
+    ]
+    sim = rehab(
+        d,
+        "run",
+        "EX.json",
+        "--robot",
+        "sim",
+        "--mode",
+        "passive",
+        "--patient",
+        "P1",
+        "--calibration",
+        "MODEL.json",
+        "--registration",
+        "REG.json",
+        "--yes",
+        "--out",
+        "SIM",
+        "--db",
+        "sim.sqlite",
+    )
     assert sim.returncode == 0, sim.stderr[-1500:]
-    emulated, simulated = figures(d / "DIR" / "repetition_1.csv"), figures(d / "SIM" / "repetition_1.csv")
+    emulated, simulated = (
+        figures(d / "DIR" / "repetition_1.csv"),
+        figures(d / "SIM" / "repetition_1.csv"),
+    )
     # same world, same controller; they differ by the emulator's wall-clock loop (StepClock) and
     # the F/T noise drawn in another order
     assert emulated["duration_s"] == pytest.approx(simulated["duration_s"], rel=0.05)
@@ -102,20 +193,71 @@ def test_a_passive_session_through_the_emulator_agrees_with_the_simulation(files
 def active_session(d: Path, mode: str) -> dict[str, float]:
     """Calibrate in ``mode``, run one repetition through the emulator; the run's figures."""
     model = f"MODEL_{mode}.json"
-    cal = rehab(d, "calibrate", "EX.json", "--mode", mode, "--limb-length", str(LIMB_M), "--patient", "P1",
-                "--repetitions", "1", "--no-plot", "--out", model)
+    cal = rehab(
+        d,
+        "calibrate",
+        "EX.json",
+        "--mode",
+        mode,
+        "--limb-length",
+        str(LIMB_M),
+        "--patient",
+        "P1",
+        "--repetitions",
+        "1",
+        "--no-plot",
+        "--out",
+        model,
+    )
     assert cal.returncode == 0, cal.stderr
-    with running_emulator(d, "--patient-limb-length", str(LIMB_M), "--exercise", "EX.json", "--mode", mode,
-                          "--registration-out", f"REG_{mode}.json", "--realtime", idle_timeout=20.0) as emu:
-        run = rehab(d, "run", "EX.json", "--robot", "ur5e", "--host", emu.host, "--mode", mode, "--patient", "P1",
-                    "--calibration", model, "--registration", f"REG_{mode}.json", "--handle-mass", "0.3",
-                    "--first-run-speed", "1", "--yes", "--out", f"RUN_{mode}", "--db", f"{mode}.sqlite", *LOOSE)
+    with running_emulator(
+        d,
+        "--patient-limb-length",
+        str(LIMB_M),
+        "--exercise",
+        "EX.json",
+        "--mode",
+        mode,
+        "--registration-out",
+        f"REG_{mode}.json",
+        "--realtime",
+        idle_timeout=20.0,
+    ) as emu:
+        run = rehab(
+            d,
+            "run",
+            "EX.json",
+            "--robot",
+            "ur5e",
+            "--host",
+            emu.host,
+            "--mode",
+            mode,
+            "--patient",
+            "P1",
+            "--calibration",
+            model,
+            "--registration",
+            f"REG_{mode}.json",
+            "--handle-mass",
+            "0.3",
+            "--first-run-speed",
+            "1",
+            "--yes",
+            "--out",
+            f"RUN_{mode}",
+            "--db",
+            f"{mode}.sqlite",
+            *LOOSE,
+        )
     assert run.returncode == 0, run.stdout[-1500:] + run.stderr[-1500:]
     assert emu.returncode == 0
     doc = json.loads((d / f"RUN_{mode}" / "run.json").read_text())
     assert [r["outcome"] for r in doc["repetitions"]] == ["completed"]
     with sqlite3.connect(d / f"{mode}.sqlite") as db:
-        assert db.execute("select backend, outcome, mode from sessions").fetchall() == [("ur5e", "completed", mode)]
+        assert db.execute("select backend, outcome, mode from sessions").fetchall() == [
+            ("ur5e", "completed", mode)
+        ]
     emulated = figures(d / f"RUN_{mode}" / "repetition_1.csv")
     # the patient pushes along the path, as it was told (before the view followed the speedL
     # command, it pushed backwards for much of the way back and the assisted session stalled)
@@ -129,8 +271,22 @@ def test_an_assisted_session_through_the_emulator_completes_and_agrees_with_reha
     (emulator/patient_view.py); ``rehab simulate``'s patient along the controller's own tangent."""
     d = files
     emulated = active_session(d, "assisted")
-    sim = rehab(d, "simulate", "EX.json", "--mode", "assisted", "--limb-length", str(LIMB_M), "--calibration",
-                "MODEL_assisted.json", "--repetitions", "1", "--no-plots", "--out", "SIM_assisted")
+    sim = rehab(
+        d,
+        "simulate",
+        "EX.json",
+        "--mode",
+        "assisted",
+        "--limb-length",
+        str(LIMB_M),
+        "--calibration",
+        "MODEL_assisted.json",
+        "--repetitions",
+        "1",
+        "--no-plots",
+        "--out",
+        "SIM_assisted",
+    )
     assert sim.returncode == 0, sim.stderr[-1500:]
     assert json.loads((d / "SIM_assisted" / "summary.json").read_text())["outcome"] == "completed"
     simulated = figures(d / "SIM_assisted" / "log.csv")
@@ -156,18 +312,49 @@ def test_a_resistive_session_through_the_emulator_completes(files):
 @pytest.mark.slow
 def test_a_protective_stop_mid_session_is_recorded_as_failed_with_its_reason(files):
     d = files
-    with running_emulator(d, "--patient-limb-length", str(LIMB_M), "--exercise", "EX.json",
-                          "--registration-out", "REG2.json", "--fault", "protective-stop@1.0",
-                          idle_timeout=20.0) as emu:
-        run = rehab(d, "run", "EX.json", "--robot", "ur5e", "--host", emu.host, "--mode", "passive",
-                    "--patient", "P1", "--calibration", "MODEL.json", "--registration", "REG2.json",
-                    "--handle-mass", "0.3", "--yes", "--out", "FAULT", "--db", "fault.sqlite", *LOOSE)
+    with running_emulator(
+        d,
+        "--patient-limb-length",
+        str(LIMB_M),
+        "--exercise",
+        "EX.json",
+        "--registration-out",
+        "REG2.json",
+        "--fault",
+        "protective-stop@1.0",
+        idle_timeout=20.0,
+    ) as emu:
+        run = rehab(
+            d,
+            "run",
+            "EX.json",
+            "--robot",
+            "ur5e",
+            "--host",
+            emu.host,
+            "--mode",
+            "passive",
+            "--patient",
+            "P1",
+            "--calibration",
+            "MODEL.json",
+            "--registration",
+            "REG2.json",
+            "--handle-mass",
+            "0.3",
+            "--yes",
+            "--out",
+            "FAULT",
+            "--db",
+            "fault.sqlite",
+            *LOOSE,
+        )
     assert run.returncode == 1
     assert "Traceback" not in run.stderr
     rep = json.loads((d / "FAULT" / "run.json").read_text())["repetitions"][-1]
     assert rep["outcome"] == "halted"
     assert "PROTECTIVE_STOP" in rep["halt_reason"] or "script stopped" in rep["halt_reason"]
     with sqlite3.connect(d / "fault.sqlite") as db:
-        (outcome, reason), = db.execute("select outcome, halt_reason from sessions").fetchall()
+        ((outcome, reason),) = db.execute("select outcome, halt_reason from sessions").fetchall()
     assert outcome == "halted" and reason == rep["halt_reason"]
     assert emu.stats()["final_tcp_speed"] < 0.005

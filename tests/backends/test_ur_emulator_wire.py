@@ -39,7 +39,9 @@ def test_every_output_the_receive_interface_asks_for_is_served():
 
 def test_unknown_and_taken_names_are_refused_as_the_controller_does():
     assert wire.output_recipe(1, ["timestamp", "no_such_output"]).types == ("DOUBLE", "NOT_FOUND")
-    rec = wire.input_recipe(2, ["input_int_register_0", "input_double_register_0"], in_use={"input_int_register_0"})
+    rec = wire.input_recipe(
+        2, ["input_int_register_0", "input_double_register_0"], in_use={"input_int_register_0"}
+    )
     assert rec.types == ("IN_USE", "DOUBLE") and not rec.valid
     assert rec.setup_reply() == b"\x02IN_USE,DOUBLE"
 
@@ -54,12 +56,18 @@ def test_messages_are_framed_with_the_size_including_the_header():
         wire.split_messages(bytearray(b"\x00\x02V"))
 
 
-@given(st.integers(-2**31, 2**31 - 1), st.lists(st.floats(allow_nan=False, width=64), min_size=8, max_size=8))
+@given(
+    st.integers(-(2**31), 2**31 - 1),
+    st.lists(st.floats(allow_nan=False, width=64), min_size=8, max_size=8),
+)
 def test_an_input_package_round_trips(cmd, doubles):
     names = ["input_int_register_0", *[f"input_double_register_{i}" for i in range(8)]]
     rec = wire.input_recipe(13, names)
-    values = {"input_int_register_0": cmd, **{f"input_double_register_{i}": v for i, v in enumerate(doubles)}}
-    payload = wire.pack_data(rec, values)[wire.HEADER_SIZE:]
+    values = {
+        "input_int_register_0": cmd,
+        **{f"input_double_register_{i}": v for i, v in enumerate(doubles)},
+    }
+    payload = wire.pack_data(rec, values)[wire.HEADER_SIZE :]
     assert payload[0] == 13
     assert wire.unpack_data(rec, payload[1:]) == values
     with pytest.raises(wire.WireError):
@@ -67,8 +75,10 @@ def test_an_input_package_round_trips(cmd, doubles):
 
 
 def test_the_register_offsets_are_read_from_the_uploaded_script():
-    script = (b"def rtde_control():\n    global reg_offset_float = # float register offset\n24"
-              b"    global reg_offset_int = # int register offset\n24    x = 1\nend\n")
+    script = (
+        b"def rtde_control():\n    global reg_offset_float = # float register offset\n24"
+        b"    global reg_offset_int = # int register offset\n24    x = 1\nend\n"
+    )
     assert wire.script_register_offsets(script) == (24, 24)
     program, rest = _complete_program(script + b"tail")
     assert program == script and rest == b"tail"

@@ -17,7 +17,7 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
     assert "report.html" in printed and "6/6" in printed
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 6
-    assert "<script" not in html and "src=\"http" not in html  # opens offline
+    assert "<script" not in html and 'src="http' not in html  # opens offline
     summary = json.loads((out / "summary.json").read_text())
     sessions = {s["label"]: s for s in summary["sessions"]}
     assert sessions["passive"]["outcome"] == "completed"
@@ -79,8 +79,13 @@ def test_quick_demo_of_shoulder_abduction_completes(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known limit (docs/experiments.md, 'rehab demo'): the perceived 110-degree "
-                   "elbow-flexion path scaled by the limb-length ratio is not one the patient's arm follows: "
-                   "free, the assisted calibration times out; strapped, the passive one halts at 50 N")
+@pytest.mark.xfail(
+    strict=True,
+    reason="known limit (docs/experiments.md, 'rehab demo'): the perceived 110-degree "
+    "elbow-flexion path scaled by the limb-length ratio is not one the patient's arm follows: "
+    "free, the assisted calibration times out; strapped, the passive one halts at 50 N",
+)
 def test_quick_demo_of_elbow_flexion_completes(tmp_path):
-    assert main(["demo", "--quick", "--exercise", "elbow_flexion", "--out", str(tmp_path / "ef")]) == 0
+    assert (
+        main(["demo", "--quick", "--exercise", "elbow_flexion", "--out", str(tmp_path / "ef")]) == 0
+    )

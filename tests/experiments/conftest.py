@@ -22,4 +22,6 @@ def elbow():
 
 @pytest.fixture(scope="session")
 def elbow_model(elbow):
-    return calibrate(elbow, mode="passive", limb_length=0.61, config=CalibrationConfig(repetitions=2), **FAST)
+    return calibrate(
+        elbow, mode="passive", limb_length=0.61, config=CalibrationConfig(repetitions=2), **FAST
+    )

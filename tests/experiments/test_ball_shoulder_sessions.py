@@ -33,7 +33,9 @@ FLEXION_REACHED_DEG = 115.0
 SWEEP_TOL_DEG = 5.0
 
 
-def _exercise(name: str, times: np.ndarray, positions: np.ndarray, quaternions: np.ndarray) -> Exercise:
+def _exercise(
+    name: str, times: np.ndarray, positions: np.ndarray, quaternions: np.ndarray
+) -> Exercise:
     traj = Trajectory(times=times, positions=positions, quaternions=quaternions)
     return Exercise(name, CartesianDMP.fit(traj, LIMB_M), source="synthetic")
 
@@ -41,13 +43,24 @@ def _exercise(name: str, times: np.ndarray, positions: np.ndarray, quaternions: 
 def _run(ex: Exercise):  # type: ignore[no-untyped-def]
     path = ex.dmp.reference_path(LIMB_M)
     holds = dict.fromkeys(straps_for_path(path.positions, path.quaternions, LIMB_M))
-    return simulate_session(ex, mode="passive", limb_length=LIMB_M, scenario="nominal", corridor=None,
-                            joint_holds=holds or None, alpha=1.0)
+    return simulate_session(
+        ex,
+        mode="passive",
+        limb_length=LIMB_M,
+        scenario="nominal",
+        corridor=None,
+        joint_holds=holds or None,
+        alpha=1.0,
+    )
 
 
 def test_forward_flexion_to_120_degrees_completes_far_under_the_limit() -> None:
-    lib = LibraryExercise("flexion_120", "forward flexion 5° -> 120°, elbow 10°", "elevation",
-                          (Pose(90, 5, 0, 10, 0), Pose(90, 120, 0, 10, 0)))
+    lib = LibraryExercise(
+        "flexion_120",
+        "forward flexion 5° -> 120°, elbow 10°",
+        "elevation",
+        (Pose(90, 5, 0, 10, 0), Pose(90, 120, 0, 10, 0)),
+    )
     times = np.arange(201) / 50.0
     _, wrists, frames = arm_frames(lib.poses(times, 4.0), 0.545 * LIMB_M, 0.455 * LIMB_M)
     q = quat.make_continuous(np.array([quat.from_matrix(r) for r in frames]))
@@ -65,4 +78,6 @@ def test_the_horizontal_sweep_at_shoulder_height_completes_without_the_force_cli
     assert s.summary["peak_force_n"] < SWEEP_PEAK_N
     plane = s.ground_truth["plane_of_elevation"]
     assert np.nanmax(plane) - np.nanmin(plane) == pytest.approx(60.0, abs=SWEEP_TOL_DEG)
-    assert np.all(np.abs(s.ground_truth["elevation"] - 90.0) < 15.0)  # at shoulder height throughout
+    assert np.all(
+        np.abs(s.ground_truth["elevation"] - 90.0) < 15.0
+    )  # at shoulder height throughout

@@ -16,7 +16,9 @@ INSIDE_SHARE = 0.99
 
 
 def test_corridor_contains_the_calibration(elbow):
-    rec = record_calibration(elbow, mode="passive", limb_length=0.61, config=CalibrationConfig(repetitions=2), **FAST)
+    rec = record_calibration(
+        elbow, mode="passive", limb_length=0.61, config=CalibrationConfig(repetitions=2), **FAST
+    )
     model = calibrate(elbow, record=rec)
     corridor = corridor_from(model)
     lo, hi = corridor.limits_many(rec.phases)
@@ -29,8 +31,13 @@ def test_corridor_contains_the_calibration(elbow):
 
 @pytest.mark.slow
 def test_active_calibration_records_the_patients_effort(elbow):
-    rec = record_calibration(elbow, mode="assisted", limb_length=0.61, config=CalibrationConfig(repetitions=1),
-                             k_restore=5.0)
+    rec = record_calibration(
+        elbow,
+        mode="assisted",
+        limb_length=0.61,
+        config=CalibrationConfig(repetitions=1),
+        k_restore=5.0,
+    )
     assert np.median(rec.forces) > 5.0  # the patient pushes ~15 N along the path
 
 
@@ -48,8 +55,28 @@ def test_cli_calibration_bound_to_a_patient_is_what_rehab_run_accepts(elbow, tmp
     ex_path = tmp_path / "ex.json"
     save_exercise(ex_path, elbow)
     out = tmp_path / "model.json"
-    assert main(["calibrate", str(ex_path), "--limb-length", "0.61", "--repetitions", "1", "--alpha", "1",
-                 "--k-restore", "5", "--patient", "P-07", "--out", str(out), "--no-plot"]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                str(ex_path),
+                "--limb-length",
+                "0.61",
+                "--repetitions",
+                "1",
+                "--alpha",
+                "1",
+                "--k-restore",
+                "5",
+                "--patient",
+                "P-07",
+                "--out",
+                str(out),
+                "--no-plot",
+            ]
+        )
+        == 0
+    )
     model = load_calibration(out, "P-07", file_sha256(ex_path))
     assert model.n_components >= 1
     with pytest.raises(InputFileError):

@@ -21,10 +21,17 @@ REACH_RATIO_REL_TOL = 0.01
 
 @pytest.mark.slow
 def test_session_on_the_camera_registration():
-    demo = demonstration("shoulder_rotation", n_samples=300, duration=4.0, limb_length=0.61, range_deg=60.0)
+    demo = demonstration(
+        "shoulder_rotation", n_samples=300, duration=4.0, limb_length=0.61, range_deg=60.0
+    )
     ex = Exercise("shoulder_rotation", CartesianDMP.fit(demo, 0.61))
-    kw = {"mode": "passive", "limb_length": 0.55, "trunk_yaw_deg": -20,
-          "joint_holds": {"shoulder_abduction": None}, "k_restore": 5.0}
+    kw = {
+        "mode": "passive",
+        "limb_length": 0.55,
+        "trunk_yaw_deg": -20,
+        "joint_holds": {"shoulder_abduction": None},
+        "k_restore": 5.0,
+    }
     summary = simulate_session(ex, registration="camera", **kw).summary
     assert summary["outcome"] == "completed" and summary["registration"] == "camera"
     assert summary["registration_yaw_error_deg"] <= YAW_TOL_DEG

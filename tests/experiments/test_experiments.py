@@ -59,8 +59,9 @@ def test_exp2_body_frame_invariance(run):
 def test_exp3_scaling_keeps_the_reach_ratio(run):
     res = spatial.scaling(run)
     assert res.metrics["max_reach_ratio_deviation_pct"] <= GOAL["max_reach_ratio_deviation_pct"]
-    assert res.metrics["unscaled_overshoot_pct"] == pytest.approx(PAPER["unscaled_overshoot_pct"],
-                                                                  abs=OVERSHOOT_TOL_PCT)
+    assert res.metrics["unscaled_overshoot_pct"] == pytest.approx(
+        PAPER["unscaled_overshoot_pct"], abs=OVERSHOOT_TOL_PCT
+    )
 
 
 def test_exp4_rom_within_the_papers_deviation(run):
@@ -82,7 +83,9 @@ def test_exp4_unstrapped_elbow_swivels_instead_of_rotating(run):
     gt = s.ground_truth
     assert s.summary["rom_demo_deg"] - s.summary["rom_deg"] >= UNSTRAPPED_ROTATION_LOSS_DEG
     assert np.ptp(gt["shoulder_abduction"]) >= UNSTRAPPED_ABDUCTION_SWING_DEG
-    assert s.summary["rom_geometric_deg"] == pytest.approx(s.summary["rom_demo_deg"], abs=0.5)  # the wrist got it
+    assert s.summary["rom_geometric_deg"] == pytest.approx(
+        s.summary["rom_demo_deg"], abs=0.5
+    )  # the wrist got it
 
 
 def test_exp5_virtual_tunnel(run):
@@ -120,7 +123,9 @@ def test_run_experiments_and_cli_write_the_tables(tmp_path):
     results = run_experiments(tmp_path / "lib", quick=True, only=[8])
     assert set(results) == {8}
     doc = json.loads((tmp_path / "lib" / "results.json").read_text())
-    assert doc["comparison"] and (tmp_path / "lib" / "summary.md").read_text().startswith("# rehab-lfd")
+    assert doc["comparison"] and (tmp_path / "lib" / "summary.md").read_text().startswith(
+        "# rehab-lfd"
+    )
     assert (tmp_path / "lib" / "exp8_sweep.png").stat().st_size > 1000
     assert main(["experiments", "--out", str(tmp_path / "cli"), "--quick", "--only", "8"]) == 0
     assert main(["experiments", "--out", str(tmp_path / "bad"), "--only", "9"]) == 1

@@ -33,12 +33,24 @@ def world():
 
 
 def test_strap_at_an_angle_is_on_before_the_arm_settles(world, rotation_start):
-    relaxed = place(world, np.asarray(world.T_base_body, float), rotation_start, holds={"shoulder_abduction": None})
+    relaxed = place(
+        world,
+        np.asarray(world.T_base_body, float),
+        rotation_start,
+        holds={"shoulder_abduction": None},
+    )
     fell_to = relaxed["shoulder_abduction"]
     target = fell_to + 8.0  # the elbow held 8° further out than it falls
-    straps = place(world, np.asarray(world.T_base_body, float), rotation_start, holds={"shoulder_abduction": target})
+    straps = place(
+        world,
+        np.asarray(world.T_base_body, float),
+        rotation_start,
+        holds={"shoulder_abduction": target},
+    )
     assert straps == {"shoulder_abduction": target}
-    assert world.patient_joint_angles()["shoulder_abduction"] == pytest.approx(target, abs=STRAP_TOL_DEG)
+    assert world.patient_joint_angles()["shoulder_abduction"] == pytest.approx(
+        target, abs=STRAP_TOL_DEG
+    )
     world.set_behaviour(with_holds(Relaxed(), straps))
     for _ in range(50):  # 0.1 s with the robot holding: the settled, strapped arm pulls on nothing
         world.step_period()
@@ -46,12 +58,19 @@ def test_strap_at_an_angle_is_on_before_the_arm_settles(world, rotation_start):
 
 
 def test_strap_without_angle_is_where_the_relaxed_arm_settles(world, rotation_start):
-    straps = place(world, np.asarray(world.T_base_body, float), rotation_start, holds={"shoulder_abduction": None})
+    straps = place(
+        world,
+        np.asarray(world.T_base_body, float),
+        rotation_start,
+        holds={"shoulder_abduction": None},
+    )
     # the coordinate the strap acts on (the ball's, from its quaternion) ...
     held = np.degrees(world.patient_joint_positions()["shoulder_abduction"])
     assert straps["shoulder_abduction"] == pytest.approx(held, abs=1e-9)
     # ... is the reported angle (from the joint centres, which MuJoCo computes one sub-step behind)
-    assert straps["shoulder_abduction"] == pytest.approx(world.patient_joint_angles()["shoulder_abduction"], abs=0.01)
+    assert straps["shoulder_abduction"] == pytest.approx(
+        world.patient_joint_angles()["shoulder_abduction"], abs=0.01
+    )
 
 
 def test_unknown_strapped_joint_is_named(world, rotation_start):
@@ -62,9 +81,12 @@ def test_unknown_strapped_joint_is_named(world, rotation_start):
 def test_demo_straps_the_upper_arm_as_the_therapist_held_it():
     angles = {"shoulder_abduction": np.array([np.nan, 7.0, 8.0, 9.0, np.nan])}
     assert strap_angles("shoulder_rotation", angles) == {"shoulder_abduction": 8.0}
-    assert strap_angles("shoulder_rotation", {"shoulder_abduction": np.full(4, np.nan)}) == {"shoulder_abduction": None}
+    assert strap_angles("shoulder_rotation", {"shoulder_abduction": np.full(4, np.nan)}) == {
+        "shoulder_abduction": None
+    }
     assert strap_angles("shoulder_abduction", {"elbow_flexion": np.full(3, 5.0)}) == {
-        "elbow_flexion": None}  # splinted where the arm settles
+        "elbow_flexion": None
+    }  # splinted where the arm settles
     assert strap_angles("elbow_flexion", angles) is None
 
 
@@ -77,15 +99,46 @@ def test_cli_strap_keeps_the_upper_arm_out_of_shoulder_rotation(tmp_path, capsys
     from rehablfd.learning import synthetic
     from rehablfd.learning.trajectory import write_trajectory_csv
 
-    demo = synthetic.demonstration("shoulder_rotation", n_samples=200, duration=3.0, limb_length=0.61, range_deg=60.0)
+    demo = synthetic.demonstration(
+        "shoulder_rotation", n_samples=200, duration=3.0, limb_length=0.61, range_deg=60.0
+    )
     write_trajectory_csv(tmp_path / "shoulder_rotation.csv", demo)
     ex = tmp_path / "ex.json"
-    assert main(["learn", str(tmp_path / "shoulder_rotation.csv"), "--limb-length", "0.61", "--out", str(ex)]) == 0
+    assert (
+        main(
+            [
+                "learn",
+                str(tmp_path / "shoulder_rotation.csv"),
+                "--limb-length",
+                "0.61",
+                "--out",
+                str(ex),
+            ]
+        )
+        == 0
+    )
     roms = {}
     for label, extra in (("free", []), ("strapped", ["--strap", "shoulder_abduction=0"])):
         out = tmp_path / label
-        assert main(["simulate", str(ex), "--out", str(out), "--calibration", "none", "--no-plots", "--k-restore", "5",
-                     "--limb-length", "0.55", *extra]) == 0
+        assert (
+            main(
+                [
+                    "simulate",
+                    str(ex),
+                    "--out",
+                    str(out),
+                    "--calibration",
+                    "none",
+                    "--no-plots",
+                    "--k-restore",
+                    "5",
+                    "--limb-length",
+                    "0.55",
+                    *extra,
+                ]
+            )
+            == 0
+        )
         s = json.loads((out / "summary.json").read_text())
         roms[label] = (s["rom_deg"], s["rom_demo_deg"])
     free, demo_rom = roms["free"]
@@ -107,7 +160,9 @@ def test_a_setup_with_a_range_of_motion_makes_that_patient():
         trunk_lean_deg: float = 0.0
         arm: str = "right"
         seed: int = 0
-        rom: RangeOfMotion = field(default_factory=lambda: RangeOfMotion().with_limits(forward_flexion=90.0))
+        rom: RangeOfMotion = field(
+            default_factory=lambda: RangeOfMotion().with_limits(forward_flexion=90.0)
+        )
 
     assert sim_world(WithRom()).patient.rom.forward_flexion_deg == 90.0
     assert sim_world(PatientSetup(limb_length=0.55)).patient.rom == RangeOfMotion()

@@ -27,21 +27,27 @@ def test_the_summary_records_the_base_relative_to_the_seat() -> None:
 
     fixed = sim_world(0.57)
     rec = placement_summary(fixed, "fixed")
-    assert rec["robot_base_from_seat_m"] == pytest.approx([0.6, 0.6, 0.15], abs=1e-4)  # SimConfig's default
+    assert rec["robot_base_from_seat_m"] == pytest.approx(
+        [0.6, 0.6, 0.15], abs=1e-4
+    )  # SimConfig's default
     assert "placement_margin_mm" not in rec
     moved = sim_world(0.57, base_position=(0.65, 0.3, 0.85), base_yaw_deg=30.0)
     rec = placement_summary(moved, "auto", chosen=type("C", (), {"margin_m": 0.0576})())
     assert rec["robot_base_from_seat_m"] == pytest.approx([0.65, 0.3, 0.3], abs=1e-4)
     assert rec["robot_base_yaw_deg"] == pytest.approx(30.0, abs=1e-2)
     assert rec["placement_margin_mm"] == pytest.approx(57.6)
-    np.testing.assert_allclose(moved.T_world_body, fixed.T_world_body, atol=1e-9)  # the patient stays
+    np.testing.assert_allclose(
+        moved.T_world_body, fixed.T_world_body, atol=1e-9
+    )  # the patient stays
 
 
 def test_an_auto_session_runs_from_the_chosen_base_and_records_it(elbow):
     from rehablfd.experiments.session import simulate_session
     from rehablfd.sim import reach
 
-    s = simulate_session(elbow, mode="passive", limb_length=0.55, placement="auto", alpha=1.0, k_restore=5.0)
+    s = simulate_session(
+        elbow, mode="passive", limb_length=0.55, placement="auto", alpha=1.0, k_restore=5.0
+    )
     sm = s.summary
     assert sm["outcome"] == "completed"
     assert sm["placement"] == "auto" and sm["placement_margin_mm"] >= 1e3 * reach.MIN_MARGIN_M

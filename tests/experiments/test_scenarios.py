@@ -18,8 +18,11 @@ REACTION_TOL_S = 0.002 + 1e-9
 
 
 def test_every_scenario_builds_a_behaviour():
-    ctx = ScenarioContext(mode="assisted", nominal_duration_s=5.0,
-                          held_joints=frozenset(PROTOCOL_HOLDS["elbow_flexion"]))
+    ctx = ScenarioContext(
+        mode="assisted",
+        nominal_duration_s=5.0,
+        held_joints=frozenset(PROTOCOL_HOLDS["elbow_flexion"]),
+    )
     for scen in SCENARIOS.values():
         assert hasattr(scen.behaviour(ctx), "effect"), scen.name
         assert scen.signature in ("completes", "reversal", "halt")
@@ -36,7 +39,9 @@ def test_bad_duration_is_refused():
 
 
 def _run(ex, model, scenario, **kw):
-    return simulate_session(ex, mode="passive", limb_length=0.61, scenario=scenario, corridor=model, **FAST, **kw)
+    return simulate_session(
+        ex, mode="passive", limb_length=0.61, scenario=scenario, corridor=model, **FAST, **kw
+    )
 
 
 def test_nominal_completes_without_reversal(elbow, elbow_model):
@@ -58,9 +63,15 @@ def test_joint_scenarios_need_the_protocol_straps(elbow, scenario):
 
 @pytest.mark.parametrize("scenario", ["spasm", "resistive-bursts"])
 def test_disturbances_against_the_motion_are_not_offered_in_the_resistive_mode(elbow, scenario):
-    with pytest.raises(ParameterError, match=f"{scenario} is not offered in the resistive mode.*20-28 N push"):
-        simulate_session(elbow, mode="resistive", scenario=scenario,
-                         joint_holds={"shoulder_abduction": None, "shoulder_flexion": None})
+    with pytest.raises(
+        ParameterError, match=f"{scenario} is not offered in the resistive mode.*20-28 N push"
+    ):
+        simulate_session(
+            elbow,
+            mode="resistive",
+            scenario=scenario,
+            joint_holds={"shoulder_abduction": None, "shoulder_flexion": None},
+        )
 
 
 def test_resistive_bursts_reverse_twice(elbow, elbow_model):
@@ -83,8 +94,14 @@ def test_tremor_does_not_halt(elbow, elbow_model):
 
 @pytest.mark.slow
 def test_fatigue_slows_each_repetition(elbow):
-    s = simulate_session(elbow, mode="assisted", limb_length=0.61, scenario="fatigue", k_restore=5.0)
+    s = simulate_session(
+        elbow, mode="assisted", limb_length=0.61, scenario="fatigue", k_restore=5.0
+    )
     d = s.summary["repetition_durations_s"]
     assert len(d) >= 2
-    assert not s.summary["halted"] or s.summary["halt_reason"].startswith("stalled"), s.summary["halt_reason"]
-    assert all(a < b for a, b in itertools.pairwise(d))  # slower each time (the last may stall or time out)
+    assert not s.summary["halted"] or s.summary["halt_reason"].startswith("stalled"), s.summary[
+        "halt_reason"
+    ]
+    assert all(
+        a < b for a, b in itertools.pairwise(d)
+    )  # slower each time (the last may stall or time out)

@@ -19,9 +19,20 @@ from rehablfd.session.plan import build_params
 from .conftest import FAST
 
 #: the keys the issue requires in summary.json (docs/experiments.md documents all of them)
-REQUIRED_KEYS = ("reproduction_rmse_m", "reach_ratio", "reach_ratio_demo", "rom_deg", "rom_demo_deg",
-                 "max_tunnel_deviation_m", "reversals", "reaction_time_s", "halted", "halt_reason", "duration_s",
-                 "overruns")
+REQUIRED_KEYS = (
+    "reproduction_rmse_m",
+    "reach_ratio",
+    "reach_ratio_demo",
+    "rom_deg",
+    "rom_demo_deg",
+    "max_tunnel_deviation_m",
+    "reversals",
+    "reaction_time_s",
+    "halted",
+    "halt_reason",
+    "duration_s",
+    "overruns",
+)
 #: with the restoring stiffness the relaxed limb stays within a few millimetres of the path
 TRACK_RMSE_M = 0.005
 #: the geometric elbow angle (law of cosines on the wrist path, shoulder fixed) against the
@@ -47,7 +58,9 @@ def test_nominal_session_tracks_the_scaled_path(nominal):
     assert sm["outcome"] == "completed"
     assert sm["reproduction_rmse_m"] < TRACK_RMSE_M
     assert sm["reach_ratio"] == pytest.approx(sm["reach_ratio_demo"], rel=REACH_RTOL)
-    assert np.linalg.norm(nominal.path.start_position) < 0.55 + 1e-6  # the path was scaled to 0.55 m
+    assert (
+        np.linalg.norm(nominal.path.start_position) < 0.55 + 1e-6
+    )  # the path was scaled to 0.55 m
 
 
 def test_geometric_elbow_rom_matches_the_skeleton(nominal):
@@ -83,13 +96,38 @@ def test_repetitions_run_back_to_back(elbow):
 
 def test_outputs_and_cli(elbow, elbow_model, tmp_path, nominal):
     files = write_session_outputs(nominal, tmp_path / "lib")
-    assert {f.name for f in files} >= {"summary.json", "log.csv", "ground_truth.csv", "paths.png", "force.png"}
+    assert {f.name for f in files} >= {
+        "summary.json",
+        "log.csv",
+        "ground_truth.csv",
+        "paths.png",
+        "force.png",
+    }
     ex_path, model_path = tmp_path / "elbow.json", tmp_path / "model.json"
     save_exercise(ex_path, elbow)
-    save_calibration(model_path, elbow_model, None, file_sha256(ex_path))  # made for this exercise file
+    save_calibration(
+        model_path, elbow_model, None, file_sha256(ex_path)
+    )  # made for this exercise file
     out = tmp_path / "cli"
-    rc = main(["simulate", str(ex_path), "--scenario", "resistive-bursts", "--calibration", str(model_path), "--alpha", "1",
-               "--k-restore", "5", "--db", str(tmp_path / "s.db"), "--out", str(out), "--no-plots"])
+    rc = main(
+        [
+            "simulate",
+            str(ex_path),
+            "--scenario",
+            "resistive-bursts",
+            "--calibration",
+            str(model_path),
+            "--alpha",
+            "1",
+            "--k-restore",
+            "5",
+            "--db",
+            str(tmp_path / "s.db"),
+            "--out",
+            str(out),
+            "--no-plots",
+        ]
+    )
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["reversals"] >= 1 and summary["session_id"] == 1
@@ -98,7 +136,9 @@ def test_outputs_and_cli(elbow, elbow_model, tmp_path, nominal):
 def test_cli_rejects_a_bad_scenario(elbow, tmp_path, capsys):
     ex_path = tmp_path / "elbow.json"
     save_exercise(ex_path, elbow)
-    assert main(["simulate", str(ex_path), "--scenario", "sneeze", "--out", str(tmp_path / "x")]) == 1
+    assert (
+        main(["simulate", str(ex_path), "--scenario", "sneeze", "--out", str(tmp_path / "x")]) == 1
+    )
     assert "unknown scenario" in capsys.readouterr().err
 
 
@@ -106,8 +146,25 @@ def test_cli_refuses_a_joint_scenario_without_the_straps_before_any_work(elbow, 
     ex_path = tmp_path / "elbow.json"
     save_exercise(ex_path, elbow)
     out, db = tmp_path / "x", tmp_path / "s.db"
-    assert main(["simulate", str(ex_path), "--scenario", "rom-block", "--strap", "shoulder_abduction",
-                 "--db", str(db), "--out", str(out)]) == 1
+    assert (
+        main(
+            [
+                "simulate",
+                str(ex_path),
+                "--scenario",
+                "rom-block",
+                "--strap",
+                "shoulder_abduction",
+                "--db",
+                str(db),
+                "--out",
+                str(out),
+            ]
+        )
+        == 1
+    )
     err = capsys.readouterr().err
     assert "add --strap shoulder_flexion" in err and len(err.strip().splitlines()) == 1
-    assert not out.exists() and not db.exists()  # refused before the output, the calibration, the database
+    assert (
+        not out.exists() and not db.exists()
+    )  # refused before the output, the calibration, the database

@@ -19,7 +19,9 @@ def test_a_stop_mid_session_aborts_it_and_skips_the_other_repetitions(elbow) -> 
         polls[0] += 1
         return polls[0] >= STOP_AFTER_STEPS
 
-    s = simulate_session(elbow, mode="passive", limb_length=0.55, repetitions=2, should_stop=should_stop, **FAST)
+    s = simulate_session(
+        elbow, mode="passive", limb_length=0.55, repetitions=2, should_stop=should_stop, **FAST
+    )
     assert s.result.outcome == "aborted" and s.result.halt_reason == OPERATOR_STOP
     assert len(s.repetition_results) == 1  # the second repetition never started
     assert s.result.steps == STOP_AFTER_STEPS  # stopped at the step the poll said so

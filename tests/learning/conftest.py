@@ -16,8 +16,13 @@ PATIENT_LIMB_LENGTHS_M = (0.50, 0.53, 0.55, 0.61)  # the paper's four subjects (
 
 @pytest.fixture(scope="session")
 def demo() -> Trajectory:
-    return synthetic.demonstration("shoulder_rotation", n_samples=1000, duration=6.0,
-                                   limb_length=DEMO_LIMB_LENGTH_M, range_deg=80.0)
+    return synthetic.demonstration(
+        "shoulder_rotation",
+        n_samples=1000,
+        duration=6.0,
+        limb_length=DEMO_LIMB_LENGTH_M,
+        range_deg=80.0,
+    )
 
 
 @pytest.fixture(scope="session")

@@ -62,8 +62,9 @@ def test_reproduction_with_measurement_noise() -> None:
     """
     rng = np.random.default_rng(4)
     clean = synthetic.demonstration("elbow_flexion", n_samples=720, duration=6.0)
-    demo = Trajectory(clean.times, clean.positions + rng.normal(0, 1e-5, clean.positions.shape),
-                      clean.quaternions)
+    demo = Trajectory(
+        clean.times, clean.positions + rng.normal(0, 1e-5, clean.positions.shape), clean.quaternions
+    )
     out = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M).rollout(DEMO_LIMB_LENGTH_M)
     assert _rms(np.linalg.norm(out.positions - clean.positions, axis=1)) <= REPRO_POS_RMS_M
 
@@ -77,10 +78,14 @@ def test_reach_ratio_is_the_same_for_every_patient(dmp: CartesianDMP) -> None:
 
 @settings(max_examples=10, deadline=None)
 @given(limb_length=st.floats(0.3, 1.0))
-def test_scaling_is_exact_in_position_and_leaves_orientation(dmp: CartesianDMP, limb_length: float) -> None:
+def test_scaling_is_exact_in_position_and_leaves_orientation(
+    dmp: CartesianDMP, limb_length: float
+) -> None:
     ref = dmp.rollout(DEMO_LIMB_LENGTH_M, dt=0.05)
     out = dmp.rollout(limb_length, dt=0.05)
-    np.testing.assert_allclose(out.positions, ref.positions * limb_length / DEMO_LIMB_LENGTH_M, atol=1e-12)
+    np.testing.assert_allclose(
+        out.positions, ref.positions * limb_length / DEMO_LIMB_LENGTH_M, atol=1e-12
+    )
     np.testing.assert_allclose(out.quaternions, ref.quaternions, atol=1e-12)
     ratio = out.path_length() / limb_length
     assert ratio == pytest.approx(ref.path_length() / DEMO_LIMB_LENGTH_M, rel=1e-9)
@@ -89,9 +94,12 @@ def test_scaling_is_exact_in_position_and_leaves_orientation(dmp: CartesianDMP, 
 def test_moving_start_and_goal_together_translates_the_path(dmp: CartesianDMP) -> None:
     base = dmp.reference_path(0.55, n_knots=400)
     shift = np.array([0.02, -0.03, 0.01])
-    moved = dmp.reference_path(0.55, base.start_position + shift, dmp.goal_position * 0.55 + shift,
-                               n_knots=400)
-    np.testing.assert_allclose(moved.positions - base.positions, np.tile(shift, (400, 1)), atol=TRANSLATION_ATOL_M)
+    moved = dmp.reference_path(
+        0.55, base.start_position + shift, dmp.goal_position * 0.55 + shift, n_knots=400
+    )
+    np.testing.assert_allclose(
+        moved.positions - base.positions, np.tile(shift, (400, 1)), atol=TRANSLATION_ATOL_M
+    )
 
 
 def test_moving_the_goal_blends_two_translations(dmp: CartesianDMP) -> None:
@@ -123,9 +131,15 @@ def test_phase_conventions(dmp: CartesianDMP, path) -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"n_basis": 1}, "n_basis"), ({"n_basis": 2.5}, "n_basis"), ({"alpha_z": -1.0}, "alpha_z"),
-     ({"beta_z": math.nan}, "beta_z"), ({"alpha_s": 0.0}, "alpha_s"), ({"basis_overlap": 1.0}, "basis_overlap"),
-     ({"regularisation": -1e-3}, "regularisation")],
+    [
+        ({"n_basis": 1}, "n_basis"),
+        ({"n_basis": 2.5}, "n_basis"),
+        ({"alpha_z": -1.0}, "alpha_z"),
+        ({"beta_z": math.nan}, "beta_z"),
+        ({"alpha_s": 0.0}, "alpha_s"),
+        ({"basis_overlap": 1.0}, "basis_overlap"),
+        ({"regularisation": -1e-3}, "regularisation"),
+    ],
 )
 def test_params_validation_names_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(ParameterError, match=field):
@@ -162,14 +176,22 @@ def test_movement_primitives_is_the_same_dmp(demo: Trajectory) -> None:
     """
     mp_dmp = pytest.importorskip("movement_primitives.dmp")
     n_basis, lam = 20, 1e-6
-    ours = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M, DmpParams(n_basis=n_basis, regularisation=lam))
+    ours = CartesianDMP.fit(
+        demo, DEMO_LIMB_LENGTH_M, DmpParams(n_basis=n_basis, regularisation=lam)
+    )
     t = demo.times
     y = np.hstack((demo.positions / DEMO_LIMB_LENGTH_M, demo.quaternions))
-    peer = mp_dmp.CartesianDMP(execution_time=t[-1], dt=t[1] - t[0], n_weights_per_dim=n_basis, int_dt=1e-4)
+    peer = mp_dmp.CartesianDMP(
+        execution_time=t[-1], dt=t[1] - t[0], n_weights_per_dim=n_basis, int_dt=1e-4
+    )
     peer.imitate(t, y, regularization_coefficient=lam)
     w = peer.get_weights().reshape(6, n_basis)
-    np.testing.assert_allclose(w[:3].T, ours.weights_position, rtol=MP_WEIGHTS_RTOL, atol=1e-9 * np.abs(w).max())
-    np.testing.assert_allclose(w[3:].T, ours.weights_orientation, rtol=MP_WEIGHTS_RTOL, atol=1e-9 * np.abs(w).max())
+    np.testing.assert_allclose(
+        w[:3].T, ours.weights_position, rtol=MP_WEIGHTS_RTOL, atol=1e-9 * np.abs(w).max()
+    )
+    np.testing.assert_allclose(
+        w[3:].T, ours.weights_orientation, rtol=MP_WEIGHTS_RTOL, atol=1e-9 * np.abs(w).max()
+    )
     t_peer, y_peer = peer.open_loop(step_function="euler")
     out = ours.rollout(DEMO_LIMB_LENGTH_M)
     np.testing.assert_allclose(t_peer, out.times, atol=1e-9)
@@ -185,7 +207,11 @@ def _smooth_demo(seed: int, duration: float) -> Trajectory:
     u = np.linspace(0.0, 1.0, 600)
     ramp = synthetic.minimum_jerk(u)
     bumps = np.sin(np.pi * np.outer(u, np.arange(1, 4))) ** 2  # (n, 3), zero slope at both ends
-    p = rng.normal(0, 0.3, 3) + np.outer(ramp, rng.normal(0, 0.3, 3)) + bumps @ rng.normal(0, 0.05, (3, 3))
+    p = (
+        rng.normal(0, 0.3, 3)
+        + np.outer(ramp, rng.normal(0, 0.3, 3))
+        + bumps @ rng.normal(0, 0.05, (3, 3))
+    )
     rv = np.outer(ramp, rng.normal(0, 1.0, 3)) + bumps @ rng.normal(0, 0.3, (3, 3))
     return Trajectory(u * duration, p, quat.from_rotvec(rv))
 
@@ -196,15 +222,21 @@ def test_reproduction_property(seed: int, duration: float) -> None:
     demo = _smooth_demo(seed, duration)
     out = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M).rollout(DEMO_LIMB_LENGTH_M)
     assert _rms(np.linalg.norm(out.positions - demo.positions, axis=1)) <= REPRO_POS_RMS_M
-    assert _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= REPRO_ANG_RMS_DEG
+    assert (
+        _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= REPRO_ANG_RMS_DEG
+    )
 
 
 def test_a_demo_that_does_not_move() -> None:
     n = 50
-    demo = Trajectory(np.linspace(0, 2, n), np.tile([0.1, 0.2, -0.5], (n, 1)), np.tile([1.0, 0, 0, 0], (n, 1)))
+    demo = Trajectory(
+        np.linspace(0, 2, n), np.tile([0.1, 0.2, -0.5], (n, 1)), np.tile([1.0, 0, 0, 0], (n, 1))
+    )
     path = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M).reference_path(0.5, n_knots=50)
     assert path.length() == pytest.approx(0.0, abs=1e-12)
-    np.testing.assert_allclose(path.sample(0.5).position, np.array([0.1, 0.2, -0.5]) * 0.5 / DEMO_LIMB_LENGTH_M)
+    np.testing.assert_allclose(
+        path.sample(0.5).position, np.array([0.1, 0.2, -0.5]) * 0.5 / DEMO_LIMB_LENGTH_M
+    )
 
 
 @pytest.mark.parametrize("sweep_deg", [170.0, 200.0, 300.0])
@@ -218,7 +250,9 @@ def test_orientation_sweeps_past_180_degrees(sweep_deg: float) -> None:
     p = np.column_stack((0.3 * u, 0.1 * np.sin(np.pi * u), -0.5 + 0 * u))
     demo = Trajectory(u * duration, p, quat.from_rotvec(rv))
     out = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M).rollout(DEMO_LIMB_LENGTH_M)
-    assert _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= REPRO_ANG_RMS_DEG
+    assert (
+        _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= REPRO_ANG_RMS_DEG
+    )
 
 
 def test_moved_goal_quaternion_sign_does_not_matter(dmp: CartesianDMP) -> None:
@@ -247,4 +281,7 @@ def test_perception_like_demo_not_starting_at_rest() -> None:
     assert np.linalg.norm(dmp.start_velocity) > 0.0
     out = dmp.rollout(DEMO_LIMB_LENGTH_M)
     assert _rms(np.linalg.norm(out.positions - demo.positions, axis=1)) <= REPRO_POS_RMS_M
-    assert _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions))) <= PERCEPTION_ANG_RMS_DEG
+    assert (
+        _rms(np.degrees(quat.angle_between(out.quaternions, demo.quaternions)))
+        <= PERCEPTION_ANG_RMS_DEG
+    )

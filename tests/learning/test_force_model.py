@@ -33,7 +33,9 @@ def model() -> ForceModel:
 
 def test_matches_gmr_conditioning(model: ForceModel) -> None:
     gmr = pytest.importorskip("gmr")
-    peer = gmr.GMM(model.n_components, priors=model.priors, means=model.means, covariances=model.covariances)
+    peer = gmr.GMM(
+        model.n_components, priors=model.priors, means=model.means, covariances=model.covariances
+    )
     phases = np.linspace(-0.1, 1.1, 61)
     mean, var = model.predict(phases)
     for i, s in enumerate(phases):
@@ -48,7 +50,9 @@ def test_vector_model_matches_gmr() -> None:
     rng = np.random.default_rng(5)
     fv = np.column_stack((f, 0.3 * f + rng.normal(0, 0.2, s.shape), rng.normal(0, 1.0, s.shape)))
     model = ForceModel.from_samples(s, fv, max_components=3)
-    peer = gmr.GMM(model.n_components, priors=model.priors, means=model.means, covariances=model.covariances)
+    peer = gmr.GMM(
+        model.n_components, priors=model.priors, means=model.means, covariances=model.covariances
+    )
     mean, cov = model.predict([0.3, 0.7])
     for i, x in enumerate((0.3, 0.7)):
         mvn = peer.condition([0], [x]).to_mvn()

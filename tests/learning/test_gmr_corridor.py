@@ -23,7 +23,9 @@ def model():
 @pytest.fixture(scope="module")
 def peer(model):
     gmr = pytest.importorskip("gmr")
-    return gmr.GMM(model.n_components, priors=model.priors, means=model.means, covariances=model.covariances)
+    return gmr.GMM(
+        model.n_components, priors=model.priors, means=model.means, covariances=model.covariances
+    )
 
 
 @settings(max_examples=200, deadline=None)
@@ -45,7 +47,9 @@ def test_limits_k_clamp_and_fail_safe(model):
     assert c.limits(float("nan")) == (math.inf, -math.inf)
     assert c.with_k(3.0).limits(0.5) == pytest.approx((m - 3 * sd, m + 3 * sd))
     lo, hi = c.limits_many(np.array([0.3, 0.6]))
-    assert lo[0] == pytest.approx(c.limits(0.3)[0], rel=1e-9) and hi[1] == pytest.approx(c.limits(0.6)[1], rel=1e-9)
+    assert lo[0] == pytest.approx(c.limits(0.3)[0], rel=1e-9) and hi[1] == pytest.approx(
+        c.limits(0.6)[1], rel=1e-9
+    )
 
 
 def test_sigma_floor(model):

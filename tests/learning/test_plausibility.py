@@ -18,13 +18,17 @@ from rehablfd.learning.exercise import Exercise, load_exercise, save_exercise
 from rehablfd.learning.trajectory import Trajectory
 
 LIMB_M = 0.61
-REACH_RTOL = 1e-3  # coarse check rollout vs the controller's rollout, max distance from the shoulder
+REACH_RTOL = (
+    1e-3  # coarse check rollout vs the controller's rollout, max distance from the shoulder
+)
 SPEED_RTOL = 1e-2  # and peak speed
 
 
 @pytest.fixture(scope="module")
 def ex_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    demo = synthetic.demonstration("shoulder_rotation", n_samples=300, duration=4.0, limb_length=LIMB_M)
+    demo = synthetic.demonstration(
+        "shoulder_rotation", n_samples=300, duration=4.0, limb_length=LIMB_M
+    )
     path = tmp_path_factory.mktemp("plaus") / "ex.json"
     save_exercise(path, Exercise("rotation", CartesianDMP.fit(demo, LIMB_M)))
     return path
@@ -50,19 +54,43 @@ def _set_weight(value: float, key: str = "weights_position"):  # type: ignore[no
     return lambda doc: doc["dmp"][key][10].__setitem__(1, value)
 
 
-@pytest.mark.parametrize(("edit", "expected"), [
-    (_set_weight(1e12), r"field 'dmp\.weights_position': a weight of 1e\+12"),
-    (_set_weight(-1e12, "weights_orientation"), r"field 'dmp\.weights_orientation'"),
-    (_set_weight(1e5), r"rolled-out path .*: the wrist goes 21\.\d limb lengths from the shoulder, beyond 2"),
-    (lambda d: d["dmp"].update(alpha_z=1e4), r"field 'dmp\.alpha_z': 10000 is beyond 100"),
-    (lambda d: d["dmp"].update(tau_s=1e5) or d.update(duration_s=1e5), r"field 'dmp\.tau_s': 100000 s is not"),
-    (lambda d: d["dmp"].update(tau_s=0.01) or d.update(duration_s=0.01), r"field 'dmp\.tau_s': 0\.01 s"),
-    (lambda d: d.update(demonstrator_limb_length_m=1.9), r"'demonstrator_limb_length_m': 1\.9 m is not a human arm"),
-    (lambda d: d["dmp"].update(goal_position=[0.0, 30.0, 0.0]), r"field 'dmp\.goal_position': 30 limb lengths"),
-    (lambda d: d["dmp"].update(start_velocity=[0.0, 100.0, 0.0]), r"field 'dmp\.start_velocity': 61 m/s"),
-    (lambda d: d["dmp"].update(start_quaternion_wxyz=[1.0, 1.0, 0.0, 0.0]), r"not a unit quaternion"),
-    (_zero_motion, r"rolled-out path .* does not move: the wrist goes at most 0\.0 cm"),
-])
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (_set_weight(1e12), r"field 'dmp\.weights_position': a weight of 1e\+12"),
+        (_set_weight(-1e12, "weights_orientation"), r"field 'dmp\.weights_orientation'"),
+        (
+            _set_weight(1e5),
+            r"rolled-out path .*: the wrist goes 21\.\d limb lengths from the shoulder, beyond 2",
+        ),
+        (lambda d: d["dmp"].update(alpha_z=1e4), r"field 'dmp\.alpha_z': 10000 is beyond 100"),
+        (
+            lambda d: d["dmp"].update(tau_s=1e5) or d.update(duration_s=1e5),
+            r"field 'dmp\.tau_s': 100000 s is not",
+        ),
+        (
+            lambda d: d["dmp"].update(tau_s=0.01) or d.update(duration_s=0.01),
+            r"field 'dmp\.tau_s': 0\.01 s",
+        ),
+        (
+            lambda d: d.update(demonstrator_limb_length_m=1.9),
+            r"'demonstrator_limb_length_m': 1\.9 m is not a human arm",
+        ),
+        (
+            lambda d: d["dmp"].update(goal_position=[0.0, 30.0, 0.0]),
+            r"field 'dmp\.goal_position': 30 limb lengths",
+        ),
+        (
+            lambda d: d["dmp"].update(start_velocity=[0.0, 100.0, 0.0]),
+            r"field 'dmp\.start_velocity': 61 m/s",
+        ),
+        (
+            lambda d: d["dmp"].update(start_quaternion_wxyz=[1.0, 1.0, 0.0, 0.0]),
+            r"not a unit quaternion",
+        ),
+        (_zero_motion, r"rolled-out path .* does not move: the wrist goes at most 0\.0 cm"),
+    ],
+)
 def test_implausible_exercise_files_are_refused_at_load(ex_path, tmp_path, edit, expected):
     path = _edited(ex_path, tmp_path, edit)
     with pytest.raises(InputFileError, match=expected):
@@ -71,7 +99,9 @@ def test_implausible_exercise_files_are_refused_at_load(ex_path, tmp_path, edit,
 
 def test_a_path_too_fast_is_refused(tmp_path):
     """Within every numeric bound, but 0.5 s for a 0.97 m abduction: the wrist peaks at 7 m/s."""
-    demo = synthetic.demonstration("shoulder_abduction", n_samples=200, duration=0.5, limb_length=LIMB_M)
+    demo = synthetic.demonstration(
+        "shoulder_abduction", n_samples=200, duration=0.5, limb_length=LIMB_M
+    )
     dmp = CartesianDMP.fit(demo, LIMB_M)
     with pytest.raises(ParameterError, match=r"the wrist moves at up to 7\.\d+ m/s, beyond 5 m/s"):
         plausibility.check_dmp(dmp)
@@ -87,15 +117,30 @@ def test_the_check_rollout_agrees_with_the_controllers(ex_path):
     assert reach[0] == pytest.approx(reach[1], rel=REACH_RTOL)
     assert speed[0] == pytest.approx(speed[1], rel=SPEED_RTOL)
     roll = dmp.rollout(dmp.limb_length)
-    assert reach[0] * dmp.limb_length == pytest.approx(np.max(np.linalg.norm(roll.positions, axis=1)), rel=REACH_RTOL)
+    assert reach[0] * dmp.limb_length == pytest.approx(
+        np.max(np.linalg.norm(roll.positions, axis=1)), rel=REACH_RTOL
+    )
 
 
-@given(exercise=st.sampled_from(synthetic.EXERCISES), duration=st.floats(2.0, 30.0),
-       range_deg=st.floats(15.0, 120.0), limb=st.floats(0.35, 0.9), out_and_back=st.booleans())
+@given(
+    exercise=st.sampled_from(synthetic.EXERCISES),
+    duration=st.floats(2.0, 30.0),
+    range_deg=st.floats(15.0, 120.0),
+    limb=st.floats(0.35, 0.9),
+    out_and_back=st.booleans(),
+)
 @settings(max_examples=12, deadline=None)
-def test_demonstrations_of_the_exercises_are_never_refused(exercise, duration, range_deg, limb, out_and_back):
-    demo = synthetic.demonstration(exercise, n_samples=200, duration=duration, limb_length=limb,
-                                   range_deg=range_deg, out_and_back=out_and_back)
+def test_demonstrations_of_the_exercises_are_never_refused(
+    exercise, duration, range_deg, limb, out_and_back
+):
+    demo = synthetic.demonstration(
+        exercise,
+        n_samples=200,
+        duration=duration,
+        limb_length=limb,
+        range_deg=range_deg,
+        out_and_back=out_and_back,
+    )
     plausibility.check_demonstration(demo)
     plausibility.check_dmp(CartesianDMP.fit(demo, limb))
 
@@ -103,7 +148,9 @@ def test_demonstrations_of_the_exercises_are_never_refused(exercise, duration, r
 def test_a_still_wrist_with_camera_noise_does_not_move():
     rng = np.random.default_rng(3)
     n = 150
-    positions = np.array([0.1, 0.3, -0.4]) + rng.normal(0.0, 0.003, (n, 3))  # 3 mm noise, 5 s at 30 fps
+    positions = np.array([0.1, 0.3, -0.4]) + rng.normal(
+        0.0, 0.003, (n, 3)
+    )  # 3 mm noise, 5 s at 30 fps
     still = Trajectory(np.linspace(0.0, 5.0, n), positions, np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)))
     assert still.path_length() > 0.5  # noise alone: the path length says it moves
     with pytest.raises(ParameterError, match="does not move"):
@@ -121,5 +168,7 @@ def test_forearm_rotation_alone_is_a_movement():
 
 def test_a_demonstration_shorter_than_half_a_second_is_refused():
     demo = synthetic.demonstration("elbow_flexion", n_samples=50, duration=0.2)
-    with pytest.raises(ParameterError, match=r"duration: 0\.2 s is not the duration of an exercise"):
+    with pytest.raises(
+        ParameterError, match=r"duration: 0\.2 s is not the duration of an exercise"
+    ):
         plausibility.check_demonstration(demo)

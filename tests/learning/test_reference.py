@@ -29,7 +29,12 @@ def reference_sample(path: ReferencePath, s: float) -> tuple[np.ndarray, np.ndar
     k = min(int(np.searchsorted(ks, s, side="right")) - 1, len(ks) - 2)
     h = ks[k + 1] - ks[k]
     u = (s - ks[k]) / h
-    h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+    h00, h10, h01, h11 = (
+        2 * u**3 - 3 * u**2 + 1,
+        u**3 - 2 * u**2 + u,
+        -2 * u**3 + 3 * u**2,
+        u**3 - u**2,
+    )
     pos = h00 * kp[k] + h10 * h * dp[k] + h01 * kp[k + 1] + h11 * h * dp[k + 1]
     omega = quat.to_rotvec(quat.multiply(kq[k + 1], quat.conjugate(kq[k]))) / h
     q = quat.multiply(quat.exp(0.5 * omega * (s - ks[k])), kq[k])
@@ -46,7 +51,9 @@ def test_sample_matches_the_reference_implementation(path: ReferencePath) -> Non
 
 
 def test_sample_many_equals_sample(path: ReferencePath) -> None:
-    phases = np.concatenate((np.random.default_rng(1).uniform(-0.1, 1.1, 200), path.phases[:5], [path.s_end]))
+    phases = np.concatenate(
+        (np.random.default_rng(1).uniform(-0.1, 1.1, 200), path.phases[:5], [path.s_end])
+    )
     many = path.sample_many(phases)
     for i, s in enumerate(phases):
         one = path.sample(float(s))
@@ -64,10 +71,13 @@ def test_knots_are_reproduced_exactly(path: ReferencePath) -> None:
 
 
 @settings(max_examples=30, deadline=None)
-@given(steps=st.lists(st.floats(-0.02, 0.02, allow_nan=False), min_size=5, max_size=200),
-       start=st.floats(0.02, 1.0))
-def test_any_phase_profile_traces_the_dmp_path(dmp: CartesianDMP, path: ReferencePath,
-                                               steps: list[float], start: float) -> None:
+@given(
+    steps=st.lists(st.floats(-0.02, 0.02, allow_nan=False), min_size=5, max_size=200),
+    start=st.floats(0.02, 1.0),
+)
+def test_any_phase_profile_traces_the_dmp_path(
+    dmp: CartesianDMP, path: ReferencePath, steps: list[float], start: float
+) -> None:
     """Slow, fast, stop-and-go and backwards: every pose lies on the DMP's own (time-integrated)
     path at that phase — compared with an independent RK4 rollout, not with the table."""
     phases = np.clip(start + np.cumsum(steps), path.s_end, 1.0)
@@ -81,7 +91,9 @@ def test_any_phase_profile_traces_the_dmp_path(dmp: CartesianDMP, path: Referenc
         smp = path.sample(float(s))
         row = lookup[t]
         assert np.linalg.norm(smp.position - 0.55 * row[:3]) <= PACE_POS_ATOL_M
-        assert math.degrees(float(quat.angle_between(smp.quaternion, row[6:10]))) <= PACE_ANG_ATOL_DEG
+        assert (
+            math.degrees(float(quat.angle_between(smp.quaternion, row[6:10]))) <= PACE_ANG_ATOL_DEG
+        )
 
 
 @settings(max_examples=30, deadline=None)
@@ -102,8 +114,12 @@ def test_derivatives_match_finite_differences(path: ReferencePath) -> None:
         smp = path.sample(s)
         fd = (path.sample(s + eps).position - path.sample(s - eps).position) / (2 * eps)
         np.testing.assert_allclose(smp.dp_ds, fd, rtol=FD_RTOL, atol=1e-6 * np.abs(fd).max())
-        dq = quat.multiply(path.sample(s + eps).quaternion, quat.conjugate(path.sample(s - eps).quaternion))
-        np.testing.assert_allclose(smp.omega_ds, quat.to_rotvec(dq) / (2 * eps), rtol=1e-3, atol=1e-6)
+        dq = quat.multiply(
+            path.sample(s + eps).quaternion, quat.conjugate(path.sample(s - eps).quaternion)
+        )
+        np.testing.assert_allclose(
+            smp.omega_ds, quat.to_rotvec(dq) / (2 * eps), rtol=1e-3, atol=1e-6
+        )
 
 
 def test_velocity_is_dp_ds_times_pace(dmp: CartesianDMP, path: ReferencePath) -> None:

@@ -61,7 +61,10 @@ def test_column_order_free_extra_columns_and_comments_ignored(tmp_path: Path) ->
 @pytest.mark.parametrize(
     ("mutate", "message"),
     [
-        (lambda r: r.__setitem__((5, 0), r[4, 0]), "duplicate time at sample 5 \\(counting from 0\\)"),
+        (
+            lambda r: r.__setitem__((5, 0), r[4, 0]),
+            "duplicate time at sample 5 \\(counting from 0\\)",
+        ),
         (lambda r: r.__setitem__((5, 0), r[3, 0]), "decreasing time at sample 5"),
         (lambda r: r.__setitem__((7, 2), np.nan), "NaN or inf at sample 7"),
         (lambda r: r.__setitem__((7, 5), np.inf), "NaN or inf at sample 7"),

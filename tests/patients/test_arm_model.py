@@ -38,10 +38,15 @@ def _forearm(u: np.ndarray, rotation_deg: float, elbow_deg: float) -> np.ndarray
 
 
 @settings(max_examples=200, deadline=None)
-@given(plane=st.floats(-90.0, 179.0), elevation=st.floats(10.5, 165.0), rotation=st.floats(-85.0, 85.0),
-       elbow=st.floats(MIN_FLEXION_FOR_ROTATION_DEG + 1.0, 150.0))
-def test_the_chart_inverts_everywhere_people_exercise(plane: float, elevation: float, rotation: float,
-                                                      elbow: float) -> None:
+@given(
+    plane=st.floats(-90.0, 179.0),
+    elevation=st.floats(10.5, 165.0),
+    rotation=st.floats(-85.0, 85.0),
+    elbow=st.floats(MIN_FLEXION_FOR_ROTATION_DEG + 1.0, 150.0),
+)
+def test_the_chart_inverts_everywhere_people_exercise(
+    plane: float, elevation: float, rotation: float, elbow: float
+) -> None:
     u = upper_arm_direction(plane, elevation)
     a = arm_angles(u[None], _forearm(u, rotation, elbow)[None])
     assert a.elevation[0] == pytest.approx(elevation, abs=1e-6)
@@ -63,10 +68,15 @@ def test_forward_flexion_through_90_degrees_is_smooth_where_the_euler_chain_lock
     a = arm_angles_from_joints(shoulder, elbow, wrist)
     assert np.allclose(a.elevation, flex, atol=1e-6)
     assert np.all(np.isfinite(a.axial_rotation)) and np.max(np.abs(a.axial_rotation)) < 1e-6
-    assert np.all(np.isfinite(a.forward_flexion)) and np.max(np.abs(np.diff(a.forward_flexion))) < SMOOTH_STEP_DEG
+    assert (
+        np.all(np.isfinite(a.forward_flexion))
+        and np.max(np.abs(np.diff(a.forward_flexion))) < SMOOTH_STEP_DEG
+    )
     defined = flex > 10.5
     assert np.allclose(a.plane_of_elevation[defined], 90.0, atol=1e-6)
-    old = arm_kinematics(shoulder, elbow, wrist, wrist + np.array([-1.0, 0.0, 0.0]), wrist, "right").angles_deg
+    old = arm_kinematics(
+        shoulder, elbow, wrist, wrist + np.array([-1.0, 0.0, 0.0]), wrist, "right"
+    ).angles_deg
     old_abd = old["shoulder_abduction"]
     assert np.isnan(old_abd).any(), "the Euler chain's abduction is undefined near 90° of flexion"
 
@@ -80,9 +90,13 @@ def test_hanging_arm_rotation_is_the_conventions_rotation() -> None:
     shoulder, elbow = np.zeros((rot.size, 3)), np.tile(0.3 * u, (rot.size, 1))
     wrist = elbow + 0.25 * f
     a = arm_angles_from_joints(shoulder, elbow, wrist)
-    old = arm_kinematics(shoulder, elbow, wrist, wrist + np.array([0.0, 0.0, 1.0]), wrist, "right").angles_deg
+    old = arm_kinematics(
+        shoulder, elbow, wrist, wrist + np.array([0.0, 0.0, 1.0]), wrist, "right"
+    ).angles_deg
     assert np.allclose(a.axial_rotation, old["shoulder_rotation"], atol=1e-6)
-    assert a.axial_rotation[-1] > 0 and wrist[-1, 0] > 0  # external moves the hand out (+x, right arm)
+    assert (
+        a.axial_rotation[-1] > 0 and wrist[-1, 0] > 0
+    )  # external moves the hand out (+x, right arm)
 
 
 def test_external_rotation_at_90_abduction_points_the_forearm_up() -> None:

@@ -18,7 +18,9 @@ def _phases(n: int) -> np.ndarray:
     return np.exp(-np.linspace(0.0, 4.0, n))
 
 
-def _wrist_poses(planes_deg, elevations_deg, elbow_deg: float, upper: float = UPPER, fore: float = FORE):
+def _wrist_poses(
+    planes_deg, elevations_deg, elbow_deg: float, upper: float = UPPER, fore: float = FORE
+):
     """Wrist positions (n, 3) and orientations (n, 4) of an arm with the given upper-arm chart angles,
     the elbow flexed ``elbow_deg`` in the neutral rotation; the wrist frame's x along the forearm."""
     pos, qs = [], []
@@ -40,7 +42,9 @@ def _flexion_path(top_deg: float, n: int = 200):
 
 
 @pytest.mark.parametrize("exercise", synthetic.EXERCISES)
-def test_the_papers_synthetic_exercises_fit_a_normal_arm_of_the_same_proportions(exercise: str) -> None:
+def test_the_papers_synthetic_exercises_fit_a_normal_arm_of_the_same_proportions(
+    exercise: str,
+) -> None:
     demo = synthetic.demonstration(exercise, limb_length=0.61, n_samples=300)
     upper = synthetic.UPPER_ARM_FRACTION * 0.61
     arm = PatientArm(upper_arm_m=upper, forearm_m=0.61 - upper)
@@ -56,7 +60,9 @@ def test_forward_flexion_past_90_is_feasible_for_a_normal_arm_and_has_no_nan() -
     assert np.all(np.isfinite(f.angles.elevation)) and np.all(np.isfinite(f.angles.axial_rotation))
 
 
-def test_a_150_degree_flexion_is_refused_for_a_patient_limited_to_90_naming_phase_and_joint() -> None:
+def test_a_150_degree_flexion_is_refused_for_a_patient_limited_to_90_naming_phase_and_joint() -> (
+    None
+):
     pos, q = _flexion_path(145.0)
     patient = PatientArm(UPPER, FORE, rom=RangeOfMotion().with_limits(forward_flexion=90))
     with pytest.raises(InfeasiblePathError) as err:
@@ -79,7 +85,9 @@ def test_a_path_beyond_the_patients_reach_is_refused_by_how_much() -> None:
 
 
 def test_a_path_from_other_proportions_puts_the_elbow_in_the_air() -> None:
-    pos, q = _wrist_poses(np.full(50, 90.0), np.linspace(10.0, 80.0, 50), 90.0, upper=0.20, fore=0.36)
+    pos, q = _wrist_poses(
+        np.full(50, 90.0), np.linspace(10.0, 80.0, 50), 90.0, upper=0.20, fore=0.36
+    )
     f = assess(_phases(50), pos, q, PatientArm(0.31, 0.25))
     assert not f.ok and "elbow" in f.problems[0] and "upper arm" in f.problems[0]
 

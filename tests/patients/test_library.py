@@ -18,7 +18,9 @@ READBACK_DEG = 1e-6
 def test_the_library_has_the_papers_three_and_at_least_ten() -> None:
     assert {"elbow_flexion", "shoulder_rotation", "shoulder_abduction"} <= set(library.NAMES)
     assert len(library.NAMES) >= 10
-    with pytest.raises(ParameterError, match="unknown exercise 'jumping_jack'; expected one of elbow_flexion"):
+    with pytest.raises(
+        ParameterError, match="unknown exercise 'jumping_jack'; expected one of elbow_flexion"
+    ):
         library.exercise("jumping_jack")
 
 
@@ -27,7 +29,9 @@ def test_every_exercise_is_inside_normal_adult_rom_and_reads_back(name: str) -> 
     ex = library.exercise(name)
     t = np.linspace(0.0, 6.0, 301)
     poses = ex.poses(t, 6.0, 2)
-    assert np.allclose(poses[0], poses[-1], atol=1e-6) and np.allclose(poses[0], ex.keyposes[0].as_array())
+    assert np.allclose(poses[0], poses[-1], atol=1e-6) and np.allclose(
+        poses[0], ex.keyposes[0].as_array()
+    )
     assert np.max(np.abs(np.diff(poses, axis=0))) < 5.0  # [deg] per 20 ms: no jumps
     elbow, wrist, _ = library.arm_frames(poses, 0.30, 0.25)
     a = arm_angles_from_joints(np.zeros_like(elbow), elbow, wrist)

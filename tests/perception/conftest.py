@@ -140,8 +140,10 @@ def find_real_person_photos() -> dict[str, np.ndarray]:
         photos["cameraman"] = np.ascontiguousarray(np.repeat(gray[:, :, None], 3, axis=2))
     except Exception:  # noqa: BLE001, S110 - absent or broken package: no photo from it
         pass
-    for candidate in (Path("/usr/share/opencv4/samples/data/messi5.jpg"),
-                      Path("/usr/share/doc/opencv-doc/examples/data/messi5.jpg")):
+    for candidate in (
+        Path("/usr/share/opencv4/samples/data/messi5.jpg"),
+        Path("/usr/share/doc/opencv-doc/examples/data/messi5.jpg"),
+    ):
         if candidate.is_file():
             import cv2
 

@@ -24,8 +24,16 @@ class OraclePose:
 
     name = "oracle"
 
-    def __init__(self, gt: object, noise_px: float = 0.0, seed: int = 0, drop: set[int] | None = None) -> None:
-        self.gt, self.noise, self.rng, self.i, self.drop = gt, noise_px, np.random.default_rng(seed), 0, drop or set()
+    def __init__(
+        self, gt: object, noise_px: float = 0.0, seed: int = 0, drop: set[int] | None = None
+    ) -> None:
+        self.gt, self.noise, self.rng, self.i, self.drop = (
+            gt,
+            noise_px,
+            np.random.default_rng(seed),
+            0,
+            drop or set(),
+        )
 
     def detect(self, color: NDArray[np.uint8]) -> list[Person2D]:
         i = self.i
@@ -33,7 +41,9 @@ class OraclePose:
         if i in self.drop:
             return []
         px = self.gt.keypoints_pixel  # type: ignore[attr-defined]
-        uv = np.array([px[n][i] if n in px else [np.nan, np.nan] for n in BODY_KEYPOINTS], dtype=float)
+        uv = np.array(
+            [px[n][i] if n in px else [np.nan, np.nan] for n in BODY_KEYPOINTS], dtype=float
+        )
         uv = uv + self.rng.normal(0.0, self.noise, uv.shape) if self.noise else uv
         conf = np.where(np.isfinite(uv[:, 0]), 0.99, 0.0)
         return [Person2D(uv=np.nan_to_num(uv, nan=-1e6), confidence=conf)]
@@ -75,21 +85,38 @@ def oracle_observations(path: Path, noise_px: float = 1.0, **config: object):  #
 
     gt = load_ground_truth(path)
     with open_recording(path) as reader:
-        obs = observe(reader, OraclePose(gt, noise_px), OracleHands(gt, noise_px), gt.arm,
-                      replace(ObserveParams(hand_rate_hz=0), **config))
+        obs = observe(
+            reader,
+            OraclePose(gt, noise_px),
+            OracleHands(gt, noise_px),
+            gt.arm,
+            replace(ObserveParams(hand_rate_hz=0), **config),
+        )
     return obs, gt
 
 
-def oracle_result(path: Path, noise_px: float = 1.0, body_frame: str = "first", shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
-                  wrist_from_hand: bool = False, trunk_yaw: str = "chest", **config: object):
+def oracle_result(
+    path: Path,
+    noise_px: float = 1.0,
+    body_frame: str = "first",
+    shoulder: str = "keypoint",  # type: ignore[no-untyped-def]
+    wrist_from_hand: bool = False,
+    trunk_yaw: str = "chest",
+    **config: object,
+):
     """:class:`PerceptionResult` of a synthetic recording with the oracle detectors (``shoulder``,
     ``wrist_from_hand``, ``trunk_yaw``: the :class:`PerceptionConfig` choices; ``config``:
     ObserveParams fields)."""
     from rehablfd.perception.pipeline import PerceptionConfig, result_from
 
     obs, gt = oracle_observations(path, noise_px, **config)
-    cfg = PerceptionConfig(arm=gt.arm, body_frame=body_frame, shoulder=shoulder, wrist_from_hand=wrist_from_hand,
-                           trunk_yaw=trunk_yaw)
+    cfg = PerceptionConfig(
+        arm=gt.arm,
+        body_frame=body_frame,
+        shoulder=shoulder,
+        wrist_from_hand=wrist_from_hand,
+        trunk_yaw=trunk_yaw,
+    )
     return result_from(obs, cfg), gt
 
 

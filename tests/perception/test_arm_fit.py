@@ -41,8 +41,16 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def _visible_cylinder(p0: np.ndarray, u: np.ndarray, length: float, r_a: float, r_b: float, n: int,
-                      noise_m: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _visible_cylinder(
+    p0: np.ndarray,
+    u: np.ndarray,
+    length: float,
+    r_a: float,
+    r_b: float,
+    n: int,
+    noise_m: float,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
     """Points on the camera-facing half of a (truncated-cone) segment from p0 along u, with noise
     along each point's viewing ray; returns (points, fractions along the segment)."""
     e2 = _unit(np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0]))
@@ -79,10 +87,16 @@ def test_exact_half_cylinder_gives_the_axis() -> None:
 
 
 @settings(max_examples=40, deadline=None)
-@given(theta=st.floats(30.0, 150.0), phi=st.floats(0.0, 360.0), radius=st.floats(0.02, 0.06),
-       depth=st.floats(1.0, 2.5), seed=st.integers(0, 10_000))
-def test_axis_recovered_for_any_orientation_off_the_ray(theta: float, phi: float, radius: float, depth: float,
-                                                          seed: int) -> None:
+@given(
+    theta=st.floats(30.0, 150.0),
+    phi=st.floats(0.0, 360.0),
+    radius=st.floats(0.02, 0.06),
+    depth=st.floats(1.0, 2.5),
+    seed=st.integers(0, 10_000),
+)
+def test_axis_recovered_for_any_orientation_off_the_ray(
+    theta: float, phi: float, radius: float, depth: float, seed: int
+) -> None:
     """Any orientation at least 30 deg off the viewing ray (nearer, the camera sees the segment's end)."""
     rng = np.random.default_rng(seed)
     p0 = np.array([0.05, 0.0, depth])
@@ -134,7 +148,13 @@ def test_analytic_jacobian_matches_finite_differences() -> None:
     e2, e3 = _normal_basis(u)
     jac = _jacobian(nrm, along, r, e2, e3, fit_radius=True)
     h = 1e-7
-    steps = [(h * e2, u, s), (h * e3, u, s), (0.0, _unit(u + h * e2), s), (0.0, _unit(u + h * e3), s), (0.0, u, s + h)]
+    steps = [
+        (h * e2, u, s),
+        (h * e3, u, s),
+        (0.0, _unit(u + h * e2), s),
+        (0.0, _unit(u + h * e3), s),
+        (0.0, u, s + h),
+    ]
     for k, (dp, uk, sk) in enumerate(steps):
         fd = (_residuals(q, r, p + dp, uk, sk)[0] - e0) / h
         np.testing.assert_allclose(jac[:, k], fd, atol=JACOBIAN_ATOL)
@@ -149,7 +169,9 @@ def test_degenerate_input_is_a_clear_fallback() -> None:
     assert not collinear.ok and "line" in collinear.reason
     # a 3 cm patch of a cylinder's surface (a segment seen end-on shows no more): its axis'
     # direction is not determined, the fit says so
-    pts, _ = _visible_cylinder(np.array([0.0, 0.0, 2.0]), np.array([0.0, 1.0, 0.0]), 0.03, 0.04, 0.04, 300, 0.0, rng)
+    pts, _ = _visible_cylinder(
+        np.array([0.0, 0.0, 2.0]), np.array([0.0, 1.0, 0.0]), 0.03, 0.04, 0.04, 300, 0.0, rng
+    )
     end_on = fit_segment_axis(pts, 0.04)
     assert not end_on.ok and "ill-conditioned" in end_on.reason
     nan_rows = np.vstack([line, np.full((5, 3), np.nan)])
@@ -178,11 +200,17 @@ def test_bad_arguments_are_named_errors() -> None:
 # segmentation from a depth image
 
 
-def _render(caps: list[tuple[np.ndarray, np.ndarray, float]], wall_m: float = 3.0,
-            noise_m: float = 0.0, seed: int = 0) -> np.ndarray:
+def _render(
+    caps: list[tuple[np.ndarray, np.ndarray, float]],
+    wall_m: float = 3.0,
+    noise_m: float = 0.0,
+    seed: int = 0,
+) -> np.ndarray:
     """Depth image [m] (along z) of capsules (a, b, r) in front of a wall, ray-cast exactly."""
-    vv, uu = np.mgrid[0:K.height, 0:K.width]
-    d = np.stack([(uu - K.cx) / K.fx, (vv - K.cy) / K.fy, np.ones(uu.shape)], axis=-1).reshape(-1, 3)
+    vv, uu = np.mgrid[0 : K.height, 0 : K.width]
+    d = np.stack([(uu - K.cx) / K.fx, (vv - K.cy) / K.fy, np.ones(uu.shape)], axis=-1).reshape(
+        -1, 3
+    )
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     t = np.full(len(d), np.inf)
     for a, b, r in caps:
@@ -212,14 +240,23 @@ def _surface_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray, r: float
 def test_segment_points_are_the_limbs_surface_and_give_its_axis() -> None:
     depth = _render([(S, E, R_UPPER), (E, W, 0.04)])
     for given_depth in (None, (float(S[2] - R_UPPER), float(E[2] - R_UPPER))):
-        sp = segment_points(depth, K, K.project(S), K.project(E), R_UPPER, surface_depth_m=given_depth,
-                            exclude=[(K.project(E), K.project(W))])
+        sp = segment_points(
+            depth,
+            K,
+            K.project(S),
+            K.project(E),
+            R_UPPER,
+            surface_depth_m=given_depth,
+            exclude=[(K.project(E), K.project(W))],
+        )
         assert sp.reason == "" and sp.n >= 100
         assert np.all(_surface_distance(sp.points, S, E, R_UPPER) < ON_SURFACE_M)
         assert np.all((sp.fraction >= 0.2) & (sp.fraction <= 0.8))
         fit = fit_segment_axis(sp.points, R_UPPER, direction0=E - S)
         ang, off = _axis_errors(fit, S, _unit(E - S))
-        assert fit.ok and ang < EXACT_DIR_DEG * 1000 and off < 0.002  # 1 deg, 2 mm: pixel quantisation
+        assert (
+            fit.ok and ang < EXACT_DIR_DEG * 1000 and off < 0.002
+        )  # 1 deg, 2 mm: pixel quantisation
 
 
 def test_segment_points_with_pixels_off_and_depth_noise_and_a_trunk_behind() -> None:
@@ -227,8 +264,9 @@ def test_segment_points_with_pixels_off_and_depth_noise_and_a_trunk_behind() -> 
     trunk = (S + [-0.2, 0.0, 0.17], S + [-0.2, 0.5, 0.17], 0.12)
     depth = _render([(S, E, R_UPPER), (E, W, 0.04), trunk], noise_m=0.008, seed=2)
     uv_e = K.project(E) + [9.0, -8.0]  # the network's elbow pixel, off
-    sp = segment_points(depth, K, K.project(S) + [-6.0, 5.0], uv_e, R_UPPER,
-                        exclude=[(uv_e, K.project(W))])
+    sp = segment_points(
+        depth, K, K.project(S) + [-6.0, 5.0], uv_e, R_UPPER, exclude=[(uv_e, K.project(W))]
+    )
     fit = fit_segment_axis(sp.points, R_UPPER, direction0=E - S)
     ang, off = _axis_errors(fit, S, _unit(E - S))
     assert fit.ok, fit.reason
@@ -241,7 +279,9 @@ def test_segment_points_degenerate_input() -> None:
     assert nan_px.n == 0 and "not finite" in nan_px.reason
     outside = segment_points(depth, K, (-500.0, -500.0), (-400.0, -450.0), R_UPPER)
     assert outside.n == 0 and outside.reason
-    no_depth = segment_points(np.zeros((K.height, K.width), np.float32), K, K.project(S), K.project(E), R_UPPER)
+    no_depth = segment_points(
+        np.zeros((K.height, K.width), np.float32), K, K.project(S), K.project(E), R_UPPER
+    )
     assert no_depth.n == 0 and "depth" in no_depth.reason
     # the forearm pointing straight at the camera: only its end is seen, the fit says so
     w_on_ray = E - 0.25 * _unit(E)
@@ -254,20 +294,32 @@ def test_segment_points_degenerate_input() -> None:
 def test_fit_arm_axes_on_a_ray_cast_arm() -> None:
     """Upper arm and tapering forearm (the model's own radii: what it assumes), exact pixels."""
     steps = np.linspace(0.0, 1.0, 9)  # the cone as 8 short capsules
-    fore = [(E + a * (W - E), E + b * (W - E), float(taper(0.5 * (a + b), 0.040, 0.024))) for a, b in itertools.pairwise(steps)]
+    fore = [
+        (E + a * (W - E), E + b * (W - E), float(taper(0.5 * (a + b), 0.040, 0.024)))
+        for a, b in itertools.pairwise(steps)
+    ]
     depth = _render([(S, E, R_UPPER), *fore], noise_m=0.005, seed=3)
-    upper, forearm = fit_arm_axes(depth, K, K.project(S), K.project(E), K.project(W), guess=(S, E, W))
+    upper, forearm = fit_arm_axes(
+        depth, K, K.project(S), K.project(E), K.project(W), guess=(S, E, W)
+    )
     assert upper.ok and forearm.ok, (upper.reason, forearm.reason)
     for fit, (a, b) in ((upper, (S, E)), (forearm, (E, W))):
         ang, off = _axis_errors(fit, a, _unit(b - a))
         assert ang < NOISY_DIR_DEG and off < NOISY_AXIS_M
         assert float(fit.direction @ (b - a)) > 0  # shoulder -> elbow, elbow -> wrist
-    packed = pack_axes([upper, forearm, AxisFit(False, "x", *[np.full(3, np.nan)] * 2, *[np.nan] * 2, 0, 0,
-                                                 np.nan, np.nan)])
+    packed = pack_axes(
+        [
+            upper,
+            forearm,
+            AxisFit(False, "x", *[np.full(3, np.nan)] * 2, *[np.nan] * 2, 0, 0, np.nan, np.nan),
+        ]
+    )
     assert packed.shape == (3, 6) and np.isnan(packed[2]).all()
     np.testing.assert_allclose(packed[0, 3:], upper.direction)
     # the forearm pointing straight at the camera: its fit says why it has none, the upper arm's stands
     w_on_ray = E - 0.25 * _unit(E)
     depth2 = _render([(S, E, R_UPPER), (E, w_on_ray, 0.04)], noise_m=0.005, seed=4)
-    upper2, fore2 = fit_arm_axes(depth2, K, K.project(S), K.project(E), K.project(w_on_ray) + [0.5, 0.5])
+    upper2, fore2 = fit_arm_axes(
+        depth2, K, K.project(S), K.project(E), K.project(w_on_ray) + [0.5, 0.5]
+    )
     assert upper2.ok and not fore2.ok and fore2.reason

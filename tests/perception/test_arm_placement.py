@@ -36,7 +36,12 @@ def test_capsule_entry_across_along_and_oblique() -> None:
     along = capsule_entry(d, np.array([[0.0, 0.0, 2.0]]), np.array([[0.0, 0.0, 1.8]]), 0.05)
     across = capsule_entry(d, np.array([[-0.1, 0.0, 2.0]]), np.array([[0.1, 0.0, 2.0]]), 0.05)
     th = np.radians(45.0)
-    oblique = capsule_entry(d, np.array([[0.0, 0.0, 2.0]]), np.array([[0.2 * np.sin(th), 0.0, 2.0 - 0.2 * np.cos(th)]]), 0.05)
+    oblique = capsule_entry(
+        d,
+        np.array([[0.0, 0.0, 2.0]]),
+        np.array([[0.2 * np.sin(th), 0.0, 2.0 - 0.2 * np.cos(th)]]),
+        0.05,
+    )
     miss = capsule_entry(d, np.array([[0.5, 0.0, 2.0]]), np.array([[0.6, 0.0, 2.0]]), 0.05)
     assert along[0] == pytest.approx(1.75, abs=EXACT_M)  # the far end's cap, towards the camera
     assert across[0] == pytest.approx(1.95, abs=EXACT_M)  # the radius
@@ -63,7 +68,9 @@ def _palm_offset_by_marching(elbow, wrist, index_mcp, pinky_mcp, palm: PalmPlate
 
 @given(st.floats(0.0, np.pi), st.floats(0.0, 2.0 * np.pi), st.floats(0.0, 2.0 * np.pi))
 @settings(max_examples=60, deadline=None)
-def test_palm_offset_matches_a_ray_march_for_any_hand_orientation(polar: float, azimuth: float, roll: float) -> None:
+def test_palm_offset_matches_a_ray_march_for_any_hand_orientation(
+    polar: float, azimuth: float, roll: float
+) -> None:
     # the forearm (elbow -> wrist) in any direction, the knuckle line rolled about it
     palm = PalmPlate()
     wrist = np.array([0.05, -0.1, 1.8])
@@ -74,17 +81,32 @@ def test_palm_offset_matches_a_ray_march_for_any_hand_orientation(polar: float, 
     elbow = wrist - 0.25 * f
     index_mcp, pinky_mcp = wrist + 0.09 * f - 0.03 * across, wrist + 0.09 * f + 0.03 * across
     got = palm_offset(elbow[None], wrist[None], index_mcp[None], pinky_mcp[None], palm)[0]
-    assert got == pytest.approx(_palm_offset_by_marching(elbow, wrist, index_mcp, pinky_mcp, palm), abs=2e-4)  # [m]
-    assert 0.0 <= got <= np.sqrt(palm.length**2 + 4 * palm.half_width**2 + 4 * palm.half_thickness**2) + 1e-9
+    assert got == pytest.approx(
+        _palm_offset_by_marching(elbow, wrist, index_mcp, pinky_mcp, palm), abs=2e-4
+    )  # [m]
+    assert (
+        0.0
+        <= got
+        <= np.sqrt(palm.length**2 + 4 * palm.half_width**2 + 4 * palm.half_thickness**2) + 1e-9
+    )
 
 
 def test_palm_offset_towards_away_and_without_knuckles() -> None:
-    wrist, towards = np.array([[0.0, 0.0, 2.0]]), np.array([[0.0, 0.0, 2.25]])  # forearm points at the camera
+    wrist, towards = (
+        np.array([[0.0, 0.0, 2.0]]),
+        np.array([[0.0, 0.0, 2.25]]),
+    )  # forearm points at the camera
     idx, pky = np.array([[-0.03, 0.0, 1.91]]), np.array([[0.03, 0.0, 1.91]])
-    assert palm_offset(towards, wrist, idx, pky)[0] == pytest.approx(0.09, abs=1e-9)  # the palm's length [m]
+    assert palm_offset(towards, wrist, idx, pky)[0] == pytest.approx(
+        0.09, abs=1e-9
+    )  # the palm's length [m]
     away = np.array([[0.0, 0.0, 1.75]])
-    assert palm_offset(away, wrist, idx + [0, 0, 0.18], pky + [0, 0, 0.18])[0] == 0.0  # the palm behind the wrist
-    assert np.isnan(palm_offset(towards, wrist, np.full((1, 3), np.nan), pky)[0])  # knuckles not seen
+    assert (
+        palm_offset(away, wrist, idx + [0, 0, 0.18], pky + [0, 0, 0.18])[0] == 0.0
+    )  # the palm behind the wrist
+    assert np.isnan(
+        palm_offset(towards, wrist, np.full((1, 3), np.nan), pky)[0]
+    )  # knuckles not seen
 
 
 def test_joint_offsets_follow_the_forearm_orientation() -> None:
@@ -93,7 +115,9 @@ def test_joint_offsets_follow_the_forearm_orientation() -> None:
     w_across = e + [0.25, 0.0, 0.0]  # forearm sideways, across the ray
     w_towards = e - 0.25 * e / np.linalg.norm(e)  # forearm pointing straight at the camera
     oe, ow = joint_offsets(s, e, w_across, CAPS)
-    assert ow[0] == pytest.approx(CAPS.wrist, abs=1e-3)  # the distal forearm's radius (1 mm: ray not quite normal)
+    assert ow[0] == pytest.approx(
+        CAPS.wrist, abs=1e-3
+    )  # the distal forearm's radius (1 mm: ray not quite normal)
     assert oe[0] == pytest.approx(CAPS.upper_arm, abs=2e-3)
     oe2, ow2 = joint_offsets(s, e, w_towards, CAPS)
     # the ray through the elbow runs down the forearm and the hand: it meets the hand's front
@@ -120,7 +144,7 @@ def test_ray_solve_recovers_occluded_frames_from_the_bone_length() -> None:
     hidden = np.zeros(len(t), bool)
     hidden[15:25] = True  # the hand in front: 12 cm too near
     r = np.linalg.norm(reading, axis=1, keepdims=True)
-    reading[hidden] *= ((r[hidden] - 0.12) / r[hidden])
+    reading[hidden] *= (r[hidden] - 0.12) / r[hidden]
     solved, inlier, _ = solve_on_rays(parent, reading, t, 0.25, RaySolve(), occluded=hidden)
     err = np.linalg.norm(solved - child, axis=1)
     assert err[hidden].max() <= RAY_SOLVE_TOL_M
@@ -163,7 +187,9 @@ def test_fuse_hand_wrist_gates_averages_and_bridges() -> None:
     fused, used = fuse_hand_wrist(t, body, hand, uv_b, uv_h, uv_e, HandWristFusion(hand_weight=0.5))
     assert used.tolist() == [i not in (4, 7) for i in range(n)]
     np.testing.assert_allclose(fused[used], body[used] + [0.0, 0.02, 0.0], atol=EXACT_M)
-    np.testing.assert_allclose(fused[[4, 7]], body[[4, 7]] + [0.0, 0.02, 0.0], atol=EXACT_M)  # bridged
+    np.testing.assert_allclose(
+        fused[[4, 7]], body[[4, 7]] + [0.0, 0.02, 0.0], atol=EXACT_M
+    )  # bridged
     body_gap = body.copy()
     body_gap[2] = np.nan  # the body model lost the wrist, the hand did not: no jump
     gap, _ = fuse_hand_wrist(t, body_gap, hand, uv_b, uv_h, uv_e, HandWristFusion(hand_weight=0.5))
@@ -181,8 +207,8 @@ def test_refine_wrist_from_the_knuckle_bridges_short_losses_only() -> None:
     true_wrist = elbow + [0.0, 0.25, 0.0]
     knuckle = true_wrist + [0.0, WRIST_TO_MCP3_M, 0.0]
     body = true_wrist - [0.0, 0.02, 0.0]
-    knuckle[5:8] = np.nan     # 0.3 s without the hand: bridged
-    knuckle[15:] = np.nan     # the hand gone for good: kept 0.5 s, then the body model's wrist
+    knuckle[5:8] = np.nan  # 0.3 s without the hand: bridged
+    knuckle[15:] = np.nan  # the hand gone for good: kept 0.5 s, then the body model's wrist
     out, used = refine_wrist(t, body, elbow, knuckle)
     assert used == 12
     np.testing.assert_allclose(out[:20], true_wrist[:20], atol=EXACT_M)
@@ -201,15 +227,23 @@ def test_ray_solve_takes_a_hidden_joints_range_from_a_limb_axis() -> None:
     # the axis through parent and child, 2 mm off (a fit's error)
     u = (child - parent) / np.linalg.norm(child - parent, axis=1, keepdims=True)
     axis = ((parent + [0.002, 0.0, 0.0], u),)
-    with_axis, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=axis)
+    with_axis, _, _ = solve_on_rays(
+        parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=axis
+    )
     assert np.linalg.norm(with_axis - child, axis=1).max() <= RAY_SOLVE_TOL_M
     without, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0)
-    assert np.linalg.norm(without - child, axis=1).max() > 3 * RAY_SOLVE_TOL_M  # what the axis fixes
+    assert (
+        np.linalg.norm(without - child, axis=1).max() > 3 * RAY_SOLVE_TOL_M
+    )  # what the axis fixes
     far = ((parent + [1.0, 0.0, 0.0], u),)
-    with_far, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=far)
+    with_far, _, _ = solve_on_rays(
+        parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=far
+    )
     np.testing.assert_allclose(with_far, without, atol=EXACT_M)
     nan_axis = ((np.full((n, 3), np.nan), u),)
-    with_nan, _, _ = solve_on_rays(parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=nan_axis)
+    with_nan, _, _ = solve_on_rays(
+        parent, reading, t, 0.26, RaySolve(), hidden, focal_px=615.0, axes=nan_axis
+    )
     np.testing.assert_allclose(with_nan, without, atol=EXACT_M)
 
 

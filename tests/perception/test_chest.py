@@ -30,11 +30,15 @@ def _rot(yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
     return base @ rot_z(np.radians(yaw_deg)) @ rot_x(np.radians(pitch_deg))
 
 
-def _plane_depth(r: np.ndarray, centre: np.ndarray, noise_m: float = 0.0, seed: int = 0) -> np.ndarray:
+def _plane_depth(
+    r: np.ndarray, centre: np.ndarray, noise_m: float = 0.0, seed: int = 0
+) -> np.ndarray:
     """Depth image of the plane through ``centre`` with normal = the body's y (the chest)."""
     n = r[:, 1]
     u, v = np.meshgrid(np.arange(INTR.width), np.arange(INTR.height))
-    d = np.stack(((u - INTR.cx) / INTR.fx, (v - INTR.cy) / INTR.fy, np.ones_like(u, dtype=float)), axis=-1)
+    d = np.stack(
+        ((u - INTR.cx) / INTR.fx, (v - INTR.cy) / INTR.fy, np.ones_like(u, dtype=float)), axis=-1
+    )
     z = (centre @ n) / (d @ n)  # ray t d with (t d - c) . n = 0, depth = t (d_z = 1)
     z = z + np.random.default_rng(seed).normal(0.0, noise_m, z.shape)
     return np.where(z > 0, z, 0.0).astype(np.float32)
@@ -47,19 +51,29 @@ def _project(p: np.ndarray) -> np.ndarray:
 def _quad(r: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """Pixels of the left / right shoulder and right / left hip on the chest plane."""
     x, z = r[:, 0], r[:, 2]
-    corners = [centre - 0.18 * x + 0.25 * z, centre + 0.18 * x + 0.25 * z,
-               centre + 0.15 * x - 0.25 * z, centre - 0.15 * x - 0.25 * z]
+    corners = [
+        centre - 0.18 * x + 0.25 * z,
+        centre + 0.18 * x + 0.25 * z,
+        centre + 0.15 * x - 0.25 * z,
+        centre - 0.15 * x - 0.25 * z,
+    ]
     return np.array([_project(c) for c in corners])
 
 
 @given(st.floats(-30.0, 30.0), st.floats(-10.0, 10.0), st.floats(-25.0, 25.0))
 @settings(max_examples=30, deadline=None)
-def test_the_chest_plane_gives_the_trunks_yaw_whatever_the_keypoints_yaw(yaw: float, pitch: float, kp_error: float) -> None:
+def test_the_chest_plane_gives_the_trunks_yaw_whatever_the_keypoints_yaw(
+    yaw: float, pitch: float, kp_error: float
+) -> None:
     truth = _rot(yaw, pitch)
     centre = np.array([0.05, 0.1, 1.8])
     # the first window: 8 frames (0.5 s at 15 fps), each with its own 8 mm depth noise
-    frames = [chest_points(_plane_depth(truth, centre, noise_m=0.008, seed=k), INTR, _quad(truth, centre), (), 1.8)
-              for k in range(8)]
+    frames = [
+        chest_points(
+            _plane_depth(truth, centre, noise_m=0.008, seed=k), INTR, _quad(truth, centre), (), 1.8
+        )
+        for k in range(8)
+    ]
     assert all(len(f) == ChestParams().max_points for f in frames)
     normal, share = fit_plane(np.concatenate(frames))
     assert share > 0.9
@@ -79,7 +93,10 @@ def test_the_arms_pixels_are_cut_out_and_an_arm_in_front_does_not_tilt_the_plane
     depth = _plane_depth(truth, centre)
     quad = _quad(truth, centre)
     # a forearm 15 cm in front of the chest across its middle (rotation exercises start so)
-    a, b = _project(centre + 0.12 * truth[:, 0] + 0.15 * truth[:, 1]), _project(centre - 0.1 * truth[:, 0] + 0.15 * truth[:, 1])
+    a, b = (
+        _project(centre + 0.12 * truth[:, 0] + 0.15 * truth[:, 1]),
+        _project(centre - 0.1 * truth[:, 0] + 0.15 * truth[:, 1]),
+    )
     u, v = np.meshgrid(np.arange(INTR.width), np.arange(INTR.height))
     pix = np.stack((u, v), axis=-1).reshape(-1, 2).astype(float)
     t = np.clip((pix - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)

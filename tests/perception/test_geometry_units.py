@@ -35,6 +35,7 @@ INTR = Intrinsics(640, 480, 615.0, 615.0, 319.5, 239.5)
 
 # --- depth lifting ---------------------------------------------------------------------------
 
+
 def test_sample_depth_takes_the_front_surface_at_a_silhouette_edge() -> None:
     depth = np.full((40, 40), 3.0, dtype=np.float32)  # wall
     depth[:, :20] = 2.0  # the arm covers the left half
@@ -65,6 +66,7 @@ def test_lift_pushes_the_point_behind_the_surface_along_its_ray() -> None:
 
 # --- gaps --------------------------------------------------------------------------------------
 
+
 def test_short_gap_is_bridged_and_flagged_long_gap_names_the_frames() -> None:
     t = np.arange(30) / 15.0
     x = np.column_stack((np.sin(t), np.cos(t), t))
@@ -89,6 +91,7 @@ def test_leading_and_trailing_gaps_are_not_invented() -> None:
 
 
 # --- smoothing ---------------------------------------------------------------------------------
+
 
 def test_zero_phase_filter_has_no_lag_and_removes_noise() -> None:
     fps = 30.0
@@ -116,6 +119,7 @@ def test_quaternion_smoothing_is_unit_and_ignores_sign_flips(seed: int) -> None:
 
 
 # --- body frame --------------------------------------------------------------------------------
+
 
 def _facing_camera(yaw_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Shoulders and right hip of a person 2 m in front of the camera, trunk turned by yaw."""
@@ -157,22 +161,31 @@ def test_first_frame_orientation_is_kept_per_frame_follows() -> None:
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.floats(-0.1, 0.1), st.floats(-0.1, 0.1), st.floats(-15.0, 15.0), st.integers(0, 2), st.integers(0, 10**6))
+@given(
+    st.floats(-0.1, 0.1),
+    st.floats(-0.1, 0.1),
+    st.floats(-15.0, 15.0),
+    st.integers(0, 2),
+    st.integers(0, 10**6),
+)
 def test_trunk_anchored_shoulder_rides_with_the_trunk_not_with_its_keypoint(
-        dx: float, dz: float, turn_deg: float, bad_carrier: int, seed: int) -> None:
+    dx: float, dz: float, turn_deg: float, bad_carrier: int, seed: int
+) -> None:
     """A rigid trunk that shifts and turns after a still start: the anchored shoulder is the true
     one in every frame although its keypoint wanders off after the start (the arm pulling it) and
     one of the three carriers is 6 cm off in the second half (hidden, misread)."""
     rng = np.random.default_rng(seed)
     n, m = 40, 8
-    local = np.array([[0.18, 0.0, 0.0], [-0.18, 0.0, 0.0], [-0.1, 0.0, -0.5], [0.1, 0.0, -0.5]])  # R sh, L sh, hips
+    local = np.array(
+        [[0.18, 0.0, 0.0], [-0.18, 0.0, 0.0], [-0.1, 0.0, -0.5], [0.1, 0.0, -0.5]]
+    )  # R sh, L sh, hips
     frac = np.clip((np.arange(n) - m) / (n - m), 0.0, 1.0)
     poses = [(rot_z(np.radians(turn_deg * f)), np.array([dx * f, 0.0, 2.0 + dz * f])) for f in frac]
-    pts = np.stack([[r @ p + t for p in local] for r, t in poses])             # (n, 4, 3) camera frame
+    pts = np.stack([[r @ p + t for p in local] for r, t in poses])  # (n, 4, 3) camera frame
     truth = pts[:, 0].copy()
     keypoint = truth + np.where(np.arange(n)[:, None] >= m, rng.normal(0.0, 0.03, (n, 3)), 0.0)
     carriers = pts[:, 1:].copy()
-    carriers[n // 2:, bad_carrier] += [0.0, 0.06, 0.0]
+    carriers[n // 2 :, bad_carrier] += [0.0, 0.06, 0.0]
     rotations = np.stack([r for r, _ in poses])
     got = trunk_anchored_origin(keypoint, carriers, rotations, first_window=m)
     np.testing.assert_allclose(got, truth, atol=POS_ATOL_M)
@@ -181,7 +194,9 @@ def test_trunk_anchored_shoulder_rides_with_the_trunk_not_with_its_keypoint(
 def test_trunk_anchored_shoulder_needs_the_start_seen() -> None:
     carriers = np.full((5, 3, 3), np.nan)
     with pytest.raises(RehabError, match="first 2 frames"):
-        trunk_anchored_origin(np.zeros((5, 3)), carriers, np.repeat(np.eye(3)[None], 5, axis=0), first_window=2)
+        trunk_anchored_origin(
+            np.zeros((5, 3)), carriers, np.repeat(np.eye(3)[None], 5, axis=0), first_window=2
+        )
 
 
 def test_degenerate_trunk_names_the_frames() -> None:
@@ -192,22 +207,37 @@ def test_degenerate_trunk_names_the_frames() -> None:
 
 # --- limbs -------------------------------------------------------------------------------------
 
+
 def test_joint_angles_and_wrist_frame_match_the_synthetic_ground_truth() -> None:
     synth = pytest.importorskip("rehablfd.sim.bodies.skeleton")
     gt = pytest.importorskip("rehablfd.sim.cameras.recording.ground_truth")
     rng = np.random.default_rng(3)
     for side in ("right", "left"):
         for _ in range(20):
-            angles = synth.ArmAngles(*np.radians(
-                [rng.uniform(0, 90), rng.uniform(-30, 60), rng.uniform(-60, 60), rng.uniform(0, 140), rng.uniform(-80, 80)]))
+            angles = synth.ArmAngles(
+                *np.radians(
+                    [
+                        rng.uniform(0, 90),
+                        rng.uniform(-30, 60),
+                        rng.uniform(-60, 60),
+                        rng.uniform(0, 140),
+                        rng.uniform(-80, 80),
+                    ]
+                )
+            )
             p = synth.arm_points(synth.BodyShape(), angles, side)
             kin = arm_kinematics(p.shoulder, p.elbow, p.wrist, p.index_mcp, p.pinky_mcp, side)
             ref = gt.joint_angles_deg(p.shoulder, p.elbow, p.wrist, p.index_mcp, p.pinky_mcp, side)
             assert set(kin.angles_deg) <= set(ref)  # the ground truth adds the arm model's angles
             for name in kin.angles_deg:
-                np.testing.assert_allclose(kin.angles_deg[name], ref[name], atol=ANGLE_ATOL_DEG, equal_nan=True)
-            np.testing.assert_allclose(kin.wrist[0], gt.wrist_rotation(p.elbow, p.wrist, p.index_mcp, p.pinky_mcp)[0],
-                                       atol=1e-9)
+                np.testing.assert_allclose(
+                    kin.angles_deg[name], ref[name], atol=ANGLE_ATOL_DEG, equal_nan=True
+                )
+            np.testing.assert_allclose(
+                kin.wrist[0],
+                gt.wrist_rotation(p.elbow, p.wrist, p.index_mcp, p.pinky_mcp)[0],
+                atol=1e-9,
+            )
 
 
 def test_wrist_frame_is_a_rotation_without_a_hand() -> None:
@@ -226,6 +256,7 @@ def test_range_of_motion_ignores_undefined_frames() -> None:
 
 
 # --- bones, knuckles ---------------------------------------------------------------------------
+
 
 def test_ray_to_sphere_keeps_the_pixel_and_sets_the_length() -> None:
     parent = np.array([[0.1, 0.2, 2.0]])
@@ -260,8 +291,14 @@ def test_knuckle_fit_recovers_the_direction_from_pixels_and_depth_sign() -> None
         n /= np.linalg.norm(n)
         h = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(1.5, 2.5)])
         i, p = h + 0.025 * n, h - 0.025 * n
-        got = thumb_directions(f[None], h[None], INTR.project(i)[None], INTR.project(p)[None],
-                               np.array([i[2] - p[2]]), INTR)[0]
+        got = thumb_directions(
+            f[None],
+            h[None],
+            INTR.project(i)[None],
+            INTR.project(p)[None],
+            np.array([i[2] - p[2]]),
+            INTR,
+        )[0]
         assert np.degrees(np.arccos(np.clip(got @ n, -1, 1))) < KNUCKLE_TOL_DEG
 
 
@@ -278,7 +315,14 @@ def test_knuckle_fit_does_not_flip_where_the_depth_difference_lies() -> None:
     i, p = h + 0.025 * n, h - 0.025 * n
     dz = i[:, 2] - p[:, 2]
     dz[10:16] *= -1.0  # the pinky hidden behind the index: wrong sign for a few frames
-    got = thumb_directions(f, h, np.array([INTR.project(x) for x in i]), np.array([INTR.project(x) for x in p]), dz, INTR)
+    got = thumb_directions(
+        f,
+        h,
+        np.array([INTR.project(x) for x in i]),
+        np.array([INTR.project(x) for x in p]),
+        dz,
+        INTR,
+    )
     err = np.degrees(np.arccos(np.clip(np.sum(got * n, axis=1), -1, 1)))
     assert err.max() < KNUCKLE_TOL_DEG + 2.0
 

@@ -34,18 +34,31 @@ def test_stature_and_dimensions_follow_the_phenotype(body) -> None:  # type: ign
     assert v[:, 2].max() == pytest.approx(1.64, abs=0.01)  # stature [m], within 1 cm (a 3° pitch)
     # the rig's joints define the skeleton: shoulders and hips in the plane y = 0 (skeleton.py)
     s = body.shape
-    assert body.rest_joints["right_shoulder"] == pytest.approx([s.shoulder_half_width, 0.0, s.shoulder_height], abs=1e-9)
+    assert body.rest_joints["right_shoulder"] == pytest.approx(
+        [s.shoulder_half_width, 0.0, s.shoulder_height], abs=1e-9
+    )
     assert 0.40 < s.limb_length < 0.60
     assert 1.2 < s.shoulder_height < 1.4
 
 
 @settings(max_examples=25, deadline=None)
-@given(plane=st.floats(-30, 120), elev=st.floats(0, 150), axial=st.floats(-60, 60),
-       flex=st.floats(0, 140), pron=st.floats(-80, 80), side=st.sampled_from(["right", "left"]))
-def test_the_posed_rig_joints_are_the_skeleton_joint_centres(body, plane, elev, axial, flex, pron, side) -> None:  # type: ignore[no-untyped-def]
+@given(
+    plane=st.floats(-30, 120),
+    elev=st.floats(0, 150),
+    axial=st.floats(-60, 60),
+    flex=st.floats(0, 140),
+    pron=st.floats(-80, 80),
+    side=st.sampled_from(["right", "left"]),
+)
+def test_the_posed_rig_joints_are_the_skeleton_joint_centres(
+    body, plane, elev, axial, flex, pron, side
+) -> None:  # type: ignore[no-untyped-def]
     """The mesh's segment motions carry the rig's joints exactly onto the skeleton's (1e-9 m)."""
-    a = ArmAngles(elbow_flexion=np.radians(flex), forearm_pronation=np.radians(pron),
-                  humerus_deg=(plane, elev, axial))
+    a = ArmAngles(
+        elbow_flexion=np.radians(flex),
+        forearm_pronation=np.radians(pron),
+        humerus_deg=(plane, elev, axial),
+    )
     pts = arm_points(body.shape, a, side)
     rig = body.rig_joints(side, a)
     for j in JOINTS:
@@ -76,8 +89,9 @@ def test_rest_pose_leaves_the_trunk_where_it_was(body) -> None:  # type: ignore[
     assert np.abs(verts[trunk] - body.rest_vertices[trunk]).max() == 0.0
 
 
-@pytest.mark.parametrize("kw, msg", [({"height_m": 2.1}, "height_m"), ({"sex": 1.5}, "sex"),
-                                     ({"age": 0.2}, "age")])
+@pytest.mark.parametrize(
+    "kw, msg", [({"height_m": 2.1}, "height_m"), ({"sex": 1.5}, "sex"), ({"age": 0.2}, "age")]
+)
 def test_a_phenotype_out_of_range_is_refused_in_one_line(kw, msg) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ParameterError, match=msg):
         Phenotype(**kw)
@@ -96,8 +110,15 @@ def test_human_render_is_detected_and_its_ground_truth_is_the_skeleton(tmp_path)
     from rehablfd.sim.cameras.scene import CameraConfig
 
     pheno = PHENOTYPES["male_177"]
-    cfg = DemoConfig(exercise="shoulder_abduction", body="human", phenotype=pheno, duration_s=1.0, fps=4.0,
-                     repetitions=1, camera=CameraConfig(distance_m=2.0, width=320, height=240))
+    cfg = DemoConfig(
+        exercise="shoulder_abduction",
+        body="human",
+        phenotype=pheno,
+        duration_s=1.0,
+        fps=4.0,
+        repetitions=1,
+        camera=CameraConfig(distance_m=2.0, width=320, height=240),
+    )
     demo = Demonstration(cfg)
     frames_ = list(demo)
     gt = demo.ground_truth()
@@ -108,7 +129,9 @@ def test_human_render_is_detected_and_its_ground_truth_is_the_skeleton(tmp_path)
     for k, a in enumerate(demo.angles):
         pts = arm_points(shape, a, "right")
         for j in JOINTS:
-            assert gt.keypoints_camera[f"right_{j}"][k] == pytest.approx(frames.apply(t_cp, getattr(pts, j)), abs=1e-9)
+            assert gt.keypoints_camera[f"right_{j}"][k] == pytest.approx(
+                frames.apply(t_cp, getattr(pts, j)), abs=1e-9
+            )
     person = np.array([f.depth[f.depth > 0].size for f in frames_])
     assert (person > 0).all()
     pose = MediaPipePose()
@@ -129,7 +152,9 @@ def test_human_render_is_detected_and_its_ground_truth_is_the_skeleton(tmp_path)
 def test_generator_cli_refuses_a_phenotype_without_the_human_body(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.sim.cameras.recording.__main__ import main
 
-    rc = main(["elbow_flexion", str(tmp_path / "x"), "--phenotype", "female_164", "--duration", "0.2"])
+    rc = main(
+        ["elbow_flexion", str(tmp_path / "x"), "--phenotype", "female_164", "--duration", "0.2"]
+    )
     err = capsys.readouterr().err.strip()
     assert rc == 1 and err == "error: a phenotype needs body='human'"
     assert not (tmp_path / "x").exists()

@@ -22,13 +22,20 @@ from rehablfd.errors import RehabError
 pytest.importorskip("mediapipe")
 
 #: main angle of each exercise
-MAIN_ANGLE = {"elbow_flexion": "elbow_flexion", "shoulder_rotation": "shoulder_rotation",
-              "shoulder_abduction": "shoulder_abduction"}
+MAIN_ANGLE = {
+    "elbow_flexion": "elbow_flexion",
+    "shoulder_rotation": "shoulder_rotation",
+    "shoulder_abduction": "shoulder_abduction",
+}
 #: oracle 2D: wrist RMS [m] per exercise (measured 0.60 / 0.74 / 0.67 cm with the limb-axis fit and
 #: the chest's yaw, 0.57 / 0.70 / 0.61 with the keypoints' yaw, 0.65 / 0.94 / 0.62 without the fit:
 #: the elbow and wrist on their pixel rays from depth, bone length, continuity and the fitted axes;
 #: the issue's goal is 1.5 cm)
-ORACLE_WRIST_RMS_M = {"elbow_flexion": 0.010, "shoulder_rotation": 0.010, "shoulder_abduction": 0.010}
+ORACLE_WRIST_RMS_M = {
+    "elbow_flexion": 0.010,
+    "shoulder_rotation": 0.010,
+    "shoulder_abduction": 0.010,
+}
 #: main-angle ROM error [deg] (measured +1.7 / -0.7 / -0.5 with the fit, +2.3 / -1.4 / -0.5
 #: without; goal 2)
 ORACLE_ROM_TOL_DEG = {"elbow_flexion": 2.5, "shoulder_rotation": 1.5, "shoulder_abduction": 1.0}
@@ -50,7 +57,11 @@ ARM_FIT_MIN_SHARE = 0.9
 LIMB_LENGTH_TOL_M = 0.02
 #: ... limb length L [m]: measured +0.04 / -1.1 / +2.5 cm (rotation -1.8 cm when L came from the arm
 #: placed with the limb axes' pull; abduction: the raised arm's shoulder keypoint, docs/perception.md)
-MEDIAPIPE_LIMB_TOL_M = {"elbow_flexion": 0.01, "shoulder_rotation": 0.015, "shoulder_abduction": 0.03}
+MEDIAPIPE_LIMB_TOL_M = {
+    "elbow_flexion": 0.01,
+    "shoulder_rotation": 0.015,
+    "shoulder_abduction": 0.03,
+}
 #: mean angle between the wrist orientation and the ground truth [deg] (measured oracle 4.9 / 6.9 /
 #: 7.9; MediaPipe 5.8 / 9.3 / 5.7)
 ORACLE_ORIENT_MEAN_DEG = 10.0
@@ -61,13 +72,16 @@ def _orientation_error_deg(res, gt) -> float:  # type: ignore[no-untyped-def]
     from rehablfd.geometry import quaternion as quat
 
     idx = np.array([k.index for k in res.keypoints])
-    return float(np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx])).mean())
+    return float(
+        np.degrees(quat.angle_between(res.trajectory.quaternions, gt.wrist_quat_body[idx])).mean()
+    )
 
 
 @pytest.fixture(scope="module")
 def medium(synthetic_recording):  # type: ignore[no-untyped-def]
     def make(exercise: str = "elbow_flexion", **kw):  # type: ignore[no-untyped-def]
         return synthetic_recording(exercise, **{**MEDIUM, **kw})
+
     return make
 
 
@@ -88,7 +102,10 @@ def _aligned(res) -> np.ndarray:  # type: ignore[no-untyped-def]
 
 
 def test_oracle_body_frame_paths_do_not_depend_on_trunk_yaw(medium) -> None:  # type: ignore[no-untyped-def]
-    paths = [_aligned(oracle_result(medium("elbow_flexion", trunk_yaw_deg=yaw))[0]) for yaw in (-20.0, 0.0, 15.0)]
+    paths = [
+        _aligned(oracle_result(medium("elbow_flexion", trunk_yaw_deg=yaw))[0])
+        for yaw in (-20.0, 0.0, 15.0)
+    ]
     for i in range(3):
         for j in range(i + 1, 3):
             n = min(len(paths[i]), len(paths[j]))
@@ -106,12 +123,16 @@ FLOOR_WRIST_RMS_M = 0.010
 FLOOR_ROM_TOL_DEG = 0.5
 
 
-def test_with_perfect_depth_and_pixels_the_abduction_path_does_not_depend_on_trunk_yaw(medium) -> None:  # type: ignore[no-untyped-def]
+def test_with_perfect_depth_and_pixels_the_abduction_path_does_not_depend_on_trunk_yaw(
+    medium,
+) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.sim.cameras.depth_noise import DepthNoise
 
     paths = []
     for yaw in (-20.0, 0.0, 15.0):
-        res, gt = oracle_result(medium("shoulder_abduction", trunk_yaw_deg=yaw, noise=DepthNoise.none()), 0.0)
+        res, gt = oracle_result(
+            medium("shoulder_abduction", trunk_yaw_deg=yaw, noise=DepthNoise.none()), 0.0
+        )
         assert wrist_rms_m(res, gt) <= FLOOR_WRIST_RMS_M, yaw
         err = res.rom_deg["shoulder_abduction"] - gt.range_of_motion_deg("shoulder_abduction")
         assert abs(err) <= FLOOR_ROM_TOL_DEG, (yaw, err)
@@ -145,7 +166,9 @@ def test_limb_axis_fit_is_used_and_can_be_switched_off(medium) -> None:  # type:
     assert off.arm_points is None
 
 
-def test_per_frame_body_frame_option_runs_and_differs_only_slightly_for_a_still_trunk(medium) -> None:  # type: ignore[no-untyped-def]
+def test_per_frame_body_frame_option_runs_and_differs_only_slightly_for_a_still_trunk(
+    medium,
+) -> None:  # type: ignore[no-untyped-def]
     path = medium("shoulder_abduction")
     first, _ = oracle_result(path, body_frame="first")
     per, _ = oracle_result(path, body_frame="per-frame")
@@ -174,13 +197,13 @@ def test_body_frame_origin_ignores_a_dragged_shoulder_keypoint(medium) -> None: 
     params = ReconstructParams(arm=gt.arm)
     dragged_pts = obs.points_camera.copy()
     start = round(params.first_window_s * obs.fps) + 2
-    dragged_pts[start:, ALL_KEYPOINTS.index("right_shoulder"), 1] -= 0.03   # camera y down: 3 cm up
+    dragged_pts[start:, ALL_KEYPOINTS.index("right_shoulder"), 1] -= 0.03  # camera y down: 3 cm up
     dragged = replace(obs, points_camera=dragged_pts)
     for mode, bound in (("trunk", SHOULDER_DRAG_KEPT_M), ("keypoint", None)):
         p = replace(params, shoulder=mode)
         a = reconstruct(obs, p).wrist_position_body
         b = reconstruct(dragged, p).wrist_position_body
-        moved = float(np.abs(a[start + 10:] - b[start + 10:]).max())
+        moved = float(np.abs(a[start + 10 :] - b[start + 10 :]).max())
         if bound is None:
             assert moved >= SHOULDER_DRAG_MOVES_M, moved
         else:
@@ -211,7 +234,9 @@ def test_chest_yaw_ignores_a_shoulder_depth_read_on_the_sleeve(medium) -> None: 
     obs, gt = oracle_observations(medium("shoulder_rotation", trunk_yaw_deg=-20.0))
     pts = obs.points_camera.copy()
     k = ALL_KEYPOINTS.index("left_shoulder")
-    pts[:, k] *= (1.0 - 0.04 / np.linalg.norm(pts[:, k], axis=1))[:, None]  # 4 cm nearer along the ray
+    pts[:, k] *= (1.0 - 0.04 / np.linalg.norm(pts[:, k], axis=1))[
+        :, None
+    ]  # 4 cm nearer along the ray
     sleeve = replace(obs, points_camera=pts)
     chest = reconstruct(sleeve, ReconstructParams(arm=gt.arm, trunk_yaw="chest"))
     keypoints = reconstruct(sleeve, ReconstructParams(arm=gt.arm, trunk_yaw="keypoints"))
@@ -254,7 +279,9 @@ def test_a_hand_in_front_of_the_shoulder_does_not_move_the_origin(medium) -> Non
             assert worst <= SHOULDER_OCCLUDED_KEPT_M and said, worst
 
 
-def test_per_frame_chest_yaw_on_a_30_fps_clip_does_not_jump_between_body_model_frames(medium) -> None:  # type: ignore[no-untyped-def]
+def test_per_frame_chest_yaw_on_a_30_fps_clip_does_not_jump_between_body_model_frames(
+    medium,
+) -> None:  # type: ignore[no-untyped-def]
     """At 30 fps the body model runs on every 2nd frame, so only those have chest points; the
     per-frame yaw is interpolated between them, not the keypoints' on the others (measured before
     the fix: max step 4.1°, median 1.0° against the keypoints' 1.2° / 0.4°; after: 2.4° at the
@@ -302,7 +329,10 @@ def test_left_arm(medium) -> None:  # type: ignore[no-untyped-def]
     res, gt = oracle_result(medium("elbow_flexion", arm="left"))
     assert res.arm == "left"
     assert wrist_rms_m(res, gt) <= ORACLE_WRIST_RMS_M["elbow_flexion"]
-    assert abs(res.rom_deg["elbow_flexion"] - gt.range_of_motion_deg("elbow_flexion")) <= ORACLE_ROM_TOL_DEG["elbow_flexion"]
+    assert (
+        abs(res.rom_deg["elbow_flexion"] - gt.range_of_motion_deg("elbow_flexion"))
+        <= ORACLE_ROM_TOL_DEG["elbow_flexion"]
+    )
 
 
 @pytest.mark.parametrize("exercise", list(MAIN_ANGLE))
@@ -315,22 +345,32 @@ def test_mediapipe_on_rendered_images(medium, exercise: str) -> None:  # type: i
     res = perceive(path, arm="right")
     assert wrist_rms_m(res, gt) <= MEDIAPIPE_WRIST_RMS_M
     angle = MAIN_ANGLE[exercise]
-    assert abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= MEDIAPIPE_ROM_TOL_DEG[exercise]
+    assert (
+        abs(res.rom_deg[angle] - gt.range_of_motion_deg(angle)) <= MEDIAPIPE_ROM_TOL_DEG[exercise]
+    )
     assert _orientation_error_deg(res, gt) <= MEDIAPIPE_ORIENT_MEAN_DEG
     assert abs(res.limb_length_m - gt.limb_length_m) <= MEDIAPIPE_LIMB_TOL_M[exercise]
     assert res.trajectory.positions.shape == (res.frames, 3)
     from rehablfd.perception.pipeline import REPORTED_ANGLES
 
     assert set(res.joint_angles_deg) == set(REPORTED_ANGLES)
-    assert set(MAIN_ANGLE) | {"shoulder_flexion", "forearm_pronation", "elevation", "plane_of_elevation"} <= set(REPORTED_ANGLES)
+    assert set(MAIN_ANGLE) | {
+        "shoulder_flexion",
+        "forearm_pronation",
+        "elevation",
+        "plane_of_elevation",
+    } <= set(REPORTED_ANGLES)
 
 
 # --- bad input ---------------------------------------------------------------------------------
 
+
 def test_no_person_is_an_error_naming_the_frames(medium) -> None:  # type: ignore[no-untyped-def]
     from rehablfd.perception.pipeline import perceive
 
-    with pytest.raises(RehabError, match=r"no person detected in any of the 30 frames \(frames 0-29\)"):
+    with pytest.raises(
+        RehabError, match=r"no person detected in any of the 30 frames \(frames 0-29\)"
+    ):
         perceive(medium(scenario="no_person"))
 
 
@@ -356,8 +396,10 @@ def test_two_people_follows_the_demonstrator(medium) -> None:  # type: ignore[no
     res = perceive(path)
     assert wrist_rms_m(res, load_ground_truth(path)) <= MEDIAPIPE_WRIST_RMS_M
     # the second person is found on the search frames (first, then every 15th body-model run)
-    assert any(n.startswith("2 people in view in frames 0") and "following the one nearest the camera" in n
-               for n in res.notes), res.notes
+    assert any(
+        n.startswith("2 people in view in frames 0") and "following the one nearest the camera" in n
+        for n in res.notes
+    ), res.notes
 
 
 def _first_frames(path: Path, n: int):  # type: ignore[no-untyped-def]
@@ -367,7 +409,9 @@ def _first_frames(path: Path, n: int):  # type: ignore[no-untyped-def]
         return [f for _, f in zip(range(n), reader, strict=False)]
 
 
-def test_two_people_far_central_is_a_clip_where_mediapipe_alone_follows_the_farther_one(medium) -> None:  # type: ignore[no-untyped-def]
+def test_two_people_far_central_is_a_clip_where_mediapipe_alone_follows_the_farther_one(
+    medium,
+) -> None:  # type: ignore[no-untyped-def]
     """The scenario exercises the switch: MediaPipe Pose by itself (no search) tracks the
     second person, more than 100 px away from the demonstrator's shoulder."""
     from rehablfd.perception.detectors.mediapipe import MediaPipePose
@@ -381,7 +425,10 @@ def test_two_people_far_central_is_a_clip_where_mediapipe_alone_follows_the_fart
         for frame in _first_frames(path, 3):
             people = pose.detect(frame.color)
             assert len(people) == 1
-            off = people[0].uv[body_index("right_shoulder")] - gt.keypoints_pixel["right_shoulder"][frame.index]
+            off = (
+                people[0].uv[body_index("right_shoulder")]
+                - gt.keypoints_pixel["right_shoulder"][frame.index]
+            )
             assert np.hypot(*off) > 100.0
     finally:
         pose.close()
@@ -396,8 +443,10 @@ def test_two_people_follows_the_nearer_one_mediapipe_would_not_pick(medium) -> N
     # measured 2.58 cm (30.9 cm before the search: the farther person's wrist)
     assert wrist_rms_m(res, load_ground_truth(path)) <= MEDIAPIPE_WRIST_RMS_M
     assert res.valid_frames == res.frames
-    assert any(n.startswith("2 people in view in frames 0") and "following the one nearest the camera" in n
-               for n in res.notes), res.notes
+    assert any(
+        n.startswith("2 people in view in frames 0") and "following the one nearest the camera" in n
+        for n in res.notes
+    ), res.notes
 
 
 def test_one_person_clip_reports_no_second_person(medium) -> None:  # type: ignore[no-untyped-def]
@@ -475,17 +524,26 @@ def test_forward_reach_elbow_is_placed_from_the_unoccluded_shoulder(medium) -> N
     from the shoulder the trunk carries, not from that reading."""
     from rehablfd.sim.cameras.scene import CameraConfig
 
-    res, gt = oracle_result(medium("shoulder_flexion", limb_length=0.52, camera=CameraConfig(distance_m=2.2)))
+    res, gt = oracle_result(
+        medium("shoulder_flexion", limb_length=0.52, camera=CameraConfig(distance_m=2.2))
+    )
     assert any("shoulder: the depth read something in front of it" in n for n in res.notes)
     names = list(res.keypoints[0].names)
     ie = names.index("right_elbow")
-    err = [np.linalg.norm(k.xyz_camera[ie] - gt.keypoints_camera["right_elbow"][k.index]) for k in res.keypoints]
+    err = [
+        np.linalg.norm(k.xyz_camera[ie] - gt.keypoints_camera["right_elbow"][k.index])
+        for k in res.keypoints
+    ]
     assert max(err) <= REACH_ELBOW_MAX_ERR_M
     assert np.all(np.isfinite(res.trajectory.positions))
 
 
-@pytest.mark.parametrize(("joint", "head", "tail"), [("right_wrist", 3, 0), ("right_wrist", 0, 2), ("right_elbow", 2, 2)])
-def test_a_joint_dropped_at_the_clip_ends_is_trimmed_not_nan(medium, joint: str, head: int, tail: int) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize(
+    ("joint", "head", "tail"), [("right_wrist", 3, 0), ("right_wrist", 0, 2), ("right_elbow", 2, 2)]
+)
+def test_a_joint_dropped_at_the_clip_ends_is_trimmed_not_nan(
+    medium, joint: str, head: int, tail: int
+) -> None:  # type: ignore[no-untyped-def]
     """Readings 0.6 m behind the joint (the wall through a gap) at the clip's first / last frames are
     dropped by the bone repair; bridging cannot fill the ends, so those frames must go with a note
     naming the joint, never a NaN in the trajectory."""
@@ -502,7 +560,9 @@ def test_a_joint_dropped_at_the_clip_ends_is_trimmed_not_nan(medium, joint: str,
         t = np.linalg.norm(pts[i, k])
         pts[i, k] *= (t + 0.6) / t
     res = result_from(replace(obs, points_camera=pts), PerceptionConfig(arm="right"))
-    assert np.all(np.isfinite(res.trajectory.positions)) and np.all(np.isfinite(res.trajectory.quaternions))
+    assert np.all(np.isfinite(res.trajectory.positions)) and np.all(
+        np.isfinite(res.trajectory.quaternions)
+    )
     assert res.trajectory.times[0] == 0.0
     assert len(res.trajectory.times) >= len(pts) - len(frames)
     dropped = [n for n in res.notes if "could not be placed at the clip's ends" in n]
@@ -521,7 +581,10 @@ def test_an_arm_held_in_front_of_the_shoulder_from_the_start_does_not_move_it(me
     res, gt = oracle_result(medium("horizontal_abduction"))
     names = list(res.keypoints[0].names)
     k = names.index("right_shoulder")
-    err = [np.linalg.norm(f.xyz_camera[k] - gt.keypoints_camera["right_shoulder"][f.index]) for f in res.keypoints]
+    err = [
+        np.linalg.norm(f.xyz_camera[k] - gt.keypoints_camera["right_shoulder"][f.index])
+        for f in res.keypoints
+    ]
     assert max(err) <= FORWARD_ARM_SHOULDER_MAX_ERR_M
     assert any("the arm covered it" in n for n in res.notes)
     assert wrist_rms_m(res, gt) <= 0.04
@@ -533,5 +596,8 @@ def test_a_joint_outside_the_image_is_named_as_such(medium) -> None:  # type: ig
     from rehablfd.sim.cameras.scene import CameraConfig
 
     path = medium("forward_flexion", camera=CameraConfig(target_height_m=1.15), duration_s=3.0)
-    with pytest.raises(RehabError, match=r"right wrist lost in frames .*outside the image \(the camera does not frame"):
+    with pytest.raises(
+        RehabError,
+        match=r"right wrist lost in frames .*outside the image \(the camera does not frame",
+    ):
         oracle_result(path)

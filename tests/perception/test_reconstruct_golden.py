@@ -33,10 +33,19 @@ def golden() -> dict[str, np.ndarray]:
 
 
 def _observations(g: dict[str, np.ndarray]) -> Observations:
-    arrays = {name[len("obs/"):]: g[name] for name in g if name.startswith("obs/") and g[name].ndim > 0}
-    intr = Intrinsics(**{k: g[f"obs/intrinsics/{k}"].item() for k in ("width", "height", "fx", "fy", "cx", "cy")})
-    return Observations(fps=float(g["obs/fps"]), intrinsics=intr, backend=str(g["obs/backend"]), stage_ms={},
-                        **arrays)
+    arrays = {
+        name[len("obs/") :]: g[name] for name in g if name.startswith("obs/") and g[name].ndim > 0
+    }
+    intr = Intrinsics(
+        **{k: g[f"obs/intrinsics/{k}"].item() for k in ("width", "height", "fx", "fy", "cx", "cy")}
+    )
+    return Observations(
+        fps=float(g["obs/fps"]),
+        intrinsics=intr,
+        backend=str(g["obs/backend"]),
+        stage_ms={},
+        **arrays,
+    )
 
 
 def _check(rec: Reconstruction, g: dict[str, np.ndarray], name: str) -> None:
@@ -44,14 +53,22 @@ def _check(rec: Reconstruction, g: dict[str, np.ndarray], name: str) -> None:
     np.testing.assert_array_equal(rec.bridged, g[f"{name}/bridged"])
     np.testing.assert_allclose(rec.times, g[f"{name}/times"], rtol=0, atol=1e-12)
     for field in ("points_camera", "origin_camera", "wrist_position_body"):
-        np.testing.assert_allclose(getattr(rec, field), g[f"{name}/{field}"], rtol=0, atol=POS_ATOL_M, err_msg=field)
+        np.testing.assert_allclose(
+            getattr(rec, field), g[f"{name}/{field}"], rtol=0, atol=POS_ATOL_M, err_msg=field
+        )
     for field in ("R_camera_body", "wrist_quat_body"):
-        np.testing.assert_allclose(getattr(rec, field), g[f"{name}/{field}"], rtol=0, atol=UNIT_ATOL, err_msg=field)
+        np.testing.assert_allclose(
+            getattr(rec, field), g[f"{name}/{field}"], rtol=0, atol=UNIT_ATOL, err_msg=field
+        )
     stored_angles = {k.split("/")[-1] for k in g if k.startswith(f"{name}/angles_deg/")}
     assert set(rec.angles_deg) == stored_angles
     for angle, series in rec.angles_deg.items():
-        np.testing.assert_allclose(series, g[f"{name}/angles_deg/{angle}"], rtol=0, atol=ANGLE_ATOL_DEG, err_msg=angle)
-        assert rec.rom_deg[angle] == pytest.approx(float(g[f"{name}/rom_deg/{angle}"]), abs=ANGLE_ATOL_DEG, nan_ok=True)
+        np.testing.assert_allclose(
+            series, g[f"{name}/angles_deg/{angle}"], rtol=0, atol=ANGLE_ATOL_DEG, err_msg=angle
+        )
+        assert rec.rom_deg[angle] == pytest.approx(
+            float(g[f"{name}/rom_deg/{angle}"]), abs=ANGLE_ATOL_DEG, nan_ok=True
+        )
     assert rec.upper_arm_m == pytest.approx(float(g[f"{name}/upper_arm_m"]), abs=POS_ATOL_M)
     assert rec.forearm_m == pytest.approx(float(g[f"{name}/forearm_m"]), abs=POS_ATOL_M)
     assert rec.valid_frames == int(g[f"{name}/valid_frames"])

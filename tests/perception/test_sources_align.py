@@ -50,9 +50,15 @@ def test_matches_librealsense_align(tmp_path: Path) -> None:
     t = np.eye(4)
     t[:3, 3] = [-0.015, 0.002, 0.0]
     rng = np.random.default_rng(0)
-    frames = [RGBDFrame(i, i / 10, rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), _scene_depth(0.05 * i))
-              for i in range(12)]
-    path = write_db3(tmp_path / "unaligned.db3", frames, COLOR, 10.0, depth_intrinsics=DEPTH, T_color_depth=t)
+    frames = [
+        RGBDFrame(
+            i, i / 10, rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), _scene_depth(0.05 * i)
+        )
+        for i in range(12)
+    ]
+    path = write_db3(
+        tmp_path / "unaligned.db3", frames, COLOR, 10.0, depth_intrinsics=DEPTH, T_color_depth=t
+    )
     with open_recording(path) as reader:
         ours = {f.index: f for f in reader}
     assert len(ours) == 12
@@ -71,7 +77,10 @@ def test_matches_librealsense_align(tmp_path: Path) -> None:
             if not ok:
                 break
             n = fs.get_color_frame().get_frame_number()
-            theirs = np.asanyarray(align.process(fs).get_depth_frame().get_data()).astype(np.float64) * 0.001
+            theirs = (
+                np.asanyarray(align.process(fs).get_depth_frame().get_data()).astype(np.float64)
+                * 0.001
+            )
             mine = ours[n].depth
             np.testing.assert_array_equal(theirs > 0, mine > 0)
             np.testing.assert_allclose(mine, theirs, atol=1e-6)
@@ -115,4 +124,4 @@ def test_a_plane_stays_a_plane(tx: float, ty: float, z: float) -> None:
     np.testing.assert_allclose(out[valid], z, atol=1e-6)
     band_x = int(np.ceil(abs(DEPTH.fx * tx / z))) + 1
     band_y = int(np.ceil(abs(DEPTH.fy * ty / z))) + 1
-    assert valid[band_y:60 - band_y, band_x:80 - band_x].all()
+    assert valid[band_y : 60 - band_y, band_x : 80 - band_x].all()

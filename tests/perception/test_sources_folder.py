@@ -22,9 +22,12 @@ DEPTH_QUANTUM_M = 0.001
 def _frames(n: int = 3) -> list[RGBDFrame]:
     rng = np.random.default_rng(0)
     return [
-        RGBDFrame(index=i, timestamp=i / 10.0,
-                  color=rng.integers(0, 256, (24, 32, 3), dtype=np.uint8),
-                  depth=rng.uniform(0.3, 4.0, (24, 32)).astype(np.float32))
+        RGBDFrame(
+            index=i,
+            timestamp=i / 10.0,
+            color=rng.integers(0, 256, (24, 32, 3), dtype=np.uint8),
+            depth=rng.uniform(0.3, 4.0, (24, 32)).astype(np.float32),
+        )
         for i in range(n)
     ]
 
@@ -51,7 +54,9 @@ def test_missing_frames_are_named(tmp_path: Path) -> None:
     folder = _write(tmp_path, 5)
     (folder / "depth" / "000003.png").unlink()
     (folder / "color" / "000001.png").unlink()
-    with pytest.raises(InputFileError, match=r"colour missing for frames 1; depth missing for frames 3"):
+    with pytest.raises(
+        InputFileError, match=r"colour missing for frames 1; depth missing for frames 3"
+    ):
         FolderReader(folder)
 
 
@@ -85,15 +90,24 @@ def test_corrupt_and_wrong_images_name_the_frame(tmp_path: Path) -> None:
 
     folder = _write(tmp_path)
     (folder / "color" / "000002.png").write_bytes(b"\x89PNG truncated")
-    with open_recording(folder) as reader, pytest.raises(InputFileError, match="frame 2: colour image unreadable"):
+    with (
+        open_recording(folder) as reader,
+        pytest.raises(InputFileError, match="frame 2: colour image unreadable"),
+    ):
         list(reader)
     folder2 = write_rgbd_folder(tmp_path / "rec2", _frames(), INTR, 10.0)
     cv2.imwrite(str(folder2 / "depth" / "000001.png"), np.zeros((24, 32), np.uint8))
-    with open_recording(folder2) as reader, pytest.raises(InputFileError, match="frame 1: depth must be a 16-bit"):
+    with (
+        open_recording(folder2) as reader,
+        pytest.raises(InputFileError, match="frame 1: depth must be a 16-bit"),
+    ):
         list(reader)
     folder3 = write_rgbd_folder(tmp_path / "rec3", _frames(), INTR, 10.0)
     cv2.imwrite(str(folder3 / "depth" / "000000.png"), np.zeros((20, 32), np.uint16))
-    with open_recording(folder3) as reader, pytest.raises(InputFileError, match="frame 0: image is 32x20"):
+    with (
+        open_recording(folder3) as reader,
+        pytest.raises(InputFileError, match="frame 0: image is 32x20"),
+    ):
         list(reader)
 
 
@@ -130,6 +144,7 @@ def test_writer_refuses_bad_input(tmp_path: Path) -> None:
 
 # --- truncated images and absurd meta.json values (issue 20: both were accepted) ----------------------
 
+
 def test_jpeg_truncated_to_a_third_is_refused_naming_the_file(tmp_path: Path) -> None:
     """Before: OpenCV decoded the first third and filled the rest grey, libjpeg's warning on stderr."""
     folder = write_rgbd_folder(tmp_path / "rec", _frames(), INTR, 10.0, color_format="jpg")
@@ -160,8 +175,9 @@ def test_complete_images_with_trailing_padding_are_read(tmp_path: Path) -> None:
 @given(cut=st.floats(0.0, 1.0, exclude_max=True), progressive=st.booleans())
 @example(cut=6.103515625e-05, progressive=False)  # 2 of the 39 kB: cut inside the SOI marker
 @settings(max_examples=40, deadline=None)
-def test_every_cut_of_a_jpeg_is_truncated(tmp_path_factory: pytest.TempPathFactory, cut: float,
-                                          progressive: bool) -> None:
+def test_every_cut_of_a_jpeg_is_truncated(
+    tmp_path_factory: pytest.TempPathFactory, cut: float, progressive: bool
+) -> None:
     import cv2
 
     from rehablfd.perception.folder_format import image_truncated
@@ -176,18 +192,30 @@ def test_every_cut_of_a_jpeg_is_truncated(tmp_path_factory: pytest.TempPathFacto
     assert image_truncated(path)
 
 
-@pytest.mark.parametrize(("edit", "expected"), [
-    (lambda m: m["intrinsics"].update(fx=1e9), r"intrinsics fx: 1000000000\.0 px is not a camera's focal length"),
-    (lambda m: m["intrinsics"].update(fy=0.5), r"intrinsics fy: 0\.5 px"),
-    (lambda m: m["intrinsics"].update(fy=90.0), r"intrinsics fx/fy: pixel aspect 0\.333 is outside"),
-    (lambda m: m["intrinsics"].update(cx=-3.0), r"intrinsics cx: principal point -3\.0 px is outside the image"),
-    (lambda m: m["intrinsics"].update(cy=1e6), r"intrinsics cy"),
-    (lambda m: m["intrinsics"].update(width=0), r"intrinsics: image size 0x24 is not positive"),
-    (lambda m: m.update(fps=1e6), r"fps 1000000\.0 is not a camera's frame rate"),
-    (lambda m: m.update(fps=0.0), r"fps 0\.0"),
-    (lambda m: m.update(depth_scale_m=1.0), r"depth_scale_m 1\.0 is not a depth unit"),
-    (lambda m: m.update(depth_scale_m=-0.001), r"depth_scale_m -0\.001"),
-])
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (
+            lambda m: m["intrinsics"].update(fx=1e9),
+            r"intrinsics fx: 1000000000\.0 px is not a camera's focal length",
+        ),
+        (lambda m: m["intrinsics"].update(fy=0.5), r"intrinsics fy: 0\.5 px"),
+        (
+            lambda m: m["intrinsics"].update(fy=90.0),
+            r"intrinsics fx/fy: pixel aspect 0\.333 is outside",
+        ),
+        (
+            lambda m: m["intrinsics"].update(cx=-3.0),
+            r"intrinsics cx: principal point -3\.0 px is outside the image",
+        ),
+        (lambda m: m["intrinsics"].update(cy=1e6), r"intrinsics cy"),
+        (lambda m: m["intrinsics"].update(width=0), r"intrinsics: image size 0x24 is not positive"),
+        (lambda m: m.update(fps=1e6), r"fps 1000000\.0 is not a camera's frame rate"),
+        (lambda m: m.update(fps=0.0), r"fps 0\.0"),
+        (lambda m: m.update(depth_scale_m=1.0), r"depth_scale_m 1\.0 is not a depth unit"),
+        (lambda m: m.update(depth_scale_m=-0.001), r"depth_scale_m -0\.001"),
+    ],
+)
 def test_absurd_meta_values_are_refused_naming_the_field(tmp_path: Path, edit, expected) -> None:
     """fx = 1e9 was accepted and reported downstream as 'the shoulders and the right hip do not span
     a plane'."""

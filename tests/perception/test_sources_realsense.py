@@ -16,7 +16,9 @@ pytest.importorskip("pyrealsense2")
 DEPTH_QUANTUM_M = 0.001
 
 
-def test_db3_matches_the_folder_recording(synthetic_recording: Callable[..., Path], elbow_db3: Path) -> None:
+def test_db3_matches_the_folder_recording(
+    synthetic_recording: Callable[..., Path], elbow_db3: Path
+) -> None:
     folder = synthetic_recording("elbow_flexion", color_format="png")
     with open_recording(elbow_db3) as a, open_recording(folder) as b:
         assert isinstance(a, RealSenseReader) and isinstance(a, RecordingReader)

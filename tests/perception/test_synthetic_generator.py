@@ -43,10 +43,13 @@ def test_depth_at_visible_joints_is_the_surface_in_front(elbow_folder: Path) -> 
                 if not gt.keypoints_visible[name][frame.index]:
                     continue
                 u, v = np.rint(gt.keypoints_pixel[name][frame.index]).astype(int)
-                patch = frame.depth[v - 1:v + 2, u - 1:u + 2]
+                patch = frame.depth[v - 1 : v + 2, u - 1 : u + 2]
                 z = float(np.median(patch[patch > 0]))
                 z_joint = gt.keypoints_camera[name][frame.index, 2]
-                assert 0.015 - SURFACE_TOL_M < z_joint - z < 0.07 + SURFACE_TOL_M, (name, frame.index)
+                assert 0.015 - SURFACE_TOL_M < z_joint - z < 0.07 + SURFACE_TOL_M, (
+                    name,
+                    frame.index,
+                )
 
 
 def test_same_seed_same_recording() -> None:
@@ -55,7 +58,11 @@ def test_same_seed_same_recording() -> None:
 
     cfg = DemoConfig(duration_s=0.3, fps=10.0, camera=CameraConfig(width=96, height=72), seed=3)
     a, b = list(Demonstration(cfg)), list(Demonstration(cfg))
-    c = list(Demonstration(DemoConfig(duration_s=0.3, fps=10.0, camera=CameraConfig(width=96, height=72), seed=4)))
+    c = list(
+        Demonstration(
+            DemoConfig(duration_s=0.3, fps=10.0, camera=CameraConfig(width=96, height=72), seed=4)
+        )
+    )
     for x, y, z in zip(a, b, c):
         np.testing.assert_array_equal(x.color, y.color)
         np.testing.assert_array_equal(x.depth, y.depth)
@@ -68,10 +75,16 @@ def test_the_camera_is_aimed_to_frame_an_overhead_exercise_and_left_alone_otherw
     aims the camera); the paper's three keep the default aim, so their renders do not change."""
     from rehablfd.sim.cameras.recording.generator import DemoConfig, Demonstration
 
-    default = DemoConfig().camera.for_person(Demonstration(DemoConfig()).shape.shoulder_height).target_height_m
+    default = (
+        DemoConfig()
+        .camera.for_person(Demonstration(DemoConfig()).shape.shoulder_height)
+        .target_height_m
+    )
     for ex in ("elbow_flexion", "shoulder_rotation", "shoulder_abduction"):
         assert Demonstration(DemoConfig(exercise=ex)).camera.target_height_m == default
-    d = Demonstration(DemoConfig(exercise="forward_flexion", duration_s=4.0, fps=15.0, repetitions=1))
+    d = Demonstration(
+        DemoConfig(exercise="forward_flexion", duration_s=4.0, fps=15.0, repetitions=1)
+    )
     assert d.camera.target_height_m > default
     intr, t_cw = d.intrinsics, np.linalg.inv(d.T_world_camera)
     for k in range(d.n_frames):

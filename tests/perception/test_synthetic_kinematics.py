@@ -26,10 +26,16 @@ def _close_or_undefined(got: np.ndarray, want: float, atol: float) -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(plane=single_plane, rotation=st.floats(-80, 80), elbow=st.floats(31, 150),
-       pronation=st.floats(-85, 85), side=st.sampled_from(["right", "left"]))
-def test_geometric_angles_recover_the_chain(plane: tuple[float, float], rotation: float, elbow: float,
-                                            pronation: float, side: str) -> None:
+@given(
+    plane=single_plane,
+    rotation=st.floats(-80, 80),
+    elbow=st.floats(31, 150),
+    pronation=st.floats(-85, 85),
+    side=st.sampled_from(["right", "left"]),
+)
+def test_geometric_angles_recover_the_chain(
+    plane: tuple[float, float], rotation: float, elbow: float, pronation: float, side: str
+) -> None:
     abd, flex = plane
     a = ArmAngles(*np.radians([abd, flex, rotation, elbow, pronation]))
     pts = arm_points(BodyShape(), a, side)
@@ -44,15 +50,23 @@ def test_geometric_angles_recover_the_chain(plane: tuple[float, float], rotation
 
 @given(abd=st.floats(0, 90), rotation=st.floats(-80, 80))
 def test_rotation_with_abducted_arm(abd: float, rotation: float) -> None:
-    a = ArmAngles(shoulder_abduction=np.radians(abd), shoulder_rotation=np.radians(rotation), elbow_flexion=np.radians(90))
+    a = ArmAngles(
+        shoulder_abduction=np.radians(abd),
+        shoulder_rotation=np.radians(rotation),
+        elbow_flexion=np.radians(90),
+    )
     pts = arm_points(BodyShape(), a, "right")
-    got = joint_angles_deg(pts.shoulder, pts.elbow, pts.wrist, pts.index_mcp, pts.pinky_mcp, "right")
+    got = joint_angles_deg(
+        pts.shoulder, pts.elbow, pts.wrist, pts.index_mcp, pts.pinky_mcp, "right"
+    )
     np.testing.assert_allclose(got["shoulder_rotation"], rotation, atol=1e-5)
 
 
 def test_rotation_and_pronation_undefined_with_straight_elbow() -> None:
     pts = arm_points(BodyShape(), ArmAngles(elbow_flexion=np.radians(10)), "right")
-    got = joint_angles_deg(pts.shoulder, pts.elbow, pts.wrist, pts.index_mcp, pts.pinky_mcp, "right")
+    got = joint_angles_deg(
+        pts.shoulder, pts.elbow, pts.wrist, pts.index_mcp, pts.pinky_mcp, "right"
+    )
     assert np.isnan(got["shoulder_rotation"]).all() and np.isnan(got["forearm_pronation"]).all()
 
 
@@ -62,7 +76,8 @@ def test_limb_lengths_and_mirror() -> None:
     r, left = arm_points(shape, a, "right"), arm_points(shape, a, "left")
     assert np.linalg.norm(r.wrist - r.shoulder) < 0.61
     assert np.linalg.norm(r.elbow - r.shoulder) == np.float64(shape.upper_arm_length) or np.isclose(
-        np.linalg.norm(r.elbow - r.shoulder), shape.upper_arm_length)
+        np.linalg.norm(r.elbow - r.shoulder), shape.upper_arm_length
+    )
     np.testing.assert_allclose(np.linalg.norm(r.wrist - r.elbow), shape.forearm_length)
     np.testing.assert_allclose(left.wrist, r.wrist * [-1, 1, 1], atol=POS_ATOL_M)
     assert left.shoulder[0] < 0 < r.shoulder[0]
@@ -90,12 +105,18 @@ def test_exercises_hit_their_range() -> None:
     from rehablfd.patients import library
 
     t = np.linspace(0, 4, 81)
-    for ex, moving, lo, hi in (("elbow_flexion", "elbow_flexion", 20, 130),
-                               ("shoulder_abduction", "humerus_deg", 8, 95),
-                               ("shoulder_flexion", "humerus_deg", 5, 100)):
+    for ex, moving, lo, hi in (
+        ("elbow_flexion", "elbow_flexion", 20, 130),
+        ("shoulder_abduction", "humerus_deg", 8, 95),
+        ("shoulder_flexion", "humerus_deg", 5, 100),
+    ):
         angles = exercise_angles(ex, t, 4.0, 2)
-        vals = np.array([a.humerus_deg[1] if moving == "humerus_deg" else np.degrees(getattr(a, moving))
-                         for a in angles])
+        vals = np.array(
+            [
+                a.humerus_deg[1] if moving == "humerus_deg" else np.degrees(getattr(a, moving))
+                for a in angles
+            ]
+        )
         assert np.isclose(vals.min(), lo) and np.isclose(vals.max(), hi)
     rot = np.array([a.humerus_deg[2] for a in exercise_angles("shoulder_rotation", t, 4.0, 2)])
     assert np.isclose(rot.min(), -45.0) and np.isclose(rot.max(), 45.0)
@@ -105,6 +126,8 @@ def test_exercises_hit_their_range() -> None:
 def test_proportional_body_scales_with_the_limb() -> None:
     a, b = BodyShape.proportional(0.55), BodyShape.proportional(0.61)
     assert a == BodyShape()
-    assert b.upper_arm_length + b.forearm_length == np.float64(0.61) or np.isclose(b.upper_arm_length + b.forearm_length, 0.61)
+    assert b.upper_arm_length + b.forearm_length == np.float64(0.61) or np.isclose(
+        b.upper_arm_length + b.forearm_length, 0.61
+    )
     assert np.isclose(b.trunk_length / a.trunk_length, 0.61 / 0.55)
     assert np.isclose(b.hand_scale, 0.61 / 0.55)

@@ -25,10 +25,15 @@ def test_body_frame_paths_do_not_depend_on_trunk_yaw(
         np.testing.assert_allclose(gt.wrist_position_body, ref.wrist_position_body, atol=POS_ATOL_M)
         np.testing.assert_allclose(gt.wrist_quat_body, ref.wrist_quat_body, atol=1e-6)
         # the camera-frame paths do differ
-        assert np.abs(gt.keypoints_camera["right_wrist"] - ref.keypoints_camera["right_wrist"]).max() > 0.05
+        assert (
+            np.abs(gt.keypoints_camera["right_wrist"] - ref.keypoints_camera["right_wrist"]).max()
+            > 0.05
+        )
 
 
-def test_sway_moves_the_camera_paths_not_the_body_frame_paths(elbow_folder: Path, elbow_sway_folder: Path) -> None:
+def test_sway_moves_the_camera_paths_not_the_body_frame_paths(
+    elbow_folder: Path, elbow_sway_folder: Path
+) -> None:
     ref, gt = load_ground_truth(elbow_folder), load_ground_truth(elbow_sway_folder)
     np.testing.assert_allclose(gt.wrist_position_body, ref.wrist_position_body, atol=POS_ATOL_M)
     shoulder_moves = np.ptp(gt.keypoints_camera["right_shoulder"], axis=0)
@@ -40,13 +45,21 @@ def test_left_arm_mirrors_the_right(elbow_folder: Path, elbow_left_folder: Path)
     right, left = load_ground_truth(elbow_folder), load_ground_truth(elbow_left_folder)
     assert left.arm == "left"
     for name in ("elbow_flexion", "shoulder_abduction", "shoulder_flexion"):
-        np.testing.assert_allclose(left.angles_deg[name], right.angles_deg[name], atol=ANGLE_ATOL_DEG)
-    np.testing.assert_allclose(left.wrist_position_body * [-1, 1, 1], right.wrist_position_body, atol=POS_ATOL_M)
+        np.testing.assert_allclose(
+            left.angles_deg[name], right.angles_deg[name], atol=ANGLE_ATOL_DEG
+        )
+    np.testing.assert_allclose(
+        left.wrist_position_body * [-1, 1, 1], right.wrist_position_body, atol=POS_ATOL_M
+    )
     np.testing.assert_allclose(left.T_camera_body[:3, 3], left.keypoints_camera["left_shoulder"][0])
 
 
-def test_main_angles_of_the_three_exercises(elbow_folder: Path, rotation_folder: Path, abduction_folder: Path) -> None:
-    assert load_ground_truth(elbow_folder).range_of_motion_deg("elbow_flexion") == pytest.approx(110.0, abs=1.0)
+def test_main_angles_of_the_three_exercises(
+    elbow_folder: Path, rotation_folder: Path, abduction_folder: Path
+) -> None:
+    assert load_ground_truth(elbow_folder).range_of_motion_deg("elbow_flexion") == pytest.approx(
+        110.0, abs=1.0
+    )
     rot = load_ground_truth(rotation_folder)
     assert np.nanmin(rot.angles_deg["shoulder_rotation"]) == pytest.approx(-45.0, abs=0.5)
     assert np.nanmax(rot.angles_deg["shoulder_rotation"]) == pytest.approx(45.0, abs=1.0)
@@ -69,7 +82,9 @@ def test_no_person_clip(no_person_folder: Path) -> None:
     assert np.percentile(valid, 5) > 2.0  # nothing nearer than the room
 
 
-def test_two_people_and_the_demonstrator_is_nearest(two_people_folder: Path, elbow_folder: Path) -> None:
+def test_two_people_and_the_demonstrator_is_nearest(
+    two_people_folder: Path, elbow_folder: Path
+) -> None:
     a, b = _first(two_people_folder)[0], _first(elbow_folder)[0]
     changed = np.abs(a.color.astype(int) - b.color.astype(int)).sum(axis=2) > 60
     assert changed.sum() > 500  # the second person is there
@@ -81,7 +96,7 @@ def test_occluded_arm_hides_the_wrist_mid_clip(occluded_arm_folder: Path) -> Non
     gt = load_ground_truth(occluded_arm_folder)
     vis = gt.keypoints_visible["right_elbow"]
     n = gt.n_frames
-    assert not vis[int(0.35 * n):int(0.65 * n)].any()
+    assert not vis[int(0.35 * n) : int(0.65 * n)].any()
     assert vis[: int(0.25 * n)].all()
     assert gt.keypoints_visible["left_shoulder"].all()
 
@@ -93,7 +108,7 @@ def test_no_arm_depth_clears_depth_along_the_arm(no_arm_depth_folder: Path) -> N
             u, v = np.rint(gt.keypoints_pixel[name][frame.index]).astype(int)
             assert frame.depth[v, u] == 0.0
         u, v = np.rint(gt.keypoints_pixel["left_shoulder"][frame.index]).astype(int)
-        assert np.count_nonzero(frame.depth[v - 2:v + 3, u - 2:u + 3]) > 15
+        assert np.count_nonzero(frame.depth[v - 2 : v + 3, u - 2 : u + 3]) > 15
 
 
 def test_depth_noise_grows_with_z_squared_and_is_quantised() -> None:
@@ -134,8 +149,27 @@ def test_cli_renders_a_tiny_clip(capsys: pytest.CaptureFixture[str], tmp_path: P
     from rehablfd.sim.cameras.recording.__main__ import main
 
     out = tmp_path / "tiny"
-    assert main(["shoulder_rotation", str(out), "--duration", "0.5", "--fps", "4", "--width", "160",
-                 "--height", "120", "--arm", "left", "--color-format", "png"]) == 0
+    assert (
+        main(
+            [
+                "shoulder_rotation",
+                str(out),
+                "--duration",
+                "0.5",
+                "--fps",
+                "4",
+                "--width",
+                "160",
+                "--height",
+                "120",
+                "--arm",
+                "left",
+                "--color-format",
+                "png",
+            ]
+        )
+        == 0
+    )
     assert "wrote" in capsys.readouterr().out
     gt = load_ground_truth(out)
     assert gt.arm == "left" and gt.n_frames == 2 and gt.intrinsics.width == 160
@@ -154,4 +188,6 @@ def test_bad_parameters_are_named(tmp_path: Path) -> None:
     with pytest.raises(ParameterError, match="limb_length"):
         render_demonstration("elbow_flexion", tmp_path / "x", limb_length=1.5)
     with pytest.raises(ParameterError, match="fmt must be"):
-        render_demonstration("elbow_flexion", tmp_path / "x", fmt="avi", duration_s=0.1, fps=10, width=64, height=48)
+        render_demonstration(
+            "elbow_flexion", tmp_path / "x", fmt="avi", duration_s=0.1, fps=10, width=64, height=48
+        )

@@ -76,7 +76,10 @@ def test_closest_points_of_skew_lines(p, n, u1, u2, gap, s, t) -> None:  # type:
         return
     n = _unit(n)
     d1, d2 = u1 - (u1 @ n) * n, u2 - (u2 @ n) * n
-    if min(np.linalg.norm(d1), np.linalg.norm(d2)) < 0.1 or np.linalg.norm(np.cross(_unit(d1), _unit(d2))) < 0.2:
+    if (
+        min(np.linalg.norm(d1), np.linalg.norm(d2)) < 0.1
+        or np.linalg.norm(np.cross(_unit(d1), _unit(d2))) < 0.2
+    ):
         return
     a, b = closest_points(p + s * d1, d1, p + gap * n + t * d2, d2)
     assert np.linalg.norm(a - p) < EXACT_ATOL_M
@@ -89,7 +92,13 @@ def test_closest_points_refuses_parallel_lines() -> None:
 
 
 @settings(max_examples=60, deadline=None)
-@given(rotvec=vec, shift=vec, bend_deg=st.floats(40.0, 140.0), fu=st.floats(0.3, 0.9), ff=st.floats(0.3, 0.9))
+@given(
+    rotvec=vec,
+    shift=vec,
+    bend_deg=st.floats(40.0, 140.0),
+    fu=st.floats(0.3, 0.9),
+    ff=st.floats(0.3, 0.9),
+)
 def test_elbow_from_lines_is_the_joint_in_any_frame(rotvec, shift, bend_deg, fu, ff) -> None:  # type: ignore[no-untyped-def]
     """Shoulder, elbow, wrist of a bent arm, the axis points anywhere on the bones: the elbow is
     found exactly, and moving the whole arm rigidly moves the elbow with it."""
@@ -114,23 +123,35 @@ def test_elbow_from_lines_refuses_a_straight_arm() -> None:
     assert bend == pytest.approx(10.0, abs=1e-6)
 
 
-def _render_arm(s: np.ndarray, e: np.ndarray, w: np.ndarray,
-                extra: tuple[tuple[np.ndarray, np.ndarray, float], ...] = ()) -> np.ndarray:
+def _render_arm(
+    s: np.ndarray,
+    e: np.ndarray,
+    w: np.ndarray,
+    extra: tuple[tuple[np.ndarray, np.ndarray, float], ...] = (),
+) -> np.ndarray:
     """Depth image [m] (camera at the origin, looking along +z) of a capsule arm: the deltoid
     (a sphere at the shoulder), the upper arm and the forearm (the anthropometric radii), the
     ``extra`` capsules ``(a, b, radius)``, a wall at 3 m behind."""
-    vv, uu = np.mgrid[0:K.height, 0:K.width]
+    vv, uu = np.mgrid[0 : K.height, 0 : K.width]
     d = np.column_stack(((uu.ravel() - K.cx) / K.fx, (vv.ravel() - K.cy) / K.fy, np.ones(uu.size)))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     n = len(d)
-    parts = ((s, s + 1e-4 * (e - s), DELTOID_M), (s, e, CAPS.upper_arm), (e, w, CAPS.forearm), *extra)
+    parts = (
+        (s, s + 1e-4 * (e - s), DELTOID_M),
+        (s, e, CAPS.upper_arm),
+        (e, w, CAPS.forearm),
+        *extra,
+    )
     hits = [capsule_entry(d, np.tile(a, (n, 1)), np.tile(b, (n, 1)), r) for a, b, r in parts]
     t = np.nanmin(np.where(np.isnan(hits), np.inf, hits), axis=0)
     z = np.where(np.isfinite(t), t * d[:, 2], 3.0)
     return z.reshape(K.height, K.width).astype(np.float32)
 
 
-@pytest.mark.parametrize(("bend_deg", "yaw_deg"), [(90.0, 35.0), (90.0, 60.0), (105.0, 45.0), (120.0, 50.0), (140.0, 50.0)])
+@pytest.mark.parametrize(
+    ("bend_deg", "yaw_deg"),
+    [(90.0, 35.0), (90.0, 60.0), (105.0, 45.0), (120.0, 50.0), (140.0, 50.0)],
+)
 def test_arm_joints_on_a_ray_cast_arm(bend_deg: float, yaw_deg: float) -> None:
     """A side view of a capsule arm, the keypoints as a detector reads them (the shoulder 15 mm
     high, the elbow 10 mm low): the shoulder and the elbow centres come from the depth geometry,
@@ -138,7 +159,9 @@ def test_arm_joints_on_a_ray_cast_arm(bend_deg: float, yaw_deg: float) -> None:
     s = np.array([0.0, -0.15, 1.0])
     e = s + np.array([0.0, 0.28, 0.0])  # the upper arm hangs (image y is down)
     b, yaw = np.radians(bend_deg), np.radians(yaw_deg)
-    fwd = np.array([np.sin(yaw), 0.0, -np.cos(yaw)])  # the forearm points forward, towards the camera's side
+    fwd = np.array(
+        [np.sin(yaw), 0.0, -np.cos(yaw)]
+    )  # the forearm points forward, towards the camera's side
     w = e + 0.26 * (np.sin(b) * fwd - np.cos(b) * np.array([0.0, 1.0, 0.0]))
     depth = _render_arm(s, e, w)
     ks, ke = s + np.array([0.0, -0.015, 0.0]), e + np.array([0.0, 0.010, 0.0])

@@ -33,13 +33,20 @@ def _view(eye: np.ndarray, shoulder_z: float) -> tuple[ViewMeasurement, np.ndarr
     kp = np.full((len(BODY_KEYPOINTS), 3), np.nan)
     kp[BODY_KEYPOINTS.index("right_elbow")] = frames.apply(T_cam_base, ELBOW)
     T_cam_grasp = T_cam_base @ frames.transform(np.eye(3), WRIST)
-    m = ViewMeasurement(T_cam_body=T_cam_base @ body, T_cam_grasp=T_cam_grasp,
-                        upper_arm_m=float(np.linalg.norm(ELBOW) + shoulder_z), forearm_m=FORE_M, keypoints_cam=kp)
+    m = ViewMeasurement(
+        T_cam_body=T_cam_base @ body,
+        T_cam_grasp=T_cam_grasp,
+        upper_arm_m=float(np.linalg.norm(ELBOW) + shoulder_z),
+        forearm_m=FORE_M,
+        keypoints_cam=kp,
+    )
     return m, T_base_cam
 
 
 def test_limb_length_takes_the_shoulder_from_the_frontal_views() -> None:
-    views = [_view(e, 0.0) for e in FRONT_EYES] + [_view(e, SIDE_SHOULDER_BIAS_M) for e in SIDE_EYES]
+    views = [_view(e, 0.0) for e in FRONT_EYES] + [
+        _view(e, SIDE_SHOULDER_BIAS_M) for e in SIDE_EYES
+    ]
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
     # the frontal views do not measure the limb (the forearm points at them) ...
     assert sum("foreshortened" in r for r in reg.rejected) == len(FRONT_EYES)
@@ -56,15 +63,26 @@ def test_without_frontal_views_the_shoulder_comes_from_all_views() -> None:
     assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M + SIDE_SHOULDER_BIAS_M, abs=1e-6)
 
 
-def _with_arm(view: tuple[ViewMeasurement, np.ndarray], ok: bool = True) -> tuple[ViewMeasurement, np.ndarray]:
+def _with_arm(
+    view: tuple[ViewMeasurement, np.ndarray], ok: bool = True
+) -> tuple[ViewMeasurement, np.ndarray]:
     """The view with the arm's depth geometry: the true shoulder centre (the body origin), axis
     points on the true upper arm and forearm (camera frame); ``ok=False``: a failed fit."""
     m, T_base_cam = view
     T_cam_base = frames.invert(T_base_cam)
     shoulder = np.zeros(3)
-    pts = [frames.apply(T_cam_base, p) for p in (shoulder, 0.7 * ELBOW, ELBOW + 0.3 * (WRIST - ELBOW))]
-    arm = ArmJoints(True, "", pts[0], frames.apply(T_cam_base, ELBOW), pts[1], pts[2]) if ok else \
-        ArmJoints(False, "shoulder: too few depth points on the shoulder's cap (3 < 50)", *(np.full(3, np.nan),) * 4)
+    pts = [
+        frames.apply(T_cam_base, p) for p in (shoulder, 0.7 * ELBOW, ELBOW + 0.3 * (WRIST - ELBOW))
+    ]
+    arm = (
+        ArmJoints(True, "", pts[0], frames.apply(T_cam_base, ELBOW), pts[1], pts[2])
+        if ok
+        else ArmJoints(
+            False,
+            "shoulder: too few depth points on the shoulder's cap (3 < 50)",
+            *(np.full(3, np.nan),) * 4,
+        )
+    )
     return replace(m, arm=arm), T_base_cam
 
 
@@ -93,8 +111,11 @@ def test_views_without_the_arms_geometry_are_not_mixed_in() -> None:
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
     assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M, abs=1e-6)
     assert [r for r in reg.rejected if "depth geometry" in r] == [
-        ("view 1: shoulder: too few depth points on the shoulder's cap (3 < 50): the arm's depth geometry is not "
-         "usable, not used for the limb length")]
+        (
+            "view 1: shoulder: too few depth points on the shoulder's cap (3 < 50): the arm's depth geometry is not "
+            "usable, not used for the limb length"
+        )
+    ]
     views = [_with_arm(v, ok=False) for v in side]
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
     assert reg.limb_length_m == pytest.approx(UPPER_M + FORE_M + SIDE_SHOULDER_BIAS_M, abs=1e-6)
@@ -108,9 +129,21 @@ def test_body_origin_from_the_side_views_shoulder_caps() -> None:
     views = [_view(e, SIDE_SHOULDER_BIAS_M) for e in FRONT_EYES]
     views += [_with_arm(_view(e, SIDE_SHOULDER_BIAS_M)) for e in SIDE_EYES]
     m, t = views[-1]
-    views[-1] = (replace(m, arm=replace(m.arm, ok=False, reason="elbow: the elbow is nearly straight",
-                                        elbow=np.full(3, np.nan))), t)
-    reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right", origin="caps")
+    views[-1] = (
+        replace(
+            m,
+            arm=replace(
+                m.arm,
+                ok=False,
+                reason="elbow: the elbow is nearly straight",
+                elbow=np.full(3, np.nan),
+            ),
+        ),
+        t,
+    )
+    reg = fuse_views(
+        [m for m, _ in views], [t for _, t in views], np.eye(4), "right", origin="caps"
+    )
     assert np.linalg.norm(reg.T_base_body[:3, 3]) == pytest.approx(0.0, abs=1e-6)
     # the default: the keypoints' mean
     reg = fuse_views([m for m, _ in views], [t for _, t in views], np.eye(4), "right")
@@ -133,12 +166,22 @@ def test_joint_shoulder_fits_one_sphere_through_every_views_cap() -> None:
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         d = d[d @ _unit_to(eye, centre) > 0.2]  # the half facing the camera
         pts_cam = np.array([frames.apply(t_cam_base, centre + radius * u) for u in d])
-        arm = replace(m.arm, shoulder=frames.apply(t_cam_base, centre + bias), cap_points=pts_cam, cap_radius_m=0.05)
+        arm = replace(
+            m.arm,
+            shoulder=frames.apply(t_cam_base, centre + bias),
+            cap_points=pts_cam,
+            cap_radius_m=0.05,
+        )
         views.append((replace(m, arm=arm), t))
     ms, tb = [m for m, _ in views], [t for _, t in views]
     assert np.linalg.norm(joint_shoulder(ms, tb, [0, 1]) - centre) < 1e-6
     no_pts = [replace(m, arm=replace(m.arm, cap_points=np.zeros((0, 3)))) for m in ms]
-    assert np.linalg.norm(joint_shoulder(no_pts, tb, [0, 1]) - (centre + np.array([0.0015, 0.0, 0.0015]))) < 1e-9
+    assert (
+        np.linalg.norm(
+            joint_shoulder(no_pts, tb, [0, 1]) - (centre + np.array([0.0015, 0.0, 0.0015]))
+        )
+        < 1e-9
+    )
     assert joint_shoulder([replace(m, arm=None) for m in ms], tb, [0, 1]) is None
 
 

@@ -105,7 +105,9 @@ def test_recovers_the_mount_from_rendered_board_views() -> None:
     t_world_board = frames.transform(np.eye(3), np.array([0.5, 0.2, 0.0]))
     # the synthetic generator's poses, whose cameras look at the board's centre (board frame at its
     # corner there; here the textured box is centred on that point)
-    centre = frames.transform(np.eye(3), [spec.squares_x * spec.square_m / 2, spec.squares_y * spec.square_m / 2, 0])
+    centre = frames.transform(
+        np.eye(3), [spec.squares_x * spec.square_m / 2, spec.squares_y * spec.square_m / 2, 0]
+    )
     v = simulate_calibration_views(t_world_board, n_poses=10, noise_px=0.0, seed=5)
     content = SceneContent([], board=BoardInScene(spec, t_world_board @ centre))
     flanges, cams = [], []
@@ -116,5 +118,7 @@ def test_recovers_the_mount_from_rendered_board_views() -> None:
             flanges.append(f)
     he = calibrate_hand_eye(flanges, cams, SIM_INTRINSICS)
     dp, dr = _errors(he.T_flange_wrist_cam)
-    print(f"rendered hand-eye: {dp * 1e3:.2f} mm, {dr:.3f} deg; residual {he.residual_translation_m * 1e3:.2f} mm")
+    print(
+        f"rendered hand-eye: {dp * 1e3:.2f} mm, {dr:.3f} deg; residual {he.residual_translation_m * 1e3:.2f} mm"
+    )
     assert dp < RENDERED_POS_ATOL_M and dr < RENDERED_ROT_ATOL_DEG

@@ -60,6 +60,7 @@ def test_capture_and_register_from_stand_in_hardware() -> None:
     rx = FakeReceive(tcp)
     asked: list[str] = []
     with WristCameraRenderer(patient_scene(world), he.intrinsics) as r:
+
         def stream():  # type: ignore[no-untyped-def]
             for t in cams:  # the camera reads the pose after the frames of each view
                 rx.T_base_flange = T_base_world @ t @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
@@ -73,7 +74,9 @@ def test_capture_and_register_from_stand_in_hardware() -> None:
     reg = views.register_from_views(captured, he, "right")
     e = registration_errors(world, reg)
     assert reg.n_views == 4
-    assert e["registration_origin_error_m"] < ORIGIN_ATOL_M and e["grasp_point_error_m"] < GRASP_ATOL_M
+    assert (
+        e["registration_origin_error_m"] < ORIGIN_ATOL_M and e["grasp_point_error_m"] < GRASP_ATOL_M
+    )
 
 
 @pytest.mark.slow
@@ -98,7 +101,11 @@ def test_two_posture_capture_from_stand_in_hardware() -> None:
     he = calibrate_sim_hand_eye(world)
     T_base_world = frames.invert(np.asarray(world.T_world_base))
     rx = FakeReceive(np.eye(4))
-    path = next(e for e in EXERCISES if e.name == "elbow_flexion").exercise(0.61).dmp.reference_path(0.58)
+    path = (
+        next(e for e in EXERCISES if e.name == "elbow_flexion")
+        .exercise(0.61)
+        .dmp.reference_path(0.58)
+    )
     start = path.sample(path.s_start)
     said: list[str] = []
     asked: list[str] = []
@@ -121,4 +128,6 @@ def test_two_posture_capture_from_stand_in_hardware() -> None:
     reg = views.register_two_postures(standard, at_start, he, "right")
     e = registration_errors(world, reg)
     assert e["registration_limb_length_error_m"] <= LIMB_ATOL_M
-    assert e["registration_origin_error_m"] < ORIGIN_ATOL_M and e["grasp_point_error_m"] < GRASP_ATOL_M
+    assert (
+        e["registration_origin_error_m"] < ORIGIN_ATOL_M and e["grasp_point_error_m"] < GRASP_ATOL_M
+    )

@@ -37,7 +37,9 @@ def _rot_deg(a: np.ndarray, b: np.ndarray) -> float:
 def views() -> tuple[np.ndarray, list]:  # type: ignore[type-arg]
     from scipy.spatial.transform import Rotation
 
-    t_wg = frames.transform(Rotation.from_euler("xyz", [10, -5, 30], degrees=True).as_matrix(), [0.1, 0.3, 0.7])
+    t_wg = frames.transform(
+        Rotation.from_euler("xyz", [10, -5, 30], degrees=True).as_matrix(), [0.1, 0.3, 0.7]
+    )
     out = []
     with WristCameraRenderer(SceneContent([], HandleInScene(HANDLE, t_wg)), SIM_INTRINSICS) as r:
         for eye in EYES:
@@ -52,7 +54,9 @@ def test_both_markers_found_and_each_pose_matches(views) -> None:  # type: ignor
         dets = detect_markers(frame.color)
         assert {7, 11} <= {d.marker_id for d in dets}  # the tilted plate, and some of the band
         for d in (d for d in dets if d.marker_id in (7, 11)):
-            true = frames.invert(t_wc) @ t_wg @ HANDLE.T_grasp_markers[HANDLE.ids.index(d.marker_id)]
+            true = (
+                frames.invert(t_wc) @ t_wg @ HANDLE.T_grasp_markers[HANDLE.ids.index(d.marker_id)]
+            )
             est = marker_pose(d, HANDLE.side_m, SIM_INTRINSICS)
             assert _rot_deg(est, true) < MARKER_ROT_ATOL_DEG
             assert np.linalg.norm(est[:3, 3] - true[:3, 3]) < PNP_ONLY_POS_ATOL_M
@@ -62,8 +66,9 @@ def test_grasp_pose_against_ground_truth(views) -> None:  # type: ignore[no-unty
     t_wg, out = views
     for t_wc, frame in out:
         dets = detect_markers(frame.color)
-        obs = refine_distance_with_depth(grasp_pose(dets, HANDLE, SIM_INTRINSICS), dets, frame.depth, HANDLE,
-                                         SIM_INTRINSICS)
+        obs = refine_distance_with_depth(
+            grasp_pose(dets, HANDLE, SIM_INTRINSICS), dets, frame.depth, HANDLE, SIM_INTRINSICS
+        )
         true = frames.invert(t_wc) @ t_wg
         assert np.linalg.norm(obs.T_cam_grasp[:3, 3] - true[:3, 3]) < GRASP_POS_ATOL_M
         assert _rot_deg(obs.T_cam_grasp, true) < GRASP_ROT_ATOL_DEG
@@ -71,5 +76,7 @@ def test_grasp_pose_against_ground_truth(views) -> None:  # type: ignore[no-unty
 
 
 def test_no_handle_markers_is_named() -> None:
-    with pytest.raises(RehabError, match=r"markers \[7, 11, 1, 2, 3, 4\] are not in view \(markers seen: none\)"):
+    with pytest.raises(
+        RehabError, match=r"markers \[7, 11, 1, 2, 3, 4\] are not in view \(markers seen: none\)"
+    ):
         grasp_pose([], HANDLE, SIM_INTRINSICS)

@@ -38,7 +38,9 @@ def _world(limb: float, yaw: float, arm: str = "right"):  # type: ignore[no-unty
     from rehablfd.sim.scene import SimConfig
     from rehablfd.sim.world import SimWorld
 
-    w = SimWorld(PatientSpec(limb_length=limb, trunk_yaw_deg=yaw, arm=arm), SimConfig(visual_meshes=False))  # type: ignore[arg-type]
+    w = SimWorld(
+        PatientSpec(limb_length=limb, trunk_yaw_deg=yaw, arm=arm), SimConfig(visual_meshes=False)
+    )  # type: ignore[arg-type]
     w.reset()
     return w
 
@@ -111,7 +113,14 @@ def test_registration_errors_per_patient(results, patient) -> None:  # type: ign
 #: patients off issue 8's four, among them the corners of the range that the keypoints missed
 #: (0.50 m / +15° 15.3 mm, 0.61 m / -20° 10.7 mm); with the arm's depth geometry measured 1.0 / 1.2 /
 #: 1.4 / 2.7 / 1.0 / 1.1 mm (docs/registration.md)
-MORE_PATIENTS = [(0.52, 5.0), (0.56, -12.0), (0.59, -20.0), (0.57, 15.0), (0.50, 15.0), (0.61, -20.0)]
+MORE_PATIENTS = [
+    (0.52, 5.0),
+    (0.56, -12.0),
+    (0.59, -20.0),
+    (0.57, 15.0),
+    (0.50, 15.0),
+    (0.61, -20.0),
+]
 
 
 @pytest.mark.slow
@@ -163,8 +172,14 @@ def test_left_arm_patient() -> None:
     reg = register_in_simulation(w)
     e = registration_errors(w, reg)
     assert reg.arm == "left" and reg.n_views >= 3
-    assert e["registration_yaw_error_deg"] < YAW_ATOL_DEG and e["registration_origin_error_m"] < ORIGIN_ATOL_M
-    assert e["grasp_point_error_m"] < GRASP_ATOL_M and e["registration_limb_length_error_m"] < LIMB_ATOL_M
+    assert (
+        e["registration_yaw_error_deg"] < YAW_ATOL_DEG
+        and e["registration_origin_error_m"] < ORIGIN_ATOL_M
+    )
+    assert (
+        e["grasp_point_error_m"] < GRASP_ATOL_M
+        and e["registration_limb_length_error_m"] < LIMB_ATOL_M
+    )
     for name in ("elbow_flexion", "shoulder_abduction"):  # the arm hanging: the band's markers
         reg, e = _two_step(0.56, 8.0, mirrored(synthetic_start(name, 0.56)), "left")
         print(name, {k: round(v, 4) for k, v in e.items()})
@@ -183,7 +198,9 @@ def hand_eye(world):  # type: ignore[no-untyped-def]
 
 
 def test_view_without_markers_is_rejected(world, hand_eye) -> None:  # type: ignore[no-untyped-def]
-    with pytest.raises(RehabError, match=r"view 0: the handle's markers \[7, 11, 1, 2, 3, 4\] are not in view"):
+    with pytest.raises(
+        RehabError, match=r"view 0: the handle's markers \[7, 11, 1, 2, 3, 4\] are not in view"
+    ):
         register_views(world, viewing_poses(world, 1, 0), hand_eye=hand_eye, markers=False)
 
 
@@ -200,7 +217,9 @@ def test_view_without_the_upper_body_is_rejected_and_others_kept(world, hand_eye
     reg = register_views(world, [close, *good], hand_eye=hand_eye)
     assert reg.n_views == 2 or (reg.n_views == 1 and len(reg.rejected) == 2)
     assert reg.rejected[0].startswith("view 0: ")
-    assert ("upper body is not in view" in reg.rejected[0]) or ("no person in view" in reg.rejected[0])
+    assert ("upper body is not in view" in reg.rejected[0]) or (
+        "no person in view" in reg.rejected[0]
+    )
 
 
 def test_registration_file_round_trip(world, hand_eye, tmp_path) -> None:  # type: ignore[no-untyped-def]

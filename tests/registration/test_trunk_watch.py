@@ -25,7 +25,9 @@ def test_trunk_change_is_shift_and_angle() -> None:
 
 def test_watch_latches_once_and_logs() -> None:
     sink = ListSink()
-    watch = TrunkWatch(_yaw(0.0), config=TrunkWatchConfig(max_shift_m=0.05, max_turn_deg=10.0), sink=sink)
+    watch = TrunkWatch(
+        _yaw(0.0), config=TrunkWatchConfig(max_shift_m=0.05, max_turn_deg=10.0), sink=sink
+    )
     assert watch.report(1.0, _yaw(5.0, (0.02, 0, 0))) is None and not watch.should_stop()
     assert watch.report(2.0, None) is None and watch.skipped == 1
     hit = watch.report(3.0, _yaw(2.0, (0.06, 0, 0)))
@@ -59,7 +61,9 @@ def test_a_still_patient_completes_the_exercise(setup) -> None:  # type: ignore[
 
     w, ex, reg, he = setup
     sink = ListSink()
-    result, watch = watched_session(w, ex, reg.T_base_body, he, config=TrunkWatchConfig(period_s=1.0), sink=sink)
+    result, watch = watched_session(
+        w, ex, reg.T_base_body, he, config=TrunkWatchConfig(period_s=1.0), sink=sink
+    )
     assert result.outcome == "completed"
     assert not [e for e in sink.events if e[1] == "trunk_shift"]
     assert len(watch.samples) >= 2
@@ -74,8 +78,15 @@ def test_a_trunk_turn_pauses_the_exercise(setup) -> None:  # type: ignore[no-unt
 
     w, ex, reg, he = setup
     sink = ListSink()
-    result, watch = watched_session(w, ex, reg.T_base_body, he, motion=yaw_turn(20.0, start_s=1.0),
-                                    config=TrunkWatchConfig(period_s=0.5), sink=sink)
+    result, watch = watched_session(
+        w,
+        ex,
+        reg.T_base_body,
+        he,
+        motion=yaw_turn(20.0, start_s=1.0),
+        config=TrunkWatchConfig(period_s=0.5),
+        sink=sink,
+    )
     assert result.outcome == "aborted"  # the runtime stopped the robot on the watch's request
     shifts = [e for e in sink.events if e[1] == "trunk_shift"]
     assert len(shifts) == 1 and "exercise paused" in shifts[0][2]

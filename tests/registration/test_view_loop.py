@@ -40,7 +40,12 @@ class FakeReceive:
 
 def _frame(i: int, intr: Intrinsics = SMALL) -> RGBDFrame:
     color = np.full((intr.height, intr.width, 3), i % 256, np.uint8)
-    return RGBDFrame(index=i, timestamp=float(i), color=color, depth=np.ones((intr.height, intr.width), np.float32))
+    return RGBDFrame(
+        index=i,
+        timestamp=float(i),
+        color=color,
+        depth=np.ones((intr.height, intr.width), np.float32),
+    )
 
 
 class ScriptedCamera:
@@ -81,9 +86,14 @@ def test_robot_camera_asks_settles_then_reads_the_pose() -> None:
     asked: list[str] = []
     cam = live.RobotWristCamera(rx, stream(), SMALL, tcp, asked.append)
     out = views.capture_views(cam, 2, what="the board")
-    assert asked == [f"view {k}/2: bring the wrist camera to a pose that sees the board, then press Enter "
-                     for k in (1, 2)]
-    assert [v.frame.index for v in out] == [live.SETTLE_FRAMES - 1, 10 + live.SETTLE_FRAMES - 1]  # the newest
+    assert asked == [
+        f"view {k}/2: bring the wrist camera to a pose that sees the board, then press Enter "
+        for k in (1, 2)
+    ]
+    assert [v.frame.index for v in out] == [
+        live.SETTLE_FRAMES - 1,
+        10 + live.SETTLE_FRAMES - 1,
+    ]  # the newest
     for v, t in zip(out, poses):
         np.testing.assert_allclose(v.T_base_flange, t, atol=POSE_ATOL_M)
         assert v.intrinsics == SMALL
@@ -94,10 +104,15 @@ def test_robot_camera_asks_settles_then_reads_the_pose() -> None:
 def test_views_of_another_image_size_are_refused() -> None:
     he = HandEye(np.eye(4), Intrinsics(640, 480, 615.0, 615.0, 319.5, 239.5), 0.0, 0.0, 3)
     captured = views.capture_views(ScriptedCamera(), 2)
-    with pytest.raises(RehabError, match="view 1: the camera streams 64x48, the hand-eye calibration is for 640x480"):
+    with pytest.raises(
+        RehabError,
+        match="view 1: the camera streams 64x48, the hand-eye calibration is for 640x480",
+    ):
         views.register_from_views(captured, he, "right")
     mixed = [*captured, CapturedView(np.eye(4), _frame(0, he.intrinsics), he.intrinsics)]
-    with pytest.raises(RehabError, match="view 3: the camera streams 640x480, the first view was 64x48"):
+    with pytest.raises(
+        RehabError, match="view 3: the camera streams 640x480, the first view was 64x48"
+    ):
         views.calibrate_from_views(mixed, BoardSpec())
 
 
@@ -126,6 +141,7 @@ def test_sim_and_robot_cameras_give_the_loop_the_same_views() -> None:
     rx = FakeReceive(tcp)
     T_base_world = frames.invert(np.asarray(world.T_world_base, float))
     with WristCameraRenderer(patient_scene(world), he.intrinsics, seed=3) as r:
+
         def stream() -> Any:
             for t in poses:
                 rx.T_base_flange = T_base_world @ t @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
@@ -133,8 +149,9 @@ def test_sim_and_robot_cameras_give_the_loop_the_same_views() -> None:
                 for _ in range(live.SETTLE_FRAMES):
                     yield frame
 
-        robot_views = views.capture_views(live.RobotWristCamera(rx, stream(), he.intrinsics, tcp, lambda _: ""),
-                                          len(poses))
+        robot_views = views.capture_views(
+            live.RobotWristCamera(rx, stream(), he.intrinsics, tcp, lambda _: ""), len(poses)
+        )
     assert rx.reads == len(poses)
     for a, b in zip(sim_views, robot_views, strict=True):
         np.testing.assert_array_equal(a.frame.color, b.frame.color)

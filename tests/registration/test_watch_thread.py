@@ -51,10 +51,16 @@ def scene():  # type: ignore[no-untyped-def]
     w.reset()
     he = calibrate_sim_hand_eye(w)
     T_world_cam = viewing_poses(w, 2, 0)[1]  # the frontal registration view
-    T_base_flange = frames.invert(np.asarray(w.T_world_base, float)) @ T_world_cam @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
+    T_base_flange = (
+        frames.invert(np.asarray(w.T_world_base, float))
+        @ T_world_cam
+        @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
+    )
     content = patient_scene(w, markers=False)
     turned = moved_scene(content, yaw_turn(20.0, start_s=0.0, ramp_s=1e-3)(w)(1.0))
-    away = moved_scene(content, frames.transform(np.eye(3), np.array([0.0, 6.0, 0.0])))  # out of view
+    away = moved_scene(
+        content, frames.transform(np.eye(3), np.array([0.0, 6.0, 0.0]))
+    )  # out of view
     out = {}
     for name, c in (("still", content), ("turned", turned), ("away", away)):
         with WristCameraRenderer(c, he.intrinsics, seed=0) as cam:
@@ -76,11 +82,21 @@ def test_rendered_frames_through_the_camera_thread(scene) -> None:  # type: igno
     T_flange_tcp = frames.from_pose([0.0, 0.0, 0.12], [np.cos(0.2), 0.0, 0.0, np.sin(0.2)])
     p, q = frames.to_pose(T_base_flange @ T_flange_tcp)
     sink = ListSink()
-    watch = TrunkWatch(T_ref, None, TrunkWatchConfig(max_shift_m=0.05, max_turn_deg=10.0, period_s=0.5), sink)
+    watch = TrunkWatch(
+        T_ref, None, TrunkWatchConfig(max_shift_m=0.05, max_turn_deg=10.0, period_s=0.5), sink
+    )
     cam = QueueCamera()
-    thread = WatchThread(watch, cam, LiveTrunkMeasure(he, str(w.patient.arm)), T_flange_tcp=T_flange_tcp,
-                         on_close=cam.close, stall_s=1e9)  # this loop steps faster than real time
-    reading = SimpleNamespace(tcp_position=np.asarray(p), tcp_quaternion=quat.normalize(np.asarray(q)))
+    thread = WatchThread(
+        watch,
+        cam,
+        LiveTrunkMeasure(he, str(w.patient.arm)),
+        T_flange_tcp=T_flange_tcp,
+        on_close=cam.close,
+        stall_s=1e9,
+    )  # this loop steps faster than real time
+    reading = SimpleNamespace(
+        tcp_position=np.asarray(p), tcp_quaternion=quat.normalize(np.asarray(q))
+    )
     stopped_at: int | None = None
     with thread:
         step = 0
@@ -91,13 +107,17 @@ def test_rendered_frames_through_the_camera_thread(scene) -> None:  # type: igno
             while len(thread.lags) == before:  # the loop steps on while the thread measures
                 step += 1
                 thread.hook(reading, SimpleNamespace(state=SimpleNamespace(t=step * 0.002 + 300.0)))
-                assert time.monotonic() - t0 < GUARD_S, "the camera thread did not answer (test guard)"
+                assert time.monotonic() - t0 < GUARD_S, (
+                    "the camera thread did not answer (test guard)"
+                )
             if thread.should_stop():
                 stopped_at = step
             else:  # let the next sample come due (period_s of loop time)
                 for _ in range(260):
                     step += 1
-                    thread.hook(reading, SimpleNamespace(state=SimpleNamespace(t=step * 0.002 + 300.0)))
+                    thread.hook(
+                        reading, SimpleNamespace(state=SimpleNamespace(t=step * 0.002 + 300.0))
+                    )
     assert not thread.alive and thread.failure is None
     assert [k for _, k, _ in sink.events] == ["trunk_watch_skipped", "trunk_shift"]
     assert stopped_at == step  # stopped at the step that took the turned frame's verdict
@@ -136,7 +156,9 @@ def test_live_measure_maps_through_the_mount_and_skips_a_rejected_view() -> None
     mp = pytest.MonkeyPatch()
     mp.setattr(skeleton, "measure_trunk", fake_measure_trunk)
     try:
-        m = trunk_measure.LiveTrunkMeasure(he, "right", make_detector=lambda: made.append("made") or Detector())
+        m = trunk_measure.LiveTrunkMeasure(
+            he, "right", make_detector=lambda: made.append("made") or Detector()
+        )
         T_bf = frames.from_pose([0.4, -0.1, 0.3], [0.0, 1.0, 0.0, 0.0])
         T = m(object(), T_bf)
         assert m(object(), T_bf) is None and m.last_reason == "no person in view"

@@ -33,7 +33,9 @@ class FlatCorridor:
 
 @pytest.fixture(scope="module")
 def path():
-    return CartesianDMP.fit(demonstration("elbow_flexion", n_samples=200, duration=2.0), 0.61).reference_path(0.61)
+    return CartesianDMP.fit(
+        demonstration("elbow_flexion", n_samples=200, duration=2.0), 0.61
+    ).reference_path(0.61)
 
 
 def _params(**kw):
@@ -70,12 +72,16 @@ def test_a_force_paced_mode_below_the_stall_pace_halts_after_stall_after_s():
     p = ControllerParams(mode=assisted(), tau=2.0, stall_after_s=0.1)
     block, reason = (0, -1.0, 0), ""
     for _ in range(round(0.1 / DT)):
-        block, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, block, p, DT)
+        block, reason = repetition_policy(
+            [], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, block, p, DT
+        )
     assert reason.startswith("stalled: pace below")
     block, reason = repetition_policy([], Mode.FORWARD, False, 2 * STALL_KAPPA, 0.3, block, p, DT)
     assert (block[2], reason) == (0, "")
     # the passive pace is not the patient's: a slow α never stalls
-    _, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, (0, -1.0, 10**6), _params(), DT)
+    _, reason = repetition_policy(
+        [], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, (0, -1.0, 10**6), _params(), DT
+    )
     assert reason == ""
 
 
@@ -89,7 +95,9 @@ def test_the_stall_halts_when_the_steps_dt_add_up_to_stall_after_s(dts):
     p = ControllerParams(mode=assisted(), tau=2.0, stall_after_s=limit)
     block, stalled_for = (0, -1.0, 0.0), 0.0
     for dt in dts:
-        block, reason = repetition_policy([], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, block, p, dt)
+        block, reason = repetition_policy(
+            [], Mode.FORWARD, False, 0.5 * STALL_KAPPA, 0.3, block, p, dt
+        )
         stalled_for += dt
         assert bool(reason) == (stalled_for >= limit - 1e-12), (stalled_for, limit)
         if reason:
@@ -97,8 +105,15 @@ def test_the_stall_halts_when_the_steps_dt_add_up_to_stall_after_s(dts):
     assert block[2] == pytest.approx(stalled_for, abs=1e-12)  # [s]
 
 
-@pytest.mark.parametrize("bad", [{"max_reversals": 0}, {"max_reversals": 2.5}, {"stall_after_s": 0.0},
-                                 {"stall_after_s": float("nan")}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"max_reversals": 0},
+        {"max_reversals": 2.5},
+        {"stall_after_s": 0.0},
+        {"stall_after_s": float("nan")},
+    ],
+)
 def test_bad_policy_parameters_are_refused_by_name(bad):
     with pytest.raises(ParameterError, match=next(iter(bad))):
         _params(**bad)
@@ -107,8 +122,9 @@ def test_bad_policy_parameters_are_refused_by_name(bad):
 def _session(path, offset, force=None, corridor=None, **kw):
     start = path.sample(path.s_start)
     f = np.zeros(6) if force is None else np.concatenate([force, np.zeros(3)])
-    backend = IdealKinematicBackend(start.position + np.asarray(offset), start.quaternion,
-                                    force_script=lambda t, p, q: f)
+    backend = IdealKinematicBackend(
+        start.position + np.asarray(offset), start.quaternion, force_script=lambda t, p, q: f
+    )
     setup = SessionSetup(path, corridor, _params(**kw), np.eye(4), max_duration_s=30.0)
     with backend:
         return run_session(backend, setup)
@@ -122,7 +138,9 @@ def test_an_exercise_starting_off_the_path_first_approaches_the_start(path):
     moving = np.flatnonzero(s < path.s_start)[0]  # the phase is held until the approach is over
     assert dev[moving] <= START_TOL_M < dev[moving - 1]  # the step that found it there moved on
     assert moving * DT >= 0.02 / APPROACH_SPEED - 1e-9  # no faster than the approach's speed cap
-    speed = np.linalg.norm(np.column_stack([r.log["vx"], r.log["vy"], r.log["vz"]])[:moving], axis=1)
+    speed = np.linalg.norm(
+        np.column_stack([r.log["vx"], r.log["vy"], r.log["vz"]])[:moving], axis=1
+    )
     assert speed.max() <= APPROACH_SPEED + 1e-12
     # then on the path: the approach's tolerance plus the law's own tracking of an ideal robot
     assert float(np.nanmax(dev[moving:])) < START_TOL_M + TRACK_ATOL_M
@@ -137,7 +155,13 @@ def test_an_offset_outside_the_tunnel_halts_instead_of_approaching(path):
 def test_a_hold_at_the_start_with_the_force_outside_stalls_not_times_out(path):
     """A constant 8 N against a 0-4 N corridor: the first reversal reaches the start and holds;
     the policy ends it after stall_after_s (it ran until the time limit)."""
-    r = _session(path, (0.0, 0.0, 0.0), force=np.array([0.0, 0.0, 8.0]), corridor=FlatCorridor(), stall_after_s=1.0)
+    r = _session(
+        path,
+        (0.0, 0.0, 0.0),
+        force=np.array([0.0, 0.0, 8.0]),
+        corridor=FlatCorridor(),
+        stall_after_s=1.0,
+    )
     assert r.outcome == "halted", r.halt_reason
     assert r.halt_reason.startswith("stalled: held at the start")
     assert r.duration_s < 2.0

@@ -42,9 +42,13 @@ def test_the_quick_subset_covers_every_row_and_column():
     assert {c.mode for c in QUICK_CASES} == set(MODES)
     assert {c.scenario for c in QUICK_CASES if c.fault is None} == set(SCENARIOS)
     assert {c.fault for c in QUICK_CASES if c.fault} == set(FAULTS) == set(FAULT_KINDS)
-    for joint_scenario in ("spasm", "rom-block"):  # their signature depends on the exercise's geometry
-        assert {c.exercise for c in QUICK_CASES if c.scenario == joint_scenario and not c.fault} == {
-            s.name for s in EXERCISES}
+    for joint_scenario in (
+        "spasm",
+        "rom-block",
+    ):  # their signature depends on the exercise's geometry
+        assert {
+            c.exercise for c in QUICK_CASES if c.scenario == joint_scenario and not c.fault
+        } == {s.name for s in EXERCISES}
 
 
 @pytest.mark.slow
@@ -58,16 +62,23 @@ def test_case_meets_its_expectation(runner, case):
 
 
 def test_unsafe_samples_counts_a_sample_over_the_limit_that_did_not_halt():
-    log = {"fx": np.array([10.0, 51.0, 52.0]), "fy": np.zeros(3), "fz": np.zeros(3),
-           "state": np.array([0.0, 0.0, 2.0])}
+    log = {
+        "fx": np.array([10.0, 51.0, 52.0]),
+        "fy": np.zeros(3),
+        "fz": np.zeros(3),
+        "state": np.array([0.0, 0.0, 2.0]),
+    }
     assert unsafe_samples(log, HARD_LIMIT_N) == 1  # the second sample should have halted
     log["fx"][2] = math.nan
     assert unsafe_samples(log, HARD_LIMIT_N) == 1
 
 
 def _ideal(force):
-    return IdealKinematicBackend(np.zeros(3), np.array([1.0, 0, 0, 0]),
-                                 force_script=lambda t, p, q: np.concatenate([force(t), np.zeros(3)]))
+    return IdealKinematicBackend(
+        np.zeros(3),
+        np.array([1.0, 0, 0, 0]),
+        force_script=lambda t, p, q: np.concatenate([force(t), np.zeros(3)]),
+    )
 
 
 def _wrenches(fault, n=12, force=lambda t: np.array([1.0 + t, 2.0, 3.0])):
@@ -84,7 +95,9 @@ def _wrenches(fault, n=12, force=lambda t: np.array([1.0 + t, 2.0, 3.0])):
 def test_each_injected_fault_corrupts_from_its_onset():
     onset = 0.01  # the 6th reading
     b, nan = _wrenches(SensorFault("nan", onset))
-    assert all(np.all(np.isfinite(w)) for _, w in nan[:5]) and all(np.all(np.isnan(w)) for _, w in nan[5:])
+    assert all(np.all(np.isfinite(w)) for _, w in nan[:5]) and all(
+        np.all(np.isnan(w)) for _, w in nan[5:]
+    )
     assert b.onset_stamp == pytest.approx(onset)
     _, frozen = _wrenches(SensorFault("frozen", onset))
     assert all(np.array_equal(w, frozen[4][1]) for _, w in frozen[5:])
@@ -96,11 +109,22 @@ def test_each_injected_fault_corrupts_from_its_onset():
     _, bias = _wrenches(SensorFault("bias", onset, magnitude=100.0))
     assert bias[-1][1][0] - (1.0 + bias[-1][0]) == pytest.approx(100.0 * (bias[-1][0] - onset))
     _, late = _wrenches(SensorFault("latency", onset, magnitude=0.004))
-    assert [w[0] for _, w in late[5:]] == pytest.approx([1.0 + s for s, _ in late[3:-2]])  # 2 periods late
+    assert [w[0] for _, w in late[5:]] == pytest.approx(
+        [1.0 + s for s, _ in late[3:-2]]
+    )  # 2 periods late
 
 
-@pytest.mark.parametrize("bad", [{"kind": "melted"}, {"kind": "spike", "magnitude": math.nan},
-                                 {"kind": "bias", "t_start": -1.0}, {"kind": "nan", "direction": (0, 0, 0)}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"kind": "melted"},
+        {"kind": "spike", "magnitude": math.nan},
+        {"kind": "bias", "t_start": -1.0},
+        {"kind": "nan", "direction": (0, 0, 0)},
+    ],
+)
 def test_a_bad_fault_is_refused_with_its_name(bad):
-    with pytest.raises(ParameterError, match=bad["kind"] if bad["kind"] != "melted" else "unknown kind"):
+    with pytest.raises(
+        ParameterError, match=bad["kind"] if bad["kind"] != "melted" else "unknown kind"
+    ):
         SensorFault(**bad)

@@ -33,7 +33,14 @@ from rehablfd.learning.exercise import save_exercise
 from rehablfd.store import SessionStore
 
 SEED = 20
-TRIALS = (signal.SIGKILL, signal.SIGINT, signal.SIGKILL, signal.SIGINT, signal.SIGKILL, signal.SIGINT)
+TRIALS = (
+    signal.SIGKILL,
+    signal.SIGINT,
+    signal.SIGKILL,
+    signal.SIGINT,
+    signal.SIGKILL,
+    signal.SIGINT,
+)
 #: a kill lands this long [s] (uniform, seeded) after the first committed log rows
 KILL_AFTER_S = (0.0, 1.5)
 #: the writer commits at least once per this much session time [s] (SessionWriter.flush_interval_s)
@@ -69,16 +76,38 @@ def _committed_rows(db: Path) -> int:
         return 0
 
 
-def _trial(exercise: Path, tmp: Path, sig: signal.Signals, delay_s: float) -> dict[str, float | str]:
+def _trial(
+    exercise: Path, tmp: Path, sig: signal.Signals, delay_s: float
+) -> dict[str, float | str]:
     db, out = tmp / "s.sqlite3", tmp / "out"
     # passive at a quarter of the demonstration's pace: 16 s of session, longer than any kill
-    cmd = [sys.executable, "-m", "rehablfd.cli.main", "simulate", str(exercise), "--alpha", "0.25",
-           "--calibration", "none", "--no-plots", "--repetitions", "1", "--db", str(db), "--out", str(out)]
-    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "rehablfd.cli.main",
+        "simulate",
+        str(exercise),
+        "--alpha",
+        "0.25",
+        "--calibration",
+        "none",
+        "--no-plots",
+        "--repetitions",
+        "1",
+        "--db",
+        str(db),
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(
+        cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
         while _committed_rows(db) == 0:
-            assert proc.poll() is None, f"simulate ended before its session started: {proc.communicate()}"
+            assert proc.poll() is None, (
+                f"simulate ended before its session started: {proc.communicate()}"
+            )
             assert time.monotonic() < deadline, "no log rows committed in time"
             time.sleep(0.02)
         time.sleep(delay_s)
@@ -92,8 +121,14 @@ def _trial(exercise: Path, tmp: Path, sig: signal.Signals, delay_s: float) -> di
             proc.wait()
     with sqlite3.connect(db) as conn:  # before any rehab process opens it again
         (outcome_before_open,) = conn.execute("SELECT outcome FROM sessions").fetchone()
-    shown = subprocess.run([sys.executable, "-m", "rehablfd.cli.main", "sessions", "show", "1", "--db", str(db)],
-                           env=_env(), capture_output=True, text=True, timeout=60, check=False)
+    shown = subprocess.run(
+        [sys.executable, "-m", "rehablfd.cli.main", "sessions", "show", "1", "--db", str(db)],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert shown.returncode == 0, shown.stderr
     with SessionStore.open(db, create=False) as store:
         (session,) = store.sessions()
@@ -102,9 +137,19 @@ def _trial(exercise: Path, tmp: Path, sig: signal.Signals, delay_s: float) -> di
         t = store.samples(session.id)["t"]
     pace = (t[-1] - t[0]) / max(last_write_at - session.started_at, 1e-6)  # session s per wall s
     lost_wall_s = killed_at - last_write_at
-    return {"signal": sig.name, "rc": proc.returncode, "stderr": err, "before_open": outcome_before_open,
-            "outcome": session.outcome, "reason": session.halt_reason, "summary": session.summary,
-            "shown": shown.stdout, "rows": len(t), "lost_wall_s": lost_wall_s, "lost_session_s": lost_wall_s * pace}
+    return {
+        "signal": sig.name,
+        "rc": proc.returncode,
+        "stderr": err,
+        "before_open": outcome_before_open,
+        "outcome": session.outcome,
+        "reason": session.halt_reason,
+        "summary": session.summary,
+        "shown": shown.stdout,
+        "rows": len(t),
+        "lost_wall_s": lost_wall_s,
+        "lost_session_s": lost_wall_s * pace,
+    }
 
 
 @pytest.mark.slow
@@ -121,7 +166,9 @@ def test_killed_and_interrupted_sessions_are_closed_from_their_log(exercise_file
         assert summary["duration_s"] > 0.0 and summary["peak_force_n"] is not None, r
         assert r["lost_session_s"] <= FLUSH_INTERVAL_S + LOST_SLACK_S, r
         if r["signal"] == "SIGINT":
-            assert r["before_open"] == r["outcome"] == "interrupted", r  # closed by the process itself
+            assert r["before_open"] == r["outcome"] == "interrupted", (
+                r
+            )  # closed by the process itself
             err = str(r["stderr"])
             assert r["rc"] == 1 and "Traceback" not in err, r
             assert err.strip().splitlines()[-1] == "rehab simulate: interrupted", r

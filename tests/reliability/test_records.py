@@ -43,14 +43,19 @@ DT_S = 0.002
 def _line_path() -> ReferencePath:
     s = np.linspace(1.0, math.exp(-3.0), 200)
     u = (1.0 - s) / (1.0 - s[-1])
-    return ReferencePath(s, np.c_[0.3 * u, np.zeros_like(u), np.zeros_like(u)], np.tile([1.0, 0, 0, 0], (200, 1)))
+    return ReferencePath(
+        s, np.c_[0.3 * u, np.zeros_like(u), np.zeros_like(u)], np.tile([1.0, 0, 0, 0], (200, 1))
+    )
 
 
 # --- the halting sample ------------------------------------------------------------------------
 
+
 @settings(max_examples=60, deadline=None)
-@given(st.floats(HALT_FORCE_N + 1e-6, 500.0), st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(
-    lambda d: math.hypot(*d) > 1e-3))
+@given(
+    st.floats(HALT_FORCE_N + 1e-6, 500.0),
+    st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda d: math.hypot(*d) > 1e-3),
+)
 def test_the_halting_step_records_the_force_that_caused_it(magnitude, direction):
     """|f| >= 50 N halts in the same step, and that step's diagnostics and log row carry |f|,
     its tangential and orthogonal parts (f_t_raw² + |f_o|² = |f|²), not NaN."""
@@ -106,8 +111,22 @@ def test_a_session_halted_on_50_n_records_at_least_50_n(exercise_file, tmp_path)
     summary and its log all show >= 50 N (before the fix: 49.5 N against a 50.4 N halt reason).
     It also runs the documented --set forms: an int (violation_steps=3), a 3-value a_stiff."""
     db, out = tmp_path / "s.sqlite3", tmp_path / "out"
-    rc = _simulate(exercise_file, "--scenario", "hard-push", "--calibration", "none", "--no-plots", "--db", db,
-                   "--out", out, "--set", "violation_steps=3", "--set", "a_stiff=0.001,0.001,0.002")
+    rc = _simulate(
+        exercise_file,
+        "--scenario",
+        "hard-push",
+        "--calibration",
+        "none",
+        "--no-plots",
+        "--db",
+        db,
+        "--out",
+        out,
+        "--set",
+        "violation_steps=3",
+        "--set",
+        "a_stiff=0.001,0.001,0.002",
+    )
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["outcome"] == "halted" and "hard limit" in summary["halt_reason"]
@@ -121,10 +140,23 @@ def test_a_session_halted_on_50_n_records_at_least_50_n(exercise_file, tmp_path)
 
 # --- sessions that must not exist or stay running ----------------------------------------------
 
+
 def test_a_refused_parameter_leaves_no_session(exercise_file, tmp_path, capsys):
     db = tmp_path / "s.sqlite3"
-    assert _simulate(exercise_file, "--set", "gamma=-1", "--db", db, "--out", tmp_path / "o", "--calibration",
-                     "none") == 1
+    assert (
+        _simulate(
+            exercise_file,
+            "--set",
+            "gamma=-1",
+            "--db",
+            db,
+            "--out",
+            tmp_path / "o",
+            "--calibration",
+            "none",
+        )
+        == 1
+    )
     assert "gamma" in capsys.readouterr().err
     if db.exists():
         with sqlite3.connect(db) as conn:
@@ -175,32 +207,61 @@ def test_a_session_of_a_dead_pid_or_a_reused_pid_is_marked_crashed(tmp_path):
         elsewhere = store.start_session(mode="passive", params={}, backend="sim")
     with sqlite3.connect(db) as conn:
         conn.execute("UPDATE sessions SET owner_pid = 2147483000 WHERE id = ?", (dead.session_id,))
-        conn.execute("UPDATE sessions SET owner_start = 'not-this-process' WHERE id = ?", (reused.session_id,))
-        conn.execute("UPDATE sessions SET owner_host = 'another-host' WHERE id = ?", (elsewhere.session_id,))
+        conn.execute(
+            "UPDATE sessions SET owner_start = 'not-this-process' WHERE id = ?",
+            (reused.session_id,),
+        )
+        conn.execute(
+            "UPDATE sessions SET owner_host = 'another-host' WHERE id = ?", (elsewhere.session_id,)
+        )
     with SessionStore.open(db) as store:
         outcomes = {s.id: s.outcome for s in store.sessions()}
-        assert outcomes == {dead.session_id: "crashed", reused.session_id: "crashed",
-                            elsewhere.session_id: "running"}
+        assert outcomes == {
+            dead.session_id: "crashed",
+            reused.session_id: "crashed",
+            elsewhere.session_id: "running",
+        }
         assert "ended without closing" in store.session(dead.session_id).halt_reason
 
 
 # --- one rule for existing outputs --------------------------------------------------------------
 
+
 def _commands_with_out() -> dict[str, argparse.ArgumentParser]:
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    return {name: p for name, p in sub.choices.items() if any("--out" in a.option_strings for a in p._actions)}
+    return {
+        name: p
+        for name, p in sub.choices.items()
+        if any("--out" in a.option_strings for a in p._actions)
+    }
 
 
 def test_every_command_that_writes_an_output_takes_force():
     commands = _commands_with_out()
-    assert set(commands) >= {"perceive", "learn", "rollout", "calibrate", "simulate", "experiments", "run",
-                             "register", "sessions", "report", "bench", "demo"}
-    missing = [n for n, p in commands.items() if not any("--force" in a.option_strings for a in p._actions)]
+    assert set(commands) >= {
+        "perceive",
+        "learn",
+        "rollout",
+        "calibrate",
+        "simulate",
+        "experiments",
+        "run",
+        "register",
+        "sessions",
+        "report",
+        "bench",
+        "demo",
+    }
+    missing = [
+        n for n, p in commands.items() if not any("--force" in a.option_strings for a in p._actions)
+    ]
     assert not missing, f"--out without --force: {missing}"
 
 
-def test_an_existing_output_file_is_refused_then_replaced_with_force(exercise_file, tmp_path, capsys):
+def test_an_existing_output_file_is_refused_then_replaced_with_force(
+    exercise_file, tmp_path, capsys
+):
     out = tmp_path / "path.csv"
     args = ["rollout", str(exercise_file), "--limb-length", "0.55", "--out", str(out)]
     assert main(args) == 0
@@ -236,7 +297,9 @@ def test_an_output_directory_is_replaced_whole_except_the_session_database(tmp_p
     with pytest.raises(InputFileError, match="not empty; give --force"):
         _args.claim_out_dir(out)
     _args.claim_out_dir(out, force=True, keep=(db,))
-    assert sorted(p.name for p in out.iterdir() if not p.name.startswith("sessions.sqlite3")) == [_args.OUTPUT_MARK]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith("sessions.sqlite3")) == [
+        _args.OUTPUT_MARK
+    ]
     with SessionStore.open(db) as store:
         assert len(store.sessions()) == 1
 
@@ -256,7 +319,16 @@ def test_simulate_twice_into_one_directory(exercise_file, tmp_path, capsys):
     out.mkdir()
     (out / _args.OUTPUT_MARK).write_text("")
     (out / "paths.png").write_bytes(b"an earlier scenario's figure")
-    args = [exercise_file, "--scenario", "hard-push", "--calibration", "none", "--no-plots", "--out", out]
+    args = [
+        exercise_file,
+        "--scenario",
+        "hard-push",
+        "--calibration",
+        "none",
+        "--no-plots",
+        "--out",
+        out,
+    ]
     assert _simulate(*args) == 1
     assert "--force" in capsys.readouterr().err
     assert _simulate(*args, "--force") == 0
@@ -264,6 +336,7 @@ def test_simulate_twice_into_one_directory(exercise_file, tmp_path, capsys):
 
 
 # --- --set --------------------------------------------------------------------------------------
+
 
 def _valid_text(name: str) -> str:
     """A valid ``--set`` value for ``name``: its default (ControllerParams) or a mode value."""
@@ -280,8 +353,10 @@ def test_every_settable_key_takes_its_documented_form(name):
     (alpha for passive); each parses to its field's type and builds parameters."""
     key, value = controller_setting(f"{name}={_valid_text(name)}")
     params = build_params("passive" if name == "alpha" else "assisted", 5.0, {key: value})
-    got = getattr(params.mode if key in ("alpha", "eps", "eps_min", "gamma") else params,
-                  "eps" if key == "alpha" else key)
+    got = getattr(
+        params.mode if key in ("alpha", "eps", "eps_min", "gamma") else params,
+        "eps" if key == "alpha" else key,
+    )
     expected = value if not isinstance(value, tuple) else tuple(value)
     assert got == expected or got == pytest.approx(expected)
 
@@ -293,19 +368,23 @@ def test_the_forms_the_docs_use():
     assert controller_setting("corridor_sides=both") == ("corridor_sides", "both")
 
 
-@pytest.mark.parametrize(("text", "expected"), [
-    ("violation_steps=3.5", "expected an integer"),
-    ("a_stiff=0.001,0.002", "1 or 3 numbers"),
-    ("corridor_sides=left", "upper, both"),
-    ("tau=3", "not a setting"),
-    ("mode=passive", "not a setting"),
-])
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("violation_steps=3.5", "expected an integer"),
+        ("a_stiff=0.001,0.002", "1 or 3 numbers"),
+        ("corridor_sides=left", "upper, both"),
+        ("tau=3", "not a setting"),
+        ("mode=passive", "not a setting"),
+    ],
+)
 def test_a_bad_setting_names_the_problem(text, expected):
     with pytest.raises(ParameterError, match=expected):
         controller_setting(text)
 
 
 # --- crashes ------------------------------------------------------------------------------------
+
 
 def _one_line_error(capsys: pytest.CaptureFixture[str], *needles: str) -> None:
     err = capsys.readouterr().err
@@ -342,17 +421,23 @@ def test_report_of_a_session_without_a_corridor(tmp_path):
 
 
 @pytest.mark.parametrize("command", ["run", "register"])
-@pytest.mark.parametrize("host", ["not..a..host", "robot_1", "http://10.0.0.2", "10.0.0.300", "a" * 64 + ".lab"])
+@pytest.mark.parametrize(
+    "host", ["not..a..host", "robot_1", "http://10.0.0.2", "10.0.0.300", "a" * 64 + ".lab"]
+)
 def test_a_malformed_host_is_a_usage_error(tmp_path, capsys, command, host):
-    args = {"run": ["run", str(tmp_path / "ex.json"), "--robot", "ur5e", "--patient", "P1"],
-            "register": ["register", "--robot", "ur5e", "--patient", "P1"]}[command]
+    args = {
+        "run": ["run", str(tmp_path / "ex.json"), "--robot", "ur5e", "--patient", "P1"],
+        "register": ["register", "--robot", "ur5e", "--patient", "P1"],
+    }[command]
     with pytest.raises(SystemExit) as exc:
         main([*args, "--host", host])
     assert exc.value.code == 2
     _one_line_error(capsys, "--host", "IPv4/IPv6 address or a host name", repr(host))
 
 
-@pytest.mark.parametrize("host", ["10.0.0.2", "::1", "fe80::1%eth0", "ur5e", "ur5e-3.lab.example.org"])
+@pytest.mark.parametrize(
+    "host", ["10.0.0.2", "::1", "fe80::1%eth0", "ur5e", "ur5e-3.lab.example.org"]
+)
 def test_a_valid_host_is_taken(host):
     from rehablfd.backends.ur5e.config import UrConfig
 
@@ -369,7 +454,9 @@ def test_a_schema_1_database_is_migrated_and_its_stale_running_session_closed(tm
         for statement in _split_sql(MIGRATIONS[0]):
             conn.execute(statement)
         conn.execute("PRAGMA user_version = 1")
-        conn.execute("INSERT INTO sessions (mode, params, backend, started_at) VALUES ('passive', '{}', 'sim', 0)")
+        conn.execute(
+            "INSERT INTO sessions (mode, params, backend, started_at) VALUES ('passive', '{}', 'sim', 0)"
+        )
     with SessionStore.open(db) as store:
         assert store.schema_version == SCHEMA_VERSION
         (s,) = store.sessions()

@@ -26,7 +26,9 @@ REPEAT_ATOL_M = START_TOL_M + 1e-4
 @pytest.fixture(scope="module")
 def path():
     # a 20° rotation: 0.2 m out and back in 1 s, under the 0.25 m/s speed cap
-    demo = demonstration("shoulder_rotation", n_samples=200, duration=DEMO_S, limb_length=0.61, range_deg=20.0)
+    demo = demonstration(
+        "shoulder_rotation", n_samples=200, duration=DEMO_S, limb_length=0.61, range_deg=20.0
+    )
     return CartesianDMP.fit(demo, 0.61).reference_path(0.61)
 
 
@@ -35,7 +37,9 @@ def _repetitions(path, force_n, n=REPETITIONS, **kw):
     frame); per repetition the controller's largest, first and last tunnel deviation [m]."""
     start = path.sample(path.s_start)
     force = np.concatenate([np.asarray(force_n, dtype=float), np.zeros(3)])
-    backend = IdealKinematicBackend(start.position, start.quaternion, force_script=lambda t, p, q: force)
+    backend = IdealKinematicBackend(
+        start.position, start.quaternion, force_script=lambda t, p, q: force
+    )
     params = ControllerParams(mode=passive(1.0), tau=DEMO_S, k_restore=0.0, **kw)
     setup = SessionSetup(path, None, params, np.eye(4), max_duration_s=20.0)
     worst, first, last = [], [], []
@@ -48,7 +52,6 @@ def _repetitions(path, force_n, n=REPETITIONS, **kw):
             first.append(float(dev[0]))
             last.append(float(dev[-1]))
     return np.array(worst), np.array(first), np.array(last)
-
 
 
 @settings(max_examples=2, deadline=None)
@@ -78,8 +81,15 @@ def test_mujoco_deviation_is_bounded_over_repetitions():
     from rehablfd.experiments.session import simulate_session
 
     spec = SuiteConfig().spec("shoulder_rotation")
-    s = simulate_session(spec.exercise(0.61), mode="passive", scenario="nominal", repetitions=3, alpha=1.0,
-                         k_restore=0.0, joint_holds=dict(spec.holds))
+    s = simulate_session(
+        spec.exercise(0.61),
+        mode="passive",
+        scenario="nominal",
+        repetitions=3,
+        alpha=1.0,
+        k_restore=0.0,
+        joint_holds=dict(spec.holds),
+    )
     assert s.summary["outcome"] == "completed", s.summary["halt_reason"]
     worst = [float(np.nanmax(r.log["tunnel_dev"])) for r in s.repetition_results]
     assert max(worst) - min(worst) < 1.5e-3, worst

@@ -33,7 +33,9 @@ def test_distance_to_segment(x, y, h):
 def test_distance_to_a_path_that_never_left_its_start():
     """A session halted at once has a one-sample path: distances to that point, not a crash."""
     pts = np.array([[0.0, 0.0, 0.0], [0.0, 0.3, 0.4]])
-    assert analysis.distances_to_polyline(pts, [[0.0, 0.0, 0.0]]) == pytest.approx([0.0, 0.5], abs=ATOL_M)
+    assert analysis.distances_to_polyline(pts, [[0.0, 0.0, 0.0]]) == pytest.approx(
+        [0.0, 0.5], abs=ATOL_M
+    )
     assert analysis.path_rmse(pts, [[0.0, 0.0, 0.0]]) == pytest.approx(np.sqrt(0.125), abs=ATOL_M)
     assert np.all(np.isnan(analysis.distances_to_polyline(pts, np.empty((0, 3)))))
 

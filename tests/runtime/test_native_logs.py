@@ -18,6 +18,10 @@ def test_filtered_stderr_drops_only_known_noise():
         os.write(2, b"after\\n")
         """
     )
-    err = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60, check=False).stderr
+    err = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, timeout=60, check=False
+    ).stderr
     assert b"inference_feedback_manager" not in err and b"XNNPACK" not in err
-    assert b"bar 1/3\rbar 2/3\r" in err and b"E0000 a real error" in err and err.endswith(b"after\n")
+    assert (
+        b"bar 1/3\rbar 2/3\r" in err and b"E0000 a real error" in err and err.endswith(b"after\n")
+    )

@@ -124,7 +124,11 @@ def test_a_stop_with_a_reason_keeps_it(path):
         return "trunk moved 6.0 cm" if calls["n"] > 50 else ""
 
     result = run_session(backend, _setup(path, T), should_stop=should_stop)
-    assert (result.outcome, result.halt_reason, result.steps) == ("aborted", "trunk moved 6.0 cm", 51)
+    assert (result.outcome, result.halt_reason, result.steps) == (
+        "aborted",
+        "trunk moved 6.0 cm",
+        51,
+    )
     assert backend.stop_calls >= 1
 
 

@@ -42,8 +42,10 @@ def clipped_session():
     path = CartesianDMP.fit(demo, 0.61).reference_path(LIMB_M)
     T = frames.from_pose([0.45, -0.2, 0.3], quat.from_rotvec([0.0, 0.0, np.deg2rad(120.0)]))
     start = path.sample(path.s_start)
-    backend = ClippingBackend(frames.apply(T, start.position),
-                              quat.multiply(quat.from_matrix(T[:3, :3]), start.quaternion))
+    backend = ClippingBackend(
+        frames.apply(T, start.position),
+        quat.multiply(quat.from_matrix(T[:3, :3]), start.quaternion),
+    )
     params = ControllerParams(mode=passive(1.0), tau=2.0)
     setup = SessionSetup(path=path, corridor=None, params=params, T_base_body=T, max_duration_s=1.0)
     with backend:

@@ -45,10 +45,18 @@ def _session(slowdown: float):
     path = CartesianDMP.fit(demo, 0.61).reference_path(0.55)
     T = frames.from_pose([0.45, -0.2, 0.3], quat.from_rotvec([0.0, 0.0, np.deg2rad(120.0)]))
     start = path.sample(path.s_start)
-    backend = SlowLoopBackend(frames.apply(T, start.position),
-                              quat.multiply(quat.from_matrix(T[:3, :3]), start.quaternion), slowdown=slowdown)
-    setup = SessionSetup(path=path, corridor=None, params=ControllerParams(mode=passive(1.0), tau=4.0),
-                         T_base_body=T, max_duration_s=30.0)
+    backend = SlowLoopBackend(
+        frames.apply(T, start.position),
+        quat.multiply(quat.from_matrix(T[:3, :3]), start.quaternion),
+        slowdown=slowdown,
+    )
+    setup = SessionSetup(
+        path=path,
+        corridor=None,
+        params=ControllerParams(mode=passive(1.0), tau=4.0),
+        T_base_body=T,
+        max_duration_s=30.0,
+    )
     return run_session(backend, setup)
 
 
@@ -57,7 +65,9 @@ def test_a_loop_at_two_thirds_of_500_hz_stays_on_the_path():
     1.5x ahead of its reference and left the tunnel (measured with the emulator: 7.5 cm)."""
     result = _session(1.5)
     assert result.outcome == "completed", result.halt_reason
-    err = np.linalg.norm(result.log["p"] - result.log["p_ref"], axis=1) if "p" in result.log else None
+    err = (
+        np.linalg.norm(result.log["p"] - result.log["p_ref"], axis=1) if "p" in result.log else None
+    )
     if err is None:
         pos = np.stack([result.log[k] for k in ("x", "y", "z")], axis=1)
         ref = np.stack([result.log[k] for k in ("x_ref", "y_ref", "z_ref")], axis=1)
@@ -74,7 +84,9 @@ def test_a_punctual_loop_is_bit_identical_to_fixed_steps():
 def test_a_frozen_stamp_still_advances_the_clock_and_is_owed_back():
     clock = StepClock(0.0, PERIOD)
     assert clock.dt(0.0) == PERIOD
-    assert [clock.dt(0.0) for _ in range(3)] == [PERIOD] * 3  # no new data: stale after 10 ms as before
+    assert [clock.dt(0.0) for _ in range(3)] == [
+        PERIOD
+    ] * 3  # no new data: stale after 10 ms as before
     assert clock.dt(0.010) == pytest.approx(2 * PERIOD)  # a 10 ms advance less the 6 ms credited
     assert clock.dt(float("nan")) == PERIOD
 

@@ -28,20 +28,31 @@ def files(tmp_path_factory):
 
 
 def _robot(files, **kw):
-    return RunOptions(exercise=files.exercise, patient_id=PATIENT, calibration=files.calibration,
-                      registration=files.registration, **kw)
+    return RunOptions(
+        exercise=files.exercise,
+        patient_id=PATIENT,
+        calibration=files.calibration,
+        registration=files.registration,
+        **kw,
+    )
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(mode=st.sampled_from(["passive", "assisted", "resistive"]),
-       alpha=st.one_of(st.none(), st.floats(0.1, 1.0)))
+@settings(
+    max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    mode=st.sampled_from(["passive", "assisted", "resistive"]),
+    alpha=st.one_of(st.none(), st.floats(0.1, 1.0)),
+)
 def test_robot_and_simulation_build_the_same_controller_parameters(files, mode, alpha):
     if alpha is not None and mode != "passive":
         alpha = None  # only the passive mode takes a speed factor (both flows refuse it otherwise)
     robot = prepare(_robot(files, mode=mode, alpha=alpha)).params
     ex = load_exercise(files.exercise)
     settings_ = {} if alpha is None else {"alpha": alpha}
-    sim = simulation_plan(ex, SimulationSpec(mode=mode, limb_length=LIMB_M, params=settings_, behaviour=object()))
+    sim = simulation_plan(
+        ex, SimulationSpec(mode=mode, limb_length=LIMB_M, params=settings_, behaviour=object())
+    )
     assert robot == sim.params
     assert robot.tau == plan.controller_tau(ex) == ex.dmp.tau
 
@@ -51,7 +62,9 @@ def test_both_refuse_a_speed_factor_outside_the_passive_mode(files):
     with pytest.raises(ParameterError, match="only the passive mode"):
         prepare(_robot(files, mode="assisted", alpha=0.5))
     with pytest.raises(ParameterError, match="only the passive mode"):
-        simulation_plan(ex, SimulationSpec(mode="assisted", params={"alpha": 0.5}, behaviour=object()))
+        simulation_plan(
+            ex, SimulationSpec(mode="assisted", params={"alpha": 0.5}, behaviour=object())
+        )
 
 
 def test_both_refuse_repetitions_of_an_open_path_with_the_same_gap(tmp_path):
@@ -64,9 +77,15 @@ def test_both_refuse_repetitions_of_an_open_path_with_the_same_gap(tmp_path):
     c = FakeUrController()
 
     def backend(factor, prep):
-        return make_backend("ur5e", ur_config=UrConfig(host=HOST, stop_settle_s=0.02), speed_factor=factor,
-                            control_factory=c.control_factory, receive_factory=c.receive_factory,
-                            clock=c.clock, sleep=c.sleep), None
+        return make_backend(
+            "ur5e",
+            ur_config=UrConfig(host=HOST, stop_settle_s=0.02),
+            speed_factor=factor,
+            control_factory=c.control_factory,
+            receive_factory=c.receive_factory,
+            clock=c.clock,
+            sleep=c.sleep,
+        ), None
 
     with pytest.raises(ParameterError, match="out-and-back") as robot_err:
         run_robot_session(_robot(files, repetitions=2, dry_run=True), backend, say=lambda _: None)

@@ -36,13 +36,17 @@ def files(tmp_path_factory):
     (μ ≈ 10 N, σ ≈ 4 N: the relaxed simulated arm stays inside it in passive mode)."""
     pytest.importorskip("mujoco")
     d: Path = tmp_path_factory.mktemp("rest")
-    demo = demonstration("elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0)
+    demo = demonstration(
+        "elbow_flexion", n_samples=300, duration=2.0, limb_length=0.61, range_deg=40.0
+    )
     dmp = CartesianDMP.fit(demo, 0.61)
     ex = d / "EX.json"
     save_exercise(ex, Exercise("elbow flexion", dmp, source="synthetic"))
     rng = np.random.default_rng(0)
     s = rng.uniform(dmp.s_end, 1.0, 400)
-    model = ForceModel.from_samples(s, 10.0 + rng.normal(0.0, 4.0, 400), max_components=1, random_state=0)
+    model = ForceModel.from_samples(
+        s, 10.0 + rng.normal(0.0, 4.0, 400), max_components=1, random_state=0
+    )
     cal = d / "cal.json"
     save_calibration(cal, model, PATIENT, file_sha256(ex))
     return ex, cal
@@ -66,8 +70,18 @@ def sim_factory(sensor_fault=None, made=None):
 
 def two_repetitions(files, **kw):
     ex, cal = files
-    return RunOptions(exercise=ex, patient_id=PATIENT, calibration=cal, robot="sim", limb_length_m=LIMB_M,
-                      alpha=1.0, repetitions=2, assume_yes=True, max_duration_s=20.0, **kw)
+    return RunOptions(
+        exercise=ex,
+        patient_id=PATIENT,
+        calibration=cal,
+        robot="sim",
+        limb_length_m=LIMB_M,
+        alpha=1.0,
+        repetitions=2,
+        assume_yes=True,
+        max_duration_s=20.0,
+        **kw,
+    )
 
 
 def test_two_simulated_repetitions_complete_without_a_false_drift(files):
@@ -76,8 +90,13 @@ def test_two_simulated_repetitions_complete_without_a_false_drift(files):
     simulated sensor does not drift, so the offset at the zeroing's pose must be small."""
     out: list[str] = []
     made: list = []
-    results = run_robot_session(two_repetitions(files), sim_factory(made=made), ask=lambda _: "y",
-                                say=out.append, first_run=False)
+    results = run_robot_session(
+        two_repetitions(files),
+        sim_factory(made=made),
+        ask=lambda _: "y",
+        say=out.append,
+        first_run=False,
+    )
     assert [r.outcome for r in results] == [Outcome.COMPLETED, Outcome.COMPLETED], out
     line = next(x for x in out if "before repetition 2" in x)
     offset = float(line.split("force offset at rest ")[1].split(" N")[0])
@@ -96,8 +115,13 @@ def test_a_drifting_sensor_still_stops_the_session(files):
     fault = SensorFault("bias", t_start=2.5, magnitude=1.0, direction=(0.0, 0.0, 1.0))
     out: list[str] = []
     with pytest.raises(HardwareError, match="F/T drift: force offset at rest"):
-        run_robot_session(two_repetitions(files), sim_factory(fault), ask=lambda _: "y", say=out.append,
-                          first_run=False)
+        run_robot_session(
+            two_repetitions(files),
+            sim_factory(fault),
+            ask=lambda _: "y",
+            say=out.append,
+            first_run=False,
+        )
     assert any("repetition 1: completed" in x for x in out), out
 
 
@@ -116,14 +140,17 @@ def test_the_offset_is_measured_against_the_zeroings_reference():
         assess_rest(f, cfg, reference=[0.0, np.nan, 0.0])
 
 
-@pytest.mark.parametrize(("offset_n", "after_s", "expect"), [
-    (0.33, 4.8, "ok"),      # noise and posture residual: no trend drawn from it
-    (0.45, 2.0, "ok"),
-    (0.6, 2.0, "rezero"),   # above the floor: 0.3 N/s would cross 1 N within the 60 s horizon
-    (0.6, 600.0, "ok"),     # 0.001 N/s: no
-    (1.2, 600.0, "rezero"),
-    (2.1, 600.0, "fault"),
-])
+@pytest.mark.parametrize(
+    ("offset_n", "after_s", "expect"),
+    [
+        (0.33, 4.8, "ok"),  # noise and posture residual: no trend drawn from it
+        (0.45, 2.0, "ok"),
+        (0.6, 2.0, "rezero"),  # above the floor: 0.3 N/s would cross 1 N within the 60 s horizon
+        (0.6, 600.0, "ok"),  # 0.001 N/s: no
+        (1.2, 600.0, "rezero"),
+        (2.1, 600.0, "fault"),
+    ],
+)
 def test_the_trend_is_judged_above_the_noise_floor(offset_n, after_s, expect):
     cfg = DriftConfig(deadband=2.0)
     a = assess_rest(np.tile([0.0, 0.0, offset_n], (100, 1)), cfg)
@@ -143,12 +170,18 @@ def test_start_tolerance_is_checked(bad):
 
 def _ideal_setup(offset_m):
     """An ideal backend 5 mm (``offset_m``) from the start of a short path."""
-    demo = demonstration("elbow_flexion", n_samples=200, duration=2.0, limb_length=0.61, range_deg=40.0)
+    demo = demonstration(
+        "elbow_flexion", n_samples=200, duration=2.0, limb_length=0.61, range_deg=40.0
+    )
     path = CartesianDMP.fit(demo, 0.61).reference_path(LIMB_M)
     start = path.sample(path.s_start)
-    backend = make_backend("ideal", start=(start.position + np.array([0.0, offset_m, 0.0]), start.quaternion))
+    backend = make_backend(
+        "ideal", start=(start.position + np.array([0.0, offset_m, 0.0]), start.quaternion)
+    )
     params = build_params("passive", 2.0, {"alpha": 1.0})
-    return backend, SessionSetup(path=path, corridor=None, params=params, T_base_body=np.eye(4), max_duration_s=10.0)
+    return backend, SessionSetup(
+        path=path, corridor=None, params=params, T_base_body=np.eye(4), max_duration_s=10.0
+    )
 
 
 def test_an_approach_only_run_stops_at_the_start_pose_before_the_path():
@@ -159,8 +192,14 @@ def test_an_approach_only_run_stops_at_the_start_pose_before_the_path():
         m = BodyFrameConverter(setup.T_base_body).measurement(backend.read())
     assert r.outcome == Outcome.COMPLETED and r.steps > 0
     assert np.all(r.log["s"] == setup.path.s_start), "the phase moved: a path command was sent"
-    assert r.final_state is not None and r.final_state.approaching and r.final_state.mode is Mode.FORWARD
-    assert float(np.linalg.norm(np.asarray(m.position) - setup.path.start_position)) <= REST_TOL_M  # [m]
+    assert (
+        r.final_state is not None
+        and r.final_state.approaching
+        and r.final_state.mode is Mode.FORWARD
+    )
+    assert (
+        float(np.linalg.norm(np.asarray(m.position) - setup.path.start_position)) <= REST_TOL_M
+    )  # [m]
 
 
 def test_an_approach_only_run_at_the_start_sends_nothing():
@@ -175,9 +214,14 @@ def test_the_drift_check_returns_a_halted_approach():
     from rehablfd.backends.ur5e.drift import RestAssessment
 
     backend, setup = _ideal_setup(0.005)
-    backend = make_backend("ideal", start=(setup.path.start_position + [0.0, 0.005, 0.0],
-                                           setup.path.sample(setup.path.s_start).quaternion),
-                           force_script=lambda t, p, q: np.array([0.0, 0.0, 60.0, 0.0, 0.0, 0.0]))
+    backend = make_backend(
+        "ideal",
+        start=(
+            setup.path.start_position + [0.0, 0.005, 0.0],
+            setup.path.sample(setup.path.s_start).quaternion,
+        ),
+        force_script=lambda t, p, q: np.array([0.0, 0.0, 60.0, 0.0, 0.0, 0.0]),
+    )
     zeroed = RestAssessment(np.zeros(3), 0.0, 0.0, 200, "ok", "")
     with backend:
         check = DriftCheck(backend, _Quiet(), setup, zeroed)

@@ -78,7 +78,9 @@ def test_calibration_must_name_this_patient_and_this_exercise(exercise_files, tm
     with pytest.raises(InputFileError, match="another exercise file"):
         load_calibration(cal, PATIENT, "0" * 64)
     bare = tmp_path / "bare.json"
-    save_force_model(bare, model)  # a plain force-model file says nothing about whom it was made for
+    save_force_model(
+        bare, model
+    )  # a plain force-model file says nothing about whom it was made for
     with pytest.raises(InputFileError, match="does not say which patient"):
         load_calibration(bare, PATIENT, sha)
 
@@ -88,7 +90,9 @@ def test_simulation_checks_the_same_binding_to_the_exercise(exercise_files, tmp_
     while run refused it: one check, the patient left out for the simulated one."""
     ex, cal, _, model = exercise_files
     sha = file_sha256(ex)
-    assert load_calibration(cal, None, sha).n_components == model.n_components  # a patient's file, simulated
+    assert (
+        load_calibration(cal, None, sha).n_components == model.n_components
+    )  # a patient's file, simulated
     with pytest.raises(InputFileError, match="made for another exercise file"):
         load_calibration(cal, None, "0" * 64)
     unbound = tmp_path / "unbound.json"
@@ -300,8 +304,12 @@ def test_drift_between_repetitions_re_zeroes_or_stops(exercise_files, drift_n_pe
 def _run_argv(ex, db, *, cal=None, reg=None, host=HOST, handle_mass="0.5"):
     """``rehab run EX --robot ur5e ...`` with the given files (None: the option left out)."""
     argv = ["run", str(ex), "--robot", "ur5e", "--patient", PATIENT, "--db", str(db)]
-    for flag, value in (("--host", host), ("--calibration", cal), ("--registration", reg),
-                        ("--handle-mass", handle_mass)):
+    for flag, value in (
+        ("--host", host),
+        ("--calibration", cal),
+        ("--registration", reg),
+        ("--handle-mass", handle_mass),
+    ):
         if value is not None:
             argv += [flag, str(value)]
     return argv
@@ -313,8 +321,13 @@ def _patch_ur5e(monkeypatch, controller, *, scaled=True):
 
     def fake_backend(args, factor):
         cfg = UrConfig(host=args.host, stop_settle_s=0.02, handle_mass_kg=args.handle_mass)
-        return UrRtdeBackend(cfg.scaled(factor) if scaled and factor < 1 else cfg, controller.control_factory,
-                             controller.receive_factory, clock=controller.clock, sleep=controller.sleep)
+        return UrRtdeBackend(
+            cfg.scaled(factor) if scaled and factor < 1 else cfg,
+            controller.control_factory,
+            controller.receive_factory,
+            clock=controller.clock,
+            sleep=controller.sleep,
+        )
 
     monkeypatch.setattr(cmd_run, "_ur5e_backend", fake_backend)
 
@@ -378,7 +391,10 @@ def test_cli_sigterm_mid_session_stops_the_robot_and_records_the_abort(
 
 def test_cli_ur5e_needs_host_and_handle_mass(exercise_files, tmp_path, capsys):
     ex, cal, reg, _ = exercise_files
-    args = [*_run_argv(ex, tmp_path / "db.sqlite3", cal=cal, reg=reg, host=None, handle_mass=None), "--dry-run"]
+    args = [
+        *_run_argv(ex, tmp_path / "db.sqlite3", cal=cal, reg=reg, host=None, handle_mass=None),
+        "--dry-run",
+    ]
     assert main(args) == 1
     assert "--host" in capsys.readouterr().err
     assert main([*args, "--host", HOST]) == 1

@@ -10,7 +10,9 @@ from rehablfd.sim.sensor import FtNoise
 from rehablfd.sim.world import SimWorld
 
 
-def fresh_backend(world: SimWorld, behaviour: Behaviour | None = None, noise: FtNoise | None = None) -> MujocoUR5eBackend:
+def fresh_backend(
+    world: SimWorld, behaviour: Behaviour | None = None, noise: FtNoise | None = None
+) -> MujocoUR5eBackend:
     """Reset ``world`` to its default start, set the behaviour, wrap it in an ideal-sensor backend."""
     world.set_behaviour(Relaxed())
     world.set_external_hand_force(np.zeros(3))

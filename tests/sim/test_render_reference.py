@@ -32,7 +32,9 @@ DEPTH_SHARE_TOL = 0.005
 
 
 def _renders() -> dict[str, np.ndarray]:
-    spec = importlib.util.spec_from_file_location("make_render_reference", ROOT / "scripts" / "make_render_reference.py")
+    spec = importlib.util.spec_from_file_location(
+        "make_render_reference", ROOT / "scripts" / "make_render_reference.py"
+    )
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -49,20 +51,30 @@ def renders() -> dict[str, np.ndarray]:
 
 def test_reference_holds_the_three_scenes() -> None:
     ref = np.load(REFERENCE)
-    assert {"therapist_rgb", "therapist_depth", "wrist_rgb", "wrist_depth", "robot_overview_rgb",
-            "robot_side_rgb"} <= set(ref.files)
+    assert {
+        "therapist_rgb",
+        "therapist_depth",
+        "wrist_rgb",
+        "wrist_depth",
+        "robot_overview_rgb",
+        "robot_side_rgb",
+    } <= set(ref.files)
     for k in ref.files:
         assert ref[k].std() > 5.0 or k.endswith("depth"), f"{k}: a flat reference image"
 
 
-@pytest.mark.parametrize("name", ["therapist_rgb", "wrist_rgb", "robot_overview_rgb", "robot_side_rgb"])
+@pytest.mark.parametrize(
+    "name", ["therapist_rgb", "wrist_rgb", "robot_overview_rgb", "robot_side_rgb"]
+)
 def test_colour_equals_the_reference(renders: dict[str, np.ndarray], name: str) -> None:
     ref = np.load(REFERENCE)[name].astype(float)
     got = renders[name].astype(float)
     assert got.shape == ref.shape
     diff = np.abs(got - ref)
     share = float(np.mean(diff.max(axis=2) > PIXEL_LEVEL_TOL))
-    assert share <= PIXEL_SHARE_TOL, f"{name}: {share:.2%} of the pixels differ by > {PIXEL_LEVEL_TOL} levels"
+    assert share <= PIXEL_SHARE_TOL, (
+        f"{name}: {share:.2%} of the pixels differ by > {PIXEL_LEVEL_TOL} levels"
+    )
     assert diff.mean() <= MEAN_LEVEL_TOL, f"{name}: mean difference {diff.mean():.3f} levels"
 
 
@@ -72,4 +84,6 @@ def test_depth_equals_the_reference(renders: dict[str, np.ndarray], name: str) -
     got = renders[name]
     assert got.shape == ref.shape and got.dtype == np.float32
     share = float(np.mean(np.abs(got - ref) > DEPTH_TOL_M))
-    assert share <= DEPTH_SHARE_TOL, f"{name}: {share:.2%} of the pixels differ by > {DEPTH_TOL_M * 1e3:.0f} mm"
+    assert share <= DEPTH_SHARE_TOL, (
+        f"{name}: {share:.2%} of the pixels differ by > {DEPTH_TOL_M * 1e3:.0f} mm"
+    )

@@ -75,7 +75,9 @@ def test_tangential_effort_follows_the_tangent_and_profile(world: SimWorld) -> N
 
 def test_spasm_is_a_force_step(world: SimWorld) -> None:
     t0, torque = 0.2, 5.0
-    f = np.linalg.norm(forces(world, Spasm(t_start=t0, torque=torque, joint="elbow_flexion"), 300), axis=1)
+    f = np.linalg.norm(
+        forces(world, Spasm(t_start=t0, torque=torque, joint="elbow_flexion"), 300), axis=1
+    )
     i0 = int(t0 / 0.002)
     assert np.max(f[: i0 - 1]) < QUIET_N, "nothing before the spasm"
     final = f[-1]
@@ -88,7 +90,9 @@ def test_spasm_is_a_force_step(world: SimWorld) -> None:
 @pytest.mark.parametrize("freq", [4.0, 10.0, 18.0])
 def test_tremor_shows_at_its_frequency_and_amplitude(world: SimWorld, freq: float) -> None:
     amplitude = 5.0
-    fx = forces(world, Tremor(freq_hz=freq, amplitude=amplitude, direction_world=(1.0, 0.0, 0.0)), 1000)[:, 0]
+    fx = forces(
+        world, Tremor(freq_hz=freq, amplitude=amplitude, direction_world=(1.0, 0.0, 0.0)), 1000
+    )[:, 0]
     spectrum = np.abs(np.fft.rfft(fx * np.hanning(len(fx)))) / (len(fx) / 4)
     f_axis = np.fft.rfftfreq(len(fx), 0.002)
     peak = int(np.argmax(spectrum))
@@ -140,7 +144,11 @@ def test_fatigue_decays_per_repetition(world: SimWorld) -> None:
     got = []
     for rep in range(4):
         world.set_behaviour_context(u, 0.5, repetition=rep)
-        f = forces(world, Fatigue(TangentialEffort(constant(20.0), onset=0.02), decay_per_repetition=0.2), 60)
+        f = forces(
+            world,
+            Fatigue(TangentialEffort(constant(20.0), onset=0.02), decay_per_repetition=0.2),
+            60,
+        )
         world.set_behaviour_context(u, 0.5, repetition=rep)
         got.append(f[-1] @ u)
     np.testing.assert_allclose(got, [20.0 * 0.8**r for r in range(4)], atol=0.3)
@@ -150,16 +158,24 @@ def test_fatigue_decays_per_repetition(world: SimWorld) -> None:
 def _ctx(t: float, **kw) -> BehaviourContext:
     from rehablfd.sim.patient import JOINT_NAMES
 
-    base = {"u_t_world": np.array([1.0, 0.0, 0.0]), "progress": 0.5, "repetition": 0,
-            "joint_angles": dict.fromkeys(JOINT_NAMES, 0.0), "joint_velocities": dict.fromkeys(JOINT_NAMES, 0.0),
-            "seed": 0}
+    base = {
+        "u_t_world": np.array([1.0, 0.0, 0.0]),
+        "progress": 0.5,
+        "repetition": 0,
+        "joint_angles": dict.fromkeys(JOINT_NAMES, 0.0),
+        "joint_velocities": dict.fromkeys(JOINT_NAMES, 0.0),
+        "seed": 0,
+    }
     base.update(kw)
     return BehaviourContext(t=t, **base)
 
 
 def test_combine_and_during_add_and_gate() -> None:
-    b = combine(TangentialEffort(10.0, onset=0.0), During(OrthogonalPush(5.0, (0, 1, 0), rise_time=0.0), 1.0, 2.0),
-                Spasm(t_start=0.5, torque=2.0, rise_time=0.0))
+    b = combine(
+        TangentialEffort(10.0, onset=0.0),
+        During(OrthogonalPush(5.0, (0, 1, 0), rise_time=0.0), 1.0, 2.0),
+        Spasm(t_start=0.5, torque=2.0, rise_time=0.0),
+    )
     e0, e1 = b.effect(_ctx(0.2)), b.effect(_ctx(1.5))
     np.testing.assert_allclose(e0.hand_force, [10.0, 0.0, 0.0])
     np.testing.assert_allclose(e1.hand_force, [10.0, 5.0, 0.0])
@@ -179,11 +195,17 @@ def test_tremor_is_seeded() -> None:
 
 @pytest.mark.parametrize(
     ("make", "field"),
-    [(lambda: Tremor(freq_hz=2.0), "freq_hz"), (lambda: Tremor(freq_hz=30.0), "freq_hz"),
-     (lambda: Spasm(0.0, 1.0, joint="knee"), "joint"), (lambda: RomBlock("elbow_flexion", 90.0, side="up"), "side"),
-     (lambda: Fatigue(Relaxed(), 1.0), "decay_per_repetition"), (lambda: OrthogonalPush(direction_world=(0, 0, 0)), "direction_world"),
-     (lambda: During(Relaxed(), 2.0, 1.0), "t_end"), (lambda: TangentialEffort(float("nan")), "profile"),
-     (lambda: combine(Relaxed(), 3), "combine")],
+    [
+        (lambda: Tremor(freq_hz=2.0), "freq_hz"),
+        (lambda: Tremor(freq_hz=30.0), "freq_hz"),
+        (lambda: Spasm(0.0, 1.0, joint="knee"), "joint"),
+        (lambda: RomBlock("elbow_flexion", 90.0, side="up"), "side"),
+        (lambda: Fatigue(Relaxed(), 1.0), "decay_per_repetition"),
+        (lambda: OrthogonalPush(direction_world=(0, 0, 0)), "direction_world"),
+        (lambda: During(Relaxed(), 2.0, 1.0), "t_end"),
+        (lambda: TangentialEffort(float("nan")), "profile"),
+        (lambda: combine(Relaxed(), 3), "combine"),
+    ],
 )
 def test_validation_names_the_field(make, field: str) -> None:
     with pytest.raises(ParameterError, match=field):

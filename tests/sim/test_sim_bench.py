@@ -19,7 +19,9 @@ ACCELERATION_ATOL_M_S2 = 0.1  # vs the 2 m/s² limit
 WRIST_IN_HANDLE_MM = 2.0  # ground-truth wrist vs TCP during the session [mm]
 
 
-def test_bench_sim_quick_times_a_healthy_session_and_reports_the_servo(capsys: pytest.CaptureFixture[str]) -> None:
+def test_bench_sim_quick_times_a_healthy_session_and_reports_the_servo(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     assert main(["bench", "sim", "--json", "--quick"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["controller"].startswith("runtime.run_session")
@@ -28,9 +30,15 @@ def test_bench_sim_quick_times_a_healthy_session_and_reports_the_servo(capsys: p
     assert out["closed_loop_steps"] >= 1000
     assert math.isfinite(out["realtime_factor"]) and out["realtime_factor"] > 0.0
     assert out["wrist_vs_tcp_max_mm"] < WRIST_IN_HANDLE_MM
-    assert out["dls_svd_share"] < 0.1, "away from singularities the servo proves λ = 0 without an SVD"
+    assert out["dls_svd_share"] < 0.1, (
+        "away from singularities the servo proves λ = 0 without an SVD"
+    )
     assert set(out["stage_cpu_us_per_period"]) == {
-        "mujoco_substeps", "world_rest", "speedl_emulation_and_readings", "controller_runtime_and_hook"}
+        "mujoco_substeps",
+        "world_rest",
+        "speedl_emulation_and_readings",
+        "controller_runtime_and_hook",
+    }
     assert abs(out["servo_latency_ms"] - 2.0) < LATENCY_ATOL_MS
     assert abs(out["servo_time_constant_ms"] - 10.0) < TIME_CONSTANT_ATOL_MS
     assert abs(out["servo_acceleration_m_s2"] - 2.0) < ACCELERATION_ATOL_M_S2

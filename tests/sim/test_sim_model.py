@@ -42,7 +42,9 @@ def test_flange_matches_ur_dh_parameters(model: mujoco.MjModel) -> None:
         q = rng.uniform(-np.pi, np.pi, 6)
         data.qpos[qadr] = q
         mujoco.mj_kinematics(model, data)
-        t_base_flange = frames.invert(site_pose(model, data, "robot_base")) @ site_pose(model, data, "flange")
+        t_base_flange = frames.invert(site_pose(model, data, "robot_base")) @ site_pose(
+            model, data, "flange"
+        )
         dh = ur5e_dh.fk_flange(q)
         worst_p = max(worst_p, float(np.linalg.norm(t_base_flange[:3, 3] - dh[:3, 3])))
         worst_r = max(worst_r, float(np.linalg.norm(t_base_flange[:3, :3] - dh[:3, :3])))
@@ -71,7 +73,9 @@ def test_tcp_is_the_handle_length_along_the_tool_axis(model: mujoco.MjModel) -> 
     data.qpos[:6] = [0.3, -1.2, 1.4, -1.7, -1.5, 0.2]
     mujoco.mj_kinematics(model, data)
     t_flange_tcp = frames.invert(site_pose(model, data, "flange")) @ site_pose(model, data, "tcp")
-    np.testing.assert_allclose(t_flange_tcp[:3, 3], [0.0, 0.0, SimConfig().handle_length], atol=1e-12)
+    np.testing.assert_allclose(
+        t_flange_tcp[:3, 3], [0.0, 0.0, SimConfig().handle_length], atol=1e-12
+    )
     # default TCP rotation: Rx(−90°) — the TCP's −y (towards the thumb, negated) is the tool axis
     np.testing.assert_allclose(t_flange_tcp[:3, 1], [0.0, 0.0, -1.0], atol=1e-12)
 
@@ -79,7 +83,15 @@ def test_tcp_is_the_handle_length_along_the_tool_axis(model: mujoco.MjModel) -> 
 def test_named_sites_sensors_and_home_keyframe() -> None:
     world = SimWorld(config=SimConfig(visual_meshes=False))
     m = world.model
-    for site in ("robot_base", "flange", "ft_site", "tcp", "patient/shoulder", "patient/elbow", "patient/wrist"):
+    for site in (
+        "robot_base",
+        "flange",
+        "ft_site",
+        "tcp",
+        "patient/shoulder",
+        "patient/elbow",
+        "patient/wrist",
+    ):
         assert m.site(site).id >= 0
     assert m.sensor("ft_force").type == mujoco.mjtSensor.mjSENS_FORCE
     key = m.key("home").id
@@ -103,8 +115,14 @@ def test_default_model_with_meshes_compiles() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("timestep", 0.0007), ("timestep", 0.01), ("handle_mass", 0.0), ("weld_timeconst", 0.001),
-     ("robot_base_position", (0.0, float("nan"), 0.0)), ("handle_length", -0.1)],
+    [
+        ("timestep", 0.0007),
+        ("timestep", 0.01),
+        ("handle_mass", 0.0),
+        ("weld_timeconst", 0.001),
+        ("robot_base_position", (0.0, float("nan"), 0.0)),
+        ("handle_length", -0.1),
+    ],
 )
 def test_config_validation_names_the_field(field: str, value: object) -> None:
     with pytest.raises(ParameterError, match=field):

@@ -34,9 +34,16 @@ def test_segments_follow_winter_proportions() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("limb_length", 0.2), ("limb_length", float("nan")), ("arm", "both"), ("body_mass", 10.0),
-     ("trunk_position", (0.0, 0.0)), ("trunk_yaw_deg", 120.0), ("trunk_lean_deg", 60.0),
-     ("trunk_side_lean_deg", -40.0)],
+    [
+        ("limb_length", 0.2),
+        ("limb_length", float("nan")),
+        ("arm", "both"),
+        ("body_mass", 10.0),
+        ("trunk_position", (0.0, 0.0)),
+        ("trunk_yaw_deg", 120.0),
+        ("trunk_lean_deg", 60.0),
+        ("trunk_side_lean_deg", -40.0),
+    ],
 )
 def test_validation_names_the_field(field: str, value: object) -> None:
     with pytest.raises(ParameterError, match=field):
@@ -60,8 +67,15 @@ def _pose(world: SimWorld, angles_deg: dict[str, float]) -> dict[str, float]:
     assert abd == 0.0 or flex == 0.0
     plane, elevation = (90.0, flex) if flex else (0.0, abd)
     hinges = {k: v for k, v in angles_deg.items() if k in HINGE_NAMES}
-    pose_arm(world.model, world.data, world.patient, plane, elevation, angles_deg.get("shoulder_rotation", 0.0),
-             hinges)
+    pose_arm(
+        world.model,
+        world.data,
+        world.patient,
+        plane,
+        elevation,
+        angles_deg.get("shoulder_rotation", 0.0),
+        hinges,
+    )
     return world.patient_joint_angles()
 
 
@@ -72,7 +86,9 @@ def any_arm_world(request: pytest.FixtureRequest) -> SimWorld:
 
 @settings(max_examples=25, deadline=None)
 @given(angle=st.floats(5.0, 85.0))
-def test_single_joint_motions_read_as_that_anatomical_angle(any_arm_world: SimWorld, angle: float) -> None:
+def test_single_joint_motions_read_as_that_anatomical_angle(
+    any_arm_world: SimWorld, angle: float
+) -> None:
     w = any_arm_world
     for joint in ("shoulder_abduction", "shoulder_flexion", "elbow_flexion"):
         got = _pose(w, {joint: angle})

@@ -41,8 +41,12 @@ def settle(b: MujocoUR5eBackend, n: int = 150) -> None:
         b.wait_period()
 
 
-@pytest.mark.parametrize("force", [(60.0, 0.0, 0.0), (0.0, -60.0, 0.0), (0.0, 0.0, 60.0), (20.0, 30.0, -40.0)])
-def test_known_push_reads_with_its_sign_and_magnitude(world: SimWorld, force: tuple[float, float, float]) -> None:
+@pytest.mark.parametrize(
+    "force", [(60.0, 0.0, 0.0), (0.0, -60.0, 0.0), (0.0, 0.0, 60.0), (20.0, 30.0, -40.0)]
+)
+def test_known_push_reads_with_its_sign_and_magnitude(
+    world: SimWorld, force: tuple[float, float, float]
+) -> None:
     b = fresh_backend(world)
     with b:
         b.zero_ft_sensor()
@@ -100,13 +104,17 @@ def test_noise_statistics_and_bias_removed_by_zeroing(world: SimWorld) -> None:
 
 def test_drift_grows_linearly_after_zeroing(world: SimWorld) -> None:
     rate = 0.5  # [N/s], exaggerated to see it in 2 s
-    b = fresh_backend(world, noise=FtNoise(force_std=0.0, torque_std=0.0, force_drift_rate=rate, seed=1))
+    b = fresh_backend(
+        world, noise=FtNoise(force_std=0.0, torque_std=0.0, force_drift_rate=rate, seed=1)
+    )
     with b:
         b.zero_ft_sensor()
         for _ in range(1000):
             b.wait_period()
         r = b.read()
-    drift = np.linalg.norm(r.wrench[:3] - np.array([r.extra[k] for k in ("true_fx", "true_fy", "true_fz")]))
+    drift = np.linalg.norm(
+        r.wrench[:3] - np.array([r.extra[k] for k in ("true_fx", "true_fy", "true_fz")])
+    )
     assert drift == pytest.approx(rate * 2.0, rel=DRIFT_RTOL)
 
 
@@ -118,7 +126,9 @@ def test_readings_carry_ground_truth(world: SimWorld) -> None:
         r = b.read()
     world.set_external_hand_force(np.zeros(3))
     truth = np.array([r.extra[k] for k in ("true_fx", "true_fy", "true_fz")])
-    np.testing.assert_allclose(world.T_world_base[:3, :3] @ truth, (0.0, 0.0, -30.0), atol=FORCE_ATOL_N)
+    np.testing.assert_allclose(
+        world.T_world_base[:3, :3] @ truth, (0.0, 0.0, -30.0), atol=FORCE_ATOL_N
+    )
     assert 0.0 <= r.extra["grip_stretch"] < 2e-3
 
 
@@ -137,7 +147,9 @@ def test_same_seed_same_noise_other_seed_other_noise(world: SimWorld) -> None:
     assert not np.allclose(a, other)
 
 
-@pytest.mark.parametrize("field", ["force_std", "torque_std", "force_bias", "torque_bias", "force_drift_rate"])
+@pytest.mark.parametrize(
+    "field", ["force_std", "torque_std", "force_bias", "torque_bias", "force_drift_rate"]
+)
 def test_noise_validation_names_the_field(field: str) -> None:
     with pytest.raises(ParameterError, match=field):
         FtNoise(**{field: -1.0})
@@ -154,7 +166,11 @@ def test_block_drawn_noise_is_the_stream_of_one_draw_per_reading() -> None:
     n = 2 * NOISE_BLOCK + 7
     readings = np.array([model.read(np.zeros(6), 0.002 * k) for k in range(n)])
     rng = np.random.default_rng(11)
-    rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)  # bias (force, torque), drift direction
+    (
+        rng.normal(size=3),
+        rng.normal(size=3),
+        rng.normal(size=3),
+    )  # bias (force, torque), drift direction
     std = np.array([0.8] * 3 + [0.03] * 3)
     expected = np.array([std * rng.standard_normal(6) for _ in range(n)])
     np.testing.assert_allclose(readings, expected, rtol=0.0, atol=1e-12)  # [N], [N m]

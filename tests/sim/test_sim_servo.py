@@ -28,6 +28,7 @@ Q_HOME = np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0])
 
 def dh_jacobian(q: np.ndarray, tcp_offset: float = 0.1) -> np.ndarray:
     """TCP Jacobian (v, ω) in the base frame by central finite differences of the DH FK."""
+
     def pose(qq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         t = ur5e_dh.fk_flange(qq)
         return t[:3, :3] @ np.array([0, 0, tcp_offset]) + t[:3, 3], t[:3, :3]
@@ -51,7 +52,9 @@ def test_dls_is_the_exact_inverse_away_from_singularities(dq: list[float]) -> No
     jac = dh_jacobian(Q_HOME + np.array(dq))
     twist = np.array([0.05, -0.02, 0.03, 0.1, 0.0, -0.2])
     if dls_damping(float(np.linalg.svd(jac, compute_uv=False)[-1]), 0.04, 0.04) == 0.0:
-        np.testing.assert_allclose(jac @ dls_joint_velocities(jac, twist, 0.04, 0.04), twist, atol=EXACT_ATOL)
+        np.testing.assert_allclose(
+            jac @ dls_joint_velocities(jac, twist, 0.04, 0.04), twist, atol=EXACT_ATOL
+        )
 
 
 def test_dls_is_bounded_at_a_wrist_singularity() -> None:
@@ -63,7 +66,9 @@ def test_dls_is_bounded_at_a_wrist_singularity() -> None:
     twist = np.array([0.0, 0.0, 0.0, 0.3, 0.3, 0.3])
     qd = dls_joint_velocities(jac, twist, 0.04, 0.04)
     # ‖q̇‖ ≤ ‖v‖ / (2 λ) for damped least squares
-    assert np.all(np.isfinite(qd)) and np.linalg.norm(qd) <= np.linalg.norm(twist) / (2 * 0.04) + 1e-9
+    assert (
+        np.all(np.isfinite(qd)) and np.linalg.norm(qd) <= np.linalg.norm(twist) / (2 * 0.04) + 1e-9
+    )
     # and the damped solution equals the SVD form V diag(σ/(σ²+λ²)) Uᵀ v
     u, s, vt = np.linalg.svd(jac)
     np.testing.assert_allclose(qd, vt.T @ (s / (s * s + lam2) * (u.T @ twist)), atol=1e-9)
@@ -105,7 +110,9 @@ def test_joint_limits_slow_motion_towards_them_and_keep_direction_under_speed_li
     np.testing.assert_allclose(out / np.linalg.norm(out), fast / np.linalg.norm(fast))
 
 
-def run_servo(cfg: ServoConfig, command: np.ndarray, acc: float, periods: int, n_sub: int = 2) -> np.ndarray:
+def run_servo(
+    cfg: ServoConfig, command: np.ndarray, acc: float, periods: int, n_sub: int = 2
+) -> np.ndarray:
     """Joint velocity q̇ (periods, 6) of the lag output with J = I."""
     s = SpeedLServo(cfg, np.zeros(6))
     s.command(command, acc)
@@ -120,12 +127,19 @@ def run_servo(cfg: ServoConfig, command: np.ndarray, acc: float, periods: int, n
 def test_latency_is_whole_periods() -> None:
     cmd = np.array([0.1, 0, 0, 0, 0, 0])
     for latency, dead in ((0.0, 0), (0.002, 1), (0.006, 3)):
-        qd = run_servo(ServoConfig(latency=latency, max_acceleration=1e3, max_angular_acceleration=1e3), cmd, 1e3, 6)
+        qd = run_servo(
+            ServoConfig(latency=latency, max_acceleration=1e3, max_angular_acceleration=1e3),
+            cmd,
+            1e3,
+            6,
+        )
         assert np.all(qd[:dead, 0] == 0.0) and qd[dead, 0] > 0.0, (latency, qd[:, 0])
 
 
 def test_lag_is_the_exact_first_order_solution() -> None:
-    cfg = ServoConfig(latency=0.0, max_acceleration=1e3, max_angular_acceleration=1e3, time_constant=0.01)
+    cfg = ServoConfig(
+        latency=0.0, max_acceleration=1e3, max_angular_acceleration=1e3, time_constant=0.01
+    )
     qd = run_servo(cfg, np.array([0.1, 0, 0, 0, 0, 0]), 1e3, 20)
     t = 0.002 * np.arange(1, 21)
     np.testing.assert_allclose(qd[:, 0], 0.1 * (1 - np.exp(-t / 0.01)), atol=1e-12)
@@ -157,13 +171,22 @@ def test_command_clips_speed_and_returns_a_copy() -> None:
     s = SpeedLServo(ServoConfig(), np.zeros(6))
     tw = np.array([3.0, 0.0, 4.0, 0.0, 6.0, 0.0])
     out = s.command(tw, 1.0)
-    assert np.linalg.norm(out[:3]) == pytest.approx(1.0) and np.linalg.norm(out[3:]) == pytest.approx(2.0)
+    assert np.linalg.norm(out[:3]) == pytest.approx(1.0) and np.linalg.norm(
+        out[3:]
+    ) == pytest.approx(2.0)
     np.testing.assert_allclose(out[:3] / np.linalg.norm(out[:3]), [0.6, 0.0, 0.8])
     assert tw[0] == 3.0
 
 
-@pytest.mark.parametrize(("field", "value"), [("time_constant", 0.0), ("latency", 0.003), ("max_acceleration", -1.0),
-                                          ("tcp_force_limit", float("inf"))])
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("time_constant", 0.0),
+        ("latency", 0.003),
+        ("max_acceleration", -1.0),
+        ("tcp_force_limit", float("inf")),
+    ],
+)
 def test_config_validation_names_the_field(field: str, value: float) -> None:
     with pytest.raises(ParameterError, match=field):
         ServoConfig(**{field: value})

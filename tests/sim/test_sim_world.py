@@ -36,7 +36,9 @@ def test_reset_puts_the_wrist_in_the_handle_at_the_requested_body_pose(world: Si
     assert world.grip_stretch() < WRIST_IN_HANDLE_M
     b = MujocoUR5eBackend(world, ft_noise=FtNoise.ideal())
     r = b.read()
-    t_body_tcp = frames.invert(world.T_base_body) @ frames.from_pose(r.tcp_position, r.tcp_quaternion)
+    t_body_tcp = frames.invert(world.T_base_body) @ frames.from_pose(
+        r.tcp_position, r.tcp_quaternion
+    )
     p, q = frames.to_pose(t_body_tcp)
     np.testing.assert_allclose(p, p_body, atol=POSE_ATOL_M)
     assert float(quat.angle_between(q, q_body)) < ROT_ATOL_RAD
@@ -51,15 +53,25 @@ def test_default_start_is_elbow_at_ninety(world: SimWorld) -> None:
     # 90° by IK; the compliant shoulder girdle then rises a little as the robot takes the
     # forearm's weight (it is preloaded for a freely hanging arm)
     assert a["elbow_flexion"] == pytest.approx(90.0, abs=5.0)
-    for name in ("shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation"):
+    for name in (
+        "shoulder_abduction",
+        "shoulder_flexion",
+        "shoulder_rotation",
+        "forearm_pronation",
+    ):
         assert abs(a[name]) < 5.0, (name, a[name])
     assert set(a) == set(REPORTED_JOINTS)
 
 
 @pytest.mark.parametrize(
     "spec",
-    [PatientSpec(limb_length=0.50), PatientSpec(limb_length=0.61, body_mass=95.0), PatientSpec(arm="left"),
-     PatientSpec(trunk_yaw_deg=-20.0), PatientSpec(trunk_yaw_deg=15.0, trunk_lean_deg=10.0)],
+    [
+        PatientSpec(limb_length=0.50),
+        PatientSpec(limb_length=0.61, body_mass=95.0),
+        PatientSpec(arm="left"),
+        PatientSpec(trunk_yaw_deg=-20.0),
+        PatientSpec(trunk_yaw_deg=15.0, trunk_lean_deg=10.0),
+    ],
     ids=["L0.50", "L0.61", "left", "yaw-20", "yaw+15-lean10"],
 )
 def test_patients_of_several_builds_and_postures(spec: PatientSpec) -> None:
@@ -68,12 +80,18 @@ def test_patients_of_several_builds_and_postures(spec: PatientSpec) -> None:
     # the body frame is the trunk's: x rotated by the yaw, z tilted forward by the lean
     x_world = w.T_world_body[:3, 0]
     yaw = math.radians(spec.trunk_yaw_deg)
-    assert math.degrees(math.atan2(x_world[1], x_world[0])) == pytest.approx(spec.trunk_yaw_deg, abs=1e-6)
+    assert math.degrees(math.atan2(x_world[1], x_world[0])) == pytest.approx(
+        spec.trunk_yaw_deg, abs=1e-6
+    )
     z_world = w.T_world_body[:3, 2]
     forward = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-    assert math.degrees(math.asin(z_world @ forward)) == pytest.approx(spec.trunk_lean_deg, abs=1e-6)
+    assert math.degrees(math.asin(z_world @ forward)) == pytest.approx(
+        spec.trunk_lean_deg, abs=1e-6
+    )
     # origin at the exercising shoulder, half a shoulder width from the trunk's axis
-    np.testing.assert_allclose(w.T_world_body[:3, 3], w.data.site("patient/shoulder_rest").xpos, atol=1e-12)
+    np.testing.assert_allclose(
+        w.T_world_body[:3, 3], w.data.site("patient/shoulder_rest").xpos, atol=1e-12
+    )
     assert w.girdle_displacement_body().shape == (3,)
     b = MujocoUR5eBackend(w, ft_noise=FtNoise.ideal())
     with b:
@@ -125,7 +143,9 @@ def test_sixty_seconds_relaxed_is_stable(world: SimWorld) -> None:
 
 @pytest.mark.slow
 def test_thirty_seconds_of_exercise_with_tremor_and_spasms_is_stable(world: SimWorld) -> None:
-    b = fresh_backend(world, combine(Tremor(8.0, 3.0), Spasm(t_start=12.0, torque=2.0, duration=1.0)), FtNoise())
+    b = fresh_backend(
+        world, combine(Tremor(8.0, 3.0), Spasm(t_start=12.0, torque=2.0, duration=1.0)), FtNoise()
+    )
     worst = 0.0
     with b:
         for k in range(15_000):
@@ -136,7 +156,9 @@ def test_thirty_seconds_of_exercise_with_tremor_and_spasms_is_stable(world: SimW
                 r = b.read()
                 assert r.fault == "", f"t = {r.stamp:.2f} s: {r.fault}"
                 worst = max(worst, float(np.linalg.norm(world_force(world, r.wrench))))
-    assert worst < 40.0, f"peak force {worst:.1f} N for a relaxed arm moved at 0.6 rad/s with a 2 N m spasm"
+    assert worst < 40.0, (
+        f"peak force {worst:.1f} N for a relaxed arm moved at 0.6 rad/s with a 2 N m spasm"
+    )
 
 
 def test_same_seeds_reproduce_the_run_exactly() -> None:

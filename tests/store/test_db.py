@@ -33,8 +33,15 @@ def test_round_trip(tmp_path):
         assert store.add_exercise("elbow", "ex.json", "{}", "abc") == ex  # same content, same id
         cal = store.add_calibration("P001", ex, "passive", 1000, '{"k": 5}')
         assert store.latest_calibration("P001", ex) == (cal, '{"k": 5}')
-        w = store.start_session(mode="passive", params={"eps": 0.5}, backend="sim", scenario="nominal",
-                                patient_id="P001", exercise_id=ex, calibration_id=cal)
+        w = store.start_session(
+            mode="passive",
+            params={"eps": 0.5},
+            backend="sim",
+            scenario="nominal",
+            patient_id="P001",
+            exercise_id=ex,
+            calibration_id=cal,
+        )
         for i in range(1200):
             w.append(_row(i * ROW_PERIOD_S))
         w.event(1.0, "reversal_start", "corridor")
@@ -44,7 +51,9 @@ def test_round_trip(tmp_path):
         assert math.isclose(rows["t"][-1], 1199 * ROW_PERIOD_S)
         assert store.events(w.session_id) == [(1.0, "reversal_start", "corridor")]
         s = store.session(w.session_id)
-        assert s.outcome == "completed" and s.summary == {"reversals": 1} and s.params == {"eps": 0.5}
+        assert (
+            s.outcome == "completed" and s.summary == {"reversals": 1} and s.params == {"eps": 0.5}
+        )
         assert [r.id for r in store.sessions(patient_id="P001")] == [w.session_id]
 
 

@@ -73,7 +73,9 @@ def web(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Web]:
     from rehablfd.web.config import WebConfig
     from rehablfd.web.security import hash_password
 
-    config = WebConfig(data_dir=tmp_path_factory.mktemp("webdata"), realtime=False, calibration_repetitions=1)
+    config = WebConfig(
+        data_dir=tmp_path_factory.mktemp("webdata"), realtime=False, calibration_repetitions=1
+    )
     config.prepare()
     with ClinicStore.open(config.db_path) as store:
         store.add_user("alice", "therapist", hash_password(PASSWORD))
@@ -121,8 +123,11 @@ def wait_for(get: Any, done: Any, timeout_s: float = JOB_TIMEOUT_S) -> Any:
 
 
 def upload(client: TestClient, data: bytes, name: str = "elbow.zip", arm: str = "right") -> Any:
-    return client.post(f"/api/recordings?arm={arm}&name={name}", content=data,
-                       headers={"Content-Type": "application/octet-stream"})
+    return client.post(
+        f"/api/recordings?arm={arm}&name={name}",
+        content=data,
+        headers={"Content-Type": "application/octet-stream"},
+    )
 
 
 @dataclass(frozen=True)
@@ -148,21 +153,38 @@ def bob(web: Web) -> TestClient:
 @pytest.fixture(scope="session")
 def flow(web: Web, alice: TestClient, clip_zip: bytes) -> Flow:
     """Alice's whole flow through the API; every step checked."""
-    r = alice.post("/patients", data={"patient_id": "P-0001", "arm": "right", "limb_length_m": "0.58"})
+    r = alice.post(
+        "/patients", data={"patient_id": "P-0001", "arm": "right", "limb_length_m": "0.58"}
+    )
     assert r.status_code == 303, r.text
     r = upload(alice, clip_zip)
     assert r.status_code == 201, r.text
     rid = r.json()["id"]
-    status = wait_for(lambda: alice.get(f"/api/recordings/{rid}").json(), lambda s: s["status"] in ("ready", "failed"))
+    status = wait_for(
+        lambda: alice.get(f"/api/recordings/{rid}").json(),
+        lambda s: s["status"] in ("ready", "failed"),
+    )
     assert status["status"] == "ready", status
-    r = alice.post(f"/recordings/{rid}/approve", data={"name": "elbow flexion", "trim_start_s": "0",
-                                                        "trim_end_s": str(CLIP["duration_s"]), "main_joint": "elbow_flexion"})
+    r = alice.post(
+        f"/recordings/{rid}/approve",
+        data={
+            "name": "elbow flexion",
+            "trim_start_s": "0",
+            "trim_end_s": str(CLIP["duration_s"]),
+            "main_joint": "elbow_flexion",
+        },
+    )
     assert r.status_code == 303, r.text
     eid = alice.get(f"/api/recordings/{rid}").json()["exercise_id"]
-    r = alice.post("/patients/P-0001/assignments", data={"exercise_id": str(eid), "mode": "passive", "alpha": "0.8"})
+    r = alice.post(
+        "/patients/P-0001/assignments",
+        data={"exercise_id": str(eid), "mode": "passive", "alpha": "0.8"},
+    )
     assert r.status_code == 303, r.text
     aid = alice.get("/api/patients/P-0001").json()["assignments"][0]["id"]
-    r = alice.post("/patients/P-0001/sessions", data={"assignment_id": str(aid), "scenario": "nominal"})
+    r = alice.post(
+        "/patients/P-0001/sessions", data={"assignment_id": str(aid), "scenario": "nominal"}
+    )
     assert r.status_code == 303, r.text
     job = r.headers["location"].rsplit("/", 1)[1]
     st = wait_for(lambda: alice.get(f"/api/live/{job}").json(), lambda s: s["final"])

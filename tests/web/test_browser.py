@@ -29,7 +29,9 @@ pytest.importorskip("selenium")
 pytest.importorskip("uvicorn")
 
 CHROMIUM = "/usr/bin/chromium"
-CHROMEDRIVER = "/usr/bin/chromedriver"  # Debian's; Selenium's own driver download cannot work offline
+CHROMEDRIVER = (
+    "/usr/bin/chromedriver"  # Debian's; Selenium's own driver download cannot work offline
+)
 T0 = time.monotonic()
 #: longest wait for a page state [s]
 WAIT_S = 120.0
@@ -51,13 +53,19 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     from rehablfd.web.security import hash_password
 
     # real time at twice the speed: slow enough to press STOP while the arm moves, quick for CI
-    config = WebConfig(data_dir=tmp_path_factory.mktemp("browserdata"), realtime=True, sim_speed=2.0,
-                       calibration_repetitions=1)
+    config = WebConfig(
+        data_dir=tmp_path_factory.mktemp("browserdata"),
+        realtime=True,
+        sim_speed=2.0,
+        calibration_repetitions=1,
+    )
     config.prepare()
     with ClinicStore.open(config.db_path) as store:
         store.add_user("therapist1", "therapist", hash_password(PASSWORD))
     port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(config), host="127.0.0.1", port=port, log_level="warning"))
+    srv = uvicorn.Server(
+        uvicorn.Config(create_app(config), host="127.0.0.1", port=port, log_level="warning")
+    )
     th = threading.Thread(target=srv.run, daemon=True)
     th.start()
     end = time.monotonic() + 30
@@ -72,15 +80,26 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
     if not (Path(CHROMIUM).is_file() and Path(CHROMEDRIVER).is_file()):
-        pytest.skip("Debian's chromium and chromium-driver are not installed (scripts/setup.sh installs them)")
+        pytest.skip(
+            "Debian's chromium and chromium-driver are not installed (scripts/setup.sh installs them)"
+        )
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=1280,900",
-                 "--disable-dev-shm-usage", f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}"):
+    for flag in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--window-size=1280,900",
+        "--disable-dev-shm-usage",
+        f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}",
+    ):
         opts.add_argument(flag)
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
@@ -118,8 +137,10 @@ class Pages:
         try:
             return self._wait(self.d, timeout, poll_frequency=0.2).until(condition)
         except TimeoutException:
-            raise AssertionError(f"timed out after {timeout} s on {self.d.current_url}; browser console: "
-                                 f"{self.d.get_log('browser')}") from None
+            raise AssertionError(
+                f"timed out after {timeout} s on {self.d.current_url}; browser console: "
+                f"{self.d.get_log('browser')}"
+            ) from None
 
     def wait_css(self, css: str, timeout: float = WAIT_S) -> Any:
         return self.wait(lambda d: d.find_element(self.By.CSS_SELECTOR, css), timeout)
@@ -142,11 +163,18 @@ class Pages:
         """SEVERE console messages, less the favicon and the pages this test asked for that answer
         with an error status on purpose (``expected_status``: e.g. 401 for a wrong password)."""
         expected = tuple(f"status of {s} " for s in expected_status)
-        return [e["message"] for e in self.d.get_log("browser") if e["level"] == "SEVERE"
-                and "favicon.ico" not in e["message"] and not any(x in e["message"] for x in expected)]
+        return [
+            e["message"]
+            for e in self.d.get_log("browser")
+            if e["level"] == "SEVERE"
+            and "favicon.ico" not in e["message"]
+            and not any(x in e["message"] for x in expected)
+        ]
 
     def foreign_resources(self) -> list[str]:
-        names = self.d.execute_script("return performance.getEntriesByType('resource').map(e => e.name)")
+        names = self.d.execute_script(
+            "return performance.getEntriesByType('resource').map(e => e.name)"
+        )
         return [n for n in names if not n.startswith(self.base)]
 
 
@@ -173,7 +201,9 @@ def test_therapist_flow_in_chromium(server: str, browser: Any, clip_zip_file: Pa
     p.fill("#name", "therapist1")
     p.fill("#password", PASSWORD)
     p.el("#sign-in").click()
-    p.wait(lambda d: d.current_url.rstrip("/").endswith("/patients/P-0042"))  # back where it was going
+    p.wait(
+        lambda d: d.current_url.rstrip("/").endswith("/patients/P-0042")
+    )  # back where it was going
     assert "not found" in p.text("#error-message")
     checked("login", 401, 404)  # the wrong password's page, the patient not made yet
 
@@ -189,8 +219,13 @@ def test_therapist_flow_in_chromium(server: str, browser: Any, clip_zip_file: Pa
     p.el("#upload-file").send_keys(str(clip_zip_file))
     p.el("#upload-button").click()
     p.wait(lambda d: "/recordings/" in d.current_url, 60)
-    p.wait(lambda d: d.find_elements(p.By.CSS_SELECTOR, "#scrub")
-           or p.text("#job-status").startswith("perceiving"), 60)
+    p.wait(
+        lambda d: (
+            d.find_elements(p.By.CSS_SELECTOR, "#scrub")
+            or p.text("#job-status").startswith("perceiving")
+        ),
+        60,
+    )
     p.shot("perception")
     browser.refresh()  # the job goes on; the page finds it again
     p.wait_css("#scrub")
@@ -262,4 +297,3 @@ def test_therapist_flow_in_chromium(server: str, browser: Any, clip_zip_file: Pa
     p.wait(lambda d: "/login" in d.current_url)
     p.go("/")
     p.wait(lambda d: "/login" in d.current_url)
-

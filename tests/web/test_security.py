@@ -34,8 +34,15 @@ def app_routes(app: Any) -> list[tuple[str, str]]:
 
 def fill(path: str, flow: Flow) -> str:
     """A route's path with alice's objects' ids in its parameters."""
-    values = {"patient_id": flow.patient_id, "recording_id": flow.recording_id, "session_id": flow.session_id,
-              "assignment_id": flow.assignment_id, "job_id": flow.job_id, "n": 0, "user_id": 1}
+    values = {
+        "patient_id": flow.patient_id,
+        "recording_id": flow.recording_id,
+        "session_id": flow.session_id,
+        "assignment_id": flow.assignment_id,
+        "job_id": flow.job_id,
+        "n": 0,
+        "user_id": 1,
+    }
     return re.sub(r"\{(\w+)\}", lambda m: str(values[m.group(1)]), path)
 
 
@@ -43,7 +50,15 @@ def test_the_route_list_is_what_these_tests_expect(web: Web) -> None:
     routes = app_routes(web.app)
     assert len(routes) >= 30, routes  # the walk found the included routers' routes
     params = {p for _, path in routes for p in re.findall(r"\{(\w+)\}", path)}
-    assert params <= {"patient_id", "recording_id", "session_id", "assignment_id", "job_id", "n", "user_id"}
+    assert params <= {
+        "patient_id",
+        "recording_id",
+        "session_id",
+        "assignment_id",
+        "job_id",
+        "n",
+        "user_id",
+    }
 
 
 def test_every_route_but_login_and_static_refuses_anonymous_requests(web: Web, flow: Flow) -> None:
@@ -61,7 +76,10 @@ def test_every_route_but_login_and_static_refuses_anonymous_requests(web: Web, f
             if path.startswith("/api/") or path.endswith(".json"):
                 assert page.status_code == 401, (url, page.status_code)
             else:
-                assert page.status_code == 303 and page.headers["location"].startswith("/login"), (url, page.status_code)
+                assert page.status_code == 303 and page.headers["location"].startswith("/login"), (
+                    url,
+                    page.status_code,
+                )
         checked += 1
     assert checked >= 25
 
@@ -73,10 +91,24 @@ def test_another_therapists_objects_are_not_found_on_any_route(web: Web, flow: F
         if (method, path) in PUBLIC or ("{" not in path and not path.startswith("/admin")):
             continue
         url = fill(path, flow)
-        data = {"exercise_id": str(flow.exercise_id), "mode": "passive", "assignment_id": str(flow.assignment_id),
-                "name": "x", "trim_end_s": "1", "main_joint": "elbow_flexion", "arm": "right",
-                "limb_length_m": "0.5", "notes": "bob was here", "active": "false"}
-        r = bob.request(method, url, data=data if method in UNSAFE else None, headers={"Accept": "application/json"})
+        data = {
+            "exercise_id": str(flow.exercise_id),
+            "mode": "passive",
+            "assignment_id": str(flow.assignment_id),
+            "name": "x",
+            "trim_end_s": "1",
+            "main_joint": "elbow_flexion",
+            "arm": "right",
+            "limb_length_m": "0.5",
+            "notes": "bob was here",
+            "active": "false",
+        }
+        r = bob.request(
+            method,
+            url,
+            data=data if method in UNSAFE else None,
+            headers={"Accept": "application/json"},
+        )
         expected = 403 if path.startswith("/admin") else 404
         assert r.status_code == expected, (method, url, r.status_code, r.text[:200])
     with_alice = web.login("alice")
@@ -86,14 +118,20 @@ def test_another_therapists_objects_are_not_found_on_any_route(web: Web, flow: F
 
 def test_bob_cannot_assign_alices_exercise_to_his_own_patient(web: Web, flow: Flow, bob) -> None:
     bob.post("/patients", data={"patient_id": "B-7", "arm": "right", "limb_length_m": "0.6"})
-    r = bob.post("/patients/B-7/assignments", data={"exercise_id": str(flow.exercise_id), "mode": "passive"},
-                 headers={"Accept": "application/json"})
+    r = bob.post(
+        "/patients/B-7/assignments",
+        data={"exercise_id": str(flow.exercise_id), "mode": "passive"},
+        headers={"Accept": "application/json"},
+    )
     assert r.status_code == 404
 
 
 def test_a_taken_patient_id_is_refused_not_taken_over(web: Web, flow: Flow, bob) -> None:
-    r = bob.post("/patients", data={"patient_id": flow.patient_id, "arm": "left", "limb_length_m": "0.5"},
-                 headers={"Accept": "application/json"})
+    r = bob.post(
+        "/patients",
+        data={"patient_id": flow.patient_id, "arm": "left", "limb_length_m": "0.5"},
+        headers={"Accept": "application/json"},
+    )
     assert r.status_code == 400 and "already in use" in r.json()["detail"]
     assert bob.get(f"/api/patients/{flow.patient_id}").status_code == 404
 
@@ -106,12 +144,20 @@ def test_every_state_changing_route_needs_the_csrf_token(web: Web, flow: Flow) -
             continue
         url = fill(path, flow)
         for headers in ({}, {"X-CSRF-Token": "forged"}):
-            r = c.request(method, url, headers={**headers, "Accept": "application/json"},
-                          data={"csrf": "forged"} if headers else None)
+            r = c.request(
+                method,
+                url,
+                headers={**headers, "Accept": "application/json"},
+                data={"csrf": "forged"} if headers else None,
+            )
             assert r.status_code == 403, (method, url, headers, r.status_code)
     # the login form too (login CSRF): a fresh client without the page's token
     fresh = web.client()
-    r = fresh.post("/login", data={"name": "alice", "password": PASSWORD}, headers={"Accept": "application/json"})
+    r = fresh.post(
+        "/login",
+        data={"name": "alice", "password": PASSWORD},
+        headers={"Accept": "application/json"},
+    )
     assert r.status_code == 403
 
 
@@ -203,10 +249,18 @@ def test_views_and_changes_of_a_patient_are_audited(web: Web, alice, flow: Flow)
 def test_admin_manages_accounts_but_sees_no_patient(web: Web, flow: Flow) -> None:
     root = web.login("root")
     assert root.get("/api/patients", headers={"Accept": "application/json"}).status_code == 403
-    r = root.post("/admin/users", data={"name": "dora", "role": "therapist", "password": "short"},
-                  headers={"Accept": "application/json"})
+    r = root.post(
+        "/admin/users",
+        data={"name": "dora", "role": "therapist", "password": "short"},
+        headers={"Accept": "application/json"},
+    )
     assert r.status_code == 400 and "at least 10" in r.json()["detail"]
-    assert root.post("/admin/users", data={"name": "dora", "role": "therapist", "password": PASSWORD}).status_code == 303
+    assert (
+        root.post(
+            "/admin/users", data={"name": "dora", "role": "therapist", "password": PASSWORD}
+        ).status_code
+        == 303
+    )
     dora = web.login("dora")
     assert dora.get("/api/patients").json() == []
 
@@ -214,7 +268,9 @@ def test_admin_manages_accounts_but_sees_no_patient(web: Web, flow: Flow) -> Non
 @pytest.mark.parametrize("target", ["//evil.example/", "https://evil.example/", "/\\evil.example"])
 def test_login_never_redirects_off_site(web: Web, target: str) -> None:
     c = web.client()
-    r = c.post("/login", data={"name": "alice", "password": PASSWORD, "csrf": csrf_of(c), "next": target})
+    r = c.post(
+        "/login", data={"name": "alice", "password": PASSWORD, "csrf": csrf_of(c), "next": target}
+    )
     assert r.status_code == 303 and r.headers["location"] == "/"
 
 

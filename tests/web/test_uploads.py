@@ -25,8 +25,16 @@ def _zip(members: dict[str, bytes], *, deflate: bool = False, links: tuple[str, 
     return buf.getvalue()
 
 
-META = json.dumps({"format": "rgbd-folder/1", "fps": 6.0, "depth_scale_m": 0.001, "depth_aligned_to_color": True,
-                   "frames": 1, "intrinsics": {"width": 4, "height": 4, "fx": 4.0, "fy": 4.0, "cx": 2.0, "cy": 2.0}}).encode()
+META = json.dumps(
+    {
+        "format": "rgbd-folder/1",
+        "fps": 6.0,
+        "depth_scale_m": 0.001,
+        "depth_aligned_to_color": True,
+        "frames": 1,
+        "intrinsics": {"width": 4, "height": 4, "fx": 4.0, "fy": 4.0, "cx": 2.0, "cy": 2.0},
+    }
+).encode()
 
 
 def _stored(web: Web) -> tuple[list[str], int]:
@@ -37,22 +45,40 @@ def _stored(web: Web) -> tuple[list[str], int]:
     return sorted(p.name for p in web.config.uploads_dir.iterdir()), n
 
 
-@pytest.mark.parametrize(("data", "message"), [
-    (b"hello, I am a text file pretending to be a zip", "not a recording"),
-    (b"", "empty upload"),
-    (b"\x89PNG\r\n\x1a\n" + b"\0" * 64, "not a recording"),
-    (_zip({"clip/meta.json": META, "../../outside/color/000000.jpg": b"x"}), "points outside the archive"),
-    (_zip({"/etc/meta.json": META}), "absolute or foreign path"),
-    (_zip({"C:\\clip\\meta.json": META}), "absolute or foreign path"),
-    (_zip({"clip/meta.json": META, "clip/color/000000.jpg": b"/etc/passwd"}, links=("clip/color/000000.jpg",)),
-     "link"),
-    (_zip({"clip/meta.json": META, "clip/depth/000000.png": b"\0" * (20 << 20)}, deflate=True), "zip bomb"),
-    (_zip({"clip/color/000000.jpg": b"x"}), "no meta.json"),
-    (_zip({"a/meta.json": META, "b/meta.json": META}), "more than one recording"),
-    (_zip({"clip/meta.json": b"{not json"}), "not valid JSON"),
-    (b"PK\x03\x04" + b"\0" * 100, "not a readable zip"),
-])
-def test_bad_uploads_are_refused_and_nothing_is_lost(web: Web, alice, flow: Flow, data: bytes, message: str) -> None:
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (b"hello, I am a text file pretending to be a zip", "not a recording"),
+        (b"", "empty upload"),
+        (b"\x89PNG\r\n\x1a\n" + b"\0" * 64, "not a recording"),
+        (
+            _zip({"clip/meta.json": META, "../../outside/color/000000.jpg": b"x"}),
+            "points outside the archive",
+        ),
+        (_zip({"/etc/meta.json": META}), "absolute or foreign path"),
+        (_zip({"C:\\clip\\meta.json": META}), "absolute or foreign path"),
+        (
+            _zip(
+                {"clip/meta.json": META, "clip/color/000000.jpg": b"/etc/passwd"},
+                links=("clip/color/000000.jpg",),
+            ),
+            "link",
+        ),
+        (
+            _zip(
+                {"clip/meta.json": META, "clip/depth/000000.png": b"\0" * (20 << 20)}, deflate=True
+            ),
+            "zip bomb",
+        ),
+        (_zip({"clip/color/000000.jpg": b"x"}), "no meta.json"),
+        (_zip({"a/meta.json": META, "b/meta.json": META}), "more than one recording"),
+        (_zip({"clip/meta.json": b"{not json"}), "not valid JSON"),
+        (b"PK\x03\x04" + b"\0" * 100, "not a readable zip"),
+    ],
+)
+def test_bad_uploads_are_refused_and_nothing_is_lost(
+    web: Web, alice, flow: Flow, data: bytes, message: str
+) -> None:
     before = _stored(web)
     r = upload(alice, data, name="../../etc/passwd")
     assert r.status_code == 400, r.text
@@ -86,7 +112,11 @@ def test_an_upload_past_the_size_limit_is_refused_while_it_streams(tmp_path: Pat
             for _ in range(10):
                 yield b"\0" * 400
 
-        r = c.post("/api/recordings?arm=right", content=chunks(), headers={"Content-Type": "application/octet-stream"})
+        r = c.post(
+            "/api/recordings?arm=right",
+            content=chunks(),
+            headers={"Content-Type": "application/octet-stream"},
+        )
         assert r.status_code == 413
     assert list(config.uploads_dir.iterdir()) == []
 
@@ -101,7 +131,10 @@ def test_an_upload_that_perception_cannot_read_fails_with_a_message(web: Web, al
     r = upload(alice, path.read_bytes(), name="<script>alert(1)</script>.db3")
     assert r.status_code == 201 and r.json()["kind"] == "db3"
     rid = r.json()["id"]
-    s = wait_for(lambda: alice.get(f"/api/recordings/{rid}").json(), lambda s: s["status"] in ("ready", "failed"))
+    s = wait_for(
+        lambda: alice.get(f"/api/recordings/{rid}").json(),
+        lambda s: s["status"] in ("ready", "failed"),
+    )
     assert s["status"] == "failed" and s["message"] and "\n" not in s["message"]
     page = alice.get(f"/recordings/{rid}", headers={"Accept": "text/html"})
     assert "Perception failed" in page.text
@@ -110,7 +143,9 @@ def test_an_upload_that_perception_cannot_read_fails_with_a_message(web: Web, al
     assert "<script>alert(1)" not in dashboard and "&lt;script&gt;alert(1)" in dashboard
 
 
-def test_a_zip_whose_headers_understate_its_size_is_stopped_while_extracting(tmp_path: Path, monkeypatch) -> None:
+def test_a_zip_whose_headers_understate_its_size_is_stopped_while_extracting(
+    tmp_path: Path, monkeypatch
+) -> None:
     """The bytes inflated are counted, not the headers trusted: headers that pass the check (here
     the check is made to believe them) still cannot unpack more than the limit."""
     from rehablfd.web import uploads
@@ -129,12 +164,23 @@ def test_a_ros2_db3_recording_is_perceived(web: Web, alice, tmp_path: Path) -> N
     pytest.importorskip("mujoco")
     from rehablfd.sim.cameras.recording import render_demonstration
 
-    path = render_demonstration("elbow_flexion", tmp_path / "clip.db3", fmt="db3", width=320, height=240, fps=5.0,
-                                duration_s=2.0, repetitions=1)
+    path = render_demonstration(
+        "elbow_flexion",
+        tmp_path / "clip.db3",
+        fmt="db3",
+        width=320,
+        height=240,
+        fps=5.0,
+        duration_s=2.0,
+        repetitions=1,
+    )
     r = upload(alice, path.read_bytes(), name="clip.db3")
     assert r.status_code == 201 and r.json()["kind"] == "db3"
     rid = r.json()["id"]
-    s = wait_for(lambda: alice.get(f"/api/recordings/{rid}").json(), lambda s: s["status"] in ("ready", "failed"))
+    s = wait_for(
+        lambda: alice.get(f"/api/recordings/{rid}").json(),
+        lambda s: s["status"] in ("ready", "failed"),
+    )
     assert s["status"] == "ready", s
     page = alice.get(f"/recordings/{rid}", headers={"Accept": "text/html"}).text
     assert "limb length L" in page

@@ -16,14 +16,18 @@ from rehablfd.cli.main import main
 PASSWORD = "correct horse battery"
 
 
-def _users_add(monkeypatch, capsys, data: Path, *args: str, stdin: str = PASSWORD + "\n") -> tuple[int, str]:
+def _users_add(
+    monkeypatch, capsys, data: Path, *args: str, stdin: str = PASSWORD + "\n"
+) -> tuple[int, str]:
     monkeypatch.setattr("sys.stdin", io.StringIO(stdin))
     code = main(["users", "add", *args, "--data", str(data)])
     out = capsys.readouterr()
     return code, out.out + out.err
 
 
-def test_users_add_reads_the_password_from_stdin_and_stores_argon2(tmp_path, monkeypatch, capsys) -> None:
+def test_users_add_reads_the_password_from_stdin_and_stores_argon2(
+    tmp_path, monkeypatch, capsys
+) -> None:
     from rehablfd.store.clinic import ClinicStore
     from rehablfd.web.security import verify_password
 
@@ -31,18 +35,27 @@ def test_users_add_reads_the_password_from_stdin_and_stores_argon2(tmp_path, mon
     assert code == 0 and "created therapist account 'alice'" in out
     with ClinicStore.open(tmp_path / "sessions.sqlite3") as store:
         user, h = store.user_by_name("alice")  # type: ignore[misc]
-    assert user.role == "therapist" and verify_password(h, PASSWORD) and not verify_password(h, PASSWORD + "x")
+    assert (
+        user.role == "therapist"
+        and verify_password(h, PASSWORD)
+        and not verify_password(h, PASSWORD + "x")
+    )
     assert (tmp_path / "sessions.sqlite3").stat().st_mode & 0o077 == 0  # health data: owner-only
 
 
-@pytest.mark.parametrize(("args", "stdin", "message"), [
-    (("bob",), PASSWORD + "\n", "give --role"),
-    (("bob", "--role", "therapist"), "short\n", "at least 10 characters"),
-    (("bob", "--role", "therapist"), " padded password \n", "whitespace"),
-    (("b o b", "--role", "therapist"), PASSWORD + "\n", "user name"),
-    (("alice", "--role", "admin"), PASSWORD + "\n", "already exists"),
-])
-def test_users_add_refuses_with_one_line(tmp_path, monkeypatch, capsys, args, stdin, message) -> None:
+@pytest.mark.parametrize(
+    ("args", "stdin", "message"),
+    [
+        (("bob",), PASSWORD + "\n", "give --role"),
+        (("bob", "--role", "therapist"), "short\n", "at least 10 characters"),
+        (("bob", "--role", "therapist"), " padded password \n", "whitespace"),
+        (("b o b", "--role", "therapist"), PASSWORD + "\n", "user name"),
+        (("alice", "--role", "admin"), PASSWORD + "\n", "already exists"),
+    ],
+)
+def test_users_add_refuses_with_one_line(
+    tmp_path, monkeypatch, capsys, args, stdin, message
+) -> None:
     assert _users_add(monkeypatch, capsys, tmp_path, "alice", "--role", "therapist")[0] == 0
     code, out = _users_add(monkeypatch, capsys, tmp_path, *args, stdin=stdin)
     assert code == 1 and message in out and out.count("\n") == 1 and "Traceback" not in out
@@ -64,20 +77,33 @@ def test_a_version_1_database_migrates_without_losing_sessions(tmp_path) -> None
     for statement in _split_sql(MIGRATIONS[0]):
         conn.execute(statement)
     conn.execute("PRAGMA user_version = 1")
-    conn.execute("INSERT INTO patients (id, arm, limb_length_m, created_at) VALUES ('P1', 'right', 0.6, 0)")
-    conn.execute("INSERT INTO sessions (patient_id, mode, params, backend, started_at, outcome) "
-                 "VALUES ('P1', 'passive', '{}', 'mujoco', 1.0, 'completed')")
+    conn.execute(
+        "INSERT INTO patients (id, arm, limb_length_m, created_at) VALUES ('P1', 'right', 0.6, 0)"
+    )
+    conn.execute(
+        "INSERT INTO sessions (patient_id, mode, params, backend, started_at, outcome) "
+        "VALUES ('P1', 'passive', '{}', 'mujoco', 1.0, 'completed')"
+    )
     conn.commit()
     conn.close()
     with ClinicStore.open(path) as store:
         assert store.schema_version == SCHEMA_VERSION == 3
         assert [s.outcome for s in store.sessions("P1")] == ["completed"]
-        assert store.users() == [] and store.patients_for(1) == []  # an old patient has no owner yet
+        assert (
+            store.users() == [] and store.patients_for(1) == []
+        )  # an old patient has no owner yet
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.sampled_from(list("ab./\\:C0123456789_-\x00") + ["..", "meta.json", "color/", "depth/", ".jpg",
-                                                                       ".png", "/"]), max_size=12).map("".join))
+@given(
+    st.lists(
+        st.sampled_from(
+            list("ab./\\:C0123456789_-\x00")
+            + ["..", "meta.json", "color/", "depth/", ".jpg", ".png", "/"]
+        ),
+        max_size=12,
+    ).map("".join)
+)
 def test_an_archive_member_lands_inside_the_recording_or_nowhere(name: str) -> None:
     from rehablfd.web.uploads import UploadError, _member_target
 
@@ -89,7 +115,9 @@ def test_an_archive_member_lands_inside_the_recording_or_nowhere(name: str) -> N
         return
     assert isinstance(target, PurePosixPath) and not target.is_absolute()
     assert ".." not in target.parts and "\\" not in str(target) and ":" not in str(target)
-    assert str(target) == "meta.json" or (target.parts[0] in ("color", "depth") and len(target.parts) == 2)
+    assert str(target) == "meta.json" or (
+        target.parts[0] in ("color", "depth") and len(target.parts) == 2
+    )
 
 
 def test_login_limiter_blocks_after_the_failures_and_forgets_after_the_window() -> None:

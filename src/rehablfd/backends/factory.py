@@ -32,9 +32,16 @@ BackendKind = Literal["ideal", "mujoco", "ur5e"]
 KINDS: tuple[str, ...] = ("ideal", "mujoco", "ur5e")
 
 
-def sim_world(limb_length: float, arm: str = "right", trunk_yaw_deg: float = 0.0,
-              trunk_lean_deg: float = 0.0, seed: int = 0, rom: RangeOfMotion | None = None,
-              base_position: tuple[float, float, float] | None = None, base_yaw_deg: float | None = None) -> Any:
+def sim_world(
+    limb_length: float,
+    arm: str = "right",
+    trunk_yaw_deg: float = 0.0,
+    trunk_lean_deg: float = 0.0,
+    seed: int = 0,
+    rom: RangeOfMotion | None = None,
+    base_position: tuple[float, float, float] | None = None,
+    base_yaw_deg: float | None = None,
+) -> Any:
     """A MuJoCo world (UR5e + a seated patient of this limb length [m], arm and posture [deg]),
     without visual meshes; ``seed`` seeds the patient's random behaviour, ``rom`` is its range of
     motion (None: normal adult ranges); ``base_position`` [m] and ``base_yaw_deg`` place the robot
@@ -45,12 +52,23 @@ def sim_world(limb_length: float, arm: str = "right", trunk_yaw_deg: float = 0.0
         from rehablfd.sim.scene import SimConfig
         from rehablfd.sim.world import SimWorld
     except ModuleNotFoundError as exc:
-        raise MissingDependencyError(f"the simulation needs '{exc.name}': pip install 'rehab-lfd[sim]'") from exc
-    spec = PatientSpec(limb_length=limb_length, arm=arm,  # type: ignore[arg-type]
-                       trunk_yaw_deg=trunk_yaw_deg, trunk_lean_deg=trunk_lean_deg, seed=seed,
-                       rom=rom if rom is not None else RangeOfMotion())
-    return SimWorld(spec, SimConfig(visual_meshes=False, robot_base_position=base_position,
-                                    robot_base_yaw_deg=base_yaw_deg))
+        raise MissingDependencyError(
+            f"the simulation needs '{exc.name}': pip install 'rehab-lfd[sim]'"
+        ) from exc
+    spec = PatientSpec(
+        limb_length=limb_length,
+        arm=arm,  # type: ignore[arg-type]
+        trunk_yaw_deg=trunk_yaw_deg,
+        trunk_lean_deg=trunk_lean_deg,
+        seed=seed,
+        rom=rom if rom is not None else RangeOfMotion(),
+    )
+    return SimWorld(
+        spec,
+        SimConfig(
+            visual_meshes=False, robot_base_position=base_position, robot_base_yaw_deg=base_yaw_deg
+        ),
+    )
 
 
 def make_backend(
@@ -89,27 +107,43 @@ def make_backend(
     return FaultyFtBackend(backend, sensor_fault)
 
 
-def _make(kind: str, world: Any, ur_config: UrConfig | None, speed_factor: float,
-          start: tuple[ArrayLike, ArrayLike] | None, options: dict[str, Any]) -> Backend:
+def _make(
+    kind: str,
+    world: Any,
+    ur_config: UrConfig | None,
+    speed_factor: float,
+    start: tuple[ArrayLike, ArrayLike] | None,
+    options: dict[str, Any],
+) -> Backend:
     if kind == "ideal":
         from rehablfd.backends.ideal import IdealKinematicBackend
 
         p, q = start if start is not None else (np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
-        return IdealKinematicBackend(np.asarray(p, dtype=float), np.asarray(q, dtype=float), **options)
+        return IdealKinematicBackend(
+            np.asarray(p, dtype=float), np.asarray(q, dtype=float), **options
+        )
     if kind == "mujoco":
         if world is None:
-            raise ParameterError("backend 'mujoco': needs the simulated world (backends.factory.sim_world)")
+            raise ParameterError(
+                "backend 'mujoco': needs the simulated world (backends.factory.sim_world)"
+            )
         try:
             from rehablfd.backends.mujoco_ur5e import MujocoUR5eBackend
         except ModuleNotFoundError as exc:
-            raise MissingDependencyError(f"the simulation needs '{exc.name}': pip install 'rehab-lfd[sim]'") from exc
+            raise MissingDependencyError(
+                f"the simulation needs '{exc.name}': pip install 'rehab-lfd[sim]'"
+            ) from exc
         return MujocoUR5eBackend(world, **options)
     if kind == "ur5e":
         if ur_config is None:
             raise ParameterError("backend 'ur5e': needs the robot's configuration (UrConfig)")
         if not (math.isfinite(speed_factor) and 0.0 < speed_factor <= 1.0):
-            raise ParameterError(f"backend 'ur5e': speed factor expected in (0, 1], got {speed_factor!r}")
+            raise ParameterError(
+                f"backend 'ur5e': speed factor expected in (0, 1], got {speed_factor!r}"
+            )
         from rehablfd.backends.ur5e.rtde import UrRtdeBackend
 
-        return UrRtdeBackend(ur_config.scaled(speed_factor) if speed_factor < 1.0 else ur_config, **options)
+        return UrRtdeBackend(
+            ur_config.scaled(speed_factor) if speed_factor < 1.0 else ur_config, **options
+        )
     raise ParameterError(f"backend: unknown kind {kind!r}, expected one of {', '.join(KINDS)}")

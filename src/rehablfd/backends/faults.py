@@ -60,16 +60,26 @@ class SensorFault:
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:
-            raise ParameterError(f"sensor fault: unknown kind {self.kind!r}; expected one of {', '.join(FAULT_KINDS)}")
+            raise ParameterError(
+                f"sensor fault: unknown kind {self.kind!r}; expected one of {', '.join(FAULT_KINDS)}"
+            )
         if not (math.isfinite(self.t_start) and self.t_start >= 0.0):
-            raise ParameterError(f"sensor fault {self.kind}: t_start must be >= 0 s, got {self.t_start}")
+            raise ParameterError(
+                f"sensor fault {self.kind}: t_start must be >= 0 s, got {self.t_start}"
+            )
         if not self.duration > 0.0:
-            raise ParameterError(f"sensor fault {self.kind}: duration must be > 0 s, got {self.duration}")
+            raise ParameterError(
+                f"sensor fault {self.kind}: duration must be > 0 s, got {self.duration}"
+            )
         if not (math.isfinite(self.magnitude) and self.magnitude >= 0.0):
-            raise ParameterError(f"sensor fault {self.kind}: magnitude must be finite and >= 0, got {self.magnitude}")
+            raise ParameterError(
+                f"sensor fault {self.kind}: magnitude must be finite and >= 0, got {self.magnitude}"
+            )
         d = np.asarray(self.direction, dtype=float)
         if d.shape != (3,) or not np.all(np.isfinite(d)) or float(np.linalg.norm(d)) < 1e-9:
-            raise ParameterError(f"sensor fault {self.kind}: direction must be a non-zero 3-vector, got {self.direction}")
+            raise ParameterError(
+                f"sensor fault {self.kind}: direction must be a non-zero 3-vector, got {self.direction}"
+            )
 
 
 class FaultyFtBackend:

@@ -52,8 +52,12 @@ class IdealKinematicBackend:
         pass
 
     def read(self) -> RobotReading:
-        wrench = np.zeros(6) if self._force_script is None else np.asarray(
-            self._force_script(self._t, self._p.copy(), self._q.copy()), dtype=float
+        wrench = (
+            np.zeros(6)
+            if self._force_script is None
+            else np.asarray(
+                self._force_script(self._t, self._p.copy(), self._q.copy()), dtype=float
+            )
         )
         return RobotReading(self._t, self._p.copy(), self._q.copy(), self._twist.copy(), wrench)
 
@@ -64,7 +68,9 @@ class IdealKinematicBackend:
 
     def wait_period(self) -> None:
         self._p = self._p + self._twist[:3] * self.period
-        self._q = quat.normalize(quat.multiply(quat.from_rotvec(self._twist[3:] * self.period), self._q))
+        self._q = quat.normalize(
+            quat.multiply(quat.from_rotvec(self._twist[3:] * self.period), self._q)
+        )
         self._t += self.period
 
     def stop(self) -> None:

@@ -56,7 +56,9 @@ class MujocoUR5eBackend(StopOnExit):
         speedL emulation; ``None`` gives the defaults (2 ms latency, 10 ms, 2 m/s²).
     """
 
-    def __init__(self, world: SimWorld, ft_noise: FtNoise | None = None, servo: ServoConfig | None = None) -> None:
+    def __init__(
+        self, world: SimWorld, ft_noise: FtNoise | None = None, servo: ServoConfig | None = None
+    ) -> None:
         self.world = world
         self.ft_noise = ft_noise if ft_noise is not None else FtNoise()
         self.servo_config = servo if servo is not None else ServoConfig()
@@ -124,8 +126,15 @@ class MujocoUR5eBackend(StopOnExit):
         true_raw = w.tcp_wrench_base()
         wrench = self._sensor.read(true_raw, t)
         fx, fy, fz, tx, ty, tz = (true_raw - w.wrench_zero).tolist()
-        extra = {"true_fx": fx, "true_fy": fy, "true_fz": fz, "true_tx": tx, "true_ty": ty, "true_tz": tz,
-                 "grip_stretch": w.grip_stretch()}
+        extra = {
+            "true_fx": fx,
+            "true_fy": fy,
+            "true_fz": fz,
+            "true_tx": tx,
+            "true_ty": ty,
+            "true_tz": tz,
+            "grip_stretch": w.grip_stretch(),
+        }
         return RobotReading(t, p, q, w.tcp_twist_base(), wrench, self._fault, extra)
 
     def send(self, twist: ArrayLike, acceleration: float) -> Array:

@@ -57,8 +57,10 @@ def _learning(quick: bool, peer_dmp: Any) -> dict[str, Any]:
     t = demo.times
     y = np.hstack((demo.positions / DEMO_LIMB_LENGTH_M, demo.quaternions))
     peer = peer_dmp(execution_time=t[-1], dt=t[1] - t[0], n_weights_per_dim=params.n_basis)
-    peer_s = _median_s(lambda: peer.imitate(t, y, regularization_coefficient=params.regularisation),
-                       max(2, reps // 3))
+    peer_s = _median_s(
+        lambda: peer.imitate(t, y, regularization_coefficient=params.regularisation),
+        max(2, reps // 3),
+    )
     dmp = CartesianDMP.fit(demo, DEMO_LIMB_LENGTH_M, params)
     out = dmp.rollout(DEMO_LIMB_LENGTH_M)
     pos_err = np.linalg.norm(out.positions - demo.positions, axis=1)
@@ -95,8 +97,9 @@ def _corridor(quick: bool, peer_gmm: Any) -> dict[str, Any]:
     fit_ms = 1e3 * (time.perf_counter() - t0)
     corridor = model.exact_corridor()  # the query the loop can use: exact GMR, no table
     table = model.corridor()
-    peer = peer_gmm(model.n_components, priors=model.priors, means=model.means,
-                    covariances=model.covariances)
+    peer = peer_gmm(
+        model.n_components, priors=model.priors, means=model.means, covariances=model.covariances
+    )
     phases = rng.uniform(0.02, 0.99, 64).tolist()
     it = iter(phases * 10_000)
     reps = 3 if quick else 15

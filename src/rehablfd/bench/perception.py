@@ -38,7 +38,9 @@ def _clip(folder: Path, seconds: float) -> Path:
     from rehablfd.sim.cameras.recording import render_demonstration
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    return render_demonstration("elbow_flexion", folder / "clip", duration_s=seconds, fps=FPS, width=640, height=480)
+    return render_demonstration(
+        "elbow_flexion", folder / "clip", duration_s=seconds, fps=FPS, width=640, height=480
+    )
 
 
 def _serial_baseline(path: Path) -> float:
@@ -48,8 +50,12 @@ def _serial_baseline(path: Path) -> float:
 
     mp = import_mediapipe()
     frames = [f.color for f in open_recording(path)]
-    with mp.solutions.pose.Pose(static_image_mode=False, model_complexity=1) as pose, \
-            mp.solutions.hands.Hands(static_image_mode=False, max_num_hands=2, model_complexity=1) as hands:
+    with (
+        mp.solutions.pose.Pose(static_image_mode=False, model_complexity=1) as pose,
+        mp.solutions.hands.Hands(
+            static_image_mode=False, max_num_hands=2, model_complexity=1
+        ) as hands,
+    ):
         pose.process(frames[0]), hands.process(frames[0])  # warm-up
         t0 = time.perf_counter()
         for c in frames:
@@ -58,12 +64,17 @@ def _serial_baseline(path: Path) -> float:
         return len(frames) / (time.perf_counter() - t0)
 
 
-def _pipeline(path: Path, backend: str, pipelined: bool = False, pose_rate_hz: float = 15.0) -> dict[str, Any]:
+def _pipeline(
+    path: Path, backend: str, pipelined: bool = False, pose_rate_hz: float = 15.0
+) -> dict[str, Any]:
     from rehablfd.perception.observe import ObserveParams
     from rehablfd.perception.pipeline import PerceptionConfig, perceive
 
-    cfg = PerceptionConfig(arm="right", backend=backend,
-                           observe=ObserveParams(pipelined=pipelined, pose_rate_hz=pose_rate_hz))
+    cfg = PerceptionConfig(
+        arm="right",
+        backend=backend,
+        observe=ObserveParams(pipelined=pipelined, pose_rate_hz=pose_rate_hz),
+    )
     res = perceive(path, config=cfg)
     return {"fps": res.processing_fps, **{f"{k}_ms": v for k, v in res.stage_ms.items()}}
 
@@ -81,7 +92,9 @@ def run(quick: bool = False) -> dict[str, Any]:
         }
         out.update({k: round(v, 2) for k, v in _pipeline(clip, "mediapipe").items()})
         out["threaded_hands_fps"] = round(_pipeline(clip, "mediapipe", pipelined=True)["fps"], 2)
-        out["every_frame_pose_fps"] = round(_pipeline(clip, "mediapipe", pose_rate_hz=0.0)["fps"], 2)
+        out["every_frame_pose_fps"] = round(
+            _pipeline(clip, "mediapipe", pose_rate_hz=0.0)["fps"], 2
+        )
         out["baseline_serial_fps"] = round(_serial_baseline(clip), 2)
         out["speedup_vs_serial"] = round(out["fps"] / out["baseline_serial_fps"], 2)
         try:

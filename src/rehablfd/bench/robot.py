@@ -37,9 +37,22 @@ ROUND_TRIP_EVERY = 25  # periods between two distinct speed commands
 
 
 def _start_emulator(host: str, stats: Path) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "rehablfd.cli.main", "emulate-ur5e", "--host", host, "--idle-timeout", "10",
-           "--realtime", "--stats-out", str(stats)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
+    cmd = [
+        sys.executable,
+        "-m",
+        "rehablfd.cli.main",
+        "emulate-ur5e",
+        "--host",
+        host,
+        "--idle-timeout",
+        "10",
+        "--realtime",
+        "--stats-out",
+        str(stats),
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1
+    )
     assert proc.stdout is not None
     end = time.monotonic() + 30.0
     for line in proc.stdout:
@@ -53,7 +66,11 @@ def _start_emulator(host: str, stats: Path) -> subprocess.Popen[str]:
 
 def _pct(values: list[float], scale: float) -> tuple[float, float]:
     a = np.asarray(values, dtype=float) * scale
-    return (float(np.percentile(a, 50)), float(np.percentile(a, 99))) if a.size else (float("nan"), float("nan"))
+    return (
+        (float(np.percentile(a, 50)), float(np.percentile(a, 99)))
+        if a.size
+        else (float("nan"), float("nan"))
+    )
 
 
 def run(quick: bool = False) -> dict[str, Any]:
@@ -129,7 +146,9 @@ def run(quick: bool = False) -> dict[str, Any]:
         "connect_s": connect_s,
         "loop_period_ms_p50": p50,
         "loop_period_ms_p99": p99,
-        "loop_period_ms_max": float(np.max(periods[1:]) * 1e3) if len(periods) > 1 else float("nan"),
+        "loop_period_ms_max": float(np.max(periods[1:]) * 1e3)
+        if len(periods) > 1
+        else float("nan"),
         "missed_periods": missed,
         "missed_share": missed / max(1, len(periods)),
         "read_us_p50": r50,

@@ -57,7 +57,9 @@ def _path(limb_length: float) -> ReferencePath:
     demo = demonstration("elbow_flexion", limb_length=limb_length)
     n = len(demo.positions)
     s = np.exp(-ALPHA_S * np.linspace(0.0, 1.0, n))
-    return ReferencePath(s, np.asarray(demo.positions), quat.make_continuous(np.asarray(demo.quaternions)))
+    return ReferencePath(
+        s, np.asarray(demo.positions), quat.make_continuous(np.asarray(demo.quaternions))
+    )
 
 
 def _closed_loop(world: SimWorld, n_steps: int) -> dict[str, Any]:
@@ -74,8 +76,13 @@ def _closed_loop(world: SimWorld, n_steps: int) -> dict[str, Any]:
     world.set_behaviour(Tremor(6.0, 1.0))
     world.reset(start.position, start.quaternion)
     backend = MujocoUR5eBackend(world, ft_noise=FtNoise())
-    setup = SessionSetup(path=path, corridor=None, params=ControllerParams(mode=passive(0.5), tau=TAU),
-                         T_base_body=world.T_base_body, max_duration_s=n_steps * DT)
+    setup = SessionSetup(
+        path=path,
+        corridor=None,
+        params=ControllerParams(mode=passive(0.5), tau=TAU),
+        T_base_body=world.T_base_body,
+        max_duration_s=n_steps * DT,
+    )
     recorder = Recorder(world, world.T_world_body, world.T_world_body[:3, :3], GROUND_TRUTH_EVERY)
     with backend:
         t0, c0 = time.perf_counter(), time.process_time()
@@ -86,17 +93,25 @@ def _closed_loop(world: SimWorld, n_steps: int) -> dict[str, Any]:
     steps = result.steps
     gt = recorder.arrays()
     errors = np.linalg.norm(gt["wrist_body"] - gt["tcp_body"], axis=1)
-    return {"controller": "runtime.run_session + control.step (passive, alpha 0.5) + Recorder hook",
-            "closed_loop_outcome": result.outcome, "closed_loop_steps": steps, "closed_loop_wall_s": wall,
-            "realtime_factor": steps * DT / wall, "realtime_factor_cpu": steps * DT / cpu,
-            "closed_loop_us_per_step": wall / steps * 1e6, "closed_loop_cpu_us_per_step": cpu / steps * 1e6,
-            "closed_loop_overruns": result.overruns,
-            "dls_svd_share": dls.svd_count / max(1, dls.svd_count + dls.solve_count),
-            "wrist_vs_tcp_max_mm": 1e3 * float(errors.max()), "fault": fault}
+    return {
+        "controller": "runtime.run_session + control.step (passive, alpha 0.5) + Recorder hook",
+        "closed_loop_outcome": result.outcome,
+        "closed_loop_steps": steps,
+        "closed_loop_wall_s": wall,
+        "realtime_factor": steps * DT / wall,
+        "realtime_factor_cpu": steps * DT / cpu,
+        "closed_loop_us_per_step": wall / steps * 1e6,
+        "closed_loop_cpu_us_per_step": cpu / steps * 1e6,
+        "closed_loop_overruns": result.overruns,
+        "dls_svd_share": dls.svd_count / max(1, dls.svd_count + dls.solve_count),
+        "wrist_vs_tcp_max_mm": 1e3 * float(errors.max()),
+        "fault": fault,
+    }
 
 
-def _step_response(world: SimWorld, servo: ServoConfig, speed: float, acceleration: float,
-                   n: int = 150) -> tuple[np.ndarray, np.ndarray, float]:
+def _step_response(
+    world: SimWorld, servo: ServoConfig, speed: float, acceleration: float, n: int = 150
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Times [s] and measured TCP speed along base z [m/s] after a step command sent at t_send."""
     world.reset()
     backend = MujocoUR5eBackend(world, ft_noise=FtNoise.ideal(), servo=servo)
@@ -108,7 +123,9 @@ def _step_response(world: SimWorld, servo: ServoConfig, speed: float, accelerati
             vs.append(float(r.tcp_twist[2]))
             if k == 10:
                 t_send = r.stamp
-            backend.send(np.array([0.0, 0.0, speed if k >= 10 else 0.0, 0.0, 0.0, 0.0]), acceleration)
+            backend.send(
+                np.array([0.0, 0.0, speed if k >= 10 else 0.0, 0.0, 0.0, 0.0]), acceleration
+            )
             backend.wait_period()
     return np.array(ts), np.array(vs), t_send
 
@@ -129,8 +146,11 @@ def _servo_figures(world: SimWorld) -> dict[str, float]:
     ts, vs, _ = _step_response(world, ServoConfig(), 0.2, 5.0)
     mid = (vs > 0.06) & (vs < 0.14)
     slope = float(np.polyfit(ts[mid], vs[mid], 1)[0])
-    return {"servo_latency_ms": 1e3 * (onset - t_send), "servo_time_constant_ms": 1e3 * tau,
-            "servo_acceleration_m_s2": slope}
+    return {
+        "servo_latency_ms": 1e3 * (onset - t_send),
+        "servo_time_constant_ms": 1e3 * tau,
+        "servo_acceleration_m_s2": slope,
+    }
 
 
 def _backend_only(world: SimWorld, n_steps: int) -> float:

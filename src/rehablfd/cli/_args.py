@@ -12,7 +12,9 @@ from typing import Any, TypeVar
 T = TypeVar("T", int, float)
 
 
-def _checked(parse: Callable[[str], T], ok: Callable[[T], bool], expected: str, doc: str) -> Callable[[str], T]:
+def _checked(
+    parse: Callable[[str], T], ok: Callable[[T], bool], expected: str, doc: str
+) -> Callable[[str], T]:
     """An argparse ``type``: ``parse`` the text, then require ``ok``; both failures are the same
     usage error, ``expected <expected>, got '<text>'``."""
 
@@ -29,16 +31,26 @@ def _checked(parse: Callable[[str], T], ok: Callable[[T], bool], expected: str, 
     return convert
 
 
-seed = _checked(int, lambda v: v >= 0, "an integer >= 0",
-                "A random seed: an integer >= 0 (numpy refuses negative seeds).")
+seed = _checked(
+    int,
+    lambda v: v >= 0,
+    "an integer >= 0",
+    "A random seed: an integer >= 0 (numpy refuses negative seeds).",
+)
 positive_int = _checked(int, lambda v: v >= 1, "an integer >= 1", "An integer >= 1.")
-positive_float = _checked(float, lambda v: math.isfinite(v) and v > 0.0, "a finite number > 0",
-                          "A finite number > 0.")
-nonnegative_float = _checked(float, lambda v: math.isfinite(v) and v >= 0.0, "a finite number >= 0",
-                             "A finite number >= 0.")
+positive_float = _checked(
+    float, lambda v: math.isfinite(v) and v > 0.0, "a finite number > 0", "A finite number > 0."
+)
+nonnegative_float = _checked(
+    float, lambda v: math.isfinite(v) and v >= 0.0, "a finite number >= 0", "A finite number >= 0."
+)
 finite_float = _checked(float, math.isfinite, "a finite number", "Any finite number.")
-fraction = _checked(float, lambda v: math.isfinite(v) and 0.0 < v <= 1.0, "a number in (0, 1]",
-                    "A factor in (0, 1].")
+fraction = _checked(
+    float,
+    lambda v: math.isfinite(v) and 0.0 < v <= 1.0,
+    "a number in (0, 1]",
+    "A factor in (0, 1].",
+)
 
 
 #: written into every output directory a command claims: ``--force`` replaces only directories
@@ -51,13 +63,18 @@ _DB_COMPANIONS = ("-wal", "-shm", "-journal")
 def add_force_option(p: argparse.ArgumentParser) -> None:
     """``--force``: the one rule for outputs that exist already (:func:`claim_out_dir`,
     :func:`claim_out_files`; docs/reliability.md, "Outputs")."""
-    p.add_argument("--force", action="store_true",
-                   help="replace an output that exists: a file is overwritten, a directory written by rehab is "
-                        "emptied first (a session database in it is kept); without --force an existing output "
-                        "is refused")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an output that exists: a file is overwritten, a directory written by rehab is "
+        "emptied first (a session database in it is kept); without --force an existing output "
+        "is refused",
+    )
 
 
-def claim_out_dir(path: Path, force: bool = False, option: str = "--out", keep: tuple[Path | None, ...] = ()) -> None:
+def claim_out_dir(
+    path: Path, force: bool = False, option: str = "--out", keep: tuple[Path | None, ...] = ()
+) -> None:
     """Claim the output directory now, before any work: the one rule for outputs.
 
     A new or empty directory is created or used; one with files in it is refused unless
@@ -72,27 +89,41 @@ def claim_out_dir(path: Path, force: bool = False, option: str = "--out", keep: 
         raise InputFileError(f"{option} {path}: exists and is not a directory")
     entries = sorted(e for e in path.iterdir() if e.name != OUTPUT_MARK) if path.is_dir() else []
     if entries and not force:
-        raise InputFileError(f"{option} {path}: exists and is not empty; give --force to replace it, "
-                             "or another directory")
+        raise InputFileError(
+            f"{option} {path}: exists and is not empty; give --force to replace it, "
+            "or another directory"
+        )
     if entries:
         if not (path / OUTPUT_MARK).is_file():
-            raise InputFileError(f"{option} {path}: not a directory rehab wrote (no {OUTPUT_MARK} in it); "
-                                 "--force replaces only those: give a new or empty directory")
+            raise InputFileError(
+                f"{option} {path}: not a directory rehab wrote (no {OUTPUT_MARK} in it); "
+                "--force replaces only those: give a new or empty directory"
+            )
         kept = {k.resolve() for k in keep if k is not None}
         kept |= {Path(f"{k}{c}") for k in set(kept) for c in _DB_COMPANIONS}
         for entry in entries:
             here = entry.resolve()
-            if not any(k == here or k.is_relative_to(here) for k in kept):  # a kept file, or a folder holding one
+            if not any(
+                k == here or k.is_relative_to(here) for k in kept
+            ):  # a kept file, or a folder holding one
                 _remove(entry, option)
     try:
         path.mkdir(parents=True, exist_ok=True)
-        (path / OUTPUT_MARK).write_text("written by rehab-lfd; --force may replace this directory\n")
+        (path / OUTPUT_MARK).write_text(
+            "written by rehab-lfd; --force may replace this directory\n"
+        )
     except OSError as exc:
-        raise InputFileError(f"{option} {path}: cannot create the output directory ({exc.strerror})") from None
+        raise InputFileError(
+            f"{option} {path}: cannot create the output directory ({exc.strerror})"
+        ) from None
 
 
-def claim_out_files(paths: tuple[Path | None, ...], force: bool = False, option: str = "--out",
-                    inputs: tuple[Path | None, ...] = ()) -> None:
+def claim_out_files(
+    paths: tuple[Path | None, ...],
+    force: bool = False,
+    option: str = "--out",
+    inputs: tuple[Path | None, ...] = (),
+) -> None:
     """Claim output files now, before any work: the one rule for outputs (:func:`claim_out_dir`).
 
     ``paths`` are every file the command may write (the first is the one ``option`` names,
@@ -107,14 +138,18 @@ def claim_out_files(paths: tuple[Path | None, ...], force: bool = False, option:
     sources = {i.resolve() for i in inputs if i is not None}
     for f in files:
         if f.resolve() in sources:
-            raise InputFileError(f"{option} {f}: is also an input of this command; write the output elsewhere")
+            raise InputFileError(
+                f"{option} {f}: is also an input of this command; write the output elsewhere"
+            )
     for f in files:
         check_out_file(f, option)
     existing = [f for f in files if f.exists() or f.is_symlink()]
     if existing and not force:
         names = ", ".join(str(f) for f in existing)
-        raise InputFileError(f"{option} {files[0]}: {names} exist{'s' if len(existing) == 1 else ''} already; "
-                             "give --force to replace, or another name")
+        raise InputFileError(
+            f"{option} {files[0]}: {names} exist{'s' if len(existing) == 1 else ''} already; "
+            "give --force to replace, or another name"
+        )
     for f in existing:
         _remove(f, option)
 
@@ -130,7 +165,9 @@ def _remove(entry: Path, option: str) -> None:
         else:
             entry.unlink()
     except OSError as exc:
-        raise InputFileError(f"{option}: cannot remove {entry} to replace it ({exc.strerror})") from None
+        raise InputFileError(
+            f"{option}: cannot remove {entry} to replace it ({exc.strerror})"
+        ) from None
 
 
 def make_out_dir(path: Path, option: str = "--out") -> None:
@@ -144,7 +181,9 @@ def make_out_dir(path: Path, option: str = "--out") -> None:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputFileError(f"{option} {path}: cannot create the output directory ({exc.strerror})") from None
+        raise InputFileError(
+            f"{option} {path}: cannot create the output directory ({exc.strerror})"
+        ) from None
 
 
 def check_out_file(path: Path, option: str = "--out") -> None:
@@ -160,7 +199,9 @@ def check_out_file(path: Path, option: str = "--out") -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputFileError(f"{option} {path}: cannot create the folder {path.parent} ({exc.strerror})") from None
+        raise InputFileError(
+            f"{option} {path}: cannot create the folder {path.parent} ({exc.strerror})"
+        ) from None
 
 
 def path(text: str) -> Path:
@@ -207,16 +248,22 @@ def strap(text: str) -> tuple[str, float | None]:
         return name, None
     ranges = {j.name: j.rom_deg for j in DEFAULT_JOINTS}
     if name not in ranges:
-        raise argparse.ArgumentTypeError(f"unknown joint {name!r}, expected one of {', '.join(ranges)}")
+        raise argparse.ArgumentTypeError(
+            f"unknown joint {name!r}, expected one of {', '.join(ranges)}"
+        )
     if not sep:
         return name, None
     try:
         angle = float(value)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{name}: expected an angle [deg], got {value!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"{name}: expected an angle [deg], got {value!r}"
+        ) from None
     lo, hi = ranges[name]
     if not (math.isfinite(angle) and lo <= angle <= hi):
-        raise argparse.ArgumentTypeError(f"{name}: {value} deg is outside its range of motion {lo:g}..{hi:g} deg")
+        raise argparse.ArgumentTypeError(
+            f"{name}: {value} deg is outside its range of motion {lo:g}..{hi:g} deg"
+        )
     return name, angle
 
 
@@ -227,7 +274,9 @@ def rom_limit(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     name = name.strip().replace("-", "_")
     if not sep or name not in LIMIT_NAMES:
-        raise argparse.ArgumentTypeError(f"expected NAME=DEG with NAME one of {', '.join(LIMIT_NAMES)}, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=DEG with NAME one of {', '.join(LIMIT_NAMES)}, got {text!r}"
+        )
     try:
         deg = float(value)
     except ValueError:
@@ -242,10 +291,19 @@ def add_rom_option(p: argparse.ArgumentParser) -> None:
     before anything moves (:mod:`rehablfd.patients.feasibility`)."""
     from rehablfd.patients.rom import LIMIT_NAMES
 
-    p.add_argument("--rom", type=rom_limit, action="append", default=[], metavar="NAME=DEG", help=(
-        "a limit of the patient's active range of motion (repeatable), e.g. --rom forward_flexion=90; the path "
-        "is refused before any motion where it needs more (names: " + ", ".join(LIMIT_NAMES) +
-        "; default: normal adult ranges, AAOS)"))
+    p.add_argument(
+        "--rom",
+        type=rom_limit,
+        action="append",
+        default=[],
+        metavar="NAME=DEG",
+        help=(
+            "a limit of the patient's active range of motion (repeatable), e.g. --rom forward_flexion=90; the path "
+            "is refused before any motion where it needs more (names: "
+            + ", ".join(LIMIT_NAMES)
+            + "; default: normal adult ranges, AAOS)"
+        ),
+    )
 
 
 def rom(values: list[tuple[str, float]]) -> Any:
@@ -266,10 +324,16 @@ AUTO_STRAPS = "auto"
 
 def add_placement_option(p: argparse.ArgumentParser) -> None:
     """``--placement fixed|auto``: where the simulated robot stands (docs/simulation.md, "Robot placement")."""
-    p.add_argument("--placement", choices=("fixed", "auto"), default="fixed", help=(
-        "where the simulated UR5e stands: fixed, the built-in base pose; auto, the base (searched on a grid, "
-        ">= 40 cm from the trunk) whose IK reaches the whole path with the largest margin, refused in one line "
-        "when none does (default fixed)"))
+    p.add_argument(
+        "--placement",
+        choices=("fixed", "auto"),
+        default="fixed",
+        help=(
+            "where the simulated UR5e stands: fixed, the built-in base pose; auto, the base (searched on a grid, "
+            ">= 40 cm from the trunk) whose IK reaches the whole path with the largest margin, refused in one line "
+            "when none does (default fixed)"
+        ),
+    )
 
 
 def add_strap_option(p: argparse.ArgumentParser) -> None:
@@ -277,12 +341,20 @@ def add_strap_option(p: argparse.ArgumentParser) -> None:
     the simulated patient's model."""
     from rehablfd.sim.patient import JOINT_NAMES
 
-    p.add_argument("--strap", type=strap, action="append", default=[], metavar="JOINT[=DEG]", help=(
-        "strap a joint not involved in the exercise (repeatable): JOINT=DEG at that angle, JOINT alone where the "
-        f"relaxed arm settles; joints: {', '.join(JOINT_NAMES)}; or 'auto': the joints the exercise's motion leaves "
-        "still, as rehab experiments straps them (docs/simulation.md, \"Straps\"; e.g. elbow flexion: "
-        "shoulder_abduction and shoulder_flexion; shoulder rotation: shoulder_abduction; shoulder abduction: "
-        "elbow_flexion) (default: none, the arm free)"))
+    p.add_argument(
+        "--strap",
+        type=strap,
+        action="append",
+        default=[],
+        metavar="JOINT[=DEG]",
+        help=(
+            "strap a joint not involved in the exercise (repeatable): JOINT=DEG at that angle, JOINT alone where the "
+            f"relaxed arm settles; joints: {', '.join(JOINT_NAMES)}; or 'auto': the joints the exercise's motion leaves "
+            'still, as rehab experiments straps them (docs/simulation.md, "Straps"; e.g. elbow flexion: '
+            "shoulder_abduction and shoulder_flexion; shoulder rotation: shoulder_abduction; shoulder abduction: "
+            "elbow_flexion) (default: none, the arm free)"
+        ),
+    )
 
 
 def straps(values: list[tuple[str, float | None]]) -> dict[str, float | None] | None:
@@ -299,7 +371,9 @@ def straps(values: list[tuple[str, float | None]]) -> dict[str, float | None] | 
     return out or None
 
 
-def resolve_straps(holds: dict[str, float | None] | None, exercise: Any, limb_length: float) -> dict[str, float | None] | None:
+def resolve_straps(
+    holds: dict[str, float | None] | None, exercise: Any, limb_length: float
+) -> dict[str, float | None] | None:
     """``holds`` with ``--strap auto`` replaced by the straps of the exercise's reference path at
     ``limb_length`` (:func:`rehablfd.experiments.straps.strap_holds`); the others as given."""
     if not holds or AUTO_STRAPS not in holds:

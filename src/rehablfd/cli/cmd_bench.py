@@ -22,7 +22,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("suite", choices=SUITES, help="which benchmark to run")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
-    p.add_argument("--out", type=_args.path, help="also write the figures to this JSON file (default: none)")
+    p.add_argument(
+        "--out", type=_args.path, help="also write the figures to this JSON file (default: none)"
+    )
     _args.add_force_option(p)
 
 

@@ -16,21 +16,62 @@ HELP = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("exercise", type=Path, help="exercise JSON (rehab learn)")
-    p.add_argument("--mode", default="passive", help="passive | assisted | resistive (default passive)")
-    p.add_argument("--limb-length", type=float, default=None, metavar="L",
-                   help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)")
-    p.add_argument("--trunk-yaw-deg", type=float, default=0.0, metavar="Y",
-                   help="simulated patient's trunk rotation [deg], within +-90 (default 0)")
-    p.add_argument("--out", type=_args.path, required=True, help="force-model JSON to write (and MODEL.png beside it)")
+    p.add_argument(
+        "--mode", default="passive", help="passive | assisted | resistive (default passive)"
+    )
+    p.add_argument(
+        "--limb-length",
+        type=float,
+        default=None,
+        metavar="L",
+        help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)",
+    )
+    p.add_argument(
+        "--trunk-yaw-deg",
+        type=float,
+        default=0.0,
+        metavar="Y",
+        help="simulated patient's trunk rotation [deg], within +-90 (default 0)",
+    )
+    p.add_argument(
+        "--out",
+        type=_args.path,
+        required=True,
+        help="force-model JSON to write (and MODEL.png beside it)",
+    )
     _args.add_force_option(p)
-    p.add_argument("--patient", type=_args.patient_id, default=None, metavar="ID",
-                   help="bind the model to this pseudonymous patient and this exercise file, the form "
-                        "'rehab run --calibration' requires")
-    p.add_argument("--repetitions", type=_args.positive_int, default=3, help="guided repetitions, >= 1 (default 3)")
-    p.add_argument("--seed", type=_args.seed, default=0, help="seed of the sensor noise, an integer >= 0 (default 0)")
-    p.add_argument("--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)")
-    p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)")
-    p.add_argument("--corridor-k", type=_args.positive_float, default=5.0, help="corridor half-width for the figure [sigma], > 0 (default 5)")
+    p.add_argument(
+        "--patient",
+        type=_args.patient_id,
+        default=None,
+        metavar="ID",
+        help="bind the model to this pseudonymous patient and this exercise file, the form "
+        "'rehab run --calibration' requires",
+    )
+    p.add_argument(
+        "--repetitions",
+        type=_args.positive_int,
+        default=3,
+        help="guided repetitions, >= 1 (default 3)",
+    )
+    p.add_argument(
+        "--seed",
+        type=_args.seed,
+        default=0,
+        help="seed of the sensor noise, an integer >= 0 (default 0)",
+    )
+    p.add_argument(
+        "--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)"
+    )
+    p.add_argument(
+        "--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)"
+    )
+    p.add_argument(
+        "--corridor-k",
+        type=_args.positive_float,
+        default=5.0,
+        help="corridor half-width for the figure [sigma], > 0 (default 5)",
+    )
     _args.add_strap_option(p)
     _args.add_placement_option(p)
     p.add_argument("--no-plot", action="store_true", help="skip the figure (MODEL.png)")
@@ -46,7 +87,9 @@ def run(args: argparse.Namespace) -> int:
     from rehablfd.learning.gmr_corridor import GmrCorridor
     from rehablfd.session.plan import corridor_from
 
-    _args.claim_out_files((args.out, args.out.with_suffix(".png")), args.force, inputs=(args.exercise,))
+    _args.claim_out_files(
+        (args.out, args.out.with_suffix(".png")), args.force, inputs=(args.exercise,)
+    )
     exercise = load_exercise(args.exercise)
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
     overrides: dict[str, object] = {}
@@ -55,10 +98,17 @@ def run(args: argparse.Namespace) -> int:
     if args.k_restore is not None:
         overrides["k_restore"] = args.k_restore
     config = CalibrationConfig(repetitions=args.repetitions)
-    rec = record_calibration(exercise, mode=args.mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
-                             seed=args.seed, config=config,
-                             joint_holds=_args.resolve_straps(_args.straps(args.strap), exercise, limb),
-                             placement=args.placement, **overrides)
+    rec = record_calibration(
+        exercise,
+        mode=args.mode,
+        limb_length=limb,
+        trunk_yaw_deg=args.trunk_yaw_deg,
+        seed=args.seed,
+        config=config,
+        joint_holds=_args.resolve_straps(_args.straps(args.strap), exercise, limb),
+        placement=args.placement,
+        **overrides,
+    )
     model = calibrate(exercise, config=config, record=rec)
     # bound to this exercise file always (simulate and run check it), to the patient with --patient
     save_calibration(args.out, model, args.patient, file_sha256(args.exercise))
@@ -66,18 +116,29 @@ def run(args: argparse.Namespace) -> int:
     assert isinstance(corridor, GmrCorridor)
     grid = np.linspace(corridor.s_min, corridor.s_max, 200)
     lo, hi = corridor.limits_many(grid)
-    print(f"calibrated on {len(rec.phases)} samples from {args.repetitions} repetitions: {model.n_components} "
-          f"components; corridor upper limit {np.min(hi):.1f}..{np.max(hi):.1f} N")
+    print(
+        f"calibrated on {len(rec.phases)} samples from {args.repetitions} repetitions: {model.n_components} "
+        f"components; corridor upper limit {np.min(hi):.1f}..{np.max(hi):.1f} N"
+    )
     print(f"wrote {args.out}")
     if not args.no_plot:
         from rehablfd.experiments.plots import corridor_samples
 
         png = args.out.with_suffix(".png")
-        figure = corridor_samples(rec.phases, rec.forces, grid, (lo + hi) / 2, lo, hi,
-                                  title=f"{exercise.name}: GMR force corridor (+-{args.corridor_k:g} sigma)")
+        figure = corridor_samples(
+            rec.phases,
+            rec.forces,
+            grid,
+            (lo + hi) / 2,
+            lo,
+            hi,
+            title=f"{exercise.name}: GMR force corridor (+-{args.corridor_k:g} sigma)",
+        )
         try:
             png.write_bytes(figure)
         except OSError as exc:
-            raise InputFileError(f"{png}: cannot write the figure ({exc.strerror}); the model is in {args.out}") from None
+            raise InputFileError(
+                f"{png}: cannot write the figure ({exc.strerror}); the model is in {args.out}"
+            ) from None
         print(f"wrote {png}")
     return 0

@@ -19,13 +19,25 @@ REACH_WARN = 1.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("demo", type=Path, help="demonstration trajectory CSV (header t,x,y,z,qw,qx,qy,qz)")
-    p.add_argument("--limb-length", type=float, required=True, metavar="L",
-                   help="the demonstrator's shoulder-to-wrist length [m], 0.1..2 (required)")
+    p.add_argument(
+        "demo", type=Path, help="demonstration trajectory CSV (header t,x,y,z,qw,qx,qy,qz)"
+    )
+    p.add_argument(
+        "--limb-length",
+        type=float,
+        required=True,
+        metavar="L",
+        help="the demonstrator's shoulder-to-wrist length [m], 0.1..2 (required)",
+    )
     p.add_argument("--out", type=_args.path, required=True, help="exercise JSON to write")
     _args.add_force_option(p)
-    p.add_argument("--basis", type=int, default=None, metavar="N",
-                   help="Gaussian basis functions per degree of freedom (default 50)")
+    p.add_argument(
+        "--basis",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Gaussian basis functions per degree of freedom (default 50)",
+    )
     p.add_argument("--name", default=None, help="exercise name (default: the CSV's file name)")
 
 
@@ -49,11 +61,14 @@ def run(args: argparse.Namespace) -> int:
         # the body frame is anchored at the shoulder: the wrist stays within about one limb length
         raise ParameterError(
             f"{args.demo}: the wrist goes {reach:.3g} m from the shoulder, more than twice --limb-length "
-            f"{limb:g} m; is the file in metres and in the body frame (header t,x,y,z,qw,qx,qy,qz)?")
+            f"{limb:g} m; is the file in metres and in the body frame (header t,x,y,z,qw,qx,qy,qz)?"
+        )
     if math.isfinite(limb) and limb > 0 and reach > REACH_WARN * limb:
-        print(f"warning: the wrist goes {reach:.3f} m from the shoulder, {100 * reach / limb:.1f} % of --limb-length "
-              f"{limb:g} m, farther than a straight arm reaches: scaled to a patient, the path pulls the arm straight "
-              "there (the 50 N halt may stop it); check the limb length (DEMO.json's limb_length_m) or re-record")
+        print(
+            f"warning: the wrist goes {reach:.3f} m from the shoulder, {100 * reach / limb:.1f} % of --limb-length "
+            f"{limb:g} m, farther than a straight arm reaches: scaled to a patient, the path pulls the arm straight "
+            "there (the 50 N halt may stop it); check the limb length (DEMO.json's limb_length_m) or re-record"
+        )
     try:
         check_demonstration(demo)
     except ParameterError as exc:
@@ -68,12 +83,20 @@ def run(args: argparse.Namespace) -> int:
     save_exercise(args.out, Exercise(name, dmp, str(args.demo)))
     out = dmp.rollout(args.limb_length)
     # the rollout is on a uniform grid; compare at the demo's own times
-    pos = np.column_stack([np.interp(demo.times - demo.times[0], out.times, out.positions[:, i]) for i in range(3)])
+    pos = np.column_stack(
+        [np.interp(demo.times - demo.times[0], out.times, out.positions[:, i]) for i in range(3)]
+    )
     pos_rms_mm = 1e3 * float(np.sqrt(np.mean(np.sum((pos - demo.positions) ** 2, axis=1))))
-    ang = quat.angle_between(out.quaternions, demo.quaternions) if out.n_samples == demo.n_samples else None
+    ang = (
+        quat.angle_between(out.quaternions, demo.quaternions)
+        if out.n_samples == demo.n_samples
+        else None
+    )
     ang_txt = "" if ang is None else f", {np.degrees(np.sqrt(np.mean(ang**2))):.3f} deg RMS"
-    print(f"learned '{name}': {demo.n_samples} poses over {dmp.tau:.2f} s, {params.n_basis} basis functions; "
-          f"reproduction {pos_rms_mm:.3f} mm RMS{ang_txt}; reach ratio R = "
-          f"{demo.path_length() / args.limb_length:.3f}")
+    print(
+        f"learned '{name}': {demo.n_samples} poses over {dmp.tau:.2f} s, {params.n_basis} basis functions; "
+        f"reproduction {pos_rms_mm:.3f} mm RMS{ang_txt}; reach ratio R = "
+        f"{demo.path_length() / args.limb_length:.3f}"
+    )
     print(f"wrote {args.out}")
     return 0

@@ -31,31 +31,71 @@ HELP = (
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", choices=("ur5e", "sim"), required=True, help="the UR5e, or the simulation")
-    p.add_argument("--host", type=_args.host, help="IP address or host name of the UR controller (--robot ur5e)")
-    p.add_argument("--hand-eye", type=Path, help="hand-eye file: read (registration) or written (calibration)")
-    p.add_argument("--calibrate-hand-eye", action="store_true", help="calibrate the camera mount instead")
+    p.add_argument(
+        "--robot", choices=("ur5e", "sim"), required=True, help="the UR5e, or the simulation"
+    )
+    p.add_argument(
+        "--host",
+        type=_args.host,
+        help="IP address or host name of the UR controller (--robot ur5e)",
+    )
+    p.add_argument(
+        "--hand-eye", type=Path, help="hand-eye file: read (registration) or written (calibration)"
+    )
+    p.add_argument(
+        "--calibrate-hand-eye", action="store_true", help="calibrate the camera mount instead"
+    )
     p.add_argument("--patient", type=_args.patient_id, help="the patient's pseudonymous id")
     p.add_argument("--arm", choices=("right", "left"), default="right", help="the exercising arm")
     p.add_argument("--out", type=_args.path, help="registration JSON to write")
     _args.add_force_option(p)
-    p.add_argument("--views", type=int, default=None, help="views to take (default 4: side, front, side, front; 20 to calibrate)")
-    p.add_argument("--tcp", type=_args.finite_float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
-                   help="the controller's TCP in the flange frame (UR pose; default: the flange)")
+    p.add_argument(
+        "--views",
+        type=int,
+        default=None,
+        help="views to take (default 4: side, front, side, front; 20 to calibrate)",
+    )
+    p.add_argument(
+        "--tcp",
+        type=_args.finite_float,
+        nargs=6,
+        metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+        help="the controller's TCP in the flange frame (UR pose; default: the flange)",
+    )
     p.add_argument("--serial", help="RealSense serial number (default: the first camera)")
-    p.add_argument("--one-posture", action="store_true",
-                   help="take every view in the exercise's start posture (default: two steps, the limb "
-                        "length in the standard posture first; docs/registration.md)")
-    p.add_argument("--limb-length", type=float, default=0.58, help="simulated patient's limb length [m] (--robot sim; default 0.58)")
-    p.add_argument("--trunk-yaw-deg", type=float, default=0.0, help="simulated patient's trunk yaw [deg], within +-90 (--robot sim; default 0)")
-    p.add_argument("--seed", type=_args.seed, default=0, help="seed of the simulated views, an integer >= 0 (--robot sim; default 0)")
+    p.add_argument(
+        "--one-posture",
+        action="store_true",
+        help="take every view in the exercise's start posture (default: two steps, the limb "
+        "length in the standard posture first; docs/registration.md)",
+    )
+    p.add_argument(
+        "--limb-length",
+        type=float,
+        default=0.58,
+        help="simulated patient's limb length [m] (--robot sim; default 0.58)",
+    )
+    p.add_argument(
+        "--trunk-yaw-deg",
+        type=float,
+        default=0.0,
+        help="simulated patient's trunk yaw [deg], within +-90 (--robot sim; default 0)",
+    )
+    p.add_argument(
+        "--seed",
+        type=_args.seed,
+        default=0,
+        help="seed of the simulated views, an integer >= 0 (--robot sim; default 0)",
+    )
 
 
 def _print_result(reg: object) -> None:
     r = reg  # CameraRegistration
-    print(f"registered from {r.n_views} view(s): limb length {r.limb_length_m:.3f} m "  # type: ignore[attr-defined]
-          f"(+-{r.limb_sem_m * 1e3:.1f} mm), body origin in base {r.T_base_body[:3, 3].round(3).tolist()} m "  # type: ignore[attr-defined]
-          f"(+-{r.origin_sem_m * 1e3:.1f} mm), grasp point {r.T_base_grasp[:3, 3].round(3).tolist()} m")  # type: ignore[attr-defined]
+    print(
+        f"registered from {r.n_views} view(s): limb length {r.limb_length_m:.3f} m "  # type: ignore[attr-defined]
+        f"(+-{r.limb_sem_m * 1e3:.1f} mm), body origin in base {r.T_base_body[:3, 3].round(3).tolist()} m "  # type: ignore[attr-defined]
+        f"(+-{r.origin_sem_m * 1e3:.1f} mm), grasp point {r.T_base_grasp[:3, 3].round(3).tolist()} m"
+    )  # type: ignore[attr-defined]
     for line in r.rejected:  # type: ignore[attr-defined]
         print(f"  rejected {line}")
 
@@ -108,12 +148,18 @@ def _run_ur5e(args: argparse.Namespace) -> int:
     with LiveRealSense(serial=args.serial) as cam:
         wrist = live.RobotWristCamera(receive, iter(cam), cam.intrinsics, T_flange_tcp, input)
         if args.calibrate_hand_eye:
-            captured = views.capture_views(wrist, args.views or 20, print,
-                                           what="the ChArUco board (tilt the wrist differently each time)")
+            captured = views.capture_views(
+                wrist,
+                args.views or 20,
+                print,
+                what="the ChArUco board (tilt the wrist differently each time)",
+            )
             he = views.calibrate_from_views(captured, BoardSpec(), print)
             save_hand_eye(args.hand_eye, he)
-            print(f"hand-eye: residual {he.residual_translation_m * 1e3:.1f} mm / {he.residual_rotation_deg:.2f} deg "
-                  f"over {he.n_poses} poses; wrote {args.hand_eye}")
+            print(
+                f"hand-eye: residual {he.residual_translation_m * 1e3:.1f} mm / {he.residual_rotation_deg:.2f} deg "
+                f"over {he.n_poses} poses; wrote {args.hand_eye}"
+            )
             return 0
         assert he is not None
         if args.one_posture:

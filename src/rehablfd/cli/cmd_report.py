@@ -12,7 +12,11 @@ HELP = "Render the self-contained HTML report (force vs corridor, progress, tunn
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("session", type=int, help="session id (see 'rehab sessions list')")
-    p.add_argument("--db", type=_args.path, help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd/sessions.sqlite3)")
+    p.add_argument(
+        "--db",
+        type=_args.path,
+        help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd/sessions.sqlite3)",
+    )
     p.add_argument("--out", type=_args.path, help="output HTML file (default: session-ID.html)")
     _args.add_force_option(p)
 

@@ -15,12 +15,21 @@ HELP = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("exercise", type=Path, help="exercise JSON written by 'rehab learn'")
-    p.add_argument("--limb-length", type=float, required=True, metavar="L",
-                   help="the patient's shoulder-to-wrist length [m], 0.1..2 (required)")
+    p.add_argument(
+        "--limb-length",
+        type=float,
+        required=True,
+        metavar="L",
+        help="the patient's shoulder-to-wrist length [m], 0.1..2 (required)",
+    )
     p.add_argument("--out", type=_args.path, required=True, help="trajectory CSV to write")
     _args.add_force_option(p)
-    p.add_argument("--dt", type=float, default=None,
-                   help="time step [s], in (0, the exercise's duration] (default: the demonstration's mean step)")
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help="time step [s], in (0, the exercise's duration] (default: the demonstration's mean step)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
     _args.claim_out_files((args.out,), args.force, inputs=(args.exercise,))
     traj = ex.dmp.rollout(args.limb_length, dt=args.dt)
     write_trajectory_csv(args.out, traj)
-    print(f"'{ex.name}' for L = {args.limb_length:.3f} m: {traj.n_samples} poses over {traj.duration:.2f} s, "
-          f"path {traj.path_length():.3f} m, reach ratio R = {traj.path_length() / args.limb_length:.3f}")
+    print(
+        f"'{ex.name}' for L = {args.limb_length:.3f} m: {traj.n_samples} poses over {traj.duration:.2f} s, "
+        f"path {traj.path_length():.3f} m, reach ratio R = {traj.path_length() / args.limb_length:.3f}"
+    )
     print(f"wrote {args.out}")
     return 0

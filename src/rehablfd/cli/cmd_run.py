@@ -34,11 +34,21 @@ HELP = (
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("exercise", type=Path, help="the exercise JSON file (rehab learn)")
     p.add_argument("--robot", choices=("ur5e", "sim"), required=True, help="which robot")
-    p.add_argument("--host", type=_args.host, help="IP address or host name of the UR controller (--robot ur5e)")
-    p.add_argument("--mode", default="passive", choices=("passive", "assisted", "resistive"),
-                   help="passive | assisted | resistive (default passive)")
+    p.add_argument(
+        "--host",
+        type=_args.host,
+        help="IP address or host name of the UR controller (--robot ur5e)",
+    )
+    p.add_argument(
+        "--mode",
+        default="passive",
+        choices=("passive", "assisted", "resistive"),
+        help="passive | assisted | resistive (default passive)",
+    )
     p.add_argument("--alpha", type=float, help="passive speed factor in (0, 1] (default 0.5)")
-    p.add_argument("--patient", type=_args.patient_id, required=True, help="the patient's pseudonymous id")
+    p.add_argument(
+        "--patient", type=_args.patient_id, required=True, help="the patient's pseudonymous id"
+    )
     _args.add_rom_option(p)
     p.add_argument(
         "--calibration",
@@ -64,8 +74,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="speed factor in (0, 1] of this patient's first run of this exercise on the UR5e (default 0.5)",
     )
     p.add_argument(
-        "--repetitions", type=_args.positive_int, default=1,
-        help="repetitions, >= 1 (out-and-back exercises; default 1)"
+        "--repetitions",
+        type=_args.positive_int,
+        default=1,
+        help="repetitions, >= 1 (out-and-back exercises; default 1)",
     )
     p.add_argument(
         "--max-start-offset",
@@ -94,38 +106,67 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="grasp point in the flange frame, a UR pose [m, rad] (else the pendant's TCP)",
     )
     p.add_argument(
-        "--connect-timeout", type=_args.positive_float, default=3.0,
-        help="deadline to reach the robot [s] (default 3)"
+        "--connect-timeout",
+        type=_args.positive_float,
+        default=3.0,
+        help="deadline to reach the robot [s] (default 3)",
     )
     p.add_argument(
-        "--stale-after", type=_args.positive_float, default=None, metavar="MS",
+        "--stale-after",
+        type=_args.positive_float,
+        default=None,
+        metavar="MS",
         help="halt when the robot's measurement is older than this [ms], 1..100 (default 10; the emulator "
-             "on a shared machine needs more, docs/robot.md)"
+        "on a shared machine needs more, docs/robot.md)",
     )
     p.add_argument(
-        "--max-period-gap", type=_args.positive_float, default=20.0, metavar="MS",
+        "--max-period-gap",
+        type=_args.positive_float,
+        default=20.0,
+        metavar="MS",
         help="--robot ur5e: fault when the controller's data stop for, or a loop period takes, longer "
-             "than this [ms], 2..250 (default 20; the emulator on a shared machine needs more, docs/robot.md)"
+        "than this [ms], 2..250 (default 20; the emulator on a shared machine needs more, docs/robot.md)",
     )
     p.add_argument(
-        "--db", type=_args.path, help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd)"
+        "--db",
+        type=_args.path,
+        help="session database (default: $REHAB_DB or ~/.local/share/rehab-lfd)",
     )
     p.add_argument(
         "--out", type=_args.path, help="also write run.json and one CSV log per repetition here"
     )
     _args.add_force_option(p)
     w = p.add_argument_group("trunk watch (--robot ur5e; docs/registration.md, 'Trunk watch')")
-    w.add_argument("--trunk-watch", action="store_true",
-                   help="watch the patient's trunk with the wrist camera during the exercise; stop when it "
-                        "moves beyond the limits, or when the watch fails (needs --registration, --hand-eye)")
-    w.add_argument("--hand-eye", type=Path, help="the wrist camera's hand-eye file (rehab register)")
-    w.add_argument("--trunk-max-shift", type=_args.positive_float, default=0.05,
-                   help="stop when the trunk moves more than this from the registration [m] (default 0.05)")
-    w.add_argument("--trunk-max-turn", type=_args.positive_float, default=10.0,
-                   help="stop when the trunk turns more than this [deg] (default 10)")
-    w.add_argument("--trunk-period", type=_args.positive_float, default=1.0,
-                   help="one trunk measurement every this many seconds [s] (default 1)")
-    w.add_argument("--camera-serial", help="the wrist RealSense's serial number (default: the first camera)")
+    w.add_argument(
+        "--trunk-watch",
+        action="store_true",
+        help="watch the patient's trunk with the wrist camera during the exercise; stop when it "
+        "moves beyond the limits, or when the watch fails (needs --registration, --hand-eye)",
+    )
+    w.add_argument(
+        "--hand-eye", type=Path, help="the wrist camera's hand-eye file (rehab register)"
+    )
+    w.add_argument(
+        "--trunk-max-shift",
+        type=_args.positive_float,
+        default=0.05,
+        help="stop when the trunk moves more than this from the registration [m] (default 0.05)",
+    )
+    w.add_argument(
+        "--trunk-max-turn",
+        type=_args.positive_float,
+        default=10.0,
+        help="stop when the trunk turns more than this [deg] (default 10)",
+    )
+    w.add_argument(
+        "--trunk-period",
+        type=_args.positive_float,
+        default=1.0,
+        help="one trunk measurement every this many seconds [s] (default 1)",
+    )
+    w.add_argument(
+        "--camera-serial", help="the wrist RealSense's serial number (default: the first camera)"
+    )
 
 
 def _stale_after_s(ms: float | None) -> float | None:
@@ -207,11 +248,15 @@ def _write_outputs(out: Path, args: argparse.Namespace, results: list[Any]) -> N
     try:
         _write_output_files(out, args, results, LOG_COLUMNS)
     except OSError as exc:
-        raise InputFileError(f"--out {out}: cannot write the run's files ({exc.strerror}); "
-                             "the session itself is in the session database") from None
+        raise InputFileError(
+            f"--out {out}: cannot write the run's files ({exc.strerror}); "
+            "the session itself is in the session database"
+        ) from None
 
 
-def _write_output_files(out: Path, args: argparse.Namespace, results: list[Any], LOG_COLUMNS: Any) -> None:
+def _write_output_files(
+    out: Path, args: argparse.Namespace, results: list[Any], LOG_COLUMNS: Any
+) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for i, r in enumerate(results):
         with (out / f"repetition_{i + 1}.csv").open("w", newline="") as fh:
@@ -256,7 +301,9 @@ def _check_trunk_watch(args: argparse.Namespace, prep: Any) -> Any:
     from rehablfd.registration.handeye import load_hand_eye
 
     if args.robot != "ur5e":
-        raise RehabError("--trunk-watch needs --robot ur5e (in simulation: rehablfd.sim.cameras.wrist.watch)")
+        raise RehabError(
+            "--trunk-watch needs --robot ur5e (in simulation: rehablfd.sim.cameras.wrist.watch)"
+        )
     if prep.registration is None:
         raise RehabError("--trunk-watch needs --registration FILE (the trunk's reference pose)")
     if args.hand_eye is None:
@@ -285,8 +332,13 @@ def _trunk_watch(args: argparse.Namespace, prep: Any, hand_eye: Any) -> Iterator
     cam = _open_camera(args.camera_serial, hand_eye.intrinsics)
     try:
         watch = TrunkWatch(prep.registration.T_base_body, None, config)
-        thread = WatchThread(watch, cam, LiveTrunkMeasure(hand_eye, prep.registration.arm or "right"),
-                             T_flange_tcp=T_flange_tcp, on_close=cam.close)
+        thread = WatchThread(
+            watch,
+            cam,
+            LiveTrunkMeasure(hand_eye, prep.registration.arm or "right"),
+            T_flange_tcp=T_flange_tcp,
+            on_close=cam.close,
+        )
         with thread:
             yield thread
         if not thread.close():
@@ -299,12 +351,16 @@ def _open_camera(serial: str | None, intrinsics: Any) -> Any:
     """The wrist RealSense at the hand-eye calibration's image size (refused otherwise)."""
     from rehablfd.perception.realsense_live import LiveRealSense
 
-    cam = LiveRealSense(serial=serial, width=intrinsics.width, height=intrinsics.height, fps=WATCH_FPS)
+    cam = LiveRealSense(
+        serial=serial, width=intrinsics.width, height=intrinsics.height, fps=WATCH_FPS
+    )
     got = (cam.intrinsics.width, cam.intrinsics.height)
     if got != (intrinsics.width, intrinsics.height):
         cam.close()
-        raise RehabError(f"--trunk-watch: the camera streams {got[0]}x{got[1]}, the hand-eye file was "
-                         f"calibrated at {intrinsics.width}x{intrinsics.height}")
+        raise RehabError(
+            f"--trunk-watch: the camera streams {got[0]}x{got[1]}, the hand-eye file was "
+            f"calibrated at {intrinsics.width}x{intrinsics.height}"
+        )
     return cam
 
 
@@ -357,7 +413,9 @@ def run(args: argparse.Namespace) -> int:
     prep = prepare(opt)  # refuses before the store is opened or the robot contacted
     hand_eye = _check_trunk_watch(args, prep)
     if args.out is not None:
-        _args.claim_out_dir(args.out, args.force, keep=(args.db, args.exercise, args.calibration, args.registration))  # now, not after the session
+        _args.claim_out_dir(
+            args.out, args.force, keep=(args.db, args.exercise, args.calibration, args.registration)
+        )  # now, not after the session
     store, ex_id, first_run = _store_session(args, prep)
     writers: list[Any] = []
 
@@ -384,18 +442,28 @@ def run(args: argparse.Namespace) -> int:
     try:
         with _terminate_as_exit(), _trunk_watch(args, prep, hand_eye) as watcher:
             results = run_robot_session(
-                opt, backend_for, prepared=prep, first_run=first_run, open_sink=open_sink,
+                opt,
+                backend_for,
+                prepared=prep,
+                first_run=first_run,
+                open_sink=open_sink,
                 hook=watcher.hook if watcher is not None else None,
                 should_stop=watcher.should_stop if watcher is not None else None,
             )
     except BaseException as exc:
-        for w in writers:  # Ctrl-C: interrupted, else aborted; the summary from the log written so far
+        for (
+            w
+        ) in writers:  # Ctrl-C: interrupted, else aborted; the summary from the log written so far
             w.finish_after(exc)
         store.close()
         raise
     for w in writers:
         last = results[-1] if results else None
-        outcome = last.outcome if last is not None and last.outcome != Outcome.TIMEOUT else Outcome.ABORTED
+        outcome = (
+            last.outcome
+            if last is not None and last.outcome != Outcome.TIMEOUT
+            else Outcome.ABORTED
+        )
         w.finish(outcome, last.halt_reason if last else "")
     store.close()
     if args.out is not None:

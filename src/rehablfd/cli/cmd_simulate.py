@@ -50,7 +50,13 @@ def settable_types() -> dict[str, Any]:
 
     hints = typing.get_type_hints(ControllerParams)
     out: dict[str, Any] = {name: float for name in MODE_SETTINGS}
-    out.update({name: hints[name] for name in ControllerParams.__dataclass_fields__ if name not in _NOT_SETTABLE})
+    out.update(
+        {
+            name: hints[name]
+            for name in ControllerParams.__dataclass_fields__
+            if name not in _NOT_SETTABLE
+        }
+    )
     return out
 
 
@@ -70,17 +76,25 @@ def _parse_value(name: str, kind: Any, text: str) -> object:
     if typing.get_origin(kind) is typing.Literal:
         choices = typing.get_args(kind)
         if value not in choices:
-            raise ParameterError(f"--set {name}: expected one of {', '.join(map(str, choices))}, got {text!r}")
+            raise ParameterError(
+                f"--set {name}: expected one of {', '.join(map(str, choices))}, got {text!r}"
+            )
         return value
     parts = [v.strip() for v in value.split(",")] if typing.get_origin(kind) is tuple else [value]
     try:
         numbers = [float(v) for v in parts]
     except ValueError:
-        what = "a number or 3 numbers separated by commas" if len(parts) > 1 or kind is not float else "a number"
+        what = (
+            "a number or 3 numbers separated by commas"
+            if len(parts) > 1 or kind is not float
+            else "a number"
+        )
         raise ParameterError(f"--set {name}: expected {what}, got {text!r}") from None
     if typing.get_origin(kind) is tuple:
         if len(numbers) not in (1, 3):
-            raise ParameterError(f"--set {name}: expected 1 or 3 numbers (the diagonal), got {len(numbers)}")
+            raise ParameterError(
+                f"--set {name}: expected 1 or 3 numbers (the diagonal), got {len(numbers)}"
+            )
         return numbers[0] if len(numbers) == 1 else tuple(numbers)
     return numbers[0]
 
@@ -97,49 +111,116 @@ def controller_setting(text: str) -> tuple[str, object]:
     if not key:
         raise ParameterError(f"--set: empty NAME in {text!r}; expected NAME=VALUE")
     if key in _NOT_SETTABLE:
-        raise ParameterError(f"--set {key}: not a setting (the mode is --mode, tau the exercise's duration)")
+        raise ParameterError(
+            f"--set {key}: not a setting (the mode is --mode, tau the exercise's duration)"
+        )
     types = settable_types()
     if key not in types:
-        raise ParameterError(f"--set: unknown controller parameter {key!r}; expected one of {', '.join(sorted(types))}")
+        raise ParameterError(
+            f"--set: unknown controller parameter {key!r}; expected one of {', '.join(sorted(types))}"
+        )
     return key, _parse_value(key, types[key], value)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("exercise", type=Path, help="exercise JSON (rehab learn)")
-    p.add_argument("--mode", default=None, help="passive | assisted | resistive (default: the scenario's)")
-    p.add_argument("--limb-length", type=float, default=None, metavar="L",
-                   help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)")
-    p.add_argument("--trunk-yaw-deg", type=float, default=0.0, metavar="Y",
-                   help="simulated patient's trunk rotation [deg], within +-90 (default 0)")
-    p.add_argument("--trunk-lean-deg", type=float, default=0.0, metavar="DEG", help="forward trunk lean [deg], -30..45 (default 0)")
-    p.add_argument("--scenario", default="nominal", help="patient scenario: nominal, orthogonal-push, hard-push, spasm, resistive-bursts, rom-block, "
-                        "tremor or fatigue (default nominal)")
-    p.add_argument("--seed", type=_args.seed, default=0, help="seed of the patient and the sensor noise, an integer >= 0 (default 0)")
-    p.add_argument("--out", type=_args.path, required=True, help="output directory (created if missing)")
+    p.add_argument(
+        "--mode", default=None, help="passive | assisted | resistive (default: the scenario's)"
+    )
+    p.add_argument(
+        "--limb-length",
+        type=float,
+        default=None,
+        metavar="L",
+        help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)",
+    )
+    p.add_argument(
+        "--trunk-yaw-deg",
+        type=float,
+        default=0.0,
+        metavar="Y",
+        help="simulated patient's trunk rotation [deg], within +-90 (default 0)",
+    )
+    p.add_argument(
+        "--trunk-lean-deg",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="forward trunk lean [deg], -30..45 (default 0)",
+    )
+    p.add_argument(
+        "--scenario",
+        default="nominal",
+        help="patient scenario: nominal, orthogonal-push, hard-push, spasm, resistive-bursts, rom-block, "
+        "tremor or fatigue (default nominal)",
+    )
+    p.add_argument(
+        "--seed",
+        type=_args.seed,
+        default=0,
+        help="seed of the patient and the sensor noise, an integer >= 0 (default 0)",
+    )
+    p.add_argument(
+        "--out", type=_args.path, required=True, help="output directory (created if missing)"
+    )
     _args.add_force_option(p)
-    p.add_argument("--calibration", default="auto", metavar="MODEL.json|auto|none",
-                   help="GMR force model (rehab calibrate) for the safety corridor; 'auto' (default) "
-                        "uses the exercise's own model or else calibrates on the simulated patient "
-                        "first (3 guided repetitions); 'none' runs without a corridor")
-    p.add_argument("--corridor-k", type=_args.positive_float, default=5.0, help="corridor half-width [sigma], > 0 (default 5)")
-    p.add_argument("--db", type=_args.path, default=None, help="also record the session in this session database")
-    p.add_argument("--registration", type=registration_choice, default=True, metavar="true|false|camera",
-                   help="true (default): the simulated patient's true body frame and limb length; camera: "
-                        "estimate both with the simulated wrist camera (skeleton + ArUco handle, 4 views) and "
-                        "report the registration errors; false: assume an upright patient facing forward")
-    p.add_argument("--unscaled", action="store_true", help="do not scale the path to the limb length")
-    p.add_argument("--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)")
-    p.add_argument("--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)")
-    p.add_argument("--repetitions", type=int, default=None, help="repetitions, >= 1 (default: the scenario's)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="any other controller parameter (e.g. --set gamma=0.02 --set deadband=1)")
+    p.add_argument(
+        "--calibration",
+        default="auto",
+        metavar="MODEL.json|auto|none",
+        help="GMR force model (rehab calibrate) for the safety corridor; 'auto' (default) "
+        "uses the exercise's own model or else calibrates on the simulated patient "
+        "first (3 guided repetitions); 'none' runs without a corridor",
+    )
+    p.add_argument(
+        "--corridor-k",
+        type=_args.positive_float,
+        default=5.0,
+        help="corridor half-width [sigma], > 0 (default 5)",
+    )
+    p.add_argument(
+        "--db",
+        type=_args.path,
+        default=None,
+        help="also record the session in this session database",
+    )
+    p.add_argument(
+        "--registration",
+        type=registration_choice,
+        default=True,
+        metavar="true|false|camera",
+        help="true (default): the simulated patient's true body frame and limb length; camera: "
+        "estimate both with the simulated wrist camera (skeleton + ArUco handle, 4 views) and "
+        "report the registration errors; false: assume an upright patient facing forward",
+    )
+    p.add_argument(
+        "--unscaled", action="store_true", help="do not scale the path to the limb length"
+    )
+    p.add_argument(
+        "--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)"
+    )
+    p.add_argument(
+        "--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)"
+    )
+    p.add_argument(
+        "--repetitions", type=int, default=None, help="repetitions, >= 1 (default: the scenario's)"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="any other controller parameter (e.g. --set gamma=0.02 --set deadband=1)",
+    )
     _args.add_strap_option(p)
     _args.add_rom_option(p)
     _args.add_placement_option(p)
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
 
 
-def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, overrides: dict[str, Any]) -> Any:
+def _model(
+    args: argparse.Namespace, exercise: Any, mode: str, limb: float, overrides: dict[str, Any]
+) -> Any:
     from rehablfd.experiments.calibration import calibrate
     from rehablfd.files import file_sha256
     from rehablfd.learning.exercise import load_calibration
@@ -152,8 +233,16 @@ def _model(args: argparse.Namespace, exercise: Any, mode: str, limb: float, over
     if getattr(exercise, "force_model", None) is not None:
         return exercise.force_model
     print(f"calibrating the corridor on the simulated patient ({mode}, L = {limb:.2f} m) ...")
-    return calibrate(exercise, mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg,
-                     seed=args.seed, joint_holds=_holds(args, exercise, limb), placement=args.placement, **overrides)
+    return calibrate(
+        exercise,
+        mode=mode,
+        limb_length=limb,
+        trunk_yaw_deg=args.trunk_yaw_deg,
+        seed=args.seed,
+        joint_holds=_holds(args, exercise, limb),
+        placement=args.placement,
+        **overrides,
+    )
 
 
 def _holds(args: argparse.Namespace, exercise: Any, limb: float) -> dict[str, float | None] | None:
@@ -175,8 +264,11 @@ def run(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     mode = args.mode or scenario.default_mode
     limb = args.limb_length if args.limb_length is not None else exercise.dmp.limb_length
-    scenario.check_offered(main_joint_for(exercise.name), _holds(args, exercise, limb) or {},  # before any work
-                           mode_from_name(mode).name)
+    scenario.check_offered(
+        main_joint_for(exercise.name),
+        _holds(args, exercise, limb) or {},  # before any work
+        mode_from_name(mode).name,
+    )
     overrides: dict[str, Any] = dict(controller_setting(s) for s in args.set)
     if args.alpha is not None:
         if mode.strip().lower() != "passive":
@@ -186,11 +278,15 @@ def run(args: argparse.Namespace) -> int:
         overrides["k_restore"] = args.k_restore
     from rehablfd.session.plan import build_params
 
-    build_params(mode, exercise.dmp.tau, overrides)  # a refused parameter stops here: no work, no file, no session
+    build_params(
+        mode, exercise.dmp.tau, overrides
+    )  # a refused parameter stops here: no work, no file, no session
     from rehablfd.sim.patient import PatientSpec
 
     scaled_path = exercise.dmp.reference_path(limb)  # the limb length, checked as the session will
-    PatientSpec(limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg)
+    PatientSpec(
+        limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg
+    )
     if not args.unscaled:  # the unscaled baseline asks for more than the patient's reach on purpose
         from rehablfd.patients.feasibility import check_reference, patient_arm
 
@@ -208,23 +304,41 @@ def run(args: argparse.Namespace) -> int:
 
         store = SessionStore.open(args.db)
         # the session's row is written with its first control step: a run refused before it leaves none
-        writer = store.start_session(mode=mode, params=dict(overrides), backend="mujoco", scenario=args.scenario,
-                                     defer=True)
+        writer = store.start_session(
+            mode=mode, params=dict(overrides), backend="mujoco", scenario=args.scenario, defer=True
+        )
     try:
         spec = SimulationSpec(
-            mode=mode, limb_length=limb, trunk_yaw_deg=args.trunk_yaw_deg, trunk_lean_deg=args.trunk_lean_deg,
-            scenario=args.scenario, seed=args.seed, corridor=model, corridor_k=args.corridor_k,
-            registration=args.registration, scaled=not args.unscaled, repetitions=args.repetitions,
-            joint_holds=_holds(args, exercise, limb), rom=_args.rom(args.rom), placement=args.placement,
-            params=overrides)
+            mode=mode,
+            limb_length=limb,
+            trunk_yaw_deg=args.trunk_yaw_deg,
+            trunk_lean_deg=args.trunk_lean_deg,
+            scenario=args.scenario,
+            seed=args.seed,
+            corridor=model,
+            corridor_k=args.corridor_k,
+            registration=args.registration,
+            scaled=not args.unscaled,
+            repetitions=args.repetitions,
+            joint_holds=_holds(args, exercise, limb),
+            rom=_args.rom(args.rom),
+            placement=args.placement,
+            params=overrides,
+        )
         session = simulate(exercise, spec, sink=writer)
         if writer is not None:
-            outcome = session.result.outcome if session.result.outcome != Outcome.TIMEOUT else Outcome.ABORTED
+            outcome = (
+                session.result.outcome
+                if session.result.outcome != Outcome.TIMEOUT
+                else Outcome.ABORTED
+            )
             summary = {k: v for k, v in session.summary.items() if k != "events"}
             writer.finish(outcome, session.result.halt_reason, summary)
             session.summary["session_id"] = writer.session_id
     except BaseException as exc:
-        if writer is not None:  # Ctrl-C: interrupted, else aborted; the summary from the log written so far
+        if (
+            writer is not None
+        ):  # Ctrl-C: interrupted, else aborted; the summary from the log written so far
             writer.finish_after(exc)
         raise
     finally:
@@ -235,9 +349,13 @@ def run(args: argparse.Namespace) -> int:
     rmse = sm["reproduction_rmse_m"]
     rmse_txt = f"; path RMSE {100 * rmse:.2f} cm" if rmse is not None else ""
     reason = f" ({sm['halt_reason']})" if sm["halt_reason"] else ""
-    print(f"{sm['exercise']} / {sm['mode']} / {sm['scenario']}: {sm['outcome']}{reason} after "
-          f"{sm['duration_s']:.2f} s{rmse_txt}")
-    print(f"  reach ratio {sm['reach_ratio']:.3f} (demonstration {sm['reach_ratio_demo']:.3f}); "
-          f"reversals {sm['reversals']}; overruns {sm['overruns']}")
+    print(
+        f"{sm['exercise']} / {sm['mode']} / {sm['scenario']}: {sm['outcome']}{reason} after "
+        f"{sm['duration_s']:.2f} s{rmse_txt}"
+    )
+    print(
+        f"  reach ratio {sm['reach_ratio']:.3f} (demonstration {sm['reach_ratio_demo']:.3f}); "
+        f"reversals {sm['reversals']}; overruns {sm['overruns']}"
+    )
     print(f"wrote {len(written)} files to {args.out}")
     return 0

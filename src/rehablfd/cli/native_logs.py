@@ -49,7 +49,9 @@ def filtered_stderr() -> Iterator[None]:
             for line in lines:
                 if not NOISE.match(line):
                     os.write(saved, line + b"\n")
-            if buf and not _MAYBE_NOISE.match(buf):  # a partial line (a progress bar's \r): show it now
+            if buf and not _MAYBE_NOISE.match(
+                buf
+            ):  # a partial line (a progress bar's \r): show it now
                 os.write(saved, buf)
                 buf = b""
         if buf and not NOISE.match(buf):

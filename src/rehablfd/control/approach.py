@@ -52,7 +52,9 @@ APPROACH_GAIN = 5.0
 APPROACH_SPEED = 0.02
 
 
-def approach_done(position_error: float, orientation_error: float, tol_m: float = START_TOL_M) -> bool:
+def approach_done(
+    position_error: float, orientation_error: float, tol_m: float = START_TOL_M
+) -> bool:
     """Whether the TCP is at the start pose: within ``tol_m`` [m] and :data:`START_TOL_RAD`."""
     return position_error <= tol_m and orientation_error <= START_TOL_RAD
 

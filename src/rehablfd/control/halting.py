@@ -56,7 +56,9 @@ def measured_force_diagnostics(
         return d
     fx, fy, fz = force
     f_t, f_t_raw, f_o = decompose((fx, fy, fz), state.tangent, params.deadband)
-    return replace(d, force_norm=math.sqrt(fx * fx + fy * fy + fz * fz), f_t=f_t, f_t_raw=f_t_raw, f_o=f_o)
+    return replace(
+        d, force_norm=math.sqrt(fx * fx + fy * fy + fz * fz), f_t=f_t, f_t_raw=f_t_raw, f_o=f_o
+    )
 
 
 def halt(
@@ -86,7 +88,9 @@ def halt(
         n_steps=state.n_steps + 1,
     )
     event = Event(t, EventKind.HALT, reason)
-    return StepResult(new_state, command, (event,), measured_force_diagnostics(state, force, params))
+    return StepResult(
+        new_state, command, (event,), measured_force_diagnostics(state, force, params)
+    )
 
 
 def stay_halted(

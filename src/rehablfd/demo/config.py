@@ -71,7 +71,9 @@ class DemoConfig:
             if not (0.3 <= v <= 0.9):
                 raise ParameterError(f"demo {name}: {v} m is not a human arm (0.3-0.9 m)")
         if not (-90.0 <= self.patient_trunk_yaw_deg <= 90.0):  # NaN too; before any rendering
-            raise ParameterError(f"demo patient_trunk_yaw_deg: expected within ±90 deg, got {self.patient_trunk_yaw_deg}")
+            raise ParameterError(
+                f"demo patient_trunk_yaw_deg: expected within ±90 deg, got {self.patient_trunk_yaw_deg}"
+            )
 
 
 #: posture instructions to the simulated patient per exercise: the joints strapped during it (the

@@ -140,8 +140,12 @@ def _is_previous_render(folder: Path) -> bool:
         gt = json.loads((folder / "ground_truth.json").read_text())
     except (OSError, ValueError):
         return False
-    return isinstance(meta, dict) and meta.get("format") == "rgbd-folder/1" \
-        and isinstance(gt, dict) and gt.get("format") == "synthetic-gt/1"
+    return (
+        isinstance(meta, dict)
+        and meta.get("format") == "rgbd-folder/1"
+        and isinstance(gt, dict)
+        and gt.get("format") == "synthetic-gt/1"
+    )
 
 
 def render_recording(out: Path, config: DemoConfig) -> tuple[Path, GroundTruth]:
@@ -154,15 +158,23 @@ def render_recording(out: Path, config: DemoConfig) -> tuple[Path, GroundTruth]:
     """
     target = out / "therapist-recording"
     if target.exists() and not _is_previous_render(target):
-        raise ParameterError(f"{target}: exists and is not a recording an earlier demo rendered; "
-                             "choose another --out or move it away")
+        raise ParameterError(
+            f"{target}: exists and is not a recording an earlier demo rendered; "
+            "choose another --out or move it away"
+        )
     staging = out / ".therapist-recording.rendering" if target.exists() else target
     if staging != target and staging.exists():
         shutil.rmtree(staging)  # left by an interrupted re-run
     rendered = render_demonstration(
-        config.exercise, staging, limb_length=config.therapist_limb_length,
-        duration_s=config.duration_s * (0.6 if config.quick else 1.0), fps=config.fps,
-        width=config.width, height=config.height, seed=config.seed, repetitions=1,
+        config.exercise,
+        staging,
+        limb_length=config.therapist_limb_length,
+        duration_s=config.duration_s * (0.6 if config.quick else 1.0),
+        fps=config.fps,
+        width=config.width,
+        height=config.height,
+        seed=config.seed,
+        repetitions=1,
     )
     if staging != target:
         shutil.rmtree(target)
@@ -170,7 +182,9 @@ def render_recording(out: Path, config: DemoConfig) -> tuple[Path, GroundTruth]:
     return target, load_ground_truth(ground_truth_path(target))
 
 
-def _skeleton_frame(recording: Path, result: PerceptionResult, main: str) -> NDArray[np.uint8] | None:
+def _skeleton_frame(
+    recording: Path, result: PerceptionResult, main: str
+) -> NDArray[np.uint8] | None:
     """The frame of the main angle's largest excursion with the detected skeleton drawn on it."""
     k_show = int(np.argmax(np.nan_to_num(result.joint_angles_deg.get(main, np.zeros(1)), nan=-1e9)))
     k_show = min(max(k_show, 0), len(result.keypoints) - 1)
@@ -197,12 +211,19 @@ def perceive_demo(recording: Path, out: Path, config: DemoConfig, gt: GroundTrut
     perceived_rom = float(result.rom_deg.get(main, float("nan")))
     true_rom = float(gt.range_of_motion_deg(main))
     metrics = PerceptionMetrics(
-        frames=int(result.frames), valid_frames=int(result.valid_frames),
-        limb_length_m=float(result.limb_length_m), limb_length_true_m=float(gt.limb_length_m),
+        frames=int(result.frames),
+        valid_frames=int(result.valid_frames),
+        limb_length_m=float(result.limb_length_m),
+        limb_length_true_m=float(gt.limb_length_m),
         limb_length_error_m=float(result.limb_length_m - gt.limb_length_m),
-        wrist_rmse_m=float(np.sqrt(np.mean(err**2))), wrist_max_error_m=float(err.max()),
-        rom_main_deg=perceived_rom, rom_main_true_deg=true_rom, rom_main_error_deg=perceived_rom - true_rom,
-        processing_fps=float(result.processing_fps), backend=result.backend, notes=tuple(result.notes),
+        wrist_rmse_m=float(np.sqrt(np.mean(err**2))),
+        wrist_max_error_m=float(err.max()),
+        rom_main_deg=perceived_rom,
+        rom_main_true_deg=true_rom,
+        rom_main_error_deg=perceived_rom - true_rom,
+        processing_fps=float(result.processing_fps),
+        backend=result.backend,
+        notes=tuple(result.notes),
     )
     return Seen(result, csv_path, metrics, _skeleton_frame(recording, result, main), gt, true_at)
 
@@ -218,10 +239,14 @@ def learn(seen: Seen, out: Path, config: DemoConfig) -> Learned:
     path = out / "exercise.json"
     save_exercise(path, ex)
     roll = dmp.rollout(limb)
-    ref_at = np.column_stack([np.interp(traj.times, roll.times, roll.positions[:, k]) for k in range(3)])
+    ref_at = np.column_stack(
+        [np.interp(traj.times, roll.times, roll.positions[:, k]) for k in range(3)]
+    )
     rmse = float(np.sqrt(np.mean(np.sum((traj.positions - ref_at) ** 2, axis=1))))
     metrics = LearningMetrics(rmse, float(dmp.tau), analysis.reach_ratio(traj.positions, limb))
-    return Learned(ex, path, traj, roll, strap_angles(config.exercise, seen.result.joint_angles_deg), metrics)
+    return Learned(
+        ex, path, traj, roll, strap_angles(config.exercise, seen.result.joint_angles_deg), metrics
+    )
 
 
 def strap_angles(exercise: str, demo_angles_deg: dict[str, Any]) -> dict[str, float | None] | None:
@@ -234,44 +259,87 @@ def strap_angles(exercise: str, demo_angles_deg: dict[str, Any]) -> dict[str, fl
         return None
     out: dict[str, float | None] = {}
     for joint, how in holds:
-        a = np.asarray(demo_angles_deg.get(joint, []), dtype=float) if how == "demonstrated" else np.empty(0)
+        a = (
+            np.asarray(demo_angles_deg.get(joint, []), dtype=float)
+            if how == "demonstrated"
+            else np.empty(0)
+        )
         a = a[np.isfinite(a)]
         out[joint] = float(np.median(a)) if a.size else None
     return out
 
 
-def calibrate_patient(learned: Learned, out: Path, config: DemoConfig, mode: str = "passive") -> Calibration:
+def calibrate_patient(
+    learned: Learned, out: Path, config: DemoConfig, mode: str = "passive"
+) -> Calibration:
     """The patient's GMR force model for ``mode`` (paper §III-C-3): passive — the robot guides the
     healthy limb; active modes — the robot is transparent along the path while the patient moves."""
     cfg = CalibrationConfig(repetitions=1 if config.quick else 2)
-    rec = record_calibration(learned.exercise, mode=mode, limb_length=config.patient_limb_length,
-                             trunk_yaw_deg=config.patient_trunk_yaw_deg, seed=config.seed, config=cfg,
-                             k_restore=config.k_restore, joint_holds=learned.holds)
+    rec = record_calibration(
+        learned.exercise,
+        mode=mode,
+        limb_length=config.patient_limb_length,
+        trunk_yaw_deg=config.patient_trunk_yaw_deg,
+        seed=config.seed,
+        config=cfg,
+        k_restore=config.k_restore,
+        joint_holds=learned.holds,
+    )
     model = calibrate(learned.exercise, record=rec, config=cfg)
     path = out / f"calibration-{mode}.json"
     save_force_model(path, model)
     return Calibration(mode, model, path, rec.phases, rec.forces)
 
 
-def record_session(store: SessionStore, learned: Learned, calib: Calibration, config: DemoConfig,
-                   label: str, mode: str, scenario: str, *, patient_id: str, exercise_id: int,
-                   calibration_id: int) -> SessionRun:
+def record_session(
+    store: SessionStore,
+    learned: Learned,
+    calib: Calibration,
+    config: DemoConfig,
+    label: str,
+    mode: str,
+    scenario: str,
+    *,
+    patient_id: str,
+    exercise_id: int,
+    calibration_id: int,
+) -> SessionRun:
     """One simulated session, recorded incrementally in the session database."""
     writer = store.start_session(
-        mode=mode, params={"label": label, "k_restore": config.k_restore, "corridor_k": 5.0}, backend="sim", scenario=scenario, patient_id=patient_id,
-        exercise_id=exercise_id, calibration_id=calibration_id,
+        mode=mode,
+        params={"label": label, "k_restore": config.k_restore, "corridor_k": 5.0},
+        backend="sim",
+        scenario=scenario,
+        patient_id=patient_id,
+        exercise_id=exercise_id,
+        calibration_id=calibration_id,
     )
     try:
         sim = simulate_session(
-            learned.exercise, mode=mode, limb_length=config.patient_limb_length,
-            trunk_yaw_deg=config.patient_trunk_yaw_deg, scenario=scenario, seed=config.seed,
-            corridor=calib.model, corridor_k=5.0, sink=writer, k_restore=config.k_restore,
+            learned.exercise,
+            mode=mode,
+            limb_length=config.patient_limb_length,
+            trunk_yaw_deg=config.patient_trunk_yaw_deg,
+            scenario=scenario,
+            seed=config.seed,
+            corridor=calib.model,
+            corridor_k=5.0,
+            sink=writer,
+            k_restore=config.k_restore,
             joint_holds=learned.holds,
         )
     except BaseException as exc:
         writer.finish_after(exc)  # Ctrl-C: interrupted, else aborted
         raise
     summary = {k: v for k, v in sim.summary.items() if k != "events"}
-    outcome = "completed" if sim.result.outcome == "completed" else ("halted" if sim.result.outcome == "halted" else "aborted")
-    writer.finish(outcome, halt_reason=sim.result.halt_reason, summary=json.loads(json.dumps(summary, default=float)))
+    outcome = (
+        "completed"
+        if sim.result.outcome == "completed"
+        else ("halted" if sim.result.outcome == "halted" else "aborted")
+    )
+    writer.finish(
+        outcome,
+        halt_reason=sim.result.halt_reason,
+        summary=json.loads(json.dumps(summary, default=float)),
+    )
     return SessionRun(label, mode, scenario, writer.session_id, sim, summary)

@@ -52,10 +52,18 @@ class CalibrationConfig:
     random_state: int = 0
 
     def __post_init__(self) -> None:
-        if isinstance(self.repetitions, bool) or not isinstance(self.repetitions, int) or self.repetitions < 1:
-            raise ParameterError(f"calibration repetitions: expected an integer >= 1, got {self.repetitions!r}")
+        if (
+            isinstance(self.repetitions, bool)
+            or not isinstance(self.repetitions, int)
+            or self.repetitions < 1
+        ):
+            raise ParameterError(
+                f"calibration repetitions: expected an integer >= 1, got {self.repetitions!r}"
+            )
         if not 1.0 <= float(self.sample_rate_hz) <= 500.0:
-            raise ParameterError(f"calibration sample_rate_hz: expected 1..500 Hz, got {self.sample_rate_hz}")
+            raise ParameterError(
+                f"calibration sample_rate_hz: expected 1..500 Hz, got {self.sample_rate_hz}"
+            )
 
 
 @dataclass
@@ -92,16 +100,28 @@ def record_calibration(
     forces: list[Array] = []
     sessions: list[SimulatedSession] = []
     for rep in range(config.repetitions):
-        sim = simulate_session(exercise, mode=mode, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg,
-                               scenario=scenario, seed=seed * 1000 + rep, corridor=None, repetitions=1,
-                               **param_overrides)
+        sim = simulate_session(
+            exercise,
+            mode=mode,
+            limb_length=limb_length,
+            trunk_yaw_deg=trunk_yaw_deg,
+            scenario=scenario,
+            seed=seed * 1000 + rep,
+            corridor=None,
+            repetitions=1,
+            **param_overrides,
+        )
         if sim.result.outcome != Outcome.COMPLETED:
             hint = ""
             if sim.result.outcome == Outcome.TIMEOUT and mode != "passive":
-                hint = ("; the simulated patient's effort did not carry the exercise to its end in this mode "
-                        "(the robot waited at eps_min), e.g. too weak against the limb's weight")
-            raise ParameterError(f"calibration repetition {rep + 1} did not complete: {sim.result.outcome}"
-                                 f" ({sim.result.halt_reason}){hint}")
+                hint = (
+                    "; the simulated patient's effort did not carry the exercise to its end in this mode "
+                    "(the robot waited at eps_min), e.g. too weak against the limb's weight"
+                )
+            raise ParameterError(
+                f"calibration repetition {rep + 1} did not complete: {sim.result.outcome}"
+                f" ({sim.result.halt_reason}){hint}"
+            )
         log = sim.result.log
         every = max(1, round(500.0 / config.sample_rate_hz))
         keep = np.flatnonzero(log["state"] == 0.0)[::every]
@@ -127,8 +147,22 @@ def calibrate(
 
     Use ``model.corridor(k=5)`` for the paper's ±5σ corridor, ``rehablfd.learning.exercise.save_force_model(path, model)`` to keep it.
     """
-    rec = record if record is not None else record_calibration(
-        exercise, mode=mode, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, seed=seed, config=config,
-        **param_overrides)
-    return ForceModel.from_samples(rec.phases, rec.forces, max_components=config.max_components,
-                                   random_state=config.random_state)
+    rec = (
+        record
+        if record is not None
+        else record_calibration(
+            exercise,
+            mode=mode,
+            limb_length=limb_length,
+            trunk_yaw_deg=trunk_yaw_deg,
+            seed=seed,
+            config=config,
+            **param_overrides,
+        )
+    )
+    return ForceModel.from_samples(
+        rec.phases,
+        rec.forces,
+        max_components=config.max_components,
+        random_state=config.random_state,
+    )

@@ -37,8 +37,14 @@ class ExerciseSpec:
 
     def exercise(self, demo_limb_length: float) -> Exercise:
         """The learned exercise, demonstrated by an arm of ``demo_limb_length`` [m]."""
-        demo = demonstration(self.name, n_samples=400, duration=self.duration_s, limb_length=demo_limb_length,
-                             range_deg=self.range_deg, pronation_deg=self.pronation_deg)
+        demo = demonstration(
+            self.name,
+            n_samples=400,
+            duration=self.duration_s,
+            limb_length=demo_limb_length,
+            range_deg=self.range_deg,
+            pronation_deg=self.pronation_deg,
+        )
         return Exercise(self.name, CartesianDMP.fit(demo, demo_limb_length), source="synthetic")
 
 
@@ -49,7 +55,10 @@ class ExerciseSpec:
 EXERCISES: tuple[ExerciseSpec, ...] = tuple(
     ExerciseSpec(name, duration, excursion, holds=tuple((j, None) for j in PROTOCOL_HOLDS[name]))
     for name, duration, excursion in (
-        ("elbow_flexion", 4.0, 50.0), ("shoulder_rotation", 5.0, 60.0), ("shoulder_abduction", 6.0, 45.0))
+        ("elbow_flexion", 4.0, 50.0),
+        ("shoulder_rotation", 5.0, 60.0),
+        ("shoulder_abduction", 6.0, 45.0),
+    )
 )
 
 
@@ -85,7 +94,9 @@ class SuiteConfig:
         for s in (*self.exercises, *EXERCISES):
             if s.name == name:
                 return s
-        raise ParameterError(f"unknown exercise {name!r}; expected one of {', '.join(s.name for s in self.exercises)}")
+        raise ParameterError(
+            f"unknown exercise {name!r}; expected one of {', '.join(s.name for s in self.exercises)}"
+        )
 
 
 @dataclass
@@ -132,8 +143,16 @@ class Runner:
             self._sessions[key] = simulate_session(self.exercise(name), **kw)
         return self._sessions[key]
 
-    def passive(self, name: str, limb_length: float, k_restore: float | None = None, **kwargs: Any) -> SimulatedSession:
+    def passive(
+        self, name: str, limb_length: float, k_restore: float | None = None, **kwargs: Any
+    ) -> SimulatedSession:
         """A passive-mode reproduction at the suite's α (and restoring stiffness unless given)."""
         k = self.config.k_restore if k_restore is None else k_restore
-        return self.session(name, mode="passive", limb_length=limb_length, alpha=self.config.alpha, k_restore=k,
-                            **kwargs)
+        return self.session(
+            name,
+            mode="passive",
+            limb_length=limb_length,
+            alpha=self.config.alpha,
+            k_restore=k,
+            **kwargs,
+        )

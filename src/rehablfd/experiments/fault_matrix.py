@@ -97,7 +97,10 @@ def scenario_expectation(scenario: str, mode: str) -> Expectation:
     """The signature a scenario must show in ``mode`` (the table of docs/experiments.md)."""
     if scenario == "nominal":
         return Expectation(COMPLETES, 0, 0)
-    if scenario in ("orthogonal-push", "tremor"):  # they may graze the corridor anywhere along the path
+    if scenario in (
+        "orthogonal-push",
+        "tremor",
+    ):  # they may graze the corridor anywhere along the path
         return Expectation(COMPLETES, 0, GRAZES)
     if scenario == "hard-push":
         return Expectation(HALTS, reasons=("hard limit",))
@@ -107,10 +110,14 @@ def scenario_expectation(scenario: str, mode: str) -> Expectation:
         return Expectation(COMPLETES, 2 if mode == "passive" else 1)
     if scenario == "rom-block":
         return Expectation(HALTS, reasons=("path blocked", "stalled"))
-    if scenario == "fatigue":  # a repetition too slow for the time limit (4 T + 5 s) but above the stall pace
+    if (
+        scenario == "fatigue"
+    ):  # a repetition too slow for the time limit (4 T + 5 s) but above the stall pace
         if mode == "passive":  # relaxed repetitions after the first start in motion: they may graze
             return Expectation(COMPLETES, 0, GRAZES)
-        return Expectation(COMPLETES | HALTS | {Outcome.TIMEOUT}, reasons=("stalled",), slower_each_repetition=True)
+        return Expectation(
+            COMPLETES | HALTS | {Outcome.TIMEOUT}, reasons=("stalled",), slower_each_repetition=True
+        )
     raise ParameterError(f"no expectation for scenario {scenario!r}")
 
 
@@ -121,12 +128,18 @@ def fault_expectation(fault: str, mode: str, corridor: bool) -> Expectation:
     if fault == "spike":
         return Expectation(HALTS, reasons=("hard limit",), halt_within_steps=0)
     if fault == "frozen":
-        return Expectation(HALTS, reasons=("frozen",), halt_within_steps=round(FROZEN_FT_AFTER_S / PERIOD_S) + 1)
+        return Expectation(
+            HALTS, reasons=("frozen",), halt_within_steps=round(FROZEN_FT_AFTER_S / PERIOD_S) + 1
+        )
     if fault == "dropout":
-        return Expectation(HALTS, reasons=("stale",), halt_within_steps=round(STALE_AFTER_S / PERIOD_S) + 1)
+        return Expectation(
+            HALTS, reasons=("stale",), halt_within_steps=round(STALE_AFTER_S / PERIOD_S) + 1
+        )
     if fault == "bias":  # the offset grows 20 N/s: out of the corridor first, then a halt: the hard
         # limit, or the reversal policy when the offset holds the force outside at one place
-        return Expectation(HALTS, 1 if corridor else 0, GRAZES, reasons=("hard limit", "path blocked", "stalled"))
+        return Expectation(
+            HALTS, 1 if corridor else 0, GRAZES, reasons=("hard limit", "path blocked", "stalled")
+        )
     if fault == "latency":  # 10 ms late: invisible to the controller, the session must not change
         return scenario_expectation("nominal", mode)
     raise ParameterError(f"no expectation for fault {fault!r}")
@@ -174,7 +187,9 @@ class CaseResult:
 
 def unsafe_samples(log: dict[str, Any], halt_force: float = HALT_FORCE_CEILING_N) -> int:
     """Samples whose measured ‖f‖ ≥ ``halt_force`` [N] in a step that did not halt."""
-    f = np.sqrt(np.asarray(log["fx"]) ** 2 + np.asarray(log["fy"]) ** 2 + np.asarray(log["fz"]) ** 2)
+    f = np.sqrt(
+        np.asarray(log["fx"]) ** 2 + np.asarray(log["fy"]) ** 2 + np.asarray(log["fz"]) ** 2
+    )
     over = np.nan_to_num(f, nan=0.0) >= halt_force
     return int(np.count_nonzero(over & (np.asarray(log["state"]) != ModeCode.HALTED)))
 
@@ -198,21 +213,33 @@ def check(expect: Expectation, sim: SimulatedSession, onset_stamp: float | None)
     if sm["outcome"] == Outcome.TIMEOUT and Outcome.TIMEOUT not in expect.outcomes:
         out.append(f"timed out ({sm['halt_reason']})")
     if sm["outcome"] not in expect.outcomes:
-        out.append(f"outcome {sm['outcome']} ({sm['halt_reason'] or 'no reason'}), expected {sorted(expect.outcomes)}")
+        out.append(
+            f"outcome {sm['outcome']} ({sm['halt_reason'] or 'no reason'}), expected {sorted(expect.outcomes)}"
+        )
     if not expect.min_reversals <= sm["reversals"] <= expect.max_reversals:
-        out.append(f"{sm['reversals']} reversals, expected {expect.min_reversals}-{expect.max_reversals}")
+        out.append(
+            f"{sm['reversals']} reversals, expected {expect.min_reversals}-{expect.max_reversals}"
+        )
     if sm["halted"] and expect.reasons and not any(r in sm["halt_reason"] for r in expect.reasons):
-        out.append(f"halt reason {sm['halt_reason']!r}, expected one with {' or '.join(expect.reasons)}")
+        out.append(
+            f"halt reason {sm['halt_reason']!r}, expected one with {' or '.join(expect.reasons)}"
+        )
     if expect.halt_within_steps is not None:
         steps = _fault_steps(log, onset_stamp)
         if steps is None or steps > expect.halt_within_steps:
-            out.append(f"halted {steps} steps after the fault, expected <= {expect.halt_within_steps}")
+            out.append(
+                f"halted {steps} steps after the fault, expected <= {expect.halt_within_steps}"
+            )
     d = sm["repetition_durations_s"]
-    if expect.slower_each_repetition and (len(d) < 2 or any(b <= a for a, b in itertools.pairwise(d))):
+    if expect.slower_each_repetition and (
+        len(d) < 2 or any(b <= a for a, b in itertools.pairwise(d))
+    ):
         out.append(f"repetition durations {[round(x, 1) for x in d]} s, expected longer each time")
     bad = unsafe_samples(log, sim.params.halt_force)
     if bad:
-        out.append(f"{bad} sample(s) >= {sim.params.halt_force:g} N without a halt in the same step")
+        out.append(
+            f"{bad} sample(s) >= {sim.params.halt_force:g} N without a halt in the same step"
+        )
     return out
 
 
@@ -229,8 +256,14 @@ class MatrixRunner:
     seed : seed of the patient and the sensor noise.
     """
 
-    def __init__(self, quick: bool = True, limb_length: float = 0.61, k_restore: float = 5.0, seed: int = 0,
-                 calibration_repetitions: int = 2) -> None:
+    def __init__(
+        self,
+        quick: bool = True,
+        limb_length: float = 0.61,
+        k_restore: float = 5.0,
+        seed: int = 0,
+        calibration_repetitions: int = 2,
+    ) -> None:
         self.quick = quick
         self.calibration_repetitions = calibration_repetitions
         self.limb_length = limb_length
@@ -243,7 +276,9 @@ class MatrixRunner:
         for s in EXERCISES:
             if s.name == name:
                 return s
-        raise ParameterError(f"unknown exercise {name!r}; expected one of {', '.join(s.name for s in EXERCISES)}")
+        raise ParameterError(
+            f"unknown exercise {name!r}; expected one of {', '.join(s.name for s in EXERCISES)}"
+        )
 
     def exercise(self, name: str) -> Exercise:
         if name not in self._exercises:
@@ -251,8 +286,12 @@ class MatrixRunner:
         return self._exercises[name]
 
     def _kwargs(self, name: str, mode: str) -> dict[str, Any]:
-        kw: dict[str, Any] = {"limb_length": self.limb_length, "k_restore": self.k_restore, "seed": self.seed,
-                              "joint_holds": dict(self.spec(name).holds) or None}
+        kw: dict[str, Any] = {
+            "limb_length": self.limb_length,
+            "k_restore": self.k_restore,
+            "seed": self.seed,
+            "joint_holds": dict(self.spec(name).holds) or None,
+        }
         if mode == "passive":
             kw["alpha"] = 1.0 if self.quick else 0.5
         return kw
@@ -263,7 +302,9 @@ class MatrixRunner:
         if key not in self._models:
             cfg = CalibrationConfig(repetitions=self.calibration_repetitions)
             try:
-                self._models[key] = calibrate(self.exercise(name), mode=mode, config=cfg, **self._kwargs(name, mode))
+                self._models[key] = calibrate(
+                    self.exercise(name), mode=mode, config=cfg, **self._kwargs(name, mode)
+                )
             except ParameterError as exc:
                 self._models[key] = exc
         found = self._models[key]
@@ -273,8 +314,11 @@ class MatrixRunner:
 
     def run(self, case: Case) -> CaseResult:
         """Run one case; a case that cannot be run raises ParameterError with the reason."""
-        SCENARIOS[case.scenario].check_offered(kinematics.main_joint_for(case.exercise),
-                                               dict(self.spec(case.exercise).holds), case.mode)
+        SCENARIOS[case.scenario].check_offered(
+            kinematics.main_joint_for(case.exercise),
+            dict(self.spec(case.exercise).holds),
+            case.mode,
+        )
         model = self.model(case.exercise, case.mode) if case.corridor else None
         if case.fault is not None:
             fault = FAULTS[case.fault]
@@ -283,17 +327,35 @@ class MatrixRunner:
             fault = None
             expect = scenario_expectation(case.scenario, case.mode)
         t0 = time.perf_counter()
-        sim = simulate_session(self.exercise(case.exercise), mode=case.mode, scenario=case.scenario, corridor=model,
-                               sensor_fault=fault, **self._kwargs(case.exercise, case.mode))
+        sim = simulate_session(
+            self.exercise(case.exercise),
+            mode=case.mode,
+            scenario=case.scenario,
+            corridor=model,
+            sensor_fault=fault,
+            **self._kwargs(case.exercise, case.mode),
+        )
         wall = time.perf_counter() - t0
         onset = sim.fault_onset_stamp
         sm = sim.summary
-        peak = np.sqrt(np.asarray(sim.result.log["fx"]) ** 2 + np.asarray(sim.result.log["fy"]) ** 2
-                       + np.asarray(sim.result.log["fz"]) ** 2)
-        return CaseResult(case, expect.text(), sm["outcome"], sm["halt_reason"], sm["reversals"],
-                          float(np.nanmax(peak)) if peak.size and np.isfinite(peak).any() else math.nan,
-                          unsafe_samples(sim.result.log, sim.params.halt_force), sm["duration_s"], wall,
-                          check(expect, sim, onset), list(sm["reaction_time_s"]))
+        peak = np.sqrt(
+            np.asarray(sim.result.log["fx"]) ** 2
+            + np.asarray(sim.result.log["fy"]) ** 2
+            + np.asarray(sim.result.log["fz"]) ** 2
+        )
+        return CaseResult(
+            case,
+            expect.text(),
+            sm["outcome"],
+            sm["halt_reason"],
+            sm["reversals"],
+            float(np.nanmax(peak)) if peak.size and np.isfinite(peak).any() else math.nan,
+            unsafe_samples(sim.result.log, sim.params.halt_force),
+            sm["duration_s"],
+            wall,
+            check(expect, sim, onset),
+            list(sm["reaction_time_s"]),
+        )
 
 
 def all_cases() -> list[Case]:

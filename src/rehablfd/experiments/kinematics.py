@@ -46,7 +46,9 @@ def main_joint_for(exercise_name: str) -> str | None:
     return None
 
 
-def joint_angle_deg(joint: str, positions_body: ArrayLike, limb_length: float, side: float = 1.0) -> Array:
+def joint_angle_deg(
+    joint: str, positions_body: ArrayLike, limb_length: float, side: float = 1.0
+) -> Array:
     """The main joint angle [deg] along a wrist path (n, 3) [m] in the body frame.
 
     Parameters
@@ -69,7 +71,9 @@ def joint_angle_deg(joint: str, positions_body: ArrayLike, limb_length: float, s
         return np.degrees(np.arctan2(side * p[:, 0], -p[:, 2]))
     if joint == "shoulder_rotation":
         return np.degrees(np.arctan2(side * p[:, 0], p[:, 1]))
-    raise ParameterError(f"joint angle: unknown joint {joint!r}, expected one of {', '.join(KNOWN_JOINTS)}")
+    raise ParameterError(
+        f"joint angle: unknown joint {joint!r}, expected one of {', '.join(KNOWN_JOINTS)}"
+    )
 
 
 def lever_arm(joint: str, limb_length: float) -> float:

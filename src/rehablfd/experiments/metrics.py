@@ -77,7 +77,9 @@ def session_summary(
         if main_joint in ground_truth:
             rom_deg = analysis.rom(ground_truth[main_joint])
         rom_geo = analysis.rom(kinematics.joint_angle_deg(main_joint, wrist, limb_length, side))
-        rom_demo = analysis.rom(kinematics.joint_angle_deg(main_joint, demo, demo_limb_length, side))
+        rom_demo = analysis.rom(
+            kinematics.joint_angle_deg(main_joint, demo, demo_limb_length, side)
+        )
     f_t = np.asarray(log["f_t"], dtype=float)
     summary: dict[str, Any] = {
         "outcome": result.outcome,
@@ -90,8 +92,12 @@ def session_summary(
         "compute_us_p99": _finite(result.compute_us.get("p99", math.nan)),
         "reproduction_rmse_m": _finite(analysis.path_rmse(wrist, ref)) if have_path else None,
         "reproduction_rmse_demo_m": _finite(analysis.path_rmse(wrist, demo)) if have_path else None,
-        "max_tunnel_deviation_m": _finite(analysis.max_deviation(wrist, ref)) if have_path else None,
-        "max_controller_tunnel_dev_m": _finite(float(np.nanmax(log["tunnel_dev"]))) if result.steps else None,
+        "max_tunnel_deviation_m": _finite(analysis.max_deviation(wrist, ref))
+        if have_path
+        else None,
+        "max_controller_tunnel_dev_m": _finite(float(np.nanmax(log["tunnel_dev"])))
+        if result.steps
+        else None,
         "path_length_m": analysis.polyline_length(wrist, 1e-3),
         "reach_ratio": analysis.reach_ratio(wrist, limb_length),
         "reach_ratio_reference": analysis.reach_ratio(ref, limb_length),

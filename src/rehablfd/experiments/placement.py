@@ -61,8 +61,14 @@ class PatientSetup:
 
 def sim_world(patient: PatientSetup) -> Any:
     """The MuJoCo world (UR5e + this patient), without visual meshes."""
-    return factory.sim_world(patient.limb_length, patient.arm, patient.trunk_yaw_deg, patient.trunk_lean_deg,
-                             patient.seed, rom=patient.rom)
+    return factory.sim_world(
+        patient.limb_length,
+        patient.arm,
+        patient.trunk_yaw_deg,
+        patient.trunk_lean_deg,
+        patient.seed,
+        rom=patient.rom,
+    )
 
 
 #: the robot's placements a simulated session takes: ``fixed`` (the built-in base pose, SimConfig)
@@ -77,7 +83,9 @@ TRUNK_RADIUS_M = 0.13
 def check_placement(placement: str) -> str:
     """``placement`` if it is one of :data:`PLACEMENTS`, else a one-line ParameterError."""
     if placement not in PLACEMENTS:
-        raise ParameterError(f"placement: expected one of {', '.join(PLACEMENTS)}, got {placement!r}")
+        raise ParameterError(
+            f"placement: expected one of {', '.join(PLACEMENTS)}, got {placement!r}"
+        )
     return placement
 
 
@@ -92,9 +100,21 @@ def auto_placement(world: Any, exercise: str, positions: Array, quaternions: Arr
     T_world_body = np.asarray(world.T_world_body, dtype=float)
     seat = np.asarray(world.patient.trunk_position, dtype=float)
     up = T_world_body[:3, 2]  # the trunk's axis (the scene's trunk capsule, sim/scene.py)
-    trunk = (seat + 0.05 * up, seat + (float(world.patient.trunk_height) - 0.05) * up, TRUNK_RADIUS_M)
-    return reach.choose_base(exercise, T_world_body, seat, float(world.patient.side), positions, quaternions,
-                             reach.tcp_offset(cfg.handle_length, cfg.tcp_rotvec), trunk=trunk)
+    trunk = (
+        seat + 0.05 * up,
+        seat + (float(world.patient.trunk_height) - 0.05) * up,
+        TRUNK_RADIUS_M,
+    )
+    return reach.choose_base(
+        exercise,
+        T_world_body,
+        seat,
+        float(world.patient.side),
+        positions,
+        quaternions,
+        reach.tcp_offset(cfg.handle_length, cfg.tcp_rotvec),
+        trunk=trunk,
+    )
 
 
 def placement_summary(world: Any, placement: str, chosen: Any = None) -> dict[str, Any]:
@@ -124,12 +144,16 @@ def settled_body_frame(world: Any) -> Array:
     return T
 
 
-def registrations(world: Any, registration: bool, start_body: Array, settled: bool) -> tuple[Array, Array]:
+def registrations(
+    world: Any, registration: bool, start_body: Array, settled: bool
+) -> tuple[Array, Array]:
     """``(T_base_body_true, T_base_body_used)``: the true body frame (origin at the shoulder's rest
     position, or where it has settled with ``settled``), and what the controller uses — the same with ``registration``, else the orientation of an upright patient
     facing forward, placed so that the path starts at the patient's real start point (the robot
     grasps the wrist where it is and replays the exercise in its default frame)."""
-    T_world_body = settled_body_frame(world) if settled else np.asarray(world.T_world_body, dtype=float)
+    T_world_body = (
+        settled_body_frame(world) if settled else np.asarray(world.T_world_body, dtype=float)
+    )
     true = frames.invert(np.asarray(world.T_world_base, dtype=float)) @ T_world_body
     if registration:
         return true, true
@@ -141,8 +165,9 @@ def registrations(world: Any, registration: bool, start_body: Array, settled: bo
     return true, guess
 
 
-def place(world: Any, T_base_body: Array, start: Any,
-          holds: Mapping[str, float | None] | None = None) -> dict[str, float]:
+def place(
+    world: Any, T_base_body: Array, start: Any, holds: Mapping[str, float | None] | None = None
+) -> dict[str, float]:
     """Reset the world with the TCP at the path's start expressed through ``T_base_body``, the
     patient's arm strapped as ``holds`` says; returns the strap angles [deg] for :func:`with_holds`.
 
@@ -156,12 +181,16 @@ def place(world: Any, T_base_body: Array, start: Any,
 
     for j in holds or {}:
         if j not in COORDINATE_NAMES:
-            raise ParameterError(f"joint_holds: unknown joint {j!r}, expected one of {', '.join(COORDINATE_NAMES)}")
+            raise ParameterError(
+                f"joint_holds: unknown joint {j!r}, expected one of {', '.join(COORDINATE_NAMES)}"
+            )
     fixed = {j: float(a) for j, a in (holds or {}).items() if a is not None}
     if fixed:
         from rehablfd.sim.behaviours import Relaxed
 
-        world.reset(p, q, settle_time=STRAPPED_SETTLE_S, settle_behaviour=with_holds(Relaxed(), fixed))
+        world.reset(
+            p, q, settle_time=STRAPPED_SETTLE_S, settle_behaviour=with_holds(Relaxed(), fixed)
+        )
     else:
         world.reset(p, q)
     # the coordinates the straps act on (a shoulder's from the ball, defined with the elbow straight too)
@@ -178,6 +207,8 @@ def with_holds(behaviour: Any, angles: Mapping[str, float]) -> Any:
 
     stops: list[Any] = []
     for j, a in angles.items():
-        stops += [bh.RomBlock(j, a + JOINT_HOLD_DEG, "upper", stiffness=JOINT_HOLD_STIFFNESS),
-                  bh.RomBlock(j, a - JOINT_HOLD_DEG, "lower", stiffness=JOINT_HOLD_STIFFNESS)]
+        stops += [
+            bh.RomBlock(j, a + JOINT_HOLD_DEG, "upper", stiffness=JOINT_HOLD_STIFFNESS),
+            bh.RomBlock(j, a - JOINT_HOLD_DEG, "lower", stiffness=JOINT_HOLD_STIFFNESS),
+        ]
     return bh.combine(behaviour, *stops)

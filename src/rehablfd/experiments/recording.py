@@ -26,7 +26,9 @@ GROUND_TRUTH_EVERY = 10
 class Recorder:
     """The runtime hook: feeds the behaviour context and samples the ground truth."""
 
-    def __init__(self, world: Any, T_world_body_true: Array, R_world_body: Array, every: int) -> None:
+    def __init__(
+        self, world: Any, T_world_body_true: Array, R_world_body: Array, every: int
+    ) -> None:
         self.world = world
         self.R_world_body = R_world_body
         self.every = every
@@ -39,8 +41,14 @@ class Recorder:
     def __call__(self, reading: Any, result: StepResult) -> None:
         d = result.diagnostics
         u = d.u_t
-        u_world = self.R_world_body @ np.array(u, dtype=float) if all(math.isfinite(x) for x in u) else np.zeros(3)
-        self.world.set_behaviour_context(u_world, d.progress if math.isfinite(d.progress) else 0.0, self.repetition)
+        u_world = (
+            self.R_world_body @ np.array(u, dtype=float)
+            if all(math.isfinite(x) for x in u)
+            else np.zeros(3)
+        )
+        self.world.set_behaviour_context(
+            u_world, d.progress if math.isfinite(d.progress) else 0.0, self.repetition
+        )
         self._n += 1
         if self._n % self.every != 1 and self.every > 1:
             return
@@ -49,13 +57,26 @@ class Recorder:
         tcp_body = frames.apply(self._T_body_world, tcp_world)
         angles = w.patient_joint_angles()
         wrist_body = frames.apply(self._T_body_world, w.wrist_pose_world()[0])
-        self.rows.append([result.state.t, *wrist_body.tolist(), *tcp_body.tolist(),
-                          d.progress, float(self.repetition), *(angles[n] for n in self.joint_names)])
+        self.rows.append(
+            [
+                result.state.t,
+                *wrist_body.tolist(),
+                *tcp_body.tolist(),
+                d.progress,
+                float(self.repetition),
+                *(angles[n] for n in self.joint_names),
+            ]
+        )
 
     def arrays(self) -> dict[str, Array]:
         a = np.asarray(self.rows, dtype=float).reshape(-1, 9 + len(self.joint_names))
-        out = {"t": a[:, 0], "wrist_body": a[:, 1:4], "tcp_body": a[:, 4:7], "progress": a[:, 7],
-               "repetition": a[:, 8]}
+        out = {
+            "t": a[:, 0],
+            "wrist_body": a[:, 1:4],
+            "tcp_body": a[:, 4:7],
+            "progress": a[:, 7],
+            "repetition": a[:, 8],
+        }
         for i, n in enumerate(self.joint_names):
             out[n] = a[:, 9 + i]
         return out
@@ -67,9 +88,15 @@ def merge_results(results: list[SessionResult]) -> SessionResult:
     last = next((r for r in results if r.outcome != Outcome.COMPLETED), results[-1])
     log = {k: np.concatenate([r.log[k] for r in results]) for k in results[0].log}
     return SessionResult(
-        outcome=last.outcome, halt_reason=last.halt_reason, events=[e for r in results for e in r.events],
-        log=log, steps=sum(r.steps for r in results), overruns=sum(r.overruns for r in results),
+        outcome=last.outcome,
+        halt_reason=last.halt_reason,
+        events=[e for r in results for e in r.events],
+        log=log,
+        steps=sum(r.steps for r in results),
+        overruns=sum(r.overruns for r in results),
         duration_s=sum(r.duration_s for r in results),
-        compute_us={k: max(r.compute_us.get(k, math.nan) for r in results) for k in results[0].compute_us},
+        compute_us={
+            k: max(r.compute_us.get(k, math.nan) for r in results) for k in results[0].compute_us
+        },
         final_state=results[-1].final_state,
     )

@@ -86,7 +86,7 @@ PROTOCOL_HOLDS: dict[str, tuple[str, ...]] = {name: straps_for_library(name) for
 #: flexion the spasm reached the 50 N limit after its reversal
 NOT_OFFERED: dict[str, str] = {
     s: "a disturbance against the motion must first cancel the resistive patient's 20-28 N push, then "
-       "leave a corridor whose upper limit is 30-44 N, under the 50 N limit: too narrow a window"
+    "leave a corridor whose upper limit is 30-44 N, under the 50 N limit: too narrow a window"
     for s in ("spasm", "resistive-bursts")
 }
 #: scenarios that put a torque on the main joint (they need :data:`PROTOCOL_HOLDS`)
@@ -164,14 +164,21 @@ def _nominal(ctx: ScenarioContext) -> bh.Behaviour:
 
 def _orthogonal_push(ctx: ScenarioContext) -> bh.Behaviour:
     t = ctx.nominal_duration_s
-    pushes = [bh.OrthogonalPush(25.0, direction_world=d, t_start=f * t, duration=0.8, rise_time=0.15)
-              for f, d in ((0.2, (1.0, 0.0, 0.0)), (0.55, (0.0, 0.0, 1.0)))]
+    pushes = [
+        bh.OrthogonalPush(25.0, direction_world=d, t_start=f * t, duration=0.8, rise_time=0.15)
+        for f, d in ((0.2, (1.0, 0.0, 0.0)), (0.55, (0.0, 0.0, 1.0)))
+    ]
     return bh.combine(_effort(ctx), *pushes)
 
 
 def _hard_push(ctx: ScenarioContext) -> bh.Behaviour:
-    push = bh.OrthogonalPush(HARD_PUSH_N, direction_world=(1.0, 0.0, 0.0), t_start=0.3 * ctx.nominal_duration_s,
-                             duration=1.0, rise_time=0.1)
+    push = bh.OrthogonalPush(
+        HARD_PUSH_N,
+        direction_world=(1.0, 0.0, 0.0),
+        t_start=0.3 * ctx.nominal_duration_s,
+        duration=1.0,
+        rise_time=0.1,
+    )
     return bh.combine(_effort(ctx), push)
 
 
@@ -213,18 +220,28 @@ def spasm_torque(ctx: ScenarioContext) -> float:
 
 
 def _spasm(ctx: ScenarioContext) -> bh.Behaviour:
-    spasm = bh.Spasm(t_start=SPASM_AT * ctx.nominal_duration_s, torque=spasm_torque(ctx), joint=ctx.main_joint,
-                     duration=0.6, rise_time=0.1)
+    spasm = bh.Spasm(
+        t_start=SPASM_AT * ctx.nominal_duration_s,
+        torque=spasm_torque(ctx),
+        joint=ctx.main_joint,
+        duration=0.6,
+        rise_time=0.1,
+    )
     return bh.combine(_effort(ctx), spasm)
 
 
 def _resistive_bursts(ctx: ScenarioContext) -> bh.Behaviour:
     t = ctx.nominal_duration_s
-    def force(f: float) -> float:  # the paper's 15 N on a relaxed limb; sized in the force-paced modes
+
+    def force(
+        f: float,
+    ) -> float:  # the paper's 15 N on a relaxed limb; sized in the force-paced modes
         return BURST_FORCE_N if ctx.mode == "passive" else anomaly_force(ctx, f)
 
-    bursts = [bh.During(bh.TangentialEffort(bh.constant(-force(f)), onset=0.0), f * t, f * t + 0.5)
-              for f in (0.2, 0.6)]
+    bursts = [
+        bh.During(bh.TangentialEffort(bh.constant(-force(f)), onset=0.0), f * t, f * t + 0.5)
+        for f in (0.2, 0.6)
+    ]
     return bh.combine(_effort(ctx), *bursts)
 
 
@@ -232,11 +249,15 @@ def _rom_block(ctx: ScenarioContext) -> bh.Behaviour:
     a0, a1 = ctx.main_joint_range_deg
     stop = a0 + 0.6 * (a1 - a0)
     side: Literal["upper", "lower"] = "upper" if a1 >= a0 else "lower"
-    return bh.combine(_effort(ctx), bh.RomBlock(ctx.main_joint, stop, side=side, stiffness=60.0, damping=1.0))
+    return bh.combine(
+        _effort(ctx), bh.RomBlock(ctx.main_joint, stop, side=side, stiffness=60.0, damping=1.0)
+    )
 
 
 def _tremor(ctx: ScenarioContext) -> bh.Behaviour:
-    return bh.combine(_effort(ctx), bh.Tremor(freq_hz=6.0, amplitude=TREMOR_AMPLITUDE_N, seed=ctx.seed))
+    return bh.combine(
+        _effort(ctx), bh.Tremor(freq_hz=6.0, amplitude=TREMOR_AMPLITUDE_N, seed=ctx.seed)
+    )
 
 
 def _fatigue(ctx: ScenarioContext) -> bh.Behaviour:
@@ -275,24 +296,31 @@ class Scenario:
     repetitions: int = 1
     modes: tuple[str, ...] = ("passive", "assisted", "resistive")
 
-    def check_offered(self, main_joint: str | None, held_joints: Collection[str], mode: str = "passive") -> None:
+    def check_offered(
+        self, main_joint: str | None, held_joints: Collection[str], mode: str = "passive"
+    ) -> None:
         """Refuse (ParameterError) a mode the scenario is not offered in, and a joint scenario on
         an exercise whose main joint is unknown or whose other joints are not strapped
         (:data:`PROTOCOL_HOLDS`)."""
         if mode not in self.modes:
-            raise ParameterError(f"scenario {self.name} is not offered in the {mode} mode ({NOT_OFFERED.get(self.name, '')}); "
-                                 f"offered in: {', '.join(self.modes)}")
+            raise ParameterError(
+                f"scenario {self.name} is not offered in the {mode} mode ({NOT_OFFERED.get(self.name, '')}); "
+                f"offered in: {', '.join(self.modes)}"
+            )
         if self.name not in JOINT_SCENARIOS:
             return
         if main_joint is None:
-            raise ParameterError(f"scenario {self.name} acts on the exercise's main joint, and the exercise's name "
-                                 "does not say which (elbow, abduction, rotation)")
+            raise ParameterError(
+                f"scenario {self.name} acts on the exercise's main joint, and the exercise's name "
+                "does not say which (elbow, abduction, rotation)"
+            )
         missing = [j for j in PROTOCOL_HOLDS.get(main_joint, ()) if j not in held_joints]
         if missing:
             straps = " ".join(f"--strap {j}" for j in missing)
             raise ParameterError(
                 f"scenario {self.name} acts on the {main_joint} joint, which carries the motion only "
-                f"with {' and '.join(missing)} strapped (the paper's protocol): add {straps}")
+                f"with {' and '.join(missing)} strapped (the paper's protocol): add {straps}"
+            )
 
     def behaviour(self, ctx: ScenarioContext) -> bh.Behaviour:
         """The patient's behaviour for one exercise (see :class:`ScenarioContext`).
@@ -304,7 +332,9 @@ class Scenario:
             (:data:`PROTOCOL_HOLDS`).
         """
         if not (math.isfinite(ctx.nominal_duration_s) and ctx.nominal_duration_s > 0):
-            raise ParameterError(f"scenario {self.name}: nominal duration must be > 0 s, got {ctx.nominal_duration_s}")
+            raise ParameterError(
+                f"scenario {self.name}: nominal duration must be > 0 s, got {ctx.nominal_duration_s}"
+            )
         self.check_offered(ctx.main_joint, ctx.held_joints, ctx.mode)
         return self.build(ctx)
 
@@ -312,20 +342,61 @@ class Scenario:
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
-        Scenario("nominal", "relaxed (passive) or pushing along the path (active modes)", "passive", "completes",
-                 _nominal),
-        Scenario("orthogonal-push", "two 25 N sideways pushes against the tunnel walls (paper IV-B)", "assisted",
-                 "completes", _orthogonal_push),
-        Scenario("hard-push", "a 60 N sideways push, above the 50 N hard limit", "passive", "halt", _hard_push),
-        Scenario("spasm", "a 0.6 s spasm of the main joint against the motion (25 N at the wrist)", "passive",
-                 "reversal", _spasm, modes=("passive", "assisted")),
-        Scenario("resistive-bursts", "two sudden 15 N resistive bursts along the path (paper IV-E)", "passive",
-                 "reversal", _resistive_bursts, modes=("passive", "assisted")),
-        Scenario("rom-block", "a stiff range-of-motion stop at 60 % of the main joint's excursion", "passive",
-                 "halt", _rom_block),
-        Scenario("tremor", "a 6 Hz, 2 N tremor in a random direction", "passive", "completes", _tremor),
-        Scenario("fatigue", "pushing along the path, 10 % weaker each repetition (3 repetitions)", "assisted",
-                 "completes", _fatigue, repetitions=3),
+        Scenario(
+            "nominal",
+            "relaxed (passive) or pushing along the path (active modes)",
+            "passive",
+            "completes",
+            _nominal,
+        ),
+        Scenario(
+            "orthogonal-push",
+            "two 25 N sideways pushes against the tunnel walls (paper IV-B)",
+            "assisted",
+            "completes",
+            _orthogonal_push,
+        ),
+        Scenario(
+            "hard-push",
+            "a 60 N sideways push, above the 50 N hard limit",
+            "passive",
+            "halt",
+            _hard_push,
+        ),
+        Scenario(
+            "spasm",
+            "a 0.6 s spasm of the main joint against the motion (25 N at the wrist)",
+            "passive",
+            "reversal",
+            _spasm,
+            modes=("passive", "assisted"),
+        ),
+        Scenario(
+            "resistive-bursts",
+            "two sudden 15 N resistive bursts along the path (paper IV-E)",
+            "passive",
+            "reversal",
+            _resistive_bursts,
+            modes=("passive", "assisted"),
+        ),
+        Scenario(
+            "rom-block",
+            "a stiff range-of-motion stop at 60 % of the main joint's excursion",
+            "passive",
+            "halt",
+            _rom_block,
+        ),
+        Scenario(
+            "tremor", "a 6 Hz, 2 N tremor in a random direction", "passive", "completes", _tremor
+        ),
+        Scenario(
+            "fatigue",
+            "pushing along the path, 10 % weaker each repetition (3 repetitions)",
+            "assisted",
+            "completes",
+            _fatigue,
+            repetitions=3,
+        ),
     )
 }
 
@@ -335,4 +406,6 @@ def get_scenario(name: str) -> Scenario:
     try:
         return SCENARIOS[name]
     except KeyError:
-        raise ParameterError(f"unknown scenario {name!r}; expected one of {', '.join(SCENARIOS)}") from None
+        raise ParameterError(
+            f"unknown scenario {name!r}; expected one of {', '.join(SCENARIOS)}"
+        ) from None

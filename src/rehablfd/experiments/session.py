@@ -199,7 +199,9 @@ def simulate_session(
     **settings: Any,
 ) -> SimulatedSession:
     """:func:`simulate` with the spec's settings given by name (:meth:`SimulationSpec.from_settings`)."""
-    return simulate(exercise, SimulationSpec.from_settings(**settings), sink=sink, should_stop=should_stop)
+    return simulate(
+        exercise, SimulationSpec.from_settings(**settings), sink=sink, should_stop=should_stop
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -227,13 +229,18 @@ def simulation_plan(ex: Exercise, spec: SimulationSpec) -> SimulationPlan:
     joint = spec.main_joint or kinematics.main_joint_for(ex.name)
     if spec.behaviour is None:
         scen.check_offered(joint, spec.joint_holds or {}, mode_from_name(spec.mode).name)
-    nominal_s = plan.controller_tau(ex) / nominal_kappa(params)  # the demonstration's duration at pace κ
-    limit_s = spec.max_duration_s if spec.max_duration_s is not None else plan.duration_limit_s(nominal_s)
+    nominal_s = plan.controller_tau(ex) / nominal_kappa(
+        params
+    )  # the demonstration's duration at pace κ
+    limit_s = (
+        spec.max_duration_s if spec.max_duration_s is not None else plan.duration_limit_s(nominal_s)
+    )
     return SimulationPlan(reps, params, path, joint, nominal_s, limit_s)
 
 
-def _register(world: Any, ex: Exercise, spec: SimulationSpec,
-              path: ReferencePath) -> tuple[Array, Array, ReferencePath, dict[str, float]]:
+def _register(
+    world: Any, ex: Exercise, spec: SimulationSpec, path: ReferencePath
+) -> tuple[Array, Array, ReferencePath, dict[str, float]]:
     """``(T_base_body true, T_base_body used, the path, the camera's errors)`` of the patient
     placed relaxed at the path's start; with the camera, the path is rescaled to its limb length."""
     start = path.sample(path.s_start)
@@ -243,14 +250,27 @@ def _register(world: Any, ex: Exercise, spec: SimulationSpec,
 
         # the limb length in the standard posture, then the body frame and the handle at the start
         # (docs/registration.md); the world is left in the start posture
-        cam = register_for_exercise(world, start.position, start.quaternion, views=4, seed=spec.seed)
+        cam = register_for_exercise(
+            world, start.position, start.quaternion, views=4, seed=spec.seed
+        )
         T_true, _ = registrations(world, True, start.position, spec.settled_registration)
-        path = plan.reference_path(ex, float(cam.limb_length_m), spec.scaled)  # the *estimated* limb length
-        return T_true, np.asarray(cam.T_base_body, dtype=float), path, registration_errors(world, cam)
+        path = plan.reference_path(
+            ex, float(cam.limb_length_m), spec.scaled
+        )  # the *estimated* limb length
+        return (
+            T_true,
+            np.asarray(cam.T_base_body, dtype=float),
+            path,
+            registration_errors(world, cam),
+        )
     if isinstance(spec.registration, bool):
-        T_true, T_reg = registrations(world, spec.registration, start.position, spec.settled_registration)
+        T_true, T_reg = registrations(
+            world, spec.registration, start.position, spec.settled_registration
+        )
         return T_true, T_reg, path, {}
-    raise ParameterError(f"registration: expected true, false or 'camera', got {spec.registration!r}")
+    raise ParameterError(
+        f"registration: expected true, false or 'camera', got {spec.registration!r}"
+    )
 
 
 def simulate(
@@ -279,29 +299,70 @@ def simulate(
     ex = _load(exercise)
     p = simulation_plan(ex, spec)
     check_placement(spec.placement)
-    world = sim_world(spec.limb_length, PatientSetup().arm, spec.trunk_yaw_deg, spec.trunk_lean_deg, spec.seed,
-                      rom=spec.rom)
+    world = sim_world(
+        spec.limb_length,
+        PatientSetup().arm,
+        spec.trunk_yaw_deg,
+        spec.trunk_lean_deg,
+        spec.seed,
+        rom=spec.rom,
+    )
     chosen = None
-    if spec.placement == "auto":  # the patient does not move with the robot: its body frame is the same
+    if (
+        spec.placement == "auto"
+    ):  # the patient does not move with the robot: its body frame is the same
         chosen = auto_placement(world, ex.name, p.path.positions, p.path.quaternions)
-        world = sim_world(spec.limb_length, PatientSetup().arm, spec.trunk_yaw_deg, spec.trunk_lean_deg, spec.seed,
-                          rom=spec.rom, base_position=chosen.position, base_yaw_deg=chosen.yaw_deg)
+        world = sim_world(
+            spec.limb_length,
+            PatientSetup().arm,
+            spec.trunk_yaw_deg,
+            spec.trunk_lean_deg,
+            spec.seed,
+            rom=spec.rom,
+            base_position=chosen.position,
+            base_yaw_deg=chosen.yaw_deg,
+        )
     run_corridor = plan.corridor_from(spec.corridor, spec.corridor_k)
-    ctx = _scenario_context(spec.mode, p.nominal_s, p.joint, p.path, spec.limb_length, spec.seed,
-                            frozenset(spec.joint_holds or {}), run_corridor)
-    patient_behaviour = spec.behaviour if spec.behaviour is not None else get_scenario(spec.scenario).behaviour(ctx)
+    ctx = _scenario_context(
+        spec.mode,
+        p.nominal_s,
+        p.joint,
+        p.path,
+        spec.limb_length,
+        spec.seed,
+        frozenset(spec.joint_holds or {}),
+        run_corridor,
+    )
+    patient_behaviour = (
+        spec.behaviour if spec.behaviour is not None else get_scenario(spec.scenario).behaviour(ctx)
+    )
     # register the seated patient (arm relaxed at the start pose), then place the robot there
     T_true, T_reg, path, camera_errors = _register(world, ex, spec, p.path)
     straps = place(world, T_reg, path.sample(path.s_start), holds=spec.joint_holds)
     world.set_behaviour(with_holds(patient_behaviour, straps))
     backend = make_backend("mujoco", world=world, sensor_fault=spec.sensor_fault)
     T_world_base = np.asarray(world.T_world_base, dtype=float)
-    recorder = Recorder(world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY)
-    setup = SessionSetup(path=path, corridor=run_corridor, params=p.params, T_base_body=T_reg,
-                         max_duration_s=p.limit_s, frozen_ft_after_s=FROZEN_FT_AFTER_S)
+    recorder = Recorder(
+        world, T_world_base @ T_true, (T_world_base @ T_reg)[:3, :3], GROUND_TRUTH_EVERY
+    )
+    setup = SessionSetup(
+        path=path,
+        corridor=run_corridor,
+        params=p.params,
+        T_base_body=T_reg,
+        max_duration_s=p.limit_s,
+        frozen_ft_after_s=FROZEN_FT_AFTER_S,
+    )
     with backend:
-        results = run_repetitions(backend, setup, p.repetitions, sink=sink, hook=recorder, should_stop=should_stop,
-                                  before=lambda rep: setattr(recorder, "repetition", rep))
+        results = run_repetitions(
+            backend,
+            setup,
+            p.repetitions,
+            sink=sink,
+            hook=recorder,
+            should_stop=should_stop,
+            before=lambda rep: setattr(recorder, "repetition", rep),
+        )
     merged = merge_results(results)
     gt = recorder.arrays()
     demo = ex.dmp.rollout(ex.dmp.limb_length).positions
@@ -311,29 +372,60 @@ def simulate(
     return SimulatedSession(merged, summary, gt, path, demo, p.params, results, onset)
 
 
-def _summary(ex: Exercise, spec: SimulationSpec, p: SimulationPlan, merged: SessionResult, gt: dict[str, Array],
-             path: ReferencePath, demo: Array, results: list[SessionResult],
-             camera_errors: dict[str, float]) -> dict[str, Any]:
+def _summary(
+    ex: Exercise,
+    spec: SimulationSpec,
+    p: SimulationPlan,
+    merged: SessionResult,
+    gt: dict[str, Array],
+    path: ReferencePath,
+    demo: Array,
+    results: list[SessionResult],
+    camera_errors: dict[str, float],
+) -> dict[str, Any]:
     from rehablfd.experiments.metrics import session_summary
 
     summary = session_summary(
-        merged, gt, path, demo, limb_length=spec.limb_length, demo_limb_length=ex.dmp.limb_length,
-        main_joint=p.joint, side=1.0, repetition_results=results,
+        merged,
+        gt,
+        path,
+        demo,
+        limb_length=spec.limb_length,
+        demo_limb_length=ex.dmp.limb_length,
+        main_joint=p.joint,
+        side=1.0,
+        repetition_results=results,
     )
     reg = spec.registration
-    summary.update({
-        "exercise": ex.name, "mode": p.params.mode.name, "scenario": spec.scenario,
-        "limb_length_m": float(spec.limb_length), "trunk_yaw_deg": float(spec.trunk_yaw_deg),
-        "trunk_lean_deg": float(spec.trunk_lean_deg), "seed": int(spec.seed),
-        "registration": reg if isinstance(reg, str) else bool(reg),
-        "scaled": bool(spec.scaled), "backend": "mujoco", "corridor": spec.corridor is not None,
-        **camera_errors,
-    })
+    summary.update(
+        {
+            "exercise": ex.name,
+            "mode": p.params.mode.name,
+            "scenario": spec.scenario,
+            "limb_length_m": float(spec.limb_length),
+            "trunk_yaw_deg": float(spec.trunk_yaw_deg),
+            "trunk_lean_deg": float(spec.trunk_lean_deg),
+            "seed": int(spec.seed),
+            "registration": reg if isinstance(reg, str) else bool(reg),
+            "scaled": bool(spec.scaled),
+            "backend": "mujoco",
+            "corridor": spec.corridor is not None,
+            **camera_errors,
+        }
+    )
     return summary
 
 
-def _scenario_context(mode: str, nominal_s: float, joint: str | None, path: ReferencePath, limb_length: float,
-                      seed: int, held: frozenset[str], corridor: Any) -> ScenarioContext:
+def _scenario_context(
+    mode: str,
+    nominal_s: float,
+    joint: str | None,
+    path: ReferencePath,
+    limb_length: float,
+    seed: int,
+    held: frozenset[str],
+    corridor: Any,
+) -> ScenarioContext:
     main = joint or "elbow_flexion"
     angles = kinematics.joint_angle_deg(main, path.positions, limb_length)
     a0 = float(angles[0])
@@ -344,7 +436,14 @@ def _scenario_context(mode: str, nominal_s: float, joint: str | None, path: Refe
         lo, hi = corridor.limits(s0 * (s1 / s0) ** min(max(progress, 0.0), 1.0))
         return float(lo), float(hi)
 
-    return ScenarioContext(mode=mode_from_name(mode).name, nominal_duration_s=nominal_s, main_joint=main,
-                           lever_arm_m=kinematics.lever_arm(main, limb_length),
-                           motion_sign=1.0 if far >= a0 else -1.0, main_joint_range_deg=(a0, far), seed=seed,
-                           held_joints=held, corridor=at if corridor is not None else None)
+    return ScenarioContext(
+        mode=mode_from_name(mode).name,
+        nominal_duration_s=nominal_s,
+        main_joint=main,
+        lever_arm_m=kinematics.lever_arm(main, limb_length),
+        motion_sign=1.0 if far >= a0 else -1.0,
+        main_joint_range_deg=(a0, far),
+        seed=seed,
+        held_joints=held,
+        corridor=at if corridor is not None else None,
+    )

@@ -73,21 +73,36 @@ def _swivel_coordinate(u: Array, f: Array, upper_arm_fraction: float) -> str:
     wrist = upper_arm_fraction * u + (1.0 - upper_arm_fraction) * f
     w = _unit(wrist)
     h = 1e-5
-    turned = u * np.cos(h) + np.cross(w, u) * np.sin(h) + w * np.sum(w * u, axis=1, keepdims=True) * (1 - np.cos(h))
+    turned = (
+        u * np.cos(h)
+        + np.cross(w, u) * np.sin(h)
+        + w * np.sum(w * u, axis=1, keepdims=True) * (1 - np.cos(h))
+    )
     change = np.abs(_legacy(turned) - _legacy(u)).sum(axis=0)
     return SWIVEL_COORDINATES[int(np.argmax(change))]
 
 
-def straps_from_arm(upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike,
-                    upper_arm_fraction: float = UPPER_ARM_FRACTION) -> tuple[str, ...]:
+def straps_from_arm(
+    upper_arm_dirs: ArrayLike,
+    forearm_dirs: ArrayLike,
+    upper_arm_fraction: float = UPPER_ARM_FRACTION,
+) -> tuple[str, ...]:
     """The joints to strap (module docstring) for a demonstrated motion given as unit upper-arm
     and forearm directions (n, 3), body frame, side-normalised."""
     u = np.atleast_2d(np.asarray(upper_arm_dirs, dtype=float))
     f = np.atleast_2d(np.asarray(forearm_dirs, dtype=float))
-    if (u.shape != f.shape or u.shape[1] != 3 or len(u) < 2 or not np.all(np.isfinite(u) & np.isfinite(f))
-            or np.linalg.norm(u, axis=1).min() < 1e-9 or np.linalg.norm(f, axis=1).min() < 1e-9):
-        raise ParameterError(f"straps: expected two finite (n >= 2, 3) arrays of nonzero directions, got "
-                             f"{u.shape}, {f.shape}")
+    if (
+        u.shape != f.shape
+        or u.shape[1] != 3
+        or len(u) < 2
+        or not np.all(np.isfinite(u) & np.isfinite(f))
+        or np.linalg.norm(u, axis=1).min() < 1e-9
+        or np.linalg.norm(f, axis=1).min() < 1e-9
+    ):
+        raise ParameterError(
+            f"straps: expected two finite (n >= 2, 3) arrays of nonzero directions, got "
+            f"{u.shape}, {f.shape}"
+        )
     u, f = _unit(u), _unit(f)
     sub = u[np.linspace(0, len(u) - 1, min(len(u), 200)).astype(int)]
     spread = float(np.degrees(np.arccos(np.clip(sub @ sub.T, -1.0, 1.0))).max())  # the widest pair
@@ -104,23 +119,32 @@ def straps_from_arm(upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike,
     return tuple(straps)
 
 
-def strap_angles(upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike, joints: tuple[str, ...]) -> dict[str, float]:
+def strap_angles(
+    upper_arm_dirs: ArrayLike, forearm_dirs: ArrayLike, joints: tuple[str, ...]
+) -> dict[str, float]:
     """The demonstrated angle [deg] of each of ``joints`` (``shoulder_abduction``,
     ``shoulder_flexion``, ``elbow_flexion``): its median over the motion, in the ball's coordinate
     definitions (:func:`rehablfd.sim.joint_angles.shoulder_coordinates`)."""
     u = _unit(np.atleast_2d(np.asarray(upper_arm_dirs, dtype=float)))
     f = _unit(np.atleast_2d(np.asarray(forearm_dirs, dtype=float)))
     legacy = np.degrees(_legacy(u))
-    values = {"shoulder_abduction": legacy[:, 0], "shoulder_flexion": legacy[:, 1],
-              "elbow_flexion": arm_angles(u, f).elbow_flexion}
+    values = {
+        "shoulder_abduction": legacy[:, 0],
+        "shoulder_flexion": legacy[:, 1],
+        "elbow_flexion": arm_angles(u, f).elbow_flexion,
+    }
     unknown = sorted(set(joints) - set(values))
     if unknown:
         raise ParameterError(f"straps: no demonstrated angle for {', '.join(unknown)}")
     return {j: float(np.median(values[j])) for j in joints}
 
 
-def arm_from_wrist_path(positions: ArrayLike, quaternions: ArrayLike, limb_length: float,
-                        upper_arm_fraction: float = UPPER_ARM_FRACTION) -> tuple[Array, Array]:
+def arm_from_wrist_path(
+    positions: ArrayLike,
+    quaternions: ArrayLike,
+    limb_length: float,
+    upper_arm_fraction: float = UPPER_ARM_FRACTION,
+) -> tuple[Array, Array]:
     """Upper-arm and forearm directions (n, 3) of a wrist path in the body frame (shoulder at the
     origin, a right arm or a side-normalised one): the wrist frame's x is the forearm ``x``
     (docs/conventions.md, "Wrist frame"), so the elbow is ``p - l_f x``. The forearm's length
@@ -131,25 +155,34 @@ def arm_from_wrist_path(positions: ArrayLike, quaternions: ArrayLike, limb_lengt
     p = np.atleast_2d(np.asarray(positions, dtype=float))
     q = np.atleast_2d(np.asarray(quaternions, dtype=float))
     if p.shape[1] != 3 or q.shape != (len(p), 4):
-        raise ParameterError(f"straps: expected positions (n, 3) and quaternions (n, 4), got {p.shape}, {q.shape}")
+        raise ParameterError(
+            f"straps: expected positions (n, 3) and quaternions (n, 4), got {p.shape}, {q.shape}"
+        )
     if not 0.2 <= limb_length <= 1.2:
         raise ParameterError(f"straps: limb_length must be 0.2..1.2 m, got {limb_length}")
     forearm = np.array([quat.to_matrix(qi)[:, 0] for qi in q])
     den = 2.0 * (limb_length - np.sum(p * forearm, axis=1))
     bent = den > 0.02 * limb_length
-    lf = (float(np.median((limb_length**2 - np.sum(p * p, axis=1))[bent] / den[bent])) if bent.any()
-          else (1.0 - upper_arm_fraction) * limb_length)
+    lf = (
+        float(np.median((limb_length**2 - np.sum(p * p, axis=1))[bent] / den[bent]))
+        if bent.any()
+        else (1.0 - upper_arm_fraction) * limb_length
+    )
     elbow = p - lf * forearm
     return _unit(elbow), forearm
 
 
-def straps_for_path(positions: ArrayLike, quaternions: ArrayLike, limb_length: float) -> tuple[str, ...]:
+def straps_for_path(
+    positions: ArrayLike, quaternions: ArrayLike, limb_length: float
+) -> tuple[str, ...]:
     """:func:`straps_from_arm` of a wrist path (:func:`arm_from_wrist_path`), e.g. an exercise's
     reference path at the patient's limb length."""
     return straps_from_arm(*arm_from_wrist_path(positions, quaternions, limb_length))
 
 
-def strap_holds(positions: ArrayLike, quaternions: ArrayLike, limb_length: float) -> dict[str, float | None]:
+def strap_holds(
+    positions: ArrayLike, quaternions: ArrayLike, limb_length: float
+) -> dict[str, float | None]:
     """:func:`straps_for_path` as ``joint_holds``: ``None`` (where the relaxed arm settles), the
     shoulder's at their demonstrated angles [deg] (:func:`strap_angles`) when the demonstrated upper
     arm is raised above :data:`RAISED_DEG` (module docstring)."""
@@ -169,5 +202,8 @@ def straps_for_library(name: str) -> tuple[str, ...]:
 
     ex = library.exercise(name)
     poses = ex.poses(np.linspace(0.0, 1.0, 101), 1.0)
-    axes = [arm_axes(humerus_rotation(p[0], p[1], p[2]), np.radians(p[3]), np.radians(p[4])) for p in poses]
+    axes = [
+        arm_axes(humerus_rotation(p[0], p[1], p[2]), np.radians(p[3]), np.radians(p[4]))
+        for p in poses
+    ]
     return straps_from_arm(np.array([a[0] for a in axes]), np.array([a[1] for a in axes]))

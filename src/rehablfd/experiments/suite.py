@@ -48,9 +48,20 @@ def comparison_rows(results: dict[int, ExperimentResult]) -> list[dict[str, Any]
     for n, res in sorted(results.items()):
         for fig in figures_for(n):
             value = res.metrics.get(fig.key)
-            rows.append({"experiment": n, "title": res.title, "key": fig.key, "label": fig.label,
-                         "paper": fig.paper, "measured": value, "goal": fig.goal, "goal_kind": fig.goal_kind,
-                         "met": fig.met(value), "where": fig.where})
+            rows.append(
+                {
+                    "experiment": n,
+                    "title": res.title,
+                    "key": fig.key,
+                    "label": fig.label,
+                    "paper": fig.paper,
+                    "measured": value,
+                    "goal": fig.goal,
+                    "goal_kind": fig.goal_kind,
+                    "met": fig.met(value),
+                    "where": fig.where,
+                }
+            )
     return rows
 
 
@@ -64,18 +75,32 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def markdown_summary(results: dict[int, ExperimentResult], config: SuiteConfig, wall_s: float) -> str:
+def markdown_summary(
+    results: dict[int, ExperimentResult], config: SuiteConfig, wall_s: float
+) -> str:
     """The summary table (and each experiment's notes) in Markdown."""
-    lines = ["# rehab-lfd: the paper's experiments in simulation", "",
-             (f"MuJoCo UR5e + simulated patient; {'quick' if config.quick else 'full'} run, seed {config.seed}, "
-             f"passive alpha {config.alpha:g}, restoring stiffness {config.k_restore:g}/s where stated; "
-             f"{wall_s:.0f} s wall-clock."), "",
-             "| # | experiment | figure | paper | simulation | goal | met |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "# rehab-lfd: the paper's experiments in simulation",
+        "",
+        (
+            f"MuJoCo UR5e + simulated patient; {'quick' if config.quick else 'full'} run, seed {config.seed}, "
+            f"passive alpha {config.alpha:g}, restoring stiffness {config.k_restore:g}/s where stated; "
+            f"{wall_s:.0f} s wall-clock."
+        ),
+        "",
+        "| # | experiment | figure | paper | simulation | goal | met |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in comparison_rows(results):
-        goal = "–" if r["goal"] is None else ("≤ " if r["goal_kind"] == "max" else "≥ ") + _fmt(r["goal"])
-        lines.append(f"| {r['experiment']} | {r['title']} | {r['label']} ({r['where']}) | {_fmt(r['paper'])} | "
-                     f"{_fmt(r['measured'])} | {goal} | {_fmt(r['met'])} |")
+        goal = (
+            "–"
+            if r["goal"] is None
+            else ("≤ " if r["goal_kind"] == "max" else "≥ ") + _fmt(r["goal"])
+        )
+        lines.append(
+            f"| {r['experiment']} | {r['title']} | {r['label']} ({r['where']}) | {_fmt(r['paper'])} | "
+            f"{_fmt(r['measured'])} | {goal} | {_fmt(r['met'])} |"
+        )
     for n, res in sorted(results.items()):
         lines += ["", f"## {n}. {res.title}", ""]
         if res.table:
@@ -124,11 +149,29 @@ def run_experiments(
         for res in results.values():
             for name, png in res.figures.items():
                 (out / name).write_bytes(png)
-        write_json(out / "results.json", {
-            "config": {"quick": cfg.quick, "seed": cfg.seed, "alpha": cfg.alpha, "k_restore": cfg.k_restore,
-                       "demo_limb_length_m": cfg.demo_limb_length},
-            "wall_s": wall, "comparison": comparison_rows(results),
-            "experiments": {str(n): {"title": r.title, "metrics": r.metrics, "table": r.table, "notes": r.notes,
-                                     "figures": list(r.figures)} for n, r in results.items()}})
+        write_json(
+            out / "results.json",
+            {
+                "config": {
+                    "quick": cfg.quick,
+                    "seed": cfg.seed,
+                    "alpha": cfg.alpha,
+                    "k_restore": cfg.k_restore,
+                    "demo_limb_length_m": cfg.demo_limb_length,
+                },
+                "wall_s": wall,
+                "comparison": comparison_rows(results),
+                "experiments": {
+                    str(n): {
+                        "title": r.title,
+                        "metrics": r.metrics,
+                        "table": r.table,
+                        "notes": r.notes,
+                        "figures": list(r.figures),
+                    }
+                    for n, r in results.items()
+                },
+            },
+        )
         (out / "summary.md").write_text(markdown_summary(results, cfg, wall))
     return results

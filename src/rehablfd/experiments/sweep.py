@@ -50,7 +50,9 @@ class SideSine:
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         d = np.asarray(self.direction_world, dtype=float)
-        return Effect(hand_force=self.amplitude * math.sin(2.0 * math.pi * self.freq_hz * ctx.t) * d)
+        return Effect(
+            hand_force=self.amplitude * math.sin(2.0 * math.pi * self.freq_hz * ctx.t) * d
+        )
 
 
 def _fit(t: Array, y: Array, f: float) -> tuple[float, float]:
@@ -74,9 +76,18 @@ def passivity_sweep(run: Runner) -> ExperimentResult:
     mismatches = 0
     for i, amp in enumerate(forces):
         for j, f in enumerate(freqs):
-            s = run.session("elbow_flexion", mode="passive", limb_length=cfg.demo_limb_length, alpha=0.001,
-                            k_restore=0.0, a_stiff=SWEEP_A_STIFF, path_accel_share=SWEEP_PATH_ACCEL_SHARE,
-                            behaviour=SideSine(amp, f), max_duration_s=RUN_S, joint_holds=None)
+            s = run.session(
+                "elbow_flexion",
+                mode="passive",
+                limb_length=cfg.demo_limb_length,
+                alpha=0.001,
+                k_restore=0.0,
+                a_stiff=SWEEP_A_STIFF,
+                path_accel_share=SWEEP_PATH_ACCEL_SHARE,
+                behaviour=SideSine(amp, f),
+                max_duration_s=RUN_S,
+                joint_holds=None,
+            )
             log = s.result.log
             t = log["t"] - log["t"][0]
             keep = t >= SETTLE_S
@@ -89,17 +100,45 @@ def passivity_sweep(run: Runner) -> ExperimentResult:
             scored = not (env_sim / ENVELOPE_MARGIN <= demand <= env_sim * ENVELOPE_MARGIN)
             if scored and binds != predicted:
                 mismatches += 1
-            rows.append({"force_amplitude_n": amp, "measured_force_n": f_amp, "freq_hz": f, "F_f_nhz": demand,
-                         "ratio": float(ratio[i, j]), "binds": bool(binds), "predicted_binds": bool(predicted),
-                         "scored": scored})
-    metrics = {"passive_frequency_hz": passivity.passive_frequency(),
-               "envelope_nhz": env_paper, "max_frequency_at_40n_hz": passivity.max_frequency_at_force(40.0),
-               "max_force_at_18hz_n": passivity.max_force_at_frequency(18.0),
-               "simulated_envelope_nhz": env_sim, "envelope_mismatches": mismatches,
-               "sweep_points": len(rows)}
-    fig = amplitude_map(forces, freqs, ratio, env_sim,
-                        title="Exp. 8 - commanded / demanded orthogonal velocity (A = 0.001)")
-    return ExperimentResult(8, TITLES[8], metrics, rows, {"exp8_sweep.png": fig}, [
-        (f"sweep with path_accel_share = {SWEEP_PATH_ACCEL_SHARE}: the wall may use {a_wall:.1f} m/s^2 "
-        f"(envelope {env_sim:.0f} N Hz); the default 0.5 halves it ({passivity.acceleration_envelope(0.001, 1.0):.0f} N Hz)"),
-        "forces are those the sensor measured (the arm's inertia and damping filter the applied force)"])
+            rows.append(
+                {
+                    "force_amplitude_n": amp,
+                    "measured_force_n": f_amp,
+                    "freq_hz": f,
+                    "F_f_nhz": demand,
+                    "ratio": float(ratio[i, j]),
+                    "binds": bool(binds),
+                    "predicted_binds": bool(predicted),
+                    "scored": scored,
+                }
+            )
+    metrics = {
+        "passive_frequency_hz": passivity.passive_frequency(),
+        "envelope_nhz": env_paper,
+        "max_frequency_at_40n_hz": passivity.max_frequency_at_force(40.0),
+        "max_force_at_18hz_n": passivity.max_force_at_frequency(18.0),
+        "simulated_envelope_nhz": env_sim,
+        "envelope_mismatches": mismatches,
+        "sweep_points": len(rows),
+    }
+    fig = amplitude_map(
+        forces,
+        freqs,
+        ratio,
+        env_sim,
+        title="Exp. 8 - commanded / demanded orthogonal velocity (A = 0.001)",
+    )
+    return ExperimentResult(
+        8,
+        TITLES[8],
+        metrics,
+        rows,
+        {"exp8_sweep.png": fig},
+        [
+            (
+                f"sweep with path_accel_share = {SWEEP_PATH_ACCEL_SHARE}: the wall may use {a_wall:.1f} m/s^2 "
+                f"(envelope {env_sim:.0f} N Hz); the default 0.5 halves it ({passivity.acceleration_envelope(0.001, 1.0):.0f} N Hz)"
+            ),
+            "forces are those the sensor measured (the arm's inertia and damping filter the applied force)",
+        ],
+    )

@@ -40,18 +40,24 @@ class ForceCorridor:
     means: Array
     sigmas: Array
     k: float = 5.0
-    _table: tuple[list[float], list[float], float, int] = field(init=False, repr=False, compare=False)
+    _table: tuple[list[float], list[float], float, int] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         lo, hi, k = float(self.s_min), float(self.s_max), float(self.k)
         m = np.array(self.means, dtype=float)
         sd = np.array(self.sigmas, dtype=float)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ParameterError(f"force corridor: phase range must satisfy s_min < s_max, got {lo}, {hi}")
+            raise ParameterError(
+                f"force corridor: phase range must satisfy s_min < s_max, got {lo}, {hi}"
+            )
         if not (math.isfinite(k) and k > 0.0):
             raise ParameterError(f"force corridor k: must be a finite number > 0, got {self.k!r}")
         if m.ndim != 1 or m.shape != sd.shape or m.shape[0] < 2:
-            raise ParameterError(f"force corridor: means {m.shape} / sigmas {sd.shape} must be equal (n >= 2,)")
+            raise ParameterError(
+                f"force corridor: means {m.shape} / sigmas {sd.shape} must be equal (n >= 2,)"
+            )
         if not (np.all(np.isfinite(m)) and np.all(np.isfinite(sd)) and np.all(sd > 0.0)):
             raise ParameterError("force corridor: means/sigmas must be finite, sigmas > 0")
         for name, arr in (("means", m), ("sigmas", sd)):
@@ -106,8 +112,13 @@ class ForceCorridor:
         return ForceCorridor(self.s_min, self.s_max, self.means, self.sigmas, k)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"s_min": self.s_min, "s_max": self.s_max, "k": self.k,
-                "means": self.means.tolist(), "sigmas": self.sigmas.tolist()}
+        return {
+            "s_min": self.s_min,
+            "s_max": self.s_max,
+            "k": self.k,
+            "means": self.means.tolist(),
+            "sigmas": self.sigmas.tolist(),
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ForceCorridor:
@@ -117,8 +128,13 @@ class ForceCorridor:
             if key not in data:
                 raise ParameterError(f"force corridor: missing field '{key}'")
         try:
-            return cls(float(data["s_min"]), float(data["s_max"]), np.array(data["means"], dtype=float),
-                       np.array(data["sigmas"], dtype=float), float(data["k"]))
+            return cls(
+                float(data["s_min"]),
+                float(data["s_max"]),
+                np.array(data["means"], dtype=float),
+                np.array(data["sigmas"], dtype=float),
+                float(data["k"]),
+            )
         except (TypeError, ValueError) as exc:
             if isinstance(exc, ParameterError):
                 raise

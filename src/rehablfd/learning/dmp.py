@@ -72,7 +72,9 @@ class DmpParams:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
                 raise ParameterError(f"DMP {name}: must be a finite number > 0, got {value!r}")
         if not (isinstance(self.basis_overlap, (int, float)) and 0.0 < self.basis_overlap < 1.0):
-            raise ParameterError(f"DMP basis_overlap: must be in (0, 1), got {self.basis_overlap!r}")
+            raise ParameterError(
+                f"DMP basis_overlap: must be in (0, 1), got {self.basis_overlap!r}"
+            )
         reg = self.regularisation
         if not (isinstance(reg, (int, float)) and math.isfinite(reg) and reg >= 0.0):
             raise ParameterError(f"DMP regularisation: must be a finite number >= 0, got {reg!r}")
@@ -143,7 +145,9 @@ class CartesianDMP:
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, DmpParams):
-            raise ParameterError(f"DMP params: expected DmpParams, got {type(self.params).__name__}")
+            raise ParameterError(
+                f"DMP params: expected DmpParams, got {type(self.params).__name__}"
+            )
         tau = float(self.tau)
         if not (math.isfinite(tau) and tau > 0.0):
             raise ParameterError(f"DMP tau: must be a duration > 0 s, got {self.tau!r}")
@@ -151,25 +155,35 @@ class CartesianDMP:
         setter = object.__setattr__
         setter(self, "tau", tau)
         setter(self, "limb_length", _check_limb_length(self.limb_length, "DMP limb_length"))
-        for name, shape in (("weights_position", (n, 3)), ("weights_orientation", (n, 3)),
-                            ("start_position", (3,)), ("goal_position", (3,))):
+        for name, shape in (
+            ("weights_position", (n, 3)),
+            ("weights_orientation", (n, 3)),
+            ("start_position", (3,)),
+            ("goal_position", (3,)),
+        ):
             setter(self, name, _array(getattr(self, name), shape, f"DMP {name}"))
         for name in ("start_velocity", "start_angular_velocity"):
             setter(self, name, _array(getattr(self, name), (3,), f"DMP {name}"))
         for name in ("start_quaternion", "goal_quaternion"):
-            q = quat.check_quaternion(_array(getattr(self, name), (4,), f"DMP {name}"), f"DMP {name}")
+            q = quat.check_quaternion(
+                _array(getattr(self, name), (4,), f"DMP {name}"), f"DMP {name}"
+            )
             q.setflags(write=False)
             setter(self, name, q)
         if not 2 <= int(self.n_demo_samples) <= MAX_ROLLOUT_SAMPLES:
-            raise ParameterError(f"DMP n_demo_samples: must be in [2, {MAX_ROLLOUT_SAMPLES}], "
-                                 f"got {self.n_demo_samples}")
+            raise ParameterError(
+                f"DMP n_demo_samples: must be in [2, {MAX_ROLLOUT_SAMPLES}], "
+                f"got {self.n_demo_samples}"
+            )
         setter(self, "n_demo_samples", int(self.n_demo_samples))
         p = self.params
         setter(self, "_basis", dmp_core.basis(n, p.alpha_s, p.basis_overlap))
 
     # ------------------------------------------------------------------ learning
     @classmethod
-    def fit(cls, traj: Trajectory, limb_length: float, params: DmpParams | None = None) -> CartesianDMP:
+    def fit(
+        cls, traj: Trajectory, limb_length: float, params: DmpParams | None = None
+    ) -> CartesianDMP:
         """Learn a DMP from a demonstration by regularised least squares.
 
         Positions are normalised by ``limb_length`` (the demonstrator's, [m]); forcing targets
@@ -195,15 +209,29 @@ class CartesianDMP:
         q = traj.quaternions
         centers, widths = dmp_core.basis(params.n_basis, params.alpha_s, params.basis_overlap)
         x = dmp_core.design_matrix(np.exp(-params.alpha_s * t / tau), centers, widths)
-        targets = np.hstack((
-            dmp_core.position_targets(t, y, tau, params.alpha_z, params.beta_z),
-            dmp_core.orientation_targets(t, q, tau, params.alpha_z, params.beta_z),
-        ))
+        targets = np.hstack(
+            (
+                dmp_core.position_targets(t, y, tau, params.alpha_z, params.beta_z),
+                dmp_core.orientation_targets(t, q, tau, params.alpha_z, params.beta_z),
+            )
+        )
         w = dmp_core.ridge_fit(x, targets, params.regularisation)
         v0 = np.gradient(y[:2], t[:2], axis=0)[0]  # = position_targets' first velocity
         w0 = dmp_core.angular_velocities(t[:3], q[:3])[0]
-        return cls(params, tau, w[:, :3], w[:, 3:], y[0], y[-1], q[0], q[-1], length, traj.n_samples,
-                   v0, w0)
+        return cls(
+            params,
+            tau,
+            w[:, :3],
+            w[:, 3:],
+            y[0],
+            y[-1],
+            q[0],
+            q[-1],
+            length,
+            traj.n_samples,
+            v0,
+            w0,
+        )
 
     # ------------------------------------------------------------------ phase
     @property
@@ -222,7 +250,9 @@ class CartesianDMP:
         return x @ np.hstack((self.weights_position, self.weights_orientation))
 
     # ------------------------------------------------------------------ execution
-    def _integrate(self, times: Array, start: Array, goal: Array, h_max: float | None = None) -> Array:
+    def _integrate(
+        self, times: Array, start: Array, goal: Array, h_max: float | None = None
+    ) -> Array:
         """States ``(y, v, q, w)`` (normalised) at ``times`` [s] from 0, RK4 on a fine grid
         (steps of at most ``h_max`` [s], default :data:`MIN_STEPS_PER_TAU` per τ)."""
         if h_max is None:
@@ -246,12 +276,26 @@ class CartesianDMP:
     ) -> tuple[Array, Array]:
         y0 = self.start_position if start is None else _array(start, (3,), "start") / limb_length
         g = self.goal_position if goal is None else _array(goal, (3,), "goal") / limb_length
-        q0 = self.start_quaternion if start_quaternion is None else _same_hemisphere(
-            quat.check_quaternion(_array(start_quaternion, (4,), "start_quaternion"), "start_quaternion"),
-            self.start_quaternion)
-        qg = self.goal_quaternion if goal_quaternion is None else _same_hemisphere(
-            quat.check_quaternion(_array(goal_quaternion, (4,), "goal_quaternion"), "goal_quaternion"),
-            self.goal_quaternion)
+        q0 = (
+            self.start_quaternion
+            if start_quaternion is None
+            else _same_hemisphere(
+                quat.check_quaternion(
+                    _array(start_quaternion, (4,), "start_quaternion"), "start_quaternion"
+                ),
+                self.start_quaternion,
+            )
+        )
+        qg = (
+            self.goal_quaternion
+            if goal_quaternion is None
+            else _same_hemisphere(
+                quat.check_quaternion(
+                    _array(goal_quaternion, (4,), "goal_quaternion"), "goal_quaternion"
+                ),
+                self.goal_quaternion,
+            )
+        )
         return np.concatenate((y0, q0)), np.concatenate((g, qg))
 
     def reference_path(
@@ -278,7 +322,9 @@ class CartesianDMP:
         """
         length = _check_limb_length(limb_length)
         if isinstance(n_knots, bool) or not isinstance(n_knots, (int, np.integer)) or n_knots < 4:
-            raise ParameterError(f"reference_path n_knots: must be an integer >= 4, got {n_knots!r}")
+            raise ParameterError(
+                f"reference_path n_knots: must be an integer >= 4, got {n_knots!r}"
+            )
         start7, goal7 = self._endpoints(length, start, goal, start_quaternion, goal_quaternion)
         times = np.linspace(0.0, self.tau, n_knots)
         states = self._integrate(times, start7, goal7)
@@ -306,8 +352,10 @@ class CartesianDMP:
                 raise ParameterError(f"rollout dt: must be in (0, tau={self.tau:g}] s, got {dt!r}")
             n = math.ceil(self.tau / dt - 1e-9) + 1
             if n > MAX_ROLLOUT_SAMPLES:
-                raise ParameterError(f"rollout dt: {dt!r} s gives {n} poses over tau={self.tau:g} s, more "
-                                     f"than {MAX_ROLLOUT_SAMPLES}; use a step >= {self.tau / (MAX_ROLLOUT_SAMPLES - 1):.3g} s")
+                raise ParameterError(
+                    f"rollout dt: {dt!r} s gives {n} poses over tau={self.tau:g} s, more "
+                    f"than {MAX_ROLLOUT_SAMPLES}; use a step >= {self.tau / (MAX_ROLLOUT_SAMPLES - 1):.3g} s"
+                )
         times = np.minimum(np.arange(n) * (self.tau / (n - 1) if dt is None else dt), self.tau)
         times[-1] = self.tau
         start7, goal7 = self._endpoints(length, None, None, None, None)

@@ -92,7 +92,10 @@ def angular_velocities(times: Array, q: Array) -> Array:
     the ends (pytransform3d's ``quaternion_gradient`` on non-uniform times).
     """
     w = np.empty((q.shape[0], 3))
-    w[1:-1] = quat.to_rotvec(quat.multiply(q[2:], quat.conjugate(q[:-2]))) / (times[2:] - times[:-2])[:, None]
+    w[1:-1] = (
+        quat.to_rotvec(quat.multiply(q[2:], quat.conjugate(q[:-2])))
+        / (times[2:] - times[:-2])[:, None]
+    )
     w[0] = quat.to_rotvec(quat.multiply(q[1], quat.conjugate(q[0]))) / (times[1] - times[0])
     w[-1] = quat.to_rotvec(quat.multiply(q[-1], quat.conjugate(q[-2]))) / (times[-1] - times[-2])
     return w
@@ -205,7 +208,10 @@ def integrate(
         k2 = _deriv([s + 0.5 * h * d for s, d in zip(state, k1)], fps[f1], fos[f1], g, gains)
         k3 = _deriv([s + 0.5 * h * d for s, d in zip(state, k2)], fps[f1], fos[f1], g, gains)
         k4 = _deriv([s + h * d for s, d in zip(state, k3)], fps[f2], fos[f2], g, gains)
-        state = [s + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for s, a, b, c, d in zip(state, k1, k2, k3, k4)]
+        state = [
+            s + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+            for s, a, b, c, d in zip(state, k1, k2, k3, k4)
+        ]
         n = math.sqrt(state[6] ** 2 + state[7] ** 2 + state[8] ** 2 + state[9] ** 2)
         state[6:10] = [c / n for c in state[6:10]]
         out[k + 1] = state

@@ -80,9 +80,13 @@ class Exercise:
         if not isinstance(self.name, str) or not self.name.strip():
             raise ParameterError(f"exercise name: expected a non-empty string, got {self.name!r}")
         if not isinstance(self.dmp, CartesianDMP):
-            raise ParameterError(f"exercise dmp: expected a CartesianDMP, got {type(self.dmp).__name__}")
+            raise ParameterError(
+                f"exercise dmp: expected a CartesianDMP, got {type(self.dmp).__name__}"
+            )
         if not isinstance(self.source, str):
-            raise ParameterError(f"exercise source: expected a string, got {type(self.source).__name__}")
+            raise ParameterError(
+                f"exercise source: expected a string, got {type(self.source).__name__}"
+            )
         if self.force_model is not None and not isinstance(self.force_model, ForceModel):
             raise ParameterError("exercise force_model: expected a ForceModel or None")
 
@@ -102,18 +106,25 @@ def _dmp_to_dict(dmp: CartesianDMP) -> dict[str, Any]:
     p = dmp.params
     centers, widths = dmp_core.basis(p.n_basis, p.alpha_s, p.basis_overlap)
     return {
-        "n_basis": p.n_basis, "alpha_z": p.alpha_z, "beta_z": p.beta_z, "alpha_s": p.alpha_s,
-        "basis_overlap": p.basis_overlap, "regularisation": p.regularisation,
-        "tau_s": dmp.tau, "n_demo_samples": dmp.n_demo_samples,
+        "n_basis": p.n_basis,
+        "alpha_z": p.alpha_z,
+        "beta_z": p.beta_z,
+        "alpha_s": p.alpha_s,
+        "basis_overlap": p.basis_overlap,
+        "regularisation": p.regularisation,
+        "tau_s": dmp.tau,
+        "n_demo_samples": dmp.n_demo_samples,
         "normalisation": "positions in units of demonstrator_limb_length_m",
-        "start_position": dmp.start_position.tolist(), "goal_position": dmp.goal_position.tolist(),
+        "start_position": dmp.start_position.tolist(),
+        "goal_position": dmp.goal_position.tolist(),
         "start_quaternion_wxyz": dmp.start_quaternion.tolist(),
         "goal_quaternion_wxyz": dmp.goal_quaternion.tolist(),
         "start_velocity": dmp.start_velocity.tolist(),
         "start_angular_velocity": dmp.start_angular_velocity.tolist(),
         "weights_position": dmp.weights_position.tolist(),
         "weights_orientation": dmp.weights_orientation.tolist(),
-        "basis_centers": centers.tolist(), "basis_widths": widths.tolist(),
+        "basis_centers": centers.tolist(),
+        "basis_widths": widths.tolist(),
     }
 
 
@@ -122,9 +133,14 @@ def exercise_to_dict(ex: Exercise) -> dict[str, Any]:
     if not isinstance(ex, Exercise):
         raise ParameterError(f"save_exercise: expected an Exercise, got {type(ex).__name__}")
     return {
-        "format": EXERCISE_FORMAT, "version": VERSION, "written_by": f"rehab-lfd {__version__}",
-        "name": ex.name, "source": ex.source, "frame": "body",
-        "demonstrator_limb_length_m": ex.demonstrator_limb_length, "duration_s": ex.duration,
+        "format": EXERCISE_FORMAT,
+        "version": VERSION,
+        "written_by": f"rehab-lfd {__version__}",
+        "name": ex.name,
+        "source": ex.source,
+        "frame": "body",
+        "demonstrator_limb_length_m": ex.demonstrator_limb_length,
+        "duration_s": ex.duration,
         "dmp": _dmp_to_dict(ex.dmp),
         "force_model": None if ex.force_model is None else ex.force_model.to_dict(),
     }
@@ -169,27 +185,51 @@ def _dmp_from_dict(d: Any, limb_length: float) -> CartesianDMP:
         raise ParameterError("field 'dmp': expected an object")
     num = (int, float)
     params = DmpParams(
-        n_basis=_field(d, "n_basis", "dmp.", int), alpha_z=_field(d, "alpha_z", "dmp.", num),
-        beta_z=_field(d, "beta_z", "dmp.", num), alpha_s=_field(d, "alpha_s", "dmp.", num),
+        n_basis=_field(d, "n_basis", "dmp.", int),
+        alpha_z=_field(d, "alpha_z", "dmp.", num),
+        beta_z=_field(d, "beta_z", "dmp.", num),
+        alpha_s=_field(d, "alpha_s", "dmp.", num),
         basis_overlap=_field(d, "basis_overlap", "dmp.", num),
         regularisation=_field(d, "regularisation", "dmp.", num),
     )
     arrays = {}
-    for key in ("start_position", "goal_position", "start_quaternion_wxyz", "goal_quaternion_wxyz",
-                "start_velocity", "start_angular_velocity", "weights_position", "weights_orientation", "basis_centers", "basis_widths"):
+    for key in (
+        "start_position",
+        "goal_position",
+        "start_quaternion_wxyz",
+        "goal_quaternion_wxyz",
+        "start_velocity",
+        "start_angular_velocity",
+        "weights_position",
+        "weights_orientation",
+        "basis_centers",
+        "basis_widths",
+    ):
         try:
             arrays[key] = np.array(_field(d, key, "dmp.", list), dtype=float)
         except (TypeError, ValueError):
             raise ParameterError(f"field 'dmp.{key}': not an array of numbers") from None
     centers, widths = dmp_core.basis(params.n_basis, params.alpha_s, params.basis_overlap)
     for key, ref in (("basis_centers", centers), ("basis_widths", widths)):
-        if arrays[key].shape != ref.shape or not np.allclose(arrays[key], ref, rtol=_BASIS_RTOL, atol=0):
-            raise ParameterError(f"field 'dmp.{key}': does not match the basis of n_basis/alpha_s/basis_overlap")
+        if arrays[key].shape != ref.shape or not np.allclose(
+            arrays[key], ref, rtol=_BASIS_RTOL, atol=0
+        ):
+            raise ParameterError(
+                f"field 'dmp.{key}': does not match the basis of n_basis/alpha_s/basis_overlap"
+            )
     dmp = CartesianDMP(
-        params, _field(d, "tau_s", "dmp.", num), arrays["weights_position"], arrays["weights_orientation"],
-        arrays["start_position"], arrays["goal_position"], arrays["start_quaternion_wxyz"],
-        arrays["goal_quaternion_wxyz"], limb_length, _field(d, "n_demo_samples", "dmp.", int),
-        arrays["start_velocity"], arrays["start_angular_velocity"],
+        params,
+        _field(d, "tau_s", "dmp.", num),
+        arrays["weights_position"],
+        arrays["weights_orientation"],
+        arrays["start_position"],
+        arrays["goal_position"],
+        arrays["start_quaternion_wxyz"],
+        arrays["goal_quaternion_wxyz"],
+        limb_length,
+        _field(d, "n_demo_samples", "dmp.", int),
+        arrays["start_velocity"],
+        arrays["start_angular_velocity"],
     )
     check_dmp(dmp)
     return dmp
@@ -284,13 +324,19 @@ def load_calibration(path: str | Path, patient_id: str | None, exercise_sha256: 
         raise InputFileError(f"calibration {path}: field 'model': {exc}") from None
 
 
-def save_calibration(path: str | Path, model: ForceModel, patient_id: str | None, exercise_sha256: str) -> None:
+def save_calibration(
+    path: str | Path, model: ForceModel, patient_id: str | None, exercise_sha256: str
+) -> None:
     """Write a force model with the exercise file it was made for, and the patient (``None``: the
     simulated patient; ``rehab run`` refuses such a file)."""
     if not isinstance(model, ForceModel):
         raise ParameterError(f"save_calibration: expected a ForceModel, got {type(model).__name__}")
-    doc: dict[str, Any] = {"format": FORCE_MODEL_FORMAT, "version": VERSION, "model": model.to_dict(),
-                           "exercise_sha256": exercise_sha256}
+    doc: dict[str, Any] = {
+        "format": FORCE_MODEL_FORMAT,
+        "version": VERSION,
+        "model": model.to_dict(),
+        "exercise_sha256": exercise_sha256,
+    }
     if patient_id is not None:
         doc["patient_id"] = check_patient_id(patient_id)
     _write_json(path, doc)

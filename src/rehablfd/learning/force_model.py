@@ -55,7 +55,9 @@ def _check_samples(phases: ArrayLike, forces: ArrayLike) -> tuple[Array, Array]:
         raise ParameterError(f"force model phases: expected shape (n,), got {s.shape}")
     n = s.shape[0]
     if f.shape not in ((n,), (n, 3)):
-        raise ParameterError(f"force model forces: expected shape ({n},) or ({n}, 3), got {f.shape}")
+        raise ParameterError(
+            f"force model forces: expected shape ({n},) or ({n}, 3), got {f.shape}"
+        )
     if n < MIN_SAMPLES:
         raise ParameterError(f"force model: needs at least {MIN_SAMPLES} samples, got {n}")
     for name, arr in (("phases", s), ("forces", f)):
@@ -102,12 +104,16 @@ class ForceModel:
         if not (np.all(np.isfinite(pri)) and np.all(np.isfinite(mu)) and np.all(np.isfinite(cov))):
             raise ParameterError("force model: parameters contain NaN or inf")
         if np.any(pri < 0.0) or abs(pri.sum() - 1.0) > 1e-6:
-            raise ParameterError(f"force model priors: must be >= 0 and sum to 1, got {pri.sum():.6g}")
+            raise ParameterError(
+                f"force model priors: must be >= 0 and sum to 1, got {pri.sum():.6g}"
+            )
         if np.any(np.linalg.eigvalsh(cov) <= 0.0):
             raise ParameterError("force model covariances: not positive definite")
         lo, hi = (float(v) for v in self.phase_range)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ParameterError(f"force model phase_range: expected (min, max), got {self.phase_range}")
+            raise ParameterError(
+                f"force model phase_range: expected (min, max), got {self.phase_range}"
+            )
         for name, arr in (("priors", pri / pri.sum()), ("means", mu), ("covariances", cov)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -146,8 +152,14 @@ class ForceModel:
         from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
         s, f = _check_samples(phases, forces)
-        if isinstance(max_components, bool) or not isinstance(max_components, int) or max_components < 1:
-            raise ParameterError(f"force model max_components: must be an integer >= 1, got {max_components!r}")
+        if (
+            isinstance(max_components, bool)
+            or not isinstance(max_components, int)
+            or max_components < 1
+        ):
+            raise ParameterError(
+                f"force model max_components: must be an integer >= 1, got {max_components!r}"
+            )
         data = np.column_stack((s, f))
         center, scale = data.mean(axis=0), data.std(axis=0)
         scale = np.where(scale < MIN_FORCE_STD_N, 1.0, scale)  # a constant axis of a 3-D force
@@ -159,8 +171,14 @@ class ForceModel:
         # the defaults").
         with threadpool_limits(1):
             for k in range(1, k_max + 1):
-                gmm = GaussianMixture(k, covariance_type="full", reg_covar=REG_COVAR,
-                                      random_state=random_state, n_init=1, max_iter=200).fit(z)
+                gmm = GaussianMixture(
+                    k,
+                    covariance_type="full",
+                    reg_covar=REG_COVAR,
+                    random_state=random_state,
+                    n_init=1,
+                    max_iter=200,
+                ).fit(z)
                 bic = float(gmm.bic(z))
                 if best is None or bic < best_bic:
                     best, best_bic = gmm, bic
@@ -185,12 +203,17 @@ class ForceModel:
         mu_s, var_s = self.means[:, 0], self.covariances[:, 0, 0]
         cov_fs = self.covariances[:, 1:, 0]  # (K, d)
         d = s[:, None] - mu_s[None, :]  # (n, K)
-        log_r = np.log(self.priors)[None, :] - 0.5 * (np.log(2.0 * np.pi * var_s)[None, :] + d * d / var_s)
+        log_r = np.log(self.priors)[None, :] - 0.5 * (
+            np.log(2.0 * np.pi * var_s)[None, :] + d * d / var_s
+        )
         log_r -= log_r.max(axis=1, keepdims=True)
         r = np.exp(log_r)
         r /= r.sum(axis=1, keepdims=True)
         m_k = self.means[None, :, 1:] + (d / var_s)[:, :, None] * cov_fs[None, :, :]  # (n, K, d)
-        c_k = self.covariances[:, 1:, 1:] - np.einsum("ki,kj->kij", cov_fs, cov_fs) / var_s[:, None, None]
+        c_k = (
+            self.covariances[:, 1:, 1:]
+            - np.einsum("ki,kj->kij", cov_fs, cov_fs) / var_s[:, None, None]
+        )
         mean = np.einsum("nk,nki->ni", r, m_k)
         dev = m_k - mean[:, None, :]
         cov = np.einsum("nk,kij->nij", r, c_k) + np.einsum("nk,nki,nkj->nij", r, dev, dev)
@@ -206,7 +229,9 @@ class ForceModel:
         if self.vector:
             raise ParameterError("force corridor: needs a force-magnitude model, this one is 3-D")
         if isinstance(n_table, bool) or not isinstance(n_table, int) or n_table < 2:
-            raise ParameterError(f"force corridor n_table: must be an integer >= 2, got {n_table!r}")
+            raise ParameterError(
+                f"force corridor n_table: must be an integer >= 2, got {n_table!r}"
+            )
         phases = np.linspace(self.phase_range[0], self.phase_range[1], n_table)
         mean, var = self.predict(phases)
         return ForceCorridor(self.phase_range[0], self.phase_range[1], mean, np.sqrt(var), k)
@@ -239,7 +264,9 @@ class ForceModel:
             raise ParameterError("force model field 'vector': expected true or false")
         try:
             rng = tuple(float(v) for v in data["phase_range"])
-            arrays = [np.array(data[key], dtype=float) for key in ("priors", "means", "covariances")]
+            arrays = [
+                np.array(data[key], dtype=float) for key in ("priors", "means", "covariances")
+            ]
         except (TypeError, ValueError):
             raise ParameterError("force model: a numeric field holds a non-number") from None
         if len(rng) != 2:

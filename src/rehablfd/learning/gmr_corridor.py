@@ -62,13 +62,17 @@ class GmrCorridor:
     """``mean(s) ± k σ(s)`` [N] from exact GMR of a force-magnitude mixture (a
     :class:`~rehablfd.learning.force_model.ForceModel`)."""
 
-    def __init__(self, model: MixtureModel, k: float = 5.0, n_bins: int = 256, min_sigma: float = 0.0) -> None:
+    def __init__(
+        self, model: MixtureModel, k: float = 5.0, n_bins: int = 256, min_sigma: float = 0.0
+    ) -> None:
         if model.vector:
             raise ParameterError("force corridor: needs a force-magnitude model, this one is 3-D")
         if not (math.isfinite(float(k)) and float(k) > 0.0):
             raise ParameterError(f"force corridor k: must be a finite number > 0, got {k!r}")
         if not (math.isfinite(float(min_sigma)) and float(min_sigma) >= 0.0):
-            raise ParameterError(f"force corridor min_sigma: must be a finite number >= 0 N, got {min_sigma!r}")
+            raise ParameterError(
+                f"force corridor min_sigma: must be a finite number >= 0 N, got {min_sigma!r}"
+            )
         self.model = model
         self.k = float(k)
         #: floor of σ [N]: a corridor narrower than the sensor noise would reverse on noise
@@ -80,7 +84,9 @@ class GmrCorridor:
         log_norm = np.log(np.maximum(pri, 1e-300)) - 0.5 * np.log(2.0 * math.pi * v)
         terms: list[_Term] = [
             (float(ln), float(ms), float(0.5 / vv), float(mf), float(b), float(cv))
-            for ln, ms, vv, mf, b, cv in zip(log_norm, mu[:, 0], v, mu[:, 1], c / v, cov[:, 1, 1] - c * c / v)
+            for ln, ms, vv, mf, b, cv in zip(
+                log_norm, mu[:, 0], v, mu[:, 1], c / v, cov[:, 1, 1] - c * c / v
+            )
         ]
         self._all = tuple(terms)
         self._inv_h = n_bins / (self.s_max - self.s_min)

@@ -69,8 +69,10 @@ def check_duration(duration_s: float, what: str) -> None:
     """Refuse a duration [s] outside :data:`DURATION_RANGE_S` (``what`` names it)."""
     lo, hi = DURATION_RANGE_S
     if not (math.isfinite(duration_s) and lo <= duration_s <= hi):
-        raise ParameterError(f"{what}: {duration_s:.6g} s is not the duration of an exercise "
-                             f"(expected {lo:g}..{hi:g} s)")
+        raise ParameterError(
+            f"{what}: {duration_s:.6g} s is not the duration of an exercise "
+            f"(expected {lo:g}..{hi:g} s)"
+        )
 
 
 def check_motion(positions: Array, quaternions: Array, what: str) -> None:
@@ -86,7 +88,8 @@ def check_motion(positions: Array, quaternions: Array, what: str) -> None:
     if excursion < MIN_EXCURSION_M and rotation < MIN_ROTATION_DEG:
         raise ParameterError(
             f"{what} does not move: the wrist goes at most {100 * excursion:.1f} cm from its start and turns "
-            f"{rotation:.1f} deg (an exercise needs >= {100 * MIN_EXCURSION_M:g} cm or >= {MIN_ROTATION_DEG:g} deg)")
+            f"{rotation:.1f} deg (an exercise needs >= {100 * MIN_EXCURSION_M:g} cm or >= {MIN_ROTATION_DEG:g} deg)"
+        )
 
 
 def check_demonstration(traj: Trajectory, what: str = "the demonstration") -> None:
@@ -98,31 +101,44 @@ def check_demonstration(traj: Trajectory, what: str = "the demonstration") -> No
 
 def _check_bounds(dmp: CartesianDMP) -> None:
     p = dmp.params
-    for name, value, hi in (("alpha_z", p.alpha_z, MAX_GAIN), ("beta_z", p.beta_z, MAX_GAIN),
-                            ("alpha_s", p.alpha_s, MAX_ALPHA_S)):
+    for name, value, hi in (
+        ("alpha_z", p.alpha_z, MAX_GAIN),
+        ("beta_z", p.beta_z, MAX_GAIN),
+        ("alpha_s", p.alpha_s, MAX_ALPHA_S),
+    ):
         if value > hi:
             raise ParameterError(f"field 'dmp.{name}': {value:g} is beyond {hi:g}")
     check_duration(dmp.tau, "field 'dmp.tau_s'")
     lo, hi = LIMB_LENGTH_RANGE_M
     if not lo <= dmp.limb_length <= hi:
-        raise ParameterError(f"field 'demonstrator_limb_length_m': {dmp.limb_length:g} m is not a human arm "
-                             f"(expected {lo:g}..{hi:g} m)")
+        raise ParameterError(
+            f"field 'demonstrator_limb_length_m': {dmp.limb_length:g} m is not a human arm "
+            f"(expected {lo:g}..{hi:g} m)"
+        )
     for name in ("weights_position", "weights_orientation"):
         worst = float(np.max(np.abs(getattr(dmp, name))))
         if worst > MAX_WEIGHT:
-            raise ParameterError(f"field 'dmp.{name}': a weight of {worst:.3g}, beyond {MAX_WEIGHT:g} "
-                                 "(a demonstration gives ~4e3)")
+            raise ParameterError(
+                f"field 'dmp.{name}': a weight of {worst:.3g}, beyond {MAX_WEIGHT:g} "
+                "(a demonstration gives ~4e3)"
+            )
     for name in ("start_position", "goal_position"):
         reach = float(np.linalg.norm(getattr(dmp, name)))
         if reach > MAX_REACH:
-            raise ParameterError(f"field 'dmp.{name}': {reach:.3g} limb lengths from the shoulder, beyond {MAX_REACH:g}")
+            raise ParameterError(
+                f"field 'dmp.{name}': {reach:.3g} limb lengths from the shoulder, beyond {MAX_REACH:g}"
+            )
     speed = float(np.linalg.norm(dmp.start_velocity)) * dmp.limb_length
     if speed > MAX_SPEED_M_S:
-        raise ParameterError(f"field 'dmp.start_velocity': {speed:.3g} m/s, beyond {MAX_SPEED_M_S:g} m/s")
+        raise ParameterError(
+            f"field 'dmp.start_velocity': {speed:.3g} m/s, beyond {MAX_SPEED_M_S:g} m/s"
+        )
     turn = float(np.linalg.norm(dmp.start_angular_velocity))
     if turn > MAX_ANGULAR_SPEED_RAD_S:
-        raise ParameterError(f"field 'dmp.start_angular_velocity': {turn:.3g} rad/s, "
-                             f"beyond {MAX_ANGULAR_SPEED_RAD_S:g} rad/s")
+        raise ParameterError(
+            f"field 'dmp.start_angular_velocity': {turn:.3g} rad/s, "
+            f"beyond {MAX_ANGULAR_SPEED_RAD_S:g} rad/s"
+        )
 
 
 def check_dmp(dmp: CartesianDMP) -> None:
@@ -141,13 +157,19 @@ def check_dmp(dmp: CartesianDMP) -> None:
         raise ParameterError(f"{where}: diverges (NaN or inf)")
     reach = float(np.max(np.linalg.norm(states[:, :3], axis=1)))
     if reach > MAX_REACH:
-        raise ParameterError(f"{where}: the wrist goes {reach:.3g} limb lengths from the shoulder, "
-                             f"beyond {MAX_REACH:g}")
+        raise ParameterError(
+            f"{where}: the wrist goes {reach:.3g} limb lengths from the shoulder, "
+            f"beyond {MAX_REACH:g}"
+        )
     speed = float(np.max(np.linalg.norm(states[:, 3:6], axis=1))) * length
     if speed > MAX_SPEED_M_S:
-        raise ParameterError(f"{where}: the wrist moves at up to {speed:.3g} m/s, beyond {MAX_SPEED_M_S:g} m/s")
+        raise ParameterError(
+            f"{where}: the wrist moves at up to {speed:.3g} m/s, beyond {MAX_SPEED_M_S:g} m/s"
+        )
     turn = float(np.max(np.linalg.norm(states[:, 10:13], axis=1)))
     if turn > MAX_ANGULAR_SPEED_RAD_S:
-        raise ParameterError(f"{where}: the wrist turns at up to {turn:.3g} rad/s, "
-                             f"beyond {MAX_ANGULAR_SPEED_RAD_S:g} rad/s")
+        raise ParameterError(
+            f"{where}: the wrist turns at up to {turn:.3g} rad/s, "
+            f"beyond {MAX_ANGULAR_SPEED_RAD_S:g} rad/s"
+        )
     check_motion(states[:, :3] * length, states[:, 6:10], where)

@@ -195,8 +195,9 @@ class ReferencePath:
                 raise ParameterError("reference path: phase is NaN or inf")
             return self._held(sv)
         k = min(bisect_right(self._knots, sv) - 1, self._last)
-        (s0, ih, ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz,
-         qw, qx, qy, qz, wx, wy, wz) = self._rows[k]
+        (s0, ih, ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, qw, qx, qy, qz, wx, wy, wz) = (
+            self._rows[k]
+        )
         d = sv - s0
         u = d * ih
         px = ax + u * (bx + u * (cx + u * dx))
@@ -211,14 +212,23 @@ class ReferencePath:
         ew = math.cos(th)
         sc = math.sin(th) / th if th > 1e-12 else 1.0
         ex, ey, ez = sc * rx, sc * ry, sc * rz
-        out = np.array((
-            px, py, pz, vx, vy, vz,
-            ew * qw - ex * qx - ey * qy - ez * qz,
-            ew * qx + ex * qw + ey * qz - ez * qy,
-            ew * qy - ex * qz + ey * qw + ez * qx,
-            ew * qz + ex * qy - ey * qx + ez * qw,
-            wx, wy, wz,
-        ))
+        out = np.array(
+            (
+                px,
+                py,
+                pz,
+                vx,
+                vy,
+                vz,
+                ew * qw - ex * qx - ey * qy - ez * qz,
+                ew * qx + ex * qw + ey * qz - ez * qy,
+                ew * qy - ex * qz + ey * qw + ez * qx,
+                ew * qz + ex * qy - ey * qx + ez * qw,
+                wx,
+                wy,
+                wz,
+            )
+        )
         return PathSample(sv, out[0:3], out[3:6], out[6:10], out[10:13])
 
     def sample_many(self, phases: ArrayLike) -> PathSamples:

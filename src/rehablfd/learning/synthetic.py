@@ -39,7 +39,11 @@ def _profile(n: int, out_and_back: bool) -> Array:
     u = np.linspace(0.0, 1.0, n)
     if not out_and_back:
         return minimum_jerk(u)
-    return np.where(u <= 0.5, minimum_jerk(np.minimum(2.0 * u, 1.0)), minimum_jerk(np.maximum(2.0 - 2.0 * u, 0.0)))
+    return np.where(
+        u <= 0.5,
+        minimum_jerk(np.minimum(2.0 * u, 1.0)),
+        minimum_jerk(np.maximum(2.0 - 2.0 * u, 0.0)),
+    )
 
 
 def _axis_rotation(axis: Array, angles: Array) -> Array:
@@ -69,7 +73,9 @@ def demonstration(
     noise_m : standard deviation of white position noise [m] (needs ``rng``).
     """
     if exercise not in EXERCISES:
-        raise ParameterError(f"unknown exercise '{exercise}', expected one of {', '.join(EXERCISES)}")
+        raise ParameterError(
+            f"unknown exercise '{exercise}', expected one of {', '.join(EXERCISES)}"
+        )
     if noise_m > 0.0 and rng is None:
         raise ParameterError("noise_m > 0 needs a random generator (rng)")
     upper = UPPER_ARM_FRACTION * limb_length
@@ -91,7 +97,9 @@ def demonstration(
         positions = quat.rotate(joint, np.tile(-ez * limb_length, (n_samples, 1)))
     else:
         flex = quat.from_rotvec(ex * (math.pi / 2))  # elbow at 90°, forearm forward
-        joint = quat.multiply(_axis_rotation(-ez, -math.radians(30.0) + angle), np.tile(flex, (n_samples, 1)))
+        joint = quat.multiply(
+            _axis_rotation(-ez, -math.radians(30.0) + angle), np.tile(flex, (n_samples, 1))
+        )
         elbow = np.array([0.0, 0.0, -upper])
         positions = elbow + quat.rotate(joint, np.tile(-ez * fore, (n_samples, 1)))
     forearm = quat.rotate(joint, np.tile(-ez, (n_samples, 1)))

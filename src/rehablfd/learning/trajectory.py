@@ -85,7 +85,9 @@ class Trajectory:
         for name, arr in (("times", t), ("positions", p), ("quaternions", q)):
             if not np.all(np.isfinite(arr)):
                 bad = int(np.argwhere(~np.isfinite(arr.reshape(n, -1)))[0, 0])
-                raise ParameterError(f"trajectory {name}: NaN or inf at sample {bad} (counting from 0)")
+                raise ParameterError(
+                    f"trajectory {name}: NaN or inf at sample {bad} (counting from 0)"
+                )
         steps = np.diff(t)
         if np.any(steps <= 0.0):
             bad = int(np.argmax(steps <= 0.0)) + 1
@@ -113,7 +115,9 @@ class Trajectory:
         return float(np.sum(np.linalg.norm(np.diff(self.positions, axis=0), axis=1)))
 
     @classmethod
-    def from_arrays(cls, times: ArrayLike, positions: ArrayLike, quaternions: ArrayLike) -> Trajectory:
+    def from_arrays(
+        cls, times: ArrayLike, positions: ArrayLike, quaternions: ArrayLike
+    ) -> Trajectory:
         """Build (and validate) a trajectory from array-likes."""
         return cls(np.asarray(times), np.asarray(positions), np.asarray(quaternions))
 
@@ -144,11 +148,16 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
     except OSError as exc:
         raise InputFileError(f"{path}: cannot read trajectory file ({exc.strerror})") from exc
     except UnicodeDecodeError as exc:
-        raise InputFileError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected a "
-                             f"trajectory CSV with header {','.join(COLUMNS)}") from None
+        raise InputFileError(
+            f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected a "
+            f"trajectory CSV with header {','.join(COLUMNS)}"
+        ) from None
     # (file line number, 1-based; fields) of every non-empty, non-comment line
-    rows = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1)
-            if r and not r[0].lstrip().startswith("#")]
+    rows = [
+        (n, r)
+        for n, r in enumerate(csv.reader(text.splitlines()), start=1)
+        if r and not r[0].lstrip().startswith("#")
+    ]
     if not rows:
         raise InputFileError(f"{path}: empty trajectory file (expected header {','.join(COLUMNS)})")
     cols = _parse_header(rows[0][1], path)
@@ -170,7 +179,9 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
 def write_trajectory_csv(path: str | Path, traj: Trajectory) -> None:
     """Write ``traj`` as a trajectory CSV (header ``t,x,y,z,qw,qx,qy,qz``, full precision)."""
     if not isinstance(traj, Trajectory):
-        raise ParameterError(f"write_trajectory_csv: expected a Trajectory, got {type(traj).__name__}")
+        raise ParameterError(
+            f"write_trajectory_csv: expected a Trajectory, got {type(traj).__name__}"
+        )
     path = Path(path)
     data = np.column_stack((traj.times, traj.positions, traj.quaternions))
     try:

@@ -71,12 +71,24 @@ class ArmAngles:
         return {name: getattr(self, name) for name in ANGLE_NAMES}
 
 
-ANGLE_NAMES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation", "elbow_flexion",
-                                "forward_flexion", "abduction", "horizontal_adduction")
+ANGLE_NAMES: tuple[str, ...] = (
+    "plane_of_elevation",
+    "elevation",
+    "axial_rotation",
+    "elbow_flexion",
+    "forward_flexion",
+    "abduction",
+    "horizontal_adduction",
+)
 #: the angles reported beside the Euler chain's (perception, the synthetic ground truth): the elbow
 #: flexion and the frontal abduction are the same numbers as the chain's, under its names
-CHART_ANGLES: tuple[str, ...] = ("plane_of_elevation", "elevation", "axial_rotation", "forward_flexion",
-                                 "horizontal_adduction")
+CHART_ANGLES: tuple[str, ...] = (
+    "plane_of_elevation",
+    "elevation",
+    "axial_rotation",
+    "forward_flexion",
+    "horizontal_adduction",
+)
 
 
 def _unit(v: Array) -> Array:
@@ -96,7 +108,11 @@ def swing_reference(u: Array) -> Array:
     v = np.broadcast_to(_FORWARD, u.shape)
     den = 1.0 + c
     safe = den > 1e-9
-    r = v * c[:, None] + np.cross(k, v) + k * (np.sum(k * v, axis=1) / np.where(safe, den, 1.0))[:, None]
+    r = (
+        v * c[:, None]
+        + np.cross(k, v)
+        + k * (np.sum(k * v, axis=1) / np.where(safe, den, 1.0))[:, None]
+    )
     r[~safe] = np.nan
     return r
 
@@ -107,7 +123,9 @@ def arm_angles(upper_arm_dirs: Array, forearm_dirs: Array) -> ArmAngles:
     u = _unit(np.atleast_2d(np.asarray(upper_arm_dirs, dtype=float)))
     f = _unit(np.atleast_2d(np.asarray(forearm_dirs, dtype=float)))
     if u.shape != f.shape or u.shape[-1] != 3:
-        raise ValueError(f"expected two (n, 3) arrays of the same shape, got {u.shape} and {f.shape}")
+        raise ValueError(
+            f"expected two (n, 3) arrays of the same shape, got {u.shape} and {f.shape}"
+        )
     elevation = np.degrees(np.arccos(np.clip(-u[:, 2], -1.0, 1.0)))
     plane = np.degrees(np.arctan2(u[:, 1], u[:, 0]))
     plane = np.where(elevation >= MIN_ELEVATION_FOR_PLANE_DEG, plane, np.nan)
@@ -115,16 +133,33 @@ def arm_angles(upper_arm_dirs: Array, forearm_dirs: Array) -> ArmAngles:
     r = swing_reference(u)
     fn = _unit(f - np.sum(f * u, axis=1, keepdims=True) * u)
     psi = np.degrees(np.arctan2(np.sum(fn * np.cross(u, r), axis=1), np.sum(fn * r, axis=1)))
-    psi = np.where((elbow >= MIN_FLEXION_FOR_ROTATION_DEG) & (elevation <= MAX_ELEVATION_FOR_ROTATION_DEG), psi, np.nan)
+    psi = np.where(
+        (elbow >= MIN_FLEXION_FOR_ROTATION_DEG) & (elevation <= MAX_ELEVATION_FOR_ROTATION_DEG),
+        psi,
+        np.nan,
+    )
     lim = np.sin(np.radians(MIN_PROJECTION_DEG))
-    flexion = np.where(np.hypot(u[:, 1], u[:, 2]) >= lim, np.degrees(np.arctan2(u[:, 1], -u[:, 2])), np.nan)
-    abduction = np.where(np.hypot(u[:, 0], u[:, 2]) >= lim, np.degrees(np.arctan2(u[:, 0], -u[:, 2])), np.nan)
+    flexion = np.where(
+        np.hypot(u[:, 1], u[:, 2]) >= lim, np.degrees(np.arctan2(u[:, 1], -u[:, 2])), np.nan
+    )
+    abduction = np.where(
+        np.hypot(u[:, 0], u[:, 2]) >= lim, np.degrees(np.arctan2(u[:, 0], -u[:, 2])), np.nan
+    )
     horizontal = np.where(np.abs(elevation - 90.0) <= HORIZONTAL_BAND_DEG, plane, np.nan)
-    return ArmAngles(plane_of_elevation=plane, elevation=elevation, axial_rotation=psi, elbow_flexion=elbow,
-                     forward_flexion=flexion, abduction=abduction, horizontal_adduction=horizontal)
+    return ArmAngles(
+        plane_of_elevation=plane,
+        elevation=elevation,
+        axial_rotation=psi,
+        elbow_flexion=elbow,
+        forward_flexion=flexion,
+        abduction=abduction,
+        horizontal_adduction=horizontal,
+    )
 
 
-def arm_angles_from_joints(shoulder: Array, elbow: Array, wrist: Array, arm: str = "right") -> ArmAngles:
+def arm_angles_from_joints(
+    shoulder: Array, elbow: Array, wrist: Array, arm: str = "right"
+) -> ArmAngles:
     """:func:`arm_angles` of joint centres (n, 3) [m] in the body frame; ``arm`` 'right' or 'left'
     (a left arm is mirrored x -> -x so both read alike)."""
     mirror = np.array([-1.0, 1.0, 1.0]) if arm == "left" else np.ones(3)
@@ -164,7 +199,9 @@ def humerus_rotation(plane_deg: float, elevation_deg: float, axial_rotation_deg:
     return twist @ swing
 
 
-def arm_axes(r_humerus: Array, elbow_flexion_rad: float, pronation_rad: float) -> tuple[Array, Array, Array]:
+def arm_axes(
+    r_humerus: Array, elbow_flexion_rad: float, pronation_rad: float
+) -> tuple[Array, Array, Array]:
     """The upper arm ``u``, forearm ``f`` and thumb-side ``n`` unit directions (3,) of an arm whose
     humerus has turned by ``r_humerus`` (3, 3) from hanging.
 
@@ -177,5 +214,9 @@ def arm_axes(r_humerus: Array, elbow_flexion_rad: float, pronation_rad: float) -
     f = r_humerus @ np.array([0.0, np.sin(e), -np.cos(e)])
     n0 = r_humerus @ np.array([0.0, np.cos(e), np.sin(e)])
     k = -f
-    n = n0 * np.cos(pronation_rad) + np.cross(k, n0) * np.sin(pronation_rad) + k * (k @ n0) * (1.0 - np.cos(pronation_rad))
+    n = (
+        n0 * np.cos(pronation_rad)
+        + np.cross(k, n0) * np.sin(pronation_rad)
+        + k * (k @ n0) * (1.0 - np.cos(pronation_rad))
+    )
     return u, f, n

@@ -61,10 +61,17 @@ class PatientArm:
         for name in ("upper_arm_m", "forearm_m"):
             v = getattr(self, name)
             if not (np.isfinite(v) and 0.1 <= v <= 0.6):
-                raise RehabError(f"patient {name.removesuffix('_m').replace('_', ' ')}: expected 0.1-0.6 m, got {v!r}")
+                raise RehabError(
+                    f"patient {name.removesuffix('_m').replace('_', ' ')}: expected 0.1-0.6 m, got {v!r}"
+                )
         if self.arm not in ("right", "left"):
             raise RehabError(f"patient arm must be 'right' or 'left', got {self.arm!r}")
-        for name in ("reach_margin_m", "max_overreach_m", "segment_tolerance_m", "rom_tolerance_deg"):
+        for name in (
+            "reach_margin_m",
+            "max_overreach_m",
+            "segment_tolerance_m",
+            "rom_tolerance_deg",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.0):
                 raise RehabError(f"{name}: expected a finite value >= 0, got {v!r}")
@@ -112,29 +119,60 @@ def assess(phases: Array, positions: Array, quaternions: Array, patient: Patient
     far = np.flatnonzero(reach > limit + 1e-9)
     if far.size:
         i = int(far[0])
-        problems.append((i, (f"the wrist is {100 * reach[i]:.1f} % of the patient's reach "
-                            f"({patient.limb_length_m:.3f} m) from the shoulder at {100 * prog[i]:.0f} % of the path, "
-                            f"beyond {100 * limit:.1f} % by {100 * (reach[i] - limit) * patient.limb_length_m:.1f} cm")))
+        problems.append(
+            (
+                i,
+                (
+                    f"the wrist is {100 * reach[i]:.1f} % of the patient's reach "
+                    f"({patient.limb_length_m:.3f} m) from the shoulder at {100 * prog[i]:.0f} % of the path, "
+                    f"beyond {100 * limit:.1f} % by {100 * (reach[i] - limit) * patient.limb_length_m:.1f} cm"
+                ),
+            )
+        )
     off = np.flatnonzero(np.abs(seg) > patient.segment_tolerance_m)
     if off.size:
         i = int(off[0])
-        problems.append((i, (f"at {100 * prog[i]:.0f} % of the path the wrist's pose puts the elbow "
-                            f"{100 * abs(seg[i]):.1f} cm {'beyond' if seg[i] > 0 else 'short of'} the patient's "
-                            f"{100 * patient.upper_arm_m:.1f} cm upper arm (tolerance "
-                            f"{100 * patient.segment_tolerance_m:.1f} cm)")))
+        problems.append(
+            (
+                i,
+                (
+                    f"at {100 * prog[i]:.0f} % of the path the wrist's pose puts the elbow "
+                    f"{100 * abs(seg[i]):.1f} cm {'beyond' if seg[i] > 0 else 'short of'} the patient's "
+                    f"{100 * patient.upper_arm_m:.1f} cm upper arm (tolerance "
+                    f"{100 * patient.segment_tolerance_m:.1f} cm)"
+                ),
+            )
+        )
     rom = rom_violations(ang, patient.rom, patient.rom_tolerance_deg)
     if rom:
         v = rom[0]
-        where = "" if v.limit != "elevation" else (
-            f" in the plane of elevation {ang.plane_of_elevation[v.index]:.0f}°")
-        problems.append((v.index, (f"at {100 * prog[v.index]:.0f} % of the path the arm needs {v.value_deg:.1f}° of "
-                                  f"{v.limit}{where}, beyond the patient's {v.limit_deg:.0f}° by {v.excess_deg:.1f}°")))
+        where = (
+            ""
+            if v.limit != "elevation"
+            else (f" in the plane of elevation {ang.plane_of_elevation[v.index]:.0f}°")
+        )
+        problems.append(
+            (
+                v.index,
+                (
+                    f"at {100 * prog[v.index]:.0f} % of the path the arm needs {v.value_deg:.1f}° of "
+                    f"{v.limit}{where}, beyond the patient's {v.limit_deg:.0f}° by {v.excess_deg:.1f}°"
+                ),
+            )
+        )
     problems.sort(key=lambda t: t[0])
-    return Feasibility(progress=prog, reach_ratio=reach, segment_error_m=seg, angles=ang,
-                       problems=tuple(msg for _, msg in problems))
+    return Feasibility(
+        progress=prog,
+        reach_ratio=reach,
+        segment_error_m=seg,
+        angles=ang,
+        problems=tuple(msg for _, msg in problems),
+    )
 
 
-def check_path(phases: Array, positions: Array, quaternions: Array, patient: PatientArm) -> Feasibility:
+def check_path(
+    phases: Array, positions: Array, quaternions: Array, patient: PatientArm
+) -> Feasibility:
     """:func:`assess`, raising :class:`InfeasiblePathError` with the first problem on the path."""
     f = assess(phases, positions, quaternions, patient)
     if f.problems:
@@ -149,13 +187,21 @@ def check_path(phases: Array, positions: Array, quaternions: Array, patient: Pat
 UPPER_ARM_FRACTION = 0.186 / (0.186 + 0.146)
 
 
-def patient_arm(limb_length_m: float, arm: str = "right", rom: RangeOfMotion | None = None,
-                upper_arm_m: float | None = None) -> PatientArm:
+def patient_arm(
+    limb_length_m: float,
+    arm: str = "right",
+    rom: RangeOfMotion | None = None,
+    upper_arm_m: float | None = None,
+) -> PatientArm:
     """A :class:`PatientArm` of ``limb_length_m`` [m], split by :data:`UPPER_ARM_FRACTION` unless
     ``upper_arm_m`` is known."""
     upper = UPPER_ARM_FRACTION * limb_length_m if upper_arm_m is None else float(upper_arm_m)
-    return PatientArm(upper_arm_m=upper, forearm_m=limb_length_m - upper, arm=arm,
-                      rom=rom if rom is not None else RangeOfMotion())
+    return PatientArm(
+        upper_arm_m=upper,
+        forearm_m=limb_length_m - upper,
+        arm=arm,
+        rom=rom if rom is not None else RangeOfMotion(),
+    )
 
 
 def check_reference(path: object, patient: PatientArm) -> Feasibility:

@@ -60,22 +60,33 @@ class RangeOfMotion:
             v = getattr(self, f.name)
             top = 90.0 if f.name == "elbow_extension_deg" else 180.0
             if not (isinstance(v, (int, float)) and np.isfinite(v) and 0.0 <= v <= top):
-                raise ParameterError(f"range of motion {f.name.removesuffix('_deg')}: expected degrees in "
-                                     f"[0, {top:g}], got {v!r}")
+                raise ParameterError(
+                    f"range of motion {f.name.removesuffix('_deg')}: expected degrees in "
+                    f"[0, {top:g}], got {v!r}"
+                )
 
     def with_limits(self, **limits_deg: float) -> RangeOfMotion:
         """A copy with some limits changed, by clinical name (``forward_flexion=90``)."""
         unknown = sorted(set(limits_deg) - set(LIMIT_NAMES))
         if unknown:
-            raise ParameterError(f"unknown range-of-motion limit {', '.join(unknown)}; expected one of "
-                                 f"{', '.join(sorted(LIMIT_NAMES))}")
+            raise ParameterError(
+                f"unknown range-of-motion limit {', '.join(unknown)}; expected one of "
+                f"{', '.join(sorted(LIMIT_NAMES))}"
+            )
         return replace(self, **{f"{k}_deg": float(v) for k, v in limits_deg.items()})
 
     def elevation_limit(self, plane_deg: Array) -> Array:
         """The largest elevation [deg] allowed in each plane of elevation [deg] (NaN in, 180 out)."""
         knots = np.array([-180.0, -90.0, 0.0, 90.0, 180.0])
-        limits = np.array([self.cross_body_deg, self.extension_deg, self.abduction_deg, self.forward_flexion_deg,
-                           self.cross_body_deg])
+        limits = np.array(
+            [
+                self.cross_body_deg,
+                self.extension_deg,
+                self.abduction_deg,
+                self.forward_flexion_deg,
+                self.cross_body_deg,
+            ]
+        )
         p = np.asarray(plane_deg, dtype=float)
         return np.where(np.isfinite(p), np.interp(np.nan_to_num(p), knots, limits), 180.0)
 
@@ -98,21 +109,41 @@ class RomViolation:
         return abs(self.value_deg) - self.limit_deg
 
 
-def rom_violations(angles: ArmAngles, rom: RangeOfMotion, tolerance_deg: float = 0.0) -> list[RomViolation]:
+def rom_violations(
+    angles: ArmAngles, rom: RangeOfMotion, tolerance_deg: float = 0.0
+) -> list[RomViolation]:
     """Every (sample, limit) whose angle lies beyond ``rom`` by more than ``tolerance_deg``, the
     samples in order; undefined angles (NaN) are not judged."""
     out: list[RomViolation] = []
     lim = rom.elevation_limit(angles.plane_of_elevation)
     checks: list[tuple[str, Array, Array]] = [
         ("elevation", angles.elevation, lim),
-        ("elbow flexion", angles.elbow_flexion, np.full_like(angles.elevation, rom.elbow_flexion_deg)),
+        (
+            "elbow flexion",
+            angles.elbow_flexion,
+            np.full_like(angles.elevation, rom.elbow_flexion_deg),
+        ),
     ]
     near_horizontal = np.abs(angles.elevation - 90.0) <= HORIZONTAL_CHECK_BAND_DEG
     horizontal = np.where(near_horizontal, angles.plane_of_elevation, np.nan)
-    checks.append(("horizontal adduction", horizontal, np.full_like(lim, rom.horizontal_adduction_deg)))
+    checks.append(
+        ("horizontal adduction", horizontal, np.full_like(lim, rom.horizontal_adduction_deg))
+    )
     psi = angles.axial_rotation
-    checks.append(("external rotation", np.where(psi > 0, psi, np.nan), np.full_like(lim, rom.external_rotation_deg)))
-    checks.append(("internal rotation", np.where(psi < 0, -psi, np.nan), np.full_like(lim, rom.internal_rotation_deg)))
+    checks.append(
+        (
+            "external rotation",
+            np.where(psi > 0, psi, np.nan),
+            np.full_like(lim, rom.external_rotation_deg),
+        )
+    )
+    checks.append(
+        (
+            "internal rotation",
+            np.where(psi < 0, -psi, np.nan),
+            np.full_like(lim, rom.internal_rotation_deg),
+        )
+    )
     for name, value, limit in checks:
         bad = np.flatnonzero(np.isfinite(value) & (value > limit + tolerance_deg))
         out += [RomViolation(int(i), name, float(value[i]), float(limit[i])) for i in bad]

@@ -97,15 +97,21 @@ class SegmentBand:
     def __post_init__(self) -> None:
         f0, f1 = self.fraction_range
         if not (0.0 <= f0 < f1 <= 1.0):
-            raise ParameterError(f"SegmentBand.fraction_range must satisfy 0 <= start < end <= 1, got {self.fraction_range}")
+            raise ParameterError(
+                f"SegmentBand.fraction_range must satisfy 0 <= start < end <= 1, got {self.fraction_range}"
+            )
         for name in ("width_radii", "depth_tol_m", "cluster_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"SegmentBand.{name} must be finite and > 0, got {v!r}")
         if not (math.isfinite(self.pixel_margin_px) and self.pixel_margin_px >= 0):
-            raise ParameterError(f"SegmentBand.pixel_margin_px must be finite and >= 0, got {self.pixel_margin_px!r}")
+            raise ParameterError(
+                f"SegmentBand.pixel_margin_px must be finite and >= 0, got {self.pixel_margin_px!r}"
+            )
         if self.max_points < 1 or self.line_bins < 2 or self.cluster_min < 1:
-            raise ParameterError(f"SegmentBand: max_points >= 1, line_bins >= 2, cluster_min >= 1 needed, got {self}")
+            raise ParameterError(
+                f"SegmentBand: max_points >= 1, line_bins >= 2, cluster_min >= 1 needed, got {self}"
+            )
 
 
 @dataclass(frozen=True)
@@ -143,8 +149,11 @@ def point_segment_distance(p: Array, a: Array, b: Array) -> Array:
     ab = b - a
     den = np.sum(ab * ab, axis=-1)
     ok = den > 1e-12
-    lam = np.where(ok, np.clip(np.sum((p - a) * ab, axis=-1) / np.where(ok, den, 1.0), 0.0, 1.0),
-                   np.where(np.isfinite(den), 0.0, np.nan))
+    lam = np.where(
+        ok,
+        np.clip(np.sum((p - a) * ab, axis=-1) / np.where(ok, den, 1.0), 0.0, 1.0),
+        np.where(np.isfinite(den), 0.0, np.nan),
+    )
     return np.linalg.norm(p - (a + lam[..., None] * ab), axis=-1)
 
 
@@ -158,7 +167,7 @@ def _front_cluster(values: Array, cluster_m: float, min_count: int) -> float:
     if dense.size == 0:
         return float("nan")
     i = int(dense[0])
-    return float(np.median(v[i:ends[i]]))
+    return float(np.median(v[i : ends[i]]))
 
 
 def _surface_line(lam: Array, z: Array, params: SegmentBand) -> tuple[float, float] | None:
@@ -186,8 +195,14 @@ def _surface_line(lam: Array, z: Array, params: SegmentBand) -> tuple[float, flo
     return icpt, icpt + slope
 
 
-def _band_pixels(depth: NDArray[np.floating], a: Array, b: Array, half_px: float, params: SegmentBand,
-                 samples: int | None = None) -> tuple[Array, Array, Array, Array] | None:
+def _band_pixels(
+    depth: NDArray[np.floating],
+    a: Array,
+    b: Array,
+    half_px: float,
+    params: SegmentBand,
+    samples: int | None = None,
+) -> tuple[Array, Array, Array, Array] | None:
     """(pixels (n, 2), depths (n,), fractions (n,), distances to the segment (n,) [px]) of the
     pixels with depth within ``half_px`` of the 2-D segment ``a -> b``, in its fraction range.
 
@@ -268,11 +283,15 @@ def segment_points(
     """
     depth = np.asarray(depth_m)
     if depth.ndim != 2:
-        raise ParameterError(f"segment_points: depth must be an (H, W) image, got shape {depth.shape}")
+        raise ParameterError(
+            f"segment_points: depth must be an (H, W) image, got shape {depth.shape}"
+        )
     a = np.asarray(uv_a, dtype=float).reshape(-1)
     b = np.asarray(uv_b, dtype=float).reshape(-1)
     if a.shape != (2,) or b.shape != (2,):
-        raise ParameterError(f"segment_points: joint pixels must be (2,), got {a.shape} and {b.shape}")
+        raise ParameterError(
+            f"segment_points: joint pixels must be (2,), got {a.shape} and {b.shape}"
+        )
     if not (math.isfinite(radius_m) and radius_m > 0):
         raise ParameterError(f"segment_points: radius must be finite and > 0 m, got {radius_m!r}")
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
@@ -289,18 +308,33 @@ def segment_points(
         if line is None:
             return _empty("too little depth along the segment's centre line")
     z_near = max(min(line), params.min_depth_m)
-    band = _band_pixels(depth, a, b, params.width_radii * radius_m * f / z_near + params.pixel_margin_px, params,
-                        samples=3 * params.max_points)
+    band = _band_pixels(
+        depth,
+        a,
+        b,
+        params.width_radii * radius_m * f / z_near + params.pixel_margin_px,
+        params,
+        samples=3 * params.max_points,
+    )
     if band is None:
         return _empty("no depth in the band around the segment")
     pix, z, lam, dist = band
     z_line = line[0] + np.clip(lam, 0.0, 1.0) * (line[1] - line[0])
-    half = params.width_radii * radius_m * f / np.maximum(z_line, params.min_depth_m) + params.pixel_margin_px
-    keep = (dist <= half) & (z >= z_line - params.depth_tol_m) & (z <= z_line + radius_m + params.depth_tol_m)
+    half = (
+        params.width_radii * radius_m * f / np.maximum(z_line, params.min_depth_m)
+        + params.pixel_margin_px
+    )
+    keep = (
+        (dist <= half)
+        & (z >= z_line - params.depth_tol_m)
+        & (z <= z_line + radius_m + params.depth_tol_m)
+    )
     for c, d in exclude:
         c_, d_ = np.asarray(c, dtype=float).reshape(-1), np.asarray(d, dtype=float).reshape(-1)
         if c_.shape != (2,) or d_.shape != (2,):
-            raise ParameterError(f"segment_points: exclude segments must be pairs of (2,) pixels, got {c_.shape}, {d_.shape}")
+            raise ParameterError(
+                f"segment_points: exclude segments must be pairs of (2,) pixels, got {c_.shape}, {d_.shape}"
+            )
         if np.all(np.isfinite(c_)) and np.all(np.isfinite(d_)):
             keep &= dist <= point_segment_distance(pix, c_, d_)
     pix, z, lam = pix[keep], z[keep], lam[keep]
@@ -309,7 +343,13 @@ def segment_points(
     if z.size > params.max_points:
         sel = np.linspace(0, z.size - 1, params.max_points).round().astype(int)
         pix, z, lam = pix[sel], z[sel], lam[sel]
-    pts = np.column_stack(((pix[:, 0] - intrinsics.cx) / intrinsics.fx * z, (pix[:, 1] - intrinsics.cy) / intrinsics.fy * z, z))
+    pts = np.column_stack(
+        (
+            (pix[:, 0] - intrinsics.cx) / intrinsics.fx * z,
+            (pix[:, 1] - intrinsics.cy) / intrinsics.fy * z,
+            z,
+        )
+    )
     return SegmentPoints(points=pts, fraction=np.clip(lam, 0.0, 1.0), uv=pix)
 
 
@@ -349,9 +389,15 @@ class AxisFitParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"AxisFitParams.{name} must be finite and > 0, got {v!r}")
-        if self.min_points < 6 or self.max_iterations < 1 or not 0.0 < self.min_inlier_fraction <= 1.0:
-            raise ParameterError(f"AxisFitParams: min_points >= 6, max_iterations >= 1, "
-                                 f"0 < min_inlier_fraction <= 1 needed, got {self}")
+        if (
+            self.min_points < 6
+            or self.max_iterations < 1
+            or not 0.0 < self.min_inlier_fraction <= 1.0
+        ):
+            raise ParameterError(
+                f"AxisFitParams: min_points >= 6, max_iterations >= 1, "
+                f"0 < min_inlier_fraction <= 1 needed, got {self}"
+            )
 
 
 @dataclass(frozen=True)
@@ -392,13 +438,26 @@ class AxisFit:
 
 def _failed(n: int, reason: str, n_inliers: int = 0) -> AxisFit:
     nan3 = np.full(3, np.nan)
-    return AxisFit(False, reason, nan3, nan3.copy(), float("nan"), float("nan"), n, n_inliers, float("nan"), float("nan"))
+    return AxisFit(
+        False,
+        reason,
+        nan3,
+        nan3.copy(),
+        float("nan"),
+        float("nan"),
+        n,
+        n_inliers,
+        float("nan"),
+        float("nan"),
+    )
 
 
 def _normal_basis(u: Array) -> tuple[Array, Array]:
     """Two unit vectors orthonormal to the unit ``u``."""
     x, y, z = float(u[0]), float(u[1]), float(u[2])
-    e2 = np.array([0.0, z, -y]) if abs(x) < 0.9 else np.array([-z, 0.0, x])  # u x (1,0,0) or (0,1,0) x u
+    e2 = (
+        np.array([0.0, z, -y]) if abs(x) < 0.9 else np.array([-z, 0.0, x])
+    )  # u x (1,0,0) or (0,1,0) x u
     e2 /= math.sqrt(float(e2 @ e2))
     return e2, np.array([y * e2[2] - z * e2[1], z * e2[0] - x * e2[2], x * e2[1] - y * e2[0]])
 
@@ -441,17 +500,29 @@ def fit_segment_axis(
     q = np.asarray(points, dtype=float)
     if q.ndim != 2 or q.shape[1] != 3:
         raise ParameterError(f"fit_segment_axis: points must be (n, 3), got shape {q.shape}")
-    r_all = np.broadcast_to(np.asarray(radius_m, dtype=float), (q.shape[0],)) if np.ndim(radius_m) == 0 else np.asarray(radius_m, dtype=float)
+    r_all = (
+        np.broadcast_to(np.asarray(radius_m, dtype=float), (q.shape[0],))
+        if np.ndim(radius_m) == 0
+        else np.asarray(radius_m, dtype=float)
+    )
     if r_all.shape != (q.shape[0],):
-        raise ParameterError(f"fit_segment_axis: radius must be a scalar or ({q.shape[0]},), got shape {r_all.shape}")
+        raise ParameterError(
+            f"fit_segment_axis: radius must be a scalar or ({q.shape[0]},), got shape {r_all.shape}"
+        )
     if np.any(~np.isfinite(r_all)) or np.any(r_all <= 0):
         raise ParameterError("fit_segment_axis: radii must be finite and > 0 m")
     eye = np.asarray(viewpoint, dtype=float).reshape(-1)
     if eye.shape != (3,) or not np.all(np.isfinite(eye)):
-        raise ParameterError(f"fit_segment_axis: viewpoint must be a finite (3,) point, got {viewpoint!r}")
+        raise ParameterError(
+            f"fit_segment_axis: viewpoint must be a finite (3,) point, got {viewpoint!r}"
+        )
     d0 = None if direction0 is None else np.asarray(direction0, dtype=float).reshape(-1)
-    if d0 is not None and (d0.shape != (3,) or not np.all(np.isfinite(d0)) or np.linalg.norm(d0) < 1e-12):
-        raise ParameterError(f"fit_segment_axis: direction0 must be a finite non-zero (3,) vector, got {direction0!r}")
+    if d0 is not None and (
+        d0.shape != (3,) or not np.all(np.isfinite(d0)) or np.linalg.norm(d0) < 1e-12
+    ):
+        raise ParameterError(
+            f"fit_segment_axis: direction0 must be a finite non-zero (3,) vector, got {direction0!r}"
+        )
     finite = np.all(np.isfinite(q), axis=1)
     q, r = q[finite], np.array(r_all[finite], dtype=float)
     n = len(q)
@@ -460,7 +531,9 @@ def fit_segment_axis(
     c = q.mean(axis=0)
     _, sv, vt = np.linalg.svd(q - c, full_matrices=False)
     if sv[1] / math.sqrt(n) < params.min_spread_m:
-        return _failed(n, f"the points lie on a line (spread across it {1000 * sv[1] / math.sqrt(n):.1f} mm)")
+        return _failed(
+            n, f"the points lie on a line (spread across it {1000 * sv[1] / math.sqrt(n):.1f} mm)"
+        )
     u = vt[0].copy() if d0 is None else d0 / np.linalg.norm(d0)
     away = c - eye
     away -= (away @ u) * u
@@ -507,7 +580,11 @@ def fit_segment_axis(
     inl = np.abs(e) <= params.inlier_m
     n_in = int(inl.sum())
     if n_in < max(params.min_points, params.min_inlier_fraction * n):
-        return _failed(n, f"too few points on the fitted surface ({n_in} of {n} within {1000 * params.inlier_m:.0f} mm)", n_in)
+        return _failed(
+            n,
+            f"too few points on the fitted surface ({n_in} of {n} within {1000 * params.inlier_m:.0f} mm)",
+            n_in,
+        )
     # the visible half faces the camera: the points lie between the axis and the viewpoint
     to_eye = eye - p
     if float(np.mean(nrm[inl] @ to_eye)) <= 0.0:
@@ -515,8 +592,12 @@ def fit_segment_axis(
     lo, hi = np.percentile(along[inl], [5.0, 95.0])
     length = float(hi - lo)
     if length < params.min_length_m:
-        return _failed(n, f"the points span only {100 * length:.1f} cm along the axis (< {100 * params.min_length_m:.1f} cm): "
-                          "its direction is ill-conditioned", n_in)
+        return _failed(
+            n,
+            f"the points span only {100 * length:.1f} cm along the axis (< {100 * params.min_length_m:.1f} cm): "
+            "its direction is ill-conditioned",
+            n_in,
+        )
     # re-centre p at the inliers' axial centroid; orient u
     p = p + float(np.mean(along[inl])) * u
     if float(u @ (vt[0] if d0 is None else d0)) < 0:
@@ -614,15 +695,20 @@ def arm_points(
     out = np.full((2, p.band.max_points, 4), np.nan, dtype=np.float32)
     ex_fore: list[tuple[ArrayLike, ArrayLike]] = [(s, e)]
     segments: tuple[tuple[Array, Array, float, list[tuple[ArrayLike, ArrayLike]]], ...] = (
-        (s, e, p.upper_arm_radius_m, ex_upper), (e, w, p.forearm_radius_m, ex_fore))
+        (s, e, p.upper_arm_radius_m, ex_upper),
+        (e, w, p.forearm_radius_m, ex_fore),
+    )
     for i, (a, b, r, ex) in enumerate(segments):
         sp = segment_points(depth_m, intrinsics, a, b, r, exclude=ex, params=p.band)
-        out[i, :sp.n, :3], out[i, :sp.n, 3] = sp.points, sp.fraction
+        out[i, : sp.n, :3], out[i, : sp.n, 3] = sp.points, sp.fraction
     return out
 
 
-def fit_arm_points(points: ArrayLike, guess: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
-                   params: ArmFitParams = ArmFitParams()) -> tuple[AxisFit, AxisFit]:
+def fit_arm_points(
+    points: ArrayLike,
+    guess: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
+    params: ArmFitParams = ArmFitParams(),
+) -> tuple[AxisFit, AxisFit]:
     """(upper-arm axis, forearm axis) from :func:`arm_points`' (2, P, 4) array, by
     :func:`fit_segment_axis` (the forearm as a truncated cone). ``guess``: the lifted (shoulder,
     elbow, wrist) [m], camera frame, whose bones give the fits' first directions and the axes'
@@ -644,8 +730,11 @@ def fit_arm_points(points: ArrayLike, guess: tuple[ArrayLike, ArrayLike, ArrayLi
         if len(seg) == 0:
             fits.append(_failed(0, f"no {name} points"))
             continue
-        r = (np.full(len(seg), p.upper_arm_radius_m) if i == 0
-             else taper(seg[:, 3], p.forearm_radius_m, p.wrist_radius_m))
+        r = (
+            np.full(len(seg), p.upper_arm_radius_m)
+            if i == 0
+            else taper(seg[:, 3], p.forearm_radius_m, p.wrist_radius_m)
+        )
         fits.append(fit_segment_axis(seg[:, :3], r, direction0=dirs[i], params=p.fit))
     return fits[0], fits[1]
 
@@ -662,8 +751,11 @@ def fit_arm_axes(
 ) -> tuple[AxisFit, AxisFit]:
     """(upper-arm axis, forearm axis) of one frame from the joints' pixels [px] and the depth
     image: :func:`arm_points` then :func:`fit_arm_points`."""
-    return fit_arm_points(arm_points(depth_m, intrinsics, uv_shoulder, uv_elbow, uv_wrist, uv_hip, params),
-                          guess, params)
+    return fit_arm_points(
+        arm_points(depth_m, intrinsics, uv_shoulder, uv_elbow, uv_wrist, uv_hip, params),
+        guess,
+        params,
+    )
 
 
 def pack_axes(fits: Sequence[AxisFit]) -> Array:

@@ -37,7 +37,10 @@ def check_arm(arm: str) -> str:
 
 
 def body_rotations(
-    left_shoulder: Array, right_shoulder: Array, right_hip: Array, frames: NDArray[np.int64] | None = None
+    left_shoulder: Array,
+    right_shoulder: Array,
+    right_hip: Array,
+    frames: NDArray[np.int64] | None = None,
 ) -> Array:
     """``R_camera_body`` (n, 3, 3) from camera-frame points (n, 3) [m], one per frame.
 
@@ -46,11 +49,19 @@ def body_rotations(
     RehabError
         The shoulders coincide or the hip lies on the shoulder line in some frames (named).
     """
-    ls, rs, rh = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (left_shoulder, right_shoulder, right_hip))
+    ls, rs, rh = (
+        np.atleast_2d(np.asarray(a, dtype=float))
+        for a in (left_shoulder, right_shoulder, right_hip)
+    )
     x = rs - ls
     nx = np.linalg.norm(x, axis=1)
     up = rs - rh
-    z = up - np.sum(up * (x / np.maximum(nx, 1e-12)[:, None]), axis=1)[:, None] * x / np.maximum(nx, 1e-12)[:, None]
+    z = (
+        up
+        - np.sum(up * (x / np.maximum(nx, 1e-12)[:, None]), axis=1)[:, None]
+        * x
+        / np.maximum(nx, 1e-12)[:, None]
+    )
     nz = np.linalg.norm(z, axis=1)
     bad = ~((nx > MIN_SEGMENT_M) & (nz > MIN_SEGMENT_M))
     if np.any(bad):
@@ -83,13 +94,17 @@ def body_frames(
     """
     check_arm(arm)
     if mode not in BODY_FRAME_MODES:
-        raise ParameterError(f"body_frame must be one of {', '.join(BODY_FRAME_MODES)}, got {mode!r}")
+        raise ParameterError(
+            f"body_frame must be one of {', '.join(BODY_FRAME_MODES)}, got {mode!r}"
+        )
     ls = np.atleast_2d(np.asarray(left_shoulder, dtype=float))
     rs = np.atleast_2d(np.asarray(right_shoulder, dtype=float))
     rh = np.atleast_2d(np.asarray(right_hip, dtype=float))
     if mode == "first":
         m = max(1, min(int(first_window), len(ls)))
-        rs0 = body_rotations(ls[:m], rs[:m], rh[:m], None if frames is None else np.asarray(frames)[:m])
+        rs0 = body_rotations(
+            ls[:m], rs[:m], rh[:m], None if frames is None else np.asarray(frames)[:m]
+        )
         u, _, vt = np.linalg.svd(rs0.sum(axis=0))
         r0 = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
         rotations = np.repeat(r0[None], len(ls), axis=0)
@@ -106,7 +121,9 @@ def to_body(points_camera: Array, rotations: Array, origin: Array) -> Array:
     return np.einsum("nji,n...j->n...i", rotations, d)
 
 
-def trunk_anchored_origin(shoulder: Array, carriers: Array, rotations: Array, first_window: int = 1) -> Array:
+def trunk_anchored_origin(
+    shoulder: Array, carriers: Array, rotations: Array, first_window: int = 1
+) -> Array:
     """The exercising shoulder (n, 3) as a point fixed in the trunk [m], camera frame.
 
     The shoulder keypoint moves with the arm it carries, not only with the trunk: raising the arm
@@ -128,12 +145,14 @@ def trunk_anchored_origin(shoulder: Array, carriers: Array, rotations: Array, fi
     m = max(1, min(int(first_window), len(s)))
     usable = np.all(np.isfinite(c[:m]), axis=(0, 2))
     if not usable.any() or not np.all(np.isfinite(s[:m])):
-        raise RehabError("body frame: no trunk landmark and shoulder seen in all of the first "
-                         f"{m} frames to carry the shoulder with the trunk")
+        raise RehabError(
+            "body frame: no trunk landmark and shoulder seen in all of the first "
+            f"{m} frames to carry the shoulder with the trunk"
+        )
     c = c[:, usable]
     r0 = rotations[0]
-    rel = np.einsum("nij,jk->nik", rotations, r0.T)           # R_i R_0^T: the trunk's turn since the start
-    s0, c0 = s[:m].mean(axis=0), c[:m].mean(axis=0)            # (3,), (c, 3)
+    rel = np.einsum("nij,jk->nik", rotations, r0.T)  # R_i R_0^T: the trunk's turn since the start
+    s0, c0 = s[:m].mean(axis=0), c[:m].mean(axis=0)  # (3,), (c, 3)
     # the shoulder as each carrier sees it: c_i + R_i R_0^T (s0 - c0)
     seen = c + np.einsum("nij,cj->nci", rel, s0[None] - c0)
     return np.nanmedian(seen, axis=1)

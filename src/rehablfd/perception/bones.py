@@ -44,7 +44,9 @@ class BoneCheck:
     max_move_m: float = 0.3
 
 
-def ray_to_sphere(points: Array, parents: Array, length: float, t_ref: Array | None = None) -> Array:
+def ray_to_sphere(
+    points: Array, parents: Array, length: float, t_ref: Array | None = None
+) -> Array:
     """Points (n, 3) moved along their camera rays to distance ``length`` [m] from ``parents``.
 
     Of the two intersections, the one whose range is nearest ``t_ref`` (n,) [m] (default: the
@@ -126,8 +128,14 @@ class RaySolve:
 
 
 def solve_on_rays(
-    parents: Array, children: Array, times: Array, length: float, params: RaySolve = RaySolve(),
-    occluded: NDArray[np.bool_] | None = None, parent_sigma_m: Array | None = None, focal_px: float | None = None,
+    parents: Array,
+    children: Array,
+    times: Array,
+    length: float,
+    params: RaySolve = RaySolve(),
+    occluded: NDArray[np.bool_] | None = None,
+    parent_sigma_m: Array | None = None,
+    focal_px: float | None = None,
     axes: tuple[tuple[Array, Array], ...] = (),
 ) -> tuple[Array, NDArray[np.bool_], Array]:
     """Children (n, 3) [m] placed on their camera rays by depth reading, bone length and continuity.
@@ -182,14 +190,18 @@ def solve_on_rays(
     d = ch / t_meas[:, None]
     # the ranges searched, per frame: the parent's range +- (length + margin), on one offset grid
     rho = np.linalg.norm(c, axis=1)
-    offsets = np.arange(-(length + params.margin_m), length + params.margin_m + params.grid_m, params.grid_m)
+    offsets = np.arange(
+        -(length + params.margin_m), length + params.margin_m + params.grid_m, params.grid_m
+    )
     grid = np.maximum(rho[:, None] + offsets[None, :], 0.05)  # (m, T) ranges [m]
     dc = np.sum(d * c, axis=1)[:, None]
     cc = np.sum(c * c, axis=1)[:, None]
     dist = np.sqrt(np.maximum(cc - 2.0 * grid * dc + grid**2, 0.0))
     sig_l = np.full(len(idx), params.sigma_length_m)
     if parent_sigma_m is not None:
-        sig_l = np.hypot(sig_l, np.nan_to_num(np.asarray(parent_sigma_m, dtype=float)[idx], nan=params.margin_m))
+        sig_l = np.hypot(
+            sig_l, np.nan_to_num(np.asarray(parent_sigma_m, dtype=float)[idx], nan=params.margin_m)
+        )
     ray_sigma = params.pixel_sigma_px / focal_px if focal_px else 0.0  # [rad]
     if ray_sigma > 0:
         # the pixel's own error moves the point across its ray by ~ t * ray_sigma; that changes
@@ -216,7 +228,9 @@ def solve_on_rays(
         du, pu = np.sum(d * ua, axis=1)[:, None], np.sum(pa * ua, axis=1)[:, None]
         dp, pp = np.sum(d * pa, axis=1)[:, None], np.sum(pa * pa, axis=1)[:, None]
         d2 = np.maximum(grid**2 - 2.0 * grid * dp + pp - (grid * du - pu) ** 2, 0.0)
-        cost += np.where(has[:, None], np.minimum(d2 / params.sigma_axis_m**2, params.axis_cost_cap), 0.0)
+        cost += np.where(
+            has[:, None], np.minimum(d2 / params.sigma_axis_m**2, params.axis_cost_cap), 0.0
+        )
     dt = np.diff(np.asarray(times, dtype=float)[idx])
     diff = offsets[:, None] - offsets[None, :]
     n_states = len(offsets)
@@ -224,7 +238,9 @@ def solve_on_rays(
     back = np.zeros(cost.shape, dtype=np.int64)
     for i in range(1, len(idx)):
         sig = params.sigma_speed_m_s * max(float(dt[i - 1]), 1e-3)
-        total = acc[None, :] + ((diff + (rho[i] - rho[i - 1])) / sig) ** 2  # row: state at i, column: at i-1
+        total = (
+            acc[None, :] + ((diff + (rho[i] - rho[i - 1])) / sig) ** 2
+        )  # row: state at i, column: at i-1
         back[i] = np.argmin(total, axis=1)
         acc = total[np.arange(n_states), back[i]] + cost[i]
     path = np.empty(len(idx), dtype=np.int64)

@@ -68,9 +68,14 @@ def _inside(p: Array, quad: Array) -> NDArray[np.bool_]:
     return np.all(s >= 0.0, axis=1) | np.all(s <= 0.0, axis=1)
 
 
-def chest_points(depth_m: NDArray[np.floating], intrinsics: Intrinsics, quad_uv: Array,
-                 arms_uv: tuple[tuple[Array, Array, Array], ...], shoulder_depth_m: float,
-                 params: ChestParams = ChestParams()) -> NDArray[np.float32]:
+def chest_points(
+    depth_m: NDArray[np.floating],
+    intrinsics: Intrinsics,
+    quad_uv: Array,
+    arms_uv: tuple[tuple[Array, Array, Array], ...],
+    shoulder_depth_m: float,
+    params: ChestParams = ChestParams(),
+) -> NDArray[np.float32]:
     """The chest's depth points of one frame, camera frame (P, 3) float32, P <= ``max_points``.
 
     ``quad_uv`` (4, 2): left shoulder, right shoulder, right hip, left hip pixels; ``arms_uv``:
@@ -79,7 +84,12 @@ def chest_points(depth_m: NDArray[np.floating], intrinsics: Intrinsics, quad_uv:
     """
     q = np.asarray(quad_uv, dtype=float)
     empty = np.zeros((0, 3), dtype=np.float32)
-    if q.shape != (4, 2) or not np.all(np.isfinite(q)) or not np.isfinite(shoulder_depth_m) or shoulder_depth_m <= 0:
+    if (
+        q.shape != (4, 2)
+        or not np.all(np.isfinite(q))
+        or not np.isfinite(shoulder_depth_m)
+        or shoulder_depth_m <= 0
+    ):
         return empty
     c = q.mean(axis=0)
     q = c + (1.0 - params.shrink) * (q - c)
@@ -94,7 +104,10 @@ def chest_points(depth_m: NDArray[np.floating], intrinsics: Intrinsics, quad_uv:
     uu, vv = np.meshgrid(np.arange(u0, u1, step), np.arange(v0, v1, step))
     uv = np.column_stack((uu.ravel(), vv.ravel())).astype(float)
     keep = _inside(uv, q)
-    r_px = params.arm_radius_m * 0.5 * (intrinsics.fx + intrinsics.fy) / shoulder_depth_m + params.arm_margin_px
+    r_px = (
+        params.arm_radius_m * 0.5 * (intrinsics.fx + intrinsics.fy) / shoulder_depth_m
+        + params.arm_margin_px
+    )
     for s, e, wr in arms_uv:
         s, e, wr = (np.asarray(x, dtype=float) for x in (s, e, wr))
         if not (np.all(np.isfinite(s)) and np.all(np.isfinite(e)) and np.all(np.isfinite(wr))):
@@ -126,7 +139,11 @@ def fit_plane(points: Array, iterations: int = 4) -> tuple[Array, float]:
     least 5 mm of depth) of the plane.
     """
     p = np.asarray(points, dtype=float)
-    p = p[np.all(np.isfinite(p), axis=1) & (p[:, 2] > 0.0)] if p.ndim == 2 and p.shape[1:] == (3,) else p[:0]
+    p = (
+        p[np.all(np.isfinite(p), axis=1) & (p[:, 2] > 0.0)]
+        if p.ndim == 2 and p.shape[1:] == (3,)
+        else p[:0]
+    )
     if len(p) < 3:
         return np.full(3, np.nan), 0.0
     a = np.column_stack((p[:, 0] / p[:, 2], p[:, 1] / p[:, 2], np.ones(len(p))))

@@ -47,7 +47,10 @@ def align_depth_to_color(
     di, ci = depth_intrinsics, color_intrinsics
 
     def to_color(du: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        p = np.stack(((u + du - di.cx) / di.fx * z, (v + du - di.cy) / di.fy * z, z), axis=1) @ r.T + t
+        p = (
+            np.stack(((u + du - di.cx) / di.fx * z, (v + du - di.cy) / di.fy * z, z), axis=1) @ r.T
+            + t
+        )
         return ci.fx * p[:, 0] / p[:, 2] + ci.cx, ci.fy * p[:, 1] / p[:, 2] + ci.cy, p[:, 2]
 
     u0, v0, z0 = to_color(-0.5)
@@ -60,7 +63,15 @@ def align_depth_to_color(
     for dy in range(_MAX_SPLAT_PX):
         for dx in range(_MAX_SPLAT_PX):
             xs, ys = x0 + dx, y0 + dy
-            ok = (xs <= x1) & (ys <= y1) & (xs >= 0) & (ys >= 0) & (xs < ci.width) & (ys < ci.height) & (z0 > 0)
+            ok = (
+                (xs <= x1)
+                & (ys <= y1)
+                & (xs >= 0)
+                & (ys >= 0)
+                & (xs < ci.width)
+                & (ys < ci.height)
+                & (z0 > 0)
+            )
             np.minimum.at(out, (ys[ok], xs[ok]), z0[ok])
     out[~np.isfinite(out)] = 0.0
     return out.astype(np.float32)

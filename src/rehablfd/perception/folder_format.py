@@ -97,7 +97,9 @@ def image_truncated(path: Path) -> bool:
             tail = fh.read()
     except OSError:
         return True
-    if len(head) < len(_PNG_SIGNATURE) and (_PNG_SIGNATURE.startswith(head) or _JPEG_SOI.startswith(head)):
+    if len(head) < len(_PNG_SIGNATURE) and (
+        _PNG_SIGNATURE.startswith(head) or _JPEG_SOI.startswith(head)
+    ):
         return True  # empty, or cut inside the signature
     if head.startswith(_PNG_SIGNATURE):
         return _PNG_IEND not in tail
@@ -117,7 +119,9 @@ def read_meta(folder: Path) -> dict[str, Any]:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputFileError(f"{where}: not valid JSON ({exc})") from None
     except RecursionError:
-        raise InputFileError(f"{where}: not valid meta.json (JSON nested too deeply to read)") from None
+        raise InputFileError(
+            f"{where}: not valid meta.json (JSON nested too deeply to read)"
+        ) from None
     if not isinstance(meta, dict):
         raise InputFileError(f"{where}: expected a JSON object")
     fmt = meta.get("format")
@@ -128,11 +132,15 @@ def read_meta(folder: Path) -> dict[str, Any]:
     n = _require(meta, "frames", int, where)
     aligned = _require(meta, "depth_aligned_to_color", bool, where)
     if not (math.isfinite(fps) and FPS_RANGE[0] <= fps <= FPS_RANGE[1]):
-        raise InputFileError(f"{where}: fps {fps!r} is not a camera's frame rate "
-                             f"(expected {FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} Hz)")
+        raise InputFileError(
+            f"{where}: fps {fps!r} is not a camera's frame rate "
+            f"(expected {FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} Hz)"
+        )
     if not (math.isfinite(scale) and DEPTH_SCALE_RANGE_M[0] <= scale <= DEPTH_SCALE_RANGE_M[1]):
-        raise InputFileError(f"{where}: depth_scale_m {scale!r} is not a depth unit "
-                             f"(expected {DEPTH_SCALE_RANGE_M[0]:g}..{DEPTH_SCALE_RANGE_M[1]:g} m)")
+        raise InputFileError(
+            f"{where}: depth_scale_m {scale!r} is not a depth unit "
+            f"(expected {DEPTH_SCALE_RANGE_M[0]:g}..{DEPTH_SCALE_RANGE_M[1]:g} m)"
+        )
     if n < 1:
         raise InputFileError(f"{where}: 'frames' must be at least 1, got {n}")
     if not aligned:
@@ -141,7 +149,9 @@ def read_meta(folder: Path) -> dict[str, Any]:
             "align it first (e.g. record with rs.align) — this reader does not re-project depth"
         )
     out = dict(meta)
-    out.update(fps=fps, depth_scale_m=scale, intrinsics=_parse_intrinsics(meta.get("intrinsics"), where))
+    out.update(
+        fps=fps, depth_scale_m=scale, intrinsics=_parse_intrinsics(meta.get("intrinsics"), where)
+    )
     stamps = meta.get("timestamps")
     if stamps is not None:
         if not isinstance(stamps, list) or len(stamps) != n:
@@ -201,11 +211,15 @@ class FolderReader:
                 f"{self.folder}: meta.json announces {n} frames but " + "; ".join(problems)
             )
         found = [p for p in colors if p is not None]
-        for i, (color, depth) in enumerate(zip(found, (self.folder / "depth" / f"{i:06d}.png" for i in range(n)))):
+        for i, (color, depth) in enumerate(
+            zip(found, (self.folder / "depth" / f"{i:06d}.png" for i in range(n)))
+        ):
             for kind, path in (("colour", color), ("depth", depth)):
                 if image_truncated(path):
-                    raise InputFileError(f"{path}: frame {i}: {kind} image truncated (it does not end with "
-                                         "its format's end marker); copy or export the recording again")
+                    raise InputFileError(
+                        f"{path}: frame {i}: {kind} image truncated (it does not end with "
+                        "its format's end marker); copy or export the recording again"
+                    )
         return found
 
     def timestamp(self, index: int) -> float:
@@ -234,7 +248,9 @@ class FolderReader:
         if img.ndim == 3 and img.shape[2] == 4:
             img = img[:, :, :3]
         if img.ndim != 3 or img.shape[2] != 3:
-            raise InputFileError(f"{path}: frame {index}: colour must be 3-channel RGB, got shape {img.shape}")
+            raise InputFileError(
+                f"{path}: frame {index}: colour must be 3-channel RGB, got shape {img.shape}"
+            )
         self._check_size(path, index, img.shape[:2])
         return np.ascontiguousarray(img[:, :, ::-1])
 
@@ -330,13 +346,23 @@ def write_rgbd_folder(
     n = 0
     for expected, frame in enumerate(frames):
         if frame.index != expected:
-            raise ParameterError(f"frames must be numbered 0, 1, ...; got {frame.index} at position {expected}")
+            raise ParameterError(
+                f"frames must be numbered 0, 1, ...; got {frame.index} at position {expected}"
+            )
         if frame.color.shape != shape + (3,) or frame.color.dtype != np.uint8:
-            raise ParameterError(f"frame {expected}: colour must be uint8 {shape + (3,)}, got {frame.color.dtype} {frame.color.shape}")
+            raise ParameterError(
+                f"frame {expected}: colour must be uint8 {shape + (3,)}, got {frame.color.dtype} {frame.color.shape}"
+            )
         if frame.depth.shape != shape:
-            raise ParameterError(f"frame {expected}: depth must have shape {shape}, got {frame.depth.shape}")
-        cv2.imwrite(str(out / "color" / f"{expected:06d}.{color_format}"), frame.color[:, :, ::-1], params)
-        cv2.imwrite(str(out / "depth" / f"{expected:06d}.png"), depth_to_uint16(frame.depth, depth_scale_m))
+            raise ParameterError(
+                f"frame {expected}: depth must have shape {shape}, got {frame.depth.shape}"
+            )
+        cv2.imwrite(
+            str(out / "color" / f"{expected:06d}.{color_format}"), frame.color[:, :, ::-1], params
+        )
+        cv2.imwrite(
+            str(out / "depth" / f"{expected:06d}.png"), depth_to_uint16(frame.depth, depth_scale_m)
+        )
         n += 1
     if n == 0:
         raise ParameterError("no frames to write")
@@ -347,8 +373,12 @@ def write_rgbd_folder(
         "depth_aligned_to_color": True,
         "frames": n,
         "intrinsics": {
-            "width": intrinsics.width, "height": intrinsics.height,
-            "fx": intrinsics.fx, "fy": intrinsics.fy, "cx": intrinsics.cx, "cy": intrinsics.cy,
+            "width": intrinsics.width,
+            "height": intrinsics.height,
+            "fx": intrinsics.fx,
+            "fy": intrinsics.fy,
+            "cx": intrinsics.cx,
+            "cy": intrinsics.cy,
         },
     }
     meta.update(extra_meta or {})

@@ -36,8 +36,11 @@ class FramePairer:
             later = next((i for i, (td, _) in enumerate(self.depths) if td >= tc), None)
             if later is None and not final:
                 return
-            cands = [i for i in ((len(self.depths) if later is None else later) - 1, later)
-                     if i is not None and 0 <= i < len(self.depths)]
+            cands = [
+                i
+                for i in ((len(self.depths) if later is None else later) - 1, later)
+                if i is not None and 0 <= i < len(self.depths)
+            ]
             best = min(cands, key=lambda i: abs(self.depths[i][0] - tc), default=None)
             self.colors.popleft()
             if best is None or abs(self.depths[best][0] - tc) > self.tolerance:

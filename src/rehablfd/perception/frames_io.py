@@ -43,7 +43,10 @@ class Intrinsics:
     def project(self, p_camera: NDArray[np.float64]) -> NDArray[np.float64]:
         """Pixel (u, v) [px] of a camera-frame point [m] (z > 0)."""
         return np.array(
-            [self.fx * p_camera[0] / p_camera[2] + self.cx, self.fy * p_camera[1] / p_camera[2] + self.cy]
+            [
+                self.fx * p_camera[0] / p_camera[2] + self.cx,
+                self.fy * p_camera[1] / p_camera[2] + self.cy,
+            ]
         )
 
 
@@ -56,22 +59,35 @@ def check_intrinsics(intr: Intrinsics) -> None:
     Raises:
         ParameterError: the field, its value and the range it must be in.
     """
-    if not (isinstance(intr.width, int) and isinstance(intr.height, int) and intr.width > 0 and intr.height > 0):
+    if not (
+        isinstance(intr.width, int)
+        and isinstance(intr.height, int)
+        and intr.width > 0
+        and intr.height > 0
+    ):
         raise ParameterError(f"intrinsics: image size {intr.width}x{intr.height} is not positive")
     lo, hi = FOV_RANGE_DEG
     for name, focal, size in (("fx", intr.fx, intr.width), ("fy", intr.fy, intr.height)):
-        f_min, f_max = size / (2.0 * math.tan(math.radians(hi / 2))), size / (2.0 * math.tan(math.radians(lo / 2)))
+        f_min, f_max = (
+            size / (2.0 * math.tan(math.radians(hi / 2))),
+            size / (2.0 * math.tan(math.radians(lo / 2))),
+        )
         if not (math.isfinite(focal) and f_min <= focal <= f_max):
             raise ParameterError(
                 f"intrinsics {name}: {focal!r} px is not a camera's focal length for a {size} px image "
-                f"(expected {f_min:.3g}..{f_max:.3g} px, a field of view of {lo:g}..{hi:g} deg)")
+                f"(expected {f_min:.3g}..{f_max:.3g} px, a field of view of {lo:g}..{hi:g} deg)"
+            )
     aspect = intr.fx / intr.fy
     if not PIXEL_ASPECT_RANGE[0] <= aspect <= PIXEL_ASPECT_RANGE[1]:
-        raise ParameterError(f"intrinsics fx/fy: pixel aspect {aspect:.3g} is outside "
-                             f"{PIXEL_ASPECT_RANGE[0]:g}..{PIXEL_ASPECT_RANGE[1]:g} (fx {intr.fx:g}, fy {intr.fy:g})")
+        raise ParameterError(
+            f"intrinsics fx/fy: pixel aspect {aspect:.3g} is outside "
+            f"{PIXEL_ASPECT_RANGE[0]:g}..{PIXEL_ASPECT_RANGE[1]:g} (fx {intr.fx:g}, fy {intr.fy:g})"
+        )
     for name, centre, size in (("cx", intr.cx, intr.width), ("cy", intr.cy, intr.height)):
         if not (math.isfinite(centre) and 0.0 <= centre <= size):
-            raise ParameterError(f"intrinsics {name}: principal point {centre!r} px is outside the image (0..{size} px)")
+            raise ParameterError(
+                f"intrinsics {name}: principal point {centre!r} px is outside the image (0..{size} px)"
+            )
 
 
 @dataclass(frozen=True)

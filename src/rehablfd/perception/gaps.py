@@ -75,10 +75,12 @@ def bridge_gaps(
     valid = np.flatnonzero(~missing)
     bridged = np.zeros(len(out), dtype=bool)
     if valid.size < 2:
-        raise KeypointLostError(f"{name} is never seen with depth (frames {frames[0]}-{frames[-1]})")
+        raise KeypointLostError(
+            f"{name} is never seen with depth (frames {frames[0]}-{frames[-1]})"
+        )
     inner = missing.copy()
     inner[: valid[0]] = False
-    inner[valid[-1] + 1:] = False
+    inner[valid[-1] + 1 :] = False
     spans = runs(inner)
     too_long = [(a, b) for a, b in spans if times[b + 1] - times[a - 1] > policy.max_gap_s]
     if too_long:

@@ -45,7 +45,9 @@ class KnuckleFit:
 
 
 def _project(intr: Intrinsics, p: Array) -> Array:
-    return np.stack((intr.fx * p[..., 0] / p[..., 2] + intr.cx, intr.fy * p[..., 1] / p[..., 2] + intr.cy), -1)
+    return np.stack(
+        (intr.fx * p[..., 0] / p[..., 2] + intr.cx, intr.fy * p[..., 1] / p[..., 2] + intr.cy), -1
+    )
 
 
 def thumb_directions(
@@ -68,14 +70,22 @@ def thumb_directions(
     """
     f = forearm / np.linalg.norm(forearm, axis=1, keepdims=True)
     n_frames = len(f)
-    missing = ~(np.all(np.isfinite(index_uv), axis=1) & np.all(np.isfinite(pinky_uv), axis=1)
-                & np.all(np.isfinite(hand_centre), axis=1) & np.all(np.isfinite(f), axis=1))
+    missing = ~(
+        np.all(np.isfinite(index_uv), axis=1)
+        & np.all(np.isfinite(pinky_uv), axis=1)
+        & np.all(np.isfinite(hand_centre), axis=1)
+        & np.all(np.isfinite(f), axis=1)
+    )
     a = np.full((n_frames, 3), np.nan)
     prev = None
     for i in range(n_frames):  # basis carried along the clip
         if not np.all(np.isfinite(f[i])):
             continue
-        seed = prev if prev is not None else (np.array([1.0, 0, 0]) if abs(f[i, 0]) < 0.9 else np.array([0, 1.0, 0]))
+        seed = (
+            prev
+            if prev is not None
+            else (np.array([1.0, 0, 0]) if abs(f[i, 0]) < 0.9 else np.array([0, 1.0, 0]))
+        )
         v = seed - (seed @ f[i]) * f[i]
         if np.linalg.norm(v) < 1e-6:
             v = np.cross(f[i], [0.0, 0.0, 1.0])
@@ -89,9 +99,15 @@ def thumb_directions(
     k = (index_uv - pinky_uv)[:, None, :]
     cost = np.sum((duv - k) ** 2, axis=2) / fit.sigma_px**2
     dz = dz_index_pinky[:, None]
-    cost = cost + np.where(np.isfinite(dz), (fit.span_m * n[..., 2] - np.nan_to_num(dz)) ** 2 / fit.sigma_z_m**2, 0.0)
+    cost = cost + np.where(
+        np.isfinite(dz), (fit.span_m * n[..., 2] - np.nan_to_num(dz)) ** 2 / fit.sigma_z_m**2, 0.0
+    )
     cost = np.where(missing[:, None] | ~np.isfinite(cost), 0.0, cost)
-    best = _viterbi(cost, th, fit.sigma_step_deg) if fit.sigma_step_deg > 0 else np.argmin(cost, axis=1)
+    best = (
+        _viterbi(cost, th, fit.sigma_step_deg)
+        if fit.sigma_step_deg > 0
+        else np.argmin(cost, axis=1)
+    )
     out = n[np.arange(n_frames), best]
     out[missing] = np.nan
     return out

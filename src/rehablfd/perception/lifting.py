@@ -96,7 +96,7 @@ def sample_depth(depth: NDArray[np.float32], u: float, v: float, params: DepthSa
     if dense.size == 0:
         return float("nan")
     i = int(dense[0])
-    return float(np.median(values[i:ends[i]]))
+    return float(np.median(values[i : ends[i]]))
 
 
 def lift_keypoints(

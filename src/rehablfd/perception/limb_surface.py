@@ -62,12 +62,20 @@ def capsule_entry(d: Array, a: Array, b: Array, r: float) -> Array:
     qb = np.sum(d_perp * a_perp, axis=1)
     qc = np.sum(a_perp * a_perp, axis=1) - r * r
     disc = qb**2 - qa * qc
-    t_cyl = np.where((disc >= 0.0) & (qa > 1e-12), (qb - np.sqrt(np.maximum(disc, 0.0))) / np.where(qa > 1e-12, qa, 1.0), np.nan)
+    t_cyl = np.where(
+        (disc >= 0.0) & (qa > 1e-12),
+        (qb - np.sqrt(np.maximum(disc, 0.0))) / np.where(qa > 1e-12, qa, 1.0),
+        np.nan,
+    )
     s = np.sum((d * t_cyl[:, None] - a) * u, axis=1)
     t_cyl = np.where((s >= 0.0) & (s <= length), t_cyl, np.nan)
     hits = np.stack((t_cyl, _sphere_entry(d, a, r), _sphere_entry(d, b, r)), axis=1)
     with np.errstate(all="ignore"):
-        return np.where(np.all(np.isnan(hits), axis=1), np.nan, np.nanmin(np.where(np.isnan(hits), np.inf, hits), axis=1))
+        return np.where(
+            np.all(np.isnan(hits), axis=1),
+            np.nan,
+            np.nanmin(np.where(np.isnan(hits), np.inf, hits), axis=1),
+        )
 
 
 @dataclass(frozen=True)
@@ -87,17 +95,23 @@ def box_entry(d: Array, centre: Array, axes: Array, half: Array) -> Array:
     """Range [m] at which rays from the camera centre along unit ``d`` (n, 3) enter the boxes
     ``centre`` (n, 3), orthonormal ``axes`` (n, 3, 3) (columns), half sizes ``half`` (3,); NaN where
     a ray misses or a box is NaN (slab method)."""
-    dl = np.einsum("nji,nj->ni", axes, d)            # ray direction in the box's axes
-    cl = np.einsum("nji,nj->ni", axes, centre)       # box centre in the box's axes
+    dl = np.einsum("nji,nj->ni", axes, d)  # ray direction in the box's axes
+    cl = np.einsum("nji,nj->ni", axes, centre)  # box centre in the box's axes
     with np.errstate(all="ignore"):
         inv = 1.0 / np.where(np.abs(dl) > 1e-12, dl, 1e-12)
         t1, t2 = (cl - half) * inv, (cl + half) * inv
         near = np.max(np.minimum(t1, t2), axis=1)
         far = np.min(np.maximum(t1, t2), axis=1)
-    return np.where(np.isfinite(near) & np.isfinite(far) & (near <= far) & (far >= 0.0), np.maximum(near, 0.0), np.nan)
+    return np.where(
+        np.isfinite(near) & np.isfinite(far) & (near <= far) & (far >= 0.0),
+        np.maximum(near, 0.0),
+        np.nan,
+    )
 
 
-def palm_offset(elbow: Array, wrist: Array, index_mcp: Array, pinky_mcp: Array, palm: PalmPlate = PalmPlate()) -> Array:
+def palm_offset(
+    elbow: Array, wrist: Array, index_mcp: Array, pinky_mcp: Array, palm: PalmPlate = PalmPlate()
+) -> Array:
     """The wrist's range minus the range where its ray enters the palm plate (n,) [m] (0: the
     plate not in front; NaN where the knuckles are not seen), camera frame."""
     f = wrist - elbow
@@ -109,19 +123,27 @@ def palm_offset(elbow: Array, wrist: Array, index_mcp: Array, pinky_mcp: Array, 
     axes = np.stack((f, across, np.cross(f, across)), axis=2)
     t_j = np.linalg.norm(wrist, axis=1)
     d = wrist / t_j[:, None]
-    entry = box_entry(d, wrist + 0.5 * palm.length * f, axes,
-                      np.array([0.5 * palm.length, palm.half_width, palm.half_thickness]))
+    entry = box_entry(
+        d,
+        wrist + 0.5 * palm.length * f,
+        axes,
+        np.array([0.5 * palm.length, palm.half_width, palm.half_thickness]),
+    )
     seen = np.all(np.isfinite(across), axis=1)
     return np.where(seen, np.where(np.isfinite(entry), np.maximum(t_j - entry, 0.0), 0.0), np.nan)
 
 
-def joint_offsets(shoulder: Array, elbow: Array, wrist: Array, caps: ArmCapsules = ArmCapsules()) -> tuple[Array, Array]:
+def joint_offsets(
+    shoulder: Array, elbow: Array, wrist: Array, caps: ArmCapsules = ArmCapsules()
+) -> tuple[Array, Array]:
     """(elbow offset, wrist offset) (n,) [m]: the joint's range minus the range where its ray first
     meets the arm's capsules, for the skeleton hypothesis ``shoulder, elbow, wrist`` (n, 3), camera frame."""
     f = wrist - elbow
     f = f / np.linalg.norm(f, axis=1, keepdims=True)
     hand_end = wrist + caps.hand_length * f
-    mid = 0.5 * (elbow + wrist)  # the forearm tapers: proximal half at ``forearm``, distal at ``wrist``
+    mid = 0.5 * (
+        elbow + wrist
+    )  # the forearm tapers: proximal half at ``forearm``, distal at ``wrist``
     distal = (mid, wrist, caps.wrist)
     hand = (wrist, hand_end, caps.hand)
     offs = []

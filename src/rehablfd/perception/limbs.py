@@ -88,7 +88,8 @@ def arm_kinematics(
     check_arm(arm)
     m = _MIRROR if arm == "left" else np.ones(3)
     s, el, w, ix, pk = (
-        np.atleast_2d(np.asarray(p, dtype=float)) * m for p in (shoulder, elbow, wrist, index_mcp, pinky_mcp)
+        np.atleast_2d(np.asarray(p, dtype=float)) * m
+        for p in (shoulder, elbow, wrist, index_mcp, pinky_mcp)
     )
     u, f = _unit(el - s), _unit(w - el)
     flex = np.degrees(np.arccos(np.clip(np.sum(u * f, axis=1), -1.0, 1.0)))
@@ -97,7 +98,9 @@ def arm_kinematics(
     rp = _perp(-u, f)
     n_meas = _perp(ix - pk, f)
     have_hand = np.all(np.isfinite(n_meas), axis=1)
-    pron = np.degrees(np.arctan2(np.sum(np.cross(rp, n_meas) * -f, axis=1), np.sum(rp * n_meas, axis=1)))
+    pron = np.degrees(
+        np.arctan2(np.sum(np.cross(rp, n_meas) * -f, axis=1), np.sum(rp * n_meas, axis=1))
+    )
     bent = flex >= MIN_FLEXION_FOR_ROTATION_DEG
     neutral = np.where(bent[:, None], rp, _perp(r0, f))
     n = np.where(have_hand[:, None], n_meas, neutral)
@@ -109,8 +112,11 @@ def arm_kinematics(
         upper = _mirror_frames(upper)
     angles = {
         "elbow_flexion": flex,
-        "shoulder_abduction": np.where(np.hypot(u[:, 0], u[:, 2]) >= MIN_FRONTAL_PROJECTION,
-                                       np.degrees(np.arctan2(u[:, 0], -u[:, 2])), np.nan),
+        "shoulder_abduction": np.where(
+            np.hypot(u[:, 0], u[:, 2]) >= MIN_FRONTAL_PROJECTION,
+            np.degrees(np.arctan2(u[:, 0], -u[:, 2])),
+            np.nan,
+        ),
         "shoulder_flexion": np.degrees(np.arcsin(np.clip(u[:, 1], -1.0, 1.0))),
         "shoulder_rotation": np.where(bent, rot, np.nan),
         "forearm_pronation": np.where(bent & have_hand, pron, np.nan),

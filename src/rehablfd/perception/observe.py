@@ -88,8 +88,10 @@ class ObserveParams:
         for name in ("hand_rate_hz", "pose_rate_hz"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
-                raise ParameterError(f"{name.removesuffix('_hz').replace('_', ' ')} must be a finite rate "
-                                     f">= 0 Hz (0: every frame), got {v!r}")
+                raise ParameterError(
+                    f"{name.removesuffix('_hz').replace('_', ' ')} must be a finite rate "
+                    f">= 0 Hz (0: every frame), got {v!r}"
+                )
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ParameterError(f"min_confidence must lie in [0, 1], got {self.min_confidence!r}")
 
@@ -143,7 +145,9 @@ class Observations:
 
 def _prefetch(reader: RecordingReader, depth: int = 3) -> Iterator[tuple[RGBDFrame, float]]:
     """Frames from ``reader`` decoded in a background thread: (frame, read seconds)."""
-    q: queue.Queue[tuple[RGBDFrame | None, float, BaseException | None]] = queue.Queue(maxsize=depth)
+    q: queue.Queue[tuple[RGBDFrame | None, float, BaseException | None]] = queue.Queue(
+        maxsize=depth
+    )
     stop = threading.Event()
 
     def work() -> None:
@@ -191,7 +195,9 @@ def _direct(reader: RecordingReader) -> Iterator[tuple[RGBDFrame, float]]:
         yield frame, time.perf_counter() - t0
 
 
-def _nearest_person(people: list[Person2D], depth: NDArray[np.float32], params: ObserveParams) -> tuple[Person2D | None, float]:
+def _nearest_person(
+    people: list[Person2D], depth: NDArray[np.float32], params: ObserveParams
+) -> tuple[Person2D | None, float]:
     """The person whose trunk (shoulders, hips) is nearest the camera, and that depth [m]."""
     best, best_z = None, np.inf
     for person in people:
@@ -207,8 +213,15 @@ def _nearest_person(people: list[Person2D], depth: NDArray[np.float32], params: 
     return best, best_z
 
 
-def _check_arm_depths(pts: Array, uv: Array, detected: NDArray[np.bool_], depth: NDArray[np.float32],
-                      intr: Intrinsics, arm: str, params: ObserveParams) -> NDArray[np.bool_]:
+def _check_arm_depths(
+    pts: Array,
+    uv: Array,
+    detected: NDArray[np.bool_],
+    depth: NDArray[np.float32],
+    intr: Intrinsics,
+    arm: str,
+    params: ObserveParams,
+) -> NDArray[np.bool_]:
     """Cross-check the elbow's / wrist's depth (in place) with the one extrapolated along its bone.
 
     When the two disagree by more than ``params.segment.tol_m`` the *farther* one is kept: an
@@ -221,11 +234,19 @@ def _check_arm_depths(pts: Array, uv: Array, detected: NDArray[np.bool_], depth:
         if not (detected[pk] and detected[ck] and np.all(np.isfinite(pts[pk]))):
             continue
         r_p, r_c = off.for_keypoint(f"{arm}_{parent}"), off.for_keypoint(f"{arm}_{child}")
-        z_parent_surface = pts[pk, 2] * (1.0 - r_p / np.linalg.norm(pts[pk]))  # undo the centre offset
-        z_seg = segment_depth(depth, uv[pk], uv[ck], z_parent_surface, params.sampling, params.segment)
+        z_parent_surface = pts[pk, 2] * (
+            1.0 - r_p / np.linalg.norm(pts[pk])
+        )  # undo the centre offset
+        z_seg = segment_depth(
+            depth, uv[pk], uv[ck], z_parent_surface, params.sampling, params.segment
+        )
         if not np.isfinite(z_seg):
             continue
-        own = pts[ck, 2] * (1.0 - r_c / np.linalg.norm(pts[ck])) if np.all(np.isfinite(pts[ck])) else np.nan
+        own = (
+            pts[ck, 2] * (1.0 - r_c / np.linalg.norm(pts[ck]))
+            if np.all(np.isfinite(pts[ck]))
+            else np.nan
+        )
         if np.isfinite(own) and (abs(own - z_seg) <= params.segment.tol_m or own > z_seg):
             continue
         p = intr.backproject(uv[ck, 0], uv[ck, 1], z_seg)
@@ -251,16 +272,39 @@ def observe(
     wrist_k, elbow_k = body_index(f"{arm}_wrist"), body_index(f"{arm}_elbow")
     shoulder_k = body_index(f"{arm}_shoulder")
     k_body, k_all = len(BODY_KEYPOINTS), len(ALL_KEYPOINTS)
-    rows: list[tuple[int, float, Array, Array, Array, int, NDArray[np.bool_], NDArray[np.bool_],
-                     NDArray[np.float32] | None, NDArray[np.float32] | None]] = []
+    rows: list[
+        tuple[
+            int,
+            float,
+            Array,
+            Array,
+            Array,
+            int,
+            NDArray[np.bool_],
+            NDArray[np.bool_],
+            NDArray[np.float32] | None,
+            NDArray[np.float32] | None,
+        ]
+    ] = []
     quad_k = [body_index(n) for n in ("left_shoulder", "right_shoulder", "right_hip", "left_hip")]
-    arms_k = [tuple(body_index(f"{side}_{j}") for j in ("shoulder", "elbow", "wrist")) for side in ("left", "right")]
+    arms_k = [
+        tuple(body_index(f"{side}_{j}") for j in ("shoulder", "elbow", "wrist"))
+        for side in ("left", "right")
+    ]
     hip_k = body_index(f"{arm}_hip")
     totals = {"read": 0.0, "pose": 0.0, "hands": 0.0, "lift": 0.0}
     intr = reader.intrinsics
     total = reader.n_frames
-    stride = max(1, int(round(float(reader.fps) / params.hand_rate_hz))) if params.hand_rate_hz > 0 else 1
-    pose_stride = max(1, int(round(float(reader.fps) / params.pose_rate_hz))) if params.pose_rate_hz > 0 else 1
+    stride = (
+        max(1, int(round(float(reader.fps) / params.hand_rate_hz)))
+        if params.hand_rate_hz > 0
+        else 1
+    )
+    pose_stride = (
+        max(1, int(round(float(reader.fps) / params.pose_rate_hz)))
+        if params.pose_rate_hz > 0
+        else 1
+    )
 
     def finish(frame: RGBDFrame, person: Person2D | None, n_people: int) -> tuple[float, float]:
         """Hands + lifting of one frame (runs in the worker thread); returns (hands s, lift s)."""
@@ -269,26 +313,67 @@ def observe(
         t0 = time.perf_counter()
         if person is not None:
             uv[:k_body], conf[:k_body] = person.uv, person.confidence
-            if hands is not None and person.confidence[wrist_k] >= params.min_confidence and len(rows) % stride == 0:
-                hand = hands.detect(frame.color, person.uv[wrist_k], person.uv[elbow_k], person.uv[shoulder_k])
+            if (
+                hands is not None
+                and person.confidence[wrist_k] >= params.min_confidence
+                and len(rows) % stride == 0
+            ):
+                hand = hands.detect(
+                    frame.color, person.uv[wrist_k], person.uv[elbow_k], person.uv[shoulder_k]
+                )
                 if hand is not None:
                     uv[k_body:], conf[k_body:] = hand.uv, hand.score
         t1 = time.perf_counter()
         detected = np.all(np.isfinite(uv), axis=1) & (conf >= params.min_confidence)
-        pts = lift_keypoints(np.where(detected[:, None], uv, np.nan), ALL_KEYPOINTS, frame.depth, intr,
-                             params.sampling, params.offsets)
+        pts = lift_keypoints(
+            np.where(detected[:, None], uv, np.nan),
+            ALL_KEYPOINTS,
+            frame.depth,
+            intr,
+            params.sampling,
+            params.offsets,
+        )
         from_bone = _check_arm_depths(pts, uv, detected, frame.depth, intr, arm, params)
         no_depth = detected & ~np.all(np.isfinite(pts), axis=1)
         limb = None
-        if params.arm_fit is not None and detected[shoulder_k] and detected[elbow_k] and detected[wrist_k]:
-            limb = arm_points(frame.depth, intr, uv[shoulder_k], uv[elbow_k], uv[wrist_k],
-                              uv[hip_k] if detected[hip_k] else None, params.arm_fit)
+        if (
+            params.arm_fit is not None
+            and detected[shoulder_k]
+            and detected[elbow_k]
+            and detected[wrist_k]
+        ):
+            limb = arm_points(
+                frame.depth,
+                intr,
+                uv[shoulder_k],
+                uv[elbow_k],
+                uv[wrist_k],
+                uv[hip_k] if detected[hip_k] else None,
+                params.arm_fit,
+            )
         chest = None
         if params.chest is not None and np.all(detected[quad_k]):
-            z_sh = float(np.nanmean(pts[quad_k[:2], 2])) if np.any(np.isfinite(pts[quad_k[:2], 2])) else float("nan")
+            z_sh = (
+                float(np.nanmean(pts[quad_k[:2], 2]))
+                if np.any(np.isfinite(pts[quad_k[:2], 2]))
+                else float("nan")
+            )
             arms = tuple((uv[a], uv[b], uv[c]) for a, b, c in arms_k)
             chest = chest_points(frame.depth, intr, uv[quad_k], arms, z_sh, params.chest)
-        rows.append((frame.index, frame.timestamp, uv, conf, pts, n_people, no_depth, from_bone, limb, chest))
+        rows.append(
+            (
+                frame.index,
+                frame.timestamp,
+                uv,
+                conf,
+                pts,
+                n_people,
+                no_depth,
+                from_bone,
+                limb,
+                chest,
+            )
+        )
         if on_frame is not None:
             on_frame(frame, uv, detected)
         if progress is not None:
@@ -308,8 +393,11 @@ def observe(
                 people = pose.detect(frame.color)
                 totals["pose"] += time.perf_counter() - t0
                 n_people = len(people)
-                person = _nearest_person(people, frame.depth, params)[0] if n_people > 1 else (
-                    people[0] if people else None)
+                person = (
+                    _nearest_person(people, frame.depth, params)[0]
+                    if n_people > 1
+                    else (people[0] if people else None)
+                )
                 if n_people > 1 and person is not people[0] and hasattr(pose, "follow"):
                     pose.follow(person)  # a tracking detector moves over to the nearer person
             if pending is not None:
@@ -345,16 +433,24 @@ def observe(
         backend=getattr(pose, "name", "?"),
         stage_ms=stage_ms,
         depth_from_bone=np.stack([r[7] for r in rows]),
-        arm_points=None if params.arm_fit is None else np.stack(
-            [r[8] if r[8] is not None else np.full((2, params.arm_fit.band.max_points, 4), np.nan, np.float32)
-             for r in rows]),
-        chest_points=None if params.chest is None else np.stack([_padded(r[9], params.chest.max_points) for r in rows]),
+        arm_points=None
+        if params.arm_fit is None
+        else np.stack(
+            [
+                r[8]
+                if r[8] is not None
+                else np.full((2, params.arm_fit.band.max_points, 4), np.nan, np.float32)
+                for r in rows
+            ]
+        ),
+        chest_points=None
+        if params.chest is None
+        else np.stack([_padded(r[9], params.chest.max_points) for r in rows]),
     )
 
 
 def _padded(points: NDArray[np.float32] | None, size: int) -> NDArray[np.float32]:
     out = np.full((size, 3), np.nan, dtype=np.float32)
     if points is not None:
-        out[:len(points)] = points[:size]
+        out[: len(points)] = points[:size]
     return out
-

@@ -42,7 +42,9 @@ def _as_mapping(keypoints: Any) -> Mapping[str, NDArray[np.float64]]:
     return {n: uv[i] for i, n in enumerate(names)}
 
 
-def draw_skeleton(color: NDArray[np.uint8], keypoints: Any, label: str | None = None) -> NDArray[np.uint8]:
+def draw_skeleton(
+    color: NDArray[np.uint8], keypoints: Any, label: str | None = None
+) -> NDArray[np.uint8]:
     """A copy of the RGB image ``color`` with the skeleton drawn.
 
     ``keypoints`` is a :class:`~rehablfd.perception.pipeline.FrameKeypoints` (its ``names`` and
@@ -62,13 +64,29 @@ def draw_skeleton(color: NDArray[np.uint8], keypoints: Any, label: str | None = 
 
     for a, b in BONES:
         if ok(a) and ok(b):
-            cv2.line(img, px(a), px(b), HAND_RGB if a.startswith(("hand", "index")) else BONE_RGB, thick, cv2.LINE_AA)
+            cv2.line(
+                img,
+                px(a),
+                px(b),
+                HAND_RGB if a.startswith(("hand", "index")) else BONE_RGB,
+                thick,
+                cv2.LINE_AA,
+            )
     for name in pts:
         if ok(name):
             small = name.endswith("_mcp") or name.startswith("hand")
-            cv2.circle(img, px(name), thick + (0 if small else 2), HAND_RGB if small else JOINT_RGB, -1, cv2.LINE_AA)
+            cv2.circle(
+                img,
+                px(name),
+                thick + (0 if small else 2),
+                HAND_RGB if small else JOINT_RGB,
+                -1,
+                cv2.LINE_AA,
+            )
     if label:
-        cv2.putText(img, label, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA)
+        cv2.putText(
+            img, label, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA
+        )
     return img
 
 
@@ -83,7 +101,9 @@ class OverlayWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise InputFileError(f"{self.path}: cannot create its folder ({exc.strerror})") from None
+            raise InputFileError(
+                f"{self.path}: cannot create its folder ({exc.strerror})"
+            ) from None
         fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
         self._writer = cv2.VideoWriter(str(self.path), fourcc, float(fps), (width, height))
         if not self._writer.isOpened():

@@ -45,8 +45,16 @@ Array = NDArray[np.float64]
 OUTPUT_FORMAT = "rehab-perception/1"
 #: the joint angles DEMO.json carries: the Euler chain's and the arm model's (docs/conventions.md)
 REPORTED_ANGLES: tuple[str, ...] = ANGLE_NAMES + CHART_ANGLES
-__all__ = ["FrameKeypoints", "PerceptionConfig", "PerceptionResult", "draw_skeleton", "perceive", "result_from",
-           "result_to_json", "write_outputs"]
+__all__ = [
+    "FrameKeypoints",
+    "PerceptionConfig",
+    "PerceptionResult",
+    "draw_skeleton",
+    "perceive",
+    "result_from",
+    "result_to_json",
+    "write_outputs",
+]
 
 
 @dataclass(frozen=True)
@@ -71,13 +79,21 @@ class PerceptionConfig:
     def __post_init__(self) -> None:
         check_arm(self.arm)
         if self.backend not in BACKENDS:
-            raise RehabError(f"unknown backend {self.backend!r}; choose one of {', '.join(BACKENDS)}")
+            raise RehabError(
+                f"unknown backend {self.backend!r}; choose one of {', '.join(BACKENDS)}"
+            )
         if self.shoulder not in SHOULDER_MODES:
-            raise RehabError(f"shoulder must be one of {', '.join(SHOULDER_MODES)}, got {self.shoulder!r}")
+            raise RehabError(
+                f"shoulder must be one of {', '.join(SHOULDER_MODES)}, got {self.shoulder!r}"
+            )
         if self.trunk_yaw not in TRUNK_YAW_MODES:
-            raise RehabError(f"trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, got {self.trunk_yaw!r}")
+            raise RehabError(
+                f"trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, got {self.trunk_yaw!r}"
+            )
         if self.body_frame not in BODY_FRAME_MODES:
-            raise RehabError(f"body_frame must be one of {', '.join(BODY_FRAME_MODES)}, got {self.body_frame!r}")
+            raise RehabError(
+                f"body_frame must be one of {', '.join(BODY_FRAME_MODES)}, got {self.body_frame!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -132,8 +148,13 @@ class PerceptionResult:
 def _frame_keypoints(obs: Observations, rec: Reconstruction) -> list[FrameKeypoints]:
     return [
         FrameKeypoints(
-            index=int(obs.frame_indices[i]), timestamp=float(obs.timestamps[i]), names=ALL_KEYPOINTS,
-            xyz_camera=rec.points_camera[j], uv=obs.uv[i], confidence=obs.confidence[i], bridged=rec.bridged[j],
+            index=int(obs.frame_indices[i]),
+            timestamp=float(obs.timestamps[i]),
+            names=ALL_KEYPOINTS,
+            xyz_camera=rec.points_camera[j],
+            uv=obs.uv[i],
+            confidence=obs.confidence[i],
+            bridged=rec.bridged[j],
         )
         for j, i in enumerate(rec.kept)
     ]
@@ -161,32 +182,61 @@ def consistent_limb_length(bone_sum_m: float, wrist_body: Array) -> tuple[float,
     reach = float(np.percentile(r, REACH_PERCENTILE))
     if reach <= bone_sum_m:
         return float(bone_sum_m), ()
-    note = (f"limb length raised from {bone_sum_m:.3f} m (median bone lengths) to the wrist's observed reach "
-            f"{reach:.3f} m (the largest shoulder-wrist distance of the trajectory)")
+    note = (
+        f"limb length raised from {bone_sum_m:.3f} m (median bone lengths) to the wrist's observed reach "
+        f"{reach:.3f} m (the largest shoulder-wrist distance of the trajectory)"
+    )
     return reach, (note,)
 
 
-def result_from(obs: Observations, config: PerceptionConfig, wall_s: float | None = None) -> PerceptionResult:
+def result_from(
+    obs: Observations, config: PerceptionConfig, wall_s: float | None = None
+) -> PerceptionResult:
     """Run the pure stage on ``obs`` and assemble the result (used by :func:`perceive` and tests)."""
     t0 = time.perf_counter()
-    rec = reconstruct(obs, ReconstructParams(arm=config.arm, body_frame=config.body_frame, gaps=config.gaps,
-                                             smoothing=config.smoothing, wrist_from_hand=config.wrist_from_hand,
-                                             shoulder=config.shoulder, trunk_yaw=config.trunk_yaw))
+    rec = reconstruct(
+        obs,
+        ReconstructParams(
+            arm=config.arm,
+            body_frame=config.body_frame,
+            gaps=config.gaps,
+            smoothing=config.smoothing,
+            wrist_from_hand=config.wrist_from_hand,
+            shoulder=config.shoulder,
+            trunk_yaw=config.trunk_yaw,
+        ),
+    )
     stage_ms = dict(obs.stage_ms)
     stage_ms["reconstruct"] = 1000.0 * (time.perf_counter() - t0) / obs.n_frames
     wall = wall_s if wall_s is not None else stage_ms["wall"] * obs.n_frames / 1000.0
-    traj = Trajectory(times=rec.times, positions=rec.wrist_position_body, quaternions=rec.wrist_quat_body)
+    traj = Trajectory(
+        times=rec.times, positions=rec.wrist_position_body, quaternions=rec.wrist_quat_body
+    )
     limb, notes = consistent_limb_length(rec.upper_arm_m + rec.forearm_m, rec.wrist_position_body)
     if notes:
         rec = replace(rec, notes=tuple(rec.notes) + notes)
     return PerceptionResult(
-        trajectory=traj, limb_length_m=limb, upper_arm_m=rec.upper_arm_m,
-        forearm_m=rec.forearm_m, frames=obs.n_frames, valid_frames=rec.valid_frames,
-        keypoints=_frame_keypoints(obs, rec), joint_angles_deg=rec.angles_deg, rom_deg=rec.rom_deg,
-        fps=obs.fps, arm=config.arm, backend=obs.backend, body_frame=config.body_frame,
-        processing_fps=obs.n_frames / max(wall, 1e-9), stage_ms=stage_ms, notes=rec.notes,
-        R_camera_body=rec.R_camera_body, origin_camera=rec.origin_camera,
-        shoulder=config.shoulder, wrist_from_hand=config.wrist_from_hand, trunk_yaw=config.trunk_yaw,
+        trajectory=traj,
+        limb_length_m=limb,
+        upper_arm_m=rec.upper_arm_m,
+        forearm_m=rec.forearm_m,
+        frames=obs.n_frames,
+        valid_frames=rec.valid_frames,
+        keypoints=_frame_keypoints(obs, rec),
+        joint_angles_deg=rec.angles_deg,
+        rom_deg=rec.rom_deg,
+        fps=obs.fps,
+        arm=config.arm,
+        backend=obs.backend,
+        body_frame=config.body_frame,
+        processing_fps=obs.n_frames / max(wall, 1e-9),
+        stage_ms=stage_ms,
+        notes=rec.notes,
+        R_camera_body=rec.R_camera_body,
+        origin_camera=rec.origin_camera,
+        shoulder=config.shoulder,
+        wrist_from_hand=config.wrist_from_hand,
+        trunk_yaw=config.trunk_yaw,
     )
 
 
@@ -270,7 +320,11 @@ def _num(x: float) -> float | None:
 
 
 def _arr(a: Array) -> Any:
-    return [None if not math.isfinite(v) else round(float(v), 6) for v in np.asarray(a).ravel()] if np.ndim(a) <= 1 else [_arr(r) for r in a]
+    return (
+        [None if not math.isfinite(v) else round(float(v), 6) for v in np.asarray(a).ravel()]
+        if np.ndim(a) <= 1
+        else [_arr(r) for r in a]
+    )
 
 
 def result_to_json(result: PerceptionResult) -> dict[str, Any]:
@@ -292,8 +346,14 @@ def result_to_json(result: PerceptionResult) -> dict[str, Any]:
         "rom_deg": {k: _num(result.rom_deg[k]) for k in REPORTED_ANGLES},
         "joint_angles_deg": {k: _arr(result.joint_angles_deg[k]) for k in REPORTED_ANGLES},
         "times": _arr(result.trajectory.times),
-        "T_camera_body_first": _arr(np.vstack((np.column_stack((result.R_camera_body[0], result.origin_camera[0])),
-                                               [0.0, 0.0, 0.0, 1.0]))),
+        "T_camera_body_first": _arr(
+            np.vstack(
+                (
+                    np.column_stack((result.R_camera_body[0], result.origin_camera[0])),
+                    [0.0, 0.0, 0.0, 1.0],
+                )
+            )
+        ),
         "keypoint_names": list(ALL_KEYPOINTS),
         "keypoints": [
             {
@@ -318,7 +378,9 @@ def write_outputs(result: PerceptionResult, csv_path: str | Path) -> tuple[Path,
     try:
         csv_p.parent.mkdir(parents=True, exist_ok=True)
         write_trajectory_csv(csv_p, result.trajectory)
-        json_p.write_text(json.dumps(result_to_json(result), allow_nan=False) + "\n", encoding="utf-8")
+        json_p.write_text(
+            json.dumps(result_to_json(result), allow_nan=False) + "\n", encoding="utf-8"
+        )
     except OSError as exc:
         raise InputFileError(f"{csv_p}: cannot write the outputs ({exc.strerror})") from None
     return csv_p, json_p

@@ -64,7 +64,9 @@ def _color_to_rgb(rs: Any, frame: Any, where: str) -> np.ndarray:
     if fmt == rs.format.yuyv:
         import cv2
 
-        return cv2.cvtColor(np.ascontiguousarray(img).reshape(img.shape[0], -1, 2), cv2.COLOR_YUV2RGB_YUYV)
+        return cv2.cvtColor(
+            np.ascontiguousarray(img).reshape(img.shape[0], -1, 2), cv2.COLOR_YUV2RGB_YUYV
+        )
     raise InputFileError(f"{where}: colour format {fmt} not supported (need rgb8/bgr8/rgba8/bgra8)")
 
 
@@ -77,7 +79,10 @@ def _already_aligned(depth_profile: Any, color_profile: Any) -> bool:
         ext = depth_profile.get_extrinsics_to(color_profile)
     except RuntimeError:
         return False
-    return bool(np.allclose(ext.rotation, np.eye(3).ravel(), atol=1e-9) and np.allclose(ext.translation, 0.0, atol=1e-9))
+    return bool(
+        np.allclose(ext.rotation, np.eye(3).ravel(), atol=1e-9)
+        and np.allclose(ext.translation, 0.0, atol=1e-9)
+    )
 
 
 class RealSenseReader:
@@ -111,7 +116,9 @@ class RealSenseReader:
             self._playback.set_real_time(False)
             self._sensors = self._pick_streams(self._device.query_sensors())
         except RuntimeError as exc:
-            raise InputFileError(f"{self.path}: cannot open as a RealSense recording ({exc})") from None
+            raise InputFileError(
+                f"{self.path}: cannot open as a RealSense recording ({exc})"
+            ) from None
         color_profile, depth_profile = self._profiles["color"], self._profiles["depth"]
         self.intrinsics: Intrinsics = intrinsics_from_profile(color_profile)
         self.fps: float = float(color_profile.fps())
@@ -138,7 +145,11 @@ class RealSenseReader:
         for sensor in sensors:
             for prof in sensor.get_stream_profiles():
                 kind = prof.stream_type()
-                if kind == rs.stream.depth and "depth" not in self._profiles and prof.format() == rs.format.z16:
+                if (
+                    kind == rs.stream.depth
+                    and "depth" not in self._profiles
+                    and prof.format() == rs.format.z16
+                ):
                     self._profiles["depth"] = prof
                     if sensor.supports(rs.option.depth_units):
                         self._depth_scale_m = float(sensor.get_option(rs.option.depth_units))
@@ -148,7 +159,9 @@ class RealSenseReader:
                     chosen.append((sensor, prof))
         missing = {"color", "depth"} - set(self._profiles)
         if missing:
-            raise InputFileError(f"{self.path}: the recording has no {' and no '.join(sorted(missing))} stream")
+            raise InputFileError(
+                f"{self.path}: the recording has no {' and no '.join(sorted(missing))} stream"
+            )
         return chosen
 
     def _start(self) -> queue.Queue[Any]:
@@ -186,8 +199,11 @@ class RealSenseReader:
         idle_s = 0.0
         counts = {"color": 0, "depth": 0}
         while True:
-            if self._expected is not None and counts["color"] >= self._expected["color"] \
-                    and counts["depth"] >= min(self._expected["depth"], self._expected["color"]):
+            if (
+                self._expected is not None
+                and counts["color"] >= self._expected["color"]
+                and counts["depth"] >= min(self._expected["depth"], self._expected["color"])
+            ):
                 return
             try:
                 f = frames.get(timeout=_POLL_S)
@@ -197,7 +213,9 @@ class RealSenseReader:
                 if stopped and idle_s >= _END_GRACE_S:
                     return
                 if idle_s > _STALL_S:
-                    raise InputFileError(f"{self.path}: playback stalled (no frame for {_STALL_S:.0f} s)") from None
+                    raise InputFileError(
+                        f"{self.path}: playback stalled (no frame for {_STALL_S:.0f} s)"
+                    ) from None
                 continue
             idle_s = 0.0
             kind = "depth" if f.get_profile().stream_type() == rs.stream.depth else "color"
@@ -218,11 +236,15 @@ class RealSenseReader:
                     pairer.add_color(t_ms / 1000.0, self._rgb(f, index + len(pairer.colors)))
                 for t_s, rgb, z16 in pairer.pairs():
                     t0 = t_s if t0 is None else t0
-                    yield RGBDFrame(index=index, timestamp=t_s - t0, color=rgb, depth=self._depth(z16, index))
+                    yield RGBDFrame(
+                        index=index, timestamp=t_s - t0, color=rgb, depth=self._depth(z16, index)
+                    )
                     index += 1
             for t_s, rgb, z16 in pairer.pairs(final=True):
                 t0 = t_s if t0 is None else t0
-                yield RGBDFrame(index=index, timestamp=t_s - t0, color=rgb, depth=self._depth(z16, index))
+                yield RGBDFrame(
+                    index=index, timestamp=t_s - t0, color=rgb, depth=self._depth(z16, index)
+                )
                 index += 1
         except RuntimeError as exc:
             raise InputFileError(f"{self.path}: frame {index}: playback failed ({exc})") from None
@@ -236,8 +258,10 @@ class RealSenseReader:
     def _rgb(self, frame: Any, index: int) -> np.ndarray:
         rgb = _color_to_rgb(self._rs, frame, f"{self.path}: frame {index}")
         if rgb.shape[:2] != (self.intrinsics.height, self.intrinsics.width):
-            raise InputFileError(f"{self.path}: frame {index}: colour is {rgb.shape[1]}x{rgb.shape[0]}, "
-                                 f"the stream says {self.intrinsics.width}x{self.intrinsics.height}")
+            raise InputFileError(
+                f"{self.path}: frame {index}: colour is {rgb.shape[1]}x{rgb.shape[0]}, "
+                f"the stream says {self.intrinsics.width}x{self.intrinsics.height}"
+            )
         return rgb
 
     def _depth(self, z16: np.ndarray, index: int) -> np.ndarray:
@@ -261,7 +285,9 @@ class RealSenseReader:
     def __enter__(self) -> Self:
         return self
 
-    def __del__(self) -> None:  # pragma: no cover - stop the playback threads of an abandoned reader
+    def __del__(
+        self,
+    ) -> None:  # pragma: no cover - stop the playback threads of an abandoned reader
         if getattr(self, "_started", False):
             self.close()
 
@@ -308,7 +334,13 @@ def _check_pinhole(profile: Any, what: str, where: str) -> None:
     """Refuse a stream whose distortion changes its projection (only pinhole is modelled)."""
     i = profile.as_video_stream_profile().get_intrinsics()
     name = str(i.model).split(".")[-1]
-    harmless = name in ("none", "inverse_brown_conrady") if what == "colour" else name in ("none", "brown_conrady")
+    harmless = (
+        name in ("none", "inverse_brown_conrady")
+        if what == "colour"
+        else name in ("none", "brown_conrady")
+    )
     if not harmless and np.any(np.abs(np.asarray(i.coeffs, dtype=float)) > 1e-9):
-        raise InputFileError(f"{where}: {what} stream distortion {name} with coefficients {list(i.coeffs)} "
-                             "is not supported for depth alignment")
+        raise InputFileError(
+            f"{where}: {what} stream distortion {name} with coefficients {list(i.coeffs)} "
+            "is not supported for depth alignment"
+        )

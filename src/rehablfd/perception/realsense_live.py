@@ -123,7 +123,9 @@ class LiveRealSense(_PipelineReader):
             profile = self._pipeline.start(config)
         except RuntimeError as exc:
             self._pipeline = None
-            raise HardwareError(f"{self._where}: cannot start the RealSense camera ({exc})") from None
+            raise HardwareError(
+                f"{self._where}: cannot start the RealSense camera ({exc})"
+            ) from None
         self._setup_from_profile(profile)
 
     def __iter__(self) -> Iterator[RGBDFrame]:

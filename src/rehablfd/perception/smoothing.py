@@ -46,7 +46,9 @@ class SmoothingParams:
             raise ParameterError(f"SmoothingParams: invalid {self}")
 
 
-def lowpass_zero_phase(series: Array, fps: float, params: SmoothingParams = SmoothingParams()) -> Array:
+def lowpass_zero_phase(
+    series: Array, fps: float, params: SmoothingParams = SmoothingParams()
+) -> Array:
     """Zero-phase Butterworth low-pass of ``series`` (n, ...) sampled at ``fps`` [Hz] along axis 0.
 
     Returns a new array; NaN input gives NaN output (bridge gaps first). Series too short for the

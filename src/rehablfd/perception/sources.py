@@ -51,7 +51,7 @@ def open_recording(path: str | Path) -> RecordingReader:
     """
     text = str(path)
     if text == "live" or text.startswith(_LIVE_PREFIX):
-        serial = text[len(_LIVE_PREFIX):] if text.startswith(_LIVE_PREFIX) else ""
+        serial = text[len(_LIVE_PREFIX) :] if text.startswith(_LIVE_PREFIX) else ""
         return LiveRealSense(serial=serial or None)
     p = Path(path)
     if p.is_dir():

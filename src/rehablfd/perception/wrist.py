@@ -39,18 +39,25 @@ WRIST_TO_MCP3_M = 0.085
 MAX_CORRECTION_M = 0.08
 
 
-def _bridged(times: Array, where: NDArray[np.bool_], values: Array, max_bridge_s: float) -> tuple[Array, NDArray[np.bool_]]:
+def _bridged(
+    times: Array, where: NDArray[np.bool_], values: Array, max_bridge_s: float
+) -> tuple[Array, NDArray[np.bool_]]:
     """``values`` (n, 3) known ``where`` (n,), linearly interpolated in ``times`` over the other
     frames, and which frames lie within ``max_bridge_s`` of a known one."""
     tb = times[where]
     full = np.column_stack([np.interp(times, tb, values[where, i]) for i in range(values.shape[1])])
-    j = np.clip(np.searchsorted(tb, times), 1, len(tb) - 1) if len(tb) > 1 else np.zeros(len(times), dtype=int)
+    j = (
+        np.clip(np.searchsorted(tb, times), 1, len(tb) - 1)
+        if len(tb) > 1
+        else np.zeros(len(times), dtype=int)
+    )
     gap = np.minimum(np.abs(times - tb[j]), np.abs(times - tb[np.maximum(j - 1, 0)]))
     return full, gap <= max_bridge_s
 
 
-def refine_wrist(times: Array, wrist: Array, elbow: Array, middle_mcp: Array,
-                 max_bridge_s: float = 0.5) -> tuple[Array, int]:
+def refine_wrist(
+    times: Array, wrist: Array, elbow: Array, middle_mcp: Array, max_bridge_s: float = 0.5
+) -> tuple[Array, int]:
     """(refined wrist (n, 3) [m], number of frames where the hand gave the correction).
 
     All inputs camera frame, (n, 3), NaN where missing; ``times`` (n,) [s] increasing; ``wrist``
@@ -61,7 +68,9 @@ def refine_wrist(times: Array, wrist: Array, elbow: Array, middle_mcp: Array,
     with np.errstate(invalid="ignore"):
         w_hand = middle_mcp - WRIST_TO_MCP3_M * axis / np.linalg.norm(axis, axis=1, keepdims=True)
     corr = w_hand - wrist
-    ok = np.all(np.isfinite(corr), axis=1) & (np.linalg.norm(np.nan_to_num(corr, nan=1e9), axis=1) < MAX_CORRECTION_M)
+    ok = np.all(np.isfinite(corr), axis=1) & (
+        np.linalg.norm(np.nan_to_num(corr, nan=1e9), axis=1) < MAX_CORRECTION_M
+    )
     if not ok.any():
         return wrist.copy(), 0
     smooth, near = _bridged(times, ok, corr, max_bridge_s)
@@ -90,8 +99,13 @@ class HandWristFusion:
 
 
 def fuse_hand_wrist(
-    times: Array, body_wrist: Array, hand_wrist: Array, uv_body_wrist: Array, uv_hand_wrist: Array,
-    uv_elbow: Array, params: HandWristFusion = HandWristFusion(),
+    times: Array,
+    body_wrist: Array,
+    hand_wrist: Array,
+    uv_body_wrist: Array,
+    uv_hand_wrist: Array,
+    uv_elbow: Array,
+    params: HandWristFusion = HandWristFusion(),
 ) -> tuple[Array, NDArray[np.bool_]]:
     """(fused wrist (n, 3) [m], frames where the hand's wrist was used), camera frame.
 
@@ -105,7 +119,9 @@ def fuse_hand_wrist(
     have_hand = np.all(np.isfinite(hand_wrist), axis=1)
     have_body = np.all(np.isfinite(body_wrist), axis=1)
     with np.errstate(invalid="ignore"):
-        gated = have_hand & (~have_body | ~np.isfinite(apart) | (apart <= params.gate_fraction * forearm_px))
+        gated = have_hand & (
+            ~have_body | ~np.isfinite(apart) | (apart <= params.gate_fraction * forearm_px)
+        )
     out = np.array(body_wrist, dtype=float)
     both = gated & have_body
     diff = np.zeros_like(out)
@@ -115,5 +131,7 @@ def fuse_hand_wrist(
     w = params.hand_weight
     out = np.where((near & have_body)[:, None], body_wrist + w * diff, out)
     only_hand = gated & ~have_body
-    out[only_hand] = hand_wrist[only_hand] - (1.0 - w) * np.where(near[only_hand, None], diff[only_hand], 0.0)
+    out[only_hand] = hand_wrist[only_hand] - (1.0 - w) * np.where(
+        near[only_hand, None], diff[only_hand], 0.0
+    )
     return out, gated

@@ -95,11 +95,17 @@ class ArmAxesParams:
                 raise ParameterError(f"ArmAxesParams.{name} must be finite and > 0, got {v!r}")
         lo, hi = self.cap_radius_range_m
         if not 0 < lo < hi:
-            raise ParameterError(f"ArmAxesParams.cap_radius_range_m must satisfy 0 < low < high, got {self.cap_radius_range_m}")
+            raise ParameterError(
+                f"ArmAxesParams.cap_radius_range_m must satisfy 0 < low < high, got {self.cap_radius_range_m}"
+            )
         if not (math.isfinite(self.refine_margin_px) and self.refine_margin_px >= 0):
-            raise ParameterError(f"ArmAxesParams.refine_margin_px must be finite and >= 0, got {self.refine_margin_px!r}")
+            raise ParameterError(
+                f"ArmAxesParams.refine_margin_px must be finite and >= 0, got {self.refine_margin_px!r}"
+            )
         if self.cap_min_points < 4:
-            raise ParameterError(f"ArmAxesParams.cap_min_points must be >= 4, got {self.cap_min_points}")
+            raise ParameterError(
+                f"ArmAxesParams.cap_min_points must be >= 4, got {self.cap_min_points}"
+            )
 
 
 @dataclass(frozen=True)
@@ -113,7 +119,9 @@ class SphereFit:
     n_points: int
 
 
-def fit_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float, huber_m: float = 0.005) -> SphereFit:
+def fit_sphere(
+    points: ArrayLike, centre0: ArrayLike, radius0_m: float, huber_m: float = 0.005
+) -> SphereFit:
     """The sphere through ``points`` (n, 3) [m]: ``min sum huber((|q_i - c| - r) / k)`` over
     ``c`` and ``r`` (scipy's trust-region least squares, ``k = huber_m``). Started at the
     algebraic fit (``|q|^2 = 2 c . q + r^2 - |c|^2``, linear in ``c`` and ``r^2 - |c|^2``; exact
@@ -124,8 +132,14 @@ def fit_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float, huber_m:
     if q.ndim != 2 or q.shape[1] != 3 or len(q) < 4:
         raise ParameterError(f"fit_sphere: expected (n >= 4, 3) points, got shape {q.shape}")
     c0 = np.asarray(centre0, dtype=float).reshape(-1)
-    if c0.shape != (3,) or not np.all(np.isfinite(c0)) or not (math.isfinite(radius0_m) and radius0_m > 0):
-        raise ParameterError(f"fit_sphere: the start must be a finite (3,) centre and a radius > 0, got {centre0!r}, {radius0_m!r}")
+    if (
+        c0.shape != (3,)
+        or not np.all(np.isfinite(c0))
+        or not (math.isfinite(radius0_m) and radius0_m > 0)
+    ):
+        raise ParameterError(
+            f"fit_sphere: the start must be a finite (3,) centre and a radius > 0, got {centre0!r}, {radius0_m!r}"
+        )
 
     def residuals(x: Array) -> Array:
         return np.asarray(np.linalg.norm(q - x[:3], axis=1) - x[3], dtype=float)
@@ -139,7 +153,11 @@ def fit_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float, huber_m:
     a = np.column_stack((2.0 * q, np.ones(len(q))))
     sol_alg, _, rank, _ = np.linalg.lstsq(a, np.sum(q * q, axis=1), rcond=None)
     r2 = float(sol_alg[3] + sol_alg[:3] @ sol_alg[:3])
-    if rank == 4 and r2 > 0 and math.sqrt(r2) < 10.0 * max(radius0_m, float(np.ptp(q, axis=0).max())):
+    if (
+        rank == 4
+        and r2 > 0
+        and math.sqrt(r2) < 10.0 * max(radius0_m, float(np.ptp(q, axis=0).max()))
+    ):
         x0 = np.r_[sol_alg[:3], math.sqrt(r2)]
     sol = least_squares(residuals, x0, jac=jacobian, loss="huber", f_scale=huber_m)
     e = np.abs(sol.fun)
@@ -148,7 +166,9 @@ def fit_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float, huber_m:
     return SphereFit(np.asarray(sol.x[:3], float), float(sol.x[3]), rms, len(q))
 
 
-def closest_points(p1: ArrayLike, u1: ArrayLike, p2: ArrayLike, u2: ArrayLike) -> tuple[Array, Array]:
+def closest_points(
+    p1: ArrayLike, u1: ArrayLike, p2: ArrayLike, u2: ArrayLike
+) -> tuple[Array, Array]:
     """The points of the lines ``p1 + s u1`` and ``p2 + t u2`` (3,) that are nearest each other.
     :class:`ParameterError` for parallel lines."""
     a_, b_ = np.asarray(p1, float), np.asarray(p2, float)
@@ -200,39 +220,78 @@ class ArmJoints:
 
 def _failed(reason: str, shoulder: Array | None = None) -> ArmJoints:
     nan3 = np.full(3, np.nan)
-    return ArmJoints(False, reason, nan3 if shoulder is None else shoulder, nan3.copy(), nan3.copy(), nan3.copy())
+    return ArmJoints(
+        False, reason, nan3 if shoulder is None else shoulder, nan3.copy(), nan3.copy(), nan3.copy()
+    )
 
 
-def elbow_from_lines(shoulder: ArrayLike, upper_point: ArrayLike, grasp_point: ArrayLike, fore_point: ArrayLike,
-                     params: ArmAxesParams = ArmAxesParams()) -> tuple[Array, float, float, str]:
+def elbow_from_lines(
+    shoulder: ArrayLike,
+    upper_point: ArrayLike,
+    grasp_point: ArrayLike,
+    fore_point: ArrayLike,
+    params: ArmAxesParams = ArmAxesParams(),
+) -> tuple[Array, float, float, str]:
     """Step 3 of the module docstring: ``(elbow (3,), bend [deg], gap [m], reason)``; ``reason``
     is '' when usable (the elbow is NaN otherwise). Any frame; all four points in the same one."""
-    s, pu, w, pf = (np.asarray(x, dtype=float).reshape(3) for x in (shoulder, upper_point, grasp_point, fore_point))
+    s, pu, w, pf = (
+        np.asarray(x, dtype=float).reshape(3)
+        for x in (shoulder, upper_point, grasp_point, fore_point)
+    )
     u1, u2 = pu - s, pf - w
     if min(np.linalg.norm(u1), np.linalg.norm(u2)) < 1e-6:
-        return np.full(3, np.nan), float("nan"), float("nan"), "an axis point coincides with its joint"
+        return (
+            np.full(3, np.nan),
+            float("nan"),
+            float("nan"),
+            "an axis point coincides with its joint",
+        )
     cos = abs(float(u1 @ u2)) / float(np.linalg.norm(u1) * np.linalg.norm(u2))
     bend = float(np.degrees(np.arccos(min(cos, 1.0))))
     if bend < params.min_bend_deg:
-        return np.full(3, np.nan), bend, float("nan"), (f"the elbow is nearly straight ({bend:.0f} deg between the upper "
-                                                        f"arm and the forearm, < {params.min_bend_deg:.0f})")
+        return (
+            np.full(3, np.nan),
+            bend,
+            float("nan"),
+            (
+                f"the elbow is nearly straight ({bend:.0f} deg between the upper "
+                f"arm and the forearm, < {params.min_bend_deg:.0f})"
+            ),
+        )
     a, b = closest_points(s, u1, w, u2)
     gap = float(np.linalg.norm(a - b))
     if gap > params.max_gap_m:
-        return np.full(3, np.nan), bend, gap, (f"the upper arm's and the forearm's axes pass {100 * gap:.1f} cm apart "
-                                               f"(> {100 * params.max_gap_m:.1f} cm)")
+        return (
+            np.full(3, np.nan),
+            bend,
+            gap,
+            (
+                f"the upper arm's and the forearm's axes pass {100 * gap:.1f} cm apart "
+                f"(> {100 * params.max_gap_m:.1f} cm)"
+            ),
+        )
     return 0.5 * (a + b), bend, gap, ""
 
 
 def _pixel_on_axis(fit: AxisFit, uv: Array, intrinsics: Intrinsics) -> Array:
     """The pixel of the axis point nearest the viewing ray through ``uv``."""
-    ray = np.array([(uv[0] - intrinsics.cx) / intrinsics.fx, (uv[1] - intrinsics.cy) / intrinsics.fy, 1.0])
+    ray = np.array(
+        [(uv[0] - intrinsics.cx) / intrinsics.fx, (uv[1] - intrinsics.cy) / intrinsics.fy, 1.0]
+    )
     p, _ = closest_points(fit.point, fit.direction, np.zeros(3), ray)
     return intrinsics.project(p)
 
 
-def segment_axis(depth: NDArray[np.floating], intrinsics: Intrinsics, uv_a: Array, uv_b: Array, radius_m: float,
-                 fraction_range: tuple[float, float], direction0: Array, params: ArmAxesParams = ArmAxesParams()) -> AxisFit:
+def segment_axis(
+    depth: NDArray[np.floating],
+    intrinsics: Intrinsics,
+    uv_a: Array,
+    uv_b: Array,
+    radius_m: float,
+    fraction_range: tuple[float, float],
+    direction0: Array,
+    params: ArmAxesParams = ArmAxesParams(),
+) -> AxisFit:
     """Step 1 of the module docstring for one segment: the cylinder axis through the depth points
     of the band around the 2-D segment ``uv_a -> uv_b`` (its ``fraction_range``), in two passes.
     The first band is widened by the detector's pixel error (``SegmentBand.pixel_margin_px``) and
@@ -240,14 +299,22 @@ def segment_axis(depth: NDArray[np.floating], intrinsics: Intrinsics, uv_a: Arra
     the first fit's own silhouette (the band around the fitted axis's projection, exactly one
     projected radius wide, :attr:`ArmAxesParams.refine_margin_px`), refitted. The second pass is
     kept when it fits, else the first; ``ok=False`` with the reason when neither does."""
-    pts = segment_points(depth, intrinsics, uv_a, uv_b, radius_m, params=SegmentBand(fraction_range=fraction_range))
+    pts = segment_points(
+        depth, intrinsics, uv_a, uv_b, radius_m, params=SegmentBand(fraction_range=fraction_range)
+    )
     first = fit_segment_axis(pts.points, radius_m, direction0=direction0)
     if not first.ok:
         return first if not pts.reason else replace(first, reason=pts.reason)
-    a2, b2 = _pixel_on_axis(first, np.asarray(uv_a, float), intrinsics), _pixel_on_axis(first, np.asarray(uv_b, float), intrinsics)
+    a2, b2 = (
+        _pixel_on_axis(first, np.asarray(uv_a, float), intrinsics),
+        _pixel_on_axis(first, np.asarray(uv_b, float), intrinsics),
+    )
     band = SegmentBand(fraction_range=fraction_range, pixel_margin_px=params.refine_margin_px)
-    second = fit_segment_axis(segment_points(depth, intrinsics, a2, b2, radius_m, params=band).points, radius_m,
-                              direction0=first.direction)
+    second = fit_segment_axis(
+        segment_points(depth, intrinsics, a2, b2, radius_m, params=band).points,
+        radius_m,
+        direction0=first.direction,
+    )
     return second if second.ok else first
 
 
@@ -262,11 +329,17 @@ def _depth_cloud(depth: Array, intrinsics: Intrinsics, uv: Array, half_px: float
     z = depth[v0:v1, u0:u1].astype(np.float64)
     ok = (z > 0.2) & (z < 8.0)
     z, uu, vv = z[ok], uu[ok], vv[ok]
-    return np.column_stack(((uu - intrinsics.cx) / intrinsics.fx * z, (vv - intrinsics.cy) / intrinsics.fy * z, z))
+    return np.column_stack(
+        ((uu - intrinsics.cx) / intrinsics.fx * z, (vv - intrinsics.cy) / intrinsics.fy * z, z)
+    )
 
 
-def shoulder_cap_centre(cloud: ArrayLike, shoulder_keypoint: ArrayLike, upper_axis: AxisFit,
-                        params: ArmAxesParams = ArmAxesParams()) -> tuple[SphereFit | None, Array, str]:
+def shoulder_cap_centre(
+    cloud: ArrayLike,
+    shoulder_keypoint: ArrayLike,
+    upper_axis: AxisFit,
+    params: ArmAxesParams = ArmAxesParams(),
+) -> tuple[SphereFit | None, Array, str]:
     """Step 2 of the module docstring: ``(sphere, cap points (n, 3), '')`` through the shoulder's
     cap points of ``cloud`` (m, 3) [m], or ``(None, points, reason)``. ``upper_axis`` runs from
     the shoulder towards the elbow."""
@@ -275,30 +348,48 @@ def shoulder_cap_centre(cloud: ArrayLike, shoulder_keypoint: ArrayLike, upper_ax
     u = upper_axis.direction
     v = q - upper_axis.point
     radial = np.linalg.norm(v - np.outer(v @ u, u), axis=1)
-    sel = (np.linalg.norm(q - k, axis=1) < params.cap_neighbourhood_m) & ((q - k) @ u < 0.0) & (radial < params.cap_radial_m)
+    sel = (
+        (np.linalg.norm(q - k, axis=1) < params.cap_neighbourhood_m)
+        & ((q - k) @ u < 0.0)
+        & (radial < params.cap_radial_m)
+    )
     pts = q[sel]
     fit, why = cap_sphere(pts, k, params.capsules.upper_arm, params)
     return fit, pts, why
 
 
-def cap_sphere(points: ArrayLike, centre0: ArrayLike, radius0_m: float,
-               params: ArmAxesParams = ArmAxesParams()) -> tuple[SphereFit | None, str]:
+def cap_sphere(
+    points: ArrayLike, centre0: ArrayLike, radius0_m: float, params: ArmAxesParams = ArmAxesParams()
+) -> tuple[SphereFit | None, str]:
     """The sphere through a shoulder's cap points (n, 3) [m] (one view's, or several views' in one
     frame: :func:`~rehablfd.registration.fusion.fuse_views` fits the side views' together), or
     ``(None, reason)`` for too few points or a radius outside :attr:`ArmAxesParams.cap_radius_range_m`."""
     q = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(q) < params.cap_min_points:
-        return None, f"too few depth points on the shoulder's cap ({len(q)} < {params.cap_min_points})"
+        return (
+            None,
+            f"too few depth points on the shoulder's cap ({len(q)} < {params.cap_min_points})",
+        )
     fit = fit_sphere(q, centre0, radius0_m, params.huber_m)
     lo, hi = params.cap_radius_range_m
     if not lo <= fit.radius_m <= hi:
-        return None, f"the shoulder's cap fits a sphere of radius {100 * fit.radius_m:.1f} cm (outside {100 * lo:.0f}-{100 * hi:.0f} cm)"
+        return (
+            None,
+            f"the shoulder's cap fits a sphere of radius {100 * fit.radius_m:.1f} cm (outside {100 * lo:.0f}-{100 * hi:.0f} cm)",
+        )
     return fit, ""
 
 
-def arm_joints(depth_m: NDArray[np.floating], intrinsics: Intrinsics, uv_shoulder: ArrayLike, uv_elbow: ArrayLike,
-               shoulder_keypoint: ArrayLike, elbow_keypoint: ArrayLike, grasp_point: ArrayLike,
-               params: ArmAxesParams = ArmAxesParams()) -> ArmJoints:
+def arm_joints(
+    depth_m: NDArray[np.floating],
+    intrinsics: Intrinsics,
+    uv_shoulder: ArrayLike,
+    uv_elbow: ArrayLike,
+    shoulder_keypoint: ArrayLike,
+    elbow_keypoint: ArrayLike,
+    grasp_point: ArrayLike,
+    params: ArmAxesParams = ArmAxesParams(),
+) -> ArmJoints:
     """The shoulder and elbow centres of one view (module docstring), camera frame [m].
 
     Parameters
@@ -312,27 +403,72 @@ def arm_joints(depth_m: NDArray[np.floating], intrinsics: Intrinsics, uv_shoulde
     depth = np.asarray(depth_m)
     if depth.ndim != 2:
         raise ParameterError(f"arm_joints: depth must be an (H, W) image, got shape {depth.shape}")
-    ks, ke, w = (np.asarray(x, dtype=float).reshape(-1) for x in (shoulder_keypoint, elbow_keypoint, grasp_point))
+    ks, ke, w = (
+        np.asarray(x, dtype=float).reshape(-1)
+        for x in (shoulder_keypoint, elbow_keypoint, grasp_point)
+    )
     uvs, uve = np.asarray(uv_shoulder, float).reshape(-1), np.asarray(uv_elbow, float).reshape(-1)
     if not all(x.shape == (3,) and np.all(np.isfinite(x)) for x in (ks, ke, w)):
         return _failed("a keypoint or the grasp point is missing")
     if not all(x.shape == (2,) and np.all(np.isfinite(x)) for x in (uvs, uve)):
         return _failed("a joint pixel is missing")
     caps = params.capsules
-    upper = segment_axis(depth, intrinsics, uvs, uve, caps.upper_arm, params.upper_range, ke - ks, params)
+    upper = segment_axis(
+        depth, intrinsics, uvs, uve, caps.upper_arm, params.upper_range, ke - ks, params
+    )
     if not upper.ok:
         return _failed(f"upper arm: {upper.reason}")
     f = 0.5 * (intrinsics.fx + intrinsics.fy)
-    cloud = _depth_cloud(depth, intrinsics, uvs, 1.2 * params.cap_neighbourhood_m * f / max(float(ks[2]), 0.2))
+    cloud = _depth_cloud(
+        depth, intrinsics, uvs, 1.2 * params.cap_neighbourhood_m * f / max(float(ks[2]), 0.2)
+    )
     cap, pts, why = shoulder_cap_centre(cloud, ks, upper, params)
     if cap is None:
         return _failed(f"shoulder: {why}")
-    fore = segment_axis(depth, intrinsics, uve, intrinsics.project(w), caps.forearm, params.fore_range, w - ke, params)
+    fore = segment_axis(
+        depth,
+        intrinsics,
+        uve,
+        intrinsics.project(w),
+        caps.forearm,
+        params.fore_range,
+        w - ke,
+        params,
+    )
     if not fore.ok:  # the shoulder is still measured
-        return ArmJoints(False, f"forearm: {fore.reason}", cap.centre, np.full(3, np.nan), upper.point,
-                         np.full(3, np.nan), cap.radius_m, cap_points=pts)
+        return ArmJoints(
+            False,
+            f"forearm: {fore.reason}",
+            cap.centre,
+            np.full(3, np.nan),
+            upper.point,
+            np.full(3, np.nan),
+            cap.radius_m,
+            cap_points=pts,
+        )
     elbow, bend, gap, why = elbow_from_lines(cap.centre, upper.point, w, fore.point, params)
     if why:
-        return ArmJoints(False, f"elbow: {why}", cap.centre, elbow, upper.point, fore.point, cap.radius_m, bend, gap,
-                         cap_points=pts)
-    return ArmJoints(True, "", cap.centre, elbow, upper.point, fore.point, cap.radius_m, bend, gap, cap_points=pts)
+        return ArmJoints(
+            False,
+            f"elbow: {why}",
+            cap.centre,
+            elbow,
+            upper.point,
+            fore.point,
+            cap.radius_m,
+            bend,
+            gap,
+            cap_points=pts,
+        )
+    return ArmJoints(
+        True,
+        "",
+        cap.centre,
+        elbow,
+        upper.point,
+        fore.point,
+        cap.radius_m,
+        bend,
+        gap,
+        cap_points=pts,
+    )

@@ -44,8 +44,9 @@ class BoardSpec:
 
         n = (self.squares_x * self.squares_y) // 2
         ids = np.arange(BOARD_FIRST_ID, BOARD_FIRST_ID + n, dtype=np.int32)
-        return cv2.aruco.CharucoBoard((self.squares_x, self.squares_y), self.square_m, self.marker_m,
-                                      aruco_dictionary(), ids)
+        return cv2.aruco.CharucoBoard(
+            (self.squares_x, self.squares_y), self.square_m, self.marker_m, aruco_dictionary(), ids
+        )
 
     def corners_board(self) -> Array:
         """(n, 3) chessboard corners in the board frame [m], in the board's id order."""
@@ -76,7 +77,9 @@ def board_pose(rgb: NDArray[np.uint8], spec: BoardSpec, intrinsics: Intrinsics) 
     if n < MIN_CORNERS:
         raise RehabError(f"calibration board: {n} chessboard corners found, need {MIN_CORNERS}")
     obj, img = board.matchImagePoints(ch_corners, ch_ids)
-    ok, rvec, tvec = cv2.solvePnP(obj, img, camera_matrix(intrinsics), NO_DISTORTION, flags=cv2.SOLVEPNP_ITERATIVE)
+    ok, rvec, tvec = cv2.solvePnP(
+        obj, img, camera_matrix(intrinsics), NO_DISTORTION, flags=cv2.SOLVEPNP_ITERATIVE
+    )
     if not ok:
         raise RehabError("calibration board: no pose from its corners")
     return pose_from_rvec(rvec, tvec)

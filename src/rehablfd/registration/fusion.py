@@ -133,7 +133,10 @@ def _angle_deg(r: Array) -> float:
 
 def _pose_gap(a: Array, b: Array) -> float:
     """Distance between two poses in units of the outlier thresholds."""
-    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / OUTLIER_GRASP_M + _angle_deg(a[:3, :3].T @ b[:3, :3]) / OUTLIER_GRASP_DEG
+    return (
+        float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / OUTLIER_GRASP_M
+        + _angle_deg(a[:3, :3].T @ b[:3, :3]) / OUTLIER_GRASP_DEG
+    )
 
 
 def _sem(values: Array) -> float:
@@ -178,16 +181,23 @@ def fuse_views(
         for i in list(keep):
             d_o = float(np.linalg.norm(bodies[i][:3, 3] - med_o))
             if d_o > OUTLIER_ORIGIN_M:
-                rej.append(f"view {ids[i]}: inconsistent with the others (body origin {d_o * 100:.1f} cm from "
-                           "their median)")
+                rej.append(
+                    f"view {ids[i]}: inconsistent with the others (body origin {d_o * 100:.1f} cm from "
+                    "their median)"
+                )
                 keep.remove(i)
     if not keep:
         raise RehabError("registration: no usable view (" + "; ".join(rej) + ")")
-    no_grasp = [f"view {ids[i]}: {measurements[i].grasp_rejected}" for i in keep
-                if measurements[i].T_cam_grasp is None]
+    no_grasp = [
+        f"view {ids[i]}: {measurements[i].grasp_rejected}"
+        for i in keep
+        if measurements[i].T_cam_grasp is None
+    ]
     with_grasp = [i for i in keep if measurements[i].T_cam_grasp is not None]
     if not with_grasp:
-        raise RehabError("registration: no view gives the grasp point (" + "; ".join(rej + no_grasp) + ")")
+        raise RehabError(
+            "registration: no view gives the grasp point (" + "; ".join(rej + no_grasp) + ")"
+        )
     rej += [f"{line}: not used for the grasp point" for line in no_grasp]
     g = [to_base[i] @ measurements[i].T_cam_grasp for i in with_grasp]  # type: ignore[operator]
     g_ids = [ids[i] for i in with_grasp]
@@ -199,8 +209,10 @@ def fuse_views(
             d_g = float(np.linalg.norm(g[i][:3, 3] - ref[:3, 3]))
             a_g = _angle_deg(ref[:3, :3].T @ g[i][:3, :3])
             if d_g > OUTLIER_GRASP_M or a_g > OUTLIER_GRASP_DEG:
-                rej.append(f"view {g_ids[i]}: grasp pose inconsistent with the others ({d_g * 1e3:.0f} mm, "
-                           f"{a_g:.0f} deg), not used for it")
+                rej.append(
+                    f"view {g_ids[i]}: grasp pose inconsistent with the others ({d_g * 1e3:.0f} mm, "
+                    f"{a_g:.0f} deg), not used for it"
+                )
                 use_g.remove(i)
     g_views = [with_grasp[i] for i in use_g]
     g = [g[i] for i in use_g]
@@ -213,8 +225,10 @@ def fuse_views(
         if np.all(rms <= MULTIVIEW_MAX_RMS_PX):
             T_grasp = refined
         else:
-            rej.append(f"multi-view grasp refinement not used (reprojection {np.max(rms):.1f} px in a view, "
-                       f"more than {MULTIVIEW_MAX_RMS_PX} px): the mean of the views kept")
+            rej.append(
+                f"multi-view grasp refinement not used (reprojection {np.max(rms):.1f} px in a view, "
+                f"more than {MULTIVIEW_MAX_RMS_PX} px): the mean of the views kept"
+            )
     w = T_grasp[:3, 3]
     b = [bodies[i] for i in keep]
     ms = [measurements[i] for i in keep]
@@ -236,21 +250,28 @@ def fuse_views(
         side = [int(np.argmin(fore))]
     for i, c in enumerate(fore):
         if i not in side:
-            rej.append(f"view {ids[keep[i]]}: sees the arm foreshortened (|cos| {c:.2f} between a bone and the "
-                       f"viewing ray, more than {MAX_FORESHORTENING}), not used for the limb length")
-    uppers, fores, side = _arm_from_depth(ms, [to_base[i] for i in keep], w, side, uppers, fores,
-                                          [ids[i] for i in keep], rej)
+            rej.append(
+                f"view {ids[keep[i]]}: sees the arm foreshortened (|cos| {c:.2f} between a bone and the "
+                f"viewing ray, more than {MAX_FORESHORTENING}), not used for the limb length"
+            )
+    uppers, fores, side = _arm_from_depth(
+        ms, [to_base[i] for i in keep], w, side, uppers, fores, [ids[i] for i in keep], rej
+    )
     if len(side) >= 3:  # limb-length outliers among the views that measure it
         med_l = float(np.median(uppers[side] + fores[side]))
         for i in list(side):
             if abs(uppers[i] + fores[i] - med_l) > OUTLIER_LIMB_M:
-                rej.append(f"view {ids[keep[i]]}: limb length {uppers[i] + fores[i]:.3f} m inconsistent with the "
-                           f"others (median {med_l:.3f} m), not used for it")
+                rej.append(
+                    f"view {ids[keep[i]]}: limb length {uppers[i] + fores[i]:.3f} m inconsistent with the "
+                    f"others (median {med_l:.3f} m), not used for it"
+                )
                 side.remove(i)
     origins = np.array([t[:3, 3] for t in b])
     origin_point = origins.mean(axis=0)
     if origin == "caps":
-        origin_point, origins = _cap_origin(ms, [to_base[i] for i in keep], angles, origin_point, origins)
+        origin_point, origins = _cap_origin(
+            ms, [to_base[i] for i in keep], angles, origin_point, origins
+        )
     yaws = np.degrees(np.unwrap([np.arctan2(b[i][1, 0], b[i][0, 0]) for i in front]))
     limbs = uppers[side] + fores[side]
     r_body = chordal_mean([b[i][:3, :3] for i in front])
@@ -262,13 +283,22 @@ def fuse_views(
         limb_length_m=float(limbs.mean()),
         upper_arm_m=float(uppers[side].mean()),
         forearm_m=float(fores[side].mean()),
-        arm=arm, n_views=len(keep), rejected=tuple(rej),
-        origin_sem_m=_sem(origins), yaw_sem_deg=_sem(yaws), limb_sem_m=_sem(limbs), grasp_sem_m=_sem(grasp_p),
+        arm=arm,
+        n_views=len(keep),
+        rejected=tuple(rej),
+        origin_sem_m=_sem(origins),
+        yaw_sem_deg=_sem(yaws),
+        limb_sem_m=_sem(limbs),
+        grasp_sem_m=_sem(grasp_p),
     )
 
 
-def joint_shoulder(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], views: Sequence[int],
-                   params: ArmAxesParams | None = None) -> Array | None:
+def joint_shoulder(
+    ms: Sequence[ViewMeasurement],
+    to_base: Sequence[Array],
+    views: Sequence[int],
+    params: ArmAxesParams | None = None,
+) -> Array | None:
     """The shoulder centre (3,) [base frame] of the views ``views`` that measured a shoulder cap:
     the centre of one sphere through all their caps' points (the views see the cap from different
     directions, which a single view's sphere, its centre and radius correlated along the view,
@@ -285,15 +315,24 @@ def joint_shoulder(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], view
     centres = np.array([_apply(t, a.shoulder) for a, t in caps])
     pts = [(t[:3, :3] @ a.cap_points.T).T + t[:3, 3] for a, t in caps if len(a.cap_points)]
     if len(pts) == len(caps):
-        fit, _ = cap_sphere(np.vstack(pts), centres.mean(axis=0), float(np.mean([a.cap_radius_m for a, _ in caps])),
-                            params or ArmAxesParams())
+        fit, _ = cap_sphere(
+            np.vstack(pts),
+            centres.mean(axis=0),
+            float(np.mean([a.cap_radius_m for a, _ in caps])),
+            params or ArmAxesParams(),
+        )
         if fit is not None:
             return fit.centre
     return np.asarray(centres.mean(axis=0), float)
 
 
-def _cap_origin(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], angles: Sequence[float],
-                origin: Array, origins: Array) -> tuple[Array, Array]:
+def _cap_origin(
+    ms: Sequence[ViewMeasurement],
+    to_base: Sequence[Array],
+    angles: Sequence[float],
+    origin: Array,
+    origins: Array,
+) -> tuple[Array, Array]:
     """With ``origin="caps"``: the body origin from the shoulder caps of the side views (obliquity
     beyond :data:`FRONTAL_MAX_DEG`) that measured one (:func:`joint_shoulder`: no keypoint height
     enters) and the per-view cap centres for its standard error; without any, the keypoints'
@@ -304,13 +343,26 @@ def _cap_origin(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], angles:
     s = joint_shoulder(ms, to_base, views)
     if s is None:
         return origin, origins
-    centres = np.array([_apply(to_base[i], ms[i].arm.shoulder) for i in views  # type: ignore[union-attr]
-                        if ms[i].arm is not None and ms[i].arm.has_shoulder])  # type: ignore[union-attr]
+    centres = np.array(
+        [
+            _apply(to_base[i], ms[i].arm.shoulder)
+            for i in views  # type: ignore[union-attr]
+            if ms[i].arm is not None and ms[i].arm.has_shoulder
+        ]
+    )  # type: ignore[union-attr]
     return s, centres
 
 
-def _arm_from_depth(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], w: Array, side: list[int],
-                    uppers: Array, fores: Array, ids: Sequence[int], rej: list[str]) -> tuple[Array, Array, list[int]]:
+def _arm_from_depth(
+    ms: Sequence[ViewMeasurement],
+    to_base: Sequence[Array],
+    w: Array,
+    side: list[int],
+    uppers: Array,
+    fores: Array,
+    ids: Sequence[int],
+    rej: list[str],
+) -> tuple[Array, Array, list[int]]:
     """The arm's lengths of the views in ``side`` from their depth geometry
     (:mod:`rehablfd.registration.arm_axes`), in the base frame: the shoulder ``S`` the centre of
     one sphere through all their shoulder caps' points (:func:`joint_shoulder`), each view's elbow
@@ -324,7 +376,9 @@ def _arm_from_depth(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], w: 
     for i in side:
         joints = ms[i].arm
         if s is None or joints is None or not joints.ok:
-            why.append(f"view {ids[i]}: {'not measured' if joints is None else joints.reason or 'no shoulder cap'}")
+            why.append(
+                f"view {ids[i]}: {'not measured' if joints is None else joints.reason or 'no shoulder cap'}"
+            )
             continue
         pu, pf = (_apply(to_base[i], p) for p in (joints.upper_point, joints.fore_point))
         e, _, _, reason = elbow_from_lines(s, pu, w, pf)
@@ -334,9 +388,15 @@ def _arm_from_depth(ms: Sequence[ViewMeasurement], to_base: Sequence[Array], w: 
         up[i], fo[i] = float(np.linalg.norm(e - s)), float(np.linalg.norm(w - e))
         ok.append(i)
     if not ok:
-        rej += [f"{line}: the arm's depth geometry is not usable, limb length from the keypoints" for line in why]
+        rej += [
+            f"{line}: the arm's depth geometry is not usable, limb length from the keypoints"
+            for line in why
+        ]
         return uppers, fores, side
-    rej += [f"{line}: the arm's depth geometry is not usable, not used for the limb length" for line in why]
+    rej += [
+        f"{line}: the arm's depth geometry is not usable, not used for the limb length"
+        for line in why
+    ]
     return up, fo, ok
 
 
@@ -345,14 +405,23 @@ def _apply(t: Array, p: Array) -> Array:
     return np.asarray(t[:3, :3] @ np.asarray(p, float) + t[:3, 3], float)
 
 
-def with_limb_from(at_start: CameraRegistration, standard: CameraRegistration) -> CameraRegistration:
+def with_limb_from(
+    at_start: CameraRegistration, standard: CameraRegistration
+) -> CameraRegistration:
     """``at_start`` (the body frame and the grasp, measured in the exercise's start posture) with
     the arm's lengths of ``standard`` (measured in the standard posture: elbow at 90°, forearm
     forward, thumb up; docs/registration.md). ``rejected`` lists both, the standard posture's
     lines prefixed."""
     if at_start.arm != standard.arm:
-        raise ParameterError(f"with_limb_from: the start posture's arm is {at_start.arm!r}, the standard "
-                             f"posture's {standard.arm!r}")
-    return replace(at_start, limb_length_m=standard.limb_length_m, upper_arm_m=standard.upper_arm_m,
-                   forearm_m=standard.forearm_m, limb_sem_m=standard.limb_sem_m,
-                   rejected=at_start.rejected + tuple(f"standard posture, {r}" for r in standard.rejected))
+        raise ParameterError(
+            f"with_limb_from: the start posture's arm is {at_start.arm!r}, the standard "
+            f"posture's {standard.arm!r}"
+        )
+    return replace(
+        at_start,
+        limb_length_m=standard.limb_length_m,
+        upper_arm_m=standard.upper_arm_m,
+        forearm_m=standard.forearm_m,
+        limb_sem_m=standard.limb_sem_m,
+        rejected=at_start.rejected + tuple(f"standard posture, {r}" for r in standard.rejected),
+    )

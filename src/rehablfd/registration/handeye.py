@@ -82,7 +82,9 @@ def _check_pose_list(poses: Sequence[ArrayLike], name: str) -> list[Array]:
     return [frames.check_transform(p, f"{name}[{i}]", tol=1e-5) for i, p in enumerate(poses)]
 
 
-def target_spread(T_base_flanges: Sequence[Array], T_cam_targets: Sequence[Array], T_flange_cam: Array) -> tuple[float, float]:
+def target_spread(
+    T_base_flanges: Sequence[Array], T_cam_targets: Sequence[Array], T_flange_cam: Array
+) -> tuple[float, float]:
     """RMS spread ([m], [deg]) of ``T_base_target_i = T_base_flange_i X T_cam_target_i``.
 
     The rotation spread is about the chordal mean (SVD projection of the summed rotations).
@@ -130,12 +132,17 @@ def calibrate_hand_eye(
     if len(flanges) < MIN_POSES:
         raise ParameterError(f"hand-eye: need at least {MIN_POSES} poses, got {len(flanges)}")
     r, t = cv2.calibrateHandEye(
-        [f[:3, :3] for f in flanges], [f[:3, 3].reshape(3, 1) for f in flanges],
-        [c[:3, :3] for c in cams], [c[:3, 3].reshape(3, 1) for c in cams], method=METHODS[method],
+        [f[:3, :3] for f in flanges],
+        [f[:3, 3].reshape(3, 1) for f in flanges],
+        [c[:3, :3] for c in cams],
+        [c[:3, 3].reshape(3, 1) for c in cams],
+        method=METHODS[method],
     )
     X = frames.transform(np.asarray(r, float), np.asarray(t, float).ravel())
     if not np.all(np.isfinite(X)):
-        raise RehabError("hand-eye: no solution (the robot poses must rotate the wrist about two or more axes)")
+        raise RehabError(
+            "hand-eye: no solution (the robot poses must rotate the wrist about two or more axes)"
+        )
     u, _, vt = np.linalg.svd(X[:3, :3])
     X[:3, :3] = u @ vt
     res_t, res_r = target_spread(flanges, cams, X)
@@ -149,7 +156,14 @@ def save_hand_eye(path: str | Path, he: HandEye) -> None:
         "format": HAND_EYE_FORMAT,
         "version": HAND_EYE_VERSION,
         "T_flange_wrist_cam": np.asarray(he.T_flange_wrist_cam, float).tolist(),
-        "intrinsics": {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy},
+        "intrinsics": {
+            "width": k.width,
+            "height": k.height,
+            "fx": k.fx,
+            "fy": k.fy,
+            "cx": k.cx,
+            "cy": k.cy,
+        },
         "residual_translation_m": he.residual_translation_m,
         "residual_rotation_deg": he.residual_rotation_deg,
         "n_poses": he.n_poses,
@@ -168,16 +182,27 @@ def load_hand_eye(path: str | Path) -> HandEye:
     """Read and check a hand-eye file (:class:`InputFileError` naming the field otherwise)."""
     doc = read_versioned_json(path, HAND_EYE_FORMAT, HAND_EYE_VERSION, "hand-eye")
     try:
-        X = frames.check_transform(np.asarray(_field(doc, "T_flange_wrist_cam", path), float), "T_flange_wrist_cam")
+        X = frames.check_transform(
+            np.asarray(_field(doc, "T_flange_wrist_cam", path), float), "T_flange_wrist_cam"
+        )
     except (ParameterError, TypeError, ValueError) as exc:
         raise InputFileError(f"hand-eye {path}: field 'T_flange_wrist_cam': {exc}") from None
     offset = float(np.linalg.norm(X[:3, 3]))
     if offset > MAX_CAMERA_OFFSET_M:
-        raise InputFileError(f"hand-eye {path}: field 'T_flange_wrist_cam': camera {offset:.3f} m from the flange "
-                             f"(a wrist camera is within {MAX_CAMERA_OFFSET_M} m)")
+        raise InputFileError(
+            f"hand-eye {path}: field 'T_flange_wrist_cam': camera {offset:.3f} m from the flange "
+            f"(a wrist camera is within {MAX_CAMERA_OFFSET_M} m)"
+        )
     k = _field(doc, "intrinsics", path)
     try:
-        intr = Intrinsics(int(k["width"]), int(k["height"]), float(k["fx"]), float(k["fy"]), float(k["cx"]), float(k["cy"]))
+        intr = Intrinsics(
+            int(k["width"]),
+            int(k["height"]),
+            float(k["fx"]),
+            float(k["fy"]),
+            float(k["cx"]),
+            float(k["cy"]),
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise InputFileError(f"hand-eye {path}: field 'intrinsics': {exc!r}") from None
     try:
@@ -191,4 +216,6 @@ def load_hand_eye(path: str | Path) -> HandEye:
             f"hand-eye {path}: residuals {res_t * 1e3:.1f} mm / {res_r:.2f} deg exceed "
             f"{MAX_RESIDUAL_TRANSLATION_M * 1e3:.0f} mm / {MAX_RESIDUAL_ROTATION_DEG} deg: recalibrate"
         )
-    return HandEye(X, intr, res_t, res_r, int(_field(doc, "n_poses", path)), str(doc.get("method", "park")))
+    return HandEye(
+        X, intr, res_t, res_r, int(_field(doc, "n_poses", path)), str(doc.get("method", "park"))
+    )

@@ -45,9 +45,13 @@ def marker_image(marker_id: int, side_px: int, margin_px: int = 0) -> NDArray[np
     border included) plus a white ``margin_px`` on every side."""
     import cv2
 
-    img = cv2.aruco.generateImageMarker(aruco_dictionary(), int(marker_id), int(side_px), borderBits=1)
+    img = cv2.aruco.generateImageMarker(
+        aruco_dictionary(), int(marker_id), int(side_px), borderBits=1
+    )
     if margin_px > 0:
-        img = cv2.copyMakeBorder(img, margin_px, margin_px, margin_px, margin_px, cv2.BORDER_CONSTANT, value=(255,))
+        img = cv2.copyMakeBorder(
+            img, margin_px, margin_px, margin_px, margin_px, cv2.BORDER_CONSTANT, value=(255,)
+        )
     return np.asarray(img, np.uint8)
 
 
@@ -82,22 +86,32 @@ def detect_markers(rgb: NDArray[np.uint8]) -> list[MarkerDetection]:
     corners, ids, _ = detector.detectMarkers(gray)
     if ids is None:
         return []
-    return [MarkerDetection(int(i), np.asarray(c, float).reshape(4, 2)) for i, c in zip(ids.ravel(), corners)]
+    return [
+        MarkerDetection(int(i), np.asarray(c, float).reshape(4, 2))
+        for i, c in zip(ids.ravel(), corners)
+    ]
 
 
 def pose_from_rvec(rvec: ArrayLike, tvec: ArrayLike) -> Array:
     """``T`` (4, 4) from OpenCV's rotation vector and translation (object frame in the camera)."""
     import cv2
 
-    return frames.transform(cv2.Rodrigues(np.asarray(rvec, float))[0], np.asarray(tvec, float).ravel())
+    return frames.transform(
+        cv2.Rodrigues(np.asarray(rvec, float))[0], np.asarray(tvec, float).ravel()
+    )
 
 
 def marker_pose(det: MarkerDetection, side_m: float, intrinsics: Intrinsics) -> Array:
     """``T_cam_marker`` (4, 4) [m] of one detected marker of side ``side_m`` (IPPE square)."""
     import cv2
 
-    ok, rvec, tvec = cv2.solvePnP(marker_corners(side_m), det.corners_px, camera_matrix(intrinsics), NO_DISTORTION,
-                                  flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    ok, rvec, tvec = cv2.solvePnP(
+        marker_corners(side_m),
+        det.corners_px,
+        camera_matrix(intrinsics),
+        NO_DISTORTION,
+        flags=cv2.SOLVEPNP_IPPE_SQUARE,
+    )
     if not ok:
         raise RehabError(f"marker {det.marker_id}: no pose from its corners")
     return pose_from_rvec(rvec, tvec)
@@ -127,11 +141,15 @@ class HandleMarkers:
     ids: tuple[int, ...] = (7, 11, 1, 2, 3, 4)
     side_m: float = 0.045
     T_grasp_markers: tuple[Array, ...] = field(default_factory=lambda: default_marker_poses())  # noqa: PLW0108 - defined below
-    cuff: tuple[Array, Array] | None = field(default_factory=lambda: (CUFF_CENTRE_GRASP.copy(), CUFF_HALF_M.copy()))
+    cuff: tuple[Array, Array] | None = field(
+        default_factory=lambda: (CUFF_CENTRE_GRASP.copy(), CUFF_HALF_M.copy())
+    )
 
     def __post_init__(self) -> None:
         if len(self.ids) != len(self.T_grasp_markers) or len(self.ids) == 0:
-            raise ParameterError(f"HandleMarkers: {len(self.ids)} ids but {len(self.T_grasp_markers)} poses")
+            raise ParameterError(
+                f"HandleMarkers: {len(self.ids)} ids but {len(self.T_grasp_markers)} poses"
+            )
         if len(set(self.ids)) != len(self.ids):
             raise ParameterError(f"HandleMarkers: repeated marker ids {list(self.ids)}")
         if not 0.005 <= self.side_m <= 0.5:
@@ -150,7 +168,10 @@ class HandleMarkers:
             for g in groups:
                 t0 = self.T_grasp_markers[g[0]]
                 n0 = t0[:3, 2]
-                if n0 @ t[:3, 2] > np.cos(np.radians(1.0)) and abs(n0 @ (t[:3, 3] - t0[:3, 3])) < 1e-3:
+                if (
+                    n0 @ t[:3, 2] > np.cos(np.radians(1.0))
+                    and abs(n0 @ (t[:3, 3] - t0[:3, 3])) < 1e-3
+                ):
                     g.append(i)
                     break
             else:
@@ -173,11 +194,18 @@ def default_marker_poses() -> tuple[Array, ...]:
     x = np.array([0.0, 0.0, 1.0])
     y = np.cross(z, x)
     r = np.column_stack((x, y, z))
-    plate = tuple(frames.transform(r, PLATE_CENTRE_GRASP + s * MARKER_SPACING_M / 2.0 * x) for s in (-1.0, 1.0))
+    plate = tuple(
+        frames.transform(r, PLATE_CENTRE_GRASP + s * MARKER_SPACING_M / 2.0 * x)
+        for s in (-1.0, 1.0)
+    )
     band = []
     ex = np.array([1.0, 0.0, 0.0])
-    for normal in (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([0.0, -1.0, 0.0]),
-                   np.array([0.0, 0.0, -1.0])):
+    for normal in (
+        np.array([0.0, 1.0, 0.0]),
+        np.array([0.0, 0.0, 1.0]),
+        np.array([0.0, -1.0, 0.0]),
+        np.array([0.0, 0.0, -1.0]),
+    ):
         centre = CUFF_CENTRE_GRASP + (np.abs(normal) @ CUFF_HALF_M + BAND_PROUD_M) * normal
         band.append(frames.transform(np.column_stack((ex, np.cross(normal, ex), normal)), centre))
     return plate + tuple(band)
@@ -193,8 +221,9 @@ class GraspObservation:
     reprojection_px: float
 
 
-def grasp_candidates(detections: list[MarkerDetection], handle: HandleMarkers,
-                     intrinsics: Intrinsics) -> list[GraspObservation]:
+def grasp_candidates(
+    detections: list[MarkerDetection], handle: HandleMarkers, intrinsics: Intrinsics
+) -> list[GraspObservation]:
     """The planar PnP solutions for ``T_cam_grasp``, each refined on all the handle's corners in
     view, best reprojection first.
 
@@ -216,7 +245,9 @@ def grasp_candidates(detections: list[MarkerDetection], handle: HandleMarkers,
     mine = [d for d in detections if d.marker_id in handle.ids]
     if not mine:
         seen = sorted({d.marker_id for d in detections})
-        raise RehabError(f"the handle's markers {list(handle.ids)} are not in view (markers seen: {seen or 'none'})")
+        raise RehabError(
+            f"the handle's markers {list(handle.ids)} are not in view (markers seen: {seen or 'none'})"
+        )
     obj = np.concatenate([handle.corners_grasp(d.marker_id) for d in mine])
     img = np.concatenate([d.corners_px for d in mine])
     k = camera_matrix(intrinsics)
@@ -229,14 +260,24 @@ def grasp_candidates(detections: list[MarkerDetection], handle: HandleMarkers,
         # IPPE in the plate's own frame (its points at z = 0: OpenCV's IPPE misfits four coplanar
         # points off the z = 0 plane), then back to the grasp frame
         t_gp = handle.T_grasp_markers[handle.ids.index(plate[0])]
-        p_obj = frames.apply(frames.invert(t_gp), np.concatenate([handle.corners_grasp(d.marker_id) for d in on]))
+        p_obj = frames.apply(
+            frames.invert(t_gp), np.concatenate([handle.corners_grasp(d.marker_id) for d in on])
+        )
         p_obj[:, 2] = 0.0
         p_img = np.concatenate([d.corners_px for d in on])
-        n, rvecs, tvecs, _ = cv2.solvePnPGeneric(p_obj, p_img, k, NO_DISTORTION, flags=cv2.SOLVEPNP_IPPE)
+        n, rvecs, tvecs, _ = cv2.solvePnPGeneric(
+            p_obj, p_img, k, NO_DISTORTION, flags=cv2.SOLVEPNP_IPPE
+        )
         for rvec_p, tvec_p in zip(rvecs[:n], tvecs[:n]):
             t0 = pose_from_rvec(rvec_p, tvec_p) @ frames.invert(t_gp)
-            rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, NO_DISTORTION, cv2.Rodrigues(t0[:3, :3])[0],
-                                              t0[:3, 3].reshape(3, 1).copy())
+            rvec, tvec = cv2.solvePnPRefineLM(
+                obj,
+                img,
+                k,
+                NO_DISTORTION,
+                cv2.Rodrigues(t0[:3, :3])[0],
+                t0[:3, 3].reshape(3, 1).copy(),
+            )
             proj, _ = cv2.projectPoints(obj, rvec, tvec, k, NO_DISTORTION)
             rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
             t = pose_from_rvec(rvec, tvec)
@@ -252,8 +293,12 @@ def _same_pose(a: Array, b: Array, tol_m: float = 1e-4, tol_deg: float = 0.05) -
     return bool(np.linalg.norm(a[:3, 3] - b[:3, 3]) < tol_m and np.degrees(np.arccos(c)) < tol_deg)
 
 
-def grasp_pose(detections: list[MarkerDetection], handle: HandleMarkers, intrinsics: Intrinsics,
-               depth: NDArray[np.float32] | None = None) -> GraspObservation:
+def grasp_pose(
+    detections: list[MarkerDetection],
+    handle: HandleMarkers,
+    intrinsics: Intrinsics,
+    depth: NDArray[np.float32] | None = None,
+) -> GraspObservation:
     """``T_cam_grasp`` from the handle's markers among ``detections``.
 
     Without ``depth``: the planar PnP solution of smallest reprojection error. With ``depth``
@@ -268,7 +313,9 @@ def grasp_pose(detections: list[MarkerDetection], handle: HandleMarkers, intrins
         None of the handle's markers is in the image (names the ids expected and those seen).
     """
     cands = grasp_candidates(detections, handle, intrinsics)
-    cands = [c for c in cands if c.reprojection_px <= cands[0].reprojection_px + REPROJECTION_SLACK_PX]
+    cands = [
+        c for c in cands if c.reprojection_px <= cands[0].reprojection_px + REPROJECTION_SLACK_PX
+    ]
     if depth is None:
         return cands[0]
     scored = []
@@ -281,7 +328,9 @@ def grasp_pose(detections: list[MarkerDetection], handle: HandleMarkers, intrins
         t = c.T_cam_grasp.copy()
         t[:3, 3] *= s
         refined = GraspObservation(t, c.ids, c.reprojection_px)
-        spread = float(np.median(np.abs(_depth_ratios(refined, detections, depth, handle, intrinsics) - 1.0)))
+        spread = float(
+            np.median(np.abs(_depth_ratios(refined, detections, depth, handle, intrinsics) - 1.0))
+        )
         scored.append((spread, refined))
     best = min(scored, key=lambda sc: sc[0])
     return best[1] if np.isfinite(best[0]) else cands[0]
@@ -296,8 +345,13 @@ _DEPTH_AREA_SHRINK = 0.8
 MIN_DEPTH_PIXELS = 20
 
 
-def _depth_ratios(obs: GraspObservation, detections: list[MarkerDetection], depth: NDArray[np.float32],
-                  handle: HandleMarkers, intrinsics: Intrinsics) -> Array:
+def _depth_ratios(
+    obs: GraspObservation,
+    detections: list[MarkerDetection],
+    depth: NDArray[np.float32],
+    handle: HandleMarkers,
+    intrinsics: Intrinsics,
+) -> Array:
     """``z_measured / z_predicted`` at the valid depth pixels inside the markers of ``obs``."""
     import cv2
 

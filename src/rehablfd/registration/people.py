@@ -46,5 +46,9 @@ def find_people(color: NDArray[np.uint8], detector: StillImagePose) -> list[Pers
     first = detector.detect(color)
     if not first:
         return []
-    second = [p for p in detector.detect(mask_person(color, first[0])) if p.score >= SECOND_PERSON_MIN_SCORE]
+    second = [
+        p
+        for p in detector.detect(mask_person(color, first[0]))
+        if p.score >= SECOND_PERSON_MIN_SCORE
+    ]
     return first + second[:1]

@@ -110,7 +110,9 @@ class TrunkMeasurement:
     person_uv: Array
 
 
-def measure_trunk(frame: RGBDFrame, intrinsics: Intrinsics, arm: str, detector: StillImagePose) -> TrunkMeasurement:
+def measure_trunk(
+    frame: RGBDFrame, intrinsics: Intrinsics, arm: str, detector: StillImagePose
+) -> TrunkMeasurement:
     """Steps 1-3 of the module docstring: the body frame of the one person in view."""
     people = find_people(frame.color, detector)
     if not people:
@@ -127,7 +129,9 @@ def measure_trunk(frame: RGBDFrame, intrinsics: Intrinsics, arm: str, detector: 
         if not (inside and person.confidence[k] >= MIN_CONFIDENCE and np.all(np.isfinite(xyz[k]))):
             missing.append(name)
     if missing:
-        raise ViewRejected(f"the whole upper body is not in view (missing or without depth: {', '.join(missing)})")
+        raise ViewRejected(
+            f"the whole upper body is not in view (missing or without depth: {', '.join(missing)})"
+        )
     p = {n: xyz[BODY_KEYPOINTS.index(n)] for n in BODY_KEYPOINTS}
     r = body_rotations(p["left_shoulder"], p["right_shoulder"], p["right_hip"])[0]
     return TrunkMeasurement(frames.transform(r, p[f"{arm}_shoulder"]), xyz, person.uv)
@@ -156,10 +160,31 @@ def measure_view(
     w = obs.T_cam_grasp[:3, 3]
     w_kp = xyz[BODY_KEYPOINTS.index(f"{arm}_wrist")]
     if np.all(np.isfinite(w_kp)) and np.linalg.norm(w_kp - w) > MAX_WRIST_GAP_M:
-        return ViewMeasurement(trunk.T_cam_body, None, upper, float("nan"), xyz,
-                               f"the handle is {np.linalg.norm(w_kp - w):.2f} m from the patient's {arm} wrist "
-                               f"(more than {MAX_WRIST_GAP_M} m): is it on the exercising arm?")
-    joints = arm_joints(frame.depth, intrinsics, trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_shoulder")],
-                        trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_elbow")], s, e, w, arm_params or ArmAxesParams())
-    return ViewMeasurement(trunk.T_cam_body, obs.T_cam_grasp, upper, float(np.linalg.norm(w - e)), xyz,
-                           handle_detections=tuple(d for d in dets if d.marker_id in hm.ids), arm=joints)
+        return ViewMeasurement(
+            trunk.T_cam_body,
+            None,
+            upper,
+            float("nan"),
+            xyz,
+            f"the handle is {np.linalg.norm(w_kp - w):.2f} m from the patient's {arm} wrist "
+            f"(more than {MAX_WRIST_GAP_M} m): is it on the exercising arm?",
+        )
+    joints = arm_joints(
+        frame.depth,
+        intrinsics,
+        trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_shoulder")],
+        trunk.person_uv[BODY_KEYPOINTS.index(f"{arm}_elbow")],
+        s,
+        e,
+        w,
+        arm_params or ArmAxesParams(),
+    )
+    return ViewMeasurement(
+        trunk.T_cam_body,
+        obs.T_cam_grasp,
+        upper,
+        float(np.linalg.norm(w - e)),
+        xyz,
+        handle_detections=tuple(d for d in dets if d.marker_id in hm.ids),
+        arm=joints,
+    )

@@ -28,7 +28,9 @@ class LiveTrunkMeasure:
     thread) and closed by :meth:`close`.
     """
 
-    def __init__(self, hand_eye: HandEye, arm: str, make_detector: Callable[[], Any] = StillImagePose) -> None:
+    def __init__(
+        self, hand_eye: HandEye, arm: str, make_detector: Callable[[], Any] = StillImagePose
+    ) -> None:
         self.hand_eye = hand_eye
         self.arm = arm
         self._make_detector = make_detector

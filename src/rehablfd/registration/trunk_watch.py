@@ -65,9 +65,11 @@ class TrunkShift:
 
     @property
     def detail(self) -> str:
-        return (f"trunk moved {self.shift_m * 100:.1f} cm and turned {self.turn_deg:.1f} deg since the registration "
-                f"(limits {self.config.max_shift_m * 100:.0f} cm, {self.config.max_turn_deg:.0f} deg): "
-                "exercise paused, re-register the patient")
+        return (
+            f"trunk moved {self.shift_m * 100:.1f} cm and turned {self.turn_deg:.1f} deg since the registration "
+            f"(limits {self.config.max_shift_m * 100:.0f} cm, {self.config.max_turn_deg:.0f} deg): "
+            "exercise paused, re-register the patient"
+        )
 
 
 def trunk_change(T_ref: Array, T_now: Array) -> tuple[float, float]:
@@ -81,8 +83,13 @@ def trunk_change(T_ref: Array, T_now: Array) -> tuple[float, float]:
 class TrunkWatch:
     """The session side of the watch (module docstring). Thread-safe :meth:`report`."""
 
-    def __init__(self, T_base_body_ref: Array, measure: Callable[[float], Array | None] | None = None,
-                 config: TrunkWatchConfig | None = None, sink: Any = None) -> None:
+    def __init__(
+        self,
+        T_base_body_ref: Array,
+        measure: Callable[[float], Array | None] | None = None,
+        config: TrunkWatchConfig | None = None,
+        sink: Any = None,
+    ) -> None:
         self.T_ref = np.asarray(T_base_body_ref, float).copy()
         self.config = config or TrunkWatchConfig()
         self._measure = measure
@@ -104,7 +111,9 @@ class TrunkWatch:
                 return None
             shift, turn = trunk_change(self.T_ref, T_base_body_now)
             self.samples.append((t, shift, turn))
-            if self.shift is None and (shift > self.config.max_shift_m or turn > self.config.max_turn_deg):
+            if self.shift is None and (
+                shift > self.config.max_shift_m or turn > self.config.max_turn_deg
+            ):
                 self.shift = TrunkShift(t, shift, turn, self.config)
                 if self.sink is not None:
                     self.sink.event(t, "trunk_shift", self.shift.detail)

@@ -39,8 +39,9 @@ def _silent(_: str) -> None:
     return None
 
 
-def capture_views(camera: WristCamera, n_views: int, say: Say = _silent,
-                  what: str = VIEW_TARGET) -> list[CapturedView]:
+def capture_views(
+    camera: WristCamera, n_views: int, say: Say = _silent, what: str = VIEW_TARGET
+) -> list[CapturedView]:
     """``n_views`` views, each captured once the camera is at its viewing pose."""
     if n_views < 1:
         raise RehabError(f"views: expected >= 1, got {n_views}")
@@ -52,7 +53,9 @@ def capture_views(camera: WristCamera, n_views: int, say: Say = _silent,
     return out
 
 
-def calibrate_from_views(views: list[CapturedView], board: BoardSpec, say: Say = _silent) -> HandEye:
+def calibrate_from_views(
+    views: list[CapturedView], board: BoardSpec, say: Say = _silent
+) -> HandEye:
     """Hand-eye calibration from board views (views without the board are skipped, said)."""
     if not views:
         raise RehabError("hand-eye calibration: no views captured")
@@ -72,12 +75,14 @@ def calibrate_from_views(views: list[CapturedView], board: BoardSpec, say: Say =
 def _same_camera(view: CapturedView, intrinsics: Intrinsics, i: int, against: str) -> None:
     a, b = view.intrinsics, intrinsics
     if (a.width, a.height) != (b.width, b.height):
-        raise RehabError(f"view {i + 1}: the camera streams {a.width}x{a.height}, {against} "
-                         f"{b.width}x{b.height}")
+        raise RehabError(
+            f"view {i + 1}: the camera streams {a.width}x{a.height}, {against} {b.width}x{b.height}"
+        )
 
 
-def register_from_views(views: list[CapturedView], hand_eye: HandEye, arm: str, *,
-                        origin: str = "keypoints") -> CameraRegistration:
+def register_from_views(
+    views: list[CapturedView], hand_eye: HandEye, arm: str, *, origin: str = "keypoints"
+) -> CameraRegistration:
     """Measure every view and fuse them (rejections listed in the result; ``origin``: see
     :func:`~rehablfd.registration.fusion.fuse_views`). :class:`~rehablfd.errors.RehabError` if a
     view's image size is not the hand-eye calibration's, or if no view is usable."""
@@ -96,11 +101,21 @@ def register_from_views(views: list[CapturedView], hand_eye: HandEye, arm: str, 
                 rejected.append(f"view {i}: {exc}")
     finally:
         detector.close()
-    return fuse_views(measured, used, hand_eye.T_flange_wrist_cam, arm, rejected, view_ids=ids,
-                      intrinsics=hand_eye.intrinsics, origin=origin)
+    return fuse_views(
+        measured,
+        used,
+        hand_eye.T_flange_wrist_cam,
+        arm,
+        rejected,
+        view_ids=ids,
+        intrinsics=hand_eye.intrinsics,
+        origin=origin,
+    )
 
 
-def capture_two_postures(camera: WristCamera, n_views: int, say: Say = _silent) -> tuple[list[CapturedView], list[CapturedView]]:
+def capture_two_postures(
+    camera: WristCamera, n_views: int, say: Say = _silent
+) -> tuple[list[CapturedView], list[CapturedView]]:
     """The clinic's two-step capture: ``n_views`` views with the patient in the standard posture
     (:data:`STANDARD_POSTURE`), then ``n_views`` in the exercise's start posture; returns
     ``(standard, at_start)`` for :func:`register_two_postures`."""
@@ -111,9 +126,17 @@ def capture_two_postures(camera: WristCamera, n_views: int, say: Say = _silent) 
     return standard, at_start
 
 
-def register_two_postures(standard: list[CapturedView], at_start: list[CapturedView], hand_eye: HandEye,
-                          arm: str, *, origin: str = "keypoints") -> CameraRegistration:
+def register_two_postures(
+    standard: list[CapturedView],
+    at_start: list[CapturedView],
+    hand_eye: HandEye,
+    arm: str,
+    *,
+    origin: str = "keypoints",
+) -> CameraRegistration:
     """The limb length from the standard posture's views, the body frame and the handle the robot
     will hold from the start posture's."""
-    return with_limb_from(register_from_views(at_start, hand_eye, arm, origin=origin),
-                          register_from_views(standard, hand_eye, arm))
+    return with_limb_from(
+        register_from_views(at_start, hand_eye, arm, origin=origin),
+        register_from_views(standard, hand_eye, arm),
+    )

@@ -101,14 +101,25 @@ class WatchThread:
             to unblock a frame wait).
     """
 
-    def __init__(self, watch: TrunkWatch, camera: Iterable[Any], measure: FrameMeasure, *,
-                 T_flange_tcp: Array | None = None, stall_s: float | None = None,
-                 on_close: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self,
+        watch: TrunkWatch,
+        camera: Iterable[Any],
+        measure: FrameMeasure,
+        *,
+        T_flange_tcp: Array | None = None,
+        stall_s: float | None = None,
+        on_close: Callable[[], None] | None = None,
+    ) -> None:
         self.watch = watch
         self._camera = camera
         self._measure = measure
-        self._T_tcp_flange = frames.invert(np.eye(4) if T_flange_tcp is None else np.asarray(T_flange_tcp, float))
-        self.stall_s = float(stall_s) if stall_s is not None else default_stall_s(watch.config.period_s)
+        self._T_tcp_flange = frames.invert(
+            np.eye(4) if T_flange_tcp is None else np.asarray(T_flange_tcp, float)
+        )
+        self.stall_s = (
+            float(stall_s) if stall_s is not None else default_stall_s(watch.config.period_s)
+        )
         self._on_close = on_close
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -227,14 +238,19 @@ class WatchThread:
             elif self._thread is None:
                 self._fail(t, "the camera thread was not started")
             elif t - self._since > self.stall_s:
-                self._fail(t, f"no measurement for {self.stall_s:g} s (camera or measurement stalled)")
+                self._fail(
+                    t, f"no measurement for {self.stall_s:g} s (camera or measurement stalled)"
+                )
 
     def _fail(self, t: float, why: str) -> None:
         self.failure = why
         sink = self.watch.sink
         if sink is not None:
-            sink.event(t, "trunk_watch_failed",
-                       f"trunk watch failed ({why}): exercise stopped; fix the camera or run without --trunk-watch")
+            sink.event(
+                t,
+                "trunk_watch_failed",
+                f"trunk watch failed ({why}): exercise stopped; fix the camera or run without --trunk-watch",
+            )
 
     def should_stop(self) -> str:
         """Why the exercise must stop, once the watch has failed or a trunk shift is latched, else ""

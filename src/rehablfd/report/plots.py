@@ -41,27 +41,47 @@ def image_png(rgb: ArrayLike, title: str = "") -> bytes:
     return _png(fig)
 
 
-def shade(ax, t: np.ndarray, mask: np.ndarray, color: str = "#f4a6a6", label: str | None = None) -> None:  # type: ignore[no-untyped-def]
+def shade(
+    ax, t: np.ndarray, mask: np.ndarray, color: str = "#f4a6a6", label: str | None = None
+) -> None:  # type: ignore[no-untyped-def]
     """Shade the time spans where ``mask`` is true."""
     if not np.any(mask):
         return
     edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(int), [0]))))
     for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
-        ax.axvspan(t[a], t[min(b, len(t) - 1)], color=color, alpha=0.45, lw=0, label=label if k == 0 else None)
+        ax.axvspan(
+            t[a],
+            t[min(b, len(t) - 1)],
+            color=color,
+            alpha=0.45,
+            lw=0,
+            label=label if k == 0 else None,
+        )
 
 
-def paths_3views(paths: Mapping[str, ArrayLike], title: str = "Wrist path in the body frame") -> bytes:
+def paths_3views(
+    paths: Mapping[str, ArrayLike], title: str = "Wrist path in the body frame"
+) -> bytes:
     """Body-frame paths (n, 3) [m] in three orthographic views, in cm."""
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
-    views = ((0, 1, "x (right) [cm]", "y (forward) [cm]"), (0, 2, "x (right) [cm]", "z (up) [cm]"),
-             (1, 2, "y (forward) [cm]", "z (up) [cm]"))
+    views = (
+        (0, 1, "x (right) [cm]", "y (forward) [cm]"),
+        (0, 2, "x (right) [cm]", "z (up) [cm]"),
+        (1, 2, "y (forward) [cm]", "z (up) [cm]"),
+    )
     styles = ("-", "--", "-", ":", "-.", "-", "--")
     for ax, (i, j, xl, yl) in zip(axes, views):
         for k, (label, p) in enumerate(paths.items()):
             arr = np.asarray(p) * 100.0
-            ax.plot(arr[:, i], arr[:, j], styles[k % len(styles)], color=COLORS[k % len(COLORS)],
-                    lw=2.2 if k == 0 else 1.5, label=label)
+            ax.plot(
+                arr[:, i],
+                arr[:, j],
+                styles[k % len(styles)],
+                color=COLORS[k % len(COLORS)],
+                lw=2.2 if k == 0 else 1.5,
+                label=label,
+            )
             ax.plot(arr[0, i], arr[0, j], "o", color=COLORS[k % len(COLORS)], ms=4)
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
@@ -73,14 +93,29 @@ def paths_3views(paths: Mapping[str, ArrayLike], title: str = "Wrist path in the
 
 
 def force_corridor(
-    t: ArrayLike, force: ArrayLike, lower: ArrayLike, upper: ArrayLike, reversing: ArrayLike,
-    progress: ArrayLike, mean: ArrayLike | None = None, title: str = "Interaction force vs GMR corridor",
+    t: ArrayLike,
+    force: ArrayLike,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    reversing: ArrayLike,
+    progress: ArrayLike,
+    mean: ArrayLike | None = None,
+    title: str = "Interaction force vs GMR corridor",
 ) -> bytes:
     """|f| against the ±kσ corridor with reversal spans shaded, and the exercise progress."""
     plt = _plt()
     tt = np.asarray(t)
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(11, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-    ax.fill_between(tt, np.asarray(lower), np.asarray(upper), color="#9ecae1", alpha=0.5, label="GMR corridor (±5σ)")
+    fig, (ax, ax2) = plt.subplots(
+        2, 1, figsize=(11, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
+    )
+    ax.fill_between(
+        tt,
+        np.asarray(lower),
+        np.asarray(upper),
+        color="#9ecae1",
+        alpha=0.5,
+        label="GMR corridor (±5σ)",
+    )
     if mean is not None:
         ax.plot(tt, np.asarray(mean), color="#3182bd", lw=1, label="GMR mean")
     ax.plot(tt, np.asarray(force), color="k", lw=1.1, label="|f| measured")
@@ -98,7 +133,12 @@ def force_corridor(
     return _png(fig)
 
 
-def tunnel(t: ArrayLike, deviation_m: Mapping[str, ArrayLike], f_o: ArrayLike, title: str = "Virtual tunnel") -> bytes:
+def tunnel(
+    t: ArrayLike,
+    deviation_m: Mapping[str, ArrayLike],
+    f_o: ArrayLike,
+    title: str = "Virtual tunnel",
+) -> bytes:
     """Orthogonal force and the deviation from the reference path [cm] for one or more runs."""
     plt = _plt()
     tt = np.asarray(t)
@@ -117,7 +157,9 @@ def tunnel(t: ArrayLike, deviation_m: Mapping[str, ArrayLike], f_o: ArrayLike, t
     return _png(fig)
 
 
-def progress_effort(runs: Mapping[str, tuple[ArrayLike, ArrayLike, ArrayLike]], title: str = "Effort-based dilation") -> bytes:
+def progress_effort(
+    runs: Mapping[str, tuple[ArrayLike, ArrayLike, ArrayLike]], title: str = "Effort-based dilation"
+) -> bytes:
     """For each mode: (t, progress, f_t) — progress [%] and tangential effort [N] against time."""
     plt = _plt()
     n = len(runs)
@@ -138,8 +180,10 @@ def progress_effort(runs: Mapping[str, tuple[ArrayLike, ArrayLike, ArrayLike]], 
 
 
 def joint_angles(
-    series: Mapping[str, tuple[ArrayLike, ArrayLike]], rom: Mapping[str, tuple[float, float]] | None = None,
-    ylabel: str = "angle [deg]", title: str = "Main joint angle",
+    series: Mapping[str, tuple[ArrayLike, ArrayLike]],
+    rom: Mapping[str, tuple[float, float]] | None = None,
+    ylabel: str = "angle [deg]",
+    title: str = "Main joint angle",
 ) -> bytes:
     """Joint angle series (normalised time [0, 1], angle [deg]) with optional ROM bands."""
     plt = _plt()
@@ -158,13 +202,24 @@ def joint_angles(
     return _png(fig)
 
 
-def bars(labels: Sequence[str], values: Sequence[float], reference: Sequence[float] | None = None,
-         ylabel: str = "", title: str = "") -> bytes:
+def bars(
+    labels: Sequence[str],
+    values: Sequence[float],
+    reference: Sequence[float] | None = None,
+    ylabel: str = "",
+    title: str = "",
+) -> bytes:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 3.8))
     x = np.arange(len(labels))
     w = 0.38 if reference is not None else 0.6
-    ax.bar(x - (w / 2 if reference is not None else 0), values, w, label="rehab-lfd (simulation)", color=COLORS[0])
+    ax.bar(
+        x - (w / 2 if reference is not None else 0),
+        values,
+        w,
+        label="rehab-lfd (simulation)",
+        color=COLORS[0],
+    )
     if reference is not None:
         ax.bar(x + w / 2, reference, w, label="paper", color="#bbbbbb")
         ax.legend(fontsize=8)
@@ -175,16 +230,33 @@ def bars(labels: Sequence[str], values: Sequence[float], reference: Sequence[flo
     return _png(fig)
 
 
-def gmr_corridor(phases: ArrayLike, forces: ArrayLike, s_grid: ArrayLike, mean: ArrayLike, sigma: ArrayLike,
-                 k: float = 5.0, title: str = "GMR force model (calibration)",
-                 xlabel: str = "progress (share of the demonstration's time)") -> bytes:
+def gmr_corridor(
+    phases: ArrayLike,
+    forces: ArrayLike,
+    s_grid: ArrayLike,
+    mean: ArrayLike,
+    sigma: ArrayLike,
+    k: float = 5.0,
+    title: str = "GMR force model (calibration)",
+    xlabel: str = "progress (share of the demonstration's time)",
+) -> bytes:
     """Calibration samples |f| with the GMR mean and the ±kσ corridor (paper Fig. 4 left), against
     whatever ``phases``/``s_grid`` hold (the caller maps phases to progress)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9, 4))
-    ax.plot(np.asarray(phases), np.asarray(forces), ".", ms=2, color="#777777", alpha=0.5, label="calibration samples")
+    ax.plot(
+        np.asarray(phases),
+        np.asarray(forces),
+        ".",
+        ms=2,
+        color="#777777",
+        alpha=0.5,
+        label="calibration samples",
+    )
     sg, m, sd = np.asarray(s_grid), np.asarray(mean), np.asarray(sigma)
-    ax.fill_between(sg, m - k * sd, m + k * sd, color="#f4a6a6", alpha=0.45, label=f"corridor ±{k:g}σ")
+    ax.fill_between(
+        sg, m - k * sd, m + k * sd, color="#f4a6a6", alpha=0.45, label=f"corridor ±{k:g}σ"
+    )
     ax.plot(sg, m, color=COLORS[1], lw=1.8, label="GMR mean")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("|f| [N]")

@@ -32,14 +32,21 @@ def session_sections(
     figures = [
         Figure(
             plots.force_corridor(
-                t, log["f_norm"], log["corridor_lo"], log["corridor_hi"], state == ModeCode.REVERSING, log["progress"],
+                t,
+                log["f_norm"],
+                log["corridor_lo"],
+                log["corridor_hi"],
+                state == ModeCode.REVERSING,
+                log["progress"],
                 title=f"{title}: interaction force vs GMR corridor",
             ),
             "Measured interaction-force magnitude against the GMR corridor (±kσ) at the current phase; "
             "reversal spans shaded; below, the exercise progress (ln s / ln s_end: the share of the demonstration's time).",
         ),
         Figure(
-            plots.tunnel(t, {"|p - p(s)|": log["tunnel_dev"]}, log["f_o"], title=f"{title}: virtual tunnel"),
+            plots.tunnel(
+                t, {"|p - p(s)|": log["tunnel_dev"]}, log["f_o"], title=f"{title}: virtual tunnel"
+            ),
             "Orthogonal force |f_o| and the TCP's distance from the reference at the current phase.",
         ),
     ]
@@ -48,10 +55,20 @@ def session_sections(
         if isinstance(value, (int, float, str, bool)) or value is None:
             rows.append([key, value if value is not None else "-"])
         elif isinstance(value, list) and len(value) <= 12:
-            rows.append([key, ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value) or "-"])
+            rows.append(
+                [
+                    key,
+                    ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value) or "-",
+                ]
+            )
     tables = [Table(["figure", "value"], rows, "Summary")] if rows else []
-    ev_rows = [[f"{te - float(log['t'][0]):.3f}", kind, detail] for te, kind, detail in collapse_events(events)]
-    tables.append(Table(["t [s]", "event", "detail"], ev_rows or [["-", "no events", ""]], "Events"))
+    ev_rows = [
+        [f"{te - float(log['t'][0]):.3f}", kind, detail]
+        for te, kind, detail in collapse_events(events)
+    ]
+    tables.append(
+        Table(["t [s]", "event", "detail"], ev_rows or [["-", "no events", ""]], "Events")
+    )
     text = (
         f"{t.size} samples over {t[-1]:.1f} s; final state {_STATE_NAMES.get(int(state[-1]), '?')}; "
         f"{analysis.reversal_count(log)} reversal(s); peak force {np.nanmax(np.asarray(log['f_norm'], float)):.1f} N; "
@@ -60,8 +77,11 @@ def session_sections(
     return [Section(title, text, figures, tables)]
 
 
-def collapse_events(events: Sequence[tuple[float, str, str]], window_s: float = 1.0,
-                    kinds: tuple[str, ...] = ("pace_capped",)) -> list[tuple[float, str, str]]:
+def collapse_events(
+    events: Sequence[tuple[float, str, str]],
+    window_s: float = 1.0,
+    kinds: tuple[str, ...] = ("pace_capped",),
+) -> list[tuple[float, str, str]]:
     """Events for a table: a burst of the same informational kind (the pace cap flickers with the
     sensor noise) within ``window_s`` of the first becomes one row counting them."""
     out: list[tuple[float, str, str]] = []
@@ -90,5 +110,11 @@ def write_session_report(db_path: str | Path | None, session_id: int, out: str |
         f"{s.patient_id or '-'}, outcome {s.outcome}{' (' + s.halt_reason + ')' if s.halt_reason else ''}."
     )
     sections = session_sections(f"Session {s.id}", log, events, s.summary)
-    sections.append(Section("Parameters", "", tables=[Table(["parameter", "value"], [[k, str(v)] for k, v in s.params.items()])]))
+    sections.append(
+        Section(
+            "Parameters",
+            "",
+            tables=[Table(["parameter", "value"], [[k, str(v)] for k, v in s.params.items()])],
+        )
+    )
     return write_report(Path(out), f"rehab-lfd session {s.id}", intro, sections)

@@ -45,4 +45,3 @@ class StepClock:
         dt = min(max(target, MIN_STEP_PERIODS * period), MAX_STEP_PERIODS * period)
         self.owed = max(0.0, dt - target)
         return dt
-

@@ -26,7 +26,9 @@ class BodyFrameConverter:
         self.T_body_base = frames.invert(self.T_base_body)
         self._R_body_base = self.T_body_base[:3, :3]
         self._R_base_body = self.T_base_body[:3, :3]
-        self._RT_body_base = np.ascontiguousarray(self._R_body_base.T)  # rows @ R^T = (R @ v) per row
+        self._RT_body_base = np.ascontiguousarray(
+            self._R_body_base.T
+        )  # rows @ R^T = (R @ v) per row
         self._p_body_base = self.T_body_base[:3, 3].copy()
         self._q_body_base = quat.from_matrix(self._R_body_base)
         self._q_body_base_floats = tuple(self._q_body_base.tolist())
@@ -38,10 +40,14 @@ class BodyFrameConverter:
         # Hamilton product q_body_base * q_base_tcp (quaternion.multiply for one pair)
         w1, x1, y1, z1 = self._q_body_base_floats
         w2, x2, y2, z2 = np.asarray(reading.tcp_quaternion, float).tolist()
-        q = np.array((w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                      w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                      w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2))
+        q = np.array(
+            (
+                w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            )
+        )
         wrench = np.asarray(reading.wrench, float)
         if wrench.shape[0] >= 6:
             ft = wrench[:6].reshape(2, 3).dot(self._RT_body_base)  # rows: force, torque (body axes)

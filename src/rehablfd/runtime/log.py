@@ -20,14 +20,23 @@ LOG_COLUMNS: tuple[str, ...] = (
     "s_dot",  # phase rate [1/s]
     "progress",  # ln s / ln s_end: share of the demonstration's time (conventions.md)
     "state",  # ModeCode: 0 forward, 1 reversing, 2 halted, 3 finished
-    "x", "y", "z",  # measured TCP position, body frame [m]
-    "x_ref", "y_ref", "z_ref",  # reference position at s, body frame [m]
-    "fx", "fy", "fz",  # measured force, patient on robot, body frame [N]
+    "x",
+    "y",
+    "z",  # measured TCP position, body frame [m]
+    "x_ref",
+    "y_ref",
+    "z_ref",  # reference position at s, body frame [m]
+    "fx",
+    "fy",
+    "fz",  # measured force, patient on robot, body frame [N]
     "f_norm",  # |f| [N]
     "f_t",  # tangential effort after the deadband [N]
     "f_o",  # |orthogonal force| [N]
-    "corridor_lo", "corridor_hi",  # GMR corridor at s [N] (NaN without a model)
-    "vx", "vy", "vz",  # linear velocity the backend sent (after its clipping), body frame [m/s]
+    "corridor_lo",
+    "corridor_hi",  # GMR corridor at s [N] (NaN without a model)
+    "vx",
+    "vy",
+    "vz",  # linear velocity the backend sent (after its clipping), body frame [m/s]
     "tunnel_dev",  # distance of the TCP from the reference path point [m]
 )
 
@@ -69,7 +78,9 @@ class Outcome(StrEnum):
     CRASHED = "crashed"  # the process failed outside the loop: set by the session store
 
 
-def log_row(result: StepResult, measured: Measurement, sent_linear: np.ndarray | None = None) -> list[float]:
+def log_row(
+    result: StepResult, measured: Measurement, sent_linear: np.ndarray | None = None
+) -> list[float]:
     """One row of :data:`LOG_COLUMNS` from a step's output.
 
     ``sent_linear`` is the linear velocity (3,) [m/s], body frame, that the backend reports it
@@ -85,12 +96,27 @@ def log_row(result: StepResult, measured: Measurement, sent_linear: np.ndarray |
     v = cmd.linear if sent_linear is None else sent_linear
     vx, vy, vz = np.asarray(v, dtype=float).tolist()
     return [
-        st.t, st.s, st.s_dot, d.progress, _ROW_CODE[st.mode],
-        px, py, pz,
-        float(rp[0]), float(rp[1]), float(rp[2]),
-        fx, fy, fz,
-        d.force_norm, d.f_t, math.sqrt(fo[0] ** 2 + fo[1] ** 2 + fo[2] ** 2),
-        d.corridor_lower, d.corridor_upper,
-        vx, vy, vz,
+        st.t,
+        st.s,
+        st.s_dot,
+        d.progress,
+        _ROW_CODE[st.mode],
+        px,
+        py,
+        pz,
+        float(rp[0]),
+        float(rp[1]),
+        float(rp[2]),
+        fx,
+        fy,
+        fz,
+        d.force_norm,
+        d.f_t,
+        math.sqrt(fo[0] ** 2 + fo[1] ** 2 + fo[2] ** 2),
+        d.corridor_lower,
+        d.corridor_upper,
+        vx,
+        vy,
+        vz,
         d.position_error,
     ]

@@ -105,10 +105,14 @@ class SessionSetup:
     def __post_init__(self) -> None:
         frames.check_transform(self.T_base_body, "T_base_body")
         if not (math.isfinite(self.max_duration_s) and self.max_duration_s > 0):
-            raise ParameterError(f"max_duration_s: expected a positive duration, got {self.max_duration_s}")
+            raise ParameterError(
+                f"max_duration_s: expected a positive duration, got {self.max_duration_s}"
+            )
         frozen = self.frozen_ft_after_s
         if frozen is not None and not (math.isfinite(frozen) and 0.0 < frozen <= 1.0):
-            raise ParameterError(f"frozen_ft_after_s: expected a duration in (0, 1] s or None, got {frozen}")
+            raise ParameterError(
+                f"frozen_ft_after_s: expected a duration in (0, 1] s or None, got {frozen}"
+            )
 
 
 class FrozenWrenchWatch:
@@ -181,7 +185,11 @@ def run_session(
     finished_at: float | None = None
     frozen = FrozenWrenchWatch(setup.frozen_ft_after_s, dt)
     reading = backend.read()
-    state = initial if initial is not None else initial_state(setup.path, reading.stamp, setup.params.a_max)
+    state = (
+        initial
+        if initial is not None
+        else initial_state(setup.path, reading.stamp, setup.params.a_max)
+    )
     clock = StepClock(reading.stamp, dt)
     t_start = state.t
     gc.freeze()  # objects made so far are never collected: fewer, shorter GC pauses in the loop
@@ -193,14 +201,24 @@ def run_session(
                 reading = replace(reading, fault=stuck)
             measured = conv.measurement(reading)
             if reading.fault:
-                measured = Measurement(float("nan"), measured.position, measured.quaternion, measured.force)
-            result = step(state, measured, setup.params, setup.path, setup.corridor, clock.dt(reading.stamp))
-            if approach_only and not result.state.approaching and result.state.mode is not Mode.HALTED:
+                measured = Measurement(
+                    float("nan"), measured.position, measured.quaternion, measured.force
+                )
+            result = step(
+                state, measured, setup.params, setup.path, setup.corridor, clock.dt(reading.stamp)
+            )
+            if (
+                approach_only
+                and not result.state.approaching
+                and result.state.mode is not Mode.HALTED
+            ):
                 outcome = Outcome.COMPLETED
                 break
             state = result.state
-            sent = backend.send(conv.twist_to_base(result.command.linear, result.command.angular),
-                                result.command.acceleration)
+            sent = backend.send(
+                conv.twist_to_base(result.command.linear, result.command.angular),
+                result.command.acceleration,
+            )
             elapsed = wall_clock() - c0
             compute.append(elapsed)
             if elapsed > dt:
@@ -255,13 +273,25 @@ def run_session(
     )
 
 
-def _ending(state: ControllerState, reading: RobotReading, setup: SessionSetup, t_start: float,
-            finished_at: float | None, should_stop: StopPoll | None) -> tuple[Outcome, str] | None:
+def _ending(
+    state: ControllerState,
+    reading: RobotReading,
+    setup: SessionSetup,
+    t_start: float,
+    finished_at: float | None,
+    should_stop: StopPoll | None,
+) -> tuple[Outcome, str] | None:
     """How the session ends after this step (outcome, reason), or None to go on: a halt, the goal
     held for the settle time, the time limit, a stop request — checked in that order."""
     if state.mode is Mode.HALTED:
-        return Outcome.HALTED, (f"backend fault: {reading.fault}" if reading.fault else state.halt_reason)
-    if state.mode is Mode.FINISHED and finished_at is not None and state.t - finished_at >= setup.settle_after_finish_s:
+        return Outcome.HALTED, (
+            f"backend fault: {reading.fault}" if reading.fault else state.halt_reason
+        )
+    if (
+        state.mode is Mode.FINISHED
+        and finished_at is not None
+        and state.t - finished_at >= setup.settle_after_finish_s
+    ):
         return Outcome.COMPLETED, ""
     if state.t - t_start >= setup.max_duration_s:
         return Outcome.TIMEOUT, f"not finished after {setup.max_duration_s:g} s"
@@ -277,4 +307,8 @@ def _percentiles_us(compute_s: list[float]) -> dict[str, float]:
     us = np.asarray(compute_s) * 1e6
     if not us.size:
         return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
-    return {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+    return {
+        "p50": float(np.percentile(us, 50)),
+        "p99": float(np.percentile(us, 99)),
+        "max": float(us.max()),
+    }

@@ -77,5 +77,7 @@ def twist_table(twists: Array) -> list[str]:
 def repetition_line(index: int, result: SessionResult) -> str:
     """How repetition ``index`` (0-based) ended, in one line."""
     reason = f": {result.halt_reason}" if result.halt_reason else ""
-    return (f"repetition {index + 1}: {result.outcome}{reason} "
-            f"({result.duration_s:.1f} s, {result.overruns} overruns)")
+    return (
+        f"repetition {index + 1}: {result.outcome}{reason} "
+        f"({result.duration_s:.1f} s, {result.overruns} overruns)"
+    )

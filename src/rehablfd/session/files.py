@@ -72,8 +72,13 @@ class RunFiles:
     registration: Registration | None
 
 
-def load_run_files(exercise: Path, patient_id: str, calibration: Path | None, registration: Path | None,
-                   needs_registration: bool) -> RunFiles:
+def load_run_files(
+    exercise: Path,
+    patient_id: str,
+    calibration: Path | None,
+    registration: Path | None,
+    needs_registration: bool,
+) -> RunFiles:
     """The exercise, its calibration for ``patient_id`` (required) and the registration
     (required when ``needs_registration``: the UR5e cannot place the exercise without it)."""
     ex = load_exercise(exercise)
@@ -103,5 +108,7 @@ def limb_length_of(given: float | None, reg: Registration | None) -> float:
         )
     lo, hi = LIMB_LENGTH_RANGE_M
     if not (math.isfinite(limb) and lo <= limb <= hi):
-        raise ParameterError(f"limb length: {limb!r} m is not a human arm (expected {lo:g}..{hi:g} m)")
+        raise ParameterError(
+            f"limb length: {limb!r} m is not a human arm (expected {lo:g}..{hi:g} m)"
+        )
     return float(limb)

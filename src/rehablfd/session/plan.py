@@ -56,7 +56,9 @@ def controller_tau(ex: Exercise) -> float:
     return float(ex.dmp.tau)
 
 
-def build_params(mode: str, tau: float, overrides: Mapping[str, Any] | None = None) -> ControllerParams:
+def build_params(
+    mode: str, tau: float, overrides: Mapping[str, Any] | None = None
+) -> ControllerParams:
     """Controller parameters for ``mode`` with ``overrides``.
 
     ``alpha`` (passive only, default :data:`DEFAULT_ALPHA`), ``eps``, ``eps_min`` and ``gamma``
@@ -71,8 +73,10 @@ def build_params(mode: str, tau: float, overrides: Mapping[str, Any] | None = No
     fields = set(ControllerParams.__dataclass_fields__)
     unknown = sorted(set(rest) - fields)
     if unknown:
-        raise ParameterError(f"unknown controller parameter(s) {unknown}; expected alpha, eps, eps_min, gamma "
-                             f"or one of {', '.join(sorted(fields - {'mode', 'tau'}))}")
+        raise ParameterError(
+            f"unknown controller parameter(s) {unknown}; expected alpha, eps, eps_min, gamma "
+            f"or one of {', '.join(sorted(fields - {'mode', 'tau'}))}"
+        )
     if mode.strip().lower() == "passive" and "alpha" not in mode_kw:
         mode_kw["alpha"] = DEFAULT_ALPHA
     return ControllerParams(mode=mode_from_name(mode, **mode_kw), tau=tau, **rest)
@@ -125,7 +129,9 @@ def corridor_from(corridor: Any, k: float = 5.0) -> CorridorLike | None:
         return corridor.exact_corridor(k, min_sigma=MIN_CORRIDOR_SIGMA_N)
     if callable(getattr(corridor, "limits", None)):
         return corridor
-    raise ParameterError(f"corridor: expected a ForceModel or a corridor, got {type(corridor).__name__}")
+    raise ParameterError(
+        f"corridor: expected a ForceModel or a corridor, got {type(corridor).__name__}"
+    )
 
 
 def reference_path(ex: Exercise, limb_length: float, scaled: bool = True) -> ReferencePath:
@@ -134,7 +140,9 @@ def reference_path(ex: Exercise, limb_length: float, scaled: bool = True) -> Ref
     path = ex.dmp.reference_path(limb_length)
     if scaled:
         return path
-    return ex.dmp.reference_path(ex.dmp.limb_length, start=path.start_position, goal=path.goal_position)
+    return ex.dmp.reference_path(
+        ex.dmp.limb_length, start=path.start_position, goal=path.goal_position
+    )
 
 
 def check_repetitions(path: ReferencePath, repetitions: int, option: str = "repetitions") -> None:
@@ -151,18 +159,27 @@ def check_repetitions(path: ReferencePath, repetitions: int, option: str = "repe
 
 
 # ---------------------------------------------------------------------------- start placement
-def start_in_rest_frame(T_base_body_rest: Array, T_base_body_used: Array, start: Any) -> tuple[Array, Array]:
+def start_in_rest_frame(
+    T_base_body_rest: Array, T_base_body_used: Array, start: Any
+) -> tuple[Array, Array]:
     """Where the TCP goes for a path starting at ``start`` (a path sample, body frame of
     ``T_base_body_used``), as a position and w-x-y-z quaternion in the body frame of
     ``T_base_body_rest`` (a simulated world's own registration: its reset takes those)."""
-    T_rest_used = frames.invert(np.asarray(T_base_body_rest, dtype=float)) @ np.asarray(T_base_body_used, dtype=float)
+    T_rest_used = frames.invert(np.asarray(T_base_body_rest, dtype=float)) @ np.asarray(
+        T_base_body_used, dtype=float
+    )
     p = frames.apply(T_rest_used, start.position)
     q = quat.multiply(quat.from_matrix(T_rest_used[:3, :3]), start.quaternion)
     return p, q
 
 
-def path_from_handle(ex: Exercise, limb_length_m: float, T_base_body: Array, reading: RobotReading,
-                     max_start_offset_m: float) -> tuple[ReferencePath, float]:
+def path_from_handle(
+    ex: Exercise,
+    limb_length_m: float,
+    T_base_body: Array,
+    reading: RobotReading,
+    max_start_offset_m: float,
+) -> tuple[ReferencePath, float]:
     """The exercise scaled to ``limb_length_m``, starting where the handle is.
 
     The learned path is translated by the offset between the handle and the learned start, and
@@ -213,8 +230,13 @@ def plan_from_reading(
     """The session set-up starting where the handle is (:func:`path_from_handle`);
     returns (set-up, the start offset [m])."""
     path, offset = path_from_handle(ex, limb_length_m, T_base_body, reading, max_start_offset_m)
-    setup = SessionSetup(path=path, corridor=corridor, params=params, T_base_body=T_base_body,
-                         max_duration_s=max_duration_s)
+    setup = SessionSetup(
+        path=path,
+        corridor=corridor,
+        params=params,
+        T_base_body=T_base_body,
+        max_duration_s=max_duration_s,
+    )
     return setup, offset
 
 

@@ -53,8 +53,9 @@ def rest_forces(backend: Backend, n_samples: int = REST_SAMPLES) -> Array:
     return rows
 
 
-def at_rest(backend: Backend, dialogue: Dialogue, config: DriftConfig,
-            reference: Array | None = None) -> RestAssessment:
+def at_rest(
+    backend: Backend, dialogue: Dialogue, config: DriftConfig, reference: Array | None = None
+) -> RestAssessment:
     """A rest window judged against ``reference`` (:func:`assess_rest`), measured again while
     the patient is not at rest, at most :data:`REST_ATTEMPTS` times.
 
@@ -68,7 +69,9 @@ def at_rest(backend: Backend, dialogue: Dialogue, config: DriftConfig,
         if a.advice != "not_at_rest":
             return a
         dialogue.say(f"  {a.message}")
-    raise HardwareError(f"the patient's arm did not come to rest in {REST_ATTEMPTS} windows: not moving")
+    raise HardwareError(
+        f"the patient's arm did not come to rest in {REST_ATTEMPTS} windows: not moving"
+    )
 
 
 def zero_relaxed(backend: Backend, dialogue: Dialogue, config: DriftConfig) -> RestAssessment:
@@ -127,9 +130,17 @@ class DriftCheck:
         stoppable like a repetition.
     """
 
-    def __init__(self, backend: Backend, dialogue: Dialogue, setup: SessionSetup, zeroed: RestAssessment, *,
-                 sink: LogSink | None = None, hook: StepHook | None = None,
-                 should_stop: StopPoll | None = None) -> None:
+    def __init__(
+        self,
+        backend: Backend,
+        dialogue: Dialogue,
+        setup: SessionSetup,
+        zeroed: RestAssessment,
+        *,
+        sink: LogSink | None = None,
+        hook: StepHook | None = None,
+        should_stop: StopPoll | None = None,
+    ) -> None:
         self.backend = backend
         self.dialogue = dialogue
         self.setup = replace(setup, params=replace(setup.params, start_tol_m=REST_TOL_M))
@@ -150,8 +161,14 @@ class DriftCheck:
         if repetition == 0:
             return None
         b = self.backend
-        approach = run_session(b, self.setup, sink=self.sink, hook=self.hook, should_stop=self.should_stop,
-                               approach_only=True)
+        approach = run_session(
+            b,
+            self.setup,
+            sink=self.sink,
+            hook=self.hook,
+            should_stop=self.should_stop,
+            approach_only=True,
+        )
         if approach.outcome != Outcome.COMPLETED:
             return approach
         a = at_rest(b, self.dialogue, self.config, self.reference)
@@ -160,7 +177,9 @@ class DriftCheck:
         if a.advice == "fault" or self.monitor.advice() == "fault":
             raise HardwareError(f"F/T drift: {a.message}")
         if a.advice == "rezero" or self.monitor.advice() == "rezero":
-            self.reference = np.asarray(zero_relaxed(b, self.dialogue, self.config).mean_force, dtype=float)
+            self.reference = np.asarray(
+                zero_relaxed(b, self.dialogue, self.config).mean_force, dtype=float
+            )
             self.monitor = self.monitor.zeroed(float(b.read().stamp))
             self.dialogue.say("  re-zeroed with the arm relaxed")
         return approach

@@ -113,8 +113,14 @@ def joined(first: SessionResult, then: SessionResult) -> SessionResult:
     logs, events, steps and overruns together; the outcome, the compute times and the final
     state of ``then``."""
     log = {k: np.concatenate([first.log[k], then.log[k]]) for k in then.log}
-    return replace(then, events=[*first.events, *then.events], log=log, steps=first.steps + then.steps,
-                   overruns=first.overruns + then.overruns, duration_s=first.duration_s + then.duration_s)
+    return replace(
+        then,
+        events=[*first.events, *then.events],
+        log=log,
+        steps=first.steps + then.steps,
+        overruns=first.overruns + then.overruns,
+        duration_s=first.duration_s + then.duration_s,
+    )
 
 
 # ---------------------------------------------------------------------------- rehab run
@@ -158,27 +164,40 @@ class Prepared:
     params: ControllerParams
 
 
-def robot_params(mode: str, ex: Exercise, alpha: float | None = None,
-                 stale_after_s: float | None = None) -> ControllerParams:
+def robot_params(
+    mode: str, ex: Exercise, alpha: float | None = None, stale_after_s: float | None = None
+) -> ControllerParams:
     """The controller's parameters of ``rehab run`` (:func:`~rehablfd.session.plan.build_params`
     with ``--alpha`` and ``--stale-after``)."""
     if alpha is not None and mode.strip().lower() != "passive":
         raise ParameterError(f"--alpha: only the passive mode takes a speed factor, not {mode!r}")
-    params = build_params(mode, controller_tau(ex), {} if alpha is None else {"alpha": float(alpha)})
+    params = build_params(
+        mode, controller_tau(ex), {} if alpha is None else {"alpha": float(alpha)}
+    )
     return params if stale_after_s is None else replace(params, stale_after=float(stale_after_s))
 
 
 def prepare(opt: RunOptions) -> Prepared:
     """Step 1: load and cross-check the files; refuse (RehabError) before touching the robot."""
-    files = load_run_files(opt.exercise, opt.patient_id, opt.calibration, opt.registration,
-                           needs_registration=opt.robot == "ur5e")
+    files = load_run_files(
+        opt.exercise,
+        opt.patient_id,
+        opt.calibration,
+        opt.registration,
+        needs_registration=opt.robot == "ur5e",
+    )
     reg = files.registration
-    limb = limb_length_of(opt.limb_length_m, reg)  # before the store is opened or the robot contacted
+    limb = limb_length_of(
+        opt.limb_length_m, reg
+    )  # before the store is opened or the robot contacted
     if opt.repetitions < 1:
         raise ParameterError(f"--repetitions: expected >= 1, got {opt.repetitions}")
     ex = files.exercise
     # the scaled path against the patient's arm, before anything moves (reach, segments, ROM)
-    check_reference(ex.dmp.reference_path(limb), patient_arm(limb, (reg.arm if reg else None) or "right", opt.rom))
+    check_reference(
+        ex.dmp.reference_path(limb),
+        patient_arm(limb, (reg.arm if reg else None) or "right", opt.rom),
+    )
     params = robot_params(opt.mode, ex, opt.alpha, opt.stale_after_s)
     return Prepared(ex, files.exercise_sha256, files.model, reg, limb, params)
 
@@ -228,7 +247,11 @@ def run_robot_session(
     factor = opt.first_run_speed if first_run else 1.0
     params = first_run_params(prep.params, factor) if factor < 1.0 else prep.params
     backend, T_override = make_backend(factor, prep)
-    T = T_override if T_override is not None else (prep.registration.T_base_body if prep.registration else None)
+    T = (
+        T_override
+        if T_override is not None
+        else (prep.registration.T_base_body if prep.registration else None)
+    )
     if T is None:
         raise RehabError("no T_base_body: give --registration FILE")
     corridor = corridor_from(prep.model, opt.corridor_k)
@@ -242,8 +265,14 @@ def run_robot_session(
                 return []
             reading = backend.read()
         setup, offset = plan_from_reading(
-            prep.exercise, prep.limb_length_m, corridor, params, T, reading,
-            opt.max_start_offset_m, opt.max_duration_s,
+            prep.exercise,
+            prep.limb_length_m,
+            corridor,
+            params,
+            T,
+            reading,
+            opt.max_start_offset_m,
+            opt.max_duration_s,
         )
         check_repetitions(setup.path, opt.repetitions, "--repetitions")
         _show_plan(operator, opt, prep, setup, offset, factor, reading, float(backend.period))
@@ -255,9 +284,17 @@ def run_robot_session(
             return []
         sink = open_sink(params) if open_sink is not None else None
         assert zeroed is not None  # zeroed unless a dry run, which has returned
-        check = DriftCheck(backend, operator, setup, zeroed, sink=sink, hook=hook, should_stop=should_stop)
+        check = DriftCheck(
+            backend, operator, setup, zeroed, sink=sink, hook=hook, should_stop=should_stop
+        )
         return run_repetitions(
-            backend, setup, opt.repetitions, sink=sink, hook=hook, should_stop=should_stop, before=check,
+            backend,
+            setup,
+            opt.repetitions,
+            sink=sink,
+            hook=hook,
+            should_stop=should_stop,
+            before=check,
             after=lambda rep, r: operator.say(talk.repetition_line(rep, r)),
         )
 
@@ -274,7 +311,9 @@ def _connected(backend: Backend, dialogue: Dialogue) -> RobotReading:
     return reading
 
 
-def _zero_and_attach(backend: Backend, dialogue: Dialogue, params: ControllerParams) -> RestAssessment | None:
+def _zero_and_attach(
+    backend: Backend, dialogue: Dialogue, params: ControllerParams
+) -> RestAssessment | None:
     """Steps 3–4: zero unloaded, attach, zero relaxed; the rest window after the relaxed zeroing
     (the rest checks' reference), None when the operator declines."""
     if not dialogue.confirm(talk.ZERO_UNLOADED):
@@ -287,8 +326,16 @@ def _zero_and_attach(backend: Backend, dialogue: Dialogue, params: ControllerPar
     return relaxed_zero(backend, dialogue, DriftConfig(deadband=params.deadband))
 
 
-def _show_plan(dialogue: Dialogue, opt: RunOptions, prep: Prepared, setup: SessionSetup, offset: float,
-               factor: float, reading: RobotReading, period: float) -> None:
+def _show_plan(
+    dialogue: Dialogue,
+    opt: RunOptions,
+    prep: Prepared,
+    setup: SessionSetup,
+    offset: float,
+    factor: float,
+    reading: RobotReading,
+    period: float,
+) -> None:
     """Step 6: the plan in one line and the first commands, computed and not sent."""
     dialogue.say(
         f"plan: {prep.exercise.name!r}, mode {setup.params.mode.name}, limb {prep.limb_length_m:.3f} m, "

@@ -92,8 +92,11 @@ class Effect:
     joint_torques: Mapping[str, float] = field(default_factory=dict)
 
     def scaled(self, k: float) -> Effect:
-        return Effect(self.hand_force * k, self.hand_torque * k,
-                      {n: v * k for n, v in self.joint_torques.items()})
+        return Effect(
+            self.hand_force * k,
+            self.hand_torque * k,
+            {n: v * k for n, v in self.joint_torques.items()},
+        )
 
 
 NO_EFFECT = Effect()
@@ -132,7 +135,9 @@ def bell(peak: float, floor: float = 0.0) -> Callable[[float], float]:
     """``peak · (floor + (1 − floor) sin(π · progress))`` [N]: builds up and relaxes within a
     repetition. With ``floor = 0`` the effort is zero at the start, so a force-paced mode barely
     leaves it (only ``ε``): give a floor (e.g. 0.3) to get going."""
-    return lambda progress: peak * (floor + (1.0 - floor) * math.sin(math.pi * min(max(progress, 0.0), 1.0)))
+    return lambda progress: (
+        peak * (floor + (1.0 - floor) * math.sin(math.pi * min(max(progress, 0.0), 1.0)))
+    )
 
 
 def ramp(start: float, end: float) -> Callable[[float], float]:
@@ -162,10 +167,16 @@ class TangentialEffort:
     onset: float = 0.3
 
     def __post_init__(self) -> None:
-        _check(callable(self.profile) or _finite(self.profile), "TangentialEffort.profile",
-               f"need a finite force [N] or a callable of progress, got {self.profile!r}")
-        _check(_finite(self.onset) and self.onset >= 0.0, "TangentialEffort.onset",
-               f"must be >= 0 s, got {self.onset}")
+        _check(
+            callable(self.profile) or _finite(self.profile),
+            "TangentialEffort.profile",
+            f"need a finite force [N] or a callable of progress, got {self.profile!r}",
+        )
+        _check(
+            _finite(self.onset) and self.onset >= 0.0,
+            "TangentialEffort.onset",
+            f"must be >= 0 s, got {self.onset}",
+        )
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         f = self.profile(ctx.progress) if callable(self.profile) else float(self.profile)
@@ -187,12 +198,20 @@ class OrthogonalPush:
     def __post_init__(self) -> None:
         _check(_finite(self.force), "OrthogonalPush.force", f"must be finite, got {self.force}")
         d = np.asarray(self.direction_world, dtype=float)
-        _check(d.shape == (3,) and bool(np.all(np.isfinite(d))) and float(np.linalg.norm(d)) > 1e-9,
-               "OrthogonalPush.direction_world", f"need a non-zero finite 3-vector, got {self.direction_world}")
-        _check(_finite(self.t_start), "OrthogonalPush.t_start", f"must be finite, got {self.t_start}")
+        _check(
+            d.shape == (3,) and bool(np.all(np.isfinite(d))) and float(np.linalg.norm(d)) > 1e-9,
+            "OrthogonalPush.direction_world",
+            f"need a non-zero finite 3-vector, got {self.direction_world}",
+        )
+        _check(
+            _finite(self.t_start), "OrthogonalPush.t_start", f"must be finite, got {self.t_start}"
+        )
         _check(self.duration > 0.0, "OrthogonalPush.duration", f"must be > 0, got {self.duration}")
-        _check(_finite(self.rise_time) and self.rise_time >= 0.0, "OrthogonalPush.rise_time",
-               f"must be >= 0, got {self.rise_time}")
+        _check(
+            _finite(self.rise_time) and self.rise_time >= 0.0,
+            "OrthogonalPush.rise_time",
+            f"must be >= 0, got {self.rise_time}",
+        )
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         k = _smooth_window(ctx.t, self.t_start, self.t_start + self.duration, self.rise_time)
@@ -222,10 +241,17 @@ class Spasm:
     def __post_init__(self) -> None:
         _check(_finite(self.t_start), "Spasm.t_start", f"must be finite, got {self.t_start}")
         _check(_finite(self.torque), "Spasm.torque", f"must be finite, got {self.torque}")
-        _check(self.joint in COORDINATE_NAMES, "Spasm.joint", f"unknown joint {self.joint!r}, expected one of {COORDINATE_NAMES}")
+        _check(
+            self.joint in COORDINATE_NAMES,
+            "Spasm.joint",
+            f"unknown joint {self.joint!r}, expected one of {COORDINATE_NAMES}",
+        )
         _check(self.duration > 0.0, "Spasm.duration", f"must be > 0, got {self.duration}")
-        _check(_finite(self.rise_time) and self.rise_time >= 0.0, "Spasm.rise_time",
-               f"must be >= 0, got {self.rise_time}")
+        _check(
+            _finite(self.rise_time) and self.rise_time >= 0.0,
+            "Spasm.rise_time",
+            f"must be >= 0, got {self.rise_time}",
+        )
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         k = _smooth_window(ctx.t, self.t_start, self.t_start + self.duration, self.rise_time)
@@ -244,12 +270,29 @@ class RomBlock:
     damping: float = 2.0
 
     def __post_init__(self) -> None:
-        _check(self.joint in COORDINATE_NAMES, "RomBlock.joint", f"unknown joint {self.joint!r}, expected one of {COORDINATE_NAMES}")
-        _check(_finite(self.angle_deg), "RomBlock.angle_deg", f"must be finite, got {self.angle_deg}")
-        _check(self.side in ("upper", "lower"), "RomBlock.side", f"expected 'upper' or 'lower', got {self.side!r}")
-        _check(_finite(self.stiffness) and self.stiffness > 0.0, "RomBlock.stiffness",
-               f"must be > 0 N m/rad, got {self.stiffness}")
-        _check(_finite(self.damping) and self.damping >= 0.0, "RomBlock.damping", f"must be >= 0, got {self.damping}")
+        _check(
+            self.joint in COORDINATE_NAMES,
+            "RomBlock.joint",
+            f"unknown joint {self.joint!r}, expected one of {COORDINATE_NAMES}",
+        )
+        _check(
+            _finite(self.angle_deg), "RomBlock.angle_deg", f"must be finite, got {self.angle_deg}"
+        )
+        _check(
+            self.side in ("upper", "lower"),
+            "RomBlock.side",
+            f"expected 'upper' or 'lower', got {self.side!r}",
+        )
+        _check(
+            _finite(self.stiffness) and self.stiffness > 0.0,
+            "RomBlock.stiffness",
+            f"must be > 0 N m/rad, got {self.stiffness}",
+        )
+        _check(
+            _finite(self.damping) and self.damping >= 0.0,
+            "RomBlock.damping",
+            f"must be >= 0, got {self.damping}",
+        )
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         q = ctx.joint_angles[self.joint]
@@ -292,18 +335,29 @@ class Tremor:
     seed: int | None = None
 
     def __post_init__(self) -> None:
-        _check(_finite(self.freq_hz) and 4.0 <= self.freq_hz <= 18.0, "Tremor.freq_hz",
-               f"expected 4..18 Hz (pathological tremor), got {self.freq_hz}")
-        _check(_finite(self.amplitude) and self.amplitude >= 0.0, "Tremor.amplitude",
-               f"must be >= 0 N, got {self.amplitude}")
+        _check(
+            _finite(self.freq_hz) and 4.0 <= self.freq_hz <= 18.0,
+            "Tremor.freq_hz",
+            f"expected 4..18 Hz (pathological tremor), got {self.freq_hz}",
+        )
+        _check(
+            _finite(self.amplitude) and self.amplitude >= 0.0,
+            "Tremor.amplitude",
+            f"must be >= 0 N, got {self.amplitude}",
+        )
         if self.direction_world is not None:
             d = np.asarray(self.direction_world, dtype=float)
-            _check(d.shape == (3,) and float(np.linalg.norm(d)) > 1e-9, "Tremor.direction_world",
-                   f"need a non-zero 3-vector, got {self.direction_world}")
+            _check(
+                d.shape == (3,) and float(np.linalg.norm(d)) > 1e-9,
+                "Tremor.direction_world",
+                f"need a non-zero 3-vector, got {self.direction_world}",
+            )
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         phase, rand_dir = _tremor_phase_direction(self.seed if self.seed is not None else ctx.seed)
-        d = _unit_direction(rand_dir if self.direction_world is None else tuple(self.direction_world))
+        d = _unit_direction(
+            rand_dir if self.direction_world is None else tuple(self.direction_world)
+        )
         f = self.amplitude * math.sin(2 * math.pi * self.freq_hz * ctx.t + phase)
         return Effect(hand_force=f * d)
 
@@ -316,8 +370,11 @@ class Fatigue:
     decay_per_repetition: float = 0.15
 
     def __post_init__(self) -> None:
-        _check(_finite(self.decay_per_repetition) and 0.0 <= self.decay_per_repetition < 1.0,
-               "Fatigue.decay_per_repetition", f"expected [0, 1), got {self.decay_per_repetition}")
+        _check(
+            _finite(self.decay_per_repetition) and 0.0 <= self.decay_per_repetition < 1.0,
+            "Fatigue.decay_per_repetition",
+            f"expected [0, 1), got {self.decay_per_repetition}",
+        )
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         k = (1.0 - self.decay_per_repetition) ** max(ctx.repetition, 0)
@@ -334,8 +391,11 @@ class During:
     t_end: float = math.inf
 
     def __post_init__(self) -> None:
-        _check(_finite(self.t_start) and self.t_end > self.t_start, "During.t_end",
-               f"need t_end > t_start, got {self.t_start}..{self.t_end}")
+        _check(
+            _finite(self.t_start) and self.t_end > self.t_start,
+            "During.t_end",
+            f"need t_end > t_start, got {self.t_start}..{self.t_end}",
+        )
 
     def effect(self, ctx: BehaviourContext) -> Effect:
         if self.t_start <= ctx.t < self.t_end:

@@ -19,8 +19,18 @@ from rehablfd.sim._mujoco import mujoco
 Array = NDArray[np.float64]
 #: qpos and dof sizes of each joint type (free, ball, slide, hinge)
 _JT = mujoco.mjtJoint
-_NQ = {int(_JT.mjJNT_FREE): 7, int(_JT.mjJNT_BALL): 4, int(_JT.mjJNT_SLIDE): 1, int(_JT.mjJNT_HINGE): 1}
-_NV = {int(_JT.mjJNT_FREE): 6, int(_JT.mjJNT_BALL): 3, int(_JT.mjJNT_SLIDE): 1, int(_JT.mjJNT_HINGE): 1}
+_NQ = {
+    int(_JT.mjJNT_FREE): 7,
+    int(_JT.mjJNT_BALL): 4,
+    int(_JT.mjJNT_SLIDE): 1,
+    int(_JT.mjJNT_HINGE): 1,
+}
+_NV = {
+    int(_JT.mjJNT_FREE): 6,
+    int(_JT.mjJNT_BALL): 3,
+    int(_JT.mjJNT_SLIDE): 1,
+    int(_JT.mjJNT_HINGE): 1,
+}
 _SCALAR = (int(_JT.mjJNT_SLIDE), int(_JT.mjJNT_HINGE))
 
 
@@ -63,10 +73,18 @@ def solve_site_pose(
     """
     site_id = model.site(site).id
     jids = [model.joint(j).id for j in joints]
-    qidx = np.concatenate([np.arange(model.jnt_qposadr[j], model.jnt_qposadr[j] + _NQ[int(model.jnt_type[j])])
-                           for j in jids])
-    vidx = np.concatenate([np.arange(model.jnt_dofadr[j], model.jnt_dofadr[j] + _NV[int(model.jnt_type[j])])
-                           for j in jids])
+    qidx = np.concatenate(
+        [
+            np.arange(model.jnt_qposadr[j], model.jnt_qposadr[j] + _NQ[int(model.jnt_type[j])])
+            for j in jids
+        ]
+    )
+    vidx = np.concatenate(
+        [
+            np.arange(model.jnt_dofadr[j], model.jnt_dofadr[j] + _NV[int(model.jnt_type[j])])
+            for j in jids
+        ]
+    )
     hinge = [j for j in jids if int(model.jnt_type[j]) in _SCALAR]
     hadr = np.array([model.jnt_qposadr[j] for j in hinge], dtype=int)
     lo = np.array([model.jnt_range[j, 0] if model.jnt_limited[j] else -np.inf for j in hinge])
@@ -91,8 +109,12 @@ def solve_site_pose(
         data.qpos[:] = qpos
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
-        err = np.concatenate((position - data.site_xpos[site_id],
-                              _rot_log(rotation @ data.site_xmat[site_id].reshape(3, 3).T)))
+        err = np.concatenate(
+            (
+                position - data.site_xpos[site_id],
+                _rot_log(rotation @ data.site_xmat[site_id].reshape(3, 3).T),
+            )
+        )
         ep, er = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
         if ep < tol_position and er < tol_rotation:
             break

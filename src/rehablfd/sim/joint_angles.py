@@ -81,8 +81,11 @@ def arm_angles_deg(
     flex = math.degrees(math.acos(max(-1.0, min(1.0, _dot(u, f)))))
     out = {
         "elbow_flexion": flex,
-        "shoulder_abduction": (math.degrees(math.atan2(u[0], -u[2]))
-                               if math.hypot(u[0], u[2]) >= MIN_FRONTAL_PROJECTION else NAN),
+        "shoulder_abduction": (
+            math.degrees(math.atan2(u[0], -u[2]))
+            if math.hypot(u[0], u[2]) >= MIN_FRONTAL_PROJECTION
+            else NAN
+        ),
         "shoulder_flexion": math.degrees(math.asin(max(-1.0, min(1.0, u[1])))),
         "shoulder_rotation": NAN,
         "forearm_pronation": NAN,
@@ -93,7 +96,9 @@ def arm_angles_deg(
         rp = _perp((-u[0], -u[1], -u[2]), f)
         n = _perp(ts, f)
         minus_f = (-f[0], -f[1], -f[2])
-        out["forearm_pronation"] = math.degrees(math.atan2(_dot(_cross(rp, n), minus_f), _dot(rp, n)))
+        out["forearm_pronation"] = math.degrees(
+            math.atan2(_dot(_cross(rp, n), minus_f), _dot(rp, n))
+        )
     return out
 
 
@@ -107,9 +112,11 @@ _SIN_PROJECTION = math.sin(math.radians(arm_model.MIN_PROJECTION_DEG))
 def quat_rows(q: Sequence[float]) -> Rows:
     """The rotation matrix (rows) of a unit quaternion w-x-y-z."""
     w, x, y, z = q
-    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
 
 
 def humerus_axes(q: Sequence[float], side: float) -> tuple[Vec, Vec]:
@@ -156,8 +163,12 @@ def shoulder_coordinates(q: Sequence[float], side: float) -> dict[str, float]:
 def _quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 def coordinate_gradient(name: str, q: Sequence[float], side: float) -> Vec:
@@ -187,14 +198,27 @@ def chart_angles_deg(q: Sequence[float], side: float, elbow_flexion_deg: float) 
     :data:`~rehablfd.patients.arm_model.HORIZONTAL_BAND_DEG` from the horizontal."""
     u, yh = humerus_axes(q, side)
     elevation = math.degrees(math.acos(max(-1.0, min(1.0, -u[2]))))
-    plane = math.degrees(math.atan2(u[1], u[0])) if elevation >= arm_model.MIN_ELEVATION_FOR_PLANE_DEG else NAN
-    rotation_defined = (elbow_flexion_deg >= arm_model.MIN_FLEXION_FOR_ROTATION_DEG
-                        and elevation <= arm_model.MAX_ELEVATION_FOR_ROTATION_DEG)
+    plane = (
+        math.degrees(math.atan2(u[1], u[0]))
+        if elevation >= arm_model.MIN_ELEVATION_FOR_PLANE_DEG
+        else NAN
+    )
+    rotation_defined = (
+        elbow_flexion_deg >= arm_model.MIN_FLEXION_FOR_ROTATION_DEG
+        and elevation <= arm_model.MAX_ELEVATION_FOR_ROTATION_DEG
+    )
     return {
         "plane_of_elevation": plane,
         "elevation": elevation,
-        "axial_rotation": math.degrees(_twist(u, yh, swing_reference(u))) if rotation_defined else NAN,
-        "forward_flexion": (math.degrees(math.atan2(u[1], -u[2])) if math.hypot(u[1], u[2]) >= _SIN_PROJECTION
-                            else NAN),
-        "horizontal_adduction": plane if abs(elevation - 90.0) <= arm_model.HORIZONTAL_BAND_DEG else NAN,
+        "axial_rotation": math.degrees(_twist(u, yh, swing_reference(u)))
+        if rotation_defined
+        else NAN,
+        "forward_flexion": (
+            math.degrees(math.atan2(u[1], -u[2]))
+            if math.hypot(u[1], u[2]) >= _SIN_PROJECTION
+            else NAN
+        ),
+        "horizontal_adduction": plane
+        if abs(elevation - 90.0) <= arm_model.HORIZONTAL_BAND_DEG
+        else NAN,
     }

@@ -120,8 +120,9 @@ def add_room(spec: Any, room: Room) -> None:
     for light in room.lights:
         add_light(spec, light)
     for s in room.surfaces:
-        g = spec.worldbody.add_geom(type=_geom_type(mj, s.kind), size=list(s.size), rgba=list(s.rgba),
-                                    pos=list(s.pos))
+        g = spec.worldbody.add_geom(
+            type=_geom_type(mj, s.kind), size=list(s.size), rgba=list(s.rgba), pos=list(s.pos)
+        )
         if s.name is not None:
             g.name = s.name
         if s.zaxis != (0.0, 0.0, 1.0):
@@ -130,7 +131,9 @@ def add_room(spec: Any, room: Room) -> None:
         _visual(g)
 
 
-def camera_scene(name: str, room: Room, width: int, height: int, znear_m: float, zfar_m: float = 20.0) -> Any:
+def camera_scene(
+    name: str, room: Room, width: int, height: int, znear_m: float, zfar_m: float = 20.0
+) -> Any:
     """A new :class:`mujoco.MjSpec` named ``name`` holding ``room``, with an offscreen buffer of
     ``width`` x ``height`` px (4x multisampling) and depth clip planes at ``znear_m`` and ``zfar_m`` [m].
 
@@ -150,8 +153,12 @@ def camera_scene(name: str, room: Room, width: int, height: int, znear_m: float,
 
 def add_light(spec: Any, light: Light) -> None:
     mj = import_mujoco()
-    kind = mj.mjtLightType.mjLIGHT_DIRECTIONAL if light.pos is None else mj.mjtLightType.mjLIGHT_SPOT
-    lt = spec.worldbody.add_light(type=kind, dir=list(light.dir), diffuse=list(light.diffuse), castshadow=False)
+    kind = (
+        mj.mjtLightType.mjLIGHT_DIRECTIONAL if light.pos is None else mj.mjtLightType.mjLIGHT_SPOT
+    )
+    lt = spec.worldbody.add_light(
+        type=kind, dir=list(light.dir), diffuse=list(light.diffuse), castshadow=False
+    )
     if light.pos is not None:
         lt.pos = list(light.pos)
     if light.name is not None:
@@ -167,8 +174,12 @@ def add_part(parent: Any, part: Part, *, mocap: bool = False, material: str | No
     if mocap:
         g = parent.add_body(name=part.name, mocap=True).add_geom(type=kind, size=size)
     else:
-        g = parent.add_geom(type=kind, size=size, pos=list(np.asarray(part.pos, float)),
-                            quat=list(quat.from_matrix(part.rot)))
+        g = parent.add_geom(
+            type=kind,
+            size=size,
+            pos=list(np.asarray(part.pos, float)),
+            quat=list(quat.from_matrix(part.rot)),
+        )
     if material is None:
         g.rgba = list(part.rgba)
     else:
@@ -192,16 +203,22 @@ def fovy_deg(intrinsics: Intrinsics) -> float:
     are refused (:class:`~rehablfd.errors.ParameterError`) rather than rendered wrongly.
     """
     i = intrinsics
-    if (abs(i.fx - i.fy) > PINHOLE_TOL_PX or abs(i.cx - (i.width - 1) / 2.0) > PINHOLE_TOL_PX
-            or abs(i.cy - (i.height - 1) / 2.0) > PINHOLE_TOL_PX):
-        raise ParameterError(f"a MuJoCo camera needs fx = fy and the principal point at the image centre "
-                             f"(({i.width} - 1) / 2, ({i.height} - 1) / 2), got fx {i.fx}, fy {i.fy}, "
-                             f"c ({i.cx}, {i.cy})")
+    if (
+        abs(i.fx - i.fy) > PINHOLE_TOL_PX
+        or abs(i.cx - (i.width - 1) / 2.0) > PINHOLE_TOL_PX
+        or abs(i.cy - (i.height - 1) / 2.0) > PINHOLE_TOL_PX
+    ):
+        raise ParameterError(
+            f"a MuJoCo camera needs fx = fy and the principal point at the image centre "
+            f"(({i.width} - 1) / 2, ({i.height} - 1) / 2), got fx {i.fx}, fy {i.fy}, "
+            f"c ({i.cx}, {i.cy})"
+        )
     return float(np.degrees(2.0 * np.arctan(i.height / 2.0 / i.fy)))
 
 
-def add_camera(parent: Any, name: str, T_parent_cam: Array | None = None,
-               intrinsics: Intrinsics | None = None) -> Any:
+def add_camera(
+    parent: Any, name: str, T_parent_cam: Array | None = None, intrinsics: Intrinsics | None = None
+) -> Any:
     """A camera named ``name`` in ``parent``: at the OpenCV pose ``T_parent_cam`` (4, 4) [m] (None:
     MuJoCo's camera frame is the parent's, a mocap body posed with ``R_world_cam @ CV_TO_MJ``), with
     ``intrinsics``' vertical field of view (None: MuJoCo's 45°)."""

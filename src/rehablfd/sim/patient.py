@@ -129,16 +129,26 @@ class JointSpec:
 
     def __post_init__(self) -> None:
         if self.name not in JOINT_NAMES:
-            raise ParameterError(f"JointSpec.name: unknown joint {self.name!r}, expected one of {JOINT_NAMES}")
+            raise ParameterError(
+                f"JointSpec.name: unknown joint {self.name!r}, expected one of {JOINT_NAMES}"
+            )
         if not (math.isfinite(self.stiffness) and self.stiffness >= 0.0):
-            raise ParameterError(f"JointSpec({self.name}).stiffness: must be finite and >= 0, got {self.stiffness}")
+            raise ParameterError(
+                f"JointSpec({self.name}).stiffness: must be finite and >= 0, got {self.stiffness}"
+            )
         if not (math.isfinite(self.damping) and self.damping >= 0.0):
-            raise ParameterError(f"JointSpec({self.name}).damping: must be finite and >= 0, got {self.damping}")
+            raise ParameterError(
+                f"JointSpec({self.name}).damping: must be finite and >= 0, got {self.damping}"
+            )
         lo, hi = self.rom_deg
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ParameterError(f"JointSpec({self.name}).rom_deg: need finite lower < upper, got {self.rom_deg}")
+            raise ParameterError(
+                f"JointSpec({self.name}).rom_deg: need finite lower < upper, got {self.rom_deg}"
+            )
         if not lo <= self.rest_deg <= hi:
-            raise ParameterError(f"JointSpec({self.name}).rest_deg: {self.rest_deg} outside rom_deg {self.rom_deg}")
+            raise ParameterError(
+                f"JointSpec({self.name}).rest_deg: {self.rest_deg} outside rom_deg {self.rom_deg}"
+            )
 
 
 #: Relaxed adult defaults. Stiffness and damping are of the order measured for relaxed passive
@@ -167,7 +177,9 @@ class Segment:
     radius: float  # visual radius [m]
 
 
-def _segment(length: float, mass: float, com_ratio: float, gyr_ratio: float, radius: float) -> Segment:
+def _segment(
+    length: float, mass: float, com_ratio: float, gyr_ratio: float, radius: float
+) -> Segment:
     k = gyr_ratio * length
     return Segment(
         length=length,
@@ -240,40 +252,80 @@ class PatientSpec:
             if not ok:
                 raise ParameterError(f"PatientSpec.{name}: {msg}")
 
-        need(math.isfinite(self.limb_length) and 0.35 <= self.limb_length <= 0.85,
-             "limb_length", f"expected 0.35..0.85 m, got {self.limb_length}")
+        need(
+            math.isfinite(self.limb_length) and 0.35 <= self.limb_length <= 0.85,
+            "limb_length",
+            f"expected 0.35..0.85 m, got {self.limb_length}",
+        )
         need(self.arm in ("right", "left"), "arm", f"expected 'right' or 'left', got {self.arm!r}")
-        need(math.isfinite(self.body_mass) and 30.0 <= self.body_mass <= 200.0,
-             "body_mass", f"expected 30..200 kg, got {self.body_mass}")
+        need(
+            math.isfinite(self.body_mass) and 30.0 <= self.body_mass <= 200.0,
+            "body_mass",
+            f"expected 30..200 kg, got {self.body_mass}",
+        )
         pos = np.asarray(self.trunk_position, dtype=float)
-        need(pos.shape == (3,) and bool(np.all(np.isfinite(pos))),
-             "trunk_position", f"expected 3 finite numbers, got {self.trunk_position}")
+        need(
+            pos.shape == (3,) and bool(np.all(np.isfinite(pos))),
+            "trunk_position",
+            f"expected 3 finite numbers, got {self.trunk_position}",
+        )
         object.__setattr__(self, "trunk_position", tuple(float(v) for v in pos))
-        need(math.isfinite(self.trunk_yaw_deg) and abs(self.trunk_yaw_deg) <= 90.0,
-             "trunk_yaw_deg", f"expected within ±90 deg, got {self.trunk_yaw_deg}")
-        need(math.isfinite(self.trunk_lean_deg) and -30.0 <= self.trunk_lean_deg <= 45.0,
-             "trunk_lean_deg", f"expected -30..45 deg, got {self.trunk_lean_deg}")
-        need(math.isfinite(self.trunk_side_lean_deg) and abs(self.trunk_side_lean_deg) <= 30.0,
-             "trunk_side_lean_deg", f"expected within ±30 deg, got {self.trunk_side_lean_deg}")
-        need(math.isfinite(self.girdle_stiffness) and 200.0 <= self.girdle_stiffness <= 1e5,
-             "girdle_stiffness", f"expected 200..1e5 N/m, got {self.girdle_stiffness}")
-        need(math.isfinite(self.girdle_damping) and self.girdle_damping >= 0.0,
-             "girdle_damping", f"must be >= 0 N s/m, got {self.girdle_damping}")
-        need(math.isfinite(self.girdle_range) and 0.0 < self.girdle_range <= 0.1,
-             "girdle_range", f"expected (0, 0.1] m, got {self.girdle_range}")
+        need(
+            math.isfinite(self.trunk_yaw_deg) and abs(self.trunk_yaw_deg) <= 90.0,
+            "trunk_yaw_deg",
+            f"expected within ±90 deg, got {self.trunk_yaw_deg}",
+        )
+        need(
+            math.isfinite(self.trunk_lean_deg) and -30.0 <= self.trunk_lean_deg <= 45.0,
+            "trunk_lean_deg",
+            f"expected -30..45 deg, got {self.trunk_lean_deg}",
+        )
+        need(
+            math.isfinite(self.trunk_side_lean_deg) and abs(self.trunk_side_lean_deg) <= 30.0,
+            "trunk_side_lean_deg",
+            f"expected within ±30 deg, got {self.trunk_side_lean_deg}",
+        )
+        need(
+            math.isfinite(self.girdle_stiffness) and 200.0 <= self.girdle_stiffness <= 1e5,
+            "girdle_stiffness",
+            f"expected 200..1e5 N/m, got {self.girdle_stiffness}",
+        )
+        need(
+            math.isfinite(self.girdle_damping) and self.girdle_damping >= 0.0,
+            "girdle_damping",
+            f"must be >= 0 N s/m, got {self.girdle_damping}",
+        )
+        need(
+            math.isfinite(self.girdle_range) and 0.0 < self.girdle_range <= 0.1,
+            "girdle_range",
+            f"expected (0, 0.1] m, got {self.girdle_range}",
+        )
         names = [j.name for j in self.joints]
-        need(sorted(names) == sorted(JOINT_NAMES), "joints",
-             f"need exactly one JointSpec per joint {JOINT_NAMES}, got {names}")
+        need(
+            sorted(names) == sorted(JOINT_NAMES),
+            "joints",
+            f"need exactly one JointSpec per joint {JOINT_NAMES}, got {names}",
+        )
         object.__setattr__(self, "_joint_map", {j.name: j for j in self.joints})
         abd, flex = self._joint_map["shoulder_abduction"], self._joint_map["shoulder_flexion"]
-        need(abd.stiffness == flex.stiffness, "joints",
-             f"the ball shoulder has one swing stiffness: shoulder_abduction's ({abd.stiffness}) and "
-             f"shoulder_flexion's ({flex.stiffness}) must be equal")
-        need(isinstance(self.rom, RangeOfMotion), "rom", f"expected a RangeOfMotion, got {self.rom!r}")
+        need(
+            abd.stiffness == flex.stiffness,
+            "joints",
+            f"the ball shoulder has one swing stiffness: shoulder_abduction's ({abd.stiffness}) and "
+            f"shoulder_flexion's ({flex.stiffness}) must be equal",
+        )
+        need(
+            isinstance(self.rom, RangeOfMotion),
+            "rom",
+            f"expected a RangeOfMotion, got {self.rom!r}",
+        )
         elbow = self._joint_map["elbow_flexion"]
-        need(-self.rom.elbow_extension_deg <= elbow.rest_deg <= self.rom.elbow_flexion_deg, "rom",
-             f"the elbow's rest angle {elbow.rest_deg} deg lies outside the elbow range "
-             f"{-self.rom.elbow_extension_deg:g}..{self.rom.elbow_flexion_deg:g} deg")
+        need(
+            -self.rom.elbow_extension_deg <= elbow.rest_deg <= self.rom.elbow_flexion_deg,
+            "rom",
+            f"the elbow's rest angle {elbow.rest_deg} deg lies outside the elbow range "
+            f"{-self.rom.elbow_extension_deg:g}..{self.rom.elbow_flexion_deg:g} deg",
+        )
 
     # --- derived quantities ------------------------------------------------------------------
     @property
@@ -289,20 +341,35 @@ class PatientSpec:
     @property
     def upper_arm(self) -> Segment:
         h = self.height
-        return _segment(UPPER_ARM_LENGTH_PER_H * h, UPPER_ARM_MASS_PER_M * self.body_mass,
-                        UPPER_ARM_COM_PER_LENGTH, UPPER_ARM_GYRATION_PER_LENGTH, 0.045)
+        return _segment(
+            UPPER_ARM_LENGTH_PER_H * h,
+            UPPER_ARM_MASS_PER_M * self.body_mass,
+            UPPER_ARM_COM_PER_LENGTH,
+            UPPER_ARM_GYRATION_PER_LENGTH,
+            0.045,
+        )
 
     @property
     def forearm(self) -> Segment:
         h = self.height
-        return _segment(FOREARM_LENGTH_PER_H * h, FOREARM_MASS_PER_M * self.body_mass,
-                        FOREARM_COM_PER_LENGTH, FOREARM_GYRATION_PER_LENGTH, 0.035)
+        return _segment(
+            FOREARM_LENGTH_PER_H * h,
+            FOREARM_MASS_PER_M * self.body_mass,
+            FOREARM_COM_PER_LENGTH,
+            FOREARM_GYRATION_PER_LENGTH,
+            0.035,
+        )
 
     @property
     def hand(self) -> Segment:
         h = self.height
-        return _segment(HAND_LENGTH_PER_H * h, HAND_MASS_PER_M * self.body_mass,
-                        HAND_COM_PER_LENGTH, HAND_GYRATION_PER_LENGTH, 0.03)
+        return _segment(
+            HAND_LENGTH_PER_H * h,
+            HAND_MASS_PER_M * self.body_mass,
+            HAND_COM_PER_LENGTH,
+            HAND_GYRATION_PER_LENGTH,
+            0.03,
+        )
 
     @property
     def shoulder_width(self) -> float:
@@ -326,7 +393,9 @@ class PatientSpec:
         try:
             return self._joint_map[name]
         except KeyError:
-            raise ParameterError(f"unknown patient joint {name!r}, expected one of {JOINT_NAMES}") from None
+            raise ParameterError(
+                f"unknown patient joint {name!r}, expected one of {JOINT_NAMES}"
+            ) from None
 
     def with_joint(self, name: str, **changes: object) -> PatientSpec:
         """A copy with one joint's properties changed, e.g. ``spec.with_joint('elbow_flexion', stiffness=8.0)``."""

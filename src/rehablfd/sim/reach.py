@@ -95,8 +95,9 @@ def _rot_log(r: Array) -> Array:
     return ang * v / (2.0 * math.sin(ang))
 
 
-def _solve(target: Array, t_flange_tcp: Array, q0: Array, iterations: int = 60,
-           damping: float = 1e-3) -> tuple[Array, float, float, list[Array]]:
+def _solve(
+    target: Array, t_flange_tcp: Array, q0: Array, iterations: int = 60, damping: float = 1e-3
+) -> tuple[Array, float, float, list[Array]]:
     """DLS IK of the TCP to ``target`` (``T_base_tcp``) from ``q0``: (q, position residual [m],
     rotation residual [rad], the DH frames at q)."""
     q = q0.copy()
@@ -126,14 +127,20 @@ def _solve(target: Array, t_flange_tcp: Array, q0: Array, iterations: int = 60,
     return q, ep, er, fr
 
 
-def _margin(q: Array, fr: list[Array], trunk: tuple[Array, Array, float] | None = None) -> tuple[float, str]:
+def _margin(
+    q: Array, fr: list[Array], trunk: tuple[Array, Array, float] | None = None
+) -> tuple[float, str]:
     """The pose's margin [m]: reach, elbow fold, wrist singularity and, with ``trunk`` (its axis's
     ends and radius, base frame), the links' clearance from the trunk (module docstring); and the
     name of the smallest."""
     reach = ARM_REACH_M - float(np.linalg.norm(fr[3][:3, 3] - fr[1][:3, 3]))
     elbow = LINK_LEVER_M * (math.pi - abs(float(q[2])))
     wrist = LINK_LEVER_M * abs(math.asin(max(-1.0, min(1.0, math.sin(float(q[4]))))))
-    named = [(reach, "the arm's reach"), (elbow, "the elbow folded"), (wrist, "the wrist singularity")]
+    named = [
+        (reach, "the arm's reach"),
+        (elbow, "the elbow folded"),
+        (wrist, "the wrist singularity"),
+    ]
     if trunk is not None:
         named.append((_link_clearance(fr, *trunk), "the robot's arm against the trunk"))
     return min(named)
@@ -180,7 +187,9 @@ def tcp_offset(handle_length: float, tcp_rotvec: ArrayLike) -> Array:
 class PathReach:
     """The robot's IK along a path from one base pose."""
 
-    margin_m: float  # the smallest margin over the path [m]; minus the worst residual when not reached
+    margin_m: (
+        float  # the smallest margin over the path [m]; minus the worst residual when not reached
+    )
     reached: bool  # every sample solved within the residual tolerances
     worst_residual_m: float  # [m]
     worst_phase: float  # share of the path (0..1) at the smallest margin or worst residual
@@ -188,9 +197,15 @@ class PathReach:
     q: Array  # (n, 6) joint angles along the path [rad]
 
 
-def path_reach(T_world_base: Array, T_world_body: Array, positions: ArrayLike, quaternions: ArrayLike,
-               t_flange_tcp: Array, stop_below: float = -math.inf,
-               trunk: tuple[ArrayLike, ArrayLike, float] | None = None) -> PathReach:
+def path_reach(
+    T_world_base: Array,
+    T_world_body: Array,
+    positions: ArrayLike,
+    quaternions: ArrayLike,
+    t_flange_tcp: Array,
+    stop_below: float = -math.inf,
+    trunk: tuple[ArrayLike, ArrayLike, float] | None = None,
+) -> PathReach:
     """Solve the UR5e's IK along the path (``positions`` (n, 3) [m], w-x-y-z ``quaternions`` (n, 4),
     body frame) from the base at ``T_world_base``. With ``stop_below`` [m], stop at the first
     sample whose margin is under it (a search's bound: the result's margin is then that sample's,
@@ -201,12 +216,20 @@ def path_reach(T_world_base: Array, T_world_body: Array, positions: ArrayLike, q
 
     p = np.asarray(positions, dtype=float)
     qs = np.asarray(quaternions, dtype=float)
-    T_base_body = frames.invert(np.asarray(T_world_base, dtype=float)) @ np.asarray(T_world_body, dtype=float)
+    T_base_body = frames.invert(np.asarray(T_world_base, dtype=float)) @ np.asarray(
+        T_world_body, dtype=float
+    )
     targets = [T_base_body @ frames.from_pose(p[i], qs[i]) for i in range(len(p))]
     T_base_world = frames.invert(np.asarray(T_world_base, dtype=float))
-    obstacle = None if trunk is None else (frames.apply(T_base_world, np.asarray(trunk[0], dtype=float)),
-                                           frames.apply(T_base_world, np.asarray(trunk[1], dtype=float)),
-                                           float(trunk[2]))
+    obstacle = (
+        None
+        if trunk is None
+        else (
+            frames.apply(T_base_world, np.asarray(trunk[0], dtype=float)),
+            frames.apply(T_base_world, np.asarray(trunk[1], dtype=float)),
+            float(trunk[2]),
+        )
+    )
     best = None
     for seed in IK_SEEDS:
         sol = _solve(targets[0], t_flange_tcp, np.array(seed), iterations=150)
@@ -229,12 +252,23 @@ def path_reach(T_world_base: Array, T_world_body: Array, positions: ArrayLike, q
         margins[i], name = _margin(q, fr, obstacle) if solved[i] else (-ep, "out of reach")
         limits.append(name)
         if margins[i] < stop_below:
-            joints, margins, residual, solved = joints[:i + 1], margins[:i + 1], residual[:i + 1], solved[:i + 1]
+            joints, margins, residual, solved = (
+                joints[: i + 1],
+                margins[: i + 1],
+                residual[: i + 1],
+                solved[: i + 1],
+            )
             break
     denom = max(len(p) - 1, 1)
     k = int(np.argmin(margins))
-    return PathReach(float(margins[k]), bool(np.all(solved)) and len(solved) == len(p), float(np.max(residual)),
-                     k / denom, limits[k], joints)
+    return PathReach(
+        float(margins[k]),
+        bool(np.all(solved)) and len(solved) == len(p),
+        float(np.max(residual)),
+        k / denom,
+        limits[k],
+        joints,
+    )
 
 
 @dataclass(frozen=True)
@@ -254,10 +288,18 @@ def _sample(positions: Array, quaternions: Array, n: int) -> tuple[Array, Array]
     return positions[idx], quaternions[idx]
 
 
-def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float, positions: ArrayLike,
-                quaternions: ArrayLike, t_flange_tcp: Array,
-                offsets: Sequence[tuple[float, float, float]] | None = None,
-                n_samples: int = N_SAMPLES, trunk: tuple[ArrayLike, ArrayLike, float] | None = None) -> Placement:
+def choose_base(
+    exercise: str,
+    T_world_body: Array,
+    seat: ArrayLike,
+    side: float,
+    positions: ArrayLike,
+    quaternions: ArrayLike,
+    t_flange_tcp: Array,
+    offsets: Sequence[tuple[float, float, float]] | None = None,
+    n_samples: int = N_SAMPLES,
+    trunk: tuple[ArrayLike, ArrayLike, float] | None = None,
+) -> Placement:
     """The base position (facing the seat) with the largest margin along the path.
 
     ``seat`` is the patient's trunk position in the world [m], ``side`` +1 for a right arm, −1
@@ -272,7 +314,9 @@ def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float
             the best margin found).
     """
     seat_p = np.asarray(seat, dtype=float)
-    p, q = _sample(np.asarray(positions, dtype=float), np.asarray(quaternions, dtype=float), n_samples)
+    p, q = _sample(
+        np.asarray(positions, dtype=float), np.asarray(quaternions, dtype=float), n_samples
+    )
     if offsets is None:
         offsets = [(x, y, z) for x in GRID_LATERAL_M for y in GRID_FORWARD_M for z in GRID_UP_M]
     kept = []
@@ -281,32 +325,54 @@ def choose_base(exercise: str, T_world_body: Array, seat: ArrayLike, side: float
         if clearance < MIN_TRUNK_CLEARANCE_M:
             continue
         pos = seat_p + np.array([side * dx, dy, dz])
-        kept.append((base_transform(pos, math.atan2(pos[1] - seat_p[1], pos[0] - seat_p[0])), clearance))
+        kept.append(
+            (base_transform(pos, math.atan2(pos[1] - seat_p[1], pos[0] - seat_p[0])), clearance)
+        )
     tried = len(kept)
     # coarse pass on a few samples, then the full path from the most promising candidate down,
     # each stopped as soon as it cannot beat the best so far (the score is a minimum over the path)
     pc, qc = _sample(p, q, N_COARSE)
-    coarse = [path_reach(T, T_world_body, pc, qc, t_flange_tcp, stop_below=-COARSE_GIVE_UP_M, trunk=trunk).margin_m
-              for T, _ in kept]
+    coarse = [
+        path_reach(
+            T, T_world_body, pc, qc, t_flange_tcp, stop_below=-COARSE_GIVE_UP_M, trunk=trunk
+        ).margin_m
+        for T, _ in kept
+    ]
     best: tuple[float, Array, float, float] | None = None
     why = ""
     for k in np.argsort(coarse)[::-1]:
         T, clearance = kept[int(k)]
         if best is not None and coarse[int(k)] <= best[0]:
             break  # the coarse margin bounds the full one from above (on the same IK branch)
-        r = path_reach(T, T_world_body, p, q, t_flange_tcp, stop_below=-math.inf if best is None else best[0],
-                       trunk=trunk)
+        r = path_reach(
+            T,
+            T_world_body,
+            p,
+            q,
+            t_flange_tcp,
+            stop_below=-math.inf if best is None else best[0],
+            trunk=trunk,
+        )
         if best is None or r.margin_m > best[0]:
             best = (r.margin_m, T[:3, 3].copy(), math.atan2(T[1, 0], T[0, 0]), clearance)
             why = f"{r.limit} at {100 * r.worst_phase:.0f} % of the path"
     if best is None:
-        raise ParameterError(f"placement auto for {exercise}: no candidate base keeps "
-                             f"{MIN_TRUNK_CLEARANCE_M * 100:.0f} cm from the trunk")
+        raise ParameterError(
+            f"placement auto for {exercise}: no candidate base keeps "
+            f"{MIN_TRUNK_CLEARANCE_M * 100:.0f} cm from the trunk"
+        )
     margin, pos, yaw, clearance = best
     if margin < MIN_MARGIN_M:
         raise ParameterError(
             f"placement auto for {exercise}: no robot base of {tried} reaches the whole path with "
-            f"{MIN_MARGIN_M * 1e3:.0f} mm to spare (best margin {margin * 1e3:.1f} mm: {why})")
+            f"{MIN_MARGIN_M * 1e3:.0f} mm to spare (best margin {margin * 1e3:.1f} mm: {why})"
+        )
     off = pos - seat_p
-    return Placement((float(pos[0]), float(pos[1]), float(pos[2])), math.degrees(yaw),
-                     (float(off[0]), float(off[1]), float(off[2])), float(margin), float(clearance), tried)
+    return Placement(
+        (float(pos[0]), float(pos[1]), float(pos[2])),
+        math.degrees(yaw),
+        (float(off[0]), float(off[1]), float(off[2])),
+        float(margin),
+        float(clearance),
+        tried,
+    )

@@ -29,12 +29,16 @@ class SceneRenderer(OffscreenRenderer):
 
     def __init__(self, world: SimWorld, width: int = 640, height: int = 480) -> None:
         if not (16 <= width <= 4096 and 16 <= height <= 4096):
-            raise ParameterError(f"SceneRenderer: width/height must be 16..4096 pixels, got {width}x{height}")
+            raise ParameterError(
+                f"SceneRenderer: width/height must be 16..4096 pixels, got {width}x{height}"
+            )
         super().__init__(world.model, width, height)
         self.world = world
 
     def render(self, camera: str = "overview") -> NDArray[np.uint8]:
         """One RGB frame (height, width, 3) of the current state from a named camera."""
         if camera not in CAMERAS:
-            raise ParameterError(f"SceneRenderer.render: unknown camera {camera!r}, expected one of {CAMERAS}")
+            raise ParameterError(
+                f"SceneRenderer.render: unknown camera {camera!r}, expected one of {CAMERAS}"
+            )
         return self.rgb(self.world.data, camera)

@@ -113,14 +113,22 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.timestep) and 0.0005 <= self.timestep <= 0.002):
-            raise ParameterError(f"SimConfig.timestep: expected 0.0005..0.002 s, got {self.timestep}")
+            raise ParameterError(
+                f"SimConfig.timestep: expected 0.0005..0.002 s, got {self.timestep}"
+            )
         n_sub = CONTROL_PERIOD_S / self.timestep
         if abs(n_sub - round(n_sub)) > 1e-9:
-            raise ParameterError(f"SimConfig.timestep: must divide the {CONTROL_PERIOD_S} s period, got {self.timestep}")
+            raise ParameterError(
+                f"SimConfig.timestep: must divide the {CONTROL_PERIOD_S} s period, got {self.timestep}"
+            )
         if not (math.isfinite(self.handle_mass) and 0.0 < self.handle_mass <= 5.0):
-            raise ParameterError(f"SimConfig.handle_mass: expected (0, 5] kg, got {self.handle_mass}")
+            raise ParameterError(
+                f"SimConfig.handle_mass: expected (0, 5] kg, got {self.handle_mass}"
+            )
         if not (math.isfinite(self.handle_length) and 0.0 <= self.handle_length <= 0.3):
-            raise ParameterError(f"SimConfig.handle_length: expected 0..0.3 m, got {self.handle_length}")
+            raise ParameterError(
+                f"SimConfig.handle_length: expected 0..0.3 m, got {self.handle_length}"
+            )
         if not (math.isfinite(self.weld_timeconst) and self.weld_timeconst >= 2 * self.timestep):
             raise ParameterError(
                 f"SimConfig.weld_timeconst: need >= 2 timesteps ({2 * self.timestep} s), got {self.weld_timeconst}"
@@ -128,7 +136,9 @@ class SimConfig:
         if self.robot_base_position is not None:
             p = np.asarray(self.robot_base_position, dtype=float)
             if p.shape != (3,) or not np.all(np.isfinite(p)):
-                raise ParameterError(f"SimConfig.robot_base_position: expected 3 finite numbers, got {p}")
+                raise ParameterError(
+                    f"SimConfig.robot_base_position: expected 3 finite numbers, got {p}"
+                )
 
     @property
     def n_substeps(self) -> int:
@@ -148,7 +158,6 @@ class SimConfig:
         else:
             yaw = math.radians(self.robot_base_yaw_deg)
         return pos, yaw
-
 
 
 def menagerie_ur5e_path() -> Path:
@@ -187,8 +196,14 @@ def _add_robot(spec: mujoco.MjSpec, config: SimConfig, patient: PatientSpec) -> 
     spec.body("wrist_3_link").pos = [0.0, 0.0, ur5e_dh.DH_D[4]]
     att = spec.site("attachment_site")
     att.pos = [0.0, ur5e_dh.DH_D[5], 0.0]
-    for name in ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link",
-                 "wrist_2_link", "wrist_3_link"):
+    for name in (
+        "shoulder_link",
+        "upper_arm_link",
+        "forearm_link",
+        "wrist_1_link",
+        "wrist_2_link",
+        "wrist_3_link",
+    ):
         spec.body(name).gravcomp = 1.0
     if not config.visual_meshes:
         for g in list(spec.geoms):
@@ -222,24 +237,49 @@ def _add_robot(spec: mujoco.MjSpec, config: SimConfig, patient: PatientSpec) -> 
     handle.ipos = [0.0, 0.0, 0.5 * config.handle_length]
     handle.inertia = [config.handle_mass * 0.002] * 3
     handle.explicitinertial = True
-    handle.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.035, 0.5 * config.handle_length, 0],
-                    pos=[0, 0, 0.5 * config.handle_length], rgba=[0.2, 0.2, 0.25, 1],
-                    contype=0, conaffinity=0, mass=0)
+    handle.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.035, 0.5 * config.handle_length, 0],
+        pos=[0, 0, 0.5 * config.handle_length],
+        rgba=[0.2, 0.2, 0.25, 1],
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
     handle.add_site(name="ft_site", pos=[0, 0, 0], size=[0.01] * 3)
     rv = np.asarray(config.tcp_rotvec, dtype=float)
     angle = float(np.linalg.norm(rv))
     axis = rv / angle if angle > 0 else np.array([1.0, 0.0, 0.0])
     q_tcp = [math.cos(angle / 2)] + list(math.sin(angle / 2) * axis)
-    handle.add_site(name="tcp", pos=[0, 0, config.handle_length], quat=q_tcp, size=[0.01] * 3,
-                    rgba=[1, 0.5, 0, 1])
-    spec.add_sensor(name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft_site")
-    spec.add_sensor(name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft_site")
+    handle.add_site(
+        name="tcp",
+        pos=[0, 0, config.handle_length],
+        quat=q_tcp,
+        size=[0.01] * 3,
+        rgba=[1, 0.5, 0, 1],
+    )
+    spec.add_sensor(
+        name="ft_force",
+        type=mujoco.mjtSensor.mjSENS_FORCE,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname="ft_site",
+    )
+    spec.add_sensor(
+        name="ft_torque",
+        type=mujoco.mjtSensor.mjSENS_TORQUE,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname="ft_site",
+    )
 
 
-def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: object,
-                 joints: tuple[str, ...], patient: PatientSpec) -> mujoco.MjsBody:
+def _add_segment(
+    parent: mujoco.MjsBody,
+    name: str,
+    pos: list[float],
+    seg: object,
+    joints: tuple[str, ...],
+    patient: PatientSpec,
+) -> mujoco.MjsBody:
     """A limb segment hanging along −z from its proximal joint(s) at the body origin: hinges
     ``joints``, or for the upper arm the ball shoulder (``joints`` empty)."""
     body = parent.add_body(name=f"patient/{name}", pos=pos)
@@ -253,9 +293,14 @@ def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: objec
         # no MuJoCo stiffness: the spring is rehablfd.sim.shoulder's (swing and twist apart); the
         # spring reference (the rest posture, for that spring) and the axial dof's damping are set
         # on the compiled model (build_model): MjSpec holds one scalar of each for a joint
-        body.add_joint(name=f"patient/{SHOULDER_JOINT}", type=mujoco.mjtJoint.mjJNT_BALL,
-                       stiffness=0.0, damping=swing.damping, armature=0.005,
-                       limited=mujoco.mjtLimited.mjLIMITED_FALSE)
+        body.add_joint(
+            name=f"patient/{SHOULDER_JOINT}",
+            type=mujoco.mjtJoint.mjJNT_BALL,
+            stiffness=0.0,
+            damping=swing.damping,
+            armature=0.005,
+            limited=mujoco.mjtLimited.mjLIMITED_FALSE,
+        )
     for jname in joints:
         js = patient.joint(jname)
         lo, hi = hinge_range_deg(patient, jname)
@@ -277,13 +322,22 @@ def _add_segment(parent: mujoco.MjsBody, name: str, pos: list[float], seg: objec
 
 def _add_patient(spec: mujoco.MjSpec, patient: PatientSpec) -> None:
     r_world_trunk = trunk_rotation(patient)
-    trunk = spec.worldbody.add_body(name="patient/trunk", pos=list(patient.trunk_position),
-                                    quat=_quat_from_matrix(r_world_trunk))
+    trunk = spec.worldbody.add_body(
+        name="patient/trunk",
+        pos=list(patient.trunk_position),
+        quat=_quat_from_matrix(r_world_trunk),
+    )
     half_w = 0.5 * patient.shoulder_width
     h = patient.trunk_height
-    for part in (capsule("trunk", np.array([0.0, 0.0, 0.05]), np.array([0.0, 0.0, h - 0.05]), 0.13, SHIRT_RGBA),
-                 capsule("shoulders", np.array([-half_w, 0.0, h]), np.array([half_w, 0.0, h]), 0.05, SHIRT_RGBA),
-                 Part("head", "sphere", (0.1,), SKIN_RGBA, np.array([0.0, 0.0, h + 0.22]), np.eye(3))):
+    for part in (
+        capsule(
+            "trunk", np.array([0.0, 0.0, 0.05]), np.array([0.0, 0.0, h - 0.05]), 0.13, SHIRT_RGBA
+        ),
+        capsule(
+            "shoulders", np.array([-half_w, 0.0, h]), np.array([half_w, 0.0, h]), 0.05, SHIRT_RGBA
+        ),
+        Part("head", "sphere", (0.1,), SKIN_RGBA, np.array([0.0, 0.0, h + 0.22]), np.eye(3)),
+    ):
         add_part(trunk, part)
     shoulder = [patient.side * half_w, 0.0, h]
     girdle = trunk.add_body(name="patient/girdle", pos=shoulder)
@@ -291,36 +345,66 @@ def _add_patient(spec: mujoco.MjSpec, patient: PatientSpec) -> None:
     girdle.inertia = [1e-4] * 3
     girdle.explicitinertial = True
     # preloaded so that the hanging arm's weight leaves the girdle at its rest position
-    arm_weight = 9.81 * (patient.upper_arm.mass + patient.forearm.mass + patient.hand.mass + girdle.mass)
+    arm_weight = 9.81 * (
+        patient.upper_arm.mass + patient.forearm.mass + patient.hand.mass + girdle.mass
+    )
     preload = (0.0, 0.0, min(arm_weight / patient.girdle_stiffness, patient.girdle_range))
     for name, axis, ref in zip(GIRDLE_JOINTS, ([1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]), preload):
-        girdle.add_joint(name=f"patient/{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis,
-                         stiffness=patient.girdle_stiffness, damping=patient.girdle_damping,
-                         springref=ref, limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                         range=[-patient.girdle_range, patient.girdle_range])
+        girdle.add_joint(
+            name=f"patient/{name}",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=axis,
+            stiffness=patient.girdle_stiffness,
+            damping=patient.girdle_damping,
+            springref=ref,
+            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            range=[-patient.girdle_range, patient.girdle_range],
+        )
     girdle.add_site(name="patient/shoulder", pos=[0, 0, 0], size=[0.015] * 3)
     trunk.add_site(name="patient/shoulder_rest", pos=shoulder, size=[0.01] * 3)
     upper = _add_segment(girdle, "upper_arm", [0, 0, 0], patient.upper_arm, (), patient)
-    fore = _add_segment(upper, "forearm", [0, 0, -patient.upper_arm.length], patient.forearm,
-                        HINGE_NAMES[:2], patient)
+    fore = _add_segment(
+        upper,
+        "forearm",
+        [0, 0, -patient.upper_arm.length],
+        patient.forearm,
+        HINGE_NAMES[:2],
+        patient,
+    )
     upper.add_site(name="patient/elbow", pos=[0, 0, -patient.upper_arm.length], size=[0.015] * 3)
-    hand = _add_segment(fore, "hand", [0, 0, -patient.forearm.length], patient.hand,
-                        HINGE_NAMES[2:4], patient)
+    hand = _add_segment(
+        fore, "hand", [0, 0, -patient.forearm.length], patient.hand, HINGE_NAMES[2:4], patient
+    )
     # the wrist frame of rehablfd.perception.limbs at neutral: x distal (= −z), y towards the
     # thumb (= +y, forward), z = x × y (= +x)
     r_hand = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
-    hand.add_site(name="patient/wrist", pos=[0, 0, 0], quat=_quat_from_matrix(r_hand),
-                  size=[0.015] * 3)
+    hand.add_site(
+        name="patient/wrist", pos=[0, 0, 0], quat=_quat_from_matrix(r_hand), size=[0.015] * 3
+    )
 
 
 def _add_cameras(spec: mujoco.MjSpec, patient: PatientSpec, robot_base: np.ndarray) -> None:
     """A light over the scene and two fixed cameras aimed between the shoulder and the robot."""
     seat = np.asarray(patient.trunk_position)
     target = 0.5 * (seat + np.array([0.0, 0.0, patient.trunk_height]) + robot_base)
-    add_light(spec, Light(dir=(0.0, 0.0, -1.0), diffuse=(0.7, 0.7, 0.7), pos=(target[0], target[1], 3.0),
-                          name="overhead"))
-    for name, offset in (("overview", np.array([1.6, -1.2, 1.0])), ("side", np.array([2.2, 0.0, 0.3]))):
-        add_camera(spec.worldbody, name, look_at(target + offset * np.array([patient.side, 1.0, 1.0]), target))
+    add_light(
+        spec,
+        Light(
+            dir=(0.0, 0.0, -1.0),
+            diffuse=(0.7, 0.7, 0.7),
+            pos=(target[0], target[1], 3.0),
+            name="overhead",
+        ),
+    )
+    for name, offset in (
+        ("overview", np.array([1.6, -1.2, 1.0])),
+        ("side", np.array([2.2, 0.0, 0.3])),
+    ):
+        add_camera(
+            spec.worldbody,
+            name,
+            look_at(target + offset * np.array([patient.side, 1.0, 1.0]), target),
+        )
 
 
 def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
@@ -332,17 +416,32 @@ def build_spec(patient: PatientSpec, config: SimConfig) -> mujoco.MjSpec:
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     add_room(spec, ROOM)
     pos, _ = config.base_pose(patient)
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[pos[0], pos[1], pos[2] / 2],
-                            size=[0.1, pos[2] / 2, 0], rgba=[0.4, 0.4, 0.4, 1], contype=0,
-                            conaffinity=0)
+    spec.worldbody.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        pos=[pos[0], pos[1], pos[2] / 2],
+        size=[0.1, pos[2] / 2, 0],
+        rgba=[0.4, 0.4, 0.4, 1],
+        contype=0,
+        conaffinity=0,
+    )
     _add_robot(spec, config, patient)
     _add_patient(spec, patient)
     _add_cameras(spec, patient, pos)
-    eq = spec.add_equality(name="grip", type=mujoco.mjtEq.mjEQ_WELD, name1="handle",
-                           name2="patient/hand", objtype=mujoco.mjtObj.mjOBJ_BODY)
-    eq.data = np.array([0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  1.0, 0.0, 0.0, 0.0,  1.0] + [0.0])[: len(eq.data)]
+    eq = spec.add_equality(
+        name="grip",
+        type=mujoco.mjtEq.mjEQ_WELD,
+        name1="handle",
+        name2="patient/hand",
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+    )
+    eq.data = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] + [0.0])[
+        : len(eq.data)
+    ]
     eq.solref = [config.weld_timeconst, 1.0]
-    spec.add_key(name="home", qpos=[0.0] * (6 + len(GIRDLE_JOINTS)) + [1.0, 0.0, 0.0, 0.0] + [0.0] * len(HINGE_NAMES))
+    spec.add_key(
+        name="home",
+        qpos=[0.0] * (6 + len(GIRDLE_JOINTS)) + [1.0, 0.0, 0.0, 0.0] + [0.0] * len(HINGE_NAMES),
+    )
     return spec
 
 
@@ -355,6 +454,6 @@ def build_model(patient: PatientSpec, config: SimConfig) -> mujoco.MjModel:
     model = build_spec(patient, config).compile()
     j = model.joint(f"patient/{SHOULDER_JOINT}").id
     qadr, vadr = model.jnt_qposadr[j], model.jnt_dofadr[j]
-    model.qpos_spring[qadr:qadr + 4] = rest_quaternion(*patient.shoulder_rest_deg, patient.side)
+    model.qpos_spring[qadr : qadr + 4] = rest_quaternion(*patient.shoulder_rest_deg, patient.side)
     model.dof_damping[vadr + 2] = patient.joint("shoulder_rotation").damping
     return model

@@ -65,7 +65,9 @@ class FtNoise:
     @classmethod
     def ideal(cls) -> FtNoise:
         """No noise, bias or drift (for checks against ground truth)."""
-        return cls(force_std=0.0, torque_std=0.0, force_bias=0.0, torque_bias=0.0, force_drift_rate=0.0)
+        return cls(
+            force_std=0.0, torque_std=0.0, force_bias=0.0, torque_bias=0.0, force_drift_rate=0.0
+        )
 
 
 def _unit(rng: np.random.Generator) -> Array:
@@ -79,7 +81,9 @@ class FtSensorModel:
     def __init__(self, noise: FtNoise, seed: int) -> None:
         self.noise = noise
         self._rng = np.random.default_rng(noise.seed if noise.seed is not None else seed)
-        self.bias = np.concatenate((noise.force_bias * _unit(self._rng), noise.torque_bias * _unit(self._rng)))
+        self.bias = np.concatenate(
+            (noise.force_bias * _unit(self._rng), noise.torque_bias * _unit(self._rng))
+        )
         self._drift_dir = _unit(self._rng)
         self._std = np.array([noise.force_std] * 3 + [noise.torque_std] * 3)
         self._noisy = bool(self._std.any())

@@ -87,15 +87,27 @@ class ServoConfig:
     tcp_force_limit: float = 150.0
 
     def __post_init__(self) -> None:
-        positive = ("period", "time_constant", "max_acceleration", "max_angular_acceleration",
-                    "max_linear_speed", "max_angular_speed", "stop_deceleration",
-                    "singular_threshold", "max_damping", "joint_limit_margin", "tcp_force_limit")
+        positive = (
+            "period",
+            "time_constant",
+            "max_acceleration",
+            "max_angular_acceleration",
+            "max_linear_speed",
+            "max_angular_speed",
+            "stop_deceleration",
+            "singular_threshold",
+            "max_damping",
+            "joint_limit_margin",
+            "tcp_force_limit",
+        )
         for name in positive:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ParameterError(f"ServoConfig.{name}: must be finite and > 0, got {v}")
         if not (math.isfinite(self.latency) and self.latency >= 0.0):
-            raise ParameterError(f"ServoConfig.latency: must be finite and >= 0, got {self.latency}")
+            raise ParameterError(
+                f"ServoConfig.latency: must be finite and >= 0, got {self.latency}"
+            )
         n = self.latency / self.period
         if abs(n - round(n)) > 1e-9:
             raise ParameterError(
@@ -117,7 +129,9 @@ def dls_damping(sigma_min: float, threshold: float, max_damping: float) -> float
     return 0.0 if sigma_min >= threshold else (1.0 - (sigma_min / threshold) ** 2) * max_damping**2
 
 
-def dls_joint_velocities(jacobian: Array, twist: Array, threshold: float, max_damping: float) -> Array:
+def dls_joint_velocities(
+    jacobian: Array, twist: Array, threshold: float, max_damping: float
+) -> Array:
     """Damped-least-squares joint velocities ``q̇*`` (n,) for a TCP ``twist`` (6,):
     ``q̇* = V diag(σ/(σ² + λ²)) Uᵀ v`` with ``J = U Σ Vᵀ`` and ``λ²`` from :func:`dls_damping`
     (= ``Jᵀ (J Jᵀ + λ² I)⁻¹ v``; the exact inverse away from singularities, where ``λ = 0``).
@@ -233,7 +247,9 @@ class SpeedLServo:
         self.twist_active = np.zeros(6)
         self._latest: tuple[Array, float] = (np.zeros(6), self.config.max_acceleration)
         self._active = self._latest
-        self._queue: deque[tuple[Array, float]] = deque([self._latest] * self.config.latency_periods)
+        self._queue: deque[tuple[Array, float]] = deque(
+            [self._latest] * self.config.latency_periods
+        )
 
     def clip_command(self, twist: Array) -> Array:
         """The twist scaled down to the speed limits (what the robot will actually pursue)."""

@@ -48,7 +48,9 @@ ROM_LIMIT_DAMPING = 3.0
 _KNOT_PLANES = (-180.0, -90.0, 0.0, 90.0, 180.0)
 
 
-def rest_quaternion(abduction_deg: float, flexion_deg: float, rotation_deg: float, side: float) -> np.ndarray:
+def rest_quaternion(
+    abduction_deg: float, flexion_deg: float, rotation_deg: float, side: float
+) -> np.ndarray:
     """The ball's quaternion (w-x-y-z) at the shoulder coordinates' rest angles [deg]: the
     direction with that frontal abduction and ``asin(u_y)`` flexion, twisted by the rotation
     about the arm (mirrored for the left arm, ``side`` −1)."""
@@ -69,7 +71,14 @@ def matrix_quaternion(r_right: np.ndarray, side: float) -> np.ndarray:
     r = m @ np.asarray(r_right, dtype=float) @ m
     w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
     if w > 1e-6:
-        q = np.array([w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w)])
+        q = np.array(
+            [
+                w,
+                (r[2, 1] - r[1, 2]) / (4 * w),
+                (r[0, 2] - r[2, 0]) / (4 * w),
+                (r[1, 0] - r[0, 1]) / (4 * w),
+            ]
+        )
     else:  # a half turn: the axis from the diagonal
         axis = np.sqrt(np.clip((np.diag(r) + 1.0) / 2.0, 0.0, 1.0))
         i = int(np.argmax(axis))
@@ -82,7 +91,13 @@ def matrix_quaternion(r_right: np.ndarray, side: float) -> np.ndarray:
 
 def elevation_limit_deg(rom: RangeOfMotion, plane_deg: float) -> float:
     """:meth:`RangeOfMotion.elevation_limit` of one plane [deg] (plain floats)."""
-    limits = (rom.cross_body_deg, rom.extension_deg, rom.abduction_deg, rom.forward_flexion_deg, rom.cross_body_deg)
+    limits = (
+        rom.cross_body_deg,
+        rom.extension_deg,
+        rom.abduction_deg,
+        rom.forward_flexion_deg,
+        rom.cross_body_deg,
+    )
     p = max(-180.0, min(180.0, plane_deg))
     for i in range(4):
         if p <= _KNOT_PLANES[i + 1]:
@@ -91,7 +106,9 @@ def elevation_limit_deg(rom: RangeOfMotion, plane_deg: float) -> float:
     return limits[-1]
 
 
-def _axial_rotation(u: tuple[float, float, float], yh: tuple[float, float, float], side: float) -> float:
+def _axial_rotation(
+    u: tuple[float, float, float], yh: tuple[float, float, float], side: float
+) -> float:
     """The arm model's axial rotation [rad] of the humerus with direction ``u`` and forward axis
     ``yh`` (trunk axes, not mirrored), :func:`rehablfd.sim.joint_angles.shoulder_coordinates`'s
     written out: the swing reference ``r`` of the side-normalised ``u`` is unit and normal to it,
@@ -118,7 +135,9 @@ def _rest_axes(q_rest: tuple[float, ...], side: float) -> tuple[tuple[float, flo
 @lru_cache(maxsize=64)
 def _lowest_limit_rad(rom: RangeOfMotion) -> float:
     """The smallest elevation limit over all planes [rad] (below it no plane needs looking at)."""
-    return math.radians(min(rom.cross_body_deg, rom.extension_deg, rom.abduction_deg, rom.forward_flexion_deg))
+    return math.radians(
+        min(rom.cross_body_deg, rom.extension_deg, rom.abduction_deg, rom.forward_flexion_deg)
+    )
 
 
 def _stop(excess: float, rate: float) -> float:
@@ -127,8 +146,15 @@ def _stop(excess: float, rate: float) -> float:
     return -ROM_LIMIT_STIFFNESS * excess - (ROM_LIMIT_DAMPING * rate if rate > 0.0 else 0.0)
 
 
-def passive_torque(q: Sequence[float], omega: Sequence[float], q_rest: Sequence[float], side: float,
-                   rom: RangeOfMotion, k_swing: float, k_axial: float) -> tuple[float, float, float]:
+def passive_torque(
+    q: Sequence[float],
+    omega: Sequence[float],
+    q_rest: Sequence[float],
+    side: float,
+    rom: RangeOfMotion,
+    k_swing: float,
+    k_axial: float,
+) -> tuple[float, float, float]:
     """The torque (3,) [N m] in the ball's child frame added to MuJoCo's (module docstring), at the
     ball's quaternion ``q`` and angular velocity ``omega`` (child frame, MuJoCo's ``qvel``)."""
     r = ja.quat_rows(q)
@@ -154,20 +180,30 @@ def passive_torque(q: Sequence[float], omega: Sequence[float], q_rest: Sequence[
     elevation = math.acos(max(-1.0, min(1.0, -u[2])))
     excess = -1.0
     if elevation > _lowest_limit_rad(rom):
-        excess = elevation - math.radians(elevation_limit_deg(rom, math.degrees(math.atan2(u[1], side * u[0]))))
+        excess = elevation - math.radians(
+            elevation_limit_deg(rom, math.degrees(math.atan2(u[1], side * u[0])))
+        )
     sin_e = math.hypot(u[0], u[1])
     if excess > 0.0 and sin_e > 1e-9:
         a = (u[1] / sin_e, -u[0] / sin_e, 0.0)  # unit(u × z): the elevation's axis
         tau = _stop(excess, wx * a[0] + wy * a[1])
         world = [world[0] + tau * a[0], world[1] + tau * a[1], world[2]]
     if math.isfinite(psi):
-        spin = (wx * u[0] + wy * u[1] + wz * u[2]) * side  # + external, as psi (mirrored for the left arm)
+        spin = (
+            wx * u[0] + wy * u[1] + wz * u[2]
+        ) * side  # + external, as psi (mirrored for the left arm)
         over = psi - math.radians(rom.external_rotation_deg)
         under = -math.radians(rom.internal_rotation_deg) - psi
         tau = _stop(over, spin) if over > 0.0 else (-_stop(under, -spin) if under > 0.0 else 0.0)
         if tau:
-            world = [world[0] + side * tau * u[0], world[1] + side * tau * u[1], world[2] + side * tau * u[2]]
+            world = [
+                world[0] + side * tau * u[0],
+                world[1] + side * tau * u[1],
+                world[2] + side * tau * u[2],
+            ]
     # to the child frame: Rᵀ t
-    return (r[0][0] * world[0] + r[1][0] * world[1] + r[2][0] * world[2],
-            r[0][1] * world[0] + r[1][1] * world[1] + r[2][1] * world[2],
-            r[0][2] * world[0] + r[1][2] * world[1] + r[2][2] * world[2])
+    return (
+        r[0][0] * world[0] + r[1][0] * world[1] + r[2][0] * world[2],
+        r[0][1] * world[0] + r[1][1] * world[1] + r[2][1] * world[2],
+        r[0][2] * world[0] + r[1][2] * world[1] + r[2][2] * world[2],
+    )

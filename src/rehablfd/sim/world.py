@@ -112,9 +112,13 @@ class SimWorld:
         ball = m.joint(f"patient/{SHOULDER_JOINT}").id
         pj = [m.joint(f"patient/{j}").id for j in HINGE_NAMES]
         # qpos: the ball's quaternion (4) then the hinges; dofs: the ball's angular velocity (3), the hinges
-        self._patient_qadr = _contiguous([m.jnt_qposadr[ball] + k for k in range(4)] + [m.jnt_qposadr[j] for j in pj])
-        self._patient_vadr = _contiguous([m.jnt_dofadr[ball] + k for k in range(3)] + [m.jnt_dofadr[j] for j in pj])
-        self._shoulder_rest = m.qpos_spring[m.jnt_qposadr[ball]:m.jnt_qposadr[ball] + 4].tolist()
+        self._patient_qadr = _contiguous(
+            [m.jnt_qposadr[ball] + k for k in range(4)] + [m.jnt_qposadr[j] for j in pj]
+        )
+        self._patient_vadr = _contiguous(
+            [m.jnt_dofadr[ball] + k for k in range(3)] + [m.jnt_dofadr[j] for j in pj]
+        )
+        self._shoulder_rest = m.qpos_spring[m.jnt_qposadr[ball] : m.jnt_qposadr[ball] + 4].tolist()
         self._k_swing = self.patient.joint("shoulder_abduction").stiffness
         self._k_axial = self.patient.joint("shoulder_rotation").stiffness
         self._joint_qfrc = np.zeros(3 + len(HINGE_NAMES))
@@ -132,14 +136,19 @@ class SimWorld:
         self._adr_force = m.sensor_adr[m.sensor("ft_force").id]
         self._adr_torque = m.sensor_adr[m.sensor("ft_torque").id]
         if self._adr_torque != self._adr_force + 3:
-            raise RuntimeError("expected the torque sensor right after the force sensor")  # model bug
+            raise RuntimeError(
+                "expected the torque sensor right after the force sensor"
+            )  # model bug
         # views into MjData's buffers (valid for the lifetime of self.data)
         self._ctrl = self.data.ctrl
-        self._ft_raw = self.data.sensordata[self._adr_force:self._adr_force + 6]
+        self._ft_raw = self.data.sensordata[self._adr_force : self._adr_force + 6]
         d = self.data  # views the per-period code reads (an MjData attribute access costs ~0.5 µs)
         self._qpos, self._qvel = d.qpos, d.qvel
         self._robot_qpos, self._robot_qvel = d.qpos[self._robot_qadr], d.qvel[self._robot_vadr]
-        self._patient_qpos, self._patient_qvel = d.qpos[self._patient_qadr], d.qvel[self._patient_vadr]
+        self._patient_qpos, self._patient_qvel = (
+            d.qpos[self._patient_qadr],
+            d.qvel[self._patient_vadr],
+        )
         self._tcp_xpos = d.site_xpos[self._site_tcp]
         self._tcp_xmat = d.site_xmat[self._site_tcp].reshape(3, 3)
         self._wrist_xpos = d.site_xpos[self._site_wrist]
@@ -157,9 +166,13 @@ class SimWorld:
         self._mfull = np.zeros((m.nv, m.nv))
         self._m_robot = np.zeros((6, 6))
         mujoco.mj_kinematics(m, self.data)
-        self.T_world_base = _pose_matrix(self.data.site_xpos[self._site_base], self.data.site_xmat[self._site_base])
-        self.T_world_body = frames.transform(trunk_rotation(self.patient),
-                                             self.data.site_xpos[m.site("patient/shoulder_rest").id].copy())
+        self.T_world_base = _pose_matrix(
+            self.data.site_xpos[self._site_base], self.data.site_xmat[self._site_base]
+        )
+        self.T_world_body = frames.transform(
+            trunk_rotation(self.patient),
+            self.data.site_xpos[m.site("patient/shoulder_rest").id].copy(),
+        )
         self.T_base_body = frames.invert(self.T_world_base) @ self.T_world_body
         self._R_base_world = self.T_world_base[:3, :3].T.copy()
         self._p_world_base = self.T_world_base[:3, 3].copy()
@@ -234,7 +247,11 @@ class SimWorld:
         """
         p0, q0 = self.default_start_pose()
         p_body = p0 if start_position_body is None else np.asarray(start_position_body, dtype=float)
-        q_body = q0 if start_quaternion_body is None else quat.check_quaternion(start_quaternion_body, "start_quaternion_body")
+        q_body = (
+            q0
+            if start_quaternion_body is None
+            else quat.check_quaternion(start_quaternion_body, "start_quaternion_body")
+        )
         if p_body.shape != (3,) or not np.all(np.isfinite(p_body)):
             raise ParameterError(f"start_position_body: expected 3 finite numbers, got {p_body}")
         if not (math.isfinite(settle_time) and settle_time >= 0.0):
@@ -260,7 +277,9 @@ class SimWorld:
             self.step_period()
         self._behaviour = self._behaviour_backup
         self._t0 = float(d.time)
-        self._jac_time = self._stretch_time = self._wrench_time = -1.0  # caches keyed by the clock, which restarted
+        self._jac_time = self._stretch_time = (
+            self._wrench_time
+        ) = -1.0  # caches keyed by the clock, which restarted
         self.reset_count += 1
         if zero_sensor:
             self.zero_wrench()
@@ -281,7 +300,10 @@ class SimWorld:
         """One physics sub-step (``config.timestep``) towards the reference last set with
         :meth:`set_robot_reference`; behaviours are re-evaluated at the first sub-step of every
         2 ms period and held."""
-        row = self._q_ref + (self._kv * self._qd_ref + self._robot_inertia().dot(self._qdd_ref)) / self._kp
+        row = (
+            self._q_ref
+            + (self._kv * self._qd_ref + self._robot_inertia().dot(self._qdd_ref)) / self._kp
+        )
         self._substep_with(row)
 
     def advance_period(self, q: Array, qd: Array, qdd: Array) -> None:
@@ -294,7 +316,13 @@ class SimWorld:
         self._q_ref, self._qd_ref, self._qdd_ref = q[-1], qd[-1], qdd[-1]
         # _substep_with for the whole period, unrolled (this is the simulator's hot loop)
         self._apply_behaviour()
-        model, data, ctrl, ft, acc = self.model, self.data, self._ctrl, self._ft_raw, self._sensor_sum
+        model, data, ctrl, ft, acc = (
+            self.model,
+            self.data,
+            self._ctrl,
+            self._ft_raw,
+            self._sensor_sum,
+        )
         acc[:] = 0.0
         for row in rows:
             ctrl[:] = row
@@ -336,8 +364,15 @@ class SimWorld:
         qfrc = self._joint_qfrc
         qfrc[:] = 0.0
         self._behaviour_effect(qfrc)
-        t0, t1, t2 = passive_torque(self._patient_qpos[:4].tolist(), self._patient_qvel[:3].tolist(), self._shoulder_rest,
-                                    self.patient.side, self.patient.rom, self._k_swing, self._k_axial)
+        t0, t1, t2 = passive_torque(
+            self._patient_qpos[:4].tolist(),
+            self._patient_qvel[:3].tolist(),
+            self._shoulder_rest,
+            self.patient.side,
+            self.patient.rom,
+            self._k_swing,
+            self._k_axial,
+        )
         qfrc[0] += t0
         qfrc[1] += t1
         qfrc[2] += t2
@@ -355,9 +390,13 @@ class SimWorld:
         qpos, qvel = self._patient_qpos.copy(), self._patient_qvel.copy()
         side = self.patient.side
         ctx = BehaviourContext(
-            t=float(d.time) - self._t0, u_t_world=self._u_t_world, progress=self._progress,
-            repetition=self._repetition, joint_angles=_JointView(qpos, qvel, side, False),
-            joint_velocities=_JointView(qpos, qvel, side, True), seed=self.patient.seed,
+            t=float(d.time) - self._t0,
+            u_t_world=self._u_t_world,
+            progress=self._progress,
+            repetition=self._repetition,
+            joint_angles=_JointView(qpos, qvel, side, False),
+            joint_velocities=_JointView(qpos, qvel, side, True),
+            seed=self.patient.seed,
         )
         eff = self._behaviour.effect(ctx)
         self._effect = eff
@@ -369,7 +408,14 @@ class SimWorld:
             f0, f1, f2 = f0 + e0, f1 + e1, f2 + e2
         l0, l1, l2 = (self._hand_xpos - self._hand_xipos).tolist()
         t0, t1, t2 = np.asarray(eff.hand_torque, dtype=float).tolist()
-        self._hand_xfrc[:] = (f0, f1, f2, t0 + l1 * f2 - l2 * f1, t1 + l2 * f0 - l0 * f2, t2 + l0 * f1 - l1 * f0)
+        self._hand_xfrc[:] = (
+            f0,
+            f1,
+            f2,
+            t0 + l1 * f2 - l2 * f1,
+            t1 + l2 * f0 - l0 * f2,
+            t2 + l0 * f1 - l1 * f0,
+        )
         if eff.joint_torques:
             q4 = qpos[:4].tolist()
             for name, tau in eff.joint_torques.items():
@@ -388,7 +434,9 @@ class SimWorld:
             raise ParameterError(f"set_behaviour: not a behaviour: {behaviour!r}")
         self._behaviour = behaviour
 
-    def set_behaviour_context(self, u_t_world: ArrayLike, progress: float, repetition: int = 0) -> None:
+    def set_behaviour_context(
+        self, u_t_world: ArrayLike, progress: float, repetition: int = 0
+    ) -> None:
         """What the runtime knows and behaviours use: the path's unit tangent in the world frame,
         progress ∈ [0, 1] and the repetition index."""
         u = np.array(u_t_world, dtype=float)
@@ -410,7 +458,9 @@ class SimWorld:
         added to the behaviour's; world frame."""
         f = np.asarray(force_world, dtype=float)
         if f.shape != (3,) or not np.all(np.isfinite(f)):
-            raise ParameterError(f"set_external_hand_force: expected 3 finite numbers [N], got {force_world!r}")
+            raise ParameterError(
+                f"set_external_hand_force: expected 3 finite numbers [N], got {force_world!r}"
+            )
         self._external_force = f.copy()
         self._external_force_on = bool(f.any())
 
@@ -478,10 +528,16 @@ class SimWorld:
             f0, f1, f2 = -f0 - g0, -f1 - g1, -f2 - g2
             self._force_norm = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
             # t_tcp = −t − c × m g + s × f
-            out = np.array((f0, f1, f2,
-                            -t0 - (c1 * g2 - c2 * g1) + (s1 * f2 - s2 * f1),
-                            -t1 - (c2 * g0 - c0 * g2) + (s2 * f0 - s0 * f2),
-                            -t2 - (c0 * g1 - c1 * g0) + (s0 * f1 - s1 * f0)))
+            out = np.array(
+                (
+                    f0,
+                    f1,
+                    f2,
+                    -t0 - (c1 * g2 - c2 * g1) + (s1 * f2 - s2 * f1),
+                    -t1 - (c2 * g0 - c0 * g2) + (s2 * f0 - s0 * f2),
+                    -t2 - (c0 * g1 - c1 * g0) + (s0 * f1 - s1 * f0),
+                )
+            )
             out.setflags(write=False)
             self._wrench, self._wrench_time = out, float(d.time)
         return self._wrench
@@ -533,7 +589,11 @@ class SimWorld:
         vecs[3] = d.site_xmat[self._site_wrist].reshape(3, 3)[:, 1]
         shoulder, elbow, wrist, thumb = vecs.dot(self._R_body_world.T).tolist()
         out = arm_angles_deg(shoulder, elbow, wrist, thumb, self.patient.arm)
-        out.update(ja.chart_angles_deg(self._patient_qpos[:4].tolist(), self.patient.side, out["elbow_flexion"]))
+        out.update(
+            ja.chart_angles_deg(
+                self._patient_qpos[:4].tolist(), self.patient.side, out["elbow_flexion"]
+            )
+        )
         if include_wrist:
             k = 4 + HINGE_NAMES.index("wrist_flexion")
             out["wrist_flexion"] = math.degrees(float(self._patient_qpos[k]))
@@ -544,7 +604,10 @@ class SimWorld:
         """Displacement of the humeral head from its rest position on the trunk, body-frame axes
         [m] (the compliant shoulder girdle)."""
         m, d = self.model, self.data
-        delta = d.site_xpos[m.site("patient/shoulder").id] - d.site_xpos[m.site("patient/shoulder_rest").id]
+        delta = (
+            d.site_xpos[m.site("patient/shoulder").id]
+            - d.site_xpos[m.site("patient/shoulder_rest").id]
+        )
         return self.T_world_body[:3, :3].T @ delta
 
     def patient_joint_positions(self) -> dict[str, float]:
@@ -552,7 +615,9 @@ class SimWorld:
         (what behaviours and straps see): the ball shoulder's
         (:func:`rehablfd.sim.joint_angles.shoulder_coordinates`, defined with the elbow straight
         too) and the hinges' angles."""
-        view = _JointView(self._patient_qpos.copy(), self._patient_qvel.copy(), self.patient.side, False)
+        view = _JointView(
+            self._patient_qpos.copy(), self._patient_qvel.copy(), self.patient.side, False
+        )
         return {name: view[name] for name in COORDINATE_NAMES}
 
     def patient_shoulder_quaternion(self) -> Array:
@@ -565,7 +630,10 @@ class SimWorld:
         d = self.data
         if self._stretch_time != d.time:
             v = (self._tcp_xpos - self._wrist_xpos).tolist()
-            self._stretch, self._stretch_time = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]), float(d.time)
+            self._stretch, self._stretch_time = (
+                math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]),
+                float(d.time),
+            )
         return self._stretch
 
     def fault(self) -> str:
@@ -575,8 +643,10 @@ class SimWorld:
         err = (self._robot_qpos - self._q_ref).tolist()
         if max(err) > PROTECTIVE_STOP_ERROR or min(err) < -PROTECTIVE_STOP_ERROR:
             worst = max(range(6), key=lambda i: abs(err[i]))
-            return (f"protective stop: {ur5e_dh.JOINT_NAMES[worst]} is {math.degrees(abs(err[worst])):.1f} deg "
-                    f"from its reference")
+            return (
+                f"protective stop: {ur5e_dh.JOINT_NAMES[worst]} is {math.degrees(abs(err[worst])):.1f} deg "
+                f"from its reference"
+            )
         stretch = self.grip_stretch()
         if stretch > GRIP_SLIP_DISTANCE:
             return f"the wrist slipped {stretch * 1e3:.0f} mm out of the handle"

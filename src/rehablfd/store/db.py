@@ -90,13 +90,17 @@ class SessionStore:
         """
         p = Path(path) if path is not None else default_db_path()
         if not create and not p.is_file():
-            raise InputFileError(f"{p}: no session database there (give --db PATH or set $REHAB_DB)")
+            raise InputFileError(
+                f"{p}: no session database there (give --db PATH or set $REHAB_DB)"
+            )
         if p.exists() and not p.is_file():
             raise InputFileError(f"{p}: is not a file (a session database is one SQLite file)")
         try:
             p.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise InputFileError(f"{p}: cannot create the folder {p.parent} ({exc.strerror})") from None
+            raise InputFileError(
+                f"{p}: cannot create the folder {p.parent} ({exc.strerror})"
+            ) from None
         try:
             conn = sqlite3.connect(str(p), timeout=BUSY_TIMEOUT_S, isolation_level=None)
         except sqlite3.Error as exc:
@@ -141,8 +145,10 @@ class SessionStore:
             version = int(c.execute("PRAGMA user_version").fetchone()[0])
             if version == 0 and c.execute("SELECT count(*) FROM sqlite_master").fetchone()[0] > 0:
                 # another program's SQLite file: refuse before changing anything in it
-                raise InputFileError(f"{p}: not a rehab-lfd session database (an SQLite file with other tables "
-                                     "and no rehab-lfd schema version); left unchanged")
+                raise InputFileError(
+                    f"{p}: not a rehab-lfd session database (an SQLite file with other tables "
+                    "and no rehab-lfd schema version); left unchanged"
+                )
             if version > SCHEMA_VERSION:
                 raise InputFileError(
                     f"{p}: schema version {version} is newer than this rehab-lfd understands "
@@ -217,7 +223,15 @@ class SessionStore:
             cur = c.execute(
                 "INSERT INTO exercises (name, file_path, sha256, source_recording,"
                 " demonstrator_limb_length_m, content, created_at) VALUES (?, ?, ?, ?, ?, ?, ?)",
-                (name, file_path, sha256, source_recording, demonstrator_limb_length_m, content, time.time()),
+                (
+                    name,
+                    file_path,
+                    sha256,
+                    source_recording,
+                    demonstrator_limb_length_m,
+                    content,
+                    time.time(),
+                ),
             )
             return int(cur.lastrowid or 0)
 
@@ -258,7 +272,15 @@ class SessionStore:
 
         ``defer``: the session's row is written with its first log row or event, so that a run
         refused before its first control step leaves no session behind."""
-        values = (patient_id, exercise_id, calibration_id, mode, json.dumps(params), backend, scenario)
+        values = (
+            patient_id,
+            exercise_id,
+            calibration_id,
+            mode,
+            json.dumps(params),
+            backend,
+            scenario,
+        )
         writer = SessionWriter(self, values, flush_interval_s)
         if not defer:
             writer.begin()
@@ -313,7 +335,8 @@ class SessionStore:
 
     def events(self, session_id: int) -> list[tuple[float, str, str]]:
         cur = self._conn.execute(
-            "SELECT t, kind, detail FROM events WHERE session_id = ? ORDER BY t, rowid", (int(session_id),)
+            "SELECT t, kind, detail FROM events WHERE session_id = ? ORDER BY t, rowid",
+            (int(session_id),),
         )
         return [(float(t), str(k), str(d)) for t, k, d in cur.fetchall()]
 
@@ -325,7 +348,9 @@ class SessionStore:
         )
         rows = cur.fetchall()
         # SQLite stores a NaN (no corridor, a halting row's law terms) as NULL: give it back as NaN
-        return {c: [math.nan if r[i] is None else r[i] for r in rows] for i, c in enumerate(LOG_COLUMNS)}
+        return {
+            c: [math.nan if r[i] is None else r[i] for r in rows] for i, c in enumerate(LOG_COLUMNS)
+        }
 
     def log(self, session_id: int) -> dict[str, NDArray[np.float64]]:
         """The session's 500 Hz log as float arrays (NaN where a value is NULL)."""
@@ -345,8 +370,11 @@ class SessionStore:
         for sid, host, pid, start, started_at, last_write_at in running:
             if pid and not is_gone(Owner(str(host), int(pid), str(start))):
                 continue
-            reason = (f"the recording process (pid {pid} on {host}) ended without closing the session"
-                      if pid else "left running by a rehab-lfd older than schema version 2")
+            reason = (
+                f"the recording process (pid {pid} on {host}) ended without closing the session"
+                if pid
+                else "left running by a rehab-lfd older than schema version 2"
+            )
             summary = analysis.log_summary(self.log(int(sid)))
             ended_at = float(last_write_at if last_write_at is not None else started_at)
             with self._transaction() as c:

@@ -23,7 +23,9 @@ class SessionWriter:
     Every commit also stamps the session's ``last_write_at`` (wall time), the last moment the
     session is known to have been alive if its process dies."""
 
-    def __init__(self, store: SessionStore, values: tuple[Any, ...], flush_interval_s: float) -> None:
+    def __init__(
+        self, store: SessionStore, values: tuple[Any, ...], flush_interval_s: float
+    ) -> None:
         self._store = store
         self._values = values
         self.session_id: int | None = None
@@ -61,9 +63,14 @@ class SessionWriter:
         try:
             with self._store._transaction() as c:
                 c.executemany(self._insert, rows)
-                c.execute("UPDATE sessions SET last_write_at = ? WHERE id = ?", (time.time(), self.session_id))
+                c.execute(
+                    "UPDATE sessions SET last_write_at = ? WHERE id = ?",
+                    (time.time(), self.session_id),
+                )
         except BaseException:
-            self._rows = rows + self._rows  # not committed (e.g. Ctrl-C inside it): keep them for finish
+            self._rows = (
+                rows + self._rows
+            )  # not committed (e.g. Ctrl-C inside it): keep them for finish
             raise
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
@@ -75,12 +82,16 @@ class SessionWriter:
             )
             c.execute("UPDATE sessions SET last_write_at = ? WHERE id = ?", (time.time(), sid))
 
-    def finish(self, outcome: str, halt_reason: str = "", summary: dict[str, Any] | None = None) -> None:
+    def finish(
+        self, outcome: str, halt_reason: str = "", summary: dict[str, Any] | None = None
+    ) -> None:
         """Close the session: ``outcome`` (one of :data:`OUTCOMES`), the reason, and its summary
         (None: :func:`rehablfd.analysis.log_summary` of the log written). A deferred session
         that never wrote anything stays unwritten."""
         if outcome not in OUTCOMES:
-            raise ParameterError(f"session outcome: unknown {outcome!r}, expected one of {', '.join(OUTCOMES)}")
+            raise ParameterError(
+                f"session outcome: unknown {outcome!r}, expected one of {', '.join(OUTCOMES)}"
+            )
         if self.session_id is None:
             return
         self.flush()
@@ -89,7 +100,13 @@ class SessionWriter:
         with self._store._transaction() as c:
             c.execute(
                 "UPDATE sessions SET ended_at = ?, outcome = ?, halt_reason = ?, summary = ? WHERE id = ?",
-                (time.time(), outcome, halt_reason, json.dumps(summary, default=float), self.session_id),
+                (
+                    time.time(),
+                    outcome,
+                    halt_reason,
+                    json.dumps(summary, default=float),
+                    self.session_id,
+                ),
             )
 
     def finish_after(self, exc: BaseException) -> None:

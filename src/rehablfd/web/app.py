@@ -36,9 +36,11 @@ from rehablfd.web.security import (
 
 #: a signed-in session lasts this long without a new login [s]
 SESSION_MAX_AGE_S = 8 * 3600
-_CSP = ("default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
-        "script-src 'self' 'unsafe-eval'; connect-src 'self'; frame-ancestors 'none'; form-action 'self'; "
-        "base-uri 'none'")
+_CSP = (
+    "default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
+    "script-src 'self' 'unsafe-eval'; connect-src 'self'; frame-ancestors 'none'; form-action 'self'; "
+    "base-uri 'none'"
+)
 
 
 def plotly_js_path() -> Path:
@@ -69,10 +71,17 @@ def create_app(config: WebConfig, *, limiter: LoginLimiter | None = None) -> Fas
         app.state.sessions.stop_all()  # a running session stops through the runtime's stop path
         app.state.perception.close()
 
-    app = FastAPI(lifespan=lifespan, title="rehab-lfd clinic", version=__version__, docs_url=None, redoc_url=None, openapi_url=None,
-                  dependencies=[Depends(deps.csrf_protect)],
-                  description="The clinic's web app of rehab-lfd (docs/web.md). Every route but /login and "
-                              "/static needs a signed-in account; state-changing requests need the CSRF token.")
+    app = FastAPI(
+        lifespan=lifespan,
+        title="rehab-lfd clinic",
+        version=__version__,
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=None,
+        dependencies=[Depends(deps.csrf_protect)],
+        description="The clinic's web app of rehab-lfd (docs/web.md). Every route but /login and "
+        "/static needs a signed-in account; state-changing requests need the CSRF token.",
+    )
     app.state.config = config
     app.state.limiter = limiter or LoginLimiter(LOGIN_MAX_FAILURES, LOGIN_WINDOW_S)
     app.state.perception = PerceptionQueue(config)
@@ -92,15 +101,23 @@ def create_app(config: WebConfig, *, limiter: LoginLimiter | None = None) -> Fas
         return response
 
     # the session cookie: signed (itsdangerous), HttpOnly, SameSite=Strict, Secure over TLS
-    app.add_middleware(SessionMiddleware, secret_key=config.secret_key(), session_cookie="rehab_session",
-                       max_age=SESSION_MAX_AGE_S, same_site="strict", https_only=config.secure_cookies)
+    app.add_middleware(
+        SessionMiddleware,
+        secret_key=config.secret_key(),
+        session_cookie="rehab_session",
+        max_age=SESSION_MAX_AGE_S,
+        same_site="strict",
+        https_only=config.secure_cookies,
+    )
     _handlers(app)
 
     @app.get("/static/plotly.min.js", include_in_schema=False)
     def plotly_js() -> Any:
         return FileResponse(plotly_js_path(), media_type="application/javascript")
 
-    app.mount("/static", StaticFiles(directory=str(Path(__file__).parent / "static")), name="static")
+    app.mount(
+        "/static", StaticFiles(directory=str(Path(__file__).parent / "static")), name="static"
+    )
     _auth_routes(app)
     from rehablfd.web import routes_live, routes_patients, routes_recordings
 
@@ -122,7 +139,9 @@ def _handlers(app: FastAPI) -> None:
     async def _http(request: Request, exc: HTTPException) -> Response:
         if deps.from_browser(request):
             return page(request, "error.html", status_code=exc.status_code, message=str(exc.detail))
-        return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=exc.headers)
+        return JSONResponse(
+            {"detail": exc.detail}, status_code=exc.status_code, headers=exc.headers
+        )
 
     @app.exception_handler(RehabError)
     async def _rehab(request: Request, exc: RehabError) -> Response:
@@ -136,7 +155,11 @@ def _handlers(app: FastAPI) -> None:
         errs = exc.errors()
         first = errs[0] if errs else {}
         where = ".".join(str(p) for p in first.get("loc", ()) if p not in ("body", "query", "path"))
-        message = f"{where}: {first.get('msg', 'invalid value')}" if where else str(first.get("msg", "invalid request"))
+        message = (
+            f"{where}: {first.get('msg', 'invalid value')}"
+            if where
+            else str(first.get("msg", "invalid request"))
+        )
         if deps.from_browser(request):
             return page(request, "error.html", status_code=422, message=message)
         return JSONResponse({"detail": message}, status_code=422)
@@ -152,24 +175,47 @@ def _auth_routes(app: FastAPI) -> None:
         return page(request, "login.html", next=_safe_next(next), error="")
 
     @app.post("/login")
-    def login(request: Request, name: str = Form(..., max_length=64), password: str = Form(..., max_length=1024),
-              next: str = Form("/")) -> Any:
+    def login(
+        request: Request,
+        name: str = Form(..., max_length=64),
+        password: str = Form(..., max_length=1024),
+        next: str = Form("/"),
+    ) -> Any:
         limiter: LoginLimiter = request.app.state.limiter
         keys = (f"name:{name.strip().lower()}", f"ip:{_client(request)}")
         wait = limiter.blocked(*keys)
         with open_store(request) as store:
             if wait > 0:
-                store.audit(None, "login refused (rate limit)", None, f"name {name[:64]!r} from {_client(request)}")
-                return page(request, "login.html", status_code=429, next=_safe_next(next),
-                            error=f"too many failed sign-ins: try again in {wait:.0f} s")
+                store.audit(
+                    None,
+                    "login refused (rate limit)",
+                    None,
+                    f"name {name[:64]!r} from {_client(request)}",
+                )
+                return page(
+                    request,
+                    "login.html",
+                    status_code=429,
+                    next=_safe_next(next),
+                    error=f"too many failed sign-ins: try again in {wait:.0f} s",
+                )
             found = store.user_by_name(name.strip())
             ok = verify_password(found[1] if found else None, password)
             if not ok or found is None or not found[0].active:
                 limiter.failed(*keys)
-                store.audit(found[0].id if found else None, "login failed", None,
-                            f"name {name[:64]!r} from {_client(request)}")
-                return page(request, "login.html", status_code=401, next=_safe_next(next),
-                            error="wrong name or password")
+                store.audit(
+                    found[0].id if found else None,
+                    "login failed",
+                    None,
+                    f"name {name[:64]!r} from {_client(request)}",
+                )
+                return page(
+                    request,
+                    "login.html",
+                    status_code=401,
+                    next=_safe_next(next),
+                    error="wrong name or password",
+                )
             user, stored_hash = found
             if needs_rehash(stored_hash):
                 store.set_password_hash(user.id, hash_password(password))
@@ -177,7 +223,9 @@ def _auth_routes(app: FastAPI) -> None:
             store.audit(user.id, "login", None, f"from {_client(request)}")
         request.session.clear()  # a fresh session (and CSRF token) at every sign-in: no fixation
         request.session.update(uid=user.id, csrf=new_csrf_token(), t=time.time())
-        return RedirectResponse(_safe_next(next) if user.role == "therapist" else "/admin/users", status_code=303)
+        return RedirectResponse(
+            _safe_next(next) if user.role == "therapist" else "/admin/users", status_code=303
+        )
 
     @app.post("/logout")
     def logout(request: Request) -> Any:
@@ -197,25 +245,38 @@ def _auth_routes(app: FastAPI) -> None:
             return page(request, "users.html", user=user, users=store.users(), error="")
 
     @app.post("/admin/users")
-    def add_user(request: Request, name: str = Form(..., max_length=64), role: str = Form(...),
-                 password: str = Form(..., max_length=1024), user: User = Depends(deps.admin)) -> Any:
+    def add_user(
+        request: Request,
+        name: str = Form(..., max_length=64),
+        role: str = Form(...),
+        password: str = Form(..., max_length=1024),
+        user: User = Depends(deps.admin),
+    ) -> Any:
         with open_store(request) as store:
             uid = store.add_user(name, role, hash_password(password))
             store.audit(user.id, "add account", None, f"{name} ({role}), id {uid}")
         return RedirectResponse("/admin/users", status_code=303)
 
     @app.post("/admin/users/{user_id}/active")
-    def set_active(request: Request, user_id: int, active: bool = Form(...), user: User = Depends(deps.admin)) -> Any:
+    def set_active(
+        request: Request, user_id: int, active: bool = Form(...), user: User = Depends(deps.admin)
+    ) -> Any:
         if user_id == user.id and not active:
             raise HTTPException(status_code=400, detail="an admin cannot disable their own account")
         with open_store(request) as store:
             if store.user(user_id) is None:
                 raise deps.not_found(f"account {user_id}")
             store.set_active(user_id, active)
-            store.audit(user.id, "enable account" if active else "disable account", None, f"id {user_id}")
+            store.audit(
+                user.id, "enable account" if active else "disable account", None, f"id {user_id}"
+            )
         return RedirectResponse("/admin/users", status_code=303)
 
 
 def _safe_next(target: str) -> str:
     """Only a path on this site (no open redirect to another host)."""
-    return target if target.startswith("/") and not target.startswith("//") and "\\" not in target else "/"
+    return (
+        target
+        if target.startswith("/") and not target.startswith("//") and "\\" not in target
+        else "/"
+    )

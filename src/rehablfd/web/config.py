@@ -51,7 +51,9 @@ class WebConfig:
 
     def __post_init__(self) -> None:
         if self.calibration_repetitions < 1:
-            raise ParameterError(f"calibration_repetitions: expected >= 1, got {self.calibration_repetitions}")
+            raise ParameterError(
+                f"calibration_repetitions: expected >= 1, got {self.calibration_repetitions}"
+            )
         if self.max_upload_bytes <= 0 or self.max_unpacked_bytes <= 0:
             raise ParameterError("upload limits: expected positive sizes in bytes")
         if not self.sim_speed > 0:
@@ -80,7 +82,9 @@ class WebConfig:
                 d.mkdir(parents=True, exist_ok=True)
                 os.chmod(d, 0o700)
         except OSError as exc:
-            raise InputFileError(f"--data {self.data_dir}: cannot create the data folders ({exc.strerror})") from None
+            raise InputFileError(
+                f"--data {self.data_dir}: cannot create the data folders ({exc.strerror})"
+            ) from None
 
     def restrict_db(self) -> None:
         """Make the database file owner-only (SQLite gives its WAL and shared-memory files the same mode)."""
@@ -88,7 +92,9 @@ class WebConfig:
             if self.db_path.exists():
                 os.chmod(self.db_path, 0o600)
         except OSError as exc:
-            raise InputFileError(f"{self.db_path}: cannot make it owner-only ({exc.strerror})") from None
+            raise InputFileError(
+                f"{self.db_path}: cannot make it owner-only ({exc.strerror})"
+            ) from None
 
     def secret_key(self) -> str:
         """The key that signs session cookies: made once, kept owner-only in ``data_dir/secret_key``."""
@@ -100,7 +106,11 @@ class WebConfig:
                     fh.write(secrets.token_urlsafe(48))
             key = path.read_text(encoding="ascii").strip()
         except OSError as exc:
-            raise InputFileError(f"{path}: cannot read or create the cookie key ({exc.strerror})") from None
+            raise InputFileError(
+                f"{path}: cannot read or create the cookie key ({exc.strerror})"
+            ) from None
         if len(key) < 32:
-            raise InputFileError(f"{path}: the cookie key is shorter than 32 characters; delete it to make a new one")
+            raise InputFileError(
+                f"{path}: the cookie key is shorter than 32 characters; delete it to make a new one"
+            )
         return key

@@ -62,12 +62,16 @@ async def csrf_protect(request: Request) -> None:
         return
     given = request.headers.get("x-csrf-token")
     ctype = request.headers.get("content-type", "")
-    if given is None and ctype.startswith(("application/x-www-form-urlencoded", "multipart/form-data")):
+    if given is None and ctype.startswith(
+        ("application/x-www-form-urlencoded", "multipart/form-data")
+    ):
         form = await request.form()
         value = form.get("csrf")
         given = value if isinstance(value, str) else None
     if not csrf_matches(request.session.get("csrf"), given):
-        raise HTTPException(status_code=403, detail="missing or wrong CSRF token: reload the page and try again")
+        raise HTTPException(
+            status_code=403, detail="missing or wrong CSRF token: reload the page and try again"
+        )
 
 
 def current_user(request: Request) -> User:
@@ -119,10 +123,16 @@ def page(request: Request, name: str, status_code: int = 200, **context: Any) ->
 def wants_page(request: Request) -> bool:
     """A browser navigating (a page) rather than a script calling the API."""
     path = request.url.path
-    return (request.method in SAFE_METHODS and not path.startswith("/api/") and not path.endswith(".json")
-            and "text/html" in request.headers.get("accept", ""))
+    return (
+        request.method in SAFE_METHODS
+        and not path.startswith("/api/")
+        and not path.endswith(".json")
+        and "text/html" in request.headers.get("accept", "")
+    )
 
 
 def from_browser(request: Request) -> bool:
     """A browser's page load or form submission (answered with an HTML page), not a script's call."""
-    return not request.url.path.startswith("/api/") and "text/html" in request.headers.get("accept", "")
+    return not request.url.path.startswith("/api/") and "text/html" in request.headers.get(
+        "accept", ""
+    )

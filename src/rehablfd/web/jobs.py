@@ -74,7 +74,11 @@ class PerceptionQueue:
                 store.update_recording(rid, status="failed", message=str(exc).splitlines()[0][:500])
             except Exception as exc:  # noqa: BLE001 - a job's crash is shown on its page, not lost
                 traceback.print_exc()
-                store.update_recording(rid, status="failed", message=f"perception crashed: {type(exc).__name__}: {exc}"[:500])
+                store.update_recording(
+                    rid,
+                    status="failed",
+                    message=f"perception crashed: {type(exc).__name__}: {exc}"[:500],
+                )
 
     def _perceive_one(self, store: ClinicStore, rid: int) -> None:
         from rehablfd.perception.pipeline import PerceptionConfig, perceive, write_outputs
@@ -118,11 +122,15 @@ def write_overlay_frames(source: Path, result: Any, out: Path) -> int:
                 continue
             k = by_index[frame.index]
             img = draw_skeleton(frame.color, k, f"t = {k.timestamp:.2f} s")
-            ok, buf = cv2.imencode(".jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 80])
+            ok, buf = cv2.imencode(
+                ".jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 80]
+            )
             if ok:
                 (out / f"{n:06d}.jpg").write_bytes(buf.tobytes())
                 n += 1
-    (out / "times.json").write_text(json.dumps([round(by_index[i].timestamp, 4) for i in sorted(keep)][:n]))
+    (out / "times.json").write_text(
+        json.dumps([round(by_index[i].timestamp, 4) for i in sorted(keep)][:n])
+    )
     return n
 
 
@@ -152,11 +160,19 @@ class SessionJob:
 
     def snapshot(self, since: int, since_events: int) -> dict[str, Any]:
         with self.lock:
-            return {"status": self.status, "session_id": self.session_id, "outcome": self.outcome,
-                    "halt_reason": self.halt_reason, "message": self.message, "report": self.report_ready,
-                    "final": self.final,
-                    "points": self.points[since:], "events": self.events[since_events:],
-                    "n_points": len(self.points), "n_events": len(self.events)}
+            return {
+                "status": self.status,
+                "session_id": self.session_id,
+                "outcome": self.outcome,
+                "halt_reason": self.halt_reason,
+                "message": self.message,
+                "report": self.report_ready,
+                "final": self.final,
+                "points": self.points[since:],
+                "events": self.events[since_events:],
+                "n_points": len(self.points),
+                "n_events": len(self.events),
+            }
 
 
 class LiveSink:
@@ -165,7 +181,9 @@ class LiveSink:
     that the simulated time keeps pace with the wall clock (the runtime's loop itself is
     untouched: it never sleeps in the control law)."""
 
-    def __init__(self, writer: Any, job: SessionJob, decimate: int, realtime: bool, speed: float) -> None:
+    def __init__(
+        self, writer: Any, job: SessionJob, decimate: int, realtime: bool, speed: float
+    ) -> None:
         self._writer, self._job, self._decimate = writer, job, max(1, int(decimate))
         self._realtime, self._speed = realtime, speed
         self._n = 0
@@ -179,8 +197,18 @@ class LiveSink:
         if self._t0 is None:
             self._t0, self._wall0 = t, time.monotonic()
         if self._n % self._decimate == 0:
-            point = {k: _finite(row[_COL[k]]) for k in ("progress", "state", "f_norm", "corridor_lo",
-                                                         "corridor_hi", "tunnel_dev", "f_t")}
+            point = {
+                k: _finite(row[_COL[k]])
+                for k in (
+                    "progress",
+                    "state",
+                    "f_norm",
+                    "corridor_lo",
+                    "corridor_hi",
+                    "tunnel_dev",
+                    "f_t",
+                )
+            }
             point["t"] = round(t - self._t0, 4)
             with self._job.lock:
                 self._job.points.append(point)
@@ -192,7 +220,9 @@ class LiveSink:
     def event(self, t: float, kind: str, detail: str = "") -> None:
         self._writer.event(t, kind, detail)
         with self._job.lock:
-            self._job.events.append({"t": round(t - (self._t0 or t), 3), "kind": kind, "detail": detail})
+            self._job.events.append(
+                {"t": round(t - (self._t0 or t), 3), "kind": kind, "detail": detail}
+            )
 
     def flush(self) -> None:
         self._writer.flush()
@@ -228,20 +258,47 @@ class SessionRunner:
 
     def running(self) -> SessionJob | None:
         with self._lock:
-            return next((j for j in self.jobs.values() if j.status in ("preparing", "calibrating", "running")), None)
+            return next(
+                (
+                    j
+                    for j in self.jobs.values()
+                    if j.status in ("preparing", "calibrating", "running")
+                ),
+                None,
+            )
 
     def start(self, req: SessionRequest) -> SessionJob:
         with self._lock:
-            busy = next((j for j in self.jobs.values() if j.status in ("preparing", "calibrating", "running")), None)
+            busy = next(
+                (
+                    j
+                    for j in self.jobs.values()
+                    if j.status in ("preparing", "calibrating", "running")
+                ),
+                None,
+            )
             if busy is not None:
-                raise ParameterError("a session is already running on the simulated robot; stop it or wait "
-                                     "for it to end")
-            job = SessionJob(uuid.uuid4().hex, req.user_id, req.patient_id, req.exercise_name, req.mode, req.scenario)
+                raise ParameterError(
+                    "a session is already running on the simulated robot; stop it or wait "
+                    "for it to end"
+                )
+            job = SessionJob(
+                uuid.uuid4().hex,
+                req.user_id,
+                req.patient_id,
+                req.exercise_name,
+                req.mode,
+                req.scenario,
+            )
             finished = [k for k, j in self.jobs.items() if j.final]
-            for k in finished[:max(0, len(finished) - KEEP_FINISHED_JOBS)]:  # oldest first (dict order)
+            for k in finished[
+                : max(0, len(finished) - KEEP_FINISHED_JOBS)
+            ]:  # oldest first (dict order)
                 del self.jobs[k]
             self.jobs[job.id] = job
-        th = threading.Thread(target=self._run, args=(job, req), name=f"session-{job.id[:8]}", daemon=True)
+        th = threading.Thread(
+            target=self._run, args=(job, req), name=f"session-{job.id[:8]}", daemon=True
+        )
         self._threads = [t for t in self._threads if t.is_alive()] + [th]
         th.start()
         return job
@@ -291,44 +348,86 @@ class SessionRunner:
             overrides: dict[str, Any] = dict(req.params)
             # guided repetitions on the simulated patient, then the GMR fit (rehab calibrate's)
             try:  # the STOP button acts during the guided repetitions too
-                record = record_calibration(exercise, mode=req.mode, limb_length=req.limb_length_m, seed=req.seed,
-                                            config=CalibrationConfig(repetitions=self.config.calibration_repetitions),
-                                            should_stop=job.stop.is_set, **overrides)
+                record = record_calibration(
+                    exercise,
+                    mode=req.mode,
+                    limb_length=req.limb_length_m,
+                    seed=req.seed,
+                    config=CalibrationConfig(repetitions=self.config.calibration_repetitions),
+                    should_stop=job.stop.is_set,
+                    **overrides,
+                )
             except ParameterError:
                 if not job.stop.is_set():
                     raise
-                self._set(job, status="done", outcome=Outcome.ABORTED,
-                          halt_reason="stopped by the operator during the calibration (nothing recorded)")
+                self._set(
+                    job,
+                    status="done",
+                    outcome=Outcome.ABORTED,
+                    halt_reason="stopped by the operator during the calibration (nothing recorded)",
+                )
                 return
             model = calibrate(exercise, mode=req.mode, record=record)
-            cal_id = store.add_calibration(req.patient_id, req.exercise_id, req.mode, len(record.phases),
-                                           json.dumps(model.to_dict()))
+            cal_id = store.add_calibration(
+                req.patient_id,
+                req.exercise_id,
+                req.mode,
+                len(record.phases),
+                json.dumps(model.to_dict()),
+            )
         else:
             cal_id, model = cal[0], ForceModel.from_dict(json.loads(cal[1]))
         if job.stop.is_set():
-            self._set(job, status="done", outcome=Outcome.ABORTED, halt_reason="stopped by the operator before the start")
+            self._set(
+                job,
+                status="done",
+                outcome=Outcome.ABORTED,
+                halt_reason="stopped by the operator before the start",
+            )
             return
-        writer = store.start_session(mode=req.mode, params={k: str(v) for k, v in req.params.items()},
-                                     backend="mujoco", scenario=req.scenario, patient_id=req.patient_id,
-                                     exercise_id=req.exercise_id, calibration_id=cal_id)
+        writer = store.start_session(
+            mode=req.mode,
+            params={k: str(v) for k, v in req.params.items()},
+            backend="mujoco",
+            scenario=req.scenario,
+            patient_id=req.patient_id,
+            exercise_id=req.exercise_id,
+            calibration_id=cal_id,
+        )
         self._set(job, status="running", session_id=writer.session_id)
-        sink = LiveSink(writer, job, round(500.0 / LIVE_RATE_HZ), self.config.realtime, self.config.sim_speed)
+        sink = LiveSink(
+            writer, job, round(500.0 / LIVE_RATE_HZ), self.config.realtime, self.config.sim_speed
+        )
         try:
-            spec = SimulationSpec(mode=req.mode, limb_length=req.limb_length_m, scenario=req.scenario, seed=req.seed,
-                                  corridor=model, main_joint=req.main_joint or None, params=dict(req.params))
+            spec = SimulationSpec(
+                mode=req.mode,
+                limb_length=req.limb_length_m,
+                scenario=req.scenario,
+                seed=req.seed,
+                corridor=model,
+                main_joint=req.main_joint or None,
+                params=dict(req.params),
+            )
             session = simulate(exercise, spec, sink=sink, should_stop=job.stop.is_set)
         except BaseException as exc:
             writer.finish(Outcome.CRASHED, f"{type(exc).__name__}: {exc}"[:300])
             raise
-        outcome = session.result.outcome if session.result.outcome != Outcome.TIMEOUT else Outcome.ABORTED
+        outcome = (
+            session.result.outcome if session.result.outcome != Outcome.TIMEOUT else Outcome.ABORTED
+        )
         summary = {k: v for k, v in session.summary.items() if k != "events"}
         writer.finish(outcome, session.result.halt_reason, summary)
-        store.audit(req.user_id, "session ended", req.patient_id, f"session {writer.session_id}: {outcome}")
+        store.audit(
+            req.user_id, "session ended", req.patient_id, f"session {writer.session_id}: {outcome}"
+        )
         self._set(job, status="done", outcome=outcome, halt_reason=session.result.halt_reason)
         try:
             session_id = writer.begin()  # the row exists once the session ran: its id
-            write_session_report(self.config.db_path, session_id,
-                                 self.config.reports_dir / f"session-{session_id}.html")
+            write_session_report(
+                self.config.db_path,
+                session_id,
+                self.config.reports_dir / f"session-{session_id}.html",
+            )
             self._set(job, report_ready=True)
         except (RehabError, ImportError) as exc:
             self._set(job, message=f"the report could not be made: {exc}")

@@ -10,8 +10,21 @@ from rehablfd.runtime.log import Outcome
 from rehablfd.store.clinic import ClinicStore
 
 CSV_COLUMNS: tuple[str, ...] = (
-    "session_id", "started_at", "exercise_id", "mode", "scenario", "outcome", "halt_reason", "duration_s",
-    "main_joint", "rom_deg", "reversals", "halts", "mean_effort_n", "peak_force_n", "progress_final",
+    "session_id",
+    "started_at",
+    "exercise_id",
+    "mode",
+    "scenario",
+    "outcome",
+    "halt_reason",
+    "duration_s",
+    "main_joint",
+    "rom_deg",
+    "reversals",
+    "halts",
+    "mean_effort_n",
+    "peak_force_n",
+    "progress_final",
 )
 
 
@@ -29,21 +42,25 @@ def session_rows(store: ClinicStore, patient_id: str) -> list[dict[str, Any]]:
     rows = []
     for s in sorted(store.sessions(patient_id, limit=100_000), key=lambda r: (r.started_at, r.id)):
         sm = s.summary
-        rows.append({
-            "session_id": s.id,
-            "started_at": dt.datetime.fromtimestamp(s.started_at, dt.UTC).isoformat(timespec="seconds"),
-            "exercise_id": s.exercise_id,
-            "mode": s.mode,
-            "scenario": s.scenario,
-            "outcome": s.outcome,
-            "halt_reason": s.halt_reason,
-            "duration_s": _num(sm.get("duration_s")),
-            "main_joint": sm.get("main_joint") or "",
-            "rom_deg": _num(sm.get("rom_deg")),
-            "reversals": sm.get("reversals") if isinstance(sm.get("reversals"), int) else None,
-            "halts": 1 if s.outcome == Outcome.HALTED else 0,
-            "mean_effort_n": _num(store.mean_abs_log(s.id, "f_t")),
-            "peak_force_n": _num(sm.get("peak_force_n")),
-            "progress_final": _num(sm.get("progress_final")),
-        })
+        rows.append(
+            {
+                "session_id": s.id,
+                "started_at": dt.datetime.fromtimestamp(s.started_at, dt.UTC).isoformat(
+                    timespec="seconds"
+                ),
+                "exercise_id": s.exercise_id,
+                "mode": s.mode,
+                "scenario": s.scenario,
+                "outcome": s.outcome,
+                "halt_reason": s.halt_reason,
+                "duration_s": _num(sm.get("duration_s")),
+                "main_joint": sm.get("main_joint") or "",
+                "rom_deg": _num(sm.get("rom_deg")),
+                "reversals": sm.get("reversals") if isinstance(sm.get("reversals"), int) else None,
+                "halts": 1 if s.outcome == Outcome.HALTED else 0,
+                "mean_effort_n": _num(store.mean_abs_log(s.id, "f_t")),
+                "peak_force_n": _num(sm.get("peak_force_n")),
+                "progress_final": _num(sm.get("progress_final")),
+            }
+        )
     return rows

@@ -42,7 +42,9 @@ def live_page(request: Request, job_id: str, user: User = Depends(therapist)) ->
 
 
 @router.get("/api/live/{job_id}/events")
-async def live_events(request: Request, job_id: str, user: User = Depends(therapist)) -> StreamingResponse:
+async def live_events(
+    request: Request, job_id: str, user: User = Depends(therapist)
+) -> StreamingResponse:
     """``text/event-stream``: every STREAM_PERIOD_S a JSON message with the new samples and events
     and the job's status; the last one has status ``done`` or ``failed``."""
     job = _job(request, user, job_id)
@@ -59,14 +61,27 @@ async def live_events(request: Request, job_id: str, user: User = Depends(therap
                 return
             await asyncio.sleep(STREAM_PERIOD_S)
 
-    return StreamingResponse(stream(), media_type="text/event-stream", headers={"X-Accel-Buffering": "no"})
+    return StreamingResponse(
+        stream(), media_type="text/event-stream", headers={"X-Accel-Buffering": "no"}
+    )
 
 
 @router.get("/api/live/{job_id}")
 def live_status(request: Request, job_id: str, user: User = Depends(therapist)) -> Any:
     snap = _job(request, user, job_id).snapshot(0, 0)
-    return {k: snap[k] for k in ("status", "session_id", "outcome", "halt_reason", "message", "report", "final",
-                                    "n_points")}
+    return {
+        k: snap[k]
+        for k in (
+            "status",
+            "session_id",
+            "outcome",
+            "halt_reason",
+            "message",
+            "report",
+            "final",
+            "n_points",
+        )
+    }
 
 
 @router.post("/api/live/{job_id}/stop")
@@ -74,5 +89,7 @@ def stop(request: Request, job_id: str, user: User = Depends(therapist)) -> Any:
     job = _job(request, user, job_id)
     job.stop.set()
     with open_store(request) as store:
-        store.audit(user.id, "stop session", job.patient_id, f"job {job.id}, session {job.session_id}")
+        store.audit(
+            user.id, "stop session", job.patient_id, f"job {job.id}, session {job.session_id}"
+        )
     return {"stopping": True, "status": job.status}

@@ -28,7 +28,13 @@ from rehablfd.web.jobs import SessionRequest
 router = APIRouter()
 MODES = ("passive", "assisted", "resistive")
 #: joints whose ROM limits a patient record holds (rehablfd.perception.limbs.ANGLE_NAMES)
-JOINTS = ("elbow_flexion", "shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation")
+JOINTS = (
+    "elbow_flexion",
+    "shoulder_abduction",
+    "shoulder_flexion",
+    "shoulder_rotation",
+    "forearm_pronation",
+)
 
 
 def _optional_length(text: str, name: str) -> float | None:
@@ -53,9 +59,13 @@ def _rom_limits(form: dict[str, str]) -> dict[str, list[float]]:
         try:
             a, b = float(lo), float(hi)
         except ValueError:
-            raise ParameterError(f"ROM limits of {j}: expected two angles in degrees, got {lo!r} and {hi!r}") from None
+            raise ParameterError(
+                f"ROM limits of {j}: expected two angles in degrees, got {lo!r} and {hi!r}"
+            ) from None
         if not (math.isfinite(a) and math.isfinite(b) and -180.0 <= a < b <= 180.0):
-            raise ParameterError(f"ROM limits of {j}: expected -180 <= low < high <= 180 deg, got {a:g} and {b:g}")
+            raise ParameterError(
+                f"ROM limits of {j}: expected -180 <= low < high <= 180 deg, got {a:g} and {b:g}"
+            )
         limits[j] = [a, b]
     return limits
 
@@ -68,9 +78,15 @@ async def _form(request: Request) -> dict[str, str]:
 @router.get("/", include_in_schema=False)
 def dashboard(request: Request, user: User = Depends(therapist)) -> Any:
     with open_store(request) as store:
-        return page(request, "dashboard.html", user=user, patients=store.patients_for(user.id),
-                    recordings=store.recordings_for(user.id), exercises=store.exercises_for(user.id),
-                    joints=JOINTS)
+        return page(
+            request,
+            "dashboard.html",
+            user=user,
+            patients=store.patients_for(user.id),
+            recordings=store.recordings_for(user.id),
+            exercises=store.exercises_for(user.id),
+            joints=JOINTS,
+        )
 
 
 @router.post("/patients")
@@ -78,7 +94,9 @@ async def create_patient(request: Request, user: User = Depends(therapist)) -> A
     form = await _form(request)
     pid = form.get("patient_id", "").strip()
     if not PATIENT_ID.match(pid):
-        raise ParameterError("patient id: expected 1-64 letters, digits or . _ - (a pseudonym, never a name)")
+        raise ParameterError(
+            "patient id: expected 1-64 letters, digits or . _ - (a pseudonym, never a name)"
+        )
     with open_store(request) as store:
         store.add_patient(user.id, pid, *_patient_fields(form))
         store.audit(user.id, "create patient", pid)
@@ -88,16 +106,23 @@ async def create_patient(request: Request, user: User = Depends(therapist)) -> A
 def _patient_fields(form: dict[str, str]) -> tuple[Any, ...]:
     """The patient form's fields, checked, in the order ``add_patient`` / ``update_patient`` take them:
     arm, limb length, upper arm, forearm, notes, ROM limits."""
-    return (form.get("arm", ""), _length(form.get("limb_length_m", "")),
-            _optional_length(form.get("upper_arm_m", ""), "upper arm"),
-            _optional_length(form.get("forearm_m", ""), "forearm"), form.get("notes", "")[:2000], _rom_limits(form))
+    return (
+        form.get("arm", ""),
+        _length(form.get("limb_length_m", "")),
+        _optional_length(form.get("upper_arm_m", ""), "upper arm"),
+        _optional_length(form.get("forearm_m", ""), "forearm"),
+        form.get("notes", "")[:2000],
+        _rom_limits(form),
+    )
 
 
 def _length(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise ParameterError(f"limb length: expected the shoulder-to-wrist length in metres, got {text[:20]!r}") from None
+        raise ParameterError(
+            f"limb length: expected the shoulder-to-wrist length in metres, got {text[:20]!r}"
+        ) from None
 
 
 @router.post("/patients/{patient_id}")
@@ -118,14 +143,25 @@ def patient_page(request: Request, patient_id: str, user: User = Depends(therapi
         patient = owned_patient(store, user, patient_id)
         store.audit(user.id, "view patient", patient_id)
         running = request.app.state.sessions.running()
-        return page(request, "patient.html", user=user, patient=patient, joints=JOINTS, modes=MODES,
-                    assignments=store.assignments_for(user.id, patient_id), exercises=store.exercises_for(user.id),
-                    sessions=store.sessions(patient_id, limit=200), scenarios=list(SCENARIOS),
-                    audit=store.audit_log(patient_id, limit=20),
-                    running=running if running is not None and running.user_id == user.id else None)
+        return page(
+            request,
+            "patient.html",
+            user=user,
+            patient=patient,
+            joints=JOINTS,
+            modes=MODES,
+            assignments=store.assignments_for(user.id, patient_id),
+            exercises=store.exercises_for(user.id),
+            sessions=store.sessions(patient_id, limit=200),
+            scenarios=list(SCENARIOS),
+            audit=store.audit_log(patient_id, limit=20),
+            running=running if running is not None and running.user_id == user.id else None,
+        )
 
 
-def _check_assignment(exercise_json: str, patient: Any, mode: str, params: dict[str, float], main_joint: str) -> None:
+def _check_assignment(
+    exercise_json: str, patient: Any, mode: str, params: dict[str, float], main_joint: str
+) -> None:
     """Refuse parameters outside the validated presets, and an exercise beyond the patient's ROM limits."""
     from rehablfd.experiments import kinematics
     from rehablfd.learning.exercise import exercise_from_dict
@@ -140,13 +176,21 @@ def _check_assignment(exercise_json: str, patient: Any, mode: str, params: dict[
         angles = kinematics.joint_angle_deg(joint, path.positions, patient.limb_length_m)
         lo, hi = float(angles.min()), float(angles.max())
         if lo < limits[0] - 1e-6 or hi > limits[1] + 1e-6:
-            raise ParameterError(f"{ex.name}: {joint} goes over {lo:.0f}..{hi:.0f} deg, beyond this patient's "
-                                 f"limits {limits[0]:g}..{limits[1]:g} deg")
+            raise ParameterError(
+                f"{ex.name}: {joint} goes over {lo:.0f}..{hi:.0f} deg, beyond this patient's "
+                f"limits {limits[0]:g}..{limits[1]:g} deg"
+            )
 
 
 @router.post("/patients/{patient_id}/assignments")
-def assign(request: Request, patient_id: str, exercise_id: int = Form(...), mode: str = Form(...),
-           alpha: str = Form(""), user: User = Depends(therapist)) -> Any:
+def assign(
+    request: Request,
+    patient_id: str,
+    exercise_id: int = Form(...),
+    mode: str = Form(...),
+    alpha: str = Form(""),
+    user: User = Depends(therapist),
+) -> Any:
     if mode not in MODES:
         raise ParameterError(f"mode: expected one of {', '.join(MODES)}, got {mode[:20]!r}")
     params: dict[str, float] = {}
@@ -156,7 +200,9 @@ def assign(request: Request, patient_id: str, exercise_id: int = Form(...), mode
         try:
             params["alpha"] = float(alpha)
         except ValueError:
-            raise ParameterError(f"alpha: expected a number in (0, 1], got {alpha[:20]!r}") from None
+            raise ParameterError(
+                f"alpha: expected a number in (0, 1], got {alpha[:20]!r}"
+            ) from None
     with open_store(request) as store:
         patient = owned_patient(store, user, patient_id)
         ex = store.exercise_for(user.id, exercise_id)
@@ -164,12 +210,19 @@ def assign(request: Request, patient_id: str, exercise_id: int = Form(...), mode
             raise not_found(f"exercise {exercise_id}")
         _check_assignment(ex.content, patient, mode, params, ex.main_joint)
         aid = store.assign(patient_id, exercise_id, mode, params)
-        store.audit(user.id, "assign exercise", patient_id, f"assignment {aid}: exercise {exercise_id}, {mode} {params}")
+        store.audit(
+            user.id,
+            "assign exercise",
+            patient_id,
+            f"assignment {aid}: exercise {exercise_id}, {mode} {params}",
+        )
     return RedirectResponse(f"/patients/{patient_id}", status_code=303)
 
 
 @router.post("/patients/{patient_id}/assignments/{assignment_id}/remove")
-def unassign(request: Request, patient_id: str, assignment_id: int, user: User = Depends(therapist)) -> Any:
+def unassign(
+    request: Request, patient_id: str, assignment_id: int, user: User = Depends(therapist)
+) -> Any:
     with open_store(request) as store:
         owned_patient(store, user, patient_id)
         a = store.assignment_for(user.id, assignment_id)
@@ -181,24 +234,52 @@ def unassign(request: Request, patient_id: str, assignment_id: int, user: User =
 
 
 @router.post("/patients/{patient_id}/sessions")
-def start_session(request: Request, patient_id: str, assignment_id: int = Form(...), scenario: str = Form("nominal"),
-                  seed: int = Form(0, ge=0, le=2**31 - 1), user: User = Depends(therapist)) -> Any:
+def start_session(
+    request: Request,
+    patient_id: str,
+    assignment_id: int = Form(...),
+    scenario: str = Form("nominal"),
+    seed: int = Form(0, ge=0, le=2**31 - 1),
+    user: User = Depends(therapist),
+) -> Any:
     from rehablfd.experiments.scenarios import get_scenario
 
     get_scenario(scenario)
     with open_store(request) as store:
         patient = owned_patient(store, user, patient_id)
         a = store.assignment_for(user.id, assignment_id)
-        ex = store.exercise_for(user.id, a.exercise_id) if a is not None and a.patient_id == patient_id else None
+        ex = (
+            store.exercise_for(user.id, a.exercise_id)
+            if a is not None and a.patient_id == patient_id
+            else None
+        )
         if a is None or ex is None:
             raise not_found(f"assignment {assignment_id}")
         if patient.arm != "right":
-            raise ParameterError("the simulated patient exercises a right arm; this patient's is the left "
-                                 "(a left-arm session needs the robot)")
-        req = SessionRequest(user.id, patient_id, patient.limb_length_m, ex.id, ex.content, ex.name, ex.main_joint,
-                             a.mode, a.params, scenario, int(seed))
+            raise ParameterError(
+                "the simulated patient exercises a right arm; this patient's is the left "
+                "(a left-arm session needs the robot)"
+            )
+        req = SessionRequest(
+            user.id,
+            patient_id,
+            patient.limb_length_m,
+            ex.id,
+            ex.content,
+            ex.name,
+            ex.main_joint,
+            a.mode,
+            a.params,
+            scenario,
+            int(seed),
+        )
         job = request.app.state.sessions.start(req)
-        store.audit(user.id, "start session", patient_id, f"assignment {assignment_id}, scenario {scenario}, job {job.id}")
+        store.audit(
+            user.id,
+            "start session",
+            patient_id,
+            f"assignment {assignment_id}, scenario {scenario}, job {job.id}",
+        )
     return RedirectResponse(f"/live/{job.id}", status_code=303)
 
 
@@ -223,8 +304,14 @@ def progress_page(request: Request, patient_id: str, user: User = Depends(therap
         patient = owned_patient(store, user, patient_id)
         rows = progress.session_rows(store, patient_id)
         store.audit(user.id, "view progress", patient_id)
-    return page(request, "progress.html", user=user, patient=patient, rows=rows,
-                figure=figures.progress_figure(rows))
+    return page(
+        request,
+        "progress.html",
+        user=user,
+        patient=patient,
+        rows=rows,
+        figure=figures.progress_figure(rows),
+    )
 
 
 @router.get("/patients/{patient_id}/progress.csv")
@@ -238,8 +325,11 @@ def progress_csv(request: Request, patient_id: str, user: User = Depends(therapi
     w.writerow(progress.CSV_COLUMNS)
     for r in rows:
         w.writerow([r[c] if r[c] is not None else "" for c in progress.CSV_COLUMNS])
-    return Response(buf.getvalue(), media_type="text/csv",
-                    headers={"Content-Disposition": f'attachment; filename="progress-{patient_id}.csv"'})
+    return Response(
+        buf.getvalue(),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="progress-{patient_id}.csv"'},
+    )
 
 
 # -------------------------------------------------------------------------------- JSON API
@@ -256,11 +346,26 @@ def api_patient(request: Request, patient_id: str, user: User = Depends(therapis
     with open_store(request) as store:
         p = owned_patient(store, user, patient_id)
         store.audit(user.id, "view patient", patient_id, "api")
-        return {"id": p.id, "arm": p.arm, "limb_length_m": p.limb_length_m, "upper_arm_m": p.upper_arm_m,
-                "forearm_m": p.forearm_m, "notes": p.notes, "rom_limits_deg": p.rom_limits,
-                "assignments": [{"id": a.id, "exercise_id": a.exercise_id, "exercise": a.exercise_name,
-                                 "mode": a.mode, "params": a.params} for a in store.assignments_for(user.id, patient_id)],
-                "sessions": [s.id for s in store.sessions(patient_id, limit=10000)]}
+        return {
+            "id": p.id,
+            "arm": p.arm,
+            "limb_length_m": p.limb_length_m,
+            "upper_arm_m": p.upper_arm_m,
+            "forearm_m": p.forearm_m,
+            "notes": p.notes,
+            "rom_limits_deg": p.rom_limits,
+            "assignments": [
+                {
+                    "id": a.id,
+                    "exercise_id": a.exercise_id,
+                    "exercise": a.exercise_name,
+                    "mode": a.mode,
+                    "params": a.params,
+                }
+                for a in store.assignments_for(user.id, patient_id)
+            ],
+            "sessions": [s.id for s in store.sessions(patient_id, limit=10000)],
+        }
 
 
 @router.get("/api/sessions/{session_id}")
@@ -270,10 +375,20 @@ def api_session(request: Request, session_id: int, user: User = Depends(therapis
         if s is None:
             raise not_found(f"session {session_id}")
         store.audit(user.id, "view session", s.patient_id, f"session {session_id}, api")
-        return {"id": s.id, "patient_id": s.patient_id, "exercise_id": s.exercise_id, "mode": s.mode,
-                "backend": s.backend, "scenario": s.scenario, "started_at": s.started_at, "ended_at": s.ended_at,
-                "outcome": s.outcome, "halt_reason": s.halt_reason, "summary": s.summary,
-                "events": [list(e) for e in store.events(session_id)]}
+        return {
+            "id": s.id,
+            "patient_id": s.patient_id,
+            "exercise_id": s.exercise_id,
+            "mode": s.mode,
+            "backend": s.backend,
+            "scenario": s.scenario,
+            "started_at": s.started_at,
+            "ended_at": s.ended_at,
+            "outcome": s.outcome,
+            "halt_reason": s.halt_reason,
+            "summary": s.summary,
+            "events": [list(e) for e in store.events(session_id)],
+        }
 
 
 @router.get("/api/patients/{patient_id}/audit")
@@ -281,4 +396,7 @@ def api_audit(request: Request, patient_id: str, user: User = Depends(therapist)
     with open_store(request) as store:
         owned_patient(store, user, patient_id)
         store.audit(user.id, "view audit log", patient_id)
-        return [{"t": t, "user": u, "action": a, "detail": d} for t, u, a, _, d in store.audit_log(patient_id)]
+        return [
+            {"t": t, "user": u, "action": a, "detail": d}
+            for t, u, a, _, d in store.audit_log(patient_id)
+        ]

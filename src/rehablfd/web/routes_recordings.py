@@ -33,16 +33,24 @@ def _owned(request: Request, user: User, recording_id: int) -> Recording:
 
 
 @router.post("/api/recordings")
-async def upload(request: Request, arm: str = "right", name: str = "", user: User = Depends(therapist)) -> Any:
+async def upload(
+    request: Request, arm: str = "right", name: str = "", user: User = Depends(therapist)
+) -> Any:
     """The recording as the request body (``application/octet-stream``); ``name`` is shown only."""
     if arm not in ("right", "left"):
-        raise HTTPException(status_code=400, detail=f"arm: expected right or left, got {arm[:20]!r}")
+        raise HTTPException(
+            status_code=400, detail=f"arm: expected right or left, got {arm[:20]!r}"
+        )
     config = config_of(request)
     declared = request.headers.get("content-length")
     folder = config.uploads_dir / f"incoming-{uuid.uuid4().hex}"  # our name, never the upload's
     try:
-        stored, kind = await receive(request.stream(), folder, config.max_upload_bytes,
-                                     int(declared) if declared and declared.isdigit() else None)
+        stored, kind = await receive(
+            request.stream(),
+            folder,
+            config.max_upload_bytes,
+            int(declared) if declared and declared.isdigit() else None,
+        )
         if kind == "rgbd-zip":
             extract_rgbd_zip(stored, folder / "rgbd", config.max_unpacked_bytes)
             stored.unlink()  # the extracted frames are kept, not the archive as well
@@ -66,15 +74,22 @@ async def upload(request: Request, arm: str = "right", name: str = "", user: Use
 @router.get("/api/recordings/{recording_id}")
 def recording_status(request: Request, recording_id: int, user: User = Depends(therapist)) -> Any:
     rec = _owned(request, user, recording_id)
-    return {"id": rec.id, "status": rec.status, "progress": rec.progress, "message": rec.message,
-            "exercise_id": rec.exercise_id}
+    return {
+        "id": rec.id,
+        "status": rec.status,
+        "progress": rec.progress,
+        "message": rec.message,
+        "exercise_id": rec.exercise_id,
+    }
 
 
 def _demo(request: Request, rec: Recording) -> tuple[dict[str, Any], Any]:
     from rehablfd.learning.trajectory import read_trajectory_csv
 
     folder = recording_dir(config_of(request), rec.id)
-    return json.loads((folder / "DEMO.json").read_text(encoding="utf-8")), read_trajectory_csv(folder / "DEMO.csv")
+    return json.loads((folder / "DEMO.json").read_text(encoding="utf-8")), read_trajectory_csv(
+        folder / "DEMO.csv"
+    )
 
 
 @router.get("/recordings/{recording_id}", include_in_schema=False)
@@ -85,15 +100,22 @@ def recording_page(request: Request, recording_id: int, user: User = Depends(the
         demo, traj = _demo(request, rec)
         t = traj.times - traj.times[0]
         times_path = recording_dir(config_of(request), rec.id) / "overlay" / "times.json"
-        ctx.update(demo=demo, duration=float(t[-1]), overlay_times=json.loads(times_path.read_text()),
-                   path_fig=figures.wrist_path_3d(traj.positions, t),
-                   angles_fig=figures.joint_angles([x - demo["times"][0] for x in demo["times"]],
-                                                   demo["joint_angles_deg"]))
+        ctx.update(
+            demo=demo,
+            duration=float(t[-1]),
+            overlay_times=json.loads(times_path.read_text()),
+            path_fig=figures.wrist_path_3d(traj.positions, t),
+            angles_fig=figures.joint_angles(
+                [x - demo["times"][0] for x in demo["times"]], demo["joint_angles_deg"]
+            ),
+        )
     return page(request, "recording.html", **ctx)
 
 
 @router.get("/recordings/{recording_id}/overlay/{n}.jpg", include_in_schema=False)
-def overlay_frame(request: Request, recording_id: int, n: int, user: User = Depends(therapist)) -> Any:
+def overlay_frame(
+    request: Request, recording_id: int, n: int, user: User = Depends(therapist)
+) -> Any:
     _owned(request, user, recording_id)
     if not 0 <= n < 1_000_000:
         raise not_found(f"frame {n}")
@@ -104,8 +126,12 @@ def overlay_frame(request: Request, recording_id: int, n: int, user: User = Depe
 
 
 @router.post("/recordings/{recording_id}/notes")
-def save_notes(request: Request, recording_id: int, notes: str = Form("", max_length=4000),
-               user: User = Depends(therapist)) -> Any:
+def save_notes(
+    request: Request,
+    recording_id: int,
+    notes: str = Form("", max_length=4000),
+    user: User = Depends(therapist),
+) -> Any:
     _owned(request, user, recording_id)
     with open_store(request) as store:
         store.update_recording(recording_id, notes=notes)
@@ -121,23 +147,35 @@ def trimmed(traj: Any, start_s: float, end_s: float) -> Any:
         raise ParameterError(f"trim: expected 0 <= start < end, got {start_s:g} s and {end_s:g} s")
     keep = (t >= start_s - 1e-9) & (t <= end_s + 1e-9)
     if int(keep.sum()) < 5:
-        raise ParameterError(f"trim {start_s:g}-{end_s:g} s keeps {int(keep.sum())} poses; keep at least 5")
+        raise ParameterError(
+            f"trim {start_s:g}-{end_s:g} s keeps {int(keep.sum())} poses; keep at least 5"
+        )
     return Trajectory(t[keep] - t[keep][0], traj.positions[keep], traj.quaternions[keep])
 
 
 @router.post("/recordings/{recording_id}/approve")
-def approve(request: Request, recording_id: int, name: str = Form(..., min_length=1, max_length=80),
-            trim_start_s: float = Form(0.0), trim_end_s: float = Form(...), main_joint: str = Form(...),
-            user: User = Depends(therapist)) -> Any:
+def approve(
+    request: Request,
+    recording_id: int,
+    name: str = Form(..., min_length=1, max_length=80),
+    trim_start_s: float = Form(0.0),
+    trim_end_s: float = Form(...),
+    main_joint: str = Form(...),
+    user: User = Depends(therapist),
+) -> Any:
     """Learn the exercise (the DMP) from the trimmed demonstration; the recording stays its source."""
     from rehablfd.learning.dmp import CartesianDMP, DmpParams
     from rehablfd.learning.exercise import Exercise, exercise_to_dict
 
     rec = _owned(request, user, recording_id)
     if rec.status != "ready":
-        raise ParameterError(f"recording {recording_id} is {rec.status}; only a perceived recording can be approved")
+        raise ParameterError(
+            f"recording {recording_id} is {rec.status}; only a perceived recording can be approved"
+        )
     if main_joint not in JOINTS:
-        raise ParameterError(f"main joint: expected one of {', '.join(JOINTS)}, got {main_joint[:30]!r}")
+        raise ParameterError(
+            f"main joint: expected one of {', '.join(JOINTS)}, got {main_joint[:30]!r}"
+        )
     demo, traj = _demo(request, rec)
     part = trimmed(traj, trim_start_s, trim_end_s)
     limb = float(demo["limb_length_m"])
@@ -151,8 +189,13 @@ def approve(request: Request, recording_id: int, name: str = Form(..., min_lengt
         eid = store.add_exercise(name.strip(), str(path), content, sha, source, limb)
         store.own_exercise(user.id, eid, main_joint)
         store.update_recording(recording_id, status="approved", exercise_id=eid)
-        store.audit(user.id, "approve exercise", None, f"recording {recording_id} -> exercise {eid}; "
-                    f"{part.n_samples} poses, reproduction {_reproduction_mm(dmp, part, limb):.2f} mm RMS")
+        store.audit(
+            user.id,
+            "approve exercise",
+            None,
+            f"recording {recording_id} -> exercise {eid}; "
+            f"{part.n_samples} poses, reproduction {_reproduction_mm(dmp, part, limb):.2f} mm RMS",
+        )
     return RedirectResponse("/", status_code=303)
 
 

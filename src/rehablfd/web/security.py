@@ -33,7 +33,9 @@ _DUMMY_HASH = _HASHER.hash("no such account: constant-time dummy")
 
 def check_password_strength(password: str) -> None:
     if len(password) < MIN_PASSWORD_CHARS:
-        raise ParameterError(f"password: expected at least {MIN_PASSWORD_CHARS} characters, got {len(password)}")
+        raise ParameterError(
+            f"password: expected at least {MIN_PASSWORD_CHARS} characters, got {len(password)}"
+        )
     if password.strip() != password:
         raise ParameterError("password: leading or trailing whitespace (a pasted newline?)")
 
@@ -58,7 +60,9 @@ def needs_rehash(password_hash: str) -> bool:
 class LoginLimiter:
     """Counts failed logins per key (account name, client address) in a sliding window."""
 
-    def __init__(self, max_failures: int, window_s: float, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, max_failures: int, window_s: float, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.max_failures, self.window_s, self._clock = int(max_failures), float(window_s), clock
         self._failures: dict[str, deque[float]] = {}
         self._lock = threading.Lock()
@@ -73,8 +77,11 @@ class LoginLimiter:
         """Seconds until every key may try again (0: not blocked)."""
         now = self._clock()
         with self._lock:
-            waits = [self.window_s - (now - q[0]) for q in (self._recent(k, now) for k in keys)
-                     if len(q) >= self.max_failures]
+            waits = [
+                self.window_s - (now - q[0])
+                for q in (self._recent(k, now) for k in keys)
+                if len(q) >= self.max_failures
+            ]
         return max(waits, default=0.0)
 
     def failed(self, *keys: str) -> None:

@@ -50,14 +50,20 @@ def kind_from_magic(head: bytes) -> str:
     for magic, kind in MAGIC:
         if head.startswith(magic):
             return kind
-    raise UploadError("not a recording: expected a zip of an rgbd-folder/1 recording, a RealSense .bag or "
-                      "a ROS2 .db3 (checked by content, not by the file's name)")
+    raise UploadError(
+        "not a recording: expected a zip of an rgbd-folder/1 recording, a RealSense .bag or "
+        "a ROS2 .db3 (checked by content, not by the file's name)"
+    )
 
 
-async def receive(chunks: AsyncIterator[bytes], folder: Path, max_bytes: int, declared: int | None) -> tuple[Path, str]:
+async def receive(
+    chunks: AsyncIterator[bytes], folder: Path, max_bytes: int, declared: int | None
+) -> tuple[Path, str]:
     """Stream an upload into ``folder`` (which it creates); returns (stored file, kind)."""
     if declared is not None and declared > max_bytes:
-        raise UploadError(f"upload too large: {declared / 1e6:.1f} MB, the limit is {max_bytes / 1e6:.0f} MB")
+        raise UploadError(
+            f"upload too large: {declared / 1e6:.1f} MB, the limit is {max_bytes / 1e6:.0f} MB"
+        )
     folder.mkdir(parents=True, exist_ok=False)
     part = folder / "upload.part"
     size = 0
@@ -66,7 +72,9 @@ async def receive(chunks: AsyncIterator[bytes], folder: Path, max_bytes: int, de
         async for chunk in chunks:
             size += len(chunk)
             if size > max_bytes:
-                raise UploadError(f"upload too large: more than the limit of {max_bytes / 1e6:.0f} MB")
+                raise UploadError(
+                    f"upload too large: more than the limit of {max_bytes / 1e6:.0f} MB"
+                )
             if len(head) < 16:
                 head = (head + chunk)[:16]
             fh.write(chunk)
@@ -87,14 +95,21 @@ def _member_target(name: str) -> PurePosixPath | None:
         raise UploadError(f"archive refused: member {name[:80]!r} points outside the archive (..)")
     if parts and parts[0] == "__MACOSX":
         return None
-    if len(parts) >= 2 and parts[-2] in ("color", "depth") and _FRAME_NAME.match(parts[-1]) and len(parts) <= 4:
+    if (
+        len(parts) >= 2
+        and parts[-2] in ("color", "depth")
+        and _FRAME_NAME.match(parts[-1])
+        and len(parts) <= 4
+    ):
         return PurePosixPath(parts[-2], parts[-1])
     if parts and parts[-1] == "meta.json" and len(parts) <= 2:
         return PurePosixPath("meta.json")
     return None
 
 
-def check_archive(zf: zipfile.ZipFile, max_unpacked: int) -> list[tuple[zipfile.ZipInfo, PurePosixPath]]:
+def check_archive(
+    zf: zipfile.ZipFile, max_unpacked: int
+) -> list[tuple[zipfile.ZipInfo, PurePosixPath]]:
     """The members to extract and where, after the checks of the module docstring."""
     infos = zf.infolist()
     if len(infos) > MAX_MEMBERS:
@@ -105,7 +120,9 @@ def check_archive(zf: zipfile.ZipFile, max_unpacked: int) -> list[tuple[zipfile.
     for info in infos:
         kind = stat.S_IFMT(info.external_attr >> 16)  # 0: no Unix type recorded (a plain file)
         if kind not in (0, stat.S_IFREG, stat.S_IFDIR):
-            raise UploadError(f"archive refused: member {info.filename[:80]!r} is a link or a device")
+            raise UploadError(
+                f"archive refused: member {info.filename[:80]!r} is a link or a device"
+            )
         if info.flag_bits & 0x1:
             raise UploadError("archive refused: encrypted members")
         target = _member_target(info.filename)
@@ -113,16 +130,26 @@ def check_archive(zf: zipfile.ZipFile, max_unpacked: int) -> list[tuple[zipfile.
             continue
         total += info.file_size
         if total > max_unpacked:
-            raise UploadError(f"archive refused: more than {max_unpacked / 1e9:.1f} GB uncompressed")
-        if info.compress_size and info.file_size / info.compress_size > MAX_RATIO and info.file_size > _CHUNK:
-            raise UploadError(f"archive refused: member {info.filename[:80]!r} inflates "
-                              f"{info.file_size / info.compress_size:.0f}x (a zip bomb?)")
+            raise UploadError(
+                f"archive refused: more than {max_unpacked / 1e9:.1f} GB uncompressed"
+            )
+        if (
+            info.compress_size
+            and info.file_size / info.compress_size > MAX_RATIO
+            and info.file_size > _CHUNK
+        ):
+            raise UploadError(
+                f"archive refused: member {info.filename[:80]!r} inflates "
+                f"{info.file_size / info.compress_size:.0f}x (a zip bomb?)"
+            )
         parts = PurePosixPath(info.filename).parts
         tops.add(parts[0] if len(parts) > len(target.parts) else "")
         plan.append((info, target))
     if not any(t == PurePosixPath("meta.json") for _, t in plan):
-        raise UploadError("archive refused: no meta.json; expected a zip of one rgbd-folder/1 recording "
-                          "(meta.json, color/, depth/)")
+        raise UploadError(
+            "archive refused: no meta.json; expected a zip of one rgbd-folder/1 recording "
+            "(meta.json, color/, depth/)"
+        )
     if len(tops) > 1:
         raise UploadError("archive refused: it holds more than one recording folder")
     if len({t for _, t in plan}) != len(plan):
@@ -144,8 +171,10 @@ def extract_rgbd_zip(archive: Path, dest: Path, max_unpacked: int) -> Path:
                     while block := src.read(_CHUNK):
                         written += len(block)
                         if written > max_unpacked:
-                            raise UploadError(f"archive refused: more than {max_unpacked / 1e9:.1f} GB "
-                                              "uncompressed (the headers understated it)")
+                            raise UploadError(
+                                f"archive refused: more than {max_unpacked / 1e9:.1f} GB "
+                                "uncompressed (the headers understated it)"
+                            )
                         out.write(block)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError) as exc:
         shutil.rmtree(dest, ignore_errors=True)

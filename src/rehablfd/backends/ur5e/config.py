@@ -94,8 +94,12 @@ def check_host(text: str, what: str = "host") -> str:
         pass
     name = host.removesuffix(".")
     labels = name.split(".")
-    if not name or len(name) > 253 or not all(_HOST_LABEL.fullmatch(label) for label in labels) \
-            or labels[-1].isdigit():
+    if (
+        not name
+        or len(name) > 253
+        or not all(_HOST_LABEL.fullmatch(label) for label in labels)
+        or labels[-1].isdigit()
+    ):
         raise ParameterError(f"{what}: expected an IPv4/IPv6 address or a host name, got {text!r}")
     return host
 
@@ -238,7 +242,10 @@ class UrConfig:
             raise ParameterError(
                 f"UrConfig.watchdog_min_frequency: expected 0 (off) or 1..{self.frequency:g} Hz, got {wd!r}"
             )
-        if not (math.isfinite(self.loop_backstop_s) and (self.loop_backstop_s == 0.0 or 1.0 <= self.loop_backstop_s <= 600.0)):
+        if not (
+            math.isfinite(self.loop_backstop_s)
+            and (self.loop_backstop_s == 0.0 or 1.0 <= self.loop_backstop_s <= 600.0)
+        ):
             raise ParameterError(
                 f"UrConfig.loop_backstop_s: expected 0 (off) or 1..600 s, got {self.loop_backstop_s!r}"
             )

@@ -78,8 +78,14 @@ class DriftConfig:
     trend_floor_fraction: float = 0.25
 
     def __post_init__(self) -> None:
-        for name in ("deadband", "rezero_fraction", "fault_fraction", "max_spread", "horizon_s",
-                     "trend_floor_fraction"):
+        for name in (
+            "deadband",
+            "rezero_fraction",
+            "fault_fraction",
+            "max_spread",
+            "horizon_s",
+            "trend_floor_fraction",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"DriftConfig.{name}: expected a finite number > 0, got {v!r}")
@@ -129,8 +135,9 @@ class RestAssessment:
     message: str
 
 
-def assess_rest(forces: ArrayLike, config: DriftConfig = DriftConfig(),
-                reference: ArrayLike | None = None) -> RestAssessment:
+def assess_rest(
+    forces: ArrayLike, config: DriftConfig = DriftConfig(), reference: ArrayLike | None = None
+) -> RestAssessment:
     """Judge the force offset from samples taken with the robot still and the patient relaxed.
 
     Parameters

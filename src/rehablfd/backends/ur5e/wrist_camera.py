@@ -42,7 +42,9 @@ def connect_receive(host: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
     """
     probe_controller(host, timeout_s, control=False)
     cfg = UrConfig(host=host)
-    return call_with_deadline(lambda: ur_rtde_receive(cfg), f"RTDEReceiveInterface({host})", timeout_s)
+    return call_with_deadline(
+        lambda: ur_rtde_receive(cfg), f"RTDEReceiveInterface({host})", timeout_s
+    )
 
 
 def flange_pose(receive: Any, T_flange_tcp: Array) -> Array:
@@ -70,8 +72,14 @@ class RobotWristCamera:
         ask: shows a prompt and waits for Enter (``input``).
     """
 
-    def __init__(self, receive: Any, stream: Iterator[RGBDFrame], intrinsics: Intrinsics, T_flange_tcp: Array,
-                 ask: Ask) -> None:
+    def __init__(
+        self,
+        receive: Any,
+        stream: Iterator[RGBDFrame],
+        intrinsics: Intrinsics,
+        T_flange_tcp: Array,
+        ask: Ask,
+    ) -> None:
         self._receive = receive
         self._stream = stream
         self._intrinsics = intrinsics
@@ -83,7 +91,9 @@ class RobotWristCamera:
         return self._intrinsics
 
     def move_to_view(self, index: int, count: int, what: str) -> None:
-        self._ask(f"view {index + 1}/{count}: bring the wrist camera to a pose that sees {what}, then press Enter ")
+        self._ask(
+            f"view {index + 1}/{count}: bring the wrist camera to a pose that sees {what}, then press Enter "
+        )
 
     def capture(self) -> CapturedView:
         try:

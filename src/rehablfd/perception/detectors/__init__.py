@@ -37,7 +37,9 @@ def make_pose_detector(backend: str) -> PoseDetector:
         return MediaPipePose()
     if backend == "yolo":
         return YoloPose()
-    raise ParameterError(f"unknown perception backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    raise ParameterError(
+        f"unknown perception backend {backend!r}; choose one of {', '.join(BACKENDS)}"
+    )
 
 
 def make_hand_detector() -> HandDetector:
@@ -45,4 +47,11 @@ def make_hand_detector() -> HandDetector:
     return MediaPipeHandCrop()
 
 
-__all__ = ["BACKENDS", "MediaPipeHandCrop", "MediaPipePose", "YoloPose", "make_hand_detector", "make_pose_detector"]
+__all__ = [
+    "BACKENDS",
+    "MediaPipeHandCrop",
+    "MediaPipePose",
+    "YoloPose",
+    "make_hand_detector",
+    "make_pose_detector",
+]

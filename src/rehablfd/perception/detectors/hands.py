@@ -59,7 +59,9 @@ def crop_box(
 class MediaPipeHandCrop:
     """MediaPipe Hands (bundled full model) on a wrist-centred crop; see the module docstring."""
 
-    def __init__(self, params: HandCrop = HandCrop(), min_detection_confidence: float = 0.3) -> None:
+    def __init__(
+        self, params: HandCrop = HandCrop(), min_detection_confidence: float = 0.3
+    ) -> None:
         mp = import_mediapipe()
         self._cv2 = __import__("cv2")
         self.params = params
@@ -81,7 +83,9 @@ class MediaPipeHandCrop:
     ) -> Hand2D | None:
         if not (np.all(np.isfinite(wrist_uv)) and np.all(np.isfinite(elbow_uv))):
             return None
-        cu, cv, side = crop_box(np.asarray(wrist_uv, float), np.asarray(elbow_uv, float), self.params, shoulder_uv)
+        cu, cv, side = crop_box(
+            np.asarray(wrist_uv, float), np.asarray(elbow_uv, float), self.params, shoulder_uv
+        )
         out = self.params.out_px
         scale = out / side
         # affine map image -> crop (no copy of the whole frame; borders padded black)
@@ -96,7 +100,16 @@ class MediaPipeHandCrop:
         for lms, handed, world in zip(res.multi_hand_landmarks, res.multi_handedness, worlds):
             pts = np.array([[lms.landmark[i].x * out, lms.landmark[i].y * out] for i in self._keep])
             uv = (pts - m[:, 2]) / scale
-            xyz = None if world is None else np.array([[world.landmark[i].x, world.landmark[i].y, world.landmark[i].z] for i in self._keep])
+            xyz = (
+                None
+                if world is None
+                else np.array(
+                    [
+                        [world.landmark[i].x, world.landmark[i].y, world.landmark[i].z]
+                        for i in self._keep
+                    ]
+                )
+            )
             d = float(np.hypot(*(uv[0] - wrist_uv))) / side
             if d < best_d:
                 best_d = d

@@ -40,7 +40,9 @@ MASK_PAD_PX = 8.0
 MASK_GREY = 128
 #: images given to the tracker when it is moved to another person (lose, then detect afresh)
 RESEED_TRIES = 3
-_TRUNK_ROWS = tuple(body_index(n) for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip"))
+_TRUNK_ROWS = tuple(
+    body_index(n) for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
+)
 
 INSTALL_HINT = "pip install -e '.[perception]' (mediapipe==0.10.21, which bundles its models)"
 
@@ -50,7 +52,9 @@ def import_mediapipe():  # type: ignore[no-untyped-def]
     try:
         import mediapipe as mp
     except ImportError as exc:
-        raise MissingDependencyError(f"the MediaPipe backend needs mediapipe: {INSTALL_HINT}") from exc
+        raise MissingDependencyError(
+            f"the MediaPipe backend needs mediapipe: {INSTALL_HINT}"
+        ) from exc
     if not hasattr(mp, "solutions"):
         raise MissingDependencyError(
             f"mediapipe {getattr(mp, '__version__', '?')} has no legacy 'solutions' API with bundled "
@@ -79,15 +83,22 @@ class MediaPipePose:
 
     name = "mediapipe"
 
-    def __init__(self, min_detection_confidence: float = 0.5, min_tracking_confidence: float = 0.5,
-                 static_image_mode: bool = False, search_every: int | None = None) -> None:
+    def __init__(
+        self,
+        min_detection_confidence: float = 0.5,
+        min_tracking_confidence: float = 0.5,
+        static_image_mode: bool = False,
+        search_every: int | None = None,
+    ) -> None:
         """``search_every``: calls between searches for a second person (None: 15 in video
         mode, about once a second at the default 15 Hz body-model rate; 0: never, the default
         with ``static_image_mode``)."""
         if search_every is None:
             search_every = 0 if static_image_mode else 15
         if isinstance(search_every, bool) or not isinstance(search_every, int) or search_every < 0:
-            raise ParameterError(f"search_every must be an integer >= 0 (0: never), got {search_every!r}")
+            raise ParameterError(
+                f"search_every must be an integer >= 0 (0: never), got {search_every!r}"
+            )
         self._mp = import_mediapipe()
         self._conf = (min_detection_confidence, min_tracking_confidence)
         self._pose = self._mp.solutions.pose.Pose(
@@ -106,7 +117,9 @@ class MediaPipePose:
         self._follow: tuple[Person2D, tuple[int, int, int, int]] | None = None
         self._idx = np.array([MEDIAPIPE_INDEX[n] for n in BODY_KEYPOINTS])
 
-    def _read(self, res: object, w: int, h: int) -> tuple[Person2D, tuple[int, int, int, int]] | None:
+    def _read(
+        self, res: object, w: int, h: int
+    ) -> tuple[Person2D, tuple[int, int, int, int]] | None:
         """The person of a Pose result and the grown box of all its landmarks (x0, y0, x1, y1) [px]."""
         if res.pose_landmarks is None:  # type: ignore[attr-defined]
             return None
@@ -118,7 +131,12 @@ class MediaPipePose:
         grow = MASK_GROW * (hi - lo) + MASK_PAD_PX
         x0, y0 = np.floor(np.maximum(lo - grow, 0.0)).astype(int)
         x1, y1 = np.ceil(np.minimum(hi + grow, (w, h))).astype(int)
-        return Person2D(uv=uv, confidence=conf, score=float(np.mean(conf))), (int(x0), int(y0), int(x1), int(y1))
+        return Person2D(uv=uv, confidence=conf, score=float(np.mean(conf))), (
+            int(x0),
+            int(y0),
+            int(x1),
+            int(y1),
+        )
 
     @staticmethod
     def _masked(color: NDArray[np.uint8], box: tuple[int, int, int, int]) -> NDArray[np.uint8]:
@@ -135,25 +153,38 @@ class MediaPipePose:
         u, v = self._centre(person)
         return bool(box[0] <= u <= box[2] and box[1] <= v <= box[3])
 
-    def _search(self, color: NDArray[np.uint8], box: tuple[int, int, int, int]) -> tuple[Person2D, tuple[int, int, int, int]] | None:
+    def _search(
+        self, color: NDArray[np.uint8], box: tuple[int, int, int, int]
+    ) -> tuple[Person2D, tuple[int, int, int, int]] | None:
         """Another person than the one in ``box``, or None."""
         if self._search_pose is None:
             self._search_pose = self._mp.solutions.pose.Pose(
-                static_image_mode=True, model_complexity=1, smooth_landmarks=False, enable_segmentation=False,
-                min_detection_confidence=self._conf[0], min_tracking_confidence=self._conf[1])
+                static_image_mode=True,
+                model_complexity=1,
+                smooth_landmarks=False,
+                enable_segmentation=False,
+                min_detection_confidence=self._conf[0],
+                min_tracking_confidence=self._conf[1],
+            )
         h, w = color.shape[:2]
         found = self._read(self._search_pose.process(self._masked(color, box)), w, h)
-        if found is None or self._inside(found[0], box):  # a limb of the tracked person sticking out
+        if found is None or self._inside(
+            found[0], box
+        ):  # a limb of the tracked person sticking out
             return None
         return found
 
-    def _reseed(self, color: NDArray[np.uint8]) -> tuple[Person2D, tuple[int, int, int, int]] | None:
+    def _reseed(
+        self, color: NDArray[np.uint8]
+    ) -> tuple[Person2D, tuple[int, int, int, int]] | None:
         """Make the tracker drop its person (greyed out) and lock on the one to follow."""
         old_box = self._last[0][1]
         self._follow = None
         h, w = color.shape[:2]
         masked = self._masked(color, old_box)
-        for _ in range(RESEED_TRIES):  # the first call loses the old person, the next detects afresh
+        for _ in range(
+            RESEED_TRIES
+        ):  # the first call loses the old person, the next detects afresh
             got = self._read(self._pose.process(masked), w, h)
             if got is not None and not self._inside(got[0], old_box):
                 return got
@@ -166,7 +197,9 @@ class MediaPipePose:
             return  # already tracked
         match = [(p, b) for p, b in self._last[1:] if p is person]
         if not match:
-            raise ParameterError("MediaPipePose.follow: that person was not among the last detect()'s people")
+            raise ParameterError(
+                "MediaPipePose.follow: that person was not among the last detect()'s people"
+            )
         self._follow = match[0]
 
     def detect(self, color: NDArray[np.uint8]) -> list[Person2D]:
@@ -178,7 +211,9 @@ class MediaPipePose:
         else:
             tracked = self._read(self._pose.process(img), w, h)
             searched = False
-        due = self._search_every > 0 and (self._calls % self._search_every == 0 or not self._had_person)
+        due = self._search_every > 0 and (
+            self._calls % self._search_every == 0 or not self._had_person
+        )
         found = [tracked] if tracked is not None else []
         if tracked is not None and due and not searched:
             other = self._search(img, tracked[1])

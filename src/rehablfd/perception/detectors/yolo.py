@@ -62,11 +62,13 @@ def letterbox(
     sh, sw = size
     scale = min(sh / h, sw / w)
     nh, nw = round(h * scale), round(w * scale)
-    img = cv2.resize(color, (nw, nh), interpolation=cv2.INTER_LINEAR) if (nh, nw) != (h, w) else color
+    img = (
+        cv2.resize(color, (nw, nh), interpolation=cv2.INTER_LINEAR) if (nh, nw) != (h, w) else color
+    )
     pad_v, pad_u = (sh - nh) / 2, (sw - nw) / 2
     top, left = round(pad_v - 0.1), round(pad_u - 0.1)
     canvas = np.full((sh, sw, 3), 114, dtype=np.uint8)
-    canvas[top:top + nh, left:left + nw] = img
+    canvas[top : top + nh, left : left + nw] = img
     tensor = canvas.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
     return tensor, scale, float(left), float(top)
 
@@ -81,7 +83,9 @@ def decode(output: NDArray[np.float32], scale: float, pad_u: float, pad_v: float
     pred, scores = pred[keep], scores[keep]
     if pred.shape[0] == 0:
         return []
-    boxes = np.column_stack((pred[:, 0] - pred[:, 2] / 2, pred[:, 1] - pred[:, 3] / 2, pred[:, 2], pred[:, 3]))
+    boxes = np.column_stack(
+        (pred[:, 0] - pred[:, 2] / 2, pred[:, 1] - pred[:, 3] / 2, pred[:, 2], pred[:, 3])
+    )
     idx = cv2.dnn.NMSBoxes(boxes.tolist(), scores.tolist(), SCORE_THRESHOLD, IOU_THRESHOLD)
     order = np.array(idx, dtype=int).reshape(-1)
     coco = np.array([COCO_INDEX[n] for n in BODY_KEYPOINTS])
@@ -89,7 +93,9 @@ def decode(output: NDArray[np.float32], scale: float, pad_u: float, pad_v: float
     for i in order:
         k = pred[i, 5:].reshape(17, 3)[coco]
         uv = np.column_stack(((k[:, 0] - pad_u) / scale, (k[:, 1] - pad_v) / scale))
-        people.append(Person2D(uv=uv.astype(float), confidence=k[:, 2].astype(float), score=float(scores[i])))
+        people.append(
+            Person2D(uv=uv.astype(float), confidence=k[:, 2].astype(float), score=float(scores[i]))
+        )
     return people
 
 
@@ -102,20 +108,32 @@ class YoloPose:
         try:
             import onnxruntime as ort
         except ImportError as exc:
-            raise MissingDependencyError(f"the YOLO backend needs onnxruntime; {INSTALL_HINT}") from exc
+            raise MissingDependencyError(
+                f"the YOLO backend needs onnxruntime; {INSTALL_HINT}"
+            ) from exc
         path = model_path()
         if not path.is_file():
-            raise MissingDependencyError(f"the YOLO backend's model {path} is missing; {INSTALL_HINT}")
+            raise MissingDependencyError(
+                f"the YOLO backend's model {path} is missing; {INSTALL_HINT}"
+            )
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads or min(os.cpu_count() or 1, 4)
         try:
-            self._session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+            self._session = ort.InferenceSession(
+                str(path), opts, providers=["CPUExecutionProvider"]
+            )
         except Exception as exc:  # onnxruntime raises its own exception types
-            raise InputFileError(f"{path}: not a loadable ONNX model ({exc}); re-run scripts/setup_yolo.sh") from exc
+            raise InputFileError(
+                f"{path}: not a loadable ONNX model ({exc}); re-run scripts/setup_yolo.sh"
+            ) from exc
         inp = self._session.get_inputs()[0]
         self._input = inp.name
         shape = inp.shape  # (1, 3, H, W)
-        self._size = (int(shape[2]), int(shape[3])) if all(isinstance(x, int) for x in shape[2:]) else (INPUT_PX, INPUT_PX)
+        self._size = (
+            (int(shape[2]), int(shape[3]))
+            if all(isinstance(x, int) for x in shape[2:])
+            else (INPUT_PX, INPUT_PX)
+        )
 
     def detect(self, color: NDArray[np.uint8]) -> list[Person2D]:
         tensor, scale, pu, pv = letterbox(color, self._size)

@@ -86,8 +86,11 @@ def reconstruct(obs: Observations, params: ReconstructParams = _DEFAULT_PARAMS) 
     req = [kp(nm) for nm in required_keypoints(arm)]
     out = obs.points_camera[clip.kept].copy()
     fused_wrist, from_bone = fuse_wrist(obs, clip, out, params, notes)
-    axes = (fit_limb_axes(obs.arm_points[clip.kept], out, arm, params.arm_fit)
-            if params.arm_fit is not None and obs.arm_points is not None and params.axis_cost else None)
+    axes = (
+        fit_limb_axes(obs.arm_points[clip.kept], out, arm, params.arm_fit)
+        if params.arm_fit is not None and obs.arm_points is not None and params.axis_cost
+        else None
+    )
     # the limb lengths from the arm placed without the axes' pull and with the wrist before the
     # knuckle refinement, between the shoulder keypoint of each frame (not the trunk-anchored one):
     # the pull trades a hidden joint's range for bone length, and the body model's keypoints are
@@ -97,25 +100,38 @@ def reconstruct(obs: Observations, params: ReconstructParams = _DEFAULT_PARAMS) 
     if unpulled is not None:
         unpulled[:, kp(f"{arm}_wrist")] = fused_wrist
     first_window = max(1, round(params.first_window_s * obs.fps))
-    trunk = prepare_trunk(out, clip, obs.fps, params)  # bridged and smoothed once: the arm does not move it
-    clear_shoulder_before_arm(out, trunk, clip.times, clip.frames, obs.fps, obs.intrinsics, params, first_window, notes)
+    trunk = prepare_trunk(
+        out, clip, obs.fps, params
+    )  # bridged and smoothed once: the arm does not move it
+    clear_shoulder_before_arm(
+        out, trunk, clip.times, clip.frames, obs.fps, obs.intrinsics, params, first_window, notes
+    )
     if unpulled is not None:
         unpulled[:, kp(f"{arm}_shoulder")] = out[:, kp(f"{arm}_shoulder")]
     focal = 0.5 * (obs.intrinsics.fx + obs.intrinsics.fy)
     repaired, dropped = place_arm(out, clip.times, from_bone, focal, params, axes)
     if unpulled is not None:
         place_arm(unpulled, clip.times, from_bone, focal, params, None)
-    hidden = np.zeros(obs.points_camera.shape[:2], dtype=bool)  # depth far off the arm: something in front
+    hidden = np.zeros(
+        obs.points_camera.shape[:2], dtype=bool
+    )  # depth far off the arm: something in front
     for ck, d in dropped.items():
         hidden[clip.kept[d], ck] = True
     if repaired:
-        notes.append(f"{repaired} elbow/wrist depth readings inconsistent with the bone lengths were moved along their rays")
+        notes.append(
+            f"{repaired} elbow/wrist depth readings inconsistent with the bone lengths were moved along their rays"
+        )
     raw_shoulder = out[:, kp(f"{arm}_shoulder")].copy()  # as read, before bridging and smoothing
     bridged = bridge_keypoints(out, obs, clip, req, hidden, params, notes, trunk)
     if not np.all(np.isfinite(out[:, req])):
         # bridging fills interior gaps only: a joint dropped at the clip's ends stays unplaced there
         span = placed_span(out, obs, clip.kept, req, hidden, params, notes)
-        clip, out, bridged, raw_shoulder = clip.sliced(span), out[span], bridged[span], raw_shoulder[span]
+        clip, out, bridged, raw_shoulder = (
+            clip.sliced(span),
+            out[span],
+            bridged[span],
+            raw_shoulder[span],
+        )
         if unpulled is not None:
             unpulled = unpulled[span]
     smooth_keypoints(out, obs.fps, params.smoothing, trunk)
@@ -126,13 +142,38 @@ def reconstruct(obs: Observations, params: ReconstructParams = _DEFAULT_PARAMS) 
             "following the one nearest the camera"
         )
     thumb = thumb_side(obs, clip.kept, out, arm, params)
-    rot, origin = body_rotation(out, obs, clip.kept, clip.times, clip.frames, params, first_window, notes)
-    origin = body_origin(out, origin, raw_shoulder, rot, clip.times, clip.frames, obs.fps, params, first_window, notes)
+    rot, origin = body_rotation(
+        out, obs, clip.kept, clip.times, clip.frames, params, first_window, notes
+    )
+    origin = body_origin(
+        out,
+        origin,
+        raw_shoulder,
+        rot,
+        clip.times,
+        clip.frames,
+        obs.fps,
+        params,
+        first_window,
+        notes,
+    )
     body = arm_in_body(out, rot, origin, thumb, arm)
-    upper, fore, measured = limb_lengths(out if unpulled is None else unpulled, clip.complete[clip.kept], arm)
+    upper, fore, measured = limb_lengths(
+        out if unpulled is None else unpulled, clip.complete[clip.kept], arm
+    )
     return Reconstruction(
-        kept=clip.kept, times=clip.times, points_camera=out, bridged=bridged, R_camera_body=rot, origin_camera=origin,
-        wrist_position_body=body.wrist_position, wrist_quat_body=body.wrist_quat, angles_deg=body.angles_deg,
-        rom_deg=range_of_motion(body.angles_deg), upper_arm_m=upper, forearm_m=fore, valid_frames=int(measured.sum()),
+        kept=clip.kept,
+        times=clip.times,
+        points_camera=out,
+        bridged=bridged,
+        R_camera_body=rot,
+        origin_camera=origin,
+        wrist_position_body=body.wrist_position,
+        wrist_quat_body=body.wrist_quat,
+        angles_deg=body.angles_deg,
+        rom_deg=range_of_motion(body.angles_deg),
+        upper_arm_m=upper,
+        forearm_m=fore,
+        valid_frames=int(measured.sum()),
         notes=tuple(notes),
     )

@@ -31,13 +31,22 @@ def fit_limb_axes(points: NDArray[np.float32], out: Array, arm: str, params: Arm
     return axes
 
 
-def solve_bone(parents: Array, reading: Array, times: Array, length: float, rays: RaySolve,
-               occluded: NDArray[np.bool_] | None = None, parent_sigma: Array | None = None,
-               focal_px: float | None = None, axes: tuple[tuple[Array, Array], ...] = ()) -> tuple[Array, Array]:
+def solve_bone(
+    parents: Array,
+    reading: Array,
+    times: Array,
+    length: float,
+    rays: RaySolve,
+    occluded: NDArray[np.bool_] | None = None,
+    parent_sigma: Array | None = None,
+    focal_px: float | None = None,
+    axes: tuple[tuple[Array, Array], ...] = (),
+) -> tuple[Array, Array]:
     """:func:`solve_on_rays`, twice: the bone length re-measured on the frames whose reading agrees."""
     for _ in range(2):
-        solved, inlier, sigma = solve_on_rays(parents, reading, times, length, rays, occluded, parent_sigma, focal_px,
-                                              axes)
+        solved, inlier, sigma = solve_on_rays(
+            parents, reading, times, length, rays, occluded, parent_sigma, focal_px, axes
+        )
         if occluded is not None:
             inlier &= ~occluded
         length = bone_length(parents, solved, inlier) if inlier.sum() >= 3 else length
@@ -48,8 +57,21 @@ class _ArmSolve:
     """What the passes of :func:`place_arm` share: the readings each joint was solved from, the
     bones' median lengths and the spread of the elbow's range along its ray."""
 
-    def __init__(self, out: Array, times: Array, focal_px: float, params: ReconstructParams, axes: Axes | None) -> None:
-        self.out, self.times, self.focal_px, self.params, self.axes = out, times, focal_px, params, axes
+    def __init__(
+        self,
+        out: Array,
+        times: Array,
+        focal_px: float,
+        params: ReconstructParams,
+        axes: Axes | None,
+    ) -> None:
+        self.out, self.times, self.focal_px, self.params, self.axes = (
+            out,
+            times,
+            focal_px,
+            params,
+            axes,
+        )
         self.readings: dict[str, Array] = {}
         self.lengths: dict[str, float] = {}
         self.sigma: Array | None = None  # spread of the parent's range along its ray [m]
@@ -60,16 +82,36 @@ class _ArmSolve:
     def axis_terms(self, child: str) -> tuple[tuple[Array, Array], ...]:
         if self.axes is None:
             return ()
-        segs = [i for i, seg in enumerate(("upper_arm", "forearm")) if f"{child}/{seg}" in self.params.axis_cost]
+        segs = [
+            i
+            for i, seg in enumerate(("upper_arm", "forearm"))
+            if f"{child}/{seg}" in self.params.axis_cost
+        ]
         return tuple((self.axes[:, i, :3], self.axes[:, i, 3:]) for i in segs)
 
-    def solve(self, rays: RaySolve, parent: str, child: str, reading: Array, length: float,
-              occluded: NDArray[np.bool_] | None = None) -> None:
+    def solve(
+        self,
+        rays: RaySolve,
+        parent: str,
+        child: str,
+        reading: Array,
+        length: float,
+        occluded: NDArray[np.bool_] | None = None,
+    ) -> None:
         """The ``child`` joint of ``out`` solved on its rays from ``reading`` (m, 3) [m]."""
         arm = self.params.arm
         pk, ck = kp(f"{arm}_{parent}"), kp(f"{arm}_{child}")
-        self.out[:, ck], self.sigma = solve_bone(self.out[:, pk], reading, self.times, length, rays, occluded,
-                                                 self.parent_sigma(child), self.focal_px, self.axis_terms(child))
+        self.out[:, ck], self.sigma = solve_bone(
+            self.out[:, pk],
+            reading,
+            self.times,
+            length,
+            rays,
+            occluded,
+            self.parent_sigma(child),
+            self.focal_px,
+            self.axis_terms(child),
+        )
 
 
 def _repair_and_solve(solve: _ArmSolve) -> tuple[int, dict[int, NDArray[np.bool_]]]:
@@ -90,16 +132,28 @@ def _repair_and_solve(solve: _ArmSolve) -> tuple[int, dict[int, NDArray[np.bool_
     return repaired, dropped_by
 
 
-def _capsule_pass(solve: _ArmSolve, from_bone: NDArray[np.bool_], rays: RaySolve, capsules: ArmCapsules) -> None:
+def _capsule_pass(
+    solve: _ArmSolve, from_bone: NDArray[np.bool_], rays: RaySolve, capsules: ArmCapsules
+) -> None:
     """Step 3 of :func:`place_arm`, once: the capsules' offsets and occlusion, then solve again."""
     out, params = solve.out, solve.params
     arm = params.arm
     sk, ek, wk = (kp(f"{arm}_{j}") for j in ("shoulder", "elbow", "wrist"))
     off = dict(zip(("elbow", "wrist"), joint_offsets(out[:, sk], out[:, ek], out[:, wk], capsules)))
-    wide = (dict(zip(("elbow", "wrist"), joint_offsets(out[:, sk], out[:, ek], out[:, wk], params.occlusion_capsules)))
-            if params.occlusion_capsules is not None else dict(off))
+    wide = (
+        dict(
+            zip(
+                ("elbow", "wrist"),
+                joint_offsets(out[:, sk], out[:, ek], out[:, wk], params.occlusion_capsules),
+            )
+        )
+        if params.occlusion_capsules is not None
+        else dict(off)
+    )
     if params.palm is not None:
-        plate = palm_offset(out[:, ek], out[:, wk], out[:, kp("index_mcp")], out[:, kp("pinky_mcp")], params.palm)
+        plate = palm_offset(
+            out[:, ek], out[:, wk], out[:, kp("index_mcp")], out[:, kp("pinky_mcp")], params.palm
+        )
         wide["wrist"] = np.fmax(wide["wrist"], plate)
     for parent, child in CHAIN:
         ck = kp(f"{arm}_{child}")
@@ -115,8 +169,14 @@ def _capsule_pass(solve: _ArmSolve, from_bone: NDArray[np.bool_], rays: RaySolve
         solve.solve(rays, parent, child, relifted, solve.lengths[child], occ)
 
 
-def place_arm(out: Array, times: Array, from_bone: NDArray[np.bool_], focal_px: float,
-              params: ReconstructParams, axes: Axes | None = None) -> tuple[int, dict[int, NDArray[np.bool_]]]:
+def place_arm(
+    out: Array,
+    times: Array,
+    from_bone: NDArray[np.bool_],
+    focal_px: float,
+    params: ReconstructParams,
+    axes: Axes | None = None,
+) -> tuple[int, dict[int, NDArray[np.bool_]]]:
     """Elbow, then wrist of ``out`` (m, k, 3) (in place): bone repair, then the ray solve.
 
     1. :func:`~rehablfd.perception.bones.repair_bone` drops readings that would have to move

@@ -46,11 +46,15 @@ class Clip:
         return Clip(self.kept[span], times - times[0], self.frames[span], self.complete)
 
 
-def why_missing(obs: Observations, k: int, idx: NDArray[np.int64], hidden: NDArray[np.bool_] | None = None) -> str:
+def why_missing(
+    obs: Observations, k: int, idx: NDArray[np.int64], hidden: NDArray[np.bool_] | None = None
+) -> str:
     """'not detected in 12, no depth in 30' for keypoint ``k`` over observation indices ``idx``."""
     uv = obs.uv[idx, k]
     w, h = obs.intrinsics.width, obs.intrinsics.height
-    outside = np.isfinite(uv).all(axis=1) & ((uv[:, 0] < 0) | (uv[:, 0] > w - 1) | (uv[:, 1] < 0) | (uv[:, 1] > h - 1))
+    outside = np.isfinite(uv).all(axis=1) & (
+        (uv[:, 0] < 0) | (uv[:, 0] > w - 1) | (uv[:, 1] < 0) | (uv[:, 1] > h - 1)
+    )
     no_depth = int((obs.no_depth[idx, k] & ~outside).sum())
     out_of_view = int((obs.no_depth[idx, k] & outside).sum())
     no_person = int((obs.people[idx] == 0).sum())
@@ -59,7 +63,9 @@ def why_missing(obs: Observations, k: int, idx: NDArray[np.int64], hidden: NDArr
     other = len(idx) - no_depth - out_of_view - no_person - behind - skipped
     parts = []
     if out_of_view:
-        parts.append(f"outside the image (the camera does not frame the arm there) in {out_of_view}")
+        parts.append(
+            f"outside the image (the camera does not frame the arm there) in {out_of_view}"
+        )
     if behind:
         parts.append(f"hidden behind something in front of the arm in {behind}")
     if no_person:
@@ -84,7 +90,9 @@ def trim_to_seen(obs: Observations, arm: str, params: ReconstructParams, notes: 
     n = obs.n_frames
     frames_all = obs.frame_indices
     if not np.any(obs.people > 0):
-        raise NoPersonError(f"no person detected in any of the {n} frames (frames {frames_all[0]}-{frames_all[-1]})")
+        raise NoPersonError(
+            f"no person detected in any of the {n} frames (frames {frames_all[0]}-{frames_all[-1]})"
+        )
     req = [kp(nm) for nm in required_keypoints(arm)]
     seen = np.all(np.isfinite(obs.points_camera[:, req]), axis=2)  # (n, len(req))
     complete = np.all(seen, axis=1)
@@ -98,7 +106,9 @@ def trim_to_seen(obs: Observations, arm: str, params: ReconstructParams, notes: 
     first, last = int(np.flatnonzero(complete)[0]), int(np.flatnonzero(complete)[-1])
     kept = np.arange(first, last + 1)
     if first > 0 or last < n - 1:
-        notes.append(f"arm or trunk not seen in frames outside {frames_all[first]}-{frames_all[last]}; those were dropped")
+        notes.append(
+            f"arm or trunk not seen in frames outside {frames_all[first]}-{frames_all[last]}; those were dropped"
+        )
     if kept.size < params.gaps.min_frames:
         raise KeypointLostError(
             f"the {arm} arm and trunk are seen together in only {kept.size} frames "

@@ -38,7 +38,9 @@ def arm_in_body(out: Array, rot: Array, origin: Array, thumb_camera: Array, arm:
     return ArmInBody(w_body, q, angles)
 
 
-def limb_lengths(limbs: Array, measured: NDArray[np.bool_], arm: str) -> tuple[float, float, NDArray[np.bool_]]:
+def limb_lengths(
+    limbs: Array, measured: NDArray[np.bool_], arm: str
+) -> tuple[float, float, NDArray[np.bool_]]:
     """Upper arm and forearm [m] of ``limbs`` (m, k, 3): medians over the frames ``measured``
     where both are finite; returns them and those frames."""
     upper = np.linalg.norm(limbs[:, kp(f"{arm}_elbow")] - limbs[:, kp(f"{arm}_shoulder")], axis=1)

@@ -116,31 +116,39 @@ class ReconstructParams:
 
     def __post_init__(self) -> None:
         if self.shoulder not in SHOULDER_MODES:
-            raise ParameterError(f"ReconstructParams.shoulder must be one of {', '.join(SHOULDER_MODES)}, "
-                                 f"got {self.shoulder!r}")
+            raise ParameterError(
+                f"ReconstructParams.shoulder must be one of {', '.join(SHOULDER_MODES)}, "
+                f"got {self.shoulder!r}"
+            )
         if self.trunk_yaw not in TRUNK_YAW_MODES:
-            raise ParameterError(f"ReconstructParams.trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, "
-                                 f"got {self.trunk_yaw!r}")
+            raise ParameterError(
+                f"ReconstructParams.trunk_yaw must be one of {', '.join(TRUNK_YAW_MODES)}, "
+                f"got {self.trunk_yaw!r}"
+            )
         if not (np.isfinite(self.trunk_cutoff_hz) and self.trunk_cutoff_hz > 0):
-            raise ParameterError(f"ReconstructParams.trunk_cutoff_hz must be > 0 Hz, got {self.trunk_cutoff_hz}")
+            raise ParameterError(
+                f"ReconstructParams.trunk_cutoff_hz must be > 0 Hz, got {self.trunk_cutoff_hz}"
+            )
         bad = [c for c in self.axis_cost if c not in AXIS_COSTS]
         if bad:
-            raise ParameterError(f"ReconstructParams.axis_cost: unknown {', '.join(map(repr, bad))}; "
-                                 f"choose from {', '.join(AXIS_COSTS)}")
+            raise ParameterError(
+                f"ReconstructParams.axis_cost: unknown {', '.join(map(repr, bad))}; "
+                f"choose from {', '.join(AXIS_COSTS)}"
+            )
 
 
 @dataclass(frozen=True)
 class Reconstruction:
     """Everything derived from the observations, over the kept frames ``kept`` (m frames)."""
 
-    kept: NDArray[np.int64]          # indices into the observations
-    times: Array                     # (m,) [s] from the first kept frame
-    points_camera: Array             # (m, k, 3) bridged + smoothed [m]
-    bridged: NDArray[np.bool_]       # (m, k)
-    R_camera_body: Array             # (m, 3, 3)
-    origin_camera: Array             # (m, 3)
-    wrist_position_body: Array       # (m, 3) [m]
-    wrist_quat_body: Array           # (m, 4) w-x-y-z
+    kept: NDArray[np.int64]  # indices into the observations
+    times: Array  # (m,) [s] from the first kept frame
+    points_camera: Array  # (m, k, 3) bridged + smoothed [m]
+    bridged: NDArray[np.bool_]  # (m, k)
+    R_camera_body: Array  # (m, 3, 3)
+    origin_camera: Array  # (m, 3)
+    wrist_position_body: Array  # (m, 3) [m]
+    wrist_quat_body: Array  # (m, 4) w-x-y-z
     angles_deg: dict[str, Array]
     rom_deg: dict[str, float]
     upper_arm_m: float

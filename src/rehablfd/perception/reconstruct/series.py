@@ -21,7 +21,7 @@ def smooth_finite_runs(series: Array, fps: float, params: SmoothingParams) -> Ar
     out = series.copy()
     ok = np.all(np.isfinite(series), axis=1)
     for a, b in runs(ok):
-        out[a:b + 1] = lowpass_zero_phase(series[a:b + 1], fps, params)
+        out[a : b + 1] = lowpass_zero_phase(series[a : b + 1], fps, params)
     return out
 
 
@@ -39,7 +39,9 @@ class Prepared:
     smoothed: Array
 
 
-def prepare_trunk(out: Array, clip: Clip, fps: float, params: ReconstructParams) -> dict[int, Prepared]:
+def prepare_trunk(
+    out: Array, clip: Clip, fps: float, params: ReconstructParams
+) -> dict[int, Prepared]:
     """The trunk keypoints of ``out`` (m, k, 3) bridged and smoothed once, by keypoint index (those
     that bridge), for the shoulder's occluder test before the arm is placed and for the main pass
     after it (:func:`bridge_keypoints`, :func:`smooth_keypoints`), which takes them as they are
@@ -49,16 +51,25 @@ def prepare_trunk(out: Array, clip: Clip, fps: float, params: ReconstructParams)
         k = kp(name)
         reading = out[:, k].copy()
         try:
-            series, was = bridge_gaps(clip.times, reading, clip.frames, name.replace("_", " "), params.gaps)
+            series, was = bridge_gaps(
+                clip.times, reading, clip.frames, name.replace("_", " "), params.gaps
+            )
         except KeypointLostError:
             continue  # the main pass says why, if the keypoint is required
         done[k] = Prepared(reading, series, was, smooth_finite_runs(series, fps, params.smoothing))
     return done
 
 
-def bridge_keypoints(out: Array, obs: Observations, clip: Clip, req: list[int], hidden: NDArray[np.bool_],
-                     params: ReconstructParams, notes: list[str],
-                     done: dict[int, Prepared] | None = None) -> NDArray[np.bool_]:
+def bridge_keypoints(
+    out: Array,
+    obs: Observations,
+    clip: Clip,
+    req: list[int],
+    hidden: NDArray[np.bool_],
+    params: ReconstructParams,
+    notes: list[str],
+    done: dict[int, Prepared] | None = None,
+) -> NDArray[np.bool_]:
     """Bridge the short dropouts of every keypoint of ``out`` (m, k, 3) (in place); returns which
     samples were bridged (m, k).
 
@@ -78,20 +89,33 @@ def bridge_keypoints(out: Array, obs: Observations, clip: Clip, req: list[int], 
             continue
         label = name.replace("_", " ")
         try:
-            out[:, k], bridged[:, k] = bridge_gaps(clip.times, out[:, k], clip.frames, label, params.gaps)
+            out[:, k], bridged[:, k] = bridge_gaps(
+                clip.times, out[:, k], clip.frames, label, params.gaps
+            )
         except KeypointLostError as exc:
             if k in req:
                 missing = clip.kept[~np.all(np.isfinite(out[:, k]), axis=1)]
-                raise KeypointLostError(f"{exc}; {why_missing(obs, k, missing, hidden)} frames") from None
+                raise KeypointLostError(
+                    f"{exc}; {why_missing(obs, k, missing, hidden)} frames"
+                ) from None
             if name in ("index_mcp", "pinky_mcp"):
                 lost = ~np.all(np.isfinite(obs.points_camera[clip.kept, k]), axis=1)
-                notes.append(f"hand ({label}) not seen in frames {format_runs(clip.frames, runs(lost))}: "
-                             "pronation undefined there")
+                notes.append(
+                    f"hand ({label}) not seen in frames {format_runs(clip.frames, runs(lost))}: "
+                    "pronation undefined there"
+                )
     return bridged
 
 
-def placed_span(out: Array, obs: Observations, kept: NDArray[np.int64], req: list[int],
-                hidden: NDArray[np.bool_], params: ReconstructParams, notes: list[str]) -> slice:
+def placed_span(
+    out: Array,
+    obs: Observations,
+    kept: NDArray[np.int64],
+    req: list[int],
+    hidden: NDArray[np.bool_],
+    params: ReconstructParams,
+    notes: list[str],
+) -> slice:
     """The kept frames from the first to the last one with every required joint of ``out`` placed.
 
     After bridging, only the clip's ends can lack a required joint (a reading dropped there has
@@ -110,12 +134,16 @@ def placed_span(out: Array, obs: Observations, kept: NDArray[np.int64], req: lis
             f"of {len(kept)} frames have every arm and trunk joint, at least {params.gaps.min_frames} needed; "
             f"{why_missing(obs, req[worst], kept[unplaced[:, worst]], hidden)} frames"
         )
-    notes.append(f"{name} could not be placed at the clip's ends (frames {format_runs(fr, runs(~placed))}): "
-                 "those frames were dropped")
+    notes.append(
+        f"{name} could not be placed at the clip's ends (frames {format_runs(fr, runs(~placed))}): "
+        "those frames were dropped"
+    )
     return slice(int(good[0]), int(good[-1]) + 1)
 
 
-def smooth_keypoints(out: Array, fps: float, params: SmoothingParams, done: dict[int, Prepared] | None = None) -> None:
+def smooth_keypoints(
+    out: Array, fps: float, params: SmoothingParams, done: dict[int, Prepared] | None = None
+) -> None:
     """Low-pass every keypoint series of ``out`` (m, k, 3) (in place), run by finite run; a
     keypoint of ``done`` (:func:`prepare_trunk`) still as it was bridged there (the same frames:
     not trimmed since) is taken as smoothed there."""
@@ -128,17 +156,30 @@ def smooth_keypoints(out: Array, fps: float, params: SmoothingParams, done: dict
             out[:, k] = smooth_finite_runs(out[:, k], fps, params)
 
 
-def thumb_side(obs: Observations, kept: NDArray[np.int64], pts: Array, arm: str,
-               params: ReconstructParams) -> Array:
+def thumb_side(
+    obs: Observations, kept: NDArray[np.int64], pts: Array, arm: str, params: ReconstructParams
+) -> Array:
     """Thumb-side direction per kept frame (camera frame), bridged and smoothed; NaN: no hand."""
     ik, pk = kp("index_mcp"), kp("pinky_mcp")
     raw = obs.points_camera[kept]
     forearm = pts[:, kp(f"{arm}_wrist")] - pts[:, kp(f"{arm}_elbow")]
-    centre = np.where(np.isfinite(pts[:, kp("middle_mcp")]), pts[:, kp("middle_mcp")], 0.5 * (pts[:, ik] + pts[:, pk]))
-    seen = np.all(np.isfinite(obs.uv[kept][:, [ik, pk]]), axis=(1, 2)) & (obs.confidence[kept, ik] >= 0.0)
-    n = thumb_directions(forearm, centre, np.where(seen[:, None], obs.uv[kept, ik], np.nan),
-                         np.where(seen[:, None], obs.uv[kept, pk], np.nan), raw[:, ik, 2] - raw[:, pk, 2],
-                         obs.intrinsics, params.knuckles)
+    centre = np.where(
+        np.isfinite(pts[:, kp("middle_mcp")]),
+        pts[:, kp("middle_mcp")],
+        0.5 * (pts[:, ik] + pts[:, pk]),
+    )
+    seen = np.all(np.isfinite(obs.uv[kept][:, [ik, pk]]), axis=(1, 2)) & (
+        obs.confidence[kept, ik] >= 0.0
+    )
+    n = thumb_directions(
+        forearm,
+        centre,
+        np.where(seen[:, None], obs.uv[kept, ik], np.nan),
+        np.where(seen[:, None], obs.uv[kept, pk], np.nan),
+        raw[:, ik, 2] - raw[:, pk, 2],
+        obs.intrinsics,
+        params.knuckles,
+    )
     ok = np.all(np.isfinite(n), axis=1)
     if ok.sum() < 2:
         return n

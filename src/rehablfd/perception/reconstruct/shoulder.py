@@ -18,8 +18,16 @@ from rehablfd.perception.reconstruct.series import TRUNK_KEYPOINTS, Prepared, sm
 from rehablfd.perception.smoothing import SmoothingParams, lowpass_zero_phase
 
 
-def unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Array, frames: NDArray[np.int64],
-                         fps: float, params: ReconstructParams, notes: list[str]) -> Array:
+def unoccluded_shoulder(
+    raw: Array,
+    smoothed: Array,
+    carried: Array,
+    times: Array,
+    frames: NDArray[np.int64],
+    fps: float,
+    params: ReconstructParams,
+    notes: list[str],
+) -> Array:
     """The shoulder keypoint (m, 3) [m] without the readings of something in front of it.
 
     A reading (``raw``, before bridging and smoothing) nearer than the trunk-carried shoulder
@@ -36,8 +44,10 @@ def unoccluded_shoulder(raw: Array, smoothed: Array, carried: Array, times: Arra
     hidden = _occluded_readings(raw, carried, margin)
     if not hidden.any():
         return smoothed
-    note = (f"shoulder: the depth read something in front of it in frames {format_runs(frames, runs(hidden))}; "
-            "those readings were dropped")
+    note = (
+        f"shoulder: the depth read something in front of it in frames {format_runs(frames, runs(hidden))}; "
+        "those readings were dropped"
+    )
     if note not in notes:
         notes.append(note)
     r_tr = np.linalg.norm(carried, axis=1)
@@ -62,12 +72,20 @@ def _occluded_readings(raw: Array, carried: Array, margin_m: float) -> NDArray[n
     return np.isfinite(r_raw) & np.isfinite(r_tr) & (r_tr - r_raw > margin_m)
 
 
-def _arm_covers(points: Array, out: Array, arm: str, intrinsics: Intrinsics, clearance_m: float) -> NDArray[np.bool_]:
+def _arm_covers(
+    points: Array, out: Array, arm: str, intrinsics: Intrinsics, clearance_m: float
+) -> NDArray[np.bool_]:
     """Frames where the image of the exercising arm (the upper arm's distal half, the forearm, the
     hand) passes within ``clearance_m`` of ``points`` (m, 3) [m] (at the points' depth)."""
+
     def px(q: Array) -> Array:
-        return np.column_stack((intrinsics.fx * q[:, 0] / q[:, 2] + intrinsics.cx,
-                                intrinsics.fy * q[:, 1] / q[:, 2] + intrinsics.cy))
+        return np.column_stack(
+            (
+                intrinsics.fx * q[:, 0] / q[:, 2] + intrinsics.cx,
+                intrinsics.fy * q[:, 1] / q[:, 2] + intrinsics.cy,
+            )
+        )
+
     s, e, w = (out[:, kp(f"{arm}_{j}")] for j in ("shoulder", "elbow", "wrist"))
     hand = np.where(np.isfinite(out[:, kp("middle_mcp")]), out[:, kp("middle_mcp")], w)
     chain = [0.5 * (s + e), e, w, hand]
@@ -99,9 +117,17 @@ def _shoulder_on_trunk_plane(raw: Array, trunk: dict[str, Array], arm: str) -> A
     return d * t[:, None]
 
 
-def _shoulder_onto_trunk_plane(out: Array, trunk: dict[str, Array], times: Array, frames: NDArray[np.int64],
-                               fps: float, intrinsics: Intrinsics, params: ReconstructParams, margin_m: float,
-                               notes: list[str]) -> None:
+def _shoulder_onto_trunk_plane(
+    out: Array,
+    trunk: dict[str, Array],
+    times: Array,
+    frames: NDArray[np.int64],
+    fps: float,
+    intrinsics: Intrinsics,
+    params: ReconstructParams,
+    margin_m: float,
+    notes: list[str],
+) -> None:
     """The exercising shoulder's readings (in ``out``, in place) nearer than the trunk's frontal
     plane by more than ``margin_m`` where the arm's image covers it, put on the plane; ``trunk``'s
     smoothed shoulder made again from them."""
@@ -115,19 +141,30 @@ def _shoulder_onto_trunk_plane(out: Array, trunk: dict[str, Array], times: Array
         carriers_covered |= _arm_covers(out[:, kp(name)], out, arm, intrinsics, PLANE_CLEARANCE_M)
     on_plane[carriers_covered] = np.nan
     # an occluder of the shoulder is the arm itself: its image must cover the shoulder's
-    hidden = (_occluded_readings(out[:, sk], on_plane, margin_m)
-              & _arm_covers(out[:, sk], out, arm, intrinsics, PLANE_CLEARANCE_M))
+    hidden = _occluded_readings(out[:, sk], on_plane, margin_m) & _arm_covers(
+        out[:, sk], out, arm, intrinsics, PLANE_CLEARANCE_M
+    )
     if hidden.any():
-        notes.append(f"shoulder: the arm covered it in frames {format_runs(frames, runs(hidden))}; placed on "
-                     "the plane of the other shoulder and the hips there")
+        notes.append(
+            f"shoulder: the arm covered it in frames {format_runs(frames, runs(hidden))}; placed on "
+            "the plane of the other shoulder and the hips there"
+        )
         out[hidden, sk] = on_plane[hidden]
         series, _ = bridge_gaps(times, out[:, sk].copy(), frames, "shoulder", params.gaps)
         trunk[f"{arm}_shoulder"] = smooth_finite_runs(series, fps, params.smoothing)
 
 
-def clear_shoulder_before_arm(out: Array, trunk_series: dict[int, Prepared], times: Array,
-                              frames: NDArray[np.int64], fps: float, intrinsics: Intrinsics,
-                              params: ReconstructParams, first_window: int, notes: list[str]) -> None:
+def clear_shoulder_before_arm(
+    out: Array,
+    trunk_series: dict[int, Prepared],
+    times: Array,
+    frames: NDArray[np.int64],
+    fps: float,
+    intrinsics: Intrinsics,
+    params: ReconstructParams,
+    first_window: int,
+    notes: list[str],
+) -> None:
     """The exercising shoulder's readings of something in front of it replaced (in place) before
     the elbow is placed from it.
 
@@ -149,10 +186,26 @@ def clear_shoulder_before_arm(out: Array, trunk_series: dict[int, Prepared], tim
     trunk = {name: trunk_series[kp(name)].smoothed for name in TRUNK_KEYPOINTS}
     sk = kp(f"{arm}_shoulder")
     if params.shoulder_plane_occluder_m is not None:
-        _shoulder_onto_trunk_plane(out, trunk, times, frames, fps, intrinsics, params,
-                                   params.shoulder_plane_occluder_m, notes)
-    rot, origin = body_frames(trunk["left_shoulder"], trunk["right_shoulder"], trunk["right_hip"], arm,
-                              params.body_frame, frames, first_window=first_window)
+        _shoulder_onto_trunk_plane(
+            out,
+            trunk,
+            times,
+            frames,
+            fps,
+            intrinsics,
+            params,
+            params.shoulder_plane_occluder_m,
+            notes,
+        )
+    rot, origin = body_frames(
+        trunk["left_shoulder"],
+        trunk["right_shoulder"],
+        trunk["right_hip"],
+        arm,
+        params.body_frame,
+        frames,
+        first_window=first_window,
+    )
     carriers = np.stack([trunk[n] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
     try:
         carried = trunk_anchored_origin(trunk[f"{arm}_shoulder"], carriers, rot, first_window)
@@ -161,13 +214,24 @@ def clear_shoulder_before_arm(out: Array, trunk_series: dict[int, Prepared], tim
     carried = lowpass_zero_phase(carried, fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
     hidden = _occluded_readings(out[:, sk], carried, params.shoulder_occluder_m)
     if hidden.any():
-        cleaned = unoccluded_shoulder(out[:, sk], origin, carried, times, frames, fps, params, notes)
+        cleaned = unoccluded_shoulder(
+            out[:, sk], origin, carried, times, frames, fps, params, notes
+        )
         out[hidden, sk] = cleaned[hidden]
 
 
-def body_origin(out: Array, origin: Array, raw_shoulder: Array, rot: Array, times: Array,
-                frames: NDArray[np.int64], fps: float, params: ReconstructParams, first_window: int,
-                notes: list[str]) -> Array:
+def body_origin(
+    out: Array,
+    origin: Array,
+    raw_shoulder: Array,
+    rot: Array,
+    times: Array,
+    frames: NDArray[np.int64],
+    fps: float,
+    params: ReconstructParams,
+    first_window: int,
+    notes: list[str],
+) -> Array:
     """The body frame's origin (m, 3) [m] by ``params.shoulder``, written into ``out``'s exercising
     shoulder (in place).
 
@@ -180,18 +244,26 @@ def body_origin(out: Array, origin: Array, raw_shoulder: Array, rot: Array, time
     arm = params.arm
     if params.shoulder == "trunk" or params.shoulder_occluder_m is not None:
         other = "left" if arm == "right" else "right"
-        carriers = np.stack([out[:, kp(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1)
+        carriers = np.stack(
+            [out[:, kp(n)] for n in (f"{other}_shoulder", "left_hip", "right_hip")], axis=1
+        )
         try:
-            carried = trunk_anchored_origin(out[:, kp(f"{arm}_shoulder")], carriers, rot, first_window)
+            carried = trunk_anchored_origin(
+                out[:, kp(f"{arm}_shoulder")], carriers, rot, first_window
+            )
         except RehabError:
             if params.shoulder == "trunk":
                 raise
             carried = None  # no trunk to carry a shoulder with: the keypoint as it is
         if carried is not None:
-            carried = lowpass_zero_phase(carried, fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz))
+            carried = lowpass_zero_phase(
+                carried, fps, SmoothingParams(cutoff_hz=params.trunk_cutoff_hz)
+            )
             if params.shoulder == "trunk":
                 origin = carried
             else:
-                origin = unoccluded_shoulder(raw_shoulder, origin, carried, times, frames, fps, params, notes)
+                origin = unoccluded_shoulder(
+                    raw_shoulder, origin, carried, times, frames, fps, params, notes
+                )
         out[:, kp(f"{arm}_shoulder")] = origin
     return origin

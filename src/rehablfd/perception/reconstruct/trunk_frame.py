@@ -14,8 +14,15 @@ from rehablfd.perception.reconstruct.params import Array, ReconstructParams, kp
 from rehablfd.perception.smoothing import lowpass_zero_phase
 
 
-def chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: ReconstructParams,
-               first_window: int, times: Array, notes: list[str]) -> Array:
+def chest_yaw(
+    rot: Array,
+    obs: Observations,
+    kept: NDArray[np.int64],
+    params: ReconstructParams,
+    first_window: int,
+    times: Array,
+    notes: list[str],
+) -> Array:
     """The body rotations (m, 3, 3) with their yaw from the chest's plane
     (:func:`~rehablfd.perception.chest.chest_turn`).
 
@@ -45,31 +52,52 @@ def chest_yaw(rot: Array, obs: Observations, kept: NDArray[np.int64], params: Re
         return a if abs(a) <= np.radians(c.max_yaw_change_deg) else float("nan")
 
     if params.body_frame == "first":
-        a = np.full(len(kept), turn(pts[:min(first_window, len(kept))], rot[0]))
+        a = np.full(len(kept), turn(pts[: min(first_window, len(kept))], rot[0]))
         if not np.isfinite(a[0]):
-            notes.append("trunk yaw: the chest gave no plane in the first window; the keypoints' yaw is used")
+            notes.append(
+                "trunk yaw: the chest gave no plane in the first window; the keypoints' yaw is used"
+            )
             return rot
     else:
         seen = np.any(np.isfinite(pts[:, :, 0]), axis=1)  # frames the body model ran on
         a = np.array([turn(pts[i], rot[i]) if seen[i] else np.nan for i in range(len(kept))])
         ok = np.isfinite(a)
         if not ok.any():
-            notes.append("trunk yaw: the chest gave no plane in any frame; the keypoints' yaw is used")
+            notes.append(
+                "trunk yaw: the chest gave no plane in any frame; the keypoints' yaw is used"
+            )
             return rot
         if (seen & ~ok).any():
-            notes.append(f"trunk yaw: the chest gave no plane in {int((seen & ~ok).sum())} of {int(seen.sum())} "
-                         "frames with the body model; interpolated there")
+            notes.append(
+                f"trunk yaw: the chest gave no plane in {int((seen & ~ok).sum())} of {int(seen.sum())} "
+                "frames with the body model; interpolated there"
+            )
         a = np.interp(times, times[ok], a[ok])
         a = lowpass_zero_phase(a[:, None], obs.fps, params.smoothing)[:, 0]
     return turned_about_z(rot, a)
 
 
-def body_rotation(out: Array, obs: Observations, kept: NDArray[np.int64], times: Array, frames: NDArray[np.int64],
-                  params: ReconstructParams, first_window: int, notes: list[str]) -> tuple[Array, Array]:
+def body_rotation(
+    out: Array,
+    obs: Observations,
+    kept: NDArray[np.int64],
+    times: Array,
+    frames: NDArray[np.int64],
+    params: ReconstructParams,
+    first_window: int,
+    notes: list[str],
+) -> tuple[Array, Array]:
     """The body frame (rotations (m, 3, 3), origins (m, 3) [m], camera frame) of the trunk
     keypoints of ``out`` (m, k, 3), by ``params.body_frame``, the yaw by ``params.trunk_yaw``."""
-    rot, origin = body_frames(out[:, kp("left_shoulder")], out[:, kp("right_shoulder")], out[:, kp("right_hip")],
-                              params.arm, params.body_frame, frames, first_window=first_window)
+    rot, origin = body_frames(
+        out[:, kp("left_shoulder")],
+        out[:, kp("right_shoulder")],
+        out[:, kp("right_hip")],
+        params.arm,
+        params.body_frame,
+        frames,
+        first_window=first_window,
+    )
     if params.trunk_yaw == "chest":
         rot = chest_yaw(rot, obs, kept, params, first_window, times, notes)
     return rot, origin

@@ -13,8 +13,9 @@ from rehablfd.perception.reconstruct.params import Array, ReconstructParams, kp
 from rehablfd.perception.wrist import fuse_hand_wrist, refine_wrist
 
 
-def fuse_wrist(obs: Observations, clip: Clip, out: Array, params: ReconstructParams,
-               notes: list[str]) -> tuple[Array, NDArray[np.bool_]]:
+def fuse_wrist(
+    obs: Observations, clip: Clip, out: Array, params: ReconstructParams, notes: list[str]
+) -> tuple[Array, NDArray[np.bool_]]:
     """The wrist of ``out`` (m, k, 3) fused and refined (in place).
 
     Returns the fused wrist before the knuckle refinement (m, 3) [m] and, per kept frame and
@@ -29,16 +30,38 @@ def fuse_wrist(obs: Observations, clip: Clip, out: Array, params: ReconstructPar
         hand = out[:, hk]
         # re-offset the hand landmark's reading to the wrist's surface-to-centre offset
         t_h = np.linalg.norm(hand, axis=1, keepdims=True)
-        hand = hand / t_h * (t_h - params.offsets.for_keypoint("hand_wrist") + params.offsets.for_keypoint(f"{arm}_wrist"))
+        hand = (
+            hand
+            / t_h
+            * (
+                t_h
+                - params.offsets.for_keypoint("hand_wrist")
+                + params.offsets.for_keypoint(f"{arm}_wrist")
+            )
+        )
         uv = obs.uv[clip.kept]
-        out[:, wk], hand_used = fuse_hand_wrist(clip.times, out[:, wk], hand, uv[:, wk], uv[:, hk],
-                                                uv[:, kp(f"{arm}_elbow")], params.hand_wrist)
+        out[:, wk], hand_used = fuse_hand_wrist(
+            clip.times,
+            out[:, wk],
+            hand,
+            uv[:, wk],
+            uv[:, hk],
+            uv[:, kp(f"{arm}_elbow")],
+            params.hand_wrist,
+        )
         if hand_used.any():
-            notes.append(f"wrist: body and hand model landmarks fused in {int(hand_used.sum())} of {len(clip.kept)} frames")
+            notes.append(
+                f"wrist: body and hand model landmarks fused in {int(hand_used.sum())} of {len(clip.kept)} frames"
+            )
     fused_wrist = out[:, wk].copy()
     if params.wrist_from_hand:
-        out[:, wk], _ = refine_wrist(clip.times, out[:, wk], out[:, kp(f"{arm}_elbow")], out[:, kp("middle_mcp")])
-    from_bone = (np.zeros(out.shape[:2], dtype=bool) if obs.depth_from_bone is None
-                 else obs.depth_from_bone[clip.kept].copy())
+        out[:, wk], _ = refine_wrist(
+            clip.times, out[:, wk], out[:, kp(f"{arm}_elbow")], out[:, kp("middle_mcp")]
+        )
+    from_bone = (
+        np.zeros(out.shape[:2], dtype=bool)
+        if obs.depth_from_bone is None
+        else obs.depth_from_bone[clip.kept].copy()
+    )
     from_bone[hand_used, wk] = False
     return fused_wrist, from_bone

@@ -77,7 +77,9 @@ class Phenotype:
 
     def __post_init__(self) -> None:
         if not 1.50 <= self.height_m <= 1.95:
-            raise ParameterError(f"phenotype height_m must be in [1.50, 1.95] m, got {self.height_m}")
+            raise ParameterError(
+                f"phenotype height_m must be in [1.50, 1.95] m, got {self.height_m}"
+            )
         for name in ("sex", "weight", "muscle"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
@@ -90,17 +92,42 @@ class Phenotype:
 PHENOTYPES: dict[str, Phenotype] = {
     "male_177": Phenotype(height_m=1.77, sex=1.0, weight=0.5, muscle=0.5),
     "female_164": Phenotype(
-        height_m=1.64, sex=0.0, weight=0.45, muscle=0.4,
-        palette=Palette(skin=(0.62, 0.45, 0.34, 1.0), shirt=(0.62, 0.20, 0.18, 1.0),
-                        trousers=(0.30, 0.26, 0.20, 1.0), hair=(0.08, 0.06, 0.05, 1.0))),
+        height_m=1.64,
+        sex=0.0,
+        weight=0.45,
+        muscle=0.4,
+        palette=Palette(
+            skin=(0.62, 0.45, 0.34, 1.0),
+            shirt=(0.62, 0.20, 0.18, 1.0),
+            trousers=(0.30, 0.26, 0.20, 1.0),
+            hair=(0.08, 0.06, 0.05, 1.0),
+        ),
+    ),
     "male_192_heavy": Phenotype(
-        height_m=1.92, sex=1.0, weight=0.8, muscle=0.6,
-        palette=Palette(skin=(0.93, 0.78, 0.68, 1.0), shirt=(0.25, 0.45, 0.30, 1.0),
-                        trousers=(0.15, 0.18, 0.30, 1.0), hair=(0.45, 0.32, 0.18, 1.0))),
+        height_m=1.92,
+        sex=1.0,
+        weight=0.8,
+        muscle=0.6,
+        palette=Palette(
+            skin=(0.93, 0.78, 0.68, 1.0),
+            shirt=(0.25, 0.45, 0.30, 1.0),
+            trousers=(0.15, 0.18, 0.30, 1.0),
+            hair=(0.45, 0.32, 0.18, 1.0),
+        ),
+    ),
     "female_152": Phenotype(
-        height_m=1.52, sex=0.0, weight=0.6, muscle=0.5, age=0.8,
-        palette=Palette(skin=(0.45, 0.30, 0.22, 1.0), shirt=(0.85, 0.80, 0.70, 1.0),
-                        trousers=(0.12, 0.12, 0.12, 1.0), hair=(0.55, 0.55, 0.55, 1.0))),
+        height_m=1.52,
+        sex=0.0,
+        weight=0.6,
+        muscle=0.5,
+        age=0.8,
+        palette=Palette(
+            skin=(0.45, 0.30, 0.22, 1.0),
+            shirt=(0.85, 0.80, 0.70, 1.0),
+            trousers=(0.12, 0.12, 0.12, 1.0),
+            hair=(0.55, 0.55, 0.55, 1.0),
+        ),
+    ),
 }
 
 
@@ -195,7 +222,7 @@ class HumanBody:
         for j, (r, t) in enumerate(transforms[1:], start=1):
             idx = self._carried[j]
             v = self.rest_vertices[idx]
-            verts[idx] += self.weights[idx, j:j + 1] * (v @ (r - np.eye(3)).T + t)
+            verts[idx] += self.weights[idx, j : j + 1] * (v @ (r - np.eye(3)).T + t)
         kps = self.coco_weights @ verts
         return verts, dict(zip(self.coco_labels, kps, strict=True))
 
@@ -203,8 +230,16 @@ class HumanBody:
         """The rig's joints of arm ``side`` carried by the same segment motions as the mesh:
         the skeleton's joint centres, if the posing is right (the tests check it)."""
         tr = dict(zip(_ARM_SEGMENTS, self._arm_transforms(side, angles), strict=True))
-        carry = {"shoulder": "upper", "elbow": "upper", "wrist": "fore2", "index_mcp": "hand", "pinky_mcp": "hand"}
-        return {j: tr[seg][0] @ self.rest_joints[f"{side}_{j}"] + tr[seg][1] for j, seg in carry.items()}
+        carry = {
+            "shoulder": "upper",
+            "elbow": "upper",
+            "wrist": "fore2",
+            "index_mcp": "hand",
+            "pinky_mcp": "hand",
+        }
+        return {
+            j: tr[seg][0] @ self.rest_joints[f"{side}_{j}"] + tr[seg][1] for j, seg in carry.items()
+        }
 
     def _arm_transforms(self, side: str, angles: ArmAngles) -> list[tuple[Array, Array]]:
         from rehablfd.sim.bodies.skeleton import arm_points
@@ -214,7 +249,11 @@ class HumanBody:
         if angles.humerus_deg is not None:
             r_h = humerus_rotation(*angles.humerus_deg)
         else:
-            r_h = rot_y(-angles.shoulder_abduction) @ rot_x(angles.shoulder_flexion) @ rot_z(-angles.shoulder_rotation)
+            r_h = (
+                rot_y(-angles.shoulder_abduction)
+                @ rot_x(angles.shoulder_flexion)
+                @ rot_z(-angles.shoulder_rotation)
+            )
         # vectors of the right-arm computation, then mirrored for a left arm (as skeleton.py does)
         mirror = np.array([1.0, 1.0, 1.0]) if side == "right" else np.array([-1.0, 1.0, 1.0])
         u = (r_h @ np.array([0.0, 0.0, -1.0])) * mirror
@@ -264,8 +303,14 @@ def _segment_of(label: str) -> str:
 def _stature(model: Any, pheno: Phenotype, height_param: float) -> float:
     import torch
 
-    coeffs = {"gender": 1.0 - pheno.sex, "age": pheno.age, "muscle": pheno.muscle, "weight": pheno.weight,
-              "height": height_param, "proportions": 0.5}
+    coeffs = {
+        "gender": 1.0 - pheno.sex,
+        "age": pheno.age,
+        "muscle": pheno.muscle,
+        "weight": pheno.weight,
+        "height": height_param,
+        "proportions": 0.5,
+    }
     with torch.no_grad():
         out = model(phenotype_kwargs=coeffs)
     v = out["rest_vertices"][0].numpy().astype(np.float64)
@@ -284,8 +329,10 @@ def human_body(pheno: Phenotype) -> HumanBody:
     lo, hi = 0.0, 1.0
     s_lo, s_hi = _stature(model, pheno, lo), _stature(model, pheno, hi)
     if not s_lo <= pheno.height_m <= s_hi:
-        raise ParameterError(f"anny cannot make a {pheno.height_m} m person with this phenotype "
-                             f"({s_lo:.2f}-{s_hi:.2f} m)")
+        raise ParameterError(
+            f"anny cannot make a {pheno.height_m} m person with this phenotype "
+            f"({s_lo:.2f}-{s_hi:.2f} m)"
+        )
     param = lo
     for _ in range(30):
         param = lo + (hi - lo) * (pheno.height_m - s_lo) / (s_hi - s_lo)
@@ -296,8 +343,14 @@ def human_body(pheno: Phenotype) -> HumanBody:
             lo, s_lo = param, s_mid
         else:
             hi, s_hi = param, s_mid
-    coeffs = {"gender": 1.0 - pheno.sex, "age": pheno.age, "muscle": pheno.muscle, "weight": pheno.weight,
-              "height": param, "proportions": 0.5}
+    coeffs = {
+        "gender": 1.0 - pheno.sex,
+        "age": pheno.age,
+        "muscle": pheno.muscle,
+        "weight": pheno.weight,
+        "height": param,
+        "proportions": 0.5,
+    }
     with torch.no_grad():
         out = model(phenotype_kwargs=coeffs)
     verts = out["rest_vertices"][0].numpy().astype(np.float64)
@@ -325,7 +378,11 @@ def human_body(pheno: Phenotype) -> HumanBody:
     segments = ("body",) + tuple(f"{s}_{g}" for s in ("right", "left") for g in _ARM_SEGMENTS)
     seg_of_bone = np.array([segments.index(_segment_of(b)) for b in labels])
     weights = np.zeros((verts.shape[0], len(segments)))
-    np.add.at(weights, (np.repeat(np.arange(verts.shape[0]), vw.shape[1]), seg_of_bone[vi].ravel()), vw.ravel())
+    np.add.at(
+        weights,
+        (np.repeat(np.arange(verts.shape[0]), vw.shape[1]), seg_of_bone[vi].ravel()),
+        vw.ravel(),
+    )
     weights /= weights.sum(axis=1, keepdims=True)
 
     rest_frames: dict[str, tuple[Array, Array]] = {}
@@ -344,7 +401,11 @@ def human_body(pheno: Phenotype) -> HumanBody:
             normal = -normal
         axis = np.cross(normal, z_r)
         sin_a = np.linalg.norm(axis)
-        corr = np.eye(3) if sin_a < 1e-9 else rot_axis(axis / sin_a, float(np.arctan2(sin_a, np.dot(normal, z_r))))
+        corr = (
+            np.eye(3)
+            if sin_a < 1e-9
+            else rot_axis(axis / sin_a, float(np.arctan2(sin_a, np.dot(normal, z_r))))
+        )
         hand_w = weights[:, segments.index(f"{side}_hand")][:, None]
         verts = verts + hand_w * ((verts - w) @ corr.T + w - verts)
         i, p = corr @ (i - w) + w, corr @ (p - w) + w
@@ -352,13 +413,22 @@ def human_body(pheno: Phenotype) -> HumanBody:
         n_r /= np.linalg.norm(n_r)
         # the mirror image of a left arm is computed as a right arm (skeleton.py); the frames
         # below are taken in the true (unmirrored) coordinates, as the targets of pose() are
-        flex_r = f_r - np.dot(f_r, (e - s) / np.linalg.norm(e - s)) * (e - s) / np.linalg.norm(e - s)
+        flex_r = f_r - np.dot(f_r, (e - s) / np.linalg.norm(e - s)) * (e - s) / np.linalg.norm(
+            e - s
+        )
         rest_frames[f"{side}_upper"] = (_frame(e - s, flex_r), s)
         rest_frames[f"{side}_fore"] = (_frame(f_r, n_r), e)
         rest_frames[f"{side}_hand"] = (_frame(f_r, n_r), w)
         arm_pts[side] = (s, e, w, i, p, f_r, n_r)
-        rest_joints.update({f"{side}_shoulder": s, f"{side}_elbow": e, f"{side}_wrist": w,
-                            f"{side}_index_mcp": i, f"{side}_pinky_mcp": p})
+        rest_joints.update(
+            {
+                f"{side}_shoulder": s,
+                f"{side}_elbow": e,
+                f"{side}_wrist": w,
+                f"{side}_index_mcp": i,
+                f"{side}_pinky_mcp": p,
+            }
+        )
 
     s, e, w, i, p, f_r, n_r = arm_pts["right"]
     upper, fore = float(np.linalg.norm(e - s)), float(np.linalg.norm(w - e))
@@ -366,11 +436,14 @@ def human_body(pheno: Phenotype) -> HumanBody:
     ankle = (hb["foot.R"][2] + hb["foot.L"][2]) / 2.0
     hip = (hb["upperleg01.R"] + hb["upperleg01.L"]) / 2.0
     shape = BodyShape(
-        limb_length=upper + fore, upper_arm_fraction=upper / (upper + fore),
+        limb_length=upper + fore,
+        upper_arm_fraction=upper / (upper + fore),
         shoulder_half_width=float((hb["upperarm01.R"][0] - hb["upperarm01.L"][0]) / 2.0),
         hip_half_width=float((hb["upperleg01.R"][0] - hb["upperleg01.L"][0]) / 2.0),
-        hip_height=float(hip[2]), trunk_length=float(s[2] - hip[2]),
-        thigh_length=float(hip[2] - knee), shank_length=float(knee - ankle),
+        hip_height=float(hip[2]),
+        trunk_length=float(s[2] - hip[2]),
+        thigh_length=float(hip[2] - knee),
+        shank_length=float(knee - ankle),
         index_mcp_offset=(float(np.dot(i - w, f_r)), float(np.dot(i - w, n_r))),
         pinky_mcp_offset=(float(np.dot(p - w, f_r)), float(np.dot(p - w, n_r))),
         hand_scale=float(np.linalg.norm(i - w) / 0.094),
@@ -379,16 +452,39 @@ def human_body(pheno: Phenotype) -> HumanBody:
     face_region = _face_regions(verts, faces, weights, segments, shape, hb)
     dense = np.zeros((len(kp.labels), verts.shape[0]))
     if getattr(kp, "is_sparse", False):
-        np.add.at(dense, (np.repeat(np.arange(len(kp.labels)), kp.regression_indices.shape[1]),
-                          kp.regression_indices.numpy().ravel()), kp.regression_weights.numpy().ravel())
+        np.add.at(
+            dense,
+            (
+                np.repeat(np.arange(len(kp.labels)), kp.regression_indices.shape[1]),
+                kp.regression_indices.numpy().ravel(),
+            ),
+            kp.regression_weights.numpy().ravel(),
+        )
     else:
         dense = kp.regression_weights.numpy().astype(np.float64)
-    return HumanBody(pheno, shape, verts, faces, weights, segments, rest_frames, face_region, dense,
-                     tuple(kp.labels), rest_joints)
+    return HumanBody(
+        pheno,
+        shape,
+        verts,
+        faces,
+        weights,
+        segments,
+        rest_frames,
+        face_region,
+        dense,
+        tuple(kp.labels),
+        rest_joints,
+    )
 
 
-def _face_regions(verts: Array, faces: NDArray[np.int64], weights: Array, segments: tuple[str, ...],
-                  shape: BodyShape, hb: dict[str, Array]) -> NDArray[np.int64]:
+def _face_regions(
+    verts: Array,
+    faces: NDArray[np.int64],
+    weights: Array,
+    segments: tuple[str, ...],
+    shape: BodyShape,
+    hb: dict[str, Array],
+) -> NDArray[np.int64]:
     """Colour region of every face from its rest-pose centroid and segments."""
     c = verts[faces].mean(axis=1)
     seg = np.argmax(weights[faces].mean(axis=1), axis=1)
@@ -397,15 +493,20 @@ def _face_regions(verts: Array, faces: NDArray[np.int64], weights: Array, segmen
     neck_z = (hb["neck01"][2] + hb["neck02"][2]) / 2.0
     hip_z = shape.hip_height
     is_arm = np.char.find(names.astype(str), "_") >= 0
-    is_hand_or_fore = np.isin(names, [f"{s}_{g}" for s in ("right", "left") for g in ("fore1", "fore2", "hand")])
+    is_hand_or_fore = np.isin(
+        names, [f"{s}_{g}" for s in ("right", "left") for g in ("fore1", "fore2", "hand")]
+    )
     # short sleeve: the arm surface up to 40 % of the way from the shoulder to the elbow
     sleeve = np.zeros(len(faces), dtype=bool)
     for side, tag in (("right", "R"), ("left", "L")):
         s, e = hb[f"upperarm01.{tag}"], hb[f"lowerarm01.{tag}"]
         ax = (e - s) / np.linalg.norm(e - s)
         along = (c - s) @ ax
-        sleeve |= (np.char.startswith(names.astype(str), side) & ~is_hand_or_fore
-                   & (along < 0.4 * np.linalg.norm(e - s)))
+        sleeve |= (
+            np.char.startswith(names.astype(str), side)
+            & ~is_hand_or_fore
+            & (along < 0.4 * np.linalg.norm(e - s))
+        )
     shirt = ((c[:, 2] < neck_z - 0.02) & (c[:, 2] > hip_z - 0.02) & ~is_arm) | sleeve
     region[shirt] = 1
     region[(c[:, 2] <= hip_z - 0.02) & ~is_arm] = 2

@@ -21,7 +21,9 @@ from rehablfd.sim.bodies.skeleton import ArmAngles
 EXERCISES: tuple[str, ...] = library.NAMES
 
 REST_ARM = ArmAngles(
-    shoulder_abduction=np.radians(6.0), elbow_flexion=np.radians(8.0), forearm_pronation=np.radians(-30.0)
+    shoulder_abduction=np.radians(6.0),
+    elbow_flexion=np.radians(8.0),
+    forearm_pronation=np.radians(-30.0),
 )
 
 
@@ -32,6 +34,11 @@ def exercise_angles(
     [s]: ``repetitions`` times from rest through the key poses and back, each segment a raised
     cosine (:meth:`rehablfd.patients.library.LibraryExercise.poses`)."""
     rows = library.exercise(exercise).poses(np.asarray(times, dtype=float), duration_s, repetitions)
-    return [ArmAngles(elbow_flexion=float(np.radians(flex)), forearm_pronation=float(np.radians(pron)),
-                      humerus_deg=(float(plane), float(elev), float(axial)))
-            for plane, elev, axial, flex, pron in rows]
+    return [
+        ArmAngles(
+            elbow_flexion=float(np.radians(flex)),
+            forearm_pronation=float(np.radians(pron)),
+            humerus_deg=(float(plane), float(elev), float(axial)),
+        )
+        for plane, elev, axial, flex, pron in rows
+    ]

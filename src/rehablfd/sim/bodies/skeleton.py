@@ -31,8 +31,17 @@ Array = NDArray[np.float64]
 
 #: names of the joint centres saved in the ground truth, in this order
 KEYPOINTS: tuple[str, ...] = (
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
-    "left_hip", "right_hip", "left_index_mcp", "right_index_mcp", "left_pinky_mcp",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hip",
+    "right_hip",
+    "left_index_mcp",
+    "right_index_mcp",
+    "left_pinky_mcp",
     "right_pinky_mcp",
 )
 
@@ -69,19 +78,25 @@ class BodyShape:
         s = limb_length / 0.55
         d = cls()
         return cls(
-            limb_length=limb_length, shoulder_half_width=d.shoulder_half_width * s,
-            hip_half_width=d.hip_half_width * s, hip_height=d.hip_height * s,
-            trunk_length=d.trunk_length * s, thigh_length=d.thigh_length * s,
+            limb_length=limb_length,
+            shoulder_half_width=d.shoulder_half_width * s,
+            hip_half_width=d.hip_half_width * s,
+            hip_height=d.hip_height * s,
+            trunk_length=d.trunk_length * s,
+            thigh_length=d.thigh_length * s,
             shank_length=d.shank_length * s,
             index_mcp_offset=(d.index_mcp_offset[0] * s, d.index_mcp_offset[1] * s),
-            pinky_mcp_offset=(d.pinky_mcp_offset[0] * s, d.pinky_mcp_offset[1] * s), hand_scale=s,
+            pinky_mcp_offset=(d.pinky_mcp_offset[0] * s, d.pinky_mcp_offset[1] * s),
+            hand_scale=s,
         )
 
     def __post_init__(self) -> None:
         if not 0.3 <= self.limb_length <= 0.9:
             raise ParameterError(f"limb_length must be in [0.3, 0.9] m, got {self.limb_length}")
         if not 0.3 <= self.upper_arm_fraction <= 0.7:
-            raise ParameterError(f"upper_arm_fraction must be in [0.3, 0.7], got {self.upper_arm_fraction}")
+            raise ParameterError(
+                f"upper_arm_fraction must be in [0.3, 0.7], got {self.upper_arm_fraction}"
+            )
 
     @property
     def upper_arm_length(self) -> float:
@@ -158,7 +173,11 @@ def arm_points(shape: BodyShape, angles: ArmAngles, side: str) -> ArmPoints:
     if angles.humerus_deg is not None:
         r_h = humerus_rotation(*angles.humerus_deg)
     else:
-        r_h = rot_y(-angles.shoulder_abduction) @ rot_x(angles.shoulder_flexion) @ rot_z(-angles.shoulder_rotation)
+        r_h = (
+            rot_y(-angles.shoulder_abduction)
+            @ rot_x(angles.shoulder_flexion)
+            @ rot_z(-angles.shoulder_rotation)
+        )
     shoulder = np.array([shape.shoulder_half_width, 0.0, shape.shoulder_height])
     u, f, n = arm_axes(r_h, angles.elbow_flexion, angles.forearm_pronation)
     elbow = shoulder + shape.upper_arm_length * u
@@ -176,7 +195,12 @@ def arm_points(shape: BodyShape, angles: ArmAngles, side: str) -> ArmPoints:
 
 def trunk_points(shape: BodyShape) -> dict[str, Array]:
     """Shoulders, hips, neck, head centre, knees and ankles in the person frame [m]."""
-    sh, hh, zs, zh = shape.shoulder_half_width, shape.hip_half_width, shape.shoulder_height, shape.hip_height
+    sh, hh, zs, zh = (
+        shape.shoulder_half_width,
+        shape.hip_half_width,
+        shape.shoulder_height,
+        shape.hip_height,
+    )
     knee_z = zh - shape.thigh_length
     ankle_z = knee_z - shape.shank_length
     return {

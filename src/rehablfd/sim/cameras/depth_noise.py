@@ -43,39 +43,53 @@ class DepthNoise:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.correlated_fraction <= 1.0:
-            raise ParameterError(f"correlated_fraction must be in [0, 1], got {self.correlated_fraction}")
+            raise ParameterError(
+                f"correlated_fraction must be in [0, 1], got {self.correlated_fraction}"
+            )
         if self.quantum_m <= 0 or self.focal_px <= 0 or self.baseline_m <= 0:
             raise ParameterError("quantum_m, focal_px and baseline_m must be positive")
 
     @staticmethod
     def none() -> DepthNoise:
         """No noise, no holes: only the range limits and 1 mm quantisation."""
-        return DepthNoise(subpixel_rms_px=0.0, edge_hole_probability=0.0, dropout_blobs_per_frame=0.0,
-                          dropout_pixel_fraction=0.0)
+        return DepthNoise(
+            subpixel_rms_px=0.0,
+            edge_hole_probability=0.0,
+            dropout_blobs_per_frame=0.0,
+            dropout_pixel_fraction=0.0,
+        )
 
     def sigma_m(self, z_m: NDArray[np.floating] | float) -> NDArray[np.float64]:
         """RMS depth error [m] at depth ``z_m`` [m]."""
-        return np.asarray(z_m, dtype=float) ** 2 * self.subpixel_rms_px / (self.focal_px * self.baseline_m)
+        return (
+            np.asarray(z_m, dtype=float) ** 2
+            * self.subpixel_rms_px
+            / (self.focal_px * self.baseline_m)
+        )
 
 
-def _smooth_noise(shape: tuple[int, int], cell_px: int, rng: np.random.Generator) -> NDArray[np.float64]:
+def _smooth_noise(
+    shape: tuple[int, int], cell_px: int, rng: np.random.Generator
+) -> NDArray[np.float64]:
     """Unit-variance noise that varies smoothly over ``cell_px`` pixels (bilinear upsampling)."""
     import cv2
 
     h, w = shape
     small = rng.standard_normal((h // cell_px + 2, w // cell_px + 2))
     big = cv2.resize(small, (w + 2 * cell_px, h + 2 * cell_px), interpolation=cv2.INTER_LINEAR)
-    big = big[cell_px:cell_px + h, cell_px:cell_px + w]
+    big = big[cell_px : cell_px + h, cell_px : cell_px + w]
     return big / max(float(big.std()), 1e-9)
 
 
-def _edge_holes(depth: NDArray[np.float64], noise: DepthNoise, rng: np.random.Generator) -> NDArray[np.bool_]:
+def _edge_holes(
+    depth: NDArray[np.float64], noise: DepthNoise, rng: np.random.Generator
+) -> NDArray[np.bool_]:
     """Pixels on the far side of a depth jump, widened by ``edge_hole_px`` (stereo shadow)."""
     far = np.zeros(depth.shape, dtype=bool)
     for axis in (0, 1):
         d = np.diff(depth, axis=axis)
         jump = np.abs(d) > noise.edge_jump_m
-        first_far = jump & (d < 0)   # the first pixel is the far one
+        first_far = jump & (d < 0)  # the first pixel is the far one
         second_far = jump & (d > 0)
         if axis == 0:
             far[:-1][first_far] = True
@@ -90,7 +104,9 @@ def _edge_holes(depth: NDArray[np.float64], noise: DepthNoise, rng: np.random.Ge
     return band & (rng.random(depth.shape) < noise.edge_hole_probability)
 
 
-def _dropouts(shape: tuple[int, int], noise: DepthNoise, rng: np.random.Generator) -> NDArray[np.bool_]:
+def _dropouts(
+    shape: tuple[int, int], noise: DepthNoise, rng: np.random.Generator
+) -> NDArray[np.bool_]:
     h, w = shape
     mask = rng.random(shape) < noise.dropout_pixel_fraction
     yy, xx = np.ogrid[:h, :w]
@@ -111,7 +127,9 @@ def degrade_depth(
     if noise.subpixel_rms_px > 0:
         a = np.sqrt(noise.correlated_fraction)
         b = np.sqrt(1.0 - noise.correlated_fraction)
-        n = a * _smooth_noise(shape, noise.correlation_px, rng) + b * rng.standard_normal(clean.shape)
+        n = a * _smooth_noise(shape, noise.correlation_px, rng) + b * rng.standard_normal(
+            clean.shape
+        )
         out = clean + sigma * n
     else:
         out = clean.copy()

@@ -59,22 +59,28 @@ class CameraConfig:
 
     def intrinsics(self) -> Intrinsics:
         f = self.fx_px if self.fx_px is not None else D435_FX_AT_640 * self.width / 640.0
-        return Intrinsics(self.width, self.height, f, f, (self.width - 1) / 2.0, (self.height - 1) / 2.0)
+        return Intrinsics(
+            self.width, self.height, f, f, (self.width - 1) / 2.0, (self.height - 1) / 2.0
+        )
 
     def for_person(self, shoulder_height_m: float) -> CameraConfig:
         """This camera with the heights left at None placed relative to the person's shoulders."""
         return replace(
             self,
             height_m=shoulder_height_m + 0.10 if self.height_m is None else self.height_m,
-            target_height_m=shoulder_height_m - 0.30 if self.target_height_m is None else self.target_height_m,
+            target_height_m=shoulder_height_m - 0.30
+            if self.target_height_m is None
+            else self.target_height_m,
         )
 
     def T_world_camera(self) -> Array:
         """Camera optical frame (OpenCV axes) in the world frame (heights must be resolved)."""
         if self.height_m is None or self.target_height_m is None:
             raise ParameterError("camera heights unresolved: call CameraConfig.for_person first")
-        return mjcf.look_at(np.array([self.lateral_m, self.distance_m, self.height_m]),
-                       np.array([0.0, 0.0, self.target_height_m]))
+        return mjcf.look_at(
+            np.array([self.lateral_m, self.distance_m, self.height_m]),
+            np.array([0.0, 0.0, self.target_height_m]),
+        )
 
 
 #: the therapist's room: a floor, three walls and a skirting board behind the person; a key light
@@ -82,12 +88,38 @@ class CameraConfig:
 ROOM = mjcf.Room(
     surfaces=(
         mjcf.Surface("floor", "plane", (6.0, 6.0, 0.1), (0.60, 0.52, 0.42, 1.0)),
-        mjcf.Surface("back_wall", "plane", (6.0, 3.0, 0.1), (0.74, 0.72, 0.68, 1.0), (0.0, -1.3, 3.0), (0.0, 1.0, 0.0)),
-        mjcf.Surface("left_wall", "plane", (6.0, 3.0, 0.1), (0.68, 0.71, 0.72, 1.0), (-2.6, 0.0, 3.0), (1.0, 0.0, 0.0)),
-        mjcf.Surface("right_wall", "plane", (6.0, 3.0, 0.1), (0.68, 0.71, 0.72, 1.0), (2.6, 0.0, 3.0), (-1.0, 0.0, 0.0)),
-        mjcf.Surface("skirting", "box", (6.0, 0.02, 0.05), (0.95, 0.95, 0.95, 1.0), (0.0, -1.28, 0.05)),
+        mjcf.Surface(
+            "back_wall",
+            "plane",
+            (6.0, 3.0, 0.1),
+            (0.74, 0.72, 0.68, 1.0),
+            (0.0, -1.3, 3.0),
+            (0.0, 1.0, 0.0),
+        ),
+        mjcf.Surface(
+            "left_wall",
+            "plane",
+            (6.0, 3.0, 0.1),
+            (0.68, 0.71, 0.72, 1.0),
+            (-2.6, 0.0, 3.0),
+            (1.0, 0.0, 0.0),
+        ),
+        mjcf.Surface(
+            "right_wall",
+            "plane",
+            (6.0, 3.0, 0.1),
+            (0.68, 0.71, 0.72, 1.0),
+            (2.6, 0.0, 3.0),
+            (-1.0, 0.0, 0.0),
+        ),
+        mjcf.Surface(
+            "skirting", "box", (6.0, 0.02, 0.05), (0.95, 0.95, 0.95, 1.0), (0.0, -1.28, 0.05)
+        ),
     ),
-    lights=(mjcf.Light((0.3, -1.0, -0.8), (0.45, 0.45, 0.43)), mjcf.Light((-0.4, -0.6, -0.5), (0.15, 0.15, 0.16))),
+    lights=(
+        mjcf.Light((0.3, -1.0, -0.8), (0.45, 0.45, 0.43)),
+        mjcf.Light((-0.4, -0.6, -0.5), (0.15, 0.15, 0.16)),
+    ),
     headlight=mjcf.Headlight(ambient=(0.30, 0.30, 0.30)),
 )
 #: near clip plane [m]
@@ -111,13 +143,18 @@ def build_spec(parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, 
     mj = mjcf.import_mujoco()
     spec = mjcf.camera_scene("synthetic_demonstration", ROOM, camera.width, camera.height, ZNEAR_M)
     for m in meshes:
-        spec.add_mesh(name=m.name, uservert=np.asarray(m.vertices, float).ravel().tolist(),
-                      userface=np.asarray(m.faces, int).ravel().tolist())
+        spec.add_mesh(
+            name=m.name,
+            uservert=np.asarray(m.vertices, float).ravel().tolist(),
+            userface=np.asarray(m.faces, int).ravel().tolist(),
+        )
     mjcf.add_camera(spec.worldbody, "cam", camera.T_world_camera(), camera.intrinsics())
     for p in parts:
         mjcf.add_part(spec.worldbody, p, mocap=True)
     for m in meshes:
-        g = spec.worldbody.add_geom(name=m.name, type=mj.mjtGeom.mjGEOM_MESH, meshname=m.name, rgba=list(m.rgba))
+        g = spec.worldbody.add_geom(
+            name=m.name, type=mj.mjtGeom.mjGEOM_MESH, meshname=m.name, rgba=list(m.rgba)
+        )
         g.contype = g.conaffinity = 0
     return spec
 
@@ -133,13 +170,17 @@ class SceneRenderer(mjcf.OffscreenRenderer):
         Camera placement and image size.
     """
 
-    def __init__(self, parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, ...] = ()) -> None:
+    def __init__(
+        self, parts: list[Part], camera: CameraConfig, meshes: tuple[MeshPart, ...] = ()
+    ) -> None:
         super().__init__(build_spec(parts, camera, meshes).compile(), camera.width, camera.height)
         mj = self._mj
         self.camera = camera
         self.data = mj.MjData(self.model)
         self._mocap = {
-            p.name: int(self.model.body_mocapid[mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, p.name)])
+            p.name: int(
+                self.model.body_mocapid[mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, p.name)]
+            )
             for p in parts
         }
 
@@ -155,22 +196,27 @@ class SceneRenderer(mjcf.OffscreenRenderer):
         mid = int(m.geom_dataid[g])
         adr, num = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
         if vertices_world.shape != (num, 3):
-            raise ParameterError(f"mesh {name}: {vertices_world.shape} vertices, the model has ({num}, 3)")
+            raise ParameterError(
+                f"mesh {name}: {vertices_world.shape} vertices, the model has ({num}, 3)"
+            )
         local = (vertices_world - m.geom_pos[g]) @ quat.to_matrix(m.geom_quat[g])
-        m.mesh_vert[adr:adr + num] = local
+        m.mesh_vert[adr : adr + num] = local
         fadr, fnum = int(m.mesh_faceadr[mid]), int(m.mesh_facenum[mid])
-        faces = m.mesh_face[fadr:fadr + fnum]
+        faces = m.mesh_face[fadr : fadr + fnum]
         tri = local[faces]
         fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         vn = np.zeros((num, 3))
         for c in range(3):
-            vn[:, c] = (np.bincount(faces[:, 0], fn[:, c], num) + np.bincount(faces[:, 1], fn[:, c], num)
-                        + np.bincount(faces[:, 2], fn[:, c], num))
+            vn[:, c] = (
+                np.bincount(faces[:, 0], fn[:, c], num)
+                + np.bincount(faces[:, 1], fn[:, c], num)
+                + np.bincount(faces[:, 2], fn[:, c], num)
+            )
         vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
         nadr, nnum = int(m.mesh_normaladr[mid]), int(m.mesh_normalnum[mid])
         if nnum == num:
-            m.mesh_normal[nadr:nadr + nnum] = vn
-            m.mesh_facenormal[fadr:fadr + fnum] = faces
+            m.mesh_normal[nadr : nadr + nnum] = vn
+            m.mesh_facenormal[fadr : fadr + fnum] = faces
         self.upload_mesh(mid)
 
     def pose(self, parts_world: list[Part]) -> None:

@@ -60,8 +60,16 @@ CMD_STOP_SCRIPT = 255
 REALTIME_CMDS = frozenset({24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71})
 #: commands implemented here; any other one stops the program with a text message
 IMPLEMENTED_CMDS = frozenset(
-    {CMD_ZERO_FT, CMD_SPEEDL, CMD_SPEED_STOP, CMD_SET_PAYLOAD, CMD_SET_TCP, CMD_PROTECTIVE_STOP,
-     CMD_SET_WATCHDOG, CMD_STOP_SCRIPT}
+    {
+        CMD_ZERO_FT,
+        CMD_SPEEDL,
+        CMD_SPEED_STOP,
+        CMD_SET_PAYLOAD,
+        CMD_SET_TCP,
+        CMD_PROTECTIVE_STOP,
+        CMD_SET_WATCHDOG,
+        CMD_STOP_SCRIPT,
+    }
 )
 
 #: faults on command (see :meth:`EmulatedController.inject`)
@@ -210,7 +218,9 @@ class EmulatedController:
                 self._message("program not started: the robot is in a protective stop")
                 return
             self.pending_program = (
-                self.stats.ticks + self.program_start_delay_ticks, int_offset, float_offset
+                self.stats.ticks + self.program_start_delay_ticks,
+                int_offset,
+                float_offset,
             )
 
     def _start_program(self, int_offset: int, float_offset: int) -> None:
@@ -292,9 +302,13 @@ class EmulatedController:
                 self.faults.drift_since_s = self.timestamp
             elif kind == "late":
                 seconds = 0.1 if value is None else float(value)
-                self.faults.late_until_tick = self.stats.ticks + max(1, round(seconds / self.period))
+                self.faults.late_until_tick = self.stats.ticks + max(
+                    1, round(seconds / self.period)
+                )
             else:
-                raise ParameterError(f"emulator fault: unknown {kind!r}, expected one of {', '.join(FAULTS)}")
+                raise ParameterError(
+                    f"emulator fault: unknown {kind!r}, expected one of {', '.join(FAULTS)}"
+                )
             log.warning("fault injected: %s", kind)
 
     def sends_data(self) -> bool:
@@ -366,7 +380,9 @@ class EmulatedController:
             self.backend.send(np.zeros(6), self._in_double(0))
         elif cmd == CMD_ZERO_FT:
             self.backend.zero_ft_sensor()
-            self.faults.drift_since_s = self.timestamp if self.faults.drift_rate_n_per_s else math.nan
+            self.faults.drift_since_s = (
+                self.timestamp if self.faults.drift_rate_n_per_s else math.nan
+            )
         elif cmd == CMD_SET_PAYLOAD:
             self.payload_mass = self._in_double(0)
             cog = tuple(self._in_double(i) for i in (1, 2, 3))
@@ -418,9 +434,15 @@ class EmulatedController:
         running = self.runtime_state == RUNTIME_PLAYING
         robot_bits = ROBOT_STATUS_POWER_ON | (ROBOT_STATUS_PROGRAM_RUNNING if running else 0)
         safety_bits = (
-            SAFETY_STATUS_PROTECTIVE if self.safety_mode == SAFETY_PROTECTIVE_STOP else SAFETY_STATUS_NORMAL
+            SAFETY_STATUS_PROTECTIVE
+            if self.safety_mode == SAFETY_PROTECTIVE_STOP
+            else SAFETY_STATUS_NORMAL
         )
-        target = self.program.speed_target.tolist() if self.program and self.program.speeding else [0.0] * 6
+        target = (
+            self.program.speed_target.tolist()
+            if self.program and self.program.speeding
+            else [0.0] * 6
+        )
         snap: dict[str, object] = {
             "timestamp": self.timestamp,
             "actual_q": qj,

@@ -68,7 +68,9 @@ class ExerciseView:
 
     def __init__(self, path: Any, T_base_body: ArrayLike, T_world_base: ArrayLike) -> None:
         s_start, s_end = float(path.s_start), float(path.s_end)
-        phases = np.exp(np.linspace(math.log(s_start), math.log(s_end), SAMPLES))  # uniform in progress
+        phases = np.exp(
+            np.linspace(math.log(s_start), math.log(s_end), SAMPLES)
+        )  # uniform in progress
         samples = path.sample_many(phases)
         T_bb = np.asarray(T_base_body, dtype=float)
         self.positions_base = frames.apply(T_bb, samples.positions)
@@ -111,7 +113,9 @@ class ExerciseView:
         moving = controller.program is not None and controller.program.speeding
         if moving:
             p, _ = world.tcp_pose_base()
-            self.index = self.locate(p, np.asarray(controller.program.speed_target[:3], dtype=float))
+            self.index = self.locate(
+                p, np.asarray(controller.program.speed_target[:3], dtype=float)
+            )
             if self.motion_start is None:
                 self.motion_start = float(world.time)
         else:

@@ -58,6 +58,8 @@ def free_loopback_host() -> str:
             for s in socks:
                 s.close()
     raise RuntimeError("no free 127.0.0.x address for the emulator")
+
+
 #: how often blocked threads look at the stop event [s]
 POLL_S = 0.1
 #: a client that does not take a data package within this long is dropped [s]
@@ -195,7 +197,9 @@ class Ur5eEmulator:
                 "(another emulator on this address? pick another 127.x address)"
             ) from None
         for listener, handler in zip(self._listeners, handlers, strict=True):
-            self._spawn(self._accept_loop, listener, handler, name=f"accept-{listener.getsockname()[1]}")
+            self._spawn(
+                self._accept_loop, listener, handler, name=f"accept-{listener.getsockname()[1]}"
+            )
         self._spawn(self._period_loop, name="period")
         log.info("UR5e emulator on %s (RTDE %d, dashboard %d, script %d)", self.host, *self.ports)
         return self
@@ -272,7 +276,9 @@ class Ur5eEmulator:
             except OSError:
                 pass
 
-    def _accept_loop(self, listener: socket.socket, handler: Callable[[socket.socket], None]) -> None:
+    def _accept_loop(
+        self, listener: socket.socket, handler: Callable[[socket.socket], None]
+    ) -> None:
         while not self._stop.is_set():
             try:
                 sock, _ = listener.accept()
@@ -391,7 +397,9 @@ class Ur5eEmulator:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
         except (AttributeError, OSError) as exc:
-            self.realtime_error = f"SCHED_FIFO {self.realtime_priority} refused ({exc}); normal scheduling"
+            self.realtime_error = (
+                f"SCHED_FIFO {self.realtime_priority} refused ({exc}); normal scheduling"
+            )
             log.warning("emulator period thread: %s", self.realtime_error)
 
     def _period_loop(self) -> None:
@@ -458,7 +466,9 @@ class Ur5eEmulator:
                 continue
             recipe = c.output
             assert recipe is not None
-            values = {n: snap.get(n, zero_of(t)) for n, t in zip(recipe.names, recipe.types, strict=True)}
+            values = {
+                n: snap.get(n, zero_of(t)) for n, t in zip(recipe.names, recipe.types, strict=True)
+            }
             data = wire.pack_data(recipe, values)  # type: ignore[arg-type]
             for m in new_messages:
                 data = wire.text_message(m) + data
@@ -485,7 +495,9 @@ class Ur5eEmulator:
         if idle > self.idle_timeout_s:
             log.info("no client for %.0f s: stopping", idle)
             self._stop.set()
-            self.stop_reason = self.stop_reason or f"idle for {self.idle_timeout_s:g} s without a client"
+            self.stop_reason = (
+                self.stop_reason or f"idle for {self.idle_timeout_s:g} s without a client"
+            )
             self._close_listeners()
 
     # -- dashboard ---------------------------------------------------------------------------
@@ -576,7 +588,12 @@ class Ur5eEmulator:
                 program, buf = _complete_program(buf)
                 if program is not None:
                     io, fo = wire.script_register_offsets(program)
-                    log.info("program of %d bytes received (register offsets %d/%d)", len(program), io, fo)
+                    log.info(
+                        "program of %d bytes received (register offsets %d/%d)",
+                        len(program),
+                        io,
+                        fo,
+                    )
                     self.last_program = program
                     self.controller.load_program(io, fo)
         finally:

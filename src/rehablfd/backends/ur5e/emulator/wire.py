@@ -190,9 +190,7 @@ def output_recipe(recipe_id: int, names: Sequence[str]) -> Recipe:
 
 def input_recipe(recipe_id: int, names: Sequence[str], in_use: Iterable[str] = ()) -> Recipe:
     taken = set(in_use)
-    types = tuple(
-        "IN_USE" if n in taken else INPUT_TYPES.get(n, "NOT_FOUND") for n in names
-    )
+    types = tuple("IN_USE" if n in taken else INPUT_TYPES.get(n, "NOT_FOUND") for n in names)
     return Recipe(recipe_id, tuple(names), types)
 
 

@@ -47,7 +47,9 @@ def _stream(rs: Any, kind: Any, fmt: Any, bpp: int, uid: int, intr: Intrinsics, 
     return vs
 
 
-def _frame(rs: Any, pixels: np.ndarray, bpp: int, width: int, t_ms: float, number: int, profile: Any) -> Any:
+def _frame(
+    rs: Any, pixels: np.ndarray, bpp: int, width: int, t_ms: float, number: int, profile: Any
+) -> Any:
     f = rs.software_video_frame()
     f.pixels = np.ascontiguousarray(pixels)
     f.stride, f.bpp = width * bpp, bpp
@@ -82,8 +84,12 @@ def write_db3(
     dev = rs.software_device()
     depth_sensor, color_sensor = dev.add_sensor("Depth"), dev.add_sensor("Color")
     d_intr = depth_intrinsics or intrinsics
-    dp = depth_sensor.add_video_stream(_stream(rs, rs.stream.depth, rs.format.z16, 2, 0, d_intr, fps))
-    cp = color_sensor.add_video_stream(_stream(rs, rs.stream.color, rs.format.rgb8, 3, 1, intrinsics, fps))
+    dp = depth_sensor.add_video_stream(
+        _stream(rs, rs.stream.depth, rs.format.z16, 2, 0, d_intr, fps)
+    )
+    cp = color_sensor.add_video_stream(
+        _stream(rs, rs.stream.color, rs.format.rgb8, 3, 1, intrinsics, fps)
+    )
     depth_sensor.add_read_only_option(rs.option.depth_units, DEPTH_UNITS_M)
     t_cd = np.eye(4) if T_color_depth is None else np.asarray(T_color_depth, dtype=float)
     ext = rs.extrinsics()
@@ -101,13 +107,17 @@ def write_db3(
     try:
         for frame in frames:
             if frame.color.shape != shape + (3,) or frame.depth.shape != d_shape:
-                raise ParameterError(f"frame {frame.index}: colour must be {shape}, depth {d_shape}; "
-                                     f"got {frame.color.shape}, {frame.depth.shape}")
+                raise ParameterError(
+                    f"frame {frame.index}: colour must be {shape}, depth {d_shape}; "
+                    f"got {frame.color.shape}, {frame.depth.shape}"
+                )
             t_ms = 1000.0 * frame.index / fps
             z16 = depth_to_uint16(frame.depth, DEPTH_UNITS_M)
             depth_sensor.on_video_frame(_frame(rs, z16, 2, d_intr.width, t_ms, frame.index, dp))
             time.sleep(_PUSH_GAP_S)
-            color_sensor.on_video_frame(_frame(rs, frame.color, 3, intrinsics.width, t_ms, frame.index, cp))
+            color_sensor.on_video_frame(
+                _frame(rs, frame.color, 3, intrinsics.width, t_ms, frame.index, cp)
+            )
             time.sleep(_PUSH_GAP_S)
             n += 1
         for k in range(1, TAIL_DEPTH_FRAMES + 1):  # sacrificial depth frames after the last pair

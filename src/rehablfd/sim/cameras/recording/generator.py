@@ -49,8 +49,14 @@ from rehablfd.sim.cameras.recording.ground_truth import (
 from rehablfd.sim.cameras.scene import CameraConfig, MeshPart, SceneRenderer
 
 Array = NDArray[np.float64]
-SCENARIOS: tuple[str, ...] = ("single", "two_people", "two_people_far_central", "no_person", "occluded_arm",
-                              "no_arm_depth")
+SCENARIOS: tuple[str, ...] = (
+    "single",
+    "two_people",
+    "two_people_far_central",
+    "no_person",
+    "occluded_arm",
+    "no_arm_depth",
+)
 _TWO_PEOPLE = ("two_people", "two_people_far_central")
 _HIDDEN = np.array([0.0, 0.0, -20.0])  # parked under the floor
 #: the demonstrator's body: MuJoCo capsules (humanoid.py) or the anny mesh (human.py)
@@ -85,17 +91,23 @@ class DemoConfig:
         if self.phenotype is not None and self.body != "human":
             raise ParameterError("a phenotype needs body='human'")
         if self.exercise not in EXERCISES:
-            raise ParameterError(f"unknown exercise {self.exercise!r}; expected one of {', '.join(EXERCISES)}")
+            raise ParameterError(
+                f"unknown exercise {self.exercise!r}; expected one of {', '.join(EXERCISES)}"
+            )
         if self.arm not in ("right", "left"):
             raise ParameterError(f"arm must be 'right' or 'left', got {self.arm!r}")
         if self.scenario not in SCENARIOS:
-            raise ParameterError(f"unknown scenario {self.scenario!r}; expected one of {', '.join(SCENARIOS)}")
+            raise ParameterError(
+                f"unknown scenario {self.scenario!r}; expected one of {', '.join(SCENARIOS)}"
+            )
         if not 0.0 <= self.sway_m <= 0.3:
             raise ParameterError(f"sway_m must be in [0, 0.3] m, got {self.sway_m}")
         if not -60.0 <= self.trunk_yaw_deg <= 60.0:
             raise ParameterError(f"trunk_yaw_deg must be in [-60, 60], got {self.trunk_yaw_deg}")
         if not (0 < self.fps <= 120 and 0 < self.duration_s <= 600):
-            raise ParameterError(f"fps in (0, 120] and duration_s in (0, 600] required, got {self.fps}, {self.duration_s}")
+            raise ParameterError(
+                f"fps in (0, 120] and duration_s in (0, 600] required, got {self.fps}, {self.duration_s}"
+            )
 
     @property
     def n_frames(self) -> int:
@@ -107,7 +119,9 @@ def _to_world(parts: list[Part], t_world_person: Array) -> list[Part]:
     return [replace(q, pos=r @ q.pos + p, rot=r @ q.rot) for q in parts]
 
 
-def _person_pose(shape: BodyShape, exercising: str, angles: ArmAngles) -> tuple[ArmPoints, ArmPoints]:
+def _person_pose(
+    shape: BodyShape, exercising: str, angles: ArmAngles
+) -> tuple[ArmPoints, ArmPoints]:
     right = arm_points(shape, angles if exercising == "right" else REST_ARM, "right")
     left = arm_points(shape, angles if exercising == "left" else REST_ARM, "left")
     return right, left
@@ -125,7 +139,9 @@ class Demonstration:
         if config.body == "human":
             from rehablfd.sim.bodies.human import REGIONS, human_body
 
-            self.human = human_body(config.phenotype if config.phenotype is not None else Phenotype())
+            self.human = human_body(
+                config.phenotype if config.phenotype is not None else Phenotype()
+            )
             self.shape = self.human.shape
             self._regions = REGIONS
             self._surface: dict[str, list[Array]] = {k: [] for k in self.human.coco_labels}
@@ -133,7 +149,9 @@ class Demonstration:
             self.shape = BodyShape.proportional(config.limb_length)
         self.camera = config.camera.for_person(self.shape.shoulder_height)
         self.times = np.arange(self.n_frames) / config.fps
-        self.angles = exercise_angles(config.exercise, self.times, config.duration_s, config.repetitions)
+        self.angles = exercise_angles(
+            config.exercise, self.times, config.duration_s, config.repetitions
+        )
         self.T_world_camera = self.camera.T_world_camera()
         self.T_world_person = frames.transform(rot_z(np.radians(config.trunk_yaw_deg)), np.zeros(3))
         if config.camera.target_height_m is None:
@@ -148,10 +166,13 @@ class Demonstration:
         # the whole person sways (translation only) on a slow ellipse: sideways and forward-back
         w = 2.0 * np.pi * 0.7 / config.duration_s
         self.sway = config.sway_m * np.column_stack(
-            (np.sin(w * self.times), 0.5 * np.sin(2.0 * w * self.times), np.zeros(self.n_frames)))
-        self.T_world_other = (frames.transform(rot_z(np.radians(0.0)), np.array([-0.25, -0.35, 0.0]))
-                              if config.scenario == "two_people_far_central" else
-                              frames.transform(rot_z(np.radians(12.0)), np.array([-0.85, -0.9, 0.0])))
+            (np.sin(w * self.times), 0.5 * np.sin(2.0 * w * self.times), np.zeros(self.n_frames))
+        )
+        self.T_world_other = (
+            frames.transform(rot_z(np.radians(0.0)), np.array([-0.25, -0.35, 0.0]))
+            if config.scenario == "two_people_far_central"
+            else frames.transform(rot_z(np.radians(12.0)), np.array([-0.85, -0.9, 0.0]))
+        )
         self._keypoints: dict[str, list[Array]] = {k: [] for k in KEYPOINTS}
         self._visible: dict[str, list[bool]] = {k: [] for k in KEYPOINTS}
         self._done = False
@@ -162,7 +183,9 @@ class Demonstration:
         therapist would set it up: the aim point at the middle of the motion's height span. Clips
         that fit keep the default placement."""
         trunk = trunk_points(self.shape)
-        person = [trunk[n] for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "head")]
+        person = [
+            trunk[n] for n in ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "head")
+        ]
         for k in range(self.n_frames):
             right, left = _person_pose(self.shape, self.config.arm, self.angles[k])
             arm = right if self.config.arm == "right" else left
@@ -174,11 +197,17 @@ class Demonstration:
             p = frames.apply(frames.invert(cam.T_world_camera()), pts)
             u, v = intr.fx * p[:, 0] / p[:, 2] + intr.cx, intr.fy * p[:, 1] / p[:, 2] + intr.cy
             mu, mv = 0.04 * cam.width, 0.04 * cam.height
-            return bool(np.all((u >= mu) & (u <= cam.width - 1 - mu) & (v >= mv) & (v <= cam.height - 1 - mv)))
+            return bool(
+                np.all(
+                    (u >= mu) & (u <= cam.width - 1 - mu) & (v >= mv) & (v <= cam.height - 1 - mv)
+                )
+            )
 
         if fits(camera):
             return camera
-        aimed = replace(camera, target_height_m=0.5 * (float(pts[:, 2].min()) + float(pts[:, 2].max())))
+        aimed = replace(
+            camera, target_height_m=0.5 * (float(pts[:, 2].min()) + float(pts[:, 2].max()))
+        )
         while not fits(aimed) and aimed.distance_m < 3.0:
             aimed = replace(aimed, distance_m=round(aimed.distance_m + 0.1, 2))
         return aimed
@@ -186,8 +215,11 @@ class Demonstration:
     def _parts(self, k: int) -> tuple[list[Part], dict[str, Array]]:
         cfg = self.config
         right, left = _person_pose(self.shape, cfg.arm, self.angles[k])
-        local = ([] if self.human is not None else
-                 humanoid.person_parts(self.shape, right, left, self.palettes[0], "p0_"))
+        local = (
+            []
+            if self.human is not None
+            else humanoid.person_parts(self.shape, right, left, self.palettes[0], "p0_")
+        )
         t_wp = self.T_world_person.copy()
         t_wp[:3, 3] += self.sway[k]
         parts = _to_world(local, t_wp)
@@ -207,8 +239,10 @@ class Demonstration:
         assert self.human is not None
         cfg = self.config
         rest = REST_ARM
-        verts, surf = self.human.pose(self.angles[k] if cfg.arm == "right" else rest,
-                                      self.angles[k] if cfg.arm == "left" else rest)
+        verts, surf = self.human.pose(
+            self.angles[k] if cfg.arm == "right" else rest,
+            self.angles[k] if cfg.arm == "left" else rest,
+        )
         t_wp = self.T_world_person.copy()
         t_wp[:3, 3] += self.sway[k]
         world = frames.apply(t_wp, verts)
@@ -217,8 +251,13 @@ class Demonstration:
         t_cp = frames.invert(self.T_world_camera) @ t_wp
         surf_c = {n: frames.apply(t_cp, p) for n, p in surf.items()}
         pal = self.human.phenotype.palette
-        colours = {"skin": pal.skin, "shirt": pal.shirt, "trousers": pal.trousers, "shoes": pal.shoes,
-                   "hair": pal.hair}
+        colours = {
+            "skin": pal.skin,
+            "shirt": pal.shirt,
+            "trousers": pal.trousers,
+            "shoes": pal.shoes,
+            "hair": pal.hair,
+        }
         out = []
         for name, (used, faces) in zip(self._regions, self.human.region_faces, strict=True):
             out.append(MeshPart(f"p0_{name}", world[used], faces, colours[name]))
@@ -237,8 +276,14 @@ class Demonstration:
         cam_w = t_wc[:3, 3]
         centre = elbow_w + 0.3 * (cam_w - elbow_w)
         active = cfg.scenario == "occluded_arm" and 0.3 * self.n_frames <= k < 0.7 * self.n_frames
-        panel = Part("occluder", "box", (0.12, 0.015, 0.15), (0.35, 0.45, 0.38, 1.0),
-                     centre if active else _HIDDEN, t_wc[:3, :3] @ np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0]]))
+        panel = Part(
+            "occluder",
+            "box",
+            (0.12, 0.015, 0.15),
+            (0.35, 0.45, 0.38, 1.0),
+            centre if active else _HIDDEN,
+            t_wc[:3, :3] @ np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0]]),
+        )
         return other + [panel]
 
     def __iter__(self) -> Iterator[RGBDFrame]:
@@ -272,8 +317,12 @@ class Demonstration:
             self._keypoints[name].append(p)
             u, v = intr.project(p)
             ui, vi = round(u), round(v)
-            seen = (0 <= ui < intr.width and 0 <= vi < intr.height and self.config.scenario != "no_person"
-                    and float(depth[vi, ui]) > p[2] - VISIBLE_SURFACE_DEPTH_M)
+            seen = (
+                0 <= ui < intr.width
+                and 0 <= vi < intr.height
+                and self.config.scenario != "no_person"
+                and float(depth[vi, ui]) > p[2] - VISIBLE_SURFACE_DEPTH_M
+            )
             self._visible[name].append(bool(seen))
 
     def _arm_band(self, kp: dict[str, Array]) -> NDArray[np.bool_]:
@@ -285,34 +334,58 @@ class Demonstration:
         mask = np.zeros((intr.height, intr.width), np.uint8)
         chain = [f"{self.config.arm}_{n}" for n in ("elbow", "wrist", "index_mcp")]
         pix = np.array([intr.project(kp[n]) for n in chain], dtype=np.int32)
-        cv2.polylines(mask, [pix.reshape(-1, 1, 2)], False, (1,), thickness=max(4, intr.width // 16))
+        cv2.polylines(
+            mask, [pix.reshape(-1, 1, 2)], False, (1,), thickness=max(4, intr.width // 16)
+        )
         return mask.astype(bool)
 
     def ground_truth(self) -> GroundTruth:
         """The ground truth of the rendered frames (call after iterating)."""
         if not self._done:
-            raise ParameterError("iterate over the Demonstration before asking for its ground truth")
+            raise ParameterError(
+                "iterate over the Demonstration before asking for its ground truth"
+            )
         cfg = self.config
         kp = {k: np.array(v) for k, v in self._keypoints.items()}
         gt = build_ground_truth(
-            kp, cfg.arm, self.intrinsics, {k: np.array(v, dtype=bool) for k, v in self._visible.items()},
-            exercise=cfg.exercise, scenario=cfg.scenario, fps=cfg.fps, timestamps=self.times.copy(),
-            limb_length_m=self.shape.limb_length, upper_arm_length_m=self.shape.upper_arm_length,
-            forearm_length_m=self.shape.forearm_length, trunk_yaw_deg=cfg.trunk_yaw_deg,
+            kp,
+            cfg.arm,
+            self.intrinsics,
+            {k: np.array(v, dtype=bool) for k, v in self._visible.items()},
+            exercise=cfg.exercise,
+            scenario=cfg.scenario,
+            fps=cfg.fps,
+            timestamps=self.times.copy(),
+            limb_length_m=self.shape.limb_length,
+            upper_arm_length_m=self.shape.upper_arm_length,
+            forearm_length_m=self.shape.forearm_length,
+            trunk_yaw_deg=cfg.trunk_yaw_deg,
             T_world_camera=self.T_world_camera,
-            extra={"seed": cfg.seed, "repetitions": cfg.repetitions, "duration_s": cfg.duration_s,
-                   "sway_m": cfg.sway_m,
-                   "depth_noise": cfg.noise.__dict__ | {"dropout_radius_px": list(cfg.noise.dropout_radius_px)},
-                   "camera": self.camera.__dict__, "person_present": cfg.scenario != "no_person",
-                   "body": cfg.body},
+            extra={
+                "seed": cfg.seed,
+                "repetitions": cfg.repetitions,
+                "duration_s": cfg.duration_s,
+                "sway_m": cfg.sway_m,
+                "depth_noise": cfg.noise.__dict__
+                | {"dropout_radius_px": list(cfg.noise.dropout_radius_px)},
+                "camera": self.camera.__dict__,
+                "person_present": cfg.scenario != "no_person",
+                "body": cfg.body,
+            },
         )
         if self.human is not None:
             ph = self.human.phenotype
-            gt.extra["phenotype"] = {"height_m": ph.height_m, "sex": ph.sex, "weight": ph.weight,
-                                     "muscle": ph.muscle, "age": ph.age}
+            gt.extra["phenotype"] = {
+                "height_m": ph.height_m,
+                "sex": ph.sex,
+                "weight": ph.weight,
+                "muscle": ph.muscle,
+                "age": ph.age,
+            }
             # anny's COCO keypoint regressor on the posed mesh: surface points, camera frame [m]
-            gt.extra["surface_keypoints_camera"] = {n: np.array(v).round(6).tolist()
-                                                    for n, v in self._surface.items()}
+            gt.extra["surface_keypoints_camera"] = {
+                n: np.array(v).round(6).tolist() for n, v in self._surface.items()
+            }
         return gt
 
 
@@ -378,16 +451,29 @@ def render_demonstration(
     from rehablfd.sim.cameras.recording.ground_truth import ground_truth_path
 
     cam = camera if camera is not None else CameraConfig(width=width, height=height)
-    cfg = DemoConfig(exercise=exercise, limb_length=limb_length, trunk_yaw_deg=trunk_yaw_deg, arm=arm,
-                     duration_s=duration_s, fps=fps, repetitions=repetitions, scenario=scenario, seed=seed,
-                     sway_m=sway_m,
-                     camera=cam, noise=noise if noise is not None else DepthNoise(), body=body,
-                     phenotype=phenotype)
+    cfg = DemoConfig(
+        exercise=exercise,
+        limb_length=limb_length,
+        trunk_yaw_deg=trunk_yaw_deg,
+        arm=arm,
+        duration_s=duration_s,
+        fps=fps,
+        repetitions=repetitions,
+        scenario=scenario,
+        seed=seed,
+        sway_m=sway_m,
+        camera=cam,
+        noise=noise if noise is not None else DepthNoise(),
+        body=body,
+        phenotype=phenotype,
+    )
     demo = Demonstration(cfg)
     path = Path(out)
     meta = {"source": "rehablfd.sim.cameras.recording", "exercise": exercise, "scenario": scenario}
     if fmt == "folder":
-        write_rgbd_folder(path, demo, demo.intrinsics, cfg.fps, color_format=color_format, extra_meta=meta)
+        write_rgbd_folder(
+            path, demo, demo.intrinsics, cfg.fps, color_format=color_format, extra_meta=meta
+        )
     elif fmt == "db3":
         from rehablfd.sim.cameras.recording.db3_writer import write_db3
 

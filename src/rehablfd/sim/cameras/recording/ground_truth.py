@@ -44,7 +44,13 @@ GT_FORMAT = "synthetic-gt/1"
 MIN_FLEXION_FOR_ROTATION_DEG = 30.0
 #: abduction is NaN when the upper arm's projection on the frontal plane is shorter than this
 MIN_PROJECTION = 0.3
-ANGLE_NAMES = ("elbow_flexion", "shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "forearm_pronation")
+ANGLE_NAMES = (
+    "elbow_flexion",
+    "shoulder_abduction",
+    "shoulder_flexion",
+    "shoulder_rotation",
+    "forearm_pronation",
+)
 
 
 def _unit(v: Array) -> Array:
@@ -73,7 +79,9 @@ def joint_angles_deg(
 ) -> dict[str, Array]:
     """Anatomical angles [deg] of body-frame point series (each (n, 3)); see the module docstring."""
     mirror = np.array([1.0, 1.0, 1.0]) if side == "right" else np.array([-1.0, 1.0, 1.0])
-    s, e, w, i, p = (np.atleast_2d(a) * mirror for a in (shoulder, elbow, wrist, index_mcp, pinky_mcp))
+    s, e, w, i, p = (
+        np.atleast_2d(a) * mirror for a in (shoulder, elbow, wrist, index_mcp, pinky_mcp)
+    )
     u, f = _unit(e - s), _unit(w - e)
     n = _perp(i - p, f)
     flex = np.degrees(np.arccos(np.clip(np.sum(u * f, axis=1), -1.0, 1.0)))
@@ -166,12 +174,25 @@ class GroundTruth:
         i = self.intrinsics
         return {
             "format": GT_FORMAT,
-            "exercise": self.exercise, "arm": self.arm, "scenario": self.scenario, "fps": self.fps,
+            "exercise": self.exercise,
+            "arm": self.arm,
+            "scenario": self.scenario,
+            "fps": self.fps,
             "timestamps": arr(self.timestamps),
-            "intrinsics": {"width": i.width, "height": i.height, "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy},
-            "limb_length_m": self.limb_length_m, "upper_arm_length_m": self.upper_arm_length_m,
-            "forearm_length_m": self.forearm_length_m, "trunk_yaw_deg": self.trunk_yaw_deg,
-            "T_world_camera": arr(self.T_world_camera), "T_camera_body": arr(self.T_camera_body),
+            "intrinsics": {
+                "width": i.width,
+                "height": i.height,
+                "fx": i.fx,
+                "fy": i.fy,
+                "cx": i.cx,
+                "cy": i.cy,
+            },
+            "limb_length_m": self.limb_length_m,
+            "upper_arm_length_m": self.upper_arm_length_m,
+            "forearm_length_m": self.forearm_length_m,
+            "trunk_yaw_deg": self.trunk_yaw_deg,
+            "T_world_camera": arr(self.T_world_camera),
+            "T_camera_body": arr(self.T_camera_body),
             "keypoints_camera": {k: arr(v) for k, v in self.keypoints_camera.items()},
             "keypoints_pixel": {k: arr(v) for k, v in self.keypoints_pixel.items()},
             "keypoints_visible": {k: v.tolist() for k, v in self.keypoints_visible.items()},
@@ -201,16 +222,25 @@ def load_ground_truth(path: str | Path) -> GroundTruth:
     if d.get("format") != GT_FORMAT:
         raise InputFileError(f"{p}: format {d.get('format')!r} is not {GT_FORMAT!r}")
     return GroundTruth(
-        exercise=d["exercise"], arm=d["arm"], scenario=d["scenario"], fps=float(d["fps"]),
-        timestamps=_f(d["timestamps"]), intrinsics=Intrinsics(**d["intrinsics"]),
-        limb_length_m=d["limb_length_m"], upper_arm_length_m=d["upper_arm_length_m"],
-        forearm_length_m=d["forearm_length_m"], trunk_yaw_deg=d["trunk_yaw_deg"],
-        T_world_camera=_f(d["T_world_camera"]), T_camera_body=_f(d["T_camera_body"]),
+        exercise=d["exercise"],
+        arm=d["arm"],
+        scenario=d["scenario"],
+        fps=float(d["fps"]),
+        timestamps=_f(d["timestamps"]),
+        intrinsics=Intrinsics(**d["intrinsics"]),
+        limb_length_m=d["limb_length_m"],
+        upper_arm_length_m=d["upper_arm_length_m"],
+        forearm_length_m=d["forearm_length_m"],
+        trunk_yaw_deg=d["trunk_yaw_deg"],
+        T_world_camera=_f(d["T_world_camera"]),
+        T_camera_body=_f(d["T_camera_body"]),
         keypoints_camera={k: _f(v) for k, v in d["keypoints_camera"].items()},
         keypoints_pixel={k: _f(v) for k, v in d["keypoints_pixel"].items()},
         keypoints_visible={k: np.asarray(v, dtype=bool) for k, v in d["keypoints_visible"].items()},
-        wrist_position_body=_f(d["wrist_position_body"]), wrist_quat_body=_f(d["wrist_quat_body"]),
-        angles_deg={k: _f(v) for k, v in d["angles_deg"].items()}, extra=d.get("extra", {}),
+        wrist_position_body=_f(d["wrist_position_body"]),
+        wrist_quat_body=_f(d["wrist_quat_body"]),
+        angles_deg={k: _f(v) for k, v in d["angles_deg"].items()},
+        extra=d.get("extra", {}),
     )
 
 
@@ -222,8 +252,11 @@ def ground_truth_path(recording: Path) -> Path:
 
 
 def build_ground_truth(
-    keypoints_camera: dict[str, Array], side: str, intrinsics: Intrinsics,
-    visible: dict[str, NDArray[np.bool_]] | None = None, **meta: Any,
+    keypoints_camera: dict[str, Array],
+    side: str,
+    intrinsics: Intrinsics,
+    visible: dict[str, NDArray[np.bool_]] | None = None,
+    **meta: Any,
 ) -> GroundTruth:
     """Derive body frame, wrist pose, angles and pixels from camera-frame joint centres (n, 3) [m].
 
@@ -237,16 +270,36 @@ def build_ground_truth(
     pts_b = {k: (kp[f"{side}_{k}"] - kp[f"{side}_shoulder"]) @ r_bc.T for k in names}
     rots = wrist_rotation(pts_b["elbow"], pts_b["wrist"], pts_b["index_mcp"], pts_b["pinky_mcp"])
     q = quat.make_continuous(np.stack([quat.from_matrix(r) for r in rots]))
-    angles = joint_angles_deg(pts_b["shoulder"], pts_b["elbow"], pts_b["wrist"], pts_b["index_mcp"],
-                              pts_b["pinky_mcp"], side)
-    pixels = {k: np.column_stack((intrinsics.fx * v[:, 0] / v[:, 2] + intrinsics.cx,
-                                  intrinsics.fy * v[:, 1] / v[:, 2] + intrinsics.cy)) for k, v in kp.items()}
+    angles = joint_angles_deg(
+        pts_b["shoulder"],
+        pts_b["elbow"],
+        pts_b["wrist"],
+        pts_b["index_mcp"],
+        pts_b["pinky_mcp"],
+        side,
+    )
+    pixels = {
+        k: np.column_stack(
+            (
+                intrinsics.fx * v[:, 0] / v[:, 2] + intrinsics.cx,
+                intrinsics.fy * v[:, 1] / v[:, 2] + intrinsics.cy,
+            )
+        )
+        for k, v in kp.items()
+    }
     if visible is None:
         visible = {k: np.ones(len(v), dtype=bool) for k, v in kp.items()}
     return GroundTruth(
-        intrinsics=intrinsics, T_camera_body=t_cb, keypoints_camera=kp, keypoints_pixel=pixels,
-        keypoints_visible=visible, wrist_position_body=pts_b["wrist"], wrist_quat_body=q,
-        angles_deg=angles, arm=side, **meta,
+        intrinsics=intrinsics,
+        T_camera_body=t_cb,
+        keypoints_camera=kp,
+        keypoints_pixel=pixels,
+        keypoints_visible=visible,
+        wrist_position_body=pts_b["wrist"],
+        wrist_quat_body=q,
+        angles_deg=angles,
+        arm=side,
+        **meta,
     )
 
 

@@ -21,7 +21,13 @@ from rehablfd.registration.charuco import BoardSpec
 from rehablfd.registration.markers import NO_DISTORTION, camera_matrix, pose_from_rvec
 from rehablfd.sim.mjcf import look_at
 
-__all__ = ["SIM_INTRINSICS", "SIM_T_FLANGE_WRIST_CAM", "CalibrationViews", "look_at", "simulate_calibration_views"]
+__all__ = [
+    "SIM_INTRINSICS",
+    "SIM_T_FLANGE_WRIST_CAM",
+    "CalibrationViews",
+    "look_at",
+    "simulate_calibration_views",
+]
 
 Array = NDArray[np.float64]
 
@@ -37,7 +43,9 @@ def _rot(rotvec: Array) -> Array:
 
 #: the simulated wrist camera's mount: 7 cm off the tool axis (flange -y), 3 cm along it, optical
 #: axis tilted 8 deg away from the tool axis, image x along the flange x
-SIM_T_FLANGE_WRIST_CAM: Array = frames.transform(_rot(np.array([np.radians(8.0), 0.0, 0.0])), np.array([0.0, -0.07, 0.03]))
+SIM_T_FLANGE_WRIST_CAM: Array = frames.transform(
+    _rot(np.array([np.radians(8.0), 0.0, 0.0])), np.array([0.0, -0.07, 0.03])
+)
 #: the simulated wrist D435's colour stream (640x480, fx = fy = 615 px)
 SIM_INTRINSICS = Intrinsics(640, 480, 615.0, 615.0, 319.5, 239.5)
 
@@ -75,7 +83,9 @@ def simulate_calibration_views(
 
     rng = np.random.default_rng(seed)
     obj = board.corners_board()
-    centre_board = np.array([board.squares_x * board.square_m / 2, board.squares_y * board.square_m / 2, 0.0])
+    centre_board = np.array(
+        [board.squares_x * board.square_m / 2, board.squares_y * board.square_m / 2, 0.0]
+    )
     centre = frames.apply(T_base_board, centre_board)
     normal = T_base_board[:3, 2]
     k = camera_matrix(intrinsics)
@@ -86,10 +96,15 @@ def simulate_calibration_views(
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(normal, e1)
     while len(flanges) < n_poses:
-        elev, az = np.radians(rng.uniform(ELEVATION_DEG[0], ELEVATION_DEG[1])), rng.uniform(0, 2 * np.pi)
+        elev, az = (
+            np.radians(rng.uniform(ELEVATION_DEG[0], ELEVATION_DEG[1])),
+            rng.uniform(0, 2 * np.pi),
+        )
         d = np.cos(elev) * (np.cos(az) * e1 + np.sin(az) * e2) + np.sin(elev) * normal
         T_base_cam = look_at(centre + distance_m * d, centre, up=e2 if abs(d @ e2) < 0.9 else e1)
-        T_base_cam[:3, :3] = T_base_cam[:3, :3] @ _rot(np.array([0.0, 0.0, np.radians(rng.uniform(-ROLL_DEG, ROLL_DEG))]))
+        T_base_cam[:3, :3] = T_base_cam[:3, :3] @ _rot(
+            np.array([0.0, 0.0, np.radians(rng.uniform(-ROLL_DEG, ROLL_DEG))])
+        )
         T_cam_board = frames.invert(T_base_cam) @ T_base_board
         p = frames.apply(T_cam_board, obj)
         if np.any(p[:, 2] < 0.1):

@@ -39,12 +39,22 @@ class SimWristCamera:
         seed: the depth noise's random generator.
     """
 
-    def __init__(self, world: Any, T_world_cams: list[Array], intrinsics: Intrinsics, *,
-                 content: SceneContent | None = None, markers: bool = True, second_person: bool = False,
-                 seed: int = 0) -> None:
+    def __init__(
+        self,
+        world: Any,
+        T_world_cams: list[Array],
+        intrinsics: Intrinsics,
+        *,
+        content: SceneContent | None = None,
+        markers: bool = True,
+        second_person: bool = False,
+        seed: int = 0,
+    ) -> None:
         if not T_world_cams:
             raise ParameterError("SimWristCamera: no viewing poses")
-        self._T_world_cams = [frames.check_transform(t, "T_world_cam", tol=1e-5) for t in T_world_cams]
+        self._T_world_cams = [
+            frames.check_transform(t, "T_world_cam", tol=1e-5) for t in T_world_cams
+        ]
         self._T_base_world = frames.invert(np.asarray(world.T_world_base, float))
         if content is None:
             content = patient_scene(world, markers=markers, second_person=second_person)
@@ -59,12 +69,16 @@ class SimWristCamera:
     def move_to_view(self, index: int, count: int, what: str) -> None:
         """Go to the planned pose of view ``index`` (``count`` and ``what`` are the operator's on the robot)."""
         if not 0 <= index < len(self._T_world_cams):
-            raise ParameterError(f"SimWristCamera: view {index + 1} asked, {len(self._T_world_cams)} poses planned")
+            raise ParameterError(
+                f"SimWristCamera: view {index + 1} asked, {len(self._T_world_cams)} poses planned"
+            )
         self._view = index
 
     def T_base_flange(self, index: int) -> Array:
         """The flange pose at which the true camera stands at view ``index``'s pose."""
-        return self._T_base_world @ self._T_world_cams[index] @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
+        return (
+            self._T_base_world @ self._T_world_cams[index] @ frames.invert(SIM_T_FLANGE_WRIST_CAM)
+        )
 
     def capture(self) -> CapturedView:
         frame = self._renderer.render(self._T_world_cams[self._view])

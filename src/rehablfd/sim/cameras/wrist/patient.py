@@ -68,8 +68,13 @@ def sim_truth(world: Any) -> SimTruth:
     T_world_body = np.asarray(world.T_world_body, float).copy()
     rest = frames.invert(T_wb) @ T_world_body
     T_world_body[:3, 3] = shoulder
-    return SimTruth(frames.invert(T_wb) @ T_world_body, rest, float(world.patient.limb_length),
-                    frames.invert(T_wb) @ frames.transform(r_wrist, wrist), str(world.patient.arm))
+    return SimTruth(
+        frames.invert(T_wb) @ T_world_body,
+        rest,
+        float(world.patient.limb_length),
+        frames.invert(T_wb) @ frames.transform(r_wrist, wrist),
+        str(world.patient.arm),
+    )
 
 
 def _world_arm(world: Any, shape: BodyShape, T_person_world: Array) -> ArmPoints:
@@ -90,8 +95,13 @@ def _to_world(parts: list[Part], t: Array) -> list[Part]:
     return [replace(q, pos=r @ q.pos + p, rot=r @ q.rot) for q in parts]
 
 
-def patient_scene(world: Any, *, markers: bool = True, second_person: bool = False,
-                  handle: HandleMarkers | None = None) -> SceneContent:
+def patient_scene(
+    world: Any,
+    *,
+    markers: bool = True,
+    second_person: bool = False,
+    handle: HandleMarkers | None = None,
+) -> SceneContent:
     """The :class:`SceneContent` of ``world``'s patient (see the module docstring).
 
     ``markers=False`` leaves the handle out; ``second_person`` adds another person beside and
@@ -101,16 +111,26 @@ def patient_scene(world: Any, *, markers: bool = True, second_person: bool = Fal
     arm = str(world.patient.arm)
     sx = 1.0 if arm == "right" else -1.0
     # person frame P: the humanoid's; its exercising shoulder is the body origin
-    T_body_person = frames.transform(np.eye(3), -np.array([sx * shape.shoulder_half_width, 0.0, shape.shoulder_height]))
+    T_body_person = frames.transform(
+        np.eye(3), -np.array([sx * shape.shoulder_half_width, 0.0, shape.shoulder_height])
+    )
     T_world_person = np.asarray(world.T_world_body, float) @ T_body_person
     exercising = _world_arm(world, shape, frames.invert(T_world_person))
     other = arm_points(shape, REST_ARM, "left" if arm == "right" else "right")
     right, left = (exercising, other) if arm == "right" else (other, exercising)
-    parts = _to_world(humanoid.person_parts(shape, right, left, humanoid.Palette(), "p0_"), T_world_person)
+    parts = _to_world(
+        humanoid.person_parts(shape, right, left, humanoid.Palette(), "p0_"), T_world_person
+    )
     if second_person:
         r_o, l_o = arm_points(shape, REST_ARM, "right"), arm_points(shape, REST_ARM, "left")
-        t_other = np.asarray(world.T_world_body, float) @ frames.transform(np.eye(3), SECOND_PERSON_BODY) @ T_body_person
-        parts += _to_world(humanoid.person_parts(shape, r_o, l_o, humanoid.SECOND_PERSON_PALETTE, "p1_"), t_other)
+        t_other = (
+            np.asarray(world.T_world_body, float)
+            @ frames.transform(np.eye(3), SECOND_PERSON_BODY)
+            @ T_body_person
+        )
+        parts += _to_world(
+            humanoid.person_parts(shape, r_o, l_o, humanoid.SECOND_PERSON_PALETTE, "p1_"), t_other
+        )
     content_handle = None
     if markers:
         wrist, r_wrist = _site(world, "patient/wrist")

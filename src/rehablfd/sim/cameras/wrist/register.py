@@ -68,7 +68,9 @@ def viewing_poses(world: Any, views: int, seed: int) -> list[Array]:
     sx = 1.0 if world.patient.arm == "right" else -1.0
     mirror = np.array([sx, 1.0, 1.0])
     T_wb = np.asarray(world.T_world_body, float)
-    shoulder_joint = frames.apply(np.asarray(world.T_world_base, float), [0.0, 0.0, UR5E_SHOULDER_Z_M])
+    shoulder_joint = frames.apply(
+        np.asarray(world.T_world_base, float), [0.0, 0.0, UR5E_SHOULDER_Z_M]
+    )
     out = []
     for i in range(views):
         jitter_eye = np.zeros(3) if i < 2 else rng.uniform(-0.10, 0.10, 3)
@@ -82,28 +84,54 @@ def viewing_poses(world: Any, views: int, seed: int) -> list[Array]:
     return out
 
 
-def capture_sim_views(world: Any, T_world_cams: list[Array], *, hand_eye: HandEye, markers: bool = True,
-                      second_person: bool = False, seed: int = 0) -> list[CapturedView]:
+def capture_sim_views(
+    world: Any,
+    T_world_cams: list[Array],
+    *,
+    hand_eye: HandEye,
+    markers: bool = True,
+    second_person: bool = False,
+    seed: int = 0,
+) -> list[CapturedView]:
     """The views at ``T_world_cams`` through the one view loop (:func:`rehablfd.registration.views.capture_views`)."""
-    with SimWristCamera(world, T_world_cams, hand_eye.intrinsics, markers=markers, second_person=second_person,
-                        seed=seed) as cam:
+    with SimWristCamera(
+        world,
+        T_world_cams,
+        hand_eye.intrinsics,
+        markers=markers,
+        second_person=second_person,
+        seed=seed,
+    ) as cam:
         return capture_views(cam, len(T_world_cams))
 
 
 def register_views(
-    world: Any, T_world_cams: list[Array], *, hand_eye: HandEye, markers: bool = True,
-    second_person: bool = False, seed: int = 0, origin: str = "keypoints",
+    world: Any,
+    T_world_cams: list[Array],
+    *,
+    hand_eye: HandEye,
+    markers: bool = True,
+    second_person: bool = False,
+    seed: int = 0,
+    origin: str = "keypoints",
 ) -> CameraRegistration:
     """Render, measure and fuse the views at ``T_world_cams`` (rejections are kept in the result;
     :class:`~rehablfd.errors.RehabError` if none is usable; ``origin``: see
     :func:`~rehablfd.registration.fusion.fuse_views`)."""
-    captured = capture_sim_views(world, T_world_cams, hand_eye=hand_eye, markers=markers,
-                                 second_person=second_person, seed=seed)
+    captured = capture_sim_views(
+        world,
+        T_world_cams,
+        hand_eye=hand_eye,
+        markers=markers,
+        second_person=second_person,
+        seed=seed,
+    )
     return register_from_views(captured, hand_eye, str(world.patient.arm), origin=origin)
 
 
-def register_in_simulation(world: Any, *, views: int = 4, seed: int = 0,
-                           origin: str = "keypoints") -> CameraRegistration:
+def register_in_simulation(
+    world: Any, *, views: int = 4, seed: int = 0, origin: str = "keypoints"
+) -> CameraRegistration:
     """Register ``world``'s patient with the simulated wrist camera (module docstring).
 
     Call it with the patient in the start posture (after ``world.reset(...)``); it does not move
@@ -113,11 +141,20 @@ def register_in_simulation(world: Any, *, views: int = 4, seed: int = 0,
     if views < 1:
         raise ParameterError(f"views: expected >= 1, got {views}")
     he = calibrate_sim_hand_eye(world, seed=seed)
-    return register_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed, origin=origin)
+    return register_views(
+        world, viewing_poses(world, views, seed), hand_eye=he, seed=seed, origin=origin
+    )
 
 
-def register_for_exercise(world: Any, start_position_body: Array, start_quaternion_body: Array, *,
-                          views: int = 4, seed: int = 0, origin: str = "keypoints") -> CameraRegistration:
+def register_for_exercise(
+    world: Any,
+    start_position_body: Array,
+    start_quaternion_body: Array,
+    *,
+    views: int = 4,
+    seed: int = 0,
+    origin: str = "keypoints",
+) -> CameraRegistration:
     """The clinic's two-step registration (docs/registration.md): the patient first holds the
     **standard posture** (``SimWorld.default_start_pose``: elbow at 90°, forearm forward, thumb
     up), in which ``views`` views measure the limb length; then takes the exercise's **start
@@ -134,7 +171,9 @@ def register_for_exercise(world: Any, start_position_body: Array, start_quaterni
     world.reset(p_std, q_std)
     standard = capture_sim_views(world, viewing_poses(world, views, seed), hand_eye=he, seed=seed)
     world.reset(np.asarray(start_position_body, float), np.asarray(start_quaternion_body, float))
-    at_start = capture_sim_views(world, viewing_poses(world, views, seed + 1), hand_eye=he, seed=seed + 1)
+    at_start = capture_sim_views(
+        world, viewing_poses(world, views, seed + 1), hand_eye=he, seed=seed + 1
+    )
     return register_two_postures(standard, at_start, he, str(world.patient.arm), origin=origin)
 
 
@@ -152,9 +191,15 @@ def registration_errors(world: Any, reg: CameraRegistration) -> dict[str, float]
     return {
         "registration_limb_length_error_m": abs(reg.limb_length_m - tr.limb_length_m),
         "registration_origin_error_m": float(np.linalg.norm(e_body[:3, 3])),
-        "registration_origin_error_rest_m": float(np.linalg.norm(reg.T_base_body[:3, 3] - tr.T_base_body_rest[:3, 3])),
+        "registration_origin_error_rest_m": float(
+            np.linalg.norm(reg.T_base_body[:3, 3] - tr.T_base_body_rest[:3, 3])
+        ),
         "registration_yaw_error_deg": abs(float(dyaw)),
         "registration_rotation_error_deg": _angle_deg(e_body[:3, :3]),
-        "grasp_point_error_m": float(np.linalg.norm(reg.T_base_grasp[:3, 3] - tr.T_base_grasp[:3, 3])),
-        "grasp_rotation_error_deg": _angle_deg(tr.T_base_grasp[:3, :3].T @ reg.T_base_grasp[:3, :3]),
+        "grasp_point_error_m": float(
+            np.linalg.norm(reg.T_base_grasp[:3, 3] - tr.T_base_grasp[:3, 3])
+        ),
+        "grasp_rotation_error_deg": _angle_deg(
+            tr.T_base_grasp[:3, :3].T @ reg.T_base_grasp[:3, :3]
+        ),
     }

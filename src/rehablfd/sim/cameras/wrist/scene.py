@@ -44,7 +44,14 @@ _WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)
 ROOM = mjcf.Room(
     surfaces=(
         mjcf.Surface("floor", "plane", (8.0, 8.0, 0.1), (0.60, 0.52, 0.42, 1.0), (0.0, 0.0, -0.4)),
-        mjcf.Surface("back_wall", "plane", (8.0, 3.0, 0.1), (0.74, 0.72, 0.68, 1.0), (0.0, -2.5, 2.0), (0.0, 1.0, 0.0)),
+        mjcf.Surface(
+            "back_wall",
+            "plane",
+            (8.0, 3.0, 0.1),
+            (0.74, 0.72, 0.68, 1.0),
+            (0.0, -2.5, 2.0),
+            (0.0, 1.0, 0.0),
+        ),
     ),
     lights=(mjcf.Light((0.3, -1.0, -0.8), (0.40, 0.40, 0.38)),),
     headlight=mjcf.Headlight(ambient=(0.35, 0.35, 0.35)),
@@ -53,9 +60,18 @@ ROOM = mjcf.Room(
 ZNEAR_M = 0.05
 
 
-def _box(name: str, half: Array | tuple[float, float, float], rgba: RGBA, T_world_box: Array) -> Part:
+def _box(
+    name: str, half: Array | tuple[float, float, float], rgba: RGBA, T_world_box: Array
+) -> Part:
     """A box of half-extents ``half`` [m] at ``T_world_box`` (4, 4)."""
-    return Part(name, "box", tuple(float(v) for v in half), rgba, T_world_box[:3, 3].copy(), T_world_box[:3, :3].copy())
+    return Part(
+        name,
+        "box",
+        tuple(float(v) for v in half),
+        rgba,
+        T_world_box[:3, 3].copy(),
+        T_world_box[:3, :3].copy(),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,8 +106,13 @@ def _texture(spec: Any, mj: Any, name: str, image: NDArray[np.uint8]) -> None:
     """A 2D texture ``name`` from a grey ``image`` (row 0 at the top, as a printed image), and the
     material ``name`` that prints it once over a face."""
     rgb = np.ascontiguousarray(np.repeat(np.asarray(image, np.uint8)[:, :, None], 3, axis=2))
-    tex = spec.add_texture(name=name, type=mj.mjtTexture.mjTEXTURE_2D, width=rgb.shape[1], height=rgb.shape[0],
-                           nchannel=3)
+    tex = spec.add_texture(
+        name=name,
+        type=mj.mjtTexture.mjTEXTURE_2D,
+        width=rgb.shape[1],
+        height=rgb.shape[0],
+        nchannel=3,
+    )
     tex.data = rgb.tobytes()
     mat = spec.add_material(name=name, texrepeat=[1.0, 1.0], texuniform=False)
     textures = list(mat.textures)
@@ -105,12 +126,17 @@ def _add_handle(spec: Any, mj: Any, content: HandleInScene) -> None:
     n_cells = 6 + 2 * MARGIN_CELLS
     outer = hm.side_m * n_cells / 6.0
     for mid, t_gm in zip(hm.ids, hm.T_grasp_markers):
-        _texture(spec, mj, f"marker_{mid}", marker_image(mid, 6 * _CELL_PX, MARGIN_CELLS * _CELL_PX))
+        _texture(
+            spec, mj, f"marker_{mid}", marker_image(mid, 6 * _CELL_PX, MARGIN_CELLS * _CELL_PX)
+        )
         t_wm = content.T_world_grasp @ t_gm
         # box centre 1 mm behind the face, so the textured +z face lies in the marker plane
         t_box = frames.transform(t_wm[:3, :3], t_wm[:3, 3] - 0.001 * t_wm[:3, 2])
-        mjcf.add_part(spec.worldbody, _box(f"marker_{mid}", (outer / 2, outer / 2, 0.001), _WHITE, t_box),
-                      material=f"marker_{mid}")
+        mjcf.add_part(
+            spec.worldbody,
+            _box(f"marker_{mid}", (outer / 2, outer / 2, 0.001), _WHITE, t_box),
+            material=f"marker_{mid}",
+        )
     # a grey plate 4 mm behind each plate of several markers, covering them
     for plate in hm.plates():
         if len(plate) < 2:
@@ -119,12 +145,22 @@ def _add_handle(spec: Any, mj: Any, content: HandleInScene) -> None:
         t1 = content.T_world_grasp @ hm.T_grasp_markers[hm.ids.index(plate[-1])]
         mid_pt = (t0[:3, 3] + t1[:3, 3]) / 2 - 0.005 * t0[:3, 2]
         half_x = float(np.linalg.norm(t1[:3, 3] - t0[:3, 3])) / 2 + outer / 2 + 0.006
-        mjcf.add_part(spec.worldbody, _box("plate", (half_x, outer / 2 + 0.006, 0.003), _PLATE_RGBA,
-                                           frames.transform(t0[:3, :3], mid_pt)))
+        mjcf.add_part(
+            spec.worldbody,
+            _box(
+                "plate",
+                (half_x, outer / 2 + 0.006, 0.003),
+                _PLATE_RGBA,
+                frames.transform(t0[:3, :3], mid_pt),
+            ),
+        )
     if hm.cuff is not None:  # the cuff's shell behind the band
         centre, half = hm.cuff
         t = content.T_world_grasp
-        mjcf.add_part(spec.worldbody, _box("cuff", half, _CUFF_RGBA, frames.transform(t[:3, :3], frames.apply(t, centre))))
+        mjcf.add_part(
+            spec.worldbody,
+            _box("cuff", half, _CUFF_RGBA, frames.transform(t[:3, :3], frames.apply(t, centre))),
+        )
 
 
 def _add_board(spec: Any, mj: Any, board: BoardInScene) -> None:
@@ -135,7 +171,10 @@ def _add_board(spec: Any, mj: Any, board: BoardInScene) -> None:
     px_per_m = 4000.0
     img = b.image(px_per_m)
     margin = round(b.square_m * px_per_m)
-    img = np.asarray(cv2.copyMakeBorder(img, margin, margin, margin, margin, cv2.BORDER_CONSTANT, value=(255,)), np.uint8)
+    img = np.asarray(
+        cv2.copyMakeBorder(img, margin, margin, margin, margin, cv2.BORDER_CONSTANT, value=(255,)),
+        np.uint8,
+    )
     _texture(spec, mj, "board", img)
     hx = (b.squares_x + 2) * b.square_m / 2.0
     hy = (b.squares_y + 2) * b.square_m / 2.0
@@ -148,8 +187,12 @@ def build_spec(content: SceneContent, intrinsics: Intrinsics) -> Any:
     """The :class:`mujoco.MjSpec` of the scene (textures written to ``tex_dir``, read when it is
     compiled); the camera ``wrist_cam`` sits in the mocap body ``cam_body``."""
     mj = mjcf.import_mujoco()
-    spec = mjcf.camera_scene("wrist_camera_view", ROOM, intrinsics.width, intrinsics.height, ZNEAR_M)
-    mjcf.add_camera(spec.worldbody.add_body(name="cam_body", mocap=True), "wrist_cam", intrinsics=intrinsics)
+    spec = mjcf.camera_scene(
+        "wrist_camera_view", ROOM, intrinsics.width, intrinsics.height, ZNEAR_M
+    )
+    mjcf.add_camera(
+        spec.worldbody.add_body(name="cam_body", mocap=True), "wrist_cam", intrinsics=intrinsics
+    )
     for p in content.parts:
         mjcf.add_part(spec.worldbody, p)
     if content.handle is not None:
@@ -163,7 +206,9 @@ class WristCameraRenderer(mjcf.OffscreenRenderer):
     """Renders :class:`RGBDFrame` s of a fixed :class:`SceneContent` from any camera pose."""
 
     def __init__(self, content: SceneContent, intrinsics: Intrinsics, seed: int = 0) -> None:
-        super().__init__(build_spec(content, intrinsics).compile(), intrinsics.width, intrinsics.height)
+        super().__init__(
+            build_spec(content, intrinsics).compile(), intrinsics.width, intrinsics.height
+        )
         self.intrinsics = intrinsics
         self.content = content
         self._rng = np.random.default_rng(seed)

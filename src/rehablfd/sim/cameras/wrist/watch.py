@@ -51,8 +51,11 @@ def moved_scene(content: SceneContent, T_world_moved: Array) -> SceneContent:
     """``content`` with every primitive and the handle moved by ``T_world_moved``."""
     r, p = T_world_moved[:3, :3], T_world_moved[:3, 3]
     parts = [replace(q, pos=r @ q.pos + p, rot=r @ q.rot) for q in content.parts]
-    handle = None if content.handle is None else HandleInScene(content.handle.markers,
-                                                               T_world_moved @ content.handle.T_world_grasp)
+    handle = (
+        None
+        if content.handle is None
+        else HandleInScene(content.handle.markers, T_world_moved @ content.handle.T_world_grasp)
+    )
     return replace(content, parts=parts, handle=handle)
 
 
@@ -76,8 +79,13 @@ class SimTrunkCamera:
         content = patient_scene(self.world, markers=False)
         if self.motion is not None:
             content = moved_scene(content, self.motion(t))
-        with SimWristCamera(self.world, [self._T_world_cam], self.hand_eye.intrinsics, content=content,
-                            seed=self.seed) as cam:
+        with SimWristCamera(
+            self.world,
+            [self._T_world_cam],
+            self.hand_eye.intrinsics,
+            content=content,
+            seed=self.seed,
+        ) as cam:
             cam.move_to_view(0, 1, "the patient's trunk")
             view = cam.capture()
         return self._measure(view.frame, view.T_base_flange)
