@@ -73,6 +73,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="corridor half-width for the figure [sigma], > 0 (default 5)",
     )
     _args.add_strap_option(p)
+    _args.add_placement_option(p)
     p.add_argument("--no-plot", action="store_true", help="skip the figure (MODEL.png)")
 
 
@@ -105,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         config=config,
         joint_holds=_args.resolve_straps(_args.straps(args.strap), exercise, limb),
+        placement=args.placement,
         **overrides,
     )
     model = calibrate(exercise, config=config, record=rec)

@@ -214,6 +214,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     _args.add_strap_option(p)
     _args.add_rom_option(p)
+    _args.add_placement_option(p)
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
 
 
@@ -239,6 +240,7 @@ def _model(
         trunk_yaw_deg=args.trunk_yaw_deg,
         seed=args.seed,
         joint_holds=_holds(args, exercise, limb),
+        placement=args.placement,
         **overrides,
     )
 
@@ -320,6 +322,7 @@ def run(args: argparse.Namespace) -> int:
             repetitions=args.repetitions,
             joint_holds=_holds(args, exercise, limb),
             rom=_args.rom(args.rom),
+            placement=args.placement,
             params=overrides,
         )
         session = simulate(exercise, spec, sink=writer)
