@@ -409,7 +409,7 @@ def test_speedl_returning_false_is_a_fault():
         b.send(np.zeros(6), 1.0)
         c.safety_mode = 3  # speedL on a protective-stopped robot returns False
         np.testing.assert_array_equal(b.send(np.array([0.01, 0, 0, 0, 0, 0]), 1.0), np.zeros(6))
-        assert "speedL rejected" in b.fault or "PROTECTIVE_STOP" in b.fault
+        assert "speedL rejected" in b.fault and "PROTECTIVE_STOP" in b.fault  # the reason named
 
 
 # -- stop / disconnect / exits ---------------------------------------------------------------

@@ -31,8 +31,9 @@ DRIFT_ATOL_N = 1.5
     ("fault", "words", "link_lost"),
     [
         # the program stops with the protective stop; which the backend sees first depends on
-        # which of ur_rtde's two RTDE connections delivers first
-        ("protective-stop", "PROTECTIVE_STOP|control script stopped", False),
+        # which of ur_rtde's two RTDE connections delivers first: the safety mode or the stopped
+        # program on a read, or speedL refused before either shows
+        ("protective-stop", "PROTECTIVE_STOP|control script stopped|speedL rejected", False),
         ("script-stop", "script stopped", False),  # on a read, or speedL refused
         ("silent", "no new data", True),
         ("late=0.3", "no new data", True),

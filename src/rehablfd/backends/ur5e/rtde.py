@@ -300,6 +300,25 @@ class UrRtdeBackend(StopOnExit):
         self._last = reading
         return reading
 
+    def _why_rejected(self) -> str:
+        """Why the controller refused speedL, named from its safety mode and program state where
+        they already show it (they arrive on the receive connection, the refusal on the control
+        one, so the reason may not be visible yet)."""
+        recv, ctrl = self._require()
+        try:
+            safety = int(recv.getSafetyMode())
+            running = bool(ctrl.isProgramRunning())
+        except Exception:  # noqa: BLE001 - the refusal is the fault; its reason is a courtesy
+            return "speedL rejected by the controller (script stopped?)"
+        if safety not in SAFETY_MODES_OK:
+            return (
+                f"speedL rejected: robot safety mode {safety_mode_name(safety)} "
+                "(protective or emergency stop)"
+            )
+        if not running:
+            return "speedL rejected: control script stopped on the controller (pendant stop or watchdog)"
+        return "speedL rejected by the controller (script stopped?)"
+
     def _read_now(self) -> RobotReading:
         recv, ctrl = self._require()
         try:
@@ -421,7 +440,7 @@ class UrRtdeBackend(StopOnExit):
             self._lose_link(f"speedL failed: {exc}")
             return np.zeros(6)
         if not ok:
-            self._set_fault("speedL rejected by the controller (script stopped?)")
+            self._set_fault(self._why_rejected())
             return np.zeros(6)
         if not self._streaming:  # the deadline check starts with the first command of a motion
             self._last_mark = self._clock()
