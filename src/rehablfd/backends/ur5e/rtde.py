@@ -90,6 +90,15 @@ def clip_twist(twist: ArrayLike, max_linear: float, max_angular: float) -> Array
     return t
 
 
+def _controller_stop(safety_mode: int, program_running: bool) -> str | None:
+    """What stopped the controller, from its safety mode and program state; None while it runs."""
+    if safety_mode not in SAFETY_MODES_OK:
+        return f"robot safety mode {safety_mode_name(safety_mode)} (protective or emergency stop)"
+    if not program_running:
+        return "control script stopped on the controller (pendant stop or watchdog)"
+    return None
+
+
 class UrRtdeBackend(StopOnExit):
     """A UR5e driven by ``speedL`` at ``config.frequency`` (see the module docstring).
 
@@ -306,18 +315,14 @@ class UrRtdeBackend(StopOnExit):
         one, so the reason may not be visible yet)."""
         recv, ctrl = self._require()
         try:
-            safety = int(recv.getSafetyMode())
-            running = bool(ctrl.isProgramRunning())
+            reason = _controller_stop(int(recv.getSafetyMode()), bool(ctrl.isProgramRunning()))
         except Exception:  # noqa: BLE001 - the refusal is the fault; its reason is a courtesy
-            return "speedL rejected by the controller (script stopped?)"
-        if safety not in SAFETY_MODES_OK:
-            return (
-                f"speedL rejected: robot safety mode {safety_mode_name(safety)} "
-                "(protective or emergency stop)"
-            )
-        if not running:
-            return "speedL rejected: control script stopped on the controller (pendant stop or watchdog)"
-        return "speedL rejected by the controller (script stopped?)"
+            reason = None
+        return (
+            f"speedL rejected: {reason}"
+            if reason
+            else "speedL rejected by the controller (script stopped?)"
+        )
 
     def _read_now(self) -> RobotReading:
         recv, ctrl = self._require()
@@ -333,14 +338,11 @@ class UrRtdeBackend(StopOnExit):
         except Exception as exc:  # noqa: BLE001 - ur_rtde raises RuntimeError on a lost link
             self._lose_link(f"lost connection to the UR5e at {self.config.host}: {exc}")
             return self._faulted_copy()
+        stopped = _controller_stop(safety, script_ok)
         if not links_ok:
             self._lose_link(f"lost RTDE connection to the UR5e at {self.config.host}")
-        elif safety not in SAFETY_MODES_OK:
-            self._set_fault(
-                f"robot safety mode {safety_mode_name(safety)} (protective or emergency stop)"
-            )
-        elif not script_ok:
-            self._set_fault("control script stopped on the controller (pendant stop or watchdog)")
+        elif stopped:
+            self._set_fault(stopped)
         self._check_fresh(stamp)
         shapes_ok = pose.shape == (6,) and twist.shape == (6,) and wrench.shape == (6,)
         if (
