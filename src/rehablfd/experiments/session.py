@@ -299,29 +299,25 @@ def simulate(
     ex = _load(exercise)
     p = simulation_plan(ex, spec)
     check_placement(spec.placement)
-    world = sim_world(
-        spec.limb_length,
-        PatientSetup().arm,
-        spec.trunk_yaw_deg,
-        spec.trunk_lean_deg,
-        spec.seed,
-        rom=spec.rom,
-    )
-    chosen = None
-    if (
-        spec.placement == "auto"
-    ):  # the patient does not move with the robot: its body frame is the same
-        chosen = auto_placement(world, ex.name, p.path.positions, p.path.quaternions)
-        world = sim_world(
+
+    def world_with(**robot_base: Any) -> Any:
+        return sim_world(
             spec.limb_length,
             PatientSetup().arm,
             spec.trunk_yaw_deg,
             spec.trunk_lean_deg,
             spec.seed,
             rom=spec.rom,
-            base_position=chosen.position,
-            base_yaw_deg=chosen.yaw_deg,
+            **robot_base,
         )
+
+    world = world_with()
+    chosen = None
+    if spec.placement == "auto":
+        # the search reads the seated patient from the fixed world; the patient does not move with
+        # the robot, so its body frame is the same in the world rebuilt at the chosen base
+        chosen = auto_placement(world, ex.name, p.path.positions, p.path.quaternions)
+        world = world_with(base_position=chosen.position, base_yaw_deg=chosen.yaw_deg)
     run_corridor = plan.corridor_from(spec.corridor, spec.corridor_k)
     ctx = _scenario_context(
         spec.mode,
