@@ -322,6 +322,34 @@ def rom(values: list[tuple[str, float]]) -> Any:
 AUTO_STRAPS = "auto"
 
 
+def add_simulated_patient_options(p: argparse.ArgumentParser) -> None:
+    """``--limb-length L`` and ``--trunk-yaw-deg Y``: the simulated patient's size and turn."""
+    p.add_argument(
+        "--limb-length",
+        type=float,
+        default=None,
+        metavar="L",
+        help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)",
+    )
+    p.add_argument(
+        "--trunk-yaw-deg",
+        type=float,
+        default=0.0,
+        metavar="Y",
+        help="simulated patient's trunk rotation [deg], within +-90 (default 0)",
+    )
+
+
+def add_pace_options(p: argparse.ArgumentParser) -> None:
+    """``--alpha`` and ``--k-restore``: the passive pace and the restoring stiffness."""
+    p.add_argument(
+        "--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)"
+    )
+    p.add_argument(
+        "--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)"
+    )
+
+
 def add_placement_option(p: argparse.ArgumentParser) -> None:
     """``--placement fixed|auto``: where the simulated robot stands (docs/simulation.md, "Robot placement")."""
     p.add_argument(

@@ -19,20 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--mode", default="passive", help="passive | assisted | resistive (default passive)"
     )
-    p.add_argument(
-        "--limb-length",
-        type=float,
-        default=None,
-        metavar="L",
-        help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)",
-    )
-    p.add_argument(
-        "--trunk-yaw-deg",
-        type=float,
-        default=0.0,
-        metavar="Y",
-        help="simulated patient's trunk rotation [deg], within +-90 (default 0)",
-    )
+    _args.add_simulated_patient_options(p)
     p.add_argument(
         "--out",
         type=_args.path,
@@ -60,12 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=0,
         help="seed of the sensor noise, an integer >= 0 (default 0)",
     )
-    p.add_argument(
-        "--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)"
-    )
-    p.add_argument(
-        "--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)"
-    )
+    _args.add_pace_options(p)
     p.add_argument(
         "--corridor-k",
         type=_args.positive_float,

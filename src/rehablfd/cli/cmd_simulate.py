@@ -127,20 +127,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--mode", default=None, help="passive | assisted | resistive (default: the scenario's)"
     )
-    p.add_argument(
-        "--limb-length",
-        type=float,
-        default=None,
-        metavar="L",
-        help="the patient's shoulder-to-wrist length [m] (default: the demonstrator's)",
-    )
-    p.add_argument(
-        "--trunk-yaw-deg",
-        type=float,
-        default=0.0,
-        metavar="Y",
-        help="simulated patient's trunk rotation [deg], within +-90 (default 0)",
-    )
+    _args.add_simulated_patient_options(p)
     p.add_argument(
         "--trunk-lean-deg",
         type=float,
@@ -196,12 +183,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--unscaled", action="store_true", help="do not scale the path to the limb length"
     )
-    p.add_argument(
-        "--alpha", type=float, default=None, help="passive speed factor in (0, 1] (default 0.5)"
-    )
-    p.add_argument(
-        "--k-restore", type=float, default=None, help="restoring stiffness [1/s], 0..50 (default 0)"
-    )
+    _args.add_pace_options(p)
     p.add_argument(
         "--repetitions", type=int, default=None, help="repetitions, >= 1 (default: the scenario's)"
     )
