@@ -48,6 +48,50 @@ def rehab(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+def run_on_emulator(
+    d: Path,
+    host: str,
+    mode: str,
+    calibration: str,
+    registration: str,
+    out: str,
+    db: str,
+    *extra: str,
+    first_run: bool = True,
+) -> subprocess.CompletedProcess[str]:
+    """``rehab run EX.json --robot ur5e`` against the emulator at ``host`` for patient P1, with the
+    handle's mass; ``first_run`` runs a first run at full speed (``--first-run-speed 1``), else at
+    the default."""
+    speed = ("--first-run-speed", "1") if first_run else ()
+    return rehab(
+        d,
+        "run",
+        "EX.json",
+        "--robot",
+        "ur5e",
+        "--host",
+        host,
+        "--mode",
+        mode,
+        "--patient",
+        "P1",
+        "--calibration",
+        calibration,
+        "--registration",
+        registration,
+        "--handle-mass",
+        "0.3",
+        *speed,
+        "--yes",
+        "--out",
+        out,
+        "--db",
+        db,
+        *extra,
+        *LOOSE,
+    )
+
+
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("emulated-session")
@@ -110,34 +154,16 @@ def test_a_passive_session_through_the_emulator_agrees_with_the_simulation(files
         "--realtime",
         idle_timeout=20.0,
     ) as emu:
-        run = rehab(
+        run = run_on_emulator(
             d,
-            "run",
-            "EX.json",
-            "--robot",
-            "ur5e",
-            "--host",
             emu.host,
-            "--mode",
             "passive",
-            "--patient",
-            "P1",
-            "--calibration",
             "MODEL.json",
-            "--registration",
             "REG.json",
-            "--handle-mass",
-            "0.3",
-            "--first-run-speed",
-            "1",
-            "--yes",
-            "--out",
             "DIR",
-            "--db",
             "db.sqlite",
             "--repetitions",
             "2",
-            *LOOSE,
         )
     assert run.returncode == 0, run.stdout[-1500:] + run.stderr[-1500:]
     assert emu.returncode == 0
@@ -223,32 +249,8 @@ def active_session(d: Path, mode: str) -> dict[str, float]:
         "--realtime",
         idle_timeout=20.0,
     ) as emu:
-        run = rehab(
-            d,
-            "run",
-            "EX.json",
-            "--robot",
-            "ur5e",
-            "--host",
-            emu.host,
-            "--mode",
-            mode,
-            "--patient",
-            "P1",
-            "--calibration",
-            model,
-            "--registration",
-            f"REG_{mode}.json",
-            "--handle-mass",
-            "0.3",
-            "--first-run-speed",
-            "1",
-            "--yes",
-            "--out",
-            f"RUN_{mode}",
-            "--db",
-            f"{mode}.sqlite",
-            *LOOSE,
+        run = run_on_emulator(
+            d, emu.host, mode, model, f"REG_{mode}.json", f"RUN_{mode}", f"{mode}.sqlite"
         )
     assert run.returncode == 0, run.stdout[-1500:] + run.stderr[-1500:]
     assert emu.returncode == 0
@@ -324,30 +326,15 @@ def test_a_protective_stop_mid_session_is_recorded_as_failed_with_its_reason(fil
         "protective-stop@1.0",
         idle_timeout=20.0,
     ) as emu:
-        run = rehab(
+        run = run_on_emulator(
             d,
-            "run",
-            "EX.json",
-            "--robot",
-            "ur5e",
-            "--host",
             emu.host,
-            "--mode",
             "passive",
-            "--patient",
-            "P1",
-            "--calibration",
             "MODEL.json",
-            "--registration",
             "REG2.json",
-            "--handle-mass",
-            "0.3",
-            "--yes",
-            "--out",
             "FAULT",
-            "--db",
             "fault.sqlite",
-            *LOOSE,
+            first_run=False,
         )
     assert run.returncode == 1
     assert "Traceback" not in run.stderr
